@@ -1,0 +1,39 @@
+"""The nominal lane-keeping controller (4), with stable-baselines3's ``predict`` interface."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env.params import Params
+
+
+class LinearController:
+    """State feedback ``u_d = -P_y y_R - P_psi psi`` (4), stabilising but not safe under lag.
+
+    ``predict`` matches stable-baselines3's, so the controller and a trained PPO model are
+    interchangeable in evaluation code. It takes one observation ``(3,)`` or a batch ``(N, 3)``
+    and returns float32 actions ``(1,)`` or ``(N, 1)``; the env clips them to the steering limit.
+    """
+
+    def __init__(self, P_y: float = Params.P_y, P_psi: float = Params.P_psi) -> None:
+        params = Params(P_y=P_y, P_psi=P_psi)  # validates the gains
+        self.P_y, self.P_psi = params.P_y, params.P_psi
+
+    def __call__(self, obs: ArrayLike) -> NDArray[np.float64]:
+        """The command (4) for each observation: a float64 array of shape ``obs.shape[:-1]``."""
+        obs = np.asarray(obs, dtype=np.float64)
+        return -self.P_y * obs[..., 0] - self.P_psi * obs[..., 1]
+
+    def predict(
+        self,
+        observation: ArrayLike,
+        state: object = None,
+        episode_start: object = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        """``(action, None)``, as stable-baselines3's ``BaseAlgorithm.predict`` returns."""
+        return self(observation)[..., None].astype(np.float32), None
+
+    def __repr__(self) -> str:
+        return f"LinearController(P_y={self.P_y}, P_psi={self.P_psi})"

@@ -1,0 +1,225 @@
+"""``LaneKeepLag-v0``: a car on a straight lane whose steering answers with a first-order lag."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env import barriers, dynamics, lane, ops
+from lanekeep_env.params import Params
+
+DEFAULT_DT = 0.01
+DEFAULT_DELTA_MAX = math.pi / 4
+DEFAULT_TIME_LIMIT = 10.0
+
+
+class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Lane keeping with a first-order steering lag (Chen, Vörös, Molnar and Orosz).
+
+    ## Description
+    A kinematic single-track car drives at constant speed ``V`` along a straight lane whose
+    boundaries lie at ``y = ±y_max``. The steering answers the command ``u = tan(delta_cmd)``
+    through a first-order lag ``xi``: the lagged input ``e = tan(delta)`` obeys
+    ``de/dt = (u - e) / xi``. The small-angle model (3) is propagated exactly under a zero-order
+    hold over each control period ``dt``; ``model="kinematic"`` replaces ``dy/dt = V psi`` by the
+    nonlinear ``V sin(psi)`` of model (1). The car's bounding box reaches ``l + l_f`` ahead of the
+    rear-axle centre R, ``l_r`` behind it, and is ``w`` wide.
+
+    ## Action space
+    ``Box(-u_max, u_max, (1,), float32)``: the commanded ``u = tan(delta_cmd)``, with
+    ``u_max = tan(delta_max)``. At the default ``delta_max = 45°`` this is exactly ``[-1, 1]``;
+    the LCCBF and BSCBF filters stay well inside it in the paper's scenario (``scripts/compare.py``
+    prints their largest steering angle). An action outside the box is clipped and
+    ``info["clipped"]`` is True; a NaN or infinite action raises ``ValueError``.
+
+    ## Observation space
+    | index | symbol | meaning                                | unit | bounds       |
+    |-------|--------|----------------------------------------|------|--------------|
+    | 0     | y_R    | lateral position of the rear axle      | m    | float32 max  |
+    | 1     | psi    | yaw angle                              | rad  | float32 max  |
+    | 2     | e      | lagged input tan(delta)                | 1    | ±u_max       |
+
+    The observation is the true state as float32; ``env.unwrapped.state`` is the float64 state.
+    ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit.
+
+    ## Rewards
+    ``r = 1 - (y_R / y_max)^2 - 0.1 (delta / delta_max)^2 - 0.01 (d delta/dt)^2`` per step, with
+    ``delta = arctan(e)`` at the new state and ``d delta/dt`` the mean steering rate over the step
+    in rad/s. ``info`` carries the three penalties as ``reward_center``, ``reward_steer`` and
+    ``reward_rate``.
+
+    ## Starting state
+    ``reset(options={"state": [y_R, psi, e]})`` sets an exact state: it must be finite, of shape
+    ``(3,)``, have ``|e| <= u_max`` and its box inside the lane. Otherwise the state is drawn
+    uniformly, with the env's ``np_random``, from the set ``init_set`` (or
+    ``options={"init_set": ...}``):
+    ``"box"`` (default) ``|y_R| <= 0.5 m, |psi| <= 0.05 rad, |e| <= 0.05``; ``"cbf"`` the lane set
+    S; ``"lccbf"`` S_lc ∩ S~; ``"bscbf"`` S_bs; ``"hocbf"`` S ∩ S_ho; all cut to ``|e| <= u_max``.
+
+    ## Episode end
+    * Termination: a corner of the bounding box crosses ``y = ±y_max`` (exact trigonometry, also
+      for the linear model). With ``terminate_on_violation=False`` the episode goes on, and the
+      per-step ``info["cost"]`` is the safe-RL signal.
+    * Truncation: after ``time_limit`` seconds (default 10 s, 1000 steps at the default ``dt``).
+
+    ## Info
+    At reset and after every step: ``h`` (lane CBF (13)), ``margin`` (m from the nearest corner to
+    its boundary, negative when out), ``violation`` (bool) and ``cost`` (1.0 on a violating step).
+    After a step also ``clipped``, ``u`` (the command applied) and the reward penalties.
+
+    ## Arguments
+    The paper's symbols, with Table I defaults and units: ``l=2.7`` m wheelbase, ``l_f=0.9`` and
+    ``l_r=0.7`` m overhangs, ``w=1.8`` m width, ``V=10`` m/s, ``xi=0.3`` s lag (0 for the lag-free
+    model (2)), ``y_max=1.75`` m. Also ``dt=0.01`` s control period, ``delta_max=pi/4`` rad,
+    ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True`` and ``init_set="box"``.
+    A bad value raises ``ValueError`` naming the parameter, its value and the rule it breaks::
+
+        gymnasium.make("LaneKeepLag-v0", xi=0.5, dt=0.02)
+
+    ## Version history
+    * v0: initial release.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": round(1 / DEFAULT_DT)}
+
+    def __init__(
+        self,
+        *,
+        l: float = Params.l,
+        l_f: float = Params.l_f,
+        l_r: float = Params.l_r,
+        w: float = Params.w,
+        V: float = Params.V,
+        xi: float = Params.xi,
+        y_max: float = Params.y_max,
+        dt: float = DEFAULT_DT,
+        delta_max: float = DEFAULT_DELTA_MAX,
+        model: str = "linear",
+        time_limit: float = DEFAULT_TIME_LIMIT,
+        terminate_on_violation: bool = True,
+        init_set: str = "box",
+        render_mode: str | None = None,
+    ) -> None:
+        self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
+        _check_settings(dt, delta_max, model, time_limit, init_set)
+        if render_mode is not None:
+            raise ValueError(f"render_mode={render_mode!r}: rendering is not available yet")
+        self.dt = float(dt)
+        self.delta_max = float(delta_max)
+        self.model = model
+        self.time_limit = float(time_limit)
+        self.terminate_on_violation = bool(terminate_on_violation)
+        self.init_set = init_set
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
+        self.max_steps = max(1, round(self.time_limit / self.dt))
+
+        u_limit = np.float32(math.tan(self.delta_max))
+        self.action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
+        self.u_max = float(u_limit)  # the float32 bound, so that sampled actions are never clipped
+        big = np.finfo(np.float32).max
+        high = np.array([big, big, u_limit], dtype=np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+
+        self.state = np.zeros(3)
+        self.steps = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"state", "init_set"}
+        if unknown:
+            raise ValueError(f"reset options {sorted(unknown)}: known are 'state' and 'init_set'")
+        if "state" in options:
+            self.state = self.validated_state(options["state"])
+        else:
+            init_set = options.get("init_set", self.init_set)
+            self.state = lane.sample_initial_states(
+                init_set, 1, self.np_random, self.params, self.u_max
+            )[0]
+        self.steps = 0
+        return self.state.astype(np.float32), self._safety_info(self.state)
+
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        command = validated_action(action)
+        u = min(max(command, -self.u_max), self.u_max)
+        before = ops.unstack(self.state)
+        after = dynamics.propagate(before, u, self.params, self.dt, self.model)
+        self.state = ops.stack(*after)
+        self.steps += 1
+
+        center, steer, rate = lane.reward_terms(before, after, self.params, self.dt, self.delta_max)
+        info = self._safety_info(after)
+        info["clipped"] = u != command
+        info["u"] = u
+        info["reward_center"] = center
+        info["reward_steer"] = steer
+        info["reward_rate"] = rate
+        terminated = info["violation"] and self.terminate_on_violation
+        truncated = self.steps >= self.max_steps
+        observation = self.state.astype(np.float32)
+        return observation, 1.0 - center - steer - rate, terminated, truncated, info
+
+    def validated_state(self, state: ArrayLike) -> NDArray[np.float64]:
+        """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong."""
+        arr = np.array(state, dtype=np.float64)
+        if arr.shape != (3,):
+            raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"state must be finite, got {arr.tolist()}")
+        if abs(arr[2]) > self.u_max:
+            raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
+        margin = float(lane.lane_margin(arr, self.params))
+        if margin < 0:
+            raise ValueError(f"state {arr.tolist()}: the car's box is {-margin:.3g} m out of lane")
+        return arr
+
+    def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
+        state = ops.unstack(state)
+        margin = lane.lane_margin(state, self.params)
+        violation = margin < 0.0
+        return {
+            "h": barriers.lane_cbf(state, self.params),
+            "margin": margin,
+            "violation": violation,
+            "cost": float(violation),
+        }
+
+
+def validated_action(action: ArrayLike) -> float:
+    """The single command in ``action`` as a float; ``ValueError`` if malformed or non-finite."""
+    if type(action) is np.ndarray and action.shape == (1,):  # the common case, kept fast
+        u = float(action[0])
+        if math.isfinite(u):
+            return u
+    arr = np.asarray(action, dtype=np.float64)
+    if arr.size != 1:
+        raise ValueError(f"action must hold one command u = tan(delta), got shape {arr.shape}")
+    u = float(arr.reshape(()))
+    if not math.isfinite(u):
+        raise ValueError(f"action must be finite, got {u}: a NaN or inf command is never applied")
+    return u
+
+
+def _check_settings(
+    dt: float, delta_max: float, model: str, time_limit: float, init_set: str
+) -> None:
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt={dt!r}: must be a finite number > 0 (s)")
+    if not (isinstance(delta_max, (int, float)) and 0 < delta_max < math.pi / 2):
+        raise ValueError(f"delta_max={delta_max!r}: must lie in (0, pi/2) rad")
+    if model not in dynamics.MODELS:
+        raise ValueError(f"model={model!r}: must be one of {dynamics.MODELS}")
+    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
+        raise ValueError(f"time_limit={time_limit!r}: must be a finite number > 0 (s)")
+    if init_set not in lane.INIT_SETS:
+        raise ValueError(f"init_set={init_set!r}: must be one of {lane.INIT_SETS}")

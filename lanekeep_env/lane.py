@@ -1,0 +1,105 @@
+"""The lane-keeping task: bounding-box geometry, the reward, and the initial-state sets.
+
+All functions are pure and take a state ``(3,)`` or a batch ``(N, 3)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env import barriers, ops
+from lanekeep_env.ops import Scalar, unstack
+from lanekeep_env.params import Params
+
+Array = NDArray[np.float64]
+
+STEER_WEIGHT = 0.1
+"""Weight of ``(delta / delta_max)^2`` in the reward."""
+RATE_WEIGHT = 0.01
+"""Weight of ``(d delta / dt)^2``, with the rate in rad/s, in the reward."""
+
+INIT_SETS = ("box", "cbf", "lccbf", "bscbf", "hocbf")
+"""Initial-state sets: a small box in the lane, S, S_lc ∩ S~, S_bs and S ∩ S_ho."""
+BOX_HALF_WIDTHS = np.array([0.5, 0.05, 0.05])
+"""Half-widths of the ``"box"`` set in ``(y_R [m], psi [rad], e [1])``."""
+
+
+def lane_margin(state: ArrayLike, p: Params) -> Scalar:
+    """Distance (m) from the corner nearest to a boundary to that boundary; negative when out.
+
+    Exact geometry: the box reaches ``A = l + l_f`` ahead of R and ``B = l_r`` behind it, is ``w``
+    wide and is rotated by psi, so its corners lie at ``y_R + s sin(psi) +- (w/2) cos(psi)`` for
+    ``s`` in ``{A, -B}``. The box's lateral extent is centred on ``y_R + (A - B) sin(psi) / 2``
+    with half-width ``(A + B)|sin(psi)| / 2 + (w/2)|cos(psi)|``.
+    """
+    y, psi, _ = unstack(state)
+    ahead, behind = p.l + p.l_f, p.l_r
+    sin_psi = ops.sin(psi)
+    centre = y + 0.5 * (ahead - behind) * sin_psi
+    half_width = 0.5 * (ahead + behind) * abs(sin_psi) + 0.5 * p.w * abs(ops.cos(psi))
+    return p.y_max - abs(centre) - half_width
+
+
+def reward_terms(
+    state: ArrayLike, next_state: ArrayLike, p: Params, dt: float, delta_max: float
+) -> tuple[Scalar, Scalar, Scalar]:
+    """The three penalties of the reward ``1 - center - steer - rate`` over one period.
+
+    ``center = (y_R / y_max)^2`` at the new state, ``steer = STEER_WEIGHT (delta / delta_max)^2``
+    and ``rate = RATE_WEIGHT (d delta / dt)^2``, where ``delta = arctan(e)`` is the actual
+    steering angle and its rate is the mean over the period.
+    """
+    delta_before = ops.arctan(unstack(state)[2])
+    y, _, e = unstack(next_state)
+    delta = ops.arctan(e)
+    center = (y / p.y_max) ** 2
+    steer = STEER_WEIGHT * (delta / delta_max) ** 2
+    rate = RATE_WEIGHT * ((delta - delta_before) / dt) ** 2
+    return center, steer, rate
+
+
+def in_init_set(init_set: str, states: ArrayLike, p: Params) -> NDArray[np.bool_]:
+    """Whether each state lies in the named initial-state set (see :data:`INIT_SETS`)."""
+    states = np.asarray(states, dtype=np.float64)
+    inside_lane = lane_margin(states, p) >= 0.0
+    if init_set == "box":
+        return inside_lane & np.all(np.abs(states) <= BOX_HALF_WIDTHS, axis=-1)
+    lane_safe = barriers.lane_cbf(states, p) >= 0.0
+    if init_set == "cbf":
+        return lane_safe
+    if init_set == "lccbf":
+        return lane_safe & (barriers.lccbf(states, p).h >= 0.0)
+    if init_set == "bscbf":
+        return barriers.bscbf(states, p).h >= 0.0
+    if init_set == "hocbf":
+        return lane_safe & (barriers.hocbf(states, p).h >= 0.0)
+    raise ValueError(f"init_set={init_set!r}: must be one of {INIT_SETS}")
+
+
+def _sampling_box(init_set: str, p: Params, u_max: float) -> Array:
+    """Half-widths of a box that holds the set: the ellipse h >= 0, and ``|e| <= u_max``."""
+    if init_set == "box":
+        return BOX_HALF_WIDTHS
+    a, b, c, d = p.lane_cbf_coefficients
+    quadratic_form = -np.array([[c, b / 2.0], [b / 2.0, a]])  # h = d - x^T M x, x = (y_R, psi)
+    extents = np.sqrt(d * np.diag(np.linalg.inv(quadratic_form)))
+    return np.array([extents[0], extents[1], u_max])
+
+
+def sample_initial_states(
+    init_set: str, n: int, rng: np.random.Generator, p: Params, u_max: float
+) -> Array:
+    """``n`` states drawn uniformly from the named set by rejection from a bounding box.
+
+    Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit.
+    """
+    half_widths = _sampling_box(init_set, p, u_max)
+    accepted: list[Array] = []
+    found = 0
+    while found < n:
+        batch = rng.uniform(-half_widths, half_widths, size=(4 * (n - found) + 8, 3))
+        batch = batch[in_init_set(init_set, batch, p) & (np.abs(batch[:, 2]) <= u_max)]
+        accepted.append(batch)
+        found += len(batch)
+    return np.concatenate(accepted)[:n]

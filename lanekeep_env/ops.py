@@ -1,0 +1,69 @@
+"""Elementwise helpers that keep Python floats as floats and numpy arrays as arrays.
+
+The math of the package is written once over the state components ``y, psi, e``. A single state
+is unpacked into Python floats, which makes one env step a few microseconds; a batch is unpacked
+into ``(N,)`` arrays, which makes the same code a vectorised numpy computation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Scalar = Any
+"""A Python float or an ``(N,)`` numpy array."""
+
+
+def unstack(state: Any) -> tuple[Scalar, Scalar, Scalar]:
+    """``(y_R, psi, e)`` of a state ``(3,)`` as floats, or of a batch ``(N, 3)`` as arrays.
+
+    A tuple is taken to be unstacked already, so that a caller evaluating several functions at
+    one state unstacks it once.
+    """
+    if type(state) is tuple:
+        return state
+    if isinstance(state, np.ndarray):
+        if state.ndim == 1:
+            y, psi, e = state.tolist()
+            return y, psi, e
+        state = state.astype(np.float64, copy=False)
+        return state[..., 0], state[..., 1], state[..., 2]
+    y, psi, e = (float(v) for v in state)
+    return y, psi, e
+
+
+def stack(y: Scalar, psi: Scalar, e: Scalar) -> NDArray[np.float64]:
+    """The inverse of :func:`unstack`: a float64 array ``(3,)`` or ``(N, 3)``."""
+    if isinstance(y, np.ndarray):
+        return np.stack(np.broadcast_arrays(y, psi, e), axis=-1)
+    return np.array([y, psi, e])
+
+
+def is_batch(x: Scalar) -> bool:
+    return isinstance(x, np.ndarray)
+
+
+def sin(x: Scalar) -> Scalar:
+    return np.sin(x) if is_batch(x) else math.sin(x)
+
+
+def cos(x: Scalar) -> Scalar:
+    return np.cos(x) if is_batch(x) else math.cos(x)
+
+
+def arctan(x: Scalar) -> Scalar:
+    return np.arctan(x) if is_batch(x) else math.atan(x)
+
+
+def select(condition: Scalar, if_true: Scalar, if_false: Scalar) -> Scalar:
+    """``np.where`` for arrays, a conditional expression for scalars."""
+    if is_batch(condition):
+        return np.where(condition, if_true, if_false)
+    return if_true if condition else if_false
+
+
+def clip(x: Scalar, low: float, high: float) -> Scalar:
+    return np.clip(x, low, high) if is_batch(x) else min(max(x, low), high)

@@ -1,0 +1,79 @@
+"""The paper's symbols as one frozen, validated dataclass (Table I defaults).
+
+Every pure function of the package takes a :class:`Params`; the env builds one from its keyword
+arguments, and a filter derives its own with :func:`dataclasses.replace`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from functools import cached_property
+
+MODEL_FIELDS = ("l", "l_f", "l_r", "w", "V", "xi", "y_max")
+"""The vehicle and lane symbols: what the env takes as keyword arguments."""
+
+
+@dataclass(frozen=True)
+class Params:
+    """Vehicle, lane, barrier and controller parameters, named as in the paper.
+
+    Units: lengths in m, ``V`` in m/s, ``xi`` in s, ``gamma`` and ``gamma_ho`` in 1/s, ``k_y`` and
+    ``P_y`` in 1/m; ``mu``, ``k_psi`` and ``P_psi`` are dimensionless.
+    """
+
+    l: float = 2.7  # wheelbase
+    l_f: float = 0.9  # front overhang
+    l_r: float = 0.7  # rear overhang
+    w: float = 1.8  # width
+    V: float = 10.0  # longitudinal speed
+    xi: float = 0.3  # first-order steering lag; 0 gives the lag-free model (2)
+    y_max: float = 1.75  # lane boundaries at y = +-y_max
+    gamma: float = 1.0  # class-K gain of every CBF condition (8)
+    gamma_ho: float = 1.0  # HOCBF gain in (28)
+    mu: float = 1.0  # BSCBF parameter in (26)
+    k_y: float = 0.8  # BSCBF virtual-controller gains in (26)
+    k_psi: float = 2.0
+    P_y: float = 0.007  # nominal controller gains in (4)
+    P_psi: float = 0.27
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{f.name}={value!r}: must be a real number")
+            if not math.isfinite(value):
+                raise ValueError(f"{f.name}={value!r}: must be finite")
+            object.__setattr__(self, f.name, float(value))
+        for name in ("l", "l_f", "l_r", "w", "y_max", "V", "gamma", "gamma_ho", "mu"):
+            _require(self, name, getattr(self, name) > 0, "must be > 0")
+        _require(self, "xi", self.xi >= 0, "must be >= 0 (0 selects the lag-free model (2))")
+        _require(self, "l_f", self.l_f < self.l, f"must be < l={self.l}")
+        _require(self, "l_r", self.l_r < self.l, f"must be < l={self.l}")
+        _require(self, "l_r", self.l + self.l_f > self.l_r, "must satisfy l + l_f > l_r")
+        _require(self, "w", self.w < 2 * self.y_max, f"must be < 2*y_max={2 * self.y_max}")
+        object.__setattr__(self, "_hash", hash(tuple(getattr(self, f.name) for f in fields(self))))
+
+    def __hash__(self) -> int:
+        # Cached: the dynamics and filters look their matrices up by (params, dt) every step.
+        return self._hash  # type: ignore[attr-defined]
+
+    @cached_property
+    def lane_cbf_coefficients(self) -> tuple[float, float, float, float]:
+        """``(a, b, c, d)`` of the lane CBF (13)-(14), with ``b`` corrected as in ERRATA.md.
+
+        The paper prints ``b = -2(l + l_f + l_r)/K``; the bumper-corner geometry and the proof's
+        (33) need ``l + l_f - l_r``, which is what this returns.
+        """
+        front = self.l + self.l_f
+        K = front**2 + self.l_r**2
+        a = -1.0
+        b = -2.0 * (front - self.l_r) / K
+        c = -2.0 / K
+        d = (2.0 * self.y_max - self.w) ** 2 / (4.0 * K)
+        return a, b, c, d
+
+
+def _require(params: Params, name: str, ok: bool, rule: str) -> None:
+    if not ok:
+        raise ValueError(f"{name}={getattr(params, name)!r}: {rule}")
