@@ -13,7 +13,6 @@ from typing import NamedTuple
 
 from numpy.typing import ArrayLike
 
-from lanekeep_env import ops
 from lanekeep_env.ops import Scalar, unstack
 from lanekeep_env.params import Params
 
@@ -96,31 +95,3 @@ BARRIERS: dict[str, Callable[[ArrayLike, Params], Barrier]] = {
     "hocbf": hocbf,
 }
 """The four filters' barriers by name."""
-
-
-class FilterOutput(NamedTuple):
-    """What the closed-form filter did: the command and whether it intervened or was infeasible."""
-
-    u: Scalar
-    active: Scalar
-    singular: Scalar
-
-
-def safety_filter(u_d: Scalar, barrier: Barrier, gamma: float, u_max: float) -> FilterOutput:
-    """The min-norm filter (9) in its closed form (10)-(11), then saturated at ``|u| <= u_max``.
-
-    (10) keeps ``u_d`` where it meets ``lf + lg u >= -gamma h`` and otherwise takes the safe
-    command (11), ``u_s = -(lf + gamma h) / lg``; at ``lg = 0`` it keeps ``u_d``. ``singular``
-    marks states where no admissible command meets the condition: ``u_s`` lies beyond the
-    steering limit, or ``lg = 0`` with ``lf + gamma h < 0`` (the HOCBF singularity (30)-(31)).
-    The saturated command is then the best the car can do.
-    """
-    slack = barrier.lf + gamma * barrier.h  # dh/dt + gamma h at u = 0
-    lg = barrier.lg
-    needs_correction = (slack + lg * u_d < 0) & (lg != 0)
-    u_s = -slack / ops.select(lg == 0, 1.0, lg)  # (11), guarded where (10) does not use it
-    u = ops.select(needs_correction, u_s, u_d)
-    u_sent = ops.clip(u, -u_max, u_max)
-    active = u_sent != ops.clip(u_d, -u_max, u_max)
-    singular = slack + abs(lg) * u_max < 0
-    return FilterOutput(u_sent, active, singular)

@@ -59,8 +59,8 @@ def zoh(p: Params, dt: float) -> tuple[Array, Array]:
     return _zoh_at(p, dt)
 
 
-class _LinearStep(NamedTuple):
-    """The non-trivial entries of ``Phi`` and ``Gamma``, as floats for the scalar path."""
+class ZohCoefficients(NamedTuple):
+    """The non-trivial entries of ``Phi`` and ``Gamma`` as floats: ``y_psi = Phi[0, 1]`` etc."""
 
     y_psi: float
     y_e: float
@@ -72,9 +72,10 @@ class _LinearStep(NamedTuple):
 
 
 @lru_cache(maxsize=128)
-def _linear_step(p: Params, dt: float) -> _LinearStep:
+def zoh_coefficients(p: Params, dt: float) -> ZohCoefficients:
+    """:func:`zoh` as named floats, for componentwise propagation."""
     phi, gamma = zoh(p, dt)
-    return _LinearStep(phi[0, 1], phi[0, 2], phi[1, 2], phi[2, 2], *gamma.tolist())
+    return ZohCoefficients(*phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist())
 
 
 @lru_cache(maxsize=128)
@@ -101,7 +102,7 @@ def propagate(
 ) -> tuple[Scalar, Scalar, Scalar]:
     """:func:`step` on unstacked components: ``(y_R, psi, e)`` one period later."""
     y, psi, e = unstack(state)
-    m = _linear_step(p, dt)
+    m = zoh_coefficients(p, dt)
     psi_next = psi + m.psi_e * e + m.psi_u * u
     e_next = m.e_e * e + m.e_u * u
     if model == "linear":

@@ -54,6 +54,10 @@ def cos(x: Scalar) -> Scalar:
     return np.cos(x) if is_batch(x) else math.cos(x)
 
 
+def sqrt(x: Scalar) -> Scalar:
+    return np.sqrt(x) if is_batch(x) else math.sqrt(x)
+
+
 def arctan(x: Scalar) -> Scalar:
     return np.arctan(x) if is_batch(x) else math.atan(x)
 

@@ -1,16 +1,19 @@
 """The four CBF safety filters as Gymnasium ActionWrappers.
 
-A filter is a barrier from :mod:`lanekeep_env.barriers` plus the shared closed-form filter
-(10)-(11). The agent's action is the nominal command ``u_d``; the wrapper reads the true state from
-the unwrapped env, sends the filtered command on, and adds to ``info``:
+A filter is a barrier from :mod:`lanekeep_env.barriers` plus the shared min-norm filter of
+:mod:`lanekeep_env.safety`. The agent's action is the nominal command ``u_d``; the wrapper reads
+the true state from the unwrapped env, sends the filtered command on, and adds to ``info``:
 
 * ``u_nominal``: the agent's command;
 * ``u_filtered``: the command that was sent, inside the action space;
 * ``filter_active``: whether the filter changed the (saturated) nominal command;
 * ``barrier``: the filter's own barrier at the state before the step;
-* ``singular``: no command within the steering limit met the CBF condition (see
-  :func:`lanekeep_env.barriers.safety_filter`); the saturated command was sent, and the first
-  time this happens the wrapper warns.
+* ``singular``: no command within the steering limit met the CBF condition; the saturated
+  command was sent, and the first time this happens the wrapper warns.
+
+``sampled=True`` (the default) enforces the CBF condition over the whole zero-order hold of one
+control period, which keeps the guarantee under sampling (see :mod:`lanekeep_env.safety`);
+``sampled=False`` is the paper's continuous-time closed form (10)-(11) evaluated at each update.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers
+from lanekeep_env import barriers, safety
 from lanekeep_env.env import LaneKeepLagEnv, validated_action
 from lanekeep_env.params import MODEL_FIELDS, Params
 
@@ -35,43 +38,65 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
 
     Args:
         env: an env whose unwrapped env is a :class:`~lanekeep_env.LaneKeepLagEnv`.
-        **params: the filter's gains (``gamma`` and those of the subclass) and any model symbol
-            (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs from the car's,
-            for example ``xi=0.2`` for a filter that assumes a shorter lag than the car has.
+        sampled: enforce the CBF condition over the hold (default) or at the instant (10)-(11).
+        **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
+            any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
+            from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
     """
 
     barrier_name: ClassVar[str]
     gains: ClassVar[tuple[str, ...]] = ("gamma",)
+    model_fields: ClassVar[tuple[str, ...]] = MODEL_FIELDS
+    fixed: ClassVar[dict[str, float]] = {}
+    """Model symbols that the filter's own model pins, whatever the car's."""
+    needs_lag: ClassVar[bool] = False
+    """Whether the barrier's Lie derivatives divide by ``xi``."""
 
-    def __init__(self, env: gym.Env, **params: float) -> None:
+    def __init__(self, env: gym.Env, *, sampled: bool = True, **params: float) -> None:
         super().__init__(env)
         if not isinstance(env.unwrapped, LaneKeepLagEnv):
             raise TypeError(f"{type(self).__name__} needs a LaneKeepLag env, got {env.unwrapped}")
-        allowed = set(self.gains) | set(MODEL_FIELDS)
-        unknown = sorted(set(params) - allowed)
+        unknown = sorted(set(params) - set(self.gains) - set(self.model_fields))
         if unknown:
             raise TypeError(
-                f"{type(self).__name__} got unknown parameters {unknown}; "
-                f"it takes {sorted(self.gains)} and the model symbols {list(MODEL_FIELDS)}"
+                f"{type(self).__name__} got unknown parameters {unknown}; it takes "
+                f"{list(self.gains)} and the model symbols {list(self.model_fields)}"
             )
         self.car: LaneKeepLagEnv = env.unwrapped
-        self.params: Params = dataclasses.replace(self.car.params, **params)
+        self.params: Params = dataclasses.replace(self.car.params, **self.fixed, **params)
+        if self.needs_lag and self.params.xi <= 0:
+            raise ValueError(
+                f"xi={self.params.xi}: {type(self).__name__} divides by the lag and needs xi > 0; "
+                "use CBFFilter or LCCBFFilter for the lag-free model"
+            )
+        self.sampled = bool(sampled)
         self._barrier = barriers.BARRIERS[self.barrier_name]
+        self._hold = self.car.dt if self.sampled else None
         self._warned_singular = False
+        if self.sampled:
+            self._check_concave()
 
-    def decide(self, action: ArrayLike) -> tuple[float, float, barriers.FilterOutput]:
+    def _check_concave(self) -> None:
+        zero = (0.0, 0.0, 0.0)
+        curvature = safety.barrier_after_hold(self._barrier, zero, self.params, self.car.dt).a2
+        if not curvature < 0:  # the Hessian is constant, so one state decides
+            raise ValueError(
+                f"{type(self).__name__}: the barrier one hold ahead is not concave in u at "
+                f"dt={self.car.dt}; use sampled=False"
+            )
+
+    def decide(self, action: ArrayLike) -> tuple[float, float, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` at the car's current state."""
         u_d = validated_action(action)
-        barrier = self._barrier(self.car.state, self.params)
-        out = barriers.safety_filter(u_d, barrier, self.params.gamma, self.car.u_max)
-        return u_d, barrier.h, out
+        h, out = safety.filter_command(
+            self._barrier, self.car.state, u_d, self.params, self.car.u_max, self._hold
+        )
+        return u_d, h, out
 
-    def action(self, action: ArrayLike) -> NDArray[np.float32]:
+    def action(self, action: ArrayLike) -> Action:
         return np.array([self.decide(action)[2].u], dtype=np.float32)
 
-    def step(
-        self, action: ArrayLike
-    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+    def step(self, action: ArrayLike) -> tuple[Action, float, bool, bool, dict[str, Any]]:
         u_d, barrier, out = self.decide(action)
         if out.singular and not self._warned_singular:
             self._warned_singular = True
@@ -81,8 +106,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
                 RuntimeWarning,
                 stacklevel=2,
             )
-        u = np.array([out.u], dtype=np.float32)
-        obs, reward, terminated, truncated, info = self.env.step(u)
+        obs, reward, terminated, truncated, info = self.env.step(
+            np.array([out.u], dtype=np.float32)
+        )
         info["u_nominal"] = u_d
         info["u_filtered"] = out.u
         info["filter_active"] = out.active
@@ -91,22 +117,15 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
         return obs, reward, terminated, truncated, info
 
 
-class _NeedsLag(SafetyFilter):
-    """A filter whose Lie derivatives divide by ``xi``."""
-
-    def __init__(self, env: gym.Env, **params: float) -> None:
-        super().__init__(env, **params)
-        if self.params.xi <= 0:
-            raise ValueError(
-                f"xi={self.params.xi}: {type(self).__name__} divides by the lag and needs xi > 0; "
-                "use CBFFilter or LCCBFFilter for the lag-free model"
-            )
-
-
 class CBFFilter(SafetyFilter):
-    """The lag-free CBF filter (16)-(17): the baseline of Fig. 2, unsafe under lag."""
+    """The lag-free CBF filter (16)-(17): the baseline of Fig. 2, unsafe under lag.
+
+    Its model is the lag-free (2) whatever the car's lag, so it takes no ``xi``.
+    """
 
     barrier_name = "cbf"
+    model_fields = tuple(f for f in MODEL_FIELDS if f != "xi")
+    fixed: ClassVar[dict[str, float]] = {"xi": 0.0}
 
 
 class LCCBFFilter(SafetyFilter):
@@ -115,17 +134,19 @@ class LCCBFFilter(SafetyFilter):
     barrier_name = "lccbf"
 
 
-class BSCBFFilter(_NeedsLag):
+class BSCBFFilter(SafetyFilter):
     """The backstepping CBF filter from (26)-(27), with gains ``mu, k_y, k_psi``."""
 
     barrier_name = "bscbf"
+    needs_lag = True
     gains = ("gamma", "mu", "k_y", "k_psi")
 
 
-class HOCBFFilter(_NeedsLag):
+class HOCBFFilter(SafetyFilter):
     """The high-order CBF filter from (28)-(29), with gain ``gamma_ho``; singular by (30)-(31)."""
 
     barrier_name = "hocbf"
+    needs_lag = True
     gains = ("gamma", "gamma_ho")
 
 
