@@ -25,19 +25,24 @@ class Barrier(NamedTuple):
     lg: Scalar
 
 
-def _lane_terms(y: Scalar, psi: Scalar, p: Params) -> Barrier:
-    """h of (13) with b from ERRATA.md, and its Lie derivatives (15) along (12)."""
+def _lane_value(y: Scalar, psi: Scalar, p: Params) -> Scalar:
+    """h of (13), with b from ERRATA.md."""
     a, b, c, d = p.lane_cbf_coefficients
-    h = a * psi**2 + b * psi * y + c * y**2 + d
+    return (a * psi + b * y) * psi + c * y * y + d
+
+
+def _lane_terms(y: Scalar, psi: Scalar, p: Params) -> Barrier:
+    """h of (13) and its Lie derivatives (15) along the lag-free model (12)."""
+    a, b, c, _ = p.lane_cbf_coefficients
     lf = p.V * psi * (b * psi + 2.0 * c * y)
     lg = p.V * (2.0 * a * psi + b * y) / p.l
-    return Barrier(h, lf, lg)
+    return Barrier(_lane_value(y, psi, p), lf, lg)
 
 
 def lane_cbf(state: ArrayLike, p: Params) -> Scalar:
     """The lane CBF h (13)-(14), also the lifted h~ of Section IV: ``h >= 0`` keeps the box in."""
     y, psi, _ = unstack(state)
-    return _lane_terms(y, psi, p).h
+    return _lane_value(y, psi, p)
 
 
 def predicted_state(state: ArrayLike, p: Params) -> tuple[Scalar, Scalar]:
@@ -52,21 +57,42 @@ def cbf(state: ArrayLike, p: Params) -> Barrier:
     return _lane_terms(y, psi, p)
 
 
+def lccbf_value(state: ArrayLike, p: Params) -> Scalar:
+    """The LCCBF h_lc (22): the lane CBF at the predicted state (20)."""
+    return _lane_value(*predicted_state(state, p), p)
+
+
 def lccbf(state: ArrayLike, p: Params) -> Barrier:
-    """The LCCBF (22) and its Lie derivatives (23): the lane CBF at the predicted state (20)."""
+    """The LCCBF (22) and its Lie derivatives (23): the lane CBF's, at the predicted state (20)."""
     return _lane_terms(*predicted_state(state, p), p)
+
+
+def _backstepping_gap(y: Scalar, psi: Scalar, e: Scalar, p: Params) -> Scalar:
+    """``e - u_v(x)`` of (26), with the virtual controller ``u_v = -k_y y_R - k_psi psi``."""
+    return e + p.k_y * y + p.k_psi * psi
+
+
+def bscbf_value(state: ArrayLike, p: Params) -> Scalar:
+    """The backstepping CBF h_bs (26)."""
+    y, psi, e = unstack(state)
+    return _lane_value(y, psi, p) - _backstepping_gap(y, psi, e, p) ** 2 / (2.0 * p.mu)
 
 
 def bscbf(state: ArrayLike, p: Params) -> Barrier:
     """The backstepping CBF (26) and its Lie derivatives (27). Needs ``xi > 0``."""
     y, psi, e = unstack(state)
     lane = _lane_terms(y, psi, p)
-    gap = e + p.k_y * y + p.k_psi * psi  # e - u_v(x), with u_v = -k_y y_R - k_psi psi
-    eta = gap / p.mu
-    h = lane.h - gap**2 / (2.0 * p.mu)
+    eta = _backstepping_gap(y, psi, e, p) / p.mu
     lf = lane.lf + lane.lg * e - eta * p.V * (p.k_y * psi + p.k_psi * e / p.l - e / (p.V * p.xi))
     lg = -eta / p.xi
-    return Barrier(h, lf, lg)
+    return Barrier(bscbf_value((y, psi, e), p), lf, lg)
+
+
+def hocbf_value(state: ArrayLike, p: Params) -> Scalar:
+    """The high-order CBF h_ho (28): ``L_F h~ + gamma_ho h~``, with L_F h~ of (19)."""
+    y, psi, e = unstack(state)
+    lane = _lane_terms(y, psi, p)
+    return lane.lf + lane.lg * e + p.gamma_ho * lane.h
 
 
 def hocbf(state: ArrayLike, p: Params) -> Barrier:
@@ -74,8 +100,6 @@ def hocbf(state: ArrayLike, p: Params) -> Barrier:
     y, psi, e = unstack(state)
     a, b, c, _ = p.lane_cbf_coefficients
     lane = _lane_terms(y, psi, p)
-    lane_rate = lane.lf + lane.lg * e  # L_F h~ of (19)
-    h = lane_rate + p.gamma_ho * lane.h
     V2 = p.V**2
     curvature = (
         2.0 * c * V2 * psi**2
@@ -83,15 +107,26 @@ def hocbf(state: ArrayLike, p: Params) -> Barrier:
         + 2.0 * c * V2 * y * e / p.l
         + 2.0 * a * V2 * e**2 / p.l**2
     )
-    lf = p.gamma_ho * lane_rate - lane.lg * e / p.xi + curvature
+    lf = p.gamma_ho * (lane.lf + lane.lg * e) - lane.lg * e / p.xi + curvature
     lg = lane.lg / p.xi
-    return Barrier(h, lf, lg)
+    return Barrier(hocbf_value((y, psi, e), p), lf, lg)
 
 
-BARRIERS: dict[str, Callable[[ArrayLike, Params], Barrier]] = {
-    "cbf": cbf,
-    "lccbf": lccbf,
-    "bscbf": bscbf,
-    "hocbf": hocbf,
+BarrierValue = Callable[[ArrayLike, Params], Scalar]
+BarrierWithLie = Callable[[ArrayLike, Params], Barrier]
+
+
+class Method(NamedTuple):
+    """A filter's barrier: its value alone, and its value with Lie derivatives."""
+
+    value: BarrierValue
+    with_lie: BarrierWithLie
+
+
+BARRIERS: dict[str, Method] = {
+    "cbf": Method(lane_cbf, cbf),
+    "lccbf": Method(lccbf_value, lccbf),
+    "bscbf": Method(bscbf_value, bscbf),
+    "hocbf": Method(hocbf_value, hocbf),
 }
 """The four filters' barriers by name."""

@@ -97,16 +97,26 @@ def step(state: ArrayLike, u: Scalar, p: Params, dt: float, model: str = "linear
     return stack(*propagate(state, u, p, dt, model))
 
 
+def advance_linear(
+    m: ZohCoefficients, state: tuple[Scalar, Scalar, Scalar], u: Scalar
+) -> tuple[Scalar, Scalar, Scalar]:
+    """``Phi x + Gamma u`` for unstacked components, with the coefficients of :func:`zoh`."""
+    y, psi, e = state
+    return (
+        y + m.y_psi * psi + m.y_e * e + m.y_u * u,
+        psi + m.psi_e * e + m.psi_u * u,
+        m.e_e * e + m.e_u * u,
+    )
+
+
 def propagate(
     state: ArrayLike, u: Scalar, p: Params, dt: float, model: str = "linear"
 ) -> tuple[Scalar, Scalar, Scalar]:
     """:func:`step` on unstacked components: ``(y_R, psi, e)`` one period later."""
     y, psi, e = unstack(state)
-    m = zoh_coefficients(p, dt)
-    psi_next = psi + m.psi_e * e + m.psi_u * u
-    e_next = m.e_e * e + m.e_u * u
+    y_next, psi_next, e_next = advance_linear(zoh_coefficients(p, dt), (y, psi, e), u)
     if model == "linear":
-        y_next = y + m.y_psi * psi + m.y_e * e + m.y_u * u
+        pass
     elif model == "kinematic":
         psi_from_e, psi_from_u, weights = _heading_at_nodes(p, dt)
         psi_nodes = (

@@ -48,10 +48,10 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit.
 
     ## Rewards
-    ``r = 1 - (y_R / y_max)^2 - 0.1 (delta / delta_max)^2 - 0.01 (d delta/dt)^2`` per step, with
-    ``delta = arctan(e)`` at the new state and ``d delta/dt`` the mean steering rate over the step
-    in rad/s. ``info`` carries the three penalties as ``reward_center``, ``reward_steer`` and
-    ``reward_rate``.
+    ``r = 1 - (y_R / y_max)^2 - 0.1 (e / u_max)^2 - 0.01 (de/dt)^2`` per step: centring at the
+    new state, and comfort through the steering ``e = tan(delta)`` and its mean rate over the step
+    in 1/s (for the small angles of lane keeping, ``e`` is delta in radians within 1%). ``info``
+    carries the three penalties as ``reward_center``, ``reward_steer`` and ``reward_rate``.
 
     ## Starting state
     ``reset(options={"state": [y_R, psi, e]})`` sets an exact state: it must be finite, of shape
@@ -157,14 +157,21 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.state = ops.stack(*after)
         self.steps += 1
 
-        center, steer, rate = lane.reward_terms(before, after, self.params, self.dt, self.delta_max)
-        info = self._safety_info(after)
-        info["clipped"] = u != command
-        info["u"] = u
-        info["reward_center"] = center
-        info["reward_steer"] = steer
-        info["reward_rate"] = rate
-        terminated = info["violation"] and self.terminate_on_violation
+        center, steer, rate = lane.reward_terms(before, after, self.params, self.dt, self.u_max)
+        margin = lane.lane_margin(after, self.params)
+        violation = margin < 0.0
+        info = {
+            "h": barriers.lane_cbf(after, self.params),
+            "margin": margin,
+            "violation": violation,
+            "cost": float(violation),
+            "clipped": u != command,
+            "u": u,
+            "reward_center": center,
+            "reward_steer": steer,
+            "reward_rate": rate,
+        }
+        terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
         observation = self.state.astype(np.float32)
         return observation, 1.0 - center - steer - rate, terminated, truncated, info
@@ -184,6 +191,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return arr
 
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
+        """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
         state = ops.unstack(state)
         margin = lane.lane_margin(state, self.params)
         violation = margin < 0.0

@@ -15,9 +15,9 @@ from lanekeep_env.params import Params
 Array = NDArray[np.float64]
 
 STEER_WEIGHT = 0.1
-"""Weight of ``(delta / delta_max)^2`` in the reward."""
+"""Weight of ``(e / u_max)^2`` in the reward, with ``e = tan(delta)``."""
 RATE_WEIGHT = 0.01
-"""Weight of ``(d delta / dt)^2``, with the rate in rad/s, in the reward."""
+"""Weight of ``(de/dt)^2``, the steering rate in 1/s, in the reward."""
 
 INIT_SETS = ("box", "cbf", "lccbf", "bscbf", "hocbf")
 """Initial-state sets: a small box in the lane, S, S_lc ∩ S~, S_bs and S ∩ S_ho."""
@@ -28,34 +28,31 @@ BOX_HALF_WIDTHS = np.array([0.5, 0.05, 0.05])
 def lane_margin(state: ArrayLike, p: Params) -> Scalar:
     """Distance (m) from the corner nearest to a boundary to that boundary; negative when out.
 
-    Exact geometry: the box reaches ``A = l + l_f`` ahead of R and ``B = l_r`` behind it, is ``w``
-    wide and is rotated by psi, so its corners lie at ``y_R + s sin(psi) +- (w/2) cos(psi)`` for
-    ``s`` in ``{A, -B}``. The box's lateral extent is centred on ``y_R + (A - B) sin(psi) / 2``
-    with half-width ``(A + B)|sin(psi)| / 2 + (w/2)|cos(psi)|``.
+    Exact geometry: the box reaches ``l + l_f`` ahead of R and ``l_r`` behind it, is ``w`` wide
+    and is rotated by psi, so its corners lie at ``y_R + s sin(psi) +- (w/2) cos(psi)`` for
+    ``s`` in ``{l + l_f, -l_r}`` (see :attr:`Params.box_extent`).
     """
     y, psi, _ = unstack(state)
-    ahead, behind = p.l + p.l_f, p.l_r
+    offset, half_length, half_width = p.box_extent
     sin_psi = ops.sin(psi)
-    centre = y + 0.5 * (ahead - behind) * sin_psi
-    half_width = 0.5 * (ahead + behind) * abs(sin_psi) + 0.5 * p.w * abs(ops.cos(psi))
-    return p.y_max - abs(centre) - half_width
+    extent = half_length * abs(sin_psi) + half_width * abs(ops.cos(psi))
+    return p.y_max - abs(y + offset * sin_psi) - extent
 
 
 def reward_terms(
-    state: ArrayLike, next_state: ArrayLike, p: Params, dt: float, delta_max: float
+    state: ArrayLike, next_state: ArrayLike, p: Params, dt: float, u_max: float
 ) -> tuple[Scalar, Scalar, Scalar]:
     """The three penalties of the reward ``1 - center - steer - rate`` over one period.
 
-    ``center = (y_R / y_max)^2`` at the new state, ``steer = STEER_WEIGHT (delta / delta_max)^2``
-    and ``rate = RATE_WEIGHT (d delta / dt)^2``, where ``delta = arctan(e)`` is the actual
-    steering angle and its rate is the mean over the period.
+    ``center = (y_R / y_max)^2`` at the new state, ``steer = STEER_WEIGHT (e / u_max)^2`` and
+    ``rate = RATE_WEIGHT (de/dt)^2`` with the mean rate over the period in 1/s, where
+    ``e = tan(delta)`` is the actual steering: within 1% of delta itself below 10 degrees.
     """
-    delta_before = ops.arctan(unstack(state)[2])
+    e_before = unstack(state)[2]
     y, _, e = unstack(next_state)
-    delta = ops.arctan(e)
     center = (y / p.y_max) ** 2
-    steer = STEER_WEIGHT * (delta / delta_max) ** 2
-    rate = RATE_WEIGHT * ((delta - delta_before) / dt) ** 2
+    steer = STEER_WEIGHT * (e / u_max) ** 2
+    rate = RATE_WEIGHT * ((e - e_before) / dt) ** 2
     return center, steer, rate
 
 

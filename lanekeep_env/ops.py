@@ -46,28 +46,38 @@ def is_batch(x: Scalar) -> bool:
     return isinstance(x, np.ndarray)
 
 
+# These run several times per env step, so they test the type inline rather than via is_batch.
+
+
 def sin(x: Scalar) -> Scalar:
-    return np.sin(x) if is_batch(x) else math.sin(x)
+    return np.sin(x) if isinstance(x, np.ndarray) else math.sin(x)
 
 
 def cos(x: Scalar) -> Scalar:
-    return np.cos(x) if is_batch(x) else math.cos(x)
+    return np.cos(x) if isinstance(x, np.ndarray) else math.cos(x)
 
 
 def sqrt(x: Scalar) -> Scalar:
-    return np.sqrt(x) if is_batch(x) else math.sqrt(x)
+    return np.sqrt(x) if isinstance(x, np.ndarray) else math.sqrt(x)
 
 
 def arctan(x: Scalar) -> Scalar:
-    return np.arctan(x) if is_batch(x) else math.atan(x)
+    return np.arctan(x) if isinstance(x, np.ndarray) else math.atan(x)
+
+
+def any_true(x: Scalar) -> bool:
+    return bool(x.any()) if isinstance(x, np.ndarray) else bool(x)
 
 
 def select(condition: Scalar, if_true: Scalar, if_false: Scalar) -> Scalar:
     """``np.where`` for arrays, a conditional expression for scalars."""
-    if is_batch(condition):
+    if isinstance(condition, np.ndarray):
         return np.where(condition, if_true, if_false)
     return if_true if condition else if_false
 
 
-def clip(x: Scalar, low: float, high: float) -> Scalar:
-    return np.clip(x, low, high) if is_batch(x) else min(max(x, low), high)
+def clip(x: Scalar, low: Scalar, high: Scalar) -> Scalar:
+    """``np.clip`` for arrays (bounds may be arrays too), ``min(max())`` for scalars."""
+    if isinstance(x, np.ndarray) or isinstance(low, np.ndarray):
+        return np.clip(x, low, high)
+    return min(max(x, low), high)

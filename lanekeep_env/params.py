@@ -73,6 +73,15 @@ class Params:
         d = (2.0 * self.y_max - self.w) ** 2 / (4.0 * K)
         return a, b, c, d
 
+    @cached_property
+    def box_extent(self) -> tuple[float, float, float]:
+        """``((A - B)/2, (A + B)/2, w/2)`` with the box reaching ``A = l + l_f`` ahead of the rear
+        axle and ``B = l_r`` behind it: the lateral extent of the box is centred on
+        ``y_R + (A - B)/2 sin(psi)`` and has half-width ``(A + B)/2 |sin(psi)| + w/2 |cos(psi)|``.
+        """
+        ahead, behind = self.l + self.l_f, self.l_r
+        return (ahead - behind) / 2.0, (ahead + behind) / 2.0, self.w / 2.0
+
 
 def _require(params: Params, name: str, ok: bool, rule: str) -> None:
     if not ok:

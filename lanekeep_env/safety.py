@@ -5,7 +5,7 @@ Both take floats for one state or ``(N,)`` arrays for a batch, like the rest of 
 * :func:`safety_filter` is the paper's closed form (10)-(11). It enforces the CBF condition (8)
   at the sampling instant only, so under a zero-order hold the guarantee is approximate: with the
   command held for ``dt`` the barrier can dip below zero between updates.
-* :func:`sampled_safety_filter` enforces the condition over the whole hold instead:
+* :func:`sampled_filter_command` enforces the condition over the whole hold instead:
   ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)``, with ``x_{k+1}`` the exact one-period prediction of the
   filter's linear model, the discrete-time counterpart of ``dB/dt >= -gamma B``. Every barrier
   here is a quadratic form in the state and the prediction is affine in ``u``, so the condition is
@@ -16,13 +16,13 @@ Both take floats for one state or ``(N,)`` arrays for a batch, like the rest of 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from functools import lru_cache
 from typing import NamedTuple
 
 from numpy.typing import ArrayLike
 
 from lanekeep_env import dynamics, ops
-from lanekeep_env.barriers import Barrier
+from lanekeep_env.barriers import Barrier, BarrierValue, Method
 from lanekeep_env.ops import Scalar, unstack
 from lanekeep_env.params import Params
 
@@ -63,55 +63,79 @@ class Quadratic(NamedTuple):
     a0: Scalar
 
 
-BarrierFn = Callable[[ArrayLike, Params], Barrier]
+class Hold(NamedTuple):
+    """What the sampled filter needs of one hold, fixed by the barrier, ``p`` and ``dt``."""
+
+    zoh: dynamics.ZohCoefficients
+    curvature: float  # the u^2 coefficient of the barrier one hold ahead
+    decay: float  # exp(-gamma dt), the discrete counterpart of dB/dt >= -gamma B
 
 
-def barrier_after_hold(barrier: BarrierFn, state: ArrayLike, p: Params, dt: float) -> Quadratic:
+@lru_cache(maxsize=256)
+def hold(value: BarrierValue, p: Params, dt: float) -> Hold:
+    """The :class:`Hold` of a barrier. The barrier is a quadratic form in the state, so its
+    ``u^2`` coefficient one hold ahead, ``Gamma^T H Gamma / 2``, depends on no state."""
+    m = dynamics.zoh_coefficients(p, dt)
+    plus, minus = (m.y_u, m.psi_u, m.e_u), (-m.y_u, -m.psi_u, -m.e_u)
+    curvature = (value(plus, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p)
+    return Hold(m, float(curvature), math.exp(-p.gamma * dt))
+
+
+def barrier_after_hold(value: BarrierValue, state: ArrayLike, p: Params, dt: float) -> Quadratic:
     """The barrier one period ahead as a quadratic in the held command ``u``.
 
-    The prediction uses the linear model (3) with the filter's parameters ``p``, exactly
-    discretised. A quadratic is fixed by three values, taken at ``u = -1, 0, 1``.
+    The prediction ``z + Gamma u`` uses the linear model (3) with the filter's parameters ``p``,
+    exactly discretised; ``z`` is the free response. With the curvature known, two values of
+    the barrier fix the quadratic.
     """
-    y, psi, e = dynamics.propagate(unstack(state), 0.0, p, dt)
-    m = dynamics.zoh_coefficients(p, dt)
-    gy, gpsi, ge = m.y_u, m.psi_u, m.e_u
-    at_zero = barrier((y, psi, e), p).h
-    at_plus = barrier((y + gy, psi + gpsi, e + ge), p).h
-    at_minus = barrier((y - gy, psi - gpsi, e - ge), p).h
-    return Quadratic((at_plus + at_minus) / 2.0 - at_zero, (at_plus - at_minus) / 2.0, at_zero)
+    h = hold(value, p, dt)
+    m = h.zoh
+    y, psi, e = dynamics.advance_linear(m, unstack(state), 0.0)
+    a0 = value((y, psi, e), p)
+    a1 = value((y + m.y_u, psi + m.psi_u, e + m.e_u), p) - a0 - h.curvature
+    return Quadratic(h.curvature, a1, a0)
 
 
-def sampled_safety_filter(
-    u_d: Scalar, h_now: Scalar, h_next: Quadratic, gamma: float, dt: float, u_max: float
-) -> FilterOutput:
-    """The min-norm command in ``|u| <= u_max`` with ``h_next(u) >= exp(-gamma dt) h_now``.
-
-    ``h_next`` must be concave (``a2 < 0``), as it is for every filter here; then the feasible
-    commands form an interval and the filter clips ``u_d`` into it. ``singular`` marks states where
-    no admissible command is feasible; the filter then sends the admissible command that
-    maximises ``h_next``.
+def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterOutput:
+    """The min-norm command in ``|u| <= u_max`` with ``condition(u) >= 0``, for a concave
+    ``condition`` (``a2 < 0``, as for every barrier here): the feasible commands then form an
+    interval, and ``u_d`` is clipped into it. ``singular`` marks states where no admissible
+    command is feasible; the admissible command that maximises the condition is then sent.
     """
-    a2, a1 = h_next.a2, h_next.a1
-    a0 = h_next.a0 - math.exp(-gamma * dt) * h_now
-    best = ops.clip(-a1 / (2.0 * a2), -u_max, u_max)
+    a2, a1, a0 = condition
+    vertex = -a1 / (2.0 * a2)
+    best = ops.clip(vertex, -u_max, u_max)
     singular = (a2 * best + a1) * best + a0 < 0
-    root = ops.sqrt(ops.clip(a1 * a1 - 4.0 * a2 * a0, 0.0, math.inf))
-    low, high = (-a1 + root) / (2.0 * a2), (-a1 - root) / (2.0 * a2)
-    u_feasible = ops.clip(ops.clip(u_d, low, high), -u_max, u_max)
-    u = ops.select(singular, best, u_feasible)
-    active = u != ops.clip(u_d, -u_max, u_max)
-    return FilterOutput(u, active, singular)
+    # Feasible: |u - vertex| <= half_width. A negative radicand means singular, so abs() is safe.
+    half_width = ops.sqrt(abs(vertex * vertex - a0 / a2))
+    u_saturated = ops.clip(u_d, -u_max, u_max)
+    # Clipping into two overlapping intervals in turn projects onto their intersection.
+    u = ops.select(singular, best, ops.clip(u_saturated, vertex - half_width, vertex + half_width))
+    return FilterOutput(u, u != u_saturated, singular)
+
+
+def sampled_filter_command(
+    value: BarrierValue, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float
+) -> tuple[Scalar, FilterOutput]:
+    """``(B(x_k), filter output)`` for ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)`` over a hold."""
+    state = unstack(state)
+    h_now = value(state, p)
+    floor = hold(value, p, dt).decay * h_now
+    u_saturated = ops.clip(u_d, -u_max, u_max)
+    # Most commands already meet the condition; only form the quadratic where one does not.
+    rejected = value(dynamics.propagate(state, u_saturated, p, dt), p) < floor
+    if not ops.any_true(rejected):
+        return h_now, FilterOutput(u_saturated, rejected, rejected)
+    a2, a1, a0 = barrier_after_hold(value, state, p, dt)
+    return h_now, nearest_feasible(u_d, Quadratic(a2, a1, a0 - floor), u_max)
 
 
 def filter_command(
-    barrier: BarrierFn, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float | None
+    method: Method, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float | None
 ) -> tuple[Scalar, FilterOutput]:
     """``(barrier at the state, filter output)``: continuous (10)-(11) if ``dt`` is None, else
-    sampled over a hold of ``dt``. ``p`` is the filter's model and gains."""
-    state = unstack(state)
+    sampled over a hold of ``dt``. ``p`` holds the filter's model and gains."""
     if dt is None:
-        values = barrier(state, p)
-        return values.h, safety_filter(u_d, values, p.gamma, u_max)
-    h_now = barrier(state, p).h
-    h_next = barrier_after_hold(barrier, state, p, dt)
-    return h_now, sampled_safety_filter(u_d, h_now, h_next, p.gamma, dt, u_max)
+        barrier = method.with_lie(state, p)
+        return barrier.h, safety_filter(u_d, barrier, p.gamma, u_max)
+    return sampled_filter_command(method.value, state, u_d, p, u_max, dt)

@@ -64,22 +64,22 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
             )
         self.car: LaneKeepLagEnv = env.unwrapped
         self.params: Params = dataclasses.replace(self.car.params, **self.fixed, **params)
+        if self.params == self.car.params:  # share it: the per-step cache lookups compare by `is`
+            self.params = self.car.params
         if self.needs_lag and self.params.xi <= 0:
             raise ValueError(
                 f"xi={self.params.xi}: {type(self).__name__} divides by the lag and needs xi > 0; "
                 "use CBFFilter or LCCBFFilter for the lag-free model"
             )
         self.sampled = bool(sampled)
-        self._barrier = barriers.BARRIERS[self.barrier_name]
+        self.method = barriers.BARRIERS[self.barrier_name]
         self._hold = self.car.dt if self.sampled else None
         self._warned_singular = False
         if self.sampled:
             self._check_concave()
 
     def _check_concave(self) -> None:
-        zero = (0.0, 0.0, 0.0)
-        curvature = safety.barrier_after_hold(self._barrier, zero, self.params, self.car.dt).a2
-        if not curvature < 0:  # the Hessian is constant, so one state decides
+        if not safety.hold(self.method.value, self.params, self.car.dt).curvature < 0:
             raise ValueError(
                 f"{type(self).__name__}: the barrier one hold ahead is not concave in u at "
                 f"dt={self.car.dt}; use sampled=False"
@@ -89,7 +89,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
         """``(u_nominal, barrier, filter output)`` at the car's current state."""
         u_d = validated_action(action)
         h, out = safety.filter_command(
-            self._barrier, self.car.state, u_d, self.params, self.car.u_max, self._hold
+            self.method, self.car.state, u_d, self.params, self.car.u_max, self._hold
         )
         return u_d, h, out
 

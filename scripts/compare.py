@@ -1,0 +1,86 @@
+"""Compare the nominal controller (4) with each safety filter in the paper's scenario (Table I).
+
+Runs every recorded initial state of ``lanekeep_env.scenario`` with no filter and with each of
+the four filters, prints a table and writes it to ``--out`` as JSON.
+
+    python scripts/compare.py [--dt 0.01] [--continuous] [--out results/compare.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
+from agents import LinearController
+from agents.rollout import rollout
+from lanekeep_env.scenario import PAPER_STATES
+from wrappers import FILTERS
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dt", type=float, default=0.01, help="control period (s)")
+    parser.add_argument(
+        "--continuous", action="store_true", help="use the paper's instantaneous filter (10)-(11)"
+    )
+    parser.add_argument("--out", type=Path, default=Path("results/compare.json"))
+    return parser.parse_args()
+
+
+def main(args: argparse.Namespace) -> list[dict[str, object]]:
+    controller = LinearController()
+    rows = []
+    for scenario, state in PAPER_STATES.items():
+        for name in ("none", *FILTERS):
+            env = gym.make("LaneKeepLag-v0", dt=args.dt)
+            if name != "none":
+                env = FILTERS[name](env, sampled=not args.continuous)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # singularity is in the table
+                traj = rollout(controller, env, state)
+            rows.append(
+                {
+                    "scenario": scenario,
+                    "state": list(state),
+                    "filter": name,
+                    "left_lane": traj.violated,
+                    "min_h": float(traj.h.min()),
+                    "max_delta_deg": float(np.abs(traj.steering_deg).max()),
+                    "singular": traj.singular,
+                    "duration_s": float(traj.times[-1]),
+                }
+            )
+    print_table(rows)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(
+        json.dumps({"dt": args.dt, "sampled": not args.continuous, "rows": rows}, indent=2)
+    )
+    print(f"\nwrote {args.out}")
+    return rows
+
+
+COLUMNS = (  # (title, width, format)
+    ("scenario", 15, lambda r: r["scenario"]),
+    ("state [y_R, psi, e]", 20, lambda r: "[" + ", ".join(f"{v:g}" for v in r["state"]) + "]"),
+    ("filter", 7, lambda r: r["filter"]),
+    ("left lane?", 10, lambda r: "YES" if r["left_lane"] else "no"),
+    ("min h", 9, lambda r: f"{r['min_h']:+.4f}"),
+    ("max|delta| deg", 14, lambda r: f"{r['max_delta_deg']:.2f}"),
+    ("singular", 8, lambda r: "YES" if r["singular"] else "no"),
+)
+
+
+def print_table(rows: list[dict[str, object]]) -> None:
+    print("  ".join(f"{title:>{width}}" for title, width, _ in COLUMNS))
+    for row in rows:
+        print("  ".join(f"{fmt(row):>{width}}" for _, width, fmt in COLUMNS))
+
+
+if __name__ == "__main__":
+    main(parse_args())
