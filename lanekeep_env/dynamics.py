@@ -120,7 +120,7 @@ def propagate(
     elif model == "kinematic":
         psi_from_e, psi_from_u, weights = _heading_at_nodes(p, dt)
         psi_nodes = (
-            np.add.outer(psi, np.ones_like(weights))
+            np.multiply.outer(psi, np.ones_like(weights))
             + np.multiply.outer(e, psi_from_e)
             + np.multiply.outer(u, psi_from_u)
         )

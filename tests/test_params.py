@@ -1,0 +1,93 @@
+import math
+
+import pytest
+
+from lanekeep_env.params import Params
+
+TABLE_I = {
+    "l": 2.7,
+    "l_f": 0.9,
+    "l_r": 0.7,
+    "w": 1.8,
+    "V": 10.0,
+    "xi": 0.3,
+    "y_max": 1.75,
+    "gamma": 1.0,
+    "gamma_ho": 1.0,
+    "mu": 1.0,
+    "k_y": 0.8,
+    "k_psi": 2.0,
+    "P_y": 0.007,
+    "P_psi": 0.27,
+}
+
+
+def test_defaults_are_table_i():
+    p = Params()
+    assert {name: getattr(p, name) for name in TABLE_I} == TABLE_I
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "rule"),
+    [
+        ("l", 0.0, "> 0"),
+        ("l", -2.7, "> 0"),
+        ("l_f", 0.0, "> 0"),
+        ("l_r", -0.1, "> 0"),
+        ("w", 0.0, "> 0"),
+        ("y_max", 0.0, "> 0"),
+        ("V", 0.0, "> 0"),
+        ("V", -10.0, "> 0"),
+        ("xi", -0.1, ">= 0"),
+        ("gamma", 0.0, "> 0"),
+        ("gamma_ho", -1.0, "> 0"),
+        ("mu", 0.0, "> 0"),
+        ("l_f", 3.0, "< l"),
+        ("l_r", 2.7, "< l"),
+        ("w", 3.5, "< 2*y_max"),
+        ("xi", math.nan, "finite"),
+        ("V", math.inf, "finite"),
+        ("k_y", "0.8", "real number"),
+        ("P_y", True, "real number"),
+    ],
+)
+def test_invalid_value_names_parameter_value_and_rule(name, value, rule):
+    with pytest.raises(ValueError) as excinfo:
+        Params(**{name: value})
+    message = str(excinfo.value)
+    assert message.startswith(f"{name}={value!r}")
+    assert rule in message
+
+
+def test_l_plus_l_f_greater_than_l_r_is_checked():
+    # l_r < l already implies it, so only the combined rule can be the reported one here.
+    with pytest.raises(ValueError, match="l_r"):
+        Params(l=1.0, l_f=0.1, l_r=1.05)
+
+
+def test_xi_zero_is_the_lag_free_model():
+    assert Params(xi=0).xi == 0.0
+
+
+def test_typo_is_rejected():
+    with pytest.raises(TypeError):
+        Params(xii=0.3)  # type: ignore[call-arg]
+
+
+def test_equal_params_hash_equal_and_are_frozen():
+    assert hash(Params(xi=0.5)) == hash(Params(xi=0.5))
+    assert Params(xi=0.5) != Params()
+    with pytest.raises(AttributeError):
+        Params().xi = 0.1  # type: ignore[misc]
+
+
+def test_corrected_b_and_identity_33():
+    p = Params()
+    a, b, c, d = p.lane_cbf_coefficients
+    front, K = p.l + p.l_f, (p.l + p.l_f) ** 2 + p.l_r**2
+    assert a == -1.0
+    assert b == pytest.approx(-2 * (front - p.l_r) / K)  # ERRATA.md, not the printed l + l_f + l_r
+    assert c == pytest.approx(-2 / K)
+    assert d == pytest.approx((2 * p.y_max - p.w) ** 2 / (4 * K))
+    assert b - 4 * a * c / b == pytest.approx(2 * (front + p.l_r) ** 2 / (K * (front - p.l_r)))
+    assert 4 * a * c > b**2  # the Hessian (37) is negative definite
