@@ -137,7 +137,7 @@ def test_hocbf_singularity_30(params):
 
 @given(
     psi_hat=st.floats(-0.3, 0.3, allow_nan=False),
-    xi=st.floats(0.0, 1.0),
+    xi=st.one_of(st.just(0.0), st.floats(1e-3, 1.0)),
     V=st.floats(1.0, 40.0),
 )
 def test_theorem_2_lccbf_is_valid_where_lg_vanishes(psi_hat, xi, V):

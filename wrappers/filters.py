@@ -5,7 +5,8 @@ A filter is a barrier from :mod:`lanekeep_env.barriers` plus the shared min-norm
 the true state from the unwrapped env, sends the filtered command on, and adds to ``info``:
 
 * ``u_nominal``: the agent's command;
-* ``u_filtered``: the command that was sent, inside the action space;
+* ``u_filtered``: the command that was sent, inside the action space's bounds (as float64, so
+  that rounding to float32 cannot eat into the guarantee);
 * ``filter_active``: whether the filter changed the (saturated) nominal command;
 * ``barrier``: the filter's own barrier at the state before the step;
 * ``singular``: no command within the steering limit met the CBF condition; the saturated
@@ -93,8 +94,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
         )
         return u_d, h, out
 
-    def action(self, action: ArrayLike) -> Action:
-        return np.array([self.decide(action)[2].u], dtype=np.float32)
+    def action(self, action: ArrayLike) -> NDArray[np.float64]:
+        # float64, so that rounding to the action space's float32 cannot eat into the guarantee.
+        return np.array([self.decide(action)[2].u])
 
     def step(self, action: ArrayLike) -> tuple[Action, float, bool, bool, dict[str, Any]]:
         u_d, barrier, out = self.decide(action)
@@ -106,9 +108,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
                 RuntimeWarning,
                 stacklevel=2,
             )
-        obs, reward, terminated, truncated, info = self.env.step(
-            np.array([out.u], dtype=np.float32)
-        )
+        obs, reward, terminated, truncated, info = self.env.step(np.array([out.u]))
         info["u_nominal"] = u_d
         info["u_filtered"] = out.u
         info["filter_active"] = out.active

@@ -1,0 +1,221 @@
+"""The safety-filter wrappers: info, parameters, errors, the paper's claims and Theorem 2."""
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from agents import LinearController
+from agents.rollout import rollout
+from lanekeep_env import barriers, lane
+from lanekeep_env.params import Params
+from lanekeep_env.scenario import PAPER_STATES
+from wrappers import FILTERS, BSCBFFilter, CBFFilter, HOCBFFilter, LCCBFFilter
+
+CONTROLLER = LinearController()
+
+
+def filtered(name, sampled=True, **env_kwargs):
+    return FILTERS[name](gym.make("LaneKeepLag-v0", **env_kwargs), sampled=sampled)
+
+
+def run(name, state, sampled=True, **env_kwargs):
+    env = (
+        gym.make("LaneKeepLag-v0", **env_kwargs)
+        if name is None
+        else filtered(name, sampled, **env_kwargs)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return rollout(CONTROLLER, env, state)
+
+
+@pytest.mark.parametrize("name", list(FILTERS))
+@pytest.mark.parametrize("sampled", [True, False])
+def test_step_info_reports_what_the_filter_did(name, sampled):
+    env = filtered(name, sampled)
+    env.reset(options={"state": list(PAPER_STATES["heading-out"])})
+    seen_active = False
+    for _ in range(100):
+        before = env.unwrapped.state.copy()
+        _, _, _, _, info = env.step(np.array([1.0], dtype=np.float32))  # steer out, hard
+        assert info["u_nominal"] == 1.0
+        assert info["u_filtered"] == info["u"]  # what was sent is what the car got
+        assert -1.0 <= info["u_filtered"] <= 1.0
+        assert info["filter_active"] == (info["u_filtered"] != 1.0)
+        assert info["barrier"] == pytest.approx(env.method.value(before, env.params))
+        assert isinstance(info["singular"], bool)
+        seen_active |= info["filter_active"]
+    assert seen_active
+
+
+def test_filter_works_under_other_wrappers_and_needs_a_lanekeep_env():
+    env = LCCBFFilter(gym.wrappers.RecordEpisodeStatistics(gym.make("LaneKeepLag-v0")))
+    env.reset(seed=0)
+    env.step(np.zeros(1, dtype=np.float32))
+    with pytest.raises(TypeError, match="LaneKeepLag"):
+        LCCBFFilter(gym.make("Pendulum-v1"))
+
+
+def test_gains_default_to_table_i_and_model_symbols_can_differ_from_the_car():
+    env = gym.make("LaneKeepLag-v0", xi=0.3)
+    assert BSCBFFilter(env).params == Params()
+    mismatched = LCCBFFilter(env, xi=0.2, gamma=2.0)
+    assert (mismatched.params.xi, mismatched.params.gamma) == (0.2, 2.0)
+    assert env.unwrapped.params.xi == 0.3
+    assert HOCBFFilter(env, gamma_ho=3.0).params.gamma_ho == 3.0
+
+
+def test_the_lag_free_filter_models_no_lag():
+    assert CBFFilter(gym.make("LaneKeepLag-v0", xi=0.5)).params.xi == 0.0
+    with pytest.raises(TypeError, match="xi"):
+        CBFFilter(gym.make("LaneKeepLag-v0"), xi=0.3)
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs"),
+    [(LCCBFFilter, {"mu": 1.0}), (CBFFilter, {"k_y": 0.8}), (BSCBFFilter, {"gama": 1.0})],
+)
+def test_unknown_filter_parameters_are_rejected(cls, kwargs):
+    with pytest.raises(TypeError, match="unknown parameters"):
+        cls(gym.make("LaneKeepLag-v0"), **kwargs)
+
+
+def test_bad_filter_parameter_values_are_rejected():
+    with pytest.raises(ValueError, match=r"^gamma=-1"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), gamma=-1.0)
+
+
+@pytest.mark.parametrize("cls", [BSCBFFilter, HOCBFFilter])
+def test_filters_that_divide_by_the_lag_need_one(cls):
+    with pytest.raises(ValueError, match="needs xi > 0"):
+        cls(gym.make("LaneKeepLag-v0", xi=0.0))
+    with pytest.raises(ValueError, match="needs xi > 0"):
+        cls(gym.make("LaneKeepLag-v0"), xi=0.0)
+    LCCBFFilter(gym.make("LaneKeepLag-v0", xi=0.0))  # the lag-free limit of LCCBF is fine
+
+
+def test_nan_nominal_command_raises():
+    env = filtered("lccbf")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan], dtype=np.float32))
+
+
+@pytest.mark.parametrize("sampled", [True, False])
+def test_hocbf_goes_singular_near_the_centre_with_large_e(sampled):
+    env = filtered("hocbf", sampled)
+    obs, _ = env.reset(options={"state": list(PAPER_STATES["centre-steered"])})
+    singular_commands = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(300):
+            obs, _, _, _, info = env.step(CONTROLLER.predict(obs)[0])
+            assert all(math.isfinite(v) for v in obs) and math.isfinite(info["u_filtered"])
+            if info["singular"]:
+                singular_commands.append(info["u_filtered"])
+    assert singular_commands
+    assert len([w for w in caught if issubclass(w.category, RuntimeWarning)]) == 1
+    # Away from L_g h_ho = 0 exactly, the infinite demand (31) is sent saturated.
+    assert any(abs(u) == 1.0 for u in singular_commands)
+
+
+@pytest.mark.parametrize("sampled", [True, False])
+def test_paper_claims(sampled):
+    for state in PAPER_STATES.values():
+        assert run(None, state).violated  # the nominal controller (4) leaves the lane
+        for name in ("lccbf", "bscbf"):
+            traj = run(name, state, sampled)
+            assert not traj.violated and not traj.singular and traj.h.min() >= 0
+    # Fig. 2(a): the lag-free filter keeps the lag-free car in S but lets the lagged car leave it.
+    crossing = PAPER_STATES["crossing"]
+    assert run("cbf", crossing, sampled, xi=0.0).h.min() >= 0
+    assert run("cbf", crossing, sampled).h.min() < 0
+    # Fig. 4: BSCBF stays safe but steers harder than LCCBF.
+    for key, ratio in (("heading-out", 1.5), ("offset", 1.1)):
+        bs, lc = run("bscbf", PAPER_STATES[key], sampled), run("lccbf", PAPER_STATES[key], sampled)
+        assert np.abs(bs.steering_deg).max() > ratio * np.abs(lc.steering_deg).max()
+    # (30)-(31): the HOCBF filter goes singular.
+    assert run("hocbf", PAPER_STATES["centre-steered"], sampled).singular
+
+
+def test_lccbf_and_bscbf_never_reach_the_default_steering_limit():
+    limit = math.degrees(math.atan(1.0))
+    for state in PAPER_STATES.values():
+        for name in ("lccbf", "bscbf"):
+            assert np.abs(run(name, state).steering_deg).max() < limit / 4
+
+
+# Theorem 2 under a zero-order hold ------------------------------------------------------------
+
+H_TOLERANCE = 1e-9
+"""Round-off allowance: an active filter drives h_lc onto 0 itself, up to the last few bits."""
+
+
+@st.composite
+def states_in_s_lc_and_s(draw):
+    """A state of S_lc ∩ S~ with |e| <= 1, boundary points included (Table I)."""
+    p = Params()
+    a, b, c, d = p.lane_cbf_coefficients
+    chol = np.linalg.cholesky(-np.array([[c, b / 2], [b / 2, a]]))
+    radius = draw(st.floats(0.0, 1.0))
+    angle = draw(st.floats(0.0, 2 * math.pi))
+    y, psi = math.sqrt(d) * radius * np.linalg.solve(chol.T, [math.cos(angle), math.sin(angle)])
+    y_hat = y + p.xi * p.V * psi  # (20); psi_hat must then keep h(y_hat, psi_hat) >= 0
+    discriminant = (b * y_hat) ** 2 - 4 * a * (c * y_hat**2 + d)
+    assume(discriminant >= 0)
+    roots = sorted((-b * y_hat + s * math.sqrt(discriminant)) / (2 * a) for s in (1, -1))
+    psi_hat = roots[0] + draw(st.floats(0.0, 1.0)) * (roots[1] - roots[0])
+    e = (psi_hat - psi) * p.l / (p.xi * p.V)
+    assume(abs(e) <= 1.0)
+    state = np.array([y, psi, e])
+    assume(barriers.lane_cbf(state, p) >= 0 and barriers.lccbf_value(state, p) >= 0)
+    return state
+
+
+def nominal_sequences():
+    constant = st.sampled_from([1.0, -1.0]).map(lambda u: [u])
+    bang_bang = st.tuples(st.sampled_from([1.0, -1.0]), st.integers(1, 60)).map(
+        lambda sp: [sp[0]] * sp[1] + [-sp[0]] * sp[1]
+    )
+    random = st.lists(st.floats(-1.0, 1.0), min_size=1, max_size=50)
+    return st.one_of(constant, bang_bang, random)
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.02, 0.05, 0.1])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(state=states_in_s_lc_and_s(), commands=nominal_sequences())
+def test_theorem_2_lccbf_keeps_the_car_in_the_lane_for_whole_episodes(dt, state, commands):
+    env = LCCBFFilter(gym.make("LaneKeepLag-v0", dt=dt))
+    env.reset(options={"state": state})
+    for k in range(env.unwrapped.max_steps):
+        _, _, terminated, truncated, info = env.step(
+            np.array([commands[k % len(commands)]], np.float32)
+        )
+        assert info["h"] >= -H_TOLERANCE, f"h={info['h']} at step {k}"
+        assert info["margin"] >= 0 and not terminated
+        assert info["barrier"] >= -H_TOLERANCE and not info["singular"]
+    assert truncated
+
+
+def test_the_instantaneous_filter_only_approximates_theorem_2_under_a_hold():
+    """Measured: the paper's (24)-(25) evaluated at each update, with the command held."""
+    worst = {}
+    for dt in (0.01, 0.1):
+        env = LCCBFFilter(
+            gym.make("LaneKeepLag-v0", dt=dt, terminate_on_violation=False), sampled=False
+        )
+        states = lane.sample_initial_states("lccbf", 30, np.random.default_rng(0), Params(), 1.0)
+        worst_h, worst_margin = np.inf, np.inf
+        for state in states:
+            env.reset(options={"state": state})
+            for _ in range(env.unwrapped.max_steps):
+                info = env.step(np.array([1.0], np.float32))[4]
+                worst_h, worst_margin = min(worst_h, info["h"]), min(worst_margin, info["margin"])
+        worst[dt] = worst_h, worst_margin
+    assert -1e-3 < worst[0.01][0] < 0 and worst[0.01][1] > 0  # h dips a little, box stays in
+    assert worst[0.1][1] < 0  # at 0.1 s the box leaves the lane

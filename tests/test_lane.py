@@ -1,0 +1,72 @@
+"""Initial-state sets and the reward."""
+
+import numpy as np
+import pytest
+
+from lanekeep_env import barriers, lane
+from lanekeep_env.params import Params
+
+
+@pytest.mark.parametrize("init_set", lane.INIT_SETS)
+def test_samples_lie_in_their_set_and_within_the_steering_limit(init_set, params):
+    states = lane.sample_initial_states(init_set, 2000, np.random.default_rng(0), params, 1.0)
+    assert states.shape == (2000, 3)
+    assert lane.in_init_set(init_set, states, params).all()
+    assert (np.abs(states[:, 2]) <= 1.0).all()
+    assert (lane.lane_margin(states, params) >= 0).all()
+
+
+def test_set_membership_is_the_barrier_conditions(params):
+    states = np.random.default_rng(1).uniform([-1, -0.3, -1], [1, 0.3, 1], size=(5000, 3))
+    h = barriers.lane_cbf(states, params)
+    np.testing.assert_array_equal(lane.in_init_set("cbf", states, params), h >= 0)
+    np.testing.assert_array_equal(
+        lane.in_init_set("lccbf", states, params),
+        (h >= 0) & (barriers.lccbf_value(states, params) >= 0),
+    )
+    np.testing.assert_array_equal(
+        lane.in_init_set("bscbf", states, params), barriers.bscbf_value(states, params) >= 0
+    )
+    np.testing.assert_array_equal(
+        lane.in_init_set("hocbf", states, params),
+        (h >= 0) & (barriers.hocbf_value(states, params) >= 0),
+    )
+
+
+def test_sampling_covers_the_set(params):
+    # Uniform over S_lc ∩ S~: states reach near its boundary, not just a small core.
+    states = lane.sample_initial_states("lccbf", 20000, np.random.default_rng(2), params, 1.0)
+    assert barriers.lccbf_value(states, params).min() < 1e-3
+    assert barriers.lane_cbf(states, params).min() < 1e-3
+
+
+def test_sampling_is_deterministic_given_the_generator(params):
+    a = lane.sample_initial_states("hocbf", 50, np.random.default_rng(7), params, 1.0)
+    b = lane.sample_initial_states("hocbf", 50, np.random.default_rng(7), params, 1.0)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_unknown_set_is_rejected(params):
+    with pytest.raises(ValueError, match="init_set='S_lc'"):
+        lane.in_init_set("S_lc", np.zeros((1, 3)), params)
+
+
+def test_reward_terms(params):
+    center, steer, rate = lane.reward_terms([0.0, 0.0, 0.1], [0.875, 0.0, 0.2], params, 0.01, 1.0)
+    assert center == pytest.approx(0.25)
+    assert steer == pytest.approx(lane.STEER_WEIGHT * 0.04)
+    assert rate == pytest.approx(lane.RATE_WEIGHT * 10.0**2)
+
+
+def test_margin_sign_and_symmetry(params):
+    inside, outside = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]
+    assert lane.lane_margin(inside, params) == pytest.approx(params.y_max - params.w / 2)
+    assert lane.lane_margin(outside, params) < 0
+    state = np.array([0.3, 0.1, 0.0])
+    assert lane.lane_margin(state, params) == pytest.approx(lane.lane_margin(-state, params))
+
+
+def test_narrow_lane_shrinks_the_box_set_to_the_lane():
+    p = Params(y_max=1.0)  # the box |y_R| <= 0.5 reaches out of a 2 m lane
+    states = lane.sample_initial_states("box", 500, np.random.default_rng(3), p, 1.0)
+    assert (lane.lane_margin(states, p) >= 0).all()

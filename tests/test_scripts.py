@@ -1,0 +1,50 @@
+"""The scripts run end to end and write what they print."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_compare_prints_and_writes_the_table(tmp_path):
+    out = tmp_path / "compare.json"
+    result = subprocess.run(
+        [sys.executable, "scripts/compare.py", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "left lane?" in result.stdout and "singular" in result.stdout
+    rows = json.loads(out.read_text())["rows"]
+    by_key = {(r["scenario"], r["filter"]): r for r in rows}
+    assert len(rows) == 4 * 5
+    assert all(by_key[(s, "none")]["left_lane"] for s, _ in by_key)
+    assert not any(by_key[(s, f)]["left_lane"] for s, f in by_key if f in ("lccbf", "bscbf"))
+    assert by_key[("centre-steered", "hocbf")]["singular"]
+
+
+def test_benchmark_runs_and_reports_medians(tmp_path):
+    out = tmp_path / "bench.json"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "scripts/benchmark.py",
+            "--steps",
+            "300",
+            "--rounds",
+            "1",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "CartPole-v1" in result.stdout
+    medians = json.loads(out.read_text())["medians"]
+    assert set(medians) >= {"CartPole-v1", "LaneKeepLag-v0", "LaneKeepLag-v0 + LCCBFFilter"}
+    assert all(rate > 0 for rate in medians.values())
