@@ -15,4 +15,8 @@ __all__ = ["LaneKeepLagEnv", "Params"]
 ENV_ID = "LaneKeepLag-v0"
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="lanekeep_env.env:LaneKeepLagEnv")
+    register(
+        id=ENV_ID,
+        entry_point="lanekeep_env.env:LaneKeepLagEnv",
+        vector_entry_point="lanekeep_env.vector:LaneKeepLagVectorEnv",
+    )

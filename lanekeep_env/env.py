@@ -150,31 +150,26 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        command = validated_action(action)
-        u = min(max(command, -self.u_max), self.u_max)
-        before = ops.unstack(self.state)
-        after = dynamics.propagate(before, u, self.params, self.dt, self.model)
-        self.state = ops.stack(*after)
+        out = lane.transition(
+            self.state, validated_action(action), self.params, self.dt, self.model, self.u_max
+        )
+        self.state = ops.stack(*out.state)
         self.steps += 1
-
-        center, steer, rate = lane.reward_terms(before, after, self.params, self.dt, self.u_max)
-        margin = lane.lane_margin(after, self.params)
-        violation = margin < 0.0
+        violation = out.margin < 0.0
         info = {
-            "h": barriers.lane_cbf(after, self.params),
-            "margin": margin,
+            "h": out.h,
+            "margin": out.margin,
             "violation": violation,
             "cost": float(violation),
-            "clipped": u != command,
-            "u": u,
-            "reward_center": center,
-            "reward_steer": steer,
-            "reward_rate": rate,
+            "clipped": out.clipped,
+            "u": out.u,
+            "reward_center": out.reward_center,
+            "reward_steer": out.reward_steer,
+            "reward_rate": out.reward_rate,
         }
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
-        observation = self.state.astype(np.float32)
-        return observation, 1.0 - center - steer - rate, terminated, truncated, info
+        return self.state.astype(np.float32), out.reward, terminated, truncated, info
 
     def validated_state(self, state: ArrayLike) -> NDArray[np.float64]:
         """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong."""

@@ -5,10 +5,12 @@ All functions are pure and take a state ``(3,)`` or a batch ``(N, 3)``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, ops
+from lanekeep_env import barriers, dynamics, ops
 from lanekeep_env.ops import Scalar, unstack
 from lanekeep_env.params import Params
 
@@ -54,6 +56,41 @@ def reward_terms(
     steer = STEER_WEIGHT * (e / u_max) ** 2
     rate = RATE_WEIGHT * ((e - e_before) / dt) ** 2
     return center, steer, rate
+
+
+class Transition(NamedTuple):
+    """One control period of the task: what the env returns, for one car or a batch."""
+
+    state: tuple[Scalar, Scalar, Scalar]  # (y_R, psi, e) after the period
+    u: Scalar  # the command applied, inside the steering limit
+    clipped: Scalar
+    reward: Scalar
+    reward_center: Scalar
+    reward_steer: Scalar
+    reward_rate: Scalar
+    h: Scalar  # the lane CBF (13) after the period
+    margin: Scalar  # see lane_margin; negative when out of the lane
+
+
+def transition(
+    state: ArrayLike, command: Scalar, p: Params, dt: float, model: str, u_max: float
+) -> Transition:
+    """Saturate the command, hold it for ``dt``, and score the new state."""
+    state = unstack(state)
+    u = ops.clip(command, -u_max, u_max)
+    after = dynamics.propagate(state, u, p, dt, model)
+    center, steer, rate = reward_terms(state, after, p, dt, u_max)
+    return Transition(
+        after,
+        u,
+        u != command,
+        1.0 - center - steer - rate,
+        center,
+        steer,
+        rate,
+        barriers.lane_cbf(after, p),
+        lane_margin(after, p),
+    )
 
 
 def in_init_set(init_set: str, states: ArrayLike, p: Params) -> NDArray[np.bool_]:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -32,6 +33,24 @@ from lanekeep_env.env import LaneKeepLagEnv, validated_action
 from lanekeep_env.params import MODEL_FIELDS, Params
 
 Action = NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class Design:
+    """What a filter computes, apart from any env: barrier, parameters, update rule, limit."""
+
+    method: barriers.Method
+    params: Params
+    hold: float | None  # the control period for the sampled filter, None for (10)-(11)
+    u_max: float
+
+    @property
+    def sampled(self) -> bool:
+        return self.hold is not None
+
+    def apply(self, state: Any, u_d: Any) -> tuple[Any, safety.FilterOutput]:
+        """``(barrier, filter output)`` for one state or a batch."""
+        return safety.filter_command(self.method, state, u_d, self.params, self.u_max, self.hold)
 
 
 class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
@@ -57,42 +76,47 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
         super().__init__(env)
         if not isinstance(env.unwrapped, LaneKeepLagEnv):
             raise TypeError(f"{type(self).__name__} needs a LaneKeepLag env, got {env.unwrapped}")
-        unknown = sorted(set(params) - set(self.gains) - set(self.model_fields))
+        self.car: LaneKeepLagEnv = env.unwrapped
+        self.design = self.design_for(self.car, sampled, params)
+        self._warned_singular = False
+
+    @property
+    def params(self) -> Params:
+        return self.design.params
+
+    @property
+    def method(self) -> barriers.Method:
+        return self.design.method
+
+    @classmethod
+    def design_for(cls, car: Any, sampled: bool, params: dict[str, float]) -> Design:
+        """The filter's :class:`Design` for a car (single or vector env) with ``params``."""
+        unknown = sorted(set(params) - set(cls.gains) - set(cls.model_fields))
         if unknown:
             raise TypeError(
-                f"{type(self).__name__} got unknown parameters {unknown}; it takes "
-                f"{list(self.gains)} and the model symbols {list(self.model_fields)}"
+                f"{cls.__name__} got unknown parameters {unknown}; it takes "
+                f"{list(cls.gains)} and the model symbols {list(cls.model_fields)}"
             )
-        self.car: LaneKeepLagEnv = env.unwrapped
-        self.params: Params = dataclasses.replace(self.car.params, **self.fixed, **params)
-        if self.params == self.car.params:  # share it: the per-step cache lookups compare by `is`
-            self.params = self.car.params
-        if self.needs_lag and self.params.xi <= 0:
+        own = dataclasses.replace(car.params, **cls.fixed, **params)
+        if own == car.params:  # share it: the per-step cache lookups then compare by `is`
+            own = car.params
+        if cls.needs_lag and own.xi <= 0:
             raise ValueError(
-                f"xi={self.params.xi}: {type(self).__name__} divides by the lag and needs xi > 0; "
+                f"xi={own.xi}: {cls.__name__} divides by the lag and needs xi > 0; "
                 "use CBFFilter or LCCBFFilter for the lag-free model"
             )
-        self.sampled = bool(sampled)
-        self.method = barriers.BARRIERS[self.barrier_name]
-        self._hold = self.car.dt if self.sampled else None
-        self._warned_singular = False
-        if self.sampled:
-            self._check_concave()
-
-    def _check_concave(self) -> None:
-        if not safety.hold(self.method.value, self.params, self.car.dt).curvature < 0:
+        method = barriers.BARRIERS[cls.barrier_name]
+        if sampled and not safety.hold(method.value, own, car.dt).curvature < 0:
             raise ValueError(
-                f"{type(self).__name__}: the barrier one hold ahead is not concave in u at "
-                f"dt={self.car.dt}; use sampled=False"
+                f"{cls.__name__}: the barrier one hold ahead is not concave in u at "
+                f"dt={car.dt}; use sampled=False"
             )
+        return Design(method, own, car.dt if sampled else None, car.u_max)
 
     def decide(self, action: ArrayLike) -> tuple[float, float, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` at the car's current state."""
         u_d = validated_action(action)
-        h, out = safety.filter_command(
-            self.method, self.car.state, u_d, self.params, self.car.u_max, self._hold
-        )
-        return u_d, h, out
+        return (u_d, *self.design.apply(self.car.state, u_d))
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:
         # float64, so that rounding to the action space's float32 cannot eat into the guarantee.

@@ -1,0 +1,153 @@
+"""``LaneKeepLag-v0`` as a native :class:`gymnasium.vector.VectorEnv`: N cars stepped at once.
+
+``gymnasium.make_vec("LaneKeepLag-v0", num_envs=N)`` builds it. It calls the same
+:func:`lanekeep_env.lane.transition` as the single env, on ``(N,)`` arrays, and so agrees with N
+single envs given the same seeds and actions. Each sub-env has its own generator: ``reset(seed=s)``
+seeds env ``i`` with ``s + i``, as :class:`gymnasium.vector.SyncVectorEnv` does.
+
+Autoreset follows ``autoreset_mode``: ``"NextStep"`` (the Gymnasium default) or ``"Disabled"``,
+where ``reset(options={"reset_mask": ...})`` restarts chosen envs. ``info`` holds every key of
+the single env's info as an array, with the usual ``_key`` mask: at a next-step autoreset the
+step-only keys are masked out for the envs that reset.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env import barriers, lane, ops
+from lanekeep_env.env import LaneKeepLagEnv
+
+STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
+
+
+class LaneKeepLagVectorEnv(VectorEnv):
+    """N LaneKeepLag cars. Takes ``num_envs``, ``autoreset_mode`` and the single env's arguments."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
+        if not (isinstance(num_envs, int) and num_envs >= 1):
+            raise ValueError(f"num_envs={num_envs!r}: must be a positive int")
+        self.template = LaneKeepLagEnv(**kwargs)  # validates, and owns the spaces and settings
+        self.num_envs = num_envs
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            raise ValueError(
+                "autoreset_mode='SameStep' is not supported: use 'NextStep' or 'Disabled'"
+            )
+        self.metadata = {**self.template.metadata, "autoreset_mode": self.autoreset_mode}
+        self.render_mode = self.template.render_mode
+        self.params, self.dt, self.u_max = (
+            self.template.params,
+            self.template.dt,
+            self.template.u_max,
+        )
+        self.single_observation_space = self.template.observation_space
+        self.single_action_space = self.template.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.state = np.zeros((num_envs, 3))
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.pending_reset = np.zeros(num_envs, dtype=bool)
+        self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        options = dict(options or {})
+        mask = options.pop("reset_mask", np.ones(self.num_envs, dtype=bool))
+        self._seed(seed)
+        unknown = set(options) - {"state", "init_set"}
+        if unknown:
+            known = "'state', 'init_set' and 'reset_mask'"
+            raise ValueError(f"reset options {sorted(unknown)}: known are {known}")
+        if "state" in options:
+            states = np.asarray(options["state"], dtype=np.float64)
+            states = np.broadcast_to(states, (self.num_envs, 3)) if states.ndim == 1 else states
+            for i in np.flatnonzero(mask):
+                self.state[i] = self.template.validated_state(states[i])
+        else:
+            self._draw(mask, options.get("init_set", self.template.init_set))
+        self.steps[mask] = 0
+        self.pending_reset[mask] = False
+        return self.state.astype(np.float32), self._safety_info(ops.unstack(self.state))
+
+    def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        commands = validated_actions(actions, self.num_envs)
+        t = self.template
+        out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
+        self.state = ops.stack(*out.state)
+        self.steps += 1
+        terminated = (out.margin < 0.0) & t.terminate_on_violation
+        truncated = self.steps >= t.max_steps
+        info = self._safety_info(out.state)
+        for key in STEP_KEYS:
+            info[key], info[f"_{key}"] = getattr(out, key), np.ones(self.num_envs, dtype=bool)
+        reward = out.reward
+        restarting = self.pending_reset
+        if restarting.any():  # next-step autoreset: these envs ignore their action, start anew
+            self._draw(restarting, t.init_set)
+            self.steps[restarting] = 0
+            reward = np.where(restarting, 0.0, reward)
+            terminated &= ~restarting
+            truncated &= ~restarting
+            self._overwrite_reset_info(info, restarting)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self.pending_reset = terminated | truncated
+        return self.state.astype(np.float32), reward, terminated, truncated, info
+
+    def _overwrite_reset_info(self, info: dict[str, Any], restarting: NDArray[np.bool_]) -> None:
+        fresh = self._safety_info(ops.unstack(self.state[restarting]))
+        for key, values in fresh.items():
+            info[key][restarting] = values
+        for key in STEP_KEYS:
+            info[f"_{key}"] = ~restarting
+
+    def _seed(self, seed: int | list[int | None] | None) -> None:
+        if seed is None:
+            return
+        seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed: expected an int or {self.num_envs} seeds, got {len(seeds)}")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+
+    def _draw(self, mask: NDArray[np.bool_], init_set: str) -> None:
+        for i in np.flatnonzero(mask):
+            self.state[i] = lane.sample_initial_states(
+                init_set, 1, self._rngs[i], self.params, self.u_max
+            )[0]
+
+    def _safety_info(self, state: tuple[Any, Any, Any]) -> dict[str, Any]:
+        margin = lane.lane_margin(state, self.params)
+        violation = margin < 0.0
+        info = {
+            "h": barriers.lane_cbf(state, self.params),
+            "margin": margin,
+            "violation": violation,
+            "cost": violation.astype(np.float64),
+        }
+        mask = np.ones(len(margin), dtype=bool)
+        info.update({f"_{key}": mask for key in list(info)})
+        return info
+
+
+def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:
+    """The commands of a batch of actions ``(N, 1)`` as ``(N,)``; ``ValueError`` if malformed."""
+    arr = np.asarray(actions, dtype=np.float64)
+    if arr.size != num_envs:
+        raise ValueError(f"actions must hold {num_envs} commands, one per env; got {arr.shape}")
+    arr = arr.reshape(num_envs)
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr))
+        raise ValueError(f"actions must be finite; envs {bad[:10].tolist()} got {arr[bad[:10]]}")
+    return arr

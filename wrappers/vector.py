@@ -1,0 +1,96 @@
+"""The four safety filters for the vector env, as Gymnasium VectorActionWrappers.
+
+``wrappers.vector.LCCBFFilter(gymnasium.make_vec("LaneKeepLag-v0", num_envs=N))`` filters all N
+nominal commands at once with the same :class:`~wrappers.filters.Design` as the single-env filter,
+and adds the same info keys as arrays, each with its ``_key`` mask. Envs that autoreset on this
+step ignore their command, so their filter keys are masked out.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env import safety
+from lanekeep_env.vector import LaneKeepLagVectorEnv, validated_actions
+from wrappers import filters
+
+FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
+
+
+class VectorSafetyFilter(gym.vector.VectorActionWrapper):
+    """Base class: the vector counterpart of :class:`~wrappers.filters.SafetyFilter` ``single``."""
+
+    single: ClassVar[type[filters.SafetyFilter]]
+
+    def __init__(self, env: gym.vector.VectorEnv, *, sampled: bool = True, **params: float) -> None:
+        super().__init__(env)
+        if not isinstance(env.unwrapped, LaneKeepLagVectorEnv):
+            raise TypeError(
+                f"{type(self).__name__} needs a LaneKeepLag vector env, got {env.unwrapped}"
+            )
+        self.car: LaneKeepLagVectorEnv = env.unwrapped
+        self.design = self.single.design_for(self.car, sampled, params)
+        self._warned_singular = False
+
+    def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
+        """``(u_nominal, barrier, filter output)`` for every car."""
+        u_d = validated_actions(actions, self.num_envs)
+        return (u_d, *self.design.apply(self.car.state, u_d))
+
+    def actions(self, actions: ArrayLike) -> NDArray[np.float64]:
+        return self.decide(actions)[2].u[:, None]
+
+    def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        u_d, barrier, out = self.decide(actions)
+        live = ~self.car.pending_reset  # the rest restart this step and ignore their command
+        if not self._warned_singular and (out.singular & live).any():
+            self._warned_singular = True
+            first = int(np.flatnonzero(out.singular & live)[0])
+            warnings.warn(
+                f"{type(self).__name__}: no command within the steering limit meets the CBF "
+                f"condition (env {first}, state {self.car.state[first].tolist()}); "
+                "sending the saturated command",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        obs, reward, terminated, truncated, info = self.env.step(out.u[:, None])
+        for key, value in zip(
+            FILTER_KEYS, (u_d, out.u, out.active, barrier, out.singular), strict=True
+        ):
+            info[key], info[f"_{key}"] = value, live
+        return obs, reward, terminated, truncated, info
+
+
+class CBFFilter(VectorSafetyFilter):
+    """:class:`wrappers.filters.CBFFilter` for a vector env."""
+
+    single = filters.CBFFilter
+
+
+class LCCBFFilter(VectorSafetyFilter):
+    """:class:`wrappers.filters.LCCBFFilter` for a vector env."""
+
+    single = filters.LCCBFFilter
+
+
+class BSCBFFilter(VectorSafetyFilter):
+    """:class:`wrappers.filters.BSCBFFilter` for a vector env."""
+
+    single = filters.BSCBFFilter
+
+
+class HOCBFFilter(VectorSafetyFilter):
+    """:class:`wrappers.filters.HOCBFFilter` for a vector env."""
+
+    single = filters.HOCBFFilter
+
+
+FILTERS: dict[str, type[VectorSafetyFilter]] = {
+    cls.single.barrier_name: cls for cls in (CBFFilter, LCCBFFilter, BSCBFFilter, HOCBFFilter)
+}
+"""The vector filters by name: ``cbf``, ``lccbf``, ``bscbf``, ``hocbf``."""
