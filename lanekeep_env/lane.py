@@ -37,7 +37,8 @@ def lane_margin(state: ArrayLike, p: Params) -> Scalar:
     y, psi, _ = unstack(state)
     offset, half_length, half_width = p.box_extent
     sin_psi = ops.sin(psi)
-    extent = half_length * abs(sin_psi) + half_width * abs(ops.cos(psi))
+    abs_cos_psi = ops.sqrt(1.0 - sin_psi * sin_psi)  # cheaper than a second trigonometric call
+    extent = half_length * abs(sin_psi) + half_width * abs_cos_psi
     return p.y_max - abs(y + offset * sin_psi) - extent
 
 

@@ -88,11 +88,24 @@ def barrier_after_hold(value: BarrierValue, state: ArrayLike, p: Params, dt: flo
     exactly discretised; ``z`` is the free response. With the curvature known, two values of
     the barrier fix the quadratic.
     """
+    return _quadratic_from_free_response(value, free_response(state, p, dt), p, dt)
+
+
+def free_response(state: ArrayLike, p: Params, dt: float) -> tuple[Scalar, Scalar, Scalar]:
+    """``z = Phi x``: the filter model's state one hold ahead under ``u = 0``."""
+    return dynamics.advance_linear(dynamics.zoh_coefficients(p, dt), unstack(state), 0.0)
+
+
+def _held(z: tuple[Scalar, Scalar, Scalar], u: Scalar, m: dynamics.ZohCoefficients) -> tuple:
+    return z[0] + m.y_u * u, z[1] + m.psi_u * u, z[2] + m.e_u * u  # z + Gamma u
+
+
+def _quadratic_from_free_response(
+    value: BarrierValue, z: tuple[Scalar, Scalar, Scalar], p: Params, dt: float
+) -> Quadratic:
     h = hold(value, p, dt)
-    m = h.zoh
-    y, psi, e = dynamics.advance_linear(m, unstack(state), 0.0)
-    a0 = value((y, psi, e), p)
-    a1 = value((y + m.y_u, psi + m.psi_u, e + m.e_u), p) - a0 - h.curvature
+    a0 = value(z, p)
+    a1 = value(_held(z, 1.0, h.zoh), p) - a0 - h.curvature
     return Quadratic(h.curvature, a1, a0)
 
 
@@ -120,13 +133,15 @@ def sampled_filter_command(
     """``(B(x_k), filter output)`` for ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)`` over a hold."""
     state = unstack(state)
     h_now = value(state, p)
-    floor = hold(value, p, dt).decay * h_now
+    held = hold(value, p, dt)
+    floor = held.decay * h_now
     u_saturated = ops.clip(u_d, -u_max, u_max)
+    z = free_response(state, p, dt)
     # Most commands already meet the condition; only form the quadratic where one does not.
-    rejected = value(dynamics.propagate(state, u_saturated, p, dt), p) < floor
+    rejected = value(_held(z, u_saturated, held.zoh), p) < floor
     if not ops.any_true(rejected):
         return h_now, FilterOutput(u_saturated, rejected, rejected)
-    a2, a1, a0 = barrier_after_hold(value, state, p, dt)
+    a2, a1, a0 = _quadratic_from_free_response(value, z, p, dt)
     return h_now, nearest_feasible(u_d, Quadratic(a2, a1, a0 - floor), u_max)
 
 

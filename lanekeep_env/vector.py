@@ -80,7 +80,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
             self._draw(mask, options.get("init_set", self.template.init_set))
         self.steps[mask] = 0
         self.pending_reset[mask] = False
-        return self.state.astype(np.float32), self._safety_info(ops.unstack(self.state))
+        return self.state.astype(np.float32), self._safety_info_at(self.state)
 
     def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         commands = validated_actions(actions, self.num_envs)
@@ -90,7 +90,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.steps += 1
         terminated = (out.margin < 0.0) & t.terminate_on_violation
         truncated = self.steps >= t.max_steps
-        info = self._safety_info(out.state)
+        info = _safety_info(out.h, out.margin)
         for key in STEP_KEYS:
             info[key], info[f"_{key}"] = getattr(out, key), np.ones(self.num_envs, dtype=bool)
         reward = out.reward
@@ -107,7 +107,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         return self.state.astype(np.float32), reward, terminated, truncated, info
 
     def _overwrite_reset_info(self, info: dict[str, Any], restarting: NDArray[np.bool_]) -> None:
-        fresh = self._safety_info(ops.unstack(self.state[restarting]))
+        fresh = self._safety_info_at(self.state[restarting])
         for key, values in fresh.items():
             info[key][restarting] = values
         for key in STEP_KEYS:
@@ -127,18 +127,19 @@ class LaneKeepLagVectorEnv(VectorEnv):
                 init_set, 1, self._rngs[i], self.params, self.u_max
             )[0]
 
-    def _safety_info(self, state: tuple[Any, Any, Any]) -> dict[str, Any]:
-        margin = lane.lane_margin(state, self.params)
-        violation = margin < 0.0
-        info = {
-            "h": barriers.lane_cbf(state, self.params),
-            "margin": margin,
-            "violation": violation,
-            "cost": violation.astype(np.float64),
-        }
-        mask = np.ones(len(margin), dtype=bool)
-        info.update({f"_{key}": mask for key in list(info)})
-        return info
+    def _safety_info_at(self, states: NDArray[np.float64]) -> dict[str, Any]:
+        return _safety_info(
+            barriers.lane_cbf(states, self.params), lane.lane_margin(states, self.params)
+        )
+
+
+def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:
+    """The info keys of a reset, as arrays with their all-true ``_key`` masks."""
+    violation = margin < 0.0
+    info = {"h": h, "margin": margin, "violation": violation, "cost": violation.astype(np.float64)}
+    mask = np.ones(len(margin), dtype=bool)
+    info.update({f"_{key}": mask for key in list(info)})
+    return info
 
 
 def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:

@@ -146,5 +146,5 @@ def test_vector_filter_info_and_singular_warning():
     assert info["singular"].all() and info["_singular"].all()
     for key in ("u_nominal", "u_filtered", "filter_active", "barrier", "singular"):
         assert info[key].shape == (N,)
-    with pytest.raises(TypeError, match="[Vv]ector ?[Ee]nv"):
+    with pytest.raises(TypeError, match=r"[Vv]ector ?[Ee]nv"):
         wrappers.vector.LCCBFFilter(gym.make("LaneKeepLag-v0"))
