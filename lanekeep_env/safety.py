@@ -85,28 +85,24 @@ def barrier_after_hold(value: BarrierValue, state: ArrayLike, p: Params, dt: flo
     """The barrier one period ahead as a quadratic in the held command ``u``.
 
     The prediction ``z + Gamma u`` uses the linear model (3) with the filter's parameters ``p``,
-    exactly discretised; ``z`` is the free response. With the curvature known, two values of
-    the barrier fix the quadratic.
+    exactly discretised; ``z = Phi x`` is the free response. With the curvature known, two values
+    of the barrier fix the quadratic.
     """
-    return _quadratic_from_free_response(value, free_response(state, p, dt), p, dt)
-
-
-def free_response(state: ArrayLike, p: Params, dt: float) -> tuple[Scalar, Scalar, Scalar]:
-    """``z = Phi x``: the filter model's state one hold ahead under ``u = 0``."""
-    return dynamics.advance_linear(dynamics.zoh_coefficients(p, dt), unstack(state), 0.0)
+    held = hold(value, p, dt)
+    z = dynamics.advance_linear(held.zoh, unstack(state), 0.0)
+    return _quadratic_at(value, z, p, held)
 
 
 def _held(z: tuple[Scalar, Scalar, Scalar], u: Scalar, m: dynamics.ZohCoefficients) -> tuple:
     return z[0] + m.y_u * u, z[1] + m.psi_u * u, z[2] + m.e_u * u  # z + Gamma u
 
 
-def _quadratic_from_free_response(
-    value: BarrierValue, z: tuple[Scalar, Scalar, Scalar], p: Params, dt: float
+def _quadratic_at(
+    value: BarrierValue, z: tuple[Scalar, Scalar, Scalar], p: Params, held: Hold
 ) -> Quadratic:
-    h = hold(value, p, dt)
     a0 = value(z, p)
-    a1 = value(_held(z, 1.0, h.zoh), p) - a0 - h.curvature
-    return Quadratic(h.curvature, a1, a0)
+    a1 = value(_held(z, 1.0, held.zoh), p) - a0 - held.curvature
+    return Quadratic(held.curvature, a1, a0)
 
 
 def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterOutput:
@@ -131,17 +127,22 @@ def sampled_filter_command(
     value: BarrierValue, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float
 ) -> tuple[Scalar, FilterOutput]:
     """``(B(x_k), filter output)`` for ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)`` over a hold."""
-    state = unstack(state)
+    return sampled_filter_step(value, unstack(state), u_d, p, u_max, hold(value, p, dt))
+
+
+def sampled_filter_step(
+    value: BarrierValue, state: tuple, u_d: Scalar, p: Params, u_max: float, held: Hold
+) -> tuple[Scalar, FilterOutput]:
+    """:func:`sampled_filter_command` with the hold's constants given: the part that compiles."""
     h_now = value(state, p)
-    held = hold(value, p, dt)
     floor = held.decay * h_now
     u_saturated = ops.clip(u_d, -u_max, u_max)
-    z = free_response(state, p, dt)
+    z = dynamics.advance_linear(held.zoh, state, 0.0)
     # Most commands already meet the condition; only form the quadratic where one does not.
     rejected = value(_held(z, u_saturated, held.zoh), p) < floor
     if not ops.any_true(rejected):
         return h_now, FilterOutput(u_saturated, rejected, rejected)
-    a2, a1, a0 = _quadratic_from_free_response(value, z, p, dt)
+    a2, a1, a0 = _quadratic_at(value, z, p, held)
     return h_now, nearest_feasible(u_d, Quadratic(a2, a1, a0 - floor), u_max)
 
 

@@ -72,10 +72,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
             known = "'state', 'init_set' and 'reset_mask'"
             raise ValueError(f"reset options {sorted(unknown)}: known are {known}")
         if "state" in options:
-            states = np.asarray(options["state"], dtype=np.float64)
-            states = np.broadcast_to(states, (self.num_envs, 3)) if states.ndim == 1 else states
-            for i in np.flatnonzero(mask):
-                self.state[i] = self.template.validated_state(states[i])
+            self.state[mask] = self._validated_states(options["state"])[mask]
         else:
             self._draw(mask, options.get("init_set", self.template.init_set))
         self.steps[mask] = 0
@@ -112,6 +109,20 @@ class LaneKeepLagVectorEnv(VectorEnv):
             info[key][restarting] = values
         for key in STEP_KEYS:
             info[f"_{key}"] = ~restarting
+
+    def _validated_states(self, states: ArrayLike) -> NDArray[np.float64]:
+        """``(N, 3)`` states, one ``(3,)`` for all, each checked as the single env checks it."""
+        arr = np.array(states, dtype=np.float64)
+        arr = np.broadcast_to(arr, (self.num_envs, 3)).copy() if arr.shape == (3,) else arr
+        if arr.shape != (self.num_envs, 3):
+            raise ValueError(f"state must have shape (3,) or ({self.num_envs}, 3), got {arr.shape}")
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(arr).all(axis=1) | (np.abs(arr[:, 2]) > self.u_max)
+            bad |= ~(lane.lane_margin(arr, self.params) >= 0)
+        if bad.any():
+            first = int(np.flatnonzero(bad)[0])
+            self.template.validated_state(arr[first])  # raises the single env's message
+        return arr
 
     def _seed(self, seed: int | list[int | None] | None) -> None:
         if seed is None:
