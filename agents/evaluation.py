@@ -55,6 +55,10 @@ class Cell:
     sampled: bool = True
 
     def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS and not self.controller.endswith(".zip"):
+            raise ValueError(
+                f"controller={self.controller!r}: must be one of {CONTROLLERS} or a .zip"
+            )
         if self.filter not in FILTER_NAMES:
             raise ValueError(f"filter={self.filter!r}: must be one of {FILTER_NAMES}")
         if self.init_set not in lane.INIT_SETS:
@@ -204,7 +208,9 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     denominator = 1 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denominator
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
+    low = 0.0 if successes == 0 else centre - half  # exact at the ends, where round-off is not
+    high = 1.0 if successes == trials else centre + half
+    return low, high
 
 
 def summarize(cell: Cell, r: Records, controller: str | None = None) -> dict[str, Any]:

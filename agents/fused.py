@@ -63,17 +63,17 @@ if numba is not None:
         barriers.hocbf_value, dynamics.advance_linear, lane.lane_margin, safety.safety_filter,
         safety.nearest_feasible, safety._held, safety._quadratic_at, safety.sampled_filter_step,
     ):  # fmt: skip
-        register_jitable(_fn)
+        register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
 
     @numba.njit(cache=False)
-    def _record(a):  # noqa: ANN001, ANN202
+    def _record(a):
         return ParamsRecord(
             a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
             (a[14], a[15], a[16], a[17]), (a[18], a[19], a[20]),
         )  # fmt: skip
 
     @numba.njit(cache=False)
-    def _zoh(a):  # noqa: ANN001, ANN202
+    def _zoh(a):
         return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
 
@@ -85,8 +85,8 @@ def _kernel(filter_name: str, sampled: bool) -> Any:
     with_lie = method.with_lie if method else barriers.cbf
     filtered = method is not None
 
-    @numba.njit
-    def command(kind, gains, k, s):  # noqa: ANN001, ANN202
+    @numba.njit(error_model="numpy")
+    def command(kind, gains, k, s):
         if kind == 0:  # (4) on the float32 observation, sent as a float32 action, as in the env
             y, psi = np.float64(np.float32(s[0])), np.float64(np.float32(s[1]))
             return np.float64(np.float32(-gains[0] * y - gains[1] * psi))
@@ -94,8 +94,8 @@ def _kernel(filter_name: str, sampled: bool) -> Any:
             return gains[0]
         return gains[0] if (k // int(gains[1])) % 2 == 0 else -gains[0]
 
-    @numba.njit
-    def decide(s, u_d, pf, u_max, held):  # noqa: ANN001, ANN202
+    @numba.njit(error_model="numpy")
+    def decide(s, u_d, pf, u_max, held):
         if not filtered:
             return ops.clip(u_d, -u_max, u_max), False, False
         if sampled:
@@ -104,7 +104,7 @@ def _kernel(filter_name: str, sampled: bool) -> Any:
             out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
         return out.u, out.active, out.singular
 
-    @numba.njit(parallel=True)
+    @numba.njit(parallel=True, error_model="numpy")
     def run(
         states,
         car,
@@ -121,7 +121,7 @@ def _kernel(filter_name: str, sampled: bool) -> Any:
         out_b,
         out_i,
         out_f,
-    ):  # noqa: ANN001, ANN202, E501
+    ):
         for i in numba.prange(states.shape[0]):
             pc, pf, m = _record(car), _record(flt), _zoh(zoh_car)
             held = safety.Hold(_zoh(zoh_flt), curvature, decay)

@@ -1,0 +1,190 @@
+"""How often does a controller leave the lane under each filter? Violation rates over a grid.
+
+Every combination of the listed controllers, filters, lags, speeds, control periods, models and
+initial-state sets is one cell of ``--episodes`` episodes (10 s each, or until the car leaves
+the lane). All cells share ``--seed``, so cells that draw from the same set start from the same
+states. Prints a table and writes one row per cell to ``<out>.json`` and ``<out>.csv``.
+
+    python scripts/evaluate.py --filters none cbf lccbf bscbf hocbf --episodes 10000
+    python scripts/evaluate.py --controllers linear limit --xi 0.1 0.3 0.6 --dt 0.01 0.1
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents import evaluation, fused
+from lanekeep_env import dynamics, lane
+
+TABLE = (  # (title, key, format)
+    ("controller", "controller", "{}"),
+    ("filter", "filter", "{}"),
+    ("xi", "xi", "{:g}"),
+    ("xi_f", "xi_filter", "{}"),
+    ("V", "V", "{:g}"),
+    ("dt", "dt", "{:g}"),
+    ("model", "model", "{}"),
+    ("init", "init_set", "{}"),
+    ("episodes", "episodes", "{}"),
+    ("viol", "violations", "{}"),
+    ("rate", "violation_rate", "{:.4f}"),
+    ("95% CI", "ci", "{}"),
+    ("singular", "singular_rate", "{:.3f}"),
+    ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
+    ("mean|d|", "mean_abs_delta_deg", "{:.3f}"),
+    ("rate deg/s", "mean_abs_steering_rate_deg_s", "{:.3f}"),
+    ("active", "filter_active_fraction", "{:.3f}"),
+    ("min h", "min_h", "{:+.2e}"),
+    ("final|y|", "mean_final_abs_y", "{:.3f}"),
+)
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[evaluation.Cell]]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--controllers",
+        nargs="+",
+        default=["linear"],
+        help=f"{', '.join(evaluation.CONTROLLERS)}, or a PPO model .zip",
+    )
+    parser.add_argument(
+        "--filters",
+        nargs="+",
+        default=list(evaluation.FILTER_NAMES),
+        choices=evaluation.FILTER_NAMES,
+    )
+    parser.add_argument("--xi", nargs="+", type=float, default=[0.3], help="the car's lag (s)")
+    parser.add_argument(
+        "--xi-filter",
+        nargs="+",
+        default=["same"],
+        help="the lag the filter assumes (s), or 'same' as the car's",
+    )
+    parser.add_argument("--V", nargs="+", type=float, default=[10.0], help="speed (m/s)")
+    parser.add_argument("--dt", nargs="+", type=float, default=[0.01], help="control period (s)")
+    parser.add_argument("--model", nargs="+", default=["linear"], choices=dynamics.MODELS)
+    parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--continuous",
+        action="store_true",
+        help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
+    )
+    parser.add_argument("--path", default="auto", choices=("auto", "numpy", "fused"))
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/evaluation"),
+        help="output stem: writes <out>.json and <out>.csv",
+    )
+    args = parser.parse_args(argv)
+    try:
+        args.policies = {name: load_policy(name) for name in args.controllers}
+        cells = build_cells(args)
+    except (ValueError, TypeError, FileNotFoundError, ImportError) as error:
+        parser.error(str(error))
+    return args, cells
+
+
+def load_policy(name: str) -> Any:
+    """None for a named controller, else the model in the file ``name``."""
+    if name in evaluation.CONTROLLERS:
+        return None
+    if not name.endswith(".zip"):
+        raise ValueError(f"controller {name!r}: must be one of {evaluation.CONTROLLERS} or a .zip")
+    import agents
+
+    if not hasattr(agents, "load"):
+        raise ImportError(f"controller {name!r}: loading PPO models needs agents.load (rl extra)")
+    return agents.load(name)
+
+
+def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
+    xi_filters = [None if v == "same" else float(v) for v in args.xi_filter]
+    grid = itertools.product(
+        args.controllers,
+        args.filters,
+        args.xi,
+        xi_filters,
+        args.V,
+        args.dt,
+        args.model,
+        args.init_sets,
+    )
+    cells = []
+    for controller, filt, xi, xi_f, V, dt, model, init_set in grid:
+        if filt == "none" and xi_f is not None:
+            continue  # no filter, no assumed lag: one cell is enough
+        cells.append(evaluation.Cell(
+            controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt, model=model,
+            init_set=init_set, episodes=args.episodes, seed=args.seed, sampled=not args.continuous,
+        ))  # fmt: skip
+    if not cells:
+        raise ValueError("the grid is empty")
+    if args.path == "fused":
+        unsupported = [c for c in cells if args.policies[c.controller] or not fused.supports(c)]
+        if unsupported:
+            raise ValueError(
+                f"--path fused cannot run {unsupported[0]} (numba, the linear model "
+                f"and one of {sorted(fused.FUSED_CONTROLLERS)} are needed)"
+            )
+    return cells
+
+
+def main(args: argparse.Namespace, cells: list[evaluation.Cell]) -> list[dict[str, Any]]:
+    rows, start = [], time.perf_counter()
+    for index, cell in enumerate(cells):
+        records = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
+        rows.append(evaluation.summarize(cell, records))
+        progress(index + 1, len(cells), start)
+    print_table(rows)
+    write(rows, args.out)
+    return rows
+
+
+def progress(done: int, total: int, start: float) -> None:
+    elapsed = time.perf_counter() - start
+    eta = elapsed / done * (total - done)
+    bar = "#" * (30 * done // total)
+    end = "\n" if done == total else ""
+    print(
+        f"\r[{bar:<30}] {done}/{total} cells  {elapsed:6.1f} s  eta {eta:6.1f} s",
+        end=end,
+        file=sys.stderr,
+    )
+
+
+def print_table(rows: list[dict[str, Any]]) -> None:
+    cells = [[fmt.format(_value(row, key)) for _, key, fmt in TABLE] for row in rows]
+    widths = [max(len(title), *(len(c[i]) for c in cells)) for i, (title, _, _) in enumerate(TABLE)]
+    print("  ".join(f"{title:>{w}}" for (title, _, _), w in zip(TABLE, widths, strict=True)))
+    for c in cells:
+        print("  ".join(f"{v:>{w}}" for v, w in zip(c, widths, strict=True)))
+
+
+def _value(row: dict[str, Any], key: str) -> Any:
+    if key == "ci":
+        return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
+    return "-" if row[key] is None else row[key]
+
+
+def write(rows: list[dict[str, Any]], out: Path) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=2) + "\n")
+    with out.with_suffix(".csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"wrote {out.with_suffix('.json')} and {out.with_suffix('.csv')}")
+
+
+if __name__ == "__main__":
+    main(*parse_args())
