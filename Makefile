@@ -17,6 +17,9 @@ install: $(STAMP)
 
 demo: install
 	$(PY) scripts/compare.py
+	$(PY) scripts/evaluate.py --controllers linear --init-sets lccbf --episodes 10000 \
+		--out results/paper_scenario
+	$(PY) scripts/reproduce_paper.py --figures docs/figures
 
 test: install
 	$(PY) -m ruff check .

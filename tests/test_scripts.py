@@ -48,3 +48,20 @@ def test_benchmark_runs_and_reports_medians(tmp_path):
     medians = json.loads(out.read_text())["medians"]
     assert set(medians) >= {"CartPole-v1", "LaneKeepLag-v0", "LaneKeepLag-v0 + LCCBFFilter"}
     assert all(rate > 0 for rate in medians.values())
+
+
+def test_reproduce_paper_draws_every_figure_from_saved_results(tmp_path):
+    subprocess.run(
+        [sys.executable, "scripts/reproduce_paper.py", "--figures", str(tmp_path / "fig"),
+         "--results", str(tmp_path / "res")],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert (tmp_path / "res" / "paper_trajectories.npz").stat().st_size > 0
+    names = sorted(p.name for p in (tmp_path / "fig").glob("*.png"))
+    assert names == [
+        "fig2_lag_free_cbf.png",
+        "fig3_safe_sets.png",
+        "fig4_trajectories.png",
+        "fig5_paths.png",
+    ]
+    assert all((tmp_path / "fig" / n).stat().st_size > 20_000 for n in names)  # drawn, not blank
