@@ -85,7 +85,10 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": round(1 / DEFAULT_DT)}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": round(1 / DEFAULT_DT),
+    }
 
     def __init__(
         self,
@@ -107,8 +110,10 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> None:
         self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
         _check_settings(dt, delta_max, model, time_limit, init_set)
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: rendering is not available yet")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r}: must be one of {self.metadata['render_modes']}"
+            )
         self.dt = float(dt)
         self.delta_max = float(delta_max)
         self.model = model
@@ -128,6 +133,12 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
         self.state = np.zeros(3)
         self.steps = 0
+        self.filter_active = False  # set by a safety filter before each step, for the car's colour
+        self.renderer = None
+        if render_mode is not None:
+            from lanekeep_env.rendering import LaneRenderer  # the `render` extra, only when asked
+
+            self.renderer = LaneRenderer(self.params)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -145,6 +156,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 init_set, 1, self.np_random, self.params, self.u_max
             )[0]
         self.steps = 0
+        self.filter_active = False
+        if self.render_mode == "human":
+            self.render()
         return self.state.astype(np.float32), self._safety_info(self.state)
 
     def step(
@@ -169,7 +183,27 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         }
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
+        if self.render_mode == "human":
+            self.render()
         return self.state.astype(np.float32), out.reward, terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""
+        if self.renderer is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
+            return None
+        margin = lane.lane_margin(self.state, self.params)
+        status = "violation" if margin < 0 else "active" if self.filter_active else "nominal"
+        h = barriers.lane_cbf(self.state, self.params)
+        self.renderer.draw(self.state, self.steps * self.dt, h, status)
+        if self.render_mode == "human":
+            self.renderer.show(self.metadata["render_fps"])
+            return None
+        return self.renderer.frame()
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
 
     def validated_state(self, state: ArrayLike) -> NDArray[np.float64]:
         """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong."""

@@ -59,6 +59,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.state = np.zeros((num_envs, 3))
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.pending_reset = np.zeros(num_envs, dtype=bool)
+        self.filter_active = np.zeros(num_envs, dtype=bool)  # set by a vector safety filter
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
 
     def reset(
@@ -101,7 +102,19 @@ class LaneKeepLagVectorEnv(VectorEnv):
             self._overwrite_reset_info(info, restarting)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self.pending_reset = terminated | truncated
+        if self.render_mode == "human":
+            self.render()
         return self.state.astype(np.float32), reward, terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The first sub-env, drawn as the single env draws itself."""
+        t = self.template
+        t.state, t.steps = self.state[0].copy(), int(self.steps[0])
+        t.filter_active = bool(self.filter_active[0])
+        return t.render()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.template.close()
 
     def _overwrite_reset_info(self, info: dict[str, Any], restarting: NDArray[np.bool_]) -> None:
         fresh = self._safety_info_at(self.state[restarting])

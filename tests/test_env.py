@@ -55,7 +55,7 @@ def test_make_passes_keyword_arguments():
         ({"model": "bicycle"}, "model"),
         ({"time_limit": -1.0}, "time_limit"),
         ({"init_set": "everywhere"}, "init_set"),
-        ({"render_mode": "human"}, "render_mode"),
+        ({"render_mode": "ascii"}, "render_mode"),
     ],
 )
 @pytest.mark.filterwarnings("ignore:.*render_mode")

@@ -132,6 +132,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
                 RuntimeWarning,
                 stacklevel=2,
             )
+        self.car.filter_active = bool(out.active)  # the renderer colours the car by it
         obs, reward, terminated, truncated, info = self.env.step(np.array([out.u]))
         info["u_nominal"] = u_d
         info["u_filtered"] = out.u

@@ -58,6 +58,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 RuntimeWarning,
                 stacklevel=2,
             )
+        self.car.filter_active = out.active  # the renderer colours the car by it
         obs, reward, terminated, truncated, info = self.env.step(out.u[:, None])
         for key, value in zip(
             FILTER_KEYS, (u_d, out.u, out.active, barrier, out.singular), strict=True
