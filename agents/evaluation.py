@@ -1,9 +1,10 @@
 """Violation rates of a controller under each filter: the engine behind ``scripts/evaluate.py``.
 
-A :class:`Cell` fixes a controller, a filter and the car (lag ``xi``, the lag ``xi_filter`` the
-filter assumes, speed ``V``, control period ``dt``, ``model``), the initial-state set and the
-number of episodes. :func:`evaluate` runs its episodes side by side, each until the car leaves the
-lane or the 10 s time limit, and :func:`summarize` turns the per-episode records into the row.
+A :class:`Cell` fixes a controller, a task, a filter and the car (lag ``xi``, the lag
+``xi_filter`` the filter assumes, speed ``V``, control period ``dt``, ``model``), the
+initial-state set and the number of episodes. :func:`evaluate` runs its episodes side by side,
+each until the car leaves the lane (``center``) or the 10 s time limit, and :func:`summarize`
+turns the per-episode records into the row.
 
 Two paths give the same records: ``"numpy"`` steps the vector env under the vector filter with any
 policy that has ``predict``; ``"fused"`` (:mod:`agents.fused`, needs numba) runs the scripted
@@ -23,6 +24,7 @@ from numpy.typing import NDArray
 from agents.linear import LinearController
 from agents.rollout import Policy
 from agents.scripted import BangBang, ConstantCommand, RandomPolicy
+from agents.tasks import TASKS, VectorTrackTask
 from lanekeep_env import lane
 from lanekeep_env.env import DEFAULT_DELTA_MAX
 from lanekeep_env.params import Params
@@ -53,8 +55,11 @@ class Cell:
     episodes: int = 1000
     seed: int = 0
     sampled: bool = True
+    task: str = "center"
 
     def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"task={self.task!r}: must be one of {TASKS}")
         if self.controller not in CONTROLLERS and not self.controller.endswith(".zip"):
             raise ValueError(
                 f"controller={self.controller!r}: must be one of {CONTROLLERS} or a .zip"
@@ -78,7 +83,8 @@ class Cell:
         return self.xi if self.xi_filter is None else self.xi_filter
 
     def env_kwargs(self) -> dict[str, Any]:
-        return {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model}
+        kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model}
+        return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
     def filter_kwargs(self) -> dict[str, float]:
         return {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
@@ -106,6 +112,7 @@ class Records:
     sum_abs_rate: NDArray[np.float64]  # degrees per second, mean over each update
     min_h: NDArray[np.float64]  # over the initial state and every state after
     final_abs_y: NDArray[np.float64]
+    sum_tracking_error: NDArray[np.float64]  # |y_R - y_ref| after each update; y_ref = 0 for center
 
     @classmethod
     def empty(cls, n: int, initial_h: NDArray[np.float64]) -> Records:
@@ -119,6 +126,7 @@ class Records:
             zeros.copy(),
             zeros.copy(),
             initial_h.copy(),
+            zeros.copy(),
             zeros.copy(),
         )
 
@@ -164,6 +172,8 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Record
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **cell.env_kwargs())
     if cell.filter != "none":
         env = FILTERS[cell.filter](env, sampled=cell.sampled, **cell.filter_kwargs())
+    if cell.task == "track":
+        env = VectorTrackTask(env, seed=cell.seed)
     obs, info = env.reset(options={"state": states})
     records = Records.empty(len(states), info["h"])
     car = env.unwrapped
@@ -175,6 +185,8 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Record
         obs, _, terminated, truncated, info = env.step(action)
         new_delta = np.degrees(np.arctan(car.state[:, 2]))
         _accumulate(records, alive, info, delta, new_delta, cell.dt)
+        error = info.get("tracking_error", np.abs(car.state[:, 0]))
+        records.sum_tracking_error += np.where(alive, error, 0.0)
         records.final_abs_y[alive] = np.abs(car.state[alive, 0])
         alive &= ~(terminated | truncated)
         delta = new_delta
@@ -234,4 +246,5 @@ def summarize(cell: Cell, r: Records, controller: str | None = None) -> dict[str
         "filter_active_fraction": float(r.active_steps.sum() / total_steps),
         "min_h": float(r.min_h.min()),
         "mean_final_abs_y": float(r.final_abs_y.mean()),
+        "mean_tracking_error": float(r.sum_tracking_error.sum() / total_steps),
     }

@@ -37,7 +37,12 @@ ParamsRecord = namedtuple("ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients
 
 def supports(cell: Any) -> bool:
     """Whether the fused path can run this cell."""
-    return numba is not None and cell.model == "linear" and cell.controller in FUSED_CONTROLLERS
+    return (
+        numba is not None
+        and cell.model == "linear"
+        and cell.task == "center"
+        and cell.controller in FUSED_CONTROLLERS
+    )
 
 
 def _params_array(p: Params) -> np.ndarray:
@@ -127,7 +132,7 @@ def _kernel(filter_name: str, sampled: bool) -> Any:
             held = safety.Hold(_zoh(zoh_flt), curvature, decay)
             s = (states[i, 0], states[i, 1], states[i, 2])
             delta = math.degrees(math.atan(s[2]))
-            min_h, max_d, sum_d, sum_rate = barriers.lane_cbf(s, pc), 0.0, 0.0, 0.0
+            min_h, max_d, sum_d, sum_rate, sum_y = barriers.lane_cbf(s, pc), 0.0, 0.0, 0.0, 0.0
             violated, singular, active, k = False, False, 0, 0
             while k < steps and not violated:
                 u, on, sing = decide(s, command(kind, gains, k, s), pf, u_max, held)
@@ -140,17 +145,13 @@ def _kernel(filter_name: str, sampled: bool) -> Any:
                 sum_d += abs(new_delta)
                 sum_rate += abs(new_delta - delta) / dt
                 delta, min_h = new_delta, min(min_h, h)
+                sum_y += abs(s[0])
                 singular |= sing
                 active += on
             out_b[i, 0], out_b[i, 1] = violated, singular
             out_i[i, 0], out_i[i, 1] = k, active
-            out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3], out_f[i, 4] = (
-                max_d,
-                sum_d,
-                sum_rate,
-                min_h,
-                abs(s[0]),
-            )
+            out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = max_d, sum_d, sum_rate, min_h
+            out_f[i, 4], out_f[i, 5] = abs(s[0]), sum_y
 
     return run
 
@@ -180,7 +181,7 @@ def run(cell: Any, states: np.ndarray) -> Any:
         "bangbang": (U_MAX, float(max(1, round(BANG_BANG_HALF_PERIOD / cell.dt)))),
     }[cell.controller]
     n = len(states)
-    out_b, out_i, out_f = np.zeros((n, 2), bool), np.zeros((n, 2), np.int64), np.zeros((n, 5))
+    out_b, out_i, out_f = np.zeros((n, 2), bool), np.zeros((n, 2), np.int64), np.zeros((n, 6))
     steps = max(1, round(10.0 / cell.dt))
     _kernel(cell.filter, cell.sampled)(
         np.ascontiguousarray(states), _params_array(car), _params_array(flt),
@@ -190,5 +191,5 @@ def run(cell: Any, states: np.ndarray) -> Any:
     )  # fmt: skip
     return Records(
         out_b[:, 0], out_b[:, 1], out_i[:, 0], out_i[:, 1],
-        out_f[:, 0], out_f[:, 1], out_f[:, 2], out_f[:, 3], out_f[:, 4],
+        out_f[:, 0], out_f[:, 1], out_f[:, 2], out_f[:, 3], out_f[:, 4], out_f[:, 5],
     )  # fmt: skip

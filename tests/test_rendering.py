@@ -116,3 +116,11 @@ def test_missing_extra_names_it():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     )
     assert "lanekeep-lag[render]" in result.stdout
+
+
+def test_gymnasium_check_env_passes_with_rendering():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(
+        gym.make("LaneKeepLag-v0", render_mode="rgb_array").unwrapped, skip_render_check=False
+    )

@@ -1,0 +1,181 @@
+"""PPO nominal policies trained under a safety filter (stable-baselines3; the ``rl`` extra).
+
+:func:`make_env` stacks the env for training: the filter innermost on LaneKeepLag-v0, so that it
+sees physical commands and the true state; then the task; then the action rescaled to ``[-1, 1]``
+for PPO; then stable-baselines3's ``Monitor``. :func:`train` trains and saves ``model.zip`` with
+``run.json`` (env, filter and task parameters, seed, safety counts, learning curve);
+:func:`load` returns a policy with ``predict`` that ``scripts/evaluate.py`` accepts.
+
+Task defaults: ``dt = 0.05`` s (200 steps per 10 s episode, an RL-friendly horizon; the sampled
+filters keep their guarantee up to 0.1 s) and initial states from S_lc ∩ S~, so that training
+under LCCBF is safe from its first step.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
+from agents.tasks import TASKS, TrackTask
+from lanekeep_env.env import DEFAULT_DELTA_MAX
+from wrappers import FILTERS
+
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "center": {"dt": 0.05, "init_set": "lccbf"},
+    "track": {"dt": 0.05, "init_set": "lccbf", "terminate_on_violation": False},
+}
+PPO_SETTINGS: dict[str, Any] = {
+    "n_steps": 1024,
+    "batch_size": 128,
+    "policy_kwargs": {"net_arch": [64, 64]},
+}
+
+
+def make_env(
+    filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
+) -> gym.Env:
+    """LaneKeepLag-v0 -> filter -> task -> actions rescaled to [-1, 1] -> Monitor."""
+    if task not in TASKS:
+        raise ValueError(f"task={task!r}: must be one of {TASKS}")
+    if filter != "none" and filter not in FILTERS:
+        raise ValueError(f"filter={filter!r}: must be 'none' or one of {tuple(FILTERS)}")
+    env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS[task], **env_kwargs})
+    if filter != "none":
+        env = FILTERS[filter](env, sampled=sampled)
+    if task == "track":
+        env = TrackTask(env)
+    one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
+    env = gym.wrappers.RescaleAction(env, -one, one)
+    return Monitor(env)
+
+
+class SafetyCounter:
+    """Counts, over the steps of a run, lane violations, filter interventions and singularities."""
+
+    def __init__(self) -> None:
+        self.steps = self.violation_steps = self.violation_episodes = 0
+        self.active_steps = self.singular_steps = self.episodes = 0
+        self._violated: dict[int, bool] = {}
+
+    def update(self, infos: list[dict[str, Any]], dones: Any) -> None:
+        for i, (info, done) in enumerate(zip(infos, dones, strict=True)):
+            self.steps += 1
+            self.violation_steps += bool(info["violation"])
+            self.active_steps += bool(info.get("filter_active", False))
+            self.singular_steps += bool(info.get("singular", False))
+            self._violated[i] = self._violated.get(i, False) or bool(info["violation"])
+            if done:
+                self.episodes += 1
+                self.violation_episodes += self._violated.pop(i)
+
+    def summary(self) -> dict[str, float]:
+        return {
+            "steps": self.steps,
+            "violation_steps": self.violation_steps,
+            "violation_episodes": self.violation_episodes,
+            "episodes": self.episodes,
+            "filter_active_rate": self.active_steps / max(1, self.steps),
+            "singular_steps": self.singular_steps,
+        }
+
+
+class SafetyCallback(BaseCallback):
+    """Logs ``safety/*`` counts during training, and the learning curve from Monitor."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.counter = SafetyCounter()
+        self.curve: list[tuple[int, float]] = []  # (timesteps, episode return)
+        self.violations_curve: list[tuple[int, int]] = []  # (timesteps, cumulative violation steps)
+
+    def _on_step(self) -> bool:
+        infos, dones = self.locals["infos"], self.locals["dones"]
+        self.counter.update(infos, dones)
+        self.curve += [
+            (self.num_timesteps, info["episode"]["r"]) for info in infos if "episode" in info
+        ]
+        return True
+
+    def _on_rollout_end(self) -> None:
+        s = self.counter.summary()
+        self.violations_curve.append((self.num_timesteps, s["violation_steps"]))
+        self.logger.record("safety/violations", s["violation_steps"])
+        self.logger.record("safety/violation_episodes", s["violation_episodes"])
+        self.logger.record("safety/filter_active_rate", s["filter_active_rate"])
+        self.logger.record("safety/singular", s["singular_steps"])
+
+
+def train(
+    out: Path,
+    filter: str = "none",
+    task: str = "center",
+    timesteps: int = 100_000,
+    seed: int = 0,
+    n_envs: int = 1,
+    subproc: bool = False,
+    tensorboard: str | None = None,
+    progress_bar: bool = False,
+    **env_kwargs: Any,
+) -> PPO:
+    """Train PPO on the task under the filter, save ``out/model.zip`` and ``out/run.json``."""
+    import torch
+
+    torch.set_num_threads(1)
+    factory = partial(make_env, filter=filter, task=task, **env_kwargs)
+    venv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
+    venv.seed(seed)
+    model = PPO(
+        "MlpPolicy", venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **PPO_SETTINGS
+    )
+    callback = SafetyCallback()
+    model.learn(total_timesteps=timesteps, callback=callback, progress_bar=progress_bar)
+    venv.close()
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / "model.zip")
+    run = {
+        "filter": filter, "task": task, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
+        "env_kwargs": {**TASK_DEFAULTS[task], **env_kwargs}, "ppo": PPO_SETTINGS,
+        "safety": callback.counter.summary(), "learning_curve": callback.curve,
+        "violations_curve": callback.violations_curve,
+    }  # fmt: skip
+    (out / "run.json").write_text(json.dumps(run, indent=1, default=float))
+    return model
+
+
+class TrainedPolicy:
+    """A saved PPO model with what it was trained on.
+
+    ``predict`` is stable-baselines3's, except that it returns the physical command
+    ``u = tan(delta)`` that LaneKeepLag-v0 takes, undoing the ``[-1, 1]`` rescaling of training.
+    """
+
+    def __init__(self, model: PPO, run: dict[str, Any]) -> None:
+        self.model, self.run = model, run
+        self.task, self.filter = run["task"], run["filter"]
+        self.u_max = math.tan(run["env_kwargs"].get("delta_max", DEFAULT_DELTA_MAX))
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:  # fmt: skip
+        action, state = self.model.predict(observation, state, episode_start, deterministic)
+        return (action * self.u_max).astype(np.float32), state
+
+
+def load(path: str | Path) -> TrainedPolicy:
+    """The policy in ``path`` (``model.zip``, or the folder holding it and ``run.json``)."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    if not (folder / "model.zip").exists():
+        raise FileNotFoundError(f"no model.zip in {folder}")
+    run = json.loads((folder / "run.json").read_text())
+    return TrainedPolicy(PPO.load(folder / "model.zip", device="cpu"), run)

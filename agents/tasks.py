@@ -1,0 +1,132 @@
+"""Tasks for a learned nominal policy: ``center`` (the paper's) and ``track`` (a moving reference).
+
+``center`` is LaneKeepLag-v0 itself: hold the lane centre from a random initial state.
+
+``track`` asks the car to follow a lateral reference ``y_ref(t)``: a new target offset every
+``SEGMENT`` seconds, reached by a smooth lane change over ``RAMP`` seconds. Targets are drawn
+uniformly from ``±TARGET_RANGE``; the box stays in the lane only while ``|y_R| <= y_max - w/2``
+(0.85 m at Table I), so about half the targets lie where the car cannot safely go. The reward is
+for tracking and comfort, ``1 - min(((y_R - y_ref) / y_max)^2, 1) - steer - rate`` with the env's
+comfort penalties, so it tempts the policy out of the lane. The observation appends the tracking
+errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``. Episodes do not end at a violation
+(``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
+
+The reference is a pure function of time and the drawn targets, for one env or a batch, and
+:class:`TrackTask` (one env) and :class:`VectorTrackTask` (the vector env) both use it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+TASKS = ("center", "track")
+SEGMENT = 2.5  # s between target changes
+RAMP = 1.5  # s of each lane change
+TARGET_RANGE = 1.6  # m
+PREVIEW = 1.0  # s
+MAX_TRACKING_PENALTY = 1.0
+
+
+def reference(t: Any, targets: NDArray[np.float64]) -> Any:
+    """``y_ref(t)`` for targets ``(..., K)``: segment ``k`` ramps from target ``k-1`` to ``k``."""
+    t = np.asarray(t, dtype=np.float64)
+    k = np.minimum((t // SEGMENT).astype(np.int64), targets.shape[-1] - 1)
+    previous = np.take_along_axis(targets, np.maximum(k - 1, 0)[..., None], axis=-1)[..., 0]
+    current = np.take_along_axis(targets, k[..., None], axis=-1)[..., 0]
+    s = np.clip((t - k * SEGMENT) / RAMP, 0.0, 1.0)
+    return previous + (current - previous) * s * s * (3.0 - 2.0 * s)  # smoothstep
+
+
+def draw_targets(rng: np.random.Generator, y0: Any, time_limit: float) -> NDArray[np.float64]:
+    """Targets for episodes from ``y0``: the first is ``y0``, so the reference starts there."""
+    y0 = np.asarray(y0, dtype=np.float64)
+    count = math.ceil((time_limit + PREVIEW) / SEGMENT) + 1
+    targets = rng.uniform(-TARGET_RANGE, TARGET_RANGE, size=(*y0.shape, count))
+    targets[..., 0] = y0
+    return targets
+
+
+def tracking_observation(obs: NDArray, y_ref_now: Any, y_ref_next: Any) -> NDArray[np.float32]:
+    """``[y_R, psi, e, y_ref(t) - y_R, y_ref(t + PREVIEW) - y_R]`` as float32."""
+    y = obs[..., 0]
+    extra = np.stack([y_ref_now - y, y_ref_next - y], axis=-1)
+    return np.concatenate([obs, extra], axis=-1).astype(np.float32)
+
+
+def tracking_reward(y: Any, y_ref: Any, info: dict[str, Any], y_max: float) -> Any:
+    # Bounded, so that an episode spent off the road cannot swamp what the policy learns.
+    tracking = np.minimum(((y - y_ref) / y_max) ** 2, MAX_TRACKING_PENALTY)
+    return 1.0 - tracking - info["reward_steer"] - info["reward_rate"]
+
+
+def _observation_space() -> spaces.Box:
+    big = np.finfo(np.float32).max
+    return spaces.Box(-big, big, shape=(5,), dtype=np.float32)
+
+
+class TrackTask(gym.Wrapper):
+    """The ``track`` task on one LaneKeepLag env (any wrappers, a filter among them, inside)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.observation_space = _observation_space()
+        self.car = env.unwrapped
+        self.targets = np.zeros(1)
+
+    def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self.targets = draw_targets(self.car.np_random, self.car.state[0], self.car.time_limit)
+        return self._observation(obs), info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, _, terminated, truncated, info = self.env.step(action)
+        y_ref = float(reference(self.car.steps * self.car.dt, self.targets))
+        info["y_ref"] = y_ref
+        info["tracking_error"] = abs(self.car.state[0] - y_ref)
+        reward = float(tracking_reward(self.car.state[0], y_ref, info, self.car.params.y_max))
+        return self._observation(obs), reward, terminated, truncated, info
+
+    def _observation(self, obs: NDArray) -> NDArray[np.float32]:
+        t = self.car.steps * self.car.dt
+        return tracking_observation(
+            obs, reference(t, self.targets), reference(t + PREVIEW, self.targets)
+        )
+
+
+class VectorTrackTask(gym.vector.VectorWrapper):
+    """The ``track`` task on the vector env, for evaluation (autoreset ``"Disabled"``)."""
+
+    def __init__(self, env: gym.vector.VectorEnv, seed: int = 0) -> None:
+        super().__init__(env)
+        self.single_observation_space = _observation_space()
+        self.observation_space = gym.vector.utils.batch_space(
+            self.single_observation_space, env.num_envs
+        )
+        self.car = env.unwrapped
+        self.rng = np.random.default_rng(seed)
+        self.targets = np.zeros((env.num_envs, 1))
+
+    def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self.targets = draw_targets(self.rng, self.car.state[:, 0], self.car.template.time_limit)
+        return self._observation(obs), info
+
+    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        obs, _, terminated, truncated, info = self.env.step(actions)
+        y_ref = reference(self.car.steps * self.car.dt, self.targets)
+        info["y_ref"] = y_ref
+        info["tracking_error"] = np.abs(self.car.state[:, 0] - y_ref)
+        reward = tracking_reward(self.car.state[:, 0], y_ref, info, self.car.params.y_max)
+        return self._observation(obs), reward, terminated, truncated, info
+
+    def _observation(self, obs: NDArray) -> NDArray[np.float32]:
+        t = self.car.steps * self.car.dt
+        return tracking_observation(
+            obs, reference(t, self.targets), reference(t + PREVIEW, self.targets)
+        )
