@@ -4,7 +4,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test train bench clean
+
+# The pretrained PPO policies that `make demo` evaluates; `make train` remakes them.
+MODELS := models/center_none models/track_none models/track_lccbf
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,6 +23,16 @@ demo: install
 	$(PY) scripts/evaluate.py --controllers linear --init-sets lccbf --episodes 10000 \
 		--out results/paper_scenario
 	$(PY) scripts/reproduce_paper.py --figures docs/figures
+	$(PY) scripts/evaluate.py --controllers $(addsuffix /model.zip,$(MODELS)) --filters none lccbf \
+		--episodes 1000 --out results/ppo_demo
+
+train: install
+	$(PY) -m agents.train --task center --filter none --timesteps 50000 --seed 0 \
+		--out models/center_none --no-progress
+	$(PY) -m agents.train --task track --filter none --timesteps 100000 --seed 0 \
+		--out models/track_none --no-progress
+	$(PY) -m agents.train --task track --filter lccbf --timesteps 100000 --seed 0 \
+		--out models/track_lccbf --no-progress
 
 test: install
 	$(PY) -m ruff check .
@@ -27,6 +40,9 @@ test: install
 
 bench: install
 	$(PY) scripts/benchmark.py
+	$(PY) scripts/benchmark_vector.py
+	$(PY) scripts/benchmark_render.py
+	$(PY) scripts/benchmark_ppo.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

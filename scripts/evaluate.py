@@ -21,10 +21,12 @@ from pathlib import Path
 from typing import Any
 
 from agents import evaluation, fused
+from agents.tasks import TASKS
 from lanekeep_env import dynamics, lane
 
 TABLE = (  # (title, key, format)
     ("controller", "controller", "{}"),
+    ("task", "task", "{}"),
     ("filter", "filter", "{}"),
     ("xi", "xi", "{:g}"),
     ("xi_f", "xi_filter", "{}"),
@@ -43,6 +45,7 @@ TABLE = (  # (title, key, format)
     ("active", "filter_active_fraction", "{:.3f}"),
     ("min h", "min_h", "{:+.2e}"),
     ("final|y|", "mean_final_abs_y", "{:.3f}"),
+    ("track err", "mean_tracking_error", "{:.3f}"),
 )
 
 
@@ -71,6 +74,12 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     parser.add_argument("--dt", nargs="+", type=float, default=[0.01], help="control period (s)")
     parser.add_argument("--model", nargs="+", default=["linear"], choices=dynamics.MODELS)
     parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
+    parser.add_argument(
+        "--task",
+        default="center",
+        choices=TASKS,
+        help="the task of the named controllers (a model file brings its own)",
+    )
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -171,6 +180,8 @@ def print_table(rows: list[dict[str, Any]]) -> None:
 
 
 def _value(row: dict[str, Any], key: str) -> Any:
+    if key == "controller" and row[key].endswith(".zip"):
+        return Path(row[key]).parent.name  # the model's folder names it
     if key == "ci":
         return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
     return "-" if row[key] is None else row[key]

@@ -1,0 +1,130 @@
+"""PPO under the filters: env stack, rescaling, the safety callback, save/load, subprocesses."""
+
+import math
+import pickle
+from functools import partial
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+from agents import evaluation, load
+from agents.ppo import SafetyCounter, make_env, train
+from agents.tasks import TrackTask
+from wrappers import LCCBFFilter
+
+
+def chain(env):
+    names = []
+    while hasattr(env, "env"):
+        names.append(type(env).__name__)
+        env = env.env
+    return [*names, type(env).__name__]
+
+
+def test_filter_innermost_then_task_then_rescale_then_monitor():
+    names = chain(make_env("lccbf", "track"))
+    assert names[:4] == ["Monitor", "RescaleAction", "TrackTask", "LCCBFFilter"]
+    assert names[-1] == "LaneKeepLagEnv"
+    assert isinstance(make_env("none", "center"), Monitor)
+
+
+def test_the_filter_sees_physical_units_and_ppo_sees_unit_actions():
+    env = make_env("lccbf", "center", delta_max=math.radians(20))
+    np.testing.assert_array_equal(env.action_space.low, [-1.0])
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.5], np.float32))
+    assert info["u_nominal"] == pytest.approx(0.5 * math.tan(math.radians(20)), rel=1e-6)
+    filt = env.env.env
+    assert isinstance(filt, LCCBFFilter) and filt.action_space.high[0] == pytest.approx(
+        math.tan(math.radians(20))
+    )
+
+
+def test_safety_counter_equals_a_hand_count():
+    env = make_env("lccbf", "track", time_limit=2.0)
+    counter, hand = SafetyCounter(), {"steps": 0, "violation_steps": 0, "active": 0, "episodes": 0}
+    for episode in range(3):
+        env.reset(seed=episode)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(
+                np.array([1.0 if episode % 2 else -1.0], np.float32)
+            )
+            done = terminated or truncated
+            counter.update([info], [done])
+            hand["steps"] += 1
+            hand["violation_steps"] += info["violation"]
+            hand["active"] += info["filter_active"]
+            hand["episodes"] += done
+    s = counter.summary()
+    assert s["steps"] == hand["steps"] == 3 * 40
+    assert s["violation_steps"] == hand["violation_steps"] == 0  # LCCBF from S_lc ∩ S~
+    assert (
+        s["filter_active_rate"] == pytest.approx(hand["active"] / hand["steps"])
+        and hand["active"] > 0
+    )
+    assert s["episodes"] == hand["episodes"] == 3
+    unfiltered = SafetyCounter()
+    unfiltered.update([{"violation": True}, {"violation": False}], [False, False])
+    unfiltered.update([{"violation": False}, {"violation": False}], [True, True])
+    assert (
+        unfiltered.summary()["violation_episodes"] == 1
+        and unfiltered.summary()["violation_steps"] == 1
+    )
+
+
+def test_training_under_lccbf_has_no_violation_from_the_first_step_and_round_trips(tmp_path):
+    train(tmp_path / "run", filter="lccbf", task="track", timesteps=2048, seed=3)
+    policy = load(tmp_path / "run")
+    assert policy.run["safety"]["violation_steps"] == 0 and policy.run["safety"]["steps"] >= 2048
+    assert (policy.task, policy.filter, policy.run["seed"]) == ("track", "lccbf", 3)
+    obs = np.random.default_rng(0).normal(size=(16, 5)).astype(np.float32)
+    again = load(tmp_path / "run" / "model.zip")
+    np.testing.assert_array_equal(policy.predict(obs)[0], again.predict(obs)[0])
+    expected, _ = policy.model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(policy.predict(obs)[0], expected, rtol=1e-6)  # u_max = 1 here
+
+
+def test_a_short_training_run_learns(tmp_path):
+    train(tmp_path / "run", filter="none", task="center", timesteps=16_384, seed=0)
+    policy = load(tmp_path / "run")
+    cell = evaluation.Cell(
+        controller="x.zip", filter="none", dt=0.05, episodes=200, init_set="lccbf"
+    )
+    trained = evaluation.summarize(cell, evaluation.evaluate(cell, policy, "numpy"))
+    random = evaluation.Cell(
+        controller="random", filter="none", dt=0.05, episodes=200, init_set="lccbf"
+    )
+    baseline = evaluation.summarize(random, evaluation.evaluate(random, None, "numpy"))
+    assert trained["violation_rate"] < baseline["violation_rate"]
+    curve = policy.run["learning_curve"]
+    first, last = np.mean([r for _, r in curve[:20]]), np.mean([r for _, r in curve[-20:]])
+    assert last > first + 20
+
+
+def test_subproc_vec_env_pickles_and_registers_in_children():
+    factory = partial(make_env, filter="lccbf", task="track")
+    pickle.dumps(factory)
+    venv = SubprocVecEnv([factory, factory])
+    try:
+        obs = venv.reset()
+        assert obs.shape == (2, 5)
+        obs, _, _, infos = venv.step(np.zeros((2, 1), np.float32))
+        assert all("u_filtered" in info for info in infos)
+    finally:
+        venv.close()
+
+
+def test_track_task_reference_and_observation():
+    env = TrackTask(LCCBFFilter(__import__("gymnasium").make("LaneKeepLag-v0", dt=0.05)))
+    obs, _ = env.reset(seed=1)
+    assert obs.shape == (5,) and obs[3] == pytest.approx(0.0, abs=1e-6)  # starts on the reference
+    for _ in range(100):
+        obs, reward, _, _, info = env.step(np.zeros(1, np.float32))
+    assert info["tracking_error"] == pytest.approx(abs(obs[3]), abs=1e-5)
+    assert reward <= 1.0
