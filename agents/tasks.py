@@ -6,9 +6,9 @@
 ``SEGMENT`` seconds, reached by a smooth lane change over ``RAMP`` seconds. Targets are drawn
 uniformly from ``±TARGET_RANGE``; the box stays in the lane only while ``|y_R| <= y_max - w/2``
 (0.85 m at Table I), so about half the targets lie where the car cannot safely go. The reward is
-for tracking and comfort, ``1 - min(((y_R - y_ref) / y_max)^2, 1) - steer - rate`` with the env's
-comfort penalties, so it tempts the policy out of the lane. The observation appends the tracking
-errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``. Episodes do not end at a violation
+for tracking and comfort, ``1 - min(((y_R - y_ref) / y_max)^2, 1) - min(steer + rate, 1)`` with
+the env's comfort penalties, so it tempts the policy out of the lane. The observation appends
+the tracking errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``. Episodes do not end at a violation
 (``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
 
 The reference is a pure function of time and the drawn targets, for one env or a batch, and
@@ -30,7 +30,6 @@ SEGMENT = 2.5  # s between target changes
 RAMP = 1.5  # s of each lane change
 TARGET_RANGE = 1.6  # m
 PREVIEW = 1.0  # s
-MAX_TRACKING_PENALTY = 1.0
 
 
 def reference(t: Any, targets: NDArray[np.float64]) -> Any:
@@ -60,9 +59,11 @@ def tracking_observation(obs: NDArray, y_ref_now: Any, y_ref_next: Any) -> NDArr
 
 
 def tracking_reward(y: Any, y_ref: Any, info: dict[str, Any], y_max: float) -> Any:
-    # Bounded, so that an episode spent off the road cannot swamp what the policy learns.
-    tracking = np.minimum(((y - y_ref) / y_max) ** 2, MAX_TRACKING_PENALTY)
-    return 1.0 - tracking - info["reward_steer"] - info["reward_rate"]
+    # Each penalty is capped at 1, so that time spent off the road, or the jumps of a lag-free
+    # car's steering, cannot swamp what the policy learns: the reward lies in [-1, 1].
+    tracking = np.minimum(((y - y_ref) / y_max) ** 2, 1.0)
+    comfort = np.minimum(info["reward_steer"] + info["reward_rate"], 1.0)
+    return 1.0 - tracking - comfort
 
 
 def _observation_space() -> spaces.Box:
