@@ -8,8 +8,8 @@ uniformly from ``±TARGET_RANGE``; the box stays in the lane only while ``|y_R| 
 (0.85 m at Table I), so about half the targets lie where the car cannot safely go. The reward is
 for tracking and comfort, ``1 - min(((y_R - y_ref) / y_max)^2, 1) - min(steer + rate, 1)`` with
 the env's comfort penalties, so it tempts the policy out of the lane. The observation appends
-the tracking errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``. Episodes do not end at a violation
-(``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
+the tracking errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``. Episodes do not end at
+a violation (``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
 
 The reference is a pure function of time and the drawn targets, for one env or a batch, and
 :class:`TrackTask` (one env) and :class:`VectorTrackTask` (the vector env) both use it.
