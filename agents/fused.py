@@ -1,10 +1,9 @@
 """The fused evaluation path: every episode of a cell in one numba-compiled loop.
 
-Nothing here restates the model or a filter. The pure functions of :mod:`lanekeep_env` are
-compiled as they are: :func:`numba.extending.register_jitable` registers each for use in compiled
-code, and the float branch of every helper in :mod:`lanekeep_env.ops` gets a compiled twin.
-The loop is the numpy path's, one episode at a time: controller, filter, exact one-period
-propagation of the linear model (3), and the same per-episode records.
+Nothing here restates the model or a filter: :mod:`lanekeep_env.compiled` registers the pure
+functions of :mod:`lanekeep_env` with numba as they are. The loop is the numpy path's, one
+episode at a time: controller, filter, exact one-period propagation of the linear model (3), and
+the same per-episode records.
 
 It covers the scripted controllers ``linear``, ``limit`` and ``bangbang`` on the linear model;
 :func:`agents.evaluation.evaluate` takes the numpy path for everything else.
@@ -12,27 +11,17 @@ It covers the scripted controllers ``linear``, ``limit`` and ``bangbang`` on the
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections import namedtuple
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from lanekeep_env import barriers, dynamics, lane, ops, safety
+from lanekeep_env.compiled import _record, _zoh, numba, params_array
 from lanekeep_env.params import Params
 
-try:
-    import numba
-    from numba.extending import overload, register_jitable
-except ImportError:  # the `fast` extra is not installed
-    numba = None
-
 FUSED_CONTROLLERS = {"linear": 0, "limit": 1, "bangbang": 2}
-PARAM_FIELDS = [f.name for f in dataclasses.fields(Params)]
-ParamsRecord = namedtuple("ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients", "box_extent"])
-""":class:`Params` as numba sees it: the fields and the two derived tuples the math reads."""
 
 
 def supports(cell: Any) -> bool:
@@ -43,43 +32,6 @@ def supports(cell: Any) -> bool:
         and cell.task == "center"
         and cell.controller in FUSED_CONTROLLERS
     )
-
-
-def _params_array(p: Params) -> np.ndarray:
-    return np.array(
-        [getattr(p, f) for f in PARAM_FIELDS] + [*p.lane_cbf_coefficients, *p.box_extent]
-    )
-
-
-if numba is not None:
-    # The float branch of each helper of lanekeep_env.ops, for compiled code.
-    overload(ops.unstack)(lambda state: lambda state: state)
-    overload(ops.sin)(lambda x: lambda x: math.sin(x))
-    overload(ops.sqrt)(lambda x: lambda x: math.sqrt(x))
-    overload(ops.arctan)(lambda x: lambda x: math.atan(x))
-    overload(ops.any_true)(lambda x: lambda x: bool(x))
-    overload(ops.clip)(lambda x, low, high: lambda x, low, high: min(max(x, low), high))
-    overload(ops.select)(lambda c, a, b: lambda c, a, b: a if c else b)
-
-    for _fn in (
-        barriers._lane_value, barriers._lane_terms, barriers._backstepping_gap,
-        barriers.lane_cbf, barriers.predicted_state, barriers.cbf, barriers.lccbf,
-        barriers.lccbf_value, barriers.bscbf, barriers.bscbf_value, barriers.hocbf,
-        barriers.hocbf_value, dynamics.advance_linear, lane.lane_margin, safety.safety_filter,
-        safety.nearest_feasible, safety._held, safety._quadratic_at, safety.sampled_filter_step,
-    ):  # fmt: skip
-        register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
-
-    @numba.njit(cache=False)
-    def _record(a):
-        return ParamsRecord(
-            a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
-            (a[14], a[15], a[16], a[17]), (a[18], a[19], a[20]),
-        )  # fmt: skip
-
-    @numba.njit(cache=False)
-    def _zoh(a):
-        return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
 
 @lru_cache(maxsize=16)
@@ -184,7 +136,7 @@ def run(cell: Any, states: np.ndarray) -> Any:
     out_b, out_i, out_f = np.zeros((n, 2), bool), np.zeros((n, 2), np.int64), np.zeros((n, 6))
     steps = max(1, round(10.0 / cell.dt))
     _kernel(cell.filter, cell.sampled)(
-        np.ascontiguousarray(states), _params_array(car), _params_array(flt),
+        np.ascontiguousarray(states), params_array(car), params_array(flt),
         np.array(dynamics.zoh_coefficients(car, cell.dt)), np.array(held.zoh), held.curvature,
         held.decay, FUSED_CONTROLLERS[cell.controller], np.array(gains), U_MAX, cell.dt, steps,
         out_b, out_i, out_f,

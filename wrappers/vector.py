@@ -3,7 +3,9 @@
 ``wrappers.vector.LCCBFFilter(gymnasium.make_vec("LaneKeepLag-v0", num_envs=N))`` filters all N
 nominal commands at once with the same :class:`~wrappers.filters.Design` as the single-env filter,
 and adds the same info keys as arrays, each with its ``_key`` mask. Envs that autoreset on this
-step ignore their command, so their filter keys are masked out.
+step ignore their command, so their filter keys are masked out. With numba installed (the
+``fast`` extra) the filter runs the same pure functions compiled, car by car in parallel
+(:func:`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lanekeep_env import compiled as jit
 from lanekeep_env import safety
 from lanekeep_env.vector import LaneKeepLagVectorEnv, validated_actions
 from wrappers import filters
@@ -27,7 +30,14 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
 
     single: ClassVar[type[filters.SafetyFilter]]
 
-    def __init__(self, env: gym.vector.VectorEnv, *, sampled: bool = True, **params: float) -> None:
+    def __init__(
+        self,
+        env: gym.vector.VectorEnv,
+        *,
+        sampled: bool = True,
+        compiled: bool | None = None,
+        **params: float,
+    ) -> None:
         super().__init__(env)
         if not isinstance(env.unwrapped, LaneKeepLagVectorEnv):
             raise TypeError(
@@ -35,11 +45,16 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             )
         self.car: LaneKeepLagVectorEnv = env.unwrapped
         self.design = self.single.design_for(self.car, sampled, params)
+        if compiled and jit.numba is None:
+            raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
+        self.compiled = jit.numba is not None if compiled is None else compiled
         self._warned_singular = False
 
     def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` for every car."""
         u_d = validated_actions(actions, self.num_envs)
+        if self.compiled:  # the same functions, compiled and run car by car in parallel
+            return (u_d, *jit.batch_filter(self.design, self.car.state, u_d))
         return (u_d, *self.design.apply(self.car.state, u_d))
 
     def actions(self, actions: ArrayLike) -> NDArray[np.float64]:
