@@ -25,6 +25,8 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from lanekeep_env import ops
+
 TASKS = ("center", "track")
 SEGMENT = 2.5  # s between target changes
 RAMP = 1.5  # s of each lane change
@@ -33,12 +35,17 @@ PREVIEW = 1.0  # s
 
 
 def reference(t: Any, targets: NDArray[np.float64]) -> Any:
-    """``y_ref(t)`` for targets ``(..., K)``: segment ``k`` ramps from target ``k-1`` to ``k``."""
-    t = np.asarray(t, dtype=np.float64)
-    k = np.minimum((t // SEGMENT).astype(np.int64), targets.shape[-1] - 1)
-    previous = np.take_along_axis(targets, np.maximum(k - 1, 0)[..., None], axis=-1)[..., 0]
-    current = np.take_along_axis(targets, k[..., None], axis=-1)[..., 0]
-    s = np.clip((t - k * SEGMENT) / RAMP, 0.0, 1.0)
+    """``y_ref(t)`` for targets ``(K,)`` (t a float) or ``(N, K)`` (t an ``(N,)`` array):
+    segment ``k`` ramps from target ``k-1`` to target ``k``."""
+    last = targets.shape[-1] - 1
+    if targets.ndim == 1:  # one env, every step: plain floats
+        k = min(int(t // SEGMENT), last)
+        previous, current = float(targets[max(k - 1, 0)]), float(targets[k])
+    else:
+        k = np.minimum((np.asarray(t) // SEGMENT).astype(np.int64), last)
+        rows = np.arange(len(targets))
+        previous, current = targets[rows, np.maximum(k - 1, 0)], targets[rows, k]
+    s = ops.clip((t - k * SEGMENT) / RAMP, 0.0, 1.0)
     return previous + (current - previous) * s * s * (3.0 - 2.0 * s)  # smoothstep
 
 
@@ -87,7 +94,7 @@ class TrackTask(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, _, terminated, truncated, info = self.env.step(action)
-        y_ref = float(reference(self.car.steps * self.car.dt, self.targets))
+        y_ref = reference(self.car.steps * self.car.dt, self.targets)
         info["y_ref"] = y_ref
         info["tracking_error"] = abs(self.car.state[0] - y_ref)
         reward = float(tracking_reward(self.car.state[0], y_ref, info, self.car.params.y_max))

@@ -117,25 +117,24 @@ def load_policy(name: str) -> Any:
 
 
 def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
+    """The grid. A model file brings its own task and control period, those it was trained on."""
     xi_filters = [None if v == "same" else float(v) for v in args.xi_filter]
-    grid = itertools.product(
-        args.controllers,
-        args.filters,
-        args.xi,
-        xi_filters,
-        args.V,
-        args.dt,
-        args.model,
-        args.init_sets,
-    )
     cells = []
-    for controller, filt, xi, xi_f, V, dt, model, init_set in grid:
-        if filt == "none" and xi_f is not None:
-            continue  # no filter, no assumed lag: one cell is enough
-        cells.append(evaluation.Cell(
-            controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt, model=model,
-            init_set=init_set, episodes=args.episodes, seed=args.seed, sampled=not args.continuous,
-        ))  # fmt: skip
+    for controller in args.controllers:
+        policy = args.policies[controller]
+        task = policy.task if policy else args.task
+        periods = [policy.run["env_kwargs"]["dt"]] if policy else args.dt
+        grid = itertools.product(
+            args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets
+        )
+        for filt, xi, xi_f, V, dt, model, init_set in grid:
+            if filt == "none" and xi_f is not None:
+                continue  # no filter, no assumed lag: one cell is enough
+            cells.append(evaluation.Cell(
+                controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt,
+                model=model, init_set=init_set, episodes=args.episodes, seed=args.seed,
+                sampled=not args.continuous, task=task,
+            ))  # fmt: skip
     if not cells:
         raise ValueError("the grid is empty")
     if args.path == "fused":

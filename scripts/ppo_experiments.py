@@ -113,9 +113,8 @@ def plot_curves(args: argparse.Namespace, out: Path) -> None:
         curves = []
         for seed in args.seeds:
             steps, returns = np.array(read(run_dir(args.runs, f, 0.3, seed))["learning_curve"]).T
-            curves.append(
-                np.interp(grid, steps, np.convolve(returns, np.ones(10) / 10, mode="same"))
-            )
+            trailing = np.convolve(returns, np.ones(10) / 10, mode="valid")  # mean of the last 10
+            curves.append(np.interp(grid, steps[9:], trailing))
         mean, std = np.mean(curves, axis=0), np.std(curves, axis=0)
         ax.plot(grid, mean, label=f"trained with {f}")
         ax.fill_between(grid, mean - std, mean + std, alpha=0.2)

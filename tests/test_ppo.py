@@ -88,6 +88,19 @@ def test_training_under_lccbf_has_no_violation_from_the_first_step_and_round_tri
     np.testing.assert_array_equal(policy.predict(obs)[0], again.predict(obs)[0])
     expected, _ = policy.model.predict(obs, deterministic=True)
     np.testing.assert_allclose(policy.predict(obs)[0], expected, rtol=1e-6)  # u_max = 1 here
+    # scripts/evaluate.py takes the model file, with the task and control period it was trained on
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "eval"
+    subprocess.run(
+        [sys.executable, "scripts/evaluate.py", "--controllers", str(tmp_path / "run" / "model.zip"),
+         "--filters", "lccbf", "--episodes", "50", "--out", str(out)],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    (row,) = json.loads(out.with_suffix(".json").read_text())
+    assert (row["task"], row["dt"], row["violations"]) == ("track", 0.05, 0)
 
 
 def test_a_short_training_run_learns(tmp_path):
