@@ -39,34 +39,6 @@ def params_array(p: Params) -> np.ndarray:
     )
 
 
-try:
-    import numba
-    from numba.extending import overload, register_jitable
-except ImportError:  # the `fast` extra is not installed
-    numba = None
-
-FUSED_CONTROLLERS = {"linear": 0, "limit": 1, "bangbang": 2}
-PARAM_FIELDS = [f.name for f in dataclasses.fields(Params)]
-ParamsRecord = namedtuple("ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients", "box_extent"])
-""":class:`Params` as numba sees it: the fields and the two derived tuples the math reads."""
-
-
-def supports(cell: Any) -> bool:
-    """Whether the fused path can run this cell."""
-    return (
-        numba is not None
-        and cell.model == "linear"
-        and cell.task == "center"
-        and cell.controller in FUSED_CONTROLLERS
-    )
-
-
-def _params_array(p: Params) -> np.ndarray:
-    return np.array(
-        [getattr(p, f) for f in PARAM_FIELDS] + [*p.lane_cbf_coefficients, *p.box_extent]
-    )
-
-
 if numba is not None:
     # The float branch of each helper of lanekeep_env.ops, for compiled code.
     overload(ops.unstack)(lambda state: lambda state: state)

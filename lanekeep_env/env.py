@@ -72,11 +72,17 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     its boundary, negative when out), ``violation`` (bool) and ``cost`` (1.0 on a violating step).
     After a step also ``clipped``, ``u`` (the command applied) and the reward penalties.
 
+    ## Rendering
+    ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
+    both draw with highway-env's graphics (the ``render`` extra, see ``rendering.py``). The car is
+    green, orange while a filter corrects the command, red when out of the lane; left is up.
+
     ## Arguments
     The paper's symbols, with Table I defaults and units: ``l=2.7`` m wheelbase, ``l_f=0.9`` and
     ``l_r=0.7`` m overhangs, ``w=1.8`` m width, ``V=10`` m/s, ``xi=0.3`` s lag (0 for the lag-free
     model (2)), ``y_max=1.75`` m. Also ``dt=0.01`` s control period, ``delta_max=pi/4`` rad,
-    ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True`` and ``init_set="box"``.
+    ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True``, ``init_set="box"``
+    and ``render_mode=None``.
     A bad value raises ``ValueError`` naming the parameter, its value and the rule it breaks::
 
         gymnasium.make("LaneKeepLag-v0", xi=0.5, dt=0.02)
