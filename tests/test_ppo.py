@@ -78,6 +78,7 @@ def test_safety_counter_equals_a_hand_count():
     )
 
 
+@pytest.mark.slow
 def test_training_under_lccbf_has_no_violation_from_the_first_step_and_round_trips(tmp_path):
     train(tmp_path / "run", filter="lccbf", task="track", timesteps=2048, seed=3)
     policy = load(tmp_path / "run")
@@ -104,6 +105,7 @@ def test_training_under_lccbf_has_no_violation_from_the_first_step_and_round_tri
     assert (row["task"], row["dt"], row["violations"]) == ("track", 0.05, 0)
 
 
+@pytest.mark.slow
 def test_a_short_training_run_learns(tmp_path):
     train(tmp_path / "run", filter="none", task="center", timesteps=16_384, seed=0)
     policy = load(tmp_path / "run")
