@@ -80,4 +80,4 @@ def clip(x: Scalar, low: Scalar, high: Scalar) -> Scalar:
     """``np.clip`` for arrays (bounds may be arrays too), ``min(max())`` for scalars."""
     if isinstance(x, np.ndarray) or isinstance(low, np.ndarray):
         return np.clip(x, low, high)
-    return min(max(x, low), high)
+    return low if x < low else high if x > high else x  # cheaper than min(max())
