@@ -71,11 +71,16 @@ class ZohCoefficients(NamedTuple):
     e_u: float
 
 
-@lru_cache(maxsize=128)
 def zoh_coefficients(p: Params, dt: float) -> ZohCoefficients:
-    """:func:`zoh` as named floats, for componentwise propagation."""
-    phi, gamma = zoh(p, dt)
-    return ZohCoefficients(*phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist())
+    """:func:`zoh` as named floats, for componentwise propagation (memoised on ``p``)."""
+    key = ("zoh", dt)
+    m = p.memo.get(key)
+    if m is None:
+        phi, gamma = zoh(p, dt)
+        m = p.memo[key] = ZohCoefficients(
+            *phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist()
+        )
+    return m
 
 
 @lru_cache(maxsize=128)

@@ -170,28 +170,28 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        out = lane.transition(
+        after, u, clipped, reward, center, steer, rate, h, margin = lane.transition(
             self.state, validated_action(action), self.params, self.dt, self.model, self.u_max
         )
-        self.state = ops.stack(*out.state)
+        self.state = np.array(after)  # floats in, float64 (3,) out
         self.steps += 1
-        violation = out.margin < 0.0
+        violation = margin < 0.0
         info = {
-            "h": out.h,
-            "margin": out.margin,
+            "h": h,
+            "margin": margin,
             "violation": violation,
             "cost": float(violation),
-            "clipped": out.clipped,
-            "u": out.u,
-            "reward_center": out.reward_center,
-            "reward_steer": out.reward_steer,
-            "reward_rate": out.reward_rate,
+            "clipped": clipped,
+            "u": u,
+            "reward_center": center,
+            "reward_steer": steer,
+            "reward_rate": rate,
         }
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
         if self.render_mode == "human":
             self.render()
-        return self.state.astype(np.float32), out.reward, terminated, truncated, info
+        return self.state.astype(np.float32), reward, terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""

@@ -53,10 +53,8 @@ def reward_terms(
     """
     e_before = unstack(state)[2]
     y, _, e = unstack(next_state)
-    center = (y / p.y_max) ** 2
-    steer = STEER_WEIGHT * (e / u_max) ** 2
-    rate = RATE_WEIGHT * ((e - e_before) / dt) ** 2
-    return center, steer, rate
+    offset, steering, rate = y / p.y_max, e / u_max, (e - e_before) / dt
+    return offset * offset, STEER_WEIGHT * steering * steering, RATE_WEIGHT * rate * rate
 
 
 class Transition(NamedTuple):
@@ -81,34 +79,28 @@ def transition(
     u = ops.clip(command, -u_max, u_max)
     after = dynamics.propagate(state, u, p, dt, model)
     center, steer, rate = reward_terms(state, after, p, dt, u_max)
-    return Transition(
-        after,
-        u,
-        u != command,
-        1.0 - center - steer - rate,
-        center,
-        steer,
-        rate,
-        barriers.lane_cbf(after, p),
-        lane_margin(after, p),
-    )
+    fields = (after, u, u != command, 1.0 - center - steer - rate, center, steer, rate)
+    # tuple.__new__ skips the namedtuple's Python-level __new__: a quarter of a step's overhead.
+    return tuple.__new__(Transition, (*fields, barriers.lane_cbf(after, p), lane_margin(after, p)))
 
 
-def in_init_set(init_set: str, states: ArrayLike, p: Params) -> NDArray[np.bool_]:
+def in_init_set(init_set: str, states: ArrayLike, p: Params) -> Scalar:
     """Whether each state lies in the named initial-state set (see :data:`INIT_SETS`)."""
-    states = np.asarray(states, dtype=np.float64)
-    inside_lane = lane_margin(states, p) >= 0.0
+    states = unstack(states)
     if init_set == "box":
-        return inside_lane & np.all(np.abs(states) <= BOX_HALF_WIDTHS, axis=-1)
+        y, psi, e = states
+        hy, hpsi, he = BOX_HALF_WIDTHS.tolist()
+        in_box = (abs(y) <= hy) & (abs(psi) <= hpsi) & (abs(e) <= he)
+        return in_box & (lane_margin(states, p) >= 0.0)
     lane_safe = barriers.lane_cbf(states, p) >= 0.0
     if init_set == "cbf":
         return lane_safe
     if init_set == "lccbf":
-        return lane_safe & (barriers.lccbf(states, p).h >= 0.0)
+        return lane_safe & (barriers.lccbf_value(states, p) >= 0.0)
     if init_set == "bscbf":
-        return barriers.bscbf(states, p).h >= 0.0
+        return barriers.bscbf_value(states, p) >= 0.0
     if init_set == "hocbf":
-        return lane_safe & (barriers.hocbf(states, p).h >= 0.0)
+        return lane_safe & (barriers.hocbf_value(states, p) >= 0.0)
     raise ValueError(f"init_set={init_set!r}: must be one of {INIT_SETS}")
 
 
@@ -130,10 +122,15 @@ def sample_initial_states(
     Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit.
     """
     half_widths = _sampling_box(init_set, p, u_max)
+    if n == 1:  # a reset: test candidates one by one as floats, far cheaper than as arrays
+        while True:
+            for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():
+                if abs(candidate[2]) <= u_max and in_init_set(init_set, tuple(candidate), p):
+                    return np.array([candidate])
     accepted: list[Array] = []
     found = 0
     while found < n:
-        batch = rng.uniform(-half_widths, half_widths, size=(4 * (n - found) + 8, 3))
+        batch = rng.uniform(-1.0, 1.0, size=(4 * (n - found) + 8, 3)) * half_widths
         batch = batch[in_init_set(init_set, batch, p) & (np.abs(batch[:, 2]) <= u_max)]
         accepted.append(batch)
         found += len(batch)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from functools import cached_property
+from typing import Any
 
 MODEL_FIELDS = ("l", "l_f", "l_r", "w", "V", "xi", "y_max")
 """The vehicle and lane symbols: what the env takes as keyword arguments."""
@@ -72,6 +73,13 @@ class Params:
         c = -2.0 / K
         d = (2.0 * self.y_max - self.w) ** 2 / (4.0 * K)
         return a, b, c, d
+
+    @cached_property
+    def memo(self) -> dict[Any, Any]:
+        """A per-instance cache for quantities derived from these parameters, such as one control
+        period's exact discretisation: a dict lookup, where a cache keyed by ``(params, dt)``
+        would hash the params at every step."""
+        return {}
 
     @cached_property
     def box_extent(self) -> tuple[float, float, float]:

@@ -16,7 +16,6 @@ Both take floats for one state or ``(N,)`` arrays for a batch, like the rest of 
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from typing import NamedTuple
 
 from numpy.typing import ArrayLike
@@ -71,14 +70,18 @@ class Hold(NamedTuple):
     decay: float  # exp(-gamma dt), the discrete counterpart of dB/dt >= -gamma B
 
 
-@lru_cache(maxsize=256)
 def hold(value: BarrierValue, p: Params, dt: float) -> Hold:
-    """The :class:`Hold` of a barrier. The barrier is a quadratic form in the state, so its
-    ``u^2`` coefficient one hold ahead, ``Gamma^T H Gamma / 2``, depends on no state."""
-    m = dynamics.zoh_coefficients(p, dt)
-    plus, minus = (m.y_u, m.psi_u, m.e_u), (-m.y_u, -m.psi_u, -m.e_u)
-    curvature = (value(plus, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p)
-    return Hold(m, float(curvature), math.exp(-p.gamma * dt))
+    """The :class:`Hold` of a barrier (memoised on ``p``). The barrier is a quadratic form in the
+    state, so its ``u^2`` coefficient one hold ahead, ``Gamma^T H Gamma / 2``, depends on no
+    state."""
+    key = ("hold", value, dt)
+    held = p.memo.get(key)
+    if held is None:
+        m = dynamics.zoh_coefficients(p, dt)
+        plus, minus = (m.y_u, m.psi_u, m.e_u), (-m.y_u, -m.psi_u, -m.e_u)
+        curvature = (value(plus, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p)
+        held = p.memo[key] = Hold(m, float(curvature), math.exp(-p.gamma * dt))
+    return held
 
 
 def barrier_after_hold(value: BarrierValue, state: ArrayLike, p: Params, dt: float) -> Quadratic:
