@@ -98,7 +98,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
                 f"{list(cls.gains)} and the model symbols {list(cls.model_fields)}"
             )
         own = dataclasses.replace(car.params, **cls.fixed, **params)
-        if own == car.params:  # share it: the per-step cache lookups then compare by `is`
+        if own == car.params:  # share it, and with it the memo of its per-period constants
             own = car.params
         if cls.needs_lag and own.xi <= 0:
             raise ValueError(
