@@ -148,3 +148,22 @@ def test_vector_filter_info_and_singular_warning():
         assert info[key].shape == (N,)
     with pytest.raises(TypeError, match=r"[Vv]ector ?[Ee]nv"):
         wrappers.vector.LCCBFFilter(gym.make("LaneKeepLag-v0"))
+
+
+@pytest.mark.parametrize("sampled", [True, False])
+@pytest.mark.parametrize("name", list(wrappers.vector.FILTERS))
+def test_the_compiled_vector_filter_equals_the_numpy_one_bit_for_bit(name, sampled):
+    pytest.importorskip("numba")
+    cls = wrappers.vector.FILTERS[name]
+    fast = cls(gym.make_vec("LaneKeepLag-v0", num_envs=500), sampled=sampled, compiled=True)
+    slow = cls(gym.make_vec("LaneKeepLag-v0", num_envs=500), sampled=sampled, compiled=False)
+    for env in (fast, slow):
+        env.reset(seed=2, options={"init_set": "cbf"})
+    actions = np.random.default_rng(1).uniform(-1, 1, size=(40, 500, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for action in actions:
+            a, b = fast.step(action), slow.step(action)
+            np.testing.assert_array_equal(a[0], b[0])
+            for key in ("u_filtered", "filter_active", "barrier", "singular"):
+                np.testing.assert_array_equal(a[4][key], b[4][key])
