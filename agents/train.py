@@ -28,7 +28,9 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv"
     )
-    parser.add_argument("--tensorboard", default=None, help="TensorBoard log folder (pip install tensorboard)")
+    parser.add_argument(
+        "--tensorboard", default=None, help="TensorBoard log dir (needs tensorboard)"
+    )
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument(
         "--out", type=Path, default=None, help="default: models/<task>_<filter>_s<seed>"
