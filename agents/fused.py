@@ -19,6 +19,7 @@ import numpy as np
 
 from lanekeep_env import barriers, dynamics, lane, ops, safety
 from lanekeep_env.compiled import _record, _zoh, numba, params_array
+from lanekeep_env.env import DEFAULT_TIME_LIMIT
 from lanekeep_env.params import Params
 
 FUSED_CONTROLLERS = {"linear": 0, "limit": 1, "bangbang": 2}
@@ -134,7 +135,9 @@ def run(cell: Any, states: np.ndarray) -> Any:
     }[cell.controller]
     n = len(states)
     out_b, out_i, out_f = np.zeros((n, 2), bool), np.zeros((n, 2), np.int64), np.zeros((n, 6))
-    steps = max(1, round(10.0 / cell.dt))
+    steps = max(
+        1, round(DEFAULT_TIME_LIMIT / cell.dt)
+    )  # the env's truncation, as in the numpy path
     _kernel(cell.filter, cell.sampled)(
         np.ascontiguousarray(states), params_array(car), params_array(flt),
         np.array(dynamics.zoh_coefficients(car, cell.dt)), np.array(held.zoh), held.curvature,
