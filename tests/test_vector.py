@@ -106,7 +106,7 @@ def test_reset_options():
     np.testing.assert_allclose(obs, np.tile([0.1, 0.0, 0.0], (N, 1)), atol=1e-7)
     mask = np.arange(N) % 2 == 0
     obs, _ = env.reset(seed=0, options={"reset_mask": mask, "init_set": "box"})
-    assert (obs[~mask] == np.float32(0.1)).all() or np.allclose(obs[~mask, 0], 0.1)
+    np.testing.assert_allclose(obs[~mask], np.tile([0.1, 0.0, 0.0], (N // 2, 1)), atol=1e-7)
     with pytest.raises(ValueError, match="out of lane"):
         env.reset(options={"state": [1.5, 0.0, 0.0]})
     with pytest.raises(ValueError, match="reset options"):
