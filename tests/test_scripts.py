@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from lanekeep_env.scenario import PAPER_STATES
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -20,7 +22,7 @@ def test_compare_prints_and_writes_the_table(tmp_path):
     assert "left lane?" in result.stdout and "singular" in result.stdout
     rows = json.loads(out.read_text())["rows"]
     by_key = {(r["scenario"], r["filter"]): r for r in rows}
-    assert len(rows) == 4 * 5
+    assert len(rows) == len(PAPER_STATES) * 5
     assert all(by_key[(s, "none")]["left_lane"] for s, _ in by_key)
     assert not any(by_key[(s, f)]["left_lane"] for s, f in by_key if f in ("lccbf", "bscbf"))
     assert by_key[("centre-steered", "hocbf")]["singular"]
