@@ -6,12 +6,18 @@ through its ``EnvViewer``, which switches itself off under ``SDL_VIDEODRIVER=dum
 returns blank frames.
 
 Orientation: the car drives to the right; left, positive ``y_R``, is up in the frame (highway-env
-draws its y axis downwards, so the renderer mirrors y and psi).
+draws its y axis downwards, so the renderer mirrors y and psi). The camera follows the car; the
+dashed centre line is fixed to the road, so it runs past the car and shows its motion.
+
+A recording can set :attr:`LaneRenderer.overlay` before each ``env.render()``: a title inside the
+frame, the LCCBF's predicted state (20) as a ghost box, and a track task's reference.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -38,6 +44,30 @@ COLOURS = {  # the car's colour says what the filter did on the last step
 }
 ROAD = (100, 100, 100)
 TEXT = (255, 255, 255)
+TITLE = (255, 230, 80)  # the overlay's title; unlike any car's lights (its colour lightened)
+ALERT = (255, 60, 60)  # "SINGULAR"
+CENTRE_LINE = (215, 215, 215)  # not pure white: the tests find the boundaries by their white
+GHOST = (0, 200, 255)  # the predicted state's box
+REFERENCE = (255, 0, 255)  # a track task's y_ref
+DASH, GAP = 3.0, 3.0  # m, the centre line's marks
+BARRIER_LABEL = "h (lane CBF 13)"  # the h that the env passes to draw()
+
+
+@dataclass
+class Overlay:
+    """What a recording adds to the frame; empty by default, so a plain render is unchanged.
+
+    ``ghost`` is ``(y_hat, psi_hat)``, the predicted state (20) ``x + xi dx/dt``, drawn ``V xi``
+    ahead of the car, where the car will be when the prediction comes due. ``reference`` holds
+    ``(x, y_ref)`` points of a track task's reference, ``preview`` one point ahead of the car.
+    """
+
+    title: str = ""
+    ghost: tuple[float, float] | None = None
+    reference: Sequence[tuple[float, float]] = field(default_factory=list)
+    preview: tuple[float, float] | None = None
+    singular: bool = False  # the filter found no admissible command on the last step
+    notes: list[tuple[str, tuple[int, int, int]]] = field(default_factory=list)  # bottom line
 
 
 class LaneRenderer:
@@ -61,6 +91,7 @@ class LaneRenderer:
         if not pygame.font.get_init():
             pygame.font.init()
         self.font = pygame.font.Font(None, max(12, height // 7))
+        self.overlay = Overlay()
         self.window: Any = None
         self.clock: Any = None
 
@@ -69,17 +100,72 @@ class LaneRenderer:
         p = self.params
         y, psi, e = (float(v) for v in state)
         x = p.V * time
-        to_centre = (p.l + p.l_f - p.l_r) / 2  # from the rear axle to the middle of the box
-        centre = np.array([x + to_centre * math.cos(psi), -(y + to_centre * math.sin(psi))])
+        centre = self.box_centre(x, y, psi)
         self.vehicle.position, self.vehicle.heading = centre, -psi
         self.vehicle.action["steering"] = -math.atan(e)  # highway-env turns the front tyres by it
         self.vehicle.color = COLOURS[status]
         self.surface.move_display_window_to(np.array([centre[0], 0.0]))  # follow the car along x
         self.surface.fill(ROAD)
         LaneGraphics.display(self.lane, self.surface)
+        self.draw_centre_line()
+        self.draw_reference()
         VehicleGraphics.display(self.vehicle, self.surface, offscreen=True)  # no display needed
-        label = f"delta {math.degrees(math.atan(e)):+5.1f} deg   h {h:+.4f}   {status}"
-        self.surface.blit(self.font.render(label, True, TEXT), (6, 4))
+        if self.overlay.ghost is not None:
+            self.draw_ghost(x + p.V * p.xi, *self.overlay.ghost)
+        self.draw_text(math.degrees(math.atan(e)), h, status)
+
+    def box_centre(self, x: float, y: float, psi: float) -> NDArray[np.float64]:
+        """The middle of the box of a car with its rear axle at ``(x, y)``, in highway-env's
+        coordinates (y mirrored)."""
+        to_centre = (self.params.l + self.params.l_f - self.params.l_r) / 2
+        return np.array([x + to_centre * math.cos(psi), -(y + to_centre * math.sin(psi))])
+
+    def draw_centre_line(self) -> None:
+        """Road marks at y = 0, fixed to the road: they run past as the camera follows the car."""
+        left = self.surface.origin[0]
+        right = left + self.size[0] / self.surface.scaling
+        period = DASH + GAP
+        row = self.surface.pos2pix(0.0, 0.0)[1]
+        thickness = max(1, self.surface.pix(0.15))
+        for start in np.arange(math.floor(left / period) * period, right, period):
+            x0 = self.surface.pos2pix(start, 0.0)[0]
+            rect = (x0, row - thickness // 2, self.surface.pix(DASH), thickness)
+            pygame.draw.rect(self.surface, CENTRE_LINE, rect)
+
+    def draw_ghost(self, x: float, y: float, psi: float) -> None:
+        """The outline of the box of a car with its rear axle at ``(x, y)`` and yaw ``psi``."""
+        p = self.params
+        ahead, behind, half = p.l + p.l_f, -p.l_r, p.w / 2
+        c, s = math.cos(psi), math.sin(psi)
+        corners = [(x + a * c - b * s, y + a * s + b * c) for a, b in
+                   ((ahead, half), (ahead, -half), (behind, -half), (behind, half))]  # fmt: skip
+        pixels = [self.surface.pos2pix(cx, -cy) for cx, cy in corners]
+        pygame.draw.polygon(self.surface, GHOST, pixels, width=2)
+
+    def draw_reference(self) -> None:
+        """A track task's reference: the path of ``y_ref`` so far and the previewed point."""
+        points = [self.surface.pos2pix(x, -y) for x, y in self.overlay.reference]
+        if len(points) >= 2:
+            pygame.draw.lines(self.surface, REFERENCE, False, points, width=2)
+        if self.overlay.preview is not None:
+            x, y = self.overlay.preview
+            pygame.draw.circle(self.surface, REFERENCE, self.surface.pos2pix(x, -y), 4)
+
+    def draw_text(self, delta_deg: float, h: float, status: str) -> None:
+        """Title, steering, barrier and status above the lane; the overlay's notes below it."""
+        top = [(self.overlay.title, TITLE)] if self.overlay.title else []
+        top += [(f"delta {delta_deg:+5.1f} deg", TEXT), (f"{BARRIER_LABEL} {h:+.4f}", TEXT)]
+        top += [("SINGULAR", ALERT) if self.overlay.singular else (status, TEXT)]
+        self.blit_line(top, 4)
+        if self.overlay.notes:
+            self.blit_line(self.overlay.notes, self.size[1] - self.font.get_height() - 3)
+
+    def blit_line(self, parts: list[tuple[str, tuple[int, int, int]]], top: int) -> None:
+        left = 6
+        for text, colour in parts:
+            rendered = self.font.render(text, True, colour)
+            self.surface.blit(rendered, (left, top))
+            left += rendered.get_width() + 12
 
     def frame(self) -> NDArray[np.uint8]:
         # Row-major RGB bytes in one copy: several times cheaper than surfarray plus a transpose.

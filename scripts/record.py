@@ -1,10 +1,18 @@
-"""Record one episode per filter, side by side, from the same initial state, as a GIF or MP4.
+"""Record one episode per filter, stacked, from the same initial state, as a GIF or MP4.
 
-Each panel is one LaneKeepLag-v0 episode driven by the nominal controller (4): no filter, then
-each of the four filters (sampled), from ``--state``. The car is green while the command passes
-unchanged, orange while the filter corrects it, red once a corner is out of the lane.
+Each strip is one LaneKeepLag-v0 episode driven by one policy, the nominal controller (4) or a
+trained PPO model (``--policy path/model.zip``): no filter, then each of the four filters
+(sampled), from ``--state``. The filter's name is written inside its strip. The car is green
+while the command passes unchanged, orange while the filter corrects it, red once a corner is out
+of the lane (episodes go on out of the lane, to show how far). "h (lane CBF 13)" is the lane
+barrier; the LCCBF strip draws its prediction (20) ``x + xi dx/dt`` as a cyan ghost box, ``V xi``
+ahead; a ``track`` policy's reference is drawn in magenta. The dashed centre line is fixed to the
+road, so it runs past as the camera follows the car.
 
-    python scripts/record.py [--state 0.0 0.12 0.0] [--seconds 6] [--out docs/figures/filters.gif]
+The default state ("steered-out" of ``lanekeep_env.scenario``) keeps every filter busy for about
+half a second to a second, and makes the HOCBF singular; ``--speed 0.5`` plays it at half speed.
+
+    python scripts/record.py [--state -0.4 0.125 0.05] [--seconds 3] [--policy models/x/model.zip]
 """
 
 from __future__ import annotations
@@ -12,37 +20,46 @@ from __future__ import annotations
 import argparse
 import warnings
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import imageio.v2 as imageio
 import numpy as np
-import pygame
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
-from agents import LinearController
+from agents import LinearController, load
+from lanekeep_env import barriers
+from lanekeep_env.rendering import ALERT, GHOST, REFERENCE, Overlay
 from lanekeep_env.scenario import PAPER_STATES
 from wrappers import FILTERS
 
+STRIPS = ("none", *FILTERS)
+TRAIL = 200  # reference points kept behind the car
+SEPARATOR = 3  # px of black at the top of each strip
+GHOST_NOTE = "ghost: the prediction x + xi dx/dt (20)"
+REFERENCE_NOTE = "magenta: the task's y_ref"
 
-def parse_args() -> argparse.Namespace:
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--state", nargs=3, type=float, default=list(PAPER_STATES["heading-out"]))
-    parser.add_argument("--seconds", type=float, default=6.0)
+    parser.add_argument("--state", nargs=3, type=float, default=list(PAPER_STATES["steered-out"]))
+    parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--fps", type=float, default=10.0, help="frames per second of the video")
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=Path("docs/figures/filters.gif"),
-        help="a .gif, or a .mp4 (needs imageio-ffmpeg)",
-    )
-    return parser.parse_args()
+    parser.add_argument("--speed", type=float, default=0.5,
+                        help="simulated seconds per second of video (0.5: half speed)")
+    parser.add_argument("--policy", default="linear",
+                        help="'linear' for (4), or a PPO model.zip (agents.load)")
+    parser.add_argument("--seed", type=int, default=0, help="seeds a track task's references")
+    parser.add_argument("--out", type=Path, default=Path("docs/figures/filters.gif"),
+                        help="a .gif, or a .mp4 (needs imageio-ffmpeg)")  # fmt: skip
+    return parser.parse_args(argv)
 
 
 def main(args: argparse.Namespace) -> Path:
-    panels = [episode_frames(name, args) for name in ("none", *FILTERS)]
-    length = max(len(p) for p in panels)
-    panels = [p + [p[-1]] * (length - len(p)) for p in panels]  # an ended episode holds its frame
-    video = [np.concatenate([p[k] for p in panels], axis=0) for k in range(length)]
+    strips = [episode_frames(name, args) for name in STRIPS]
+    length = max(len(s) for s in strips)
+    strips = [s + [s[-1]] * (length - len(s)) for s in strips]  # an ended episode holds its frame
+    video = [np.concatenate([s[k] for s in strips], axis=0) for k in range(length)]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     if args.out.suffix == ".gif":
         imageio.mimsave(args.out, video, duration=1000 / args.fps, loop=0)
@@ -52,41 +69,82 @@ def main(args: argparse.Namespace) -> Path:
     return args.out
 
 
-def episode_frames(name: str, args: argparse.Namespace) -> list[np.ndarray]:
-    env = gym.make("LaneKeepLag-v0", render_mode="rgb_array", time_limit=args.seconds)
+def make_policy(spec: str) -> tuple[Any, dict[str, Any], str]:
+    """``(policy, env kwargs it was trained with, task)`` for ``linear`` or a model file."""
+    if spec == "linear":
+        return LinearController(), {}, "center"
+    policy = load(spec)
+    kwargs = {k: v for k, v in policy.run["env_kwargs"].items() if k != "init_set"}
+    return policy, kwargs, policy.task
+
+
+def make_env(name: str, args: argparse.Namespace) -> tuple[gym.Env, Any]:
+    """The strip's env (car, filter, task) and its policy."""
+    policy, kwargs, task = make_policy(args.policy)
+    kwargs |= {"render_mode": "rgb_array", "time_limit": args.seconds,
+               "terminate_on_violation": False}  # fmt: skip
+    env = gym.make("LaneKeepLag-v0", **kwargs)
     if name != "none":
         env = FILTERS[name](env)
-    every = max(1, round(1 / (args.fps * env.unwrapped.dt)))
-    obs, _ = env.reset(options={"state": args.state})
-    frames, controller, done, step = [labelled(env.render(), name)], LinearController(), False, 0
+    if task == "track":
+        from agents.tasks import TrackTask
+
+        env = TrackTask(env)
+    return env, policy
+
+
+def episode_frames(name: str, args: argparse.Namespace) -> list[np.ndarray]:
+    """The strip of one filter: a frame every ``speed / fps`` simulated seconds."""
+    env, policy = make_env(name, args)
+    car = env.unwrapped
+    every = max(1, round(args.speed / (args.fps * car.dt)))
+    obs, _ = env.reset(seed=args.seed, options={"state": args.state})
+    overlay = car.renderer.overlay = Overlay(title=title(name))
+    frames, done = [render(env, name, overlay)], False
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)  # a singular HOCBF is what is shown
         while not done:
-            obs, _, terminated, truncated, _ = env.step(controller.predict(obs)[0])
-            done, step = terminated or truncated, step + 1
-            if step % every == 0 or done:
-                frames.append(labelled(env.render(), name))
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            done = terminated or truncated
+            annotate(overlay, name, car, obs, info)
+            if car.steps % every == 0 or done:
+                frames.append(render(env, name, overlay))
     return frames
 
 
-def labelled(frame: np.ndarray, name: str) -> np.ndarray:
-    """The frame with the filter's name in its lower left corner."""
-    if not pygame.font.get_init():
-        pygame.font.init()
-    text = pygame.font.Font(None, 22).render(
-        "no filter" if name == "none" else name.upper(), True, (255, 255, 255)
-    )
-    pixels = np.transpose(pygame.surfarray.array3d(text), (1, 0, 2))
-    mask = (
-        pygame.surfarray.array_alpha(text).T > 0
-        if text.get_flags() & pygame.SRCALPHA
-        else pixels.sum(-1) > 0
-    )
-    out = frame.copy()
-    h, w = pixels.shape[:2]
-    region = out[-h - 4 : -4, 6 : 6 + w]
-    region[mask] = pixels[mask]
-    return out
+def title(name: str) -> str:
+    return "no filter" if name == "none" else f"{name.upper()} filter"
+
+
+def annotate(overlay: Overlay, name: str, car: Any, obs: np.ndarray, info: dict) -> None:
+    """Update the overlay after a step: singularity, and a track task's reference."""
+    singular = bool(info.get("singular", False))
+    overlay.singular |= singular  # since the last frame: render() clears it
+    if singular and not any("singular" in text for text, _ in overlay.notes):
+        overlay.notes.insert(0, (f"singular first at t = {(car.steps - 1) * car.dt:.2f} s", ALERT))
+    if "y_ref" in info:
+        from agents.tasks import PREVIEW
+
+        x = car.params.V * car.steps * car.dt
+        overlay.reference = [*overlay.reference[-TRAIL:], (x, float(info["y_ref"]))]
+        y_ref_ahead = float(obs[4] + obs[0])  # the observation's previewed error, plus y_R
+        overlay.preview = (x + car.params.V * PREVIEW, y_ref_ahead)
+        if (REFERENCE_NOTE, REFERENCE) not in overlay.notes:
+            overlay.notes.append((REFERENCE_NOTE, REFERENCE))
+
+
+def render(env: gym.Env, name: str, overlay: Overlay) -> np.ndarray:
+    """A frame, with the LCCBF's prediction (20) at the current state for the LCCBF strip,
+    and a dark top edge that separates it from the strip above."""
+    if name == "lccbf":
+        overlay.ghost = tuple(float(v) for v in barriers.predicted_state(
+            env.unwrapped.state, env.get_wrapper_attr("params")))  # fmt: skip
+        if (GHOST_NOTE, GHOST) not in overlay.notes:
+            overlay.notes.append((GHOST_NOTE, GHOST))
+    frame = env.render()
+    frame[:SEPARATOR] = 0
+    overlay.singular = False
+    return frame
 
 
 if __name__ == "__main__":

@@ -1,8 +1,11 @@
-"""Rendering through highway-env's graphics: frames, orientation, colours, headless, extra."""
+"""Rendering through highway-env's graphics: frames, orientation, colours, headless, extra; and
+what scripts/record.py adds: labels inside each strip, motion, the LCCBF's ghost, references."""
 
+import itertools
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -10,9 +13,21 @@ import pytest
 
 pytest.importorskip("highway_env")
 
-from lanekeep_env.rendering import COLOURS
+from lanekeep_env import barriers
+from lanekeep_env.params import Params
+from lanekeep_env.rendering import (
+    ALERT,
+    BARRIER_LABEL,
+    CENTRE_LINE,
+    COLOURS,
+    GHOST,
+    REFERENCE,
+    TITLE,
+    Overlay,
+)
 from wrappers import LCCBFFilter
 
+ROOT = Path(__file__).resolve().parents[1]
 WHITE = np.array([255, 255, 255])
 
 
@@ -124,3 +139,97 @@ def test_gymnasium_check_env_passes_with_rendering():
     check_env(
         gym.make("LaneKeepLag-v0", render_mode="rgb_array").unwrapped, skip_render_check=False
     )
+
+
+# What a recording adds: the centre line, the overlay, and scripts/record.py's strips.
+
+def renderer_after(state, overlay=None, steps=0):
+    env = gym.make("LaneKeepLag-v0", render_mode="rgb_array")
+    env.reset(options={"state": state})
+    car = env.unwrapped
+    car.steps = steps  # the car is drawn at x_R = V t, with t = steps * dt
+    car.renderer.overlay = overlay or Overlay()
+    return env.render(), car.renderer
+
+
+def test_centre_line_runs_past_as_the_camera_follows_the_car():
+    state = [0.0, 0.0, 0.0]
+    before, renderer = renderer_after(state, steps=0)
+    after, _ = renderer_after(state, steps=5)  # 0.5 m further along the road
+    car = pixels(before, COLOURS["nominal"])
+    np.testing.assert_array_equal(car, pixels(after, COLOURS["nominal"]))  # the car stays put
+    row = renderer.surface.pos2pix(0.0, 0.0)[1]
+    marks = [np.flatnonzero((f[row] == CENTRE_LINE).all(-1)) for f in (before, after)]
+    shift = round(0.5 * renderer.surface.scaling)
+    assert len(marks[0]) > 100 and not np.array_equal(marks[0], marks[1])
+    moved = np.intersect1d(marks[0] - shift, marks[1])
+    assert len(moved) >= 0.9 * min(len(m) for m in marks)  # the marks moved back by 0.5 m
+
+
+def test_ghost_box_is_drawn_at_the_lccbf_prediction():
+    p = Params()
+    state = np.array([-0.4, 0.125, 0.05])
+    y_hat, psi_hat = barriers.predicted_state(state, p)
+    frame, renderer = renderer_after(state, Overlay(ghost=(y_hat, psi_hat)))
+    ghost = pixels(frame, GHOST)
+    assert len(ghost) > 150
+    # Its middle is where the box of the predicted state lies, V xi ahead of the car.
+    centre = renderer.box_centre(p.V * p.xi, y_hat, psi_hat)
+    expected = np.array(renderer.surface.pos2pix(*centre))[::-1]  # (row, column)
+    np.testing.assert_allclose(ghost.mean(axis=0), expected, atol=3)
+    car = pixels(frame, COLOURS["nominal"])
+    assert ghost[:, 0].mean() < car[:, 0].mean() - 5  # heading left: the prediction is higher up
+    assert ghost[:, 1].mean() > car[:, 1].mean() + 50  # and ahead
+    assert len(pixels(renderer_after(state)[0], GHOST)) == 0  # no overlay, no ghost
+
+
+def test_reference_and_title_are_drawn_where_asked():
+    overlay = Overlay(title="LCCBF filter", reference=[(-5.0, 1.0), (0.0, 1.0)],
+                      preview=(10.0, 1.0), notes=[("note", ALERT)])  # fmt: skip
+    frame, renderer = renderer_after([0.0, 0.0, 0.0], overlay)
+    reference = pixels(frame, REFERENCE)
+    row = renderer.surface.pos2pix(0.0, -1.0)[1]
+    assert len(reference) > 50 and np.abs(reference[:, 0] - row).max() <= 4
+    title = pixels(frame, TITLE)
+    assert len(title) > 20 and title[:, 0].max() < 0.2 * frame.shape[0]  # in the top band
+    assert pixels(frame, ALERT)[:, 0].min() > 0.8 * frame.shape[0]  # notes: the bottom band
+    assert BARRIER_LABEL == "h (lane CBF 13)"
+
+
+def record(tmp_path, *extra):
+    """scripts/record.py's strips, as ``(frames, strip height)``."""
+    imageio = pytest.importorskip("imageio.v2")
+    out = tmp_path / "filters.gif"
+    subprocess.run(
+        [sys.executable, "scripts/record.py", "--seconds", "1", "--out", str(out), *extra],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    frames = [f[..., :3] for f in imageio.mimread(out)]
+    return frames, frames[0].shape[0] // 5
+
+
+def test_record_labels_each_strip_inside_it_and_shows_the_filters_at_work(tmp_path):
+    frames, height = record(tmp_path)
+    assert height == 150 and len(frames) == 21  # a frame per 0.05 s, played at half speed
+    assert all(np.any(a != b) for a, b in itertools.pairwise(frames))  # never frozen
+    strips = [[f[k * height : (k + 1) * height] for f in frames] for k in range(5)]
+    for strip in strips:
+        title = pixels(strip[0], TITLE)
+        assert len(title) > 20 and title[:, 0].max() < 30  # its label, in its own top band
+        assert (strip[0][:3] == 0).all()  # a dark edge parts it from the strip above
+    assert all(len(pixels(f, GHOST)) > 150 for f in strips[2])  # LCCBF (third strip) only
+    assert not any(len(pixels(f, GHOST)) for k in (0, 1, 3, 4) for f in strips[k])
+    assert any(len(pixels(f, COLOURS["violation"])) > 500 for f in strips[0])  # no filter: out
+    assert any(len(pixels(f, ALERT)) for f in strips[4])  # HOCBF: singular
+    assert not any(len(pixels(f, ALERT)) for k in range(4) for f in strips[k])
+    for k in range(1, 5):  # each filter acts, for longer than the first 0.2 s
+        active = [len(pixels(f, COLOURS["active"])) > 500 for f in strips[k]]
+        assert sum(active) >= 5, k
+
+
+def test_record_draws_a_track_policys_reference(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    frames, height = record(tmp_path, "--policy", "models/track_lccbf/model.zip")
+    last = frames[-1]
+    for k in range(5):
+        assert len(pixels(last[k * height : (k + 1) * height], REFERENCE)) > 30

@@ -69,7 +69,7 @@ def test_reproduce_paper_draws_every_figure_from_saved_results(tmp_path):
     assert all((tmp_path / "fig" / n).stat().st_size > 20_000 for n in names)  # drawn, not blank
 
 
-def test_record_writes_a_gif_with_one_panel_per_filter(tmp_path):
+def test_record_writes_a_gif_with_one_strip_per_filter(tmp_path):
     imageio = __import__("pytest").importorskip("imageio.v2")
     out = tmp_path / "filters.gif"
     subprocess.run(
@@ -77,5 +77,6 @@ def test_record_writes_a_gif_with_one_panel_per_filter(tmp_path):
         cwd=ROOT, capture_output=True, text=True, check=True,
     )  # fmt: skip
     frames = imageio.mimread(out)
-    assert len(frames) == 11  # the initial frame and one per 0.1 s
+    assert len(frames) == 21  # the initial frame and one per 0.05 s (half speed at 10 fps)
     assert frames[0].shape[:2] == (5 * 150, 600)  # no filter and the four filters, stacked
+    # (tests/test_rendering.py checks what the strips show)
