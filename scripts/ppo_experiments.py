@@ -4,10 +4,17 @@ For every seed: PPO trained with no filter and with CBF, LCCBF and BSCBF; PPO tr
 (no lag). Then each policy is evaluated with ``agents.evaluation`` (the engine of
 ``scripts/evaluate.py``) on ``--episodes`` episodes from S_lc ∩ S~: with its training filter; the
 unfiltered policy under every filter; the xi = 0 policy on the lagged car (xi = 0.3) with and
-without filters. Writes ``<results>/ppo_experiments.json``, the learning curves to
-``<figures>/ppo_learning_curves.png`` and prints the tables.
+without filters. Writes ``<results>/ppo_experiments.json`` (the tables' data and the learning
+curves on a common grid), draws ``<figures>/ppo_learning_curves.png`` from that report and prints
+the tables.
 
-    python scripts/ppo_experiments.py [--seeds 0 1 2] [--timesteps 100000] [--workers 2]
+Everything goes under ``results/`` by default. The tracked copies (``docs/results/`` and
+``docs/figures/``) and anything under ``docs/`` or ``models/`` are written only with
+``--regenerate-docs``. ``--plot-only REPORT.json`` redraws the figure from a saved report
+without training.
+
+    python scripts/ppo_experiments.py [--seeds 0 1 2] [--timesteps 100000] [--workers 1]
+    python scripts/ppo_experiments.py --plot-only docs/results/ppo_experiments.json
 """
 
 from __future__ import annotations
@@ -27,49 +34,89 @@ import numpy as np
 
 TRAIN_FILTERS = ("none", "cbf", "lccbf", "bscbf")
 DEPLOY_FILTERS = ("none", "cbf", "lccbf", "bscbf", "hocbf")
+GRID_POINTS = 50  # the common grid of the saved curves: small enough to track in docs/results
+TRAILING = 10  # episodes in the trailing mean of the return curve
+ROOT = Path(__file__).resolve().parents[1]
+PROTECTED = ("docs", "models")  # tracked outputs: never overwritten without --regenerate-docs
+DOCS_REPORT = Path("docs/results/ppo_experiments.json")
+DOCS_FIGURE = Path("docs/figures/ppo_learning_curves.png")
+FIGURE_NAME = "ppo_learning_curves.png"
 
 
-def parse_args() -> argparse.Namespace:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per cell")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=Path("results/ppo_runs"))
     parser.add_argument("--results", type=Path, default=Path("results"))
-    parser.add_argument("--figures", type=Path, default=Path("docs/figures"))
-    return parser.parse_args()
+    parser.add_argument("--figures", type=Path, default=None, help="default: --results")
+    parser.add_argument("--plot-only", type=Path, default=None, metavar="REPORT.json",
+                        help="draw the learning curves from a saved report; train nothing")
+    parser.add_argument("--regenerate-docs", action="store_true",
+                        help=f"also write {DOCS_REPORT} and {DOCS_FIGURE} (tracked files)")
+    args = parser.parse_args(argv)
+    args.figures = args.figures or args.results
+    for name in ("runs", "results", "figures"):
+        if is_protected(getattr(args, name)) and not args.regenerate_docs:
+            parser.error(f"--{name} {getattr(args, name)} holds tracked files; "
+                         "pass --regenerate-docs to overwrite them")
+    return args
+
+
+def is_protected(path: Path) -> bool:
+    """Whether ``path`` lies in a tracked output folder of the repository (docs/, models/)."""
+    resolved = (Path.cwd() / path).resolve()
+    return any(resolved.is_relative_to(ROOT / folder) for folder in PROTECTED)
 
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
-    jobs = [(f, 0.3, s) for f in TRAIN_FILTERS for s in args.seeds] + [
-        ("none", 0.0, s) for s in args.seeds
-    ]
+    if args.plot_only is not None:
+        report = json.loads(args.plot_only.read_text())
+    else:
+        report = run_experiments(args)
+        write_json(report, args.results / "ppo_experiments.json")
+        if args.regenerate_docs:
+            write_json(report, ROOT / DOCS_REPORT)
+    plot_curves(report, args.figures / FIGURE_NAME)
+    if args.regenerate_docs:
+        plot_curves(report, ROOT / DOCS_FIGURE)
+    if "training" in report:
+        print_tables(report)
+    return report
+
+
+def run_experiments(args: argparse.Namespace) -> dict[str, Any]:
+    """Train every run (skipping finished ones), evaluate them, and gather the report."""
+    jobs = [(f, 0.3, s) for f in TRAIN_FILTERS for s in args.seeds]
+    jobs += [("none", 0.0, s) for s in args.seeds]
     with Pool(args.workers) as pool:
         pool.starmap(train_one, [(args.runs, f, xi, s, args.timesteps) for f, xi, s in jobs])
-    report = {"timesteps": args.timesteps, "seeds": args.seeds, "training": {}, "deployment": {}}
+    report: dict[str, Any] = {"timesteps": args.timesteps, "seeds": args.seeds,
+                              "episodes": args.episodes, "training": {}, "deployment": {}}
     for f in TRAIN_FILTERS:
         runs = [run_dir(args.runs, f, 0.3, s) for s in args.seeds]
         report["training"][f] = {
             "violation_steps": [read(r)["safety"]["violation_steps"] for r in runs],
             "final": [evaluate(r, f, 0.3, args.episodes) for r in runs],
         }
+    lagged = [run_dir(args.runs, "none", 0.3, s) for s in args.seeds]
+    lag_free = [run_dir(args.runs, "none", 0.0, s) for s in args.seeds]
+    deployment = report["deployment"]
     for f in DEPLOY_FILTERS:
-        runs = [run_dir(args.runs, "none", 0.3, s) for s in args.seeds]
-        report["deployment"][f"trained none, xi 0.3 -> {f}"] = [
-            evaluate(r, f, 0.3, args.episodes) for r in runs
+        deployment[f"trained none, xi 0.3 -> {f}"] = [
+            evaluate(r, f, 0.3, args.episodes) for r in lagged
         ]
-        runs = [run_dir(args.runs, "none", 0.0, s) for s in args.seeds]
-        report["deployment"][f"trained none, xi 0 -> xi 0.3, {f}"] = [
-            evaluate(r, f, 0.3, args.episodes) for r in runs
+    for f in DEPLOY_FILTERS:
+        deployment[f"trained none, xi 0 -> xi 0.3, {f}"] = [
+            evaluate(r, f, 0.3, args.episodes) for r in lag_free
         ]
-    report["deployment"]["trained none, xi 0 -> xi 0, none"] = [
-        evaluate(run_dir(args.runs, "none", 0.0, s), "none", 0.0, args.episodes) for s in args.seeds
+    deployment["trained none, xi 0 -> xi 0, none"] = [
+        evaluate(r, "none", 0.0, args.episodes) for r in lag_free
     ]
-    args.results.mkdir(parents=True, exist_ok=True)
-    (args.results / "ppo_experiments.json").write_text(json.dumps(report, indent=1))
-    plot_curves(args, args.figures / "ppo_learning_curves.png")
-    print_tables(report)
+    report["curves"] = curves([[read(run_dir(args.runs, f, 0.3, s)) for s in args.seeds]
+                               for f in TRAIN_FILTERS], TRAIN_FILTERS, args.timesteps)
     return report
 
 
@@ -79,6 +126,12 @@ def run_dir(root: Path, filt: str, xi: float, seed: int) -> Path:
 
 def read(run: Path) -> dict[str, Any]:
     return json.loads((run / "run.json").read_text())
+
+
+def write_json(report: dict[str, Any], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=1))
+    print(f"wrote {path}")
 
 
 def train_one(root: Path, filt: str, xi: float, seed: int, timesteps: int) -> None:
@@ -106,26 +159,64 @@ def evaluate(run: Path, filt: str, xi: float, episodes: int) -> dict[str, float]
     }
 
 
-def plot_curves(args: argparse.Namespace, out: Path) -> None:
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    grid = np.linspace(0, args.timesteps, 50)
-    for f in TRAIN_FILTERS:
-        curves = []
-        for seed in args.seeds:
-            steps, returns = np.array(read(run_dir(args.runs, f, 0.3, seed))["learning_curve"]).T
-            trailing = np.convolve(returns, np.ones(10) / 10, mode="valid")  # mean of the last 10
-            curves.append(np.interp(grid, steps[9:], trailing))
-        mean, std = np.mean(curves, axis=0), np.std(curves, axis=0)
-        ax.plot(grid, mean, label=f"trained with {f}")
-        ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("episode return (10-episode mean)")
-    ax.set_title(f"PPO on track, mean ± std over seeds {args.seeds}")
-    ax.legend()
+def return_curve(run: dict[str, Any], grid: np.ndarray) -> np.ndarray:
+    """The trailing mean of the last TRAILING episode returns, at each step of ``grid``."""
+    steps, returns = np.array(run["learning_curve"], dtype=float).T
+    trailing = np.convolve(returns, np.ones(TRAILING) / TRAILING, mode="valid")
+    return np.interp(grid, steps[TRAILING - 1 :], trailing)
+
+
+def cost_curve(run: dict[str, Any], grid: np.ndarray) -> np.ndarray:
+    """Violating steps in the rollout that holds each step of ``grid`` (from the cumulative
+    counts the training callback logs at the end of each rollout)."""
+    ends, cumulative = np.array(run["violations_curve"], dtype=float).T
+    per_rollout = np.diff(cumulative, prepend=0.0)
+    index = np.minimum(np.searchsorted(ends, grid), len(ends) - 1)  # first rollout ending >= t
+    return per_rollout[index]
+
+
+def curves(runs: list[list[dict[str, Any]]], names: tuple[str, ...], timesteps: int) -> dict:
+    """Mean and std over seeds of both curves, per training filter, on a common grid; the grid
+    starts where the first trailing mean exists (TRAILING episodes of 200 steps at 100k)."""
+    grid = np.linspace(timesteps / GRID_POINTS, timesteps, GRID_POINTS)
+    out: dict[str, Any] = {"grid": grid.round(1).tolist(), "return": {}, "cost": {},
+                           "rollout_steps": runs[0][0]["ppo"]["n_steps"] * runs[0][0]["n_envs"]}
+    for name, seeds in zip(names, runs, strict=True):
+        for key, curve in (("return", return_curve), ("cost", cost_curve)):
+            values = np.array([curve(run, grid) for run in seeds])
+            out[key][name] = {"mean": values.mean(0).round(3).tolist(),
+                              "std": values.std(0).round(3).tolist()}  # fmt: skip
+    return out
+
+
+def plot_curves(report: dict[str, Any], out: Path) -> dict[str, Any]:
+    """Return and cost, mean ± std over seeds, side by side; returns the title, the panels'
+    labels and the curves drawn."""
+    data = report["curves"]
+    grid = np.array(data["grid"])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    labels = {
+        "return": f"episode return ({TRAILING}-episode trailing mean)",
+        "cost": f"violating steps per rollout ({data['rollout_steps']} steps)",
+    }
+    for ax, key in zip(axes, ("return", "cost"), strict=True):
+        for name, curve in data[key].items():
+            mean, std = np.array(curve["mean"]), np.array(curve["std"])
+            ax.plot(grid, mean, label=f"trained with {name}")
+            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(labels[key])
+        ax.legend()
+    axes[1].set_ylim(bottom=-0.02 * data["rollout_steps"])  # zero curves sit visibly on the axis
+    seeds = ", ".join(str(s) for s in report["seeds"])
+    title = f"PPO on track (xi = 0.3 s): mean ± std over seeds {seeds}"
+    fig.suptitle(title)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(out, dpi=90)
+    plt.close(fig)
     print(f"wrote {out}")
+    return {"title": title, "panels": [ax.get_ylabel() for ax in axes], **data}
 
 
 def print_tables(report: dict[str, Any]) -> None:

@@ -5,6 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from lanekeep_env.scenario import PAPER_STATES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,3 +83,63 @@ def test_record_writes_a_gif_with_one_strip_per_filter(tmp_path):
     assert len(frames) == 21  # the initial frame and one per 0.05 s (half speed at 10 fps)
     assert frames[0].shape[:2] == (5 * 150, 600)  # no filter and the four filters, stacked
     # (tests/test_rendering.py checks what the strips show)
+
+
+def ppo_experiments():
+    """scripts/ppo_experiments.py as a module (its helpers are pure)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import ppo_experiments
+    finally:
+        sys.path.pop(0)
+    return ppo_experiments
+
+
+def fake_run(returns, violations_per_rollout, rollout=1024):
+    """A run.json as agents.ppo.train writes it: episodes of 200 steps, cumulative counts."""
+    steps = 200 * np.arange(1, len(returns) + 1)
+    ends = rollout * np.arange(1, len(violations_per_rollout) + 1)
+    return {"learning_curve": np.column_stack([steps, returns]).tolist(),
+            "violations_curve": np.column_stack([ends, np.cumsum(violations_per_rollout)]).tolist(),
+            "ppo": {"n_steps": rollout}, "n_envs": 1}  # fmt: skip
+
+
+def test_ppo_experiments_writes_under_results_and_never_over_tracked_files():
+    module = ppo_experiments()
+    args = module.parse_args([])
+    assert args.results == args.figures == Path("results")
+    assert args.runs == Path("results/ppo_runs") and args.workers == 1
+    for flag, path in (("--figures", "docs/figures"), ("--results", "docs/results"),
+                       ("--runs", "models")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            module.parse_args([flag, path])
+        assert module.parse_args([flag, path, "--regenerate-docs"]).regenerate_docs
+
+
+def test_ppo_curves_on_a_common_grid_and_plot_only_mode(tmp_path):
+    module = ppo_experiments()
+    timesteps = 60 * 200  # the last episode ends there; the last rollout ends before
+    runs = {  # two seeds per filter: returns rising, violations per rollout falling (none)
+        "none": [fake_run(np.arange(60.0) + s, np.arange(10, 0, -1) * 100 + s) for s in (0, 2)],
+        "lccbf": [fake_run(np.full(60, 150.0 + s), np.zeros(10)) for s in (0, 2)],
+    }
+    curves = module.curves(list(runs.values()), tuple(runs), timesteps)
+    assert len(curves["grid"]) == module.GRID_POINTS and curves["grid"][-1] == timesteps
+    assert curves["cost"]["lccbf"]["mean"] == [0.0] * module.GRID_POINTS
+    none = curves["cost"]["none"]
+    assert none["mean"][0] == 1001 and none["mean"][-1] == 101 and none["std"][0] == 1
+    assert curves["return"]["none"]["mean"][-1] == pytest.approx(55.5)  # last 10 of 0..59, +1
+    assert curves["return"]["lccbf"]["std"][0] == pytest.approx(1.0)
+    report = tmp_path / "report.json"
+    report.write_text(json.dumps({"seeds": [0, 2], "curves": curves}))
+    subprocess.run(
+        [sys.executable, "scripts/ppo_experiments.py", "--plot-only", str(report),
+         "--results", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert (tmp_path / "ppo_learning_curves.png").stat().st_size > 20_000
+    drawn = module.plot_curves(json.loads(report.read_text()), tmp_path / "again.png")
+    assert "[" not in drawn["title"] and "seeds 0, 2" in drawn["title"]
+    assert drawn["panels"][0].startswith("episode return")
+    assert drawn["panels"][1].startswith("violating steps per rollout")
+    assert drawn["cost"] == curves["cost"] and drawn["return"] == curves["return"]
