@@ -1,150 +1,171 @@
 """The fused evaluation path: every episode of a cell in one numba-compiled loop.
 
-Nothing here restates the model or a filter: :mod:`lanekeep_env.compiled` registers the pure
-functions of :mod:`lanekeep_env` with numba as they are. The loop is the numpy path's, one
-episode at a time: controller, filter, exact one-period propagation of the linear model (3), and
-the same per-episode records.
+Nothing here restates the model, a filter, a controller or a statistic: the loop calls the pure
+functions that the numpy path calls (registered with numba by :mod:`lanekeep_env.compiled`),
+the controller's own ``command`` and :func:`agents.statistics.accumulate`.
 
-It covers the scripted controllers ``linear``, ``limit`` and ``bangbang`` on the linear model;
-:func:`agents.evaluation.evaluate` takes the numpy path for everything else.
+The episodes are laid out as columns, one array per state component and per statistic, and cut
+into blocks of :data:`BLOCK` episodes that the threads share out. Within a block, time is the
+outer loop and the episodes the inner one, and the inner loop has no branch (the controller,
+the filter and the statistics are written with selects), so that it runs in SIMD lanes across
+episodes. An episode that has left the lane keeps its state and statistics; the exact corner
+test, which needs a sine, runs outside the vector loop, only where the lane CBF is negative
+(h >= 0 keeps every corner in the lane).
+
+It runs the controllers that have a pure ``command`` (``linear``, ``limit``, ``bangbang``) on the
+linear model and the ``center`` task; :func:`agents.evaluation.evaluate` takes the numpy path for
+everything else.
 """
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from lanekeep_env import barriers, dynamics, lane, ops, safety
-from lanekeep_env.compiled import _record, _zoh, numba, params_array
-from lanekeep_env.env import DEFAULT_TIME_LIMIT
+from agents import statistics
+from agents.statistics import EpisodeStats
+from lanekeep_env import barriers, compiled, dynamics, lane, safety
+from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
 
-FUSED_CONTROLLERS = {"linear": 0, "limit": 1, "bangbang": 2}
+if compiled.numba is not None:
+    for _fn in (statistics.accumulate, statistics.steering_angle):
+        compiled.numba.extending.register_jitable(error_model="numpy")(_fn)
+
+BLOCK = 512
+"""Episodes per block: their columns (about 100 bytes an episode) stay in the core's cache."""
+STAT_DTYPES = (bool, bool, np.int64, np.int64, *[np.float64] * 7)
+"""The dtype of each column of :class:`~agents.statistics.EpisodeStats`."""
 
 
-def supports(cell: Any) -> bool:
-    """Whether the fused path can run this cell."""
+def supports(policy: Any, model: str, task: str) -> bool:
+    """Whether the fused path can run this controller on this model and task."""
     return (
-        numba is not None
-        and cell.model == "linear"
-        and cell.task == "center"
-        and cell.controller in FUSED_CONTROLLERS
+        compiled.numba is not None
+        and model == "linear"
+        and task == "center"
+        and callable(getattr(policy, "command", None))
+        and hasattr(policy, "gains")
     )
 
 
-@lru_cache(maxsize=16)
-def _kernel(filter_name: str, sampled: bool) -> Any:
-    """The compiled loop for one filter and update rule (compiled once per process)."""
-    method = barriers.BARRIERS.get(filter_name)
-    value = method.value if method else barriers.lane_cbf
-    with_lie = method.with_lie if method else barriers.cbf
-    filtered = method is not None
+@lru_cache(maxsize=32)
+def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
+    """The compiled loop for one controller law, filter and update rule (once per process)."""
+    numba = compiled.require_numba()
+    law = numba.njit(inline="always", error_model="numpy")(command)
+    value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
+    with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
+    params_record, zoh_record = compiled.params_record, compiled.zoh_record
 
-    @numba.njit(error_model="numpy")
-    def command(kind, gains, k, s):
-        if kind == 0:  # (4) on the float32 observation, sent as a float32 action, as in the env
-            y, psi = np.float64(np.float32(s[0])), np.float64(np.float32(s[1]))
-            return np.float64(np.float32(-gains[0] * y - gains[1] * psi))
-        if kind == 1:
-            return gains[0]
-        return gains[0] if (k // int(gains[1])) % 2 == 0 else -gains[0]
-
-    @numba.njit(error_model="numpy")
-    def decide(s, u_d, pf, u_max, held):
-        if not filtered:
-            return ops.clip(u_d, -u_max, u_max), False, False
+    @numba.njit(inline="always", error_model="numpy")
+    def decide(s, u_d, pf, u_max, held):  # the filter, or saturation alone
+        if barrier is None:
+            return min(max(u_d, -u_max), u_max), False, False
         if sampled:
-            _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held)
+            _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
         else:
             out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
         return out.u, out.active, out.singular
 
+    @numba.njit(inline="always", error_model="numpy")
+    def observed(x):  # what the policy sees and sends: float32, as through the env's spaces
+        return np.float64(np.float32(x))
+
+    @numba.njit(inline="always")
+    def load(x, j):  # column j of a block: the state and the statistics
+        return (x[0, j], x[1, j], x[2, j]), EpisodeStats(
+            x[3, j] != 0.0, x[4, j] != 0.0, x[5, j], x[6, j], x[7, j], x[8, j], x[9, j],
+            x[10, j], x[11, j], x[12, j], x[13, j],
+        )  # fmt: skip
+
+    @numba.njit(inline="always")
+    def store(x, j, s, st):
+        x[0, j], x[1, j], x[2, j] = s
+        (x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j], x[9, j], x[10, j], x[11, j],
+         x[12, j], x[13, j]) = st  # fmt: skip
+
+    @numba.njit(error_model="numpy")
+    def block(x, pc, pf, m, held, gains, u_max, dt, steps):
+        for k in range(steps):
+            for j in range(x.shape[1]):  # the vector loop: no branch
+                s, st = load(x, j)
+                alive = not st.violated
+                u_d = observed(law(gains, k, observed(s[0]), observed(s[1])))
+                u, active, singular = decide(s, u_d, pf, u_max, held)
+                after = dynamics.advance_linear(m, s, u)
+                h = barriers.lane_cbf(after, pc)
+                st = statistics.accumulate(
+                    st, alive, False, singular, active, (h, after[0], after[2], abs(after[0])), dt
+                )
+                store(x, j, after if alive else s, st)
+            running = 0
+            for j in range(x.shape[1]):  # the corner test, where h < 0 asks for it
+                if x[3, j] == 0.0:
+                    s = (x[0, j], x[1, j], x[2, j])
+                    if barriers.lane_cbf(s, pc) < 0 and lane.lane_margin(s, pc) < 0:
+                        x[3, j] = 1.0  # the violation of this step: its episode ends here
+                    else:
+                        running += 1
+            if running == 0:
+                return
+
     @numba.njit(parallel=True, error_model="numpy")
-    def run(
-        states,
-        car,
-        flt,
-        zoh_car,
-        zoh_flt,
-        curvature,
-        decay,
-        kind,
-        gains,
-        u_max,
-        dt,
-        steps,
-        out_b,
-        out_i,
-        out_f,
-    ):
-        for i in numba.prange(states.shape[0]):
-            pc, pf, m = _record(car), _record(flt), _zoh(zoh_car)
-            held = safety.Hold(_zoh(zoh_flt), curvature, decay)
-            s = (states[i, 0], states[i, 1], states[i, 2])
-            delta = math.degrees(math.atan(s[2]))
-            min_h, max_d, sum_d, sum_rate, sum_y = barriers.lane_cbf(s, pc), 0.0, 0.0, 0.0, 0.0
-            violated, singular, active, k = False, False, 0, 0
-            while k < steps and not violated:
-                u, on, sing = decide(s, command(kind, gains, k, s), pf, u_max, held)
-                s = dynamics.advance_linear(m, s, u)
-                k += 1
-                h = barriers.lane_cbf(s, pc)
-                violated = h < 0 and lane.lane_margin(s, pc) < 0  # h >= 0 keeps the box in (ERRATA)
-                new_delta = math.degrees(math.atan(s[2]))
-                max_d = max(max_d, abs(new_delta))
-                sum_d += abs(new_delta)
-                sum_rate += abs(new_delta - delta) / dt
-                delta, min_h = new_delta, min(min_h, h)
-                sum_y += abs(s[0])
-                singular |= sing
-                active += on
-            out_b[i, 0], out_b[i, 1] = violated, singular
-            out_i[i, 0], out_i[i, 1] = k, active
-            out_f[i, 0], out_f[i, 1], out_f[i, 2], out_f[i, 3] = max_d, sum_d, sum_rate, min_h
-            out_f[i, 4], out_f[i, 5] = abs(s[0]), sum_y
+    def run(blocks, car, flt, zoh_car, zoh_flt, curvature, decay, gains, u_max, dt, steps):
+        for b in numba.prange(blocks.shape[0]):
+            # Built inside the loop: numba cannot hand a named tuple into a parallel region.
+            pc, pf, m = params_record(car), params_record(flt), zoh_record(zoh_car)
+            held = safety.Hold(zoh_record(zoh_flt), curvature, decay)
+            block(blocks[b], pc, pf, m, held, gains, u_max, dt, steps)
 
     return run
 
 
-def run(cell: Any, states: np.ndarray) -> Any:
-    """The cell's episodes from ``states``, as :class:`agents.evaluation.Records`."""
-    from agents.evaluation import BANG_BANG_HALF_PERIOD, U_MAX, Records, _Car
-    from wrappers.vector import FILTERS
-
-    if not supports(cell):
-        raise ValueError(
-            f"the fused path does not run {cell}: needs numba, the linear model and "
-            f"a controller in {sorted(FUSED_CONTROLLERS)}"
-        )
-    car = Params(xi=cell.xi, V=cell.V)
-    design = None
-    if cell.filter != "none":
-        design = FILTERS[cell.filter].single.design_for(
-            _Car(car, cell.dt), cell.sampled, cell.filter_kwargs()
-        )
+def run(
+    policy: Any,
+    design: FilterDesign | None,
+    car: Params,
+    dt: float,
+    u_max: float,
+    states: NDArray[np.float64],
+    steps: int,
+) -> EpisodeStats:
+    """The statistics of episodes from ``states`` of ``policy`` under ``design`` (None: no
+    filter) on the linear model with parameters ``car``, for at most ``steps`` periods of
+    ``dt``. ``u_max`` is the car's steering limit."""
+    compiled.require_numba()
+    if not supports(policy, "linear", "center"):
+        raise ValueError(f"the fused path needs a controller with a pure command, got {policy}")
+    states = np.asarray(states, dtype=np.float64)
+    first = statistics.start(barriers.lane_cbf(states, car), states[:, 2], states[:, 0])
+    blocks = _to_blocks(np.vstack([states.T, np.array([*first], dtype=np.float64)]))
     flt = design.params if design else car
-    method = barriers.BARRIERS.get(cell.filter)
-    held = safety.hold(method.value if method else barriers.lane_cbf, flt, cell.dt)
-    gains = {
-        "linear": (Params.P_y, Params.P_psi),
-        "limit": (U_MAX, 0.0),
-        "bangbang": (U_MAX, float(max(1, round(BANG_BANG_HALF_PERIOD / cell.dt)))),
-    }[cell.controller]
-    n = len(states)
-    out_b, out_i, out_f = np.zeros((n, 2), bool), np.zeros((n, 2), np.int64), np.zeros((n, 6))
-    steps = max(
-        1, round(DEFAULT_TIME_LIMIT / cell.dt)
-    )  # the env's truncation, as in the numpy path
-    _kernel(cell.filter, cell.sampled)(
-        np.ascontiguousarray(states), params_array(car), params_array(flt),
-        np.array(dynamics.zoh_coefficients(car, cell.dt)), np.array(held.zoh), held.curvature,
-        held.decay, FUSED_CONTROLLERS[cell.controller], np.array(gains), U_MAX, cell.dt, steps,
-        out_b, out_i, out_f,
+    zoh_flt, curvature, decay = (
+        compiled.hold_arrays(design, dt) if design else (compiled.zoh_array(car, dt), 0.0, 0.0)
+    )
+    kernel = _kernel(type(policy).command, design.barrier if design else None,
+                     bool(design and design.sampled))  # fmt: skip
+    compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
+    kernel(
+        blocks, compiled.params_array(car), compiled.params_array(flt),
+        compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
+        np.array(policy.gains, dtype=np.float64), u_max, dt, steps,
     )  # fmt: skip
-    return Records(
-        out_b[:, 0], out_b[:, 1], out_i[:, 0], out_i[:, 1],
-        out_f[:, 0], out_f[:, 1], out_f[:, 2], out_f[:, 3], out_f[:, 4], out_f[:, 5],
-    )  # fmt: skip
+    rows = _from_blocks(blocks, len(states))[3:]
+    return EpisodeStats(*(row.astype(t) for row, t in zip(rows, STAT_DTYPES, strict=True)))
+
+
+def _to_blocks(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(R, N)`` rows as ``(blocks, R, BLOCK)``, each block contiguous; the last one padded
+    with copies of the last episode, whose results are dropped."""
+    n = rows.shape[1]
+    count = -(-n // BLOCK)
+    padded = np.concatenate([rows, np.repeat(rows[:, -1:], count * BLOCK - n, axis=1)], axis=1)
+    return np.ascontiguousarray(padded.reshape(len(rows), count, BLOCK).transpose(1, 0, 2))
+
+
+def _from_blocks(blocks: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    return blocks.transpose(1, 0, 2).reshape(blocks.shape[1], -1)[:, :n]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lanekeep_env.ops import Scalar
 from lanekeep_env.params import Params
 
 
@@ -14,16 +15,26 @@ class LinearController:
     ``predict`` matches stable-baselines3's, so the controller and a trained PPO model are
     interchangeable in evaluation code. It takes one observation ``(3,)`` or a batch ``(N, 3)``
     and returns float32 actions ``(1,)`` or ``(N, 1)``; the env clips them to the steering limit.
+    :meth:`command` is the law itself, a pure function that the fused evaluation compiles.
     """
 
     def __init__(self, P_y: float = Params.P_y, P_psi: float = Params.P_psi) -> None:
         params = Params(P_y=P_y, P_psi=P_psi)  # validates the gains
         self.P_y, self.P_psi = params.P_y, params.P_psi
 
+    @property
+    def gains(self) -> tuple[float, float]:
+        return self.P_y, self.P_psi
+
+    @staticmethod
+    def command(gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar) -> Scalar:
+        """(4) at step ``step`` of an episode, from the observed ``y_R`` and ``psi``."""
+        return -gains[0] * y - gains[1] * psi
+
     def __call__(self, obs: ArrayLike) -> NDArray[np.float64]:
         """The command (4) for each observation: a float64 array of shape ``obs.shape[:-1]``."""
         obs = np.asarray(obs, dtype=np.float64)
-        return -self.P_y * obs[..., 0] - self.P_psi * obs[..., 1]
+        return np.asarray(self.command(self.gains, 0, obs[..., 0], obs[..., 1]))
 
     def predict(
         self,

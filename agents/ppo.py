@@ -21,10 +21,17 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+try:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+except ImportError as error:  # the `rl` extra is not installed
+    raise ImportError(
+        f"PPO needs stable-baselines3 and torch ({error.name} is missing): "
+        "pip install 'lanekeep-lag[rl]'"
+    ) from error
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
 from agents.tasks import TASKS, TrackTask
@@ -42,10 +49,10 @@ PPO_SETTINGS: dict[str, Any] = {
 }
 
 
-def make_env(
+def make_task_env(
     filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
 ) -> gym.Env:
-    """LaneKeepLag-v0 -> filter -> task -> actions rescaled to [-1, 1] -> Monitor."""
+    """LaneKeepLag-v0 (with the task's defaults) -> filter -> task, in physical commands."""
     if task not in TASKS:
         raise ValueError(f"task={task!r}: must be one of {TASKS}")
     if filter != "none" and filter not in FILTERS:
@@ -53,11 +60,16 @@ def make_env(
     env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS[task], **env_kwargs})
     if filter != "none":
         env = FILTERS[filter](env, sampled=sampled)
-    if task == "track":
-        env = TrackTask(env)
+    return TrackTask(env) if task == "track" else env
+
+
+def make_env(
+    filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
+) -> gym.Env:
+    """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor."""
+    env = make_task_env(filter, task, sampled, **env_kwargs)
     one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
-    env = gym.wrappers.RescaleAction(env, -one, one)
-    return Monitor(env)
+    return Monitor(gym.wrappers.RescaleAction(env, -one, one))
 
 
 class SafetyCounter:
@@ -131,6 +143,8 @@ def train(
     """Train PPO on the task under the filter, save ``out/model.zip`` and ``out/run.json``."""
     import torch
 
+    if tensorboard is not None:
+        require_tensorboard()
     torch.set_num_threads(1)
     factory = partial(make_env, filter=filter, task=task, **env_kwargs)
     venv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
@@ -153,11 +167,20 @@ def train(
     return model
 
 
+def require_tensorboard() -> None:
+    """An ImportError naming the extra, unless tensorboard (for ``--tensorboard``) is there."""
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError as error:
+        raise ImportError("--tensorboard needs tensorboard: pip install 'lanekeep-lag[rl]'") from error
+
+
 class TrainedPolicy:
     """A saved PPO model with what it was trained on.
 
     ``predict`` is stable-baselines3's, except that it returns the physical command
     ``u = tan(delta)`` that LaneKeepLag-v0 takes, undoing the ``[-1, 1]`` rescaling of training.
+    :meth:`make_env` rebuilds the env it was trained on, for that ``predict``.
     """
 
     def __init__(self, model: PPO, run: dict[str, Any]) -> None:
@@ -170,12 +193,34 @@ class TrainedPolicy:
         action, state = self.model.predict(observation, state, episode_start, deterministic)
         return (action * self.u_max).astype(np.float32), state
 
+    def make_env(self, filter: str | None = None, **env_kwargs: Any) -> gym.Env:
+        """The env the model was trained on (LaneKeepLag-v0 with its parameters -> its filter ->
+        its task), taking the physical commands of :meth:`predict`. ``filter`` deploys it
+        under another filter (``"none"``: without one); ``env_kwargs`` override the car's."""
+        return make_task_env(
+            self.filter if filter is None else filter, self.task,
+            **{**self.run["env_kwargs"], **env_kwargs},
+        )  # fmt: skip
+
 
 def load(path: str | Path) -> TrainedPolicy:
-    """The policy in ``path`` (``model.zip``, or the folder holding it and ``run.json``)."""
+    """The policy in ``path``: a model file saved by :func:`train` (with the ``run.json`` that
+    :func:`train` writes beside it), or the folder that holds ``model.zip`` and ``run.json``."""
     path = Path(path)
-    folder = path if path.is_dir() else path.parent
-    if not (folder / "model.zip").exists():
-        raise FileNotFoundError(f"no model.zip in {folder}")
-    run = json.loads((folder / "run.json").read_text())
-    return TrainedPolicy(PPO.load(folder / "model.zip", device="cpu"), run)
+    model_file = path / "model.zip" if path.is_dir() else path
+    if not model_file.is_file():
+        raise FileNotFoundError(f"{model_file}: no such model file")
+    run_file = model_file.with_name("run.json")
+    if not run_file.is_file():
+        raise FileNotFoundError(
+            f"{run_file}: missing; a model needs the run.json that agents.train writes beside it"
+        )
+    try:
+        model = PPO.load(model_file, device="cpu")
+    except Exception as error:  # stable-baselines3 raises many kinds for a file that is not one
+        raise ValueError(f"{model_file}: not a stable-baselines3 PPO model ({error})") from error
+    try:
+        run = json.loads(run_file.read_text())
+        return TrainedPolicy(model, run)
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error

@@ -1,6 +1,6 @@
 """Train a PPO nominal policy under a safety filter.
 
-    python -m agents.train --filter lccbf --task track --timesteps 100000 --seed 0 --out models/x
+    python -m agents.train --filter lccbf --task track --timesteps 100000 --seed 0 --out results/models/x
 
 Writes ``<out>/model.zip`` and ``<out>/run.json`` (env, filter and task parameters, the seed,
 safety counts during training and the learning curve).
@@ -28,12 +28,11 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv"
     )
-    parser.add_argument(
-        "--tensorboard", default=None, help="TensorBoard log dir (needs tensorboard)"
-    )
+    parser.add_argument("--tensorboard", default=None, help="TensorBoard log dir")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument(
-        "--out", type=Path, default=None, help="default: models/<task>_<filter>_s<seed>"
+        "--out", type=Path, default=None,
+        help="default: results/models/<task>_<filter>_s<seed>",
     )
     args = parser.parse_args()
     if args.timesteps < 1 or args.n_envs < 1:
@@ -42,9 +41,11 @@ def parse_args() -> argparse.Namespace:
 
 
 def main(args: argparse.Namespace) -> None:
-    from agents.ppo import train
+    from agents.ppo import require_tensorboard, train
 
-    out = args.out or Path("models") / f"{args.task}_{args.filter}_s{args.seed}"
+    if args.tensorboard is not None:
+        require_tensorboard()  # before any training
+    out = args.out or Path("results/models") / f"{args.task}_{args.filter}_s{args.seed}"
     env_kwargs = {} if args.xi is None else {"xi": args.xi}
     train(
         out, filter=args.filter, task=args.task, timesteps=args.timesteps, seed=args.seed,

@@ -3,22 +3,30 @@
 Nothing here restates the math. :func:`numba.extending.register_jitable` registers each pure
 function for use in compiled code, and the float branch of every helper of
 :mod:`lanekeep_env.ops` gets a compiled twin; compiled code then calls the very functions the
-numpy paths call, one car at a time. :func:`batch_filter` is the filter of a vector wrapper as
-such a loop over the cars, in parallel; ``agents.fused`` builds the fused evaluation on the same
-registrations. Without numba, ``numba`` is None and callers keep to numpy.
+numpy paths call. :func:`batch_filter` is the filter of a vector wrapper as a loop over the cars;
+``agents.fused`` builds the fused evaluation on the same registrations. Without numba,
+``numba`` is None and callers keep to numpy (:func:`require_numba` says which extra to install).
+
+Threads: a parallel kernel runs on :func:`kernel_threads` threads, the cores that no other
+process is running on right now (at least one), so that it does not oversubscribe a shared
+machine. ``LANEKEEP_NUM_THREADS=k`` fixes the count; numba's ``NUMBA_NUM_THREADS`` caps it.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import os
+import time
 from collections import namedtuple
+from dataclasses import fields
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from lanekeep_env import barriers, dynamics, lane, ops, safety
+from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
 
 try:
@@ -27,16 +35,71 @@ try:
 except ImportError:  # the `fast` extra is not installed
     numba = None
 
-PARAM_FIELDS = [f.name for f in dataclasses.fields(Params)]
+PARAM_FIELDS = [f.name for f in fields(Params)]
 ParamsRecord = namedtuple("ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients", "box_extent"])
 """:class:`Params` as numba sees it: the fields and the two derived tuples the math reads."""
+PARALLEL_MIN_ITEMS = 4096
+"""Below this many cars, one thread: handing work to more costs more than it saves."""
 
 
-def params_array(p: Params) -> np.ndarray:
+def require_numba() -> Any:
+    """numba, or an ImportError naming the extra that brings it."""
+    if numba is None:
+        raise ImportError("compiled kernels need numba: pip install 'lanekeep-lag[fast]'")
+    return numba
+
+
+def params_array(p: Params) -> NDArray[np.float64]:
     """``p`` flattened for compiled code, which rebuilds a :data:`ParamsRecord` from it."""
     return np.array(
         [getattr(p, f) for f in PARAM_FIELDS] + [*p.lane_cbf_coefficients, *p.box_extent]
     )
+
+
+def zoh_array(p: Params, dt: float) -> NDArray[np.float64]:
+    """:func:`lanekeep_env.dynamics.zoh_coefficients` flattened, for :func:`zoh_record`."""
+    return np.array(dynamics.zoh_coefficients(p, dt))
+
+
+def hold_arrays(design: FilterDesign, dt: float) -> tuple[NDArray[np.float64], float, float]:
+    """The sampled filter's :class:`~lanekeep_env.safety.Hold` flattened: (zoh, curvature,
+    decay). A continuous design gets the hold of ``dt``, which its kernel does not read."""
+    held = safety.hold(design.method.value, design.params, design.hold or dt)
+    return np.array(held.zoh), held.curvature, held.decay
+
+
+_running_cache: list[float] = [-math.inf, 0.0]  # [time of the last look, cores free then]
+
+
+def free_cores() -> int:
+    """Cores of this process's affinity set that no other task is running on (at least 1).
+
+    Reads the kernel's count of running tasks (Linux ``/proc/stat``), which includes the caller
+    itself; elsewhere the 1-minute load average stands in. Looked up at most once a second.
+    """
+    now = time.monotonic()
+    if now - _running_cache[0] < 1.0:
+        return int(_running_cache[1])
+    available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+    try:
+        with open("/proc/stat") as f:
+            running = next(int(x.split()[1]) for x in f if x.startswith("procs_running"))
+        others = running - 1
+    except (OSError, StopIteration, ValueError):
+        others = math.floor(os.getloadavg()[0]) if hasattr(os, "getloadavg") else 0
+    _running_cache[:] = [now, max(1, min(available, available - others))]
+    return int(_running_cache[1])
+
+
+def kernel_threads(items: int) -> int:
+    """Threads for a parallel kernel over ``items`` cars or episodes (see the module doc)."""
+    cap = require_numba().config.NUMBA_NUM_THREADS
+    fixed = os.environ.get("LANEKEEP_NUM_THREADS")
+    if fixed is not None:
+        if not fixed.isdigit() or int(fixed) < 1:
+            raise ValueError(f"LANEKEEP_NUM_THREADS={fixed!r}: must be a positive integer")
+        return min(int(fixed), cap)
+    return 1 if items < PARALLEL_MIN_ITEMS else min(free_cores(), cap)
 
 
 if numba is not None:
@@ -48,6 +111,8 @@ if numba is not None:
     overload(ops.any_true)(lambda x: lambda x: bool(x))
     overload(ops.clip)(lambda x, low, high: lambda x, low, high: min(max(x, low), high))
     overload(ops.select)(lambda c, a, b: lambda c, a, b: a if c else b)
+    overload(ops.maximum)(lambda x, y: lambda x, y: max(x, y))
+    overload(ops.minimum)(lambda x, y: lambda x, y: min(x, y))
 
     for _fn in (
         barriers._lane_value, barriers._lane_terms, barriers._backstepping_gap,
@@ -59,30 +124,32 @@ if numba is not None:
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
 
     @numba.njit
-    def _record(a):
+    def params_record(a: Any) -> Any:
+        """:func:`params_array` back into a :data:`ParamsRecord`, inside compiled code."""
         return ParamsRecord(
             a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
             (a[14], a[15], a[16], a[17]), (a[18], a[19], a[20]),
         )  # fmt: skip
 
     @numba.njit
-    def _zoh(a):
+    def zoh_record(a: Any) -> Any:
+        """:func:`zoh_array` back into :class:`~lanekeep_env.dynamics.ZohCoefficients`."""
         return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
 
 @lru_cache(maxsize=16)
-def _batch_kernel(name: str, sampled: bool) -> Any:
-    method = barriers.BARRIERS[name]
+def _batch_kernel(barrier: str, sampled: bool) -> Any:
+    method = barriers.BARRIERS[barrier]
     value, with_lie = method.value, method.with_lie
 
     @numba.njit(parallel=True, error_model="numpy")
     def run(states, u_d, pa, u_max, zoh, curvature, decay, h, u, active, singular):
         for i in numba.prange(states.shape[0]):
-            p = _record(pa)
+            # Built inside the loop: numba cannot hand a named tuple into a parallel region.
+            p, held = params_record(pa), safety.Hold(zoh_record(zoh), curvature, decay)
             s = (states[i, 0], states[i, 1], states[i, 2])
             if sampled:
-                held = safety.Hold(_zoh(zoh), curvature, decay)
-                h[i], out = safety.sampled_filter_step(value, s, u_d[i], p, u_max, held)
+                h[i], out = safety.sampled_filter_step(value, s, u_d[i], p, u_max, held, False)
             else:
                 b = with_lie(s, p)
                 h[i], out = b.h, safety.safety_filter(u_d[i], b, p.gamma, u_max)
@@ -92,18 +159,17 @@ def _batch_kernel(name: str, sampled: bool) -> Any:
 
 
 def batch_filter(
-    design: Any, states: np.ndarray, u_d: np.ndarray
-) -> tuple[np.ndarray, safety.FilterOutput]:
+    design: FilterDesign, states: NDArray[np.float64], u_d: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], safety.FilterOutput]:
     """``design.apply(states, u_d)`` for a batch, compiled; the same numbers, faster."""
-    name = next(k for k, m in barriers.BARRIERS.items() if m is design.method)
-    p = design.params
-    held = safety.hold(design.method.value, p, design.hold) if design.sampled else None
     n = len(states)
     h, u = np.empty(n), np.empty(n)
     active, singular = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
-    _batch_kernel(name, design.sampled)(
+    zoh, curvature, decay = hold_arrays(design, 1.0)
+    kernel = _batch_kernel(design.barrier, design.sampled)
+    numba.set_num_threads(kernel_threads(n))
+    kernel(
         np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(u_d, dtype=np.float64),
-        params_array(p), design.u_max, np.array(held.zoh if held else [0.0] * 7),
-        held.curvature if held else 0.0, held.decay if held else 0.0, h, u, active, singular,
+        params_array(design.params), design.u_max, zoh, curvature, decay, h, u, active, singular,
     )  # fmt: skip
     return h, safety.FilterOutput(u, active, singular)

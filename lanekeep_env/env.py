@@ -130,9 +130,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
         self.max_steps = max(1, round(self.time_limit / self.dt))
 
-        u_limit = np.float32(math.tan(self.delta_max))
+        self.u_max = steering_limit(self.delta_max)
+        u_limit = np.float32(self.u_max)
         self.action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
-        self.u_max = float(u_limit)  # the float32 bound, so that sampled actions are never clipped
         big = np.finfo(np.float32).max
         high = np.array([big, big, u_limit], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
@@ -236,6 +236,12 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "violation": violation,
             "cost": float(violation),
         }
+
+
+def steering_limit(delta_max: float) -> float:
+    """``u_max = tan(delta_max)`` rounded to float32, the action space's bound, so that actions
+    sampled from the space are never clipped."""
+    return float(np.float32(math.tan(delta_max)))
 
 
 def validated_action(action: ArrayLike) -> float:

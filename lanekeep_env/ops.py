@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 
 Scalar = Any
 """A Python float or an ``(N,)`` numpy array."""
+Flag = Any
+"""A bool or an ``(N,)`` boolean array."""
 
 
 def unstack(state: Any) -> tuple[Scalar, Scalar, Scalar]:
@@ -65,8 +67,20 @@ def arctan(x: Scalar) -> Scalar:
     return np.arctan(x) if isinstance(x, np.ndarray) else math.atan(x)
 
 
-def any_true(x: Scalar) -> bool:
+def any_true(x: Flag) -> bool:
     return bool(x.any()) if isinstance(x, np.ndarray) else bool(x)
+
+
+def maximum(x: Scalar, y: Scalar) -> Scalar:
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        return np.maximum(x, y)
+    return x if x >= y else y
+
+
+def minimum(x: Scalar, y: Scalar) -> Scalar:
+    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+        return np.minimum(x, y)
+    return x if x <= y else y
 
 
 def select(condition: Scalar, if_true: Scalar, if_false: Scalar) -> Scalar:

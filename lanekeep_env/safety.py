@@ -115,11 +115,13 @@ def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterO
     command is feasible; the admissible command that maximises the condition is then sent.
     """
     a2, a1, a0 = condition
-    vertex = -a1 / (2.0 * a2)
+    # a2 is the same for every car (see Hold): one division, then products, in a batch.
+    inverse = 1.0 / a2
+    vertex = -0.5 * inverse * a1
     best = ops.clip(vertex, -u_max, u_max)
     singular = (a2 * best + a1) * best + a0 < 0
     # Feasible: |u - vertex| <= half_width. A negative radicand means singular, so abs() is safe.
-    half_width = ops.sqrt(abs(vertex * vertex - a0 / a2))
+    half_width = ops.sqrt(abs(vertex * vertex - a0 * inverse))
     u_saturated = ops.clip(u_d, -u_max, u_max)
     # Clipping into two overlapping intervals in turn projects onto their intersection.
     u = ops.select(singular, best, ops.clip(u_saturated, vertex - half_width, vertex + half_width))
@@ -130,23 +132,37 @@ def sampled_filter_command(
     value: BarrierValue, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float
 ) -> tuple[Scalar, FilterOutput]:
     """``(B(x_k), filter output)`` for ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)`` over a hold."""
-    return sampled_filter_step(value, unstack(state), u_d, p, u_max, hold(value, p, dt))
+    return sampled_filter_step(value, unstack(state), u_d, p, u_max, hold(value, p, dt), True)
 
 
 def sampled_filter_step(
-    value: BarrierValue, state: tuple, u_d: Scalar, p: Params, u_max: float, held: Hold
+    value: BarrierValue,
+    state: tuple[Scalar, Scalar, Scalar],
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    held: Hold,
+    shortcut: bool,
 ) -> tuple[Scalar, FilterOutput]:
-    """:func:`sampled_filter_command` with the hold's constants given: the part that compiles."""
+    """:func:`sampled_filter_command` with the hold's constants given: the part that compiles.
+
+    The saturated ``u_d`` is kept where it meets the condition, and replaced by the nearest
+    feasible command where it does not. ``shortcut`` skips forming the quadratic when every
+    command is kept, as most are: worth a branch in Python and numpy, while compiled code passes
+    False and computes both sides, so that its loop over the cars has no branch and vectorises.
+    """
     h_now = value(state, p)
     floor = held.decay * h_now
     u_saturated = ops.clip(u_d, -u_max, u_max)
     z = dynamics.advance_linear(held.zoh, state, 0.0)
-    # Most commands already meet the condition; only form the quadratic where one does not.
     rejected = value(_held(z, u_saturated, held.zoh), p) < floor
-    if not ops.any_true(rejected):
+    if shortcut and not ops.any_true(rejected):
         return h_now, FilterOutput(u_saturated, rejected, rejected)
     a2, a1, a0 = _quadratic_at(value, z, p, held)
-    return h_now, nearest_feasible(u_d, Quadratic(a2, a1, a0 - floor), u_max)
+    out = nearest_feasible(u_d, Quadratic(a2, a1, a0 - floor), u_max)
+    return h_now, FilterOutput(
+        ops.select(rejected, out.u, u_saturated), rejected & out.active, rejected & out.singular
+    )
 
 
 def filter_command(

@@ -2,7 +2,7 @@
 
 Both train stable-baselines3 PPO with the project's settings (``agents.ppo.PPO_SETTINGS``), one env,
 one torch thread, for ``--steps`` steps after a warm-up, ``--rounds`` times interleaved; prints
-median steps per second. Target: LaneKeepLag with LCCBF >= 0.9x CartPole-v1.
+the median steps per second with their ratio to CartPole-v1 and writes them to ``--out``.
 
     python scripts/benchmark_ppo.py [--steps 8192] [--rounds 3]
 """
@@ -10,11 +10,12 @@ median steps per second. Target: LaneKeepLag with LCCBF >= 0.9x CartPole-v1.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import torch
+from common import interleaved_medians, report_rates
 from stable_baselines3 import PPO
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -26,6 +27,7 @@ def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=8192)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=Path("results/benchmark_ppo.json"))
     return parser.parse_args()
 
 
@@ -41,17 +43,17 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     }
     for model in models.values():
         model.learn(PPO_SETTINGS["n_steps"])  # warm-up
-    rates: dict[str, list[float]] = {name: [] for name in models}
-    for _ in range(args.rounds):
-        for name, model in models.items():
-            start = time.perf_counter()
-            model.learn(args.steps, reset_num_timesteps=False)
-            rates[name].append(args.steps / (time.perf_counter() - start))
-    medians = {name: statistics.median(r) for name, r in rates.items()}
-    baseline = medians["CartPole-v1"]
-    for name, rate in medians.items():
-        print(f"{name:34} {rate:8.0f} steps/s   {rate / baseline:5.2f} x CartPole-v1")
-    return medians
+    measurements = {
+        name: lambda m=model: learn_rate(m, args.steps) for name, model in models.items()
+    }
+    results = interleaved_medians(measurements, args.rounds)
+    return report_rates(results, "CartPole-v1", "steps/s", args.out, steps=args.steps)
+
+
+def learn_rate(model: PPO, steps: int) -> float:
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
 
 
 if __name__ == "__main__":

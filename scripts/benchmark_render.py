@@ -1,7 +1,8 @@
 """Cost per rgb_array frame of LaneKeepLag-v0, beside highway-env's own lane-keeping env.
 
-Renders ``--frames`` frames after steps of a random policy, ``--rounds`` times, and prints the
-median milliseconds per frame. Target: 2 ms per frame or less.
+Renders ``--frames`` frames after steps of a random policy, ``--rounds`` times interleaved, and
+prints the median frames per second of each with their ratio to highway-env's lane-keeping-v0
+(milliseconds per frame are 1000 / that), and writes them to ``--out``.
 
     python scripts/benchmark_render.py [--frames 300] [--rounds 5]
 """
@@ -10,46 +11,46 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import time
+from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # no window is needed for rgb_array
 
 import gymnasium as gym
+import highway_env  # noqa: F401  (registers lane-keeping-v0)
+from common import interleaved_medians, report_rates
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from wrappers import LCCBFFilter
+
+BASELINE = "highway-env lane-keeping-v0"
 
 
 def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=Path("results/benchmark_render.json"))
     return parser.parse_args()
 
 
 def main(args: argparse.Namespace) -> dict[str, float]:
+    reference = gym.make("lane-keeping-v0")  # its constructor takes no render_mode
+    reference.unwrapped.render_mode = "rgb_array"
     envs = {
+        BASELINE: reference,
         "LaneKeepLag-v0 + LCCBFFilter": LCCBFFilter(
             gym.make("LaneKeepLag-v0", render_mode="rgb_array")
-        )
+        ),
     }
-    try:
-        import highway_env  # noqa: F401  (registers lane-keeping-v0)
-
-        reference = gym.make("lane-keeping-v0")  # its constructor takes no render_mode
-        reference.unwrapped.render_mode = "rgb_array"
-        envs["highway-env lane-keeping-v0"] = reference
-    except Exception as error:
-        print(f"highway-env's lane-keeping-v0 not measured: {error}")
-    costs = {name: statistics.median(ms_per_frame(env, args.frames) for _ in range(args.rounds))
-             for name, env in envs.items()}  # fmt: skip
-    for name, cost in costs.items():
-        print(f"{name:32} {cost:6.2f} ms per frame (median of {args.rounds})")
-    return costs
+    measurements = {
+        name: lambda e=env: frames_per_second(e, args.frames) for name, env in envs.items()
+    }
+    results = interleaved_medians(measurements, args.rounds)
+    return report_rates(results, BASELINE, "frames/s", args.out, frames=args.frames)
 
 
-def ms_per_frame(env: gym.Env, frames: int) -> float:
+def frames_per_second(env: gym.Env, frames: int) -> float:
     env.reset(seed=0)
     total = 0.0
     for _ in range(frames):
@@ -59,7 +60,7 @@ def ms_per_frame(env: gym.Env, frames: int) -> float:
         total += time.perf_counter() - start
         if terminated or truncated:
             env.reset()
-    return 1000 * total / frames
+    return frames / total
 
 
 if __name__ == "__main__":

@@ -2,11 +2,12 @@
 
 Measures env-steps per second at ``--num-envs`` (default 100k) of
 ``gymnasium.make_vec("CartPole-v1")``, of ``make_vec("LaneKeepLag-v0")`` bare and under
-``wrappers.vector.LCCBFFilter``, and the time of one evaluation cell of ``--num-envs`` episodes
-of 10 s at dt = 0.01 (LinearController, LCCBF) on the fused path, compiled beforehand. Each
-measurement is repeated ``--rounds`` times, interleaved, and the medians are reported.
-
-Targets: vector env + LCCBFFilter >= 1x CartPoleVectorEnv; fused path >= 10x.
+``wrappers.vector.LCCBFFilter``, and of one evaluation cell of ``--num-envs`` episodes of 10 s
+at dt = 0.01 (LinearController (4), sampled LCCBF, from S_lc ∩ S~) on the fused path, compiled
+beforehand; the cell's rate counts the env-steps its episodes ran. Each measurement is repeated
+``--rounds`` times, interleaved, and the medians are printed with their ratio to
+CartPoleVectorEnv. The fused path's threads follow ``lanekeep_env.compiled.kernel_threads``
+(``LANEKEEP_NUM_THREADS`` fixes them).
 
     python scripts/benchmark_vector.py [--num-envs 100000] [--steps 30] [--rounds 5]
 """
@@ -14,18 +15,18 @@ Targets: vector env + LCCBFFilter >= 1x CartPoleVectorEnv; fused path >= 10x.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
-import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from common import interleaved_medians, report_rates
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 import wrappers.vector
 from agents import evaluation, fused
+from lanekeep_env import compiled
 
 
 def parse_args() -> argparse.Namespace:
@@ -38,58 +39,49 @@ def parse_args() -> argparse.Namespace:
 
 
 def main(args: argparse.Namespace) -> dict[str, float]:
-    n = args.num_envs
-    rng = np.random.default_rng(0)
+    n, rng = args.num_envs, np.random.default_rng(0)
+    lane_actions = rng.uniform(-1, 1, (args.steps, n, 1))
+    cart_actions = rng.integers(0, 2, (args.steps, n))
     envs = {
-        "CartPoleVectorEnv": (
-            gym.make_vec("CartPole-v1", num_envs=n),
-            rng.integers(0, 2, (args.steps, n)),
-        ),
-        "LaneKeepLag vector": (gym.make_vec("LaneKeepLag-v0", num_envs=n), None),
+        "CartPoleVectorEnv": (gym.make_vec("CartPole-v1", num_envs=n), cart_actions),
+        "LaneKeepLag vector": (gym.make_vec("LaneKeepLag-v0", num_envs=n), lane_actions),
         "LaneKeepLag vector + LCCBFFilter": (
             wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=n)),
-            None,
+            lane_actions,
         ),
     }
-    lane_actions = rng.uniform(-1, 1, (args.steps, n, 1))
-    cell = evaluation.Cell(controller="linear", filter="lccbf", episodes=n, init_set="lccbf")
-    states = evaluation.initial_states(cell)
-    fused.run(
-        evaluation.Cell(controller="linear", filter="lccbf", episodes=8), states[:8]
-    )  # compile
-    rates: dict[str, list[float]] = {name: [] for name in [*envs, "fused evaluation (LCCBF)"]}
-    cell_seconds = []
-    for _ in range(args.rounds):
-        for name, (env, actions) in envs.items():
-            rates[name].append(vector_rate(env, lane_actions if actions is None else actions))
-        start = time.perf_counter()
-        records = fused.run(cell, states)
-        cell_seconds.append(time.perf_counter() - start)
-        rates["fused evaluation (LCCBF)"].append(records.steps.sum() / cell_seconds[-1])
-    medians = {name: statistics.median(r) for name, r in rates.items()}
-    baseline = medians["CartPoleVectorEnv"]
-    print(f"N = {n:,}: env-steps per second, medians of {args.rounds} rounds")
-    for name, rate in medians.items():
-        print(f"  {name:36} {rate / 1e6:8.1f} M   {rate / baseline:6.2f} x CartPoleVectorEnv")
-    cell_time = statistics.median(cell_seconds)
-    print(f"one cell, {n:,} episodes of 10 s at dt = 0.01 (fused): {cell_time:.2f} s")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    record = {
-        "machine": platform.platform(),
-        "num_envs": n,
-        "medians": medians,
-        "cell_seconds": cell_time,
+    measurements = {
+        name: lambda e=env, a=acts: vector_rate(e, a) for name, (env, acts) in envs.items()
     }
-    args.out.write_text(json.dumps(record, indent=2))
-    return medians
+    measurements["fused evaluation, linear + LCCBF"] = fused_cell(n)
+    results = interleaved_medians(measurements, args.rounds)
+    threads = compiled.kernel_threads(n) if compiled.numba else 0
+    return report_rates(results, "CartPoleVectorEnv", "env-steps/s", args.out, num_envs=n,
+                        fused_threads=threads)  # fmt: skip
 
 
 def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
     env.reset(seed=0)
+    env.step(actions[0])  # compiles the filter's kernel on the first call
     start = time.perf_counter()
     for action in actions:
         env.step(action)
     return actions.shape[0] * env.num_envs / (time.perf_counter() - start)
+
+
+def fused_cell(n: int) -> Callable[[], float]:
+    """A measurement of one fused cell of ``n`` episodes, compiled and its states drawn first."""
+    cell = evaluation.Cell(controller="linear", filter="lccbf", episodes=n, init_set="lccbf")
+    car, design, states = cell.car(), cell.design(), evaluation.initial_states(cell)
+    policy = evaluation.make_controller("linear", car.u_max, car.dt)
+
+    def measure() -> float:
+        start = time.perf_counter()
+        stats = fused.run(policy, design, car.params, car.dt, car.u_max, states, car.max_steps)
+        return float(stats.steps.sum()) / (time.perf_counter() - start)
+
+    fused.run(policy, design, car.params, car.dt, car.u_max, states[:8], car.max_steps)  # compile
+    return measure
 
 
 if __name__ == "__main__":

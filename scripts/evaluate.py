@@ -15,38 +15,29 @@ import argparse
 import csv
 import itertools
 import json
-import sys
-import time
+import tempfile
 from pathlib import Path
 from typing import Any
 
-from agents import evaluation, fused
+from common import print_table, progress
+
+from agents import evaluation
+from agents.scripted import CONTROLLERS
 from agents.tasks import TASKS
 from lanekeep_env import dynamics, lane
 
-TABLE = (  # (title, key, format)
-    ("controller", "controller", "{}"),
-    ("task", "task", "{}"),
-    ("filter", "filter", "{}"),
-    ("xi", "xi", "{:g}"),
-    ("xi_f", "xi_filter", "{}"),
-    ("V", "V", "{:g}"),
-    ("dt", "dt", "{:g}"),
-    ("model", "model", "{}"),
-    ("init", "init_set", "{}"),
-    ("episodes", "episodes", "{}"),
-    ("viol", "violations", "{}"),
-    ("rate", "violation_rate", "{:.4f}"),
-    ("95% CI", "ci", "{}"),
-    ("singular", "singular_rate", "{:.3f}"),
-    ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
+DEFAULT_DT = 0.01
+TABLE = [  # (title, key, format)
+    ("controller", "controller", "{}"), ("task", "task", "{}"), ("filter", "filter", "{}"),
+    ("xi", "xi", "{:g}"), ("xi_f", "xi_filter", "{}"), ("V", "V", "{:g}"), ("dt", "dt", "{:g}"),
+    ("model", "model", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
+    ("viol", "violations", "{}"), ("rate", "violation_rate", "{:.4f}"), ("95% CI", "ci", "{}"),
+    ("singular", "singular_rate", "{:.3f}"), ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
     ("mean|d|", "mean_abs_delta_deg", "{:.3f}"),
     ("rate deg/s", "mean_abs_steering_rate_deg_s", "{:.3f}"),
-    ("active", "filter_active_fraction", "{:.3f}"),
-    ("min h", "min_h", "{:+.2e}"),
-    ("final|y|", "mean_final_abs_y", "{:.3f}"),
-    ("track err", "mean_tracking_error", "{:.3f}"),
-)
+    ("active", "filter_active_fraction", "{:.3f}"), ("min h", "min_h", "{:+.2e}"),
+    ("final|y|", "mean_final_abs_y", "{:.3f}"), ("track err", "mean_tracking_error", "{:.3f}"),
+]  # fmt: skip
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[evaluation.Cell]]:
@@ -55,7 +46,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         "--controllers",
         nargs="+",
         default=["linear"],
-        help=f"{', '.join(evaluation.CONTROLLERS)}, or a PPO model .zip",
+        help=f"{', '.join(CONTROLLERS)} (limit:F, bangbang:T take an argument), or a model .zip",
     )
     parser.add_argument(
         "--filters",
@@ -71,7 +62,10 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         help="the lag the filter assumes (s), or 'same' as the car's",
     )
     parser.add_argument("--V", nargs="+", type=float, default=[10.0], help="speed (m/s)")
-    parser.add_argument("--dt", nargs="+", type=float, default=[0.01], help="control period (s)")
+    parser.add_argument(
+        "--dt", nargs="+", type=float, default=None,
+        help=f"control period (s), default {DEFAULT_DT}; a model file runs at its own",
+    )  # fmt: skip
     parser.add_argument("--model", nargs="+", default=["linear"], choices=dynamics.MODELS)
     parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
     parser.add_argument(
@@ -96,23 +90,32 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     )
     args = parser.parse_args(argv)
     try:
+        check_output(args.out)
         args.policies = {name: load_policy(name) for name in args.controllers}
         cells = build_cells(args)
-    except (ValueError, TypeError, FileNotFoundError, ImportError) as error:
+    except (ValueError, TypeError, OSError, ImportError) as error:
         parser.error(str(error))
     return args, cells
 
 
+def check_output(out: Path) -> None:
+    """Fail before any work if ``<out>.json`` and ``<out>.csv`` cannot be written."""
+    if not out.name or out.name in (".", ".."):
+        raise ValueError(f"--out {str(out)!r}: needs a file name stem, e.g. results/evaluation")
+    try:  # a permission check would not do: root passes it, and writing can still fail
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out.parent):
+            pass
+    except OSError as error:
+        raise ValueError(f"--out {str(out)!r}: cannot write there ({error})") from None
+
+
 def load_policy(name: str) -> Any:
     """None for a named controller, else the model in the file ``name``."""
-    if name in evaluation.CONTROLLERS:
-        return None
     if not name.endswith(".zip"):
-        raise ValueError(f"controller {name!r}: must be one of {evaluation.CONTROLLERS} or a .zip")
+        return None  # a named controller; the cells check its name
     import agents
 
-    if not hasattr(agents, "load"):
-        raise ImportError(f"controller {name!r}: loading PPO models needs agents.load (rl extra)")
     return agents.load(name)
 
 
@@ -123,7 +126,7 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     for controller in args.controllers:
         policy = args.policies[controller]
         task = policy.task if policy else args.task
-        periods = [policy.run["env_kwargs"]["dt"]] if policy else args.dt
+        periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
         grid = itertools.product(
             args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets
         )
@@ -138,52 +141,42 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     if not cells:
         raise ValueError("the grid is empty")
     if args.path == "fused":
-        unsupported = [c for c in cells if args.policies[c.controller] or not fused.supports(c)]
-        if unsupported:
-            raise ValueError(
-                f"--path fused cannot run {unsupported[0]} (numba, the linear model "
-                f"and one of {sorted(fused.FUSED_CONTROLLERS)} are needed)"
-            )
+        for cell in cells:
+            if not evaluation.runs_fused(cell, args.policies[cell.controller]):
+                raise ValueError(
+                    f"--path fused cannot run {cell}: it needs numba (the fast extra), the "
+                    "linear model, the center task and a controller with a pure command"
+                )
     return cells
 
 
+def model_periods(policy: Any, asked: list[float] | None) -> list[float]:
+    """A model runs at the control period it was trained at; asking for another is an error."""
+    own = float(policy.run["env_kwargs"]["dt"])
+    if asked is not None and asked != [own]:
+        raise ValueError(f"--dt {asked}: a model file runs at its own control period, {own} s")
+    return [own]
+
+
 def main(args: argparse.Namespace, cells: list[evaluation.Cell]) -> list[dict[str, Any]]:
-    rows, start = [], time.perf_counter()
-    for index, cell in enumerate(cells):
-        records = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
-        rows.append(evaluation.summarize(cell, records))
-        progress(index + 1, len(cells), start)
-    print_table(rows)
+    rows = []
+    for cell in progress(cells, "evaluating cells"):
+        stats = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
+        rows.append(evaluation.summarize(cell, stats))
+    print_table(rows, [(title, _reader(key, fmt)) for title, key, fmt in TABLE])
     write(rows, args.out)
     return rows
 
 
-def progress(done: int, total: int, start: float) -> None:
-    elapsed = time.perf_counter() - start
-    eta = elapsed / done * (total - done)
-    bar = "#" * (30 * done // total)
-    end = "\n" if done == total else ""
-    print(
-        f"\r[{bar:<30}] {done}/{total} cells  {elapsed:6.1f} s  eta {eta:6.1f} s",
-        end=end,
-        file=sys.stderr,
-    )
+def _reader(key: str, fmt: str) -> Any:
+    def read(row: dict[str, Any]) -> str | None:
+        if key == "controller" and row[key].endswith(".zip"):
+            return Path(row[key]).parent.name  # the model's folder names it
+        if key == "ci":
+            return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
+        return None if row[key] is None else fmt.format(row[key])
 
-
-def print_table(rows: list[dict[str, Any]]) -> None:
-    cells = [[fmt.format(_value(row, key)) for _, key, fmt in TABLE] for row in rows]
-    widths = [max(len(title), *(len(c[i]) for c in cells)) for i, (title, _, _) in enumerate(TABLE)]
-    print("  ".join(f"{title:>{w}}" for (title, _, _), w in zip(TABLE, widths, strict=True)))
-    for c in cells:
-        print("  ".join(f"{v:>{w}}" for v, w in zip(c, widths, strict=True)))
-
-
-def _value(row: dict[str, Any], key: str) -> Any:
-    if key == "controller" and row[key].endswith(".zip"):
-        return Path(row[key]).parent.name  # the model's folder names it
-    if key == "ci":
-        return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
-    return "-" if row[key] is None else row[key]
+    return read
 
 
 def write(rows: list[dict[str, Any]], out: Path) -> None:

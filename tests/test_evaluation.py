@@ -1,4 +1,4 @@
-"""The evaluation engine: Wilson intervals, fused = numpy, the paper's ordering, the CLI."""
+"""The evaluation engine: statistics, Wilson intervals, fused = numpy, the paper's ordering, CLI."""
 
 import json
 import subprocess
@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import evaluation, fused
+from agents import evaluation, statistics
 from agents.evaluation import Cell
+from lanekeep_env import compiled
 
 ROOT = Path(__file__).resolve().parents[1]
-needs_numba = pytest.mark.skipif(fused.numba is None, reason="the fast extra (numba) is missing")
+needs_numba = pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
 
 
 @pytest.mark.parametrize(
@@ -26,12 +27,12 @@ needs_numba = pytest.mark.skipif(fused.numba is None, reason="the fast extra (nu
     ],
 )
 def test_wilson_interval_matches_known_values(k, n, low, high):
-    lo, hi = evaluation.wilson_interval(k, n)
+    lo, hi = statistics.wilson_interval(k, n)
     assert (lo, hi) == (pytest.approx(low, abs=1e-4), pytest.approx(high, abs=1e-4))
 
 
 def records_equal(a, b, atol=1e-9):
-    for field in a.__dataclass_fields__:
+    for field in a._fields:
         np.testing.assert_allclose(
             getattr(a, field).astype(float),
             getattr(b, field).astype(float),
@@ -50,18 +51,44 @@ def records_equal(a, b, atol=1e-9):
         ("limit", "cbf", True, {}),
         ("bangbang", "bscbf", True, {"xi": 0.5}),
         ("linear", "hocbf", False, {"init_set": "hocbf"}),
-        ("limit", "lccbf", False, {"dt": 0.05, "xi_filter": 0.2}),
+        ("limit:-1", "lccbf", False, {"dt": 0.05, "xi_filter": 0.2}),
+        ("bangbang:0.2", "none", True, {"init_set": "box", "episodes": 1001}),
     ],
 )
 def test_fused_path_equals_numpy_path(controller, filt, sampled, kwargs):
-    cell = Cell(controller=controller, filter=filt, sampled=sampled, episodes=300, seed=4, **kwargs)
-    states = evaluation.initial_states(cell)
+    kwargs = {"episodes": 300, **kwargs}
+    cell = Cell(controller=controller, filter=filt, sampled=sampled, seed=4, **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        numpy_records = evaluation.run_numpy(
-            cell, evaluation.make_controller(controller, cell.dt, 4), states
-        )
-    records_equal(numpy_records, fused.run(cell, states))
+        numpy_stats = evaluation.evaluate(cell, path="numpy")
+    fused_stats = evaluation.evaluate(cell, path="fused")
+    records_equal(numpy_stats, fused_stats)
+    assert fused_stats.steps.dtype == np.int64 and fused_stats.violated.dtype == bool
+
+
+def test_the_fused_path_refuses_what_it_cannot_run():
+    with pytest.raises(ValueError, match="path='fused' cannot run"):
+        evaluation.evaluate(Cell(controller="random", episodes=5), path="fused")
+    with pytest.raises(ValueError, match="path='fused' cannot run"):
+        evaluation.evaluate(Cell(model="kinematic", episodes=5), path="fused")
+
+
+def test_steering_angle_is_arctan_to_a_few_ulp():
+    rng = np.random.default_rng(0)
+    e = np.concatenate([rng.uniform(-3, 3, 100_000), rng.uniform(-1e6, 1e6, 1000), [0.0, 1.0]])
+    exact = np.arctan(e)
+    assert np.all(np.abs(statistics.steering_angle(e) - exact) <= 4 * np.spacing(np.abs(exact)))
+    assert statistics.steering_angle(-0.5) == pytest.approx(np.arctan(-0.5), rel=1e-15)
+
+
+def test_accumulate_keeps_what_ended_episodes_had():
+    s = statistics.start(np.array([0.5, 0.5]), np.array([0.1, 0.1]), np.array([0.2, 0.2]))
+    after = (np.array([0.4, 0.3]), np.array([0.3, 0.3]), np.array([0.2, 0.2]), np.zeros(2))
+    s = statistics.accumulate(s, np.array([True, False]), True, False, True, after, 0.01)
+    assert s.violated.tolist() == [True, False] and s.steps.tolist() == [1, 0]
+    assert s.min_h.tolist() == [0.4, 0.5] and s.final_abs_y.tolist() == [0.3, 0.2]
+    rate = (np.arctan(0.2) - np.arctan(0.1)) / 0.01
+    assert s.sum_abs_rate[0] == pytest.approx(rate, rel=1e-12) and s.sum_abs_rate[1] == 0
 
 
 def rows(**kwargs):
@@ -99,6 +126,9 @@ def test_the_numpy_path_takes_any_policy_with_predict():
     [
         ({"filter": "cbff"}, "filter="),
         ({"controller": "pid"}, "controller="),
+        ({"controller": "limit:2"}, "in \\[-1, 1\\]"),
+        ({"controller": "bangbang:x"}, "not a number"),
+        ({"controller": "linear:1"}, "takes no argument"),
         ({"init_set": "S"}, "init_set="),
         ({"episodes": 0}, "episodes="),
         ({"xi": -1.0}, "xi="),
@@ -147,7 +177,11 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
     ("args", "message"),
     [
         (["--filters", "cbff"], "invalid choice"),
-        (["--controllers", "pid"], "controller 'pid'"),
+        (["--controllers", "pid"], "controller='pid'"),
+        (["--seed", "-1"], "seed=-1"),
+        (["--out", ""], "needs a file name"),
+        (["--out", "/proc/no/such"], "cannot write"),
+        (["--controllers", "models/track_none/model.zip", "--dt", "0.01"], "own control period"),
         (["--filters"], "expected at least one"),
         (["--episodes", "0"], "episodes=0"),
         (["--xi", "-0.3"], "xi=-0.3"),
@@ -157,7 +191,7 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
     ],
 )
 def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_path):
-    result = cli(*args, "--out", str(tmp_path / "x"), check=False)
+    result = cli("--out", str(tmp_path / "x"), *args, check=False)  # a later --out wins
     assert result.returncode == 2
     assert message in result.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "x.json").exists()

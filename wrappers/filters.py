@@ -19,9 +19,7 @@ control period, which keeps the guarantee under sampling (see :mod:`lanekeep_env
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -29,31 +27,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, safety
+from lanekeep_env.design import design_filter
 from lanekeep_env.env import LaneKeepLagEnv, validated_action
-from lanekeep_env.params import MODEL_FIELDS, Params
+from lanekeep_env.params import Params
 
 Action = NDArray[np.float32]
 
 
-@dataclass(frozen=True)
-class Design:
-    """What a filter computes, apart from any env: barrier, parameters, update rule, limit."""
-
-    method: barriers.Method
-    params: Params
-    hold: float | None  # the control period for the sampled filter, None for (10)-(11)
-    u_max: float
-
-    @property
-    def sampled(self) -> bool:
-        return self.hold is not None
-
-    def apply(self, state: Any, u_d: Any) -> tuple[Any, safety.FilterOutput]:
-        """``(barrier, filter output)`` for one state or a batch."""
-        return safety.filter_command(self.method, state, u_d, self.params, self.u_max, self.hold)
-
-
-class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
+class SafetyFilter(
+    gym.ActionWrapper[Action, Action, Action], gym.utils.RecordConstructorArgs
+):
     """Base class: filter the nominal command through the barrier named by ``barrier_name``.
 
     Args:
@@ -65,19 +48,17 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
     """
 
     barrier_name: ClassVar[str]
-    gains: ClassVar[tuple[str, ...]] = ("gamma",)
-    model_fields: ClassVar[tuple[str, ...]] = MODEL_FIELDS
-    fixed: ClassVar[dict[str, float]] = {}
-    """Model symbols that the filter's own model pins, whatever the car's."""
-    needs_lag: ClassVar[bool] = False
-    """Whether the barrier's Lie derivatives divide by ``xi``."""
 
     def __init__(self, env: gym.Env, *, sampled: bool = True, **params: float) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, sampled=sampled, **params)
         super().__init__(env)
         if not isinstance(env.unwrapped, LaneKeepLagEnv):
             raise TypeError(f"{type(self).__name__} needs a LaneKeepLag env, got {env.unwrapped}")
         self.car: LaneKeepLagEnv = env.unwrapped
-        self.design = self.design_for(self.car, sampled, params)
+        self.design = design_filter(
+            self.barrier_name, self.car.params, self.car.dt, self.car.u_max,
+            sampled=sampled, owner=type(self).__name__, **params,
+        )  # fmt: skip
         self._warned_singular = False
 
     @property
@@ -87,31 +68,6 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action]):
     @property
     def method(self) -> barriers.Method:
         return self.design.method
-
-    @classmethod
-    def design_for(cls, car: Any, sampled: bool, params: dict[str, float]) -> Design:
-        """The filter's :class:`Design` for a car (single or vector env) with ``params``."""
-        unknown = sorted(set(params) - set(cls.gains) - set(cls.model_fields))
-        if unknown:
-            raise TypeError(
-                f"{cls.__name__} got unknown parameters {unknown}; it takes "
-                f"{list(cls.gains)} and the model symbols {list(cls.model_fields)}"
-            )
-        own = dataclasses.replace(car.params, **cls.fixed, **params)
-        if own == car.params:  # share it, and with it the memo of its per-period constants
-            own = car.params
-        if cls.needs_lag and own.xi <= 0:
-            raise ValueError(
-                f"xi={own.xi}: {cls.__name__} divides by the lag and needs xi > 0; "
-                "use CBFFilter or LCCBFFilter for the lag-free model"
-            )
-        method = barriers.BARRIERS[cls.barrier_name]
-        if sampled and not safety.hold(method.value, own, car.dt).curvature < 0:
-            raise ValueError(
-                f"{cls.__name__}: the barrier one hold ahead is not concave in u at "
-                f"dt={car.dt}; use sampled=False"
-            )
-        return Design(method, own, car.dt if sampled else None, car.u_max)
 
     def decide(self, action: ArrayLike) -> tuple[float, float, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` at the car's current state."""
@@ -149,8 +105,6 @@ class CBFFilter(SafetyFilter):
     """
 
     barrier_name = "cbf"
-    model_fields = tuple(f for f in MODEL_FIELDS if f != "xi")
-    fixed: ClassVar[dict[str, float]] = {"xi": 0.0}
 
 
 class LCCBFFilter(SafetyFilter):
@@ -163,16 +117,12 @@ class BSCBFFilter(SafetyFilter):
     """The backstepping CBF filter from (26)-(27), with gains ``mu, k_y, k_psi``."""
 
     barrier_name = "bscbf"
-    needs_lag = True
-    gains = ("gamma", "mu", "k_y", "k_psi")
 
 
 class HOCBFFilter(SafetyFilter):
     """The high-order CBF filter from (28)-(29), with gain ``gamma_ho``; singular by (30)-(31)."""
 
     barrier_name = "hocbf"
-    needs_lag = True
-    gains = ("gamma", "gamma_ho")
 
 
 FILTERS: dict[str, type[SafetyFilter]] = {

@@ -1,10 +1,11 @@
 """The four safety filters for the vector env, as Gymnasium VectorActionWrappers.
 
 ``wrappers.vector.LCCBFFilter(gymnasium.make_vec("LaneKeepLag-v0", num_envs=N))`` filters all N
-nominal commands at once with the same :class:`~wrappers.filters.Design` as the single-env filter,
-and adds the same info keys as arrays, each with its ``_key`` mask. Envs that autoreset on this
-step ignore their command, so their filter keys are masked out. With numba installed (the
-``fast`` extra) the filter runs the same pure functions compiled, car by car in parallel
+nominal commands at once with the same :class:`~lanekeep_env.design.FilterDesign` as the
+single-env filter, and adds the same info keys as arrays, each with its ``_key`` mask. Envs that
+autoreset on this step ignore their command, so their filter keys are masked out. With numba
+installed (the ``fast`` extra) the filter runs the same pure functions compiled, car by car, on
+the threads :func:`lanekeep_env.compiled.kernel_threads` allows
 (:func:`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy.
 """
 
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import compiled as jit
 from lanekeep_env import safety
+from lanekeep_env.design import design_filter
 from lanekeep_env.vector import LaneKeepLagVectorEnv, validated_actions
 from wrappers import filters
 
@@ -44,7 +46,10 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 f"{type(self).__name__} needs a LaneKeepLag vector env, got {env.unwrapped}"
             )
         self.car: LaneKeepLagVectorEnv = env.unwrapped
-        self.design = self.single.design_for(self.car, sampled, params)
+        self.design = design_filter(
+            self.single.barrier_name, self.car.params, self.car.dt, self.car.u_max,
+            sampled=sampled, owner=type(self).__name__, **params,
+        )  # fmt: skip
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
         self.compiled = jit.numba is not None if compiled is None else compiled

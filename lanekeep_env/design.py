@@ -1,0 +1,115 @@
+"""A safety filter's specification, apart from any env: barrier, parameters, hold and limit.
+
+:func:`design_filter` turns a barrier's name, the car and the filter's own parameter overrides
+into a validated :class:`FilterDesign`. The single-env and vector wrappers, the compiled vector
+filter and the evaluation engine all take this one value, so that a filter means the same thing
+wherever it runs. The barrier is named, not held as a function object, so that a design survives
+``copy.deepcopy`` and pickling unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from lanekeep_env import barriers, safety
+from lanekeep_env.ops import Scalar
+from lanekeep_env.params import MODEL_FIELDS, Params
+
+
+@dataclass(frozen=True)
+class BarrierRule:
+    """What a barrier needs of the filter's parameters.
+
+    ``gains``: the gains it reads; ``fixed``: model symbols its own model pins, whatever the
+    car's; ``needs_lag``: whether its Lie derivatives divide by ``xi``.
+    """
+
+    gains: tuple[str, ...] = ("gamma",)
+    fixed: tuple[tuple[str, float], ...] = ()
+    needs_lag: bool = False
+
+    @property
+    def model_fields(self) -> tuple[str, ...]:
+        return tuple(f for f in MODEL_FIELDS if f not in dict(self.fixed))
+
+
+RULES: dict[str, BarrierRule] = {
+    "cbf": BarrierRule(fixed=(("xi", 0.0),)),  # the lag-free model (2)
+    "lccbf": BarrierRule(),
+    "bscbf": BarrierRule(gains=("gamma", "mu", "k_y", "k_psi"), needs_lag=True),
+    "hocbf": BarrierRule(gains=("gamma", "gamma_ho"), needs_lag=True),
+}
+"""The rules of the four barriers of :data:`lanekeep_env.barriers.BARRIERS`, by name."""
+
+
+@dataclass(frozen=True)
+class FilterDesign:
+    """A filter: the barrier's name, the filter's own :class:`Params`, the control period of the
+    sampled filter (``hold=None`` for the paper's instantaneous (10)-(11)) and the steering limit
+    ``u_max = tan(delta_max)``."""
+
+    barrier: str
+    params: Params
+    hold: float | None
+    u_max: float
+
+    @property
+    def sampled(self) -> bool:
+        return self.hold is not None
+
+    @property
+    def method(self) -> barriers.Method:
+        return barriers.BARRIERS[self.barrier]
+
+    def apply(self, state: Any, u_d: Scalar) -> tuple[Scalar, safety.FilterOutput]:
+        """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``."""
+        return safety.filter_command(self.method, state, u_d, self.params, self.u_max, self.hold)
+
+    def barrier_value(self, state: Any) -> Scalar:
+        return self.method.value(state, self.params)
+
+
+def design_filter(
+    barrier: str,
+    car: Params,
+    dt: float,
+    u_max: float,
+    *,
+    sampled: bool = True,
+    owner: str | None = None,
+    **params: float,
+) -> FilterDesign:
+    """The design of the filter on ``barrier`` for a car with parameters ``car``.
+
+    ``params`` override the car's parameters in the filter's own model (its gains, or a model
+    symbol in which the filter's model differs from the car, e.g. ``xi=0.2``). ``owner`` names
+    the caller in error messages (a wrapper class), defaulting to the barrier's name.
+    """
+    if barrier not in RULES:
+        raise ValueError(f"barrier={barrier!r}: must be one of {tuple(RULES)}")
+    if not isinstance(sampled, bool):
+        raise TypeError(f"sampled={sampled!r}: must be True or False")
+    rule, who = RULES[barrier], owner or barrier
+    unknown = sorted(set(params) - set(rule.gains) - set(rule.model_fields))
+    if unknown:
+        raise TypeError(
+            f"{who} got unknown parameters {unknown}; it takes "
+            f"{list(rule.gains)} and the model symbols {list(rule.model_fields)}"
+        )
+    own = dataclasses.replace(car, **dict(rule.fixed), **params)
+    if own == car:  # share it, and with it the memo of its per-period constants
+        own = car
+    if rule.needs_lag and own.xi <= 0:
+        raise ValueError(
+            f"xi={own.xi}: {who} divides by the lag and needs xi > 0; "
+            "use the cbf or lccbf filter for the lag-free model"
+        )
+    method = barriers.BARRIERS[barrier]
+    if sampled and not safety.hold(method.value, own, dt).curvature < 0:
+        raise ValueError(
+            f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"
+        )
+    return FilterDesign(barrier, own, dt if sampled else None, u_max)
+

@@ -1,0 +1,79 @@
+"""What the scripts share: one table printer, one progress bar, one benchmark harness.
+
+The scripts put their own folder first on ``sys.path`` when run as ``python scripts/x.py``, so
+they import this as ``common``. Tables and the progress bar are rich's; progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+from rich.console import Console
+from rich.progress import track
+from rich.table import Table
+
+T = TypeVar("T")
+Column = tuple[str, Callable[[dict[str, Any]], Any]]
+"""A table column: its title, and how to read the cell from a row."""
+
+
+def print_table(rows: Sequence[dict[str, Any]], columns: Sequence[Column], title: str = "") -> None:
+    """``rows`` as a table on stdout, one column per ``(title, read)``; a None cell prints "-"."""
+    table = Table(title=title or None, show_edge=False, header_style="bold")
+    for heading, _ in columns:
+        table.add_column(heading, justify="right")
+    for row in rows:
+        table.add_row(*("-" if (v := read(row)) is None else str(v) for _, read in columns))
+    Console(width=max(100, len(columns) * 12)).print(table)
+
+
+def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterable[T]:
+    """``items``, with a progress bar on stderr while they are consumed."""
+    return track(items, description=description, total=total, console=Console(stderr=True))
+
+
+def machine() -> dict[str, Any]:
+    """Where a measurement was made, for the files that record it."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return {"platform": platform.platform(), "processor": platform.processor(), "cores": cores}
+
+
+def interleaved_medians(
+    measurements: dict[str, Callable[[], float]], rounds: int
+) -> dict[str, list[float]]:
+    """Each measurement ``rounds`` times, interleaved so that machine noise hits all alike."""
+    if rounds < 1:
+        raise ValueError(f"rounds={rounds}: must be >= 1")
+    results: dict[str, list[float]] = {name: [] for name in measurements}
+    for _ in range(rounds):
+        for name, measure in measurements.items():
+            results[name].append(measure())
+    return results
+
+
+def report_rates(
+    results: dict[str, list[float]], baseline: str, unit: str, out: Path, **extra: Any
+) -> dict[str, float]:
+    """Print the medians of ``results`` with their ratio to ``baseline``, and write them, every
+    round and the machine to ``out`` as JSON. Returns the medians."""
+    medians = {name: statistics.median(values) for name, values in results.items()}
+    base = medians[baseline]
+    rounds = len(next(iter(results.values())))
+    rows = [{"name": n, "median": m, "ratio": m / base} for n, m in medians.items()]
+    columns: list[Column] = [
+        ("", lambda r: r["name"]),
+        (f"median {unit}", lambda r: f"{r['median']:,.0f}"),
+        (f"x {baseline}", lambda r: f"{r['ratio']:.2f}"),
+    ]
+    print_table(rows, columns, title=f"medians of {rounds} interleaved rounds")
+    record = {"machine": machine(), "medians": medians, "rounds": results, **extra}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {out}")
+    return medians
