@@ -41,6 +41,8 @@ PROTECTED = ("docs", "models")  # tracked outputs: never overwritten without --r
 DOCS_REPORT = Path("docs/results/ppo_experiments.json")
 DOCS_FIGURE = Path("docs/figures/ppo_learning_curves.png")
 FIGURE_NAME = "ppo_learning_curves.png"
+# LCCBF and BSCBF both have zero cost: a thick line under a dashed one keeps both visible.
+STYLES: dict[str, dict[str, Any]] = {"lccbf": {"lw": 3}, "bscbf": {"ls": "--"}}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -202,7 +204,7 @@ def plot_curves(report: dict[str, Any], out: Path) -> dict[str, Any]:
     for ax, key in zip(axes, ("return", "cost"), strict=True):
         for name, curve in data[key].items():
             mean, std = np.array(curve["mean"]), np.array(curve["std"])
-            ax.plot(grid, mean, label=f"trained with {name}")
+            ax.plot(grid, mean, label=f"trained with {name}", **STYLES.get(name, {}))
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
         ax.set_xlabel("environment steps")
         ax.set_ylabel(labels[key])
