@@ -162,10 +162,12 @@ def evaluate(run: Path, filt: str, xi: float, episodes: int) -> dict[str, float]
 
 
 def return_curve(run: dict[str, Any], grid: np.ndarray) -> np.ndarray:
-    """The trailing mean of the last TRAILING episode returns, at each step of ``grid``."""
-    steps, returns = np.array(run["learning_curve"], dtype=float).T
-    trailing = np.convolve(returns, np.ones(TRAILING) / TRAILING, mode="valid")
-    return np.interp(grid, steps[TRAILING - 1 :], trailing)
+    """The trailing mean of the last TRAILING episode returns (fewer in a run that short), at
+    each step of ``grid``."""
+    steps, returns = np.array(run["learning_curve"], dtype=float).reshape(-1, 2).T
+    window = max(1, min(TRAILING, len(returns)))
+    trailing = np.convolve(returns, np.ones(window) / window, mode="valid")
+    return np.interp(grid, steps[window - 1 :], trailing)
 
 
 def cost_curve(run: dict[str, Any], grid: np.ndarray) -> np.ndarray:
