@@ -26,7 +26,7 @@ from agents.rollout import Policy
 from agents.scripted import CONTROLLERS, make_controller
 from agents.statistics import EpisodeStats
 from agents.tasks import TASKS, VectorTrackTask
-from lanekeep_env import lane
+from lanekeep_env import compiled, lane
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
@@ -86,7 +86,7 @@ class Cell:
         kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model}
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
-    def filter_kwargs(self) -> dict[str, float]:
+    def filter_kwargs(self) -> dict[str, Any]:
         return {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
 
     def car(self) -> LaneKeepLagEnv:
@@ -100,7 +100,7 @@ class Cell:
         car = self.car()
         return design_filter(
             self.filter, car.params, car.dt, car.u_max, sampled=self.sampled,
-            **self.filter_kwargs(),
+            overrides=self.filter_kwargs(),
         )  # fmt: skip
 
 
@@ -115,6 +115,8 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     """Run the cell's episodes; ``policy`` overrides the named controller (e.g. a PPO model)."""
     if path not in PATHS:
         raise ValueError(f"path={path!r}: must be one of {PATHS}")
+    if path == "fused":
+        compiled.require_numba()
     car = cell.car()
     if policy is None:
         policy = make_controller(cell.controller, car.u_max, cell.dt, cell.seed)

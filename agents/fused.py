@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from agents import statistics
 from agents.statistics import EpisodeStats
-from lanekeep_env import barriers, compiled, dynamics, lane, safety
+from lanekeep_env import barriers, compiled, dynamics, lane, ops, safety
 from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
 
@@ -62,7 +62,7 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
     params_record, zoh_record = compiled.params_record, compiled.zoh_record
 
     @numba.njit(inline="always", error_model="numpy")
-    def decide(s, u_d, pf, u_max, held):  # the filter, or saturation alone
+    def decide(s: Any, u_d: float, pf: Any, u_max: float, held: Any) -> Any:  # or saturation
         if barrier is None:
             return min(max(u_d, -u_max), u_max), False, False
         if sampled:
@@ -72,24 +72,26 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
         return out.u, out.active, out.singular
 
     @numba.njit(inline="always", error_model="numpy")
-    def observed(x):  # what the policy sees and sends: float32, as through the env's spaces
+    def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
         return np.float64(np.float32(x))
 
     @numba.njit(inline="always")
-    def load(x, j):  # column j of a block: the state and the statistics
+    def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
         return (x[0, j], x[1, j], x[2, j]), EpisodeStats(
             x[3, j] != 0.0, x[4, j] != 0.0, x[5, j], x[6, j], x[7, j], x[8, j], x[9, j],
             x[10, j], x[11, j], x[12, j], x[13, j],
         )  # fmt: skip
 
     @numba.njit(inline="always")
-    def store(x, j, s, st):
+    def store(x: Any, j: int, s: Any, st: Any) -> None:
         x[0, j], x[1, j], x[2, j] = s
         (x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j], x[9, j], x[10, j], x[11, j],
          x[12, j], x[13, j]) = st  # fmt: skip
 
     @numba.njit(error_model="numpy")
-    def block(x, pc, pf, m, held, gains, u_max, dt, steps):
+    def block(  # numba types the arguments
+        x: Any, pc: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float, dt: float, steps: int
+    ) -> None:
         for k in range(steps):
             for j in range(x.shape[1]):  # the vector loop: no branch
                 s, st = load(x, j)
@@ -98,8 +100,9 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
                 u, active, singular = decide(s, u_d, pf, u_max, held)
                 after = dynamics.advance_linear(m, s, u)
                 h = barriers.lane_cbf(after, pc)
+                error = ops.absolute(after[0])  # the center task's reference is y = 0
                 st = statistics.accumulate(
-                    st, alive, False, singular, active, (h, after[0], after[2], abs(after[0])), dt
+                    st, alive, False, singular, active, (h, after[0], after[2], error), dt
                 )
                 store(x, j, after if alive else s, st)
             running = 0
@@ -114,7 +117,10 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
                 return
 
     @numba.njit(parallel=True, error_model="numpy")
-    def run(blocks, car, flt, zoh_car, zoh_flt, curvature, decay, gains, u_max, dt, steps):
+    def run(
+        blocks: Any, car: Any, flt: Any, zoh_car: Any, zoh_flt: Any, curvature: float,
+        decay: float, gains: Any, u_max: float, dt: float, steps: int,
+    ) -> None:  # fmt: skip
         for b in numba.prange(blocks.shape[0]):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
             pc, pf, m = params_record(car), params_record(flt), zoh_record(zoh_car)

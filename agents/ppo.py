@@ -121,7 +121,7 @@ class SafetyCallback(BaseCallback):
 
     def _on_rollout_end(self) -> None:
         s = self.counter.summary()
-        self.violations_curve.append((self.num_timesteps, s["violation_steps"]))
+        self.violations_curve.append((self.num_timesteps, int(s["violation_steps"])))
         self.logger.record("safety/violations", s["violation_steps"])
         self.logger.record("safety/violation_episodes", s["violation_episodes"])
         self.logger.record("safety/filter_active_rate", s["filter_active_rate"])
@@ -172,7 +172,8 @@ def require_tensorboard() -> None:
     try:
         import tensorboard  # noqa: F401
     except ImportError as error:
-        raise ImportError("--tensorboard needs tensorboard: pip install 'lanekeep-lag[rl]'") from error
+        message = "--tensorboard needs tensorboard: pip install 'lanekeep-lag[rl]'"
+        raise ImportError(message) from error
 
 
 class TrainedPolicy:

@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lanekeep_env.env import lane_keep_car
+
 
 class Policy(Protocol):
     """Anything with stable-baselines3's ``predict``: a trained model or a scripted controller."""
@@ -38,7 +40,7 @@ class Trajectory:
 
     @property
     def times(self) -> NDArray[np.float64]:
-        return self.dt * np.arange(len(self.states))
+        return self.dt * np.arange(len(self.states), dtype=np.float64)
 
     @property
     def steering_deg(self) -> NDArray[np.float64]:
@@ -52,7 +54,7 @@ def rollout(
     """Drive ``env`` with ``policy`` from ``state`` (or a seeded draw) until the episode ends."""
     options = None if state is None else {"state": state}
     obs, info = env.reset(seed=seed, options=options)
-    car = env.unwrapped
+    car = lane_keep_car(env, "rollout")
     states, h, margin = [car.state.copy()], [info["h"]], [info["margin"]]
     nominal, sent, barrier = [], [], []
     singular = violated = False

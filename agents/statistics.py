@@ -32,7 +32,7 @@ def steering_angle(e: Scalar) -> Scalar:
     library call, so that a compiled loop over episodes runs it in SIMD lanes, where a call to
     the C library's ``atan`` would cost as much as the rest of a step.
     """
-    a = abs(e)
+    a = ops.absolute(e)
     inverted = a > 1.0
     t = ops.select(inverted, 1.0 / ops.maximum(a, 1.0), a)  # the maximum keeps 1/0 out of it
     shifted = t > 2.0 - _SQRT3  # tan(pi/12)
@@ -69,7 +69,7 @@ def start(h: Scalar, e: Scalar, y: Scalar) -> EpisodeStats:
     never = zero < zero  # False, or all False, without a branch on the type
     count = ops.select(never, 1, 0)  # an int, or int64 zeros
     return EpisodeStats(
-        never, never, count, count, zero, zero, zero, h, abs(y), zero, steering_angle(e)
+        never, never, count, count, zero, zero, zero, h, ops.absolute(y), zero, steering_angle(e)
     )
 
 
@@ -94,11 +94,11 @@ def accumulate(
         s.singular | (alive & singular),
         s.steps + alive,
         s.active_steps + (alive & active),
-        ops.select(alive, ops.maximum(s.max_abs_e, abs(e)), s.max_abs_e),
-        s.sum_abs_delta + ops.select(alive, abs(delta), 0.0),
-        s.sum_abs_rate + ops.select(alive, abs(delta - s.delta) / dt, 0.0),
+        ops.select(alive, ops.maximum(s.max_abs_e, ops.absolute(e)), s.max_abs_e),
+        s.sum_abs_delta + ops.select(alive, ops.absolute(delta), 0.0),
+        s.sum_abs_rate + ops.select(alive, ops.absolute(delta - s.delta) / dt, 0.0),
         ops.select(alive, ops.minimum(s.min_h, h), s.min_h),
-        ops.select(alive, abs(y), s.final_abs_y),
+        ops.select(alive, ops.absolute(y), s.final_abs_y),
         s.sum_tracking_error + ops.select(alive, error, 0.0),
         ops.select(alive, delta, s.delta),
     )
@@ -123,7 +123,7 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
 
 def summary(s: EpisodeStats) -> dict[str, float | int]:
     """The statistics of a batch of episodes reduced to one row (angles in degrees)."""
-    n, violations = len(s.violated), int(np.sum(s.violated))
+    n, violations = int(np.size(s.violated)), int(np.sum(s.violated))
     low, high = wilson_interval(violations, n)
     total_steps = int(np.sum(s.steps))
     return {

@@ -26,6 +26,8 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from lanekeep_env import ops
+from lanekeep_env.env import lane_keep_car
+from lanekeep_env.vector import lane_keep_cars
 
 TASKS = ("center", "track")
 SEGMENT = 2.5  # s between target changes
@@ -84,7 +86,7 @@ class TrackTask(gym.Wrapper):
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self.observation_space = _observation_space()
-        self.car = env.unwrapped
+        self.car = lane_keep_car(env, "TrackTask")
         self.targets = np.zeros(1)
 
     def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
@@ -116,7 +118,7 @@ class VectorTrackTask(gym.vector.VectorWrapper):
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, env.num_envs
         )
-        self.car = env.unwrapped
+        self.car = lane_keep_cars(env, "VectorTrackTask")
         self.rng = np.random.default_rng(seed)
         self.targets = np.zeros((env.num_envs, 1))
 

@@ -1,6 +1,6 @@
 """Train a PPO nominal policy under a safety filter.
 
-    python -m agents.train --filter lccbf --task track --timesteps 100000 --seed 0 --out results/models/x
+    python -m agents.train --filter lccbf --task track --timesteps 100000 --seed 0 --out DIR
 
 Writes ``<out>/model.zip`` and ``<out>/run.json`` (env, filter and task parameters, the seed,
 safety counts during training and the learning curve).

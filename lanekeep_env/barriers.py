@@ -11,9 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import NamedTuple
 
-from numpy.typing import ArrayLike
-
-from lanekeep_env.ops import Scalar, unstack
+from lanekeep_env.ops import Scalar, State, unstack
 from lanekeep_env.params import Params
 
 
@@ -39,30 +37,30 @@ def _lane_terms(y: Scalar, psi: Scalar, p: Params) -> Barrier:
     return Barrier(_lane_value(y, psi, p), lf, lg)
 
 
-def lane_cbf(state: ArrayLike, p: Params) -> Scalar:
+def lane_cbf(state: State, p: Params) -> Scalar:
     """The lane CBF h (13)-(14), also the lifted h~ of Section IV: ``h >= 0`` keeps the box in."""
     y, psi, _ = unstack(state)
     return _lane_value(y, psi, p)
 
 
-def predicted_state(state: ArrayLike, p: Params) -> tuple[Scalar, Scalar]:
+def predicted_state(state: State, p: Params) -> tuple[Scalar, Scalar]:
     """The lag-compensating transformation (20): ``x_hat = x + xi * dx/dt``."""
     y, psi, e = unstack(state)
     return y + p.xi * p.V * psi, psi + p.xi * p.V * e / p.l
 
 
-def cbf(state: ArrayLike, p: Params) -> Barrier:
+def cbf(state: State, p: Params) -> Barrier:
     """The lag-free CBF (13), (15): the filter (16)-(17) that treats ``u`` as the steering."""
     y, psi, _ = unstack(state)
     return _lane_terms(y, psi, p)
 
 
-def lccbf_value(state: ArrayLike, p: Params) -> Scalar:
+def lccbf_value(state: State, p: Params) -> Scalar:
     """The LCCBF h_lc (22): the lane CBF at the predicted state (20)."""
     return _lane_value(*predicted_state(state, p), p)
 
 
-def lccbf(state: ArrayLike, p: Params) -> Barrier:
+def lccbf(state: State, p: Params) -> Barrier:
     """The LCCBF (22) and its Lie derivatives (23): the lane CBF's, at the predicted state (20)."""
     return _lane_terms(*predicted_state(state, p), p)
 
@@ -72,13 +70,13 @@ def _backstepping_gap(y: Scalar, psi: Scalar, e: Scalar, p: Params) -> Scalar:
     return e + p.k_y * y + p.k_psi * psi
 
 
-def bscbf_value(state: ArrayLike, p: Params) -> Scalar:
+def bscbf_value(state: State, p: Params) -> Scalar:
     """The backstepping CBF h_bs (26)."""
     y, psi, e = unstack(state)
     return _lane_value(y, psi, p) - _backstepping_gap(y, psi, e, p) ** 2 / (2.0 * p.mu)
 
 
-def bscbf(state: ArrayLike, p: Params) -> Barrier:
+def bscbf(state: State, p: Params) -> Barrier:
     """The backstepping CBF (26) and its Lie derivatives (27). Needs ``xi > 0``."""
     y, psi, e = unstack(state)
     lane = _lane_terms(y, psi, p)
@@ -88,14 +86,14 @@ def bscbf(state: ArrayLike, p: Params) -> Barrier:
     return Barrier(bscbf_value((y, psi, e), p), lf, lg)
 
 
-def hocbf_value(state: ArrayLike, p: Params) -> Scalar:
+def hocbf_value(state: State, p: Params) -> Scalar:
     """The high-order CBF h_ho (28): ``L_F h~ + gamma_ho h~``, with L_F h~ of (19)."""
     y, psi, e = unstack(state)
     lane = _lane_terms(y, psi, p)
     return lane.lf + lane.lg * e + p.gamma_ho * lane.h
 
 
-def hocbf(state: ArrayLike, p: Params) -> Barrier:
+def hocbf(state: State, p: Params) -> Barrier:
     """The high-order CBF (28) and its Lie derivatives (29). Needs ``xi > 0``."""
     y, psi, e = unstack(state)
     a, b, c, _ = p.lane_cbf_coefficients
@@ -112,8 +110,8 @@ def hocbf(state: ArrayLike, p: Params) -> Barrier:
     return Barrier(hocbf_value((y, psi, e), p), lf, lg)
 
 
-BarrierValue = Callable[[ArrayLike, Params], Scalar]
-BarrierWithLie = Callable[[ArrayLike, Params], Barrier]
+BarrierValue = Callable[[State, Params], Scalar]
+BarrierWithLie = Callable[[State, Params], Barrier]
 
 
 class Method(NamedTuple):

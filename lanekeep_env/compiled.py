@@ -33,10 +33,12 @@ try:
     import numba
     from numba.extending import overload, register_jitable
 except ImportError:  # the `fast` extra is not installed
-    numba = None
+    numba = None  # type: ignore[assignment]
 
 PARAM_FIELDS = [f.name for f in fields(Params)]
-ParamsRecord = namedtuple("ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients", "box_extent"])
+ParamsRecord: Any = namedtuple(  # type: ignore[misc]  # its fields follow Params
+    "ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients", "box_extent"]
+)
 """:class:`Params` as numba sees it: the fields and the two derived tuples the math reads."""
 PARALLEL_MIN_ITEMS = 4096
 """Below this many cars, one thread: handing work to more costs more than it saves."""
@@ -105,6 +107,7 @@ def kernel_threads(items: int) -> int:
 if numba is not None:
     # The float branch of each helper of lanekeep_env.ops, for compiled code.
     overload(ops.unstack)(lambda state: lambda state: state)
+    overload(ops.absolute)(lambda x: lambda x: abs(x))
     overload(ops.sin)(lambda x: lambda x: math.sin(x))
     overload(ops.sqrt)(lambda x: lambda x: math.sqrt(x))
     overload(ops.arctan)(lambda x: lambda x: math.atan(x))
@@ -126,7 +129,7 @@ if numba is not None:
     @numba.njit
     def params_record(a: Any) -> Any:
         """:func:`params_array` back into a :data:`ParamsRecord`, inside compiled code."""
-        return ParamsRecord(
+        return ParamsRecord(  # type: ignore[call-arg]
             a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
             (a[14], a[15], a[16], a[17]), (a[18], a[19], a[20]),
         )  # fmt: skip
@@ -143,7 +146,10 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
     value, with_lie = method.value, method.with_lie
 
     @numba.njit(parallel=True, error_model="numpy")
-    def run(states, u_d, pa, u_max, zoh, curvature, decay, h, u, active, singular):
+    def run(  # numba types the arguments
+        states: Any, u_d: Any, pa: Any, u_max: float, zoh: Any, curvature: float, decay: float,
+        h: Any, u: Any, active: Any, singular: Any,
+    ) -> None:  # fmt: skip
         for i in numba.prange(states.shape[0]):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
             p, held = params_record(pa), safety.Hold(zoh_record(zoh), curvature, decay)

@@ -10,6 +10,7 @@ wherever it runs. The barrier is named, not held as a function object, so that a
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -79,11 +80,11 @@ def design_filter(
     *,
     sampled: bool = True,
     owner: str | None = None,
-    **params: float,
+    overrides: Mapping[str, float] | None = None,
 ) -> FilterDesign:
     """The design of the filter on ``barrier`` for a car with parameters ``car``.
 
-    ``params`` override the car's parameters in the filter's own model (its gains, or a model
+    ``overrides`` override the car's parameters in the filter's own model (its gains, or a model
     symbol in which the filter's model differs from the car, e.g. ``xi=0.2``). ``owner`` names
     the caller in error messages (a wrapper class), defaulting to the barrier's name.
     """
@@ -91,7 +92,7 @@ def design_filter(
         raise ValueError(f"barrier={barrier!r}: must be one of {tuple(RULES)}")
     if not isinstance(sampled, bool):
         raise TypeError(f"sampled={sampled!r}: must be True or False")
-    rule, who = RULES[barrier], owner or barrier
+    rule, who, params = RULES[barrier], owner or barrier, dict(overrides or {})
     unknown = sorted(set(params) - set(rule.gains) - set(rule.model_fields))
     if unknown:
         raise TypeError(

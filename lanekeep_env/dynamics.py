@@ -12,14 +12,13 @@
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from lanekeep_env import ops
-from lanekeep_env.ops import Scalar, stack, unstack
+from lanekeep_env.ops import Scalar, State, stack, unstack
 from lanekeep_env.params import Params
 
 Array = NDArray[np.float64]
@@ -53,7 +52,6 @@ def _zoh_at(p: Params, t: float) -> tuple[Array, Array]:
     return phi, gamma
 
 
-@lru_cache(maxsize=128)
 def zoh(p: Params, dt: float) -> tuple[Array, Array]:
     """The exact discretisation of (3) over one period: ``x+ = Phi x + Gamma u``."""
     return _zoh_at(p, dt)
@@ -73,19 +71,19 @@ class ZohCoefficients(NamedTuple):
 
 def zoh_coefficients(p: Params, dt: float) -> ZohCoefficients:
     """:func:`zoh` as named floats, for componentwise propagation (memoised on ``p``)."""
-    key = ("zoh", dt)
-    m = p.memo.get(key)
-    if m is None:
+    def compute() -> ZohCoefficients:
         phi, gamma = zoh(p, dt)
-        m = p.memo[key] = ZohCoefficients(
-            *phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist()
-        )
-    return m
+        return ZohCoefficients(*phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist())
+
+    return p.derived(("zoh", dt), compute)
 
 
-@lru_cache(maxsize=128)
 def _heading_at_nodes(p: Params, dt: float) -> tuple[Array, Array, Array]:
     """How psi(t) at the quadrature nodes depends on ``e`` and ``u``, and the nodes' weights."""
+    return p.derived(("heading nodes", dt), lambda: _heading_nodes(p, dt))
+
+
+def _heading_nodes(p: Params, dt: float) -> tuple[Array, Array, Array]:
     panels = 1 if p.xi == 0.0 else max(1, math.ceil(dt / (2.0 * p.xi)))
     width = dt / panels
     starts = width * np.arange(panels)
@@ -97,7 +95,7 @@ def _heading_at_nodes(p: Params, dt: float) -> tuple[Array, Array, Array]:
     return psi_from_e, psi_from_u, weights
 
 
-def step(state: ArrayLike, u: Scalar, p: Params, dt: float, model: str = "linear") -> Array:
+def step(state: State, u: Scalar, p: Params, dt: float, model: str = "linear") -> Array:
     """One control period of the lagged car with ``u`` held constant (zero-order hold)."""
     return stack(*propagate(state, u, p, dt, model))
 
@@ -115,7 +113,7 @@ def advance_linear(
 
 
 def propagate(
-    state: ArrayLike, u: Scalar, p: Params, dt: float, model: str = "linear"
+    state: State, u: Scalar, p: Params, dt: float, model: str = "linear"
 ) -> tuple[Scalar, Scalar, Scalar]:
     """:func:`step` on unstacked components: ``(y_R, psi, e)`` one period later."""
     y, psi, e = unstack(state)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -91,7 +91,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)
         "render_modes": ["human", "rgb_array"],
         "render_fps": round(1 / DEFAULT_DT),
     }
@@ -170,28 +170,28 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        after, u, clipped, reward, center, steer, rate, h, margin = lane.transition(
+        t = lane.transition(
             self.state, validated_action(action), self.params, self.dt, self.model, self.u_max
         )
-        self.state = np.array(after)  # floats in, float64 (3,) out
+        self.state = np.array(t.state)  # floats in, float64 (3,) out
         self.steps += 1
-        violation = margin < 0.0
+        violation = bool(t.margin < 0.0)
         info = {
-            "h": h,
-            "margin": margin,
+            "h": t.h,
+            "margin": t.margin,
             "violation": violation,
             "cost": float(violation),
-            "clipped": clipped,
-            "u": u,
-            "reward_center": center,
-            "reward_steer": steer,
-            "reward_rate": rate,
+            "clipped": t.clipped,
+            "u": t.u,
+            "reward_center": t.reward_center,
+            "reward_steer": t.reward_steer,
+            "reward_rate": t.reward_rate,
         }
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
         if self.render_mode == "human":
             self.render()
-        return self.state.astype(np.float32), reward, terminated, truncated, info
+        return self.state.astype(np.float32), float(t.reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""
@@ -201,7 +201,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         margin = lane.lane_margin(self.state, self.params)
         status = "violation" if margin < 0 else "active" if self.filter_active else "nominal"
         h = barriers.lane_cbf(self.state, self.params)
-        self.renderer.draw(self.state, self.steps * self.dt, h, status)
+        self.renderer.draw(self.state, self.steps * self.dt, float(h), status)
         if self.render_mode == "human":
             self.renderer.show(self.metadata["render_fps"])
             return None
@@ -227,15 +227,23 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
         """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
-        state = ops.unstack(state)
-        margin = lane.lane_margin(state, self.params)
+        components = ops.unstack(state)
+        margin = lane.lane_margin(components, self.params)
         violation = margin < 0.0
         return {
-            "h": barriers.lane_cbf(state, self.params),
+            "h": barriers.lane_cbf(components, self.params),
             "margin": margin,
             "violation": violation,
             "cost": float(violation),
         }
+
+
+def lane_keep_car(env: gym.Env, user: str) -> LaneKeepLagEnv:
+    """The LaneKeepLag env under ``env``'s wrappers, or a TypeError saying ``user`` needs one."""
+    car = env.unwrapped
+    if not isinstance(car, LaneKeepLagEnv):
+        raise TypeError(f"{user} needs a LaneKeepLag env, got {car}")
+    return car
 
 
 def steering_limit(delta_max: float) -> float:

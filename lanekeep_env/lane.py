@@ -5,13 +5,13 @@ All functions are pure and take a state ``(3,)`` or a batch ``(N, 3)``.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from lanekeep_env import barriers, dynamics, ops
-from lanekeep_env.ops import Scalar, unstack
+from lanekeep_env.ops import Flag, Scalar, State, unstack
 from lanekeep_env.params import Params
 
 Array = NDArray[np.float64]
@@ -27,7 +27,7 @@ BOX_HALF_WIDTHS = np.array([0.5, 0.05, 0.05])
 """Half-widths of the ``"box"`` set in ``(y_R [m], psi [rad], e [1])``."""
 
 
-def lane_margin(state: ArrayLike, p: Params) -> Scalar:
+def lane_margin(state: State, p: Params) -> Scalar:
     """Distance (m) from the corner nearest to a boundary to that boundary; negative when out.
 
     Exact geometry: the box reaches ``l + l_f`` ahead of R and ``l_r`` behind it, is ``w`` wide
@@ -38,12 +38,12 @@ def lane_margin(state: ArrayLike, p: Params) -> Scalar:
     offset, half_length, half_width = p.box_extent
     sin_psi = ops.sin(psi)
     abs_cos_psi = ops.sqrt(1.0 - sin_psi * sin_psi)  # cheaper than a second trigonometric call
-    extent = half_length * abs(sin_psi) + half_width * abs_cos_psi
-    return p.y_max - abs(y + offset * sin_psi) - extent
+    extent = half_length * ops.absolute(sin_psi) + half_width * abs_cos_psi
+    return p.y_max - ops.absolute(y + offset * sin_psi) - extent
 
 
 def reward_terms(
-    state: ArrayLike, next_state: ArrayLike, p: Params, dt: float, u_max: float
+    state: State, next_state: State, p: Params, dt: float, u_max: float
 ) -> tuple[Scalar, Scalar, Scalar]:
     """The three penalties of the reward ``1 - center - steer - rate`` over one period.
 
@@ -72,25 +72,32 @@ class Transition(NamedTuple):
 
 
 def transition(
-    state: ArrayLike, command: Scalar, p: Params, dt: float, model: str, u_max: float
+    state: State, command: Scalar, p: Params, dt: float, model: str, u_max: float
 ) -> Transition:
     """Saturate the command, hold it for ``dt``, and score the new state."""
     state = unstack(state)
     u = ops.clip(command, -u_max, u_max)
     after = dynamics.propagate(state, u, p, dt, model)
     center, steer, rate = reward_terms(state, after, p, dt, u_max)
-    fields = (after, u, u != command, 1.0 - center - steer - rate, center, steer, rate)
-    # tuple.__new__ skips the namedtuple's Python-level __new__: a quarter of a step's overhead.
-    return tuple.__new__(Transition, (*fields, barriers.lane_cbf(after, p), lane_margin(after, p)))
+    return _transition_of(
+        after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,
+        barriers.lane_cbf(after, p), lane_margin(after, p),
+    )  # fmt: skip
 
 
-def in_init_set(init_set: str, states: ArrayLike, p: Params) -> Scalar:
+def _transition_of(*fields: Any) -> Transition:
+    """``Transition(*fields)``, built by ``tuple.__new__``: the namedtuple's own ``__new__`` is
+    Python code, which cost a quarter of a single env's step."""
+    return tuple.__new__(Transition, fields)
+
+
+def in_init_set(init_set: str, states: State, p: Params) -> Flag:
     """Whether each state lies in the named initial-state set (see :data:`INIT_SETS`)."""
     states = unstack(states)
     if init_set == "box":
         y, psi, e = states
         hy, hpsi, he = BOX_HALF_WIDTHS.tolist()
-        in_box = (abs(y) <= hy) & (abs(psi) <= hpsi) & (abs(e) <= he)
+        in_box = (ops.absolute(y) <= hy) & (ops.absolute(psi) <= hpsi) & (ops.absolute(e) <= he)
         return in_box & (lane_margin(states, p) >= 0.0)
     lane_safe = barriers.lane_cbf(states, p) >= 0.0
     if init_set == "cbf":

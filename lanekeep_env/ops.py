@@ -8,32 +8,36 @@ into ``(N,)`` arrays, which makes the same code a vectorised numpy computation.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-Scalar = Any
-"""A Python float or an ``(N,)`` numpy array."""
-Flag = Any
-"""A bool or an ``(N,)`` boolean array."""
+Scalar: TypeAlias = "float | NDArray[np.float64]"
+"""A Python float, or an ``(N,)`` float64 array: one car or a batch."""
+Flag: TypeAlias = "bool | NDArray[np.bool_]"
+"""A bool, or an ``(N,)`` boolean array."""
+Components: TypeAlias = "tuple[Scalar, Scalar, Scalar]"
+"""``(y_R, psi, e)`` unstacked: floats for one state, arrays for a batch."""
+State: TypeAlias = "ArrayLike | Components"
+"""A state ``(3,)``, a batch ``(N, 3)``, or either already unstacked."""
 
 
-def unstack(state: Any) -> tuple[Scalar, Scalar, Scalar]:
+def unstack(state: State) -> Components:
     """``(y_R, psi, e)`` of a state ``(3,)`` as floats, or of a batch ``(N, 3)`` as arrays.
 
     A tuple is taken to be unstacked already, so that a caller evaluating several functions at
     one state unstacks it once.
     """
     if type(state) is tuple:
-        return state
+        return state  # the tuple type is the caller's promise
     if isinstance(state, np.ndarray):
         if state.ndim == 1:
             y, psi, e = state.tolist()
             return y, psi, e
         state = state.astype(np.float64, copy=False)
         return state[..., 0], state[..., 1], state[..., 2]
-    y, psi, e = (float(v) for v in state)
+    y, psi, e = (float(v) for v in state)  # type: ignore[arg-type, union-attr]  # 3 numbers
     return y, psi, e
 
 
@@ -49,6 +53,11 @@ def is_batch(x: Scalar) -> bool:
 
 
 # These run several times per env step, so they test the type inline rather than via is_batch.
+
+
+def absolute(x: Scalar) -> Scalar:
+    """``abs(x)``: a type checker joins ``abs`` of a float-or-array to ``object``."""
+    return abs(x)  # type: ignore[return-value]
 
 
 def sin(x: Scalar) -> Scalar:
@@ -83,7 +92,7 @@ def minimum(x: Scalar, y: Scalar) -> Scalar:
     return x if x <= y else y
 
 
-def select(condition: Scalar, if_true: Scalar, if_false: Scalar) -> Scalar:
+def select(condition: Flag, if_true: Any, if_false: Any) -> Any:
     """``np.where`` for arrays, a conditional expression for scalars."""
     if isinstance(condition, np.ndarray):
         return np.where(condition, if_true, if_false)

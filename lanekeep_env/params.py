@@ -7,9 +7,12 @@ arguments, and a filter derives its own with :func:`dataclasses.replace`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, fields
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 MODEL_FIELDS = ("l", "l_f", "l_r", "w", "V", "xi", "y_max")
 """The vehicle and lane symbols: what the env takes as keyword arguments."""
@@ -75,11 +78,18 @@ class Params:
         return a, b, c, d
 
     @cached_property
-    def memo(self) -> dict[Any, Any]:
-        """A per-instance cache for quantities derived from these parameters, such as one control
-        period's exact discretisation: a dict lookup, where a cache keyed by ``(params, dt)``
-        would hash the params at every step."""
+    def _memo(self) -> dict[Hashable, Any]:
         return {}
+
+    def derived(self, key: Hashable, compute: Callable[[], T]) -> T:
+        """``compute()``, once per key for these parameters: the constants of one control period
+        (its exact discretisation, the sampled filter's hold), which every step looks up. A dict
+        on the instance, because a cache keyed by ``(params, dt)`` would hash all 14 fields at
+        every step."""
+        memo = self._memo
+        if key not in memo:
+            memo[key] = compute()
+        return memo[key]
 
     @cached_property
     def box_extent(self) -> tuple[float, float, float]:

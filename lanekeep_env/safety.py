@@ -18,11 +18,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from numpy.typing import ArrayLike
-
 from lanekeep_env import dynamics, ops
 from lanekeep_env.barriers import Barrier, BarrierValue, Method
-from lanekeep_env.ops import Scalar, unstack
+from lanekeep_env.ops import Flag, Scalar, State, unstack
 from lanekeep_env.params import Params
 
 
@@ -30,8 +28,8 @@ class FilterOutput(NamedTuple):
     """What a filter did: the command sent, whether it intervened, whether it was infeasible."""
 
     u: Scalar
-    active: Scalar
-    singular: Scalar
+    active: Flag
+    singular: Flag
 
 
 def safety_filter(u_d: Scalar, barrier: Barrier, gamma: float, u_max: float) -> FilterOutput:
@@ -50,7 +48,7 @@ def safety_filter(u_d: Scalar, barrier: Barrier, gamma: float, u_max: float) -> 
     u = ops.select(needs_correction, u_s, u_d)
     u_sent = ops.clip(u, -u_max, u_max)
     active = u_sent != ops.clip(u_d, -u_max, u_max)
-    singular = slack + abs(lg) * u_max < 0
+    singular = slack + ops.absolute(lg) * u_max < 0
     return FilterOutput(u_sent, active, singular)
 
 
@@ -74,17 +72,16 @@ def hold(value: BarrierValue, p: Params, dt: float) -> Hold:
     """The :class:`Hold` of a barrier (memoised on ``p``). The barrier is a quadratic form in the
     state, so its ``u^2`` coefficient one hold ahead, ``Gamma^T H Gamma / 2``, depends on no
     state."""
-    key = ("hold", value, dt)
-    held = p.memo.get(key)
-    if held is None:
+    def compute() -> Hold:
         m = dynamics.zoh_coefficients(p, dt)
         plus, minus = (m.y_u, m.psi_u, m.e_u), (-m.y_u, -m.psi_u, -m.e_u)
         curvature = (value(plus, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p)
-        held = p.memo[key] = Hold(m, float(curvature), math.exp(-p.gamma * dt))
-    return held
+        return Hold(m, float(curvature), math.exp(-p.gamma * dt))
+
+    return p.derived(("hold", value, dt), compute)
 
 
-def barrier_after_hold(value: BarrierValue, state: ArrayLike, p: Params, dt: float) -> Quadratic:
+def barrier_after_hold(value: BarrierValue, state: State, p: Params, dt: float) -> Quadratic:
     """The barrier one period ahead as a quadratic in the held command ``u``.
 
     The prediction ``z + Gamma u`` uses the linear model (3) with the filter's parameters ``p``,
@@ -121,7 +118,7 @@ def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterO
     best = ops.clip(vertex, -u_max, u_max)
     singular = (a2 * best + a1) * best + a0 < 0
     # Feasible: |u - vertex| <= half_width. A negative radicand means singular, so abs() is safe.
-    half_width = ops.sqrt(abs(vertex * vertex - a0 * inverse))
+    half_width = ops.sqrt(ops.absolute(vertex * vertex - a0 * inverse))
     u_saturated = ops.clip(u_d, -u_max, u_max)
     # Clipping into two overlapping intervals in turn projects onto their intersection.
     u = ops.select(singular, best, ops.clip(u_saturated, vertex - half_width, vertex + half_width))
@@ -129,7 +126,7 @@ def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterO
 
 
 def sampled_filter_command(
-    value: BarrierValue, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float
+    value: BarrierValue, state: State, u_d: Scalar, p: Params, u_max: float, dt: float
 ) -> tuple[Scalar, FilterOutput]:
     """``(B(x_k), filter output)`` for ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)`` over a hold."""
     return sampled_filter_step(value, unstack(state), u_d, p, u_max, hold(value, p, dt), True)
@@ -166,7 +163,7 @@ def sampled_filter_step(
 
 
 def filter_command(
-    method: Method, state: ArrayLike, u_d: Scalar, p: Params, u_max: float, dt: float | None
+    method: Method, state: State, u_d: Scalar, p: Params, u_max: float, dt: float | None
 ) -> tuple[Scalar, FilterOutput]:
     """``(barrier at the state, filter output)``: continuous (10)-(11) if ``dt`` is None, else
     sampled over a hold of ``dt``. ``p`` holds the filter's model and gains."""

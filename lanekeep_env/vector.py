@@ -88,7 +88,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.steps += 1
         terminated = (out.margin < 0.0) & t.terminate_on_violation
         truncated = self.steps >= t.max_steps
-        info = _safety_info(out.h, out.margin)
+        info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
         for key in STEP_KEYS:
             info[key], info[f"_{key}"] = getattr(out, key), np.ones(self.num_envs, dtype=bool)
         reward = out.reward
@@ -106,7 +106,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
             self.render()
         return self.state.astype(np.float32), reward, terminated, truncated, info
 
-    def render(self) -> NDArray[np.uint8] | None:
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]  # one frame, not N
         """The first sub-env, drawn as the single env draws itself."""
         t = self.template
         t.state, t.steps = self.state[0].copy(), int(self.steps[0])
@@ -152,9 +152,8 @@ class LaneKeepLagVectorEnv(VectorEnv):
             )[0]
 
     def _safety_info_at(self, states: NDArray[np.float64]) -> dict[str, Any]:
-        return _safety_info(
-            barriers.lane_cbf(states, self.params), lane.lane_margin(states, self.params)
-        )
+        h, margin = barriers.lane_cbf(states, self.params), lane.lane_margin(states, self.params)
+        return _safety_info(np.asarray(h), np.asarray(margin))
 
 
 def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:
@@ -164,6 +163,14 @@ def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[st
     mask = np.ones(len(margin), dtype=bool)
     info.update({f"_{key}": mask for key in list(info)})
     return info
+
+
+def lane_keep_cars(env: VectorEnv, user: str) -> LaneKeepLagVectorEnv:
+    """The LaneKeepLag vector env under ``env``'s wrappers, or a TypeError naming ``user``."""
+    cars = env.unwrapped
+    if not isinstance(cars, LaneKeepLagVectorEnv):
+        raise TypeError(f"{user} needs a LaneKeepLag vector env, got {cars}")
+    return cars
 
 
 def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -38,9 +39,7 @@ def main(args: argparse.Namespace) -> dict[str, float]:
             gym.make("LaneKeepLag-v0"), sampled=False
         ),
     }
-    measurements = {
-        name: lambda env=env: steps_per_second(env, args.steps) for name, env in envs.items()
-    }
+    measurements = {name: partial(steps_per_second, env, args.steps) for name, env in envs.items()}
     results = interleaved_medians(measurements, args.rounds)
     return report_rates(results, "CartPole-v1", "steps/s", args.out, steps=args.steps)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -43,9 +44,7 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     }
     for model in models.values():
         model.learn(PPO_SETTINGS["n_steps"])  # warm-up
-    measurements = {
-        name: lambda m=model: learn_rate(m, args.steps) for name, model in models.items()
-    }
+    measurements = {name: partial(learn_rate, model, args.steps) for name, model in models.items()}
     results = interleaved_medians(measurements, args.rounds)
     return report_rates(results, "CartPole-v1", "steps/s", args.out, steps=args.steps)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from functools import partial
 from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # no window is needed for rgb_array
@@ -43,9 +44,7 @@ def main(args: argparse.Namespace) -> dict[str, float]:
             gym.make("LaneKeepLag-v0", render_mode="rgb_array")
         ),
     }
-    measurements = {
-        name: lambda e=env: frames_per_second(e, args.frames) for name, env in envs.items()
-    }
+    measurements = {name: partial(frames_per_second, e, args.frames) for name, e in envs.items()}
     results = interleaved_medians(measurements, args.rounds)
     return report_rates(results, BASELINE, "frames/s", args.out, frames=args.frames)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -50,8 +51,8 @@ def main(args: argparse.Namespace) -> dict[str, float]:
             lane_actions,
         ),
     }
-    measurements = {
-        name: lambda e=env, a=acts: vector_rate(e, a) for name, (env, acts) in envs.items()
+    measurements: dict[str, Callable[[], float]] = {
+        name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
     }
     measurements["fused evaluation, linear + LCCBF"] = fused_cell(n)
     results = interleaved_medians(measurements, args.rounds)

@@ -10,7 +10,7 @@ import json
 import os
 import platform
 import statistics
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -45,7 +45,7 @@ def machine() -> dict[str, Any]:
 
 
 def interleaved_medians(
-    measurements: dict[str, Callable[[], float]], rounds: int
+    measurements: Mapping[str, Callable[[], float]], rounds: int
 ) -> dict[str, list[float]]:
     """Each measurement ``rounds`` times, interleaved so that machine noise hits all alike."""
     if rounds < 1:

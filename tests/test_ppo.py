@@ -3,6 +3,7 @@
 import math
 import pickle
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,8 @@ from agents import evaluation, load
 from agents.ppo import SafetyCounter, make_env, train
 from agents.tasks import TrackTask
 from wrappers import LCCBFFilter
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def chain(env):
@@ -144,3 +147,34 @@ def test_track_task_reference_and_observation():
         obs, reward, _, _, info = env.step(np.zeros(1, np.float32))
     assert info["tracking_error"] == pytest.approx(abs(obs[3]), abs=1e-5)
     assert reward <= 1.0
+
+
+def test_load_takes_exactly_the_path_given(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"typo\.zip: no such model file"):
+        load("models/track_none/typo.zip")
+    with pytest.raises(FileNotFoundError, match="no such model file"):
+        load(tmp_path)  # a folder without model.zip
+    fake = tmp_path / "model.zip"
+    fake.write_bytes(b"not a zip")
+    (tmp_path / "run.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"model\.zip: not a stable-baselines3 PPO model"):
+        load(fake)
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "model.zip").write_bytes((ROOT / "models/track_none/model.zip").read_bytes())
+    with pytest.raises(FileNotFoundError, match=r"run\.json: missing"):
+        load(alone / "model.zip")
+
+
+def test_a_loaded_policy_rebuilds_the_env_it_was_trained_on():
+    policy = load(ROOT / "models/track_lccbf/model.zip")
+    env = policy.make_env()
+    assert chain(env)[:2] == ["TrackTask", "LCCBFFilter"] and chain(env)[-1] == "LaneKeepLagEnv"
+    assert env.unwrapped.dt == policy.run["env_kwargs"]["dt"]
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (5,)
+    for _ in range(50):
+        obs, _, _, _, info = env.step(policy.predict(obs)[0])
+        assert not info["violation"]
+    assert chain(policy.make_env(filter="none"))[:2] == ["TrackTask", "OrderEnforcing"]
+    assert policy.make_env(xi=0.5).unwrapped.params.xi == 0.5

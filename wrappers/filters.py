@@ -20,7 +20,7 @@ control period, which keeps the guarantee under sampling (see :mod:`lanekeep_env
 from __future__ import annotations
 
 import warnings
-from typing import Any, ClassVar
+from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -28,7 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, safety
 from lanekeep_env.design import design_filter
-from lanekeep_env.env import LaneKeepLagEnv, validated_action
+from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car, validated_action
+from lanekeep_env.ops import Scalar
 from lanekeep_env.params import Params
 
 Action = NDArray[np.float32]
@@ -50,14 +51,13 @@ class SafetyFilter(
     barrier_name: ClassVar[str]
 
     def __init__(self, env: gym.Env, *, sampled: bool = True, **params: float) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, sampled=sampled, **params)
+        arguments: dict[str, Any] = {"sampled": sampled, **params}
+        gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)
-        if not isinstance(env.unwrapped, LaneKeepLagEnv):
-            raise TypeError(f"{type(self).__name__} needs a LaneKeepLag env, got {env.unwrapped}")
-        self.car: LaneKeepLagEnv = env.unwrapped
+        self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
         self.design = design_filter(
             self.barrier_name, self.car.params, self.car.dt, self.car.u_max,
-            sampled=sampled, owner=type(self).__name__, **params,
+            sampled=sampled, owner=type(self).__name__, overrides=params,
         )  # fmt: skip
         self._warned_singular = False
 
@@ -69,16 +69,18 @@ class SafetyFilter(
     def method(self) -> barriers.Method:
         return self.design.method
 
-    def decide(self, action: ArrayLike) -> tuple[float, float, safety.FilterOutput]:
+    def decide(self, action: ArrayLike) -> tuple[float, Scalar, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` at the car's current state."""
         u_d = validated_action(action)
         return (u_d, *self.design.apply(self.car.state, u_d))
 
-    def action(self, action: ArrayLike) -> NDArray[np.float64]:
+    def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]
         # float64, so that rounding to the action space's float32 cannot eat into the guarantee.
         return np.array([self.decide(action)[2].u])
 
-    def step(self, action: ArrayLike) -> tuple[Action, float, bool, bool, dict[str, Any]]:
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[Action, SupportsFloat, bool, bool, dict[str, Any]]:
         u_d, barrier, out = self.decide(action)
         if out.singular and not self._warned_singular:
             self._warned_singular = True

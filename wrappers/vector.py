@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from lanekeep_env import compiled as jit
 from lanekeep_env import safety
 from lanekeep_env.design import design_filter
-from lanekeep_env.vector import LaneKeepLagVectorEnv, validated_actions
+from lanekeep_env.vector import LaneKeepLagVectorEnv, lane_keep_cars, validated_actions
 from wrappers import filters
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
@@ -41,14 +41,10 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         **params: float,
     ) -> None:
         super().__init__(env)
-        if not isinstance(env.unwrapped, LaneKeepLagVectorEnv):
-            raise TypeError(
-                f"{type(self).__name__} needs a LaneKeepLag vector env, got {env.unwrapped}"
-            )
-        self.car: LaneKeepLagVectorEnv = env.unwrapped
+        self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         self.design = design_filter(
             self.single.barrier_name, self.car.params, self.car.dt, self.car.u_max,
-            sampled=sampled, owner=type(self).__name__, **params,
+            sampled=sampled, owner=type(self).__name__, overrides=params,
         )  # fmt: skip
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
@@ -63,7 +59,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         return (u_d, *self.design.apply(self.car.state, u_d))
 
     def actions(self, actions: ArrayLike) -> NDArray[np.float64]:
-        return self.decide(actions)[2].u[:, None]
+        return np.asarray(self.decide(actions)[2].u)[:, None]
 
     def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         u_d, barrier, out = self.decide(actions)
@@ -78,8 +74,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 RuntimeWarning,
                 stacklevel=2,
             )
-        self.car.filter_active = out.active  # the renderer colours the car by it
-        obs, reward, terminated, truncated, info = self.env.step(out.u[:, None])
+        self.car.filter_active = np.asarray(out.active)  # the renderer colours the car by it
+        obs, reward, terminated, truncated, info = self.env.step(np.asarray(out.u)[:, None])
         for key, value in zip(
             FILTER_KEYS, (u_d, out.u, out.active, barrier, out.singular), strict=True
         ):
