@@ -3,10 +3,16 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# A second environment with the core dependencies only (no extra), for `make test-base`.
+BASE_VENV := .venv-base
+BASE_PY := $(BASE_VENV)/bin/python
+BASE_STAMP := $(BASE_VENV)/.installed
+# Where `make train` writes; `make train MODELS_OUT=models` remakes the shipped policies.
+MODELS_OUT ?= results/models
 
-.PHONY: install demo test train bench clean
+.PHONY: install demo test test-base typecheck train bench clean
 
-# The pretrained PPO policies that `make demo` evaluates; `make train` remakes them.
+# The pretrained PPO policies that `make demo` evaluates.
 MODELS := models/center_none models/track_none models/track_lccbf
 
 $(STAMP): pyproject.toml
@@ -16,6 +22,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[all]"
 	touch $(STAMP)
 
+$(BASE_STAMP): pyproject.toml
+	test -x $(BASE_PY) || $(PYTHON) -m venv $(BASE_VENV)
+	$(BASE_PY) -m pip install --quiet -e . pytest hypothesis
+	touch $(BASE_STAMP)
+
 install: $(STAMP)
 
 demo: install
@@ -23,18 +34,28 @@ demo: install
 	$(PY) scripts/evaluate.py --controllers linear --init-sets lccbf --episodes 10000 \
 		--out results/paper_scenario
 	$(PY) scripts/reproduce_paper.py --figures docs/figures
+	$(PY) scripts/record.py --out docs/figures/filters.gif
+	$(PY) scripts/ppo_experiments.py --plot-only docs/results/ppo_experiments.json \
+		--regenerate-docs
 	$(PY) scripts/evaluate.py --controllers $(addsuffix /model.zip,$(MODELS)) --filters none lccbf \
 		--episodes 1000 --out results/ppo_demo
 
 train: install
 	$(PY) -m agents.train --task center --filter none --timesteps 50000 --seed 0 \
-		--out models/center_none --no-progress
+		--out $(MODELS_OUT)/center_none --no-progress
 	$(PY) -m agents.train --task track --filter none --timesteps 100000 --seed 0 \
-		--out models/track_none --no-progress
+		--out $(MODELS_OUT)/track_none --no-progress
 	$(PY) -m agents.train --task track --filter lccbf --timesteps 100000 --seed 0 \
-		--out models/track_lccbf --no-progress
+		--out $(MODELS_OUT)/track_lccbf --no-progress
 
-test: install
+typecheck: install
+	$(PY) -m mypy
+
+# The tests that need no extra, on the core dependencies alone; the rest skip themselves.
+test-base: $(BASE_STAMP)
+	$(BASE_PY) -m pytest -q -m "not slow" -p no:cacheprovider
+
+test: install typecheck test-base
 	$(PY) -m ruff check .
 	$(PY) -m pytest
 
@@ -45,4 +66,4 @@ bench: install
 	$(PY) scripts/benchmark_ppo.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(BASE_VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis

@@ -24,7 +24,7 @@ class Barrier(NamedTuple):
 
 
 def _lane_value(y: Scalar, psi: Scalar, p: Params) -> Scalar:
-    """h of (13), with b from ERRATA.md."""
+    """h of (13), with b from docs/erratum.md."""
     a, b, c, d = p.lane_cbf_coefficients
     return (a * psi + b * y) * psi + c * y * y + d
 

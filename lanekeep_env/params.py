@@ -64,7 +64,7 @@ class Params:
 
     @cached_property
     def lane_cbf_coefficients(self) -> tuple[float, float, float, float]:
-        """``(a, b, c, d)`` of the lane CBF (13)-(14), with ``b`` corrected as in ERRATA.md.
+        """``(a, b, c, d)`` of the lane CBF (13)-(14), with ``b`` corrected (docs/erratum.md).
 
         The paper prints ``b = -2(l + l_f + l_r)/K``; the bumper-corner geometry and the proof's
         (33) need ``l + l_f - l_r``, which is what this returns.

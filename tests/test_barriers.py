@@ -98,7 +98,7 @@ def test_errata_every_state_in_s_keeps_the_box_in_the_lane(params):
     interior = np.concatenate([s * boundary for s in np.linspace(0, 1, 11)])
     corners = np.array([box_corners(s, params) for s in interior])
     assert np.abs(corners).max() < params.y_max
-    # The largest corner offset on the ellipse is about 1.732 m, as ERRATA.md says.
+    # The largest corner offset on the ellipse is about 1.732 m, as docs/erratum.md says.
     assert np.abs(corners).max() == pytest.approx(1.732, abs=1e-3)
 
 

@@ -66,6 +66,7 @@ def test_fused_path_equals_numpy_path(controller, filt, sampled, kwargs):
     assert fused_stats.steps.dtype == np.int64 and fused_stats.violated.dtype == bool
 
 
+@needs_numba
 def test_the_fused_path_refuses_what_it_cannot_run():
     with pytest.raises(ValueError, match="path='fused' cannot run"):
         evaluation.evaluate(Cell(controller="random", episodes=5), path="fused")
@@ -179,9 +180,9 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
         (["--filters", "cbff"], "invalid choice"),
         (["--controllers", "pid"], "controller='pid'"),
         (["--seed", "-1"], "seed=-1"),
+        (["--controllers", "models/track_none/model.zip", "--dt", "0.01"], "own control period"),
         (["--out", ""], "needs a file name"),
         (["--out", "/proc/no/such"], "cannot write"),
-        (["--controllers", "models/track_none/model.zip", "--dt", "0.01"], "own control period"),
         (["--filters"], "expected at least one"),
         (["--episodes", "0"], "episodes=0"),
         (["--xi", "-0.3"], "xi=-0.3"),
@@ -191,6 +192,8 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
     ],
 )
 def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_path):
+    if any(a.endswith(".zip") for a in args):
+        pytest.importorskip("stable_baselines3")
     result = cli("--out", str(tmp_path / "x"), *args, check=False)  # a later --out wins
     assert result.returncode == 2
     assert message in result.stderr.strip().splitlines()[-1]

@@ -86,7 +86,7 @@ def test_corrected_b_and_identity_33():
     a, b, c, d = p.lane_cbf_coefficients
     front, K = p.l + p.l_f, (p.l + p.l_f) ** 2 + p.l_r**2
     assert a == -1.0
-    assert b == pytest.approx(-2 * (front - p.l_r) / K)  # ERRATA.md, not the printed l + l_f + l_r
+    assert b == pytest.approx(-2 * (front - p.l_r) / K)  # docs/erratum.md, not l + l_f + l_r
     assert c == pytest.approx(-2 / K)
     assert d == pytest.approx((2 * p.y_max - p.w) ** 2 / (4 * K))
     assert b - 4 * a * c / b == pytest.approx(2 * (front + p.l_r) ** 2 / (K * (front - p.l_r)))

@@ -1,5 +1,6 @@
 """The scripts run end to end and write what they print."""
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -11,6 +12,9 @@ import pytest
 from lanekeep_env.scenario import PAPER_STATES
 
 ROOT = Path(__file__).resolve().parents[1]
+needs_matplotlib = pytest.mark.skipif(
+    importlib.util.find_spec("matplotlib") is None, reason="the plot extra is missing"
+)
 
 
 def test_compare_prints_and_writes_the_table(tmp_path):
@@ -55,6 +59,7 @@ def test_benchmark_runs_and_reports_medians(tmp_path):
     assert all(rate > 0 for rate in medians.values())
 
 
+@needs_matplotlib
 def test_reproduce_paper_draws_every_figure_from_saved_results(tmp_path):
     subprocess.run(
         [sys.executable, "scripts/reproduce_paper.py", "--figures", str(tmp_path / "fig"),
@@ -104,6 +109,7 @@ def fake_run(returns, violations_per_rollout, rollout=1024):
             "ppo": {"n_steps": rollout}, "n_envs": 1}  # fmt: skip
 
 
+@needs_matplotlib
 def test_ppo_experiments_writes_under_results_and_never_over_tracked_files():
     module = ppo_experiments()
     args = module.parse_args([])
@@ -116,6 +122,7 @@ def test_ppo_experiments_writes_under_results_and_never_over_tracked_files():
         assert module.parse_args([flag, path, "--regenerate-docs"]).regenerate_docs
 
 
+@needs_matplotlib
 def test_ppo_curves_on_a_common_grid_and_plot_only_mode(tmp_path):
     module = ppo_experiments()
     timesteps = 60 * 200  # the last episode ends there; the last rollout ends before
