@@ -8,21 +8,64 @@ went singular is drawn up to that instant and ends in a cross, as in the paper.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TypedDict
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
+    raise ImportError("drawing the paper's figures needs matplotlib: "
+                      "pip install 'lanekeep-lag[plot]'") from error  # fmt: skip
+
 from paper_sets import SETS, draw_section, save
 
 from lanekeep_env.params import Params
 
 COLOURS = {"nominal": "tab:orange", "lccbf": "tab:blue", "bscbf": "black", "hocbf": "tab:purple"}
-PANELS = {"lccbf": "ade", "bscbf": "bfg", "hocbf": "chi"}  # the paper's (a-i) by column
+# the paper's panels (a-i) by column: states, steering, barriers
+PANELS = {"lccbf": ("a", "d", "e"), "bscbf": ("b", "f", "g"), "hocbf": ("c", "h", "i")}
 FULL_LOCK_DEG = 45.0  # the env's steering limit, delta_max
 BOX_EVERY = 0.5  # s between the bounding boxes of Fig. 5
 FIG5_X_LIMIT = 60.0  # m: the filters have done their work well within the first 6 s
+
+
+class StatesPanel(TypedDict):
+    """Fig. 4(a-c): the filtered run up to its stop, the nominal run, the gray runs."""
+
+    states: np.ndarray
+    nominal: np.ndarray
+    gray: list[np.ndarray]
+    singular: bool
+
+
+class SteeringPanel(TypedDict):
+    """Fig. 4(d,f,h): the commands as angles (deg) over ``t``, and the axis' limits."""
+
+    t: np.ndarray
+    nominal: np.ndarray
+    safe: np.ndarray
+    filtered: np.ndarray
+    ylim: tuple[float, float]
+
+
+class BarriersPanel(TypedDict):
+    """Fig. 4(e,g,i): the filter's barrier over ``t``."""
+
+    t: np.ndarray
+    barrier: np.ndarray
+
+
+class PathPanel(TypedDict):
+    """One panel of Fig. 5: the path, the boxes ``(corners, a corner is out)`` and the flags."""
+
+    x: np.ndarray
+    y: np.ndarray
+    boxes: list[tuple[np.ndarray, bool]]
+    corner_out: np.ndarray
 
 
 def stop_index(data: dict[str, np.ndarray], run: str) -> int:
@@ -53,7 +96,7 @@ def box_corners(state: np.ndarray, x: float, p: Params) -> np.ndarray:
                      for s, t in ((p.l + p.l_f, 1), (p.l + p.l_f, -1), (-p.l_r, -1), (-p.l_r, 1))])
 
 
-def draw_states(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> dict[str, object]:
+def draw_states(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> StatesPanel:
     """Panel (a), (b) or (c): the set, gray runs from outside it, nominal and filtered runs."""
     draw_section(ax, name, Params())
     gray = [data[k] for k in sorted(data)
@@ -76,7 +119,7 @@ def draw_states(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> dict[st
     return {"states": filtered, "nominal": nominal, "gray": gray, "singular": singular}
 
 
-def draw_steering(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> dict[str, object]:
+def draw_steering(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> SteeringPanel:
     """Panel (d), (f) or (h): nominal, safe (11) and filtered commands as angles."""
     stop = stop_index(data, name) + 1  # per-step arrays: up to the singular step, or all
     lines = {"nominal": degrees(data[f"{name}/u_nominal"][:stop]),
@@ -92,15 +135,16 @@ def draw_steering(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> dict[
         ax.axhline(bound, color="grey", ls=":", lw=1)
     # The axis fits the nominal and filtered commands (full lock included, where the filter
     # saturates); the safe command, unbounded near L_G h = 0, may run off it.
-    limit = 1.2 * max(5.0, np.nanmax(np.abs([lines["nominal"], lines["filtered"]])))
+    limit = 1.2 * max(5.0, float(np.nanmax(np.abs([lines["nominal"], lines["filtered"]]))))
     ax.set_ylim(-limit, limit)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(r"$\delta$ (deg)")
     ax.legend(loc="lower right", fontsize=8)
-    return {"t": t, **lines, "ylim": (-limit, limit)}
+    return {"t": t, "nominal": lines["nominal"], "safe": lines["safe"],
+            "filtered": lines["filtered"], "ylim": (-limit, limit)}  # fmt: skip
 
 
-def draw_barriers(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> dict[str, object]:
+def draw_barriers(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> BarriersPanel:
     """Panel (e), (g) or (i): the filter's barrier and the lane CBF h along the run."""
     stop = stop_index(data, name)
     times = data[f"{name}/times"][: stop + 1]
@@ -116,25 +160,26 @@ def draw_barriers(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> dict[
     return {"t": t, "barrier": barrier}
 
 
-def figure_4(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, object]]:
+def figure_4(data: dict[str, np.ndarray], out: Path
+             ) -> tuple[Path, dict[str, StatesPanel | SteeringPanel | BarriersPanel]]:  # fmt: skip
     fig, axes = plt.subplots(3, 3, figsize=(15, 12))
-    drawn: dict[str, object] = {}
+    drawn: dict[str, StatesPanel | SteeringPanel | BarriersPanel] = {}
     for column, (name, (top, middle, bottom)) in enumerate(PANELS.items()):
-        drawn[top] = draw_states(axes[0, column], data, name)
-        drawn[middle] = draw_steering(axes[1, column], data, name)
+        drawn[top] = states = draw_states(axes[0, column], data, name)
+        drawn[middle] = steering = draw_steering(axes[1, column], data, name)
         drawn[bottom] = draw_barriers(axes[2, column], data, name)
         domain = r"$S_{bs}$" if name == "bscbf" else SETS[name] + r"$\,\cap\,\tilde S$"
         axes[0, column].set_title(f"({top}) {name.upper()}: states over {domain} (e = 0)")
         axes[1, column].set_title(f"({middle}) {name.upper()}: steering")
         axes[2, column].set_title(f"({bottom}) {name.upper()}: barriers")
-        if drawn[top]["singular"]:  # zoom in on the short run, to the singular instant
-            end = 2.0 * drawn[middle]["t"][-1] + 0.1
+        if states["singular"]:  # zoom in on the short run, to the singular instant
+            end = 2.0 * steering["t"][-1] + 0.1
             axes[1, column].set_xlim(0, end)
             axes[2, column].set_xlim(0, end)
     return save(fig, out / "fig4_trajectories.png"), drawn
 
 
-def draw_path(ax: plt.Axes, data: dict[str, np.ndarray], run: str, p: Params) -> dict:
+def draw_path(ax: plt.Axes, data: dict[str, np.ndarray], run: str, p: Params) -> PathPanel:
     """One panel of Fig. 5: the rear axle's path, boxes every BOX_EVERY s (red where a corner
     is out) and the stretch where a corner is out shaded red."""
     stop = stop_index(data, run)
@@ -165,12 +210,12 @@ def runs_of(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
 
 
-def figure_5(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, object]]:
+def figure_5(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, PathPanel]]:
     p = Params()
     fig, axes = plt.subplots(4, 1, figsize=(12, 10), sharex=True)
     titles = {"nominal": "(a) nominal controller (4) only", "lccbf": "(b) LCCBF filter",
               "bscbf": "(c) BSCBF filter", "hocbf": "(d) HOCBF filter"}  # fmt: skip
-    drawn: dict[str, object] = {}
+    drawn: dict[str, PathPanel] = {}
     for ax, (run, title) in zip(axes, titles.items(), strict=True):
         drawn[run] = d = draw_path(ax, data, run, p)
         margin = data[f"{run}/margin"][: len(d["x"]) - 1]

@@ -9,17 +9,27 @@ appeared.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
+except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
+    raise ImportError("drawing the paper's figures needs matplotlib: "
+                      "pip install 'lanekeep-lag[plot]'") from error  # fmt: skip
 
 from lanekeep_env import barriers
 from lanekeep_env.params import Params
+
+Polylines = list[np.ndarray]  # a contour's closed curves, each an (n, 2) array in (psi, y_R)
+Sections = dict[str, Polylines] | dict[float, Polylines]  # a panel's boundaries, by set or level
 
 PSI_LIMITS = (-0.35, 0.35)  # rad: the (psi, y_R) panels' axes
 Y_LIMITS = (-1.6, 1.6)  # m
@@ -33,16 +43,17 @@ def grid(n: int = 301, e: float = 0.0, margin: float = 1.0
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """A ``(psi, y_R)`` mesh over the panels' axes (times ``margin``) and its states
     ``[y_R, psi, e]``. A margin > 1 keeps boundaries that leave the axes closed curves."""
-    psi, y = np.meshgrid(np.linspace(*np.multiply(PSI_LIMITS, margin), n),
-                         np.linspace(*np.multiply(Y_LIMITS, margin), n))  # fmt: skip
+    (psi_lo, psi_hi), (y_lo, y_hi) = PSI_LIMITS, Y_LIMITS
+    psi, y = np.meshgrid(np.linspace(psi_lo * margin, psi_hi * margin, n),
+                         np.linspace(y_lo * margin, y_hi * margin, n))  # fmt: skip
     return psi, y, np.column_stack([y.ravel(), psi.ravel(), np.full(y.size, e)])
 
 
 def set_value(name: str | None, states: np.ndarray, p: Params) -> np.ndarray:
     """The barrier whose 0-superlevel set is drawn: S~ (``None``) or the named filter's set."""
     if name is None:
-        return barriers.lane_cbf(states, p)
-    return barriers.BARRIERS[name].value(states, p)
+        return np.asarray(barriers.lane_cbf(states, p))  # an array: a batch of states
+    return np.asarray(barriers.BARRIERS[name].value(states, p))
 
 
 def safe_domain_value(name: str, states: np.ndarray, p: Params) -> np.ndarray:
@@ -51,10 +62,13 @@ def safe_domain_value(name: str, states: np.ndarray, p: Params) -> np.ndarray:
     return np.minimum(set_value(name, states, p), set_value(None, states, p))
 
 
-def boundary(ax: plt.Axes, psi: np.ndarray, y: np.ndarray, value: np.ndarray,
-             **style: object) -> list[np.ndarray]:  # fmt: skip
+def boundary(ax: plt.Axes, psi: np.ndarray, y: np.ndarray, value: np.ndarray, *,
+             colors: list[str], linewidths: float | None = None,
+             linestyles: str | None = None) -> Polylines:  # fmt: skip
     """Draw the zero level of ``value`` and return its polylines as ``(psi, y_R)`` arrays."""
-    return [seg for seg in ax.contour(psi, y, value, levels=[0], **style).allsegs[0] if len(seg)]
+    cs = ax.contour(psi, y, value, levels=[0], colors=colors, linewidths=linewidths,
+                    linestyles=linestyles)  # fmt: skip
+    return [seg for seg in cs.allsegs[0] if len(seg)]
 
 
 def principal_angle(points: np.ndarray) -> float:
@@ -67,7 +81,8 @@ def principal_angle(points: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(major[1], major[0])))
 
 
-def draw_section(ax: plt.Axes, name: str, p: Params, outline: bool = True) -> dict[str, object]:
+def draw_section(ax: plt.Axes, name: str, p: Params, outline: bool = True
+                 ) -> dict[str, Polylines]:  # fmt: skip
     """Fig. 3(a,c,e)-style panel at e = 0: S~ (green outline), the named set (purple, outlined
     unless ``outline`` is False) and the safe domain filled green; returns the boundaries."""
     psi, y, states = grid()
@@ -92,13 +107,13 @@ def legend_handles(name: str) -> list[object]:
             Patch(color=LIGHT_GREEN, label="safe domain")]  # fmt: skip
 
 
-def draw_lags(ax: plt.Axes, p: Params) -> dict[float, list[np.ndarray]]:
+def draw_lags(ax: plt.Axes, p: Params) -> dict[float, Polylines]:
     """S_lc at e = 0 for each lag of LAGS: it rotates clockwise and stretches as xi grows."""
     psi, y, states = grid(401, margin=1.6)  # S_lc at xi = 0.5 reaches beyond the axes
     styles = dict(zip(LAGS, (":", "--", "-"), strict=True))
-    drawn = {}
+    drawn: dict[float, Polylines] = {}
     for xi in LAGS:
-        value = barriers.lccbf_value(states, Params(xi=xi)).reshape(psi.shape)
+        value = np.asarray(barriers.lccbf_value(states, Params(xi=xi))).reshape(psi.shape)
         drawn[xi] = boundary(ax, psi, y, value, colors=[PURPLE], linestyles=styles[xi])
     handles = [Line2D([], [], color=PURPLE, ls=styles[xi], label=rf"$S_{{lc}}$, $\xi$ = {xi} s")
                for xi in LAGS]  # fmt: skip
@@ -106,9 +121,9 @@ def draw_lags(ax: plt.Axes, p: Params) -> dict[float, list[np.ndarray]]:
     return drawn
 
 
-def draw_stack(ax3: plt.Axes, name: str, p: Params) -> dict[float, list[np.ndarray]]:
+def draw_stack(ax3: Axes3D, name: str, p: Params) -> dict[float, Polylines]:
     """Fig. 3(b,d,f)-style panel: S~, the named set and the safe domain's outline over e."""
-    drawn: dict[float, list[np.ndarray]] = {}
+    drawn: dict[float, Polylines] = {}
     for e in E_LEVELS:
         psi, y, states = grid(121, e)
         for value, colour, width in ((set_value(None, states, p), LIGHT_GREEN, 0.8),
@@ -127,14 +142,20 @@ def draw_stack(ax3: plt.Axes, name: str, p: Params) -> dict[float, list[np.ndarr
     return drawn
 
 
-def figure_2(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, object]]:
+def add_3d(fig: plt.Figure, *position: int) -> Axes3D:
+    """A 3-D panel of ``fig`` at ``position`` (rows, columns, index)."""
+    return cast(Axes3D, fig.add_subplot(*position, projection="3d"))
+
+
+def figure_2(data: dict[str, np.ndarray], out: Path
+             ) -> tuple[Path, dict[str, Polylines | np.ndarray]]:  # fmt: skip
     p = Params()
     fig = plt.figure(figsize=(11, 4.2))
     ax = fig.add_subplot(1, 2, 1)
     psi, y, states = grid()
     lane = set_value(None, states, p).reshape(psi.shape)
     ax.contourf(psi, y, lane, levels=[0, np.inf], colors=[LIGHT_GREEN])
-    drawn: dict[str, object] = {"S": boundary(ax, psi, y, lane, colors=[GREEN])}
+    drawn: dict[str, Polylines | np.ndarray] = {"S": boundary(ax, psi, y, lane, colors=[GREEN])}
     for name, colour, label in (("fig2_no_lag", "tab:blue", "no lag (2)"),
                                 ("fig2_lag", "tab:orange", r"lag $\xi$ = 0.3 s (3)")):
         s = data[f"{name}/states"]
@@ -145,7 +166,7 @@ def figure_2(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, ob
     ax.set_title("(a) S and the lag-free CBF filter (16)-(17)")
     ax.legend(handles=[Patch(color=LIGHT_GREEN, label="S: h ≥ 0"),
                        *ax.get_legend_handles_labels()[0]], loc="lower left")  # fmt: skip
-    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+    ax3 = add_3d(fig, 1, 2, 2)
     for e in E_LEVELS:
         psi, y, states = grid(121, e)
         ax3.contour(psi, y, set_value(None, states, p).reshape(psi.shape), levels=[0],
@@ -156,12 +177,14 @@ def figure_2(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, ob
     return save(fig, out / "fig2_lag_free_cbf.png"), drawn
 
 
-def figure_3(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, object]]:
+def figure_3(data: dict[str, np.ndarray], out: Path
+             ) -> tuple[Path, dict[str, Sections]]:  # fmt: skip
     """(a,c,e) the e = 0 sections, (b,d,f) the sets over e, as in the paper's layout."""
     p = Params()
     fig = plt.figure(figsize=(15, 9.5))
-    drawn: dict[str, object] = {}
-    for column, (name, (top, bottom)) in enumerate(zip(SETS, ("ab", "cd", "ef"), strict=True)):
+    drawn: dict[str, Sections] = {}
+    panels = (("a", "b"), ("c", "d"), ("e", "f"))
+    for column, (name, (top, bottom)) in enumerate(zip(SETS, panels, strict=True)):
         ax = fig.add_subplot(2, 3, column + 1)
         drawn[top] = draw_section(ax, name, p, outline=name != "lccbf")
         if name == "lccbf":
@@ -172,7 +195,7 @@ def figure_3(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, ob
             domain = r"$S_{bs}$" if name == "bscbf" else r"$S_{ho} \cap \tilde S$"
             ax.set_title(f"({top}) {SETS[name]} (any ξ); safe domain {domain}, e = 0")
             ax.legend(handles=legend_handles(name), loc="lower left", fontsize=8)
-        ax3 = fig.add_subplot(2, 3, column + 4, projection="3d")
+        ax3 = add_3d(fig, 2, 3, column + 4)
         drawn[bottom] = draw_stack(ax3, name, p)
         ax3.set_title(f"({bottom}) {SETS[name]} and " + r"$\tilde S$ over e")
     return save(fig, out / "fig3_safe_sets.png"), drawn

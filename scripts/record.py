@@ -23,13 +23,20 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import imageio.v2 as imageio
 import numpy as np
+from numpy.typing import ArrayLike
+
+try:
+    import imageio.v2 as imageio
+except ImportError as error:  # pragma: no cover - exercised by a test that hides imageio
+    raise ImportError("recording needs imageio (and highway-env, pygame-ce to draw): "
+                      "pip install 'lanekeep-lag[render]'") from error  # fmt: skip
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController, load
 from lanekeep_env import barriers
-from lanekeep_env.rendering import ALERT, GHOST, REFERENCE, Overlay
+from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car
+from lanekeep_env.rendering import ALERT, GHOST, REFERENCE, Overlay  # the render extra too
 from lanekeep_env.scenario import PAPER_STATES
 from wrappers import FILTERS
 
@@ -59,13 +66,15 @@ def main(args: argparse.Namespace) -> Path:
     strips = [episode_frames(name, args) for name in STRIPS]
     length = max(len(s) for s in strips)
     strips = [s + [s[-1]] * (length - len(s)) for s in strips]  # an ended episode holds its frame
-    video = [np.concatenate([s[k] for s in strips], axis=0) for k in range(length)]
+    video: list[ArrayLike] = [np.concatenate([s[k] for s in strips], axis=0)
+                              for k in range(length)]  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     if args.out.suffix == ".gif":
         imageio.mimsave(args.out, video, duration=1000 / args.fps, loop=0)
     else:
         imageio.mimsave(args.out, video, fps=args.fps)
-    print(f"wrote {args.out}: {length} frames of {video[0].shape[1]}x{video[0].shape[0]}")
+    height, width = np.shape(video[0])[:2]
+    print(f"wrote {args.out}: {length} frames of {width}x{height}")
     return args.out
 
 
@@ -96,7 +105,9 @@ def make_env(name: str, args: argparse.Namespace) -> tuple[gym.Env, Any]:
 def episode_frames(name: str, args: argparse.Namespace) -> list[np.ndarray]:
     """The strip of one filter: a frame every ``speed / fps`` simulated seconds."""
     env, policy = make_env(name, args)
-    car = env.unwrapped
+    car = lane_keep_car(env, "record.py")
+    if car.renderer is None:
+        raise TypeError(f"record.py needs an env built with render_mode='rgb_array', got {car}")
     every = max(1, round(args.speed / (args.fps * car.dt)))
     obs, _ = env.reset(seed=args.seed, options={"state": args.state})
     overlay = car.renderer.overlay = Overlay(title=title(name))
@@ -116,7 +127,8 @@ def title(name: str) -> str:
     return "no filter" if name == "none" else f"{name.upper()} filter"
 
 
-def annotate(overlay: Overlay, name: str, car: Any, obs: np.ndarray, info: dict) -> None:
+def annotate(overlay: Overlay, name: str, car: LaneKeepLagEnv, obs: np.ndarray,
+             info: dict[str, Any]) -> None:  # fmt: skip
     """Update the overlay after a step: singularity, and a track task's reference."""
     singular = bool(info.get("singular", False))
     overlay.singular |= singular  # since the last frame: render() clears it
@@ -137,11 +149,14 @@ def render(env: gym.Env, name: str, overlay: Overlay) -> np.ndarray:
     """A frame, with the LCCBF's prediction (20) at the current state for the LCCBF strip,
     and a dark top edge that separates it from the strip above."""
     if name == "lccbf":
-        overlay.ghost = tuple(float(v) for v in barriers.predicted_state(
-            env.unwrapped.state, env.get_wrapper_attr("params")))  # fmt: skip
+        y_hat, psi_hat = barriers.predicted_state(
+            lane_keep_car(env, "record.py").state, env.get_wrapper_attr("params"))  # fmt: skip
+        overlay.ghost = (float(y_hat), float(psi_hat))
         if (GHOST_NOTE, GHOST) not in overlay.notes:
             overlay.notes.append((GHOST_NOTE, GHOST))
     frame = env.render()
+    if not isinstance(frame, np.ndarray):
+        raise TypeError(f"record.py needs rgb_array frames, got {type(frame).__name__}")
     frame[:SEPARATOR] = 0
     overlay.singular = False
     return frame

@@ -22,16 +22,19 @@ from __future__ import annotations
 
 import argparse
 import warnings
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import paper_figures
+import paper_figures  # with paper_sets, needs matplotlib: an ImportError names the `plot` extra
 import paper_sets
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController
 from lanekeep_env import barriers
+from lanekeep_env.env import lane_keep_car
 from lanekeep_env.params import Params
 from lanekeep_env.scenario import ATTRACTED_STATES, PAPER_STATES
 from wrappers import FILTERS
@@ -50,8 +53,9 @@ RUNS: dict[str, Run] = {
     for filt in ("lccbf", "bscbf")
     for k, state in enumerate(ATTRACTED_STATES)
 }
-FIGURES = (paper_sets.figure_2, paper_sets.figure_3, paper_figures.figure_4,
-           paper_figures.figure_5)  # fmt: skip
+Figure = Callable[[dict[str, np.ndarray], Path], tuple[Path, Mapping[str, object]]]
+FIGURES: tuple[Figure, ...] = (paper_sets.figure_2, paper_sets.figure_3, paper_figures.figure_4,
+                               paper_figures.figure_5)  # fmt: skip
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -62,12 +66,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(args: argparse.Namespace) -> dict[str, dict]:
+def main(args: argparse.Namespace) -> dict[str, Mapping[str, object]]:
     """Simulate, save, then draw each figure from the saved file; returns what each drew."""
     saved = simulate(args.results / "paper_trajectories.npz", args.dt)
     args.figures.mkdir(parents=True, exist_ok=True)
     data = dict(np.load(saved))
-    drawn = {}
+    drawn: dict[str, Mapping[str, object]] = {}
     for draw in FIGURES:
         path, drawn[draw.__name__] = draw(data, args.figures)
         print(f"wrote {path}")
@@ -76,7 +80,8 @@ def main(args: argparse.Namespace) -> dict[str, dict]:
 
 def simulate(out: Path, dt: float) -> Path:
     """Run every entry of RUNS and save its arrays as ``<run>/<array>`` in one npz file."""
-    arrays: dict[str, np.ndarray] = {}
+    # Any, not np.ndarray: numpy's stub would also match the mapping to savez's allow_pickle
+    arrays: dict[str, Any] = {}
     for name, (state, filt, xi) in RUNS.items():
         arrays |= {f"{name}/{key}": value for key, value in run(state, filt, xi, dt).items()}
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -94,10 +99,12 @@ def run(state: tuple[float, float, float], filt: str | None, xi: float, dt: floa
     how far the nominal car leaves it.
     """
     env = gym.make("LaneKeepLag-v0", xi=xi, dt=dt, terminate_on_violation=False)
-    if filt is not None:
-        env = FILTERS[filt](env, sampled=False)
+    safety = None if filt is None else FILTERS[filt](env, sampled=False)
+    if safety is not None:
+        env = safety
+    car = lane_keep_car(env, "reproduce_paper.run")
     obs, info = env.reset(options={"state": state})
-    rows: dict[str, list] = {"states": [env.unwrapped.state.copy()], "h": [info["h"]]}
+    rows: dict[str, list[Any]] = {"states": [car.state.copy()], "h": [info["h"]]}
     policy, done = LinearController(), False
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the singularity is what is drawn
@@ -106,7 +113,7 @@ def run(state: tuple[float, float, float], filt: str | None, xi: float, dt: floa
             obs, _, terminated, truncated, info = env.step(action)
             singular = bool(info.get("singular", False))
             done = terminated or truncated or singular
-            for key, value in (("states", env.unwrapped.state.copy()), ("h", info["h"]),
+            for key, value in (("states", car.state.copy()), ("h", info["h"]),
                                ("margin", info["margin"]), ("u_sent", info["u"]),
                                ("u_nominal", info.get("u_nominal", float(action[0]))),
                                ("barrier", info.get("barrier", np.nan)),
@@ -114,8 +121,8 @@ def run(state: tuple[float, float, float], filt: str | None, xi: float, dt: floa
                 rows.setdefault(key, []).append(value)
     arrays = {key: np.array(value) for key, value in rows.items()}
     arrays["times"] = dt * np.arange(len(arrays["states"]))
-    if filt is not None:
-        arrays["u_safe"] = safe_command(filt, arrays["states"][:-1], env.params)
+    if safety is not None:  # (11) with the filter's own model
+        arrays["u_safe"] = safe_command(safety.barrier_name, arrays["states"][:-1], safety.params)
     return arrays
 
 
@@ -124,7 +131,7 @@ def safe_command(filt: str, states: np.ndarray, p: Params) -> np.ndarray:
     L_G h = 0)."""
     b = barriers.BARRIERS[filt].with_lie(states, p)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return -(b.lf + p.gamma * b.h) / b.lg
+        return np.asarray(-(b.lf + p.gamma * b.h) / b.lg)  # an array: a batch of states
 
 
 if __name__ == "__main__":
