@@ -35,8 +35,9 @@ if compiled.numba is not None:
     for _fn in (statistics.accumulate, statistics.steering_angle):
         compiled.numba.extending.register_jitable(error_model="numpy")(_fn)
 
-BLOCK = 512
-"""Episodes per block: their columns (about 100 bytes an episode) stay in the core's cache."""
+BLOCK = 256
+"""Episodes per block: the columns of 256 episodes (14 rows of 8 bytes) fit a core's L1 cache;
+512 ran at 0.6 times the speed, 64 to 320 within noise of 256 (single thread, this machine)."""
 STAT_DTYPES = (bool, bool, np.int64, np.int64, *[np.float64] * 7)
 """The dtype of each column of :class:`~agents.statistics.EpisodeStats`."""
 
@@ -93,9 +94,11 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
         x: Any, pc: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float, dt: float, steps: int
     ) -> None:
         for k in range(steps):
+            running, doubtful = 0, 0
             for j in range(x.shape[1]):  # the vector loop: no branch
                 s, st = load(x, j)
                 alive = not st.violated
+                running += alive
                 u_d = observed(law(gains, k, observed(s[0]), observed(s[1])))
                 u, active, singular = decide(s, u_d, pf, u_max, held)
                 after = dynamics.advance_linear(m, s, u)
@@ -105,16 +108,15 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
                     st, alive, False, singular, active, (h, after[0], after[2], error), dt
                 )
                 store(x, j, after if alive else s, st)
-            running = 0
-            for j in range(x.shape[1]):  # the corner test, where h < 0 asks for it
-                if x[3, j] == 0.0:
-                    s = (x[0, j], x[1, j], x[2, j])
-                    if barriers.lane_cbf(s, pc) < 0 and lane.lane_margin(s, pc) < 0:
-                        x[3, j] = 1.0  # the violation of this step: its episode ends here
-                    else:
-                        running += 1
+                doubtful += alive and h < 0
             if running == 0:
-                return
+                return  # every episode of the block had ended before this step
+            if doubtful:  # the exact corner test, only where h < 0 asks for it
+                for j in range(x.shape[1]):
+                    s = (x[0, j], x[1, j], x[2, j])
+                    if x[3, j] == 0.0 and barriers.lane_cbf(s, pc) < 0:
+                        # the violation of this step: its episode ends here
+                        x[3, j] = 1.0 if lane.lane_margin(s, pc) < 0 else 0.0
 
     @numba.njit(parallel=True, error_model="numpy")
     def run(

@@ -96,7 +96,7 @@ def accumulate(
         s.active_steps + (alive & active),
         ops.select(alive, ops.maximum(s.max_abs_e, ops.absolute(e)), s.max_abs_e),
         s.sum_abs_delta + ops.select(alive, ops.absolute(delta), 0.0),
-        s.sum_abs_rate + ops.select(alive, ops.absolute(delta - s.delta) / dt, 0.0),
+        s.sum_abs_rate + ops.select(alive, ops.absolute(delta - s.delta) * (1.0 / dt), 0.0),
         ops.select(alive, ops.minimum(s.min_h, h), s.min_h),
         ops.select(alive, ops.absolute(y), s.final_abs_y),
         s.sum_tracking_error + ops.select(alive, error, 0.0),

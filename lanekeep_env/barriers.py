@@ -46,7 +46,8 @@ def lane_cbf(state: State, p: Params) -> Scalar:
 def predicted_state(state: State, p: Params) -> tuple[Scalar, Scalar]:
     """The lag-compensating transformation (20): ``x_hat = x + xi * dx/dt``."""
     y, psi, e = unstack(state)
-    return y + p.xi * p.V * psi, psi + p.xi * p.V * e / p.l
+    # The constant factors first, so that a loop over cars multiplies instead of dividing.
+    return y + p.xi * p.V * psi, psi + p.xi * p.V / p.l * e
 
 
 def cbf(state: State, p: Params) -> Barrier:
