@@ -108,7 +108,7 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
                     st, alive, False, singular, active, (h, after[0], after[2], error), dt
                 )
                 store(x, j, after if alive else s, st)
-                doubtful += alive and h < 0
+                doubtful += alive and bool(h < 0)
             if running == 0:
                 return  # every episode of the block had ended before this step
             if doubtful:  # the exact corner test, only where h < 0 asks for it
