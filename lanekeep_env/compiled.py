@@ -140,19 +140,21 @@ if numba is not None:
         return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
 
+CARS_PER_TASK = 1024
+"""Cars a thread takes at a time in :func:`batch_filter`."""
+
+
 @lru_cache(maxsize=16)
 def _batch_kernel(barrier: str, sampled: bool) -> Any:
     method = barriers.BARRIERS[barrier]
     value, with_lie = method.value, method.with_lie
 
-    @numba.njit(parallel=True, error_model="numpy")
-    def run(  # numba types the arguments
-        states: Any, u_d: Any, pa: Any, u_max: float, zoh: Any, curvature: float, decay: float,
+    @numba.njit(error_model="numpy")
+    def cars(  # numba types the arguments
+        lo: int, hi: int, states: Any, u_d: Any, p: Any, u_max: float, held: Any,
         h: Any, u: Any, active: Any, singular: Any,
     ) -> None:  # fmt: skip
-        for i in numba.prange(states.shape[0]):
-            # Built inside the loop: numba cannot hand a named tuple into a parallel region.
-            p, held = params_record(pa), safety.Hold(zoh_record(zoh), curvature, decay)
+        for i in range(lo, hi):  # no branch on the car: this loop vectorises
             s = (states[i, 0], states[i, 1], states[i, 2])
             if sampled:
                 h[i], out = safety.sampled_filter_step(value, s, u_d[i], p, u_max, held, False)
@@ -160,6 +162,18 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
                 b = with_lie(s, p)
                 h[i], out = b.h, safety.safety_filter(u_d[i], b, p.gamma, u_max)
             u[i], active[i], singular[i] = out.u, out.active, out.singular
+
+    @numba.njit(parallel=True, error_model="numpy")
+    def run(  # numba types the arguments
+        states: Any, u_d: Any, pa: Any, u_max: float, zoh: Any, curvature: float, decay: float,
+        h: Any, u: Any, active: Any, singular: Any,
+    ) -> None:  # fmt: skip
+        n = states.shape[0]
+        for task in numba.prange((n + CARS_PER_TASK - 1) // CARS_PER_TASK):
+            # Built inside the loop: numba cannot hand a named tuple into a parallel region.
+            p, held = params_record(pa), safety.Hold(zoh_record(zoh), curvature, decay)
+            lo = task * CARS_PER_TASK
+            cars(lo, min(n, lo + CARS_PER_TASK), states, u_d, p, u_max, held, h, u, active, singular)
 
     return run
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from lanekeep_env import barriers, safety
@@ -55,14 +55,15 @@ class FilterDesign:
     params: Params
     hold: float | None
     u_max: float
+    method: barriers.Method = field(init=False, repr=False, compare=False)
+    """The barrier's functions, looked up once: a single env's step calls :meth:`apply`."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
 
     @property
     def sampled(self) -> bool:
         return self.hold is not None
-
-    @property
-    def method(self) -> barriers.Method:
-        return barriers.BARRIERS[self.barrier]
 
     def apply(self, state: Any, u_d: Scalar) -> tuple[Scalar, safety.FilterOutput]:
         """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``."""

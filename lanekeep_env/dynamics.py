@@ -71,16 +71,17 @@ class ZohCoefficients(NamedTuple):
 
 def zoh_coefficients(p: Params, dt: float) -> ZohCoefficients:
     """:func:`zoh` as named floats, for componentwise propagation (memoised on ``p``)."""
-    def compute() -> ZohCoefficients:
-        phi, gamma = zoh(p, dt)
-        return ZohCoefficients(*phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist())
+    return p.derived(("zoh", dt), _zoh_coefficients, p, dt)
 
-    return p.derived(("zoh", dt), compute)
+
+def _zoh_coefficients(p: Params, dt: float) -> ZohCoefficients:
+    phi, gamma = zoh(p, dt)
+    return ZohCoefficients(*phi[[0, 0, 1, 2], [1, 2, 2, 2]].tolist(), *gamma.tolist())
 
 
 def _heading_at_nodes(p: Params, dt: float) -> tuple[Array, Array, Array]:
     """How psi(t) at the quadrature nodes depends on ``e`` and ``u``, and the nodes' weights."""
-    return p.derived(("heading nodes", dt), lambda: _heading_nodes(p, dt))
+    return p.derived(("heading nodes", dt), _heading_nodes, p, dt)
 
 
 def _heading_nodes(p: Params, dt: float) -> tuple[Array, Array, Array]:

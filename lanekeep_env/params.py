@@ -81,15 +81,17 @@ class Params:
     def _memo(self) -> dict[Hashable, Any]:
         return {}
 
-    def derived(self, key: Hashable, compute: Callable[[], T]) -> T:
-        """``compute()``, once per key for these parameters: the constants of one control period
-        (its exact discretisation, the sampled filter's hold), which every step looks up. A dict
-        on the instance, because a cache keyed by ``(params, dt)`` would hash all 14 fields at
-        every step."""
+    def derived(self, key: Hashable, compute: Callable[..., T], *args: Any) -> T:
+        """``compute(*args)``, once per key for these parameters: the constants of one control
+        period (its exact discretisation, the sampled filter's hold), which every step looks up.
+        A dict on the instance, because a cache keyed by ``(params, dt)`` would hash all 14
+        fields at every step; ``compute`` takes arguments so that callers need no closure."""
         memo = self._memo
-        if key not in memo:
-            memo[key] = compute()
-        return memo[key]
+        try:
+            return memo[key]
+        except KeyError:
+            value = memo[key] = compute(*args)
+            return value
 
     @cached_property
     def box_extent(self) -> tuple[float, float, float]:

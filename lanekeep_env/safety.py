@@ -72,13 +72,14 @@ def hold(value: BarrierValue, p: Params, dt: float) -> Hold:
     """The :class:`Hold` of a barrier (memoised on ``p``). The barrier is a quadratic form in the
     state, so its ``u^2`` coefficient one hold ahead, ``Gamma^T H Gamma / 2``, depends on no
     state."""
-    def compute() -> Hold:
-        m = dynamics.zoh_coefficients(p, dt)
-        plus, minus = (m.y_u, m.psi_u, m.e_u), (-m.y_u, -m.psi_u, -m.e_u)
-        curvature = (value(plus, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p)
-        return Hold(m, float(curvature), math.exp(-p.gamma * dt))
+    return p.derived(("hold", value, dt), _hold, value, p, dt)
 
-    return p.derived(("hold", value, dt), compute)
+
+def _hold(value: BarrierValue, p: Params, dt: float) -> Hold:
+    m = dynamics.zoh_coefficients(p, dt)
+    plus, minus = (m.y_u, m.psi_u, m.e_u), (-m.y_u, -m.psi_u, -m.e_u)
+    curvature = (value(plus, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p)
+    return Hold(m, float(curvature), math.exp(-p.gamma * dt))
 
 
 def barrier_after_hold(value: BarrierValue, state: State, p: Params, dt: float) -> Quadratic:
