@@ -173,7 +173,8 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
             p, held = params_record(pa), safety.Hold(zoh_record(zoh), curvature, decay)
             lo = task * CARS_PER_TASK
-            cars(lo, min(n, lo + CARS_PER_TASK), states, u_d, p, u_max, held, h, u, active, singular)
+            hi = min(n, lo + CARS_PER_TASK)
+            cars(lo, hi, states, u_d, p, u_max, held, h, u, active, singular)
 
     return run
 
