@@ -39,7 +39,10 @@ BLOCK = 256
 """Episodes per block: the columns of 256 episodes (14 rows of 8 bytes) fit a core's L1 cache;
 512 ran at 0.6 times the speed, 64 to 320 within noise of 256 (single thread, this machine)."""
 STAT_DTYPES = (bool, bool, np.int64, np.int64, *[np.float64] * 7)
-"""The dtype of each column of :class:`~agents.statistics.EpisodeStats`."""
+"""The dtype of each column of :class:`~agents.statistics.EpisodeStats`; ``load`` and ``store``
+in :func:`_kernel` name its 11 rows too, so a new statistic adds a row there."""
+if len(STAT_DTYPES) != len(EpisodeStats._fields):
+    raise RuntimeError("agents.fused lays out a row per EpisodeStats field: add the new one")
 
 
 def supports(policy: Any, model: str, task: str) -> bool:

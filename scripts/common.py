@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 from rich.console import Console
 from rich.progress import track
 from rich.table import Table
+from rich.text import Text
 
 T = TypeVar("T")
 Column = tuple[str, Callable[[dict[str, Any]], Any]]
@@ -27,9 +28,9 @@ def print_table(rows: Sequence[dict[str, Any]], columns: Sequence[Column], title
     """``rows`` as a table on stdout, one column per ``(title, read)``; a None cell prints "-"."""
     table = Table(title=title or None, show_edge=False, header_style="bold")
     for heading, _ in columns:
-        table.add_column(heading, justify="right")
+        table.add_column(Text(heading), justify="right")  # Text: "[...]" is not rich markup
     for row in rows:
-        table.add_row(*("-" if (v := read(row)) is None else str(v) for _, read in columns))
+        table.add_row(*(Text("-" if (v := read(row)) is None else str(v)) for _, read in columns))
     Console(width=max(100, len(columns) * 12)).print(table)
 
 

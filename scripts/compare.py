@@ -15,6 +15,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from common import print_table
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController
@@ -56,7 +57,7 @@ def main(args: argparse.Namespace) -> list[dict[str, object]]:
                     "duration_s": float(traj.times[-1]),
                 }
             )
-    print_table(rows)
+    print_table(rows, COLUMNS)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(
         json.dumps({"dt": args.dt, "sampled": not args.continuous, "rows": rows}, indent=2)
@@ -65,21 +66,15 @@ def main(args: argparse.Namespace) -> list[dict[str, object]]:
     return rows
 
 
-COLUMNS = (  # (title, width, format)
-    ("scenario", 15, lambda r: r["scenario"]),
-    ("state [y_R, psi, e]", 20, lambda r: "[" + ", ".join(f"{v:g}" for v in r["state"]) + "]"),
-    ("filter", 7, lambda r: r["filter"]),
-    ("left lane?", 10, lambda r: "YES" if r["left_lane"] else "no"),
-    ("min h", 9, lambda r: f"{r['min_h']:+.4f}"),
-    ("max|delta| deg", 14, lambda r: f"{r['max_delta_deg']:.2f}"),
-    ("singular", 8, lambda r: "YES" if r["singular"] else "no"),
-)
-
-
-def print_table(rows: list[dict[str, object]]) -> None:
-    print("  ".join(f"{title:>{width}}" for title, width, _ in COLUMNS))
-    for row in rows:
-        print("  ".join(f"{fmt(row):>{width}}" for _, width, fmt in COLUMNS))
+COLUMNS = [
+    ("scenario", lambda r: r["scenario"]),
+    ("state [y_R, psi, e]", lambda r: "[" + ", ".join(f"{v:g}" for v in r["state"]) + "]"),
+    ("filter", lambda r: r["filter"]),
+    ("left lane?", lambda r: "YES" if r["left_lane"] else "no"),
+    ("min h", lambda r: f"{r['min_h']:+.4f}"),
+    ("max|delta| deg", lambda r: f"{r['max_delta_deg']:.2f}"),
+    ("singular", lambda r: "YES" if r["singular"] else "no"),
+]
 
 
 if __name__ == "__main__":

@@ -150,3 +150,13 @@ def test_ppo_curves_on_a_common_grid_and_plot_only_mode(tmp_path):
     assert drawn["panels"][0].startswith("episode return")
     assert drawn["panels"][1].startswith("violating steps per rollout")
     assert drawn["cost"] == curves["cost"] and drawn["return"] == curves["return"]
+
+
+def test_record_writes_an_mp4_through_the_render_extras_ffmpeg(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "filters.mp4"
+    subprocess.run(
+        [sys.executable, "scripts/record.py", "--seconds", "0.5", "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container

@@ -1,0 +1,55 @@
+"""lanekeep_env.compiled: the thread count of parallel kernels, and copies of compiled filters."""
+
+import copy
+import io
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wrappers.vector
+from lanekeep_env import compiled
+
+pytestmark = pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
+
+
+def test_threads_follow_the_free_cores_and_never_exceed_numbas_cap(monkeypatch):
+    monkeypatch.delenv("LANEKEEP_NUM_THREADS", raising=False)
+    cap = compiled.numba.config.NUMBA_NUM_THREADS
+    assert compiled.kernel_threads(10) == 1  # too few cars to share out
+    assert 1 <= compiled.kernel_threads(100_000) <= min(cap, compiled.free_cores())
+    monkeypatch.setattr(compiled, "free_cores", lambda: 1)
+    assert compiled.kernel_threads(100_000) == 1  # a busy machine: one thread, no oversubscription
+
+
+def test_free_cores_leaves_out_what_others_run(monkeypatch):
+    available = compiled.free_cores()
+    assert available >= 1
+    compiled._running_cache[:] = [-np.inf, 0.0]
+    busy = "cpu 0 0 0 0\nprocs_running 99\n"
+    monkeypatch.setattr(compiled, "open", lambda *a, **k: io.StringIO(busy), raising=False)
+    assert compiled.free_cores() == 1  # 98 other tasks running: at least one thread all the same
+    compiled._running_cache[:] = [-np.inf, 0.0]
+
+
+@pytest.mark.parametrize(("value", "ok"), [("1", True), ("0", False), ("x", False), ("-2", False)])
+def test_the_thread_count_can_be_fixed(monkeypatch, value, ok):
+    monkeypatch.setenv("LANEKEEP_NUM_THREADS", value)
+    if ok:
+        assert compiled.kernel_threads(100_000) == 1
+    else:
+        with pytest.raises(ValueError, match="LANEKEEP_NUM_THREADS"):
+            compiled.kernel_threads(100_000)
+
+
+@pytest.mark.parametrize("clone", [copy.deepcopy, lambda env: pickle.loads(pickle.dumps(env))])
+def test_a_copied_compiled_vector_filter_steps_as_the_original(clone):
+    original = wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=4))
+    original.reset(seed=3)
+    twin = clone(original)
+    actions = np.full((4, 1), 1.0, dtype=np.float32)
+    for _ in range(20):
+        a, b = original.step(actions), twin.step(actions)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[4]["u_filtered"], b[4]["u_filtered"])
