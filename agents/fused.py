@@ -111,15 +111,15 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
                     st, alive, False, singular, active, (h, after[0], after[2], error), dt
                 )
                 store(x, j, after if alive else s, st)
-                doubtful += alive and bool(h < 0)
+                doubtful += alive and bool(ops.short_of(h, 0.0))
             if running == 0:
                 return  # every episode of the block had ended before this step
             if doubtful:  # the exact corner test, only where h < 0 asks for it
                 for j in range(x.shape[1]):
                     s = (x[0, j], x[1, j], x[2, j])
-                    if x[3, j] == 0.0 and barriers.lane_cbf(s, pc) < 0:
+                    if x[3, j] == 0.0 and ops.short_of(barriers.lane_cbf(s, pc), 0.0):
                         # the violation of this step: its episode ends here
-                        x[3, j] = 1.0 if lane.lane_margin(s, pc) < 0 else 0.0
+                        x[3, j] = 1.0 if ops.short_of(lane.lane_margin(s, pc), 0.0) else 0.0
 
     @numba.njit(parallel=True, error_model="numpy")
     def run(

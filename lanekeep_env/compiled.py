@@ -115,6 +115,7 @@ if numba is not None:
     overload(ops.clip)(lambda x, low, high: lambda x, low, high: min(max(x, low), high))
     overload(ops.select)(lambda c, a, b: lambda c, a, b: a if c else b)
     overload(ops.maximum)(lambda x, y: lambda x, y: max(x, y))
+    overload(ops.short_of)(lambda x, limit: lambda x, limit: not x >= limit)
     overload(ops.minimum)(lambda x, y: lambda x, y: min(x, y))
 
     for _fn in (

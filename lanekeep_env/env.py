@@ -10,12 +10,19 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, dynamics, lane, ops
+from lanekeep_env import barriers, checks, dynamics, lane, ops
 from lanekeep_env.params import Params
 
 DEFAULT_DT = 0.01
 DEFAULT_DELTA_MAX = math.pi / 4
 DEFAULT_TIME_LIMIT = 10.0
+DT_RANGE = (1e-4, 1.0)
+"""Control periods the env takes, in s: 10 kHz to 1 Hz. The sampled filters keep their guarantee
+only up to a period that depends on the lag and the speed (see ``lanekeep_env.design``)."""
+DELTA_MAX_LIMIT = math.radians(80.0)
+"""The largest steering limit, in rad: beyond it tan(delta) runs off towards infinity."""
+TIME_LIMIT_MAX = 1e5
+"""The longest episode, in s (a day and more)."""
 
 
 class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -115,17 +122,14 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         render_mode: str | None = None,
     ) -> None:
         self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
-        _check_settings(dt, delta_max, model, time_limit, init_set)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode={render_mode!r}: must be one of {self.metadata['render_modes']}"
-            )
-        self.dt = float(dt)
-        self.delta_max = float(delta_max)
-        self.model = model
-        self.time_limit = float(time_limit)
-        self.terminate_on_violation = bool(terminate_on_violation)
-        self.init_set = init_set
+        self.dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
+        self.delta_max = checks.in_range("delta_max", delta_max, 0.0, DELTA_MAX_LIMIT, "rad")
+        self.model = checks.choice("model", model, dynamics.MODELS)
+        self.time_limit = checks.in_range("time_limit", time_limit, 0.0, TIME_LIMIT_MAX, "s")
+        self.terminate_on_violation = checks.flag("terminate_on_violation", terminate_on_violation)
+        self.init_set = checks.choice("init_set", init_set, lane.INIT_SETS)
+        if render_mode is not None:
+            checks.choice("render_mode", render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
         self.max_steps = max(1, round(self.time_limit / self.dt))
@@ -136,6 +140,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         big = np.finfo(np.float32).max
         high = np.array([big, big, u_limit], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        lane.check_init_set(self.init_set, self.params, self.u_max)  # not empty, nor a sliver
 
         self.state = np.zeros(3)
         self.steps = 0
@@ -149,15 +154,13 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - {"state", "init_set"}
-        if unknown:
-            raise ValueError(f"reset options {sorted(unknown)}: known are 'state' and 'init_set'")
+        super().reset(seed=checks.seed(seed))
+        options = reset_options(options, ("state", "init_set"))
         if "state" in options:
             self.state = self.validated_state(options["state"])
         else:
-            init_set = options.get("init_set", self.init_set)
+            init_set = checks.choice("init_set", options.get("init_set", self.init_set),
+                                     lane.INIT_SETS)  # fmt: skip
             self.state = lane.sample_initial_states(
                 init_set, 1, self.np_random, self.params, self.u_max
             )[0]
@@ -175,7 +178,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         self.state = np.array(t.state)  # floats in, float64 (3,) out
         self.steps += 1
-        violation = bool(t.margin < 0.0)
+        violation = bool(ops.short_of(t.margin, 0.0))
         info = {
             "h": t.h,
             "margin": t.margin,
@@ -199,7 +202,10 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
         margin = lane.lane_margin(self.state, self.params)
-        status = "violation" if margin < 0 else "active" if self.filter_active else "nominal"
+        status = (
+            "violation" if ops.short_of(margin, 0.0)
+            else "active" if self.filter_active else "nominal"
+        )  # fmt: skip
         h = barriers.lane_cbf(self.state, self.params)
         self.renderer.draw(self.state, self.steps * self.dt, float(h), status)
         if self.render_mode == "human":
@@ -213,11 +219,13 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def validated_state(self, state: ArrayLike) -> NDArray[np.float64]:
         """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong."""
-        arr = np.array(state, dtype=np.float64)
+        arr = numeric_array("state", state)
         if arr.shape != (3,):
             raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"state must be finite, got {arr.tolist()}")
+        if not abs(arr[1]) < math.pi / 2:
+            raise ValueError(f"state psi={arr[1]}: must satisfy |psi| < pi/2 (along the lane)")
         if abs(arr[2]) > self.u_max:
             raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
         margin = float(lane.lane_margin(arr, self.params))
@@ -229,7 +237,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
         components = ops.unstack(state)
         margin = lane.lane_margin(components, self.params)
-        violation = margin < 0.0
+        violation = ops.short_of(margin, 0.0)
         return {
             "h": barriers.lane_cbf(components, self.params),
             "margin": margin,
@@ -256,9 +264,9 @@ def validated_action(action: ArrayLike) -> float:
     """The single command in ``action`` as a float; ``ValueError`` if malformed or non-finite."""
     if type(action) is np.ndarray and action.shape == (1,):  # the common case, kept fast
         u = float(action[0])
-        if math.isfinite(u):
+        if math.isfinite(u) and action.dtype.kind == "f":
             return u
-    arr = np.asarray(action, dtype=np.float64)
+    arr = numeric_array("action", action)
     if arr.size != 1:
         raise ValueError(f"action must hold one command u = tan(delta), got shape {arr.shape}")
     u = float(arr.reshape(()))
@@ -267,16 +275,21 @@ def validated_action(action: ArrayLike) -> float:
     return u
 
 
-def _check_settings(
-    dt: float, delta_max: float, model: str, time_limit: float, init_set: str
-) -> None:
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt={dt!r}: must be a finite number > 0 (s)")
-    if not (isinstance(delta_max, (int, float)) and 0 < delta_max < math.pi / 2):
-        raise ValueError(f"delta_max={delta_max!r}: must lie in (0, pi/2) rad")
-    if model not in dynamics.MODELS:
-        raise ValueError(f"model={model!r}: must be one of {dynamics.MODELS}")
-    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
-        raise ValueError(f"time_limit={time_limit!r}: must be a finite number > 0 (s)")
-    if init_set not in lane.INIT_SETS:
-        raise ValueError(f"init_set={init_set!r}: must be one of {lane.INIT_SETS}")
+def numeric_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    """``value`` as a float64 array if it holds real numbers; a string or a bool is not one."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must hold real numbers, got {value!r} (dtype {arr.dtype})")
+    return arr.astype(np.float64)
+
+
+def reset_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> dict[str, Any]:
+    """``options`` as a dict, or an error for a name not in ``known`` or for both a ``state``
+    and an ``init_set`` (a set to draw from means nothing when the state is given)."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise ValueError(f"reset options {unknown}: known are {list(known)}")
+    if "state" in options and "init_set" in options:
+        raise ValueError("reset options: give a 'state' or an 'init_set' to draw it from, not both")
+    return options

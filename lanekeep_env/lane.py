@@ -114,11 +114,37 @@ def in_init_set(init_set: str, states: State, p: Params) -> Flag:
 def _sampling_box(init_set: str, p: Params, u_max: float) -> Array:
     """Half-widths of a box that holds the set: the ellipse h >= 0, and ``|e| <= u_max``."""
     if init_set == "box":
-        return BOX_HALF_WIDTHS
+        return np.minimum(BOX_HALF_WIDTHS, [np.inf, np.inf, u_max])
     a, b, c, d = p.lane_cbf_coefficients
     quadratic_form = -np.array([[c, b / 2.0], [b / 2.0, a]])  # h = d - x^T M x, x = (y_R, psi)
     extents = np.sqrt(d * np.diag(np.linalg.inv(quadratic_form)))
     return np.array([extents[0], extents[1], u_max])
+
+
+SET_NAMES = {
+    "box": "the box", "cbf": "S", "lccbf": "S_lc ∩ S~", "bscbf": "S_bs", "hocbf": "S ∩ S_ho"
+}
+PROBE_DRAWS = 4096
+"""States drawn around a set by :func:`check_init_set`: a set that none of them hits is empty or
+a sliver, and drawing from it would take millions of tries."""
+MAX_DRAWS = 1_000_000
+"""Candidates :func:`sample_initial_states` draws for each state it is asked for, at most."""
+
+
+def _empty(init_set: str, draws: int) -> ValueError:
+    return ValueError(
+        f"init_set={init_set!r}: none of {draws:,} states drawn around {SET_NAMES[init_set]} lies"
+        " in it: the set is empty or tiny for these parameters (a lane barely wider than the"
+        " car, a tiny steering limit, or a large lag or speed)"
+    )
+
+
+def check_init_set(init_set: str, p: Params, u_max: float) -> None:
+    """A ValueError unless some of :data:`PROBE_DRAWS` seeded draws lie in the set."""
+    candidates = np.random.default_rng(0).uniform(-1.0, 1.0, (PROBE_DRAWS, 3))
+    candidates *= _sampling_box(init_set, p, u_max)
+    if not np.any(in_init_set(init_set, candidates, p) & (np.abs(candidates[:, 2]) <= u_max)):
+        raise _empty(init_set, PROBE_DRAWS)
 
 
 def sample_initial_states(
@@ -126,18 +152,23 @@ def sample_initial_states(
 ) -> Array:
     """``n`` states drawn uniformly from the named set by rejection from a bounding box.
 
-    Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit.
+    Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit. A
+    ValueError says so when :data:`MAX_DRAWS` candidates a state find none.
     """
     half_widths = _sampling_box(init_set, p, u_max)
     if n == 1:  # a reset: test candidates one by one as floats, far cheaper than as arrays
-        while True:
+        for _ in range(MAX_DRAWS // 16):
             for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():
                 if abs(candidate[2]) <= u_max and in_init_set(init_set, tuple(candidate), p):
                     return np.array([candidate])
+        raise _empty(init_set, MAX_DRAWS)
     accepted: list[Array] = []
-    found = 0
+    found = drawn = 0
     while found < n:
+        if drawn > MAX_DRAWS * n:
+            raise _empty(init_set, drawn)
         batch = rng.uniform(-1.0, 1.0, size=(4 * (n - found) + 8, 3)) * half_widths
+        drawn += len(batch)
         batch = batch[in_init_set(init_set, batch, p) & (np.abs(batch[:, 2]) <= u_max)]
         accepted.append(batch)
         found += len(batch)

@@ -80,6 +80,14 @@ def any_true(x: Flag) -> bool:
     return bool(x.any()) if isinstance(x, np.ndarray) else bool(x)
 
 
+def short_of(x: Scalar, limit: Scalar) -> Flag:
+    """``x < limit``, and True where ``x`` is NaN: a comparison that decides safety must never
+    pass a NaN as safe, and ``NaN < limit`` is False."""
+    if isinstance(x, np.ndarray) or isinstance(limit, np.ndarray):
+        return ~(np.asarray(x) >= limit)
+    return not x >= limit
+
+
 def maximum(x: Scalar, y: Scalar) -> Scalar:
     if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
         return np.maximum(x, y)

@@ -6,11 +6,12 @@ arguments, and a filter derives its own with :func:`dataclasses.replace`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import Any, TypeVar
+
+from lanekeep_env.checks import real_number
 
 T = TypeVar("T")
 
@@ -43,15 +44,14 @@ class Params:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{f.name}={value!r}: must be a real number")
-            if not math.isfinite(value):
-                raise ValueError(f"{f.name}={value!r}: must be finite")
-            object.__setattr__(self, f.name, float(value))
-        for name in ("l", "l_f", "l_r", "w", "y_max", "V", "gamma", "gamma_ho", "mu"):
-            _require(self, name, getattr(self, name) > 0, "must be > 0")
-        _require(self, "xi", self.xi >= 0, "must be >= 0 (0 selects the lag-free model (2))")
+            object.__setattr__(self, f.name, real_number(f.name, getattr(self, f.name)))
+        for name, (low, high, unit) in RANGES.items():
+            value = getattr(self, name)
+            if name == "xi":
+                _require(self, name, value >= 0, "must be >= 0 (0 selects the lag-free model (2))")
+            else:
+                _require(self, name, value > low, f"must be > {low:g}")
+            _require(self, name, value <= high, f"must be <= {high:g} {unit}".rstrip())
         _require(self, "l_f", self.l_f < self.l, f"must be < l={self.l}")
         _require(self, "l_r", self.l_r < self.l, f"must be < l={self.l}")
         _require(self, "l_r", self.l + self.l_f > self.l_r, "must satisfy l + l_f > l_r")
@@ -101,6 +101,20 @@ class Params:
         """
         ahead, behind = self.l + self.l_f, self.l_r
         return (ahead - behind) / 2.0, (ahead + behind) / 2.0, self.w / 2.0
+
+
+RANGES: dict[str, tuple[float, float, str]] = {
+    **{name: (0.0, 100.0, "m") for name in ("l", "l_f", "l_r", "w", "y_max")},
+    "V": (0.0, 100.0, "m/s"),
+    "xi": (0.0, 10.0, "s"),
+    **{name: (0.0, 1e3, "1/s") for name in ("gamma", "gamma_ho")},
+    **{name: (0.0, 1e3, "") for name in ("mu", "k_y", "k_psi")},
+}
+"""``(low, high, unit)`` of each parameter that has a physical range: ``low < value <= high``
+(``xi`` may be 0). Beyond them the model means nothing (a car 100 m long, 360 km/h, a lag of
+10 s) and products such as ``V**2 psi e`` can overflow. ``k_y`` and ``k_psi`` must be positive
+for the virtual controller of (26) to steer towards the centre. ``P_y`` and ``P_psi`` are the
+nominal controller's own business: any finite value."""
 
 
 def _require(params: Params, name: str, ok: bool, rule: str) -> None:

@@ -43,12 +43,12 @@ def safety_filter(u_d: Scalar, barrier: Barrier, gamma: float, u_max: float) -> 
     """
     slack = barrier.lf + gamma * barrier.h  # dh/dt + gamma h at u = 0
     lg = barrier.lg
-    needs_correction = (slack + lg * u_d < 0) & (lg != 0)
+    needs_correction = ops.short_of(slack + lg * u_d, 0.0) & (lg != 0)
     u_s = -slack / ops.select(lg == 0, 1.0, lg)  # (11), guarded where (10) does not use it
     u = ops.select(needs_correction, u_s, u_d)
     u_sent = ops.clip(u, -u_max, u_max)
     active = u_sent != ops.clip(u_d, -u_max, u_max)
-    singular = slack + ops.absolute(lg) * u_max < 0
+    singular = ops.short_of(slack + ops.absolute(lg) * u_max, 0.0)
     return FilterOutput(u_sent, active, singular)
 
 
@@ -117,7 +117,7 @@ def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterO
     inverse = 1.0 / a2
     vertex = -0.5 * inverse * a1
     best = ops.clip(vertex, -u_max, u_max)
-    singular = (a2 * best + a1) * best + a0 < 0
+    singular = ops.short_of((a2 * best + a1) * best + a0, 0.0)
     # Feasible: |u - vertex| <= half_width. A negative radicand means singular, so abs() is safe.
     half_width = ops.sqrt(ops.absolute(vertex * vertex - a0 * inverse))
     u_saturated = ops.clip(u_d, -u_max, u_max)
@@ -153,7 +153,7 @@ def sampled_filter_step(
     floor = held.decay * h_now
     u_saturated = ops.clip(u_d, -u_max, u_max)
     z = dynamics.advance_linear(held.zoh, state, 0.0)
-    rejected = value(_held(z, u_saturated, held.zoh), p) < floor
+    rejected = ops.short_of(value(_held(z, u_saturated, held.zoh), p), floor)
     if shortcut and not ops.any_true(rejected):
         return h_now, FilterOutput(u_saturated, rejected, rejected)
     a2, a1, a0 = _quadratic_at(value, z, p, held)

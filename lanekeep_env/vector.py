@@ -13,6 +13,7 @@ step-only keys are masked out for the envs that reset.
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
@@ -21,8 +22,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, lane, ops
-from lanekeep_env.env import LaneKeepLagEnv
+from lanekeep_env import barriers, checks, lane, ops
+from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
 
@@ -36,8 +37,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
-        if not (isinstance(num_envs, int) and num_envs >= 1):
-            raise ValueError(f"num_envs={num_envs!r}: must be a positive int")
+        num_envs = checks.integer("num_envs", num_envs, 1)
         self.template = LaneKeepLagEnv(**kwargs)  # validates, and owns the spaces and settings
         self.num_envs = num_envs
         self.autoreset_mode = AutoresetMode(autoreset_mode)
@@ -65,17 +65,14 @@ class LaneKeepLagVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        options = dict(options or {})
-        mask = options.pop("reset_mask", np.ones(self.num_envs, dtype=bool))
+        options = reset_options(options, ("state", "init_set", "reset_mask"))
+        mask = self._validated_mask(options.get("reset_mask"))
         self._seed(seed)
-        unknown = set(options) - {"state", "init_set"}
-        if unknown:
-            known = "'state', 'init_set' and 'reset_mask'"
-            raise ValueError(f"reset options {sorted(unknown)}: known are {known}")
         if "state" in options:
             self.state[mask] = self._validated_states(options["state"])[mask]
         else:
-            self._draw(mask, options.get("init_set", self.template.init_set))
+            init_set = options.get("init_set", self.template.init_set)
+            self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS))
         self.steps[mask] = 0
         self.pending_reset[mask] = False
         return self.state.astype(np.float32), self._safety_info_at(self.state)
@@ -86,7 +83,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
         self.state = ops.stack(*out.state)
         self.steps += 1
-        terminated = (out.margin < 0.0) & t.terminate_on_violation
+        terminated = np.asarray(ops.short_of(out.margin, 0.0)) & t.terminate_on_violation
         truncated = self.steps >= t.max_steps
         info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
         for key in STEP_KEYS:
@@ -140,10 +137,25 @@ class LaneKeepLagVectorEnv(VectorEnv):
     def _seed(self, seed: int | list[int | None] | None) -> None:
         if seed is None:
             return
-        seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"seed: expected an int or {self.num_envs} seeds, got {len(seeds)}")
+        if isinstance(seed, numbers.Integral) and not isinstance(seed, (bool, np.bool_)):
+            seeds = [checks.seed(seed + i) for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple)) and len(seed) == self.num_envs:
+            seeds = [checks.seed(s) for s in seed]
+        else:
+            raise ValueError(f"seed={seed!r}: must be an int or a list of {self.num_envs} seeds")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
+
+    def _validated_mask(self, mask: object) -> NDArray[np.bool_]:
+        """Gymnasium's ``reset_mask``: a boolean array of shape ``(num_envs,)``; all if None."""
+        if mask is None:
+            return np.ones(self.num_envs, dtype=bool)
+        arr = np.asarray(mask)
+        if arr.dtype != np.bool_ or arr.shape != (self.num_envs,):
+            raise ValueError(
+                f"reset_mask must be a boolean array of shape ({self.num_envs},), got dtype "
+                f"{arr.dtype} and shape {arr.shape} (indices are not a mask)"
+            )
+        return arr
 
     def _draw(self, mask: NDArray[np.bool_], init_set: str) -> None:
         for i in np.flatnonzero(mask):
@@ -158,7 +170,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
 def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:
     """The info keys of a reset, as arrays with their all-true ``_key`` masks."""
-    violation = margin < 0.0
+    violation = np.asarray(ops.short_of(margin, 0.0))
     info = {"h": h, "margin": margin, "violation": violation, "cost": violation.astype(np.float64)}
     mask = np.ones(len(margin), dtype=bool)
     info.update({f"_{key}": mask for key in list(info)})
@@ -174,10 +186,13 @@ def lane_keep_cars(env: VectorEnv, user: str) -> LaneKeepLagVectorEnv:
 
 
 def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:
-    """The commands of a batch of actions ``(N, 1)`` as ``(N,)``; ``ValueError`` if malformed."""
-    arr = np.asarray(actions, dtype=np.float64)
-    if arr.size != num_envs:
-        raise ValueError(f"actions must hold {num_envs} commands, one per env; got {arr.shape}")
+    """The commands of a batch of actions ``(N, 1)`` (or ``(N,)``) as ``(N,)``; an error if the
+    shape is another or the values are not finite numbers."""
+    arr = numeric_array("actions", actions)
+    if arr.shape not in ((num_envs, 1), (num_envs,)):
+        raise ValueError(
+            f"actions must have shape ({num_envs}, 1), one command per env; got {arr.shape}"
+        )
     arr = arr.reshape(num_envs)
     if not np.isfinite(arr).all():
         bad = np.flatnonzero(~np.isfinite(arr))

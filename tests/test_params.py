@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 
 from lanekeep_env.params import Params
@@ -47,8 +48,10 @@ def test_defaults_are_table_i():
         ("w", 3.5, "< 2*y_max"),
         ("xi", math.nan, "finite"),
         ("V", math.inf, "finite"),
-        ("k_y", "0.8", "real number"),
-        ("P_y", True, "real number"),
+        ("k_y", -0.8, "> 0"),
+        ("V", 1e200, "<= 100 m/s"),
+        ("y_max", 1e200, "<= 100 m"),
+        ("xi", 11.0, "<= 10 s"),
     ],
 )
 def test_invalid_value_names_parameter_value_and_rule(name, value, rule):
@@ -57,6 +60,18 @@ def test_invalid_value_names_parameter_value_and_rule(name, value, rule):
     message = str(excinfo.value)
     assert message.startswith(f"{name}={value!r}")
     assert rule in message
+
+
+@pytest.mark.parametrize(("name", "value"), [("k_y", "0.8"), ("P_y", True), ("l", None)])
+def test_a_value_that_is_not_a_number_is_a_type_error(name, value):
+    with pytest.raises(TypeError, match=f"^{name}=.*must be a real number"):
+        Params(**{name: value})
+
+
+def test_numbers_of_numpys_types_are_numbers():
+    p = Params(l=np.float32(2.7), V=np.int64(12), xi=np.float64(0.2))
+    assert (p.l, p.V, p.xi) == (pytest.approx(2.7), 12.0, 0.2)
+    assert all(type(getattr(p, name)) is float for name in ("l", "V", "xi"))
 
 
 def test_l_plus_l_f_greater_than_l_r_is_checked():

@@ -1,0 +1,65 @@
+"""Validation of user input: every bad value gets an error that names it and the rule it breaks.
+
+A wrong type is a TypeError, a value of the right type outside its range a ValueError. Numbers
+of numpy's types are numbers (``np.float32(0.01)``, ``np.int64(3)``); a bool is not a number, and
+a string is never taken for one.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def real_number(name: str, value: object) -> float:
+    """``value`` as a finite float, or an error naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}={value!r}: must be a real number, not {type(value).__name__}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name}={value!r}: must be finite")
+    return number
+
+
+def in_range(
+    name: str, value: object, low: float, high: float, unit: str = "", low_open: bool = True
+) -> float:
+    """A real number in ``(low, high]`` (``[low, high]`` if not ``low_open``)."""
+    number = real_number(name, value)
+    above = number > low if low_open else number >= low
+    if not (above and number <= high):
+        bracket = "(" if low_open else "["
+        interval = f"{bracket}{low:g}, {high:g}] {unit}".rstrip()
+        raise ValueError(f"{name}={value!r}: must lie in {interval}")
+    return number
+
+
+def integer(name: str, value: object, low: int) -> int:
+    """``value`` as an int ``>= low``; numpy's integers are integers, a bool is not."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}={value!r}: must be an integer, not {type(value).__name__}")
+    if value < low:
+        raise ValueError(f"{name}={value!r}: must be >= {low}")
+    return int(value)
+
+
+def flag(name: str, value: object) -> bool:
+    """``value`` if it is a bool (or numpy's): ``"no"`` or ``1`` is not taken for one."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name}={value!r}: must be True or False, not {type(value).__name__}")
+    return bool(value)
+
+
+def choice(name: str, value: object, options: Sequence[str]) -> str:
+    """``value`` if it is one of ``options``."""
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name}={value!r}: must be one of {tuple(options)}")
+    return value
+
+
+def seed(value: object) -> int | None:
+    """A reset seed: None or an integer >= 0 (numpy's too), as a Python int."""
+    return None if value is None else integer("seed", value, 0)
