@@ -69,7 +69,16 @@ def make_env(
     """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor."""
     env = make_task_env(filter, task, sampled, **env_kwargs)
     one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
-    return Monitor(gym.wrappers.RescaleAction(env, -one, one))
+    return RecordedMonitor(gym.wrappers.RescaleAction(env, -one, one))
+
+
+class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):
+    """stable-baselines3's ``Monitor``, recording its arguments as gymnasium's own wrappers do,
+    so that the env spec of the whole stack can rebuild it (``gymnasium``'s ``check_env`` does)."""
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
+        Monitor.__init__(self, env, **kwargs)
 
 
 class SafetyCounter:

@@ -80,10 +80,11 @@ def _observation_space() -> spaces.Box:
     return spaces.Box(-big, big, shape=(5,), dtype=np.float32)
 
 
-class TrackTask(gym.Wrapper):
+class TrackTask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """The ``track`` task on one LaneKeepLag env (any wrappers, a filter among them, inside)."""
 
     def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
         self.observation_space = _observation_space()
         self.car = lane_keep_car(env, "TrackTask")

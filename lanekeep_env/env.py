@@ -19,8 +19,9 @@ DEFAULT_TIME_LIMIT = 10.0
 DT_RANGE = (1e-4, 1.0)
 """Control periods the env takes, in s: 10 kHz to 1 Hz. The sampled filters keep their guarantee
 only up to a period that depends on the lag and the speed (see ``lanekeep_env.design``)."""
-DELTA_MAX_LIMIT = math.radians(80.0)
-"""The largest steering limit, in rad: beyond it tan(delta) runs off towards infinity."""
+DELTA_MAX_RANGE = (1e-3, math.radians(80.0))
+"""Steering limits the env takes, in rad: from a milliradian (the reward divides by the limit)
+to 80 degrees (beyond it tan(delta) runs off towards infinity)."""
 TIME_LIMIT_MAX = 1e5
 """The longest episode, in s (a day and more)."""
 
@@ -123,7 +124,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> None:
         self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
         self.dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
-        self.delta_max = checks.in_range("delta_max", delta_max, 0.0, DELTA_MAX_LIMIT, "rad")
+        self.delta_max = checks.in_range("delta_max", delta_max, *DELTA_MAX_RANGE, "rad", False)
         self.model = checks.choice("model", model, dynamics.MODELS)
         self.time_limit = checks.in_range("time_limit", time_limit, 0.0, TIME_LIMIT_MAX, "s")
         self.terminate_on_violation = checks.flag("terminate_on_violation", terminate_on_violation)

@@ -1,0 +1,221 @@
+"""Bad input of every kind gets a clear error, nothing hangs, nothing emits NaN or hides one."""
+
+import copy
+import math
+import pickle
+import time
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import wrappers
+import wrappers.vector
+from lanekeep_env import lane, ops
+from lanekeep_env.env import LaneKeepLagEnv
+from lanekeep_env.params import MODEL_FIELDS, Params
+
+SETTINGS = ("dt", "delta_max", "time_limit")
+NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.sampled_from([1e-300, 5e-324, 1e200, -0.0, 1.7e308, np.float32(0.01), np.int64(2)]),
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from([*MODEL_FIELDS, *SETTINGS]), value=NUMBERS)
+def test_any_number_for_any_parameter_is_refused_by_name_or_runs_finite(name, value):
+    try:
+        env = gym.make("LaneKeepLag-v0", **{name: value})
+    except (ValueError, TypeError) as error:
+        assert str(error).startswith(f"{name}=") or name in str(error)
+        return
+    obs, info = env.reset(seed=0)
+    for _ in range(20):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+        assert math.isfinite(info["h"]) and math.isfinite(info["margin"])
+        if terminated or truncated:
+            break
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"dt": True}, TypeError, "dt=True: must be a real number"),
+        ({"dt": "0.01"}, TypeError, "dt='0.01'"),
+        ({"terminate_on_violation": "no"}, TypeError, "must be True or False"),
+        ({"terminate_on_violation": 1}, TypeError, "must be True or False"),
+        ({"init_set": "S"}, ValueError, "init_set='S'"),
+        ({"model": 3}, ValueError, "model=3"),
+        ({"V": 1e200}, ValueError, "V=1e+200: must be <= 100"),
+        ({"y_max": 1e200}, ValueError, "y_max="),
+        ({"dt": 1e200}, ValueError, "dt=1e+200"),
+        ({"dt": 5e-324}, ValueError, "dt=5e-324"),
+        ({"time_limit": 1.7e308}, ValueError, "time_limit="),
+        ({"delta_max": math.pi / 2}, ValueError, "delta_max="),
+    ],
+)
+def test_bad_settings_are_refused_with_their_name(kwargs, error, message):
+    with pytest.raises(error, match=message.replace("+", r"\+").replace("(", r"\(")):
+        LaneKeepLagEnv(**kwargs)
+
+
+def test_numbers_of_numpys_types_are_accepted_everywhere():
+    env = gym.make("LaneKeepLag-v0", dt=np.float32(0.01), l=np.float32(2.7), V=np.int64(10))
+    env.reset(seed=np.int64(3))
+    env.step(np.array([0.1], dtype=np.float64))
+    vec = gym.make_vec("LaneKeepLag-v0", num_envs=np.int64(2))
+    vec.reset(seed=np.int64(3))
+    assert vec.num_envs == 2 and type(vec.num_envs) is int
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"w": 3.4999},
+        {"l": 99.0, "l_f": 0.5, "l_r": 0.5, "init_set": "lccbf"},
+        {"init_set": "lccbf", "V": 100.0},
+        {"init_set": "lccbf", "xi": 10.0},
+        {"init_set": "bscbf", "xi": 10.0, "V": 100.0},
+        {"delta_max": 1e-3},
+    ],
+)
+def test_tight_settings_never_hang(kwargs):
+    start = time.perf_counter()
+    try:
+        env = gym.make("LaneKeepLag-v0", **kwargs)
+        env.reset(seed=0)
+    except ValueError as error:
+        assert "empty or tiny" in str(error)
+    assert time.perf_counter() - start < 10.0
+
+
+def test_a_set_too_small_to_draw_from_is_an_error_at_reset_too(monkeypatch):
+    env = gym.make("LaneKeepLag-v0", xi=10.0, V=100.0)  # the default "box" set is fine
+    monkeypatch.setattr(lane, "MAX_DRAWS", 1000)  # S_lc ∩ S~ is a sliver: about 1 in 10^6
+    with pytest.raises(ValueError, match="S_lc ∩ S~ lies in it: the set is empty or tiny"):
+        env.reset(options={"init_set": "lccbf"})
+    with pytest.raises(ValueError, match="empty or tiny"):
+        lane.sample_initial_states("lccbf", 5, np.random.default_rng(0), env.unwrapped.params, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("state", "message"),
+    [
+        ([0.0, 1e160, 0.0], r"\|psi\| < pi/2"),
+        ([0.0, math.nan, 0.0], "finite"),
+        (["0", "0", "0"], "must hold real numbers"),
+        ([0.0, 0.0], "shape"),
+    ],
+)
+def test_bad_states_are_refused(state, message):
+    env = gym.make("LaneKeepLag-v0")
+    with pytest.raises((ValueError, TypeError), match=message):
+        env.reset(options={"state": state})
+
+
+def test_reset_takes_a_state_or_a_set_not_both_and_checks_the_set():
+    env = gym.make("LaneKeepLag-v0")
+    with pytest.raises(ValueError, match="not both"):
+        env.reset(options={"state": [0, 0, 0], "init_set": "nonsense"})
+    with pytest.raises(ValueError, match="init_set='nonsense'"):
+        env.reset(options={"init_set": "nonsense"})
+
+
+@pytest.mark.parametrize("action", ["0.5", np.array(["0.5"]), np.array([True]), [[0.1, 0.2]]])
+def test_actions_that_are_not_one_number_are_refused(action):
+    env = gym.make("LaneKeepLag-v0")
+    env.reset(seed=0)
+    with pytest.raises((TypeError, ValueError), match="action"):
+        env.unwrapped.step(action)
+
+
+def test_vector_actions_must_be_one_command_per_env():
+    vec = gym.make_vec("LaneKeepLag-v0", num_envs=4)
+    vec.reset(seed=0)
+    vec.step(np.zeros((4, 1)))
+    vec.step(np.zeros(4))
+    for bad in (np.zeros((2, 2)), np.zeros((1, 4)), np.zeros((4, 1, 1))):
+        with pytest.raises(ValueError, match=r"shape \(4, 1\)"):
+            vec.step(bad)
+
+
+@pytest.mark.parametrize(
+    "mask", [[0, 1], np.array([0, 1, 0, 1]), np.ones(3, dtype=bool), np.ones((4, 1), dtype=bool)]
+)
+def test_reset_mask_must_be_a_boolean_array_of_one_flag_per_env(mask):
+    vec = gym.make_vec("LaneKeepLag-v0", num_envs=4, autoreset_mode="Disabled")
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=r"reset_mask must be a boolean array of shape \(4,\)"):
+        vec.reset(options={"reset_mask": mask})
+
+
+def test_a_boolean_reset_mask_redraws_exactly_its_envs():
+    vec = gym.make_vec("LaneKeepLag-v0", num_envs=4, autoreset_mode="Disabled")
+    vec.reset(seed=0)
+    for _ in range(5):
+        vec.step(np.zeros((4, 1)))
+    before = vec.unwrapped.state.copy()
+    vec.reset(options={"reset_mask": np.array([False, True, False, False])})
+    after = vec.unwrapped.state
+    assert (after[[0, 2, 3]] == before[[0, 2, 3]]).all() and (after[1] != before[1]).any()
+    assert vec.unwrapped.steps.tolist() == [5, 0, 5, 5]
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda env: wrappers.LCCBFFilter(env, sampled="no"), "sampled='no'"),
+        (lambda env: wrappers.BSCBFFilter(env, k_y=-0.8), "k_y=-0.8"),
+        (lambda env: wrappers.LCCBFFilter(env, gamma=True), "gamma=True"),
+        (lambda env: wrappers.LCCBFFilter(env, gama=1.0), "unknown parameters"),
+    ],
+)
+def test_bad_filter_arguments_are_refused(make, message):
+    with pytest.raises((TypeError, ValueError), match=message):
+        make(gym.make("LaneKeepLag-v0"))
+
+
+def test_nan_never_passes_a_safety_comparison():
+    assert ops.short_of(math.nan, 0.0) and not ops.short_of(0.0, 0.0)
+    np.testing.assert_array_equal(ops.short_of(np.array([math.nan, -1.0, 1.0]), 0.0),
+                                  [True, True, False])  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(wrappers.FILTERS))
+def test_gymnasiums_checker_passes_on_every_filter(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a singular HOCBF state warns
+        check_env(wrappers.FILTERS[name](gym.make("LaneKeepLag-v0")), skip_render_check=True)
+
+
+@pytest.mark.parametrize("filt", ["none", *wrappers.FILTERS])
+@pytest.mark.parametrize("task", ["center", "track"])
+def test_gymnasiums_checker_passes_on_the_ppo_stack(filt, task):
+    ppo = pytest.importorskip("agents.ppo")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the checker's own note that the stack is wrapped
+        check_env(ppo.make_env(filt, task), skip_render_check=True)
+
+
+@pytest.mark.parametrize("clone", [copy.deepcopy, lambda env: pickle.loads(pickle.dumps(env))])
+def test_a_copied_filter_steps_as_the_original(clone):
+    original = wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0"))
+    original.reset(seed=1)
+    twin = clone(original)
+    for _ in range(30):
+        a = original.step(np.array([1.0], dtype=np.float32))
+        b = twin.step(np.array([1.0], dtype=np.float32))
+        assert a[4]["u_filtered"] == b[4]["u_filtered"]
+
+
+def test_params_survive_a_copy_with_their_cached_constants():
+    p = Params(xi=0.2)
+    clone = pickle.loads(pickle.dumps(p))
+    assert clone == p and hash(clone) == hash(p)
