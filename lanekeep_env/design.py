@@ -10,6 +10,7 @@ wherever it runs. The barrier is named, not held as a function object, so that a
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -73,6 +74,19 @@ class FilterDesign:
         return self.method.value(state, self.params)
 
 
+def sampled_period_limit(p: Params) -> float:
+    """The longest control period (s) at which the sampled LCCBF filter is taken to keep h >= 0:
+    ``min(xi, l/V) / 2`` (``l/(2V)`` without lag), in s.
+
+    Measured, not proven: ``scripts/sampled_period.py`` drove 2000 states of S_lc ∩ S~ with
+    worst-case and random commands for 10 s at lags of 0.05 to 1 s and speeds of 5 to 30 m/s,
+    checking h at and 16 times between the updates; the longest period that kept h >= -1e-9
+    was 1.4 to 6 times this one everywhere (README, "Safety under a zero-order hold").
+    """
+    travel = p.l / p.V  # the time to drive one wheelbase
+    return (min(p.xi, travel) if p.xi > 0 else travel) / 2.0
+
+
 def design_filter(
     barrier: str,
     car: Params,
@@ -109,9 +123,28 @@ def design_filter(
             "use the cbf or lccbf filter for the lag-free model"
         )
     method = barriers.BARRIERS[barrier]
+    if sampled and barrier == "lccbf":
+        _warn_beyond_the_measured_period(who, dt, car, own)
     if sampled and not safety.hold(method.value, own, dt).curvature < 0:
         raise ValueError(
             f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"
         )
     return FilterDesign(barrier, own, dt if sampled else None, u_max)
 
+
+
+def _warn_beyond_the_measured_period(who: str, dt: float, car: Params, own: Params) -> None:
+    slowest = min(sampled_period_limit(car), sampled_period_limit(own))
+    if dt > slowest:
+        warnings.warn(
+            f"{who}: dt={dt} s is longer than {slowest:.3g} s = min(xi, l/V)/2, the longest "
+            "control period at which the sampled filter was measured to keep h >= 0; beyond "
+            "it the car can leave the lane (see lanekeep_env.design.sampled_period_limit)",
+            LongPeriodWarning,
+            stacklevel=4,  # the line that built the filter: design_filter's caller's caller
+        )
+
+
+class LongPeriodWarning(UserWarning):
+    """A sampled filter runs at a control period longer than the one its guarantee was measured
+    at. ``warnings.simplefilter("ignore", LongPeriodWarning)`` silences it on purpose."""

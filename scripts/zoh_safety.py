@@ -20,6 +20,7 @@ from typing import Any
 from common import print_table, progress
 
 from agents import evaluation
+from lanekeep_env import dynamics
 from lanekeep_env.params import Params
 
 PERIODS = (0.01, 0.02, 0.05, 0.1)
@@ -32,6 +33,10 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--xi", type=float, default=Params.xi, help="the car's and filter's lag")
     parser.add_argument("--periods", nargs="+", type=float, default=list(PERIODS))
+    parser.add_argument(
+        "--model", default="linear", choices=dynamics.MODELS,
+        help="the car's model; the filter always predicts with the linear model (3)",
+    )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("results/zoh_safety.json"))
     return parser.parse_args()
 
@@ -45,7 +50,8 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
         ("left the lane", lambda r: f"{r['episodes_out_of_lane']}/{r['episodes']}"),
     ])  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"xi": args.xi, "seed": args.seed, "rows": rows}, indent=2))
+    record = {"xi": args.xi, "model": args.model, "seed": args.seed, "rows": rows}
+    args.out.write_text(json.dumps(record, indent=2))
     print(f"wrote {args.out}")
     return rows
 
@@ -56,7 +62,7 @@ def row(dt: float, sampled: bool, args: argparse.Namespace) -> dict[str, Any]:
     for controller in WORST_CASES:
         cell = evaluation.Cell(
             controller=controller, filter="lccbf", xi=args.xi, dt=dt, init_set="lccbf",
-            episodes=args.states, seed=args.seed, sampled=sampled,
+            episodes=args.states, seed=args.seed, sampled=sampled, model=args.model,
         )  # fmt: skip
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # singular states are counted

@@ -3,8 +3,10 @@
 import copy
 import math
 import pickle
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -16,9 +18,11 @@ from hypothesis import strategies as st
 import wrappers
 import wrappers.vector
 from lanekeep_env import lane, ops
+from lanekeep_env.design import LongPeriodWarning, sampled_period_limit
 from lanekeep_env.env import LaneKeepLagEnv
 from lanekeep_env.params import MODEL_FIELDS, Params
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))  # sampled_period
 SETTINGS = ("dt", "delta_max", "time_limit")
 NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -219,3 +223,36 @@ def test_params_survive_a_copy_with_their_cached_constants():
     p = Params(xi=0.2)
     clone = pickle.loads(pickle.dumps(p))
     assert clone == p and hash(clone) == hash(p)
+
+
+def test_the_sampled_period_limit_is_the_measured_rule():
+    p = Params()  # Table I: min(0.3 s, 2.7 m / 10 m/s) / 2
+    assert sampled_period_limit(p) == pytest.approx(0.135)
+    assert sampled_period_limit(Params(xi=0.05)) == pytest.approx(0.025)
+    assert sampled_period_limit(Params(xi=0.0)) == pytest.approx(0.135)
+
+
+@pytest.mark.parametrize(("kwargs", "warns"), [
+    ({"dt": 0.1}, False), ({"dt": 0.135}, False), ({"dt": 0.2}, True),
+    ({"dt": 0.05, "xi": 0.05}, True), ({"dt": 0.02, "xi": 0.05}, False),
+])  # fmt: skip
+def test_a_sampled_lccbf_warns_beyond_its_measured_period(kwargs, warns):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs))
+        wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=2, **kwargs))
+        wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs), sampled=False)  # never warns
+    long = [w for w in caught if issubclass(w.category, LongPeriodWarning)]
+    assert len(long) == (2 if warns else 0)
+    assert all(w.filename == __file__ for w in long)  # it points at the line that built it
+
+
+def test_at_the_limit_the_sampled_filter_keeps_h_nonnegative_between_updates_too():
+    """The measurement behind the rule, at Table I and at a short lag, on fewer states."""
+    sampled_period = pytest.importorskip("sampled_period", reason="run from the repository")
+    for p in (Params(), Params(xi=0.05, V=20.0)):
+        dt = sampled_period_limit(p)
+        min_h, min_margin = sampled_period.worst_case(
+            lane.sample_initial_states("lccbf", 300, np.random.default_rng(5), p, 1.0), p, dt, 8
+        )
+        assert min_h >= -1e-9 and min_margin >= 0, (p, dt, min_h)

@@ -1,0 +1,104 @@
+"""The longest control period at which the sampled LCCBF filter keeps the car's box in its lane.
+
+For each lag ``xi`` and speed ``V`` of the grid (Table I otherwise), ``--states`` initial states
+drawn from S_lc ∩ S~ are driven for 10 s by worst-case nominal commands (full lock either way,
+bang-bang at 0.2 s and 1 s, and uniform random commands) through the sampled LCCBF filter, at
+control periods of increasing length. The lane CBF h is checked at every update and at
+``--between`` instants inside every hold (the exact solution of model (3) under the held
+command). A period passes when h >= -1e-9 everywhere (the guarantee: h >= 0 keeps the box in);
+the table gives the longest period that passes, and the longest at which no corner left the
+lane. ``lanekeep_env.design.sampled_period_limit`` is the rule drawn from it. Writes ``--out``.
+
+    python scripts/sampled_period.py [--xi 0.1 0.3 0.6] [--V 5 10 20 30] [--states 500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from common import print_table, progress
+
+from lanekeep_env import barriers, dynamics, lane
+from lanekeep_env.design import design_filter
+from lanekeep_env.env import DEFAULT_DELTA_MAX, steering_limit
+from lanekeep_env.params import Params
+
+PERIODS = (0.01, 0.02, 0.025, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.75, 1.0)
+TOLERANCE = 1e-9
+U_MAX = steering_limit(DEFAULT_DELTA_MAX)
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--xi", nargs="+", type=float, default=[0.1, 0.3, 0.6])
+    parser.add_argument("--V", nargs="+", type=float, default=[5.0, 10.0, 20.0, 30.0])
+    parser.add_argument("--states", type=int, default=500)
+    parser.add_argument("--between", type=int, default=8, help="checks inside each hold")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/sampled_period.json"))
+    return parser.parse_args()
+
+
+def main(args: argparse.Namespace) -> list[dict[str, Any]]:
+    grid = [(xi, V) for xi in args.xi for V in args.V]
+    rows = [longest_periods(Params(xi=xi, V=V), args) for xi, V in progress(grid, "xi, V")]
+    print_table(rows, [
+        ("xi (s)", lambda r: f"{r['xi']:g}"), ("V (m/s)", lambda r: f"{r['V']:g}"),
+        ("h >= 0 up to dt (s)", lambda r: r["guarantee_dt"]),
+        ("in the lane up to dt (s)", lambda r: r["in_lane_dt"]),
+        ("first failure: min h", lambda r: r["first_failure_min_h"]),
+    ])  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"periods": PERIODS, "rows": rows}, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return rows
+
+
+def longest_periods(p: Params, args: argparse.Namespace) -> dict[str, Any]:
+    """The longest period of :data:`PERIODS` that keeps h >= 0, and that keeps the box in."""
+    starts = lane.sample_initial_states(
+        "lccbf", args.states, np.random.default_rng(args.seed), p, U_MAX
+    )
+    row: dict[str, Any] = {"xi": p.xi, "V": p.V, "guarantee_dt": None, "in_lane_dt": None,
+                           "first_failure_min_h": None}  # fmt: skip
+    for dt in PERIODS:
+        min_h, min_margin = worst_case(starts, p, dt, args.between)
+        if min_h >= -TOLERANCE and row["first_failure_min_h"] is None:
+            row["guarantee_dt"] = dt
+        elif row["first_failure_min_h"] is None:
+            row["first_failure_min_h"] = f"{min_h:+.1e} at {dt:g} s"
+        if min_margin < 0:
+            break
+        row["in_lane_dt"] = dt
+    return row
+
+
+def worst_case(starts: np.ndarray, p: Params, dt: float, between: int) -> tuple[float, float]:
+    """The smallest h and corner margin, at and between updates, over the worst cases."""
+    design = design_filter("lccbf", p, dt, U_MAX)
+    n, rng = len(starts), np.random.default_rng(1)
+    states = np.tile(starts, (5, 1))
+    pattern = np.repeat(np.arange(5), n)  # +lock, -lock, bang-bang 0.2 s and 1 s, random
+    half_periods = np.where(pattern == 2, max(1, round(0.2 / dt)), max(1, round(1.0 / dt)))
+    min_h, min_margin = np.inf, np.inf
+    for k in range(max(1, round(10.0 / dt))):
+        bang_bang = U_MAX * (1 - 2 * ((k // half_periods) % 2))
+        u_d = np.select(
+            [pattern == 0, pattern == 1, pattern == 4],
+            [U_MAX, -U_MAX, rng.uniform(-U_MAX, U_MAX, len(pattern))], bang_bang,
+        )
+        _, out = design.apply(states, u_d)
+        for t in dt * np.arange(1, between + 1) / between:  # inside the hold, and its end
+            inside = dynamics.step(states, out.u, p, float(t))
+            min_h = min(min_h, float(np.min(barriers.lane_cbf(inside, p))))
+            min_margin = min(min_margin, float(np.min(lane.lane_margin(inside, p))))
+        states = inside
+    return min_h, min_margin
+
+
+if __name__ == "__main__":
+    main(parse_args())
