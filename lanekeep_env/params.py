@@ -48,9 +48,10 @@ class Params:
         for name, (low, high, unit) in RANGES.items():
             value = getattr(self, name)
             if name == "xi":
-                _require(self, name, value >= 0, "must be >= 0 (0 selects the lag-free model (2))")
+                rule = f"must be 0 (the lag-free model (2)) or >= {MIN_LAG:g} s"
+                _require(self, name, value == 0 or value >= MIN_LAG, rule)
             else:
-                _require(self, name, value > low, f"must be > {low:g}")
+                _require(self, name, value > low, f"must be > {low:g} {unit}".rstrip())
             _require(self, name, value <= high, f"must be <= {high:g} {unit}".rstrip())
         _require(self, "l_f", self.l_f < self.l, f"must be < l={self.l}")
         _require(self, "l_r", self.l_r < self.l, f"must be < l={self.l}")
@@ -103,18 +104,23 @@ class Params:
         return (ahead - behind) / 2.0, (ahead + behind) / 2.0, self.w / 2.0
 
 
+MIN_LAG = 1e-6
+"""The shortest lag other than 0, in s: BSCBF and HOCBF divide by it."""
+MIN_GAIN = 1e-6
+"""The smallest gain: BSCBF divides by ``mu``, and a gain of 1e-300 overflows."""
 RANGES: dict[str, tuple[float, float, str]] = {
-    **{name: (0.0, 100.0, "m") for name in ("l", "l_f", "l_r", "w", "y_max")},
-    "V": (0.0, 100.0, "m/s"),
-    "xi": (0.0, 10.0, "s"),
-    **{name: (0.0, 1e3, "1/s") for name in ("gamma", "gamma_ho")},
-    **{name: (0.0, 1e3, "") for name in ("mu", "k_y", "k_psi")},
+    "l": (0.1, 100.0, "m"),  # a wheelbase of 10 cm would make V / l overflow-prone nonsense
+    **{name: (0.0, 100.0, "m") for name in ("l_f", "l_r", "w", "y_max")},
+    "V": (0.1, 100.0, "m/s"),
+    "xi": (MIN_LAG, 10.0, "s"),
+    **{name: (MIN_GAIN, 1e3, "1/s") for name in ("gamma", "gamma_ho")},
+    **{name: (MIN_GAIN, 1e3, "") for name in ("mu", "k_y", "k_psi")},
 }
 """``(low, high, unit)`` of each parameter that has a physical range: ``low < value <= high``
-(``xi`` may be 0). Beyond them the model means nothing (a car 100 m long, 360 km/h, a lag of
-10 s) and products such as ``V**2 psi e`` can overflow. ``k_y`` and ``k_psi`` must be positive
-for the virtual controller of (26) to steer towards the centre. ``P_y`` and ``P_psi`` are the
-nominal controller's own business: any finite value."""
+(``xi``: 0, or ``low <= xi <= high``). Beyond them the model means nothing (a car 100 m long,
+360 km/h, a lag of 10 s) and products such as ``V**2 psi e / l`` can overflow. ``k_y`` and
+``k_psi`` must be positive for the virtual controller of (26) to steer towards the centre.
+``P_y`` and ``P_psi`` are the nominal controller's own business: any finite value."""
 
 
 def _require(params: Params, name: str, ok: bool, rule: str) -> None:

@@ -46,8 +46,8 @@ def test_lag_free_model_is_the_closed_form_of_2():
 
 def test_small_lag_tends_to_lag_free():
     state, u, dt = STATES[0], COMMANDS[0], 0.01
-    near = dynamics.step(state, u, Params(xi=1e-9), dt)
-    np.testing.assert_allclose(near, dynamics.step(state, u, Params(xi=0.0), dt), atol=1e-8)
+    near = dynamics.step(state, u, Params(xi=1e-6), dt)  # the shortest lag Params takes
+    np.testing.assert_allclose(near, dynamics.step(state, u, Params(xi=0.0), dt), atol=1e-5)
 
 
 def simulate(state, commands, p, dt, model):

@@ -187,6 +187,7 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
         (["--episodes", "0"], "episodes=0"),
         (["--xi", "-0.3"], "xi=-0.3"),
         (["--dt", "0"], "dt=0"),
+        (["--dt", "1e6"], "dt=1000000.0: must lie in"),
         (["--model", "bicycle"], "invalid choice"),
         (["--xi-filter", "abc"], "could not convert"),
     ],

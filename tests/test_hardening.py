@@ -48,6 +48,48 @@ def test_any_number_for_any_parameter_is_refused_by_name_or_runs_finite(name, va
             break
 
 
+FILTER_PARAMETERS = {
+    "cbf": ("gamma", "l", "V", "y_max"),
+    "lccbf": ("gamma", "xi", "l", "l_f", "l_r", "w", "V", "y_max"),
+    "bscbf": ("gamma", "mu", "k_y", "k_psi", "xi"),
+    "hocbf": ("gamma", "gamma_ho", "xi"),
+}
+ANYTHING = st.one_of(NUMBERS, st.text(max_size=3), st.none(), st.booleans(), st.just([1.0]))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    pair=st.sampled_from([(f, n) for f, names in FILTER_PARAMETERS.items() for n in names]),
+    value=ANYTHING,
+)
+def test_any_value_for_any_filter_parameter_is_refused_by_name_or_runs_finite(pair, value):
+    filt, name = pair
+    try:
+        env = wrappers.FILTERS[filt](gym.make("LaneKeepLag-v0"), **{name: value})
+    except (ValueError, TypeError) as error:
+        assert name in str(error)
+        return
+    env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a singular state is reported, not hidden
+        for _ in range(20):
+            obs, reward, _, _, info = env.step(np.array([1.0], dtype=np.float32))
+            assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+            assert math.isfinite(info["u_filtered"]) and math.isfinite(info["barrier"])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    name=st.sampled_from(["terminate_on_violation", "init_set", "model", "render_mode"]),
+    value=ANYTHING,
+)
+def test_any_value_for_any_option_is_refused_by_name_or_accepted(name, value):
+    try:
+        LaneKeepLagEnv(**{name: value})
+    except (ValueError, TypeError) as error:
+        assert str(error).startswith(f"{name}=")
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
@@ -176,7 +218,7 @@ def test_a_boolean_reset_mask_redraws_exactly_its_envs():
     ("make", "message"),
     [
         (lambda env: wrappers.LCCBFFilter(env, sampled="no"), "sampled='no'"),
-        (lambda env: wrappers.BSCBFFilter(env, k_y=-0.8), "k_y=-0.8"),
+        (lambda env: wrappers.BSCBFFilter(env, k_y=-0.8), "k_y=-0.8: must be > 1e-06"),
         (lambda env: wrappers.LCCBFFilter(env, gamma=True), "gamma=True"),
         (lambda env: wrappers.LCCBFFilter(env, gama=1.0), "unknown parameters"),
     ],
