@@ -91,9 +91,19 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     model (2)), ``y_max=1.75`` m. Also ``dt=0.01`` s control period, ``delta_max=pi/4`` rad,
     ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True``, ``init_set="box"``
     and ``render_mode=None``.
-    A bad value raises ``ValueError`` naming the parameter, its value and the rule it breaks::
+
+    Ranges: lengths up to 100 m (``l >= 0.1`` m, ``l_f, l_r < l``, ``w < 2 y_max``),
+    ``0.1 <= V <= 100`` m/s, ``xi`` 0 or in ``[1e-6, 10]`` s, ``dt`` in ``[1e-4, 1]`` s,
+    ``delta_max`` in ``[1e-3, 80°]``, ``time_limit`` in ``(0, 1e5]`` s (the gains' ranges are in
+    ``lanekeep_env.params.RANGES``). Numbers of numpy's types are numbers; a bool or a string is
+    not. A value of the wrong type raises ``TypeError``, one out of its range ``ValueError``,
+    each naming the parameter, its value and the rule it breaks, and so does an ``init_set`` too
+    small to draw from (checked when the env is built)::
 
         gymnasium.make("LaneKeepLag-v0", xi=0.5, dt=0.02)
+
+    A sampled LCCBF filter warns (``LongPeriodWarning``) at a ``dt`` beyond
+    ``min(xi, l/V)/2``, the longest period at which its guarantee was measured.
 
     ## Version history
     * v0: initial release.
