@@ -122,12 +122,13 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
     def _validated_states(self, states: ArrayLike) -> NDArray[np.float64]:
         """``(N, 3)`` states, one ``(3,)`` for all, each checked as the single env checks it."""
-        arr = np.array(states, dtype=np.float64)
+        arr = numeric_array("state", states)
         arr = np.broadcast_to(arr, (self.num_envs, 3)).copy() if arr.shape == (3,) else arr
         if arr.shape != (self.num_envs, 3):
             raise ValueError(f"state must have shape (3,) or ({self.num_envs}, 3), got {arr.shape}")
         with np.errstate(invalid="ignore"):
             bad = ~np.isfinite(arr).all(axis=1) | (np.abs(arr[:, 2]) > self.u_max)
+            bad |= ~(np.abs(arr[:, 1]) < np.pi / 2)
             bad |= ~(lane.lane_margin(arr, self.params) >= 0)
         if bad.any():
             first = int(np.flatnonzero(bad)[0])

@@ -298,3 +298,12 @@ def test_at_the_limit_the_sampled_filter_keeps_h_nonnegative_between_updates_too
             lane.sample_initial_states("lccbf", 300, np.random.default_rng(5), p, 1.0), p, dt, 8
         )
         assert min_h >= -1e-9 and min_margin >= 0, (p, dt, min_h)
+
+
+def test_the_vector_env_checks_every_state_as_the_single_env_does():
+    vec = gym.make_vec("LaneKeepLag-v0", num_envs=3)
+    good = [0.0, 0.0, 0.0]
+    for bad, message in (([0.0, 1e160, 0.0], "psi"), ([0.0, 0.0, math.inf], "finite"),
+                         (["a", "b", "c"], "real numbers")):  # fmt: skip
+        with pytest.raises((ValueError, TypeError), match=message):
+            vec.reset(options={"state": [good, bad, good]})
