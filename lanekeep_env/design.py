@@ -70,9 +70,6 @@ class FilterDesign:
         """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``."""
         return safety.filter_command(self.method, state, u_d, self.params, self.u_max, self.hold)
 
-    def barrier_value(self, state: Any) -> Scalar:
-        return self.method.value(state, self.params)
-
 
 def sampled_period_limit(p: Params) -> float:
     """The longest control period (s) at which the sampled LCCBF filter is taken to keep h >= 0:
