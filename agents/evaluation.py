@@ -26,7 +26,7 @@ from agents.rollout import Policy
 from agents.scripted import CONTROLLERS, make_controller
 from agents.statistics import EpisodeStats
 from agents.tasks import TASKS, VectorTrackTask
-from lanekeep_env import compiled, lane
+from lanekeep_env import checks, compiled, lane
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
@@ -34,6 +34,8 @@ from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers.vector import FILTERS
 
 FILTER_NAMES = ("none", *RULES)
+MAX_EPISODES = 10_000_000
+"""The most episodes in a cell: each holds 14 numbers in the fused path, about 1 GiB for 10^7."""
 PATHS = ("auto", "numpy", "fused")
 U_MAX = steering_limit(DEFAULT_DELTA_MAX)
 """The steering limit of every cell: the env's default, 45 degrees."""
@@ -61,22 +63,30 @@ class Cell:
     task: str = "center"
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
-            raise ValueError(f"task={self.task!r}: must be one of {TASKS}")
-        if self.filter not in FILTER_NAMES:
-            raise ValueError(f"filter={self.filter!r}: must be one of {FILTER_NAMES}")
-        if self.init_set not in lane.INIT_SETS:
-            raise ValueError(f"init_set={self.init_set!r}: must be one of {lane.INIT_SETS}")
-        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int):
-            raise TypeError(f"episodes={self.episodes!r}: must be an int")
-        if self.episodes < 1:
-            raise ValueError(f"episodes={self.episodes!r}: must be >= 1")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed={self.seed!r}: must be an int >= 0")
+        checks.choice("task", self.task, TASKS)
+        checks.choice("filter", self.filter, FILTER_NAMES)
+        checks.choice("init_set", self.init_set, lane.INIT_SETS)
+        object.__setattr__(self, "episodes", checks.integer("episodes", self.episodes, 1,
+                                                            MAX_EPISODES))  # fmt: skip
+        object.__setattr__(self, "seed", checks.integer("seed", self.seed, 0))
+        object.__setattr__(self, "sampled", checks.flag("sampled", self.sampled))
+        if not isinstance(self.controller, str):
+            raise TypeError(f"controller={self.controller!r}: must be a name or a .zip path")
+        self._check_xi_filter()
         car = self.car()  # validates xi, V, dt and model as the env does
+        lane.check_init_set(self.init_set, car.params, car.u_max)  # not a sliver to draw from
         if not self.controller.endswith(".zip"):
             make_controller(self.controller, car.u_max, self.dt, self.seed)
         self.design()
+
+    def _check_xi_filter(self) -> None:
+        if self.xi_filter is None:
+            return
+        if self.filter in ("none", "cbf"):
+            raise ValueError(
+                f"xi_filter={self.xi_filter!r}: filter={self.filter!r} assumes no lag of its own"
+            )
+        Params(xi=checks.real_number("xi_filter", self.xi_filter))  # the lag's range
 
     @property
     def assumed_xi(self) -> float:
@@ -113,8 +123,11 @@ def initial_states(cell: Cell) -> NDArray[np.float64]:
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:
     """Run the cell's episodes; ``policy`` overrides the named controller (e.g. a PPO model)."""
-    if path not in PATHS:
-        raise ValueError(f"path={path!r}: must be one of {PATHS}")
+    if not isinstance(cell, Cell):
+        raise TypeError(f"cell={cell!r}: must be an agents.evaluation.Cell")
+    checks.choice("path", path, PATHS)
+    if policy is not None and not callable(getattr(policy, "predict", None)):
+        raise TypeError(f"policy={policy!r}: needs stable-baselines3's predict(observation, ...)")
     if path == "fused":
         compiled.require_numba()
     car = cell.car()

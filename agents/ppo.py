@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,8 @@ except ImportError as error:  # the `rl` extra is not installed
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
 from agents.tasks import TASKS, TrackTask
-from lanekeep_env.env import DEFAULT_DELTA_MAX
+from lanekeep_env import checks
+from lanekeep_env.env import DEFAULT_DELTA_MAX, DT_RANGE
 from wrappers import FILTERS
 
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -53,10 +55,8 @@ def make_task_env(
     filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
 ) -> gym.Env:
     """LaneKeepLag-v0 (with the task's defaults) -> filter -> task, in physical commands."""
-    if task not in TASKS:
-        raise ValueError(f"task={task!r}: must be one of {TASKS}")
-    if filter != "none" and filter not in FILTERS:
-        raise ValueError(f"filter={filter!r}: must be 'none' or one of {tuple(FILTERS)}")
+    checks.choice("task", task, TASKS)
+    checks.choice("filter", filter, ("none", *FILTERS))
     env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS[task], **env_kwargs})
     if filter != "none":
         env = FILTERS[filter](env, sampled=sampled)
@@ -216,6 +216,8 @@ class TrainedPolicy:
 def load(path: str | Path) -> TrainedPolicy:
     """The policy in ``path``: a model file saved by :func:`train` (with the ``run.json`` that
     :func:`train` writes beside it), or the folder that holds ``model.zip`` and ``run.json``."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path={path!r}: must be a path to a model file or its folder")
     path = Path(path)
     model_file = path / "model.zip" if path.is_dir() else path
     if not model_file.is_file():
@@ -231,6 +233,7 @@ def load(path: str | Path) -> TrainedPolicy:
         raise ValueError(f"{model_file}: not a stable-baselines3 PPO model ({error})") from error
     try:
         run = json.loads(run_file.read_text())
+        checks.in_range("dt", run["env_kwargs"]["dt"], *DT_RANGE, "s", low_open=False)
         return TrainedPolicy(model, run)
-    except (ValueError, KeyError, TypeError) as error:
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error

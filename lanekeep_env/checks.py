@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -18,7 +18,10 @@ def real_number(name: str, value: object) -> float:
     """``value`` as a finite float, or an error naming ``name``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name}={value!r}: must be a real number, not {type(value).__name__}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range
+        number = math.inf
     if not math.isfinite(number):
         raise ValueError(f"{name}={value!r}: must be finite")
     return number
@@ -37,13 +40,16 @@ def in_range(
     return number
 
 
-def integer(name: str, value: object, low: int) -> int:
-    """``value`` as an int ``>= low``; numpy's integers are integers, a bool is not."""
+def integer(name: str, value: object, low: int, high: int | None = None) -> int:
+    """``value`` as an int in ``[low, high]``; numpy's integers are integers, a bool is not."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name}={value!r}: must be an integer, not {type(value).__name__}")
-    if value < low:
+    number = int(value)
+    if number < low:
         raise ValueError(f"{name}={value!r}: must be >= {low}")
-    return int(value)
+    if high is not None and number > high:
+        raise ValueError(f"{name}={value!r}: must be <= {high:,}")
+    return number
 
 
 def flag(name: str, value: object) -> bool:
@@ -54,10 +60,21 @@ def flag(name: str, value: object) -> bool:
 
 
 def choice(name: str, value: object, options: Sequence[str]) -> str:
-    """``value`` if it is one of ``options``."""
-    if not isinstance(value, str) or value not in options:
+    """``value`` if it is one of ``options`` (a TypeError if it is not even a string)."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name}={value!r}: must be one of {tuple(options)}")
+    if value not in options:
         raise ValueError(f"{name}={value!r}: must be one of {tuple(options)}")
     return value
+
+
+def mapping(name: str, value: object) -> dict[str, object]:
+    """``value`` as a dict with string keys; None is an empty one."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+        raise TypeError(f"{name}={value!r}: must be a dict with string keys, or None")
+    return dict(value)
 
 
 def seed(value: object) -> int | None:

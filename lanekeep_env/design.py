@@ -10,12 +10,14 @@ wherever it runs. The barrier is named, not held as a function object, so that a
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from lanekeep_env import barriers, safety
+from lanekeep_env import barriers, checks, safety
+from lanekeep_env.env import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.ops import Scalar
 from lanekeep_env.params import MODEL_FIELDS, Params
 
@@ -100,11 +102,14 @@ def design_filter(
     symbol in which the filter's model differs from the car, e.g. ``xi=0.2``). ``owner`` names
     the caller in error messages (a wrapper class), defaulting to the barrier's name.
     """
-    if barrier not in RULES:
-        raise ValueError(f"barrier={barrier!r}: must be one of {tuple(RULES)}")
-    if not isinstance(sampled, bool):
-        raise TypeError(f"sampled={sampled!r}: must be True or False")
-    rule, who, params = RULES[barrier], owner or barrier, dict(overrides or {})
+    checks.choice("barrier", barrier, tuple(RULES))
+    sampled = checks.flag("sampled", sampled)
+    if not isinstance(car, Params):
+        raise TypeError(f"car={car!r}: must be a Params")
+    dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
+    u_max = checks.in_range("u_max", u_max, 0.0, math.tan(DELTA_MAX_RANGE[1]) * 1.0001)
+    rule, who = RULES[barrier], owner or barrier
+    params: dict[str, Any] = checks.mapping("overrides", overrides)
     unknown = sorted(set(params) - set(rule.gains) - set(rule.model_fields))
     if unknown:
         raise TypeError(

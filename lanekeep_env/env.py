@@ -92,8 +92,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True``, ``init_set="box"``
     and ``render_mode=None``.
 
-    Ranges: lengths up to 100 m (``l >= 0.1`` m, ``l_f, l_r < l``, ``w < 2 y_max``),
-    ``0.1 <= V <= 100`` m/s, ``xi`` 0 or in ``[1e-6, 10]`` s, ``dt`` in ``[1e-4, 1]`` s,
+    Ranges: lengths up to 100 m (``l > 0.1`` m, ``l_f, l_r < l``, ``w < 2 y_max``),
+    ``0.1 < V <= 100`` m/s, ``xi`` 0 or in ``[1e-6, 10]`` s, ``dt`` in ``[1e-4, 1]`` s,
     ``delta_max`` in ``[1e-3, 80°]``, ``time_limit`` in ``(0, 1e5]`` s (the gains' ranges are in
     ``lanekeep_env.params.RANGES``). Numbers of numpy's types are numbers; a bool or a string is
     not. A value of the wrong type raises ``TypeError``, one out of its range ``ValueError``,
@@ -273,12 +273,12 @@ def steering_limit(delta_max: float) -> float:
 
 def validated_action(action: ArrayLike) -> float:
     """The single command in ``action`` as a float; ``ValueError`` if malformed or non-finite."""
-    if type(action) is np.ndarray and action.shape == (1,):  # the common case, kept fast
-        u = float(action[0])
-        if math.isfinite(u) and action.dtype.kind == "f":
+    if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+        u = float(action[0])  # the common case, kept fast
+        if math.isfinite(u):
             return u
     arr = numeric_array("action", action)
-    if arr.size != 1:
+    if arr.shape not in ((1,), ()):
         raise ValueError(f"action must hold one command u = tan(delta), got shape {arr.shape}")
     u = float(arr.reshape(()))
     if not math.isfinite(u):
@@ -288,7 +288,10 @@ def validated_action(action: ArrayLike) -> float:
 
 def numeric_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
     """``value`` as a float64 array if it holds real numbers; a string or a bool is not one."""
-    arr = np.asarray(value)
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError) as error:  # ragged nesting
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from error
     if arr.dtype.kind not in "iuf":
         raise TypeError(f"{name} must hold real numbers, got {value!r} (dtype {arr.dtype})")
     return arr.astype(np.float64)
@@ -297,7 +300,7 @@ def numeric_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
 def reset_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> dict[str, Any]:
     """``options`` as a dict, or an error for a name not in ``known`` or for both a ``state``
     and an ``init_set`` (a set to draw from means nothing when the state is given)."""
-    options = dict(options or {})
+    options = checks.mapping("options", options)
     unknown = sorted(set(options) - set(known))
     if unknown:
         raise ValueError(f"reset options {unknown}: known are {list(known)}")

@@ -13,7 +13,6 @@ step-only keys are masked out for the envs that reset.
 
 from __future__ import annotations
 
-import numbers
 from typing import Any
 
 import numpy as np
@@ -26,6 +25,8 @@ from lanekeep_env import barriers, checks, lane, ops
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
+MAX_ENVS = 10_000_000
+"""The most cars one vector env takes: each has its own generator, and 10^7 take a minute."""
 
 
 class LaneKeepLagVectorEnv(VectorEnv):
@@ -37,9 +38,14 @@ class LaneKeepLagVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
-        num_envs = checks.integer("num_envs", num_envs, 1)
+        num_envs = checks.integer("num_envs", num_envs, 1, MAX_ENVS)
         self.template = LaneKeepLagEnv(**kwargs)  # validates, and owns the spaces and settings
         self.num_envs = num_envs
+        modes = [m.value for m in AutoresetMode]
+        if not isinstance(autoreset_mode, (str, AutoresetMode)) or autoreset_mode not in [
+            *modes, *AutoresetMode
+        ]:
+            raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be one of {modes}")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             raise ValueError(
@@ -138,12 +144,13 @@ class LaneKeepLagVectorEnv(VectorEnv):
     def _seed(self, seed: int | list[int | None] | None) -> None:
         if seed is None:
             return
-        if isinstance(seed, numbers.Integral) and not isinstance(seed, (bool, np.bool_)):
-            seeds = [checks.seed(seed + i) for i in range(self.num_envs)]
-        elif isinstance(seed, (list, tuple)) and len(seed) == self.num_envs:
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: a list must hold {self.num_envs} seeds, got {len(seed)}")
             seeds = [checks.seed(s) for s in seed]
-        else:
-            raise ValueError(f"seed={seed!r}: must be an int or a list of {self.num_envs} seeds")
+        else:  # an int: env i gets seed + i, in Python ints so that numpy's cannot wrap around
+            first = checks.integer("seed", seed, 0)
+            seeds = [first + i for i in range(self.num_envs)]
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
 
     def _validated_mask(self, mask: object) -> NDArray[np.bool_]:

@@ -58,7 +58,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     parser.add_argument(
         "--xi-filter",
         nargs="+",
-        default=["same"],
+        type=lag_or_same,
+        default=[None],
         help="the lag the filter assumes (s), or 'same' as the car's",
     )
     parser.add_argument("--V", nargs="+", type=float, default=[10.0], help="speed (m/s)")
@@ -98,10 +99,28 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     return args, cells
 
 
+def lag_or_same(text: str) -> float | None:
+    """A ``--xi-filter`` value: a lag in s, or ``same`` (None: the car's own lag)."""
+    if text == "same":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a lag in s nor 'same'") from None
+
+
+def outputs(out: Path) -> tuple[Path, Path]:
+    """``<out>.json`` and ``<out>.csv``, appended to the stem (``v1.2`` is no suffix to swap)."""
+    return out.with_name(out.name + ".json"), out.with_name(out.name + ".csv")
+
+
 def check_output(out: Path) -> None:
     """Fail before any work if ``<out>.json`` and ``<out>.csv`` cannot be written."""
-    if not out.name or out.name in (".", ".."):
+    if not out.name or out.name in (".", "..") or out.is_dir():
         raise ValueError(f"--out {str(out)!r}: needs a file name stem, e.g. results/evaluation")
+    for path in outputs(out):
+        if path.is_dir():
+            raise ValueError(f"--out {str(out)!r}: {str(path)!r} is a folder")
     try:  # a permission check would not do: root passes it, and writing can still fail
         out.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out.parent):
@@ -121,7 +140,7 @@ def load_policy(name: str) -> Any:
 
 def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     """The grid. A model file brings its own task and control period, those it was trained on."""
-    xi_filters = [None if v == "same" else float(v) for v in args.xi_filter]
+    xi_filters = args.xi_filter
     cells = []
     for controller in args.controllers:
         policy = args.policies[controller]
@@ -131,13 +150,15 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
             args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets
         )
         for filt, xi, xi_f, V, dt, model, init_set in grid:
-            if filt == "none" and xi_f is not None:
-                continue  # no filter, no assumed lag: one cell is enough
-            cells.append(evaluation.Cell(
+            if filt in ("none", "cbf"):
+                xi_f = None  # a filter with no lag of its own to assume
+            cell = evaluation.Cell(
                 controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt,
                 model=model, init_set=init_set, episodes=args.episodes, seed=args.seed,
                 sampled=not args.continuous, task=task,
-            ))  # fmt: skip
+            )  # fmt: skip
+            if cell not in cells:
+                cells.append(cell)
     if not cells:
         raise ValueError("the grid is empty")
     if args.path == "fused":
@@ -181,12 +202,13 @@ def _reader(key: str, fmt: str) -> Any:
 
 def write(rows: list[dict[str, Any]], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=2) + "\n")
-    with out.with_suffix(".csv").open("w", newline="") as f:
+    json_path, csv_path = outputs(out)
+    json_path.write_text(json.dumps(rows, indent=2) + "\n")
+    with csv_path.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    print(f"wrote {out.with_suffix('.json')} and {out.with_suffix('.csv')}")
+    print(f"wrote {json_path} and {csv_path}")
 
 
 if __name__ == "__main__":

@@ -189,7 +189,9 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
         (["--dt", "0"], "dt=0"),
         (["--dt", "1e6"], "dt=1000000.0: must lie in"),
         (["--model", "bicycle"], "invalid choice"),
-        (["--xi-filter", "abc"], "could not convert"),
+        (["--xi-filter", "abc"], "neither a lag in s nor"),
+        (["--episodes", "10000000000000"], "episodes=10000000000000: must be <="),
+        (["--out", "/tmp"], "needs a file name stem"),
     ],
 )
 def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_path):

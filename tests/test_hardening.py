@@ -18,9 +18,10 @@ from hypothesis import strategies as st
 import wrappers
 import wrappers.vector
 from lanekeep_env import lane, ops
-from lanekeep_env.design import LongPeriodWarning, sampled_period_limit
+from lanekeep_env.design import LongPeriodWarning, design_filter, sampled_period_limit
 from lanekeep_env.env import LaneKeepLagEnv
 from lanekeep_env.params import MODEL_FIELDS, Params
+from lanekeep_env.vector import LaneKeepLagVectorEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))  # sampled_period
 SETTINGS = ("dt", "delta_max", "time_limit")
@@ -98,7 +99,7 @@ def test_any_value_for_any_option_is_refused_by_name_or_accepted(name, value):
         ({"terminate_on_violation": "no"}, TypeError, "must be True or False"),
         ({"terminate_on_violation": 1}, TypeError, "must be True or False"),
         ({"init_set": "S"}, ValueError, "init_set='S'"),
-        ({"model": 3}, ValueError, "model=3"),
+        ({"model": 3}, TypeError, "model=3"),
         ({"V": 1e200}, ValueError, "V=1e+200: must be <= 100"),
         ({"y_max": 1e200}, ValueError, "y_max="),
         ({"dt": 1e200}, ValueError, "dt=1e+200"),
@@ -307,3 +308,56 @@ def test_the_vector_env_checks_every_state_as_the_single_env_does():
                          (["a", "b", "c"], "real numbers")):  # fmt: skip
         with pytest.raises((ValueError, TypeError), match=message):
             vec.reset(options={"state": [good, bad, good]})
+
+
+ENV = LaneKeepLagEnv
+REPRODUCERS = {  # what an adversarial run found, each now a clear TypeError or ValueError
+    "huge int": (lambda: ENV(V=10**400), "V="),
+    "huge int gain": (lambda: wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0"), gamma=10**400),
+                      "gamma="),
+    "options not a dict": (lambda: ENV().reset(options=5), "options=5"),
+    "options a string": (lambda: ENV().reset(options="state"), "options="),
+    "options with an int key": (lambda: ENV().reset(options={1: 0}), "string keys"),
+    "string action of shape (1,)": (lambda: _stepped(ENV()).step(np.array(["abc"])), "action"),
+    "object action": (lambda: _stepped(ENV()).step(np.array([None])), "action"),
+    "nested action": (lambda: _stepped(ENV()).step([[0.1]]), "action"),
+    "too many envs": (lambda: LaneKeepLagVectorEnv(10**30), "num_envs="),
+    "ragged vector actions": (
+        lambda: _stepped(LaneKeepLagVectorEnv(3)).step([[0], [0, 1], [0]]), "actions"
+    ),
+    "autoreset mode": (lambda: LaneKeepLagVectorEnv(3, autoreset_mode="foo"), "autoreset_mode="),
+    "float seed": (lambda: LaneKeepLagVectorEnv(3).reset(seed=1.5), "seed="),
+    "abstract filter": (lambda: wrappers.SafetyFilter(ENV()), "names no barrier"),
+    "design without Params": (lambda: design_filter("lccbf", None, 0.01, 1.0), "car="),
+    "design dt 0": (lambda: design_filter("lccbf", Params(), 0.0, 1.0), "dt=0.0"),
+    "design u_max nan": (lambda: design_filter("lccbf", Params(), 0.01, math.nan), "u_max="),
+    "design overrides": (lambda: design_filter("lccbf", Params(), 0.01, 1.0, overrides=5),
+                         "overrides="),
+    "compiled flag": (
+        lambda: wrappers.vector.LCCBFFilter(LaneKeepLagVectorEnv(3), compiled="no"), "compiled="
+    ),
+}
+
+
+def _stepped(env):
+    env.reset(seed=0)
+    return env
+
+
+@pytest.mark.parametrize("case", list(REPRODUCERS))
+def test_what_an_adversarial_run_found_is_a_clear_error(case):
+    make, message = REPRODUCERS[case]
+    with pytest.raises((TypeError, ValueError), match=message):
+        make()
+
+
+def test_seeds_of_numpys_unsigned_types_do_not_wrap_around():
+    vec = LaneKeepLagVectorEnv(3)
+    vec.reset(seed=np.uint8(255))
+    other = LaneKeepLagVectorEnv(3)
+    other.reset(seed=[255, 256, 257])
+    np.testing.assert_array_equal(vec.state, other.state)
+
+
+def test_a_sampled_numpy_bool_is_a_bool():
+    wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0"), sampled=np.True_)

@@ -51,6 +51,8 @@ class SafetyFilter(
     barrier_name: ClassVar[str]
 
     def __init__(self, env: gym.Env, *, sampled: bool = True, **params: float) -> None:
+        if not hasattr(type(self), "barrier_name"):
+            raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
         arguments: dict[str, Any] = {"sampled": sampled, **params}
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)

@@ -18,8 +18,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lanekeep_env import checks, safety
 from lanekeep_env import compiled as jit
-from lanekeep_env import safety
 from lanekeep_env.design import design_filter
 from lanekeep_env.vector import LaneKeepLagVectorEnv, lane_keep_cars, validated_actions
 from wrappers import filters
@@ -40,15 +40,19 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         compiled: bool | None = None,
         **params: float,
     ) -> None:
+        if not hasattr(type(self), "single"):
+            raise TypeError(f"{type(self).__name__} names no filter: use one of {list(FILTERS)}")
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         self.design = design_filter(
             self.single.barrier_name, self.car.params, self.car.dt, self.car.u_max,
             sampled=sampled, owner=type(self).__name__, overrides=params,
         )  # fmt: skip
+        if compiled is not None:
+            checks.flag("compiled", compiled)
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
-        self.compiled = jit.numba is not None if compiled is None else compiled
+        self.compiled = jit.numba is not None if compiled is None else bool(compiled)
         self._warned_singular = False
 
     def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
