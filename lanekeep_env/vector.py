@@ -25,8 +25,8 @@ from lanekeep_env import barriers, checks, lane, ops
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
-MAX_ENVS = 10_000_000
-"""The most cars one vector env takes: each has its own generator, and 10^7 take a minute."""
+MAX_ENVS = 1_000_000
+"""The most cars one vector env takes: each has its own generator, and 10^6 take seconds."""
 
 
 class LaneKeepLagVectorEnv(VectorEnv):
