@@ -245,7 +245,8 @@ def test_gymnasiums_checker_passes_on_every_filter(name):
 @pytest.mark.parametrize("filt", ["none", *wrappers.FILTERS])
 @pytest.mark.parametrize("task", ["center", "track"])
 def test_gymnasiums_checker_passes_on_the_ppo_stack(filt, task):
-    ppo = pytest.importorskip("agents.ppo")
+    pytest.importorskip("stable_baselines3")
+    from agents import ppo
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the checker's own note that the stack is wrapped
         check_env(ppo.make_env(filt, task), skip_render_check=True)
