@@ -110,7 +110,6 @@ if numba is not None:
     overload(ops.absolute)(lambda x: lambda x: abs(x))
     overload(ops.sin)(lambda x: lambda x: math.sin(x))
     overload(ops.sqrt)(lambda x: lambda x: math.sqrt(x))
-    overload(ops.arctan)(lambda x: lambda x: math.atan(x))
     overload(ops.any_true)(lambda x: lambda x: bool(x))
     overload(ops.clip)(lambda x, low, high: lambda x, low, high: min(max(x, low), high))
     overload(ops.select)(lambda c, a, b: lambda c, a, b: a if c else b)

@@ -143,8 +143,13 @@ def check_init_set(init_set: str, p: Params, u_max: float) -> None:
     """A ValueError unless some of :data:`PROBE_DRAWS` seeded draws lie in the set."""
     candidates = np.random.default_rng(0).uniform(-1.0, 1.0, (PROBE_DRAWS, 3))
     candidates *= _sampling_box(init_set, p, u_max)
-    if not np.any(in_init_set(init_set, candidates, p) & (np.abs(candidates[:, 2]) <= u_max)):
+    if not np.any(_accepted(init_set, candidates, p, u_max)):
         raise _empty(init_set, PROBE_DRAWS)
+
+
+def _accepted(init_set: str, candidates: Array, p: Params, u_max: float) -> NDArray[np.bool_]:
+    """Which candidates ``(N, 3)`` lie in the set cut to ``|e| <= u_max``."""
+    return np.asarray(in_init_set(init_set, candidates, p)) & (np.abs(candidates[:, 2]) <= u_max)
 
 
 def sample_initial_states(
@@ -169,7 +174,7 @@ def sample_initial_states(
             raise _empty(init_set, drawn)
         batch = rng.uniform(-1.0, 1.0, size=(4 * (n - found) + 8, 3)) * half_widths
         drawn += len(batch)
-        batch = batch[in_init_set(init_set, batch, p) & (np.abs(batch[:, 2]) <= u_max)]
+        batch = batch[_accepted(init_set, batch, p, u_max)]
         accepted.append(batch)
         found += len(batch)
     return np.concatenate(accepted)[:n]

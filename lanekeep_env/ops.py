@@ -72,10 +72,6 @@ def sqrt(x: Scalar) -> Scalar:
     return np.sqrt(x) if isinstance(x, np.ndarray) else math.sqrt(x)
 
 
-def arctan(x: Scalar) -> Scalar:
-    return np.arctan(x) if isinstance(x, np.ndarray) else math.atan(x)
-
-
 def any_true(x: Flag) -> bool:
     return bool(x.any()) if isinstance(x, np.ndarray) else bool(x)
 

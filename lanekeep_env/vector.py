@@ -41,12 +41,11 @@ class LaneKeepLagVectorEnv(VectorEnv):
         num_envs = checks.integer("num_envs", num_envs, 1, MAX_ENVS)
         self.template = LaneKeepLagEnv(**kwargs)  # validates, and owns the spaces and settings
         self.num_envs = num_envs
-        modes = [m.value for m in AutoresetMode]
-        if not isinstance(autoreset_mode, (str, AutoresetMode)) or autoreset_mode not in [
-            *modes, *AutoresetMode
-        ]:
-            raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be one of {modes}")
-        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            modes = [m.value for m in AutoresetMode]
+            raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be one of {modes}") from None
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             raise ValueError(
                 "autoreset_mode='SameStep' is not supported: use 'NextStep' or 'Disabled'"

@@ -3,7 +3,8 @@
 Measures env-steps per second at ``--num-envs`` (default 100k) of
 ``gymnasium.make_vec("CartPole-v1")``, of ``make_vec("LaneKeepLag-v0")`` bare and under
 ``wrappers.vector.LCCBFFilter``, and of one evaluation cell of ``--num-envs`` episodes of 10 s
-at dt = 0.01 (LinearController (4), sampled LCCBF, from S_lc ∩ S~) on the fused path, compiled
+at dt = 0.01 (LinearController (4), by default under the sampled LCCBF from S_lc ∩ S~; see
+``--fused-filter`` and ``--fused-init-set``) on the fused path, compiled
 beforehand; the cell's rate counts the env-steps its episodes ran. Each measurement is repeated
 ``--rounds`` times, interleaved, and the medians are printed with their ratio to
 CartPoleVectorEnv. The fused path's threads follow ``lanekeep_env.compiled.kernel_threads``
@@ -27,7 +28,7 @@ from common import interleaved_medians, report_rates
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 import wrappers.vector
 from agents import evaluation, fused
-from lanekeep_env import compiled
+from lanekeep_env import compiled, lane
 
 
 def parse_args() -> argparse.Namespace:
@@ -35,6 +36,14 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--num-envs", type=int, default=100_000)
     parser.add_argument("--steps", type=int, default=30, help="vector steps per measurement")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument(
+        "--fused-filter", default="lccbf", choices=evaluation.FILTER_NAMES,
+        help="the fused cell's filter (none: the path without one)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--fused-init-set", default="lccbf", choices=lane.INIT_SETS,
+        help="the fused cell's initial states (box keeps unfiltered episodes in the lane longer)",
+    )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
     return parser.parse_args()
 
@@ -54,7 +63,8 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     measurements: dict[str, Callable[[], float]] = {
         name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
     }
-    measurements["fused evaluation, linear + LCCBF"] = fused_cell(n)
+    name = f"fused evaluation, linear + {args.fused_filter}"
+    measurements[name] = fused_cell(n, args.fused_filter, args.fused_init_set)
     results = interleaved_medians(measurements, args.rounds)
     threads = compiled.kernel_threads(n) if compiled.numba else 0
     return report_rates(results, "CartPoleVectorEnv", "env-steps/s", args.out, num_envs=n,
@@ -70,9 +80,9 @@ def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
     return actions.shape[0] * env.num_envs / (time.perf_counter() - start)
 
 
-def fused_cell(n: int) -> Callable[[], float]:
+def fused_cell(n: int, filt: str, init_set: str) -> Callable[[], float]:
     """A measurement of one fused cell of ``n`` episodes, compiled and its states drawn first."""
-    cell = evaluation.Cell(controller="linear", filter="lccbf", episodes=n, init_set="lccbf")
+    cell = evaluation.Cell(controller="linear", filter=filt, episodes=n, init_set=init_set)
     car, design, states = cell.car(), cell.design(), evaluation.initial_states(cell)
     policy = evaluation.make_controller("linear", car.u_max, car.dt)
 
