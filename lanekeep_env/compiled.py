@@ -123,6 +123,7 @@ if numba is not None:
         barriers.lccbf_value, barriers.bscbf, barriers.bscbf_value, barriers.hocbf,
         barriers.hocbf_value, dynamics.advance_linear, lane.lane_margin, safety.safety_filter,
         safety.nearest_feasible, safety._held, safety._quadratic_at, safety.sampled_filter_step,
+        safety.sampled_filter_from,
     ):  # fmt: skip
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
 

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from lanekeep_env import barriers, checks, safety
+from lanekeep_env import barriers, checks, road, safety
 from lanekeep_env.env import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.ops import Scalar
 from lanekeep_env.params import MODEL_FIELDS, Params
@@ -52,12 +52,15 @@ RULES: dict[str, BarrierRule] = {
 class FilterDesign:
     """A filter: the barrier's name, the filter's own :class:`Params`, the control period of the
     sampled filter (``hold=None`` for the paper's instantaneous (10)-(11)) and the steering limit
-    ``u_max = tan(delta_max)``."""
+    ``u_max = tan(delta_max)``. On a curved road, ``feedforward`` says what the filter knows of
+    it (:data:`lanekeep_env.safety.FEEDFORWARDS`), and ``params.y_max`` is the lane narrowed by
+    :func:`lanekeep_env.road.lane_narrowing` for the road's sharpest curvature."""
 
     barrier: str
     params: Params
     hold: float | None
     u_max: float
+    feedforward: str = "full"
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls :meth:`apply`."""
 
@@ -68,9 +71,16 @@ class FilterDesign:
     def sampled(self) -> bool:
         return self.hold is not None
 
-    def apply(self, state: Any, u_d: Scalar) -> tuple[Scalar, safety.FilterOutput]:
-        """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``."""
-        return safety.filter_command(self.method, state, u_d, self.params, self.u_max, self.hold)
+    def apply(
+        self, state: Any, u_d: Scalar, s: Scalar = 0.0, rd: road.Road | None = None
+    ) -> tuple[Scalar, safety.FilterOutput]:
+        """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``, at
+        arc length ``s`` of the road ``rd`` (None: a straight road)."""
+        if rd is None:
+            return safety.filter_command(self.method, state, u_d, self.params, self.u_max,
+                                         self.hold)  # fmt: skip
+        return safety.road_filter_command(self.method, state, s, rd, u_d, self.params, self.u_max,
+                                          self.hold, self.feedforward)  # fmt: skip
 
 
 def sampled_period_limit(p: Params) -> float:
@@ -95,12 +105,16 @@ def design_filter(
     sampled: bool = True,
     owner: str | None = None,
     overrides: Mapping[str, float] | None = None,
+    road_curvature: float = 0.0,
+    feedforward: str = "full",
 ) -> FilterDesign:
     """The design of the filter on ``barrier`` for a car with parameters ``car``.
 
     ``overrides`` override the car's parameters in the filter's own model (its gains, or a model
     symbol in which the filter's model differs from the car, e.g. ``xi=0.2``). ``owner`` names
-    the caller in error messages (a wrapper class), defaulting to the barrier's name.
+    the caller in error messages (a wrapper class), defaulting to the barrier's name. On a road
+    whose curvature reaches ``road_curvature`` (1/m), the filter keeps the car in the lane
+    narrowed by :func:`lanekeep_env.road.lane_narrowing`, using the road as ``feedforward`` says.
     """
     checks.choice("barrier", barrier, tuple(RULES))
     sampled = checks.flag("sampled", sampled)
@@ -116,7 +130,12 @@ def design_filter(
             f"{who} got unknown parameters {unknown}; it takes "
             f"{list(rule.gains)} and the model symbols {list(rule.model_fields)}"
         )
+    feedforward = checks.choice("feedforward", feedforward, safety.FEEDFORWARDS)
     own = dataclasses.replace(car, **dict(rule.fixed), **params)
+    narrowing = road.lane_narrowing(own, checks.in_range("road_curvature", road_curvature, 0.0,
+                                                         road.KAPPA_MAX, "1/m", low_open=False))
+    if narrowing > 0:
+        own = dataclasses.replace(own, y_max=own.y_max - narrowing)
     if own == car:  # share it, and with it the memo of its per-period constants
         own = car
     if rule.needs_lag and own.xi <= 0:
@@ -131,7 +150,7 @@ def design_filter(
         raise ValueError(
             f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"
         )
-    return FilterDesign(barrier, own, dt if sampled else None, u_max)
+    return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward)
 
 
 

@@ -10,8 +10,10 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, checks, dynamics, lane, ops
+from lanekeep_env import barriers, checks, curved, dynamics, lane, ops
+from lanekeep_env.course import Course
 from lanekeep_env.params import Params
+from lanekeep_env.road import RandomRoads, Road
 
 DEFAULT_DT = 0.01
 DEFAULT_DELTA_MAX = math.pi / 4
@@ -130,6 +132,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         time_limit: float = DEFAULT_TIME_LIMIT,
         terminate_on_violation: bool = True,
         init_set: str = "box",
+        road: str | Road | RandomRoads = "straight",
+        curvature_preview: tuple[float, ...] | None = None,
         render_mode: str | None = None,
     ) -> None:
         self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
@@ -148,11 +152,14 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.u_max = steering_limit(self.delta_max)
         u_limit = np.float32(self.u_max)
         self.action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
-        big = np.finfo(np.float32).max
-        high = np.array([big, big, u_limit], dtype=np.float32)
+        self.course = Course(road, self.params, self.u_max, self.time_limit, curvature_preview)
+        high = self.course.observation_bounds(u_limit)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
-        lane.check_init_set(self.init_set, self.params, self.u_max)  # not empty, nor a sliver
+        # not empty, nor a sliver
+        lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
 
+        self.road = self.course.draw(np.random.default_rng(0))  # drawn anew at each reset
+        self.s = 0.0
         self.state = np.zeros(3)
         self.steps = 0
         self.filter_active = False  # set by a safety filter before each step, for the car's colour
@@ -162,31 +169,38 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
             self.renderer = LaneRenderer(self.params)
 
+    @property
+    def road_curvature(self) -> float:
+        """The sharpest curvature of the env's roads, 1/m (0 on a straight one)."""
+        return self.course.kappa_max
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=checks.seed(seed))
         options = reset_options(options, ("state", "init_set"))
+        self.road, self.s = self.course.draw(self.np_random), 0.0
         if "state" in options:
             self.state = self.validated_state(options["state"])
         else:
             init_set = checks.choice("init_set", options.get("init_set", self.init_set),
                                      lane.INIT_SETS)  # fmt: skip
-            self.state = lane.sample_initial_states(
-                init_set, 1, self.np_random, self.params, self.u_max
-            )[0]
+            self.state = self.course.initial_states(init_set, 1, self.np_random, self.road)[0]
         self.steps = 0
         self.filter_active = False
         if self.render_mode == "human":
             self.render()
-        return self.state.astype(np.float32), self._safety_info(self.state)
+        return self._observation(), self._safety_info(self.state)
 
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        t = lane.transition(
-            self.state, validated_action(action), self.params, self.dt, self.model, self.u_max
-        )
+        u = validated_action(action)
+        if self.course.curved:
+            t, self.s = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
+                                          self.u_max, self.road, self.course.narrowed)  # fmt: skip
+        else:
+            t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
         self.state = np.array(t.state)  # floats in, float64 (3,) out
         self.steps += 1
         violation = bool(ops.short_of(t.margin, 0.0))
@@ -200,24 +214,25 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "reward_center": t.reward_center,
             "reward_steer": t.reward_steer,
             "reward_rate": t.reward_rate,
+            **self.course.info(self.s, self.road),
         }
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
         if self.render_mode == "human":
             self.render()
-        return self.state.astype(np.float32), float(t.reward), terminated, truncated, info
+        return self._observation(), float(t.reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""
         if self.renderer is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
-        margin = lane.lane_margin(self.state, self.params)
+        margin = self._margin(self.state)
         status = (
             "violation" if ops.short_of(margin, 0.0)
             else "active" if self.filter_active else "nominal"
         )  # fmt: skip
-        h = barriers.lane_cbf(self.state, self.params)
+        h = barriers.lane_cbf(self.state, self.course.narrowed)
         self.renderer.draw(self.state, self.steps * self.dt, float(h), status)
         if self.render_mode == "human":
             self.renderer.show(self.metadata["render_fps"])
@@ -239,21 +254,30 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"state psi={arr[1]}: must satisfy |psi| < pi/2 (along the lane)")
         if abs(arr[2]) > self.u_max:
             raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
-        margin = float(lane.lane_margin(arr, self.params))
+        margin = float(self._margin(arr))
         if margin < 0:
             raise ValueError(f"state {arr.tolist()}: the car's box is {-margin:.3g} m out of lane")
         return arr
 
+    def _observation(self) -> NDArray[np.float32]:
+        return self.course.observe(self.state, self.s, self.road)
+
+    def _margin(self, state: ArrayLike) -> float:
+        if self.course.curved:
+            return float(curved.road_margin(state, self.s, self.params, self.road))
+        return float(lane.lane_margin(state, self.params))
+
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
         """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
         components = ops.unstack(state)
-        margin = lane.lane_margin(components, self.params)
+        margin = self._margin(components)
         violation = ops.short_of(margin, 0.0)
         return {
-            "h": barriers.lane_cbf(components, self.params),
+            "h": barriers.lane_cbf(components, self.course.narrowed),
             "margin": margin,
             "violation": violation,
             "cost": float(violation),
+            **self.course.info(self.s, self.road),
         }
 
 

@@ -18,10 +18,15 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from lanekeep_env import dynamics, ops
+from lanekeep_env import dynamics, ops, road
 from lanekeep_env.barriers import Barrier, BarrierValue, Method
 from lanekeep_env.ops import Flag, Scalar, State, unstack
 from lanekeep_env.params import Params
+from lanekeep_env.road import Road
+
+FEEDFORWARDS = ("full", "curvature", "none")
+"""What a filter on a curved road knows of it: curvature and its rate (``full``), the curvature
+here as if the road were an arc (``curvature``: no ``xi dkappa/dt`` term), or nothing."""
 
 
 class FilterOutput(NamedTuple):
@@ -32,8 +37,12 @@ class FilterOutput(NamedTuple):
     singular: Flag
 
 
-def safety_filter(u_d: Scalar, barrier: Barrier, gamma: float, u_max: float) -> FilterOutput:
-    """The min-norm filter (9) in its closed form (10)-(11), then saturated at ``|u| <= u_max``.
+def safety_filter(
+    u_d: Scalar, barrier: Barrier, gamma: float, u_max: float, centre: Scalar = 0.0
+) -> FilterOutput:
+    """The min-norm filter (9) in its closed form (10)-(11), then saturated at
+    ``|u - centre| <= u_max`` (``centre`` is nonzero on a curved road, where the filter's input
+    is the steering beyond the road's feedforward; see :func:`road_filter_command`).
 
     (10) keeps ``u_d`` where it meets ``lf + lg u >= -gamma h`` and otherwise takes the safe
     command (11), ``u_s = -(lf + gamma h) / lg``; at ``lg = 0`` it keeps ``u_d``. ``singular``
@@ -46,9 +55,9 @@ def safety_filter(u_d: Scalar, barrier: Barrier, gamma: float, u_max: float) -> 
     needs_correction = ops.short_of(slack + lg * u_d, 0.0) & (lg != 0)
     u_s = -slack / ops.select(lg == 0, 1.0, lg)  # (11), guarded where (10) does not use it
     u = ops.select(needs_correction, u_s, u_d)
-    u_sent = ops.clip(u, -u_max, u_max)
-    active = u_sent != ops.clip(u_d, -u_max, u_max)
-    singular = ops.short_of(slack + ops.absolute(lg) * u_max, 0.0)
+    u_sent = ops.clip(u, centre - u_max, centre + u_max)
+    active = u_sent != ops.clip(u_d, centre - u_max, centre + u_max)
+    singular = ops.short_of(slack + lg * centre + ops.absolute(lg) * u_max, 0.0)
     return FilterOutput(u_sent, active, singular)
 
 
@@ -149,10 +158,25 @@ def sampled_filter_step(
     command is kept, as most are: worth a branch in Python and numpy, while compiled code passes
     False and computes both sides, so that its loop over the cars has no branch and vectorises.
     """
-    h_now = value(state, p)
+    z = dynamics.advance_linear(held.zoh, state, 0.0)
+    return sampled_filter_from(value, state, z, u_d, p, u_max, held, shortcut)
+
+
+def sampled_filter_from(
+    value: BarrierValue,
+    now: tuple[Scalar, Scalar, Scalar],
+    z: tuple[Scalar, Scalar, Scalar],
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    held: Hold,
+    shortcut: bool,
+) -> tuple[Scalar, FilterOutput]:
+    """:func:`sampled_filter_step` given the barrier's state ``now`` and its prediction one hold
+    ahead at ``u = 0``, ``z``, which the hold's ``Gamma u`` completes."""
+    h_now = value(now, p)
     floor = held.decay * h_now
     u_saturated = ops.clip(u_d, -u_max, u_max)
-    z = dynamics.advance_linear(held.zoh, state, 0.0)
     rejected = ops.short_of(value(_held(z, u_saturated, held.zoh), p), floor)
     if shortcut and not ops.any_true(rejected):
         return h_now, FilterOutput(u_saturated, rejected, rejected)
@@ -172,3 +196,41 @@ def filter_command(
         barrier = method.with_lie(state, p)
         return barrier.h, safety_filter(u_d, barrier, p.gamma, u_max)
     return sampled_filter_command(method.value, state, u_d, p, u_max, dt)
+
+
+def road_filter_command(
+    method: Method, state: State, s: Scalar, rd: Road, u_d: Scalar, p: Params, u_max: float,
+    dt: float | None, feedforward: str = "full",
+) -> tuple[Scalar, FilterOutput]:  # fmt: skip
+    """:func:`filter_command` on a curved road, at arc length ``s``.
+
+    With ``eps = e - l kappa`` the steering beyond the curve's own, ``(y_R, psi, eps)`` obeys the
+    straight-road model (3) with the input ``v = u - l kappa - xi l dkappa/dt`` (docs/curved_roads.md),
+    so the barrier is evaluated at ``(y_R, psi, eps)``. The continuous filter (10)-(11) filters
+    ``v`` and sends ``u = v + l kappa + xi l dkappa/dt``, with ``|u| <= u_max`` (``singular`` when
+    the feedforward leaves no admissible ``v``). The sampled filter predicts the hold exactly,
+    road included, so it filters ``u`` itself. ``feedforward`` picks what the filter knows
+    (:data:`FEEDFORWARDS`).
+    """
+    y, psi, e = unstack(state)
+    if feedforward == "none":
+        return filter_command(method, (y, psi, e), u_d, p, u_max, dt)
+    kappa = road.curvature(rd, s)
+    now = (y, psi, e - p.l * kappa)
+    if dt is None:
+        rate = p.V * road.curvature_slope(rd, s) if feedforward == "full" else 0.0
+        ahead = p.l * kappa + p.xi * p.l * rate
+        barrier = method.with_lie(now, p)
+        u_nominal = ops.clip(u_d, -u_max, u_max)
+        out = safety_filter(u_nominal - ahead, barrier, p.gamma, u_max, -ahead)
+        return barrier.h, FilterOutput(out.u + ahead, out.active, out.singular)
+    travel = p.V * dt
+    if feedforward == "full":
+        dy, dpsi = road.hold_offset(rd, s, travel)
+        kappa_next = road.curvature(rd, s + travel)
+    else:  # the road taken for an arc of the curvature here
+        dy, dpsi, kappa_next = -kappa * travel * travel / 2.0, -kappa * travel, kappa
+    held = hold(method.value, p, dt)
+    z = dynamics.advance_linear(held.zoh, (y, psi, e), 0.0)
+    z = (z[0] + dy, z[1] + dpsi, z[2] - p.l * kappa_next)
+    return sampled_filter_from(method.value, now, z, u_d, p, u_max, held, True)

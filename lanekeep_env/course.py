@@ -1,0 +1,101 @@
+"""What the single and vector envs do with their ``road=`` argument, in one place.
+
+A :class:`Course` holds the road's specification (a fixed :class:`~lanekeep_env.road.Road` or
+:class:`~lanekeep_env.road.RandomRoads`), its curvature bound, the lane narrowed for it (the
+filters' lane, in which the initial-state sets are drawn), and the curvature preview the
+observation carries.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env import checks, lane, road
+from lanekeep_env.ops import Scalar
+from lanekeep_env.params import Params
+from lanekeep_env.road import Road
+
+Array = NDArray[np.float64]
+ROAD_PREVIEW = (10.0, 20.0, 40.0)
+"""The preview distances (m) of ``LaneKeepLagRoad-v0``'s observation."""
+MAX_PREVIEW = 1000.0
+
+
+class Course:
+    """The road of an env with parameters ``p``, steering limit ``u_max`` and episodes of
+    ``time_limit`` s. ``preview=None`` keeps the observation ``[y_R, psi, e]``."""
+
+    def __init__(self, spec: object, p: Params, u_max: float, time_limit: float,
+                 preview: Sequence[float] | None) -> None:  # fmt: skip
+        self.spec = road.road_spec(spec)
+        self.kappa_max = road.spec_max_curvature(self.spec)
+        road.check_road(self.kappa_max, p, u_max)
+        narrowing = road.lane_narrowing(p, self.kappa_max)
+        self.narrowed = dataclasses.replace(p, y_max=p.y_max - narrowing) if narrowing else p
+        self.curved = not (isinstance(self.spec, Road) and self.spec.is_straight)
+        self.preview = _preview(preview)
+        self.p, self.u_max = p, u_max
+        # The farthest the car drives in an episode (ds/dt <= V / (1 - kappa y_max)), and what
+        # its corners and its preview see beyond.
+        travel = p.V * time_limit / (1.0 - self.kappa_max * p.y_max)
+        self.length = travel + max(self.preview or (0.0,)) + 2.0 * (p.l + p.l_f)
+
+    def draw(self, rng: np.random.Generator) -> Road:
+        """The road of an episode: the fixed one, or a fresh random one drawn with ``rng``."""
+        if isinstance(self.spec, Road):
+            return self.spec
+        return self.spec.draw(rng, self.length)
+
+    def initial_states(
+        self, init_set: str, n: int, rng: np.random.Generator, rd: Road
+    ) -> Array:
+        """States drawn from ``init_set`` in the filters' coordinates ``(y_R, psi, e - l kappa)``
+        of the narrowed lane, returned as ``(y_R, psi, e)`` at ``s = 0``."""
+        if not self.curved:
+            return lane.sample_initial_states(init_set, n, rng, self.p, self.u_max)
+        ahead = self.p.l * float(road.curvature(rd, 0.0))
+        room = self.u_max - abs(ahead)
+        states = lane.sample_initial_states(init_set, n, rng, self.narrowed, room)
+        states[:, 2] += ahead
+        return states
+
+    @property
+    def observation_size(self) -> int:
+        return 3 if self.preview is None else 5 + len(self.preview)
+
+    def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
+        big = np.finfo(np.float32).max
+        extra = [] if self.preview is None else [road.KAPPA_MAX, 1.0] + [road.KAPPA_MAX] * len(
+            self.preview
+        )
+        return np.array([big, big, u_max, *extra], dtype=np.float32)
+
+    def observe(self, state: Any, s: Scalar, rd: Road) -> NDArray[np.float32]:
+        """``[y_R, psi, e]``, then with a preview ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa`` at
+        each preview distance ahead: ``(obs,)`` or ``(N, obs)``."""
+        if self.preview is None:
+            return np.asarray(state, dtype=np.float32)
+        columns = [road.curvature(rd, s), road.curvature_slope(rd, s)]
+        columns += [road.curvature(rd, s + d) for d in self.preview]
+        extra = np.stack(np.broadcast_arrays(*columns), axis=-1)
+        return np.concatenate([np.asarray(state), extra], axis=-1).astype(np.float32)
+
+    def info(self, s: Scalar, rd: Road) -> dict[str, Any]:
+        """The info keys of a curved road: the arc length and the curvature there."""
+        return {"s": s, "curvature": road.curvature(rd, s)} if self.curved else {}
+
+
+def _preview(preview: Sequence[float] | None) -> tuple[float, ...] | None:
+    if preview is None:
+        return None
+    if isinstance(preview, (str, bytes)) or not isinstance(preview, Sequence):
+        raise TypeError(f"curvature_preview={preview!r}: must be a sequence of distances (m)")
+    return tuple(
+        checks.in_range("curvature_preview", d, 0.0, MAX_PREVIEW, "m", low_open=False)
+        for d in preview
+    )

@@ -1,0 +1,293 @@
+"""Road geometry: a centre line of piecewise-linear curvature, as pure functions of arc length.
+
+A :class:`Road` is given by breakpoints ``s_0 = 0 < s_1 < ... < s_n`` (m) and the curvature
+``kappa_i`` (1/m, positive turning left) at each. Between breakpoints the curvature is linear in
+``s`` (a clothoid; an arc where both ends agree), and beyond the last one it stays constant, so a
+road goes on for ever. Before ``s = 0`` it is an arc of the first curvature.
+
+With ``K1(s) = int_0^s kappa`` (the tangent's angle) and ``K2(s) = int_0^s K1``, both closed form
+on each segment, the road's effect on the small-angle model over a hold is exact (see
+:func:`hold_offset`). Every function takes one ``s`` as a float or many as an array; a road's
+``kappa`` may also be ``(N, n)``, one row per car of a batch sharing the breakpoints (the roads of
+:class:`RandomRoads` do).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env import checks
+from lanekeep_env.ops import Scalar
+from lanekeep_env.params import Params
+
+Array = NDArray[np.float64]
+KAPPA_MAX = 0.2
+"""The sharpest curvature a road may have, 1/m: a radius of 5 m, a hairpin."""
+MAX_BREAKPOINTS = 100_000
+
+
+@dataclass(frozen=True, eq=False)
+class Road:
+    """A centre line: curvature ``kappa`` (1/m) at breakpoints ``s`` (m), linear in between."""
+
+    s: Array
+    kappa: Array
+    name: str = "custom"
+    _table: tuple[Array, ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        s = _finite_array("s", self.s)
+        kappa = _finite_array("kappa", self.kappa)
+        if s.ndim != 1 or not 1 <= len(s) <= MAX_BREAKPOINTS:
+            raise ValueError(f"road s must be 1 to {MAX_BREAKPOINTS:,} breakpoints, got {s.shape}")
+        if kappa.shape[-1:] != s.shape or kappa.ndim > 2:
+            raise ValueError(f"road kappa must have shape {s.shape} (or (N, {len(s)})), got "
+                             f"{kappa.shape}")  # fmt: skip
+        if s[0] != 0.0:
+            raise ValueError(f"road s[0]={s[0]!r}: a road starts at s = 0")
+        steps = np.diff(s)
+        if np.any(steps <= 0):
+            i = int(np.flatnonzero(steps <= 0)[0])
+            raise ValueError(f"road s must increase: s[{i}]={s[i]!r} then s[{i + 1}]={s[i + 1]!r}")
+        if np.any(np.abs(kappa) > KAPPA_MAX):
+            raise ValueError(f"road kappa={np.abs(kappa).max()!r} 1/m: must satisfy |kappa| <= "
+                             f"{KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")  # fmt: skip
+        slope = np.concatenate([np.diff(kappa, axis=-1) / steps, np.zeros(kappa.shape[:-1] + (1,))],
+                               axis=-1)  # fmt: skip
+        k1 = np.cumsum(np.concatenate([np.zeros(kappa.shape[:-1] + (1,)),
+                                       (kappa[..., :-1] + kappa[..., 1:]) / 2 * steps], -1), -1)
+        k2_steps = k1[..., :-1] * steps + kappa[..., :-1] * steps**2 / 2 + slope[..., :-1] * steps**3 / 6
+        k2 = np.cumsum(np.concatenate([np.zeros(kappa.shape[:-1] + (1,)), k2_steps], -1), -1)
+        object.__setattr__(self, "s", s)
+        object.__setattr__(self, "kappa", kappa)
+        object.__setattr__(self, "_table", (kappa, slope, k1, k2))
+        object.__setattr__(self, "_s_list", s.tolist())
+        if kappa.ndim == 1:  # one road: Python floats for a single env's step
+            object.__setattr__(self, "_rows", [t.tolist() for t in self._table])
+
+    @property
+    def max_curvature(self) -> float:
+        """The largest ``|kappa|`` anywhere on the road, 1/m."""
+        return float(np.abs(self.kappa).max())
+
+    @property
+    def max_curvature_slope(self) -> float:
+        """The largest ``|dkappa/ds|``, 1/m^2."""
+        return float(np.abs(self._table[1]).max())
+
+    @property
+    def is_straight(self) -> bool:
+        return not np.any(self.kappa)
+
+    def row(self, i: int) -> Road:
+        """Car ``i``'s road of a batch ``(N, n)``."""
+        return Road(self.s, self.kappa[i], self.name) if self.kappa.ndim == 2 else self
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, Road) and self.s.shape == other.s.shape
+                and self.kappa.shape == other.kappa.shape and bool(np.all(self.s == other.s))
+                and bool(np.all(self.kappa == other.kappa)))  # fmt: skip
+
+    def __hash__(self) -> int:
+        return hash((self.s.tobytes(), self.kappa.tobytes()))
+
+    def __reduce__(self) -> Any:
+        return Road, (self.s, self.kappa, self.name)
+
+
+def _finite_array(name: str, value: ArrayLike) -> Array:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"road {name} must be an array of real numbers, got {value!r}") from error
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"road {name} must be finite, got {arr.tolist()!r}"[:300])
+    return arr
+
+
+def _segment(road: Road, s: Scalar) -> tuple[Scalar, Scalar, Scalar, Scalar, Scalar]:
+    """``(sigma, kappa_i, slope_i, K1_i, K2_i)`` of the segment holding ``s``, with ``sigma`` the
+    distance from its start. Before ``s = 0`` the road is an arc: the slope is taken as 0."""
+    if not isinstance(s, np.ndarray):
+        i = bisect.bisect_right(road._s_list, s) - 1  # type: ignore[attr-defined]
+        kappa, slope, k1, k2 = road._rows  # type: ignore[attr-defined]
+        if i < 0:
+            return s, kappa[0], 0.0, 0.0, 0.0
+        return s - road._s_list[i], kappa[i], slope[i], k1[i], k2[i]  # type: ignore[attr-defined]
+    index = np.searchsorted(road.s, s, side="right") - 1
+    before = index < 0
+    index = np.maximum(index, 0)
+    kappa, slope, k1, k2 = (_gather(t, index) for t in road._table)
+    return s - road.s[index], kappa, np.where(before, 0.0, slope), k1, k2
+
+
+def _gather(table: Array, index: NDArray[np.intp]) -> Array:
+    if table.ndim == 1:
+        return table[index]
+    rows = np.arange(len(table)).reshape((-1,) + (1,) * (index.ndim - 1))
+    return table[rows, index]  # car i reads its own row
+
+
+def curvature(road: Road, s: Scalar) -> Scalar:
+    """``kappa(s)``, 1/m."""
+    sigma, kappa, slope, _, _ = _segment(road, s)
+    return kappa + slope * sigma
+
+
+def curvature_slope(road: Road, s: Scalar) -> Scalar:
+    """``dkappa/ds`` at ``s`` (the segment ahead at a breakpoint), 1/m^2."""
+    return _segment(road, s)[2]
+
+
+def heading(road: Road, s: Scalar) -> Scalar:
+    """``K1(s) = int_0^s kappa``: the tangent's angle at ``s`` from the one at 0, rad."""
+    sigma, kappa, slope, k1, _ = _segment(road, s)
+    return k1 + sigma * (kappa + sigma * slope / 2.0)
+
+
+def heading_integral(road: Road, s: Scalar) -> Scalar:
+    """``K2(s) = int_0^s K1``, m."""
+    sigma, kappa, slope, k1, k2 = _segment(road, s)
+    return k2 + sigma * (k1 + sigma * (kappa / 2.0 + sigma * slope / 6.0))
+
+
+def hold_offset(road: Road, s: Scalar, ds: float) -> tuple[Scalar, Scalar]:
+    """What the road adds to ``(y_R, psi)`` of the small-angle model while the car drives from
+    ``s`` to ``s + ds`` at constant speed: ``dpsi/dt = ... - V kappa`` integrates to
+    ``-(K1(s + ds) - K1(s))``, and ``dy/dt = V psi`` to ``-(K2(s + ds) - K2(s) - ds K1(s))``.
+    Exact for any number of breakpoints crossed."""
+    k1, k1_ahead = heading(road, s), heading(road, s + ds)
+    k2, k2_ahead = heading_integral(road, s), heading_integral(road, s + ds)
+    return -(k2_ahead - k2 - ds * k1), -(k1_ahead - k1)
+
+
+def lane_narrowing(p: Params, kappa_max: float) -> float:
+    """How far (m) a box corner can sit inside the straight-lane boundary yet outside the curved
+    one, on roads with ``|kappa| <= kappa_max``.
+
+    In the frame of the road's tangent at the rear axle, a corner lies within ``d =
+    hypot(l + l_f, w/2)`` of the axle, and a lane boundary is a curve through ``(0, +-y_max)``
+    tangent to the axis with curvature at most ``1/rho``, ``rho = 1/kappa_max - y_max``. Such a
+    curve stays within the sagitta ``rho - sqrt(rho^2 - x^2)`` of its tangent at abscissa ``x``,
+    so a corner with ``|y| <= y_max - delta``, ``delta = rho - sqrt(rho^2 - d^2)``, is in the lane.
+    """
+    if kappa_max <= 0.0:
+        return 0.0
+    reach = math.hypot(p.l + p.l_f, p.w / 2.0)
+    rho = 1.0 / kappa_max - p.y_max
+    if rho <= reach:
+        raise ValueError(f"road curvature {kappa_max:g} 1/m: too sharp for this car and lane (radius"
+                         f" {1 / kappa_max:g} m <= y_max + the car's reach)")  # fmt: skip
+    return rho - math.sqrt(rho * rho - reach * reach)
+
+
+def check_road(kappa_max: float, p: Params, u_max: float) -> None:
+    """A ValueError unless the car can hold curvature ``kappa_max`` within its steering limit and
+    the lane narrowed by :func:`lane_narrowing` still holds the car."""
+    if p.l * kappa_max >= u_max:
+        raise ValueError(f"road curvature {kappa_max:g} 1/m needs steering l*kappa = "
+                         f"{p.l * kappa_max:.3g} to hold, beyond the steering limit u_max = "
+                         f"{u_max:.3g}: use a larger radius or a larger delta_max")  # fmt: skip
+    narrowed = p.y_max - lane_narrowing(p, kappa_max)
+    if narrowed <= p.w / 2.0:
+        raise ValueError(f"road curvature {kappa_max:g} 1/m: the lane narrowed for the curve "
+                         f"({narrowed:.3g} m half-width) no longer holds the car (w/2 = {p.w / 2})")
+
+
+def from_pieces(pieces: list[tuple[float, float]], name: str) -> Road:
+    """A road from ``(length, curvature at its end)`` pieces, starting straight at ``s = 0``."""
+    s, kappa = [0.0], [0.0]
+    for length, end in pieces:
+        checks.in_range("road piece length", length, 0.0, 1e6, "m")
+        s.append(s[-1] + length)
+        kappa.append(end)
+    return Road(np.array(s), np.array(kappa), name)
+
+
+def straight() -> Road:
+    return Road(np.zeros(1), np.zeros(1), "straight")
+
+
+def curve(radius: float = 100.0, lead: float = 10.0, clothoid: float = 20.0, arc: float = 30.0,
+          left: bool = True) -> Road:  # fmt: skip
+    """Straight, clothoid, arc of ``radius`` (m), clothoid, straight."""
+    kappa = _signed_curvature(radius, left)
+    return from_pieces([(lead, 0.0), (clothoid, kappa), (arc, kappa), (clothoid, 0.0)], "curve")
+
+
+def s_curve(radius: float = 100.0, lead: float = 10.0, clothoid: float = 15.0, arc: float = 15.0) -> Road:
+    """Straight, a left arc of ``radius``, a right one, straight: clothoids in between."""
+    k = _signed_curvature(radius, True)
+    pieces = [(lead, 0.0), (clothoid, k), (arc, k), (2 * clothoid, -k), (arc, -k), (clothoid, 0.0)]
+    return from_pieces(pieces, "s-curve")
+
+
+def spiral(radius: float = 50.0, lead: float = 10.0, length: float = 90.0) -> Road:
+    """Straight, then a clothoid whose radius decreases to ``radius`` (m) over ``length``."""
+    return from_pieces([(lead, 0.0), (length, _signed_curvature(radius, True))], "spiral")
+
+
+def _signed_curvature(radius: float, left: bool) -> float:
+    radius = checks.in_range("radius", radius, 1.0 / KAPPA_MAX, math.inf, "m", low_open=False)
+    return (1.0 if checks.flag("left", left) else -1.0) / radius
+
+
+@dataclass(frozen=True)
+class RandomRoads:
+    """Seeded random roads of clothoids and arcs on a grid of ``cell`` m.
+
+    Each cell after a straight first one is, with probability ``arc``, an arc (the curvature
+    held), else a clothoid to a curvature drawn uniformly within ``+-kappa_rate_max * cell`` of
+    the last, cut to ``|kappa| <= kappa_max``. Curvature is continuous along every road.
+    """
+
+    kappa_max: float = 0.01  # 1/m: a radius of at least 100 m
+    kappa_rate_max: float = 5e-4  # 1/m^2
+    cell: float = 10.0  # m
+    arc: float = 0.3
+
+    def __post_init__(self) -> None:
+        checks.in_range("kappa_max", self.kappa_max, 0.0, KAPPA_MAX, "1/m")
+        checks.in_range("kappa_rate_max", self.kappa_rate_max, 0.0, 1.0, "1/m^2")
+        checks.in_range("cell", self.cell, 0.1, 1e4, "m", low_open=False)
+        checks.in_range("arc", self.arc, 0.0, 1.0, low_open=False)
+
+    def draw(self, rng: np.random.Generator, length: float, n: int | None = None) -> Road:
+        """One road (``n=None``) or ``n`` roads ``(n, cells)`` covering ``length`` m."""
+        cells = math.ceil(length / self.cell) + 2
+        if cells > MAX_BREAKPOINTS:
+            raise ValueError(f"a random road of {length:g} m needs {cells:,} cells of {self.cell} m"
+                             f" (at most {MAX_BREAKPOINTS:,}): use larger cells or shorter episodes")
+        shape = (1 if n is None else n, cells - 2)
+        change = rng.uniform(-1.0, 1.0, shape) * self.kappa_rate_max * self.cell
+        change *= rng.uniform(0.0, 1.0, shape) >= self.arc
+        kappa = np.zeros((shape[0], cells))
+        for i in range(2, cells):  # a walk cut at the bound: sequential by nature
+            kappa[:, i] = np.clip(kappa[:, i - 1] + change[:, i - 2], -self.kappa_max, self.kappa_max)
+        road = Road(self.cell * np.arange(cells), kappa if n is not None else kappa[0], "random")
+        return road
+
+
+NAMED_ROADS = {"straight": straight, "curve": curve, "s-curve": s_curve, "spiral": spiral}
+ROAD_NAMES = (*NAMED_ROADS, "random")
+
+
+def road_spec(road: object) -> Road | RandomRoads:
+    """What the env's ``road=`` takes: a name of :data:`ROAD_NAMES`, a :class:`Road` or a
+    :class:`RandomRoads` (``"random"`` is ``RandomRoads()``)."""
+    if isinstance(road, (Road, RandomRoads)):
+        if isinstance(road, Road) and road.kappa.ndim != 1:
+            raise ValueError("road: give one road (kappa of shape (n,)), not a batch")
+        return road
+    name = checks.choice("road", road, ROAD_NAMES)
+    return RandomRoads() if name == "random" else NAMED_ROADS[name]()
+
+
+def spec_max_curvature(spec: Road | RandomRoads) -> float:
+    return spec.kappa_max if isinstance(spec, RandomRoads) else spec.max_curvature
