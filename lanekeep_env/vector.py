@@ -9,6 +9,10 @@ Autoreset follows ``autoreset_mode``: ``"NextStep"`` (the Gymnasium default) or 
 where ``reset(options={"reset_mask": ...})`` restarts chosen envs. ``info`` holds every key of
 the single env's info as an array, with the usual ``_key`` mask: at a next-step autoreset the
 step-only keys are masked out for the envs that reset.
+
+On a curved road, every car has its own arc length ``s``; random roads are drawn per car at its
+reset with its own generator (as the single env draws them), and stored as one :class:`Road`
+with a row of curvatures per car.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, checks, lane, ops
+from lanekeep_env import barriers, checks, curved, lane, ops
+from lanekeep_env.road import Road
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
@@ -61,6 +66,9 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.single_action_space = self.template.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self.course = self.template.course
+        self.road: Road = self.template.road
+        self.s = np.zeros(num_envs)
         self.state = np.zeros((num_envs, 3))
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.pending_reset = np.zeros(num_envs, dtype=bool)
@@ -74,23 +82,29 @@ class LaneKeepLagVectorEnv(VectorEnv):
         mask = self._validated_mask(options.get("reset_mask"))
         self._seed(seed)
         if "state" in options:
+            self._draw_roads(mask)
             self.state[mask] = self._validated_states(options["state"])[mask]
         else:
             init_set = options.get("init_set", self.template.init_set)
             self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS))
         self.steps[mask] = 0
         self.pending_reset[mask] = False
-        return self.state.astype(np.float32), self._safety_info_at(self.state)
+        return self._observation(), self._safety_info_at(self.state)
 
     def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         commands = validated_actions(actions, self.num_envs)
         t = self.template
-        out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
+        if self.course.curved:
+            out, self.s = curved.transition(self.state, self.s, commands, self.params, self.dt,
+                                            t.model, self.u_max, self.road, self.course.narrowed)
+        else:
+            out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
         self.state = ops.stack(*out.state)
         self.steps += 1
         terminated = np.asarray(ops.short_of(out.margin, 0.0)) & t.terminate_on_violation
         truncated = self.steps >= t.max_steps
         info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
+        self._add_road_info(info)
         for key in STEP_KEYS:
             info[key], info[f"_{key}"] = getattr(out, key), np.ones(self.num_envs, dtype=bool)
         reward = out.reward
@@ -106,22 +120,30 @@ class LaneKeepLagVectorEnv(VectorEnv):
             self.pending_reset = terminated | truncated
         if self.render_mode == "human":
             self.render()
-        return self.state.astype(np.float32), reward, terminated, truncated, info
+        return self._observation(), reward, terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]  # one frame, not N
         """The first sub-env, drawn as the single env draws itself."""
         t = self.template
         t.state, t.steps = self.state[0].copy(), int(self.steps[0])
+        t.s, t.road = float(self.s[0]), self.road.row(0)
         t.filter_active = bool(self.filter_active[0])
         return t.render()
 
     def close_extras(self, **kwargs: Any) -> None:
         self.template.close()
 
+    def _observation(self) -> NDArray[np.float32]:
+        return self.course.observe(self.state, self.s, self.road)
+
+    def _add_road_info(self, info: dict[str, Any]) -> None:
+        for key, value in self.course.info(self.s, self.road).items():
+            info[key], info[f"_{key}"] = value, np.ones(self.num_envs, dtype=bool)
+
     def _overwrite_reset_info(self, info: dict[str, Any], restarting: NDArray[np.bool_]) -> None:
-        fresh = self._safety_info_at(self.state[restarting])
+        fresh = self._safety_info_at(self.state)
         for key, values in fresh.items():
-            info[key][restarting] = values
+            info[key][restarting] = values[restarting]
         for key in STEP_KEYS:
             info[f"_{key}"] = ~restarting
 
@@ -134,7 +156,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         with np.errstate(invalid="ignore"):
             bad = ~np.isfinite(arr).all(axis=1) | (np.abs(arr[:, 2]) > self.u_max)
             bad |= ~(np.abs(arr[:, 1]) < np.pi / 2)
-            bad |= ~(lane.lane_margin(arr, self.params) >= 0)
+            bad |= ~(self._margin(arr) >= 0)
         if bad.any():
             first = int(np.flatnonzero(bad)[0])
             self.template.validated_state(arr[first])  # raises the single env's message
@@ -165,14 +187,30 @@ class LaneKeepLagVectorEnv(VectorEnv):
         return arr
 
     def _draw(self, mask: NDArray[np.bool_], init_set: str) -> None:
+        """Each chosen car's road, then its state, with its own generator: the single env's order."""
+        self._draw_roads(mask)
         for i in np.flatnonzero(mask):
-            self.state[i] = lane.sample_initial_states(
-                init_set, 1, self._rngs[i], self.params, self.u_max
-            )[0]
+            self.state[i] = self.course.initial_states(init_set, 1, self._rngs[i], self.road.row(i))[0]
+
+    def _draw_roads(self, mask: NDArray[np.bool_]) -> None:
+        self.s[mask] = 0.0
+        if isinstance(self.course.spec, Road):
+            return  # one road for every car
+        kappa = np.broadcast_to(self.road.kappa, (self.num_envs, len(self.road.s))).copy()
+        for i in np.flatnonzero(mask):
+            kappa[i] = self.course.draw(self._rngs[i]).kappa
+        self.road = Road(self.road.s, kappa, "random")
+
+    def _margin(self, states: NDArray[np.float64]) -> Any:
+        if self.course.curved:
+            return curved.road_margin(states, self.s, self.params, self.road)
+        return lane.lane_margin(states, self.params)
 
     def _safety_info_at(self, states: NDArray[np.float64]) -> dict[str, Any]:
-        h, margin = barriers.lane_cbf(states, self.params), lane.lane_margin(states, self.params)
-        return _safety_info(np.asarray(h), np.asarray(margin))
+        h, margin = barriers.lane_cbf(states, self.course.narrowed), self._margin(states)
+        info = _safety_info(np.asarray(h), np.asarray(margin))
+        self._add_road_info(info)
+        return info
 
 
 def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:

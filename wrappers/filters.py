@@ -15,6 +15,12 @@ the true state from the unwrapped env, sends the filtered command on, and adds t
 ``sampled=True`` (the default) enforces the CBF condition over the whole zero-order hold of one
 control period, which keeps the guarantee under sampling (see :mod:`lanekeep_env.safety`);
 ``sampled=False`` is the paper's continuous-time closed form (10)-(11) evaluated at each update.
+
+On a curved road (the env's ``road=``) the filter works in the coordinates ``(y_R, psi,
+e - l kappa)`` in which the curve's steering is taken out, keeps the car in the lane narrowed by
+the road's curvature bound, and adds the lag-compensating feedforward ``l kappa + xi l
+dkappa/dt`` (``feedforward="full"``, the default; ``"curvature"`` drops the ``xi`` term,
+``"none"`` ignores the road). See docs/curved_roads.md.
 """
 
 from __future__ import annotations
@@ -43,6 +49,8 @@ class SafetyFilter(
     Args:
         env: an env whose unwrapped env is a :class:`~lanekeep_env.LaneKeepLagEnv`.
         sampled: enforce the CBF condition over the hold (default) or at the instant (10)-(11).
+        feedforward: on a curved road, what the filter knows of it: ``"full"``, ``"curvature"``
+            or ``"none"`` (see above).
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
             any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
             from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
@@ -50,16 +58,19 @@ class SafetyFilter(
 
     barrier_name: ClassVar[str]
 
-    def __init__(self, env: gym.Env, *, sampled: bool = True, **params: float) -> None:
+    def __init__(
+        self, env: gym.Env, *, sampled: bool = True, feedforward: str = "full", **params: float
+    ) -> None:
         if not hasattr(type(self), "barrier_name"):
             raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
-        arguments: dict[str, Any] = {"sampled": sampled, **params}
+        arguments: dict[str, Any] = {"sampled": sampled, "feedforward": feedforward, **params}
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
         self.design = design_filter(
             self.barrier_name, self.car.params, self.car.dt, self.car.u_max,
             sampled=sampled, owner=type(self).__name__, overrides=params,
+            road_curvature=self.car.road_curvature, feedforward=feedforward,
         )  # fmt: skip
         self._warned_singular = False
 
@@ -74,7 +85,9 @@ class SafetyFilter(
     def decide(self, action: ArrayLike) -> tuple[float, Scalar, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` at the car's current state."""
         u_d = validated_action(action)
-        return (u_d, *self.design.apply(self.car.state, u_d))
+        car = self.car
+        rd = car.road if car.course.curved else None
+        return (u_d, *self.design.apply(car.state, u_d, car.s, rd))
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]
         # float64, so that rounding to the action space's float32 cannot eat into the guarantee.

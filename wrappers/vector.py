@@ -38,6 +38,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         *,
         sampled: bool = True,
         compiled: bool | None = None,
+        feedforward: str = "full",
         **params: float,
     ) -> None:
         if not hasattr(type(self), "single"):
@@ -47,6 +48,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         self.design = design_filter(
             self.single.barrier_name, self.car.params, self.car.dt, self.car.u_max,
             sampled=sampled, owner=type(self).__name__, overrides=params,
+            road_curvature=self.car.template.road_curvature, feedforward=feedforward,
         )  # fmt: skip
         if compiled is not None:
             checks.flag("compiled", compiled)
@@ -58,6 +60,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
     def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` for every car."""
         u_d = validated_actions(actions, self.num_envs)
+        if self.car.course.curved:  # numpy: the compiled kernel knows no road
+            return (u_d, *self.design.apply(self.car.state, u_d, self.car.s, self.car.road))
         if self.compiled:  # the same functions, compiled and run car by car in parallel
             return (u_d, *jit.batch_filter(self.design, self.car.state, u_d))
         return (u_d, *self.design.apply(self.car.state, u_d))
