@@ -76,11 +76,11 @@ def _kinematic(
     for k in range(steps):
         t = k * h
         k1 = rates(t, x)
-        k2 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k1)))  # type: ignore[arg-type]
-        k3 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k2)))  # type: ignore[arg-type]
-        k4 = rates(t + h, tuple(a + h * b for a, b in zip(x, k3)))  # type: ignore[arg-type]
+        k2 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k1, strict=True)))  # type: ignore[arg-type]
+        k3 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k2, strict=True)))  # type: ignore[arg-type]
+        k4 = rates(t + h, tuple(a + h * b for a, b in zip(x, k3, strict=True)))  # type: ignore[arg-type]
         x = tuple(a + h / 6 * (b + 2 * c + 2 * d + f)  # type: ignore[assignment]
-                  for a, b, c, d, f in zip(x, k1, k2, k3, k4))  # fmt: skip
+                  for a, b, c, d, f in zip(x, k1, k2, k3, k4, strict=True))  # fmt: skip
     return (x[1], x[2], e_next), x[0]
 
 

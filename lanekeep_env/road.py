@@ -58,12 +58,13 @@ class Road:
         if np.any(np.abs(kappa) > KAPPA_MAX):
             raise ValueError(f"road kappa={np.abs(kappa).max()!r} 1/m: must satisfy |kappa| <= "
                              f"{KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")  # fmt: skip
-        slope = np.concatenate([np.diff(kappa, axis=-1) / steps, np.zeros(kappa.shape[:-1] + (1,))],
-                               axis=-1)  # fmt: skip
-        k1 = np.cumsum(np.concatenate([np.zeros(kappa.shape[:-1] + (1,)),
-                                       (kappa[..., :-1] + kappa[..., 1:]) / 2 * steps], -1), -1)
-        k2_steps = k1[..., :-1] * steps + kappa[..., :-1] * steps**2 / 2 + slope[..., :-1] * steps**3 / 6
-        k2 = np.cumsum(np.concatenate([np.zeros(kappa.shape[:-1] + (1,)), k2_steps], -1), -1)
+        first = np.zeros((*kappa.shape[:-1], 1))  # slope 0 after the last breakpoint, K = 0 at 0
+        slope = np.concatenate([np.diff(kappa, axis=-1) / steps, first], axis=-1)
+        k1_steps = (kappa[..., :-1] + kappa[..., 1:]) / 2.0 * steps
+        k1 = np.cumsum(np.concatenate([first, k1_steps], axis=-1), axis=-1)
+        start, rise = kappa[..., :-1], slope[..., :-1]
+        k2_steps = k1[..., :-1] * steps + start * steps**2 / 2.0 + rise * steps**3 / 6.0
+        k2 = np.cumsum(np.concatenate([first, k2_steps], axis=-1), axis=-1)
         object.__setattr__(self, "s", s)
         object.__setattr__(self, "kappa", kappa)
         object.__setattr__(self, "_table", (kappa, slope, k1, k2))
@@ -182,8 +183,8 @@ def lane_narrowing(p: Params, kappa_max: float) -> float:
     reach = math.hypot(p.l + p.l_f, p.w / 2.0)
     rho = 1.0 / kappa_max - p.y_max
     if rho <= reach:
-        raise ValueError(f"road curvature {kappa_max:g} 1/m: too sharp for this car and lane (radius"
-                         f" {1 / kappa_max:g} m <= y_max + the car's reach)")  # fmt: skip
+        raise ValueError(f"road curvature {kappa_max:g} 1/m: too sharp for this car and lane "
+                         f"(radius {1 / kappa_max:g} m <= y_max + the car's reach)")  # fmt: skip
     return rho - math.sqrt(rho * rho - reach * reach)
 
 
@@ -221,7 +222,9 @@ def curve(radius: float = 100.0, lead: float = 10.0, clothoid: float = 20.0, arc
     return from_pieces([(lead, 0.0), (clothoid, kappa), (arc, kappa), (clothoid, 0.0)], "curve")
 
 
-def s_curve(radius: float = 100.0, lead: float = 10.0, clothoid: float = 15.0, arc: float = 15.0) -> Road:
+def s_curve(
+    radius: float = 100.0, lead: float = 10.0, clothoid: float = 15.0, arc: float = 15.0
+) -> Road:
     """Straight, a left arc of ``radius``, a right one, straight: clothoids in between."""
     k = _signed_curvature(radius, True)
     pieces = [(lead, 0.0), (clothoid, k), (arc, k), (2 * clothoid, -k), (arc, -k), (clothoid, 0.0)]
@@ -262,14 +265,16 @@ class RandomRoads:
         """One road (``n=None``) or ``n`` roads ``(n, cells)`` covering ``length`` m."""
         cells = math.ceil(length / self.cell) + 2
         if cells > MAX_BREAKPOINTS:
-            raise ValueError(f"a random road of {length:g} m needs {cells:,} cells of {self.cell} m"
-                             f" (at most {MAX_BREAKPOINTS:,}): use larger cells or shorter episodes")
+            raise ValueError(f"a random road of {length:g} m needs {cells:,} cells of "
+                             f"{self.cell} m (at most {MAX_BREAKPOINTS:,}): use larger cells or "
+                             "shorter episodes")  # fmt: skip
         shape = (1 if n is None else n, cells - 2)
         change = rng.uniform(-1.0, 1.0, shape) * self.kappa_rate_max * self.cell
         change *= rng.uniform(0.0, 1.0, shape) >= self.arc
         kappa = np.zeros((shape[0], cells))
         for i in range(2, cells):  # a walk cut at the bound: sequential by nature
-            kappa[:, i] = np.clip(kappa[:, i - 1] + change[:, i - 2], -self.kappa_max, self.kappa_max)
+            kappa[:, i] = np.clip(kappa[:, i - 1] + change[:, i - 2], -self.kappa_max,
+                                  self.kappa_max)  # fmt: skip
         road = Road(self.cell * np.arange(cells), kappa if n is not None else kappa[0], "random")
         return road
 

@@ -205,7 +205,8 @@ def road_filter_command(
     """:func:`filter_command` on a curved road, at arc length ``s``.
 
     With ``eps = e - l kappa`` the steering beyond the curve's own, ``(y_R, psi, eps)`` obeys the
-    straight-road model (3) with the input ``v = u - l kappa - xi l dkappa/dt`` (docs/curved_roads.md),
+    straight-road model (3) with the input ``v = u - l kappa - xi l dkappa/dt``
+    (docs/curved_roads.md),
     so the barrier is evaluated at ``(y_R, psi, eps)``. The continuous filter (10)-(11) filters
     ``v`` and sends ``u = v + l kappa + xi l dkappa/dt``, with ``|u| <= u_max`` (``singular`` when
     the feedforward leaves no admissible ``v``). The sampled filter predicts the hold exactly,

@@ -26,8 +26,8 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, checks, curved, lane, ops
-from lanekeep_env.road import Road
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
+from lanekeep_env.road import Road
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
 MAX_ENVS = 1_000_000
@@ -187,10 +187,11 @@ class LaneKeepLagVectorEnv(VectorEnv):
         return arr
 
     def _draw(self, mask: NDArray[np.bool_], init_set: str) -> None:
-        """Each chosen car's road, then its state, with its own generator: the single env's order."""
+        """Each chosen car's road, then its state, with its own generator, as the single env."""
         self._draw_roads(mask)
         for i in np.flatnonzero(mask):
-            self.state[i] = self.course.initial_states(init_set, 1, self._rngs[i], self.road.row(i))[0]
+            rng, rd = self._rngs[i], self.road.row(i)
+            self.state[i] = self.course.initial_states(init_set, 1, rng, rd)[0]
 
     def _draw_roads(self, mask: NDArray[np.bool_]) -> None:
         self.s[mask] = 0.0
