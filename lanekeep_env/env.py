@@ -233,7 +233,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             else "active" if self.filter_active else "nominal"
         )  # fmt: skip
         h = barriers.lane_cbf(self.state, self.course.narrowed)
-        self.renderer.draw(self.state, self.steps * self.dt, float(h), status)
+        rd = self.road if self.course.curved else None
+        self.renderer.draw(self.state, self.steps * self.dt, float(h), status, s=self.s, road=rd)
         if self.render_mode == "human":
             self.renderer.show(self.metadata["render_fps"])
             return None

@@ -95,7 +95,10 @@ class LaneRenderer:
         self.window: Any = None
         self.clock: Any = None
 
-    def draw(self, state: NDArray[np.float64], time: float, h: float, status: str) -> None:
+    def draw(
+        self, state: NDArray[np.float64], time: float, h: float, status: str,
+        s: float = 0.0, road: Any = None,
+    ) -> None:  # fmt: skip
         """Draw the car of ``state`` at ``x_R = V time``, coloured by ``status``."""
         p = self.params
         y, psi, e = (float(v) for v in state)
