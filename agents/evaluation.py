@@ -26,10 +26,13 @@ from agents.rollout import Policy
 from agents.scripted import CONTROLLERS, make_controller
 from agents.statistics import EpisodeStats
 from agents.tasks import TASKS, VectorTrackTask
-from lanekeep_env import checks, compiled, lane
+from agents.linear import LinearController
+from lanekeep_env import checks, compiled, lane, road
+from lanekeep_env.course import ROAD_PREVIEW
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
+from lanekeep_env.safety import FEEDFORWARDS
 from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers.vector import FILTERS
 
@@ -47,6 +50,13 @@ class Cell:
 
     ``controller`` names one of :data:`agents.scripted.CONTROLLERS` (``linear``, ``random``,
     ``limit[:f]``, ``bangbang[:T]``) or a PPO model ``.zip``, passed to :func:`evaluate`.
+
+    ``road`` names a road of :data:`lanekeep_env.road.ROAD_NAMES`; ``radius`` (m) sets the
+    named curve's radius (``curve``, ``s-curve``, ``spiral``), or for ``random`` the smallest
+    radius its roads reach. ``feedforward`` is what the filter knows of a curved road. On a
+    curved road the scripted controllers observe the road (``curvature_preview``), and the
+    ``linear`` one adds its curvature feedforward; episode ``i``'s random road is drawn from
+    seed ``seed + i``.
     """
 
     controller: str = "linear"
@@ -61,9 +71,16 @@ class Cell:
     seed: int = 0
     sampled: bool = True
     task: str = "center"
+    road: str = "straight"
+    radius: float | None = None
+    feedforward: str = "full"
 
     def __post_init__(self) -> None:
         checks.choice("task", self.task, TASKS)
+        checks.choice("road", self.road, road.ROAD_NAMES)
+        checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
+        if self.radius is not None and self.road == "straight":
+            raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
         checks.choice("filter", self.filter, FILTER_NAMES)
         checks.choice("init_set", self.init_set, lane.INIT_SETS)
         object.__setattr__(self, "episodes", checks.integer("episodes", self.episodes, 1,
@@ -74,7 +91,7 @@ class Cell:
             raise TypeError(f"controller={self.controller!r}: must be a name or a .zip path")
         self._check_xi_filter()
         car = self.car()  # validates xi, V, dt and model as the env does
-        lane.check_init_set(self.init_set, car.params, car.u_max)  # not a sliver to draw from
+        lane.check_init_set(self.init_set, car.course.narrowed, car.u_max)  # not a sliver
         if not self.controller.endswith(".zip"):
             make_controller(self.controller, car.u_max, self.dt, self.seed)
         self.design()
@@ -92,8 +109,20 @@ class Cell:
     def assumed_xi(self) -> float:
         return self.xi if self.xi_filter is None else self.xi_filter
 
-    def env_kwargs(self) -> dict[str, Any]:
-        kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model}
+    def road_spec(self) -> str | road.Road | road.RandomRoads:
+        """The env's ``road=``: the named road, with ``radius`` where given."""
+        if self.radius is None:
+            return self.road
+        if self.road == "random":
+            return road.RandomRoads(kappa_max=1.0 / checks.real_number("radius", self.radius))
+        return road.NAMED_ROADS[self.road](radius=self.radius)  # type: ignore[call-arg]
+
+    def env_kwargs(self, observe_road: bool = False) -> dict[str, Any]:
+        """The env's arguments; ``observe_road`` adds the curvature preview on a curved road."""
+        kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model,
+                  "road": self.road_spec()}  # fmt: skip
+        if observe_road and self.road != "straight":
+            kwargs["curvature_preview"] = ROAD_PREVIEW
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
     def filter_kwargs(self) -> dict[str, Any]:
@@ -110,15 +139,16 @@ class Cell:
         car = self.car()
         return design_filter(
             self.filter, car.params, car.dt, car.u_max, sampled=self.sampled,
-            overrides=self.filter_kwargs(),
+            overrides=self.filter_kwargs(), road_curvature=car.road_curvature,
+            feedforward=self.feedforward,
         )  # fmt: skip
 
 
 def initial_states(cell: Cell) -> NDArray[np.float64]:
     """The cell's initial states: drawn from its set for the car's true parameters."""
     rng = np.random.default_rng(cell.seed)
-    car = cell.car()
-    return lane.sample_initial_states(cell.init_set, cell.episodes, rng, car.params, car.u_max)
+    course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
+    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng))
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:
@@ -133,14 +163,17 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     car = cell.car()
     if policy is None:
         policy = make_controller(cell.controller, car.u_max, cell.dt, cell.seed)
+        if isinstance(policy, LinearController):  # its feedforward knows the car
+            p = car.params
+            policy = LinearController(policy.P_y, policy.P_psi, l=p.l, xi=p.xi, V=p.V)
     states = initial_states(cell)
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):
         if not fusable:
             raise ValueError(
                 f"path='fused' cannot run {cell}: it needs numba (pip install "
-                "'lanekeep-lag[fast]'), the linear model, the center task and a controller "
-                "with a pure command (linear, limit, bangbang)"
+                "'lanekeep-lag[fast]'), the linear model, the center task, a straight road and "
+                "a controller with a pure command (linear, limit, bangbang)"
             )
         return fused.run(policy, cell.design(), car.params, car.dt, car.u_max, states,
                          car.max_steps)  # fmt: skip
@@ -153,17 +186,19 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
         if cell.controller.endswith(".zip"):
             return False
         policy = make_controller(cell.controller, U_MAX, cell.dt, cell.seed)
-    return fused.supports(policy, cell.model, cell.task)
+    return cell.road == "straight" and fused.supports(policy, cell.model, cell.task)
 
 
 def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
     """The episodes stepped together through the vector env and the vector filter."""
-    env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **cell.env_kwargs())
+    kwargs = cell.env_kwargs(observe_road=_observes_road(policy))
+    env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
-        env = FILTERS[cell.filter](env, sampled=cell.sampled, **cell.filter_kwargs())
+        env = FILTERS[cell.filter](env, sampled=cell.sampled, feedforward=cell.feedforward,
+                                   **cell.filter_kwargs())  # fmt: skip
     if cell.task == "track":
         env = VectorTrackTask(env, seed=cell.seed)
-    obs, info = env.reset(options={"state": states})
+    obs, info = env.reset(seed=cell.seed, options={"state": states})
     car = env.unwrapped
     stats = statistics.start(info["h"], states[:, 2], states[:, 0])
     alive = np.ones(len(states), dtype=bool)
@@ -179,6 +214,13 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
         )  # fmt: skip
         alive &= ~(terminated | truncated)
     return stats
+
+
+def _observes_road(policy: Policy) -> bool:
+    """Whether ``policy`` takes the road's curvature: the scripted controllers do, and a model
+    does if its observation space is wider than ``[y_R, psi, e]``."""
+    space = getattr(policy, "observation_space", None)
+    return space is None or space.shape[-1] > 3
 
 
 def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) -> dict[str, Any]:

@@ -236,6 +236,13 @@ def spiral(radius: float = 50.0, lead: float = 10.0, length: float = 90.0) -> Ro
     return from_pieces([(lead, 0.0), (length, _signed_curvature(radius, True))], "spiral")
 
 
+def curve_jump(radius: float = 100.0, lead: float = 10.0, arc: float = 60.0) -> Road:
+    """Straight, then at once an arc of ``radius``: a curvature step (over 0.1 m), which a
+    lagged actuator cannot follow; the filters need a preview of the lag to meet it."""
+    kappa = _signed_curvature(radius, True)
+    return from_pieces([(lead, 0.0), (0.1, kappa), (arc, kappa), (0.1, 0.0)], "curve-jump")
+
+
 def _signed_curvature(radius: float, left: bool) -> float:
     radius = checks.in_range("radius", radius, 1.0 / KAPPA_MAX, math.inf, "m", low_open=False)
     return (1.0 if checks.flag("left", left) else -1.0) / radius
@@ -279,7 +286,8 @@ class RandomRoads:
         return road
 
 
-NAMED_ROADS = {"straight": straight, "curve": curve, "s-curve": s_curve, "spiral": spiral}
+NAMED_ROADS = {"straight": straight, "curve": curve, "s-curve": s_curve, "spiral": spiral,
+               "curve-jump": curve_jump}  # fmt: skip
 ROAD_NAMES = (*NAMED_ROADS, "random")
 
 
