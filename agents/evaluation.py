@@ -22,16 +22,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents import fused, statistics
+from agents.linear import LinearController
 from agents.rollout import Policy
 from agents.scripted import CONTROLLERS, make_controller
 from agents.statistics import EpisodeStats
 from agents.tasks import TASKS, VectorTrackTask
-from agents.linear import LinearController
-from lanekeep_env import checks, compiled, lane, road
+from lanekeep_env import checks, compiled, lane
 from lanekeep_env.course import ROAD_PREVIEW
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
+from lanekeep_env.road import NAMED_ROADS, ROAD_NAMES, RandomRoads, Road
 from lanekeep_env.safety import FEEDFORWARDS
 from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers.vector import FILTERS
@@ -77,7 +78,7 @@ class Cell:
 
     def __post_init__(self) -> None:
         checks.choice("task", self.task, TASKS)
-        checks.choice("road", self.road, road.ROAD_NAMES)
+        checks.choice("road", self.road, ROAD_NAMES)
         checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
         if self.radius is not None and self.road == "straight":
             raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
@@ -109,13 +110,13 @@ class Cell:
     def assumed_xi(self) -> float:
         return self.xi if self.xi_filter is None else self.xi_filter
 
-    def road_spec(self) -> str | road.Road | road.RandomRoads:
+    def road_spec(self) -> str | Road | RandomRoads:
         """The env's ``road=``: the named road, with ``radius`` where given."""
         if self.radius is None:
             return self.road
         if self.road == "random":
-            return road.RandomRoads(kappa_max=1.0 / checks.real_number("radius", self.radius))
-        return road.NAMED_ROADS[self.road](radius=self.radius)  # type: ignore[call-arg]
+            return RandomRoads(kappa_max=1.0 / checks.real_number("radius", self.radius))
+        return NAMED_ROADS[self.road](radius=self.radius)  # type: ignore[call-arg]
 
     def env_kwargs(self, observe_road: bool = False) -> dict[str, Any]:
         """The env's arguments; ``observe_road`` adds the curvature preview on a curved road."""

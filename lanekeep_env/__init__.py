@@ -1,22 +1,28 @@
 """LaneKeepLag-v0, a Gymnasium env for lane keeping under steering lag, and its pure math.
 
-Importing the package registers ``LaneKeepLag-v0``;
+Importing the package registers ``LaneKeepLag-v0`` (a straight road) and ``LaneKeepLagRoad-v0``
+(random curved roads, with the curvature ahead in the observation);
 ``gymnasium.make("lanekeep_env:LaneKeepLag-v0")`` imports it for you.
 Only gymnasium and numpy are imported here.
 """
 
 from gymnasium.envs.registration import register, registry
 
+from lanekeep_env.course import ROAD_PREVIEW
 from lanekeep_env.env import LaneKeepLagEnv
 from lanekeep_env.params import Params
 
 __all__ = ["LaneKeepLagEnv", "Params"]
 
 ENV_ID = "LaneKeepLag-v0"
+ROAD_ENV_ID = "LaneKeepLagRoad-v0"
 
-if ENV_ID not in registry:
-    register(
-        id=ENV_ID,
-        entry_point="lanekeep_env.env:LaneKeepLagEnv",
-        vector_entry_point="lanekeep_env.vector:LaneKeepLagVectorEnv",
-    )
+_ROAD_KWARGS = {"road": "random", "curvature_preview": ROAD_PREVIEW}
+for _id, _kwargs in ((ENV_ID, {}), (ROAD_ENV_ID, _ROAD_KWARGS)):
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="lanekeep_env.env:LaneKeepLagEnv",
+            vector_entry_point="lanekeep_env.vector:LaneKeepLagVectorEnv",
+            kwargs=_kwargs,
+        )

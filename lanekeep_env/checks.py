@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
 def real_number(name: str, value: object) -> float:
@@ -80,3 +82,41 @@ def mapping(name: str, value: object) -> dict[str, object]:
 def seed(value: object) -> int | None:
     """A reset seed: None or an integer >= 0 (numpy's too), as a Python int."""
     return None if value is None else integer("seed", value, 0)
+
+
+def validated_action(action: ArrayLike) -> float:
+    """The single command in ``action`` as a float; ``ValueError`` if malformed or non-finite."""
+    if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+        u = float(action[0])  # the common case, kept fast
+        if math.isfinite(u):
+            return u
+    arr = numeric_array("action", action)
+    if arr.shape not in ((1,), ()):
+        raise ValueError(f"action must hold one command u = tan(delta), got shape {arr.shape}")
+    u = float(arr.reshape(()))
+    if not math.isfinite(u):
+        raise ValueError(f"action must be finite, got {u}: a NaN or inf command is never applied")
+    return u
+
+
+def numeric_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    """``value`` as a float64 array if it holds real numbers; a string or a bool is not one."""
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError) as error:  # ragged nesting
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from error
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must hold real numbers, got {value!r} (dtype {arr.dtype})")
+    return arr.astype(np.float64)
+
+
+def reset_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> dict[str, Any]:
+    """``options`` as a dict, or an error for a name not in ``known`` or for both a ``state``
+    and an ``init_set`` (a set to draw from means nothing when the state is given)."""
+    options = mapping("options", options)
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise ValueError(f"reset options {unknown}: known are {list(known)}")
+    if "state" in options and "init_set" in options:
+        raise ValueError("reset options: give a 'state' or an 'init_set' to draw it from, not both")
+    return options

@@ -1,4 +1,4 @@
-"""``LaneKeepLag-v0``: a car on a straight lane whose steering answers with a first-order lag."""
+"""``LaneKeepLag-v0``: a car in a lane whose steering answers with a first-order lag."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, checks, curved, dynamics, lane, ops
+from lanekeep_env.checks import numeric_array, reset_options, validated_action
 from lanekeep_env.course import Course
 from lanekeep_env.params import Params
 from lanekeep_env.road import RandomRoads, Road
@@ -32,13 +33,13 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Lane keeping with a first-order steering lag (Chen, Vörös, Molnar and Orosz).
 
     ## Description
-    A kinematic single-track car drives at constant speed ``V`` along a straight lane whose
-    boundaries lie at ``y = ±y_max``. The steering answers the command ``u = tan(delta_cmd)``
-    through a first-order lag ``xi``: the lagged input ``e = tan(delta)`` obeys
-    ``de/dt = (u - e) / xi``. The small-angle model (3) is propagated exactly under a zero-order
-    hold over each control period ``dt``; ``model="kinematic"`` replaces ``dy/dt = V psi`` by the
-    nonlinear ``V sin(psi)`` of model (1). The car's bounding box reaches ``l + l_f`` ahead of the
-    rear-axle centre R, ``l_r`` behind it, and is ``w`` wide.
+    A kinematic single-track car drives at constant speed ``V`` along a lane whose boundaries lie
+    at ``y = ±y_max`` (straight by default; see Roads). The steering answers the command
+    ``u = tan(delta_cmd)`` through a first-order lag ``xi``: the lagged input ``e = tan(delta)``
+    obeys ``de/dt = (u - e) / xi``. The small-angle model (3) is propagated exactly under a
+    zero-order hold over each control period ``dt``; ``model="kinematic"`` replaces
+    ``dy/dt = V psi`` by the nonlinear ``V sin(psi)`` of model (1). The car's bounding box
+    reaches ``l + l_f`` ahead of the rear-axle centre R, ``l_r`` behind it, and is ``w`` wide.
 
     ## Action space
     ``Box(-u_max, u_max, (1,), float32)``: the commanded ``u = tan(delta_cmd)``, with
@@ -82,6 +83,22 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     its boundary, negative when out), ``violation`` (bool) and ``cost`` (1.0 on a violating step).
     After a step also ``clipped``, ``u`` (the command applied) and the reward penalties.
 
+    ## Roads
+    ``road=`` takes ``"straight"`` (default), ``"curve"`` (straight, clothoid, arc of 100 m,
+    clothoid, straight), ``"s-curve"``, ``"spiral"`` (radius decreasing to 50 m),
+    ``"curve-jump"`` (an arc right after a straight), ``"random"`` (``RandomRoads()``: clothoids
+    and arcs, radius >= 100 m, drawn at each reset with ``np_random``), or a
+    ``lanekeep_env.road.Road`` / ``RandomRoads`` built with your own numbers. On a curved road
+    the state is lane-relative (Frenet): ``y_R`` from the centre line, ``psi`` from its tangent;
+    ``env.unwrapped.s`` is the arc length, and ``info`` adds ``s`` and ``curvature``.
+    Termination uses each corner's exact distance from the curved centre line; ``h`` is the lane
+    CBF in the lane narrowed by ``lanekeep_env.road.lane_narrowing`` (the filters' lane), where
+    the initial-state sets are drawn too. ``curvature_preview=(d_1, ...)`` (m) appends
+    ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa(s + d_i)`` to the observation;
+    ``LaneKeepLagRoad-v0`` is ``road="random", curvature_preview=(10, 20, 40)``. A road that
+    needs more steering than ``u_max`` to hold, or is too sharp for the lane, is a ValueError.
+    The model and its guarantees: docs/curved_roads.md.
+
     ## Rendering
     ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
     both draw with highway-env's graphics (the ``render`` extra, see ``rendering.py``). The car is
@@ -108,7 +125,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``min(xi, l/V)/2``, the longest period at which its guarantee was measured.
 
     ## Version history
-    * v0: initial release.
+    * v0: initial release; ``road=`` and ``curvature_preview=`` added with the straight road
+      as default, so that ``LaneKeepLag-v0`` is unchanged.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)
@@ -197,8 +215,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         u = validated_action(action)
         if self.course.curved:
-            t, self.s = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
+            t, s_next = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
                                           self.u_max, self.road, self.course.narrowed)  # fmt: skip
+            self.s = float(s_next)
         else:
             t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
         self.state = np.array(t.state)  # floats in, float64 (3,) out
@@ -263,7 +282,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _observation(self) -> NDArray[np.float32]:
         return self.course.observe(self.state, self.s, self.road)
 
-    def _margin(self, state: ArrayLike) -> float:
+    def _margin(self, state: ops.State) -> float:
         if self.course.curved:
             return float(curved.road_margin(state, self.s, self.params, self.road))
         return float(lane.lane_margin(state, self.params))
@@ -294,41 +313,3 @@ def steering_limit(delta_max: float) -> float:
     """``u_max = tan(delta_max)`` rounded to float32, the action space's bound, so that actions
     sampled from the space are never clipped."""
     return float(np.float32(math.tan(delta_max)))
-
-
-def validated_action(action: ArrayLike) -> float:
-    """The single command in ``action`` as a float; ``ValueError`` if malformed or non-finite."""
-    if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
-        u = float(action[0])  # the common case, kept fast
-        if math.isfinite(u):
-            return u
-    arr = numeric_array("action", action)
-    if arr.shape not in ((1,), ()):
-        raise ValueError(f"action must hold one command u = tan(delta), got shape {arr.shape}")
-    u = float(arr.reshape(()))
-    if not math.isfinite(u):
-        raise ValueError(f"action must be finite, got {u}: a NaN or inf command is never applied")
-    return u
-
-
-def numeric_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    """``value`` as a float64 array if it holds real numbers; a string or a bool is not one."""
-    try:
-        arr = np.asarray(value)
-    except (ValueError, TypeError) as error:  # ragged nesting
-        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from error
-    if arr.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must hold real numbers, got {value!r} (dtype {arr.dtype})")
-    return arr.astype(np.float64)
-
-
-def reset_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> dict[str, Any]:
-    """``options`` as a dict, or an error for a name not in ``known`` or for both a ``state``
-    and an ``init_set`` (a set to draw from means nothing when the state is given)."""
-    options = checks.mapping("options", options)
-    unknown = sorted(set(options) - set(known))
-    if unknown:
-        raise ValueError(f"reset options {unknown}: known are {list(known)}")
-    if "state" in options and "init_set" in options:
-        raise ValueError("reset options: give a 'state' or an 'init_set' to draw it from, not both")
-    return options

@@ -282,8 +282,8 @@ class RandomRoads:
         for i in range(2, cells):  # a walk cut at the bound: sequential by nature
             kappa[:, i] = np.clip(kappa[:, i - 1] + change[:, i - 2], -self.kappa_max,
                                   self.kappa_max)  # fmt: skip
-        road = Road(self.cell * np.arange(cells), kappa if n is not None else kappa[0], "random")
-        return road
+        s = np.arange(cells, dtype=np.float64) * self.cell
+        return Road(s, kappa if n is not None else kappa[0], "random")
 
 
 NAMED_ROADS = {"straight": straight, "curve": curve, "s-curve": s_curve, "spiral": spiral,

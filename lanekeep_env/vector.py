@@ -95,8 +95,9 @@ class LaneKeepLagVectorEnv(VectorEnv):
         commands = validated_actions(actions, self.num_envs)
         t = self.template
         if self.course.curved:
-            out, self.s = curved.transition(self.state, self.s, commands, self.params, self.dt,
+            out, s_next = curved.transition(self.state, self.s, commands, self.params, self.dt,
                                             t.model, self.u_max, self.road, self.course.narrowed)
+            self.s = np.asarray(s_next)
         else:
             out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
         self.state = ops.stack(*out.state)
@@ -190,7 +191,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         """Each chosen car's road, then its state, with its own generator, as the single env."""
         self._draw_roads(mask)
         for i in np.flatnonzero(mask):
-            rng, rd = self._rngs[i], self.road.row(i)
+            rng, rd = self._rngs[i], self.road.row(int(i))
             self.state[i] = self.course.initial_states(init_set, 1, rng, rd)[0]
 
     def _draw_roads(self, mask: NDArray[np.bool_]) -> None:
