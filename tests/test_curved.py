@@ -1,0 +1,268 @@
+"""The car on curved roads: the Frenet model against a world-frame simulation, the exact corners,
+the feedforward transformation, Theorem 2 on continuous-curvature roads, and the env around it."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import lanekeep_env  # noqa: F401  (registers the envs)
+from agents.linear import LinearController
+from lanekeep_env import curved, design, road
+from lanekeep_env.env import LaneKeepLagEnv
+from lanekeep_env.params import Params
+from lanekeep_env.road import RandomRoads
+from lanekeep_env.vector import LaneKeepLagVectorEnv
+from wrappers import filters
+from wrappers import vector as vector_filters
+
+P = Params()
+integrate = pytest.importorskip("scipy.integrate")
+optimize = pytest.importorskip("scipy.optimize")
+
+
+class WorldRoad:
+    """The centre line in the world frame, integrated by a general ODE solver."""
+
+    def __init__(self, rd: road.Road, length: float) -> None:
+        def tangent(s: float, x: np.ndarray) -> list[float]:
+            theta = x[2]
+            return [math.cos(theta), math.sin(theta), float(road.curvature(rd, s))]
+
+        self.ode = integrate.solve_ivp(tangent, (-20.0, length), [0.0, 0.0, 0.0], dense_output=True,
+                                       rtol=1e-12, atol=1e-12, max_step=0.5)  # fmt: skip
+        self.shift = self.ode.sol(0.0)  # the frame whose origin is the road at s = 0
+
+    def at(self, s: float) -> np.ndarray:
+        return self.ode.sol(s) - self.shift
+
+    def frenet(self, x: float, y: float, yaw: float, s_guess: float) -> tuple[float, float, float]:
+        """(s, y_R, psi) of a rear axle at world (x, y) with yaw, by the foot point."""
+        def along(s: float) -> float:
+            cx, cy, theta = self.at(s)
+            return (x - cx) * math.cos(theta) + (y - cy) * math.sin(theta)
+
+        s = optimize.brentq(along, s_guess - 2.0, s_guess + 2.0, xtol=1e-13)
+        cx, cy, theta = self.at(s)
+        return s, -(x - cx) * math.sin(theta) + (y - cy) * math.cos(theta), yaw - theta
+
+
+def _world_episode(rd: road.Road, start: np.ndarray, commands: np.ndarray, dt: float) -> list:
+    """The kinematic model (1) with the lag, in the world frame, a command held each period."""
+    world = WorldRoad(rd, 200.0)
+    cx, cy, theta = world.at(0.0)
+    y, psi, e = start
+    x = [cx - y * math.sin(theta), cy + y * math.cos(theta), theta + psi, e]
+    out, s = [], 0.0
+    for u in commands:
+        def rates(t: float, z: np.ndarray, u: float = float(u)) -> list[float]:
+            return [P.V * math.cos(z[2]), P.V * math.sin(z[2]), P.V / P.l * z[3], (u - z[3]) / P.xi]
+
+        x = integrate.solve_ivp(rates, (0.0, dt), x, rtol=1e-12, atol=1e-13).y[:, -1]
+        s, y_r, psi_r = world.frenet(x[0], x[1], x[2], s + P.V * dt)
+        out.append((s, y_r, psi_r, x[3]))
+    return out
+
+
+@pytest.mark.parametrize("rd", [road.curve(radius=50.0), road.s_curve(radius=60.0)],
+                         ids=["curve", "s-curve"])  # fmt: skip
+def test_the_frenet_kinematic_model_matches_a_world_frame_simulation(rd: road.Road) -> None:
+    dt, steps = 0.05, 120  # 6 s: through the clothoids and the arc
+    commands = 0.054 + 0.03 * np.sin(np.arange(steps) * 0.3)  # about l/R, wobbling
+    start = np.array([0.2, 0.02, 0.0])
+    reference = _world_episode(rd, start, commands, dt)
+    state, s = tuple(start), 0.0
+    for u, (s_ref, y_ref, psi_ref, e_ref) in zip(commands, reference, strict=True):
+        state, s = curved.propagate(state, s, float(u), P, dt, "kinematic", rd)
+        assert np.allclose([s, *state], [s_ref, y_ref, psi_ref, e_ref], atol=1e-6, rtol=0)
+
+
+def test_the_small_angle_model_is_propagated_exactly() -> None:
+    rd = road.spiral(radius=40.0)
+    start, u, dt = np.array([0.3, -0.02, 0.01]), 0.05, 0.2
+
+    def rates(t: float, z: np.ndarray) -> list[float]:
+        kappa = float(road.curvature(rd, z[3]))
+        return [P.V * z[1], P.V / P.l * (z[2] - P.l * kappa), (u - z[2]) / P.xi, P.V]
+
+    state, s = tuple(start), 8.0
+    reference = integrate.solve_ivp(rates, (0.0, 2.0), [*start, s], rtol=1e-12, atol=1e-13,
+                                    t_eval=np.arange(1, 11) * dt, max_step=0.01).y.T  # fmt: skip
+    for expected in reference:
+        state, s = curved.propagate(state, s, u, P, dt, "linear", rd)
+        assert np.allclose([*state, s], expected, atol=1e-9, rtol=0)
+
+
+def test_corner_offsets_are_exact_on_an_arc() -> None:
+    radius = 40.0
+    arc = road.Road(np.zeros(1), np.array([1.0 / radius]))
+    y, psi = 0.4, 0.07
+    a = np.array([P.l + P.l_f, P.l + P.l_f, -P.l_r, -P.l_r])
+    b = np.array([P.w, -P.w, P.w, -P.w]) / 2
+    qx, qy = a * math.cos(psi) - b * math.sin(psi), y + a * math.sin(psi) + b * math.cos(psi)
+    circle = radius - np.hypot(qx, radius - qy)  # distance inside the circle of the centre line
+    assert np.allclose(curved.corner_offsets(y, psi, 12.0, P, arc), circle, atol=1e-12)
+
+
+def test_on_a_straight_road_the_curved_functions_are_the_straight_ones() -> None:
+    flat = road.Road(np.array([0.0, 50.0]), np.zeros(2))
+    state = (0.3, 0.04, 0.02)
+    from lanekeep_env import dynamics, lane
+
+    assert curved.road_margin(state, 7.0, P, flat) == pytest.approx(lane.lane_margin(state, P))
+    after, _ = curved.propagate(state, 7.0, 0.1, P, 0.01, "linear", flat)
+    assert np.allclose(after, dynamics.step(np.array(state), 0.1, P, 0.01), atol=1e-15)
+
+
+def _curve_against_straight(dt: float, feedforward: str) -> float:
+    """The largest gap between (y_R, psi, e - l kappa) on a clothoid under the continuous LCCBF
+    and (y_R, psi, e) on the straight road under the same filter fed ``v = u_d - l kappa - xi l
+    dkappa/dt``, over 2 s."""
+    rd = road.Road(np.array([0.0, 30.0]), np.array([0.0, 1.0 / 60.0]))  # a clothoid from s = 0
+    env = filters.LCCBFFilter(LaneKeepLagEnv(road=rd, dt=dt), sampled=False,
+                              feedforward=feedforward)  # fmt: skip
+    straight = design.design_filter("lccbf", P, dt, env.car.u_max, sampled=False,
+                                    road_curvature=rd.max_curvature)  # the same narrowed lane
+    start = np.array([0.2, 0.06, 0.02])
+    env.reset(options={"state": start})
+    state, gap, u_d = tuple(start), 0.0, 0.08  # the filter is active for part of the way
+    for _ in range(round(2.0 / dt)):
+        s = env.car.s
+        ahead = P.l * road.curvature(rd, s) + P.xi * P.l * P.V * road.curvature_slope(rd, s)
+        env.step(np.array([u_d], dtype=np.float32))
+        _, out = straight.apply(state, float(np.float32(u_d)) - ahead)
+        state, _ = curved.propagate(state, 0.0, out.u, P, dt, "linear", road.straight())
+        y, psi, e = env.car.state
+        eps = e - P.l * road.curvature(rd, env.car.s)
+        gap = max(gap, *np.abs([y - state[0], psi - state[1], eps - state[2]]))
+    return gap
+
+
+def test_the_feedforward_turns_the_curve_into_the_straight_road() -> None:
+    """Exact in continuous time: under the hold the curvature moves within a period, so the gap
+    is first order in dt and vanishes with it. Without the xi term it does not."""
+    coarse, fine = _curve_against_straight(4e-3, "full"), _curve_against_straight(4e-4, "full")
+    assert fine < 3e-5 and fine < coarse / 7, (coarse, fine)  # 1.3e-4 and 1.3e-5 here
+    assert _curve_against_straight(4e-3, "curvature") > 100 * coarse
+
+
+COMMANDS = st.sampled_from(["random", "left", "right", "bangbang"])
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    kappa_max=st.floats(0.002, 0.03),
+    rate=st.floats(1e-4, 3e-3),
+    dt=st.sampled_from([0.01, 0.05]),
+    command=COMMANDS,
+    seed=st.integers(0, 2**16),
+)
+def test_lccbf_keeps_every_corner_in_on_continuous_curvature_roads(
+    kappa_max: float, rate: float, dt: float, command: str, seed: int
+) -> None:
+    """Theorem 2 on curves: from S_lc ∩ S~, sampled LCCBF with the full feedforward keeps h >= 0
+    at every update and every corner in the curved lane, whatever the nominal command."""
+    n = 16
+    spec = RandomRoads(kappa_max=kappa_max, kappa_rate_max=rate, cell=5.0)
+    env = vector_filters.LCCBFFilter(LaneKeepLagVectorEnv(
+        n, autoreset_mode="Disabled", road=spec, init_set="lccbf", dt=dt, time_limit=4.0,
+        terminate_on_violation=False,
+    ), compiled=False)  # fmt: skip
+    env.reset(seed=seed)
+    rng, u_max = np.random.default_rng(seed), env.unwrapped.u_max
+    for k in range(round(4.0 / dt)):
+        u = {"random": rng.uniform(-u_max, u_max, n), "left": np.full(n, u_max),
+             "right": np.full(n, -u_max),
+             "bangbang": np.full(n, u_max if (k * dt) % 1.0 < 0.5 else -u_max)}[command]
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # never singular
+            _, _, _, _, info = env.step(u[:, None])
+        assert np.all(info["margin"] >= 0.0), (k, info["margin"].min())
+        assert np.all(info["h"] >= -1e-6), (k, info["h"].min())
+
+
+def test_the_vector_env_and_filter_equal_a_loop_of_single_ones_on_random_roads() -> None:
+    n, kw = 3, {"road": "random", "init_set": "lccbf", "curvature_preview": (10.0,),
+                "model": "kinematic"}  # fmt: skip
+    venv = vector_filters.LCCBFFilter(LaneKeepLagVectorEnv(n, autoreset_mode="Disabled", **kw),
+                                      sampled=False, compiled=False)  # fmt: skip
+    singles = [filters.LCCBFFilter(LaneKeepLagEnv(**kw), sampled=False) for _ in range(n)]
+    obs, _ = venv.reset(seed=5)
+    assert np.array_equal(obs, [e.reset(seed=5 + i)[0] for i, e in enumerate(singles)])
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        actions = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        obs, _, _, _, info = venv.step(actions)
+        outs = [e.step(actions[i]) for i, e in enumerate(singles)]
+        assert np.allclose(obs, [o[0] for o in outs], atol=1e-6, rtol=0)
+        for key in ("margin", "u_filtered", "s", "curvature"):
+            assert np.allclose(info[key], [o[4][key] for o in outs], atol=1e-12, rtol=0), key
+
+
+def test_random_roads_are_drawn_from_the_env_seed() -> None:
+    env = LaneKeepLagEnv(road="random")
+    env.reset(seed=3)
+    first = env.road
+    env.reset(seed=3)
+    assert env.road == first
+    env.reset(seed=4)
+    assert env.road != first
+
+
+def test_the_road_env_observes_the_curvature_ahead_and_passes_the_checker() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("LaneKeepLagRoad-v0")
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (8,) and env.observation_space.contains(obs)
+    car = env.unwrapped
+    assert obs[3] == pytest.approx(road.curvature(car.road, 0.0))
+    assert obs[7] == pytest.approx(road.curvature(car.road, 40.0), abs=1e-8)
+    assert {"s", "curvature"} <= set(info)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert gym.make("LaneKeepLag-v0").observation_space.shape == (3,)  # unchanged
+
+
+def test_the_linear_controller_holds_an_arc_with_its_feedforward() -> None:
+    arc = road.Road(np.zeros(1), np.array([0.01]))
+    env = LaneKeepLagEnv(road=arc, curvature_preview=())
+    obs, _ = env.reset(options={"state": [0.0, 0.0, P.l * 0.01]})
+    policy = LinearController()
+    for _ in range(500):
+        obs, *_ = env.step(policy.predict(obs)[0])
+    assert np.allclose(env.state, [0.0, 0.0, P.l * 0.01], atol=1e-6)
+    assert LinearController().predict(np.zeros(3))[0] == 0.0  # (4) without a road
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"road": "curved"}, ValueError, "road"),
+        ({"road": 3}, TypeError, "road"),
+        ({"road": road.curve(radius=50.0), "delta_max": 0.04}, ValueError, "steering limit"),
+        ({"road": road.curve(radius=9.0)}, ValueError, r"too sharp|no longer holds"),
+        ({"road": "curve", "curvature_preview": "far"}, TypeError, "curvature_preview"),
+        ({"road": "curve", "curvature_preview": (-1.0,)}, ValueError, "curvature_preview"),
+        ({"road": "curve", "curvature_preview": (math.nan,)}, ValueError, "curvature_preview"),
+    ],
+)
+def test_bad_road_arguments_are_refused_by_name(kwargs: dict, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        LaneKeepLagEnv(**kwargs)
+
+
+def test_a_bad_feedforward_is_refused() -> None:
+    with pytest.raises(ValueError, match="feedforward"):
+        filters.LCCBFFilter(LaneKeepLagEnv(road="curve"), feedforward="ful")
+
+
+def test_the_straight_env_is_unchanged_by_the_road_machinery() -> None:
+    env = LaneKeepLagEnv()
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (3,) and "s" not in info and not env.course.curved

@@ -1,0 +1,149 @@
+"""Road geometry against numerical integration, the lane-narrowing bound, and bad roads."""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lanekeep_env import curved, lane, road
+from lanekeep_env.params import Params
+from lanekeep_env.road import RandomRoads, Road
+
+P = Params()
+ROADS = [road.curve(radius=50.0), road.s_curve(), road.spiral(), road.curve_jump(radius=200.0),
+         RandomRoads(kappa_max=0.02, kappa_rate_max=2e-3).draw(np.random.default_rng(1), 150.0)]
+
+
+def _dense(rd: Road, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K1 and K2 by the trapezoid rule on a fine grid from 0."""
+    kappa = np.asarray(road.curvature(rd, s))
+    k1 = np.concatenate([[0.0], np.cumsum((kappa[1:] + kappa[:-1]) / 2 * np.diff(s))])
+    k2 = np.concatenate([[0.0], np.cumsum((k1[1:] + k1[:-1]) / 2 * np.diff(s))])
+    return k1, k2
+
+
+@pytest.mark.parametrize("rd", ROADS, ids=lambda r: r.name)
+def test_heading_and_its_integral_match_numerical_integration(rd: Road) -> None:
+    s = np.linspace(0.0, 140.0, 1_400_001)
+    k1, k2 = _dense(rd, s)
+    assert np.allclose(road.heading(rd, s), k1, atol=1e-8)
+    assert np.allclose(road.heading_integral(rd, s), k2, atol=1e-6)
+
+
+def test_curvature_is_linear_between_breakpoints_and_constant_beyond() -> None:
+    rd = Road(np.array([0.0, 10.0, 30.0]), np.array([0.0, 0.01, -0.01]))
+    assert road.curvature(rd, 5.0) == pytest.approx(0.005)
+    assert road.curvature(rd, 20.0) == pytest.approx(0.0)
+    assert road.curvature(rd, 1e4) == pytest.approx(-0.01)
+    assert road.curvature(rd, -3.0) == 0.0 and road.curvature_slope(rd, -3.0) == 0.0
+    assert road.curvature_slope(rd, 10.0) == pytest.approx(-0.001)  # the segment ahead
+    assert road.heading(rd, -2.0) == 0.0  # an arc of the first curvature before s = 0
+
+
+def test_a_float_and_an_array_give_the_same_numbers() -> None:
+    rd = ROADS[1]
+    s = np.linspace(-5.0, 130.0, 97)
+    for fn in (road.curvature, road.curvature_slope, road.heading, road.heading_integral):
+        assert np.array_equal(fn(rd, s), [fn(rd, float(x)) for x in s])
+
+
+def test_a_batch_of_roads_reads_each_car_its_own_row() -> None:
+    roads = RandomRoads().draw(np.random.default_rng(3), 200.0, n=5)
+    s = np.linspace(0.0, 180.0, 5)
+    for fn in (road.curvature, road.heading, road.heading_integral):
+        assert np.allclose(fn(roads, s), [fn(roads.row(i), float(s[i])) for i in range(5)])
+
+
+def test_hold_offset_is_the_small_angle_model_integrated() -> None:
+    rd = ROADS[0]
+    for s0 in (5.0, 9.99, 29.5, 60.0):
+        ds = 1.0
+        t = np.linspace(0.0, ds, 200_001)
+        kappa = np.asarray(road.curvature(rd, s0 + t))
+        dpsi = -np.concatenate([[0.0], np.cumsum((kappa[1:] + kappa[:-1]) / 2 * np.diff(t))])
+        dy = np.trapezoid(dpsi, t)
+        assert road.hold_offset(rd, s0, ds) == pytest.approx((dy, dpsi[-1]), abs=1e-10)
+
+
+def test_random_roads_are_seeded_continuous_and_bounded() -> None:
+    spec = RandomRoads(kappa_max=0.015, kappa_rate_max=1e-3, cell=5.0)
+    a, b = (spec.draw(np.random.default_rng(7), 300.0) for _ in range(2))
+    assert a == b and a != spec.draw(np.random.default_rng(8), 300.0)
+    assert a.max_curvature <= 0.015 and a.max_curvature_slope <= 1e-3 + 1e-15
+    assert a.kappa[0] == a.kappa[1] == 0.0  # a straight start
+    assert a.s[-1] >= 300.0
+    assert pickle.loads(pickle.dumps(a)) == a
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    kappa_max=st.floats(0.002, 0.05),
+    y=st.floats(-1.0, 1.0),
+    psi=st.floats(-0.2, 0.2),
+    seed=st.integers(0, 2**16),
+)
+def test_the_narrowed_straight_lane_keeps_every_corner_in_the_curved_one(
+    kappa_max: float, y: float, psi: float, seed: int
+) -> None:
+    """lane_narrowing: a box inside the straight lane narrowed by delta is inside the curve."""
+    spec = RandomRoads(kappa_max=kappa_max, kappa_rate_max=0.01, cell=5.0, arc=0.0)
+    rd = spec.draw(np.random.default_rng(seed), 200.0)
+    narrowed = Params(y_max=P.y_max - road.lane_narrowing(P, kappa_max))
+    s = np.random.default_rng(seed).uniform(0.0, 150.0)
+    if lane.lane_margin((y, psi, 0.0), narrowed) >= 0:
+        assert curved.road_margin((y, psi, 0.0), s, P, rd) >= 0
+
+
+def test_the_narrowing_is_the_sagitta_and_vanishes_on_a_straight_road() -> None:
+    assert road.lane_narrowing(P, 0.0) == 0.0
+    reach = math.hypot(P.l + P.l_f, P.w / 2)
+    assert road.lane_narrowing(P, 0.01) == pytest.approx(reach**2 / (2 * (100 - P.y_max)), rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("s", "kappa", "message"),
+    [
+        ([0.0, 5.0, 5.0], [0.0, 0.01, 0.0], "must increase"),
+        ([0.0, 5.0, 3.0], [0.0, 0.01, 0.0], "must increase"),
+        ([1.0, 5.0], [0.0, 0.01], "starts at s = 0"),
+        ([0.0, math.nan], [0.0, 0.01], "finite"),
+        ([0.0, 5.0], [0.0, math.inf], "finite"),
+        ([0.0, 5.0], [0.0, 0.5], "radius of at least"),
+        ([0.0, 5.0], [0.0], "shape"),
+        ([], [], "breakpoints"),
+        ([0.0, "x"], [0.0, 0.0], "real numbers"),
+    ],
+)
+def test_a_bad_road_is_refused_by_name(s: list, kappa: list, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Road(np.array(s, dtype=object), np.array(kappa, dtype=object))
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: road.curve(radius=2.0), "radius"),
+        (lambda: road.curve(radius=math.nan), "radius"),
+        (lambda: road.curve(clothoid=-1.0), "length"),
+        (lambda: RandomRoads(kappa_max=1.0), "kappa_max"),
+        (lambda: RandomRoads(cell=0.0), "cell"),
+        (lambda: RandomRoads(arc=2.0), "arc"),
+        (lambda: RandomRoads().draw(np.random.default_rng(0), 1e7), "cells"),
+        (lambda: road.road_spec("curvy"), "road"),
+    ],
+)
+def test_bad_road_parameters_are_refused(build: object, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        build()  # type: ignore[operator]
+
+
+def test_a_road_the_car_cannot_hold_is_refused() -> None:
+    with pytest.raises(ValueError, match="beyond the steering limit"):
+        road.check_road(0.05, P, u_max=0.1)  # l kappa = 0.135
+    with pytest.raises(ValueError, match=r"too sharp|no longer holds"):
+        road.check_road(0.1, P, u_max=1.0)  # R = 10 m: the narrowed lane is narrower than w
