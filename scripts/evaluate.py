@@ -7,6 +7,7 @@ states. Prints a table and writes one row per cell to ``<out>.json`` and ``<out>
 
     python scripts/evaluate.py --filters none cbf lccbf bscbf hocbf --episodes 10000
     python scripts/evaluate.py --controllers linear limit --xi 0.1 0.3 0.6 --dt 0.01 0.1
+    python scripts/evaluate.py --road curve random --radius 100 50 --feedforward full curvature
 """
 
 from __future__ import annotations
@@ -25,12 +26,15 @@ from agents import evaluation
 from agents.scripted import CONTROLLERS
 from agents.tasks import TASKS
 from lanekeep_env import dynamics, lane
+from lanekeep_env.road import ROAD_NAMES
+from lanekeep_env.safety import FEEDFORWARDS
 
 DEFAULT_DT = 0.01
 TABLE = [  # (title, key, format)
     ("controller", "controller", "{}"), ("task", "task", "{}"), ("filter", "filter", "{}"),
     ("xi", "xi", "{:g}"), ("xi_f", "xi_filter", "{}"), ("V", "V", "{:g}"), ("dt", "dt", "{:g}"),
-    ("model", "model", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
+    ("model", "model", "{}"), ("road", "road", "{}"), ("R", "radius", "{:g}"),
+    ("ff", "feedforward", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
     ("viol", "violations", "{}"), ("rate", "violation_rate", "{:.4f}"), ("95% CI", "ci", "{}"),
     ("singular", "singular_rate", "{:.3f}"), ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
     ("mean|d|", "mean_abs_delta_deg", "{:.3f}"),
@@ -69,6 +73,15 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     )  # fmt: skip
     parser.add_argument("--model", nargs="+", default=["linear"], choices=dynamics.MODELS)
     parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
+    parser.add_argument("--road", nargs="+", default=["straight"], choices=ROAD_NAMES)
+    parser.add_argument(
+        "--radius", nargs="+", type=float, default=[None],
+        help="the radius (m) of a named curve, or the smallest of the random roads",
+    )  # fmt: skip
+    parser.add_argument(
+        "--feedforward", nargs="+", default=["full"], choices=FEEDFORWARDS,
+        help="what a filter knows of a curved road (full: l kappa + xi l dkappa/dt)",
+    )  # fmt: skip
     parser.add_argument(
         "--task",
         default="center",
@@ -147,15 +160,17 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
         task = policy.task if policy else args.task
         periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
         grid = itertools.product(
-            args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets
+            args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets,
+            road_settings(args),
         )
-        for filt, xi, xi_f, V, dt, model, init_set in grid:
+        for filt, xi, xi_f, V, dt, model, init_set, (rd, radius, ff) in grid:
             if filt in ("none", "cbf"):
                 xi_f = None  # a filter with no lag of its own to assume
             cell = evaluation.Cell(
                 controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt,
                 model=model, init_set=init_set, episodes=args.episodes, seed=args.seed,
-                sampled=not args.continuous, task=task,
+                sampled=not args.continuous, task=task, road=rd, radius=radius,
+                feedforward="full" if filt == "none" else ff,
             )  # fmt: skip
             if cell not in cells:
                 cells.append(cell)
@@ -166,9 +181,20 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):
                 raise ValueError(
                     f"--path fused cannot run {cell}: it needs numba (the fast extra), the "
-                    "linear model, the center task and a controller with a pure command"
+                    "linear model, the center task, a straight road and a controller with a "
+                    "pure command"
                 )
     return cells
+
+
+def road_settings(args: argparse.Namespace) -> list[tuple[str, float | None, str]]:
+    """``(road, radius, feedforward)`` of the grid: a straight road takes neither."""
+    settings = []
+    for rd, radius, ff in itertools.product(args.road, args.radius, args.feedforward):
+        setting = (rd, None, "full") if rd == "straight" else (rd, radius, ff)
+        if setting not in settings:
+            settings.append(setting)
+    return settings
 
 
 def model_periods(policy: Any, asked: list[float] | None) -> list[float]:

@@ -1,0 +1,121 @@
+"""Violation rates of every filter on curved roads, with and without the feedforward's xi term.
+
+A grid of evaluation cells (``agents.evaluation``): from states drawn uniformly from S_lc ∩ S~
+(in the lane narrowed for the road's curvature, the filters' lane), for 10 s, the nominal
+controller (4) with its curvature feedforward (``linear``) and the worst-case commands of
+``scripts/zoh_safety.py`` (``adversarial``: full lock either way, bang-bang every 0.2 s and
+1 s, a quarter of the episodes each) drive the car on each road at each control period, under
+no filter, the lag-free CBF, LCCBF with the full feedforward ``l kappa + xi l dkappa/dt``, with
+the curvature only (no xi term) and with none, BSCBF and HOCBF. A second grid shrinks the
+radius of the ``curve`` road until the env refuses it. ``random`` draws one road per episode.
+
+    python scripts/curved_roads.py [--episodes 1000] [--roads curve s-curve random curve-jump]
+        [--periods 0.01 0.05] [--radii 500 200 100 50 30 20 12] [--out results/curved_roads.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+from common import machine, print_table, progress
+
+from agents import evaluation
+
+FILTERS = (("none", "full"), ("cbf", "full"), ("lccbf", "full"), ("lccbf", "curvature"),
+           ("lccbf", "none"), ("bscbf", "full"), ("hocbf", "full"))  # fmt: skip
+RADIUS_FILTERS = (("cbf", "full"), ("lccbf", "full"), ("lccbf", "curvature"))
+ADVERSARIAL = ("limit", "limit:-1", "bangbang:0.2", "bangbang:1")
+GROUPS = {"linear": ("linear",), "adversarial": ADVERSARIAL}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=1000, help="per cell and controller group")
+    parser.add_argument("--roads", nargs="+", default=["curve", "s-curve", "random", "curve-jump"])
+    parser.add_argument("--periods", nargs="+", type=float, default=[0.01, 0.05])
+    parser.add_argument("--radii", nargs="+", type=float, default=[500, 200, 100, 50, 30, 20, 12])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/curved_roads.json"))
+    return parser.parse_args(argv)
+
+
+def main(args: argparse.Namespace) -> dict[str, Any]:
+    started = time.perf_counter()
+    grid = [(rd, None, dt, flt) for rd in args.roads for dt in args.periods for flt in FILTERS]
+    grid += [("curve", r, args.periods[0], flt) for r in args.radii for flt in RADIUS_FILTERS]
+    rows = [row for key in progress(grid, "cells") for row in group_rows(*key, args)]
+    roads = [r for r in rows if r["radius"] is None]
+    print_table(roads, COLUMNS, title="violation rates on curved roads")
+    print_table([r for r in rows if r["radius"] is not None], COLUMNS,
+                title="as the curve's radius shrinks")  # fmt: skip
+    record = {"machine": machine(), "seconds": time.perf_counter() - started,
+              "episodes": args.episodes, "seed": args.seed, "rows": rows}  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {args.out} in {record['seconds']:.0f} s")
+    return record
+
+
+def group_rows(
+    road: str, radius: float | None, dt: float, flt: tuple[str, str], args: argparse.Namespace
+) -> list[dict[str, Any]]:
+    """One row per controller group for a road, period and filter."""
+    rows = []
+    for group, controllers in GROUPS.items():
+        base = {"road": road, "radius": radius, "dt": dt, "filter": flt[0],
+                "feedforward": flt[1] if flt[0] != "none" else None, "controller": group}
+        try:
+            summaries = [run_cell(road, radius, dt, flt, c, args.episodes // len(controllers),
+                                  args.seed) for c in controllers]  # fmt: skip
+        except ValueError as error:  # a radius the car or the lane cannot take
+            rows.append({**base, "refused": str(error).split(": ", 1)[-1]})
+            continue
+        rows.append({**base, **pooled(summaries)})
+    return rows
+
+
+def run_cell(road: str, radius: float | None, dt: float, flt: tuple[str, str], controller: str,
+             episodes: int, seed: int) -> dict[str, Any]:  # fmt: skip
+    cell = evaluation.Cell(
+        controller=controller, filter=flt[0], feedforward=flt[1], road=road, radius=radius,
+        dt=dt, init_set="lccbf", episodes=episodes, seed=seed,
+    )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # singular states are counted
+        return evaluation.summarize(cell, evaluation.evaluate(cell))
+
+
+def pooled(summaries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The statistics of several cells as one: counts added, extremes of extremes."""
+    episodes = sum(s["episodes"] for s in summaries)
+    return {
+        "episodes": episodes,
+        "violations": sum(s["violations"] for s in summaries),
+        "violation_rate": sum(s["violations"] for s in summaries) / episodes,
+        "min_h": min(s["min_h"] for s in summaries),
+        "singular": sum(round(s["singular_rate"] * s["episodes"]) for s in summaries),
+        "max_abs_delta_deg": max(s["max_abs_delta_deg"] for s in summaries),
+    }
+
+
+def _label(r: dict[str, Any]) -> str:
+    return r["filter"] if r["filter"] in ("none",) else f"{r['filter']} ({r['feedforward']})"
+
+
+COLUMNS = [
+    ("road", lambda r: r["road"] + (f" R={r['radius']:g}" if r["radius"] else "")),
+    ("dt (s)", lambda r: f"{r['dt']:g}"), ("filter", _label),
+    ("nominal", lambda r: r["controller"]),
+    ("left the lane", lambda r: r.get("refused") or f"{r['violations']}/{r['episodes']}"),
+    ("min h", lambda r: None if "refused" in r else f"{r['min_h']:+.1e}"),
+    ("singular", lambda r: r.get("singular")),
+]  # fmt: skip
+
+
+if __name__ == "__main__":
+    main(parse_args())
