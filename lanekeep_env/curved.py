@@ -85,7 +85,15 @@ def _kinematic(
 
 
 def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
-    """The signed distance (m, left positive) of each box corner from the centre line, ``(..., 4)``.
+    """The signed distance (m, left positive) of each box corner from the centre line, ``(..., 4)``
+    (see :func:`corner_frenet`)."""
+    return corner_frenet(y, psi, s, p, rd)[1]
+
+
+def corner_frenet(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> tuple[np.ndarray, np.ndarray]:
+    """Each box corner's lane coordinates ``(s_c, n_c)``: the arc length of its foot point on the
+    centre line and its signed distance from it, each ``(..., 4)`` (front left, front right,
+    rear left, rear right).
 
     Each corner's foot point ``s + sigma`` is found by Newton's method on
     ``(Q - P(sigma)) . T(sigma) = 0``, with ``Q`` the corner and ``P``, ``T`` the centre line and
@@ -103,7 +111,7 @@ def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
     for _ in range(NEWTON_STEPS):
         offset, along, kappa = _from_centre(qx, qy, sigma, s, base, rd, COARSE)
         sigma = sigma + along / (1.0 - kappa * offset)
-    return _from_centre(qx, qy, sigma, s, base, rd, FINE)[0]
+    return s + sigma, _from_centre(qx, qy, sigma, s, base, rd, FINE)[0]
 
 
 def _from_centre(
