@@ -12,7 +12,16 @@ road, so it runs past as the camera follows the car.
 The default state ("steered-out" of ``lanekeep_env.scenario``) keeps every filter busy for about
 half a second to a second, and makes the HOCBF singular; ``--speed 0.5`` plays it at half speed.
 
+``--road curve`` (or ``s-curve``, ``spiral``, ``random``: the env's ``road=``) records the strips
+on a curved road, drawn in the world frame: the lane tilts and bends as the road turns, the camera
+keeps the car in the middle, and a thin line trails its path. There the defaults are 8 s (at
+``V = 10`` m/s the default curve's 80 m, to its end) from ``(0.3, 0.04, 0.0)``, a state of the
+LCCBF's safe set in each named road's narrowed lane, written to ``docs/figures/filters_<road>.gif``
+(``filters_curve.gif``). The nominal controller (4) observes only ``[y_R, psi, e]``: unfiltered,
+it leaves the lane in the curve; each filter keeps the car in it.
+
     python scripts/record.py [--state -0.4 0.125 0.05] [--seconds 3] [--policy models/x/model.zip]
+    python scripts/record.py --road curve [--out docs/figures/filters_curve.gif]
 """
 
 from __future__ import annotations
@@ -37,6 +46,7 @@ from agents import LinearController, load
 from lanekeep_env import barriers
 from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car
 from lanekeep_env.rendering import ALERT, GHOST, REFERENCE, Overlay  # the render extra too
+from lanekeep_env.road import ROAD_NAMES
 from lanekeep_env.scenario import PAPER_STATES
 from wrappers import FILTERS
 
@@ -45,21 +55,41 @@ TRAIL = 200  # reference points kept behind the car
 SEPARATOR = 3  # px of black at the top of each strip
 GHOST_NOTE = "ghost: the prediction x + xi dx/dt (20)"
 REFERENCE_NOTE = "magenta: the task's y_ref"
+CURVE_STATE = (0.3, 0.04, 0.0)  # in S_lc ∩ S~ of the lane narrowed for curve, s-curve and spiral
+DEFAULTS = {  # --road straight's, then any curved road's
+    "straight": {"state": list(PAPER_STATES["steered-out"]), "seconds": 3.0},
+    "curved": {"state": list(CURVE_STATE), "seconds": 8.0},
+}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--state", nargs=3, type=float, default=list(PAPER_STATES["steered-out"]))
-    parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--road", choices=ROAD_NAMES, default="straight",
+                        help="the env's road= (a random road is drawn with --seed)")
+    parser.add_argument("--state", nargs=3, type=float, default=None,
+                        help=f"[y_R, psi, e]; default {DEFAULTS['straight']['state']}, "
+                             f"{DEFAULTS['curved']['state']} on a curved road")
+    parser.add_argument("--seconds", type=float, default=None,
+                        help="episode length; default 3, 8 on a curved road")
     parser.add_argument("--fps", type=float, default=10.0, help="frames per second of the video")
     parser.add_argument("--speed", type=float, default=0.5,
                         help="simulated seconds per second of video (0.5: half speed)")
     parser.add_argument("--policy", default="linear",
                         help="'linear' for (4), or a PPO model.zip (agents.load)")
-    parser.add_argument("--seed", type=int, default=0, help="seeds a track task's references")
-    parser.add_argument("--out", type=Path, default=Path("docs/figures/filters.gif"),
-                        help="a .gif, or a .mp4 (needs imageio-ffmpeg)")  # fmt: skip
-    return parser.parse_args(argv)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seeds a track task's references and a random road")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="a .gif, or a .mp4 (needs imageio-ffmpeg); default "
+                             "docs/figures/filters.gif, filters_<road>.gif on a curved road")
+    args = parser.parse_args(argv)
+    defaults = DEFAULTS["straight" if args.road == "straight" else "curved"]
+    for name, value in defaults.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+    if args.out is None:
+        suffix = "" if args.road == "straight" else "_" + args.road.replace("-", "_")
+        args.out = Path(f"docs/figures/filters{suffix}.gif")
+    return args
 
 
 def main(args: argparse.Namespace) -> Path:
@@ -91,7 +121,7 @@ def make_env(name: str, args: argparse.Namespace) -> tuple[gym.Env, Any]:
     """The strip's env (car, filter, task) and its policy."""
     policy, kwargs, task = make_policy(args.policy)
     kwargs |= {"render_mode": "rgb_array", "time_limit": args.seconds,
-               "terminate_on_violation": False}  # fmt: skip
+               "terminate_on_violation": False, "road": args.road}  # fmt: skip
     env = gym.make("LaneKeepLag-v0", **kwargs)
     if name != "none":
         env = FILTERS[name](env)
@@ -137,7 +167,7 @@ def annotate(overlay: Overlay, name: str, car: LaneKeepLagEnv, obs: np.ndarray,
     if "y_ref" in info:
         from agents.tasks import PREVIEW
 
-        x = car.params.V * car.steps * car.dt
+        x = car.s if car.course.curved else car.params.V * car.steps * car.dt  # along the road
         overlay.reference = [*overlay.reference[-TRAIL:], (x, float(info["y_ref"]))]
         y_ref_ahead = float(obs[4] + obs[0])  # the observation's previewed error, plus y_R
         overlay.preview = (x + car.params.V * PREVIEW, y_ref_ahead)

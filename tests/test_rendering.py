@@ -1,5 +1,6 @@
 """Rendering through highway-env's graphics: frames, orientation, colours, headless, extra; and
-what scripts/record.py adds: labels inside each strip, motion, the LCCBF's ghost, references."""
+what scripts/record.py adds: labels inside each strip, motion, the LCCBF's ghost, references;
+curved roads: the lane in the world frame, the camera on the car, its path, record.py --road."""
 
 import itertools
 import os
@@ -13,7 +14,7 @@ import pytest
 
 pytest.importorskip("highway_env")
 
-from lanekeep_env import barriers
+from lanekeep_env import barriers, road
 from lanekeep_env.params import Params
 from lanekeep_env.rendering import (
     ALERT,
@@ -21,8 +22,11 @@ from lanekeep_env.rendering import (
     CENTRE_LINE,
     COLOURS,
     GHOST,
+    PATH,
+    REACH,
     REFERENCE,
     TITLE,
+    CentreLine,
     Overlay,
 )
 from wrappers import LCCBFFilter
@@ -233,3 +237,193 @@ def test_record_draws_a_track_policys_reference(tmp_path):
     last = frames[-1]
     for k in range(5):
         assert len(pixels(last[k * height : (k + 1) * height], REFERENCE)) > 30
+
+
+# Curved roads.
+
+CURVE_STATE = [0.3, 0.04, 0.0]
+TEXT_BAND = 30  # px at the top: the overlay's white text, not lane lines
+
+
+def curved_env(rd="curve", wrap=None, **kwargs):
+    env = gym.make("LaneKeepLag-v0", road=rd, render_mode="rgb_array",
+                   terminate_on_violation=False, **kwargs)  # fmt: skip
+    return wrap(env) if wrap else env
+
+
+def frame_after(env, steps, state=CURVE_STATE):
+    env.reset(options={"state": state})
+    for _ in range(steps):
+        env.step(np.zeros(1, np.float32))
+    return env.render()
+
+
+def white_slope(frame, line="lower"):
+    """The slope (rows per column, up negative) of a white lane line below the text band: the
+    lowest (``"lower"``) or highest white pixel of each column that has one."""
+    white = (frame[TEXT_BAND:] == WHITE).all(axis=-1)
+    columns = np.flatnonzero(white.any(axis=0))
+    assert len(columns) > 300  # a line across most of the frame
+    if line == "lower":
+        rows = white.shape[0] - 1 - np.argmax(white[::-1, columns], axis=0)
+    else:
+        rows = np.argmax(white[:, columns], axis=0)
+    return np.polyfit(columns, rows, 1)[0]
+
+
+def test_curved_frame_has_the_shape_and_differs_from_the_straight_one():
+    curved = frame_after(curved_env(wrap=LCCBFFilter), 250)  # s = 25 m: into the left arc
+    straight = frame_after(curved_env("straight", LCCBFFilter), 250)
+    assert curved.shape == straight.shape == (150, 600, 3) and curved.dtype == np.uint8
+    assert np.any(curved != straight)
+    full_rows = (curved[TEXT_BAND:] == WHITE).all(axis=-1).mean(axis=1) > 0.9
+    assert not full_rows.any()  # no boundary runs level across the frame, as on a straight road
+    # Turning left, the lane rises to the right (left is up), so its lower line runs across the
+    # frame; a right turn is its mirror image: the lane falls, and its upper line runs across.
+    right_turn = frame_after(curved_env(road.curve(left=False), LCCBFFilter), 250)
+    assert white_slope(curved) < -0.02 and white_slope(right_turn, "upper") > 0.02
+    assert abs(white_slope(straight)) < 1e-3 and abs(white_slope(straight, "upper")) < 1e-3
+
+
+def test_curved_lane_lines_run_y_max_either_side_of_the_dashed_centre_line():
+    env = curved_env(wrap=LCCBFFilter)
+    frame = frame_after(env, 400)  # s = 40 m, in the arc
+    offset = env.unwrapped.params.y_max * env.unwrapped.renderer.surface.scaling  # px
+    white = (frame == WHITE).all(axis=-1)
+    checked = 0
+    for column in [*range(0, 200, 10), *range(420, 600, 10)]:  # clear of the car
+        dashes = np.flatnonzero((frame[:, column] == CENTRE_LINE).all(axis=-1))
+        if len(dashes) == 0:
+            continue
+        for row in (dashes.mean() - offset, dashes.mean() + offset):
+            if TEXT_BAND < row < frame.shape[0] - 5:
+                near = white[round(row) - 5 : round(row) + 6, column]
+                assert near.any(), (column, row)
+                checked += 1
+    assert checked >= 10
+
+
+def test_curved_centre_line_is_the_integrated_heading():
+    kappa = 0.01  # an arc of 100 m radius from s = 0: a circle, before 0 as well
+    line = CentreLine(road.Road(np.zeros(1), np.array([kappa])), 120.0, 3.5)
+    for s in (-40.0, 0.0, 30.0, 100.0):
+        x, y, yaw = line.pose(s, 0.5, 0.1)  # 0.5 m to the left, 0.1 rad from the tangent
+        angle = kappa * s
+        expected = (np.sin(angle) / kappa - 0.5 * np.sin(angle),
+                    (1 - np.cos(angle)) / kappa + 0.5 * np.cos(angle))  # fmt: skip
+        np.testing.assert_allclose((x, y), expected, atol=1e-3)
+        assert yaw == pytest.approx(angle + 0.1)
+    assert line.end >= 120.0
+
+
+def test_left_is_up_on_a_curved_road():
+    """At the start of the curve road (straight), offsets to the left bring the upper line nearer
+    to the car in the middle of the frame."""
+    gaps = []
+    for y in (0.5, -0.5):
+        frame = frame_after(curved_env(), 0, [y, 0.0, 0.0])
+        rows = np.flatnonzero((frame[:, 560] == WHITE).all(axis=-1))  # right of the text
+        gaps.append(rows[rows > 75].min() - 75 - (75 - rows[rows < 75].max()))
+    assert gaps[0] > 15 and gaps[1] < -15
+
+
+def car_pixels(frame):
+    return np.concatenate([pixels(frame, colour) for colour in COLOURS.values()])
+
+
+@pytest.mark.parametrize("rd", ["curve", "s-curve", "spiral"])
+def test_camera_keeps_the_car_in_the_middle_along_a_whole_curved_episode(rd):
+    env = curved_env(rd, time_limit=8.0)  # no filter: it leaves the lane, the camera follows it
+    env.reset(options={"state": CURVE_STATE})
+    done, centres, statuses = False, [], set()
+    while not done:
+        *_, terminated, truncated, info = env.step(np.zeros(1, np.float32))
+        done = terminated or truncated
+        if env.unwrapped.steps % 40 == 0:
+            car = car_pixels(env.render())
+            assert len(car) > 500
+            centres.append(car.mean(axis=0))
+            statuses.add(bool(info["violation"]))
+    assert env.unwrapped.s == pytest.approx(80.0, abs=0.5) and len(centres) == 20
+    np.testing.assert_allclose(centres, [[75, 300]] * len(centres), atol=12)
+    assert statuses == {False, True}  # in the lane, then out of it
+
+
+def test_recent_path_trails_the_car_and_a_reset_clears_it():
+    env = curved_env(wrap=LCCBFFilter)
+    env.reset(options={"state": CURVE_STATE})
+    assert len(pixels(env.render(), PATH)) == 0  # one position: no line yet
+    for _ in range(30):
+        for _ in range(10):
+            env.step(np.zeros(1, np.float32))
+        frame = env.render()
+    path = pixels(frame, PATH)
+    assert len(path) > 300
+    assert path[:, 1].max() <= 300 and path[:, 1].min() < 50  # behind the car, across the frame
+    renderer = env.unwrapped.renderer
+    assert len(renderer.path) == 31
+    env.reset(options={"state": CURVE_STATE})
+    assert len(pixels(env.render(), PATH)) == 0 and len(renderer.path) == 1
+
+
+def test_a_new_road_rebuilds_the_centre_line_and_clears_the_path():
+    env = curved_env("random")
+    env.reset(seed=0)
+    env.render()
+    renderer, first = env.unwrapped.renderer, env.unwrapped.road
+    assert renderer.line.road is first
+    env.unwrapped.steps = 5  # not a reset: only the new road tells
+    env.render()
+    assert len(renderer.path) == 2
+    env.unwrapped.road = road.curve(radius=50.0)
+    frame = env.render()
+    assert renderer.line.road is env.unwrapped.road and len(renderer.path) == 1
+    assert len(pixels(frame, PATH)) == 0
+
+
+def test_an_equal_road_keeps_the_path_as_the_vector_env_redraws_its_first_car():
+    env = gym.make_vec("LaneKeepLag-v0", num_envs=2, road="random", render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(20):  # its render hands over road.row(0): a new object, the same road
+        for _ in range(5):
+            env.step(np.zeros((2, 1), np.float32))
+        frame = env.render()
+    assert len(pixels(frame, PATH)) > 100
+
+
+def test_centre_line_extends_ahead_of_a_car_far_along_the_road():
+    env = curved_env()
+    frame_after(env, 0)
+    car = env.unwrapped
+    car.s, car.steps = 1000.0, 10_000  # far beyond the road's last breakpoint (80 m)
+    frame = env.render()
+    assert car.renderer.line.end >= 1000.0 + REACH
+    rows, columns = np.nonzero((frame[TEXT_BAND:] == WHITE).all(axis=-1))
+    assert len(rows) > 1000 and columns.min() < 150 and columns.max() > 450  # lines across
+    assert len(car_pixels(frame)) > 500
+
+
+def test_record_on_a_curved_road(tmp_path):
+    frames, height = record(tmp_path, "--road", "curve", "--seconds", "2.5")
+    assert height == 150 and len(frames) == 51
+    assert all(np.any(a != b) for a, b in itertools.pairwise(frames))
+    strips = [frames[-1][k * height : (k + 1) * height] for k in range(5)]
+    for strip in strips:
+        assert len(pixels(strip, TITLE)) > 20
+        assert len(pixels(strip, PATH)) > 100  # each car's path
+        assert white_slope(strip) < -0.02  # s = 25 m: the lane rises into the left turn
+    assert len(pixels(strips[2], GHOST)) > 150
+
+
+def test_record_defaults_follow_the_road():
+    pytest.importorskip("imageio")
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import record
+    finally:
+        sys.path.pop(0)
+    straight, curve = record.parse_args([]), record.parse_args(["--road", "s-curve"])
+    assert (straight.seconds, straight.out) == (3.0, Path("docs/figures/filters.gif"))
+    assert straight.state == [-0.4, 0.125, 0.05]
+    assert (curve.seconds, curve.out) == (8.0, Path("docs/figures/filters_s_curve.gif"))
+    assert curve.state == CURVE_STATE
