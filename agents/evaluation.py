@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
 from agents import fused, statistics
@@ -173,11 +174,12 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
         if not fusable:
             raise ValueError(
                 f"path='fused' cannot run {cell}: it needs numba (pip install "
-                "'lanekeep-lag[fast]'), the linear model, the center task, a straight road and "
-                "a controller with a pure command (linear, limit, bangbang)"
+                "'lanekeep-lag[fast]'), the linear model, the center task and a controller "
+                "with a pure command (linear, limit, bangbang)"
             )
+        roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
         return fused.run(policy, cell.design(), car.params, car.dt, car.u_max, states,
-                         car.max_steps)  # fmt: skip
+                         car.max_steps, roads)  # fmt: skip
     return run_numpy(cell, policy, states)
 
 
@@ -187,7 +189,7 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
         if cell.controller.endswith(".zip"):
             return False
         policy = make_controller(cell.controller, U_MAX, cell.dt, cell.seed)
-    return cell.road == "straight" and fused.supports(policy, cell.model, cell.task)
+    return fused.supports(policy, cell.model, cell.task)
 
 
 def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
@@ -215,6 +217,16 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
         )  # fmt: skip
         alive &= ~(terminated | truncated)
     return stats
+
+
+def episode_roads(cell: Cell) -> Road:
+    """The road of each of the cell's episodes, as the vector env draws them at its seeded
+    reset: episode ``i``'s random road from seed ``seed + i``; one road for all if fixed."""
+    course = cell.car().course
+    if isinstance(course.spec, Road):
+        return course.spec
+    rows = [course.draw(seeding.np_random(cell.seed + i)[0]) for i in range(cell.episodes)]
+    return Road(rows[0].s, np.array([r.kappa for r in rows]), "random")
 
 
 def _observes_road(policy: Policy) -> bool:

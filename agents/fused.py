@@ -13,8 +13,9 @@ test, which needs a sine, runs outside the vector loop, only where the lane CBF 
 (h >= 0 keeps every corner in the lane).
 
 It runs the controllers that have a pure ``command`` (``linear``, ``limit``, ``bangbang``) on the
-linear model and the ``center`` task; :func:`agents.evaluation.evaluate` takes the numpy path for
-everything else.
+linear model and the ``center`` task, on straight and curved roads (a road is its breakpoints and
+one table per episode, or one for all; the position ``s`` is one more row of a block);
+:func:`agents.evaluation.evaluate` takes the numpy path for everything else.
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ from numpy.typing import NDArray
 
 from agents import statistics
 from agents.statistics import EpisodeStats
-from lanekeep_env import barriers, compiled, dynamics, lane, ops, safety
+from lanekeep_env import barriers, compiled, curved, dynamics, lane, ops, road, safety
 from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
+from lanekeep_env.road import Road
 
 if compiled.numba is not None:
     for _fn in (statistics.accumulate, statistics.steering_angle):
@@ -41,6 +43,8 @@ BLOCK = 256
 STAT_DTYPES = (bool, bool, np.int64, np.int64, *[np.float64] * 7)
 """The dtype of each column of :class:`~agents.statistics.EpisodeStats`; ``load`` and ``store``
 in :func:`_kernel` name its 11 rows too, so a new statistic adds a row there."""
+POSITION = 14
+"""The row of a block that holds the arc length ``s``, after the state and the statistics."""
 if len(STAT_DTYPES) != len(EpisodeStats._fields):
     raise RuntimeError("agents.fused lays out a row per EpisodeStats field: add the new one")
 
@@ -57,19 +61,28 @@ def supports(policy: Any, model: str, task: str) -> bool:
 
 
 @lru_cache(maxsize=32)
-def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
-    """The compiled loop for one controller law, filter and update rule (once per process)."""
+def _kernel(command: Any, barrier: str | None, sampled: bool, feedforward: str | None) -> Any:
+    """The compiled loop for one controller law, filter, update rule and road knowledge
+    (``feedforward=None``: a straight road), once per process."""
     numba = compiled.require_numba()
     law = numba.njit(inline="always", error_model="numpy")(command)
     value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
     with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     params_record, zoh_record = compiled.params_record, compiled.zoh_record
+    on_road = feedforward is not None
+    knows_road, full = feedforward in ("full", "curvature"), feedforward == "full"
 
     @numba.njit(inline="always", error_model="numpy")
-    def decide(s: Any, u_d: float, pf: Any, u_max: float, held: Any) -> Any:  # or saturation
+    def decide(s: Any, at: float, grid: Any, table: Any, u_d: float, pf: Any, u_max: float,
+               held: Any, dt: float) -> Any:  # fmt: skip
         if barrier is None:
             return min(max(u_d, -u_max), u_max), False, False
-        if sampled:
+        if knows_road and sampled:
+            _, out = safety.sampled_on_road(value, s, at, grid, table, u_d, pf, u_max, held, dt,
+                                            full, False)  # fmt: skip
+        elif knows_road:
+            _, out = safety.continuous_on_road(with_lie, s, at, grid, table, u_d, pf, u_max, full)
+        elif sampled:
             _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
         else:
             out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
@@ -78,6 +91,28 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
     @numba.njit(inline="always", error_model="numpy")
     def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
         return np.float64(np.float32(x))
+
+    @numba.njit(inline="always", error_model="numpy")
+    def command_at(gains: Any, k: int, s: Any, at: float, grid: Any, table: Any) -> Any:
+        if not on_road:
+            return observed(law(gains, k, observed(s[0]), observed(s[1])))
+        kappa = observed(road.curvature_of(grid, table, at))
+        slope = observed(road.curvature_slope_of(grid, table, at))
+        return observed(law(gains, k, observed(s[0]), observed(s[1]), kappa, slope))
+
+    @numba.njit(inline="always", error_model="numpy")
+    def advance(m: Any, s: Any, u: float, at: float, grid: Any, table: Any, travel: float) -> Any:
+        after = dynamics.advance_linear(m, s, u)
+        if not on_road:
+            return after
+        dy, dpsi = road.hold_offset_of(grid, table, at, travel)
+        return (after[0] + dy, after[1] + dpsi, after[2])
+
+    @numba.njit(inline="always", error_model="numpy")
+    def margin(s: Any, at: float, pc: Any, grid: Any, table: Any) -> Any:
+        if on_road:
+            return curved.road_margin_of(s, at, pc, grid, table)
+        return lane.lane_margin(s, pc)
 
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
@@ -94,43 +129,51 @@ def _kernel(command: Any, barrier: str | None, sampled: bool) -> Any:
 
     @numba.njit(error_model="numpy")
     def block(  # numba types the arguments
-        x: Any, pc: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float, dt: float, steps: int
-    ) -> None:
+        x: Any, pc: Any, pn: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float,
+        dt: float, steps: int, grid: Any, tables: Any, first: int,
+    ) -> None:  # fmt: skip
+        travel = pc.V * dt
         for k in range(steps):
             running, doubtful = 0, 0
-            for j in range(x.shape[1]):  # the vector loop: no branch
+            for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
+                table = tables[min(first + j, tables.shape[0] - 1)]  # the episode's road
                 s, st = load(x, j)
+                at = x[POSITION, j]
                 alive = not st.violated
                 running += alive
-                u_d = observed(law(gains, k, observed(s[0]), observed(s[1])))
-                u, active, singular = decide(s, u_d, pf, u_max, held)
-                after = dynamics.advance_linear(m, s, u)
-                h = barriers.lane_cbf(after, pc)
+                u_d = command_at(gains, k, s, at, grid, table)
+                u, active, singular = decide(s, at, grid, table, u_d, pf, u_max, held, dt)
+                after = advance(m, s, u, at, grid, table, travel)
+                h = barriers.lane_cbf(after, pn)
                 error = ops.absolute(after[0])  # the center task's reference is y = 0
                 st = statistics.accumulate(
                     st, alive, False, singular, active, (h, after[0], after[2], error), dt
                 )
                 store(x, j, after if alive else s, st)
+                x[POSITION, j] = at + travel if alive else at
                 doubtful += alive and bool(ops.short_of(h, 0.0))
             if running == 0:
                 return  # every episode of the block had ended before this step
             if doubtful:  # the exact corner test, only where h < 0 asks for it
                 for j in range(x.shape[1]):
                     s = (x[0, j], x[1, j], x[2, j])
-                    if x[3, j] == 0.0 and ops.short_of(barriers.lane_cbf(s, pc), 0.0):
-                        # the violation of this step: its episode ends here
-                        x[3, j] = 1.0 if ops.short_of(lane.lane_margin(s, pc), 0.0) else 0.0
+                    if x[3, j] == 0.0 and ops.short_of(barriers.lane_cbf(s, pn), 0.0):
+                        table = tables[min(first + j, tables.shape[0] - 1)]
+                        out = ops.short_of(margin(s, x[POSITION, j], pc, grid, table), 0.0)
+                        x[3, j] = 1.0 if out else 0.0  # the violation ends its episode here
 
     @numba.njit(parallel=True, error_model="numpy")
     def run(
-        blocks: Any, car: Any, flt: Any, zoh_car: Any, zoh_flt: Any, curvature: float,
-        decay: float, gains: Any, u_max: float, dt: float, steps: int,
+        blocks: Any, car: Any, narrowed: Any, flt: Any, zoh_car: Any, zoh_flt: Any,
+        curvature: float, decay: float, gains: Any, u_max: float, dt: float, steps: int,
+        grid: Any, tables: Any,
     ) -> None:  # fmt: skip
         for b in numba.prange(blocks.shape[0]):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
-            pc, pf, m = params_record(car), params_record(flt), zoh_record(zoh_car)
-            held = safety.Hold(zoh_record(zoh_flt), curvature, decay)
-            block(blocks[b], pc, pf, m, held, gains, u_max, dt, steps)
+            pc, pn, pf = params_record(car), params_record(narrowed), params_record(flt)
+            m, held = zoh_record(zoh_car), safety.Hold(zoh_record(zoh_flt), curvature, decay)
+            block(blocks[b], pc, pn, pf, m, held, gains, u_max, dt, steps, grid, tables,
+                  b * BLOCK)  # fmt: skip
 
     return run
 
@@ -143,30 +186,37 @@ def run(
     u_max: float,
     states: NDArray[np.float64],
     steps: int,
+    roads: tuple[Road, Params] | None = None,
 ) -> EpisodeStats:
     """The statistics of episodes from ``states`` of ``policy`` under ``design`` (None: no
     filter) on the linear model with parameters ``car``, for at most ``steps`` periods of
-    ``dt``. ``u_max`` is the car's steering limit."""
+    ``dt``. ``u_max`` is the car's steering limit. ``roads`` is ``(road, narrowed)`` on a curved
+    road: one road for every episode, or a batch with a row per episode, and the lane narrowed
+    for it (the one the lane CBF h is measured in)."""
     compiled.require_numba()
     if not supports(policy, "linear", "center"):
         raise ValueError(f"the fused path needs a controller with a pure command, got {policy}")
     states = np.asarray(states, dtype=np.float64)
-    first = statistics.start(barriers.lane_cbf(states, car), states[:, 2], states[:, 0])
-    blocks = _to_blocks(np.vstack([states.T, np.array([*first], dtype=np.float64)]))
+    rd, narrowed = roads if roads is not None else (road.straight(), car)
+    first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
+    rows = np.vstack([states.T, np.array([*first], dtype=np.float64), np.zeros((1, len(states)))])
+    blocks = _to_blocks(rows)
     flt = design.params if design else car
     zoh_flt, curvature, decay = (
         compiled.hold_arrays(design, dt) if design else (compiled.zoh_array(car, dt), 0.0, 0.0)
     )
+    feedforward = None if roads is None else design.feedforward if design else "none"
     kernel = _kernel(type(policy).command, design.barrier if design else None,
-                     bool(design and design.sampled))  # fmt: skip
+                     bool(design and design.sampled), feedforward)  # fmt: skip
     compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
     kernel(
-        blocks, compiled.params_array(car), compiled.params_array(flt),
-        compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
-        np.array(policy.gains, dtype=np.float64), u_max, dt, steps,
+        blocks, compiled.params_array(car), compiled.params_array(narrowed),
+        compiled.params_array(flt), compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
+        np.array(policy.gains, dtype=np.float64), u_max, dt, steps, rd.s,
+        np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s))),
     )  # fmt: skip
-    rows = _from_blocks(blocks, len(states))[3:]
-    return EpisodeStats(*(row.astype(t) for row, t in zip(rows, STAT_DTYPES, strict=True)))
+    stats = _from_blocks(blocks, len(states))[3:POSITION]
+    return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))
 
 
 def _to_blocks(rows: NDArray[np.float64]) -> NDArray[np.float64]:

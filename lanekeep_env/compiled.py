@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import barriers, dynamics, lane, ops, safety
+from lanekeep_env import barriers, curved, dynamics, lane, ops, road, safety
 from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
 
@@ -109,6 +109,7 @@ if numba is not None:
     overload(ops.unstack)(lambda state: lambda state: state)
     overload(ops.absolute)(lambda x: lambda x: abs(x))
     overload(ops.sin)(lambda x: lambda x: math.sin(x))
+    overload(ops.cos)(lambda x: lambda x: math.cos(x))
     overload(ops.sqrt)(lambda x: lambda x: math.sqrt(x))
     overload(ops.any_true)(lambda x: lambda x: bool(x))
     overload(ops.clip)(lambda x, low, high: lambda x, low, high: min(max(x, low), high))
@@ -117,13 +118,43 @@ if numba is not None:
     overload(ops.short_of)(lambda x, limit: lambda x, limit: not x >= limit)
     overload(ops.minimum)(lambda x, y: lambda x, y: min(x, y))
 
+    @overload(road.segment)
+    def _segment(grid: Any, table: Any, s: Any) -> Any:
+        """The lookup of one road ``(4, n)`` at one ``s``, as a scalar search."""
+
+        def lookup(grid: Any, table: Any, s: Any) -> Any:
+            i = np.searchsorted(grid, s, side="right") - 1
+            if i < 0:
+                return s, table[0, 0], 0.0, 0.0, 0.0
+            return s - grid[i], table[0, i], table[1, i], table[2, i], table[3, i]
+
+        return lookup
+
+    @overload(curved.tangent_integral)
+    def _tangent_integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
+        """The quadrature node by node, for one point."""
+
+        def integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
+            nodes, weights = rule
+            px, py = 0.0, 0.0
+            for k in range(len(nodes)):
+                angle = road.heading_of(grid, table, s + sigma * nodes[k]) - base
+                px += weights[k] * math.cos(angle)
+                py += weights[k] * math.sin(angle)
+            return px, py
+
+        return integral
+
     for _fn in (
         barriers._lane_value, barriers._lane_terms, barriers._backstepping_gap,
         barriers.lane_cbf, barriers.predicted_state, barriers.cbf, barriers.lccbf,
         barriers.lccbf_value, barriers.bscbf, barriers.bscbf_value, barriers.hocbf,
         barriers.hocbf_value, dynamics.advance_linear, lane.lane_margin, safety.safety_filter,
         safety.nearest_feasible, safety._held, safety._quadratic_at, safety.sampled_filter_step,
-        safety.sampled_filter_from,
+        safety.sampled_filter_from, safety.continuous_on_road, safety.sampled_on_road,
+        road.curvature_of, road.curvature_slope_of, road.heading_of, road.heading_integral_of,
+        road.hold_offset_of, curved.corners, curved.corner_point, curved.foot_point,
+        curved._from_centre, curved.road_margin_of,
     ):  # fmt: skip
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
 

@@ -34,9 +34,9 @@ NEWTON_STEPS = 2
 one, and its error is second order in the foot point's (``dn/dsigma = 0`` there)."""
 
 
-def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:  # nodes and weights on [0, 1]
+def _gauss(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:  # nodes, weights on [0, 1]
     nodes, weights = np.polynomial.legendre.leggauss(n)
-    return (nodes + 1.0) / 2.0, weights / 2.0
+    return tuple(((nodes + 1.0) / 2.0).tolist()), tuple((weights / 2.0).tolist())
 
 
 COARSE, FINE = _gauss(4), _gauss(8)
@@ -91,51 +91,89 @@ def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
 
 
 def corner_frenet(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> tuple[np.ndarray, np.ndarray]:
-    """Each box corner's lane coordinates ``(s_c, n_c)``: the arc length of its foot point on the
-    centre line and its signed distance from it, each ``(..., 4)`` (front left, front right,
-    rear left, rear right).
-
-    Each corner's foot point ``s + sigma`` is found by Newton's method on
-    ``(Q - P(sigma)) . T(sigma) = 0``, with ``Q`` the corner and ``P``, ``T`` the centre line and
-    its tangent in the frame of the tangent at ``s``; ``P`` is integrated by Gauss-Legendre
-    quadrature of ``(cos, sin)`` of the tangent's angle, which is closed form.
-    """
-    ahead, behind, half = p.l + p.l_f, p.l_r, p.w / 2.0
-    a = np.array([ahead, ahead, -behind, -behind])
-    b = np.array([half, -half, half, -half])
+    """Each box corner's lane coordinates ``(s_c, n_c)``, each ``(..., 4)``: front left, front
+    right, rear left, rear right (see :func:`foot_point`). All corners at once, in numpy."""
+    a, b = (np.array(v) for v in zip(*corners(p), strict=True))
     y, psi, s = (np.asarray(v, dtype=np.float64)[..., None] for v in (y, psi, s))
-    cos_psi, sin_psi = np.cos(psi), np.sin(psi)
-    qx, qy = a * cos_psi - b * sin_psi, y + a * sin_psi + b * cos_psi
-    base = road.heading(rd, s)
+    qx, qy = corner_point(a, b, y, np.cos(psi), np.sin(psi))
+    return foot_point(qx, qy, s, road.heading_of(rd.s, rd.table, s), rd.s, rd.table)
+
+
+def corners(p: Params) -> tuple[tuple[float, float], ...]:
+    """``(ahead, left)`` of each corner from the rear axle, in the car's frame."""
+    ahead, behind, half = p.l + p.l_f, p.l_r, p.w / 2.0
+    return (ahead, half), (ahead, -half), (-behind, half), (-behind, -half)
+
+
+def corner_point(a: Any, b: Any, y: Any, cos_psi: Any, sin_psi: Any) -> tuple[Any, Any]:
+    """The corner ``(a, b)`` of a car at ``y_R`` with heading ``psi``, in the frame of the road's
+    tangent at the rear axle."""
+    return a * cos_psi - b * sin_psi, y + a * sin_psi + b * cos_psi
+
+
+def foot_point(
+    qx: Any, qy: Any, s: Any, base: Any, grid: np.ndarray, table: np.ndarray
+) -> tuple[Any, Any]:
+    """``(s_c, n_c)`` of a point ``(qx, qy)`` in the frame of the tangent at ``s``: the arc length
+    of its foot point on the centre line and its signed distance from it.
+
+    The foot point ``s + sigma`` solves ``(Q - P(sigma)) . T(sigma) = 0`` by Newton's method, with
+    ``P``, ``T`` the centre line and its tangent in that frame; ``P`` is integrated by
+    Gauss-Legendre quadrature of ``(cos, sin)`` of the tangent's angle, which is closed form.
+    """
     sigma = qx
     for _ in range(NEWTON_STEPS):
-        offset, along, kappa = _from_centre(qx, qy, sigma, s, base, rd, COARSE)
+        offset, along, kappa = _from_centre(qx, qy, sigma, s, base, grid, table, COARSE)
         sigma = sigma + along / (1.0 - kappa * offset)
-    return s + sigma, _from_centre(qx, qy, sigma, s, base, rd, FINE)[0]
+    return s + sigma, _from_centre(qx, qy, sigma, s, base, grid, table, FINE)[0]
 
 
 def _from_centre(
-    qx: np.ndarray, qy: np.ndarray, sigma: np.ndarray, s: np.ndarray, base: Any, rd: Road,
-    rule: tuple[np.ndarray, np.ndarray],
-) -> tuple[np.ndarray, np.ndarray, Any]:  # fmt: skip
+    qx: Any, qy: Any, sigma: Any, s: Any, base: Any, grid: np.ndarray, table: np.ndarray,
+    rule: tuple[tuple[float, ...], tuple[float, ...]],
+) -> tuple[Any, Any, Any]:  # fmt: skip
     """``(normal, tangential)`` components of ``Q - P(sigma)`` and the curvature there."""
-    nodes, weights = rule
-    angles = road.heading(rd, s[..., None] + sigma[..., None] * nodes) - base[..., None]
-    px = sigma * (np.cos(angles) @ weights)
-    py = sigma * (np.sin(angles) @ weights)
-    phi = road.heading(rd, s + sigma) - base
-    dx, dy = qx - px, qy - py
-    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
-    return dy * cos_phi - dx * sin_phi, dx * cos_phi + dy * sin_phi, road.curvature(rd, s + sigma)
+    px, py = tangent_integral(grid, table, s, sigma, base, rule)
+    phi = road.heading_of(grid, table, s + sigma) - base
+    dx, dy = qx - sigma * px, qy - sigma * py
+    cos_phi, sin_phi = ops.cos(phi), ops.sin(phi)
+    kappa = road.curvature_of(grid, table, s + sigma)
+    return dy * cos_phi - dx * sin_phi, dx * cos_phi + dy * sin_phi, kappa
+
+
+def tangent_integral(
+    grid: np.ndarray, table: np.ndarray, s: Any, sigma: Any, base: Any,
+    rule: tuple[tuple[float, ...], tuple[float, ...]],
+) -> tuple[Any, Any]:  # fmt: skip
+    """``int_0^1 (cos, sin)(K1(s + sigma t) - base) dt`` by the quadrature ``rule``: the centre
+    line ``sigma`` ahead, over ``sigma``. One lookup at every node at once; compiled code has a
+    twin that loops over the nodes (``lanekeep_env.compiled``)."""
+    nodes, weights = (np.asarray(r) for r in rule)
+    at = np.asarray(s)[..., None] + np.asarray(sigma)[..., None] * nodes
+    angles = road.heading_of(grid, table, at) - np.asarray(base)[..., None]
+    return np.cos(angles) @ weights, np.sin(angles) @ weights
 
 
 def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:
     """:func:`lanekeep_env.lane.lane_margin` on a curved road: ``y_max`` less the largest
     ``|offset|`` of a corner from the centre line; negative when out."""
     y, psi, _ = unstack(state)
-    worst = np.abs(corner_offsets(y, psi, s, p, rd)).max(axis=-1)
-    margin = p.y_max - worst
+    margin = p.y_max - np.abs(corner_offsets(y, psi, s, p, rd)).max(axis=-1)
     return margin if ops.is_batch(y) else float(margin)
+
+
+def road_margin_of(
+    state: Components, s: float, p: Params, grid: np.ndarray, table: np.ndarray
+) -> float:
+    """:func:`road_margin` for one car, corner by corner: the twin that compiled code runs."""
+    y, psi, _ = state
+    cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+    base = road.heading_of(grid, table, s)
+    worst = 0.0
+    for a, b in corners(p):
+        qx, qy = corner_point(a, b, y, cos_psi, sin_psi)
+        worst = max(worst, abs(foot_point(qx, qy, s, base, grid, table)[1]))
+    return p.y_max - worst
 
 
 def transition(

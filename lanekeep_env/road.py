@@ -14,7 +14,6 @@ on each segment, the road's effect on the small-angle model over a hold is exact
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,7 +38,8 @@ class Road:
     s: Array
     kappa: Array
     name: str = "custom"
-    _table: tuple[Array, ...] = field(init=False, repr=False)
+    table: Array = field(init=False, repr=False)
+    """``(4, n)``, or ``(N, 4, n)`` for a batch: kappa, dkappa/ds, K1 and K2 at the breakpoints."""
 
     def __post_init__(self) -> None:
         s = _finite_array("s", self.s)
@@ -67,10 +67,7 @@ class Road:
         k2 = np.cumsum(np.concatenate([first, k2_steps], axis=-1), axis=-1)
         object.__setattr__(self, "s", s)
         object.__setattr__(self, "kappa", kappa)
-        object.__setattr__(self, "_table", (kappa, slope, k1, k2))
-        object.__setattr__(self, "_s_list", s.tolist())
-        if kappa.ndim == 1:  # one road: Python floats for a single env's step
-            object.__setattr__(self, "_rows", [t.tolist() for t in self._table])
+        object.__setattr__(self, "table", np.stack([kappa, slope, k1, k2], axis=-2))
 
     @property
     def max_curvature(self) -> float:
@@ -80,7 +77,7 @@ class Road:
     @property
     def max_curvature_slope(self) -> float:
         """The largest ``|dkappa/ds|``, 1/m^2."""
-        return float(np.abs(self._table[1]).max())
+        return float(np.abs(self.table[..., 1, :]).max())
 
     @property
     def is_straight(self) -> bool:
@@ -112,60 +109,86 @@ def _finite_array(name: str, value: ArrayLike) -> Array:
     return arr
 
 
-def _segment(road: Road, s: Scalar) -> tuple[Scalar, Scalar, Scalar, Scalar, Scalar]:
-    """``(sigma, kappa_i, slope_i, K1_i, K2_i)`` of the segment holding ``s``, with ``sigma`` the
-    distance from its start. Before ``s = 0`` the road is an arc: the slope is taken as 0."""
+Segment = tuple[Scalar, Scalar, Scalar, Scalar, Scalar]
+
+
+def segment(grid: Array, table: Array, s: Scalar) -> Segment:
+    """``(sigma, kappa_i, slope_i, K1_i, K2_i)`` of the segment of breakpoints ``grid`` holding
+    ``s``, with ``sigma`` the distance from its start; ``table`` is a road's :attr:`Road.table`
+    (a batch's pairs car ``i`` with ``s[i]``). Before ``s = 0`` the road is an arc: slope 0.
+    Compiled code has its own twin of this lookup (``lanekeep_env.compiled``); the math on
+    top of it is shared."""
     if not isinstance(s, np.ndarray):
-        i = bisect.bisect_right(road._s_list, s) - 1  # type: ignore[attr-defined]
-        kappa, slope, k1, k2 = road._rows  # type: ignore[attr-defined]
+        i = int(np.searchsorted(grid, s, side="right")) - 1
         if i < 0:
-            return s, kappa[0], 0.0, 0.0, 0.0
-        return s - road._s_list[i], kappa[i], slope[i], k1[i], k2[i]  # type: ignore[attr-defined]
-    index = np.searchsorted(road.s, s, side="right") - 1
+            return s, float(table[0, 0]), 0.0, 0.0, 0.0
+        kappa, slope, k1, k2 = table[:, i].tolist()
+        return s - float(grid[i]), kappa, slope, k1, k2
+    index = np.searchsorted(grid, s, side="right") - 1
     before = index < 0
     index = np.maximum(index, 0)
-    kappa, slope, k1, k2 = (_gather(t, index) for t in road._table)
-    return s - road.s[index], kappa, np.where(before, 0.0, slope), k1, k2
+    if table.ndim == 2:
+        columns = table[:, index]
+    else:  # car i (the leading axis of s) reads its own row
+        rows = np.arange(len(table)).reshape((-1,) + (1,) * (index.ndim - 1))
+        columns = np.moveaxis(table[rows, :, index], -1, 0)
+    kappa, slope, k1, k2 = columns
+    return s - grid[index], kappa, np.where(before, 0.0, slope), k1, k2
 
 
-def _gather(table: Array, index: NDArray[np.intp]) -> Array:
-    if table.ndim == 1:
-        return table[index]
-    rows = np.arange(len(table)).reshape((-1,) + (1,) * (index.ndim - 1))
-    return table[rows, index]  # car i reads its own row
-
-
-def curvature(road: Road, s: Scalar) -> Scalar:
+def curvature_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """``kappa(s)``, 1/m."""
-    sigma, kappa, slope, _, _ = _segment(road, s)
+    sigma, kappa, slope, _, _ = segment(grid, table, s)
     return kappa + slope * sigma
 
 
-def curvature_slope(road: Road, s: Scalar) -> Scalar:
+def curvature_slope_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """``dkappa/ds`` at ``s`` (the segment ahead at a breakpoint), 1/m^2."""
-    return _segment(road, s)[2]
+    return segment(grid, table, s)[2]
 
 
-def heading(road: Road, s: Scalar) -> Scalar:
+def heading_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """``K1(s) = int_0^s kappa``: the tangent's angle at ``s`` from the one at 0, rad."""
-    sigma, kappa, slope, k1, _ = _segment(road, s)
+    sigma, kappa, slope, k1, _ = segment(grid, table, s)
     return k1 + sigma * (kappa + sigma * slope / 2.0)
 
 
-def heading_integral(road: Road, s: Scalar) -> Scalar:
+def heading_integral_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """``K2(s) = int_0^s K1``, m."""
-    sigma, kappa, slope, k1, k2 = _segment(road, s)
+    sigma, kappa, slope, k1, k2 = segment(grid, table, s)
     return k2 + sigma * (k1 + sigma * (kappa / 2.0 + sigma * slope / 6.0))
 
 
-def hold_offset(road: Road, s: Scalar, ds: float) -> tuple[Scalar, Scalar]:
+def hold_offset_of(grid: Array, table: Array, s: Scalar, ds: float) -> tuple[Scalar, Scalar]:
     """What the road adds to ``(y_R, psi)`` of the small-angle model while the car drives from
     ``s`` to ``s + ds`` at constant speed: ``dpsi/dt = ... - V kappa`` integrates to
     ``-(K1(s + ds) - K1(s))``, and ``dy/dt = V psi`` to ``-(K2(s + ds) - K2(s) - ds K1(s))``.
     Exact for any number of breakpoints crossed."""
-    k1, k1_ahead = heading(road, s), heading(road, s + ds)
-    k2, k2_ahead = heading_integral(road, s), heading_integral(road, s + ds)
+    k1, k1_ahead = heading_of(grid, table, s), heading_of(grid, table, s + ds)
+    k2 = heading_integral_of(grid, table, s)
+    k2_ahead = heading_integral_of(grid, table, s + ds)
     return -(k2_ahead - k2 - ds * k1), -(k1_ahead - k1)
+
+
+def curvature(rd: Road, s: Scalar) -> Scalar:
+    return curvature_of(rd.s, rd.table, s)
+
+
+def curvature_slope(rd: Road, s: Scalar) -> Scalar:
+    return curvature_slope_of(rd.s, rd.table, s)
+
+
+def heading(rd: Road, s: Scalar) -> Scalar:
+    return heading_of(rd.s, rd.table, s)
+
+
+def heading_integral(rd: Road, s: Scalar) -> Scalar:
+    return heading_integral_of(rd.s, rd.table, s)
+
+
+def hold_offset(rd: Road, s: Scalar, ds: float) -> tuple[Scalar, Scalar]:
+    """:func:`hold_offset_of` on road ``rd``."""
+    return hold_offset_of(rd.s, rd.table, s, ds)
 
 
 def lane_narrowing(p: Params, kappa_max: float) -> float:
@@ -275,10 +298,12 @@ class RandomRoads:
             raise ValueError(f"a random road of {length:g} m needs {cells:,} cells of "
                              f"{self.cell} m (at most {MAX_BREAKPOINTS:,}): use larger cells or "
                              "shorter episodes")  # fmt: skip
-        shape = (1 if n is None else n, cells - 2)
-        change = rng.uniform(-1.0, 1.0, shape) * self.kappa_rate_max * self.cell
-        change *= rng.uniform(0.0, 1.0, shape) >= self.arc
-        kappa = np.zeros((shape[0], cells))
+        # Each cell's two numbers drawn together, so that a longer road extends a shorter one
+        # drawn with the same generator (an env with a curvature preview drives the same road).
+        draws = rng.uniform(0.0, 1.0, (1 if n is None else n, cells - 2, 2))
+        change = (2.0 * draws[..., 0] - 1.0) * self.kappa_rate_max * self.cell
+        change *= draws[..., 1] >= self.arc
+        kappa = np.zeros((len(change), cells))
         for i in range(2, cells):  # a walk cut at the bound: sequential by nature
             kappa[:, i] = np.clip(kappa[:, i - 1] + change[:, i - 2], -self.kappa_max,
                                   self.kappa_max)  # fmt: skip

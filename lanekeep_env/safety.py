@@ -19,10 +19,10 @@ import math
 from typing import NamedTuple
 
 from lanekeep_env import dynamics, ops, road
-from lanekeep_env.barriers import Barrier, BarrierValue, Method
-from lanekeep_env.ops import Flag, Scalar, State, unstack
+from lanekeep_env.barriers import Barrier, BarrierValue, BarrierWithLie, Method
+from lanekeep_env.ops import Components, Flag, Scalar, State, unstack
 from lanekeep_env.params import Params
-from lanekeep_env.road import Road
+from lanekeep_env.road import Array, Road
 
 FEEDFORWARDS = ("full", "curvature", "none")
 """What a filter on a curved road knows of it: curvature and its rate (``full``), the curvature
@@ -206,32 +206,52 @@ def road_filter_command(
 
     With ``eps = e - l kappa`` the steering beyond the curve's own, ``(y_R, psi, eps)`` obeys the
     straight-road model (3) with the input ``v = u - l kappa - xi l dkappa/dt``
-    (docs/curved_roads.md),
-    so the barrier is evaluated at ``(y_R, psi, eps)``. The continuous filter (10)-(11) filters
-    ``v`` and sends ``u = v + l kappa + xi l dkappa/dt``, with ``|u| <= u_max`` (``singular`` when
-    the feedforward leaves no admissible ``v``). The sampled filter predicts the hold exactly,
-    road included, so it filters ``u`` itself. ``feedforward`` picks what the filter knows
-    (:data:`FEEDFORWARDS`).
+    (docs/curved_roads.md), so the barrier is evaluated at ``(y_R, psi, eps)``. The continuous
+    filter (10)-(11) filters ``v`` and sends ``u = v + l kappa + xi l dkappa/dt``, with
+    ``|u| <= u_max`` (``singular`` when the feedforward leaves no admissible ``v``). The sampled
+    filter predicts the hold exactly, road included, so it filters ``u`` itself. ``feedforward``
+    picks what the filter knows (:data:`FEEDFORWARDS`).
     """
-    y, psi, e = unstack(state)
+    state = unstack(state)
     if feedforward == "none":
-        return filter_command(method, (y, psi, e), u_d, p, u_max, dt)
-    kappa = road.curvature(rd, s)
-    now = (y, psi, e - p.l * kappa)
+        return filter_command(method, state, u_d, p, u_max, dt)
+    full = feedforward == "full"
     if dt is None:
-        rate = p.V * road.curvature_slope(rd, s) if feedforward == "full" else 0.0
-        ahead = p.l * kappa + p.xi * p.l * rate
-        barrier = method.with_lie(now, p)
-        u_nominal = ops.clip(u_d, -u_max, u_max)
-        out = safety_filter(u_nominal - ahead, barrier, p.gamma, u_max, -ahead)
-        return barrier.h, FilterOutput(out.u + ahead, out.active, out.singular)
-    travel = p.V * dt
-    if feedforward == "full":
-        dy, dpsi = road.hold_offset(rd, s, travel)
-        kappa_next = road.curvature(rd, s + travel)
-    else:  # the road taken for an arc of the curvature here
-        dy, dpsi, kappa_next = -kappa * travel * travel / 2.0, -kappa * travel, kappa
+        return continuous_on_road(method.with_lie, state, s, rd.s, rd.table, u_d, p, u_max, full)
     held = hold(method.value, p, dt)
-    z = dynamics.advance_linear(held.zoh, (y, psi, e), 0.0)
+    return sampled_on_road(method.value, state, s, rd.s, rd.table, u_d, p, u_max, held, dt,
+                           full, True)  # fmt: skip
+
+
+def continuous_on_road(
+    with_lie: BarrierWithLie, state: Components, s: Scalar, grid: Array, table: Array,
+    u_d: Scalar, p: Params, u_max: float, with_rate: bool,
+) -> tuple[Scalar, FilterOutput]:  # fmt: skip
+    """(10)-(11) at ``(y_R, psi, e - l kappa)`` on ``v``; ``with_rate`` adds the xi term."""
+    y, psi, e = state
+    kappa = road.curvature_of(grid, table, s)
+    rate = p.V * road.curvature_slope_of(grid, table, s) if with_rate else 0.0 * kappa
+    ahead = p.l * kappa + p.xi * p.l * rate
+    barrier = with_lie((y, psi, e - p.l * kappa), p)
+    u_nominal = ops.clip(u_d, -u_max, u_max)
+    out = safety_filter(u_nominal - ahead, barrier, p.gamma, u_max, -ahead)
+    return barrier.h, FilterOutput(out.u + ahead, out.active, out.singular)
+
+
+def sampled_on_road(
+    value: BarrierValue, state: Components, s: Scalar, grid: Array, table: Array, u_d: Scalar,
+    p: Params, u_max: float, held: Hold, dt: float, with_rate: bool, shortcut: bool,
+) -> tuple[Scalar, FilterOutput]:  # fmt: skip
+    """The sampled filter at ``(y_R, psi, e - l kappa)``, predicting the hold with the road's
+    offset; without ``with_rate`` the road is taken for an arc of the curvature here."""
+    y, psi, e = state
+    kappa = road.curvature_of(grid, table, s)
+    travel = p.V * dt
+    if with_rate:
+        dy, dpsi = road.hold_offset_of(grid, table, s, travel)
+        kappa_next = road.curvature_of(grid, table, s + travel)
+    else:
+        dy, dpsi, kappa_next = -kappa * travel * travel / 2.0, -kappa * travel, kappa
+    z = dynamics.advance_linear(held.zoh, state, 0.0)
     z = (z[0] + dy, z[1] + dpsi, z[2] - p.l * kappa_next)
-    return sampled_filter_from(method.value, now, z, u_d, p, u_max, held, True)
+    return sampled_filter_from(value, (y, psi, e - p.l * kappa), z, u_d, p, u_max, held, shortcut)

@@ -89,7 +89,7 @@ def run(rd: road.Road, flt: str | None, ff: str | None, args: argparse.Namespace
     """One episode from the lane's centre, going on out of the lane."""
     env: Any = LaneKeepLagEnv(road=rd, time_limit=args.seconds, terminate_on_violation=False)
     if flt is not None:
-        env = FILTERS[flt](env, feedforward=ff)
+        env = FILTERS[flt](env, feedforward=ff or "full")
     env.reset(options={"state": [0.0, 0.0, 0.0]})
     car, dt = env.unwrapped, env.unwrapped.dt
     rows: dict[str, list] = {"t": [], "s": [], "y": [], "h": [], "margin": [], "outer": [],

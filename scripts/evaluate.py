@@ -181,8 +181,7 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):
                 raise ValueError(
                     f"--path fused cannot run {cell}: it needs numba (the fast extra), the "
-                    "linear model, the center task, a straight road and a controller with a "
-                    "pure command"
+                    "linear model, the center task and a controller with a pure command"
                 )
     return cells
 
