@@ -201,3 +201,36 @@ def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_
     assert result.returncode == 2
     assert message in result.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "x.json").exists()
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    ("controller", "filt", "sampled", "kwargs"),
+    [
+        ("linear", "lccbf", True, {"road": "curve", "radius": 50.0}),
+        ("bangbang:0.2", "cbf", True, {"road": "random"}),
+        ("limit", "lccbf", False, {"road": "s-curve", "feedforward": "curvature"}),
+        ("linear", "none", True, {"road": "curve-jump", "dt": 0.05}),
+        ("limit:-1", "hocbf", False, {"road": "spiral", "init_set": "hocbf"}),
+        ("linear", "bscbf", True, {"road": "random", "radius": 40.0, "feedforward": "none"}),
+    ],
+)
+def test_fused_path_equals_numpy_path_on_curved_roads(controller, filt, sampled, kwargs):
+    cell = Cell(controller=controller, filter=filt, sampled=sampled, seed=3, episodes=200,
+                **kwargs)  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        numpy_stats = evaluation.evaluate(cell, path="numpy")
+        fused_stats = evaluation.evaluate(cell, path="fused")
+    records_equal(numpy_stats, fused_stats, atol=1e-12)
+
+
+def test_a_curved_cell_checks_its_road():
+    with pytest.raises(ValueError, match="road"):
+        Cell(road="curvy")
+    with pytest.raises(ValueError, match="straight road has no radius"):
+        Cell(radius=50.0)
+    with pytest.raises(ValueError, match="feedforward"):
+        Cell(road="curve", feedforward="some")
+    with pytest.raises(ValueError, match="too sharp|no longer holds"):
+        Cell(road="curve", radius=9.0)
