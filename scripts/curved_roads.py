@@ -10,7 +10,12 @@ the curvature only (no xi term) and with none, BSCBF and HOCBF. A second grid sh
 radius of the ``curve`` road until the env refuses it. ``random`` draws one road per episode.
 
     python scripts/curved_roads.py [--episodes 1000] [--roads curve s-curve random curve-jump]
-        [--periods 0.01 0.05] [--radii 500 200 100 50 30 20 12] [--out results/curved_roads.json]
+        [--periods 0.01 0.05] [--radii 500 200 100 50 30 20 12] [--filters none lccbf ...]
+        [--out results/curved_roads.json]
+
+A filter is named ``barrier[:feedforward]`` (``lccbf:curvature``; the feedforward is ``full`` by
+default). The fused path runs every cell (the ``fast`` extra); the numpy path gives the same
+numbers, slower.
 """
 
 from __future__ import annotations
@@ -26,9 +31,8 @@ from common import machine, print_table, progress
 
 from agents import evaluation
 
-FILTERS = (("none", "full"), ("cbf", "full"), ("lccbf", "full"), ("lccbf", "curvature"),
-           ("lccbf", "none"), ("bscbf", "full"), ("hocbf", "full"))  # fmt: skip
-RADIUS_FILTERS = (("cbf", "full"), ("lccbf", "full"), ("lccbf", "curvature"))
+FILTERS = ("none", "cbf", "lccbf", "lccbf:curvature", "lccbf:none", "bscbf", "hocbf")
+RADIUS_FILTERS = ("cbf", "lccbf", "lccbf:curvature")
 ADVERSARIAL = ("limit", "limit:-1", "bangbang:0.2", "bangbang:1")
 GROUPS = {"linear": ("linear",), "adversarial": ADVERSARIAL}
 
@@ -39,6 +43,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--roads", nargs="+", default=["curve", "s-curve", "random", "curve-jump"])
     parser.add_argument("--periods", nargs="+", type=float, default=[0.01, 0.05])
     parser.add_argument("--radii", nargs="+", type=float, default=[500, 200, 100, 50, 30, 20, 12])
+    parser.add_argument("--filters", nargs="+", default=list(FILTERS), help="barrier[:feedforward]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/curved_roads.json"))
     return parser.parse_args(argv)
@@ -46,8 +51,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     started = time.perf_counter()
-    grid = [(rd, None, dt, flt) for rd in args.roads for dt in args.periods for flt in FILTERS]
-    grid += [("curve", r, args.periods[0], flt) for r in args.radii for flt in RADIUS_FILTERS]
+    filters = [_filter(name) for name in args.filters]
+    grid = [(rd, None, dt, flt) for rd in args.roads for dt in args.periods for flt in filters]
+    grid += [("curve", r, args.periods[0], flt) for r in args.radii for flt in filters
+             if f"{flt[0]}:{flt[1]}".removesuffix(":full") in RADIUS_FILTERS]  # fmt: skip
     rows = [row for key in progress(grid, "cells") for row in group_rows(*key, args)]
     roads = [r for r in rows if r["radius"] is None]
     print_table(roads, COLUMNS, title="violation rates on curved roads")
@@ -59,6 +66,11 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
     args.out.write_text(json.dumps(record, indent=2) + "\n")
     print(f"wrote {args.out} in {record['seconds']:.0f} s")
     return record
+
+
+def _filter(name: str) -> tuple[str, str]:
+    barrier, _, feedforward = name.partition(":")
+    return barrier, feedforward or "full"
 
 
 def group_rows(
