@@ -39,6 +39,9 @@ demo: install
 		--regenerate-docs
 	$(PY) scripts/evaluate.py --controllers $(addsuffix /model.zip,$(MODELS)) --filters none lccbf \
 		--episodes 1000 --out results/ppo_demo
+	$(PY) scripts/curved_roads.py --episodes 400 --roads curve random --periods 0.01 --radii 50 \
+		--filters none cbf lccbf lccbf:curvature --out results/curved_roads_demo.json
+	$(PY) scripts/curved_figure.py --figure docs/figures/curved_road.png
 
 train: install
 	$(PY) -m agents.train --task center --filter none --timesteps 50000 --seed 0 \

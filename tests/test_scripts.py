@@ -160,3 +160,39 @@ def test_record_writes_an_mp4_through_the_render_extras_ffmpeg(tmp_path):
         cwd=ROOT, capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+
+
+def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_path):
+    out = tmp_path / "curved.json"
+    result = subprocess.run(
+        [sys.executable, "scripts/curved_roads.py", "--episodes", "40", "--roads", "curve",
+         "--periods", "0.05", "--radii", "50", "8", "--filters", "none", "lccbf",
+         "lccbf:curvature", "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert "violation rates on curved roads" in result.stdout
+    rows = json.loads(out.read_text())["rows"]
+    by_key = {(r["radius"], r["filter"], r["feedforward"], r["controller"]): r for r in rows}
+    assert by_key[(None, "none", None, "adversarial")]["violations"] == 40
+    assert by_key[(None, "lccbf", "full", "adversarial")]["violations"] == 0
+    assert by_key[(50.0, "lccbf", "full", "linear")]["episodes"] == 40
+    assert "no longer holds the car" in by_key[(8.0, "lccbf", "full", "linear")]["refused"]
+    assert (None, "none", None, "linear") in by_key and (50.0, "none", None, "linear") not in by_key
+
+
+@needs_matplotlib
+def test_curved_figure_draws_from_its_saved_runs(tmp_path):
+    out, figure = tmp_path / "paths", tmp_path / "curved.png"
+    command = [sys.executable, "scripts/curved_figure.py", "--seconds", "3", "--out", str(out),
+               "--figure", str(figure)]  # fmt: skip
+    subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
+    runs = json.loads(out.with_name("paths.json").read_text())["runs"]
+    assert set(runs) == {"no filter", "CBF (lag-free)", "LCCBF, l kappa + xi l dkappa/dt",
+                         "LCCBF, l kappa only"}  # fmt: skip
+    assert min(runs["no filter"]["margin"]) < 0  # the nominal command leaves the lane
+    assert min(runs["LCCBF, l kappa + xi l dkappa/dt"]["margin"]) > 0
+    assert min(runs["LCCBF, l kappa + xi l dkappa/dt"]["h"]) > -1e-6
+    assert len(runs["LCCBF, l kappa only"]["boxes"]) == 3  # one a second
+    drawn = figure.read_bytes()
+    subprocess.run([*command, "--plot-only"], cwd=ROOT, check=True, capture_output=True)
+    assert figure.read_bytes() == drawn  # drawn from the file, the same bytes
