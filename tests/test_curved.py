@@ -23,14 +23,19 @@ from wrappers import filters
 from wrappers import vector as vector_filters
 
 P = Params()
-integrate = pytest.importorskip("scipy.integrate")
-optimize = pytest.importorskip("scipy.optimize")
+
+
+def _scipy() -> tuple:
+    """scipy's ODE solver and root finder: the independent reference (the ``test`` extra)."""
+    return pytest.importorskip("scipy.integrate"), pytest.importorskip("scipy.optimize")
 
 
 class WorldRoad:
     """The centre line in the world frame, integrated by a general ODE solver."""
 
     def __init__(self, rd: road.Road, length: float) -> None:
+        integrate, _ = _scipy()
+
         def tangent(s: float, x: np.ndarray) -> list[float]:
             theta = x[2]
             return [math.cos(theta), math.sin(theta), float(road.curvature(rd, s))]
@@ -48,13 +53,14 @@ class WorldRoad:
             cx, cy, theta = self.at(s)
             return (x - cx) * math.cos(theta) + (y - cy) * math.sin(theta)
 
-        s = optimize.brentq(along, s_guess - 2.0, s_guess + 2.0, xtol=1e-13)
+        s = _scipy()[1].brentq(along, s_guess - 2.0, s_guess + 2.0, xtol=1e-13)
         cx, cy, theta = self.at(s)
         return s, -(x - cx) * math.sin(theta) + (y - cy) * math.cos(theta), yaw - theta
 
 
 def _world_episode(rd: road.Road, start: np.ndarray, commands: np.ndarray, dt: float) -> list:
     """The kinematic model (1) with the lag, in the world frame, a command held each period."""
+    integrate, _ = _scipy()
     world = WorldRoad(rd, 200.0)
     cx, cy, theta = world.at(0.0)
     y, psi, e = start
@@ -86,6 +92,7 @@ def test_the_frenet_kinematic_model_matches_a_world_frame_simulation(rd: road.Ro
 def test_the_small_angle_model_is_propagated_exactly() -> None:
     rd = road.spiral(radius=40.0)
     start, u, dt = np.array([0.3, -0.02, 0.01]), 0.05, 0.2
+    integrate, _ = _scipy()
 
     def rates(t: float, z: np.ndarray) -> list[float]:
         kappa = float(road.curvature(rd, z[3]))

@@ -60,6 +60,9 @@ CASES = {
     "reproduce_paper.py": (
         ["matplotlib"], script("scripts/reproduce_paper.py"), "lanekeep-lag[plot]"
     ),
+    "curved_figure.py": (
+        ["matplotlib"], script("scripts/curved_figure.py", "--seconds", "1"), "lanekeep-lag[plot]"
+    ),
     "record.py": (["imageio", "pygame"], script("scripts/record.py"), "lanekeep-lag[render]"),
     "render_mode": (
         ["highway_env"],
@@ -87,6 +90,20 @@ def test_the_numpy_evaluation_needs_no_extra():
         from agents import evaluation
         cell = evaluation.Cell(episodes=20)
         row = evaluation.summarize(cell, evaluation.evaluate(cell))  # auto falls back to numpy
+        print(row["violations"], row["episodes"])
+        """,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.split() == ["0", "20"]
+
+
+def test_curved_roads_need_no_extra():
+    result = without(
+        ["numba", "stable_baselines3", "torch", "highway_env", "pygame", "matplotlib", "scipy"],
+        """
+        from agents import evaluation
+        cell = evaluation.Cell(episodes=20, road="random", filter="lccbf")
+        row = evaluation.summarize(cell, evaluation.evaluate(cell))
         print(row["violations"], row["episodes"])
         """,
     )
