@@ -10,8 +10,9 @@ the curvature only (no xi term) and with none, BSCBF and HOCBF. A second grid sh
 radius of the ``curve`` road until the env refuses it. ``random`` draws one road per episode.
 
     python scripts/curved_roads.py [--episodes 1000] [--roads curve s-curve random curve-jump]
-        [--periods 0.01 0.05] [--radii 500 200 100 50 30 20 12] [--filters none lccbf ...]
+        [--periods 0.01 0.05] [--radii 500 200 100 50 30 20 12 10] [--filters none lccbf ...]
         [--out results/curved_roads.json]
+    python scripts/curved_roads.py --markdown results/curved_roads.json  # the README's tables
 
 A filter is named ``barrier[:feedforward]`` (``lccbf:curvature``; the feedforward is ``full`` by
 default). The fused path runs every cell (the ``fast`` extra); the numpy path gives the same
@@ -42,18 +43,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--episodes", type=int, default=1000, help="per cell and controller group")
     parser.add_argument("--roads", nargs="+", default=["curve", "s-curve", "random", "curve-jump"])
     parser.add_argument("--periods", nargs="+", type=float, default=[0.01, 0.05])
-    parser.add_argument("--radii", nargs="+", type=float, default=[500, 200, 100, 50, 30, 20, 12])
+    parser.add_argument("--radii", nargs="+", type=float,
+                        default=[500, 200, 100, 50, 30, 20, 12, 10])  # fmt: skip
     parser.add_argument("--filters", nargs="+", default=list(FILTERS), help="barrier[:feedforward]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/curved_roads.json"))
+    parser.add_argument("--markdown", type=Path, help="print a saved run's tables as markdown")
     return parser.parse_args(argv)
 
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
+    if args.markdown:
+        record = json.loads(args.markdown.read_text())
+        print(markdown(record["rows"]))
+        return record
     started = time.perf_counter()
     filters = [_filter(name) for name in args.filters]
     grid = [(rd, None, dt, flt) for rd in args.roads for dt in args.periods for flt in filters]
-    grid += [("curve", r, args.periods[0], flt) for r in args.radii for flt in filters
+    grid += [("curve", r, dt, flt) for r in args.radii for dt in args.periods for flt in filters
              if f"{flt[0]}:{flt[1]}".removesuffix(":full") in RADIUS_FILTERS]  # fmt: skip
     rows = [row for key in progress(grid, "cells") for row in group_rows(*key, args)]
     roads = [r for r in rows if r["radius"] is None]
@@ -127,6 +134,42 @@ COLUMNS = [
     ("min h", lambda r: None if "refused" in r else f"{r['min_h']:+.1e}"),
     ("singular", lambda r: r.get("singular")),
 ]  # fmt: skip
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """Two tables: episodes out of the lane per road and period (``linear / adversarial``), and
+    as the radius shrinks (with the smallest h), from a saved run's rows."""
+    cell = {(r["road"], r["radius"], r["dt"], _label(r), r["controller"]): r for r in rows}
+    roads = sorted({(r["road"], r["dt"]) for r in rows if r["radius"] is None},
+                   key=lambda k: (ROAD_ORDER.index(k[0]), k[1]))  # fmt: skip
+    labels = list(dict.fromkeys(_label(r) for r in rows if r["radius"] is None))
+    lines = ["| filter | " + " | ".join(f"{rd} {dt:g} s" for rd, dt in roads) + " |",
+             "| --- " * (len(roads) + 1) + "|"]  # fmt: skip
+    for label in labels:
+        counts = [_pair(cell, (rd, None, dt, label)) for rd, dt in roads]
+        lines.append(f"| {label} | " + " | ".join(counts) + " |")
+    radii = sorted({(r["radius"], r["dt"]) for r in rows if r["radius"] is not None},
+                   key=lambda k: (-k[0], k[1]))  # fmt: skip
+    shrinking = list(dict.fromkeys(_label(r) for r in rows if r["radius"] is not None))
+    lines += ["", "| R (m) | dt (s) | " + " | ".join(shrinking) + " |",
+              "| --- " * (len(shrinking) + 2) + "|"]  # fmt: skip
+    for radius, dt in radii:
+        row = [_pair(cell, ("curve", radius, dt, label), with_h=True) for label in shrinking]
+        lines.append(f"| {radius:g} | {dt:g} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+ROAD_ORDER = ["curve", "s-curve", "random", "curve-jump", "spiral", "straight"]
+
+
+def _pair(cell: dict, key: tuple, with_h: bool = False) -> str:
+    linear, adversarial = (cell.get((*key, group)) for group in GROUPS)
+    if linear is None or adversarial is None:
+        return "-"
+    if "refused" in linear:
+        return "refused"
+    text = f"{linear['violations']} / {adversarial['violations']}"
+    return text + (f" (h {min(linear['min_h'], adversarial['min_h']):+.0e})" if with_h else "")
 
 
 if __name__ == "__main__":
