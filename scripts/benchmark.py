@@ -38,6 +38,11 @@ def main(args: argparse.Namespace) -> dict[str, float]:
         "LaneKeepLag-v0 + LCCBFFilter(sampled=False)": LCCBFFilter(
             gym.make("LaneKeepLag-v0"), sampled=False
         ),
+        "LaneKeepLag-v0, road=curve": gym.make("LaneKeepLag-v0", road="curve"),
+        "LaneKeepLag-v0, road=curve + LCCBFFilter": LCCBFFilter(
+            gym.make("LaneKeepLag-v0", road="curve")
+        ),
+        "LaneKeepLagRoad-v0": gym.make("LaneKeepLagRoad-v0"),
     }
     measurements = {name: partial(steps_per_second, env, args.steps) for name, env in envs.items()}
     results = interleaved_medians(measurements, args.rounds)

@@ -8,9 +8,11 @@ at dt = 0.01 (LinearController (4), by default under the sampled LCCBF from S_lc
 beforehand; the cell's rate counts the env-steps its episodes ran. Each measurement is repeated
 ``--rounds`` times, interleaved, and the medians are printed with their ratio to
 CartPoleVectorEnv. The fused path's threads follow ``lanekeep_env.compiled.kernel_threads``
-(``LANEKEEP_NUM_THREADS`` fixes them).
+(``LANEKEEP_NUM_THREADS`` fixes them). ``--road`` puts every env and the cell on a road
+(``lanekeep_env.road``); on a curved one the cell's controller adds its curvature feedforward.
 
     python scripts/benchmark_vector.py [--num-envs 100000] [--steps 30] [--rounds 5]
+    python scripts/benchmark_vector.py --road curve --num-envs 10000
 """
 
 from __future__ import annotations
@@ -28,7 +30,9 @@ from common import interleaved_medians, report_rates
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 import wrappers.vector
 from agents import evaluation, fused
+from agents.linear import LinearController
 from lanekeep_env import compiled, lane
+from lanekeep_env.road import ROAD_NAMES
 
 
 def parse_args() -> argparse.Namespace:
@@ -44,6 +48,7 @@ def parse_args() -> argparse.Namespace:
         "--fused-init-set", default="lccbf", choices=lane.INIT_SETS,
         help="the fused cell's initial states (box keeps unfiltered episodes in the lane longer)",
     )  # fmt: skip
+    parser.add_argument("--road", default="straight", choices=ROAD_NAMES)
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
     return parser.parse_args()
 
@@ -52,11 +57,12 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     n, rng = args.num_envs, np.random.default_rng(0)
     lane_actions = rng.uniform(-1, 1, (args.steps, n, 1))
     cart_actions = rng.integers(0, 2, (args.steps, n))
+    road = {} if args.road == "straight" else {"road": args.road}
     envs = {
         "CartPoleVectorEnv": (gym.make_vec("CartPole-v1", num_envs=n), cart_actions),
-        "LaneKeepLag vector": (gym.make_vec("LaneKeepLag-v0", num_envs=n), lane_actions),
+        "LaneKeepLag vector": (gym.make_vec("LaneKeepLag-v0", num_envs=n, **road), lane_actions),
         "LaneKeepLag vector + LCCBFFilter": (
-            wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=n)),
+            wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=n, **road)),
             lane_actions,
         ),
     }
@@ -64,11 +70,11 @@ def main(args: argparse.Namespace) -> dict[str, float]:
         name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
     }
     name = f"fused evaluation, linear + {args.fused_filter}"
-    measurements[name] = fused_cell(n, args.fused_filter, args.fused_init_set)
+    measurements[name] = fused_cell(n, args.fused_filter, args.fused_init_set, args.road)
     results = interleaved_medians(measurements, args.rounds)
     threads = compiled.kernel_threads(n) if compiled.numba else 0
     return report_rates(results, "CartPoleVectorEnv", "env-steps/s", args.out, num_envs=n,
-                        fused_threads=threads)  # fmt: skip
+                        fused_threads=threads, road=args.road)  # fmt: skip
 
 
 def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
@@ -80,18 +86,26 @@ def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
     return actions.shape[0] * env.num_envs / (time.perf_counter() - start)
 
 
-def fused_cell(n: int, filt: str, init_set: str) -> Callable[[], float]:
-    """A measurement of one fused cell of ``n`` episodes, compiled and its states drawn first."""
-    cell = evaluation.Cell(controller="linear", filter=filt, episodes=n, init_set=init_set)
+def fused_cell(n: int, filt: str, init_set: str, road: str) -> Callable[[], float]:
+    """A measurement of one fused cell of ``n`` episodes, compiled and its states and roads
+    drawn first."""
+    cell = evaluation.Cell(controller="linear", filter=filt, episodes=n, init_set=init_set,
+                           road=road)  # fmt: skip
     car, design, states = cell.car(), cell.design(), evaluation.initial_states(cell)
-    policy = evaluation.make_controller("linear", car.u_max, car.dt)
+    policy = LinearController()
+    roads = (evaluation.episode_roads(cell), car.course.narrowed) if car.course.curved else None
+    p = car.params
+
+    def run(states: np.ndarray) -> float:
+        return float(fused.run(policy, design, p, car.dt, car.u_max, states, car.max_steps,
+                               roads).steps.sum())  # fmt: skip
 
     def measure() -> float:
         start = time.perf_counter()
-        stats = fused.run(policy, design, car.params, car.dt, car.u_max, states, car.max_steps)
-        return float(stats.steps.sum()) / (time.perf_counter() - start)
+        steps = run(states)
+        return steps / (time.perf_counter() - start)
 
-    fused.run(policy, design, car.params, car.dt, car.u_max, states[:8], car.max_steps)  # compile
+    run(states[:8])  # compile
     return measure
 
 
