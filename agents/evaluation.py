@@ -165,9 +165,10 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     car = cell.car()
     if policy is None:
         policy = make_controller(cell.controller, car.u_max, cell.dt, cell.seed)
-        if isinstance(policy, LinearController):  # its feedforward knows the car
+        if isinstance(policy, LinearController) and car.course.curved:  # it sees the road
             p = car.params
-            policy = LinearController(policy.P_y, policy.P_psi, l=p.l, xi=p.xi, V=p.V)
+            policy = LinearController(policy.P_y, policy.P_psi, observes_road=True, l=p.l,
+                                      xi=p.xi, V=p.V)  # fmt: skip
     states = initial_states(cell)
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):

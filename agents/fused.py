@@ -61,58 +61,95 @@ def supports(policy: Any, model: str, task: str) -> bool:
 
 
 @lru_cache(maxsize=32)
-def _kernel(command: Any, barrier: str | None, sampled: bool, feedforward: str | None) -> Any:
-    """The compiled loop for one controller law, filter, update rule and road knowledge
-    (``feedforward=None``: a straight road), once per process."""
+def _kernel(
+    command: Any, ahead: Any, barrier: str | None, sampled: bool, feedforward: str | None
+) -> Any:
+    """The compiled loop for one controller law (and its road feedforward ``ahead``, or None),
+    filter, update rule and road knowledge (``feedforward=None``: a straight road), once per
+    process."""
     numba = compiled.require_numba()
     law = numba.njit(inline="always", error_model="numpy")(command)
+    steer_ahead = numba.njit(inline="always", error_model="numpy")(ahead or _no_feedforward)
     value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
     with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     params_record, zoh_record = compiled.params_record, compiled.zoh_record
     on_road = feedforward is not None
     knows_road, full = feedforward in ("full", "curvature"), feedforward == "full"
 
-    @numba.njit(inline="always", error_model="numpy")
-    def decide(s: Any, at: float, grid: Any, table: Any, u_d: float, pf: Any, u_max: float,
-               held: Any, dt: float) -> Any:  # fmt: skip
-        if barrier is None:
-            return min(max(u_d, -u_max), u_max), False, False
-        if knows_road and sampled:
-            _, out = safety.sampled_on_road(value, s, at, grid, table, u_d, pf, u_max, held, dt,
-                                            full, False)  # fmt: skip
-        elif knows_road:
-            _, out = safety.continuous_on_road(with_lie, s, at, grid, table, u_d, pf, u_max, full)
-        elif sampled:
-            _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
-        else:
-            out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
+    jit = numba.njit(inline="always", error_model="numpy")
+    # Each variant is picked here, in Python, so that the compiled loop holds only its own code;
+    # the road's table is looked up inside the road's variants, since an array assigned in the
+    # vector loop (even one never read) costs reference counting that stops it vectorising
+    # (four times slower).
+
+    def saturate(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float, pf: Any,
+                 u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        return min(max(u_d, -u_max), u_max), False, False
+
+    def sampled_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                     pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
         return out.u, out.active, out.singular
+
+    def continuous_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                        pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
+        return out.u, out.active, out.singular
+
+    def sampled_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                      pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        _, out = safety.sampled_on_road(value, s, at, grid, tables[e], u_d, pf, u_max, held,
+                                        dt, full, False)  # fmt: skip
+        return out.u, out.active, out.singular
+
+    def continuous_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                         pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        _, out = safety.continuous_on_road(with_lie, s, at, grid, tables[e], u_d, pf, u_max,
+                                           full)  # fmt: skip
+        return out.u, out.active, out.singular
+
+    decide = jit(
+        saturate if barrier is None
+        else (sampled_ahead if sampled else continuous_ahead) if knows_road
+        else sampled_here if sampled else continuous_here
+    )  # fmt: skip
 
     @numba.njit(inline="always", error_model="numpy")
     def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
         return np.float64(np.float32(x))
 
-    @numba.njit(inline="always", error_model="numpy")
-    def command_at(gains: Any, k: int, s: Any, at: float, grid: Any, table: Any) -> Any:
-        if not on_road:
-            return observed(law(gains, k, observed(s[0]), observed(s[1])))
-        kappa = observed(road.curvature_of(grid, table, at))
-        slope = observed(road.curvature_slope_of(grid, table, at))
-        return observed(law(gains, k, observed(s[0]), observed(s[1]), kappa, slope))
+    def command_here(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
+                     e: int) -> Any:  # fmt: skip
+        return observed(law(gains, k, observed(s[0]), observed(s[1])))
 
-    @numba.njit(inline="always", error_model="numpy")
-    def advance(m: Any, s: Any, u: float, at: float, grid: Any, table: Any, travel: float) -> Any:
+    def command_ahead(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
+                      e: int) -> Any:  # fmt: skip
+        u = law(gains, k, observed(s[0]), observed(s[1]))
+        kappa = observed(road.curvature_of(grid, tables[e], at))
+        slope = observed(road.curvature_slope_of(grid, tables[e], at))
+        return observed(u + steer_ahead(gains, kappa, slope))
+
+    command_at = jit(command_ahead if on_road and ahead is not None else command_here)
+
+    def advance_here(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
+                     travel: float) -> Any:  # fmt: skip
+        return dynamics.advance_linear(m, s, u)
+
+    def advance_on_road(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
+                        travel: float) -> Any:  # fmt: skip
         after = dynamics.advance_linear(m, s, u)
-        if not on_road:
-            return after
-        dy, dpsi = road.hold_offset_of(grid, table, at, travel)
+        dy, dpsi = road.hold_offset_of(grid, tables[e], at, travel)
         return (after[0] + dy, after[1] + dpsi, after[2])
 
-    @numba.njit(inline="always", error_model="numpy")
-    def margin(s: Any, at: float, pc: Any, grid: Any, table: Any) -> Any:
-        if on_road:
-            return curved.road_margin_of(s, at, pc, grid, table)
+    advance = jit(advance_on_road if on_road else advance_here)
+
+    def margin_here(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
         return lane.lane_margin(s, pc)
+
+    def margin_on_road(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
+        return curved.road_margin_of(s, at, pc, grid, tables[e])
+
+    margin = jit(margin_on_road if on_road else margin_here)
 
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
@@ -132,25 +169,25 @@ def _kernel(command: Any, barrier: str | None, sampled: bool, feedforward: str |
         x: Any, pc: Any, pn: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float,
         dt: float, steps: int, grid: Any, tables: Any, first: int,
     ) -> None:  # fmt: skip
-        travel = pc.V * dt
+        travel, last = pc.V * dt, tables.shape[0] - 1
         for k in range(steps):
             running, doubtful = 0, 0
             for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
-                table = tables[min(first + j, tables.shape[0] - 1)]  # the episode's road
+                at, e = x[POSITION, j], min(first + j, last)  # the episode's place and road
                 s, st = load(x, j)
-                at = x[POSITION, j]
                 alive = not st.violated
                 running += alive
-                u_d = command_at(gains, k, s, at, grid, table)
-                u, active, singular = decide(s, at, grid, table, u_d, pf, u_max, held, dt)
-                after = advance(m, s, u, at, grid, table, travel)
+                u_d = command_at(gains, k, s, at, grid, tables, e)
+                u, active, singular = decide(s, at, grid, tables, e, u_d, pf, u_max, held, dt)
+                after = advance(m, s, u, at, grid, tables, e, travel)
                 h = barriers.lane_cbf(after, pn)
                 error = ops.absolute(after[0])  # the center task's reference is y = 0
                 st = statistics.accumulate(
                     st, alive, False, singular, active, (h, after[0], after[2], error), dt
                 )
                 store(x, j, after if alive else s, st)
-                x[POSITION, j] = at + travel if alive else at
+                if on_road:
+                    x[POSITION, j] = at + travel if alive else at
                 doubtful += alive and bool(ops.short_of(h, 0.0))
             if running == 0:
                 return  # every episode of the block had ended before this step
@@ -158,8 +195,8 @@ def _kernel(command: Any, barrier: str | None, sampled: bool, feedforward: str |
                 for j in range(x.shape[1]):
                     s = (x[0, j], x[1, j], x[2, j])
                     if x[3, j] == 0.0 and ops.short_of(barriers.lane_cbf(s, pn), 0.0):
-                        table = tables[min(first + j, tables.shape[0] - 1)]
-                        out = ops.short_of(margin(s, x[POSITION, j], pc, grid, table), 0.0)
+                        e = min(first + j, last)
+                        out = ops.short_of(margin(s, x[POSITION, j], pc, grid, tables, e), 0.0)
                         x[3, j] = 1.0 if out else 0.0  # the violation ends its episode here
 
     @numba.njit(parallel=True, error_model="numpy")
@@ -206,17 +243,32 @@ def run(
         compiled.hold_arrays(design, dt) if design else (compiled.zoh_array(car, dt), 0.0, 0.0)
     )
     feedforward = None if roads is None else design.feedforward if design else "none"
-    kernel = _kernel(type(policy).command, design.barrier if design else None,
+    ahead = type(policy).feedforward if getattr(policy, "observes_road", False) else None
+    kernel = _kernel(type(policy).command, ahead, design.barrier if design else None,
                      bool(design and design.sampled), feedforward)  # fmt: skip
     compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
     kernel(
         blocks, compiled.params_array(car), compiled.params_array(narrowed),
         compiled.params_array(flt), compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
-        np.array(policy.gains, dtype=np.float64), u_max, dt, steps, rd.s,
+        _padded(policy.gains), u_max, dt, steps, rd.s,
         np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s))),
     )  # fmt: skip
     stats = _from_blocks(blocks, len(states))[3:POSITION]
     return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))
+
+
+def _no_feedforward(gains: Any, kappa: float, kappa_slope: float) -> float:
+    return 0.0
+
+
+GAINS = 4
+"""The most gains a controller's ``command`` reads; :func:`_padded` fills the rest with 0."""
+
+
+def _padded(gains: tuple[float, ...]) -> NDArray[np.float64]:
+    if len(gains) > GAINS:
+        raise ValueError(f"the fused path takes at most {GAINS} gains, got {len(gains)}")
+    return np.array([*gains, *[0.0] * (GAINS - len(gains))], dtype=np.float64)
 
 
 def _to_blocks(rows: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -4,9 +4,9 @@
 steps in the recurrent ``state`` that ``predict`` returns, as stable-baselines3's recurrent
 policies carry theirs; pass it back on the next call, or ``None`` at the start of an episode.
 
-A controller with a static ``command(gains, step, y, psi, kappa=0, kappa_slope=0)`` and
-``gains`` is a pure function of the step and the observation (on a curved road also of the
-observed curvature and its slope): ``predict`` calls it, and the fused evaluation compiles it.
+A controller with a static ``command(gains, step, y, psi)`` and ``gains`` is a pure function of
+the step and the observation: ``predict`` calls it, and the fused evaluation compiles it (with
+its static ``feedforward(gains, kappa, kappa_slope)`` on a curved road, if it observes the road).
 """
 
 from __future__ import annotations
@@ -38,10 +38,7 @@ class ConstantCommand:
         self.gains = (self.u, 0.0)
 
     @staticmethod
-    def command(
-        gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar,
-        kappa: Scalar = 0.0, kappa_slope: Scalar = 0.0,
-    ) -> Scalar:  # fmt: skip
+    def command(gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar) -> Scalar:
         return gains[0]
 
     def predict(
@@ -64,10 +61,7 @@ class BangBang:
         self.gains = (self.u, float(self.half_period))
 
     @staticmethod
-    def command(
-        gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar,
-        kappa: Scalar = 0.0, kappa_slope: Scalar = 0.0,
-    ) -> Scalar:  # fmt: skip
+    def command(gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar) -> Scalar:
         return gains[0] * (1.0 - 2.0 * ((step // gains[1]) % 2))  # no branch: it compiles
 
     def predict(

@@ -151,12 +151,15 @@ if numba is not None:
         barriers.lccbf_value, barriers.bscbf, barriers.bscbf_value, barriers.hocbf,
         barriers.hocbf_value, dynamics.advance_linear, lane.lane_margin, safety.safety_filter,
         safety.nearest_feasible, safety._held, safety._quadratic_at, safety.sampled_filter_step,
-        safety.sampled_filter_from, safety.continuous_on_road, safety.sampled_on_road,
+        safety.continuous_on_road, safety.sampled_on_road,
         road.curvature_of, road.curvature_slope_of, road.heading_of, road.heading_integral_of,
         road.hold_offset_of, curved.corners, curved.corner_point, curved.foot_point,
         curved._from_centre, curved.road_margin_of,
     ):  # fmt: skip
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
+    # Called from the vector loop of a kernel: inlined in numba's IR, so that LLVM sees one loop
+    # body it can vectorise (a call left to LLVM's inliner cost the fused path three quarters).
+    register_jitable(error_model="numpy", inline="always")(safety.sampled_filter_from)
 
     @numba.njit
     def params_record(a: Any) -> Any:
@@ -170,6 +173,23 @@ if numba is not None:
     def zoh_record(a: Any) -> Any:
         """:func:`zoh_array` back into :class:`~lanekeep_env.dynamics.ZohCoefficients`."""
         return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
+
+
+def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:
+    """:func:`lanekeep_env.curved.road_margin` for one car, compiled: a single env's step on a
+    curved road spends most of its time there in numpy (the same numbers, to round-off)."""
+    y, psi, _ = ops.unstack(state)
+    params = p.derived("params array", params_array, p)
+    return float(_road_margin_kernel()(y, psi, s, params, rd.s, rd.table))
+
+
+@lru_cache(maxsize=1)
+def _road_margin_kernel() -> Any:
+    @require_numba().njit(error_model="numpy")
+    def margin(y: float, psi: float, s: float, pa: Any, grid: Any, table: Any) -> float:
+        return curved.road_margin_of((y, psi, 0.0), s, params_record(pa), grid, table)
+
+    return margin
 
 
 CARS_PER_TASK = 1024

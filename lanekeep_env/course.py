@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import checks, lane, road
+from lanekeep_env import checks, curved, lane, road
 from lanekeep_env.ops import Scalar
 from lanekeep_env.params import Params
 from lanekeep_env.road import Road
@@ -44,6 +44,9 @@ class Course:
         # its corners and its preview see beyond.
         travel = p.V * time_limit / (1.0 - self.kappa_max * p.y_max)
         self.length = travel + max(self.preview or (0.0,)) + 2.0 * (p.l + p.l_f)
+        compiled = _compiled() if self.curved else None
+        self.margin = compiled.road_margin if compiled else curved.road_margin
+        """One car's :func:`lanekeep_env.curved.road_margin`, compiled where numba is."""
 
     def draw(self, rng: np.random.Generator) -> Road:
         """The road of an episode: the fixed one, or a fresh random one drawn with ``rng``."""
@@ -88,6 +91,13 @@ class Course:
     def info(self, s: Scalar, rd: Road) -> dict[str, Any]:
         """The info keys of a curved road: the arc length and the curvature there."""
         return {"s": s, "curvature": road.curvature(rd, s)} if self.curved else {}
+
+
+def _compiled() -> Any:
+    """:mod:`lanekeep_env.compiled` if numba is installed (the ``fast`` extra), else None."""
+    from lanekeep_env import compiled  # numba's import is slow: only for a curved road
+
+    return compiled if compiled.numba is not None else None
 
 
 def _preview(preview: Sequence[float] | None) -> tuple[float, ...] | None:

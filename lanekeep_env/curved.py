@@ -17,6 +17,7 @@ substeps of at most :data:`SUBSTEP` s. Both take floats or ``(N,)`` arrays.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -178,15 +179,16 @@ def road_margin_of(
 
 def transition(
     state: State, s: Scalar, command: Scalar, p: Params, dt: float, model: str, u_max: float,
-    rd: Road, narrowed: Params,
+    rd: Road, narrowed: Params, margin: Callable[..., Scalar] | None = None,
 ) -> tuple[lane.Transition, Scalar]:  # fmt: skip
     """:func:`lanekeep_env.lane.transition` on a curved road, and the new ``s``. ``h`` is the
-    lane CBF in the lane narrowed for the curve (``narrowed``), the barrier the filters keep."""
+    lane CBF in the lane narrowed for the curve (``narrowed``), the barrier the filters keep;
+    ``margin`` replaces :func:`road_margin` (by its compiled twin, for one car)."""
     state = unstack(state)
     u = ops.clip(command, -u_max, u_max)
     after, s_next = propagate(state, s, u, p, dt, model, rd)
     center, steer, rate = lane.reward_terms(state, after, p, dt, u_max)
     return lane._transition_of(
         after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,
-        barriers.lane_cbf(after, narrowed), road_margin(after, s_next, p, rd),
+        barriers.lane_cbf(after, narrowed), (margin or road_margin)(after, s_next, p, rd),
     ), s_next  # fmt: skip

@@ -216,7 +216,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         u = validated_action(action)
         if self.course.curved:
             t, s_next = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
-                                          self.u_max, self.road, self.course.narrowed)  # fmt: skip
+                                          self.u_max, self.road, self.course.narrowed,
+                                          self.course.margin)  # fmt: skip
             self.s = float(s_next)
         else:
             t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
@@ -283,9 +284,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self.course.observe(self.state, self.s, self.road)
 
     def _margin(self, state: ops.State) -> float:
-        if self.course.curved:
-            return float(curved.road_margin(state, self.s, self.params, self.road))
-        return float(lane.lane_margin(state, self.params))
+        if not self.course.curved:
+            return float(lane.lane_margin(state, self.params))
+        return float(self.course.margin(state, self.s, self.params, self.road))
 
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
         """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""

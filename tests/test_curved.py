@@ -240,11 +240,19 @@ def test_the_linear_controller_holds_an_arc_with_its_feedforward() -> None:
     arc = road.Road(np.zeros(1), np.array([0.01]))
     env = LaneKeepLagEnv(road=arc, curvature_preview=())
     obs, _ = env.reset(options={"state": [0.0, 0.0, P.l * 0.01]})
-    policy = LinearController()
+    policy = LinearController(observes_road=True)
     for _ in range(500):
         obs, *_ = env.step(policy.predict(obs)[0])
     assert np.allclose(env.state, [0.0, 0.0, P.l * 0.01], atol=1e-6)
     assert LinearController().predict(np.zeros(3))[0] == 0.0  # (4) without a road
+    with pytest.raises(ValueError, match="columns 3 and 4"):
+        policy.predict(np.zeros(3))
+
+
+def test_the_linear_controller_reads_a_track_reference_as_no_road() -> None:
+    """A track task's observation has five columns too: only observes_road reads the road."""
+    track_obs = np.array([0.1, 0.0, 0.0, 1.0, 1.0])
+    assert LinearController()(track_obs) == pytest.approx(-Params.P_y * 0.1)
 
 
 @pytest.mark.parametrize(
