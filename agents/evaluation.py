@@ -33,7 +33,7 @@ from lanekeep_env.course import ROAD_PREVIEW
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
-from lanekeep_env.road import NAMED_ROADS, ROAD_NAMES, RandomRoads, Road
+from lanekeep_env.road import KAPPA_MAX, NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads, Road
 from lanekeep_env.safety import FEEDFORWARDS
 from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers.vector import FILTERS
@@ -54,8 +54,10 @@ class Cell:
     ``limit[:f]``, ``bangbang[:T]``) or a PPO model ``.zip``, passed to :func:`evaluate`.
 
     ``road`` names a road of :data:`lanekeep_env.road.ROAD_NAMES`; ``radius`` (m) sets the
-    named curve's radius (``curve``, ``s-curve``, ``spiral``), or for ``random`` the smallest
-    radius its roads reach. ``feedforward`` is what the filter knows of a curved road. On a
+    named curve's radius (``curve``, ``s-curve``, ``spiral``, ``curve-jump``), or for ``random``
+    bounds the curvature at ``1/radius`` (``RandomRoads(kappa_max=1/radius)``: the sharpest
+    curve its roads may reach, for which the lane is narrowed; with the default curvature rate
+    few roads come near it). ``feedforward`` is what the filter knows of a curved road. On a
     curved road the scripted controllers observe the road (``curvature_preview``), and the
     ``linear`` one adds its curvature feedforward; episode ``i``'s random road is drawn from
     seed ``seed + i``.
@@ -81,8 +83,11 @@ class Cell:
         checks.choice("task", self.task, TASKS)
         checks.choice("road", self.road, ROAD_NAMES)
         checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
-        if self.radius is not None and self.road == "straight":
-            raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
+        if self.radius is not None:
+            if self.road == "straight":
+                raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
+            object.__setattr__(self, "radius", checks.in_range(
+                "radius", self.radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False))
         checks.choice("filter", self.filter, FILTER_NAMES)
         checks.choice("init_set", self.init_set, lane.INIT_SETS)
         object.__setattr__(self, "episodes", checks.integer("episodes", self.episodes, 1,
@@ -195,7 +200,7 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
 
 def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
     """The episodes stepped together through the vector env and the vector filter."""
-    kwargs = cell.env_kwargs(observe_road=_observes_road(policy))
+    kwargs = cell.env_kwargs(observe_road=_observes_road(policy, cell))
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
         env = FILTERS[cell.filter](env, sampled=cell.sampled, feedforward=cell.feedforward,
@@ -230,22 +235,31 @@ def episode_roads(cell: Cell) -> Road:
     return Road(rows[0].s, np.array([r.kappa for r in rows]), "random")
 
 
-def _observes_road(policy: Policy) -> bool:
-    """Whether ``policy`` takes the road's curvature: the scripted controllers do, and a model
-    does if its observation space is wider than ``[y_R, psi, e]``."""
+def _observes_road(policy: Policy, cell: Cell) -> bool:
+    """Whether ``policy`` takes the road's columns: a trained model if it was trained with a
+    curvature preview, a model with its own observation space if it is wider than the task's
+    on a straight road, a scripted controller always (the linear one reads them)."""
+    run = getattr(policy, "run", None)
+    if isinstance(run, dict):
+        return run.get("env_kwargs", {}).get("curvature_preview") is not None
     space = getattr(policy, "observation_space", None)
-    return space is None or space.shape[-1] > 3
+    if space is not None:
+        return bool(space.shape[-1] > 3 + 2 * (cell.task == "track"))
+    return True
 
 
 def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) -> dict[str, Any]:
-    """One output row: the cell's settings and its statistics."""
+    """One output row: the cell's settings and its statistics. A filter's own settings are
+    None where there is no filter, and the feedforward where the road is straight."""
     row = {k: v for k, v in dataclasses.asdict(cell).items() if k != "xi_filter"}
     return {
         **row,
         "controller": controller or cell.controller,
         "xi_filter": cell.assumed_xi if cell.filter != "none" else None,
+        "feedforward": None if cell.filter == "none" or cell.road == "straight"
+        else cell.feedforward,
         **statistics.summary(stats),
-    }
+    }  # fmt: skip
 
 
 __all__ = ["CONTROLLERS", "FILTER_NAMES", "Cell", "evaluate", "initial_states", "summarize"]

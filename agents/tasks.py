@@ -8,7 +8,8 @@ uniformly from ``±TARGET_RANGE``; the box stays in the lane only while ``|y_R| 
 (0.85 m at Table I), so about half the targets lie where the car cannot safely go. The reward is
 for tracking and comfort, ``1 - min(((y_R - y_ref) / y_max)^2, 1) - min(steer + rate, 1)`` with
 the env's comfort penalties, so it tempts the policy out of the lane. The observation appends
-the tracking errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``. Episodes do not end at
+the tracking errors ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R`` to the env's (after the
+road's columns on a curved road with a curvature preview). Episodes do not end at
 a violation (``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
 
 The reference is a pure function of time and the drawn targets, for one env or a batch, and
@@ -61,7 +62,8 @@ def draw_targets(rng: np.random.Generator, y0: Any, time_limit: float) -> NDArra
 
 
 def tracking_observation(obs: NDArray, y_ref_now: Any, y_ref_next: Any) -> NDArray[np.float32]:
-    """``[y_R, psi, e, y_ref(t) - y_R, y_ref(t + PREVIEW) - y_R]`` as float32."""
+    """The env's observation, then ``y_ref(t) - y_R`` and ``y_ref(t + PREVIEW) - y_R``, as
+    float32: ``[y_R, psi, e, (the road's columns,) ...]``."""
     y = obs[..., 0]
     extra = np.stack([y_ref_now - y, y_ref_next - y], axis=-1)
     return np.concatenate([obs, extra], axis=-1).astype(np.float32)
@@ -75,9 +77,13 @@ def tracking_reward(y: Any, y_ref: Any, info: dict[str, Any], y_max: float) -> A
     return 1.0 - tracking - comfort
 
 
-def _observation_space() -> spaces.Box:
+def _observation_space(inner: spaces.Space) -> spaces.Box:
+    """Unbounded, the env's observation with the two tracking errors appended (the saved
+    policies' space on a straight road)."""
+    if not isinstance(inner, spaces.Box) or len(inner.shape) != 1:
+        raise TypeError(f"the track task needs a flat Box observation, got {inner}")
     big = np.finfo(np.float32).max
-    return spaces.Box(-big, big, shape=(5,), dtype=np.float32)
+    return spaces.Box(-big, big, shape=(inner.shape[0] + 2,), dtype=np.float32)
 
 
 class TrackTask(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -86,8 +92,8 @@ class TrackTask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def __init__(self, env: gym.Env) -> None:
         gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
-        self.observation_space = _observation_space()
         self.car = lane_keep_car(env, "TrackTask")
+        self.observation_space = _observation_space(env.observation_space)
         self.targets = np.zeros(1)
 
     def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
@@ -115,7 +121,7 @@ class VectorTrackTask(gym.vector.VectorWrapper):
 
     def __init__(self, env: gym.vector.VectorEnv, seed: int = 0) -> None:
         super().__init__(env)
-        self.single_observation_space = _observation_space()
+        self.single_observation_space = _observation_space(env.single_observation_space)
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, env.num_envs
         )

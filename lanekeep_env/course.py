@@ -34,7 +34,8 @@ class Course:
                  preview: Sequence[float] | None) -> None:  # fmt: skip
         self.spec = road.road_spec(spec)
         self.kappa_max = road.spec_max_curvature(self.spec)
-        road.check_road(self.kappa_max, p, u_max)
+        self.slope_max = road.spec_max_slope(self.spec)
+        road.check_road(self.kappa_max, p, u_max, self.slope_max)
         narrowing = road.lane_narrowing(p, self.kappa_max)
         self.narrowed = dataclasses.replace(p, y_max=p.y_max - narrowing) if narrowing else p
         self.curved = not (isinstance(self.spec, Road) and self.spec.is_straight)
@@ -73,9 +74,8 @@ class Course:
 
     def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
         big = np.finfo(np.float32).max
-        extra = [] if self.preview is None else [road.KAPPA_MAX, 1.0] + [road.KAPPA_MAX] * len(
-            self.preview
-        )
+        extra = ([] if self.preview is None
+                 else [road.KAPPA_MAX, road.SLOPE_MAX] + [road.KAPPA_MAX] * len(self.preview))
         return np.array([big, big, u_max, *extra], dtype=np.float32)
 
     def observe(self, state: Any, s: Scalar, rd: Road) -> NDArray[np.float32]:
@@ -101,11 +101,12 @@ def _compiled() -> Any:
 
 
 def _preview(preview: Sequence[float] | None) -> tuple[float, ...] | None:
+    """The preview distances as floats; ``()`` observes ``kappa`` and ``dkappa/ds`` only."""
     if preview is None:
         return None
-    if isinstance(preview, (str, bytes)) or not isinstance(preview, Sequence):
+    if isinstance(preview, (str, bytes)) or np.ndim(preview) != 1:
         raise TypeError(f"curvature_preview={preview!r}: must be a sequence of distances (m)")
     return tuple(
         checks.in_range("curvature_preview", d, 0.0, MAX_PREVIEW, "m", low_open=False)
-        for d in preview
+        for d in np.asarray(preview).tolist()
     )

@@ -28,6 +28,10 @@ from lanekeep_env.params import Params
 Array = NDArray[np.float64]
 KAPPA_MAX = 0.2
 """The sharpest curvature a road may have, 1/m: a radius of 5 m, a hairpin."""
+SLOPE_MAX = 10.0
+"""The fastest change of curvature, 1/m^2: from straight to the sharpest curve in 2 cm."""
+RADIUS_MAX = 1e9
+"""The largest radius a named curve takes, m: straight for any car."""
 MAX_BREAKPOINTS = 100_000
 
 
@@ -44,30 +48,38 @@ class Road:
     def __post_init__(self) -> None:
         s = _finite_array("s", self.s)
         kappa = _finite_array("kappa", self.kappa)
+        if not isinstance(self.name, str):
+            raise TypeError(f"road name={self.name!r}: must be a string")
         if s.ndim != 1 or not 1 <= len(s) <= MAX_BREAKPOINTS:
             raise ValueError(f"road s must be 1 to {MAX_BREAKPOINTS:,} breakpoints, got {s.shape}")
         if kappa.shape[-1:] != s.shape or kappa.ndim > 2:
             raise ValueError(f"road kappa must have shape {s.shape} (or (N, {len(s)})), got "
                              f"{kappa.shape}")  # fmt: skip
         if s[0] != 0.0:
-            raise ValueError(f"road s[0]={s[0]!r}: a road starts at s = 0")
+            raise ValueError(f"road s[0]={float(s[0])}: a road starts at s = 0")
         steps = np.diff(s)
         if np.any(steps <= 0):
             i = int(np.flatnonzero(steps <= 0)[0])
-            raise ValueError(f"road s must increase: s[{i}]={s[i]!r} then s[{i + 1}]={s[i + 1]!r}")
+            raise ValueError(f"road s must increase: s[{i}]={float(s[i])} then "
+                             f"s[{i + 1}]={float(s[i + 1])}")  # fmt: skip
         if np.any(np.abs(kappa) > KAPPA_MAX):
-            raise ValueError(f"road kappa={np.abs(kappa).max()!r} 1/m: must satisfy |kappa| <= "
-                             f"{KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")  # fmt: skip
-        first = np.zeros((*kappa.shape[:-1], 1))  # slope 0 after the last breakpoint, K = 0 at 0
-        slope = np.concatenate([np.diff(kappa, axis=-1) / steps, first], axis=-1)
-        k1_steps = (kappa[..., :-1] + kappa[..., 1:]) / 2.0 * steps
-        k1 = np.cumsum(np.concatenate([first, k1_steps], axis=-1), axis=-1)
-        start, rise = kappa[..., :-1], slope[..., :-1]
-        k2_steps = k1[..., :-1] * steps + start * steps**2 / 2.0 + rise * steps**3 / 6.0
-        k2 = np.cumsum(np.concatenate([first, k2_steps], axis=-1), axis=-1)
+            raise ValueError(f"road kappa={float(np.abs(kappa).max())} 1/m: must satisfy |kappa| "
+                             f"<= {KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")
         object.__setattr__(self, "s", s)
         object.__setattr__(self, "kappa", kappa)
-        object.__setattr__(self, "table", np.stack([kappa, slope, k1, k2], axis=-2))
+        object.__setattr__(self, "table", _table(s, kappa))
+
+    def with_rows(self, rows: NDArray[np.intp], kappa: Array) -> Road:
+        """A batch with the curvature of cars ``rows`` replaced by ``kappa`` ``(len(rows), n)``:
+        only their tables are computed anew (a vector env's autoreset)."""
+        new = _table(self.s, _finite_array("kappa", kappa))
+        table, curvature = self.table.copy(), self.kappa.copy()
+        table[rows], curvature[rows] = new, new[:, 0]
+        road = object.__new__(Road)
+        for name, value in (("s", self.s), ("kappa", curvature), ("name", self.name),
+                            ("table", table)):  # fmt: skip
+            object.__setattr__(road, name, value)
+        return road
 
     @property
     def max_curvature(self) -> float:
@@ -100,13 +112,28 @@ class Road:
 
 
 def _finite_array(name: str, value: ArrayLike) -> Array:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"road {name} must be an array of real numbers, got {value!r}") from error
+    arr = checks.numeric_array(f"road {name}", value)  # numbers: no strings, no bools
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"road {name} must be finite, got {arr.tolist()!r}"[:300])
     return arr
+
+
+def _table(s: Array, kappa: Array) -> Array:
+    """:attr:`Road.table` of breakpoints ``s`` and curvatures ``kappa`` ``(n,)`` or ``(N, n)``;
+    a ValueError if the curvature changes faster than :data:`SLOPE_MAX`."""
+    steps = np.diff(s)
+    first = np.zeros((*kappa.shape[:-1], 1))  # slope 0 after the last breakpoint, K = 0 at 0
+    slope = np.concatenate([np.diff(kappa, axis=-1) / steps, first], axis=-1)
+    if np.any(np.abs(slope) > SLOPE_MAX):
+        raise ValueError(f"road kappa changes by up to {float(np.abs(slope).max()):.3g} 1/m per "
+                         f"m: |dkappa/ds| must be <= {SLOPE_MAX:g} 1/m^2 (spread a curvature "
+                         "step over a short clothoid)")  # fmt: skip
+    k1_steps = (kappa[..., :-1] + kappa[..., 1:]) / 2.0 * steps
+    k1 = np.cumsum(np.concatenate([first, k1_steps], axis=-1), axis=-1)
+    start, rise = kappa[..., :-1], slope[..., :-1]
+    k2_steps = k1[..., :-1] * steps + start * steps**2 / 2.0 + rise * steps**3 / 6.0
+    k2 = np.cumsum(np.concatenate([first, k2_steps], axis=-1), axis=-1)
+    return np.stack([kappa, slope, k1, k2], axis=-2)
 
 
 Segment = tuple[Scalar, Scalar, Scalar, Scalar, Scalar]
@@ -211,13 +238,16 @@ def lane_narrowing(p: Params, kappa_max: float) -> float:
     return rho - math.sqrt(rho * rho - reach * reach)
 
 
-def check_road(kappa_max: float, p: Params, u_max: float) -> None:
-    """A ValueError unless the car can hold curvature ``kappa_max`` within its steering limit and
-    the lane narrowed by :func:`lane_narrowing` still holds the car."""
-    if p.l * kappa_max >= u_max:
-        raise ValueError(f"road curvature {kappa_max:g} 1/m needs steering l*kappa = "
-                         f"{p.l * kappa_max:.3g} to hold, beyond the steering limit u_max = "
-                         f"{u_max:.3g}: use a larger radius or a larger delta_max")  # fmt: skip
+def check_road(kappa_max: float, p: Params, u_max: float, slope_max: float = 0.0) -> None:
+    """A ValueError unless the lag-compensating feedforward ``l kappa + xi l V dkappa/ds`` stays
+    inside the steering limit for curvatures up to ``kappa_max`` changing at up to
+    ``slope_max`` (1/m^2), and the lane narrowed by :func:`lane_narrowing` still holds the car."""
+    ahead = p.l * kappa_max + p.xi * p.l * p.V * slope_max
+    if ahead >= u_max:
+        raise ValueError(f"road curvature {kappa_max:g} 1/m (changing at {slope_max:g} 1/m^2) "
+                         f"needs steering l kappa + xi l V dkappa/ds = {ahead:.3g} to follow, "
+                         f"beyond the steering limit u_max = {u_max:.3g}: use a larger radius, "
+                         "longer clothoids or a larger delta_max")  # fmt: skip
     narrowed = p.y_max - lane_narrowing(p, kappa_max)
     if narrowed <= p.w / 2.0:
         raise ValueError(f"road curvature {kappa_max:g} 1/m: the lane narrowed for the curve "
@@ -267,7 +297,7 @@ def curve_jump(radius: float = 100.0, lead: float = 10.0, arc: float = 60.0) -> 
 
 
 def _signed_curvature(radius: float, left: bool) -> float:
-    radius = checks.in_range("radius", radius, 1.0 / KAPPA_MAX, math.inf, "m", low_open=False)
+    radius = checks.in_range("radius", radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False)
     return (1.0 if checks.flag("left", left) else -1.0) / radius
 
 
@@ -300,7 +330,9 @@ class RandomRoads:
                              "shorter episodes")  # fmt: skip
         # Each cell's two numbers drawn together, so that a longer road extends a shorter one
         # drawn with the same generator (an env with a curvature preview drives the same road).
-        draws = rng.uniform(0.0, 1.0, (1 if n is None else n, cells - 2, 2))
+        # One number of rng per road, whatever its length: the next reset's road is the same.
+        child = np.random.default_rng(int(rng.integers(2**63)))
+        draws = child.uniform(0.0, 1.0, (1 if n is None else n, cells - 2, 2))
         change = (2.0 * draws[..., 0] - 1.0) * self.kappa_rate_max * self.cell
         change *= draws[..., 1] >= self.arc
         kappa = np.zeros((len(change), cells))
@@ -329,3 +361,7 @@ def road_spec(road: object) -> Road | RandomRoads:
 
 def spec_max_curvature(spec: Road | RandomRoads) -> float:
     return spec.kappa_max if isinstance(spec, RandomRoads) else spec.max_curvature
+
+
+def spec_max_slope(spec: Road | RandomRoads) -> float:
+    return spec.kappa_rate_max if isinstance(spec, RandomRoads) else spec.max_curvature_slope

@@ -198,10 +198,11 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.s[mask] = 0.0
         if isinstance(self.course.spec, Road):
             return  # one road for every car
-        kappa = np.broadcast_to(self.road.kappa, (self.num_envs, len(self.road.s))).copy()
-        for i in np.flatnonzero(mask):
-            kappa[i] = self.course.draw(self._rngs[i]).kappa
-        self.road = Road(self.road.s, kappa, "random")
+        if self.road.kappa.ndim == 1:  # the template's road, before the first reset
+            self.road = Road(self.road.s, np.tile(self.road.kappa, (self.num_envs, 1)), "random")
+        rows = np.flatnonzero(mask)
+        drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]
+        self.road = self.road.with_rows(rows, np.array(drawn).reshape(len(rows), -1))
 
     def _margin(self, states: NDArray[np.float64]) -> Any:
         if self.course.curved:

@@ -31,6 +31,9 @@ from typing import Any
 from common import machine, print_table, progress
 
 from agents import evaluation
+from lanekeep_env import checks
+from lanekeep_env.road import RADIUS_MAX, ROAD_NAMES
+from lanekeep_env.safety import FEEDFORWARDS
 
 FILTERS = ("none", "cbf", "lccbf", "lccbf:curvature", "lccbf:none", "bscbf", "hocbf")
 RADIUS_FILTERS = ("cbf", "lccbf", "lccbf:curvature")
@@ -41,7 +44,8 @@ GROUPS = {"linear": ("linear",), "adversarial": ADVERSARIAL}
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000, help="per cell and controller group")
-    parser.add_argument("--roads", nargs="+", default=["curve", "s-curve", "random", "curve-jump"])
+    parser.add_argument("--roads", nargs="+", default=["curve", "s-curve", "random", "curve-jump"],
+                        choices=[r for r in ROAD_NAMES if r != "straight"])  # fmt: skip
     parser.add_argument("--periods", nargs="+", type=float, default=[0.01, 0.05])
     parser.add_argument("--radii", nargs="+", type=float,
                         default=[500, 200, 100, 50, 30, 20, 12, 10])  # fmt: skip
@@ -49,7 +53,27 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/curved_roads.json"))
     parser.add_argument("--markdown", type=Path, help="print a saved run's tables as markdown")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    try:
+        check(args)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    return args
+
+
+def check(args: argparse.Namespace) -> None:
+    """Every argument checked before any work: only a radius too sharp for the car is a row."""
+    if args.episodes < len(ADVERSARIAL) or args.episodes % len(ADVERSARIAL):
+        raise ValueError(f"--episodes {args.episodes}: must be a positive multiple of "
+                         f"{len(ADVERSARIAL)}, one share for each adversarial command")
+    for name in args.filters:
+        barrier, feedforward = _filter(name)
+        checks.choice("--filters barrier", barrier, evaluation.FILTER_NAMES)
+        checks.choice("--filters feedforward", feedforward, FEEDFORWARDS)
+    for radius in args.radii:
+        checks.in_range("--radii", radius, 0.0, RADIUS_MAX, "m")
+    for dt in args.periods:
+        evaluation.Cell(road="curve", dt=dt, seed=args.seed, episodes=args.episodes)
 
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
@@ -92,6 +116,8 @@ def group_rows(
             summaries = [run_cell(road, radius, dt, flt, c, args.episodes // len(controllers),
                                   args.seed) for c in controllers]  # fmt: skip
         except ValueError as error:  # a radius the car or the lane cannot take
+            if radius is None:
+                raise
             rows.append({**base, "refused": str(error).split(": ", 1)[-1]})
             continue
         rows.append({**base, **pooled(summaries)})

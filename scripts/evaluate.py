@@ -188,6 +188,8 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
 
 def road_settings(args: argparse.Namespace) -> list[tuple[str, float | None, str]]:
     """``(road, radius, feedforward)`` of the grid: a straight road takes neither."""
+    if args.radius != [None] and set(args.road) == {"straight"}:
+        raise ValueError(f"--radius {args.radius}: a straight road has no radius (add --road)")
     settings = []
     for rd, radius, ff in itertools.product(args.road, args.radius, args.feedforward):
         setting = (rd, None, "full") if rd == "straight" else (rd, radius, ff)

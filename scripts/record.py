@@ -89,6 +89,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.out is None:
         suffix = "" if args.road == "straight" else "_" + args.road.replace("-", "_")
         args.out = Path(f"docs/figures/filters{suffix}.gif")
+    for name in ("seconds", "fps", "speed"):
+        if not getattr(args, name) > 0:
+            parser.error(f"--{name} {getattr(args, name)}: must be > 0")
     return args
 
 

@@ -261,6 +261,7 @@ def test_the_linear_controller_reads_a_track_reference_as_no_road() -> None:
         ({"road": "curved"}, ValueError, "road"),
         ({"road": 3}, TypeError, "road"),
         ({"road": road.curve(radius=50.0), "delta_max": 0.04}, ValueError, "steering limit"),
+        ({"road": RandomRoads(kappa_rate_max=0.5), "delta_max": 0.5}, ValueError, "xi l V"),
         ({"road": road.curve(radius=9.0)}, ValueError, r"too sharp|no longer holds"),
         ({"road": "curve", "curvature_preview": "far"}, TypeError, "curvature_preview"),
         ({"road": "curve", "curvature_preview": (-1.0,)}, ValueError, "curvature_preview"),
@@ -270,6 +271,14 @@ def test_the_linear_controller_reads_a_track_reference_as_no_road() -> None:
 def test_bad_road_arguments_are_refused_by_name(kwargs: dict, error: type, message: str) -> None:
     with pytest.raises(error, match=message):
         LaneKeepLagEnv(**kwargs)
+
+
+def test_a_preview_is_any_flat_sequence_and_an_empty_one_observes_the_curvature_alone() -> None:
+    env = LaneKeepLagEnv(road="curve", curvature_preview=np.array([5.0, 10.0]))
+    assert env.observation_space.shape == (7,)
+    assert LaneKeepLagEnv(road="curve", curvature_preview=()).reset(seed=0)[0].shape == (5,)
+    with pytest.raises(TypeError, match="curvature_preview"):
+        LaneKeepLagEnv(road="curve", curvature_preview=[[5.0]])
 
 
 def test_a_bad_feedforward_is_refused() -> None:

@@ -147,7 +147,7 @@ def test_a_set_too_small_to_draw_from_is_an_error_at_reset_too(monkeypatch):
     env = gym.make("LaneKeepLag-v0", xi=10.0, V=100.0)  # the default "box" set is fine
     monkeypatch.setattr(lane, "MAX_DRAWS", 1000)  # S_lc ∩ S~ is a sliver: about 1 in 10^6
     with pytest.raises(ValueError, match="S_lc ∩ S~ lies in it: the set is empty or tiny"):
-        env.reset(options={"init_set": "lccbf"})
+        env.reset(seed=0, options={"init_set": "lccbf"})
     with pytest.raises(ValueError, match="empty or tiny"):
         lane.sample_initial_states("lccbf", 5, np.random.default_rng(0), env.unwrapped.params, 1.0)
 

@@ -74,6 +74,11 @@ def test_random_roads_are_seeded_continuous_and_bounded() -> None:
     spec = RandomRoads(kappa_max=0.015, kappa_rate_max=1e-3, cell=5.0)
     a, b = (spec.draw(np.random.default_rng(7), 300.0) for _ in range(2))
     assert a == b and a != spec.draw(np.random.default_rng(8), 300.0)
+    short, long = np.random.default_rng(7), np.random.default_rng(7)
+    longer = spec.draw(long, 600.0)
+    assert np.array_equal(longer.kappa[: len(a.kappa)], a.kappa)  # a longer road extends it
+    spec.draw(short, 300.0)
+    assert spec.draw(short, 300.0) == spec.draw(long, 300.0)  # and the next road is the same
     assert a.max_curvature <= 0.015 and a.max_curvature_slope <= 1e-3 + 1e-15
     assert a.kappa[0] == a.kappa[1] == 0.0  # a straight start
     assert a.s[-1] >= 300.0
@@ -106,22 +111,42 @@ def test_the_narrowing_is_the_sagitta_and_vanishes_on_a_straight_road() -> None:
 
 
 @pytest.mark.parametrize(
-    ("s", "kappa", "message"),
+    ("s", "kappa", "error", "message"),
     [
-        ([0.0, 5.0, 5.0], [0.0, 0.01, 0.0], "must increase"),
-        ([0.0, 5.0, 3.0], [0.0, 0.01, 0.0], "must increase"),
-        ([1.0, 5.0], [0.0, 0.01], "starts at s = 0"),
-        ([0.0, math.nan], [0.0, 0.01], "finite"),
-        ([0.0, 5.0], [0.0, math.inf], "finite"),
-        ([0.0, 5.0], [0.0, 0.5], "radius of at least"),
-        ([0.0, 5.0], [0.0], "shape"),
-        ([], [], "breakpoints"),
-        ([0.0, "x"], [0.0, 0.0], "real numbers"),
+        ([0.0, 5.0, 5.0], [0.0, 0.01, 0.0], ValueError, "must increase"),
+        ([0.0, 5.0, 3.0], [0.0, 0.01, 0.0], ValueError, "must increase"),
+        ([1.0, 5.0], [0.0, 0.01], ValueError, "starts at s = 0"),
+        ([0.0, math.nan], [0.0, 0.01], ValueError, "finite"),
+        ([0.0, 5.0], [0.0, math.inf], ValueError, "finite"),
+        ([0.0, 5.0], [0.0, 0.5], ValueError, "radius of at least"),
+        ([0.0, 1e-9, 10.0], [0.0, 0.01, 0.01], ValueError, "dkappa/ds"),
+        ([0.0, 5.0], [0.0], ValueError, "shape"),
+        ([], [], ValueError, "breakpoints"),
+        ([0.0, "x"], [0.0, 0.0], TypeError, "real numbers"),
+        (["0", "10"], ["0", "0.01"], TypeError, "real numbers"),
+        ([False, True], [False, False], TypeError, "real numbers"),
+        (None, None, TypeError, "real numbers"),
+        ([0.0, [1.0, 2.0]], [0.0, 0.0], ValueError, "real numbers"),
     ],
 )
-def test_a_bad_road_is_refused_by_name(s: list, kappa: list, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
-        Road(np.array(s, dtype=object), np.array(kappa, dtype=object))
+def test_a_bad_road_is_refused_by_name(s: list, kappa: list, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        Road(s, kappa)  # type: ignore[arg-type]
+
+
+def test_a_road_takes_a_string_for_a_name() -> None:
+    with pytest.raises(TypeError, match="name"):
+        Road([0.0], [0.0], 5)  # type: ignore[arg-type]
+
+
+def test_a_batch_replaces_only_the_rows_it_is_given() -> None:
+    roads = RandomRoads().draw(np.random.default_rng(0), 100.0, n=4)
+    fresh = RandomRoads().draw(np.random.default_rng(1), 100.0, n=2)
+    mixed = roads.with_rows(np.array([1, 3]), fresh.kappa)
+    expected = Road(roads.s, np.stack([roads.kappa[0], fresh.kappa[0], roads.kappa[2],
+                                       fresh.kappa[1]]))  # fmt: skip
+    assert mixed == expected and np.array_equal(mixed.table, expected.table)
+    assert roads.row(1) != mixed.row(1)  # the original is untouched
 
 
 @pytest.mark.parametrize(

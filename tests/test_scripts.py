@@ -180,6 +180,20 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
     assert (None, "none", None, "linear") in by_key and (50.0, "none", None, "linear") not in by_key
 
 
+@pytest.mark.parametrize(
+    ("argument", "message"),
+    [(["--episodes", "6"], "multiple of 4"), (["--radii", "0"], "--radii"),
+     (["--periods", "0"], "dt="), (["--filters", "lccbf:ful"], "feedforward")],
+)  # fmt: skip
+def test_curved_roads_checks_its_arguments_before_any_work(tmp_path, argument, message):
+    result = subprocess.run(
+        [sys.executable, "scripts/curved_roads.py", *argument, "--out", str(tmp_path / "x.json")],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 2 and message in result.stderr
+    assert not (tmp_path / "x.json").exists()
+
+
 @needs_matplotlib
 def test_curved_figure_draws_from_its_saved_runs(tmp_path):
     out, figure = tmp_path / "paths", tmp_path / "curved.png"
