@@ -1,15 +1,17 @@
 """Violation rates of a controller under each filter: the engine behind ``scripts/evaluate.py``.
 
 A :class:`Cell` fixes a controller, a task, a filter and the car (lag ``xi``, the lag
-``xi_filter`` the filter assumes, speed ``V``, control period ``dt``, ``model``), the
-initial-state set and the number of episodes. :func:`evaluate` runs its episodes side by side,
+``xi_filter`` the filter assumes, speed ``V``, control period ``dt``, ``model``), the road
+(``road``, ``radius``, and what the filter knows of it, ``feedforward``), the initial-state set
+and the number of episodes. :func:`evaluate` runs its episodes side by side,
 each until the car leaves the lane (``center``) or the 10 s time limit, accumulating
 :class:`~agents.statistics.EpisodeStats`, and :func:`summarize` turns them into the row.
 
 Two paths give the same statistics: ``"numpy"`` steps the vector env under the vector filter
 with any policy that has ``predict``; ``"fused"`` (:mod:`agents.fused`, the ``fast`` extra) runs
 controllers with a pure ``command`` on the linear model in one compiled loop over the same pure
-functions. ``"auto"`` takes the fused path where it can and numba is installed.
+functions, on straight and curved roads. ``"auto"`` takes the fused path where it can and
+numba is installed.
 """
 
 from __future__ import annotations

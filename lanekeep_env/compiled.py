@@ -192,6 +192,35 @@ def _road_margin_kernel() -> Any:
     return margin
 
 
+def batch_road_margin(states: Any, s: Any, p: Params, rd: road.Road) -> NDArray[np.float64]:
+    """:func:`lanekeep_env.curved.road_margin` for a batch, compiled and car by car on the
+    threads :func:`kernel_threads` allows; each car on its own row of a batch road."""
+    y, psi = (np.asarray(c, dtype=np.float64) for c in ops.unstack(states)[:2])
+    out = np.empty(len(y))
+    numba.set_num_threads(kernel_threads(len(y)))
+    tables = np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s)))
+    _batch_margin_kernel()(np.ascontiguousarray(y), np.ascontiguousarray(psi),
+                           np.ascontiguousarray(s, dtype=np.float64),
+                           p.derived("params array", params_array, p), rd.s, tables, out)
+    return out
+
+
+@lru_cache(maxsize=1)
+def _batch_margin_kernel() -> Any:
+    numba = require_numba()
+
+    @numba.njit(parallel=True, error_model="numpy")
+    def margins(y: Any, psi: Any, s: Any, pa: Any, grid: Any, tables: Any, out: Any) -> None:
+        n, last = len(y), tables.shape[0] - 1
+        for task in numba.prange((n + CARS_PER_TASK - 1) // CARS_PER_TASK):
+            p = params_record(pa)  # built inside: no named tuple crosses into a parallel region
+            for i in range(task * CARS_PER_TASK, min(n, (task + 1) * CARS_PER_TASK)):
+                table = tables[min(i, last)]
+                out[i] = curved.road_margin_of((y[i], psi[i], 0.0), s[i], p, grid, table)
+
+    return margins
+
+
 CARS_PER_TASK = 1024
 """Cars a thread takes at a time in :func:`batch_filter`."""
 

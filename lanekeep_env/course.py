@@ -48,6 +48,8 @@ class Course:
         compiled = _compiled() if self.curved else None
         self.margin = compiled.road_margin if compiled else curved.road_margin
         """One car's :func:`lanekeep_env.curved.road_margin`, compiled where numba is."""
+        self.batch_margin = compiled.batch_road_margin if compiled else curved.road_margin
+        """:func:`lanekeep_env.curved.road_margin` for a batch, compiled where numba is."""
 
     def draw(self, rng: np.random.Generator) -> Road:
         """The road of an episode: the fixed one, or a fresh random one drawn with ``rng``."""

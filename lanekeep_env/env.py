@@ -94,10 +94,11 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     Termination uses each corner's exact distance from the curved centre line; ``h`` is the lane
     CBF in the lane narrowed by ``lanekeep_env.road.lane_narrowing`` (the filters' lane), where
     the initial-state sets are drawn too. ``curvature_preview=(d_1, ...)`` (m) appends
-    ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa(s + d_i)`` to the observation;
-    ``LaneKeepLagRoad-v0`` is ``road="random", curvature_preview=(10, 20, 40)``. A road that
-    needs more steering than ``u_max`` to hold, or is too sharp for the lane, is a ValueError.
-    The model and its guarantees: docs/curved_roads.md.
+    ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa(s + d_i)`` to the observation (``()``: the first
+    two only); ``LaneKeepLagRoad-v0`` is ``road="random", curvature_preview=(10, 20, 40)``. A
+    road whose feedforward ``l kappa + xi l V dkappa/ds`` reaches ``u_max``, or that is too sharp
+    for the lane, is a ValueError. With the ``fast`` extra, a single env's exact corner test is
+    compiled. The model and its guarantees: docs/curved_roads.md.
 
     ## Rendering
     ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
@@ -214,7 +215,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         u = validated_action(action)
-        if self.course.curved:
+        curve = self.course.curved
+        if curve:
             t, s_next = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
                                           self.u_max, self.road, self.course.narrowed,
                                           self.course.margin)  # fmt: skip
@@ -234,13 +236,16 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "reward_center": t.reward_center,
             "reward_steer": t.reward_steer,
             "reward_rate": t.reward_rate,
-            **self.course.info(self.s, self.road),
         }
+        if curve:
+            info.update(self.course.info(self.s, self.road))
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(t.reward), terminated, truncated, info
+        plain = not curve and self.course.preview is None  # [y_R, psi, e] alone, kept fast
+        obs = self.state.astype(np.float32) if plain else self._observation()
+        return obs, float(t.reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""

@@ -96,7 +96,8 @@ class LaneKeepLagVectorEnv(VectorEnv):
         t = self.template
         if self.course.curved:
             out, s_next = curved.transition(self.state, self.s, commands, self.params, self.dt,
-                                            t.model, self.u_max, self.road, self.course.narrowed)
+                                            t.model, self.u_max, self.road, self.course.narrowed,
+                                            self.course.batch_margin)  # fmt: skip
             self.s = np.asarray(s_next)
         else:
             out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
@@ -206,7 +207,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
     def _margin(self, states: NDArray[np.float64]) -> Any:
         if self.course.curved:
-            return curved.road_margin(states, self.s, self.params, self.road)
+            return self.course.batch_margin(states, self.s, self.params, self.road)
         return lane.lane_margin(states, self.params)
 
     def _safety_info_at(self, states: NDArray[np.float64]) -> dict[str, Any]:
