@@ -35,7 +35,8 @@ from lanekeep_env.course import ROAD_PREVIEW
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
-from lanekeep_env.road import KAPPA_MAX, NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads, Road
+from lanekeep_env.road import KAPPA_MAX, Road
+from lanekeep_env.roads import NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads
 from lanekeep_env.safety import FEEDFORWARDS
 from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers.vector import FILTERS
@@ -55,7 +56,7 @@ class Cell:
     ``controller`` names one of :data:`agents.scripted.CONTROLLERS` (``linear``, ``random``,
     ``limit[:f]``, ``bangbang[:T]``) or a PPO model ``.zip``, passed to :func:`evaluate`.
 
-    ``road`` names a road of :data:`lanekeep_env.road.ROAD_NAMES`; ``radius`` (m) sets the
+    ``road`` names a road of :data:`lanekeep_env.roads.ROAD_NAMES`; ``radius`` (m) sets the
     named curve's radius (``curve``, ``s-curve``, ``spiral``, ``curve-jump``), or for ``random``
     bounds the curvature at ``1/radius`` (``RandomRoads(kappa_max=1/radius)``: the sharpest
     curve its roads may reach, for which the lane is narrowed; with the default curvature rate

@@ -32,6 +32,7 @@ from lanekeep_env import barriers, compiled, curved, dynamics, lane, ops, road, 
 from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
 from lanekeep_env.road import Road
+from lanekeep_env.roads import straight
 
 if compiled.numba is not None:
     for _fn in (statistics.accumulate, statistics.steering_angle):
@@ -234,7 +235,7 @@ def run(
     if not supports(policy, "linear", "center"):
         raise ValueError(f"the fused path needs a controller with a pure command, got {policy}")
     states = np.asarray(states, dtype=np.float64)
-    rd, narrowed = roads if roads is not None else (road.straight(), car)
+    rd, narrowed = roads if roads is not None else (straight(), car)
     first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
     rows = np.vstack([states.T, np.array([*first], dtype=np.float64), np.zeros((1, len(states)))])
     blocks = _to_blocks(rows)

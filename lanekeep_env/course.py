@@ -1,7 +1,7 @@
 """What the single and vector envs do with their ``road=`` argument, in one place.
 
 A :class:`Course` holds the road's specification (a fixed :class:`~lanekeep_env.road.Road` or
-:class:`~lanekeep_env.road.RandomRoads`), its curvature bound, the lane narrowed for it (the
+:class:`~lanekeep_env.roads.RandomRoads`), its curvature bound, the lane narrowed for it (the
 filters' lane, in which the initial-state sets are drawn), and the curvature preview the
 observation carries.
 """
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import checks, curved, lane, road
+from lanekeep_env import checks, curved, lane, road, roads
 from lanekeep_env.ops import Scalar
 from lanekeep_env.params import Params
 from lanekeep_env.road import Road
@@ -32,9 +32,9 @@ class Course:
 
     def __init__(self, spec: object, p: Params, u_max: float, time_limit: float,
                  preview: Sequence[float] | None) -> None:  # fmt: skip
-        self.spec = road.road_spec(spec)
-        self.kappa_max = road.spec_max_curvature(self.spec)
-        self.slope_max = road.spec_max_slope(self.spec)
+        self.spec = roads.road_spec(spec)
+        self.kappa_max = roads.spec_max_curvature(self.spec)
+        self.slope_max = roads.spec_max_slope(self.spec)
         road.check_road(self.kappa_max, p, u_max, self.slope_max)
         narrowing = road.lane_narrowing(p, self.kappa_max)
         self.narrowed = dataclasses.replace(p, y_max=p.y_max - narrowing) if narrowing else p

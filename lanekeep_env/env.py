@@ -14,7 +14,8 @@ from lanekeep_env import barriers, checks, curved, dynamics, lane, ops
 from lanekeep_env.checks import numeric_array, reset_options, validated_action
 from lanekeep_env.course import Course
 from lanekeep_env.params import Params
-from lanekeep_env.road import RandomRoads, Road
+from lanekeep_env.road import Road
+from lanekeep_env.roads import RandomRoads
 
 DEFAULT_DT = 0.01
 DEFAULT_DELTA_MAX = math.pi / 4
@@ -88,8 +89,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     clothoid, straight), ``"s-curve"``, ``"spiral"`` (radius decreasing to 50 m),
     ``"curve-jump"`` (an arc right after a straight), ``"random"`` (``RandomRoads()``: clothoids
     and arcs, radius >= 100 m, drawn at each reset with ``np_random``), or a
-    ``lanekeep_env.road.Road`` / ``RandomRoads`` built with your own numbers. On a curved road
-    the state is lane-relative (Frenet): ``y_R`` from the centre line, ``psi`` from its tangent;
+    ``lanekeep_env.road.Road`` / ``lanekeep_env.roads.RandomRoads`` of your own numbers. On a
+    curved road the state is lane-relative (Frenet): ``y_R`` from the centre line, ``psi`` from
+    its tangent;
     ``env.unwrapped.s`` is the arc length, and ``info`` adds ``s`` and ``curvature``.
     Termination uses each corner's exact distance from the curved centre line; ``h`` is the lane
     CBF in the lane narrowed by ``lanekeep_env.road.lane_narrowing`` (the filters' lane), where

@@ -32,7 +32,7 @@ import wrappers.vector
 from agents import evaluation, fused
 from agents.linear import LinearController
 from lanekeep_env import compiled, lane
-from lanekeep_env.road import ROAD_NAMES
+from lanekeep_env.roads import ROAD_NAMES
 
 
 def parse_args() -> argparse.Namespace:

@@ -34,7 +34,7 @@ try:
 except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
     raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
 
-from lanekeep_env import curved, road
+from lanekeep_env import curved, road, roads
 from lanekeep_env.env import LaneKeepLagEnv
 from wrappers import FILTERS
 
@@ -73,7 +73,7 @@ def main(args: argparse.Namespace) -> Path:
 
 def simulate(args: argparse.Namespace) -> dict[str, Any]:
     """Every run's samples, with the road and the lanes they were measured against."""
-    rd = road.spiral(radius=args.radius, length=args.length)
+    rd = roads.spiral(radius=args.radius, length=args.length)
     runs = {label: run(rd, flt, ff, args) for label, (flt, ff) in RUNS.items()}
     car = LaneKeepLagEnv(road=rd)
     s = np.linspace(0.0, 10.0 + args.length + 10.0, 400)

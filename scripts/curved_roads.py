@@ -32,7 +32,7 @@ from common import machine, print_table, progress
 
 from agents import evaluation
 from lanekeep_env import checks
-from lanekeep_env.road import RADIUS_MAX, ROAD_NAMES
+from lanekeep_env.roads import RADIUS_MAX, ROAD_NAMES
 from lanekeep_env.safety import FEEDFORWARDS
 
 FILTERS = ("none", "cbf", "lccbf", "lccbf:curvature", "lccbf:none", "bscbf", "hocbf")

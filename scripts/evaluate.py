@@ -26,7 +26,7 @@ from agents import evaluation
 from agents.scripted import CONTROLLERS
 from agents.tasks import TASKS
 from lanekeep_env import dynamics, lane
-from lanekeep_env.road import ROAD_NAMES
+from lanekeep_env.roads import ROAD_NAMES
 from lanekeep_env.safety import FEEDFORWARDS
 
 DEFAULT_DT = 0.01

@@ -46,7 +46,7 @@ from agents import LinearController, load
 from lanekeep_env import barriers
 from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car
 from lanekeep_env.rendering import ALERT, GHOST, REFERENCE, Overlay  # the render extra too
-from lanekeep_env.road import ROAD_NAMES
+from lanekeep_env.roads import ROAD_NAMES
 from lanekeep_env.scenario import PAPER_STATES
 from wrappers import FILTERS
 

@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 
 import lanekeep_env  # noqa: F401  (registers the envs)
 from agents.linear import LinearController
-from lanekeep_env import curved, design, road
+from lanekeep_env import curved, design, road, roads
 from lanekeep_env.env import LaneKeepLagEnv
 from lanekeep_env.params import Params
-from lanekeep_env.road import RandomRoads
+from lanekeep_env.roads import RandomRoads
 from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers import filters
 from wrappers import vector as vector_filters
@@ -76,7 +76,7 @@ def _world_episode(rd: road.Road, start: np.ndarray, commands: np.ndarray, dt: f
     return out
 
 
-@pytest.mark.parametrize("rd", [road.curve(radius=50.0), road.s_curve(radius=60.0)],
+@pytest.mark.parametrize("rd", [roads.curve(radius=50.0), roads.s_curve(radius=60.0)],
                          ids=["curve", "s-curve"])  # fmt: skip
 def test_the_frenet_kinematic_model_matches_a_world_frame_simulation(rd: road.Road) -> None:
     dt, steps = 0.05, 120  # 6 s: through the clothoids and the arc
@@ -90,7 +90,7 @@ def test_the_frenet_kinematic_model_matches_a_world_frame_simulation(rd: road.Ro
 
 
 def test_the_small_angle_model_is_propagated_exactly() -> None:
-    rd = road.spiral(radius=40.0)
+    rd = roads.spiral(radius=40.0)
     start, u, dt = np.array([0.3, -0.02, 0.01]), 0.05, 0.2
     integrate, _ = _scipy()
 
@@ -144,7 +144,7 @@ def _curve_against_straight(dt: float, feedforward: str) -> float:
         ahead = P.l * road.curvature(rd, s) + P.xi * P.l * P.V * road.curvature_slope(rd, s)
         env.step(np.array([u_d], dtype=np.float32))
         _, out = straight.apply(state, float(np.float32(u_d)) - ahead)
-        state, _ = curved.propagate(state, 0.0, out.u, P, dt, "linear", road.straight())
+        state, _ = curved.propagate(state, 0.0, out.u, P, dt, "linear", roads.straight())
         y, psi, e = env.car.state
         eps = e - P.l * road.curvature(rd, env.car.s)
         gap = max(gap, *np.abs([y - state[0], psi - state[1], eps - state[2]]))
@@ -260,9 +260,9 @@ def test_the_linear_controller_reads_a_track_reference_as_no_road() -> None:
     [
         ({"road": "curved"}, ValueError, "road"),
         ({"road": 3}, TypeError, "road"),
-        ({"road": road.curve(radius=50.0), "delta_max": 0.04}, ValueError, "steering limit"),
+        ({"road": roads.curve(radius=50.0), "delta_max": 0.04}, ValueError, "steering limit"),
         ({"road": RandomRoads(kappa_rate_max=0.5), "delta_max": 0.5}, ValueError, "xi l V"),
-        ({"road": road.curve(radius=9.0)}, ValueError, r"too sharp|no longer holds"),
+        ({"road": roads.curve(radius=9.0)}, ValueError, r"too sharp|no longer holds"),
         ({"road": "curve", "curvature_preview": "far"}, TypeError, "curvature_preview"),
         ({"road": "curve", "curvature_preview": (-1.0,)}, ValueError, "curvature_preview"),
         ({"road": "curve", "curvature_preview": (math.nan,)}, ValueError, "curvature_preview"),

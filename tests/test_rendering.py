@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("highway_env")
 
-from lanekeep_env import barriers, road
+from lanekeep_env import barriers, road, roads
 from lanekeep_env.params import Params
 from lanekeep_env.rendering import (
     ALERT,
@@ -280,7 +280,7 @@ def test_curved_frame_has_the_shape_and_differs_from_the_straight_one():
     assert not full_rows.any()  # no boundary runs level across the frame, as on a straight road
     # Turning left, the lane rises to the right (left is up), so its lower line runs across the
     # frame; a right turn is its mirror image: the lane falls, and its upper line runs across.
-    right_turn = frame_after(curved_env(road.curve(left=False), LCCBFFilter), 250)
+    right_turn = frame_after(curved_env(roads.curve(left=False), LCCBFFilter), 250)
     assert white_slope(curved) < -0.02 and white_slope(right_turn, "upper") > 0.02
     assert abs(white_slope(straight)) < 1e-3 and abs(white_slope(straight, "upper")) < 1e-3
 
@@ -375,7 +375,7 @@ def test_a_new_road_rebuilds_the_centre_line_and_clears_the_path():
     env.unwrapped.steps = 5  # not a reset: only the new road tells
     env.render()
     assert len(renderer.path) == 2
-    env.unwrapped.road = road.curve(radius=50.0)
+    env.unwrapped.road = roads.curve(radius=50.0)
     frame = env.render()
     assert renderer.line.road is env.unwrapped.road and len(renderer.path) == 1
     assert len(pixels(frame, PATH)) == 0

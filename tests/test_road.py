@@ -10,12 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lanekeep_env import curved, lane, road
+from lanekeep_env import curved, lane, road, roads
 from lanekeep_env.params import Params
-from lanekeep_env.road import RandomRoads, Road
+from lanekeep_env.road import Road
+from lanekeep_env.roads import RandomRoads
 
 P = Params()
-ROADS = [road.curve(radius=50.0), road.s_curve(), road.spiral(), road.curve_jump(radius=200.0),
+ROADS = [roads.curve(radius=50.0), roads.s_curve(), roads.spiral(), roads.curve_jump(radius=200.0),
          RandomRoads(kappa_max=0.02, kappa_rate_max=2e-3).draw(np.random.default_rng(1), 150.0)]
 
 
@@ -152,14 +153,14 @@ def test_a_batch_replaces_only_the_rows_it_is_given() -> None:
 @pytest.mark.parametrize(
     ("build", "message"),
     [
-        (lambda: road.curve(radius=2.0), "radius"),
-        (lambda: road.curve(radius=math.nan), "radius"),
-        (lambda: road.curve(clothoid=-1.0), "length"),
+        (lambda: roads.curve(radius=2.0), "radius"),
+        (lambda: roads.curve(radius=math.nan), "radius"),
+        (lambda: roads.curve(clothoid=-1.0), "length"),
         (lambda: RandomRoads(kappa_max=1.0), "kappa_max"),
         (lambda: RandomRoads(cell=0.0), "cell"),
         (lambda: RandomRoads(arc=2.0), "arc"),
         (lambda: RandomRoads().draw(np.random.default_rng(0), 1e7), "cells"),
-        (lambda: road.road_spec("curvy"), "road"),
+        (lambda: roads.road_spec("curvy"), "road"),
     ],
 )
 def test_bad_road_parameters_are_refused(build: object, message: str) -> None:
