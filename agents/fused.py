@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents import fused_rules as rules
 from agents import statistics
 from agents.statistics import EpisodeStats
-from lanekeep_env import barriers, compiled, curved, dynamics, lane, ops, road, safety
+from lanekeep_env import barriers, compiled, ops, safety
 from lanekeep_env.design import FilterDesign
 from lanekeep_env.params import Params
 from lanekeep_env.road import Road
@@ -69,88 +70,11 @@ def _kernel(
     filter, update rule and road knowledge (``feedforward=None``: a straight road), once per
     process."""
     numba = compiled.require_numba()
-    law = numba.njit(inline="always", error_model="numpy")(command)
-    steer_ahead = numba.njit(inline="always", error_model="numpy")(ahead or _no_feedforward)
-    value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
-    with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     params_record, zoh_record = compiled.params_record, compiled.zoh_record
     on_road = feedforward is not None
-    knows_road, full = feedforward in ("full", "curvature"), feedforward == "full"
-
-    jit = numba.njit(inline="always", error_model="numpy")
-    # Each variant is picked here, in Python, so that the compiled loop holds only its own code;
-    # the road's table is looked up inside the road's variants, since an array assigned in the
-    # vector loop (even one never read) costs reference counting that stops it vectorising
-    # (four times slower).
-
-    def saturate(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float, pf: Any,
-                 u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        return min(max(u_d, -u_max), u_max), False, False
-
-    def sampled_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                     pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
-        return out.u, out.active, out.singular
-
-    def continuous_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                        pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
-        return out.u, out.active, out.singular
-
-    def sampled_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                      pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        _, out = safety.sampled_on_road(value, s, at, grid, tables[e], u_d, pf, u_max, held,
-                                        dt, full, False)  # fmt: skip
-        return out.u, out.active, out.singular
-
-    def continuous_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                         pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        _, out = safety.continuous_on_road(with_lie, s, at, grid, tables[e], u_d, pf, u_max,
-                                           full)  # fmt: skip
-        return out.u, out.active, out.singular
-
-    decide = jit(
-        saturate if barrier is None
-        else (sampled_ahead if sampled else continuous_ahead) if knows_road
-        else sampled_here if sampled else continuous_here
-    )  # fmt: skip
-
-    @numba.njit(inline="always", error_model="numpy")
-    def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
-        return np.float64(np.float32(x))
-
-    def command_here(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
-                     e: int) -> Any:  # fmt: skip
-        return observed(law(gains, k, observed(s[0]), observed(s[1])))
-
-    def command_ahead(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
-                      e: int) -> Any:  # fmt: skip
-        u = law(gains, k, observed(s[0]), observed(s[1]))
-        kappa = observed(road.curvature_of(grid, tables[e], at))
-        slope = observed(road.curvature_slope_of(grid, tables[e], at))
-        return observed(u + steer_ahead(gains, kappa, slope))
-
-    command_at = jit(command_ahead if on_road and ahead is not None else command_here)
-
-    def advance_here(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
-                     travel: float) -> Any:  # fmt: skip
-        return dynamics.advance_linear(m, s, u)
-
-    def advance_on_road(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
-                        travel: float) -> Any:  # fmt: skip
-        after = dynamics.advance_linear(m, s, u)
-        dy, dpsi = road.hold_offset_of(grid, tables[e], at, travel)
-        return (after[0] + dy, after[1] + dpsi, after[2])
-
-    advance = jit(advance_on_road if on_road else advance_here)
-
-    def margin_here(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
-        return lane.lane_margin(s, pc)
-
-    def margin_on_road(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
-        return curved.road_margin_of(s, at, pc, grid, tables[e])
-
-    margin = jit(margin_on_road if on_road else margin_here)
+    decide = rules.decide_rule(barrier, sampled, feedforward)
+    command_at = rules.command_rule(command, ahead, feedforward is not None)
+    advance, margin = rules.motion_rules(feedforward is not None)
 
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
@@ -256,10 +180,6 @@ def run(
     )  # fmt: skip
     stats = _from_blocks(blocks, len(states))[3:POSITION]
     return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))
-
-
-def _no_feedforward(gains: Any, kappa: float, kappa_slope: float) -> float:
-    return 0.0
 
 
 GAINS = 4

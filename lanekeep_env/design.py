@@ -123,21 +123,8 @@ def design_filter(
     dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
     u_max = checks.in_range("u_max", u_max, 0.0, math.tan(DELTA_MAX_RANGE[1]) * 1.0001)
     rule, who = RULES[barrier], owner or barrier
-    params: dict[str, Any] = checks.mapping("overrides", overrides)
-    unknown = sorted(set(params) - set(rule.gains) - set(rule.model_fields))
-    if unknown:
-        raise TypeError(
-            f"{who} got unknown parameters {unknown}; it takes "
-            f"{list(rule.gains)} and the model symbols {list(rule.model_fields)}"
-        )
     feedforward = checks.choice("feedforward", feedforward, safety.FEEDFORWARDS)
-    own = dataclasses.replace(car, **dict(rule.fixed), **params)
-    narrowing = road.lane_narrowing(own, checks.in_range("road_curvature", road_curvature, 0.0,
-                                                         road.KAPPA_MAX, "1/m", low_open=False))
-    if narrowing > 0:
-        own = dataclasses.replace(own, y_max=own.y_max - narrowing)
-    if own == car:  # share it, and with it the memo of its per-period constants
-        own = car
+    own = _own_params(rule, who, car, checks.mapping("overrides", overrides), road_curvature)
     if rule.needs_lag and own.xi <= 0:
         raise ValueError(
             f"xi={own.xi}: {who} divides by the lag and needs xi > 0; "
@@ -152,6 +139,25 @@ def design_filter(
         )
     return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward)
 
+
+
+def _own_params(
+    rule: BarrierRule, who: str, car: Params, overrides: dict[str, Any], road_curvature: float
+) -> Params:
+    """The filter's own model: the car's, with the barrier's fixed symbols, the overrides and
+    the lane narrowed for a road whose curvature reaches ``road_curvature``."""
+    unknown = sorted(set(overrides) - set(rule.gains) - set(rule.model_fields))
+    if unknown:
+        raise TypeError(
+            f"{who} got unknown parameters {unknown}; it takes "
+            f"{list(rule.gains)} and the model symbols {list(rule.model_fields)}"
+        )
+    own = dataclasses.replace(car, **dict(rule.fixed), **overrides)
+    kappa = checks.in_range("road_curvature", road_curvature, 0.0, road.KAPPA_MAX, "1/m", False)
+    narrowing = road.lane_narrowing(own, kappa)
+    if narrowing > 0:
+        own = dataclasses.replace(own, y_max=own.y_max - narrowing)
+    return car if own == car else own  # shared: and with it the memo of its period constants
 
 
 def _warn_beyond_the_measured_period(who: str, dt: float, car: Params, own: Params) -> None:
