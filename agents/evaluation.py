@@ -86,6 +86,8 @@ class Cell:
         checks.choice("task", self.task, TASKS)
         checks.choice("road", self.road, ROAD_NAMES)
         checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
+        if self.road == "straight" and self.feedforward != "full":
+            raise ValueError(f"feedforward={self.feedforward!r}: a straight road has none to give")
         if self.radius is not None:
             if self.road == "straight":
                 raise ValueError(f"radius={self.radius!r}: a straight road has no radius")

@@ -271,8 +271,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.renderer is not None:
             self.renderer.close()
 
-    def validated_state(self, state: ArrayLike) -> NDArray[np.float64]:
-        """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong."""
+    def validated_state(self, state: ArrayLike, in_lane: bool = True) -> NDArray[np.float64]:
+        """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong;
+        ``in_lane=False`` skips the test that its box is in the lane here."""
         arr = numeric_array("state", state)
         if arr.shape != (3,):
             raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
@@ -282,7 +283,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"state psi={arr[1]}: must satisfy |psi| < pi/2 (along the lane)")
         if abs(arr[2]) > self.u_max:
             raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
-        margin = float(self._margin(arr))
+        margin = float(self._margin(arr)) if in_lane else 0.0
         if margin < 0:
             raise ValueError(f"state {arr.tolist()}: the car's box is {-margin:.3g} m out of lane")
         return arr

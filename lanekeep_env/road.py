@@ -63,20 +63,27 @@ class Road:
         if np.any(np.abs(kappa) > KAPPA_MAX):
             raise ValueError(f"road kappa={float(np.abs(kappa).max())} 1/m: must satisfy |kappa| "
                              f"<= {KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")
-        object.__setattr__(self, "s", s)
-        object.__setattr__(self, "kappa", kappa)
-        object.__setattr__(self, "table", _table(s, kappa))
+        for name, value in (("s", s), ("kappa", kappa), ("table", _table(s, kappa))):
+            value.flags.writeable = False  # checked once: no changing it behind the tables' back
+            object.__setattr__(self, name, value)
 
     def with_rows(self, rows: NDArray[np.intp], kappa: Array) -> Road:
         """A batch with the curvature of cars ``rows`` replaced by ``kappa`` ``(len(rows), n)``:
         only their tables are computed anew (a vector env's autoreset)."""
-        new = _table(self.s, _finite_array("kappa", kappa))
+        rows = np.asarray(rows)
+        if self.kappa.ndim != 2:
+            raise ValueError("with_rows replaces rows of a batch road (kappa of shape (N, n))")
+        fresh = Road(self.s, kappa, self.name)  # checks the new curvatures as any road's
+        if fresh.kappa.shape != (len(rows), len(self.s)):
+            raise ValueError(f"with_rows: kappa must have shape ({len(rows)}, {len(self.s)}), "
+                             f"one row per car replaced, got {fresh.kappa.shape}")  # fmt: skip
         table, curvature = self.table.copy(), self.kappa.copy()
-        table[rows], curvature[rows] = new, new[:, 0]
+        table[rows], curvature[rows] = fresh.table, fresh.kappa
         road = object.__new__(Road)
-        for name, value in (("s", self.s), ("kappa", curvature), ("name", self.name),
-                            ("table", table)):  # fmt: skip
+        for name, value in (("s", self.s), ("kappa", curvature), ("table", table)):
+            value.flags.writeable = False
             object.__setattr__(road, name, value)
+        object.__setattr__(road, "name", self.name)
         return road
 
     @property
@@ -122,7 +129,7 @@ def _table(s: Array, kappa: Array) -> Array:
     steps = np.diff(s)
     first = np.zeros((*kappa.shape[:-1], 1))  # slope 0 after the last breakpoint, K = 0 at 0
     slope = np.concatenate([np.diff(kappa, axis=-1) / steps, first], axis=-1)
-    if np.any(np.abs(slope) > SLOPE_MAX):
+    if np.any(np.abs(slope) > SLOPE_MAX * (1.0 + 1e-9)):  # a step of exactly the bound passes
         raise ValueError(f"road kappa changes by up to {float(np.abs(slope).max()):.3g} 1/m per "
                          f"m: |dkappa/ds| must be <= {SLOPE_MAX:g} 1/m^2 (spread a curvature "
                          "step over a short clothoid)")  # fmt: skip

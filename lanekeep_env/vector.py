@@ -83,7 +83,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self._seed(seed)
         if "state" in options:
             self._draw_roads(mask)
-            self.state[mask] = self._validated_states(options["state"])[mask]
+            self.state[mask] = self._validated_states(options["state"], mask)[mask]
         else:
             init_set = options.get("init_set", self.template.init_set)
             self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS))
@@ -149,8 +149,9 @@ class LaneKeepLagVectorEnv(VectorEnv):
         for key in STEP_KEYS:
             info[f"_{key}"] = ~restarting
 
-    def _validated_states(self, states: ArrayLike) -> NDArray[np.float64]:
-        """``(N, 3)`` states, one ``(3,)`` for all, each checked as the single env checks it."""
+    def _validated_states(self, states: ArrayLike, mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """``(N, 3)`` states, one ``(3,)`` for all; those of the cars in ``mask`` (the others
+        are not used) each checked as the single env checks it, at the car's own ``s``."""
         arr = numeric_array("state", states)
         arr = np.broadcast_to(arr, (self.num_envs, 3)).copy() if arr.shape == (3,) else arr
         if arr.shape != (self.num_envs, 3):
@@ -158,10 +159,13 @@ class LaneKeepLagVectorEnv(VectorEnv):
         with np.errstate(invalid="ignore"):
             bad = ~np.isfinite(arr).all(axis=1) | (np.abs(arr[:, 2]) > self.u_max)
             bad |= ~(np.abs(arr[:, 1]) < np.pi / 2)
-            bad |= ~(self._margin(arr) >= 0)
-        if bad.any():
-            first = int(np.flatnonzero(bad)[0])
-            self.template.validated_state(arr[first])  # raises the single env's message
+            margin = np.asarray(self._margin(arr))
+            bad |= ~(margin >= 0)
+        if (bad & mask).any():
+            first = int(np.flatnonzero(bad & mask)[0])
+            self.template.validated_state(arr[first], in_lane=False)  # the single env's message
+            raise ValueError(f"state {arr[first].tolist()} of env {first}: the car's box is "
+                             f"{-margin[first]:.3g} m out of lane")  # fmt: skip
         return arr
 
     def _seed(self, seed: int | list[int | None] | None) -> None:

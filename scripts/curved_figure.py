@@ -34,8 +34,8 @@ try:
 except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
     raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
 
-from lanekeep_env import curved, road, roads
-from lanekeep_env.env import LaneKeepLagEnv
+from lanekeep_env import checks, curved, road, roads
+from lanekeep_env.env import TIME_LIMIT_MAX, LaneKeepLagEnv
 from wrappers import FILTERS
 
 RUNS = {  # label: (filter, feedforward)
@@ -57,7 +57,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, default=Path("results/curved_paths"))
     parser.add_argument("--figure", type=Path, default=Path("docs/figures/curved_road.png"))
     parser.add_argument("--plot-only", action="store_true", help="draw from <out>.json")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    try:  # every number checked before any work, by the names the env gives them
+        roads.spiral(radius=args.radius, length=args.length)
+        checks.in_range("--seconds", args.seconds, 0.0, TIME_LIMIT_MAX, "s")
+        checks.real_number("--command", args.command)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    return args
 
 
 def main(args: argparse.Namespace) -> Path:

@@ -32,6 +32,7 @@ from common import machine, print_table, progress
 
 from agents import evaluation
 from lanekeep_env import checks
+from lanekeep_env.road import KAPPA_MAX
 from lanekeep_env.roads import RADIUS_MAX, ROAD_NAMES
 from lanekeep_env.safety import FEEDFORWARDS
 
@@ -71,7 +72,7 @@ def check(args: argparse.Namespace) -> None:
         checks.choice("--filters barrier", barrier, evaluation.FILTER_NAMES)
         checks.choice("--filters feedforward", feedforward, FEEDFORWARDS)
     for radius in args.radii:
-        checks.in_range("--radii", radius, 0.0, RADIUS_MAX, "m")
+        checks.in_range("--radii", radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False)
     for dt in args.periods:
         evaluation.Cell(road="curve", dt=dt, seed=args.seed, episodes=args.episodes)
 
@@ -79,6 +80,8 @@ def check(args: argparse.Namespace) -> None:
 def main(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
         record = json.loads(args.markdown.read_text())
+        if not isinstance(record, dict) or "rows" not in record:
+            raise SystemExit(f"--markdown {args.markdown}: not a run saved by this script")
         print(markdown(record["rows"]))
         return record
     started = time.perf_counter()
@@ -100,8 +103,8 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _filter(name: str) -> tuple[str, str]:
-    barrier, _, feedforward = name.partition(":")
-    return barrier, feedforward or "full"
+    barrier, colon, feedforward = name.partition(":")
+    return barrier, feedforward if colon else "full"
 
 
 def group_rows(

@@ -76,7 +76,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     parser.add_argument("--road", nargs="+", default=["straight"], choices=ROAD_NAMES)
     parser.add_argument(
         "--radius", nargs="+", type=float, default=[None],
-        help="the radius (m) of a named curve, or the smallest of the random roads",
+        help="the radius (m) of a named curve; for random roads, the bound 1/radius on their "
+        "curvature",
     )  # fmt: skip
     parser.add_argument(
         "--feedforward", nargs="+", default=["full"], choices=FEEDFORWARDS,
@@ -190,6 +191,8 @@ def road_settings(args: argparse.Namespace) -> list[tuple[str, float | None, str
     """``(road, radius, feedforward)`` of the grid: a straight road takes neither."""
     if args.radius != [None] and set(args.road) == {"straight"}:
         raise ValueError(f"--radius {args.radius}: a straight road has no radius (add --road)")
+    if args.feedforward != ["full"] and set(args.road) == {"straight"}:
+        raise ValueError(f"--feedforward {args.feedforward}: a straight road has none (add --road)")
     settings = []
     for rd, radius, ff in itertools.product(args.road, args.radius, args.feedforward):
         setting = (rd, None, "full") if rd == "straight" else (rd, radius, ff)

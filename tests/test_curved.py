@@ -290,3 +290,18 @@ def test_the_straight_env_is_unchanged_by_the_road_machinery() -> None:
     env = LaneKeepLagEnv()
     obs, info = env.reset(seed=0)
     assert obs.shape == (3,) and "s" not in info and not env.course.curved
+
+
+def test_a_vector_reset_checks_each_reset_state_at_its_own_place_on_the_road() -> None:
+    """A bad state of a car being reset is refused even when another car's row, not reset and
+    mid-curve, fails the test first."""
+    env = LaneKeepLagVectorEnv(2, autoreset_mode="Disabled", road="curve")
+    env.reset(seed=0, options={"state": [0.0, 0.0, 0.0]})
+    env.s[:] = 40.0  # both cars on the arc
+    mask = np.array([False, True])
+    with pytest.raises(ValueError, match="finite"):
+        env.reset(options={"reset_mask": mask, "state": [[-0.787, 0.0, 0.0], [5.0, 0.0, np.nan]]})
+    with pytest.raises(ValueError, match="of env 1: the car's box is"):
+        env.reset(options={"reset_mask": mask, "state": [[0.0, 0.0, 0.0], [1.5, 0.0, 0.0]]})
+    env.reset(options={"reset_mask": mask, "state": [[9.0, 0.0, 0.0], [0.1, 0.0, 0.0]]})
+    assert env.state[1].tolist() == [0.1, 0.0, 0.0] and env.s[1] == 0.0  # row 0 is not used

@@ -232,5 +232,7 @@ def test_a_curved_cell_checks_its_road():
         Cell(radius=50.0)
     with pytest.raises(ValueError, match="feedforward"):
         Cell(road="curve", feedforward="some")
+    with pytest.raises(ValueError, match="a straight road has none"):
+        Cell(feedforward="none")
     with pytest.raises(ValueError, match=r"too sharp|no longer holds"):
         Cell(road="curve", radius=9.0)

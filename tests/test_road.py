@@ -173,3 +173,23 @@ def test_a_road_the_car_cannot_hold_is_refused() -> None:
         road.check_road(0.05, P, u_max=0.1)  # l kappa = 0.135
     with pytest.raises(ValueError, match=r"too sharp|no longer holds"):
         road.check_road(0.1, P, u_max=1.0)  # R = 10 m: the narrowed lane is narrower than w
+
+
+def test_a_road_cannot_be_changed_behind_its_tables_back() -> None:
+    rd = Road([0.0, 10.0, 40.0], [0.0, 0.01, 0.01])
+    for array in (rd.s, rd.kappa, rd.table):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
+
+
+def test_replacing_rows_checks_them_as_a_road() -> None:
+    batch = Road([0.0, 10.0, 20.0], np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="radius of at least"):
+        batch.with_rows(np.array([0]), np.array([[0.0, 1.0, 1.0]]))
+    with pytest.raises(ValueError, match="one row per car"):
+        batch.with_rows(np.array([0, 1]), np.array([[0.0, 0.01, 0.01]]))
+    with pytest.raises(ValueError, match="batch road"):
+        Road([0.0, 10.0], [0.0, 0.01]).with_rows(np.array([0]), np.array([[0.0, 0.01]]))
+    assert Road([0.0, 1.0, 1.001, 20.0], [0.0, 0.0, 0.01, 0.01]).max_curvature_slope == (
+        pytest.approx(10.0)
+    )  # a step of exactly the bound: rounding does not refuse it
