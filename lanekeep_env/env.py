@@ -57,7 +57,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | 2     | e      | lagged input tan(delta)                | 1    | ±u_max       |
 
     The observation is the true state as float32; ``env.unwrapped.state`` is the float64 state.
-    ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit.
+    ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit. With
+    ``curvature_preview`` (see Roads) it goes on with ``kappa`` (1/m, ±0.2), ``dkappa/ds``
+    (1/m², ±10) and ``kappa`` at each preview distance.
 
     ## Rewards
     ``r = 1 - (y_R / y_max)^2 - 0.1 (e / u_max)^2 - 0.01 (de/dt)^2`` per step: centring at the
