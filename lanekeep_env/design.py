@@ -107,6 +107,7 @@ def design_filter(
     overrides: Mapping[str, float] | None = None,
     road_curvature: float = 0.0,
     feedforward: str = "full",
+    margin: float = 0.0,
 ) -> FilterDesign:
     """The design of the filter on ``barrier`` for a car with parameters ``car``.
 
@@ -115,6 +116,8 @@ def design_filter(
     the caller in error messages (a wrapper class), defaulting to the barrier's name. On a road
     whose curvature reaches ``road_curvature`` (1/m), the filter keeps the car in the lane
     narrowed by :func:`lanekeep_env.road.lane_narrowing`, using the road as ``feedforward`` says.
+    ``margin`` (m) narrows the filter's lane by as much again on each side, for what its model
+    misses: with it, ``h >= 0`` keeps every corner at least ``margin`` inside the car's lane.
     """
     checks.choice("barrier", barrier, tuple(RULES))
     sampled = checks.flag("sampled", sampled)
@@ -124,7 +127,8 @@ def design_filter(
     u_max = checks.in_range("u_max", u_max, 0.0, math.tan(DELTA_MAX_RANGE[1]) * 1.0001)
     rule, who = RULES[barrier], owner or barrier
     feedforward = checks.choice("feedforward", feedforward, safety.FEEDFORWARDS)
-    own = _own_params(rule, who, car, checks.mapping("overrides", overrides), road_curvature)
+    own = _own_params(rule, who, car, checks.mapping("overrides", overrides), road_curvature,
+                      margin)  # fmt: skip
     if rule.needs_lag and own.xi <= 0:
         raise ValueError(
             f"xi={own.xi}: {who} divides by the lag and needs xi > 0; "
@@ -142,10 +146,11 @@ def design_filter(
 
 
 def _own_params(
-    rule: BarrierRule, who: str, car: Params, overrides: dict[str, Any], road_curvature: float
-) -> Params:
+    rule: BarrierRule, who: str, car: Params, overrides: dict[str, Any], road_curvature: float,
+    margin: float,
+) -> Params:  # fmt: skip
     """The filter's own model: the car's, with the barrier's fixed symbols, the overrides and
-    the lane narrowed for a road whose curvature reaches ``road_curvature``."""
+    the lane narrowed for a road whose curvature reaches ``road_curvature`` and by ``margin``."""
     unknown = sorted(set(overrides) - set(rule.gains) - set(rule.model_fields))
     if unknown:
         raise TypeError(
@@ -155,8 +160,13 @@ def _own_params(
     own = dataclasses.replace(car, **dict(rule.fixed), **overrides)
     kappa = checks.in_range("road_curvature", road_curvature, 0.0, road.KAPPA_MAX, "1/m", False)
     narrowing = road.lane_narrowing(own, kappa)
-    if narrowing > 0:
-        own = dataclasses.replace(own, y_max=own.y_max - narrowing)
+    room = own.y_max - narrowing - own.w / 2.0  # what the lane leaves the box on each side
+    margin = checks.in_range("margin", margin, 0.0, max(room, 0.0), "m", low_open=False)
+    if margin >= room:
+        raise ValueError(f"margin={margin}: must be below {room:.3g} m, the room the lane "
+                         "leaves the car on each side")  # fmt: skip
+    if narrowing + margin > 0:
+        own = dataclasses.replace(own, y_max=own.y_max - narrowing - margin)
     return car if own == car else own  # shared: and with it the memo of its period constants
 
 

@@ -219,3 +219,44 @@ def test_the_instantaneous_filter_only_approximates_theorem_2_under_a_hold():
         worst[dt] = worst_h, worst_margin
     assert -1e-3 < worst[0.01][0] < 0 and worst[0.01][1] > 0  # h dips a little, box stays in
     assert worst[0.1][1] < 0  # at 0.1 s the box leaves the lane
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    margin=st.floats(0.0, 0.6),
+    y=st.floats(-1.0, 1.0),
+    psi=st.floats(-0.2, 0.2),
+    kappa=st.sampled_from([0.0, 0.01, 0.02]),
+    s=st.floats(0.0, 80.0),
+)
+def test_with_a_margin_h_keeps_every_corner_that_far_inside(margin, y, psi, kappa, s):
+    """The filter's lane, narrowed by ``margin`` (and for the road's curvature): where its h is
+    >= 0, every corner is at least ``margin`` inside the car's lane, straight or curved."""
+    from lanekeep_env import curved, roads
+    from lanekeep_env.design import design_filter
+
+    rd = roads.straight() if kappa == 0 else roads.curve(radius=1 / kappa)
+    design = design_filter("lccbf", Params(), 0.01, 1.0, road_curvature=kappa, margin=margin)
+    if barriers.lane_cbf((y, psi, 0.0), design.params) >= 0:
+        assert curved.road_margin((y, psi, 0.0), s, Params(), rd) >= margin - 1e-12
+
+
+def test_lccbf_with_a_margin_keeps_the_car_that_far_inside_under_full_lock():
+    env = LCCBFFilter(gym.make("LaneKeepLag-v0", terminate_on_violation=False), margin=0.3)
+    starts = lane.sample_initial_states("lccbf", 20, np.random.default_rng(0), env.params, 1.0)
+    for k, start in enumerate(starts):
+        env.reset(options={"state": start})
+        for _ in range(300):
+            u = 1.0 if k % 2 else -1.0
+            *_, info = env.step(np.array([u], dtype=np.float32))
+            assert info["margin"] >= 0.3 - 1e-6
+
+
+@pytest.mark.parametrize(
+    ("margin", "error", "message"),
+    [(-0.1, ValueError, "margin"), (math.nan, ValueError, "margin"), ("0.1", TypeError, "margin"),
+     (True, TypeError, "margin"), (0.85, ValueError, "room the lane leaves")],
+)  # fmt: skip
+def test_a_bad_margin_is_refused_by_name(margin, error, message):
+    with pytest.raises(error, match=message):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), margin=margin)

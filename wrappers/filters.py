@@ -51,6 +51,9 @@ class SafetyFilter(
         sampled: enforce the CBF condition over the hold (default) or at the instant (10)-(11).
         feedforward: on a curved road, what the filter knows of it: ``"full"``, ``"curvature"``
             or ``"none"`` (see above).
+        margin: metres of lane, on each side, that the filter keeps free for what its model
+            misses (a car that is not the model, a disturbance): ``h >= 0`` then keeps every
+            corner at least ``margin`` inside the lane. 0 by default.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
             any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
             from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
@@ -59,11 +62,13 @@ class SafetyFilter(
     barrier_name: ClassVar[str]
 
     def __init__(
-        self, env: gym.Env, *, sampled: bool = True, feedforward: str = "full", **params: float
-    ) -> None:
+        self, env: gym.Env, *, sampled: bool = True, feedforward: str = "full",
+        margin: float = 0.0, **params: float,
+    ) -> None:  # fmt: skip
         if not hasattr(type(self), "barrier_name"):
             raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
-        arguments: dict[str, Any] = {"sampled": sampled, "feedforward": feedforward, **params}
+        arguments: dict[str, Any] = {"sampled": sampled, "feedforward": feedforward,
+                                     "margin": margin, **params}  # fmt: skip
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
@@ -71,6 +76,7 @@ class SafetyFilter(
             self.barrier_name, self.car.params, self.car.dt, self.car.u_max,
             sampled=sampled, owner=type(self).__name__, overrides=params,
             road_curvature=self.car.road_curvature, feedforward=feedforward,
+            margin=margin,
         )  # fmt: skip
         self._warned_singular = False
 

@@ -39,6 +39,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         sampled: bool = True,
         compiled: bool | None = None,
         feedforward: str = "full",
+        margin: float = 0.0,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "single"):
@@ -49,6 +50,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             self.single.barrier_name, self.car.params, self.car.dt, self.car.u_max,
             sampled=sampled, owner=type(self).__name__, overrides=params,
             road_curvature=self.car.template.road_curvature, feedforward=feedforward,
+            margin=margin,
         )  # fmt: skip
         if compiled is not None:
             checks.flag("compiled", compiled)
