@@ -175,21 +175,11 @@ def run(
     kernel(
         blocks, compiled.params_array(car), compiled.params_array(narrowed),
         compiled.params_array(flt), compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
-        _padded(policy.gains), u_max, dt, steps, rd.s,
+        np.array(policy.gains, dtype=np.float64), u_max, dt, steps, rd.s,
         np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s))),
     )  # fmt: skip
     stats = _from_blocks(blocks, len(states))[3:POSITION]
     return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))
-
-
-GAINS = 4
-"""The most gains a controller's ``command`` reads; :func:`_padded` fills the rest with 0."""
-
-
-def _padded(gains: tuple[float, ...]) -> NDArray[np.float64]:
-    if len(gains) > GAINS:
-        raise ValueError(f"the fused path takes at most {GAINS} gains, got {len(gains)}")
-    return np.array([*gains, *[0.0] * (GAINS - len(gains))], dtype=np.float64)
 
 
 def _to_blocks(rows: NDArray[np.float64]) -> NDArray[np.float64]:

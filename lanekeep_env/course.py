@@ -70,10 +70,6 @@ class Course:
         states[:, 2] += ahead
         return states
 
-    @property
-    def observation_size(self) -> int:
-        return 3 if self.preview is None else 5 + len(self.preview)
-
     def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
         big = np.finfo(np.float32).max
         extra = ([] if self.preview is None

@@ -106,7 +106,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         terminated = np.asarray(ops.short_of(out.margin, 0.0)) & t.terminate_on_violation
         truncated = self.steps >= t.max_steps
         info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
-        self._add_road_info(info)
+        info.update(self._road_info())
         for key in STEP_KEYS:
             info[key], info[f"_{key}"] = getattr(out, key), np.ones(self.num_envs, dtype=bool)
         reward = out.reward
@@ -138,14 +138,18 @@ class LaneKeepLagVectorEnv(VectorEnv):
     def _observation(self) -> NDArray[np.float32]:
         return self.course.observe(self.state, self.s, self.road)
 
-    def _add_road_info(self, info: dict[str, Any]) -> None:
-        for key, value in self.course.info(self.s, self.road).items():
-            info[key], info[f"_{key}"] = value, np.ones(self.num_envs, dtype=bool)
+    def _road_info(self, rows: Any = slice(None)) -> dict[str, Any]:
+        """A curved road's info keys (``s``, ``curvature``) of the cars ``rows``, with masks."""
+        info = self.course.info(self.s[rows], self._road(rows))
+        count = len(self.s[rows])
+        return info | {f"_{key}": np.ones(count, dtype=bool) for key in info}
 
     def _overwrite_reset_info(self, info: dict[str, Any], restarting: NDArray[np.bool_]) -> None:
-        fresh = self._safety_info_at(self.state)
+        rows = np.flatnonzero(restarting)
+        fresh = self._safety_info_at(self.state[rows], rows)
         for key, values in fresh.items():
-            info[key][restarting] = values[restarting]
+            if not key.startswith("_"):
+                info[key][rows] = values
         for key in STEP_KEYS:
             info[f"_{key}"] = ~restarting
 
@@ -209,16 +213,23 @@ class LaneKeepLagVectorEnv(VectorEnv):
         drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]
         self.road = self.road.with_rows(rows, np.array(drawn).reshape(len(rows), -1))
 
-    def _margin(self, states: NDArray[np.float64]) -> Any:
+    def _margin(self, states: NDArray[np.float64], rows: Any = slice(None)) -> Any:
+        """The margins of ``states``, those of the cars ``rows`` (all by default)."""
         if self.course.curved:
-            return self.course.batch_margin(states, self.s, self.params, self.road)
+            return self.course.batch_margin(states, self.s[rows], self.params, self._road(rows))
         return lane.lane_margin(states, self.params)
 
-    def _safety_info_at(self, states: NDArray[np.float64]) -> dict[str, Any]:
-        h, margin = barriers.lane_cbf(states, self.course.narrowed), self._margin(states)
-        info = _safety_info(np.asarray(h), np.asarray(margin))
-        self._add_road_info(info)
-        return info
+    def _road(self, rows: Any) -> Road:
+        """The road of the cars ``rows``: a batch's rows, or the one road they share."""
+        if self.road.kappa.ndim == 1 or isinstance(rows, slice):
+            return self.road
+        return Road(self.road.s, self.road.kappa[rows], self.road.name)
+
+    def _safety_info_at(self, states: NDArray[np.float64], rows: Any = slice(None)) -> dict:
+        """The info keys of a reset for ``states``, those of the cars ``rows`` (all by default)."""
+        h = barriers.lane_cbf(states, self.course.narrowed)
+        info = _safety_info(np.asarray(h), np.asarray(self._margin(states, rows)))
+        return info | self._road_info(rows)
 
 
 def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:
