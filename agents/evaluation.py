@@ -64,6 +64,13 @@ class Cell:
     curved road the scripted controllers observe the road (``curvature_preview``), and the
     ``linear`` one adds its curvature feedforward; episode ``i``'s random road is drawn from
     seed ``seed + i``.
+
+    The plant options of :mod:`lanekeep_env.plant` are the env's: ``model="dynamic"`` with
+    ``tyres`` (``"dry"``, ``"wet"``), ``steer_rate_max`` (rad/s), ``disturbance`` (the amplitude,
+    m/s or rad/s, of a ``disturbance_profile`` on ``disturbance_channel``), ``obs_noise`` and
+    ``randomize`` (``((name, low, high), ...)``; its cars draw their own initial states). The
+    filter keeps ``margin`` (m) of lane free on each side and, with ``true_state``, reads the
+    true state instead of the noisy one. Cells with plant options take the numpy path.
     """
 
     controller: str = "linear"
@@ -81,9 +88,19 @@ class Cell:
     road: str = "straight"
     radius: float | None = None
     feedforward: str = "full"
+    tyres: str | None = None
+    steer_rate_max: float | None = None
+    disturbance: float | None = None
+    disturbance_profile: str = "gusts"
+    disturbance_channel: str = "lateral_velocity"
+    obs_noise: float | tuple[float, float, float] | None = None
+    randomize: tuple[tuple[str, float, float], ...] = ()
+    margin: float = 0.0
+    true_state: bool = False
 
     def __post_init__(self) -> None:
         checks.choice("task", self.task, TASKS)
+        self._check_plant()
         checks.choice("road", self.road, ROAD_NAMES)
         checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
         if self.road == "straight" and self.feedforward != "full":
@@ -107,6 +124,33 @@ class Cell:
         if not self.controller.endswith(".zip"):
             make_controller(self.controller, car.u_max, self.dt, self.seed)
         self.design()
+
+    def _check_plant(self) -> None:
+        """The plant's settings are checked by the env; here what only a cell has."""
+        if self.filter == "none" and (self.margin or self.true_state):
+            raise ValueError(f"margin={self.margin!r}, true_state={self.true_state!r}: "
+                             "settings of a filter, and filter='none'")  # fmt: skip
+        object.__setattr__(self, "true_state", checks.flag("true_state", self.true_state))
+        if not isinstance(self.randomize, tuple) or any(
+                not isinstance(r, tuple) or len(r) != 3 for r in self.randomize):  # fmt: skip
+            raise TypeError(f"randomize={self.randomize!r}: must be ((name, low, high), ...)")
+
+    def plant_kwargs(self) -> dict[str, Any]:
+        """The env's plant options (``lanekeep_env.plant``) of the cell; empty by default."""
+        kwargs: dict[str, Any] = {"tyres": self.tyres, "steer_rate_max": self.steer_rate_max,
+                                  "obs_noise": self.obs_noise}  # fmt: skip
+        if self.disturbance is not None:
+            kwargs["disturbance"] = {"amplitude": self.disturbance,
+                                     "profile": self.disturbance_profile,
+                                     "channel": self.disturbance_channel}  # fmt: skip
+        if self.randomize:
+            kwargs["randomize"] = {name: (low, high) for name, low, high in self.randomize}
+        return {key: value for key, value in kwargs.items() if value is not None}
+
+    @property
+    def plain_plant(self) -> bool:
+        """No plant option: the car is the filters' model, up to its lag and speed."""
+        return self.model != "dynamic" and not self.plant_kwargs()
 
     def _check_xi_filter(self) -> None:
         if self.xi_filter is None:
@@ -132,12 +176,13 @@ class Cell:
     def env_kwargs(self, observe_road: bool = False) -> dict[str, Any]:
         """The env's arguments; ``observe_road`` adds the curvature preview on a curved road."""
         kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model,
-                  "road": self.road_spec()}  # fmt: skip
+                  "road": self.road_spec(), **self.plant_kwargs()}  # fmt: skip
         if observe_road and self.road != "straight":
             kwargs["curvature_preview"] = ROAD_PREVIEW
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
     def filter_kwargs(self) -> dict[str, Any]:
+        """The filter's own parameters: its lag where it assumes another than the car's."""
         return {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
 
     def car(self) -> LaneKeepLagEnv:
@@ -152,7 +197,7 @@ class Cell:
         return design_filter(
             self.filter, car.params, car.dt, car.u_max, sampled=self.sampled,
             overrides=self.filter_kwargs(), road_curvature=car.road_curvature,
-            feedforward=self.feedforward,
+            feedforward=self.feedforward, margin=self.margin,
         )  # fmt: skip
 
 
@@ -185,8 +230,8 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
         if not fusable:
             raise ValueError(
                 f"path='fused' cannot run {cell}: it needs numba (pip install "
-                "'lanekeep-lag[fast]'), the linear model, the center task and a controller "
-                "with a pure command (linear, limit, bangbang)"
+                "'lanekeep-lag[fast]'), the linear model without plant options, the center task "
+                "and a controller with a pure command (linear, limit, bangbang)"
             )
         roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
         return fused.run(policy, cell.design(), car.params, car.dt, car.u_max, states,
@@ -200,7 +245,7 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
         if cell.controller.endswith(".zip"):
             return False
         policy = make_controller(cell.controller, U_MAX, cell.dt, cell.seed)
-    return fused.supports(policy, cell.model, cell.task)
+    return cell.plain_plant and fused.supports(policy, cell.model, cell.task)
 
 
 def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
@@ -209,11 +254,15 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
         env = FILTERS[cell.filter](env, sampled=cell.sampled, feedforward=cell.feedforward,
+                                   margin=cell.margin, true_state=cell.true_state,
                                    **cell.filter_kwargs())  # fmt: skip
     if cell.task == "track":
         env = VectorTrackTask(env, seed=cell.seed)
-    obs, info = env.reset(seed=cell.seed, options={"state": states})
+    # Randomised cars draw their own states, from their own sets, with their own box.
+    options = {"init_set": cell.init_set} if cell.randomize else {"state": states}
+    obs, info = env.reset(seed=cell.seed, options=options)
     car = env.unwrapped
+    states = car.state.copy()
     stats = statistics.start(info["h"], states[:, 2], states[:, 0])
     alive = np.ones(len(states), dtype=bool)
     policy_state = None

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections import namedtuple
 from dataclasses import fields
 from functools import lru_cache
 from typing import Any
@@ -27,7 +26,7 @@ from numpy.typing import NDArray
 
 from lanekeep_env import barriers, curved, dynamics, lane, ops, road, safety
 from lanekeep_env.design import FilterDesign
-from lanekeep_env.params import Params
+from lanekeep_env.params import Params, ParamsRecord
 
 try:
     import numba
@@ -36,10 +35,6 @@ except ImportError:  # the `fast` extra is not installed
     numba = None  # type: ignore[assignment]
 
 PARAM_FIELDS = [f.name for f in fields(Params)]
-ParamsRecord: Any = namedtuple(  # type: ignore[misc]  # its fields follow Params
-    "ParamsRecord", [*PARAM_FIELDS, "lane_cbf_coefficients", "box_extent"]
-)
-""":class:`Params` as numba sees it: the fields and the two derived tuples the math reads."""
 PARALLEL_MIN_ITEMS = 4096
 """Below this many cars, one thread: handing work to more costs more than it saves."""
 

@@ -10,9 +10,10 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, checks, curved, dynamics, lane, ops
+from lanekeep_env import barriers, checks, curved, lane, ops, plant
 from lanekeep_env.checks import numeric_array, reset_options, validated_action
 from lanekeep_env.course import Course
+from lanekeep_env.fleet import Fleet
 from lanekeep_env.params import Params
 from lanekeep_env.road import Road
 from lanekeep_env.roads import RandomRoads
@@ -157,12 +158,19 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         init_set: str = "box",
         road: str | Road | RandomRoads = "straight",
         curvature_preview: tuple[float, ...] | None = None,
+        tyres: Any = None,
+        steer_rate_max: float | None = None,
+        disturbance: Any = None,
+        obs_noise: Any = None,
+        randomize: dict[str, tuple[float, float]] | None = None,
         render_mode: str | None = None,
     ) -> None:
         self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
         self.dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
         self.delta_max = checks.in_range("delta_max", delta_max, *DELTA_MAX_RANGE, "rad", False)
-        self.model = checks.choice("model", model, dynamics.MODELS)
+        self.plant = plant.plant_of(model, tyres, steer_rate_max, disturbance, obs_noise,
+                                    randomize, self.params)  # fmt: skip
+        self.model = self.plant.model
         self.time_limit = checks.in_range("time_limit", time_limit, 0.0, TIME_LIMIT_MAX, "s")
         self.terminate_on_violation = checks.flag("terminate_on_violation", terminate_on_violation)
         self.init_set = checks.choice("init_set", init_set, lane.INIT_SETS)
@@ -180,10 +188,17 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         # not empty, nor a sliver
         lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
+        self.car_params = self.params  # this episode's car: the env's, unless randomised
+        self.fleet: Fleet | None = None  # the plant options' cars (straight roads only)
+        if not self.course.curved:
+            self.fleet = Fleet(self.plant, self.params, self.dt, 1, single=True)
+        elif not self.plant.default:
+            raise ValueError(f"{self.plant}: the plant options run on the straight road only")
 
         self.road = self.course.draw(np.random.default_rng(0))  # drawn anew at each reset
         self.s = 0.0
         self.state = np.zeros(3)
+        self.measured = self.state  # what the sensors read: the state, plus any obs_noise
         self.steps = 0
         self.filter_active = False  # set by a safety filter before each step, for the car's colour
         self.renderer = None
@@ -201,16 +216,29 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=checks.seed(seed))
-        options = reset_options(options, ("state", "init_set"))
+        options = reset_options(options, ("state", "init_set", "params"))
+        values = checks.mapping("params", options.get("params"))
+        if self.fleet is None and values:
+            raise ValueError(f"params={values}: curved roads take the env's own parameters")
+        fleet = self.fleet
+        self.car_params = fleet.draw_car(0, self.np_random, values) if fleet else self.params
         self.road, self.s = self.course.draw(self.np_random), 0.0
         if "state" in options:
             self.state = self.validated_state(options["state"])
         else:
             init_set = checks.choice("init_set", options.get("init_set", self.init_set),
                                      lane.INIT_SETS)  # fmt: skip
-            self.state = self.course.initial_states(init_set, 1, self.np_random, self.road)[0]
+            self.state = (
+                self.course.initial_states(init_set, 1, self.np_random, self.road)[0]
+                if self.car_params is self.params
+                else lane.sample_initial_states(init_set, 1, self.np_random, self.car_params,
+                                                self.u_max)[0]
+            )  # fmt: skip
         self.steps = 0
         self.filter_active = False
+        if self.fleet is not None:
+            self.fleet.start(np.zeros(1, dtype=np.intp), self.state[None], [self.np_random])
+        self.measured = self._measured()
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._safety_info(self.state)
@@ -219,16 +247,19 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         u = validated_action(action)
-        curve = self.course.curved
+        curve, p = self.course.curved, self.params
         if curve:
             t, s_next = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
                                           self.u_max, self.road, self.course.narrowed,
                                           self.course.margin)  # fmt: skip
             self.s = float(s_next)
+        elif self.fleet is not None and (not self.plant.default or self.car_params is not p):
+            t = self.fleet.step_one(self.state, u, self.u_max, self.steps, self.np_random)
         else:
             t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
         self.state = np.array(t.state)  # floats in, float64 (3,) out
         self.steps += 1
+        self.measured = self._measured()
         violation = bool(ops.short_of(t.margin, 0.0))
         info = {
             "h": t.h,
@@ -243,12 +274,14 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         }
         if curve:
             info.update(self.course.info(self.s, self.road))
+        elif self.fleet is not None and self.fleet.reports:
+            info.update(self.fleet.step_info(0))
         terminated = violation and self.terminate_on_violation
         truncated = self.steps >= self.max_steps
         if self.render_mode == "human":
             self.render()
         plain = not curve and self.course.preview is None  # [y_R, psi, e] alone, kept fast
-        obs = self.state.astype(np.float32) if plain else self._observation()
+        obs = self.measured.astype(np.float32) if plain else self._observation()
         return obs, float(t.reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
@@ -291,24 +324,30 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return arr
 
     def _observation(self) -> NDArray[np.float32]:
-        return self.course.observe(self.state, self.s, self.road)
+        return self.course.observe(self.measured, self.s, self.road)
+
+    def _measured(self) -> NDArray[np.float64]:
+        if self.fleet is None or self.plant.obs_noise is None:
+            return self.state
+        return self.fleet.measured(self.state[None], np.array([self.steps]))[0]
 
     def _margin(self, state: ops.State) -> float:
         if not self.course.curved:
-            return float(lane.lane_margin(state, self.params))
+            return float(lane.lane_margin(state, self.car_params))
         return float(self.course.margin(state, self.s, self.params, self.road))
 
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
         """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
-        components = ops.unstack(state)
+        components, curved = ops.unstack(state), self.course.curved
         margin = self._margin(components)
         violation = ops.short_of(margin, 0.0)
         return {
-            "h": barriers.lane_cbf(components, self.course.narrowed),
+            "h": barriers.lane_cbf(components, self.course.narrowed if curved else self.car_params),
             "margin": margin,
             "violation": violation,
             "cost": float(violation),
             **self.course.info(self.s, self.road),
+            **(self.fleet.info(0) if self.fleet else {}),
         }
 
 

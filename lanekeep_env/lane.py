@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env import barriers, dynamics, ops
-from lanekeep_env.ops import Flag, Scalar, State, unstack
+from lanekeep_env.ops import Components, Flag, Scalar, State, unstack
 from lanekeep_env.params import Params
 
 Array = NDArray[np.float64]
@@ -77,7 +77,16 @@ def transition(
     """Saturate the command, hold it for ``dt``, and score the new state."""
     state = unstack(state)
     u = ops.clip(command, -u_max, u_max)
-    after = dynamics.propagate(state, u, p, dt, model)
+    return score(state, dynamics.propagate(state, u, p, dt, model), u, command, p, dt, u_max)
+
+
+def score(
+    state: Components, after: Components, u: Scalar, command: Scalar, p: Any, dt: float,
+    u_max: float,
+) -> Transition:  # fmt: skip
+    """The :class:`Transition` from ``state`` to ``after`` under the saturated ``command``,
+    ``u``: reward, lane CBF and margin for the car ``p`` (a :class:`Params`, or a
+    :data:`~lanekeep_env.params.ParamsRecord` of per-car arrays)."""
     center, steer, rate = reward_terms(state, after, p, dt, u_max)
     return _transition_of(
         after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,

@@ -6,6 +6,7 @@ arguments, and a filter derives its own with :func:`dataclasses.replace`.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, fields
 from functools import cached_property
@@ -103,6 +104,13 @@ class Params:
         ahead, behind = self.l + self.l_f, self.l_r
         return (ahead - behind) / 2.0, (ahead + behind) / 2.0, self.w / 2.0
 
+
+ParamsRecord: Any = namedtuple(  # type: ignore[misc]  # its fields follow Params
+    "ParamsRecord", [*(f.name for f in fields(Params)), "lane_cbf_coefficients", "box_extent"]
+)
+""":class:`Params` as plain values: the fields and the two derived tuples the math reads. numba
+sees a Params so (:mod:`lanekeep_env.compiled`), and a randomised vector env its cars, with an
+``(N,)`` array in each place (:func:`lanekeep_env.plant.stacked`)."""
 
 MIN_LAG = 1e-6
 """The shortest lag other than 0, in s: BSCBF and HOCBF divide by it."""

@@ -27,6 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, checks, curved, lane, ops
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
+from lanekeep_env.fleet import Fleet
+from lanekeep_env.plant import stacked
 from lanekeep_env.road import Road
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
@@ -74,21 +76,32 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.pending_reset = np.zeros(num_envs, dtype=bool)
         self.filter_active = np.zeros(num_envs, dtype=bool)  # set by a vector safety filter
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
+        self.plant = self.template.plant
+        self.fleet = None if self.course.curved else Fleet(self.plant, self.params, self.dt,
+                                                           num_envs)  # fmt: skip
+        self.measured = self.state  # what the sensors read: the state, plus any obs_noise
+        self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        options = reset_options(options, ("state", "init_set", "reset_mask"))
+        options = reset_options(options, ("state", "init_set", "reset_mask", "params"))
         mask = self._validated_mask(options.get("reset_mask"))
+        values = checks.mapping("params", options.get("params"))
+        if self.fleet is None and values:
+            raise ValueError(f"params={values}: curved roads take the env's own parameters")
         self._seed(seed)
         if "state" in options:
+            self._draw_cars(mask, values)
             self._draw_roads(mask)
             self.state[mask] = self._validated_states(options["state"], mask)[mask]
+            self._start(mask)
         else:
             init_set = options.get("init_set", self.template.init_set)
-            self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS))
+            self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS), values)
         self.steps[mask] = 0
         self.pending_reset[mask] = False
+        self._measure()
         return self._observation(), self._safety_info_at(self.state)
 
     def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
@@ -99,6 +112,9 @@ class LaneKeepLagVectorEnv(VectorEnv):
                                             t.model, self.u_max, self.road, self.course.narrowed,
                                             self.course.batch_margin)  # fmt: skip
             self.s = np.asarray(s_next)
+        elif self.fleet is not None and self._own_plant:
+            out = self.fleet.step(self.state, commands, self.u_max, self.steps,
+                                  ~self.pending_reset, self._rngs)  # fmt: skip
         else:
             out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
         self.state = ops.stack(*out.state)
@@ -107,8 +123,11 @@ class LaneKeepLagVectorEnv(VectorEnv):
         truncated = self.steps >= t.max_steps
         info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
         info.update(self._road_info())
-        for key in STEP_KEYS:
-            info[key], info[f"_{key}"] = getattr(out, key), np.ones(self.num_envs, dtype=bool)
+        step_info = self.fleet.step_info() if self.fleet and self.fleet.reports else {}
+        for key in self._step_keys:
+            value = step_info[key] if key == "disturbance" else getattr(out, key)
+            info[key], info[f"_{key}"] = value, np.ones(self.num_envs, dtype=bool)
+        info.update(_masked({k: v.copy() for k, v in step_info.items() if k != "disturbance"}))
         reward = out.reward
         restarting = self.pending_reset
         if restarting.any():  # next-step autoreset: these envs ignore their action, start anew
@@ -120,6 +139,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
             self._overwrite_reset_info(info, restarting)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self.pending_reset = terminated | truncated
+        self._measure()
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward, terminated, truncated, info
@@ -136,7 +156,19 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self.template.close()
 
     def _observation(self) -> NDArray[np.float32]:
-        return self.course.observe(self.state, self.s, self.road)
+        return self.course.observe(self.measured, self.s, self.road)
+
+    @property
+    def _own_plant(self) -> bool:
+        """Whether the fleet steps the cars: a plant option, or a car not the env's."""
+        fleet = self.fleet
+        return fleet is not None and (not self.plant.default or any(
+            c is not self.params for c in fleet.cars))  # fmt: skip
+
+    def _measure(self) -> None:
+        fleet = self.fleet
+        noisy = fleet is not None and self.plant.obs_noise is not None
+        self.measured = fleet.measured(self.state, self.steps) if fleet and noisy else self.state
 
     def _road_info(self, rows: Any = slice(None)) -> dict[str, Any]:
         """A curved road's info keys (``s``, ``curvature``) of the cars ``rows``, with masks."""
@@ -150,7 +182,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         for key, values in fresh.items():
             if not key.startswith("_"):
                 info[key][rows] = values
-        for key in STEP_KEYS:
+        for key in self._step_keys:
             info[f"_{key}"] = ~restarting
 
     def _validated_states(self, states: ArrayLike, mask: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -196,12 +228,29 @@ class LaneKeepLagVectorEnv(VectorEnv):
             )
         return arr
 
-    def _draw(self, mask: NDArray[np.bool_], init_set: str) -> None:
-        """Each chosen car's road, then its state, with its own generator, as the single env."""
+    def _draw(self, mask: NDArray[np.bool_], init_set: str, values: dict | None = None) -> None:
+        """Each chosen car's parameters, road and state, then what its plant draws at a
+        reset, each with its own generator, as the single env does."""
+        self._draw_cars(mask, values or {})
         self._draw_roads(mask)
         for i in np.flatnonzero(mask):
             rng, rd = self._rngs[i], self.road.row(int(i))
-            self.state[i] = self.course.initial_states(init_set, 1, rng, rd)[0]
+            car = self.fleet.cars[i] if self.fleet else self.params
+            self.state[i] = (
+                self.course.initial_states(init_set, 1, rng, rd)[0] if car is self.params
+                else lane.sample_initial_states(init_set, 1, rng, car, self.u_max)[0]
+            )  # fmt: skip
+        self._start(mask)
+
+    def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> None:
+        if self.fleet is not None:
+            for i in np.flatnonzero(mask).tolist():
+                self.fleet.draw_car(i, self._rngs[i], values)
+
+    def _start(self, mask: NDArray[np.bool_]) -> None:
+        if self.fleet is not None:
+            rows = np.flatnonzero(mask)
+            self.fleet.start(rows, self.state[rows], self._rngs)
 
     def _draw_roads(self, mask: NDArray[np.bool_]) -> None:
         self.s[mask] = 0.0
@@ -217,7 +266,11 @@ class LaneKeepLagVectorEnv(VectorEnv):
         """The margins of ``states``, those of the cars ``rows`` (all by default)."""
         if self.course.curved:
             return self.course.batch_margin(states, self.s[rows], self.params, self._road(rows))
-        return lane.lane_margin(states, self.params)
+        fleet = self.fleet
+        shape = fleet.shape if fleet else self.params
+        if fleet and shape is not self.params:  # per car: the cars' own wheelbases
+            shape = stacked([fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
+        return lane.lane_margin(states, shape)
 
     def _road(self, rows: Any) -> Road:
         """The road of the cars ``rows``: a batch's rows, or the one road they share."""
@@ -227,9 +280,18 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
     def _safety_info_at(self, states: NDArray[np.float64], rows: Any = slice(None)) -> dict:
         """The info keys of a reset for ``states``, those of the cars ``rows`` (all by default)."""
-        h = barriers.lane_cbf(states, self.course.narrowed)
+        shape = self.course.narrowed
+        if self.fleet is not None and self.fleet.shape is not self.params:
+            shape = stacked([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
+        h = barriers.lane_cbf(states, shape)
         info = _safety_info(np.asarray(h), np.asarray(self._margin(states, rows)))
-        return info | self._road_info(rows)
+        plant_info = {k: v.copy() for k, v in self.fleet.info(rows).items()} if self.fleet else {}
+        return info | self._road_info(rows) | _masked(plant_info)
+
+
+def _masked(info: dict[str, Any]) -> dict[str, Any]:
+    """``info`` with an all-true ``_key`` mask for each key."""
+    return info | {f"_{key}": np.ones(len(value), dtype=bool) for key, value in info.items()}
 
 
 def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:

@@ -8,6 +8,14 @@ states. Prints a table and writes one row per cell to ``<out>.json`` and ``<out>
     python scripts/evaluate.py --filters none cbf lccbf bscbf hocbf --episodes 10000
     python scripts/evaluate.py --controllers linear limit --xi 0.1 0.3 0.6 --dt 0.01 0.1
     python scripts/evaluate.py --road curve random --radius 100 50 --feedforward full curvature
+    python scripts/evaluate.py --model dynamic --tyres dry wet --V 10 30 --margin 0 0.1
+    python scripts/evaluate.py --steer-rate-max 0.5 --disturbance 0.2 --obs-noise 0.05,0.005,0.005
+    python scripts/evaluate.py --randomize xi=0.2:0.4 V=8:12 --filters none lccbf
+
+The plant axes (``--model dynamic``, ``--tyres``, ``--steer-rate-max``, ``--disturbance`` and
+its ``--disturbance-profile``/``--disturbance-channel``, ``--obs-noise``, ``--randomize``) are
+the env's options of ``lanekeep_env.plant``; ``--margin`` (m) and ``--true-state`` are the
+filter's. Cells with plant options run on the numpy path.
 """
 
 from __future__ import annotations
@@ -25,15 +33,18 @@ from common import print_table, progress
 from agents import evaluation
 from agents.scripted import CONTROLLERS
 from agents.tasks import TASKS
-from lanekeep_env import dynamics, lane
+from lanekeep_env import lane, plant
 from lanekeep_env.roads import ROAD_NAMES
 from lanekeep_env.safety import FEEDFORWARDS
+from lanekeep_env.vehicle import CHANNELS, TYRES
 
 DEFAULT_DT = 0.01
 TABLE = [  # (title, key, format)
     ("controller", "controller", "{}"), ("task", "task", "{}"), ("filter", "filter", "{}"),
     ("xi", "xi", "{:g}"), ("xi_f", "xi_filter", "{}"), ("V", "V", "{:g}"), ("dt", "dt", "{:g}"),
-    ("model", "model", "{}"), ("road", "road", "{}"), ("R", "radius", "{:g}"),
+    ("model", "model", "{}"), ("tyres", "tyres", "{}"), ("rate", "steer_rate_max", "{:g}"),
+    ("dist", "disturbance", "{:g}"), ("noise", "obs_noise", "{}"), ("margin", "margin", "{:g}"),
+    ("road", "road", "{}"), ("R", "radius", "{:g}"),
     ("ff", "feedforward", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
     ("viol", "violations", "{}"), ("rate", "violation_rate", "{:.4f}"), ("95% CI", "ci", "{}"),
     ("singular", "singular_rate", "{:.3f}"), ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
@@ -71,7 +82,23 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         "--dt", nargs="+", type=float, default=None,
         help=f"control period (s), default {DEFAULT_DT}; a model file runs at its own",
     )  # fmt: skip
-    parser.add_argument("--model", nargs="+", default=["linear"], choices=dynamics.MODELS)
+    parser.add_argument("--model", nargs="+", default=["linear"], choices=plant.MODELS)
+    parser.add_argument("--tyres", nargs="+", default=[None], choices=list(TYRES),
+                        help="the dynamic model's tyres")  # fmt: skip
+    parser.add_argument("--steer-rate-max", nargs="+", type=float, default=[None],
+                        help="steering rate limit (rad/s)")  # fmt: skip
+    parser.add_argument("--disturbance", nargs="+", type=float, default=[None],
+                        help="disturbance amplitude (m/s or rad/s, see --disturbance-channel)")
+    parser.add_argument("--disturbance-profile", default="gusts", choices=("constant", "gusts"))
+    parser.add_argument("--disturbance-channel", default=CHANNELS[0], choices=CHANNELS)
+    parser.add_argument("--obs-noise", nargs="+", type=noise_level, default=[None],
+                        help="observation noise: one standard deviation, or y,psi,e")
+    parser.add_argument("--randomize", nargs="+", type=parameter_range, default=[],
+                        help="per-episode ranges, name=low:high (xi, V, l, C_f, C_r)")
+    parser.add_argument("--margin", nargs="+", type=float, default=[0.0],
+                        help="lane the filter keeps free on each side (m)")  # fmt: skip
+    parser.add_argument("--true-state", action="store_true",
+                        help="the filter reads the true state, not the noisy observation")
     parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
     parser.add_argument("--road", nargs="+", default=["straight"], choices=ROAD_NAMES)
     parser.add_argument(
@@ -111,6 +138,31 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     except (ValueError, TypeError, OSError, ImportError) as error:
         parser.error(str(error))
     return args, cells
+
+
+def noise_level(text: str) -> float | tuple[float, float, float]:
+    """An ``--obs-noise`` value: ``0.05`` for all three components, or ``0.05,0.005,0.005``."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number, or three as y,psi,e") from None
+    if len(values) == 1:
+        return values[0]
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number, or three as y,psi,e")
+    return values[0], values[1], values[2]
+
+
+def parameter_range(text: str) -> tuple[str, float, float]:
+    """A ``--randomize`` value, ``name=low:high``."""
+    name, _, bounds = text.partition("=")
+    low, colon, high = bounds.partition(":")
+    try:
+        if not colon:
+            raise ValueError
+        return name, float(low), float(high)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be name=low:high") from None
 
 
 def lag_or_same(text: str) -> float | None:
@@ -162,16 +214,20 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
         periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
         grid = itertools.product(
             args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets,
-            road_settings(args),
+            road_settings(args), plant_settings(args), args.margin,
         )
-        for filt, xi, xi_f, V, dt, model, init_set, (rd, radius, ff) in grid:
+        for filt, xi, xi_f, V, dt, model, init_set, (rd, radius, ff), plant_kw, margin in grid:
             if filt in ("none", "cbf"):
                 xi_f = None  # a filter with no lag of its own to assume
+            if filt == "none":
+                margin = 0.0
             cell = evaluation.Cell(
                 controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt,
                 model=model, init_set=init_set, episodes=args.episodes, seed=args.seed,
                 sampled=not args.continuous, task=task, road=rd, radius=radius,
-                feedforward="full" if filt == "none" else ff,
+                feedforward="full" if filt == "none" else ff, margin=margin,
+                true_state=args.true_state and filt != "none",
+                **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
             )  # fmt: skip
             if cell not in cells:
                 cells.append(cell)
@@ -185,6 +241,20 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
                     "linear model, the center task and a controller with a pure command"
                 )
     return cells
+
+
+def plant_settings(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The plant axes of the grid, as Cell arguments."""
+    if args.tyres != [None] and "dynamic" not in args.model:
+        raise ValueError(f"--tyres {args.tyres}: only --model dynamic has tyres")
+    axes = itertools.product(args.tyres, args.steer_rate_max, args.disturbance, args.obs_noise)
+    return [
+        {"tyres": tyres, "steer_rate_max": rate, "disturbance": amplitude,
+         "disturbance_profile": args.disturbance_profile,
+         "disturbance_channel": args.disturbance_channel, "obs_noise": noise,
+         "randomize": tuple(args.randomize)}
+        for tyres, rate, amplitude, noise in axes
+    ]  # fmt: skip
 
 
 def road_settings(args: argparse.Namespace) -> list[tuple[str, float | None, str]]:

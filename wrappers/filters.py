@@ -32,8 +32,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, safety
-from lanekeep_env.design import design_filter
+from lanekeep_env import barriers, checks, safety
+from lanekeep_env.design import FilterDesign, design_filter
 from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.ops import Scalar
 from lanekeep_env.params import Params
@@ -54,6 +54,10 @@ class SafetyFilter(
         margin: metres of lane, on each side, that the filter keeps free for what its model
             misses (a car that is not the model, a disturbance): ``h >= 0`` then keeps every
             corner at least ``margin`` inside the lane. 0 by default.
+        true_state: filter on the true state; by default the filter reads what the sensors
+            read, the state plus the env's ``obs_noise`` (the same as the true state without it).
+        follow_car: redesign the filter at every reset for the episode's car (``randomize`` or
+            a reset's ``params``); by default its model stays the env's, whatever the car.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
             any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
             from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
@@ -63,22 +67,38 @@ class SafetyFilter(
 
     def __init__(
         self, env: gym.Env, *, sampled: bool = True, feedforward: str = "full",
-        margin: float = 0.0, **params: float,
+        margin: float = 0.0, true_state: bool = False, follow_car: bool = False,
+        **params: float,
     ) -> None:  # fmt: skip
         if not hasattr(type(self), "barrier_name"):
             raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
         arguments: dict[str, Any] = {"sampled": sampled, "feedforward": feedforward,
-                                     "margin": margin, **params}  # fmt: skip
+                                     "margin": margin, "true_state": true_state,
+                                     "follow_car": follow_car, **params}  # fmt: skip
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
-        self.design = design_filter(
-            self.barrier_name, self.car.params, self.car.dt, self.car.u_max,
-            sampled=sampled, owner=type(self).__name__, overrides=params,
-            road_curvature=self.car.road_curvature, feedforward=feedforward,
-            margin=margin,
-        )  # fmt: skip
+        self.true_state = checks.flag("true_state", true_state)
+        self.follow_car = checks.flag("follow_car", follow_car)
+        self._options: dict[str, Any] = {"sampled": sampled, "overrides": params,
+                                         "feedforward": feedforward, "margin": margin}
+        self.design = self._design(self.car.params)
         self._warned_singular = False
+
+    def _design(self, car: Params) -> FilterDesign:
+        self._designed_for = car
+        return design_filter(
+            self.barrier_name, car, self.car.dt, self.car.u_max, owner=type(self).__name__,
+            road_curvature=self.car.road_curvature, **self._options,
+        )  # fmt: skip
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Action, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        if self.follow_car and self._designed_for is not self.car.car_params:
+            self.design = self._design(self.car.car_params)
+        return obs, info
 
     @property
     def params(self) -> Params:
@@ -93,7 +113,8 @@ class SafetyFilter(
         u_d = validated_action(action)
         car = self.car
         rd = car.road if car.course.curved else None
-        return (u_d, *self.design.apply(car.state, u_d, car.s, rd))
+        state = car.state if self.true_state else car.measured
+        return (u_d, *self.design.apply(state, u_d, car.s, rd))
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]
         # float64, so that rounding to the action space's float32 cannot eat into the guarantee.

@@ -1,5 +1,8 @@
 """The four safety filters for the vector env, as Gymnasium VectorActionWrappers.
 
+They take the single-env filters' arguments but ``follow_car``: a vector filter's model is one
+for all cars (give it the model symbols in which it differs from the env's, e.g. ``xi=0.4``).
+
 ``wrappers.vector.LCCBFFilter(gymnasium.make_vec("LaneKeepLag-v0", num_envs=N))`` filters all N
 nominal commands at once with the same :class:`~lanekeep_env.design.FilterDesign` as the
 single-env filter, and adds the same info keys as arrays, each with its ``_key`` mask. Envs that
@@ -40,6 +43,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         compiled: bool | None = None,
         feedforward: str = "full",
         margin: float = 0.0,
+        true_state: bool = False,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "single"):
@@ -57,6 +61,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)
+        self.true_state = checks.flag("true_state", true_state)
         self._warned_singular = False
 
     def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
@@ -64,9 +69,10 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         u_d = validated_actions(actions, self.num_envs)
         if self.car.course.curved:  # numpy: the compiled kernel knows no road
             return (u_d, *self.design.apply(self.car.state, u_d, self.car.s, self.car.road))
+        state = self.car.state if self.true_state else self.car.measured
         if self.compiled:  # the same functions, compiled and run car by car in parallel
-            return (u_d, *jit.batch_filter(self.design, self.car.state, u_d))
-        return (u_d, *self.design.apply(self.car.state, u_d))
+            return (u_d, *jit.batch_filter(self.design, state, u_d))
+        return (u_d, *self.design.apply(state, u_d))
 
     def actions(self, actions: ArrayLike) -> NDArray[np.float64]:
         return np.asarray(self.decide(actions)[2].u)[:, None]

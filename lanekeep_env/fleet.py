@@ -1,0 +1,154 @@
+"""The per-episode state of the plant options for N cars: what a reset draws and a step moves.
+
+The single env is a fleet of one, so that both envs run the same code (and agree car by car).
+A :class:`Fleet` holds each car's parameters (the env's, or drawn by ``randomize``), the
+dynamic model's chassis ``(v, r)``, the gust in force, and the noise ahead; see
+:mod:`lanekeep_env.plant` for what is drawn when.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env import barriers, lane, vehicle
+from lanekeep_env.params import Params
+from lanekeep_env.plant import NOISE_CHUNK, Plant, car_params, motion, propagate, stacked
+
+Array = NDArray[np.float64]
+Rows = NDArray[np.intp]
+
+
+class Fleet:
+    """N cars of ``plant`` with the env's parameters ``p``, stepped every ``dt`` s."""
+
+    def __init__(self, plant: Plant, p: Params, dt: float, n: int, single: bool = False) -> None:
+        self.plant, self.p, self.dt, self.single = plant, p, dt, single
+        self.cars: list[Params] = [p] * n
+        self.tyres: list[Any] = [plant.tyres] * n
+        self.chassis = np.zeros((n, 2))
+        self.gusts = np.zeros(n)
+        self.noise = np.zeros((n, NOISE_CHUNK, 3))
+        self.motion = motion(plant, p, plant.tyres, dt)
+        self.shape: Any = p  # the cars' geometry: one Params, or per car if l varies
+        self.applied = np.zeros(n)  # the disturbance of the last period
+
+    def draw_car(self, i: int, rng: np.random.Generator, values: Mapping[str, Any]) -> Params:
+        """Car ``i``'s parameters for its next episode: drawn from the ranges with ``rng``,
+        then ``values`` put in (a reset's ``params`` option)."""
+        drawn = {name: float(rng.uniform(low, high)) for name, low, high in self.plant.randomize}
+        car, tyres = car_params(self.plant, self.p, {**drawn, **values})
+        self.cars[i], self.tyres[i] = car, tyres
+        return car
+
+    def start(self, rows: Rows, states: Array, rngs: Sequence[np.random.Generator]) -> None:
+        """The cars ``rows`` begin episodes from ``states`` ``(len(rows), 3)``: their models,
+        their chassis in steady cornering at the state's steering, the first gust and noise."""
+        if self.plant.randomize:
+            varied = {name for name, _, _ in self.plant.randomize}
+            cars = stacked(self.cars)
+            tyres = stacked(self.tyres) if self.plant.tyres is not None else None
+            self.motion = motion(self.plant, cars, tyres, self.dt)
+            self.shape = cars if "l" in varied else self.p
+        if self.plant.tyres is not None:
+            cars = stacked([self.cars[i] for i in rows]) if self.plant.randomize else self.p
+            tyres = stacked([self.tyres[i] for i in rows]) if self.plant.randomize else None
+            v, r = vehicle.steady_chassis(states[:, 2], cars, tyres or self.plant.tyres)
+            self.chassis[rows, 0], self.chassis[rows, 1] = v, r
+        self._refill(rows, np.zeros(len(rows), dtype=np.int64), rngs)
+
+    def step(
+        self, state: Array, command: Array, u_max: float, steps: NDArray[np.int64],
+        live: NDArray[np.bool_], rngs: Sequence[np.random.Generator],
+    ) -> lane.Transition:  # fmt: skip
+        """One period of every car from ``state`` ``(N, 3)``, ``steps`` periods into its
+        episode; the cars ``live`` draw what their next period needs (the rest restart)."""
+        u = np.clip(command, -u_max, u_max)
+        d = self.applied = self.disturbance(steps)
+        z = propagate(np.concatenate([state, self.chassis], axis=1)[:, : self._size], u, d,
+                      self.motion, self.dt)  # fmt: skip
+        self.chassis[:, : self._size - 3] = z[:, 3:]
+        after = (z[:, 0], z[:, 1], z[:, 2])
+        before = (state[:, 0], state[:, 1], state[:, 2])
+        # The reward's scales are the lane's and the steering limit's: the env's, every car's.
+        t = lane.score(before, after, u, command, self.p, self.dt, u_max)
+        if self.shape is not self.p:  # the box of each car's own wheelbase
+            t = t._replace(h=barriers.lane_cbf(after, self.shape),
+                           margin=lane.lane_margin(after, self.shape))  # fmt: skip
+        self._refill(np.flatnonzero(live), steps[live] + 1, rngs)
+        return t
+
+    @property
+    def _size(self) -> int:
+        return vehicle.state_size(self.plant.tyres)
+
+    def disturbance(self, steps: NDArray[np.int64]) -> Array:
+        """Each car's disturbance over its period starting ``steps`` periods in."""
+        dist = self.plant.disturbance
+        n = len(steps)
+        if dist is None:
+            return np.zeros(n)
+        if dist.profile == "constant":
+            return np.full(n, dist.amplitude)
+        if dist.profile == "gusts":
+            return self.gusts.copy()
+        t, profile = steps * self.dt, dist.profile
+        assert callable(profile)
+        value = np.broadcast_to(np.asarray(profile(float(t[0]) if self.single else t),
+                                           dtype=np.float64), (n,))  # fmt: skip
+        if not (np.all(np.isfinite(value)) and np.all(np.abs(value) <= dist.amplitude * 1.000001)):
+            raise ValueError(f"disturbance profile gave {value[:5].tolist()} at t={t[:5].tolist()}"
+                             f" s: must be finite and within amplitude={dist.amplitude}")
+        return value.astype(np.float64)
+
+    def measured(self, state: Array, steps: NDArray[np.int64]) -> Array:
+        """What the cars' sensors read at ``steps``: the state plus its noise."""
+        if self.plant.obs_noise is None:
+            return state
+        return state + self.noise[np.arange(len(steps)), steps % NOISE_CHUNK]
+
+    def _refill(self, rows: Rows, steps: NDArray[np.int64], rngs: Sequence[Any]) -> None:
+        """A new gust, and a chunk of noise, for the cars ``rows`` whose turn it is."""
+        dist, noise = self.plant.disturbance, self.plant.obs_noise
+        if dist is not None and dist.profile == "gusts":
+            every = max(1, round(dist.gust_period / self.dt))
+            for row in rows[steps % every == 0].tolist():
+                self.gusts[row] = rngs[row].uniform(-dist.amplitude, dist.amplitude)
+        if noise is not None:  # after the gust: each car's generator draws in this order
+            for row in rows[steps % NOISE_CHUNK == 0].tolist():
+                self.noise[row] = rngs[row].normal(size=(NOISE_CHUNK, 3)) * noise
+
+    @property
+    def reports(self) -> bool:
+        """Whether a step's info has keys of the plant's: the chassis, the disturbance."""
+        return self.plant.tyres is not None or self.plant.disturbance is not None
+
+    def step_info(self, rows: Any = slice(None)) -> dict[str, Any]:
+        """:meth:`info` after a step, and the disturbance applied over it."""
+        info: dict[str, Any] = self.info(rows)
+        if self.plant.disturbance is not None:
+            info["disturbance"] = self.applied[rows]
+        return {k: _item(v) for k, v in info.items()} if self.single else info
+
+    def info(self, rows: Any = slice(None)) -> dict[str, Any]:
+        """The plant's info keys of the cars ``rows``: the dynamic model's chassis."""
+        if self.plant.tyres is None:
+            return {}
+        info = {"lateral_velocity": self.chassis[rows, 0], "yaw_rate": self.chassis[rows, 1]}
+        return {k: _item(v) for k, v in info.items()} if self.single else info
+
+    def step_one(self, state: Array, command: float, u_max: float, steps: int,
+                 rng: np.random.Generator) -> lane.Transition:  # fmt: skip
+        """:meth:`step` for a fleet of one: a state ``(3,)``, and floats in the transition."""
+        t = self.step(state[None], np.array([command]), u_max, np.array([steps]),
+                      np.ones(1, dtype=bool), [rng])  # fmt: skip
+        y, psi, e = (_item(x) for x in t.state)
+        return t._replace(state=(y, psi, e), **{k: _item(getattr(t, k)) for k in t._fields[1:]})
+
+
+def _item(x: Any) -> Any:
+    value = np.asarray(x).reshape(-1)[0]
+    return bool(value) if value.dtype == np.bool_ else float(value)

@@ -1,0 +1,281 @@
+"""Plant options: the car that drives, where it is not the filters' model (3).
+
+Each option is off by default, so that ``LaneKeepLag-v0`` is unchanged; the filters keep their
+kinematic design model whatever the car does.
+
+* ``model="dynamic"``: the dynamic single-track model with linear tyres
+  (:mod:`lanekeep_env.vehicle`), ``tyres="dry"`` (default), ``"wet"`` or a
+  :class:`~lanekeep_env.vehicle.Tyres`.
+* ``steer_rate_max`` (rad/s): the steering motor turns the wheels at most this fast, on top of
+  the lag: ``|d delta/dt| <= steer_rate_max``, that is ``|de/dt| <= steer_rate_max (1 + e^2)``.
+* ``disturbance``: a :class:`Disturbance` added to ``dy_R/dt`` or ``dpsi/dt``.
+* ``obs_noise``: Gaussian noise on the observation, one standard deviation per component.
+* ``randomize``: ranges ``{name: (low, high)}`` of :data:`RANDOMIZABLE`, drawn uniformly at
+  every reset with the env's generator; ``reset(options={"params": {...}})`` sets them.
+
+Propagation: model (3) and the dynamic model, with a disturbance held over the period, are
+linear and time invariant; one period is ``z+ = Phi z + Gamma [u, d]``, exact (a matrix
+exponential). A rate limit is not linear, and the kinematic model's ``V sin(psi)`` neither: with
+either, the period is integrated by RK4 in substeps of at most :data:`SUBSTEP`.
+
+Randomness: gusts and noise are drawn with the env's ``np_random`` (in the vector env, each car's
+own generator) at fixed points of the episode, so that a seed fixes the trajectory, and N single
+envs agree with the vector env: per car, the parameters, the initial state, the first gust and
+the first :data:`NOISE_CHUNK` noise vectors at reset; then a gust every ``gust_period`` and a
+chunk of noise every :data:`NOISE_CHUNK` steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import namedtuple
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env import checks, vehicle
+from lanekeep_env.params import Params, ParamsRecord
+from lanekeep_env.vehicle import CHANNELS, TYRES, Tyres
+
+Array = NDArray[np.float64]
+MODELS = ("linear", "kinematic", "dynamic")
+SUBSTEP = 1e-3
+"""The longest RK4 substep, in s: the dynamic model's fastest mode, ``(C_f + C_r)/(m V)``, is
+64/s for the dry car at 5 m/s, so RK4's error per period is below 1e-10."""
+NOISE_CHUNK = 100
+"""Noise vectors drawn at once per car: a vector env of 10^4 cars draws them in one Python loop
+per chunk instead of one per step."""
+RANDOMIZABLE = ("xi", "V", "l", "C_f", "C_r")
+"""What ``randomize`` and ``reset(options={"params": ...})`` may vary: the lag, the speed, the
+wheelbase and (the dynamic model) the cornering stiffnesses."""
+DISTURBANCE_MAX = 10.0
+"""The largest disturbance amplitude: 10 m/s of drift or 10 rad/s of yaw."""
+NOISE_MAX = 10.0
+RATE_MAX = 100.0
+"""The fastest steering rate limit, in rad/s (faster is no limit at all)."""
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A bounded lateral disturbance: ``amplitude`` (m/s or rad/s) on ``channel``
+    (:data:`~lanekeep_env.vehicle.CHANNELS`), with ``profile`` ``"constant"`` (``+amplitude``),
+    ``"gusts"`` (a value drawn uniformly from ``[-amplitude, amplitude]`` and held for
+    ``gust_period`` s) or a function of the time ``t`` (s; a float in the single env, an
+    ``(N,)`` array in the vector env) whose values must stay within ``amplitude``. The value
+    at the start of each control period is held over it."""
+
+    amplitude: float
+    channel: str = "lateral_velocity"
+    profile: str | Callable[[Any], Any] = "constant"
+    gust_period: float = 1.0
+
+    def __post_init__(self) -> None:
+        amplitude = checks.in_range("disturbance amplitude", self.amplitude, 0.0,
+                                    DISTURBANCE_MAX, low_open=False)  # fmt: skip
+        object.__setattr__(self, "amplitude", amplitude)
+        checks.choice("disturbance channel", self.channel, CHANNELS)
+        if not callable(self.profile):
+            checks.choice("disturbance profile", self.profile, ("constant", "gusts"))
+        period = checks.in_range("disturbance gust_period", self.gust_period, 0.0, 1e3, "s")
+        object.__setattr__(self, "gust_period", period)
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The validated plant options of an env (see the module docstring)."""
+
+    model: str = "linear"
+    tyres: Tyres | None = None
+    steer_rate_max: float | None = None
+    disturbance: Disturbance | None = None
+    obs_noise: tuple[float, float, float] | None = None
+    randomize: tuple[tuple[str, float, float], ...] = ()
+
+    @property
+    def default(self) -> bool:
+        """No option: the env's own exact propagation of models (3) and (1)."""
+        return self == Plant(model=self.model) and self.model != "dynamic"
+
+    @property
+    def exact(self) -> bool:
+        return self.model != "kinematic" and self.steer_rate_max is None
+
+
+def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: object,
+             obs_noise: object, randomize: object, p: Params) -> Plant:  # fmt: skip
+    """The env's plant arguments validated, each error naming its argument."""
+    model = checks.choice("model", model, MODELS)
+    if tyres is not None and model != "dynamic":
+        raise ValueError(f"tyres={tyres!r}: only the dynamic model has tyres (model='dynamic')")
+    car_tyres = _tyres_of(tyres) if model == "dynamic" else None
+    if steer_rate_max is not None:
+        steer_rate_max = checks.in_range("steer_rate_max", steer_rate_max, 0.0, RATE_MAX, "rad/s")
+        if p.xi == 0:
+            raise ValueError("steer_rate_max: a rate limit acts on the lagged steering; xi=0 "
+                             "has none (give xi > 0)")  # fmt: skip
+    rate = None if steer_rate_max is None else float(steer_rate_max)
+    plant = Plant(model, car_tyres, rate, _disturbance_of(disturbance), _noise_of(obs_noise),
+                  _ranges_of(randomize, model))  # fmt: skip
+    for values in _range_ends(plant):  # every corner of the ranges is a valid car
+        car_params(plant, p, values)
+    return plant
+
+
+def _tyres_of(tyres: object) -> Tyres:
+    if tyres is None:
+        return TYRES["dry"]
+    if isinstance(tyres, str):
+        return TYRES[checks.choice("tyres", tyres, tuple(TYRES))]
+    if isinstance(tyres, Mapping):
+        return Tyres(**checks.mapping("tyres", tyres))  # type: ignore[arg-type]
+    if not isinstance(tyres, Tyres):
+        raise TypeError(f"tyres={tyres!r}: must be 'dry', 'wet', a dict or a Tyres")
+    return tyres
+
+
+def _disturbance_of(value: object) -> Disturbance | None:
+    """None, a number (a constant lateral velocity, m/s), a dict of :class:`Disturbance`'s
+    fields, or a Disturbance."""
+    if value is None or isinstance(value, Disturbance):
+        return value
+    if isinstance(value, Mapping):
+        return Disturbance(**checks.mapping("disturbance", value))  # type: ignore[arg-type]
+    return Disturbance(checks.real_number("disturbance", value))
+
+
+def _noise_of(value: object) -> tuple[float, float, float] | None:
+    """Standard deviations of ``(y_R [m], psi [rad], e [1])``: one number for all, or three."""
+    if value is None:
+        return None
+    arr = checks.numeric_array("obs_noise", value)  # type: ignore[arg-type]
+    if arr.shape not in ((), (3,)):
+        raise ValueError(f"obs_noise={value!r}: one standard deviation, or three (y_R, psi, e)")
+    sigmas = np.broadcast_to(arr, (3,)).tolist()
+    for sigma in sigmas:
+        checks.in_range("obs_noise", sigma, 0.0, NOISE_MAX, low_open=False)
+    return None if not any(sigmas) else (sigmas[0], sigmas[1], sigmas[2])
+
+
+def _ranges_of(value: object, model: str) -> tuple[tuple[str, float, float], ...]:
+    ranges = checks.mapping("randomize", value)
+    out = []
+    for name, bounds in ranges.items():
+        _check_name(name, model, "randomize")
+        if isinstance(bounds, (str, bytes)) or np.shape(bounds) != (2,):  # type: ignore[call-overload]
+            raise ValueError(f"randomize[{name!r}]={bounds!r}: must be a (low, high) pair")
+        low, high = (checks.real_number(f"randomize[{name!r}]", b) for b in bounds)  # type: ignore[attr-defined]
+        if not low <= high:
+            raise ValueError(f"randomize[{name!r}]={bounds!r}: needs low <= high")
+        out.append((name, low, high))
+    return tuple(sorted(out, key=lambda r: RANDOMIZABLE.index(r[0])))
+
+
+def _check_name(name: str, model: str, where: str) -> None:
+    checks.choice(f"{where} name", name, RANDOMIZABLE)
+    if name in ("C_f", "C_r") and model != "dynamic":
+        raise ValueError(f"{where}[{name!r}]: only the dynamic model has tyres")
+
+
+def _range_ends(plant: Plant) -> list[dict[str, float]]:
+    ends: list[dict[str, float]] = [{}]
+    for name, low, high in plant.randomize:
+        ends = [{**e, name: v} for e in ends for v in (low, high)]
+    return ends
+
+
+def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Params, Tyres | None]:
+    """The car of an episode: ``p`` and the plant's tyres with ``values`` put in, validated
+    (a TypeError or ValueError naming the parameter)."""
+    for name in values:
+        _check_name(name, plant.model, "params")
+    model_values = {k: v for k, v in values.items() if k not in ("C_f", "C_r")}
+    car = dataclasses.replace(p, **model_values) if model_values else p
+    tyres = plant.tyres
+    if tyres is not None:
+        tyre_values = {k: v for k, v in values.items() if k in ("C_f", "C_r")}
+        tyres = dataclasses.replace(tyres, **tyre_values) if tyre_values else tyres
+        if not tyres.cg_to_rear < car.l:
+            raise ValueError(f"cg_to_rear={tyres.cg_to_rear}: must be < l={car.l}, the centre "
+                             "of gravity between the axles")  # fmt: skip
+    if plant.steer_rate_max is not None and car.xi == 0:
+        raise ValueError("params xi=0: the rate limit acts on the lagged steering; needs xi > 0")
+    return car, tyres
+
+
+class Motion(NamedTuple):
+    """One period of the plant for one car, or N: the continuous ``A``, ``B`` and the discrete
+    ``Phi``, ``Gamma`` (leading axis per car, or shared), and what RK4 needs."""
+
+    A: Array
+    B: Array
+    Phi: Array
+    Gamma: Array
+    lag_free: Any
+    V: Any
+    exact: bool
+    kinematic: bool
+    rate: float | None
+    substeps: int
+
+
+def motion(plant: Plant, car: Any, tyres: Any, dt: float) -> Motion:
+    """The :class:`Motion` of ``car`` (a Params, or a ParamsRecord of arrays) on ``tyres``."""
+    channel = plant.disturbance.channel if plant.disturbance else CHANNELS[0]
+    A, B = vehicle.continuous_model(car, tyres, channel)
+    Phi, Gamma = vehicle.discretise(A, B, dt) if plant.exact else (A, B)
+    substeps = max(1, int(np.ceil(dt / SUBSTEP - 1e-9)))
+    return Motion(A, B, Phi, Gamma, np.asarray(car.xi) == 0, np.asarray(car.V), plant.exact,
+                  plant.model == "kinematic", plant.steer_rate_max, substeps)  # fmt: skip
+
+
+def propagate(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
+    """The plant states ``z`` ``(N, n)`` one period later, under the held command ``u`` and
+    disturbance ``d`` ``(N,)``. Without lag the steering takes the command at once."""
+    z = z.copy()
+    z[:, 2] = np.where(m.lag_free, u, z[:, 2])
+    w = np.stack([u, d], axis=-1)
+    if m.exact:
+        return _matvec(m.Phi, z) + _matvec(m.Gamma, w)
+    h = dt / m.substeps
+    for _ in range(m.substeps):
+        k1 = _slope(z, w, m)
+        k2 = _slope(z + 0.5 * h * k1, w, m)
+        k3 = _slope(z + 0.5 * h * k2, w, m)
+        k4 = _slope(z + h * k3, w, m)
+        z = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return z
+
+
+def _slope(z: Array, w: Array, m: Motion) -> Array:
+    dz = _matvec(m.A, z) + _matvec(m.B, w)
+    if m.rate is not None:
+        bound = m.rate * (1.0 + z[:, 2] * z[:, 2])  # |d delta/dt| <= rate, with e = tan(delta)
+        dz[:, 2] = np.clip(dz[:, 2], -bound, bound)
+    if m.kinematic:
+        dz[:, 0] += m.V * (np.sin(z[:, 1]) - z[:, 1])  # model (1): V sin(psi), not V psi
+    return dz
+
+
+def _matvec(M: Array, z: Array) -> Array:
+    return z @ M.T if M.ndim == 2 else (M @ z[:, :, None])[:, :, 0]
+
+
+TyresRecord: Any = namedtuple(  # type: ignore[misc]  # its fields follow Tyres
+    "TyresRecord", [field.name for field in dataclasses.fields(Tyres)]
+)
+
+
+def stacked(cars: Sequence[Any]) -> Any:
+    """The :data:`~lanekeep_env.params.ParamsRecord` (or a record of :class:`Tyres`) of
+    several cars: an ``(N,)`` array in each field, for the elementwise math of a batch."""
+    if isinstance(cars[0], Tyres):
+        names: list[str] = list(TyresRecord._fields)
+        return TyresRecord(*(np.array([getattr(c, name) for c in cars]) for name in names))
+    names = [field.name for field in dataclasses.fields(Params)]
+    columns = [np.array([getattr(c, name) for c in cars]) for name in names]
+    derived = [tuple(np.array(x) for x in zip(*(getattr(c, name) for c in cars), strict=True))
+               for name in ("lane_cbf_coefficients", "box_extent")]  # fmt: skip
+    return ParamsRecord(*columns, *derived)
