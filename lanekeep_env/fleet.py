@@ -35,6 +35,7 @@ class Fleet:
         self.motion = motion(plant, p, plant.tyres, dt)
         self.shape: Any = p  # the cars' geometry: one Params, or per car if l varies
         self.applied = np.zeros(n)  # the disturbance of the last period
+        self.varied = False  # whether a car has had parameters of its own
 
     def draw_car(self, i: int, rng: np.random.Generator, values: Mapping[str, Any]) -> Params:
         """Car ``i``'s parameters for its next episode: drawn from the ranges with ``rng``,
@@ -47,16 +48,17 @@ class Fleet:
     def start(self, rows: Rows, states: Array, rngs: Sequence[np.random.Generator]) -> None:
         """The cars ``rows`` begin episodes from ``states`` ``(len(rows), 3)``: their models,
         their chassis in steady cornering at the state's steering, the first gust and noise."""
-        if self.plant.randomize:
-            varied = {name for name, _, _ in self.plant.randomize}
+        own = self.varied = self.varied or any(
+            self.cars[i] is not self.p or self.tyres[i] is not self.plant.tyres for i in rows)
+        if own:  # a car of its own: every car's model, per car
             cars = stacked(self.cars)
             tyres = stacked(self.tyres) if self.plant.tyres is not None else None
             self.motion = motion(self.plant, cars, tyres, self.dt)
-            self.shape = cars if "l" in varied else self.p
+            self.shape = cars if any(c.l != self.p.l for c in self.cars) else self.p
         if self.plant.tyres is not None:
-            cars = stacked([self.cars[i] for i in rows]) if self.plant.randomize else self.p
-            tyres = stacked([self.tyres[i] for i in rows]) if self.plant.randomize else None
-            v, r = vehicle.steady_chassis(states[:, 2], cars, tyres or self.plant.tyres)
+            cars = stacked([self.cars[i] for i in rows]) if own else self.p
+            tyres = stacked([self.tyres[i] for i in rows]) if own else self.plant.tyres
+            v, r = vehicle.steady_chassis(states[:, 2], cars, tyres)
             self.chassis[rows, 0], self.chassis[rows, 1] = v, r
         self._refill(rows, np.zeros(len(rows), dtype=np.int64), rngs)
 

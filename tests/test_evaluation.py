@@ -136,6 +136,14 @@ def test_the_numpy_path_takes_any_policy_with_predict():
         ({"dt": 0.0}, "dt="),
         ({"filter": "bscbf", "xi": 0.0}, "needs xi > 0"),
         ({"filter": "lccbf", "xi_filter": -0.1}, "xi="),
+        ({"filter": "none", "margin": 0.1}, "settings of a filter, and filter='none'"),
+        ({"margin": 0.9}, "margin=0.9: must lie in"),
+        ({"model": "dynamic", "tyres": "ice"}, "tyres='ice'"),
+        ({"tyres": "wet"}, "only the dynamic model has tyres"),
+        ({"steer_rate_max": -1.0}, "steer_rate_max=-1.0"),
+        ({"disturbance": 0.1, "disturbance_profile": "storm"}, "profile='storm'"),
+        ({"obs_noise": -0.1}, "obs_noise=-0.1"),
+        ({"randomize": (("mass", 1.0, 2.0),)}, "randomize name='mass'"),
     ],
 )
 def test_bad_cells_are_rejected(kwargs, message):
@@ -201,6 +209,43 @@ def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_
     assert result.returncode == 2
     assert message in result.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"model": "dynamic", "tyres": "wet", "V": 20.0},
+        {"steer_rate_max": 1.0},
+        {"disturbance": 0.2},
+        {"obs_noise": (0.05, 0.005, 0.005)},
+        {"randomize": (("xi", 0.2, 0.4), ("l", 2.6, 2.8))},
+    ],
+)
+def test_plant_cells_run_on_the_numpy_path_reproducibly(kwargs):
+    cell = Cell(controller="limit", episodes=40, **kwargs)
+    assert not evaluation.runs_fused(cell)
+    a, b = evaluation.evaluate(cell), evaluation.evaluate(cell, path="numpy")
+    records_equal(a, b, atol=0)
+    with pytest.raises(ValueError, match="without plant options"):
+        evaluation.evaluate(cell, path="fused")
+
+
+def test_a_margin_is_the_filters_and_costs_tracking():
+    wide = evaluation.evaluate(Cell(controller="limit", episodes=200, disturbance=0.3))
+    kept = evaluation.evaluate(Cell(controller="limit", episodes=200, disturbance=0.3, margin=0.3))
+    assert wide.violated.sum() > 0 and kept.violated.sum() < wide.violated.sum()
+
+
+def test_cli_runs_the_plant_axes(tmp_path):
+    cli("--filters", "lccbf", "--model", "dynamic", "--tyres", "dry", "wet", "--margin", "0",
+        "0.1", "--obs-noise", "0.01,0.001,0.001", "--randomize", "xi=0.2:0.4", "--episodes", "20",
+        "--out", str(tmp_path / "p"))  # fmt: skip
+    rows = json.loads((tmp_path / "p.json").read_text())
+    assert {(r["tyres"], r["margin"]) for r in rows} == {
+        ("dry", 0.0), ("dry", 0.1), ("wet", 0.0), ("wet", 0.1)}  # fmt: skip
+    assert all(r["randomize"] == [["xi", 0.2, 0.4]] for r in rows)
+    bad = cli("--randomize", "xi=0.2", "--out", str(tmp_path / "q"), check=False)
+    assert bad.returncode == 2 and "must be name=low:high" in bad.stderr
 
 
 @needs_numba

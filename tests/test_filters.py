@@ -260,3 +260,43 @@ def test_lccbf_with_a_margin_keeps_the_car_that_far_inside_under_full_lock():
 def test_a_bad_margin_is_refused_by_name(margin, error, message):
     with pytest.raises(error, match=message):
         LCCBFFilter(gym.make("LaneKeepLag-v0"), margin=margin)
+
+
+def test_a_filter_reads_the_noisy_state_unless_told_the_true_one():
+    kwargs = {"obs_noise": (0.05, 0.005, 0.005), "init_set": "lccbf"}
+    for true_state in (False, True):
+        env = LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs), true_state=true_state)
+        env.reset(seed=2)
+        car = env.unwrapped
+        for _ in range(20):
+            seen = car.state.copy() if true_state else car.measured.copy()
+            _, _, _, _, info = env.step(np.array([0.3], dtype=np.float32))
+            assert info["barrier"] == barriers.lccbf_value(seen, env.params)
+        assert not np.array_equal(car.measured, car.state)
+
+
+def test_a_vector_filter_reads_the_noisy_state_unless_told_the_true_one():
+    from wrappers import vector
+
+    for true_state in (False, True):
+        env = vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=3, obs_noise=0.02),
+                                 true_state=true_state, compiled=False)  # fmt: skip
+        env.reset(seed=2)
+        car = env.unwrapped
+        seen = (car.state if true_state else car.measured).copy()
+        _, _, _, _, info = env.step(np.full((3, 1), 0.3, dtype=np.float32))
+        np.testing.assert_array_equal(info["barrier"], barriers.lccbf_value(seen, env.design.params))
+
+
+def test_the_filters_model_stays_the_envs_unless_it_follows_the_car():
+    kwargs = {"randomize": {"xi": (0.1, 0.6), "V": (8.0, 12.0)}}
+    fixed = LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs))
+    follows = LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs), follow_car=True)
+    for seed in range(3):
+        fixed.reset(seed=seed)
+        follows.reset(seed=seed)
+        car = follows.unwrapped.car_params
+        assert (fixed.params.xi, fixed.params.V) == (0.3, 10.0)
+        assert (follows.params.xi, follows.params.V) == (car.xi, car.V) != (0.3, 10.0)
+    with pytest.raises(TypeError, match="follow_car='yes': must be True or False"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), follow_car="yes")

@@ -1,0 +1,327 @@
+"""The plant options against independent integrations: the dynamic model, the rate limit, the
+disturbance; the kinematic limit of stiff tyres; seeded determinism, single and vector."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lanekeep_env import vehicle
+from lanekeep_env.env import LaneKeepLagEnv
+from lanekeep_env.params import Params
+from lanekeep_env.vector import LaneKeepLagVectorEnv
+from lanekeep_env.vehicle import Tyres
+
+COMMANDS = np.random.default_rng(5).uniform(-0.15, 0.15, size=300)
+START = [0.2, 0.02, 0.05]
+
+
+def _solve_ivp():
+    return pytest.importorskip("scipy.integrate").solve_ivp
+
+
+def bicycle(t, z, u, p, tyres, d, rate=None):
+    """The single-track model written from its forces, not from vehicle.continuous_model."""
+    y, psi, e, v, r = z
+    b = tyres.cg_to_rear
+    a = p.l - b
+    force_front = tyres.C_f * (e - (v + a * r) / p.V)  # F = C alpha
+    force_rear = tyres.C_r * (-(v - b * r) / p.V)
+    e_rate = (u - e) / p.xi
+    if rate is not None:
+        e_rate = np.clip(e_rate, -rate * (1 + e * e), rate * (1 + e * e))
+    return [
+        p.V * psi + v - b * r + d[0],
+        r + d[1],
+        e_rate,
+        (force_front + force_rear) / tyres.mass - p.V * r,
+        (a * force_front - b * force_rear) / tyres.yaw_inertia,
+    ]
+
+
+def reference(p, tyres, dt, commands, d=(0.0, 0.0), rate=None):
+    """The ODE solver's trajectory under the zero-order hold, from the env's start."""
+    solve_ivp = _solve_ivp()
+    v0, r0 = vehicle.steady_chassis(START[2], p, tyres)
+    z = np.array([*START, v0, r0])
+    out = []
+    for u in commands:
+        sol = solve_ivp(bicycle, (0.0, dt), z, args=(u, p, tyres, d, rate), method="DOP853",
+                        rtol=1e-12, atol=1e-13, max_step=dt / 8)  # fmt: skip
+        z = sol.y[:, -1]
+        out.append(z.copy())
+    return np.array(out)
+
+
+def trajectory(commands, **kwargs):
+    env = LaneKeepLagEnv(model="dynamic", terminate_on_violation=False, **kwargs)
+    env.reset(options={"state": START})
+    rows = []
+    for u in commands:
+        _, _, _, _, info = env.step(np.array([u]))
+        rows.append([*env.state, info["lateral_velocity"], info["yaw_rate"]])
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("V", [5.0, 10.0, 30.0])
+@pytest.mark.parametrize("tyres", ["dry", "wet"])
+def test_dynamic_model_matches_an_ode_solver(V, tyres):
+    p = Params(V=V)
+    got = trajectory(COMMANDS, V=V, tyres=tyres)
+    expected = reference(p, vehicle.TYRES[tyres], 0.01, COMMANDS)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6)
+
+
+def test_disturbance_on_each_channel_matches_an_ode_solver():
+    p, tyres = Params(), vehicle.TYRES["dry"]
+    for channel, d in (("lateral_velocity", (0.3, 0.0)), ("yaw_rate", (0.0, 0.05))):
+        disturbance = {"amplitude": max(d), "channel": channel}
+        got = trajectory(COMMANDS[:100], disturbance=disturbance)
+        expected = reference(p, tyres, 0.01, COMMANDS[:100], d=d)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6)
+
+
+def test_rate_limit_matches_an_ode_solver_and_binds():
+    p, tyres = Params(), vehicle.TYRES["dry"]
+    commands = np.repeat([0.6, -0.6, 0.2], 40)  # steps far beyond what 0.5 rad/s can follow
+    got = trajectory(commands, steer_rate_max=0.5)
+    expected = reference(p, tyres, 0.01, commands, rate=0.5)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6)
+    steering = np.arctan(np.concatenate([[START[2]], got[:, 2]]))
+    assert np.max(np.abs(np.diff(steering))) <= 0.5 * 0.01 * (1 + 1e-9)
+    assert np.max(np.abs(np.diff(steering))) > 0.49 * 0.01  # and it does bind
+
+
+def test_a_limit_that_never_binds_is_no_limit():
+    free = trajectory(COMMANDS[:100])
+    loose = trajectory(COMMANDS[:100], steer_rate_max=100.0)  # RK4 against the exponential
+    np.testing.assert_allclose(loose, free, rtol=0, atol=1e-9)
+
+
+def test_stiff_tyres_tend_to_the_kinematic_model_3():
+    linear = LaneKeepLagEnv(terminate_on_violation=False)
+    linear.reset(options={"state": START})
+    kinematic = np.array([linear.step(np.array([u])) and linear.state for u in COMMANDS])
+    gaps = []
+    for stiffness in (1e7, 1e9, 1e11):
+        tyres = Tyres(C_f=stiffness, C_r=stiffness)
+        gaps.append(np.max(np.abs(trajectory(COMMANDS, tyres=tyres)[:, :3] - kinematic)))
+    assert 50 < gaps[0] / gaps[1] < 200 and 50 < gaps[1] / gaps[2] < 200  # it shrinks as 1/C
+    assert gaps[2] < 1e-6
+
+
+def test_steady_chassis_is_the_kinematic_one_for_stiff_tyres_and_solves_the_model():
+    p, e = Params(), 0.1
+    v, r = vehicle.steady_chassis(e, p, Tyres(C_f=1e12, C_r=1e12))
+    assert r == pytest.approx(p.V * e / p.l, rel=1e-6)
+    assert v == pytest.approx(Tyres().cg_to_rear * p.V * e / p.l, rel=1e-6)
+    tyres = vehicle.TYRES["wet"]
+    v, r = vehicle.steady_chassis(e, p, tyres)
+    slopes = bicycle(0.0, [0.0, 0.0, e, v, r], e, p, tyres, (0.0, 0.0))
+    assert slopes[3] == pytest.approx(0.0, abs=1e-9) and slopes[4] == pytest.approx(0.0, abs=1e-9)
+    assert r < p.V * e / p.l  # Rajamani's car understeers: it turns less than the model says
+
+
+def test_expm_matches_scipy():
+    linalg = pytest.importorskip("scipy.linalg")
+    rng = np.random.default_rng(0)
+    for scale in (1e-3, 1.0, 30.0):
+        M = rng.normal(size=(4, 6, 6)) * scale
+        expected = np.array([linalg.expm(m) for m in M])
+        np.testing.assert_allclose(vehicle.expm(M), expected, rtol=1e-11, atol=1e-13)
+
+
+def test_the_lag_free_car_with_a_disturbance_is_the_closed_form():
+    env = LaneKeepLagEnv(xi=0.0, disturbance={"amplitude": 0.02, "channel": "yaw_rate"})
+    env.reset(options={"state": [0.0, 0.0, 0.0]})
+    for _ in range(50):
+        env.step(np.array([0.0]))
+    t = 0.5
+    np.testing.assert_allclose(env.state, [10.0 * 0.02 * t * t / 2, 0.02 * t, 0.0], atol=1e-12)
+
+
+def test_kinematic_model_with_a_disturbance_matches_an_ode_solver():
+    solve_ivp = _solve_ivp()
+    p, d = Params(), 0.3
+
+    def kinematic(t, z, u):
+        y, psi, e = z
+        return [p.V * math.sin(psi) + d, p.V * e / p.l, (u - e) / p.xi]
+
+    env = LaneKeepLagEnv(model="kinematic", disturbance=d, terminate_on_violation=False)
+    env.reset(options={"state": START})
+    z = np.array(START)
+    for u in COMMANDS[:100]:
+        env.step(np.array([u]))
+        z = solve_ivp(kinematic, (0, 0.01), z, args=(u,), rtol=1e-12, atol=1e-13).y[:, -1]
+    np.testing.assert_allclose(env.state, z, rtol=0, atol=1e-9)
+
+
+OPTIONS = [
+    {"model": "dynamic", "tyres": "wet"},
+    {"steer_rate_max": 0.3},
+    {"disturbance": {"amplitude": 0.05, "channel": "yaw_rate", "profile": "gusts",
+                     "gust_period": 0.3}},
+    {"obs_noise": [0.05, 0.005, 0.005]},
+    {"randomize": {"xi": (0.2, 0.6), "V": (5.0, 30.0), "l": (2.4, 3.0)}},
+    {"model": "dynamic", "randomize": {"C_f": (5e4, 2e5)}, "obs_noise": 0.01},
+]  # fmt: skip
+
+
+def _run_single(kwargs, seed, actions):
+    env = LaneKeepLagEnv(init_set="lccbf", **kwargs)
+    rows = [env.reset(seed=seed)[0]]
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(a)
+        rows.append(np.array([*obs, reward, info["h"]]))
+        if terminated or truncated:
+            break
+    return rows
+
+
+@pytest.mark.parametrize("kwargs", OPTIONS)
+def test_a_seed_fixes_the_trajectory_and_the_vector_env_is_n_single_envs(kwargs):
+    actions = np.random.default_rng(1).uniform(-0.3, 0.3, size=(250, 4, 1)).astype(np.float32)
+    again = [_run_single(kwargs, 7 + i, actions[:, i]) for i in range(4)]
+    singles = [_run_single(kwargs, 7 + i, actions[:, i]) for i in range(4)]
+    for a, b in zip(again, singles, strict=True):
+        np.testing.assert_array_equal(np.concatenate(a), np.concatenate(b))
+    other = _run_single(kwargs, 99, actions[:, 0])
+    assert not np.array_equal(other[0], singles[0][0])
+    vec = LaneKeepLagVectorEnv(4, init_set="lccbf", **kwargs)
+    obs, _ = vec.reset(seed=7)
+    np.testing.assert_array_equal(obs, np.array([s[0] for s in singles]))
+    for k, a in enumerate(actions, start=1):
+        obs, reward, _, _, info = vec.step(a)
+        for i, rows in enumerate(singles):
+            if k < len(rows):
+                got = np.array([*obs[i], reward[i], info["h"][i]])
+                np.testing.assert_allclose(got, rows[k], rtol=0, atol=1e-9)
+
+
+def test_noise_is_on_the_observation_only():
+    quiet, noisy = LaneKeepLagEnv(), LaneKeepLagEnv(obs_noise=(0.1, 0.0, 0.0))
+    q, n = quiet.reset(seed=3)[0], noisy.reset(seed=3)[0]
+    assert n[0] != q[0] and n[1:].tolist() == q[1:].tolist()
+    np.testing.assert_array_equal(noisy.state.astype(np.float32)[1:], n[1:])
+    assert quiet.measured is quiet.state  # no noise: the sensors read the state itself
+    noise = np.array([noisy.step(np.zeros(1))[0][0] - noisy.state[0] for _ in range(2000)])
+    assert 0.09 < noise.std() < 0.11 and abs(noise.mean()) < 0.01
+
+
+def test_gusts_are_held_for_their_period_and_bounded():
+    env = LaneKeepLagEnv(disturbance={"amplitude": 0.2, "profile": "gusts", "gust_period": 0.1},
+                         terminate_on_violation=False)  # fmt: skip
+    env.reset(seed=0, options={"state": [0.0, 0.0, 0.0]})
+    values = np.array([env.step(np.zeros(1))[4]["disturbance"] for _ in range(100)])
+    held = values.reshape(10, 10)
+    assert np.all(held == held[:, :1]) and len(set(held[:, 0])) == 10
+    assert np.all(np.abs(values) <= 0.2)
+
+
+def test_a_function_of_time_is_the_disturbance_and_must_keep_its_bound():
+    env = LaneKeepLagEnv(disturbance={"amplitude": 0.1, "profile": lambda t: 0.1 * math.sin(t)})
+    env.reset(options={"state": [0.0, 0.0, 0.0]})
+    assert [env.step(np.zeros(1))[4]["disturbance"] for _ in range(3)] == [
+        0.1 * math.sin(t) for t in (0.0, 0.01, 0.02)
+    ]
+    wild = LaneKeepLagEnv(disturbance={"amplitude": 0.1, "profile": lambda t: 1.0})
+    wild.reset()
+    with pytest.raises(ValueError, match="within amplitude=0.1"):
+        wild.step(np.zeros(1))
+
+
+def test_randomize_draws_each_episode_and_params_set_it():
+    env = LaneKeepLagEnv(model="dynamic", randomize={"xi": (0.2, 0.4), "C_f": (8e4, 2e5)})
+    seen = set()
+    for seed in range(5):
+        env.reset(seed=seed)
+        car = env.car_params
+        assert 0.2 <= car.xi <= 0.4 and env.params.xi == 0.3
+        assert 8e4 <= env.fleet.tyres[0].C_f <= 2e5
+        seen.add(car.xi)
+    assert len(seen) == 5
+    env.reset(seed=0, options={"params": {"xi": 0.35, "V": 12.0}})
+    assert (env.car_params.xi, env.car_params.V) == (0.35, 12.0)
+    plain, reference = LaneKeepLagEnv(), LaneKeepLagEnv(xi=0.5)
+    plain.reset(options={"params": {"xi": 0.5}, "state": START})
+    reference.reset(options={"state": START})
+    assert plain.car_params.xi == 0.5 and plain.params.xi == 0.3
+    for u in COMMANDS[:50]:
+        got, expected = plain.step(np.array([u]))[0], reference.step(np.array([u]))[0]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6)  # float32 observations
+
+
+def test_a_randomised_wheelbase_is_the_boxs_too():
+    env, longer = LaneKeepLagEnv(randomize={"l": (3.5, 3.5)}), LaneKeepLagEnv(l=3.5)
+    state = {"state": [0.0, 0.15, 0.0]}
+    assert env.reset(options=state)[1]["margin"] == longer.reset(options=state)[1]["margin"]
+    vec = LaneKeepLagVectorEnv(2, randomize={"l": (3.5, 3.5)})
+    assert vec.reset(options=state)[1]["margin"].tolist() == [longer.reset(options=state)[1][
+        "margin"]] * 2  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"model": "dynamics"}, ValueError, "model='dynamics': must be one of"),
+        ({"tyres": "wet"}, ValueError, "only the dynamic model has tyres"),
+        ({"model": "dynamic", "tyres": "icy"}, ValueError, "tyres='icy': must be one of"),
+        ({"model": "dynamic", "tyres": {"mass": -1.0}}, ValueError, r"mass=-1.0: must lie in"),
+        ({"model": "dynamic", "tyres": {"masss": 1.0}}, TypeError, "masss"),
+        ({"model": "dynamic", "tyres": 3}, TypeError, "tyres=3: must be"),
+        ({"model": "dynamic", "tyres": {"cg_to_rear": 2.7}}, ValueError, "cg_to_rear=2.7: must be <"),
+        ({"steer_rate_max": 0.0}, ValueError, r"steer_rate_max=0.0: must lie in \(0, 100\]"),
+        ({"steer_rate_max": math.nan}, ValueError, "steer_rate_max=nan: must be finite"),
+        ({"steer_rate_max": "fast"}, TypeError, "steer_rate_max='fast': must be a real number"),
+        ({"steer_rate_max": 1.0, "xi": 0.0}, ValueError, "steer_rate_max: a rate limit acts on"),
+        ({"disturbance": -0.1}, ValueError, r"disturbance amplitude=-0.1: must lie in \[0, 10\]"),
+        ({"disturbance": {"amplitude": 0.1, "chanel": "yaw_rate"}}, TypeError, "chanel"),
+        ({"disturbance": {"amplitude": 0.1, "profile": "gust"}}, ValueError, "profile='gust'"),
+        ({"disturbance": {"amplitude": 0.1, "channel": "roll"}}, ValueError, "channel='roll'"),
+        ({"disturbance": {"amplitude": 0.1, "gust_period": 0}}, ValueError, "gust_period=0"),
+        ({"disturbance": "wind"}, TypeError, "disturbance='wind': must be a real number"),
+        ({"obs_noise": -0.1}, ValueError, r"obs_noise=-0.1: must lie in \[0, 10\]"),
+        ({"obs_noise": [0.1, 0.2]}, ValueError, "one standard deviation, or three"),
+        ({"obs_noise": "loud"}, TypeError, "obs_noise must hold real numbers"),
+        ({"randomize": {"mass": (1, 2)}}, ValueError, "randomize name='mass': must be one of"),
+        ({"randomize": {"xi": (0.5, 0.1)}}, ValueError, r"randomize\['xi'\].*low <= high"),
+        ({"randomize": {"xi": 0.3}}, ValueError, r"randomize\['xi'\]=0.3: must be a \(low, high\)"),
+        ({"randomize": {"C_f": (1e4, 1e5)}}, ValueError, "only the dynamic model has tyres"),
+        ({"randomize": {"l": (0.5, 3.0)}}, ValueError, "l_f=0.9: must be < l=0.5"),
+        ({"randomize": {"V": (5.0, 1e3)}}, ValueError, r"V=1000.0: must be <= 100"),
+        ({"randomize": [("xi", 0.1, 0.2)]}, TypeError, "randomize=.*must be a dict"),
+        ({"road": "curve", "disturbance": 0.1}, ValueError, "the plant options run on the straight"),
+    ],
+)  # fmt: skip
+def test_bad_plant_options_are_errors_naming_them(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        LaneKeepLagEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"params": {"foo": 1.0}}, "params name='foo': must be one of"),
+        ({"params": {"xi": -1.0}}, r"xi=-1.0: must be 0 \(the lag-free"),
+        ({"params": {"C_f": 1e5}}, r"params\['C_f'\]: only the dynamic model has tyres"),
+        ({"params": "xi=0.4"}, "options.*params|params='xi=0.4'"),
+    ],
+)
+def test_bad_reset_params_are_errors_naming_them(options, message):
+    with pytest.raises((TypeError, ValueError), match=message):
+        LaneKeepLagEnv().reset(options=options)
+    with pytest.raises((TypeError, ValueError), match=message):
+        LaneKeepLagVectorEnv(2).reset(options=options)
+
+
+def test_curved_roads_take_no_reset_params():
+    with pytest.raises(ValueError, match="curved roads take the env's own parameters"):
+        LaneKeepLagEnv(road="curve").reset(options={"params": {"xi": 0.4}})
+
+
+@pytest.mark.parametrize("kwargs", OPTIONS)
+def test_check_env_is_clean_with_each_option(kwargs):
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(LaneKeepLagEnv(**kwargs), skip_render_check=True)
