@@ -120,10 +120,10 @@ class Cell:
             raise TypeError(f"controller={self.controller!r}: must be a name or a .zip path")
         self._check_xi_filter()
         car = self.car()  # validates xi, V, dt and model as the env does
-        lane.check_init_set(self.init_set, car.course.narrowed, car.u_max)  # not a sliver
+        self.design()  # validates the margin before the set narrowed by it
+        lane.check_init_set(self.init_set, car.course.within(self.margin), car.u_max)
         if not self.controller.endswith(".zip"):
             make_controller(self.controller, car.u_max, self.dt, self.seed)
-        self.design()
 
     def _check_plant(self) -> None:
         """The plant's settings are checked by the env; here what only a cell has."""
@@ -202,10 +202,11 @@ class Cell:
 
 
 def initial_states(cell: Cell) -> NDArray[np.float64]:
-    """The cell's initial states: drawn from its set for the car's true parameters."""
+    """The cell's initial states: drawn from its set for the car's true parameters, in the lane
+    narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps)."""
     rng = np.random.default_rng(cell.seed)
     course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
-    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng))
+    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng), cell.margin)
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:

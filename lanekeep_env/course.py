@@ -58,17 +58,25 @@ class Course:
         return self.spec.draw(rng, self.length)
 
     def initial_states(
-        self, init_set: str, n: int, rng: np.random.Generator, rd: Road
+        self, init_set: str, n: int, rng: np.random.Generator, rd: Road, margin: float = 0.0
     ) -> Array:
         """States drawn from ``init_set`` in the filters' coordinates ``(y_R, psi, e - l kappa)``
-        of the narrowed lane, returned as ``(y_R, psi, e)`` at ``s = 0``."""
+        of the narrowed lane (narrowed by ``margin`` m more on each side: the set of a filter
+        with that margin), returned as ``(y_R, psi, e)`` at ``s = 0``."""
+        lane_p = self.within(margin)
         if not self.curved:
-            return lane.sample_initial_states(init_set, n, rng, self.p, self.u_max)
+            return lane.sample_initial_states(init_set, n, rng, lane_p, self.u_max)
         ahead = self.p.l * float(road.curvature(rd, 0.0))
         room = self.u_max - abs(ahead)
-        states = lane.sample_initial_states(init_set, n, rng, self.narrowed, room)
+        states = lane.sample_initial_states(init_set, n, rng, lane_p, room)
         states[:, 2] += ahead
         return states
+
+    def within(self, margin: float) -> Params:
+        """The narrowed lane's parameters, narrowed by ``margin`` (m) more on each side."""
+        if not margin:
+            return self.narrowed if self.curved else self.p
+        return dataclasses.replace(self.narrowed, y_max=self.narrowed.y_max - margin)
 
     def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
         big = np.finfo(np.float32).max

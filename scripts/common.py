@@ -78,3 +78,16 @@ def report_rates(
     out.write_text(json.dumps(record, indent=2) + "\n")
     print(f"wrote {out}")
     return medians
+
+
+def pooled(summaries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The statistics of several cells as one: counts added, extremes of extremes."""
+    episodes = sum(s["episodes"] for s in summaries)
+    return {
+        "episodes": episodes,
+        "violations": sum(s["violations"] for s in summaries),
+        "violation_rate": sum(s["violations"] for s in summaries) / episodes,
+        "min_h": min(s["min_h"] for s in summaries),
+        "singular": sum(round(s["singular_rate"] * s["episodes"]) for s in summaries),
+        "max_abs_delta_deg": max(s["max_abs_delta_deg"] for s in summaries),
+    }

@@ -28,7 +28,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from common import machine, print_table, progress
+from common import machine, pooled, print_table, progress
 
 from agents import evaluation
 from lanekeep_env import checks
@@ -136,19 +136,6 @@ def run_cell(road: str, radius: float | None, dt: float, flt: tuple[str, str], c
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # singular states are counted
         return evaluation.summarize(cell, evaluation.evaluate(cell))
-
-
-def pooled(summaries: list[dict[str, Any]]) -> dict[str, Any]:
-    """The statistics of several cells as one: counts added, extremes of extremes."""
-    episodes = sum(s["episodes"] for s in summaries)
-    return {
-        "episodes": episodes,
-        "violations": sum(s["violations"] for s in summaries),
-        "violation_rate": sum(s["violations"] for s in summaries) / episodes,
-        "min_h": min(s["min_h"] for s in summaries),
-        "singular": sum(round(s["singular_rate"] * s["episodes"]) for s in summaries),
-        "max_abs_delta_deg": max(s["max_abs_delta_deg"] for s in summaries),
-    }
 
 
 def _label(r: dict[str, Any]) -> str:

@@ -285,7 +285,8 @@ def test_a_vector_filter_reads_the_noisy_state_unless_told_the_true_one():
         car = env.unwrapped
         seen = (car.state if true_state else car.measured).copy()
         _, _, _, _, info = env.step(np.full((3, 1), 0.3, dtype=np.float32))
-        np.testing.assert_array_equal(info["barrier"], barriers.lccbf_value(seen, env.design.params))
+        expected = barriers.lccbf_value(seen, env.design.params)
+        np.testing.assert_array_equal(info["barrier"], expected)
 
 
 def test_the_filters_model_stays_the_envs_unless_it_follows_the_car():

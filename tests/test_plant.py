@@ -22,7 +22,7 @@ def _solve_ivp():
 
 def bicycle(t, z, u, p, tyres, d, rate=None):
     """The single-track model written from its forces, not from vehicle.continuous_model."""
-    y, psi, e, v, r = z
+    _, psi, e, v, r = z
     b = tyres.cg_to_rear
     a = p.l - b
     force_front = tyres.C_f * (e - (v + a * r) / p.V)  # F = C alpha
@@ -145,7 +145,7 @@ def test_kinematic_model_with_a_disturbance_matches_an_ode_solver():
     p, d = Params(), 0.3
 
     def kinematic(t, z, u):
-        y, psi, e = z
+        _, psi, e = z
         return [p.V * math.sin(psi) + d, p.V * e / p.l, (u - e) / p.xi]
 
     env = LaneKeepLagEnv(model="kinematic", disturbance=d, terminate_on_violation=False)
@@ -227,7 +227,7 @@ def test_a_function_of_time_is_the_disturbance_and_must_keep_its_bound():
     ]
     wild = LaneKeepLagEnv(disturbance={"amplitude": 0.1, "profile": lambda t: 1.0})
     wild.reset()
-    with pytest.raises(ValueError, match="within amplitude=0.1"):
+    with pytest.raises(ValueError, match=r"within amplitude=0\.1"):
         wild.step(np.zeros(1))
 
 
@@ -270,7 +270,7 @@ def test_a_randomised_wheelbase_is_the_boxs_too():
         ({"model": "dynamic", "tyres": {"mass": -1.0}}, ValueError, r"mass=-1.0: must lie in"),
         ({"model": "dynamic", "tyres": {"masss": 1.0}}, TypeError, "masss"),
         ({"model": "dynamic", "tyres": 3}, TypeError, "tyres=3: must be"),
-        ({"model": "dynamic", "tyres": {"cg_to_rear": 2.7}}, ValueError, "cg_to_rear=2.7: must be <"),
+        ({"model": "dynamic", "tyres": {"cg_to_rear": 2.7}}, ValueError, "cg_to_rear=2.7: must"),
         ({"steer_rate_max": 0.0}, ValueError, r"steer_rate_max=0.0: must lie in \(0, 100\]"),
         ({"steer_rate_max": math.nan}, ValueError, "steer_rate_max=nan: must be finite"),
         ({"steer_rate_max": "fast"}, TypeError, "steer_rate_max='fast': must be a real number"),
@@ -291,7 +291,7 @@ def test_a_randomised_wheelbase_is_the_boxs_too():
         ({"randomize": {"l": (0.5, 3.0)}}, ValueError, "l_f=0.9: must be < l=0.5"),
         ({"randomize": {"V": (5.0, 1e3)}}, ValueError, r"V=1000.0: must be <= 100"),
         ({"randomize": [("xi", 0.1, 0.2)]}, TypeError, "randomize=.*must be a dict"),
-        ({"road": "curve", "disturbance": 0.1}, ValueError, "the plant options run on the straight"),
+        ({"road": "curve", "disturbance": 0.1}, ValueError, "plant options run on the straight"),
     ],
 )  # fmt: skip
 def test_bad_plant_options_are_errors_naming_them(kwargs, error, message):
