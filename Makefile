@@ -42,6 +42,11 @@ demo: install
 	$(PY) scripts/curved_roads.py --episodes 400 --roads curve random --periods 0.01 --radii 50 \
 		--filters none cbf lccbf lccbf:curvature --out results/curved_roads_demo.json
 	$(PY) scripts/curved_figure.py --figure docs/figures/curved_road.png
+	$(PY) scripts/robustness.py --episodes 400 --axes lag dynamic --filters none cbf lccbf \
+		--margins 0.1 0.3 --out results/robustness_demo.json
+	$(PY) scripts/robustness_figure.py --results results/robustness_demo.json \
+		--figure results/robustness_demo.png
+	$(PY) scripts/robustness_figure.py
 
 train: install
 	$(PY) -m agents.train --task center --filter none --timesteps 50000 --seed 0 \

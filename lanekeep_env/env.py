@@ -105,6 +105,23 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     for the lane, is a ValueError. With the ``fast`` extra, a single env's exact corner test is
     compiled. The model and its guarantees: docs/curved_roads.md.
 
+    ## Plant options (a car that is not the model; straight roads)
+    Off by default; the filters keep their design model (3) whatever is chosen
+    (``lanekeep_env.plant``, docs/robustness.md). ``model="dynamic"``: the dynamic single-track
+    model with linear tyres (``tyres="dry"``, ``"wet"`` or a ``lanekeep_env.vehicle.Tyres``;
+    Rajamani's passenger car); the observation stays ``[y_R, psi, e]`` and ``info`` adds
+    ``lateral_velocity`` (m/s) and ``yaw_rate`` (rad/s). ``steer_rate_max`` (rad/s): a steering
+    rate limit on top of the lag. ``disturbance``: a number (a constant lateral velocity, m/s), or
+    a dict of ``lanekeep_env.plant.Disturbance`` (``amplitude``, ``channel`` lateral_velocity or
+    yaw_rate, ``profile`` constant, gusts or a function of t, ``gust_period``); ``info`` adds the
+    ``disturbance`` of the step. ``obs_noise``: the standard deviation of Gaussian noise on the
+    observation, one number or three (m, rad, 1); ``env.measured`` is what the sensors read,
+    ``env.state`` the truth. ``randomize={name: (low, high)}`` for ``xi, V, l, C_f, C_r``:
+    drawn at every reset with ``np_random`` (``env.car_params``; ``env.params`` stays the
+    model), and ``reset(options={"params": {...}})`` sets them for one episode. Episodes start
+    from the init set of the episode's car; the dynamic model's chassis starts in steady
+    cornering at the initial steering. Seeded draws make each trajectory reproducible.
+
     ## Rendering
     ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
     both draw with highway-env's graphics (the ``render`` extra, see ``rendering.py``). The car is
@@ -132,7 +149,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ## Version history
     * v0: initial release; ``road=`` and ``curvature_preview=`` added with the straight road
-      as default, so that ``LaneKeepLag-v0`` is unchanged.
+      as default, so that ``LaneKeepLag-v0`` is unchanged; then the plant options, all off by
+      default, and the reset option ``params``.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)

@@ -210,3 +210,55 @@ def test_curved_figure_draws_from_its_saved_runs(tmp_path):
     drawn = figure.read_bytes()
     subprocess.run([*command, "--plot-only"], cwd=ROOT, check=True, capture_output=True)
     assert figure.read_bytes() == drawn  # drawn from the file, the same bytes
+
+
+def test_robustness_maps_an_axis_searches_the_margin_and_prints_markdown(tmp_path):
+    out = tmp_path / "map.json"
+    command = [sys.executable, "scripts/robustness.py", "--episodes", "40", "--axes", "rate",
+               "--filters", "none", "lccbf", "--margins", "0.3", "0.05", "--out", str(out)]
+    subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
+    rows = json.loads(out.read_text())["rows"]
+    assert {r["label"] for r in rows} == {"2 rad/s", "1 rad/s", "0.5 rad/s"}
+    key = {(r["label"], r["filter"], r["margin"], r["group"]): r for r in rows}
+    assert key[("2 rad/s", "none", 0.0, "linear")]["episodes"] == 40
+    assert key[("0.5 rad/s", "lccbf", 0.0, "linear")]["violations"] > 0  # the limit binds
+    tried = sorted({r["margin"] for r in rows if r["label"] == "0.5 rad/s"})
+    assert tried[:2] == [0.0, 0.05]  # margins in increasing order, from the smallest
+    assert not any(r["margin"] for r in rows if r["label"] == "2 rad/s")  # nothing to restore
+    table = subprocess.run([sys.executable, "scripts/robustness.py", "--markdown", str(out)],
+                           cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert "| rate | 0.5 rad/s |" in table and "LCCBF margin (m) for 0" in table
+
+
+@pytest.mark.parametrize(
+    ("argument", "message"),
+    [(["--episodes", "6"], "multiple of 4"), (["--margins", "0.9"], "--margins=0.9"),
+     (["--axes", "wind"], "invalid choice")],
+)  # fmt: skip
+def test_robustness_checks_its_arguments_before_any_work(tmp_path, argument, message):
+    result = subprocess.run(
+        [sys.executable, "scripts/robustness.py", *argument, "--out", str(tmp_path / "x.json")],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 2 and message in result.stderr
+    assert not (tmp_path / "x.json").exists()
+
+
+@needs_matplotlib
+def test_robustness_figure_draws_the_saved_map_byte_for_byte(tmp_path):
+    figure = tmp_path / "map.png"
+    command = [sys.executable, "scripts/robustness_figure.py", "--results",
+               "docs/results/robustness.json", "--figure", str(figure)]  # fmt: skip
+    subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
+    assert figure.read_bytes() == (ROOT / "docs/figures/robustness.png").read_bytes()
+
+
+def test_the_saved_map_covers_every_axis_and_filter_and_lccbf_is_safe_on_its_model():
+    record = json.loads((ROOT / "docs/results/robustness.json").read_text())
+    rows = [r for r in record["rows"] if "refused" not in r]
+    assert record["episodes"] == 10_000
+    assert {r["axis"] for r in rows} == {"lag", "speed", "dynamic", "rate", "disturbance", "noise"}
+    assert {r["filter"] for r in rows} == {"none", "cbf", "lccbf", "bscbf", "hocbf"}
+    nominal = [r for r in rows if (r["axis"], r["label"], r["filter"]) == ("lag", "1x", "lccbf")]
+    assert len(nominal) == 2 and all(r["violations"] == 0 for r in nominal)  # Theorem 2
+    assert all(r["violations"] > 0 for r in rows if r["filter"] == "none")

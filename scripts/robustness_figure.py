@@ -1,0 +1,127 @@
+"""The robustness map as a figure: the share of episodes out of the lane against each mismatch,
+one line per filter, drawn from a map saved by ``scripts/robustness.py``.
+
+One panel per axis. Each point pools the nominal controller's and the adversarial commands'
+episodes; the y axis is linear below 1e-3 and logarithmic above, so that 0 and a handful of
+episodes in 10^4 both show. The dashed line is LCCBF with the smallest tried margin that kept
+every episode in the lane (its value, in m, is written by the point), or the largest tried where
+none did.
+
+    python scripts/robustness_figure.py [--results docs/results/robustness.json]
+        [--figure docs/figures/robustness.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
+    raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
+
+TITLES = {
+    "lag": "(a) lag the filter assumes / the car's",
+    "speed": "(b) speed (the filter knows it)",
+    "dynamic": "(c) dynamic single-track model",
+    "rate": "(d) steering-rate limit",
+    "disturbance": "(e) lateral-velocity gusts",
+    "noise": "(f) observation noise on y_R",
+}
+STYLES = {  # filter: (label, colour)
+    "none": ("no filter", "tab:gray"),
+    "cbf": ("CBF (lag-free)", "tab:red"),
+    "lccbf": ("LCCBF", "tab:blue"),
+    "bscbf": ("BSCBF", "tab:green"),
+    "hocbf": ("HOCBF", "tab:purple"),
+}
+FLOOR = 1e-3  # below it the y axis is linear
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=Path("docs/results/robustness.json"))
+    parser.add_argument("--figure", type=Path, default=Path("docs/figures/robustness.png"))
+    return parser.parse_args(argv)
+
+
+def main(args: argparse.Namespace) -> Path:
+    record = json.loads(args.results.read_text())
+    if not isinstance(record, dict) or "rows" not in record:
+        raise SystemExit(f"--results {args.results}: not a map saved by scripts/robustness.py")
+    rows = [r for r in record["rows"] if "refused" not in r]
+    axes = list(dict.fromkeys(r["axis"] for r in rows))
+    columns = min(3, len(axes))
+    fig, panels = plt.subplots(-(-len(axes) // columns), columns, squeeze=False,
+                               figsize=(4.2 * columns, 3.4 * -(-len(axes) // columns)))  # fmt: skip
+    for panel, axis in zip(panels.flat, axes, strict=False):
+        draw_axis(panel, [r for r in rows if r["axis"] == axis], axis)
+    for panel in list(panels.flat)[len(axes):]:
+        panel.set_visible(False)
+    handles, labels = panels.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+    fig.suptitle(f"Episodes out of the lane, {2 * record['episodes']:,} a point "
+                 "(nominal controller and adversarial commands)")  # fmt: skip
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+    args.figure.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.figure, dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    print(f"wrote {args.figure}")
+    return args.figure
+
+
+def series(rows: list[dict[str, Any]], flt: str, margin: float | None) -> list[float]:
+    """The pooled share out of the lane at each setting (index order), for ``flt`` at
+    ``margin``; ``margin=None`` picks, per setting, LCCBF's restoring margin."""
+    shares = []
+    for index in sorted({r["index"] for r in rows}):
+        at = [r for r in rows if r["index"] == index and r["filter"] == flt]
+        chosen = restoring(at) if margin is None else [r for r in at if r["margin"] == margin]
+        episodes = sum(r["episodes"] for r in chosen)
+        shares.append(sum(r["violations"] for r in chosen) / episodes)
+    return shares
+
+
+def restoring(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows (both groups) at the smallest margin with no episode out, else the largest."""
+    margins = sorted({r["margin"] for r in rows})
+    for margin in margins:
+        at = [r for r in rows if r["margin"] == margin]
+        if len(at) == 2 and all(r["violations"] == 0 for r in at):
+            return at
+    return [r for r in rows if r["margin"] == margins[-1]]
+
+
+def draw_axis(panel: Any, rows: list[dict[str, Any]], axis: str) -> None:
+    labels = [r["label"] for r in sorted(rows, key=lambda r: r["index"])]
+    labels = list(dict.fromkeys(labels))
+    x = list(range(len(labels)))
+    for flt, (label, colour) in STYLES.items():
+        if any(r["filter"] == flt for r in rows):
+            panel.plot(x, series(rows, flt, 0.0), "o-", color=colour, label=label, ms=4,
+                       zorder=3 if flt == "lccbf" else 2, lw=2 if flt == "lccbf" else 1.5)
+    if any(r["filter"] == "lccbf" and r["margin"] > 0 for r in rows):
+        restored = series(rows, "lccbf", None)
+        panel.plot(x, restored, "s--", color="tab:blue", mfc="white", ms=5,
+                   label="LCCBF with a margin")  # fmt: skip
+        for i in x:
+            at = [r for r in rows if r["index"] == i and r["filter"] == "lccbf"]
+            margin = restoring(at)[0]["margin"]
+            if margin:
+                panel.annotate(f"{margin:g} m", (i, restored[i]), textcoords="offset points",
+                               xytext=(4, 6), fontsize=7, color="tab:blue")  # fmt: skip
+    panel.set_yscale("symlog", linthresh=FLOOR)
+    panel.set_ylim(-FLOOR / 4, 1.5)
+    panel.set_xticks(x, labels, rotation=30 if len(labels) > 4 else 0, fontsize=8)
+    panel.set_title(TITLES.get(axis, axis), fontsize=10)
+    panel.grid(alpha=0.3)
+
+
+if __name__ == "__main__":
+    main(parse_args())
