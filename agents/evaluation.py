@@ -39,6 +39,7 @@ from lanekeep_env.road import KAPPA_MAX, Road
 from lanekeep_env.roads import NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads
 from lanekeep_env.safety import FEEDFORWARDS
 from lanekeep_env.vector import LaneKeepLagVectorEnv
+from lanekeep_env.vehicle import CHANNELS
 from wrappers.vector import FILTERS
 
 FILTER_NAMES = ("none", *RULES)
@@ -131,9 +132,19 @@ class Cell:
             raise ValueError(f"margin={self.margin!r}, true_state={self.true_state!r}: "
                              "settings of a filter, and filter='none'")  # fmt: skip
         object.__setattr__(self, "true_state", checks.flag("true_state", self.true_state))
+        checks.choice("disturbance_profile", self.disturbance_profile, ("constant", "gusts"))
+        checks.choice("disturbance_channel", self.disturbance_channel, CHANNELS)
+        if isinstance(self.obs_noise, (list, np.ndarray)):  # kept hashable, as a tuple
+            object.__setattr__(self, "obs_noise", tuple(np.asarray(self.obs_noise).tolist()))
         if not isinstance(self.randomize, tuple) or any(
                 not isinstance(r, tuple) or len(r) != 3 for r in self.randomize):  # fmt: skip
             raise TypeError(f"randomize={self.randomize!r}: must be ((name, low, high), ...)")
+        names = [r[0] for r in self.randomize]
+        if len(set(names)) < len(names):
+            raise ValueError(f"randomize={self.randomize!r}: a name twice")
+        if self.randomize and self.margin:
+            raise ValueError(f"margin={self.margin!r}: a randomised car draws its initial state "
+                             "in its own lane, not in one narrowed by the margin")  # fmt: skip
 
     def plant_kwargs(self) -> dict[str, Any]:
         """The env's plant options (``lanekeep_env.plant``) of the cell; empty by default."""

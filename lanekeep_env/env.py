@@ -115,12 +115,13 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     a dict of ``lanekeep_env.plant.Disturbance`` (``amplitude``, ``channel`` lateral_velocity or
     yaw_rate, ``profile`` constant, gusts or a function of t, ``gust_period``); ``info`` adds the
     ``disturbance`` of the step. ``obs_noise``: the standard deviation of Gaussian noise on the
-    observation, one number or three (m, rad, 1); ``env.measured`` is what the sensors read,
-    ``env.state`` the truth. ``randomize={name: (low, high)}`` for ``xi, V, l, C_f, C_r``:
-    drawn at every reset with ``np_random`` (``env.car_params``; ``env.params`` stays the
-    model), and ``reset(options={"params": {...}})`` sets them for one episode. Episodes start
-    from the init set of the episode's car; the dynamic model's chassis starts in steady
-    cornering at the initial steering. Seeded draws make each trajectory reproducible.
+    observation, one number or three (m, rad, 1), which lifts the bound of ``e`` to float32's;
+    ``env.measured`` is what the sensors read, ``env.state`` the truth.
+    ``randomize={name: (low, high)}`` for ``xi, V, l, C_f, C_r``: drawn at every reset with
+    ``np_random`` (``env.car_params``; ``env.params`` stays the model), and
+    ``reset(options={"params": {...}})`` sets them for one episode. Episodes start from the
+    init set of the episode's car; the dynamic model's chassis starts in steady cornering at
+    the initial steering. Seeded draws make each trajectory reproducible.
 
     ## Rendering
     ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
@@ -202,7 +203,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         u_limit = np.float32(self.u_max)
         self.action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
         self.course = Course(road, self.params, self.u_max, self.time_limit, curvature_preview)
-        high = self.course.observation_bounds(u_limit)
+        noisy = self.plant.obs_noise is not None  # noise can take e's reading beyond u_max
+        high = self.course.observation_bounds(np.finfo(np.float32).max if noisy else u_limit)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         # not empty, nor a sliver
         lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
@@ -211,7 +213,11 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if not self.course.curved:
             self.fleet = Fleet(self.plant, self.params, self.dt, 1, single=True)
         elif not self.plant.default:
-            raise ValueError(f"{self.plant}: the plant options run on the straight road only")
+            raise ValueError(f"{', '.join(self.plant.chosen)}: the plant options run on the "
+                             "straight road only")  # fmt: skip
+        for values in plant.range_corners(self.plant):  # a randomised car's set, not a sliver
+            car = plant.car_params(self.plant, self.params, values)[0]
+            lane.check_init_set(self.init_set, car, self.u_max)
 
         self.road = self.course.draw(np.random.default_rng(0))  # drawn anew at each reset
         self.s = 0.0
@@ -238,24 +244,27 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         values = checks.mapping("params", options.get("params"))
         if self.fleet is None and values:
             raise ValueError(f"params={values}: curved roads take the env's own parameters")
-        fleet = self.fleet
-        self.car_params = fleet.draw_car(0, self.np_random, values) if fleet else self.params
-        self.road, self.s = self.course.draw(self.np_random), 0.0
+        fleet, row = self.fleet, np.zeros(1, dtype=np.intp)
+        car = fleet.draw(self.np_random, values) if fleet else (self.params, None)
+        road_drawn = self.course.draw(self.np_random)
         if "state" in options:
-            self.state = self.validated_state(options["state"])
+            state = self.validated_state(options["state"], car=car[0])
         else:
             init_set = checks.choice("init_set", options.get("init_set", self.init_set),
                                      lane.INIT_SETS)  # fmt: skip
-            self.state = (
-                self.course.initial_states(init_set, 1, self.np_random, self.road)[0]
-                if self.car_params is self.params
-                else lane.sample_initial_states(init_set, 1, self.np_random, self.car_params,
-                                                self.u_max)[0]
+            state = (
+                self.course.initial_states(init_set, 1, self.np_random, road_drawn)[0]
+                if car[0] is self.params
+                else lane.sample_initial_states(init_set, 1, self.np_random, car[0], self.u_max)[0]
             )  # fmt: skip
+        # Nothing above failed: the episode's car, road and state are the env's from here.
+        self.car_params, self.road, self.s, self.state = car[0], road_drawn, 0.0, state
+        if fleet is not None:
+            fleet.commit(row, [car])
         self.steps = 0
         self.filter_active = False
-        if self.fleet is not None:
-            self.fleet.start(np.zeros(1, dtype=np.intp), self.state[None], [self.np_random])
+        if fleet is not None:
+            fleet.start(row, self.state[None], [self.np_random])
         self.measured = self._measured()
         if self.render_mode == "human":
             self.render()
@@ -324,9 +333,12 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.renderer is not None:
             self.renderer.close()
 
-    def validated_state(self, state: ArrayLike, in_lane: bool = True) -> NDArray[np.float64]:
+    def validated_state(
+        self, state: ArrayLike, in_lane: bool = True, car: Params | None = None
+    ) -> NDArray[np.float64]:
         """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong;
-        ``in_lane=False`` skips the test that its box is in the lane here."""
+        ``in_lane=False`` skips the test that its box is in the lane here (of the car ``car``,
+        by default this episode's)."""
         arr = numeric_array("state", state)
         if arr.shape != (3,):
             raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
@@ -336,7 +348,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"state psi={arr[1]}: must satisfy |psi| < pi/2 (along the lane)")
         if abs(arr[2]) > self.u_max:
             raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
-        margin = float(self._margin(arr)) if in_lane else 0.0
+        margin = float(self._margin(arr, car)) if in_lane else 0.0
         if margin < 0:
             raise ValueError(f"state {arr.tolist()}: the car's box is {-margin:.3g} m out of lane")
         return arr
@@ -349,9 +361,9 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             return self.state
         return self.fleet.measured(self.state[None], np.array([self.steps]))[0]
 
-    def _margin(self, state: ops.State) -> float:
+    def _margin(self, state: ops.State, car: Params | None = None) -> float:
         if not self.course.curved:
-            return float(lane.lane_margin(state, self.car_params))
+            return float(lane.lane_margin(state, car or self.car_params))
         return float(self.course.margin(state, self.s, self.params, self.road))
 
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:

@@ -15,11 +15,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env import barriers, lane, vehicle
+from lanekeep_env.motion import motion, propagate
 from lanekeep_env.params import Params
-from lanekeep_env.plant import NOISE_CHUNK, Plant, car_params, motion, propagate, stacked
+from lanekeep_env.plant import NOISE_CHUNK, Plant, car_params, stacked, with_rows
 
 Array = NDArray[np.float64]
 Rows = NDArray[np.intp]
+Car = tuple[Params, Any]
+"""A car's parameters and tyres (None: no tyres)."""
 
 
 class Fleet:
@@ -35,32 +38,48 @@ class Fleet:
         self.motion = motion(plant, p, plant.tyres, dt)
         self.shape: Any = p  # the cars' geometry: one Params, or per car if l varies
         self.applied = np.zeros(n)  # the disturbance of the last period
-        self.varied = False  # whether a car has had parameters of its own
 
-    def draw_car(self, i: int, rng: np.random.Generator, values: Mapping[str, Any]) -> Params:
-        """Car ``i``'s parameters for its next episode: drawn from the ranges with ``rng``,
-        then ``values`` put in (a reset's ``params`` option)."""
+    def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
+        """A car's parameters for its next episode, drawn from the ranges with ``rng``, then
+        ``values`` put in (a reset's ``params`` option); :meth:`commit` makes them its own."""
         drawn = {name: float(rng.uniform(low, high)) for name, low, high in self.plant.randomize}
-        car, tyres = car_params(self.plant, self.p, {**drawn, **values})
-        self.cars[i], self.tyres[i] = car, tyres
-        return car
+        return car_params(self.plant, self.p, {**drawn, **values})
+
+    def commit(self, rows: Rows, cars: Sequence[Car]) -> None:
+        for row, (car, tyres) in zip(rows.tolist(), cars, strict=True):
+            self.cars[row], self.tyres[row] = car, tyres
+
+    def shape_of(self, cars: Sequence[Params]) -> Any:
+        """The geometry of ``cars``: the env's Params, or per car where a wheelbase differs."""
+        return self.p if all(c.l == self.p.l for c in cars) else stacked(cars)
 
     def start(self, rows: Rows, states: Array, rngs: Sequence[np.random.Generator]) -> None:
         """The cars ``rows`` begin episodes from ``states`` ``(len(rows), 3)``: their models,
         their chassis in steady cornering at the state's steering, the first gust and noise."""
-        own = self.varied = self.varied or any(
-            self.cars[i] is not self.p or self.tyres[i] is not self.plant.tyres for i in rows)
-        if own:  # a car of its own: every car's model, per car
-            cars = stacked(self.cars)
-            tyres = stacked(self.tyres) if self.plant.tyres is not None else None
-            self.motion = motion(self.plant, cars, tyres, self.dt)
-            self.shape = cars if any(c.l != self.p.l for c in self.cars) else self.p
+        own = any(self.cars[i] is not self.p or self.tyres[i] is not self.plant.tyres
+                  for i in rows.tolist())  # fmt: skip
+        if own or self.motion.per_car:
+            self._own_models(rows)
         if self.plant.tyres is not None:
             cars = stacked([self.cars[i] for i in rows]) if own else self.p
             tyres = stacked([self.tyres[i] for i in rows]) if own else self.plant.tyres
             v, r = vehicle.steady_chassis(states[:, 2], cars, tyres)
             self.chassis[rows, 0], self.chassis[rows, 1] = v, r
         self._refill(rows, np.zeros(len(rows), dtype=np.int64), rngs)
+
+    def _own_models(self, rows: Rows) -> None:
+        """Each car's own motion and geometry: all of them the first time, then ``rows``."""
+        every = np.arange(len(self.cars))
+        if not self.motion.per_car:
+            rows = every
+        cars = [self.cars[i] for i in rows.tolist()]
+        tyres = stacked([self.tyres[i] for i in rows]) if self.plant.tyres is not None else None
+        moved = motion(self.plant, stacked(cars), tyres, self.dt)
+        self.motion = moved if len(rows) == len(every) else self.motion.with_rows(rows, moved)
+        if self.shape is self.p:
+            self.shape = self.shape_of(self.cars)
+        else:  # per car already: only the rows change
+            self.shape = with_rows(self.shape, rows, stacked(cars))
 
     def step(
         self, state: Array, command: Array, u_max: float, steps: NDArray[np.int64],
@@ -99,12 +118,19 @@ class Fleet:
             return self.gusts.copy()
         t, profile = steps * self.dt, dist.profile
         assert callable(profile)
-        value = np.broadcast_to(np.asarray(profile(float(t[0]) if self.single else t),
-                                           dtype=np.float64), (n,))  # fmt: skip
+        raw = profile(float(t[0]) if self.single else t)
+        value = np.asarray(raw)
+        if value.dtype.kind not in "iuf":
+            raise TypeError(f"disturbance profile returned {raw!r} at t={t[:3].tolist()} s: "
+                            "must be a real number (or one per car)")  # fmt: skip
+        if value.shape not in ((), (n,)):
+            raise ValueError(f"disturbance profile returned shape {value.shape}: must be a "
+                             f"number or one per car, ({n},)")  # fmt: skip
+        value = np.broadcast_to(value.astype(np.float64), (n,))
         if not (np.all(np.isfinite(value)) and np.all(np.abs(value) <= dist.amplitude * 1.000001)):
             raise ValueError(f"disturbance profile gave {value[:5].tolist()} at t={t[:5].tolist()}"
                              f" s: must be finite and within amplitude={dist.amplitude}")
-        return value.astype(np.float64)
+        return value
 
     def measured(self, state: Array, steps: NDArray[np.int64]) -> Array:
         """What the cars' sensors read at ``steps``: the state plus its noise."""

@@ -13,10 +13,9 @@ kinematic design model whatever the car does.
 * ``randomize``: ranges ``{name: (low, high)}`` of :data:`RANDOMIZABLE`, drawn uniformly at
   every reset with the env's generator; ``reset(options={"params": {...}})`` sets them.
 
-Propagation: model (3) and the dynamic model, with a disturbance held over the period, are
-linear and time invariant; one period is ``z+ = Phi z + Gamma [u, d]``, exact (a matrix
-exponential). A rate limit is not linear, and the kinematic model's ``V sin(psi)`` neither: with
-either, the period is integrated by RK4 in substeps of at most :data:`SUBSTEP`.
+Propagation (:mod:`lanekeep_env.motion`): exact for model (3) and the dynamic model with a
+disturbance held over the period (a matrix exponential); in substeps where a rate limit binds or
+the kinematic model's ``V sin(psi)`` enters.
 
 Randomness: gusts and noise are drawn with the env's ``np_random`` (in the vector env, each car's
 own generator) at fixed points of the episode, so that a seed fixes the trajectory, and N single
@@ -31,20 +30,17 @@ import dataclasses
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import checks, vehicle
-from lanekeep_env.params import Params, ParamsRecord
+from lanekeep_env import checks
+from lanekeep_env.params import MIN_LAG, Params, ParamsRecord
 from lanekeep_env.vehicle import CHANNELS, TYRES, Tyres
 
 Array = NDArray[np.float64]
 MODELS = ("linear", "kinematic", "dynamic")
-SUBSTEP = 1e-3
-"""The longest RK4 substep, in s: the dynamic model's fastest mode, ``(C_f + C_r)/(m V)``, is
-64/s for the dry car at 5 m/s, so RK4's error per period is below 1e-10."""
 NOISE_CHUNK = 100
 """Noise vectors drawn at once per car: a vector env of 10^4 cars draws them in one Python loop
 per chunk instead of one per step."""
@@ -61,11 +57,12 @@ RATE_MAX = 100.0
 @dataclass(frozen=True)
 class Disturbance:
     """A bounded lateral disturbance: ``amplitude`` (m/s or rad/s) on ``channel``
-    (:data:`~lanekeep_env.vehicle.CHANNELS`), with ``profile`` ``"constant"`` (``+amplitude``),
-    ``"gusts"`` (a value drawn uniformly from ``[-amplitude, amplitude]`` and held for
-    ``gust_period`` s) or a function of the time ``t`` (s; a float in the single env, an
-    ``(N,)`` array in the vector env) whose values must stay within ``amplitude``. The value
-    at the start of each control period is held over it."""
+    (:data:`~lanekeep_env.vehicle.CHANNELS`), with ``profile`` ``"constant"`` (``amplitude``
+    itself, either sign), ``"gusts"`` (a value drawn uniformly from ``[-amplitude, amplitude]``
+    and held for ``gust_period`` s, rounded to a whole number of control periods, at least one)
+    or a function of the time ``t`` (s; a float in the single env, an ``(N,)`` array in the
+    vector env) whose values must be real numbers within ``amplitude``. The value at the start
+    of each control period is held over it."""
 
     amplitude: float
     channel: str = "lateral_velocity"
@@ -73,8 +70,10 @@ class Disturbance:
     gust_period: float = 1.0
 
     def __post_init__(self) -> None:
-        amplitude = checks.in_range("disturbance amplitude", self.amplitude, 0.0,
-                                    DISTURBANCE_MAX, low_open=False)  # fmt: skip
+        constant = self.profile == "constant"  # a sign of its own; the others' bound is >= 0
+        amplitude = checks.in_range("disturbance amplitude", self.amplitude,
+                                    -DISTURBANCE_MAX if constant else 0.0, DISTURBANCE_MAX,
+                                    low_open=False)  # fmt: skip
         object.__setattr__(self, "amplitude", amplitude)
         checks.choice("disturbance channel", self.channel, CHANNELS)
         if not callable(self.profile):
@@ -100,8 +99,11 @@ class Plant:
         return self == Plant(model=self.model) and self.model != "dynamic"
 
     @property
-    def exact(self) -> bool:
-        return self.model != "kinematic" and self.steer_rate_max is None
+    def chosen(self) -> list[str]:
+        """The options set, by name."""
+        names = [f.name for f in dataclasses.fields(self) if f.name not in ("model", "tyres")]
+        chosen = [name for name in names if getattr(self, name) not in (None, ())]
+        return (["model='dynamic'"] if self.model == "dynamic" else []) + chosen
 
 
 def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: object,
@@ -119,7 +121,7 @@ def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: obj
     rate = None if steer_rate_max is None else float(steer_rate_max)
     plant = Plant(model, car_tyres, rate, _disturbance_of(disturbance), _noise_of(obs_noise),
                   _ranges_of(randomize, model))  # fmt: skip
-    for values in _range_ends(plant):  # every corner of the ranges is a valid car
+    for values in range_corners(plant):  # every corner of the ranges is a valid car
         car_params(plant, p, values)
     return plant
 
@@ -130,7 +132,7 @@ def _tyres_of(tyres: object) -> Tyres:
     if isinstance(tyres, str):
         return TYRES[checks.choice("tyres", tyres, tuple(TYRES))]
     if isinstance(tyres, Mapping):
-        return Tyres(**checks.mapping("tyres", tyres))  # type: ignore[arg-type]
+        return Tyres(**_fields_of("tyres", tyres, Tyres))
     if not isinstance(tyres, Tyres):
         raise TypeError(f"tyres={tyres!r}: must be 'dry', 'wet', a dict or a Tyres")
     return tyres
@@ -142,8 +144,21 @@ def _disturbance_of(value: object) -> Disturbance | None:
     if value is None or isinstance(value, Disturbance):
         return value
     if isinstance(value, Mapping):
-        return Disturbance(**checks.mapping("disturbance", value))  # type: ignore[arg-type]
+        fields = _fields_of("disturbance", value, Disturbance)
+        if "amplitude" not in fields:
+            raise TypeError(f"disturbance={dict(value)!r}: needs an 'amplitude'")
+        return Disturbance(**fields)
     return Disturbance(checks.real_number("disturbance", value))
+
+
+def _fields_of(name: str, value: Mapping[str, Any], cls: type) -> dict[str, Any]:
+    """``value`` as keyword arguments of the dataclass ``cls``, or a TypeError naming the key."""
+    given = checks.mapping(name, value)
+    known = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise TypeError(f"{name}: unknown keys {unknown}; known are {known}")
+    return given
 
 
 def _noise_of(value: object) -> tuple[float, float, float] | None:
@@ -169,6 +184,8 @@ def _ranges_of(value: object, model: str) -> tuple[tuple[str, float, float], ...
         low, high = (checks.real_number(f"randomize[{name!r}]", b) for b in bounds)  # type: ignore[attr-defined]
         if not low <= high:
             raise ValueError(f"randomize[{name!r}]={bounds!r}: needs low <= high")
+        if name == "xi" and low < MIN_LAG:  # a lag in (0, MIN_LAG) is no car's
+            raise ValueError(f"randomize['xi']={bounds!r}: a drawn lag must be >= {MIN_LAG:g} s")
         out.append((name, low, high))
     return tuple(sorted(out, key=lambda r: RANDOMIZABLE.index(r[0])))
 
@@ -179,7 +196,8 @@ def _check_name(name: str, model: str, where: str) -> None:
         raise ValueError(f"{where}[{name!r}]: only the dynamic model has tyres")
 
 
-def _range_ends(plant: Plant) -> list[dict[str, float]]:
+def range_corners(plant: Plant) -> list[dict[str, float]]:
+    """Every corner of the plant's ranges, as the values of a reset's ``params``."""
     ends: list[dict[str, float]] = [{}]
     for name, low, high in plant.randomize:
         ends = [{**e, name: v} for e in ends for v in (low, high)]
@@ -205,64 +223,6 @@ def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Pa
     return car, tyres
 
 
-class Motion(NamedTuple):
-    """One period of the plant for one car, or N: the continuous ``A``, ``B`` and the discrete
-    ``Phi``, ``Gamma`` (leading axis per car, or shared), and what RK4 needs."""
-
-    A: Array
-    B: Array
-    Phi: Array
-    Gamma: Array
-    lag_free: Any
-    V: Any
-    exact: bool
-    kinematic: bool
-    rate: float | None
-    substeps: int
-
-
-def motion(plant: Plant, car: Any, tyres: Any, dt: float) -> Motion:
-    """The :class:`Motion` of ``car`` (a Params, or a ParamsRecord of arrays) on ``tyres``."""
-    channel = plant.disturbance.channel if plant.disturbance else CHANNELS[0]
-    A, B = vehicle.continuous_model(car, tyres, channel)
-    Phi, Gamma = vehicle.discretise(A, B, dt) if plant.exact else (A, B)
-    substeps = max(1, int(np.ceil(dt / SUBSTEP - 1e-9)))
-    return Motion(A, B, Phi, Gamma, np.asarray(car.xi) == 0, np.asarray(car.V), plant.exact,
-                  plant.model == "kinematic", plant.steer_rate_max, substeps)  # fmt: skip
-
-
-def propagate(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
-    """The plant states ``z`` ``(N, n)`` one period later, under the held command ``u`` and
-    disturbance ``d`` ``(N,)``. Without lag the steering takes the command at once."""
-    z = z.copy()
-    z[:, 2] = np.where(m.lag_free, u, z[:, 2])
-    w = np.stack([u, d], axis=-1)
-    if m.exact:
-        return _matvec(m.Phi, z) + _matvec(m.Gamma, w)
-    h = dt / m.substeps
-    for _ in range(m.substeps):
-        k1 = _slope(z, w, m)
-        k2 = _slope(z + 0.5 * h * k1, w, m)
-        k3 = _slope(z + 0.5 * h * k2, w, m)
-        k4 = _slope(z + h * k3, w, m)
-        z = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return z
-
-
-def _slope(z: Array, w: Array, m: Motion) -> Array:
-    dz = _matvec(m.A, z) + _matvec(m.B, w)
-    if m.rate is not None:
-        bound = m.rate * (1.0 + z[:, 2] * z[:, 2])  # |d delta/dt| <= rate, with e = tan(delta)
-        dz[:, 2] = np.clip(dz[:, 2], -bound, bound)
-    if m.kinematic:
-        dz[:, 0] += m.V * (np.sin(z[:, 1]) - z[:, 1])  # model (1): V sin(psi), not V psi
-    return dz
-
-
-def _matvec(M: Array, z: Array) -> Array:
-    return z @ M.T if M.ndim == 2 else (M @ z[:, :, None])[:, :, 0]
-
-
 TyresRecord: Any = namedtuple(  # type: ignore[misc]  # its fields follow Tyres
     "TyresRecord", [field.name for field in dataclasses.fields(Tyres)]
 )
@@ -279,3 +239,15 @@ def stacked(cars: Sequence[Any]) -> Any:
     derived = [tuple(np.array(x) for x in zip(*(getattr(c, name) for c in cars), strict=True))
                for name in ("lane_cbf_coefficients", "box_extent")]  # fmt: skip
     return ParamsRecord(*columns, *derived)
+
+
+def with_rows(record: Any, rows: NDArray[np.intp], new: Any) -> Any:
+    """A :func:`stacked` record with the cars ``rows`` taking ``new``'s values."""
+    def put(old: Any, value: Any) -> Any:
+        if isinstance(old, tuple):
+            return tuple(put(o, v) for o, v in zip(old, value, strict=True))
+        old = old.copy()
+        old[rows] = value
+        return old
+
+    return type(record)(*(put(o, v) for o, v in zip(record, new, strict=True)))

@@ -27,8 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, checks, curved, lane, ops
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
-from lanekeep_env.fleet import Fleet
-from lanekeep_env.plant import stacked
+from lanekeep_env.fleet import Car, Fleet
 from lanekeep_env.road import Road
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
@@ -92,10 +91,10 @@ class LaneKeepLagVectorEnv(VectorEnv):
             raise ValueError(f"params={values}: curved roads take the env's own parameters")
         self._seed(seed)
         if "state" in options:
-            self._draw_cars(mask, values)
+            cars = self._draw_cars(mask, values)
             self._draw_roads(mask)
-            self.state[mask] = self._validated_states(options["state"], mask)[mask]
-            self._start(mask)
+            states = self._validated_states(options["state"], mask, cars)
+            self._start(mask, states, cars)
         else:
             init_set = options.get("init_set", self.template.init_set)
             self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS), values)
@@ -185,9 +184,12 @@ class LaneKeepLagVectorEnv(VectorEnv):
         for key in self._step_keys:
             info[f"_{key}"] = ~restarting
 
-    def _validated_states(self, states: ArrayLike, mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+    def _validated_states(
+        self, states: ArrayLike, mask: NDArray[np.bool_], cars: list[Car] | None = None
+    ) -> NDArray[np.float64]:
         """``(N, 3)`` states, one ``(3,)`` for all; those of the cars in ``mask`` (the others
-        are not used) each checked as the single env checks it, at the car's own ``s``."""
+        are not used) each checked as the single env checks it, at the car's own ``s``, for
+        the ``cars`` drawn for them."""
         arr = numeric_array("state", states)
         arr = np.broadcast_to(arr, (self.num_envs, 3)).copy() if arr.shape == (3,) else arr
         if arr.shape != (self.num_envs, 3):
@@ -195,7 +197,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         with np.errstate(invalid="ignore"):
             bad = ~np.isfinite(arr).all(axis=1) | (np.abs(arr[:, 2]) > self.u_max)
             bad |= ~(np.abs(arr[:, 1]) < np.pi / 2)
-            margin = np.asarray(self._margin(arr))
+            margin = np.asarray(self._margin(arr, shape=self._shape_with(mask, cars)))
             bad |= ~(margin >= 0)
         if (bad & mask).any():
             first = int(np.flatnonzero(bad & mask)[0])
@@ -231,25 +233,40 @@ class LaneKeepLagVectorEnv(VectorEnv):
     def _draw(self, mask: NDArray[np.bool_], init_set: str, values: dict | None = None) -> None:
         """Each chosen car's parameters, road and state, then what its plant draws at a
         reset, each with its own generator, as the single env does."""
-        self._draw_cars(mask, values or {})
+        cars = self._draw_cars(mask, values or {})
         self._draw_roads(mask)
-        for i in np.flatnonzero(mask):
-            rng, rd = self._rngs[i], self.road.row(int(i))
-            car = self.fleet.cars[i] if self.fleet else self.params
-            self.state[i] = (
+        states = self.state.copy()
+        for k, i in enumerate(np.flatnonzero(mask).tolist()):
+            rng, rd = self._rngs[i], self.road.row(i)
+            car = cars[k][0] if cars else self.params
+            states[i] = (
                 self.course.initial_states(init_set, 1, rng, rd)[0] if car is self.params
                 else lane.sample_initial_states(init_set, 1, rng, car, self.u_max)[0]
             )  # fmt: skip
-        self._start(mask)
+        self._start(mask, states, cars)
 
-    def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> None:
-        if self.fleet is not None:
-            for i in np.flatnonzero(mask).tolist():
-                self.fleet.draw_car(i, self._rngs[i], values)
+    def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> list[Car]:
+        """The parameters of each chosen car's next episode, drawn with its own generator."""
+        if self.fleet is None:
+            return []
+        return [self.fleet.draw(self._rngs[i], values) for i in np.flatnonzero(mask).tolist()]
 
-    def _start(self, mask: NDArray[np.bool_]) -> None:
+    def _shape_with(self, mask: NDArray[np.bool_], cars: list[Car] | None) -> Any:
+        """The geometry of every car with the chosen ones' ``cars``, before they are theirs."""
+        if self.fleet is None or not cars:
+            return None
+        every = list(self.fleet.cars)
+        for i, (car, _) in zip(np.flatnonzero(mask).tolist(), cars, strict=True):
+            every[i] = car
+        return self.fleet.shape_of(every)
+
+    def _start(self, mask: NDArray[np.bool_], states: NDArray[np.float64],
+               cars: list[Car]) -> None:  # fmt: skip
+        """Nothing failed: the chosen cars take their parameters and states, and start."""
+        rows = np.flatnonzero(mask)
+        self.state[mask] = states[mask]
         if self.fleet is not None:
-            rows = np.flatnonzero(mask)
+            self.fleet.commit(rows, cars)
             self.fleet.start(rows, self.state[rows], self._rngs)
 
     def _draw_roads(self, mask: NDArray[np.bool_]) -> None:
@@ -262,15 +279,19 @@ class LaneKeepLagVectorEnv(VectorEnv):
         drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]
         self.road = self.road.with_rows(rows, np.array(drawn).reshape(len(rows), -1))
 
-    def _margin(self, states: NDArray[np.float64], rows: Any = slice(None)) -> Any:
-        """The margins of ``states``, those of the cars ``rows`` (all by default)."""
+    def _margin(self, states: NDArray[np.float64], rows: Any = slice(None),
+                shape: Any = None) -> Any:  # fmt: skip
+        """The margins of ``states``, those of the cars ``rows`` (all by default), of cars of
+        geometry ``shape`` (by default their own)."""
         if self.course.curved:
             return self.course.batch_margin(states, self.s[rows], self.params, self._road(rows))
-        fleet = self.fleet
-        shape = fleet.shape if fleet else self.params
-        if fleet and shape is not self.params:  # per car: the cars' own wheelbases
-            shape = stacked([fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
-        return lane.lane_margin(states, shape)
+        return lane.lane_margin(states, shape if shape is not None else self._shape(rows))
+
+    def _shape(self, rows: Any) -> Any:
+        """The geometry of the cars ``rows``: the env's, or their own wheelbases'."""
+        if self.fleet is None or self.fleet.shape is self.params:
+            return self.params
+        return self.fleet.shape_of([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
 
     def _road(self, rows: Any) -> Road:
         """The road of the cars ``rows``: a batch's rows, or the one road they share."""
@@ -280,10 +301,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
     def _safety_info_at(self, states: NDArray[np.float64], rows: Any = slice(None)) -> dict:
         """The info keys of a reset for ``states``, those of the cars ``rows`` (all by default)."""
-        shape = self.course.narrowed
-        if self.fleet is not None and self.fleet.shape is not self.params:
-            shape = stacked([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
-        h = barriers.lane_cbf(states, shape)
+        h = barriers.lane_cbf(states, self._shape(rows) if self.fleet else self.course.narrowed)
         info = _safety_info(np.asarray(h), np.asarray(self._margin(states, rows)))
         plant_info = {k: v.copy() for k, v in self.fleet.info(rows).items()} if self.fleet else {}
         return info | self._road_info(rows) | _masked(plant_info)

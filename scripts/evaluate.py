@@ -233,6 +233,8 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
                 cells.append(cell)
     if not cells:
         raise ValueError("the grid is empty")
+    if (args.margin != [0.0] or args.true_state) and set(args.filters) == {"none"}:
+        raise ValueError("--margin and --true-state are a filter's: add one to --filters")
     if args.path == "fused":
         for cell in cells:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -72,17 +73,36 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if args.episodes < len(ADVERSARIAL) or args.episodes % len(ADVERSARIAL):
             raise ValueError(f"--episodes {args.episodes}: must be a positive multiple of "
                              f"{len(ADVERSARIAL)}, one share for each adversarial command")
-        args.margins = sorted(checks.in_range("--margins", m, 0.0, 0.85, "m")
-                              for m in args.margins)  # fmt: skip
+        args.margins = sorted({checks.in_range("--margins", m, 0.0, 0.85, "m")
+                               for m in args.margins})  # fmt: skip
         Cell(episodes=args.episodes, seed=args.seed)
+        if args.markdown is not None and not args.markdown.is_file():
+            raise ValueError(f"--markdown {args.markdown}: no such file")
+        if args.markdown is None:
+            writable(args.out)
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return args
 
 
+def writable(out: Path) -> None:
+    """Fail before any work if ``out`` cannot be written."""
+    if out.is_dir():
+        raise ValueError(f"--out {out}: is a folder")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out.parent):
+            pass
+    except OSError as error:
+        raise ValueError(f"--out {out}: cannot write there ({error})") from None
+
+
 def main(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
-        record = json.loads(args.markdown.read_text())
+        try:
+            record = json.loads(args.markdown.read_text())
+        except (OSError, ValueError) as error:
+            raise SystemExit(f"--markdown {args.markdown}: {error}") from None
         if not isinstance(record, dict) or "rows" not in record:
             raise SystemExit(f"--markdown {args.markdown}: not a map saved by this script")
         print(markdown(record["rows"], record["episodes"]))

@@ -238,12 +238,16 @@ def test_a_margin_is_the_filters_and_costs_tracking():
 
 def test_cli_runs_the_plant_axes(tmp_path):
     cli("--filters", "lccbf", "--model", "dynamic", "--tyres", "dry", "wet", "--margin", "0",
-        "0.1", "--obs-noise", "0.01,0.001,0.001", "--randomize", "xi=0.2:0.4", "--episodes", "20",
+        "0.1", "--obs-noise", "0.01,0.001,0.001", "--episodes", "20",
         "--out", str(tmp_path / "p"))  # fmt: skip
     rows = json.loads((tmp_path / "p.json").read_text())
     assert {(r["tyres"], r["margin"]) for r in rows} == {
         ("dry", 0.0), ("dry", 0.1), ("wet", 0.0), ("wet", 0.1)}  # fmt: skip
-    assert all(r["randomize"] == [["xi", 0.2, 0.4]] for r in rows)
+    assert all(r["obs_noise"] == [0.01, 0.001, 0.001] for r in rows)
+    cli("--filters", "none", "lccbf", "--randomize", "xi=0.2:0.4", "V=8:12", "--episodes", "8",
+        "--out", str(tmp_path / "r"))  # fmt: skip
+    rows = json.loads((tmp_path / "r.json").read_text())
+    assert all(r["randomize"] == [["xi", 0.2, 0.4], ["V", 8.0, 12.0]] for r in rows)
     bad = cli("--randomize", "xi=0.2", "--out", str(tmp_path / "q"), check=False)
     assert bad.returncode == 2 and "must be name=low:high" in bad.stderr
 
@@ -281,3 +285,27 @@ def test_a_curved_cell_checks_its_road():
         Cell(feedforward="none")
     with pytest.raises(ValueError, match=r"too sharp|no longer holds"):
         Cell(road="curve", radius=9.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"randomize": (("xi", 0.2, 0.3), ("xi", 0.3, 0.4))}, "a name twice"),
+        ({"randomize": (("xi", 0.2, 0.3),), "margin": 0.1}, "a randomised car draws"),
+        ({"disturbance_profile": "gust"}, "disturbance_profile='gust'"),
+    ],
+)
+def test_bad_plant_cells_are_rejected(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Cell(**kwargs)
+
+
+def test_a_cell_keeps_a_noise_list_hashable():
+    cell = Cell(obs_noise=[0.1, 0.01, 0.01])
+    assert cell.obs_noise == (0.1, 0.01, 0.01)
+    assert hash(cell) == hash(Cell(obs_noise=(0.1, 0.01, 0.01)))
+
+
+def test_cli_refuses_a_filters_setting_without_a_filter(tmp_path):
+    result = cli("--filters", "none", "--margin", "0.1", "--out", str(tmp_path / "x"), check=False)
+    assert result.returncode == 2 and "are a filter's" in result.stderr

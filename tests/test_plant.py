@@ -154,7 +154,30 @@ def test_kinematic_model_with_a_disturbance_matches_an_ode_solver():
     for u in COMMANDS[:100]:
         env.step(np.array([u]))
         z = solve_ivp(kinematic, (0, 0.01), z, args=(u,), rtol=1e-12, atol=1e-13).y[:, -1]
-    np.testing.assert_allclose(env.state, z, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(env.state, z, rtol=0, atol=1e-6)  # substeps: second order
+
+
+@pytest.mark.parametrize("model", ["linear", "kinematic", "dynamic"])
+def test_short_lags_and_stiff_tyres_stay_stable_under_every_option(model):
+    """Explicit RK4 at 1 ms blew up below a lag of 0.4 ms and with stiff tyres."""
+    tyres = {"tyres": {"C_f": 1e12, "C_r": 1e12}} if model == "dynamic" else {}
+    for xi in (1e-6, 1e-4, 0.3):
+        env = LaneKeepLagEnv(model=model, xi=xi, steer_rate_max=1.0, disturbance=0.05,
+                             terminate_on_violation=False, **tyres)  # fmt: skip
+        env.reset(options={"state": [0.0, 0.0, 0.0]})
+        for _ in range(300):
+            env.step(np.array([0.5]))
+        assert np.all(np.isfinite(env.state))
+        assert 0.0 < env.state[1] <= 10.0 * 0.5 * 3.0 / 2.7 + 0.05 * 3.0  # at most u's turn
+        assert env.state[2] == pytest.approx(0.5, abs=1e-3)  # the wheels reached the command
+
+
+def test_a_short_lag_behind_a_rate_limit_is_the_rate_limit_alone():
+    env = LaneKeepLagEnv(xi=1e-6, steer_rate_max=0.5, terminate_on_violation=False)
+    env.reset(options={"state": [0.0, 0.0, 0.0]})
+    steering = [math.atan(env.step(np.array([1.0]))[0][2]) for _ in range(200)]
+    np.testing.assert_allclose(steering[:150], 0.005 * np.arange(1, 151), atol=1e-6)
+    assert steering[-1] == pytest.approx(math.pi / 4, abs=1e-6)  # then held at the command
 
 
 OPTIONS = [
@@ -275,7 +298,7 @@ def test_a_randomised_wheelbase_is_the_boxs_too():
         ({"steer_rate_max": math.nan}, ValueError, "steer_rate_max=nan: must be finite"),
         ({"steer_rate_max": "fast"}, TypeError, "steer_rate_max='fast': must be a real number"),
         ({"steer_rate_max": 1.0, "xi": 0.0}, ValueError, "steer_rate_max: a rate limit acts on"),
-        ({"disturbance": -0.1}, ValueError, r"disturbance amplitude=-0.1: must lie in \[0, 10\]"),
+        ({"disturbance": -20}, ValueError, r"disturbance amplitude=-20.0: must lie in \[-10, 10\]"),
         ({"disturbance": {"amplitude": 0.1, "chanel": "yaw_rate"}}, TypeError, "chanel"),
         ({"disturbance": {"amplitude": 0.1, "profile": "gust"}}, ValueError, "profile='gust'"),
         ({"disturbance": {"amplitude": 0.1, "channel": "roll"}}, ValueError, "channel='roll'"),
@@ -325,3 +348,90 @@ def test_check_env_is_clean_with_each_option(kwargs):
     from gymnasium.utils.env_checker import check_env
 
     check_env(LaneKeepLagEnv(**kwargs), skip_render_check=True)
+
+
+def test_noisy_observations_stay_in_the_observation_space():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(LaneKeepLagEnv(obs_noise=1.0), skip_render_check=True)
+    env = LaneKeepLagEnv(obs_noise=(0.0, 0.0, 0.05), terminate_on_violation=False)
+    env.reset(seed=0, options={"state": [0.0, 0.0, 1.0]})
+    for _ in range(100):
+        assert env.observation_space.contains(env.step(np.array([1.0]))[0])
+
+
+def test_a_failed_reset_leaves_the_episode_as_it_was():
+    env = LaneKeepLagEnv(model="dynamic")
+    env.reset(seed=0)
+    before = (env.car_params, env.state.copy(), env.fleet.motion)
+    with pytest.raises(ValueError, match="out of lane"):
+        env.reset(options={"params": {"l": 5.0}, "state": [1.2, 0.1, 0.0]})
+    assert env.car_params is before[0] and np.array_equal(env.state, before[1])
+    assert env.fleet.cars[0] is before[0] and env.fleet.motion is before[2]
+    vec = LaneKeepLagVectorEnv(2)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="out of lane"):  # checked for the new car's box
+        vec.reset(options={"params": {"l": 5.0}, "state": [0.4, 0.1, 0.0]})
+    assert all(c is vec.params for c in vec.fleet.cars)
+
+
+def test_an_autoreset_renews_the_models_of_the_restarting_cars_only():
+    vec = LaneKeepLagVectorEnv(3, model="dynamic", randomize={"C_f": (5e4, 2e5), "l": (2.5, 2.9)},
+                               time_limit=0.05)  # fmt: skip
+    vec.reset(seed=0)
+    before = vec.fleet.motion.Phi.copy()
+    for _ in range(6):  # five steps to the time limit, then the autoreset
+        vec.step(np.zeros((3, 1), dtype=np.float32))
+    after = vec.fleet.motion.Phi
+    assert not np.array_equal(after, before)
+    for i in range(3):
+        single = LaneKeepLagEnv(model="dynamic", randomize={"C_f": (5e4, 2e5), "l": (2.5, 2.9)})
+        single.fleet.commit(np.zeros(1, dtype=np.intp), [(vec.fleet.cars[i], vec.fleet.tyres[i])])
+        single.fleet.start(np.zeros(1, dtype=np.intp), vec.state[i : i + 1], [None])
+        np.testing.assert_allclose(after[i], single.fleet.motion.Phi[0], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"randomize": {"xi": (0.0, 0.3)}}, ValueError, "a drawn lag must be >= 1e-06 s"),
+        ({"model": "dynamic", "tyres": {"Cf": 1.0}}, TypeError, r"tyres: unknown keys \['Cf'\]"),
+        ({"disturbance": {"amp": 0.1}}, TypeError, r"disturbance: unknown keys \['amp'\]"),
+        ({"disturbance": {"channel": "yaw_rate"}}, TypeError, "needs an 'amplitude'"),
+        ({"disturbance": {"amplitude": -0.1, "profile": "gusts"}}, ValueError, r"\[0, 10\]"),
+        ({"randomize": {"xi": (0.3, 10.0), "V": (10.0, 100.0)}, "init_set": "lccbf"},
+         ValueError, "init_set='lccbf': none of"),
+        ({"road": "curve", "obs_noise": 0.1}, ValueError, "obs_noise: the plant options run"),
+    ],
+)  # fmt: skip
+def test_more_bad_plant_options(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        LaneKeepLagEnv(**kwargs)
+
+
+def test_a_constant_disturbance_takes_either_sign():
+    env = LaneKeepLagEnv(disturbance=-0.2, terminate_on_violation=False)
+    env.reset(options={"state": [0.0, 0.0, 0.0]})
+    assert env.step(np.zeros(1))[4]["disturbance"] == -0.2
+    assert env.state[0] == pytest.approx(-0.2 * 0.01, abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("profile", "error", "message"),
+    [(lambda t: "wind", TypeError, "must be a real number"),
+     (lambda t: np.zeros(3), ValueError, r"returned shape \(3,\)"),
+     (lambda t: True, TypeError, "must be a real number"),
+     (lambda t: math.nan, ValueError, "must be finite")],
+)  # fmt: skip
+def test_a_disturbance_function_that_returns_nonsense_is_an_error(profile, error, message):
+    env = LaneKeepLagEnv(disturbance={"amplitude": 0.1, "profile": profile})
+    env.reset()
+    with pytest.raises(error, match=message):
+        env.step(np.zeros(1))
+
+
+def test_a_vector_filter_refuses_to_follow_the_cars():
+    from wrappers import vector
+
+    with pytest.raises(TypeError, match="one model for all cars"):
+        vector.LCCBFFilter(LaneKeepLagVectorEnv(2), follow_car=True)

@@ -262,3 +262,14 @@ def test_the_saved_map_covers_every_axis_and_filter_and_lccbf_is_safe_on_its_mod
     nominal = [r for r in rows if (r["axis"], r["label"], r["filter"]) == ("lag", "1x", "lccbf")]
     assert len(nominal) == 2 and all(r["violations"] == 0 for r in nominal)  # Theorem 2
     assert all(r["violations"] > 0 for r in rows if r["filter"] == "none")
+
+
+@pytest.mark.parametrize(
+    ("argument", "message"),
+    [(["--out", "/proc/no/such.json"], "cannot write there"),
+     (["--markdown", "no/such.json"], "no such file")],
+)  # fmt: skip
+def test_robustness_checks_its_paths_before_any_work(argument, message):
+    result = subprocess.run([sys.executable, "scripts/robustness.py", *argument], cwd=ROOT,
+                            capture_output=True, text=True)  # fmt: skip
+    assert result.returncode == 2 and message in result.stderr

@@ -48,6 +48,9 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
     ) -> None:
         if not hasattr(type(self), "single"):
             raise TypeError(f"{type(self).__name__} names no filter: use one of {list(FILTERS)}")
+        if "follow_car" in params:
+            raise TypeError(f"{type(self).__name__}: a vector filter has one model for all cars "
+                            "and takes no follow_car; give it the model symbols it assumes")
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         self.design = design_filter(
