@@ -71,7 +71,8 @@ class Cell:
     m/s or rad/s, of a ``disturbance_profile`` on ``disturbance_channel``), ``obs_noise`` and
     ``randomize`` (``((name, low, high), ...)``; its cars draw their own initial states). The
     filter keeps ``margin`` (m) of lane free on each side and, with ``true_state``, reads the
-    true state instead of the noisy one. Cells with plant options take the numpy path.
+    true state instead of the noisy one; ``gamma`` (1/s) replaces its class-K gain. Cells with
+    plant options take the numpy path.
     """
 
     controller: str = "linear"
@@ -98,6 +99,7 @@ class Cell:
     randomize: tuple[tuple[str, float, float], ...] = ()
     margin: float = 0.0
     true_state: bool = False
+    gamma: float | None = None
 
     def __post_init__(self) -> None:
         checks.choice("task", self.task, TASKS)
@@ -128,9 +130,9 @@ class Cell:
 
     def _check_plant(self) -> None:
         """The plant's settings are checked by the env; here what only a cell has."""
-        if self.filter == "none" and (self.margin or self.true_state):
-            raise ValueError(f"margin={self.margin!r}, true_state={self.true_state!r}: "
-                             "settings of a filter, and filter='none'")  # fmt: skip
+        if self.filter == "none" and (self.margin or self.true_state or self.gamma is not None):
+            raise ValueError(f"margin={self.margin!r}, true_state={self.true_state!r}, gamma="
+                             f"{self.gamma!r}: settings of a filter, and filter='none'")
         object.__setattr__(self, "true_state", checks.flag("true_state", self.true_state))
         checks.choice("disturbance_profile", self.disturbance_profile, ("constant", "gusts"))
         checks.choice("disturbance_channel", self.disturbance_channel, CHANNELS)
@@ -193,8 +195,10 @@ class Cell:
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
     def filter_kwargs(self) -> dict[str, Any]:
-        """The filter's own parameters: its lag where it assumes another than the car's."""
-        return {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
+        """The filter's own parameters: its lag where it assumes another than the car's, and
+        its class-K gain ``gamma`` where given (Table I's 1/s otherwise)."""
+        lag = {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
+        return lag | ({} if self.gamma is None else {"gamma": self.gamma})
 
     def car(self) -> LaneKeepLagEnv:
         """A single env of the cell's car: its parameters, steering limit and time limit."""

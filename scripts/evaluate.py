@@ -44,6 +44,7 @@ TABLE = [  # (title, key, format)
     ("xi", "xi", "{:g}"), ("xi_f", "xi_filter", "{}"), ("V", "V", "{:g}"), ("dt", "dt", "{:g}"),
     ("model", "model", "{}"), ("tyres", "tyres", "{}"), ("rate", "steer_rate_max", "{:g}"),
     ("dist", "disturbance", "{:g}"), ("noise", "obs_noise", "{}"), ("margin", "margin", "{:g}"),
+    ("gamma", "gamma", "{:g}"),
     ("road", "road", "{}"), ("R", "radius", "{:g}"),
     ("ff", "feedforward", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
     ("viol", "violations", "{}"), ("rate", "violation_rate", "{:.4f}"), ("95% CI", "ci", "{}"),
@@ -97,6 +98,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
                         help="per-episode ranges, name=low:high (xi, V, l, C_f, C_r)")
     parser.add_argument("--margin", nargs="+", type=float, default=[0.0],
                         help="lane the filter keeps free on each side (m)")  # fmt: skip
+    parser.add_argument("--gamma", nargs="+", type=float, default=[None],
+                        help="the filter's class-K gain (1/s), default Table I's 1")
     parser.add_argument("--true-state", action="store_true",
                         help="the filter reads the true state, not the noisy observation")
     parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
@@ -214,18 +217,19 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
         periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
         grid = itertools.product(
             args.filters, args.xi, xi_filters, args.V, periods, args.model, args.init_sets,
-            road_settings(args), plant_settings(args), args.margin,
+            road_settings(args), plant_settings(args), args.margin, args.gamma,
         )
-        for filt, xi, xi_f, V, dt, model, init_set, (rd, radius, ff), plant_kw, margin in grid:
+        for (filt, xi, xi_f, V, dt, model, init_set, (rd, radius, ff), plant_kw, margin,
+             gamma) in grid:  # fmt: skip
             if filt in ("none", "cbf"):
                 xi_f = None  # a filter with no lag of its own to assume
             if filt == "none":
-                margin = 0.0
+                margin, gamma = 0.0, None
             cell = evaluation.Cell(
                 controller=controller, filter=filt, xi=xi, xi_filter=xi_f, V=V, dt=dt,
                 model=model, init_set=init_set, episodes=args.episodes, seed=args.seed,
                 sampled=not args.continuous, task=task, road=rd, radius=radius,
-                feedforward="full" if filt == "none" else ff, margin=margin,
+                feedforward="full" if filt == "none" else ff, margin=margin, gamma=gamma,
                 true_state=args.true_state and filt != "none",
                 **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
             )  # fmt: skip
@@ -233,8 +237,9 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
                 cells.append(cell)
     if not cells:
         raise ValueError("the grid is empty")
-    if (args.margin != [0.0] or args.true_state) and set(args.filters) == {"none"}:
-        raise ValueError("--margin and --true-state are a filter's: add one to --filters")
+    if (args.margin != [0.0] or args.true_state or args.gamma != [None]) and set(
+            args.filters) == {"none"}:  # fmt: skip
+        raise ValueError("--margin, --gamma and --true-state are a filter's: add one to --filters")
     if args.path == "fused":
         for cell in cells:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):

@@ -65,6 +65,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--filters", nargs="+", default=list(FILTERS), choices=FILTERS)
     parser.add_argument("--margins", nargs="+", type=float, default=list(MARGINS),
                         help="margins (m) tried in turn for LCCBF")  # fmt: skip
+    parser.add_argument("--stiff-gamma", type=float, default=10.0,
+                        help="where no margin helps LCCBF, search again at this gain (1/s); "
+                        "0: do not")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/robustness.json"))
     parser.add_argument("--markdown", type=Path, help="print a saved map as the README's table")
@@ -116,6 +119,8 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
         setting = [r for flt in args.filters for r in filter_rows(flt, kwargs, 0.0, args)]
         if "lccbf" in args.filters:
             setting += restoring_margin(setting, kwargs, args)
+            if args.stiff_gamma and not restored(setting):
+                setting += with_stiffer_gain(kwargs, args)
         rows += [{**base, **r} for r in setting]
     print_table([r for r in rows if r.get("group") == "adversarial"], COLUMNS,
                 title="episodes out of the lane, adversarial commands")  # fmt: skip
@@ -127,18 +132,19 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
     return record
 
 
-def filter_rows(flt: str, kwargs: dict[str, Any], margin: float,
-                args: argparse.Namespace) -> list[dict[str, Any]]:  # fmt: skip
-    """One row per controller group for a filter at a setting."""
+def filter_rows(flt: str, kwargs: dict[str, Any], margin: float, args: argparse.Namespace,
+                gamma: float | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """One row per controller group for a filter at a setting (its gain ``gamma``, 1/s, or
+    Table I's)."""
     if flt in ("none", "cbf"):
         kwargs = {k: v for k, v in kwargs.items() if k != "xi_filter"}  # no lag to assume
     rows = []
     for group, controllers in GROUPS.items():
         summaries = [run_cell(Cell(controller=c, filter=flt, margin=margin, seed=args.seed,
-                                   episodes=args.episodes // len(controllers), **kwargs))
-                     for c in controllers]  # fmt: skip
-        rows.append({"filter": flt, "margin": margin, "group": group, **pooled(summaries),
-                     **price(summaries[0])})  # fmt: skip
+                                   episodes=args.episodes // len(controllers), gamma=gamma,
+                                   **kwargs)) for c in controllers]  # fmt: skip
+        rows.append({"filter": flt, "margin": margin, "group": group, "gamma": gamma,
+                     **pooled(summaries), **price(summaries[0])})  # fmt: skip
     return rows
 
 
@@ -156,7 +162,7 @@ def price(summary: dict[str, Any]) -> dict[str, float]:
 
 
 def restoring_margin(rows: list[dict[str, Any]], kwargs: dict[str, Any],
-                     args: argparse.Namespace) -> list[dict[str, Any]]:  # fmt: skip
+                     args: argparse.Namespace, gamma: float | None = None) -> list[dict[str, Any]]:
     """LCCBF's rows at each of ``args.margins`` in turn, while a controller group still leaves
     the lane, given a setting's ``rows`` without a margin; a margin whose initial-state set is
     empty (the lane left too narrow) ends the search with a row that says so."""
@@ -166,13 +172,26 @@ def restoring_margin(rows: list[dict[str, Any]], kwargs: dict[str, Any],
         if not left:
             break
         try:
-            tried = filter_rows("lccbf", kwargs, margin, args)
+            tried = filter_rows("lccbf", kwargs, margin, args, gamma)
         except ValueError as error:  # no state of S_lc ∩ S~ fits the narrowed lane
-            found.append({"filter": "lccbf", "margin": margin, "refused": str(error)})
+            found.append({"filter": "lccbf", "margin": margin, "gamma": gamma,
+                          "refused": str(error)})  # fmt: skip
             break
         found += tried
         left -= {r["group"] for r in tried if r["violations"] == 0}
     return found
+
+
+def restored(rows: list[dict[str, Any]]) -> bool:
+    """Whether each group of LCCBF kept every episode in the lane at some margin (or none)."""
+    zero = {r["group"] for r in rows if r["filter"] == "lccbf" and r.get("violations") == 0}
+    return zero == set(GROUPS)
+
+
+def with_stiffer_gain(kwargs: dict[str, Any], args: argparse.Namespace) -> list[dict[str, Any]]:
+    """LCCBF at ``args.stiff_gamma`` without a margin, then with the margins as above."""
+    plain = filter_rows("lccbf", kwargs, 0.0, args, args.stiff_gamma)
+    return plain + restoring_margin(plain, kwargs, args, args.stiff_gamma)
 
 
 COLUMNS = [
@@ -187,17 +206,35 @@ NAMES = {"none": "none", "cbf": "CBF", "lccbf": "LCCBF", "bscbf": "BSCBF", "hocb
 def markdown(rows: list[dict[str, Any]], episodes: int) -> str:
     """The map as one table: episodes out of ``episodes`` (linear / adversarial) per filter, and
     the margin that brings LCCBF back to 0 with the nominal controller's price."""
+    stiff = [r for r in rows if r.get("gamma") is not None]
+    rows = [r for r in rows if r.get("gamma") is None]
     cell = {(r["axis"], r["label"], r["filter"], r["margin"], r["group"]): r
             for r in rows if "refused" not in r}  # fmt: skip
     filters = list(dict.fromkeys(r["filter"] for r in rows))
     lines = ["| axis | setting | " + " | ".join(NAMES[f] for f in filters)
-             + " | LCCBF margin (m) for 0 | tracking (m), margin 0 → it | filter active |",
-             "| --- " * (len(filters) + 5) + "|"]  # fmt: skip
+             + " | LCCBF margin (m) for 0 | tracking (m), margin 0 → it | filter active"
+             + f" | at γ = {stiff[0]['gamma'] if stiff else 0:g}/s: out, margin for 0 |",
+             "| --- " * (len(filters) + 6) + "|"]  # fmt: skip
     for axis, label in dict.fromkeys((r["axis"], r["label"]) for r in rows):
         counts = [_pair(cell, (axis, label, f, 0.0)) for f in filters]
+        at = [r for r in stiff if (r["axis"], r["label"]) == (axis, label)]
+        stiffer = "-" if not at else (
+            _pair({(r["margin"], r["group"]): r for r in at if "refused" not in r}, (0.0,))
+            + ", " + _smallest(at))  # fmt: skip
         lines.append(f"| {axis} | {label} | " + " | ".join(counts) + " | "
-                     + _margin_cells(rows, cell, axis, label) + " |")  # fmt: skip
+                     + _margin_cells(rows, cell, axis, label) + f" | {stiffer} |")  # fmt: skip
     return "\n".join(lines)
+
+
+def _smallest(rows: list[dict[str, Any]]) -> str:
+    """Each group's smallest margin with no episode out, ``linear / adversarial``."""
+    tried = [r for r in rows if "refused" not in r]
+    largest = max(r["margin"] for r in rows)
+    shown = []
+    for group in GROUPS:
+        zero = [r["margin"] for r in tried if r["group"] == group and r["violations"] == 0]
+        shown.append(f"{min(zero):g}" if zero else f"> {largest:g}")
+    return " / ".join(shown)
 
 
 def _pair(cell: dict, key: tuple) -> str:

@@ -55,7 +55,7 @@ def main(args: argparse.Namespace) -> Path:
     record = json.loads(args.results.read_text())
     if not isinstance(record, dict) or "rows" not in record:
         raise SystemExit(f"--results {args.results}: not a map saved by scripts/robustness.py")
-    rows = [r for r in record["rows"] if "refused" not in r]
+    rows = [r for r in record["rows"] if "refused" not in r and r.get("gamma") is None]
     axes = list(dict.fromkeys(r["axis"] for r in rows))
     columns = min(3, len(axes))
     fig, panels = plt.subplots(-(-len(axes) // columns), columns, squeeze=False,
