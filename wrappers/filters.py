@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, checks, safety
-from lanekeep_env.design import FilterDesign, design_filter
+from lanekeep_env.design import design_filter
 from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.ops import Scalar
 from lanekeep_env.params import Params
@@ -80,24 +80,25 @@ class SafetyFilter(
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
         self.true_state = checks.flag("true_state", true_state)
         self.follow_car = checks.flag("follow_car", follow_car)
-        self._options: dict[str, Any] = {"sampled": sampled, "overrides": params,
-                                         "feedforward": feedforward, "margin": margin}
-        self.design = self._design(self.car.params)
+        self._options: dict[str, Any] = {
+            "sampled": sampled, "overrides": params, "feedforward": feedforward, "margin": margin,
+            "owner": type(self).__name__, "road_curvature": self.car.road_curvature,
+        }  # fmt: skip
+        self.design = design_filter(*self._design_for(self.car.params), **self._options)
         self._warned_singular = False
 
-    def _design(self, car: Params) -> FilterDesign:
+    def _design_for(self, car: Params) -> tuple[str, Params, float, float]:
+        """The positional arguments of :func:`design_filter` for ``car``; called at the line
+        that builds the filter, so that a LongPeriodWarning points there."""
         self._designed_for = car
-        return design_filter(
-            self.barrier_name, car, self.car.dt, self.car.u_max, owner=type(self).__name__,
-            road_curvature=self.car.road_curvature, **self._options,
-        )  # fmt: skip
+        return self.barrier_name, car, self.car.dt, self.car.u_max
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Action, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         if self.follow_car and self._designed_for is not self.car.car_params:
-            self.design = self._design(self.car.car_params)
+            self.design = design_filter(*self._design_for(self.car.car_params), **self._options)
         return obs, info
 
     @property
