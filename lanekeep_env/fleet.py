@@ -49,6 +49,13 @@ class Fleet:
         for row, (car, tyres) in zip(rows.tolist(), cars, strict=True):
             self.cars[row], self.tyres[row] = car, tyres
 
+    def shape_with(self, rows: Rows, cars: Sequence[Car]) -> Any:
+        """The geometry of every car, with the cars ``rows`` taking ``cars``."""
+        every = list(self.cars)
+        for row, (car, _) in zip(rows.tolist(), cars, strict=True):
+            every[row] = car
+        return self.shape_of(every)
+
     def shape_of(self, cars: Sequence[Params]) -> Any:
         """The geometry of ``cars``: the env's Params, or per car where a wheelbase differs."""
         return self.p if all(c.l == self.p.l for c in cars) else stacked(cars)

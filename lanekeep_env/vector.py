@@ -252,13 +252,10 @@ class LaneKeepLagVectorEnv(VectorEnv):
         return [self.fleet.draw(self._rngs[i], values) for i in np.flatnonzero(mask).tolist()]
 
     def _shape_with(self, mask: NDArray[np.bool_], cars: list[Car] | None) -> Any:
-        """The geometry of every car with the chosen ones' ``cars``, before they are theirs."""
+        """The geometry of every car, the chosen ones' ``cars`` before they are theirs."""
         if self.fleet is None or not cars:
             return None
-        every = list(self.fleet.cars)
-        for i, (car, _) in zip(np.flatnonzero(mask).tolist(), cars, strict=True):
-            every[i] = car
-        return self.fleet.shape_of(every)
+        return self.fleet.shape_with(np.flatnonzero(mask), cars)
 
     def _start(self, mask: NDArray[np.bool_], states: NDArray[np.float64],
                cars: list[Car]) -> None:  # fmt: skip
