@@ -43,6 +43,11 @@ def main(args: argparse.Namespace) -> dict[str, float]:
             gym.make("LaneKeepLag-v0", road="curve")
         ),
         "LaneKeepLagRoad-v0": gym.make("LaneKeepLagRoad-v0"),
+        "LaneKeepLag-v0, model=dynamic": gym.make("LaneKeepLag-v0", model="dynamic"),
+        "LaneKeepLag-v0, model=dynamic + LCCBFFilter": LCCBFFilter(
+            gym.make("LaneKeepLag-v0", model="dynamic")
+        ),
+        "LaneKeepLag-v0, steer_rate_max=0.5": gym.make("LaneKeepLag-v0", steer_rate_max=0.5),
     }
     measurements = {name: partial(steps_per_second, env, args.steps) for name, env in envs.items()}
     results = interleaved_medians(measurements, args.rounds)

@@ -13,6 +13,7 @@ CartPoleVectorEnv. The fused path's threads follow ``lanekeep_env.compiled.kerne
 
     python scripts/benchmark_vector.py [--num-envs 100000] [--steps 30] [--rounds 5]
     python scripts/benchmark_vector.py --road curve --num-envs 10000
+    python scripts/benchmark_vector.py --plant --num-envs 10000
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -49,6 +51,8 @@ def parse_args() -> argparse.Namespace:
         help="the fused cell's initial states (box keeps unfiltered episodes in the lane longer)",
     )  # fmt: skip
     parser.add_argument("--road", default="straight", choices=ROAD_NAMES)
+    parser.add_argument("--plant", action="store_true",
+                        help="add the plant options' rows: the dynamic model, a rate limit")
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
     return parser.parse_args()
 
@@ -66,6 +70,13 @@ def main(args: argparse.Namespace) -> dict[str, float]:
             lane_actions,
         ),
     }
+    if args.plant:
+        for label, kwargs in PLANTS.items():
+            vec = gym.make_vec("LaneKeepLag-v0", num_envs=n, **road, **kwargs)
+            envs[f"LaneKeepLag vector, {label}"] = (vec, lane_actions)
+            envs[f"LaneKeepLag vector, {label} + LCCBFFilter"] = (
+                wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=n, **road,
+                                                         **kwargs)), lane_actions)  # fmt: skip
     measurements: dict[str, Callable[[], float]] = {
         name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
     }
@@ -75,6 +86,12 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     threads = compiled.kernel_threads(n) if compiled.numba else 0
     return report_rates(results, "CartPoleVectorEnv", "env-steps/s", args.out, num_envs=n,
                         fused_threads=threads, road=args.road)  # fmt: skip
+
+
+PLANTS: dict[str, dict[str, Any]] = {
+    "model=dynamic": {"model": "dynamic"}, "steer_rate_max=0.5": {"steer_rate_max": 0.5},
+}
+"""The plant options' rows of ``--plant``."""
 
 
 def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
