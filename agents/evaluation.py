@@ -71,8 +71,10 @@ class Cell:
     m/s or rad/s, of a ``disturbance_profile`` on ``disturbance_channel``), ``obs_noise`` and
     ``randomize`` (``((name, low, high), ...)``; its cars draw their own initial states). The
     filter keeps ``margin`` (m) of lane free on each side and, with ``true_state``, reads the
-    true state instead of the noisy one; ``gamma`` (1/s) replaces its class-K gain. Cells with
-    plant options take the numpy path.
+    true state instead of the noisy one; ``gamma`` (1/s) replaces its class-K gain. The
+    episodes start in the init set of the lane narrowed by the margin (the filter's own set),
+    or by ``start_margin`` where given. A randomised car draws its own initial state, in its
+    own lane, so ``randomize`` takes no margin. Cells with plant options take the numpy path.
     """
 
     controller: str = "linear"
@@ -100,6 +102,7 @@ class Cell:
     margin: float = 0.0
     true_state: bool = False
     gamma: float | None = None
+    start_margin: float | None = None
 
     def __post_init__(self) -> None:
         checks.choice("task", self.task, TASKS)
@@ -124,7 +127,9 @@ class Cell:
         self._check_xi_filter()
         car = self.car()  # validates xi, V, dt and model as the env does
         self.design()  # validates the margin before the set narrowed by it
-        lane.check_init_set(self.init_set, car.course.within(self.margin), car.u_max)
+        if self.start_margin is not None:  # the same rule as a filter's margin
+            design_filter("lccbf", car.params, car.dt, car.u_max, margin=self.start_margin)
+        lane.check_init_set(self.init_set, car.course.within(self.starts_within), car.u_max)
         if not self.controller.endswith(".zip"):
             make_controller(self.controller, car.u_max, self.dt, self.seed)
 
@@ -144,7 +149,7 @@ class Cell:
         names = [r[0] for r in self.randomize]
         if len(set(names)) < len(names):
             raise ValueError(f"randomize={self.randomize!r}: a name twice")
-        if self.randomize and self.margin:
+        if self.randomize and (self.margin or self.start_margin):
             raise ValueError(f"margin={self.margin!r}: a randomised car draws its initial state "
                              "in its own lane, not in one narrowed by the margin")  # fmt: skip
 
@@ -173,6 +178,12 @@ class Cell:
                 f"xi_filter={self.xi_filter!r}: filter={self.filter!r} assumes no lag of its own"
             )
         Params(xi=checks.real_number("xi_filter", self.xi_filter))  # the lag's range
+
+    @property
+    def starts_within(self) -> float:
+        """How far (m) the lane the episodes start in is narrowed: the filter's margin, or
+        ``start_margin`` where given (to compare margins from the same states)."""
+        return self.margin if self.start_margin is None else self.start_margin
 
     @property
     def assumed_xi(self) -> float:
@@ -221,7 +232,8 @@ def initial_states(cell: Cell) -> NDArray[np.float64]:
     narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps)."""
     rng = np.random.default_rng(cell.seed)
     course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
-    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng), cell.margin)
+    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng),
+                                 cell.starts_within)  # fmt: skip
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:

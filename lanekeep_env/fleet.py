@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import barriers, lane, vehicle
+from lanekeep_env import barriers, dynamics, lane, vehicle
 from lanekeep_env.motion import motion, propagate
 from lanekeep_env.params import Params
 from lanekeep_env.plant import NOISE_CHUNK, Plant, car_params, stacked, with_rows
@@ -36,7 +36,7 @@ class Fleet:
         self.gusts = np.zeros(n)
         self.noise = np.zeros((n, NOISE_CHUNK, 3))
         self.motion = motion(plant, p, plant.tyres, dt)
-        self.shape: Any = p  # the cars' geometry: one Params, or per car if l varies
+        self.geometry: Any = p  # one Params, or per car (a ParamsRecord) where l varies
         self.applied = np.zeros(n)  # the disturbance of the last period
 
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
@@ -49,14 +49,14 @@ class Fleet:
         for row, (car, tyres) in zip(rows.tolist(), cars, strict=True):
             self.cars[row], self.tyres[row] = car, tyres
 
-    def shape_with(self, rows: Rows, cars: Sequence[Car]) -> Any:
+    def geometry_with(self, rows: Rows, cars: Sequence[Car]) -> Any:
         """The geometry of every car, with the cars ``rows`` taking ``cars``."""
         every = list(self.cars)
         for row, (car, _) in zip(rows.tolist(), cars, strict=True):
             every[row] = car
-        return self.shape_of(every)
+        return self.geometry_of(every)
 
-    def shape_of(self, cars: Sequence[Params]) -> Any:
+    def geometry_of(self, cars: Sequence[Params]) -> Any:
         """The geometry of ``cars``: the env's Params, or per car where a wheelbase differs."""
         return self.p if all(c.l == self.p.l for c in cars) else stacked(cars)
 
@@ -83,10 +83,10 @@ class Fleet:
         tyres = stacked([self.tyres[i] for i in rows]) if self.plant.tyres is not None else None
         moved = motion(self.plant, stacked(cars), tyres, self.dt)
         self.motion = moved if len(rows) == len(every) else self.motion.with_rows(rows, moved)
-        if self.shape is self.p:
-            self.shape = self.shape_of(self.cars)
+        if self.geometry is self.p:
+            self.geometry = self.geometry_of(self.cars)
         else:  # per car already: only the rows change
-            self.shape = with_rows(self.shape, rows, stacked(cars))
+            self.geometry = with_rows(self.geometry, rows, stacked(cars))
 
     def step(
         self, state: Array, command: Array, u_max: float, steps: NDArray[np.int64],
@@ -96,18 +96,29 @@ class Fleet:
         episode; the cars ``live`` draw what their next period needs (the rest restart)."""
         u = np.clip(command, -u_max, u_max)
         d = self.applied = self.disturbance(steps)
-        z = propagate(np.concatenate([state, self.chassis], axis=1)[:, : self._size], u, d,
-                      self.motion, self.dt)  # fmt: skip
-        self.chassis[:, : self._size - 3] = z[:, 3:]
-        after = (z[:, 0], z[:, 1], z[:, 2])
         before = (state[:, 0], state[:, 1], state[:, 2])
+        if self._own_kinematics:  # model (1) as the env propagates it, exact in psi and e
+            after = dynamics.propagate(before, u, self.p, self.dt, "kinematic")
+        else:
+            z = propagate(np.concatenate([state, self.chassis], axis=1)[:, : self._size], u, d,
+                          self.motion, self.dt)  # fmt: skip
+            self.chassis[:, : self._size - 3] = z[:, 3:]
+            after = (z[:, 0], z[:, 1], z[:, 2])
         # The reward's scales are the lane's and the steering limit's: the env's, every car's.
         t = lane.score(before, after, u, command, self.p, self.dt, u_max)
-        if self.shape is not self.p:  # the box of each car's own wheelbase
-            t = t._replace(h=barriers.lane_cbf(after, self.shape),
-                           margin=lane.lane_margin(after, self.shape))  # fmt: skip
+        if self.geometry is not self.p:  # the box of each car's own wheelbase
+            t = t._replace(h=barriers.lane_cbf(after, self.geometry),
+                           margin=lane.lane_margin(after, self.geometry))  # fmt: skip
         self._refill(np.flatnonzero(live), steps[live] + 1, rngs)
         return t
+
+    @property
+    def _own_kinematics(self) -> bool:
+        """The kinematic model with nothing that changes how it moves (noise, say): the env's
+        own propagation, so that an option of the sensors leaves the car's path alone."""
+        plant = self.plant
+        return (plant.model == "kinematic" and plant.steer_rate_max is None
+                and plant.disturbance is None and not self.motion.per_car)  # fmt: skip
 
     @property
     def _size(self) -> int:
@@ -134,7 +145,8 @@ class Fleet:
             raise ValueError(f"disturbance profile returned shape {value.shape}: must be a "
                              f"number or one per car, ({n},)")  # fmt: skip
         value = np.broadcast_to(value.astype(np.float64), (n,))
-        if not (np.all(np.isfinite(value)) and np.all(np.abs(value) <= dist.amplitude * 1.000001)):
+        bound = abs(dist.amplitude) * (1.0 + 1e-9)  # a function's rounding is not a breach
+        if not (np.all(np.isfinite(value)) and np.all(np.abs(value) <= bound)):
             raise ValueError(f"disturbance profile gave {value[:5].tolist()} at t={t[:5].tolist()}"
                              f" s: must be finite and within amplitude={dist.amplitude}")
         return value

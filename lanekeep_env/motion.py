@@ -46,7 +46,7 @@ class Motion(NamedTuple):
     hold_state: Array
     hold_start: Array
     hold_slope: Array
-    hold_push: Array
+    hold_disturbance: Array
     xi: Array
     V: Array
     rate: float | None
@@ -91,8 +91,7 @@ def motion(plant: Any, car: Any, tyres: Any, dt: float) -> Motion:
 def _first_order_hold(A: Array, B: Array, h: float) -> tuple[Array, Array, Array, Array]:
     """The exact substep of the car but ``e``, for ``e`` linear in time and ``d`` held: the
     exponential of ``[[A_b, a_e, 0, b_d], [0, 0, 1, 0], 0, 0]`` over states ``[z_b, e, e', d]``."""
-    n = A.shape[-1]
-    body = [i for i in range(n) if i != 2]
+    body = _besides_e(A.shape[-1])
     nb = len(body)
     M = np.zeros((*A.shape[:-2], nb + 3, nb + 3))
     M[..., :nb, :nb] = A[..., body, :][..., :, body]
@@ -120,9 +119,9 @@ def propagate(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
 
 
 def _binds(e: Array, u: Array, m: Motion, dt: float) -> NDArray[np.bool_]:
-    assert m.rate is not None
     """Whether the rate limit can bind in the period: the lag's rate ``|u - e|/xi`` is largest
     at its start, and the limit ``rate (1 + e^2)`` smallest at the smallest ``|e|`` passed."""
+    assert m.rate is not None
     end = u + (e - u) * np.exp(-dt / m.xi)
     smallest = np.where(e * end < 0.0, 0.0, np.minimum(e * e, end * end))
     return np.abs(u - e) > m.xi * m.rate * (1.0 + smallest)
@@ -131,7 +130,7 @@ def _binds(e: Array, u: Array, m: Motion, dt: float) -> NDArray[np.bool_]:
 def _substeps(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
     h = dt / m.substeps
     decay = np.exp(-h / np.where(m.xi > 0, m.xi, 1.0)) * (m.xi > 0)
-    body = [i for i in range(z.shape[1]) if i != 2]
+    body = _besides_e(z.shape[1])
     for _ in range(m.substeps):
         e = z[:, 2]
         e_next = u + (e - u) * decay
@@ -139,13 +138,19 @@ def _substeps(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
             ramp = np.tan(np.arctan(e) + np.sign(u - e) * m.rate * h)
             e_next = np.where(np.abs(ramp - e) < np.abs(e_next - e), ramp, e_next)
         rest = z[:, body]
+        slope = (e_next - e) / h
         moved = (_matvec(m.hold_state, rest) + _scaled(m.hold_start, e)
-                 + _scaled(m.hold_slope, (e_next - e) / h) + _scaled(m.hold_push, d))  # fmt: skip
+                 + _scaled(m.hold_slope, slope) + _scaled(m.hold_disturbance, d))  # fmt: skip
         if m.kinematic:  # model (1): V sin(psi) where (3) has V psi
             bend = np.sin(rest[:, 1]) - rest[:, 1] + np.sin(moved[:, 1]) - moved[:, 1]
             moved[:, 0] += m.V * h / 2.0 * bend
         z = np.insert(moved, 2, e_next, axis=1)
     return z
+
+
+def _besides_e(n: int) -> list[int]:
+    """The state indices of the car but its steering ``e`` (index 2)."""
+    return [i for i in range(n) if i != 2]
 
 
 def _scaled(column: Array, x: Array) -> Array:

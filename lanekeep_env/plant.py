@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import checks
+from lanekeep_env import checks, vehicle
 from lanekeep_env.params import MIN_LAG, Params, ParamsRecord
 from lanekeep_env.vehicle import CHANNELS, TYRES, Tyres
 
@@ -115,9 +115,6 @@ def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: obj
     car_tyres = _tyres_of(tyres) if model == "dynamic" else None
     if steer_rate_max is not None:
         steer_rate_max = checks.in_range("steer_rate_max", steer_rate_max, 0.0, RATE_MAX, "rad/s")
-        if p.xi == 0:
-            raise ValueError("steer_rate_max: a rate limit acts on the lagged steering; xi=0 "
-                             "has none (give xi > 0)")  # fmt: skip
     rate = None if steer_rate_max is None else float(steer_rate_max)
     plant = Plant(model, car_tyres, rate, _disturbance_of(disturbance), _noise_of(obs_noise),
                   _ranges_of(randomize, model))  # fmt: skip
@@ -218,8 +215,13 @@ def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Pa
         if not tyres.cg_to_rear < car.l:
             raise ValueError(f"cg_to_rear={tyres.cg_to_rear}: must be < l={car.l}, the centre "
                              "of gravity between the axles")  # fmt: skip
+        limit, speed = vehicle.critical_speed(car, tyres), car.V
+        if speed >= limit:
+            raise ValueError(f"V={speed}: this car oversteers and is unstable from its critical "
+                             f"speed, {limit:.3g} m/s, on (C_f={tyres.C_f:g}, C_r={tyres.C_r:g})")
     if plant.steer_rate_max is not None and car.xi == 0:
-        raise ValueError("params xi=0: the rate limit acts on the lagged steering; needs xi > 0")
+        raise ValueError("steer_rate_max: a rate limit acts on the lagged steering, and xi=0 "
+                         "has none (give xi > 0)")  # fmt: skip
     return car, tyres
 
 

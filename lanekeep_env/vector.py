@@ -255,7 +255,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         """The geometry of every car, the chosen ones' ``cars`` before they are theirs."""
         if self.fleet is None or not cars:
             return None
-        return self.fleet.shape_with(np.flatnonzero(mask), cars)
+        return self.fleet.geometry_with(np.flatnonzero(mask), cars)
 
     def _start(self, mask: NDArray[np.bool_], states: NDArray[np.float64],
                cars: list[Car]) -> None:  # fmt: skip
@@ -286,9 +286,9 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
     def _shape(self, rows: Any) -> Any:
         """The geometry of the cars ``rows``: the env's, or their own wheelbases'."""
-        if self.fleet is None or self.fleet.shape is self.params:
+        if self.fleet is None or self.fleet.geometry is self.params:
             return self.params
-        return self.fleet.shape_of([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
+        return self.fleet.geometry_of([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
 
     def _road(self, rows: Any) -> Road:
         """The road of the cars ``rows``: a batch's rows, or the one road they share."""

@@ -118,6 +118,18 @@ def _tyre_shapes(tyres: Any) -> list[tuple[int, ...]]:
     return [np.shape(getattr(tyres, f.name)) for f in fields(Tyres)]
 
 
+def critical_speed(p: Any, tyres: Tyres) -> float:
+    """The speed (m/s) at which an oversteering car's steady cornering turns unstable
+    (Rajamani, Sec. 3.5): ``l sqrt(C_f C_r / (m (a C_f - b C_r)))``; infinite for a car that
+    understeers or is neutral, as Rajamani's car (``b C_r > a C_f``) does."""
+    b = tyres.cg_to_rear
+    a = p.l - b
+    excess = a * tyres.C_f - b * tyres.C_r
+    if excess <= 0:
+        return float("inf")
+    return float(p.l * np.sqrt(tyres.C_f * tyres.C_r / (tyres.mass * excess)))
+
+
 def steady_chassis(e: Any, p: Any, tyres: Any) -> tuple[Any, Any]:
     """``(v, r)`` of steady cornering at a held steering ``e``: where an episode's chassis
     starts, as a car that has been steering so for a while. Tends to ``(b V e / l, V e / l)``,

@@ -42,9 +42,9 @@ DEFAULT_DT = 0.01
 TABLE = [  # (title, key, format)
     ("controller", "controller", "{}"), ("task", "task", "{}"), ("filter", "filter", "{}"),
     ("xi", "xi", "{:g}"), ("xi_f", "xi_filter", "{}"), ("V", "V", "{:g}"), ("dt", "dt", "{:g}"),
-    ("model", "model", "{}"), ("tyres", "tyres", "{}"), ("rate", "steer_rate_max", "{:g}"),
+    ("model", "model", "{}"), ("tyres", "tyres", "{}"), ("max rate", "steer_rate_max", "{:g}"),
     ("dist", "disturbance", "{:g}"), ("noise", "obs_noise", "{}"), ("margin", "margin", "{:g}"),
-    ("gamma", "gamma", "{:g}"),
+    ("gamma", "gamma", "{:g}"), ("randomize", "randomize", "{}"),
     ("road", "road", "{}"), ("R", "radius", "{:g}"),
     ("ff", "feedforward", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
     ("viol", "violations", "{}"), ("rate", "violation_rate", "{:.4f}"), ("95% CI", "ci", "{}"),
@@ -89,7 +89,9 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     parser.add_argument("--steer-rate-max", nargs="+", type=float, default=[None],
                         help="steering rate limit (rad/s)")  # fmt: skip
     parser.add_argument("--disturbance", nargs="+", type=float, default=[None],
-                        help="disturbance amplitude (m/s or rad/s, see --disturbance-channel)")
+                        help="disturbance amplitude (m/s or rad/s, see --disturbance-channel): "
+                        "the bound of gusts by default, or with --disturbance-profile constant "
+                        "the value itself, of either sign")  # fmt: skip
     parser.add_argument("--disturbance-profile", default="gusts", choices=("constant", "gusts"))
     parser.add_argument("--disturbance-channel", default=CHANNELS[0], choices=CHANNELS)
     parser.add_argument("--obs-noise", nargs="+", type=noise_level, default=[None],
@@ -302,7 +304,7 @@ def _reader(key: str, fmt: str) -> Any:
             return Path(row[key]).parent.name  # the model's folder names it
         if key == "ci":
             return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
-        return None if row[key] is None else fmt.format(row[key])
+        return None if row[key] is None or row[key] == () else fmt.format(row[key])
 
     return read
 

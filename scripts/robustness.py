@@ -143,8 +143,13 @@ def filter_rows(flt: str, kwargs: dict[str, Any], margin: float, args: argparse.
         summaries = [run_cell(Cell(controller=c, filter=flt, margin=margin, seed=args.seed,
                                    episodes=args.episodes // len(controllers), gamma=gamma,
                                    **kwargs)) for c in controllers]  # fmt: skip
-        rows.append({"filter": flt, "margin": margin, "group": group, "gamma": gamma,
-                     **pooled(summaries), **price(summaries[0])})  # fmt: skip
+        row = {"filter": flt, "margin": margin, "group": group, "gamma": gamma,
+               **pooled(summaries), **price(summaries[0])}  # fmt: skip
+        if margin and group == "linear":  # the price of the margin alone, from the same starts
+            same = run_cell(Cell(controller=controllers[0], filter=flt, start_margin=margin,
+                                 seed=args.seed, episodes=args.episodes, gamma=gamma, **kwargs))
+            row["without_margin"] = price(same)
+        rows.append(row)
     return rows
 
 
@@ -212,29 +217,36 @@ def markdown(rows: list[dict[str, Any]], episodes: int) -> str:
             for r in rows if "refused" not in r}  # fmt: skip
     filters = list(dict.fromkeys(r["filter"] for r in rows))
     lines = ["| axis | setting | " + " | ".join(NAMES[f] for f in filters)
-             + " | LCCBF margin (m) for 0 | tracking (m), margin 0 → it | filter active"
-             + f" | at γ = {stiff[0]['gamma'] if stiff else 0:g}/s: out, margin for 0 |",
-             "| --- " * (len(filters) + 6) + "|"]  # fmt: skip
+             + " | LCCBF margin (m) for 0 | tracking (m) without → with the larger | filter active"
+             + (f" | at γ = {stiff[0]['gamma']:g}/s: out, margin for 0 |" if stiff else " |"),
+             "| --- " * (len(filters) + 5 + bool(stiff)) + "|"]  # fmt: skip
     for axis, label in dict.fromkeys((r["axis"], r["label"]) for r in rows):
         counts = [_pair(cell, (axis, label, f, 0.0)) for f in filters]
         at = [r for r in stiff if (r["axis"], r["label"]) == (axis, label)]
         stiffer = "-" if not at else (
             _pair({(r["margin"], r["group"]): r for r in at if "refused" not in r}, (0.0,))
-            + ", " + _smallest(at))  # fmt: skip
+            + ", " + _margins(at))  # fmt: skip
         lines.append(f"| {axis} | {label} | " + " | ".join(counts) + " | "
-                     + _margin_cells(rows, cell, axis, label) + f" | {stiffer} |")  # fmt: skip
+                     + _margin_cells(rows, cell, axis, label)
+                     + (f" | {stiffer} |" if stiff else " |"))  # fmt: skip
     return "\n".join(lines)
 
 
-def _smallest(rows: list[dict[str, Any]]) -> str:
-    """Each group's smallest margin with no episode out, ``linear / adversarial``."""
+def _smallest(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any] | None]:
+    """Each group's row at its smallest margin with no episode out (None: no such margin)."""
     tried = [r for r in rows if "refused" not in r]
-    largest = max(r["margin"] for r in rows)
-    shown = []
+    smallest: dict[str, dict[str, Any] | None] = {}
     for group in GROUPS:
-        zero = [r["margin"] for r in tried if r["group"] == group and r["violations"] == 0]
-        shown.append(f"{min(zero):g}" if zero else f"> {largest:g}")
-    return " / ".join(shown)
+        zero = [r for r in tried if r["group"] == group and r["violations"] == 0]
+        smallest[group] = min(zero, key=lambda r: r["margin"]) if zero else None
+    return smallest
+
+
+def _margins(rows: list[dict[str, Any]]) -> str:
+    """``linear / adversarial`` smallest margins, ``> largest`` where none was enough."""
+    largest = max(r["margin"] for r in rows)
+    return " / ".join(f"{r['margin']:g}" if r else f"> {largest:g}"
+                      for r in _smallest(rows).values())  # fmt: skip
 
 
 def _pair(cell: dict, key: tuple) -> str:
@@ -244,23 +256,20 @@ def _pair(cell: dict, key: tuple) -> str:
 
 
 def _margin_cells(rows: list[dict[str, Any]], cell: dict, axis: str, label: str) -> str:
-    """The smallest margin that keeps each group in the lane (``linear / adversarial``), and the
-    nominal controller's tracking error and filter activity at its own."""
-    base = cell.get((axis, label, "lccbf", 0.0, "linear"))
-    if base is None:
+    """The smallest margins that keep each group in the lane (``linear / adversarial``), and
+    at the larger, which keeps both, its price to the nominal controller: tracking error and
+    filter activity without and with it, from the same starts."""
+    if cell.get((axis, label, "lccbf", 0.0, "linear")) is None:
         return "- | - | -"
-    tried = [r for r in rows if (r["axis"], r["label"], r["filter"]) == (axis, label, "lccbf")
-             and "refused" not in r]  # fmt: skip
-    largest = max(r["margin"] for r in rows if (r["axis"], r["label"], r["filter"])
-                  == (axis, label, "lccbf"))  # fmt: skip
-    smallest = {}
-    for group in GROUPS:
-        zero = [r for r in tried if r["group"] == group and r["violations"] == 0]
-        smallest[group] = min(zero, key=lambda r: r["margin"]) if zero else None
-    shown = [f"{r['margin']:g}" if r else f"> {largest:g}" for r in smallest.values()]
-    own = smallest["linear"] or base
-    return (f"{' / '.join(shown)} | {base['tracking']:.3f} → {own['tracking']:.3f} | "
-            f"{base['active']:.1%} → {own['active']:.1%}")  # fmt: skip
+    mine = [r for r in rows if (r["axis"], r["label"], r["filter"]) == (axis, label, "lccbf")]
+    smallest = _smallest(mine).values()
+    both = max(r["margin"] for r in smallest) if all(smallest) else None  # type: ignore[index]
+    own = next((r for r in mine if r.get("group") == "linear" and r["margin"] == both), None)
+    if own is None or not own["margin"]:
+        return f"{_margins(mine)} | - | -"
+    bare = own["without_margin"]
+    return (f"{_margins(mine)} | {bare['tracking']:.3f} → {own['tracking']:.3f} | "
+            f"{bare['active']:.1%} → {own['active']:.1%}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -435,3 +435,24 @@ def test_a_vector_filter_refuses_to_follow_the_cars():
 
     with pytest.raises(TypeError, match="one model for all cars"):
         vector.LCCBFFilter(LaneKeepLagVectorEnv(2), follow_car=True)
+
+
+def test_an_oversteering_car_beyond_its_critical_speed_is_refused():
+    tyres = Tyres(C_r=50_000.0)  # a rear far softer than the front: the car oversteers
+    limit = vehicle.critical_speed(Params(), tyres)
+    assert 19.0 < limit < 19.5 and vehicle.critical_speed(Params(), Tyres()) == math.inf
+    LaneKeepLagEnv(model="dynamic", tyres=tyres, V=limit - 1.0)
+    with pytest.raises(ValueError, match="oversteers and is unstable from its critical speed"):
+        LaneKeepLagEnv(model="dynamic", tyres=tyres, V=limit + 0.1)
+    with pytest.raises(ValueError, match="oversteers"):  # the softest corner of the range
+        LaneKeepLagEnv(model="dynamic", randomize={"C_r": (1e4, 2e5)})
+
+
+def test_noise_leaves_the_kinematic_cars_path_alone():
+    plain, noisy = (LaneKeepLagEnv(model="kinematic", terminate_on_violation=False, **kwargs)
+                    for kwargs in ({}, {"obs_noise": 1e-9}))  # fmt: skip
+    for env in (plain, noisy):
+        env.reset(options={"state": START})
+        for u in COMMANDS[:200]:
+            env.step(np.array([u]))
+    np.testing.assert_array_equal(plain.state, noisy.state)
