@@ -57,7 +57,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | 1     | psi    | yaw angle                              | rad  | float32 max  |
     | 2     | e      | lagged input tan(delta)                | 1    | ±u_max       |
 
-    The observation is the true state as float32; ``env.unwrapped.state`` is the float64 state.
+    The observation is the state as float32 (plus the noise of ``obs_noise``, see Plant
+    options); ``env.unwrapped.state`` is the true float64 state.
     ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit. With
     ``curvature_preview`` (see Roads) it goes on with ``kappa`` (1/m, ±0.2), ``dkappa/ds``
     (1/m², ±10) and ``kappa`` at each preview distance.

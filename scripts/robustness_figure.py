@@ -1,5 +1,6 @@
-"""The robustness map as a figure: the share of episodes out of the lane against each mismatch,
-one line per filter, drawn from a map saved by ``scripts/robustness.py``.
+"""The robustness map as a figure, drawn from a map saved by ``scripts/robustness.py``.
+
+The share of episodes out of the lane against each mismatch, one line per filter.
 
 One panel per axis. Each point pools the nominal controller's and the adversarial commands'
 episodes; the y axis is linear below 1e-3 and logarithmic above, so that 0 and a handful of
@@ -58,8 +59,9 @@ def main(args: argparse.Namespace) -> Path:
     rows = [r for r in record["rows"] if "refused" not in r and r.get("gamma") is None]
     axes = list(dict.fromkeys(r["axis"] for r in rows))
     columns = min(3, len(axes))
-    fig, panels = plt.subplots(-(-len(axes) // columns), columns, squeeze=False,
-                               figsize=(4.2 * columns, 3.4 * -(-len(axes) // columns)))  # fmt: skip
+    lines = -(-len(axes) // columns)
+    fig, panels = plt.subplots(lines, columns, squeeze=False,
+                               figsize=(max(4.2 * columns, 9.0), 3.4 * lines))  # fmt: skip
     for panel, axis in zip(panels.flat, axes, strict=False):
         draw_axis(panel, [r for r in rows if r["axis"] == axis], axis)
     for panel in list(panels.flat)[len(axes):]:

@@ -94,7 +94,7 @@ def test_rate_limit_matches_an_ode_solver_and_binds():
 
 def test_a_limit_that_never_binds_is_no_limit():
     free = trajectory(COMMANDS[:100])
-    loose = trajectory(COMMANDS[:100], steer_rate_max=100.0)  # RK4 against the exponential
+    loose = trajectory(COMMANDS[:100], steer_rate_max=100.0)  # never binds: the exact step
     np.testing.assert_allclose(loose, free, rtol=0, atol=1e-9)
 
 

@@ -2,18 +2,22 @@
 
 A filter is a barrier from :mod:`lanekeep_env.barriers` plus the shared min-norm filter of
 :mod:`lanekeep_env.safety`. The agent's action is the nominal command ``u_d``; the wrapper reads
-the true state from the unwrapped env, sends the filtered command on, and adds to ``info``:
+the state from the unwrapped env (what its sensors read: the true state, unless the env has
+``obs_noise`` and the filter no ``true_state=True``), sends the filtered command on, and adds to
+``info``:
 
 * ``u_nominal``: the agent's command;
 * ``u_filtered``: the command that was sent, inside the action space's bounds (as float64, so
   that rounding to float32 cannot eat into the guarantee);
 * ``filter_active``: whether the filter changed the (saturated) nominal command;
-* ``barrier``: the filter's own barrier at the state before the step;
+* ``barrier``: the filter's own barrier at the state it read before the step (``info["h"]``
+  is the env's, at the true state after it);
 * ``singular``: no command within the steering limit met the CBF condition; the saturated
   command was sent, and the first time this happens the wrapper warns.
 
-``sampled=True`` (the default) enforces the CBF condition over the whole zero-order hold of one
-control period, which keeps the guarantee under sampling (see :mod:`lanekeep_env.safety`);
+``sampled=True`` (the default) enforces the discrete condition ``B(x_{k+1}) >= exp(-gamma dt)
+B(x_k)`` with the exact prediction of the hold of one control period, so ``B >= 0`` holds at every
+update (see :mod:`lanekeep_env.safety`; between updates it was measured, README);
 ``sampled=False`` is the paper's continuous-time closed form (10)-(11) evaluated at each update.
 
 On a curved road (the env's ``road=``) the filter works in the coordinates ``(y_R, psi,
