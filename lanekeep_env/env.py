@@ -210,15 +210,7 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         # not empty, nor a sliver
         lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
         self.car_params = self.params  # this episode's car: the env's, unless randomised
-        self.fleet: Fleet | None = None  # the plant options' cars (straight roads only)
-        if not self.course.curved:
-            self.fleet = Fleet(self.plant, self.params, self.dt, 1, single=True)
-        elif not self.plant.default:
-            raise ValueError(f"{', '.join(self.plant.chosen)}: the plant options run on the "
-                             "straight road only")  # fmt: skip
-        for values in plant.range_corners(self.plant):  # a randomised car's set, not a sliver
-            car = plant.car_params(self.plant, self.params, values)[0]
-            lane.check_init_set(self.init_set, car, self.u_max)
+        self.fleet = self._fleet()
 
         self.road = self.course.draw(np.random.default_rng(0))  # drawn anew at each reset
         self.s = 0.0
@@ -231,6 +223,18 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             from lanekeep_env.rendering import LaneRenderer  # the `render` extra, only when asked
 
             self.renderer = LaneRenderer(self.params)
+
+    def _fleet(self) -> Fleet | None:
+        """The plant options' car (straight roads only), its ranges' init sets checked."""
+        if self.course.curved:
+            if not self.plant.default:
+                raise ValueError(f"{', '.join(self.plant.chosen)}: the plant options run on "
+                                 "the straight road only")  # fmt: skip
+            return None
+        for values in plant.range_corners(self.plant):  # a randomised car's set, not a sliver
+            car = plant.car_params(self.plant, self.params, values)[0]
+            lane.check_init_set(self.init_set, car, self.u_max)
+        return Fleet(self.plant, self.params, self.dt, 1, single=True)
 
     @property
     def road_curvature(self) -> float:

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from lanekeep_env import barriers, checks, curved, lane, ops
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 from lanekeep_env.fleet import Car, Fleet
+from lanekeep_env.params import Params
 from lanekeep_env.road import Road
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
@@ -153,6 +154,11 @@ class LaneKeepLagVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self.template.close()
+
+    @property
+    def car_params(self) -> list[Params]:
+        """Each car's parameters this episode: the env's, unless randomised or set at reset."""
+        return list(self.fleet.cars) if self.fleet else [self.params] * self.num_envs
 
     def _observation(self) -> NDArray[np.float32]:
         return self.course.observe(self.measured, self.s, self.road)

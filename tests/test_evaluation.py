@@ -309,3 +309,12 @@ def test_a_cell_keeps_a_noise_list_hashable():
 def test_cli_refuses_a_filters_setting_without_a_filter(tmp_path):
     result = cli("--filters", "none", "--margin", "0.1", "--out", str(tmp_path / "x"), check=False)
     assert result.returncode == 2 and "are a filter's" in result.stderr
+
+
+def test_start_margin_draws_the_starts_of_a_margin_for_a_filter_without_one():
+    narrowed = evaluation.initial_states(Cell(margin=0.3, episodes=50))
+    same = evaluation.initial_states(Cell(start_margin=0.3, episodes=50))
+    np.testing.assert_array_equal(narrowed, same)
+    assert not np.array_equal(narrowed, evaluation.initial_states(Cell(episodes=50)))
+    with pytest.raises(ValueError, match=r"margin=0\.9"):
+        Cell(start_margin=0.9)

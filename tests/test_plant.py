@@ -456,3 +456,11 @@ def test_noise_leaves_the_kinematic_cars_path_alone():
         for u in COMMANDS[:200]:
             env.step(np.array([u]))
     np.testing.assert_array_equal(plain.state, noisy.state)
+
+
+def test_the_vector_env_tells_each_cars_parameters():
+    vec = LaneKeepLagVectorEnv(3, randomize={"V": (8.0, 12.0)})
+    vec.reset(seed=4)
+    speeds = [car.V for car in vec.car_params]
+    assert len(set(speeds)) == 3 and all(8.0 <= v <= 12.0 for v in speeds)
+    assert LaneKeepLagVectorEnv(2).car_params == [Params()] * 2
