@@ -6,7 +6,8 @@ One panel per axis. Each point pools the nominal controller's and the adversaria
 episodes; the y axis is linear below 1e-3 and logarithmic above, so that 0 and a handful of
 episodes in 10^4 both show. The dashed line is LCCBF with the smallest tried margin that kept
 every episode in the lane (its value, in m, is written by the point), or the largest tried where
-none did.
+none did; the triangles, where no margin was enough at Table I's gain, are LCCBF with the gain
+``gamma = 10/s`` and its own restoring margin.
 
     python scripts/robustness_figure.py [--results docs/results/robustness.json]
         [--figure docs/figures/robustness.png]
@@ -56,7 +57,9 @@ def main(args: argparse.Namespace) -> Path:
     record = json.loads(args.results.read_text())
     if not isinstance(record, dict) or "rows" not in record:
         raise SystemExit(f"--results {args.results}: not a map saved by scripts/robustness.py")
-    rows = [r for r in record["rows"] if "refused" not in r and r.get("gamma") is None]
+    every = [r for r in record["rows"] if "refused" not in r]
+    rows = [r for r in every if r.get("gamma") is None]
+    stiff = [r for r in every if r.get("gamma") is not None]
     axes = list(dict.fromkeys(r["axis"] for r in rows))
     columns = min(3, len(axes))
     lines = -(-len(axes) // columns)
@@ -64,13 +67,18 @@ def main(args: argparse.Namespace) -> Path:
                                figsize=(max(4.2 * columns, 9.0), 3.4 * lines))  # fmt: skip
     for panel, axis in zip(panels.flat, axes, strict=False):
         draw_axis(panel, [r for r in rows if r["axis"] == axis], axis)
+        draw_stiffer(panel, [r for r in stiff if r["axis"] == axis])
     for panel in list(panels.flat)[len(axes):]:
         panel.set_visible(False)
-    handles, labels = panels.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+    legend: dict[str, Any] = {}
+    for panel in panels.flat:  # every label once, whichever panel drew it
+        for handle, label in zip(*panel.get_legend_handles_labels(), strict=True):
+            legend.setdefault(label, handle)
+    fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=min(len(legend), 4),
+               frameon=False)  # fmt: skip
     fig.suptitle(f"Episodes out of the lane, {2 * record['episodes']:,} a point "
                  "(nominal controller and adversarial commands)")  # fmt: skip
-    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.09, 1, 0.95))
     args.figure.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.figure, dpi=100, metadata={"Software": None})
     plt.close(fig)
@@ -98,6 +106,22 @@ def restoring(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if len(at) == 2 and all(r["violations"] == 0 for r in at):
             return at
     return [r for r in rows if r["margin"] == margins[-1]]
+
+
+def draw_stiffer(panel: Any, rows: list[dict[str, Any]]) -> None:
+    """LCCBF at the stiffer gain, with its restoring margin, where the map searched it."""
+    if not rows:
+        return
+    indices = sorted({r["index"] for r in rows})
+    shares = []
+    for index in indices:
+        chosen = restoring([r for r in rows if r["index"] == index])
+        shares.append(sum(r["violations"] for r in chosen) / sum(r["episodes"] for r in chosen))
+        margin = chosen[0]["margin"]
+        panel.annotate(f"{margin:g} m", (index, shares[-1]), textcoords="offset points",
+                       xytext=(4, -11), fontsize=7, color="tab:cyan")  # fmt: skip
+    panel.plot(indices, shares, "^", color="tab:cyan", ms=6, zorder=4,
+               label=f"LCCBF, γ = {rows[0]['gamma']:g}/s, with a margin")
 
 
 def draw_axis(panel: Any, rows: list[dict[str, Any]], axis: str) -> None:
