@@ -211,6 +211,8 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
         self.car_params = self.params  # this episode's car: the env's, unless randomised
         self.fleet = self._fleet()
+        self._plant_options = not self.plant.default  # looked up at every step: kept as flags
+        self._noisy = self.plant.obs_noise is not None
 
         self.road = self.course.draw(np.random.default_rng(0))  # drawn anew at each reset
         self.s = 0.0
@@ -285,13 +287,13 @@ class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                                           self.u_max, self.road, self.course.narrowed,
                                           self.course.margin)  # fmt: skip
             self.s = float(s_next)
-        elif self.fleet is not None and (not self.plant.default or self.car_params is not p):
+        elif self.fleet is not None and (self._plant_options or self.car_params is not p):
             t = self.fleet.step_one(self.state, u, self.u_max, self.steps, self.np_random)
         else:
             t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
         self.state = np.array(t.state)  # floats in, float64 (3,) out
         self.steps += 1
-        self.measured = self._measured()
+        self.measured = self._measured() if self._noisy else self.state
         violation = bool(ops.short_of(t.margin, 0.0))
         info = {
             "h": t.h,

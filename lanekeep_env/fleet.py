@@ -189,11 +189,26 @@ class Fleet:
 
     def step_one(self, state: Array, command: float, u_max: float, steps: int,
                  rng: np.random.Generator) -> lane.Transition:  # fmt: skip
-        """:meth:`step` for a fleet of one: a state ``(3,)``, and floats in the transition."""
-        t = self.step(state[None], np.array([command]), u_max, np.array([steps]),
-                      np.ones(1, dtype=bool), [rng])  # fmt: skip
-        y, psi, e = (_item(x) for x in t.state)
-        return t._replace(state=(y, psi, e), **{k: _item(getattr(t, k)) for k in t._fields[1:]})
+        """:meth:`step` for a fleet of one, on floats: a state ``(3,)`` in, a transition of
+        floats out (the single env's step, without arrays of one)."""
+        u = min(max(command, -u_max), u_max)
+        d = float(self.disturbance(np.array([steps]))[0]) if self.plant.disturbance else 0.0
+        self.applied[0] = d
+        before = (float(state[0]), float(state[1]), float(state[2]))
+        if self._own_kinematics:
+            after = dynamics.propagate(before, u, self.p, self.dt, "kinematic")
+        else:
+            size = self._size
+            z = np.concatenate([state, self.chassis[0]])[None, :size]
+            moved = propagate(z, np.array([u]), np.array([d]), self.motion, self.dt)[0].tolist()
+            self.chassis[0, : size - 3] = moved[3:]
+            after = (moved[0], moved[1], moved[2])
+        t = lane.score(before, after, u, command, self.p, self.dt, u_max)
+        car = self.cars[0]
+        if car.l != self.p.l:  # the box of the car's own wheelbase
+            t = t._replace(h=barriers.lane_cbf(after, car), margin=lane.lane_margin(after, car))
+        self._refill(np.zeros(1, dtype=np.intp), np.array([steps + 1]), [rng])
+        return t
 
 
 def _item(x: Any) -> Any:
