@@ -204,6 +204,7 @@ def with_stiffer_gain(kwargs: dict[str, Any], args: argparse.Namespace) -> list[
 COLUMNS = [
     ("axis", lambda r: r["axis"]), ("setting", lambda r: r["label"]),
     ("filter", lambda r: r["filter"]), ("margin", lambda r: f"{r['margin']:g}"),
+    ("gamma", lambda r: None if r.get("gamma") is None else f"{r['gamma']:g}"),
     ("group", lambda r: r["group"]), ("out", lambda r: r["violations"]),
     ("min h", lambda r: f"{r['min_h']:+.1e}"),
 ]  # fmt: skip
