@@ -226,8 +226,12 @@ def test_plant_cells_run_on_the_numpy_path_reproducibly(kwargs):
     assert not evaluation.runs_fused(cell)
     a, b = evaluation.evaluate(cell), evaluation.evaluate(cell, path="numpy")
     records_equal(a, b, atol=0)
-    with pytest.raises(ValueError, match="without plant options"):
-        evaluation.evaluate(cell, path="fused")
+    if compiled.numba is None:  # the base install: the fused path names its extra first
+        with pytest.raises(ImportError, match=r"lanekeep-lag\[fast\]"):
+            evaluation.evaluate(cell, path="fused")
+    else:
+        with pytest.raises(ValueError, match="without plant options"):
+            evaluation.evaluate(cell, path="fused")
 
 
 def test_a_margin_is_the_filters_and_costs_tracking():
