@@ -120,3 +120,31 @@ def reset_options(options: dict[str, Any] | None, known: tuple[str, ...]) -> dic
     if "state" in options and "init_set" in options:
         raise ValueError("reset options: give a 'state' or an 'init_set' to draw it from, not both")
     return options
+
+
+def reset_mask(mask: object, num_envs: int) -> NDArray[np.bool_]:
+    """Gymnasium's ``reset_mask``: a boolean array of shape ``(num_envs,)``; all if None."""
+    if mask is None:
+        return np.ones(num_envs, dtype=bool)
+    arr = np.asarray(mask)
+    if arr.dtype != np.bool_ or arr.shape != (num_envs,):
+        raise ValueError(
+            f"reset_mask must be a boolean array of shape ({num_envs},), got dtype "
+            f"{arr.dtype} and shape {arr.shape} (indices are not a mask)"
+        )
+    return arr
+
+
+def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:
+    """The commands of a batch of actions ``(N, 1)`` (or ``(N,)``) as ``(N,)``; an error if the
+    shape is another or the values are not finite numbers."""
+    arr = numeric_array("actions", actions)
+    if arr.shape not in ((num_envs, 1), (num_envs,)):
+        raise ValueError(
+            f"actions must have shape ({num_envs}, 1), one command per env; got {arr.shape}"
+        )
+    arr = arr.reshape(num_envs)
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr))
+        raise ValueError(f"actions must be finite; envs {bad[:10].tolist()} got {arr[bad[:10]]}")
+    return arr

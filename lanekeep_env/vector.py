@@ -26,6 +26,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import barriers, checks, curved, lane, ops
+from lanekeep_env.checks import validated_actions
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 from lanekeep_env.fleet import Car, Fleet
 from lanekeep_env.params import Params
@@ -86,7 +87,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         options = reset_options(options, ("state", "init_set", "reset_mask", "params"))
-        mask = self._validated_mask(options.get("reset_mask"))
+        mask = checks.reset_mask(options.get("reset_mask"), self.num_envs)
         values = checks.mapping("params", options.get("params"))
         if self.fleet is None and values:
             raise ValueError(f"params={values}: curved roads take the env's own parameters")
@@ -224,18 +225,6 @@ class LaneKeepLagVectorEnv(VectorEnv):
             seeds = [first + i for i in range(self.num_envs)]
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
 
-    def _validated_mask(self, mask: object) -> NDArray[np.bool_]:
-        """Gymnasium's ``reset_mask``: a boolean array of shape ``(num_envs,)``; all if None."""
-        if mask is None:
-            return np.ones(self.num_envs, dtype=bool)
-        arr = np.asarray(mask)
-        if arr.dtype != np.bool_ or arr.shape != (self.num_envs,):
-            raise ValueError(
-                f"reset_mask must be a boolean array of shape ({self.num_envs},), got dtype "
-                f"{arr.dtype} and shape {arr.shape} (indices are not a mask)"
-            )
-        return arr
-
     def _draw(self, mask: NDArray[np.bool_], init_set: str, values: dict | None = None) -> None:
         """Each chosen car's parameters, road and state, then what its plant draws at a
         reset, each with its own generator, as the single env does."""
@@ -330,18 +319,3 @@ def lane_keep_cars(env: VectorEnv, user: str) -> LaneKeepLagVectorEnv:
     if not isinstance(cars, LaneKeepLagVectorEnv):
         raise TypeError(f"{user} needs a LaneKeepLag vector env, got {cars}")
     return cars
-
-
-def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:
-    """The commands of a batch of actions ``(N, 1)`` (or ``(N,)``) as ``(N,)``; an error if the
-    shape is another or the values are not finite numbers."""
-    arr = numeric_array("actions", actions)
-    if arr.shape not in ((num_envs, 1), (num_envs,)):
-        raise ValueError(
-            f"actions must have shape ({num_envs}, 1), one command per env; got {arr.shape}"
-        )
-    arr = arr.reshape(num_envs)
-    if not np.isfinite(arr).all():
-        bad = np.flatnonzero(~np.isfinite(arr))
-        raise ValueError(f"actions must be finite; envs {bad[:10].tolist()} got {arr[bad[:10]]}")
-    return arr

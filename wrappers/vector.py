@@ -23,8 +23,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import checks, safety
 from lanekeep_env import compiled as jit
+from lanekeep_env.checks import validated_actions
 from lanekeep_env.design import design_filter
-from lanekeep_env.vector import LaneKeepLagVectorEnv, lane_keep_cars, validated_actions
+from lanekeep_env.vector import LaneKeepLagVectorEnv, lane_keep_cars
 from wrappers import filters
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
