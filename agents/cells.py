@@ -121,6 +121,8 @@ class Cell:
             raise ValueError(f"margin={self.margin!r}, true_state={self.true_state!r}, gamma="
                              f"{self.gamma!r}: settings of a filter, and filter='none'")
         object.__setattr__(self, "true_state", checks.flag("true_state", self.true_state))
+        if self.model == "dynamic" and self.tyres is None:  # said, so that its row shows it
+            object.__setattr__(self, "tyres", "dry")
         checks.choice("disturbance_profile", self.disturbance_profile, ("constant", "gusts"))
         checks.choice("disturbance_channel", self.disturbance_channel, CHANNELS)
         if isinstance(self.obs_noise, (list, np.ndarray)):  # kept hashable, as a tuple

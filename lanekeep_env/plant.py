@@ -50,6 +50,10 @@ wheelbase and (the dynamic model) the cornering stiffnesses."""
 DISTURBANCE_MAX = 10.0
 """The largest disturbance amplitude: 10 m/s of drift or 10 rad/s of yaw."""
 NOISE_MAX = 10.0
+CRITICAL_SHARE = 0.9
+"""An oversteering car is refused from this share of its critical speed on: there its steady
+yaw gain is over 5 times model (3)'s (``1 / (1 - 0.9^2)``), and an episode's chassis, which
+starts in steady cornering, would start sliding at many g."""
 RATE_MAX = 100.0
 """The fastest steering rate limit, in rad/s (faster is no limit at all)."""
 
@@ -216,9 +220,10 @@ def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Pa
             raise ValueError(f"cg_to_rear={tyres.cg_to_rear}: must be < l={car.l}, the centre "
                              "of gravity between the axles")  # fmt: skip
         limit, speed = vehicle.critical_speed(car, tyres), car.V
-        if speed >= limit:
-            raise ValueError(f"V={speed}: this car oversteers and is unstable from its critical "
-                             f"speed, {limit:.3g} m/s, on (C_f={tyres.C_f:g}, C_r={tyres.C_r:g})")
+        if speed >= CRITICAL_SHARE * limit:
+            raise ValueError(f"V={speed}: this car oversteers, and from {CRITICAL_SHARE:.0%} of "
+                             f"its critical speed, {limit:.3g} m/s, on (C_f={tyres.C_f:g}, "
+                             f"C_r={tyres.C_r:g}) its steady cornering runs away")  # fmt: skip
     if plant.steer_rate_max is not None and car.xi == 0:
         raise ValueError("steer_rate_max: a rate limit acts on the lagged steering, and xi=0 "
                          "has none (give xi > 0)")  # fmt: skip

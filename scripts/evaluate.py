@@ -44,7 +44,8 @@ TABLE = [  # (title, key, format)
     ("xi", "xi", "{:g}"), ("xi_f", "xi_filter", "{}"), ("V", "V", "{:g}"), ("dt", "dt", "{:g}"),
     ("model", "model", "{}"), ("tyres", "tyres", "{}"), ("max rate", "steer_rate_max", "{:g}"),
     ("dist", "disturbance", "{:g}"), ("noise", "obs_noise", "{}"), ("margin", "margin", "{:g}"),
-    ("gamma", "gamma", "{:g}"), ("randomize", "randomize", "{}"),
+    ("gamma", "gamma", "{:g}"), ("true state", "true_state", "{}"),
+    ("randomize", "randomize", "{}"),
     ("road", "road", "{}"), ("R", "radius", "{:g}"),
     ("ff", "feedforward", "{}"), ("init", "init_set", "{}"), ("episodes", "episodes", "{}"),
     ("viol", "violations", "{}"), ("rate", "violation_rate", "{:.4f}"), ("95% CI", "ci", "{}"),
@@ -304,6 +305,10 @@ def _reader(key: str, fmt: str) -> Any:
             return Path(row[key]).parent.name  # the model's folder names it
         if key == "ci":
             return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
+        if key == "disturbance" and row[key] is not None:
+            return f"{row[key]:g} {row['disturbance_profile']} {row['disturbance_channel']}"
+        if key == "randomize" and row[key]:
+            return " ".join(f"{name}={low:g}:{high:g}" for name, low, high in row[key])
         return None if row[key] is None or row[key] == () else fmt.format(row[key])
 
     return read

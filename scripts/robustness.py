@@ -81,13 +81,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.margins = sorted({checks.in_range("--margins", m, 0.0, 0.85, "m")
                                for m in args.margins})  # fmt: skip
         Cell(episodes=args.episodes, seed=args.seed)
-        if args.markdown is not None and not args.markdown.is_file():
-            raise ValueError(f"--markdown {args.markdown}: no such file")
+        if args.markdown is not None:
+            args.record = saved_map(args.markdown)
         if args.markdown is None:
             writable(args.out)
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return args
+
+
+def saved_map(path: Path) -> dict[str, Any]:
+    """The map saved in ``path``, or a ValueError saying why it is not one."""
+    if not path.is_file():
+        raise ValueError(f"--markdown {path}: no such file")
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"--markdown {path}: not JSON ({error})") from None
+    if not isinstance(record, dict) or "rows" not in record or "episodes" not in record:
+        raise ValueError(f"--markdown {path}: not a map saved by this script")
+    return record
 
 
 def writable(out: Path) -> None:
@@ -104,12 +117,7 @@ def writable(out: Path) -> None:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
-        try:
-            record = json.loads(args.markdown.read_text())
-        except (OSError, ValueError) as error:
-            raise SystemExit(f"--markdown {args.markdown}: {error}") from None
-        if not isinstance(record, dict) or "rows" not in record:
-            raise SystemExit(f"--markdown {args.markdown}: not a map saved by this script")
+        record = args.record
         print(markdown(record["rows"], record["episodes"]))
         return record
     started = time.perf_counter()

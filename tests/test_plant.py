@@ -441,9 +441,10 @@ def test_an_oversteering_car_beyond_its_critical_speed_is_refused():
     tyres = Tyres(C_r=50_000.0)  # a rear far softer than the front: the car oversteers
     limit = vehicle.critical_speed(Params(), tyres)
     assert 19.0 < limit < 19.5 and vehicle.critical_speed(Params(), Tyres()) == math.inf
-    LaneKeepLagEnv(model="dynamic", tyres=tyres, V=limit - 1.0)
-    with pytest.raises(ValueError, match="oversteers and is unstable from its critical speed"):
-        LaneKeepLagEnv(model="dynamic", tyres=tyres, V=limit + 0.1)
+    LaneKeepLagEnv(model="dynamic", tyres=tyres, V=0.85 * limit)
+    for speed in (0.9 * limit, limit + 0.1):
+        with pytest.raises(ValueError, match="oversteers, and from 90% of its critical speed"):
+            LaneKeepLagEnv(model="dynamic", tyres=tyres, V=speed)
     with pytest.raises(ValueError, match="oversteers"):  # the softest corner of the range
         LaneKeepLagEnv(model="dynamic", randomize={"C_r": (1e4, 2e5)})
 
