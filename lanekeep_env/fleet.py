@@ -38,6 +38,7 @@ class Fleet:
         self.motion = motion(plant, p, plant.tyres, dt)
         self.geometry: Any = p  # one Params, or per car (a ParamsRecord) where l varies
         self.applied = np.zeros(n)  # the disturbance of the last period
+        self._own_rows: set[int] = set()  # the cars with parameters or tyres of their own
 
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
         """A car's parameters for its next episode, drawn from the ranges with ``rng``, then
@@ -46,8 +47,18 @@ class Fleet:
         return car_params(self.plant, self.p, {**drawn, **values})
 
     def commit(self, rows: Rows, cars: Sequence[Car]) -> None:
+        """The cars ``rows`` take ``cars`` (drawn by :meth:`draw`) for their next episode."""
         for row, (car, tyres) in zip(rows.tolist(), cars, strict=True):
             self.cars[row], self.tyres[row] = car, tyres
+            if car is self.p and tyres is self.plant.tyres:
+                self._own_rows.discard(row)
+            else:
+                self._own_rows.add(row)
+
+    @property
+    def own_cars(self) -> bool:
+        """Whether a car has parameters (or tyres) other than the env's this episode."""
+        return bool(self._own_rows)
 
     def geometry_with(self, rows: Rows, cars: Sequence[Car]) -> Any:
         """The geometry of every car, with the cars ``rows`` taking ``cars``."""
@@ -63,8 +74,7 @@ class Fleet:
     def start(self, rows: Rows, states: Array, rngs: Sequence[np.random.Generator]) -> None:
         """The cars ``rows`` begin episodes from ``states`` ``(len(rows), 3)``: their models,
         their chassis in steady cornering at the state's steering, the first gust and noise."""
-        own = any(self.cars[i] is not self.p or self.tyres[i] is not self.plant.tyres
-                  for i in rows.tolist())  # fmt: skip
+        own = not self._own_rows.isdisjoint(rows.tolist())
         if own or self.motion.per_car:
             self._own_models(rows)
         if self.plant.tyres is not None:
@@ -95,22 +105,34 @@ class Fleet:
         """One period of every car from ``state`` ``(N, 3)``, ``steps`` periods into its
         episode; the cars ``live`` draw what their next period needs (the rest restart)."""
         u = np.clip(command, -u_max, u_max)
-        d = self.applied = self.disturbance(steps)
+        after = self._advance(state, u, self.disturbance(steps))
         before = (state[:, 0], state[:, 1], state[:, 2])
-        if self._own_kinematics:  # model (1) as the env propagates it, exact in psi and e
-            after = dynamics.propagate(before, u, self.p, self.dt, "kinematic")
-        else:
-            z = propagate(np.concatenate([state, self.chassis], axis=1)[:, : self._size], u, d,
-                          self.motion, self.dt)  # fmt: skip
-            self.chassis[:, : self._size - 3] = z[:, 3:]
-            after = (z[:, 0], z[:, 1], z[:, 2])
-        # The reward's scales are the lane's and the steering limit's: the env's, every car's.
-        t = lane.score(before, after, u, command, self.p, self.dt, u_max)
-        if self.geometry is not self.p:  # the box of each car's own wheelbase
-            t = t._replace(h=barriers.lane_cbf(after, self.geometry),
-                           margin=lane.lane_margin(after, self.geometry))  # fmt: skip
+        t = self._scored(before, after, u, command, u_max, self.geometry)
         self._refill(np.flatnonzero(live), steps[live] + 1, rngs)
         return t
+
+    def _advance(self, state: Array, u: Array, d: Array) -> tuple[Any, Any, Any]:
+        """``(y_R, psi, e)`` of the cars one period on from ``state`` ``(N, 3)``, their
+        chassis moved along; ``d`` is kept as the period's disturbance."""
+        self.applied = d
+        if self._own_kinematics:  # model (1) as the env propagates it, exact in psi and e
+            before = (state[:, 0], state[:, 1], state[:, 2])
+            return dynamics.propagate(before, u, self.p, self.dt, "kinematic")
+        size = self._size
+        z = propagate(np.concatenate([state, self.chassis], axis=1)[:, :size], u, d,
+                      self.motion, self.dt)  # fmt: skip
+        self.chassis[:, : size - 3] = z[:, 3:]
+        return z[:, 0], z[:, 1], z[:, 2]
+
+    def _scored(self, before: Any, after: Any, u: Any, command: Any, u_max: float,
+                geometry: Any) -> lane.Transition:  # fmt: skip
+        """The transition's reward (on the env's scales: the lane's and the steering limit's,
+        every car's) and its h and margin for the cars' ``geometry``."""
+        t = lane.score(before, after, u, command, self.p, self.dt, u_max)
+        if geometry is self.p:
+            return t
+        return t._replace(h=barriers.lane_cbf(after, geometry),
+                          margin=lane.lane_margin(after, geometry))  # fmt: skip
 
     @property
     def _own_kinematics(self) -> bool:
@@ -189,24 +211,14 @@ class Fleet:
 
     def step_one(self, state: Array, command: float, u_max: float, steps: int,
                  rng: np.random.Generator) -> lane.Transition:  # fmt: skip
-        """:meth:`step` for a fleet of one, on floats: a state ``(3,)`` in, a transition of
-        floats out (the single env's step, without arrays of one)."""
+        """:meth:`step` for a fleet of one, scored on floats: a state ``(3,)`` in, a transition
+        of floats out (the single env's step, without arrays of one)."""
         u = min(max(command, -u_max), u_max)
-        d = float(self.disturbance(np.array([steps]))[0]) if self.plant.disturbance else 0.0
-        self.applied[0] = d
+        moved = self._advance(state[None], np.array([u]), self.disturbance(np.array([steps])))
+        after = (float(moved[0][0]), float(moved[1][0]), float(moved[2][0]))
         before = (float(state[0]), float(state[1]), float(state[2]))
-        if self._own_kinematics:
-            after = dynamics.propagate(before, u, self.p, self.dt, "kinematic")
-        else:
-            size = self._size
-            z = np.concatenate([state, self.chassis[0]])[None, :size]
-            moved = propagate(z, np.array([u]), np.array([d]), self.motion, self.dt)[0].tolist()
-            self.chassis[0, : size - 3] = moved[3:]
-            after = (moved[0], moved[1], moved[2])
-        t = lane.score(before, after, u, command, self.p, self.dt, u_max)
         car = self.cars[0]
-        if car.l != self.p.l:  # the box of the car's own wheelbase
-            t = t._replace(h=barriers.lane_cbf(after, car), margin=lane.lane_margin(after, car))
+        t = self._scored(before, after, u, command, u_max, car if car.l != self.p.l else self.p)
         self._refill(np.zeros(1, dtype=np.intp), np.array([steps + 1]), [rng])
         return t
 

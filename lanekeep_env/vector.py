@@ -82,6 +82,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
                                                            num_envs)  # fmt: skip
         self.measured = self.state  # what the sensors read: the state, plus any obs_noise
         self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
+        self._plant_options = not self.plant.default  # looked up at every step: kept as a flag
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -168,8 +169,7 @@ class LaneKeepLagVectorEnv(VectorEnv):
     def _own_plant(self) -> bool:
         """Whether the fleet steps the cars: a plant option, or a car not the env's."""
         fleet = self.fleet
-        return fleet is not None and (not self.plant.default or any(
-            c is not self.params for c in fleet.cars))  # fmt: skip
+        return fleet is not None and (self._plant_options or fleet.own_cars)
 
     def _measure(self) -> None:
         fleet = self.fleet
@@ -241,10 +241,12 @@ class LaneKeepLagVectorEnv(VectorEnv):
         self._start(mask, states, cars)
 
     def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> list[Car]:
-        """The parameters of each chosen car's next episode, drawn with its own generator."""
-        if self.fleet is None:
+        """The parameters of each chosen car's next episode, drawn with its own generator;
+        none where every car is the env's and stays so (an autoreset's common case)."""
+        fleet = self.fleet
+        if fleet is None or not (self.plant.randomize or values or fleet.own_cars):
             return []
-        return [self.fleet.draw(self._rngs[i], values) for i in np.flatnonzero(mask).tolist()]
+        return [fleet.draw(self._rngs[i], values) for i in np.flatnonzero(mask).tolist()]
 
     def _shape_with(self, mask: NDArray[np.bool_], cars: list[Car] | None) -> Any:
         """The geometry of every car, the chosen ones' ``cars`` before they are theirs."""
@@ -258,7 +260,8 @@ class LaneKeepLagVectorEnv(VectorEnv):
         rows = np.flatnonzero(mask)
         self.state[mask] = states[mask]
         if self.fleet is not None:
-            self.fleet.commit(rows, cars)
+            if cars:
+                self.fleet.commit(rows, cars)
             self.fleet.start(rows, self.state[rows], self._rngs)
 
     def _draw_roads(self, mask: NDArray[np.bool_]) -> None:

@@ -30,7 +30,7 @@ Every function takes scalars, or ``(N,)`` arrays of per-car values (a randomised
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -73,11 +73,6 @@ TYRE_RANGES = {
 limit for every practical purpose; below 100 N/rad a car would not turn."""
 TYRES = {"dry": Tyres(), "wet": Tyres(C_f=80_000.0, C_r=80_000.0)}
 """The named cars of ``tyres=``: dry and wet road."""
-
-
-def wet(tyres: Tyres) -> Tyres:
-    """``tyres`` with both stiffnesses halved, as ``"wet"`` halves the dry car's."""
-    return replace(tyres, C_f=tyres.C_f / 2.0, C_r=tyres.C_r / 2.0)
 
 
 def state_size(tyres: Tyres | None) -> int:

@@ -10,6 +10,8 @@ import json
 import os
 import platform
 import statistics
+import tempfile
+import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -91,3 +93,24 @@ def pooled(summaries: list[dict[str, Any]]) -> dict[str, Any]:
         "singular": sum(round(s["singular_rate"] * s["episodes"]) for s in summaries),
         "max_abs_delta_deg": max(s["max_abs_delta_deg"] for s in summaries),
     }
+
+
+def check_writable(out: Path, flag: str = "--out") -> None:
+    """A ValueError naming ``flag`` unless a file can be written in ``out``'s folder (which is
+    created); a permission check would not do: root passes it, and writing can still fail."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out.parent):
+            pass
+    except OSError as error:
+        raise ValueError(f"{flag} {str(out)!r}: cannot write there ({error})") from None
+
+
+def write_record(out: Path, started: float, **fields: Any) -> dict[str, Any]:
+    """A measurement's ``fields``, the machine and the seconds since ``started`` (a
+    ``time.perf_counter()``), written to ``out`` as JSON; returns the record."""
+    record = {"machine": machine(), "seconds": time.perf_counter() - started, **fields}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {out} in {record['seconds']:.0f} s")
+    return record

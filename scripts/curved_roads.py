@@ -28,7 +28,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from common import machine, pooled, print_table, progress
+from common import pooled, print_table, progress, write_record
 
 from agents import evaluation
 from lanekeep_env import checks
@@ -94,12 +94,7 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
     print_table(roads, COLUMNS, title="violation rates on curved roads")
     print_table([r for r in rows if r["radius"] is not None], COLUMNS,
                 title="as the curve's radius shrinks")  # fmt: skip
-    record = {"machine": machine(), "seconds": time.perf_counter() - started,
-              "episodes": args.episodes, "seed": args.seed, "rows": rows}  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(record, indent=2) + "\n")
-    print(f"wrote {args.out} in {record['seconds']:.0f} s")
-    return record
+    return write_record(args.out, started, episodes=args.episodes, seed=args.seed, rows=rows)
 
 
 def _filter(name: str) -> tuple[str, str]:

@@ -24,11 +24,10 @@ import argparse
 import csv
 import itertools
 import json
-import tempfile
 from pathlib import Path
 from typing import Any
 
-from common import print_table, progress
+from common import check_writable, print_table, progress
 
 from agents import evaluation
 from agents.scripted import CONTROLLERS
@@ -193,12 +192,7 @@ def check_output(out: Path) -> None:
     for path in outputs(out):
         if path.is_dir():
             raise ValueError(f"--out {str(out)!r}: {str(path)!r} is a folder")
-    try:  # a permission check would not do: root passes it, and writing can still fail
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out.parent):
-            pass
-    except OSError as error:
-        raise ValueError(f"--out {str(out)!r}: cannot write there ({error})") from None
+    check_writable(out)
 
 
 def load_policy(name: str) -> Any:

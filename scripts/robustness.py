@@ -31,13 +31,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
-from common import machine, pooled, print_table, progress
+from common import check_writable, pooled, print_table, progress, write_record
 
 from agents import evaluation
 from agents.evaluation import Cell
@@ -84,7 +83,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if args.markdown is not None:
             args.record = saved_map(args.markdown)
         if args.markdown is None:
-            writable(args.out)
+            if args.out.is_dir():
+                raise ValueError(f"--out {args.out}: is a folder")
+            check_writable(args.out)
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return args
@@ -101,18 +102,6 @@ def saved_map(path: Path) -> dict[str, Any]:
     if not isinstance(record, dict) or "rows" not in record or "episodes" not in record:
         raise ValueError(f"--markdown {path}: not a map saved by this script")
     return record
-
-
-def writable(out: Path) -> None:
-    """Fail before any work if ``out`` cannot be written."""
-    if out.is_dir():
-        raise ValueError(f"--out {out}: is a folder")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out.parent):
-            pass
-    except OSError as error:
-        raise ValueError(f"--out {out}: cannot write there ({error})") from None
 
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
@@ -134,12 +123,7 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
         rows += [{**base, **r} for r in setting]
     print_table([r for r in rows if r.get("group") == "adversarial"], COLUMNS,
                 title="episodes out of the lane, adversarial commands")  # fmt: skip
-    record = {"machine": machine(), "seconds": time.perf_counter() - started,
-              "episodes": args.episodes, "seed": args.seed, "rows": rows}  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(record, indent=2) + "\n")
-    print(f"wrote {args.out} in {record['seconds']:.0f} s")
-    return record
+    return write_record(args.out, started, episodes=args.episodes, seed=args.seed, rows=rows)
 
 
 def filter_rows(flt: str, kwargs: dict[str, Any], margin: float, args: argparse.Namespace,

@@ -181,13 +181,19 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
 
 
 @pytest.mark.parametrize(
-    ("argument", "message"),
-    [(["--episodes", "6"], "multiple of 4"), (["--radii", "0"], "--radii"),
-     (["--periods", "0"], "dt="), (["--filters", "lccbf:ful"], "feedforward")],
+    ("script", "argument", "message"),
+    [("curved_roads.py", ["--episodes", "6"], "multiple of 4"),
+     ("curved_roads.py", ["--radii", "0"], "--radii"),
+     ("curved_roads.py", ["--periods", "0"], "dt="),
+     ("curved_roads.py", ["--filters", "lccbf:ful"], "feedforward"),
+     ("robustness.py", ["--episodes", "6"], "multiple of 4"),
+     ("robustness.py", ["--margins", "0.9"], "--margins=0.9"),
+     ("robustness.py", ["--axes", "wind"], "invalid choice")],
 )  # fmt: skip
-def test_curved_roads_checks_its_arguments_before_any_work(tmp_path, argument, message):
+def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument,
+                                                               message):  # fmt: skip
     result = subprocess.run(
-        [sys.executable, "scripts/curved_roads.py", *argument, "--out", str(tmp_path / "x.json")],
+        [sys.executable, f"scripts/{script}", *argument, "--out", str(tmp_path / "x.json")],
         cwd=ROOT, capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 2 and message in result.stderr
@@ -228,20 +234,6 @@ def test_robustness_maps_an_axis_searches_the_margin_and_prints_markdown(tmp_pat
     table = subprocess.run([sys.executable, "scripts/robustness.py", "--markdown", str(out)],
                            cwd=ROOT, capture_output=True, text=True, check=True).stdout
     assert "| rate | 0.5 rad/s |" in table and "LCCBF margin (m) for 0" in table
-
-
-@pytest.mark.parametrize(
-    ("argument", "message"),
-    [(["--episodes", "6"], "multiple of 4"), (["--margins", "0.9"], "--margins=0.9"),
-     (["--axes", "wind"], "invalid choice")],
-)  # fmt: skip
-def test_robustness_checks_its_arguments_before_any_work(tmp_path, argument, message):
-    result = subprocess.run(
-        [sys.executable, "scripts/robustness.py", *argument, "--out", str(tmp_path / "x.json")],
-        cwd=ROOT, capture_output=True, text=True,
-    )  # fmt: skip
-    assert result.returncode == 2 and message in result.stderr
-    assert not (tmp_path / "x.json").exists()
 
 
 @needs_matplotlib
