@@ -16,28 +16,34 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 
+from agents import extras
+
 try:
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 except ImportError as error:  # the `rl` extra is not installed
-    raise ImportError(
-        f"PPO needs stable-baselines3 and torch ({error.name} is missing): "
-        "pip install 'lanekeep-lag[rl]'"
-    ) from error
+    raise extras.missing("rl", "PPO (stable-baselines3 and torch)", error) from error
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
+from agents.callbacks import (
+    CorrectedActionCallback,
+    LagrangianCallback,
+    SafetyCallback,
+)
+from agents.safe_rl import LAGRANGIAN_LR, InterventionPenalty, LagrangeMultiplier, LagrangianReward
 from agents.tasks import TASKS, TrackTask
 from lanekeep_env import checks
-from lanekeep_env.env import DEFAULT_DELTA_MAX, DT_RANGE
+from lanekeep_env.env import DEFAULT_DELTA_MAX, DT_RANGE, steering_limit
 from wrappers import FILTERS
 
 TASK_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -64,77 +70,44 @@ def make_task_env(
 
 
 def make_env(
-    filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
+    filter: str = "none", task: str = "center", sampled: bool = True,
+    intervention_penalty: float = 0.0, **env_kwargs: Any,
 ) -> gym.Env:
-    """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor."""
+    """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor ->
+    the intervention penalty where ``intervention_penalty > 0`` (outside Monitor, so that
+    ``info["episode"]["r"]`` stays the task's return)."""
     env = make_task_env(filter, task, sampled, **env_kwargs)
     one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
-    return RecordedMonitor(gym.wrappers.RescaleAction(env, -one, one))
+    env = RecordedMonitor(gym.wrappers.RescaleAction(env, -one, one))
+    if intervention_penalty:
+        if filter == "none":
+            raise ValueError(
+                f"intervention_penalty={intervention_penalty!r}: needs a filter (filter='none')"
+            )
+        env = InterventionPenalty(env, intervention_penalty)
+    return env
 
 
 class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):
     """stable-baselines3's ``Monitor``, recording its arguments as gymnasium's own wrappers do,
-    so that the env spec of the whole stack can rebuild it (``gymnasium``'s ``check_env`` does)."""
+    so that the env spec of the whole stack can rebuild it (``gymnasium``'s ``check_env`` does).
+    It adds the episode's cost, the sum of ``info["cost"]``, to ``info["episode"]["cost"]``."""
 
     def __init__(self, env: gym.Env, **kwargs: Any) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
         Monitor.__init__(self, env, **kwargs)
+        self.episode_cost = 0.0
 
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self.episode_cost = 0.0
+        return super().reset(**kwargs)
 
-class SafetyCounter:
-    """Counts, over the steps of a run, lane violations, filter interventions and singularities."""
-
-    def __init__(self) -> None:
-        self.steps = self.violation_steps = self.violation_episodes = 0
-        self.active_steps = self.singular_steps = self.episodes = 0
-        self._violated: dict[int, bool] = {}
-
-    def update(self, infos: list[dict[str, Any]], dones: Any) -> None:
-        for i, (info, done) in enumerate(zip(infos, dones, strict=True)):
-            self.steps += 1
-            self.violation_steps += bool(info["violation"])
-            self.active_steps += bool(info.get("filter_active", False))
-            self.singular_steps += bool(info.get("singular", False))
-            self._violated[i] = self._violated.get(i, False) or bool(info["violation"])
-            if done:
-                self.episodes += 1
-                self.violation_episodes += self._violated.pop(i)
-
-    def summary(self) -> dict[str, float]:
-        return {
-            "steps": self.steps,
-            "violation_steps": self.violation_steps,
-            "violation_episodes": self.violation_episodes,
-            "episodes": self.episodes,
-            "filter_active_rate": self.active_steps / max(1, self.steps),
-            "singular_steps": self.singular_steps,
-        }
-
-
-class SafetyCallback(BaseCallback):
-    """Logs ``safety/*`` counts during training, and the learning curve from Monitor."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.counter = SafetyCounter()
-        self.curve: list[tuple[int, float]] = []  # (timesteps, episode return)
-        self.violations_curve: list[tuple[int, int]] = []  # (timesteps, cumulative violation steps)
-
-    def _on_step(self) -> bool:
-        infos, dones = self.locals["infos"], self.locals["dones"]
-        self.counter.update(infos, dones)
-        self.curve += [
-            (self.num_timesteps, info["episode"]["r"]) for info in infos if "episode" in info
-        ]
-        return True
-
-    def _on_rollout_end(self) -> None:
-        s = self.counter.summary()
-        self.violations_curve.append((self.num_timesteps, int(s["violation_steps"])))
-        self.logger.record("safety/violations", s["violation_steps"])
-        self.logger.record("safety/violation_episodes", s["violation_episodes"])
-        self.logger.record("safety/filter_active_rate", s["filter_active_rate"])
-        self.logger.record("safety/singular", s["singular_steps"])
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = super().step(action)
+        self.episode_cost += float(info["cost"])
+        if "episode" in info:
+            info["episode"]["cost"] = self.episode_cost
+        return obs, reward, terminated, truncated, info
 
 
 def train(
@@ -147,33 +120,104 @@ def train(
     subproc: bool = False,
     tensorboard: str | None = None,
     progress_bar: bool = False,
+    intervention_penalty: float = 0.0,
+    cost_limit: float | None = None,
+    lagrangian_lr: float = LAGRANGIAN_LR,
+    corrected_actions: bool = False,
     **env_kwargs: Any,
 ) -> PPO:
-    """Train PPO on the task under the filter, save ``out/model.zip`` and ``out/run.json``."""
+    """Train PPO on the task under the filter, save ``out/model.zip`` and ``out/run.json``.
+
+    ``intervention_penalty`` (c) subtracts ``c (u_filtered - u_nominal)^2`` from each reward;
+    ``cost_limit`` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
+    ``lagrangian_lr``; ``corrected_actions`` stores the filtered command as the action taken
+    (:mod:`agents.safe_rl`, :mod:`agents.callbacks`). The TensorBoard run is named by
+    :func:`run_name`.
+    """
     import torch
 
     if tensorboard is not None:
         require_tensorboard()
+    if corrected_actions and filter == "none":
+        raise ValueError("corrected_actions=True: needs a filter (filter='none')")
+    multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
     torch.set_num_threads(1)
-    factory = partial(make_env, filter=filter, task=task, **env_kwargs)
-    venv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
+    factory = partial(make_env, filter=filter, task=task,
+                      intervention_penalty=intervention_penalty, **env_kwargs)  # fmt: skip
+    venv: VecEnv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
     venv.seed(seed)
+    if multiplier is not None:
+        venv = LagrangianReward(venv, multiplier)
     model = PPO(
         "MlpPolicy", venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **PPO_SETTINGS
     )
-    callback = SafetyCallback()
-    model.learn(total_timesteps=timesteps, callback=callback, progress_bar=progress_bar)
+    safety = SafetyCallback()
+    extra: list[BaseCallback] = [] if multiplier is None else [LagrangianCallback(multiplier)]
+    if corrected_actions:
+        u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
+        extra.append(CorrectedActionCallback(u_max))
+    name = run_name(task, filter, seed, intervention_penalty, cost_limit, corrected_actions)
+    started = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=CallbackList([safety, *extra]),
+                progress_bar=progress_bar, tb_log_name=name)  # fmt: skip
+    seconds = time.perf_counter() - started
     venv.close()
-    out.mkdir(parents=True, exist_ok=True)
-    model.save(out / "model.zip")
-    run = {
+    settings = {
         "filter": filter, "task": task, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
         "env_kwargs": {**TASK_DEFAULTS[task], **env_kwargs}, "ppo": PPO_SETTINGS,
-        "safety": callback.counter.summary(), "learning_curve": callback.curve,
-        "violations_curve": callback.violations_curve,
+        "intervention_penalty": intervention_penalty, "cost_limit": cost_limit,
+        "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
+        "corrected_actions": corrected_actions, "train_seconds": seconds,
     }  # fmt: skip
-    (out / "run.json").write_text(json.dumps(run, indent=1, default=float))
+    save(out, model, {**settings, **curves(safety, extra)})
     return model
+
+
+def run_name(task: str, filter: str, seed: int, intervention_penalty: float = 0.0,
+             cost_limit: float | None = None, corrected_actions: bool = False) -> str:  # fmt: skip
+    """``<task>_<filter>[_c<penalty>][_d<cost limit>][_corrected]_s<seed>``: a run's name, for
+    its TensorBoard run and its folder."""
+    parts = [task, filter]
+    parts += [f"c{intervention_penalty:g}"] if intervention_penalty else []
+    parts += [] if cost_limit is None else [f"d{cost_limit:g}"]
+    parts += ["corrected"] if corrected_actions else []
+    return "_".join([*parts, f"s{seed}"])
+
+
+def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
+    """The run's safety counts and curves for ``run.json``."""
+    record: dict[str, Any] = {
+        "safety": safety.counter.summary(), "learning_curve": safety.curve,
+        "cost_curve": safety.cost_curve, "violations_curve": safety.violations_curve,
+    }  # fmt: skip
+    for callback in extra:
+        if isinstance(callback, LagrangianCallback):
+            record["lagrange_multiplier_curve"] = callback.curve
+    return record
+
+
+def save(out: Path, model: PPO, run: dict[str, Any]) -> None:
+    """``model.zip``, then ``run.json``: a folder with ``run.json`` holds a finished run (an
+    interrupted sweep trusts it), so that file is written last and renamed into place."""
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / "model.zip")
+    partial_file = out / "run.json.partial"
+    partial_file.write_text(json.dumps(run, indent=1, default=float))
+    partial_file.replace(out / "run.json")
+
+
+def safety_summary(run: dict[str, Any]) -> str:
+    """One line: violating steps and episodes during training, and the filter's active rate."""
+    s = run["safety"]
+    line = (
+        f"safety during training: {s['violation_steps']} violating steps in "
+        f"{s['violation_episodes']} of {s['episodes']} episodes ({s['steps']} steps)"
+    )
+    if run["filter"] != "none":
+        line += f"; {run['filter']} active in {s['filter_active_rate']:.1%} of steps"
+    if run.get("lagrange_multiplier_curve"):
+        line += f"; final lambda {run['lagrange_multiplier_curve'][-1][1]:.3g}"
+    return line
 
 
 def require_tensorboard() -> None:

@@ -1,21 +1,27 @@
-"""Train a PPO nominal policy under a safety filter.
+"""Train a PPO nominal policy under a safety filter, or PPO-Lagrangian without one.
 
     python -m agents.train --filter lccbf --task track --timesteps 100000 --seed 0 --out DIR
+    python -m agents.train --filter lccbf --task track --intervention-penalty 1
+    python -m agents.train --filter none --task track --cost-limit 5
 
 Writes ``<out>/model.zip`` and ``<out>/run.json`` (env, filter and task parameters, the seed,
-safety counts during training and the learning curve).
+safety counts during training and the learning curve) and prints the safety summary.
+``--intervention-penalty c`` subtracts ``c (u_filtered - u_nominal)^2`` from each step's reward;
+``--cost-limit d`` trains PPO-Lagrangian against ``d`` violating steps per episode;
+``--corrected-actions`` makes PPO learn from the filtered command (``agents.safe_rl``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from agents.tasks import TASKS
 from wrappers import FILTERS
 
 
-def parse_args() -> argparse.Namespace:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--filter", default="none", choices=("none", *FILTERS))
     parser.add_argument("--task", default="center", choices=TASKS)
@@ -24,6 +30,15 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--xi", type=float, default=None, help="the car's lag (s); Table I if unset"
     )
+    parser.add_argument("--intervention-penalty", type=float, default=0.0, metavar="C",
+                        help="reward minus C (u_filtered - u_nominal)^2; needs a filter")
+    parser.add_argument("--cost-limit", type=float, default=None, metavar="D",
+                        help="PPO-Lagrangian: at most D violating steps per episode")
+    parser.add_argument("--lagrangian-lr", type=float, default=None,
+                        help="the multiplier's dual-ascent rate (with --cost-limit); default: "
+                        "agents.safe_rl.LAGRANGIAN_LR")
+    parser.add_argument("--corrected-actions", action="store_true",
+                        help="store the filtered command as the action taken; needs a filter")
     parser.add_argument("--n-envs", type=int, default=1)
     parser.add_argument(
         "--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv"
@@ -32,27 +47,34 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument(
         "--out", type=Path, default=None,
-        help="default: results/models/<task>_<filter>_s<seed>",
+        help="default: results/models/<run name>, e.g. track_lccbf_c1_s0",
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.timesteps < 1 or args.n_envs < 1:
         parser.error("--timesteps and --n-envs must be positive")
+    if args.filter == "none" and (args.intervention_penalty or args.corrected_actions):
+        parser.error("--intervention-penalty and --corrected-actions need a --filter")
     return args
 
 
 def main(args: argparse.Namespace) -> None:
-    from agents.ppo import require_tensorboard, train
+    from agents.ppo import require_tensorboard, run_name, safety_summary, train
 
     if args.tensorboard is not None:
         require_tensorboard()  # before any training
-    out = args.out or Path("results/models") / f"{args.task}_{args.filter}_s{args.seed}"
-    env_kwargs = {} if args.xi is None else {"xi": args.xi}
+    name = run_name(args.task, args.filter, args.seed, args.intervention_penalty,
+                    args.cost_limit, args.corrected_actions)  # fmt: skip
+    out = args.out or Path("results/models") / name
+    given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr}  # unset: train()'s defaults
+    options = {name: value for name, value in given.items() if value is not None}
     train(
         out, filter=args.filter, task=args.task, timesteps=args.timesteps, seed=args.seed,
         n_envs=args.n_envs, subproc=args.subproc, tensorboard=args.tensorboard,
-        progress_bar=not args.no_progress, **env_kwargs,
+        progress_bar=not args.no_progress, intervention_penalty=args.intervention_penalty,
+        cost_limit=args.cost_limit, corrected_actions=args.corrected_actions, **options,
     )  # fmt: skip
     print(f"wrote {out / 'model.zip'} and {out / 'run.json'}")
+    print(safety_summary(json.loads((out / "run.json").read_text())))
 
 
 if __name__ == "__main__":

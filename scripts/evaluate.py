@@ -15,7 +15,9 @@ states. Prints a table and writes one row per cell to ``<out>.json`` and ``<out>
 The plant axes (``--model dynamic``, ``--tyres``, ``--steer-rate-max``, ``--disturbance`` and
 its ``--disturbance-profile``/``--disturbance-channel``, ``--obs-noise``, ``--randomize``) are
 the env's options of ``lanekeep_env.plant``; ``--margin`` (m) and ``--true-state`` are the
-filter's. Cells with plant options run on the numpy path.
+filter's. Cells with plant options run on the numpy path. ``--ray`` runs each cell as a Ray
+task (``agents.distributed``): on a Ray started here with ``--workers`` CPUs, or on the cluster
+at ``--address``.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any
 
 from common import check_writable, print_table, progress
 
-from agents import evaluation
+from agents import distributed, evaluation
 from agents.scripted import CONTROLLERS
 from agents.tasks import TASKS
 from lanekeep_env import lane, plant
@@ -129,6 +131,10 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
     )
     parser.add_argument("--path", default="auto", choices=("auto", "numpy", "fused"))
+    parser.add_argument("--ray", action="store_true",
+                        help="each cell a Ray task (the sweep extra), on a local Ray by default")
+    parser.add_argument("--address", default=None, help="with --ray: a Ray cluster to join")
+    parser.add_argument("--workers", type=int, default=2, help="with --ray: a local Ray's CPUs")
     parser.add_argument(
         "--out",
         type=Path,
@@ -136,7 +142,11 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         help="output stem: writes <out>.json and <out>.csv",
     )
     args = parser.parse_args(argv)
+    if args.address is not None and not args.ray:
+        parser.error("--address needs --ray")
     try:
+        if args.ray:
+            distributed.require_ray()
         check_output(args.out)
         args.policies = {name: load_policy(name) for name in args.controllers}
         cells = build_cells(args)
@@ -284,10 +294,13 @@ def model_periods(policy: Any, asked: list[float] | None) -> list[float]:
 
 
 def main(args: argparse.Namespace, cells: list[evaluation.Cell]) -> list[dict[str, Any]]:
-    rows = []
-    for cell in progress(cells, "evaluating cells"):
-        stats = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
-        rows.append(evaluation.summarize(cell, stats))
+    if args.ray:
+        rows = distributed.evaluate_cells(cells, args.path, args.address, args.workers)
+    else:
+        rows = []
+        for cell in progress(cells, "evaluating cells"):
+            stats = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
+            rows.append(evaluation.summarize(cell, stats))
     print_table(rows, [(title, _reader(key, fmt)) for title, key, fmt in TABLE])
     write(rows, args.out)
     return rows

@@ -1,12 +1,14 @@
 """PPO trained with and without the safety filters in the loop, on the ``track`` task.
 
-For every seed: PPO trained with no filter and with CBF, LCCBF and BSCBF; PPO trained at xi = 0
-(no lag). Then each policy is evaluated with ``agents.evaluation`` (the engine of
-``scripts/evaluate.py``) on ``--episodes`` episodes from S_lc ∩ S~: with its training filter; the
-unfiltered policy under every filter; the xi = 0 policy on the lagged car (xi = 0.3) with and
-without filters. Writes ``<results>/ppo_experiments.json`` (the tables' data and the learning
-curves on a common grid), draws ``<figures>/ppo_learning_curves.png`` from that report and prints
-the tables.
+A thin call of ``agents.sweep`` (the ``sweep`` extra: Ray Tune trains, Ray tasks evaluate; a
+local Ray of ``--workers`` CPUs, or the cluster at ``--address``). For every seed: PPO trained
+with no filter and with CBF, LCCBF and BSCBF; PPO trained at xi = 0 (no lag). Then each policy
+is evaluated with ``agents.evaluation`` (the engine of ``scripts/evaluate.py``) on
+``--episodes`` episodes from S_lc ∩ S~: with its training filter; the unfiltered policy under
+every filter; the xi = 0 policy on the lagged car (xi = 0.3) with and without filters. Trials
+and cells already done under ``--runs`` are not redone. Writes
+``<results>/ppo_experiments.json`` (the tables' data and the learning curves on a common grid),
+draws ``<figures>/ppo_learning_curves.png`` from that report and prints the tables.
 
 Everything goes under ``results/`` by default. The tracked copies (``docs/results/`` and
 ``docs/figures/``) and anything under ``docs/`` or ``models/`` are written only with
@@ -21,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import warnings
-from multiprocessing import Pool
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+LAG = 0.3  # s: the car's lag, Table I
 TRAIN_FILTERS = ("none", "cbf", "lccbf", "bscbf")
 DEPLOY_FILTERS = ("none", "cbf", "lccbf", "bscbf", "hocbf")
 GRID_POINTS = 50  # the common grid of the saved curves: small enough to track in docs/results
@@ -50,8 +51,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per cell")
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--runs", type=Path, default=Path("results/ppo_runs"))
+    parser.add_argument("--workers", type=int, default=2,
+                        help="trials and cells at a time; on a local Ray, its CPUs")
+    parser.add_argument("--address", default=None, help="a Ray cluster to join (e.g. auto)")
+    parser.add_argument("--runs", type=Path, default=Path("results/ppo_runs"),
+                        help="the sweep's folder: trials under <runs>/trials")
     parser.add_argument("--results", type=Path, default=Path("results"))
     parser.add_argument("--figures", type=Path, default=None, help="default: --results")
     parser.add_argument("--plot-only", type=Path, default=None, metavar="REPORT.json",
@@ -90,75 +94,42 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_experiments(args: argparse.Namespace) -> dict[str, Any]:
-    """Train every run (skipping finished ones), evaluate them, and gather the report."""
-    jobs = [(f, 0.3, s) for f in TRAIN_FILTERS for s in args.seeds]
-    jobs += [("none", 0.0, s) for s in args.seeds]
-    with Pool(args.workers) as pool:
-        pool.starmap(train_one, [(args.runs, f, xi, s, args.timesteps) for f, xi, s in jobs])
-    report: dict[str, Any] = {"timesteps": args.timesteps, "seeds": args.seeds,
-                              "episodes": args.episodes, "training": {}, "deployment": {}}
-    for f in TRAIN_FILTERS:
-        runs = [run_dir(args.runs, f, 0.3, s) for s in args.seeds]
-        report["training"][f] = {
-            "violation_steps": [read(r)["safety"]["violation_steps"] for r in runs],
-            "final": [evaluate(r, f, 0.3, args.episodes) for r in runs],
-        }
-    lagged = [run_dir(args.runs, "none", 0.3, s) for s in args.seeds]
-    lag_free = [run_dir(args.runs, "none", 0.0, s) for s in args.seeds]
-    deployment = report["deployment"]
-    for f in DEPLOY_FILTERS:
-        deployment[f"trained none, xi 0.3 -> {f}"] = [
-            evaluate(r, f, 0.3, args.episodes) for r in lagged
-        ]
-    for f in DEPLOY_FILTERS:
-        deployment[f"trained none, xi 0 -> xi 0.3, {f}"] = [
-            evaluate(r, f, 0.3, args.episodes) for r in lag_free
-        ]
-    deployment["trained none, xi 0 -> xi 0, none"] = [
-        evaluate(r, "none", 0.0, args.episodes) for r in lag_free
-    ]
-    report["curves"] = curves([[read(run_dir(args.runs, f, 0.3, s)) for s in args.seeds]
-                               for f in TRAIN_FILTERS], TRAIN_FILTERS, args.timesteps)
-    return report
+    """Train every run (skipping finished ones) and evaluate them, through ``agents.sweep``,
+    and gather the report."""
+    from agents import sweep
 
+    lagged = [sweep.Trial("track", f, s, LAG, timesteps=args.timesteps)
+              for f in TRAIN_FILTERS for s in args.seeds]  # fmt: skip
+    lag_free = [sweep.Trial("track", "none", s, 0.0, timesteps=args.timesteps) for s in args.seeds]
+    sweep.train_trials(lagged + lag_free, args.runs, args.workers, args.address)
+    own = {f: [sweep.Deployment(t, f, LAG) for t in lagged if t.filter == f] for f in TRAIN_FILTERS}
+    unfiltered = {f: [sweep.Deployment(t, f, LAG) for t in lagged if t.filter == "none"]
+                  for f in DEPLOY_FILTERS}  # fmt: skip
+    transferred = {f: [sweep.Deployment(t, f, LAG) for t in lag_free] for f in DEPLOY_FILTERS}
+    at_zero = [sweep.Deployment(t, "none", 0.0) for t in lag_free]
+    groups = [*own.values(), *unfiltered.values(), *transferred.values(), at_zero]
+    cells = list(dict.fromkeys(d for group in groups for d in group))
+    sweep.evaluate_trials(cells, args.runs, args.episodes, args.workers, args.address)
 
-def run_dir(root: Path, filt: str, xi: float, seed: int) -> Path:
-    return root / f"track_{filt}_xi{xi:g}_s{seed}"
+    def figures(group: list[Any]) -> list[dict[str, Any]]:
+        return [sweep.read_evaluations(args.runs, d.trial)[d.key] for d in group]
 
-
-def read(run: Path) -> dict[str, Any]:
-    return json.loads((run / "run.json").read_text())
+    runs = {f: [sweep.read_run(args.runs / "trials" / d.trial.name) for d in own[f]]
+            for f in TRAIN_FILTERS}  # fmt: skip
+    deployment = {f"trained none, xi 0.3 -> {f}": figures(g) for f, g in unfiltered.items()}
+    deployment |= {f"trained none, xi 0 -> xi 0.3, {f}": figures(g) for f, g in transferred.items()}
+    deployment["trained none, xi 0 -> xi 0, none"] = figures(at_zero)
+    training = {f: {"violation_steps": [r["safety"]["violation_steps"] for r in runs[f]],
+                    "final": figures(own[f])} for f in TRAIN_FILTERS}  # fmt: skip
+    return {"timesteps": args.timesteps, "seeds": args.seeds, "episodes": args.episodes,
+            "training": training, "deployment": deployment,
+            "curves": curves(list(runs.values()), TRAIN_FILTERS, args.timesteps)}  # fmt: skip
 
 
 def write_json(report: dict[str, Any], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report, indent=1))
     print(f"wrote {path}")
-
-
-def train_one(root: Path, filt: str, xi: float, seed: int, timesteps: int) -> None:
-    from agents.ppo import train
-
-    out = run_dir(root, filt, xi, seed)
-    if (out / "run.json").exists() and read(out)["timesteps"] == timesteps:
-        return  # already trained with these settings
-    train(out, filter=filt, task="track", timesteps=timesteps, seed=seed, xi=xi)
-
-
-def evaluate(run: Path, filt: str, xi: float, episodes: int) -> dict[str, float]:
-    from agents import evaluation, load
-
-    policy = load(run)
-    cell = evaluation.Cell(
-        controller=str(run / "model.zip"), filter=filt, xi=xi, dt=policy.run["env_kwargs"]["dt"],
-        task="track", init_set="lccbf", episodes=episodes, seed=1,
-    )  # fmt: skip
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        row = evaluation.summarize(cell, evaluation.evaluate(cell, policy, "numpy"))
-    return {
-        k: row[k] for k in ("violations", "violation_rate", "mean_tracking_error", "singular_rate")
-    }
 
 
 def return_curve(run: dict[str, Any], grid: np.ndarray) -> np.ndarray:

@@ -47,6 +47,16 @@ CASES = {
         "runpy.run_module('agents.train', run_name='__main__')",
         "lanekeep-lag[rl]",
     ),
+    "agents.sweep": (
+        ["ray"],
+        "import runpy, sys\nsys.argv = ['sweep', '--timesteps', '10']\n"
+        "runpy.run_module('agents.sweep', run_name='__main__')",
+        "lanekeep-lag[sweep]",
+    ),
+    "evaluate.py --ray": (
+        ["ray"], script("scripts/evaluate.py", "--ray", "--episodes", "5"), "lanekeep-lag[sweep]"
+    ),
+    "agents.safe_rl": (RL, "import agents.safe_rl", "lanekeep-lag[rl]"),
     "fused path": (
         ["numba"],
         "from agents import evaluation\n"

@@ -114,7 +114,7 @@ def test_ppo_experiments_writes_under_results_and_never_over_tracked_files():
     module = ppo_experiments()
     args = module.parse_args([])
     assert args.results == args.figures == Path("results")
-    assert args.runs == Path("results/ppo_runs") and args.workers == 1
+    assert args.runs == Path("results/ppo_runs") and args.workers == 2 and args.address is None
     for flag, path in (("--figures", "docs/figures"), ("--results", "docs/results"),
                        ("--runs", "models")):  # fmt: skip
         with pytest.raises(SystemExit):

@@ -1,0 +1,147 @@
+"""The safe-RL comparison from a sweep's table: a Markdown table and a figure, over seeds.
+
+    python scripts/safe_rl_figure.py --results results/safe_rl/results.json
+    python scripts/safe_rl_figure.py   # redraws docs/figures/safe_rl.png from docs/results/
+
+Reads the ``results.json`` that ``agents.sweep`` writes (one row per trial), groups the trials
+by variant (everything but the seed), prints the Markdown table of the README and draws four
+panels: violating steps during training; the violation rate deployed with and without the
+filter; the tracking error with the filter; how often the filter acts, in training and
+deployed. ``--filter`` names the deployment filter the table calls "with filter".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError as error:
+    raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
+
+DOCS_RESULTS = Path("docs/results/safe_rl.json")
+DOCS_FIGURE = Path("docs/figures/safe_rl.png")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=DOCS_RESULTS)
+    parser.add_argument("--figure", type=Path, default=DOCS_FIGURE)
+    parser.add_argument("--filter", default="lccbf", help="the deployment 'with filter'")
+    return parser.parse_args(argv)
+
+
+def label(row: dict[str, Any]) -> str:
+    """What a variant is, in words."""
+    if row["filter"] == "none":
+        base = "PPO" if row["cost_limit"] is None else f"PPO-Lagrangian, d = {row['cost_limit']:g}"
+        return base if row["xi"] == 0.3 else f"{base}, xi = {row['xi']:g}"
+    words = [f"{row['filter'].upper()}-PPO"]
+    words += [f"c = {row['intervention_penalty']:g}"] if row["intervention_penalty"] else []
+    words += [f"d = {row['cost_limit']:g}"] if row["cost_limit"] is not None else []
+    words += ["corrected actions"] if row["corrected_actions"] else []
+    return ", ".join(words)
+
+
+def variants(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """The trials of each variant, in the table's order: no filter first, then by filter,
+    penalty and the rest."""
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    order = sorted(rows, key=lambda r: (r["filter"] != "none", r["filter"], r["cost_limit"] or 0,
+                                        r["intervention_penalty"], r["corrected_actions"]))
+    for row in order:
+        groups[label(row)].append(row)
+    return dict(groups)
+
+
+def stat(trials: list[dict[str, Any]], column: str) -> tuple[float, float]:
+    """Mean and standard deviation over the seeds (NaN where no trial has the column)."""
+    values = np.array([t.get(column, np.nan) for t in trials], dtype=float)
+    if np.isnan(values).all():
+        return np.nan, np.nan
+    return float(np.nanmean(values)), float(np.nanstd(values))
+
+
+COLUMNS = [  # (title, column with {f} for the deployment filter, format)
+    ("violating steps in training", "train_violation_steps", "{:.0f} ± {:.0f}"),
+    ("filter active in training", "train_filter_active_rate", "{:.3f} ± {:.3f}"),
+    ("return (last 10 episodes)", "final_return", "{:.1f} ± {:.1f}"),
+    ("violation rate, with {F}", "{f}_violation_rate", "{:.3f} ± {:.3f}"),
+    ("tracking error (m), with {F}", "{f}_mean_tracking_error", "{:.3f} ± {:.3f}"),
+    ("{F} active, deployed", "{f}_filter_active_fraction", "{:.3f} ± {:.3f}"),
+    ("violation rate, no filter", "none_violation_rate", "{:.3f} ± {:.3f}"),
+    ("tracking error (m), no filter", "none_mean_tracking_error", "{:.2f} ± {:.2f}"),
+]
+
+
+def markdown(groups: dict[str, list[dict[str, Any]]], filt: str) -> str:
+    titles = [t.format(F=filt.upper()) for t, _, _ in COLUMNS]
+    lines = ["| trained as | seeds | " + " | ".join(titles) + " |",
+             "| --- | --- |" + " --- |" * len(COLUMNS)]  # fmt: skip
+    for name, trials in groups.items():
+        cells = []
+        for _, column, fmt in COLUMNS:
+            mean, std = stat(trials, column.format(f=filt))
+            cells.append("" if np.isnan(mean) else fmt.format(mean, std))
+        lines.append(f"| {name} | {len(trials)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+PANELS = [  # (title, [(legend, column)], log scale)
+    ("violating steps during training", [("", "train_violation_steps")], True),
+    ("violation rate, deployed", [("no filter", "none_violation_rate"),
+                                  ("with {F}", "{f}_violation_rate")], False),
+    ("tracking error with {F} (m)", [("", "{f}_mean_tracking_error")], False),
+    ("{F} active (share of steps)", [("in training", "train_filter_active_rate"),
+                                     ("deployed", "{f}_filter_active_fraction")], False),
+]  # fmt: skip
+
+
+def draw(groups: dict[str, list[dict[str, Any]]], filt: str, out: Path) -> list[str]:
+    """The four panels, one bar per variant and series (± std over seeds); the panels' titles."""
+    names = list(groups)
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.2 * len(PANELS), 0.45 * len(names) + 2),
+                             sharey=True)  # fmt: skip
+    rows = np.arange(len(names))
+    for ax, (title, series, log) in zip(axes, PANELS, strict=True):
+        height = 0.8 / len(series)
+        for k, (legend, column) in enumerate(series):
+            stats = np.array([stat(groups[n], column.format(f=filt)) for n in names])
+            ax.barh(rows + (k - (len(series) - 1) / 2) * height, stats[:, 0], height,
+                    xerr=stats[:, 1], label=legend.format(F=filt.upper()) or None)  # fmt: skip
+        ax.set_title(title.format(F=filt.upper()), fontsize=10)
+        if log:
+            ax.set_xscale("symlog", linthresh=1)
+        if len(series) > 1:
+            ax.legend(fontsize=8)
+    axes[0].set_yticks(rows, names, fontsize=9)
+    axes[0].invert_yaxis()
+    seeds = max(len(t) for t in groups.values())
+    fig.suptitle(f"PPO on track (xi = 0.3 s): mean ± std over {seeds} seeds")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    print(f"wrote {out}")
+    return [ax.get_title() for ax in axes]
+
+
+def main(args: argparse.Namespace) -> str:
+    groups = variants(json.loads(args.results.read_text()))
+    table = markdown(groups, args.filter)
+    print(table)
+    draw(groups, args.filter, args.figure)
+    return table
+
+
+if __name__ == "__main__":
+    main(parse_args())

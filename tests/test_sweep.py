@@ -1,0 +1,123 @@
+"""agents.sweep on a local Ray: the grid, a two-trial sweep with a tiny budget, and its resume."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("ray")
+
+from agents import distributed, evaluation, sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = distributed.start(num_cpus=2)
+    yield ray
+    ray.shutdown()
+
+
+def test_the_grid_is_the_product_less_what_means_nothing_without_a_filter():
+    args = sweep.parse_args(["--filters", "none", "lccbf", "--penalties", "0", "1",
+                             "--cost-limits", "none", "5", "--corrected-actions", "off", "on",
+                             "--seeds", "0", "1"])  # fmt: skip
+    trials = sweep.grid(args)
+    # none: 2 limits x 2 seeds; lccbf: 2 penalties x 2 limits x 2 corrected x 2 seeds
+    assert len(trials) == 4 + 16 == len({t.name for t in trials})
+    assert all(t.intervention_penalty == 0 and not t.corrected_actions
+               for t in trials if t.filter == "none")  # fmt: skip
+    names = {t.name for t in trials}
+    assert {"track_none_xi0.3_d5_s1", "track_lccbf_xi0.3_c1_d5_corrected_s0"} <= names
+    assert sweep.Trial(filter="lccbf", seed=2).variant == "track_lccbf_xi0.3"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--cost-limits", "-1"], "a cost limit is 'none' or a number >= 0"),
+    (["--deploy-lags", "soon"], "a lag is 'own' or a number of seconds"),
+    (["--penalties", "-0.5"], "--penalties and --lags must be >= 0"),
+    (["--timesteps", "0"], "must be positive"),
+    (["--filters", "lcbf"], "invalid choice"),
+])  # fmt: skip
+def test_bad_arguments_are_refused_by_name(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        sweep.parse_args(argv)
+    assert message in capsys.readouterr().err
+
+
+def test_deployments_name_their_columns():
+    trial = sweep.Trial(filter="none", xi=0.0)
+    cells = sweep.deployments(trial, ["none", "lccbf"], [sweep.OWN, 0.3, 0.0])
+    assert [d.key for d in cells] == ["none", "none_xi0.3", "lccbf", "lccbf_xi0.3"]
+
+
+def test_ray_tasks_give_the_rows_of_the_sequential_engine(local_ray):
+    cells = [evaluation.Cell(filter=f, episodes=40, xi=xi) for f in ("none", "lccbf")
+             for xi in (0.3, 0.5)]  # fmt: skip
+    rows = distributed.evaluate_cells(cells, "numpy")
+    for cell, row in zip(cells, rows, strict=True):
+        assert row == evaluation.summarize(cell, evaluation.evaluate(cell, path="numpy"))
+
+
+def test_evaluate_py_runs_its_cells_on_ray(local_ray, tmp_path):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import evaluate
+    finally:
+        sys.path.pop(0)
+    model = "models/track_none/model.zip"
+    argv = ["--controllers", "linear", model, "--filters", "none", "lccbf", "--episodes", "30",
+            "--path", "numpy"]  # fmt: skip
+    on_ray = evaluate.main(*evaluate.parse_args([*argv, "--ray", "--out", str(tmp_path / "r")]))
+    alone = evaluate.main(*evaluate.parse_args([*argv, "--out", str(tmp_path / "s")]))
+    assert on_ray == alone and [r["controller"] for r in on_ray][-1] == model
+    with pytest.raises(SystemExit):
+        evaluate.parse_args(["--address", "auto"])  # --address needs --ray
+
+
+def sweep_args(out, *extra):
+    return sweep.parse_args(["--filters", "none", "lccbf", "--seeds", "0", "--timesteps", "64",
+                             "--episodes", "10", "--out", str(out), *extra])  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_two_trial_sweep_writes_one_table_and_resumes(local_ray, tmp_path, capsys):
+    rows = sweep.main(sweep_args(tmp_path))
+    assert [r["name"] for r in rows] == ["track_lccbf_xi0.3_s0", "track_none_xi0.3_s0"]
+    lccbf, none = rows
+    assert lccbf["train_violation_steps"] == 0 and none["train_violation_steps"] > 0
+    assert lccbf["lccbf_violation_rate"] == 0.0 and lccbf["none_episodes"] == 10
+    for row in rows:
+        folder = tmp_path / "trials" / row["name"]
+        assert (folder / "model.zip").is_file() and (folder / "run.json").is_file()
+    table = json.loads((tmp_path / "results.json").read_text())
+    assert table == json.loads(json.dumps(rows))
+    assert (tmp_path / "results.csv").read_text().splitlines()[0].startswith("name,variant,")
+    # Run again: nothing is trained or evaluated twice.
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "trials").rglob("*.json")}
+    capsys.readouterr()
+    assert sweep.main(sweep_args(tmp_path)) == rows
+    assert "2 trials: 2 finished, 0 to train" in capsys.readouterr().out
+    assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "trials").rglob("*.json")}
+    # An interrupted trial (no run.json) is trained again, alone; a new deployment is added.
+    (tmp_path / "trials" / "track_none_xi0.3_s0" / "run.json").unlink()
+    again = sweep.main(sweep_args(tmp_path, "--deploy-lags", "own", "0.5"))
+    assert "2 trials: 1 finished, 1 to train" in capsys.readouterr().out
+    assert again[0]["train_seconds"] == lccbf["train_seconds"]  # not retrained
+    assert again[0]["lccbf_violation_rate"] == lccbf["lccbf_violation_rate"]
+    assert "lccbf_xi0.5_violation_rate" in again[1]
+
+
+def test_a_trial_with_other_settings_is_not_finished(tmp_path):
+    trial = sweep.Trial(filter="lccbf", timesteps=64)
+    out = tmp_path / trial.name
+    out.mkdir()
+    record = {**trial.settings(), "env_kwargs": {"xi": trial.xi}}
+    (out / "run.json").write_text(json.dumps(record))
+    assert sweep.finished(trial, out)
+    assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=128), out)
+    assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=64, xi=0.5), out)
+    assert not sweep.finished(trial, tmp_path / "elsewhere")
