@@ -10,7 +10,7 @@ BASE_STAMP := $(BASE_VENV)/.installed
 # Where `make train` writes; `make train MODELS_OUT=models` remakes the shipped policies.
 MODELS_OUT ?= results/models
 
-.PHONY: install demo test test-base typecheck train bench clean
+.PHONY: install demo test test-base typecheck train safe-rl bench clean
 
 # The pretrained PPO policies that `make demo` evaluates.
 MODELS := models/center_none models/track_none models/track_lccbf
@@ -47,6 +47,21 @@ demo: install
 	$(PY) scripts/robustness_figure.py --results results/robustness_demo.json \
 		--figure results/robustness_demo.png
 	$(PY) scripts/robustness_figure.py
+	$(PY) -m agents.sweep --filters none lccbf --penalties 0 1 --seeds 0 --timesteps 4096 \
+		--episodes 200 --out results/sweep_demo
+	$(PY) scripts/safe_rl_figure.py --results results/sweep_demo/results.json \
+		--figure results/sweep_demo/safe_rl.png
+	$(PY) scripts/safe_rl_figure.py
+
+# The safe-RL comparison of the README: three sweeps into one folder, 24 trials on local Ray.
+SAFE_RL := $(PY) -m agents.sweep --tasks track --seeds 0 1 2 --timesteps 100000 --episodes 1000 \
+	--out results/safe_rl
+safe-rl: install
+	$(SAFE_RL) --filters none --cost-limits none 2 20
+	$(SAFE_RL) --filters lccbf --penalties 0 0.1 1 10
+	$(SAFE_RL) --filters lccbf --corrected-actions on
+	$(PY) scripts/safe_rl_figure.py --results results/safe_rl/results.json \
+		--figure results/safe_rl/safe_rl.png
 
 train: install
 	$(PY) -m agents.train --task center --filter none --timesteps 50000 --seed 0 \

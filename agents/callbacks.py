@@ -143,6 +143,10 @@ class CorrectedActionCallback(BaseCallback):
         self.rows: list[list[float]] = []
         self.active: list[list[bool]] = []
 
+    def _init_callback(self) -> None:
+        if not isinstance(self.model, OnPolicyAlgorithm):
+            raise TypeError(f"{type(self).__name__} needs an on-policy algorithm such as PPO")
+
     def _on_rollout_start(self) -> None:
         self.rows, self.active = [], []
 
@@ -153,8 +157,7 @@ class CorrectedActionCallback(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        if not isinstance(self.model, OnPolicyAlgorithm):
-            raise TypeError(f"{type(self).__name__} needs an on-policy algorithm such as PPO")
+        assert isinstance(self.model, OnPolicyAlgorithm)  # checked at the start
         buffer = self.model.rollout_buffer
         active = np.array(self.active)
         buffer.actions[active, 0] = np.array(self.rows, dtype=np.float32)[active]

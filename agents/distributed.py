@@ -59,10 +59,11 @@ def evaluate_cell(cell: evaluation.Cell, path: str = "auto") -> dict[str, Any]:
 
 def evaluate_cells(
     cells: list[evaluation.Cell], path: str = "auto", address: str | None = None,
-    num_cpus: int = 2,
+    num_cpus: int = 2, on_row: Callable[[int, dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
-    """Every cell's row, each cell a Ray task, in the order given. Model files are handed to
-    the workers as absolute paths; the rows keep the names the cells gave."""
+    """Every cell's row, each cell a Ray task, in the order given; ``on_row(i, row)`` is called
+    for cell ``i`` as soon as its task returns (so that finished work can be kept). Model files
+    are handed to the workers as absolute paths; the rows keep the names the cells gave."""
     ray = start(address, num_cpus)
     task = ray.remote(num_cpus=1)(evaluate_cell)
     absolute = [
@@ -70,10 +71,15 @@ def evaluate_cells(
         if c.controller.endswith(".zip") else c
         for c in cells
     ]  # fmt: skip
-    rows = ray.get([task.remote(cell, path) for cell in absolute])
-    for row, cell in zip(rows, cells, strict=True):
-        row["controller"] = cell.controller
-    return list(rows)
+    pending = {task.remote(cell, path): i for i, cell in enumerate(absolute)}
+    rows: list[dict[str, Any]] = [{} for _ in cells]
+    while pending:
+        (ready,), _ = ray.wait(list(pending), num_returns=1)
+        i = pending.pop(ready)
+        rows[i] = {**ray.get(ready), "controller": cells[i].controller}
+        if on_row is not None:
+            on_row(i, rows[i])
+    return rows
 
 
 def tune_grid(

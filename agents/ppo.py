@@ -40,6 +40,7 @@ from agents.callbacks import (
     LagrangianCallback,
     SafetyCallback,
 )
+from agents.runs import run_name, write_text_atomic
 from agents.safe_rl import LAGRANGIAN_LR, InterventionPenalty, LagrangeMultiplier, LagrangianReward
 from agents.tasks import TASKS, TrackTask
 from lanekeep_env import checks
@@ -132,14 +133,15 @@ def train(
     ``cost_limit`` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
     ``lagrangian_lr``; ``corrected_actions`` stores the filtered command as the action taken
     (:mod:`agents.safe_rl`, :mod:`agents.callbacks`). The TensorBoard run is named by
-    :func:`run_name`.
+    :func:`agents.runs.run_name`.
     """
     import torch
 
     if tensorboard is not None:
         require_tensorboard()
-    if corrected_actions and filter == "none":
-        raise ValueError("corrected_actions=True: needs a filter (filter='none')")
+    if filter == "none" and (intervention_penalty or corrected_actions):  # before any subprocess
+        raise ValueError(f"intervention_penalty={intervention_penalty!r}, corrected_actions="
+                         f"{corrected_actions!r}: need a filter (filter='none')")  # fmt: skip
     multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
     torch.set_num_threads(1)
     factory = partial(make_env, filter=filter, task=task,
@@ -156,7 +158,8 @@ def train(
     if corrected_actions:
         u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
         extra.append(CorrectedActionCallback(u_max))
-    name = run_name(task, filter, seed, intervention_penalty, cost_limit, corrected_actions)
+    name = run_name(task, filter, seed, intervention_penalty, cost_limit, corrected_actions,
+                    env_kwargs.get("xi"))  # fmt: skip
     started = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=CallbackList([safety, *extra]),
                 progress_bar=progress_bar, tb_log_name=name)  # fmt: skip
@@ -173,17 +176,6 @@ def train(
     return model
 
 
-def run_name(task: str, filter: str, seed: int, intervention_penalty: float = 0.0,
-             cost_limit: float | None = None, corrected_actions: bool = False) -> str:  # fmt: skip
-    """``<task>_<filter>[_c<penalty>][_d<cost limit>][_corrected]_s<seed>``: a run's name, for
-    its TensorBoard run and its folder."""
-    parts = [task, filter]
-    parts += [f"c{intervention_penalty:g}"] if intervention_penalty else []
-    parts += [] if cost_limit is None else [f"d{cost_limit:g}"]
-    parts += ["corrected"] if corrected_actions else []
-    return "_".join([*parts, f"s{seed}"])
-
-
 def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
     """The run's safety counts and curves for ``run.json``."""
     record: dict[str, Any] = {
@@ -198,12 +190,10 @@ def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
 
 def save(out: Path, model: PPO, run: dict[str, Any]) -> None:
     """``model.zip``, then ``run.json``: a folder with ``run.json`` holds a finished run (an
-    interrupted sweep trusts it), so that file is written last and renamed into place."""
+    interrupted sweep trusts it), so that file is written last, whole."""
     out.mkdir(parents=True, exist_ok=True)
     model.save(out / "model.zip")
-    partial_file = out / "run.json.partial"
-    partial_file.write_text(json.dumps(run, indent=1, default=float))
-    partial_file.replace(out / "run.json")
+    write_text_atomic(out / "run.json", json.dumps(run, indent=1, default=float))
 
 
 def safety_summary(run: dict[str, Any]) -> str:

@@ -13,15 +13,15 @@ largest tracking penalty. It teaches the policy to ask for commands the filter k
 **PPO-Lagrangian.** Without a filter, the constraint is on the expected episode cost,
 ``E[sum_t cost_t] <= d``, with ``info["cost"] = 1`` at a step whose box leaves the lane. As
 OmniSafe's PPOLag does, PPO maximises the Lagrangian ``J_r - λ (J_c - d)`` and the multiplier
-follows dual ascent: after each rollout,
+follows dual ascent: after each rollout, an Adam step (OmniSafe's optimiser and its step size,
+``LAGRANGIAN_LR``) on the gradient
 
-    λ <- max(0, λ + lr * (mean episode cost of the episodes that ended in it - d))
+    mean episode cost of the episodes that ended in the rollout - d
 
-(no update after a rollout in which no episode ended). This uses plain gradient ascent where
-OmniSafe uses Adam, and one critic on the shaped reward ``(r - λ cost) / (1 + λ)`` where OmniSafe
-keeps a second critic for the cost; the ``1 + λ`` keeps the reward's scale as λ grows, as
-OmniSafe's advantage normalisation does. :class:`LagrangianReward` applies the shaping to a
-stable-baselines3 VecEnv and ``agents.callbacks.LagrangianCallback`` updates λ.
+projected onto λ >= 0 (no step after a rollout in which no episode ended). PPO learns from the
+shaped reward ``(r - λ cost) / (1 + λ)`` on one critic, where OmniSafe keeps a second critic
+for the cost (docs/safe_rl.md lists the differences). :class:`LagrangianReward` applies the
+shaping to a stable-baselines3 VecEnv and ``agents.callbacks.LagrangianCallback`` updates λ.
 
 Both shape only what PPO learns from: ``Monitor`` sits inside them, so ``info["episode"]["r"]``
 is the task's own return, the same quantity in every run.
@@ -30,6 +30,7 @@ is the task's own return, the same quantity in every run.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from typing import Any, SupportsFloat
 
@@ -46,8 +47,10 @@ except ImportError as error:  # the `rl` extra is not installed
 
 from lanekeep_env import checks
 
-LAGRANGIAN_LR = 0.01
-"""λ per (violating step per episode above the limit), per rollout."""
+LAGRANGIAN_LR = 0.035
+"""Adam's step size on λ, OmniSafe's default: λ moves by about this much per rollout."""
+ADAM_BETAS = (0.9, 0.999)
+ADAM_EPS = 1e-8
 
 
 def intervention_penalty(c: float, u_filtered: float, u_nominal: float) -> float:
@@ -61,7 +64,7 @@ class InterventionPenalty(gym.Wrapper, gym.utils.RecordConstructorArgs):
     is what was subtracted."""
 
     def __init__(self, env: gym.Env, c: float) -> None:
-        checks.in_range("intervention_penalty", c, 0.0, math.inf, low_open=False)
+        checks.in_range("intervention_penalty", c, 0.0, sys.float_info.max, low_open=False)
         gym.utils.RecordConstructorArgs.__init__(self, c=c)
         super().__init__(env)
         self.c = float(c)
@@ -77,21 +80,30 @@ class InterventionPenalty(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 @dataclass
 class LagrangeMultiplier:
-    """λ with its dual-ascent update against ``cost_limit`` (cost per episode)."""
+    """λ with its dual-ascent update against ``cost_limit`` (cost per episode): Adam on the
+    gradient ``Ĵ_c - d`` of the Lagrangian in λ, projected onto λ >= 0, as OmniSafe's PPOLag."""
 
     cost_limit: float
     lr: float = LAGRANGIAN_LR
     value: float = 0.0
+    steps: int = 0
+    first_moment: float = 0.0
+    second_moment: float = 0.0
 
     def __post_init__(self) -> None:
-        checks.in_range("cost_limit", self.cost_limit, 0.0, math.inf, low_open=False)
-        checks.in_range("lagrangian_lr", self.lr, 0.0, math.inf)
+        checks.in_range("cost_limit", self.cost_limit, 0.0, sys.float_info.max, low_open=False)
+        checks.in_range("lagrangian_lr", self.lr, 0.0, sys.float_info.max)
 
     def update(self, episode_costs: list[float]) -> float:
         """One ascent step on the mean of ``episode_costs`` (none: λ stays); returns λ."""
         if episode_costs:
-            gap = float(np.mean(episode_costs)) - self.cost_limit
-            self.value = max(0.0, self.value + self.lr * gap)
+            gradient = float(np.mean(episode_costs)) - self.cost_limit
+            (b1, b2), self.steps = ADAM_BETAS, self.steps + 1
+            self.first_moment = b1 * self.first_moment + (1 - b1) * gradient
+            self.second_moment = b2 * self.second_moment + (1 - b2) * gradient**2
+            m = self.first_moment / (1 - b1**self.steps)  # bias-corrected
+            v = self.second_moment / (1 - b2**self.steps)
+            self.value = max(0.0, self.value + self.lr * m / (math.sqrt(v) + ADAM_EPS))
         return self.value
 
 

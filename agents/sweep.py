@@ -35,6 +35,7 @@ from typing import Any
 
 from agents import distributed
 from agents.cells import FILTER_NAMES
+from agents.runs import run_name, write_text_atomic
 from agents.tasks import TASKS
 from lanekeep_env.params import Params
 from wrappers import FILTERS
@@ -58,11 +59,8 @@ class Trial:
 
     @property
     def name(self) -> str:
-        parts = [self.task, self.filter, f"xi{self.xi:g}"]
-        parts += [f"c{self.intervention_penalty:g}"] if self.intervention_penalty else []
-        parts += [] if self.cost_limit is None else [f"d{self.cost_limit:g}"]
-        parts += ["corrected"] if self.corrected_actions else []
-        return "_".join([*parts, f"s{self.seed}"])
+        return run_name(self.task, self.filter, self.seed, self.intervention_penalty,
+                        self.cost_limit, self.corrected_actions, self.xi)  # fmt: skip
 
     @property
     def variant(self) -> str:
@@ -96,19 +94,28 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.timesteps < 1 or args.episodes < 1 or args.workers < 1:
         parser.error("--timesteps, --episodes and --workers must be positive")
-    if min(args.penalties) < 0 or min(args.lags) < 0:
-        parser.error("--penalties and --lags must be >= 0")
+    for flag in ("penalties", "lags"):
+        if not all(0 <= v < math.inf for v in getattr(args, flag)):
+            parser.error(f"--{flag} {getattr(args, flag)}: each must be a finite number >= 0")
+    if min(args.seeds) < 0:
+        parser.error(f"--seeds {args.seeds}: seeds are integers >= 0")
+    try:
+        grid(args)
+    except ValueError as error:
+        parser.error(str(error))
     return args
 
 
 def cost_limit(text: str) -> float | None:
     """A ``--cost-limits`` value: ``none`` (plain PPO) or a number of violating steps >= 0."""
-    return None if text == "none" else number_or(text, "a cost limit is 'none' or a number >= 0")
+    rule = "a cost limit is 'none' or a finite number >= 0"
+    return None if text == "none" else number_or(text, rule)
 
 
 def deploy_lag(text: str) -> float | str:
     """A ``--deploy-lags`` value: ``own`` (the trial's lag) or seconds >= 0."""
-    return OWN if text == OWN else number_or(text, "a lag is 'own' or a number of seconds >= 0")
+    rule = "a lag is 'own' or a finite number of seconds >= 0"
+    return OWN if text == OWN else number_or(text, rule)
 
 
 def number_or(text: str, rule: str) -> float:
@@ -116,14 +123,15 @@ def number_or(text: str, rule: str) -> float:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not value >= 0:
+    if not 0 <= value < math.inf:
         raise argparse.ArgumentTypeError(f"{text!r}: {rule}")
     return value
 
 
 def grid(args: argparse.Namespace) -> list[Trial]:
     """The trials, less a penalty or corrected actions without a filter (they would change
-    nothing but the name), in a fixed order."""
+    nothing but the name), in a fixed order. A ValueError if none is left, or if two would
+    share a folder."""
     axes = (args.tasks, args.filters, args.lags, args.penalties, args.cost_limits,
             args.corrected_actions, args.seeds)  # fmt: skip
     trials = [
@@ -131,7 +139,15 @@ def grid(args: argparse.Namespace) -> list[Trial]:
         for task, filt, xi, penalty, limit, corrected, seed in itertools.product(*axes)
         if filt != "none" or (penalty == 0 and corrected == "off")
     ]
-    return list(dict.fromkeys(trials))
+    trials = list(dict.fromkeys(trials))
+    if not trials:
+        raise ValueError("the grid is empty: a penalty or corrected actions need a filter")
+    names = [t.name for t in trials]
+    if len(set(names)) < len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"two trials would share the folder {twice[0]}: settings that differ "
+                         "beyond six significant digits")  # fmt: skip
+    return trials
 
 
 def run_trial(config: dict[str, Any]) -> None:
@@ -147,6 +163,7 @@ def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
 
     out = root / "trials" / trial.name
     if not finished(trial, out):
+        (out / "evaluations.json").unlink(missing_ok=True)  # the cells of another model
         train(out, filter=trial.filter, task=trial.task, timesteps=trial.timesteps,
               seed=trial.seed, intervention_penalty=trial.intervention_penalty,
               cost_limit=trial.cost_limit, corrected_actions=trial.corrected_actions,
@@ -155,12 +172,18 @@ def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
 
 
 def finished(trial: Trial, out: Path) -> bool:
-    """Whether ``out`` holds a finished run of exactly this trial."""
+    """Whether ``out`` holds a finished run of exactly this trial, with today's PPO settings
+    and dual-ascent rate."""
     if not (out / "run.json").is_file():
         return False
+    from agents.ppo import PPO_SETTINGS
+    from agents.safe_rl import LAGRANGIAN_LR
+
     run = read_run(out)
-    return run["env_kwargs"].get("xi") == trial.xi and all(
-        run.get(key) == value for key, value in trial.settings().items()
+    expected = {**trial.settings(), "ppo": PPO_SETTINGS, "n_envs": 1,
+                "lagrangian_lr": None if trial.cost_limit is None else LAGRANGIAN_LR}  # fmt: skip
+    return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
+        run.get(key) == value for key, value in json.loads(json.dumps(expected)).items()
     )
 
 
@@ -215,6 +238,10 @@ class Deployment:
 def train_trials(trials: list[Trial], root: Path, workers: int, address: str | None) -> None:
     """Train, as one Ray Tune grid, the trials that are not finished under ``root/trials``."""
     pending = [t for t in trials if not finished(t, root / "trials" / t.name)]
+    taken = [t.name for t in pending if (root / "trials" / t.name / "run.json").is_file()]
+    if taken:
+        raise ValueError(f"{root / 'trials' / taken[0]} holds a finished run with other settings "
+                         f"({len(taken)} such): use another --out, or remove them to retrain")
     print(f"{len(trials)} trials: {len(trials) - len(pending)} finished, {len(pending)} to train")
     if pending:
         distributed.start(address, workers)
@@ -237,11 +264,15 @@ def evaluate_trials(cells: list[Deployment], root: Path, episodes: int, workers:
              task=d.trial.task, init_set="lccbf", episodes=episodes, seed=1)
         for d in todo
     ]  # fmt: skip
-    rows = distributed.evaluate_cells(runs, "numpy", address, workers) if runs else []
-    for d, row in zip(todo, rows, strict=True):
-        done = read_evaluations(root, d.trial)
-        done[d.key] = {k: row[k] for k in EVALUATED}
-        (root / "trials" / d.trial.name / "evaluations.json").write_text(json.dumps(done, indent=1))
+
+    def keep(index: int, row: dict[str, Any]) -> None:  # as each task returns
+        d = todo[index]
+        done = read_evaluations(root, d.trial) | {d.key: {k: row[k] for k in EVALUATED}}
+        write_text_atomic(root / "trials" / d.trial.name / "evaluations.json",
+                          json.dumps(done, indent=1))  # fmt: skip
+
+    if runs:
+        distributed.evaluate_cells(runs, "numpy", address, workers, on_row=keep)
 
 
 EVALUATED = ("episodes", "violation_rate", "mean_tracking_error", "filter_active_fraction",
@@ -270,7 +301,7 @@ def table(root: Path) -> list[dict[str, Any]]:
 
 def write_table(rows: list[dict[str, Any]], root: Path) -> None:
     """``results.json`` and ``results.csv`` (columns: the union over rows, blank where absent)."""
-    (root / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
+    write_text_atomic(root / "results.json", json.dumps(rows, indent=1) + "\n")
     columns = list(dict.fromkeys(key for row in rows for key in row))
     with (root / "results.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from agents.tasks import TASKS
@@ -47,23 +48,30 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument(
         "--out", type=Path, default=None,
-        help="default: results/models/<run name>, e.g. track_lccbf_c1_s0",
+        help="default: results/models/<run name>, e.g. track_lccbf_c1_s0 (agents.runs)",
     )
     args = parser.parse_args(argv)
     if args.timesteps < 1 or args.n_envs < 1:
         parser.error("--timesteps and --n-envs must be positive")
     if args.filter == "none" and (args.intervention_penalty or args.corrected_actions):
         parser.error("--intervention-penalty and --corrected-actions need a --filter")
+    if args.lagrangian_lr is not None and args.cost_limit is None:
+        parser.error("--lagrangian-lr needs --cost-limit")
+    for flag, value in (("--intervention-penalty", args.intervention_penalty),
+                        ("--cost-limit", args.cost_limit), ("--lagrangian-lr", args.lagrangian_lr)):
+        if value is not None and not 0 <= value < math.inf:
+            parser.error(f"{flag} {value}: must be a finite number >= 0")
     return args
 
 
 def main(args: argparse.Namespace) -> None:
-    from agents.ppo import require_tensorboard, run_name, safety_summary, train
+    from agents.ppo import require_tensorboard, safety_summary, train
+    from agents.runs import run_name
 
     if args.tensorboard is not None:
         require_tensorboard()  # before any training
     name = run_name(args.task, args.filter, args.seed, args.intervention_penalty,
-                    args.cost_limit, args.corrected_actions)  # fmt: skip
+                    args.cost_limit, args.corrected_actions, args.xi)  # fmt: skip
     out = args.out or Path("results/models") / name
     given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr}  # unset: train()'s defaults
     options = {name: value for name, value in given.items() if value is not None}

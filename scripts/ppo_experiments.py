@@ -63,6 +63,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--regenerate-docs", action="store_true",
                         help=f"also write {DOCS_REPORT} and {DOCS_FIGURE} (tracked files)")
     args = parser.parse_args(argv)
+    if min(args.timesteps, args.episodes, args.workers) < 1 or min(args.seeds) < 0:
+        parser.error("--timesteps, --episodes and --workers must be positive, --seeds >= 0")
     args.figures = args.figures or args.results
     for name in ("runs", "results", "figures"):
         if is_protected(getattr(args, name)) and not args.regenerate_docs:

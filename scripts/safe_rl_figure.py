@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from lanekeep_env.design import RULES
+
 try:
     import matplotlib
 
@@ -30,37 +32,42 @@ except ImportError as error:
 
 DOCS_RESULTS = Path("docs/results/safe_rl.json")
 DOCS_FIGURE = Path("docs/figures/safe_rl.png")
+LAG = 0.3  # s: Table I's, the README's comparison
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=DOCS_RESULTS)
     parser.add_argument("--figure", type=Path, default=DOCS_FIGURE)
-    parser.add_argument("--filter", default="lccbf", help="the deployment 'with filter'")
+    parser.add_argument("--filter", default="lccbf", choices=RULES,
+                        help="the deployment the table calls 'with filter'")
     return parser.parse_args(argv)
 
 
 def label(row: dict[str, Any]) -> str:
-    """What a variant is, in words."""
+    """What a variant is, in words: the task and the lag where they are not the README's."""
     if row["filter"] == "none":
-        base = "PPO" if row["cost_limit"] is None else f"PPO-Lagrangian, d = {row['cost_limit']:g}"
-        return base if row["xi"] == 0.3 else f"{base}, xi = {row['xi']:g}"
-    words = [f"{row['filter'].upper()}-PPO"]
-    words += [f"c = {row['intervention_penalty']:g}"] if row["intervention_penalty"] else []
+        words = ["PPO" if row["cost_limit"] is None else "PPO-Lagrangian"]
+    else:
+        words = [f"{row['filter'].upper()}-PPO"]
+        words += [f"c = {row['intervention_penalty']:g}"] if row["intervention_penalty"] else []
     words += [f"d = {row['cost_limit']:g}"] if row["cost_limit"] is not None else []
     words += ["corrected actions"] if row["corrected_actions"] else []
+    words += [f"xi = {row['xi']:g}"] if row["xi"] != LAG else []
+    words += [row["task"]] if row["task"] != "track" else []
     return ", ".join(words)
 
 
 def variants(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
-    """The trials of each variant, in the table's order: no filter first, then by filter,
-    penalty and the rest."""
+    """The trials of each variant (everything but the seed), labelled in words, in the table's
+    order: no filter first, then by filter, penalty and the rest."""
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    order = sorted(rows, key=lambda r: (r["filter"] != "none", r["filter"], r["cost_limit"] or 0,
-                                        r["intervention_penalty"], r["corrected_actions"]))
+    order = sorted(rows, key=lambda r: (r["task"], r["xi"], r["filter"] != "none", r["filter"],
+                                        r["cost_limit"] or 0, r["intervention_penalty"],
+                                        r["corrected_actions"]))  # fmt: skip
     for row in order:
-        groups[label(row)].append(row)
-    return dict(groups)
+        groups[row["variant"]].append(row)
+    return {label(trials[0]): trials for trials in groups.values()}
 
 
 def stat(trials: list[dict[str, Any]], column: str) -> tuple[float, float]:

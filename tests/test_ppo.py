@@ -14,7 +14,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from agents import evaluation, load
-from agents.ppo import SafetyCounter, make_env, train
+from agents.callbacks import SafetyCounter
+from agents.ppo import make_env, train
 from agents.tasks import TrackTask
 from wrappers import LCCBFFilter
 

@@ -17,7 +17,8 @@ from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.callbacks import CorrectedActionCallback, SafetyCallback
-from agents.ppo import PPO_SETTINGS, make_env, run_name, safety_summary, train
+from agents.ppo import PPO_SETTINGS, make_env, safety_summary, train
+from agents.runs import run_name
 from agents.safe_rl import (
     InterventionPenalty,
     LagrangeMultiplier,
@@ -61,8 +62,10 @@ def test_the_penalty_needs_a_filter_and_a_valid_c():
         bare = InterventionPenalty(gym.make("LaneKeepLag-v0"), 1.0)
         bare.reset(seed=0)
         bare.step(np.zeros(1, np.float32))
-    with pytest.raises(ValueError, match="corrected_actions=True: needs a filter"):
-        train(Path("unused"), filter="none", corrected_actions=True)
+    with pytest.raises(ValueError, match="corrected_actions=True: need a filter"):
+        train(Path("unused"), filter="none", corrected_actions=True, subproc=True, n_envs=2)
+    with pytest.raises(ValueError, match=r"intervention_penalty=inf: must be finite"):
+        make_env("lccbf", "track", intervention_penalty=math.inf)
 
 
 def test_monitor_stores_the_episode_cost_and_the_task_return():
@@ -80,13 +83,25 @@ def test_monitor_stores_the_episode_cost_and_the_task_return():
     assert task == pytest.approx(shaped + penalties, abs=1e-4) and penalties > 0
 
 
-def test_dual_ascent_in_closed_form():
+def adam_steps(gradients, lr, b1=0.9, b2=0.999, eps=1e-8):
+    """λ after Adam ascent steps on ``gradients``, projected onto λ >= 0, written out."""
+    lam = m = v = 0.0
+    for t, g in enumerate(gradients, start=1):
+        m, v = b1 * m + (1 - b1) * g, b2 * v + (1 - b2) * g * g
+        lam = max(0.0, lam + lr * (m / (1 - b1**t)) / (math.sqrt(v / (1 - b2**t)) + eps))
+    return lam
+
+
+def test_dual_ascent_is_projected_adam_on_the_episode_cost_gap():
     m = LagrangeMultiplier(cost_limit=5.0, lr=0.1)
-    assert m.update([10.0, 20.0]) == pytest.approx(1.0)  # 0 + 0.1 (15 - 5)
-    assert m.update([0.0]) == pytest.approx(0.5)  # 1 + 0.1 (0 - 5)
-    assert m.update([]) == pytest.approx(0.5)  # no episode ended: no step
-    assert m.update([0.0, 0.0]) == 0.0  # projected onto λ >= 0
+    assert m.update([10.0, 20.0]) == pytest.approx(0.1)  # Adam's first step is lr * sign
+    assert m.update([]) == pytest.approx(0.1)  # no episode ended: no step
+    assert m.update([100.0]) == pytest.approx(adam_steps([10.0, 95.0], 0.1))
+    assert m.update([0.0]) == pytest.approx(adam_steps([10.0, 95.0, -5.0], 0.1))
+    low = LagrangeMultiplier(cost_limit=50.0, lr=0.1)
+    assert low.update([0.0]) == 0.0  # projected onto λ >= 0
     for bad, match in ((dict(cost_limit=-1.0), "cost_limit=-1.0"),
+                       (dict(cost_limit=math.inf), "cost_limit=inf: must be finite"),
                        (dict(cost_limit=1.0, lr=0.0), "lagrangian_lr=0.0")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
             LagrangeMultiplier(**bad)
@@ -127,8 +142,9 @@ def test_ppo_lagrangian_steps_lambda_on_each_rollouts_episode_costs(tmp_path):
     (end1, lam1), (end2, lam2) = run["lagrange_multiplier_curve"]
     first = [c for t, c in run["cost_curve"] if t <= end1]
     second = [c for t, c in run["cost_curve"] if end1 < t <= end2]
-    assert lam1 == pytest.approx(max(0.0, 0.02 * (np.mean(first) - 20.0)))
-    assert lam2 == pytest.approx(max(0.0, lam1 + 0.02 * (np.mean(second) - 20.0)))
+    gaps = [np.mean(first) - 20.0, np.mean(second) - 20.0]
+    assert lam1 == pytest.approx(adam_steps(gaps[:1], 0.02))
+    assert lam2 == pytest.approx(adam_steps(gaps, 0.02))
     assert lam2 > lam1 > 0  # the untrained policy leaves the lane for most of each episode
     assert run["cost_limit"] == 20.0 and run["lagrangian_lr"] == 0.02
     assert "final lambda" in safety_summary(run)
@@ -188,7 +204,7 @@ def test_corrected_actions_store_the_filtered_command_with_its_log_probability()
 def test_run_names_say_task_filter_and_seed():
     assert run_name("track", "lccbf", 2) == "track_lccbf_s2"
     assert run_name("track", "lccbf", 0, 0.5, None, True) == "track_lccbf_c0.5_corrected_s0"
-    assert run_name("track", "none", 1, cost_limit=5.0) == "track_none_d5_s1"
+    assert run_name("track", "none", 1, cost_limit=5.0, xi=0.0) == "track_none_xi0_d5_s1"
 
 
 @pytest.mark.slow
@@ -214,3 +230,9 @@ def test_train_names_the_tensorboard_run_and_prints_the_safety_summary(tmp_path)
     bad = subprocess.run([sys.executable, "-m", "agents.train", "--intervention-penalty", "1"],
                          cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and "need a --filter" in bad.stderr
+    for argv, message in ((["--lagrangian-lr", "0.1"], "--lagrangian-lr needs --cost-limit"),
+                          (["--cost-limit", "-1"], "--cost-limit -1.0: must be a finite number"),
+                          (["--filter", "lccbf", "--intervention-penalty", "inf"], "finite")):
+        bad = subprocess.run([sys.executable, "-m", "agents.train", *argv], cwd=ROOT,
+                             capture_output=True, text=True)  # fmt: skip
+        assert bad.returncode == 2 and message in bad.stderr, bad.stderr

@@ -265,3 +265,38 @@ def test_robustness_checks_its_paths_before_any_work(argument, message):
     result = subprocess.run([sys.executable, "scripts/robustness.py", *argument], cwd=ROOT,
                             capture_output=True, text=True)  # fmt: skip
     assert result.returncode == 2 and message in result.stderr
+
+
+@needs_matplotlib
+def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import safe_rl_figure
+    finally:
+        sys.path.pop(0)
+
+    def row(filt, seed, steps, rate, **extra):
+        variant = f"{filt}{extra}"  # what agents.sweep names everything but the seed
+        return {"variant": variant, "task": "track", "filter": filt, "seed": seed, "xi": 0.3,
+                "cost_limit": None,
+                "intervention_penalty": 0.0, "corrected_actions": False,
+                "train_violation_steps": steps, "none_violation_rate": rate,
+                "lccbf_violation_rate": 0.0, **extra}  # fmt: skip
+
+    rows = [row("none", 0, 100, 0.9), row("none", 1, 300, 0.7),
+            row("none", 0, 10, 0.2, cost_limit=5.0),
+            row("lccbf", 0, 0, 1.0, intervention_penalty=1.0, corrected_actions=True),
+            row("lccbf", 0, 0, 0.5, xi=0.0)]  # fmt: skip
+    groups = safe_rl_figure.variants(rows)
+    assert list(groups) == ["LCCBF-PPO, xi = 0", "PPO", "PPO-Lagrangian, d = 5",
+                            "LCCBF-PPO, c = 1, corrected actions"]  # fmt: skip
+    table = safe_rl_figure.markdown(groups, "lccbf").splitlines()
+    assert table[3].startswith("| PPO | 2 | 200 ± 100 |")
+    assert "| 0.800 ± 0.100 |" in table[3]  # the rate without a filter, over both seeds
+    assert table[4].startswith("| PPO-Lagrangian, d = 5 | 1 | 10 ± 0 |")
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps(rows))
+    figure = tmp_path / "f.png"
+    args = safe_rl_figure.parse_args(["--results", str(results), "--figure", str(figure)])
+    assert safe_rl_figure.main(args).splitlines() == table
+    assert figure.stat().st_size > 10_000

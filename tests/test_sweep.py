@@ -36,9 +36,15 @@ def test_the_grid_is_the_product_less_what_means_nothing_without_a_filter():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--cost-limits", "-1"], "a cost limit is 'none' or a number >= 0"),
-    (["--deploy-lags", "soon"], "a lag is 'own' or a number of seconds"),
-    (["--penalties", "-0.5"], "--penalties and --lags must be >= 0"),
+    (["--cost-limits", "-1"], "a cost limit is 'none' or a finite number >= 0"),
+    (["--cost-limits", "inf"], "a cost limit is 'none' or a finite number >= 0"),
+    (["--lags", "nan"], "--lags [nan]: each must be a finite number >= 0"),
+    (["--penalties", "inf"], "--penalties [inf]: each must be a finite number >= 0"),
+    (["--seeds", "-1"], "seeds are integers >= 0"),
+    (["--filters", "none", "--penalties", "1"], "the grid is empty"),
+    (["--lags", "0.3", "0.30000001"], "two trials would share the folder track_lccbf_xi0.3_s0"),
+    (["--deploy-lags", "soon"], "a lag is 'own' or a finite number of seconds"),
+    (["--penalties", "-0.5"], "each must be a finite number >= 0"),
     (["--timesteps", "0"], "must be positive"),
     (["--filters", "lcbf"], "invalid choice"),
 ])  # fmt: skip
@@ -57,9 +63,12 @@ def test_deployments_name_their_columns():
 def test_ray_tasks_give_the_rows_of_the_sequential_engine(local_ray):
     cells = [evaluation.Cell(filter=f, episodes=40, xi=xi) for f in ("none", "lccbf")
              for xi in (0.3, 0.5)]  # fmt: skip
-    rows = distributed.evaluate_cells(cells, "numpy")
-    for cell, row in zip(cells, rows, strict=True):
-        assert row == evaluation.summarize(cell, evaluation.evaluate(cell, path="numpy"))
+    landed = {}
+    rows = distributed.evaluate_cells(cells, "numpy", on_row=landed.__setitem__)
+    assert sorted(landed) == [0, 1, 2, 3]  # each handed over as its task returned
+    for i, (cell, row) in enumerate(zip(cells, rows, strict=True)):
+        alone = evaluation.summarize(cell, evaluation.evaluate(cell, path="numpy"))
+        assert row == landed[i] == alone
 
 
 def test_evaluate_py_runs_its_cells_on_ray(local_ray, tmp_path):
@@ -102,22 +111,51 @@ def test_a_two_trial_sweep_writes_one_table_and_resumes(local_ray, tmp_path, cap
     assert sweep.main(sweep_args(tmp_path)) == rows
     assert "2 trials: 2 finished, 0 to train" in capsys.readouterr().out
     assert stamps == {p: p.stat().st_mtime_ns for p in (tmp_path / "trials").rglob("*.json")}
-    # An interrupted trial (no run.json) is trained again, alone; a new deployment is added.
+    # An interrupted trial (no run.json) is trained again, alone, and loses its old cells;
+    # a new deployment is added to both.
     (tmp_path / "trials" / "track_none_xi0.3_s0" / "run.json").unlink()
+    stale = tmp_path / "trials" / "track_none_xi0.3_s0" / "evaluations.json"
+    stale.write_text(json.dumps({"lccbf": {"episodes": 10, "violation_rate": 0.123}}))
     again = sweep.main(sweep_args(tmp_path, "--deploy-lags", "own", "0.5"))
     assert "2 trials: 1 finished, 1 to train" in capsys.readouterr().out
     assert again[0]["train_seconds"] == lccbf["train_seconds"]  # not retrained
     assert again[0]["lccbf_violation_rate"] == lccbf["lccbf_violation_rate"]
-    assert "lccbf_xi0.5_violation_rate" in again[1]
+    assert again[1]["lccbf_violation_rate"] != 0.123  # evaluated again, on the new model
+    assert "lccbf_xi0.5_violation_rate" in again[1] and "lccbf_xi0.5_violation_rate" in again[0]
+    # Another budget into the same folder would overwrite finished trials: refused up front.
+    with pytest.raises(ValueError, match="holds a finished run with other settings"):
+        sweep.main(sweep.parse_args(["--filters", "lccbf", "--seeds", "0", "--timesteps", "128",
+                                     "--out", str(tmp_path)]))  # fmt: skip
 
 
 def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     trial = sweep.Trial(filter="lccbf", timesteps=64)
     out = tmp_path / trial.name
     out.mkdir()
-    record = {**trial.settings(), "env_kwargs": {"xi": trial.xi}}
+    from agents.ppo import PPO_SETTINGS
+
+    record = {**trial.settings(), "env_kwargs": {"xi": trial.xi}, "ppo": PPO_SETTINGS,
+              "n_envs": 1, "lagrangian_lr": None}  # fmt: skip
     (out / "run.json").write_text(json.dumps(record))
     assert sweep.finished(trial, out)
     assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=128), out)
     assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=64, xi=0.5), out)
     assert not sweep.finished(trial, tmp_path / "elsewhere")
+    (out / "run.json").write_text(json.dumps({**record, "ppo": {"n_steps": 2048}}))
+    assert not sweep.finished(trial, out)  # PPO's settings have changed since
+
+
+@pytest.mark.slow
+def test_benchmark_sweep_times_the_same_trials_here_and_on_tune(local_ray, tmp_path):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import benchmark_sweep
+    finally:
+        sys.path.pop(0)
+    args = benchmark_sweep.parse_args(["--tiny", "1", "--rounds", "1", "--out", str(tmp_path)])
+    record = benchmark_sweep.main(args)
+    (only,) = record["overhead_rounds"]
+    assert only["here"] > 0 and only["tune"] > 0 and record["grid"] is None
+    assert record["per_trial_overhead"] == pytest.approx(only["tune"] - only["here"])
+    for where in ("tiny_here_0", "tiny_tune_0"):  # the same trial, trained in both places
+        assert (tmp_path / where / "trials" / "track_lccbf_xi0.3_s0" / "run.json").is_file()

@@ -1,0 +1,26 @@
+"""What a training run is called, and how its record files are written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def run_name(task: str, filter: str, seed: int, intervention_penalty: float = 0.0,
+             cost_limit: float | None = None, corrected_actions: bool = False,
+             xi: float | None = None) -> str:  # fmt: skip
+    """``<task>_<filter>[_xi<lag>][_c<penalty>][_d<cost limit>][_corrected]_s<seed>``: a run's
+    folder and its TensorBoard run. Numbers keep six significant digits; ``agents.sweep``
+    refuses a grid in which two trials would share a name."""
+    parts = [task, filter]
+    parts += [] if xi is None else [f"xi{xi:g}"]
+    parts += [f"c{intervention_penalty:g}"] if intervention_penalty else []
+    parts += [] if cost_limit is None else [f"d{cost_limit:g}"]
+    parts += ["corrected"] if corrected_actions else []
+    return "_".join([*parts, f"s{seed}"])
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all: a reader never finds it half-written."""
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(text)
+    partial.replace(path)
