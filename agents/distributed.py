@@ -94,7 +94,8 @@ def tune_grid(
     tuner = tune.Tuner(
         tune.with_resources(trainable, {"cpu": 1}),
         param_space={"config": tune.grid_search(configs)},
-        tune_config=tune.TuneConfig(max_concurrent_trials=workers, trial_dirname_creator=names),
+        tune_config=tune.TuneConfig(max_concurrent_trials=workers, trial_dirname_creator=names,
+                                    reuse_actors=True),  # a process runs many trials: imports once
         run_config=tune.RunConfig(name="tune", storage_path=str(storage.resolve()), verbose=1),
     )
     results = tuner.fit()

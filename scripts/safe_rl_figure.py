@@ -123,9 +123,14 @@ def draw(groups: dict[str, list[dict[str, Any]]], filt: str, out: Path) -> list[
         height = 0.8 / len(series)
         for k, (legend, column) in enumerate(series):
             stats = np.array([stat(groups[n], column.format(f=filt)) for n in names])
-            ax.barh(rows + (k - (len(series) - 1) / 2) * height, stats[:, 0], height,
-                    xerr=stats[:, 1], label=legend.format(F=filt.upper()) or None)  # fmt: skip
+            bars = ax.barh(rows + (k - (len(series) - 1) / 2) * height, stats[:, 0], height,
+                           xerr=stats[:, 1], label=legend.format(F=filt.upper()) or None)
+            values = [("" if np.isnan(m) else f"{m:,.0f}" if log else f"{m:.2f}")
+                      for m in stats[:, 0]]  # zeros are drawn as numbers: a bar of 0 is none
+            ax.bar_label(bars, labels=values, fontsize=7, padding=3)  # fmt: skip
         ax.set_title(title.format(F=filt.upper()), fontsize=10)
+        ax.margins(x=0.2)  # room for the numbers
+        ax.set_xlim(left=0)
         if log:
             ax.set_xscale("symlog", linthresh=1)
         if len(series) > 1:
