@@ -89,7 +89,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--deploy-lags", nargs="+", type=deploy_lag, default=[OWN])
     parser.add_argument("--out", type=Path, default=Path("results/sweep"))
     parser.add_argument("--workers", type=int, default=2,
-                        help="trials and cells at a time; on a local Ray, its CPUs")
+                        help="trials at a time, and a local Ray's CPUs")
     parser.add_argument("--address", default=None, help="a Ray cluster to join (e.g. auto)")
     args = parser.parse_args(argv)
     if args.timesteps < 1 or args.episodes < 1 or args.workers < 1:
@@ -193,10 +193,10 @@ def read_run(out: Path) -> dict[str, Any]:
 
 def training_row(run: dict[str, Any]) -> dict[str, Any]:
     """A trial's training figures: safety counts, the task return and episode cost of its last
-    TRAILING episodes, the final Lagrange multiplier and the wall time."""
+    TRAILING episodes, the final and the largest Lagrange multiplier, and the wall time."""
     returns = [r for _, r in run["learning_curve"][-TRAILING:]]
     costs = [c for _, c in run["cost_curve"][-TRAILING:]]
-    multiplier = run.get("lagrange_multiplier_curve") or [(0, None)]
+    lambdas = [lam for _, lam in run.get("lagrange_multiplier_curve") or []]
     s = run["safety"]
     return {
         "train_violation_steps": s["violation_steps"],
@@ -205,7 +205,8 @@ def training_row(run: dict[str, Any]) -> dict[str, Any]:
         "train_filter_active_rate": s["filter_active_rate"],
         "final_return": sum(returns) / max(1, len(returns)),
         "final_episode_cost": sum(costs) / max(1, len(costs)),
-        "lagrange_multiplier": multiplier[-1][1],
+        "lagrange_multiplier": lambdas[-1] if lambdas else None,
+        "lagrange_multiplier_max": max(lambdas, default=None),
         "train_seconds": run["train_seconds"],
     }
 

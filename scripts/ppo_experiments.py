@@ -52,7 +52,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per cell")
     parser.add_argument("--workers", type=int, default=2,
-                        help="trials and cells at a time; on a local Ray, its CPUs")
+                        help="trials at a time, and a local Ray's CPUs")
     parser.add_argument("--address", default=None, help="a Ray cluster to join (e.g. auto)")
     parser.add_argument("--runs", type=Path, default=Path("results/ppo_runs"),
                         help="the sweep's folder: trials under <runs>/trials")
