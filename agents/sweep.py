@@ -323,4 +323,7 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    try:
+        main(parse_args())
+    except ValueError as error:  # a folder that holds other trials: said before anything runs
+        raise SystemExit(f"error: {error}") from None
