@@ -146,18 +146,12 @@ def train(
     torch.set_num_threads(1)
     factory = partial(make_env, filter=filter, task=task,
                       intervention_penalty=intervention_penalty, **env_kwargs)  # fmt: skip
-    venv: VecEnv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
-    venv.seed(seed)
-    if multiplier is not None:
-        venv = LagrangianReward(venv, multiplier)
+    venv = training_envs(factory, n_envs, subproc, seed, multiplier)
     model = PPO(
         "MlpPolicy", venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **PPO_SETTINGS
     )
     safety = SafetyCallback()
-    extra: list[BaseCallback] = [] if multiplier is None else [LagrangianCallback(multiplier)]
-    if corrected_actions:
-        u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
-        extra.append(CorrectedActionCallback(u_max))
+    extra = safe_rl_callbacks(multiplier, corrected_actions, env_kwargs)
     name = run_name(task, filter, seed, intervention_penalty, cost_limit, corrected_actions,
                     env_kwargs.get("xi"))  # fmt: skip
     started = time.perf_counter()
@@ -174,6 +168,25 @@ def train(
     }  # fmt: skip
     save(out, model, {**settings, **curves(safety, extra)})
     return model
+
+
+def training_envs(factory: Any, n_envs: int, subproc: bool, seed: int,
+                  multiplier: LagrangeMultiplier | None) -> VecEnv:  # fmt: skip
+    """``n_envs`` copies of the training stack, seeded, in subprocesses if asked; rewards
+    shaped by the Lagrange multiplier where there is one."""
+    venv: VecEnv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
+    venv.seed(seed)
+    return venv if multiplier is None else LagrangianReward(venv, multiplier)
+
+
+def safe_rl_callbacks(multiplier: LagrangeMultiplier | None, corrected_actions: bool,
+                      env_kwargs: dict[str, Any]) -> list[BaseCallback]:  # fmt: skip
+    """The callbacks of PPO-Lagrangian's dual ascent and of learning from corrected actions."""
+    callbacks: list[BaseCallback] = [] if multiplier is None else [LagrangianCallback(multiplier)]
+    if corrected_actions:
+        u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
+        callbacks.append(CorrectedActionCallback(u_max))
+    return callbacks
 
 
 def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
