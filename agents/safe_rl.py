@@ -30,7 +30,6 @@ is the task's own return, the same quantity in every run.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
 from typing import Any, SupportsFloat
 
@@ -47,6 +46,10 @@ except ImportError as error:  # the `rl` extra is not installed
 
 from lanekeep_env import checks
 
+PENALTY_MAX = 1e6
+"""The largest intervention penalty: beyond it, rewards of float32 lose the task's reward."""
+COST_LIMIT_MAX = 1e6
+"""The largest cost limit, per episode (an episode has at most 10^6 steps)."""
 LAGRANGIAN_LR = 0.035
 """Adam's step size on λ, OmniSafe's default: λ moves by about this much per rollout."""
 ADAM_BETAS = (0.9, 0.999)
@@ -64,7 +67,7 @@ class InterventionPenalty(gym.Wrapper, gym.utils.RecordConstructorArgs):
     is what was subtracted."""
 
     def __init__(self, env: gym.Env, c: float) -> None:
-        checks.in_range("intervention_penalty", c, 0.0, sys.float_info.max, low_open=False)
+        checks.in_range("intervention_penalty", c, 0.0, PENALTY_MAX, low_open=False)
         gym.utils.RecordConstructorArgs.__init__(self, c=c)
         super().__init__(env)
         self.c = float(c)
@@ -91,8 +94,8 @@ class LagrangeMultiplier:
     second_moment: float = 0.0
 
     def __post_init__(self) -> None:
-        checks.in_range("cost_limit", self.cost_limit, 0.0, sys.float_info.max, low_open=False)
-        checks.in_range("lagrangian_lr", self.lr, 0.0, sys.float_info.max)
+        checks.in_range("cost_limit", self.cost_limit, 0.0, COST_LIMIT_MAX, low_open=False)
+        checks.in_range("lagrangian_lr", self.lr, 0.0, 1.0)
 
     def update(self, episode_costs: list[float]) -> float:
         """One ascent step on the mean of ``episode_costs`` (none: λ stays); returns λ."""

@@ -25,7 +25,6 @@ dashboard) unless ``--address`` names a cluster.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import itertools
 import json
@@ -35,41 +34,25 @@ from typing import Any
 
 from agents import distributed
 from agents.cells import FILTER_NAMES
-from agents.runs import run_name, write_text_atomic
+from agents.runs import write_text_atomic
 from agents.tasks import TASKS
+from agents.trials import (
+    EVALUATED,
+    Trial,
+    finished,
+    folder,
+    read_evaluations,
+    read_run,
+    table,
+    training_row,
+    write_table,
+)
 from lanekeep_env.params import Params
 from wrappers import FILTERS
 
 OWN = "own"
-TRAILING = 10  # episodes in a trial's final return and cost
-
-
-@dataclasses.dataclass(frozen=True)
-class Trial:
-    """One training run of the grid; :attr:`name` is its folder."""
-
-    task: str = "track"
-    filter: str = "none"
-    seed: int = 0
-    xi: float = Params.xi
-    intervention_penalty: float = 0.0
-    cost_limit: float | None = None
-    corrected_actions: bool = False
-    timesteps: int = 100_000
-
-    @property
-    def name(self) -> str:
-        return run_name(self.task, self.filter, self.seed, self.intervention_penalty,
-                        self.cost_limit, self.corrected_actions, self.xi)  # fmt: skip
-
-    @property
-    def variant(self) -> str:
-        """The name less the seed: what the seeds of one setting share."""
-        return self.name.rsplit("_s", 1)[0]
-
-    def settings(self) -> dict[str, Any]:
-        """What ``run.json`` records of this trial (a finished trial must match them all)."""
-        return {k: v for k, v in dataclasses.asdict(self).items() if k != "xi"}
+__all__ = ["Deployment", "Trial", "deployments", "evaluate_trials", "grid", "main",
+           "read_evaluations", "read_run", "table", "train_trials"]  # fmt: skip
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -99,11 +82,28 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             parser.error(f"--{flag} {getattr(args, flag)}: each must be a finite number >= 0")
     if min(args.seeds) < 0:
         parser.error(f"--seeds {args.seeds}: seeds are integers >= 0")
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {args.out}: is a file, not a folder")
     try:
-        grid(args)
+        check_cars(grid(args), args)
     except ValueError as error:
         parser.error(str(error))
     return args
+
+
+def check_cars(trials: list[Trial], args: argparse.Namespace) -> None:
+    """A ValueError, before anything runs, for a lag that a trial's or a deployment's env and
+    filter refuse (the env builds and resets each distinct one: a few milliseconds each)."""
+    from agents.ppo import make_task_env
+
+    cars = {(t.task, t.filter, t.xi) for t in trials}
+    cars |= {(t.task, f, float(lag)) for t in trials for f in args.deploy_filters
+             for lag in args.deploy_lags if lag != OWN}  # fmt: skip
+    for task, filt, xi in sorted(cars):
+        try:
+            make_task_env(filt, task, xi=xi).reset(seed=0)
+        except ValueError as error:
+            raise ValueError(f"task {task}, filter {filt}, lag {xi:g} s: {error}") from None
 
 
 def cost_limit(text: str) -> float | None:
@@ -161,7 +161,7 @@ def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
     """Train ``trial`` into ``root/trials/<name>`` unless it is finished there; its row."""
     from agents.ppo import train
 
-    out = root / "trials" / trial.name
+    out = folder(root, trial)
     if not finished(trial, out):
         (out / "evaluations.json").unlink(missing_ok=True)  # the cells of another model
         train(out, filter=trial.filter, task=trial.task, timesteps=trial.timesteps,
@@ -169,46 +169,6 @@ def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
               cost_limit=trial.cost_limit, corrected_actions=trial.corrected_actions,
               xi=trial.xi)  # fmt: skip
     return {"name": trial.name, **training_row(read_run(out))}
-
-
-def finished(trial: Trial, out: Path) -> bool:
-    """Whether ``out`` holds a finished run of exactly this trial, with today's PPO settings
-    and dual-ascent rate."""
-    if not (out / "run.json").is_file():
-        return False
-    from agents.ppo import PPO_SETTINGS
-    from agents.safe_rl import LAGRANGIAN_LR
-
-    run = read_run(out)
-    expected = {**trial.settings(), "ppo": PPO_SETTINGS, "n_envs": 1,
-                "lagrangian_lr": None if trial.cost_limit is None else LAGRANGIAN_LR}  # fmt: skip
-    return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
-        run.get(key) == value for key, value in json.loads(json.dumps(expected)).items()
-    )
-
-
-def read_run(out: Path) -> dict[str, Any]:
-    return json.loads((out / "run.json").read_text())
-
-
-def training_row(run: dict[str, Any]) -> dict[str, Any]:
-    """A trial's training figures: safety counts, the task return and episode cost of its last
-    TRAILING episodes, the final and the largest Lagrange multiplier, and the wall time."""
-    returns = [r for _, r in run["learning_curve"][-TRAILING:]]
-    costs = [c for _, c in run["cost_curve"][-TRAILING:]]
-    lambdas = [lam for _, lam in run.get("lagrange_multiplier_curve") or []]
-    s = run["safety"]
-    return {
-        "train_violation_steps": s["violation_steps"],
-        "train_violation_episodes": s["violation_episodes"],
-        "train_episodes": s["episodes"],
-        "train_filter_active_rate": s["filter_active_rate"],
-        "final_return": sum(returns) / max(1, len(returns)),
-        "final_episode_cost": sum(costs) / max(1, len(costs)),
-        "lagrange_multiplier": lambdas[-1] if lambdas else None,
-        "lagrange_multiplier_max": max(lambdas, default=None),
-        "train_seconds": run["train_seconds"],
-    }
 
 
 def trial_dirname(tune_trial: Any) -> str:
@@ -238,17 +198,22 @@ class Deployment:
 
 def train_trials(trials: list[Trial], root: Path, workers: int, address: str | None) -> None:
     """Train, as one Ray Tune grid, the trials that are not finished under ``root/trials``."""
-    pending = [t for t in trials if not finished(t, root / "trials" / t.name)]
-    taken = [t.name for t in pending if (root / "trials" / t.name / "run.json").is_file()]
+    pending = [t for t in trials if not finished(t, folder(root, t))]
+    taken = [folder(root, t) for t in pending  # a finished run of other settings: not ours
+             if all((folder(root, t) / f).is_file() for f in ("run.json", "model.zip"))]
     if taken:
-        raise ValueError(f"{root / 'trials' / taken[0]} holds a finished run with other settings "
-                         f"({len(taken)} such): use another --out, or remove them to retrain")
+        raise ValueError(f"{taken[0]} holds a finished run with other settings ({len(taken)} "
+                         "such): use another --out, or remove them to retrain")
     print(f"{len(trials)} trials: {len(trials) - len(pending)} finished, {len(pending)} to train")
     if pending:
         distributed.start(address, workers)
         configs = [{"name": t.name, "trial": dataclasses.asdict(t), "root": str(root.resolve())}
                    for t in pending]  # fmt: skip
         distributed.tune_grid(run_trial, configs, root, workers, trial_dirname)
+        left = [t for t in pending if not finished(t, folder(root, t))]
+        if left:  # Tune stops on Ctrl-C and returns as if done
+            raise SystemExit(f"interrupted: {len(left)} of {len(pending)} trials unfinished; "
+                             "run the same command again to resume")
 
 
 def evaluate_trials(cells: list[Deployment], root: Path, episodes: int, workers: int,
@@ -257,58 +222,26 @@ def evaluate_trials(cells: list[Deployment], root: Path, episodes: int, workers:
     ``episodes`` episodes from S_lc ∩ S~, one Ray task a cell, and add them there."""
     from agents.evaluation import Cell
 
-    todo = [d for d in cells if read_evaluations(root, d.trial).get(d.key, {})
+    todo = [d for d in cells if read_evaluations(folder(root, d.trial)).get(d.key, {})
             .get("episodes") != episodes]  # fmt: skip
     runs = [
-        Cell(controller=str(root / "trials" / d.trial.name / "model.zip"), filter=d.filter,
-             xi=d.xi, dt=read_run(root / "trials" / d.trial.name)["env_kwargs"]["dt"],
+        Cell(controller=str(folder(root, d.trial) / "model.zip"), filter=d.filter,
+             xi=d.xi, dt=read_run(folder(root, d.trial))["env_kwargs"]["dt"],
              task=d.trial.task, init_set="lccbf", episodes=episodes, seed=1)
         for d in todo
     ]  # fmt: skip
 
     def keep(index: int, row: dict[str, Any]) -> None:  # as each task returns
         d = todo[index]
-        done = read_evaluations(root, d.trial) | {d.key: {k: row[k] for k in EVALUATED}}
-        write_text_atomic(root / "trials" / d.trial.name / "evaluations.json",
+        done = read_evaluations(folder(root, d.trial)) | {d.key: {k: row[k] for k in EVALUATED}}
+        write_text_atomic(folder(root, d.trial) / "evaluations.json",
                           json.dumps(done, indent=1))  # fmt: skip
 
     if runs:
         distributed.evaluate_cells(runs, "numpy", address, workers, on_row=keep)
 
 
-EVALUATED = ("episodes", "violation_rate", "mean_tracking_error", "filter_active_fraction",
-             "singular_rate")  # fmt: skip
 
-
-def read_evaluations(root: Path, trial: Trial) -> dict[str, dict[str, Any]]:
-    path = root / "trials" / trial.name / "evaluations.json"
-    return json.loads(path.read_text()) if path.is_file() else {}
-
-
-def table(root: Path) -> list[dict[str, Any]]:
-    """One row per finished trial under ``root/trials``: its settings, its training figures
-    and its evaluations (``<deployment>_<figure>``), sorted by name."""
-    rows = []
-    for run_file in sorted((root / "trials").glob("*/run.json")):
-        run = read_run(run_file.parent)
-        trial = Trial(**{k: run[k] for k in Trial().settings()}, xi=run["env_kwargs"]["xi"])
-        row = {"name": trial.name, "variant": trial.variant, **dataclasses.asdict(trial),
-               **training_row(run)}  # fmt: skip
-        for key, figures in read_evaluations(root, trial).items():
-            row |= {f"{key}_{name}": value for name, value in figures.items()}
-        rows.append(row)
-    return rows
-
-
-def write_table(rows: list[dict[str, Any]], root: Path) -> None:
-    """``results.json`` and ``results.csv`` (columns: the union over rows, blank where absent)."""
-    write_text_atomic(root / "results.json", json.dumps(rows, indent=1) + "\n")
-    columns = list(dict.fromkeys(key for row in rows for key in row))
-    with (root / "results.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"wrote {root / 'results.json'} and {root / 'results.csv'} ({len(rows)} trials)")
 
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -325,5 +258,5 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
 if __name__ == "__main__":
     try:
         main(parse_args())
-    except ValueError as error:  # a folder that holds other trials: said before anything runs
+    except (ValueError, ConnectionError) as error:  # other trials in --out; no cluster there
         raise SystemExit(f"error: {error}") from None

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 from agents.tasks import TASKS
@@ -57,10 +56,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--intervention-penalty and --corrected-actions need a --filter")
     if args.lagrangian_lr is not None and args.cost_limit is None:
         parser.error("--lagrangian-lr needs --cost-limit")
-    for flag, value in (("--intervention-penalty", args.intervention_penalty),
-                        ("--cost-limit", args.cost_limit), ("--lagrangian-lr", args.lagrangian_lr)):
-        if value is not None and not 0 <= value < math.inf:
-            parser.error(f"{flag} {value}: must be a finite number >= 0")
+    if args.seed < 0:
+        parser.error(f"--seed {args.seed}: seeds are integers >= 0")
+    try:  # every number as train() would check it, before anything is built
+        from agents.ppo import make_env
+        from agents.safe_rl import LagrangeMultiplier
+
+        if args.cost_limit is not None:
+            rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
+            LagrangeMultiplier(args.cost_limit, *rate)
+        make_env(args.filter, args.task, intervention_penalty=args.intervention_penalty,
+                 **({} if args.xi is None else {"xi": args.xi})).reset(seed=0)  # fmt: skip
+    except ValueError as error:
+        parser.error(str(error))
     return args
 
 

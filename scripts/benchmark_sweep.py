@@ -41,7 +41,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_sweep"))
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if min(args.tiny, args.rounds, args.workers, args.timesteps, args.episodes) < 1:
+        parser.error("--tiny, --rounds, --workers, --timesteps and --episodes must be >= 1")
+    return args
 
 
 def fresh(folder: Path) -> Path:

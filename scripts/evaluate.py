@@ -144,7 +144,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
     args = parser.parse_args(argv)
     if args.address is not None and not args.ray:
         parser.error("--address needs --ray")
-    if args.workers < 1:
+    if args.ray and args.workers < 1:
         parser.error(f"--workers {args.workers}: must be >= 1")
     try:
         if args.ray:

@@ -114,7 +114,7 @@ def run_experiments(args: argparse.Namespace) -> dict[str, Any]:
     sweep.evaluate_trials(cells, args.runs, args.episodes, args.workers, args.address)
 
     def figures(group: list[Any]) -> list[dict[str, Any]]:
-        return [sweep.read_evaluations(args.runs, d.trial)[d.key] for d in group]
+        return [sweep.read_evaluations(args.runs / "trials" / d.trial.name)[d.key] for d in group]
 
     runs = {f: [sweep.read_run(args.runs / "trials" / d.trial.name) for d in own[f]]
             for f in TRAIN_FILTERS}  # fmt: skip

@@ -41,7 +41,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--figure", type=Path, default=DOCS_FIGURE)
     parser.add_argument("--filter", default="lccbf", choices=RULES,
                         help="the deployment the table calls 'with filter'")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.figure.suffix not in (".png", ".pdf", ".svg"):
+        parser.error(f"--figure {args.figure}: needs a .png, .pdf or .svg name")
+    return args
 
 
 def label(row: dict[str, Any]) -> str:
@@ -59,15 +62,30 @@ def label(row: dict[str, Any]) -> str:
 
 
 def variants(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
-    """The trials of each variant (everything but the seed), labelled in words, in the table's
-    order: no filter first, then by filter, penalty and the rest."""
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    """The trials of each variant (everything but the seed, the training budget included),
+    labelled in words, in the table's order: no filter first, then by filter, penalty and the
+    rest. A ValueError if the trials of a variant were evaluated on different episode counts."""
+    if not isinstance(rows, list) or not rows or not all(
+        isinstance(r, dict) and "variant" in r for r in rows
+    ):
+        raise ValueError("not a sweep's results.json (agents.sweep), or one with no trials")
+    groups: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
     order = sorted(rows, key=lambda r: (r["task"], r["xi"], r["filter"] != "none", r["filter"],
                                         r["cost_limit"] or 0, r["intervention_penalty"],
                                         r["corrected_actions"]))  # fmt: skip
     for row in order:
-        groups[row["variant"]].append(row)
-    return {label(trials[0]): trials for trials in groups.values()}
+        groups[row["variant"], row["timesteps"]].append(row)
+    budgets = len({steps for _, steps in groups})
+    named = {}
+    for (_, steps), trials in groups.items():
+        episodes = {k: {t.get(k) for t in trials} for k in trials[0]
+                    if k.endswith("_episodes") and not k.startswith("train_")}  # fmt: skip
+        if any(len(counts) > 1 for counts in episodes.values()):
+            raise ValueError(f"{trials[0]['variant']}: its seeds were evaluated on different "
+                             f"episode counts ({episodes}); evaluate them alike")  # fmt: skip
+        name = label(trials[0]) + (f", {steps:,} steps" if budgets > 1 else "")
+        named[name] = trials
+    return named
 
 
 def stat(trials: list[dict[str, Any]], column: str) -> tuple[float, float]:
@@ -138,7 +156,10 @@ def draw(groups: dict[str, list[dict[str, Any]]], filt: str, out: Path) -> list[
     axes[0].set_yticks(rows, names, fontsize=9)
     axes[0].invert_yaxis()
     seeds = max(len(t) for t in groups.values())
-    fig.suptitle(f"PPO on track (xi = 0.3 s): mean ± std over {seeds} seeds")
+    trials = [t for group in groups.values() for t in group]
+    tasks = ", ".join(sorted({t["task"] for t in trials}))
+    lags = ", ".join(f"{xi:g}" for xi in sorted({t["xi"] for t in trials}))
+    fig.suptitle(f"PPO on {tasks} (xi = {lags} s): mean ± std over up to {seeds} seeds")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
@@ -149,6 +170,8 @@ def draw(groups: dict[str, list[dict[str, Any]]], filt: str, out: Path) -> list[
 
 def main(args: argparse.Namespace) -> str:
     groups = variants(json.loads(args.results.read_text()))
+    if not any(f"{args.filter}_violation_rate" in t for g in groups.values() for t in g):
+        raise ValueError(f"--filter {args.filter}: no trial was evaluated under it")
     table = markdown(groups, args.filter)
     print(table)
     draw(groups, args.filter, args.figure)
@@ -156,4 +179,7 @@ def main(args: argparse.Namespace) -> str:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    try:
+        main(parse_args())
+    except ValueError as error:  # not a sweep's table, or one that mixes evaluations
+        raise SystemExit(f"error: {error}") from None

@@ -231,8 +231,9 @@ def test_train_names_the_tensorboard_run_and_prints_the_safety_summary(tmp_path)
                          cwd=ROOT, capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and "need a --filter" in bad.stderr
     for argv, message in ((["--lagrangian-lr", "0.1"], "--lagrangian-lr needs --cost-limit"),
-                          (["--cost-limit", "-1"], "--cost-limit -1.0: must be a finite number"),
-                          (["--filter", "lccbf", "--intervention-penalty", "inf"], "finite")):
+                          (["--cost-limit", "-1"], "cost_limit=-1.0: must lie in [0"),
+                          (["--xi", "nan"], "xi=nan: must be finite"),
+                          (["--filter", "lccbf", "--intervention-penalty", "1e308"], "1e+06]")):
         bad = subprocess.run([sys.executable, "-m", "agents.train", *argv], cwd=ROOT,
                              capture_output=True, text=True)  # fmt: skip
         assert bad.returncode == 2 and message in bad.stderr, bad.stderr

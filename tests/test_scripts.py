@@ -278,6 +278,7 @@ def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
     def row(filt, seed, steps, rate, **extra):
         variant = f"{filt}{extra}"  # what agents.sweep names everything but the seed
         return {"variant": variant, "task": "track", "filter": filt, "seed": seed, "xi": 0.3,
+                "timesteps": 100,
                 "cost_limit": None,
                 "intervention_penalty": 0.0, "corrected_actions": False,
                 "train_violation_steps": steps, "none_violation_rate": rate,
@@ -300,3 +301,13 @@ def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
     args = safe_rl_figure.parse_args(["--results", str(results), "--figure", str(figure)])
     assert safe_rl_figure.main(args).splitlines() == table
     assert figure.stat().st_size > 10_000
+    # Budgets are told apart; seeds evaluated on other episode counts are refused.
+    longer = {**rows[0], "timesteps": 2, "seed": 5}
+    assert "PPO, 2 steps" in safe_rl_figure.variants([{**r, "timesteps": 1} for r in rows]
+                                                     + [longer])  # fmt: skip
+    mixed = [{**rows[0], "none_episodes": 10}, {**rows[1], "none_episodes": 20}]
+    with pytest.raises(ValueError, match="evaluated on different episode counts"):
+        safe_rl_figure.variants(mixed)
+    for bad in ([], {}, [{"name": "x"}]):
+        with pytest.raises(ValueError, match=r"not a sweep's results\.json"):
+            safe_rl_figure.variants(bad)

@@ -43,6 +43,10 @@ def test_the_grid_is_the_product_less_what_means_nothing_without_a_filter():
     (["--seeds", "-1"], "seeds are integers >= 0"),
     (["--filters", "none", "--penalties", "1"], "the grid is empty"),
     (["--lags", "0.3", "0.30000001"], "two trials would share the folder track_lccbf_xi0.3_s0"),
+    (["--filters", "bscbf", "--lags", "0"], "filter bscbf, lag 0 s: xi=0.0: BSCBFFilter divides"),
+    (["--lags", "0.0000001"], "must be 0 (the lag-free model (2)) or >= 1e-06 s"),
+    (["--deploy-lags", "10"], "filter lccbf, lag 10 s: init_set='lccbf': none of"),
+    (["--out", "pyproject.toml"], "is a file, not a folder"),
     (["--deploy-lags", "soon"], "a lag is 'own' or a finite number of seconds"),
     (["--penalties", "-0.5"], "each must be a finite number >= 0"),
     (["--timesteps", "0"], "must be positive"),
@@ -122,6 +126,13 @@ def test_a_two_trial_sweep_writes_one_table_and_resumes(local_ray, tmp_path, cap
     assert again[0]["lccbf_violation_rate"] == lccbf["lccbf_violation_rate"]
     assert again[1]["lccbf_violation_rate"] != 0.123  # evaluated again, on the new model
     assert "lccbf_xi0.5_violation_rate" in again[1] and "lccbf_xi0.5_violation_rate" in again[0]
+    # A copied folder is not a trial of the sweep: the table leaves it out, and says so.
+    import shutil
+
+    shutil.copytree(tmp_path / "trials" / "track_none_xi0.3_s0",
+                    tmp_path / "trials" / "track_none_xi0.3_s0.bak")  # fmt: skip
+    with pytest.warns(UserWarning, match=r"s0\.bak: not a trial of this sweep"):
+        assert [r["name"] for r in sweep.table(tmp_path)] == [r["name"] for r in again]
     # Another budget into the same folder would overwrite finished trials: refused up front.
     with pytest.raises(ValueError, match="holds a finished run with other settings"):
         sweep.main(sweep.parse_args(["--filters", "lccbf", "--seeds", "0", "--timesteps", "128",
@@ -132,6 +143,7 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     trial = sweep.Trial(filter="lccbf", timesteps=64)
     out = tmp_path / trial.name
     out.mkdir()
+    (out / "model.zip").write_bytes(b"")
     from agents.ppo import PPO_SETTINGS
 
     record = {**trial.settings(), "env_kwargs": {"xi": trial.xi}, "ppo": PPO_SETTINGS,
@@ -141,6 +153,9 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=128), out)
     assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=64, xi=0.5), out)
     assert not sweep.finished(trial, tmp_path / "elsewhere")
+    (out / "model.zip").unlink()
+    assert not sweep.finished(trial, out)  # a run without its model is not finished
+    (out / "model.zip").write_bytes(b"")
     (out / "run.json").write_text(json.dumps({**record, "ppo": {"n_steps": 2048}}))
     assert not sweep.finished(trial, out)  # PPO's settings have changed since
 
@@ -159,3 +174,11 @@ def test_benchmark_sweep_times_the_same_trials_here_and_on_tune(local_ray, tmp_p
     assert record["per_trial_overhead"] == pytest.approx(only["tune"] - only["here"])
     for where in ("tiny_here_0", "tiny_tune_0"):  # the same trial, trained in both places
         assert (tmp_path / where / "trials" / "track_lccbf_xi0.3_s0" / "run.json").is_file()
+
+
+def test_an_interrupted_tune_run_stops_the_sweep(tmp_path, monkeypatch):
+    """Tune returns quietly on Ctrl-C; the sweep must not go on as if the trials were done."""
+    monkeypatch.setattr(distributed, "start", lambda *a, **k: None)
+    monkeypatch.setattr(distributed, "tune_grid", lambda *a, **k: None)  # trained nothing
+    with pytest.raises(SystemExit, match="interrupted: 2 of 2 trials unfinished; run the same"):
+        sweep.train_trials([sweep.Trial(seed=0), sweep.Trial(seed=1)], tmp_path, 2, None)
