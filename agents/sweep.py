@@ -75,6 +75,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="trials at a time, and a local Ray's CPUs")
     parser.add_argument("--address", default=None, help="a Ray cluster to join (e.g. auto)")
     args = parser.parse_args(argv)
+    distributed.require_ray()  # names the extra, before any check needs what it installs
     if args.timesteps < 1 or args.episodes < 1 or args.workers < 1:
         parser.error("--timesteps, --episodes and --workers must be positive")
     for flag in ("penalties", "lags"):
@@ -245,7 +246,6 @@ def evaluate_trials(cells: list[Deployment], root: Path, episodes: int, workers:
 
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
-    distributed.require_ray()  # before anything runs
     trials = grid(args)
     train_trials(trials, args.out, args.workers, args.address)
     cells = [d for t in trials for d in deployments(t, args.deploy_filters, args.deploy_lags)]
