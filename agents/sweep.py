@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import distributed
-from agents.cells import FILTER_NAMES
+from agents.cells import FILTER_NAMES, Cell
 from agents.runs import write_text_atomic
 from agents.tasks import TASKS
 from agents.trials import (
@@ -196,6 +196,14 @@ class Deployment:
         """Its column prefix: the filter, and the car's lag where it is not the trial's."""
         return self.filter if self.xi == self.trial.xi else f"{self.filter}_xi{self.xi:g}"
 
+    def cell(self, root: Path, episodes: int) -> Cell:
+        """Its evaluation: the trial's model in the sweep at ``root`` on ``episodes`` episodes
+        from S_lc ∩ S~ (seed 1: the same starts for every trial), at the trial's period."""
+        out = folder(root, self.trial)
+        return Cell(controller=str(out / "model.zip"), filter=self.filter, xi=self.xi,
+                    dt=read_run(out)["env_kwargs"]["dt"], task=self.trial.task,
+                    init_set="lccbf", episodes=episodes, seed=1)  # fmt: skip
+
 
 def train_trials(trials: list[Trial], root: Path, workers: int, address: str | None) -> None:
     """Train, as one Ray Tune grid, the trials that are not finished under ``root/trials``."""
@@ -221,16 +229,9 @@ def evaluate_trials(cells: list[Deployment], root: Path, episodes: int, workers:
                     address: str | None) -> None:  # fmt: skip
     """Evaluate the deployments that are not yet in their trial's ``evaluations.json``, on
     ``episodes`` episodes from S_lc ∩ S~, one Ray task a cell, and add them there."""
-    from agents.evaluation import Cell
-
     todo = [d for d in cells if read_evaluations(folder(root, d.trial)).get(d.key, {})
             .get("episodes") != episodes]  # fmt: skip
-    runs = [
-        Cell(controller=str(folder(root, d.trial) / "model.zip"), filter=d.filter,
-             xi=d.xi, dt=read_run(folder(root, d.trial))["env_kwargs"]["dt"],
-             task=d.trial.task, init_set="lccbf", episodes=episodes, seed=1)
-        for d in todo
-    ]  # fmt: skip
+    runs = [d.cell(root, episodes) for d in todo]
 
     def keep(index: int, row: dict[str, Any]) -> None:  # as each task returns
         d = todo[index]
@@ -240,9 +241,6 @@ def evaluate_trials(cells: list[Deployment], root: Path, episodes: int, workers:
 
     if runs:
         distributed.evaluate_cells(runs, "numpy", address, workers, on_row=keep)
-
-
-
 
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:

@@ -82,7 +82,7 @@ def main(args: argparse.Namespace) -> None:
                     args.cost_limit, args.corrected_actions, args.xi)  # fmt: skip
     out = args.out or Path("results/models") / name
     given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr}  # unset: train()'s defaults
-    options = {name: value for name, value in given.items() if value is not None}
+    options = {key: value for key, value in given.items() if value is not None}
     train(
         out, filter=args.filter, task=args.task, timesteps=args.timesteps, seed=args.seed,
         n_envs=args.n_envs, subproc=args.subproc, tensorboard=args.tensorboard,

@@ -27,7 +27,8 @@ from typing import Any
 from common import print_table, write_record
 
 from agents import distributed, sweep
-from agents.evaluation import Cell
+
+DEPLOY = ["none", "lccbf"]  # each grid policy is evaluated with and without LCCBF
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -57,12 +58,8 @@ def sequential(trials: list[sweep.Trial], root: Path, episodes: int) -> float:
     started = time.perf_counter()
     for trial in trials:
         sweep.train_trial(trial, root)
-        folder = root / "trials" / trial.name
-        dt = sweep.read_run(folder)["env_kwargs"]["dt"]
-        for filt in ("none", "lccbf"):
-            cell = Cell(controller=str(folder / "model.zip"), filter=filt, dt=dt, task="track",
-                        episodes=episodes, seed=1)  # fmt: skip
-            distributed.evaluate_cell(cell, "numpy")
+        for deployment in sweep.deployments(trial, DEPLOY, [sweep.OWN]):
+            distributed.evaluate_cell(deployment.cell(root, episodes), "numpy")
     return time.perf_counter() - started
 
 
@@ -70,7 +67,7 @@ def on_ray(trials: list[sweep.Trial], root: Path, episodes: int, workers: int) -
     """Seconds for ``agents.sweep`` to train and evaluate the same trials on Ray."""
     started = time.perf_counter()
     sweep.train_trials(trials, root, workers, None)
-    cells = [d for t in trials for d in sweep.deployments(t, ["none", "lccbf"], [sweep.OWN])]
+    cells = [d for t in trials for d in sweep.deployments(t, DEPLOY, [sweep.OWN])]
     sweep.evaluate_trials(cells, root, episodes, workers, None)
     return time.perf_counter() - started
 
