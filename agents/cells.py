@@ -16,7 +16,6 @@ import numpy as np
 from agents.scripted import make_controller
 from agents.tasks import TASKS
 from lanekeep_env import checks, lane
-from lanekeep_env.course import ROAD_PREVIEW
 from lanekeep_env.design import RULES, FilterDesign, design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, LaneKeepLagEnv, steering_limit
 from lanekeep_env.params import Params
@@ -181,12 +180,13 @@ class Cell:
             return RandomRoads(kappa_max=1.0 / checks.real_number("radius", self.radius))
         return NAMED_ROADS[self.road](radius=self.radius)  # type: ignore[call-arg]
 
-    def env_kwargs(self, observe_road: bool = False) -> dict[str, Any]:
-        """The env's arguments; ``observe_road`` adds the curvature preview on a curved road."""
+    def env_kwargs(self, preview: tuple[float, ...] | None = None) -> dict[str, Any]:
+        """The env's arguments; ``preview`` (m) adds the curvature preview to the observation
+        (:func:`agents.evaluation.observation_preview` gives the one a policy takes)."""
         kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model,
                   "road": self.road_spec(), **self.plant_kwargs()}  # fmt: skip
-        if observe_road and self.road != "straight":
-            kwargs["curvature_preview"] = ROAD_PREVIEW
+        if preview is not None:
+            kwargs["curvature_preview"] = preview
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
     def filter_kwargs(self) -> dict[str, Any]:
@@ -196,8 +196,9 @@ class Cell:
         return lag | ({} if self.gamma is None else {"gamma": self.gamma})
 
     def car(self) -> LaneKeepLagEnv:
-        """A single env of the cell's car: its parameters, steering limit and time limit."""
-        return LaneKeepLagEnv(**self.env_kwargs())
+        """A single env of the cell's car: its parameters, steering limit and time limit, and
+        its initial-state set (so that the env checks the set the cell draws from)."""
+        return LaneKeepLagEnv(**self.env_kwargs(), init_set=self.init_set)
 
     def design(self) -> FilterDesign | None:
         """The cell's filter, or None for ``filter="none"``."""

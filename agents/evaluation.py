@@ -27,8 +27,10 @@ from agents.linear import LinearController
 from agents.rollout import Policy
 from agents.scripted import CONTROLLERS, make_controller
 from agents.statistics import EpisodeStats
-from agents.tasks import VectorTrackTask
+from agents.tasks import TrackTask, VectorTrackTask
 from lanekeep_env import checks, compiled
+from lanekeep_env.course import ROAD_PREVIEW
+from lanekeep_env.env import LaneKeepLagEnv
 from lanekeep_env.road import Road
 from lanekeep_env.vector import LaneKeepLagVectorEnv
 from wrappers.vector import FILTERS
@@ -61,6 +63,7 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
             p = car.params
             policy = LinearController(policy.P_y, policy.P_psi, observes_road=True, l=p.l,
                                       xi=p.xi, V=p.V)  # fmt: skip
+    check_observation(cell, policy)
     states = initial_states(cell)
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):
@@ -87,7 +90,7 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
 
 def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
     """The episodes stepped together through the vector env and the vector filter."""
-    kwargs = cell.env_kwargs(observe_road=_observes_road(policy, cell))
+    kwargs = cell.env_kwargs(preview=observation_preview(policy, cell))
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
         env = FILTERS[cell.filter](env, sampled=cell.sampled, feedforward=cell.feedforward,
@@ -126,17 +129,39 @@ def episode_roads(cell: Cell) -> Road:
     return Road(rows[0].s, np.array([r.kappa for r in rows]), "random")
 
 
-def _observes_road(policy: Policy, cell: Cell) -> bool:
-    """Whether ``policy`` takes the road's columns: a trained model if it was trained with a
-    curvature preview, a model with its own observation space if it is wider than the task's
-    on a straight road, a scripted controller always (the linear one reads them)."""
+def observation_preview(policy: Policy, cell: Cell) -> tuple[float, ...] | None:
+    """The curvature preview (m) of the observation ``policy`` takes: a trained model's is the
+    one it was trained with (its ``run.json``), on any road; a model with an observation space
+    of its own takes :data:`~lanekeep_env.course.ROAD_PREVIEW` on a curved road if its space
+    is wider than the task's; a scripted controller takes it on every curved road (the linear
+    one reads it)."""
     run = getattr(policy, "run", None)
     if isinstance(run, dict):
-        return run.get("env_kwargs", {}).get("curvature_preview") is not None
+        preview = run.get("env_kwargs", {}).get("curvature_preview")
+        return None if preview is None else tuple(preview)
+    if cell.road == "straight":
+        return None
     space = getattr(policy, "observation_space", None)
-    if space is not None:
-        return bool(space.shape[-1] > 3 + 2 * (cell.task == "track"))
-    return True
+    if space is not None and space.shape[-1] <= 3 + 2 * (cell.task == "track"):
+        return None
+    return ROAD_PREVIEW
+
+
+def check_observation(cell: Cell, policy: Policy | None) -> None:
+    """A one-line ValueError, before any episode, if the env of ``cell`` gives ``policy`` an
+    observation of another shape than the one it takes (its ``observation_space``)."""
+    own = getattr(getattr(policy, "model", policy), "observation_space", None)
+    if own is None:
+        return
+    preview = observation_preview(policy, cell)  # type: ignore[arg-type]
+    env: Any = LaneKeepLagEnv(**cell.env_kwargs(preview=preview), init_set=cell.init_set)
+    if cell.task == "track":
+        env = TrackTask(env)
+    given = env.observation_space.shape
+    if given != own.shape:
+        raise ValueError(f"{cell.controller}: the policy takes observations of shape "
+                         f"{own.shape}, and task={cell.task!r} with curvature_preview="
+                         f"{preview} on road={cell.road!r} gives {given}")  # fmt: skip
 
 
 def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) -> dict[str, Any]:

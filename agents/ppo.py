@@ -43,7 +43,7 @@ from agents.callbacks import (
 from agents.runs import run_name, write_text_atomic
 from agents.safe_rl import LAGRANGIAN_LR, InterventionPenalty, LagrangeMultiplier, LagrangianReward
 from agents.tasks import TASKS, TrackTask
-from lanekeep_env import checks
+from lanekeep_env import checks, records
 from lanekeep_env.env import DEFAULT_DELTA_MAX, DT_RANGE, steering_limit
 from wrappers import FILTERS
 
@@ -142,6 +142,8 @@ def train(
     if filter == "none" and (intervention_penalty or corrected_actions):  # before any subprocess
         raise ValueError(f"intervention_penalty={intervention_penalty!r}, corrected_actions="
                          f"{corrected_actions!r}: need a filter (filter='none')")  # fmt: skip
+    # The record of the run, checked before any work: a finished run is never lost to it.
+    recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
     multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
     torch.set_num_threads(1)
     factory = partial(make_env, filter=filter, task=task,
@@ -161,7 +163,7 @@ def train(
     venv.close()
     settings = {
         "filter": filter, "task": task, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
-        "env_kwargs": {**TASK_DEFAULTS[task], **env_kwargs}, "ppo": PPO_SETTINGS,
+        "env_kwargs": recorded, "ppo": PPO_SETTINGS,
         "intervention_penalty": intervention_penalty, "cost_limit": cost_limit,
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
         "corrected_actions": corrected_actions, "train_seconds": seconds,

@@ -6,14 +6,13 @@ whole, by ``agents.ppo.train``) and ``evaluations.json`` (its cells, added as th
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import warnings
 from pathlib import Path
 from typing import Any
 
-from agents.runs import run_name, write_text_atomic
+from agents.runs import run_name, write_rows
 from lanekeep_env.params import Params
 
 TRAILING = 10  # episodes in a trial's final return and cost
@@ -135,10 +134,5 @@ def table(root: Path) -> list[dict[str, Any]]:
 
 def write_table(rows: list[dict[str, Any]], root: Path) -> None:
     """``results.json`` and ``results.csv`` (columns: the union over rows, blank where absent)."""
-    write_text_atomic(root / "results.json", json.dumps(rows, indent=1) + "\n")
-    columns = list(dict.fromkeys(key for row in rows for key in row))
-    with (root / "results.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, root / "results.json", root / "results.csv")
     print(f"wrote {root / 'results.json'} and {root / 'results.csv'} ({len(rows)} trials)")

@@ -127,6 +127,9 @@ def design_filter(
     u_max = checks.in_range("u_max", u_max, 0.0, math.tan(DELTA_MAX_RANGE[1]) * 1.0001)
     rule, who = RULES[barrier], owner or barrier
     feedforward = checks.choice("feedforward", feedforward, safety.FEEDFORWARDS)
+    if feedforward != "full" and not road_curvature:  # it would change nothing: say so
+        raise ValueError(f"{who}: feedforward={feedforward!r} on a straight road, which has "
+                         "none to give (it only takes effect on a curved road)")
     own = _own_params(rule, who, car, checks.mapping("overrides", overrides), road_curvature,
                       margin)  # fmt: skip
     if rule.needs_lag and own.xi <= 0:

@@ -15,6 +15,7 @@ from lanekeep_env.checks import numeric_array, reset_options, validated_action
 from lanekeep_env.course import Course
 from lanekeep_env.fleet import Fleet
 from lanekeep_env.params import Params
+from lanekeep_env.records import JsonSpec
 from lanekeep_env.road import Road
 from lanekeep_env.roads import RandomRoads
 
@@ -31,7 +32,7 @@ TIME_LIMIT_MAX = 1e5
 """The longest episode, in s (a day and more)."""
 
 
-class LaneKeepLagEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """Lane keeping with a first-order steering lag (Chen, Vörös, Molnar and Orosz).
 
     ## Description

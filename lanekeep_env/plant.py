@@ -27,6 +27,7 @@ chunk of noise every :data:`NOISE_CHUNK` steps.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -122,7 +123,7 @@ def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: obj
     rate = None if steer_rate_max is None else float(steer_rate_max)
     plant = Plant(model, car_tyres, rate, _disturbance_of(disturbance), _noise_of(obs_noise),
                   _ranges_of(randomize, model))  # fmt: skip
-    for values in range_corners(plant):  # every corner of the ranges is a valid car
+    for values in range_corners(plant) + oversteer_worst(plant, p):  # every car of the box
         car_params(plant, p, values)
     return plant
 
@@ -205,6 +206,34 @@ def range_corners(plant: Plant) -> list[dict[str, float]]:
     return ends
 
 
+def oversteer_worst(plant: Plant, p: Params) -> list[dict[str, float]]:
+    """The cars of the ranges nearest to running away, one per corner of ``(V, C_f, C_r)``:
+    if these pass the critical-speed check of :func:`car_params`, every car of the box does.
+
+    With ``s = CRITICAL_SHARE`` and ``a = l - b``, a car is refused where
+    ``V >= s V_crit``, that is where ``g = s^2 l^2 C_f C_r - m V^2 (a C_f - b C_r) <= 0``
+    (an understeering car, ``a C_f <= b C_r``, has ``g > 0``). For a fixed ``l``, ``g`` is
+    affine in each of ``V^2``, ``C_f`` and ``C_r`` separately, so its minimum over their box
+    lies at a corner; at each corner ``g`` is a convex quadratic in ``l``, smallest at
+    ``l* = m V^2 / (2 s^2 C_r)`` clipped to the range of ``l``. The critical speed itself is
+    not monotone in ``l`` (lowest at ``l = 4b`` for equal stiffnesses), which is why the
+    corners of the ranges alone do not settle it."""
+    if plant.tyres is None or not plant.randomize:
+        return []
+    ranges = {name: (low, high) for name, low, high in plant.randomize}
+    fixed = {"V": p.V, "l": p.l, "C_f": plant.tyres.C_f, "C_r": plant.tyres.C_r}
+    low_l, high_l = ranges.get("l", (p.l, p.l))
+    worst = []
+    for V, C_f, C_r in itertools.product(*(ranges.get(k, (fixed[k],) * 2) for k in CORNER_KEYS)):
+        vertex = plant.tyres.mass * V * V / (2.0 * CRITICAL_SHARE**2 * C_r)
+        car = {"V": V, "C_f": C_f, "C_r": C_r, "l": min(max(vertex, low_l), high_l)}
+        worst.append({name: value for name, value in car.items() if name in ranges})
+    return worst
+
+
+CORNER_KEYS = ("V", "C_f", "C_r")
+
+
 def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Params, Tyres | None]:
     """The car of an episode: ``p`` and the plant's tyres with ``values`` put in, validated
     (a TypeError or ValueError naming the parameter)."""
@@ -222,8 +251,9 @@ def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Pa
         limit, speed = vehicle.critical_speed(car, tyres), car.V
         if speed >= CRITICAL_SHARE * limit:
             raise ValueError(f"V={speed}: this car oversteers, and from {CRITICAL_SHARE:.0%} of "
-                             f"its critical speed, {limit:.3g} m/s, on (C_f={tyres.C_f:g}, "
-                             f"C_r={tyres.C_r:g}) its steady cornering runs away")  # fmt: skip
+                             f"its critical speed, {limit:.3g} m/s, on (l={car.l:.4g}, "
+                             f"C_f={tyres.C_f:g}, C_r={tyres.C_r:g}) its steady cornering runs "
+                             "away")  # fmt: skip
     if plant.steer_rate_max is not None and car.xi == 0:
         raise ValueError("steer_rate_max: a rate limit acts on the lagged steering, and xi=0 "
                          "has none (give xi > 0)")  # fmt: skip

@@ -63,7 +63,13 @@ class Road:
         if np.any(np.abs(kappa) > KAPPA_MAX):
             raise ValueError(f"road kappa={float(np.abs(kappa).max())} 1/m: must satisfy |kappa| "
                              f"<= {KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")
-        for name, value in (("s", s), ("kappa", kappa), ("table", _table(s, kappa))):
+        with np.errstate(over="ignore", invalid="ignore"):  # refused just below, by name
+            table = _table(s, kappa)
+        if not np.all(np.isfinite(table)):  # the integrals K1, K2 overflow on absurd lengths
+            raise ValueError(f"road s up to {float(s[-1]):g} m: the curvature's integrals "
+                             "K1 and K2 overflow float64 on a road so long; give breakpoints "
+                             "of a road that a car can drive")  # fmt: skip
+        for name, value in (("s", s), ("kappa", kappa), ("table", table)):
             value.flags.writeable = False  # checked once: no changing it behind the tables' back
             object.__setattr__(self, name, value)
 

@@ -7,8 +7,12 @@ turns the env's ``road=`` into one of them.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -86,6 +90,11 @@ class RandomRoads:
         checks.in_range("cell", self.cell, 0.1, 1e4, "m", low_open=False)
         checks.in_range("arc", self.arc, 0.0, 1.0, low_open=False)
 
+    def _walk(self, kappa: float, change: float) -> float:
+        """One step of the walk cut at the bound, on floats: sequential by nature, and a
+        float's min and max are exactly numpy's clip (a long road draws in milliseconds)."""
+        return min(max(kappa + change, -self.kappa_max), self.kappa_max)
+
     def draw(self, rng: np.random.Generator, length: float, n: int | None = None) -> Road:
         """One road (``n=None``) or ``n`` roads ``(n, cells)`` covering ``length`` m."""
         cells = math.ceil(length / self.cell) + 2
@@ -101,9 +110,8 @@ class RandomRoads:
         change = (2.0 * draws[..., 0] - 1.0) * self.kappa_rate_max * self.cell
         change *= draws[..., 1] >= self.arc
         kappa = np.zeros((len(change), cells))
-        for i in range(2, cells):  # a walk cut at the bound: sequential by nature
-            kappa[:, i] = np.clip(kappa[:, i - 1] + change[:, i - 2], -self.kappa_max,
-                                  self.kappa_max)  # fmt: skip
+        for row, steps in zip(kappa, change.tolist(), strict=True):
+            row[2:] = list(itertools.accumulate(steps, self._walk, initial=0.0))[1:]
         s = np.arange(cells, dtype=np.float64) * self.cell
         return Road(s, kappa if n is not None else kappa[0], "random")
 
@@ -114,14 +122,56 @@ ROAD_NAMES = (*NAMED_ROADS, "random")
 
 
 def road_spec(road: object) -> Road | RandomRoads:
-    """What the env's ``road=`` takes: a name of :data:`ROAD_NAMES`, a :class:`Road` or a
-    :class:`RandomRoads` (``"random"`` is ``RandomRoads()``)."""
+    """What the env's ``road=`` takes: a name of :data:`ROAD_NAMES`, a :class:`Road`, a
+    :class:`RandomRoads` (``"random"`` is ``RandomRoads()``) or the JSON form of either
+    (:func:`to_json`)."""
+    if isinstance(road, Mapping):
+        road = from_json(road)
     if isinstance(road, (Road, RandomRoads)):
         if isinstance(road, Road) and road.kappa.ndim != 1:
             raise ValueError("road: give one road (kappa of shape (n,)), not a batch")
         return road
     name = checks.choice("road", road, ROAD_NAMES)
     return RandomRoads() if name == "random" else NAMED_ROADS[name]()
+
+
+def to_json(spec: Road | RandomRoads) -> dict[str, Any]:
+    """The JSON form of a road (what ``run.json`` and ``env.spec.to_json()`` record):
+    ``{"type": "Road", "s": [...], "kappa": [...], "name": ...}`` or
+    ``{"type": "RandomRoads", "kappa_max": ..., ...}``; :func:`from_json` inverts it exactly
+    (floats go through JSON's shortest round-trip repr)."""
+    if isinstance(spec, Road):
+        if spec.kappa.ndim != 1:
+            raise ValueError("to_json: give one road (kappa of shape (n,)), not a batch")
+        return {"type": "Road", "s": spec.s.tolist(), "kappa": spec.kappa.tolist(),
+                "name": spec.name}  # fmt: skip
+    if isinstance(spec, RandomRoads):
+        return {"type": "RandomRoads", **dataclasses.asdict(spec)}
+    raise TypeError(f"road={spec!r}: to_json takes a Road or a RandomRoads")
+
+
+def from_json(form: Mapping[str, Any]) -> Road | RandomRoads:
+    """The road of a JSON form of :func:`to_json`; an error naming any key it does not take."""
+    kind = checks.choice("road type", form.get("type"), tuple(JSON_FIELDS))
+    fields = JSON_FIELDS[kind]
+    unknown = sorted(set(form) - {"type", *fields})
+    if unknown:
+        raise TypeError(f"road {kind} got unknown keys {unknown}; it takes {list(fields)}")
+    values = {key: value for key, value in form.items() if key != "type"}
+    if kind == "Road":
+        missing = sorted({"s", "kappa"} - set(values))
+        if missing:
+            raise TypeError(f"road Road needs the keys {missing}")
+        return Road(
+            np.asarray(values["s"]), np.asarray(values["kappa"]), values.get("name", "custom")
+        )
+    return RandomRoads(**values)
+
+
+JSON_FIELDS = {
+    "Road": ("s", "kappa", "name"),
+    "RandomRoads": tuple(f.name for f in dataclasses.fields(RandomRoads)),
+}
 
 
 def spec_max_curvature(spec: Road | RandomRoads) -> float:

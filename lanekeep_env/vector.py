@@ -30,6 +30,7 @@ from lanekeep_env.checks import validated_actions
 from lanekeep_env.env import LaneKeepLagEnv, numeric_array, reset_options
 from lanekeep_env.fleet import Car, Fleet
 from lanekeep_env.params import Params
+from lanekeep_env.records import JsonSpec
 from lanekeep_env.road import Road
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
@@ -37,7 +38,7 @@ MAX_ENVS = 1_000_000
 """The most cars one vector env takes: each has its own generator, and 10^6 take seconds."""
 
 
-class LaneKeepLagVectorEnv(VectorEnv):
+class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
     """N LaneKeepLag cars. Takes ``num_envs``, ``autoreset_mode`` and the single env's arguments."""
 
     def __init__(

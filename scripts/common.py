@@ -21,6 +21,8 @@ from rich.progress import track
 from rich.table import Table
 from rich.text import Text
 
+from agents.runs import write_text_atomic
+
 T = TypeVar("T")
 Column = tuple[str, Callable[[dict[str, Any]], Any]]
 """A table column: its title, and how to read the cell from a row."""
@@ -77,7 +79,7 @@ def report_rates(
     print_table(rows, columns, title=f"medians of {rounds} interleaved rounds")
     record = {"machine": machine(), "medians": medians, "rounds": results, **extra}
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(record, indent=2) + "\n")
+    write_text_atomic(out, json.dumps(record, indent=2) + "\n")
     print(f"wrote {out}")
     return medians
 
@@ -106,11 +108,32 @@ def check_writable(out: Path, flag: str = "--out") -> None:
         raise ValueError(f"{flag} {str(out)!r}: cannot write there ({error})") from None
 
 
+def check_out_file(out: Path, flag: str = "--out") -> None:
+    """A ValueError naming ``flag`` unless ``out`` can be written as a file (not a folder)."""
+    if out.is_dir():
+        raise ValueError(f"{flag} {str(out)!r}: is a folder; give a file name")
+    check_writable(out, flag)
+
+
+def saved_record(path: Path, flag: str, keys: Sequence[str], what: str) -> dict[str, Any]:
+    """The JSON object saved in ``path`` with ``keys``, or a ValueError naming ``flag`` and
+    saying why it is not one (``what`` names what it should be)."""
+    if not path.is_file():
+        raise ValueError(f"{flag} {path}: no such file")
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{flag} {path}: not JSON ({error})") from None
+    if not isinstance(record, dict) or any(key not in record for key in keys):
+        raise ValueError(f"{flag} {path}: not {what}")
+    return record
+
+
 def write_record(out: Path, started: float, **fields: Any) -> dict[str, Any]:
     """A measurement's ``fields``, the machine and the seconds since ``started`` (a
     ``time.perf_counter()``), written to ``out`` as JSON; returns the record."""
     record = {"machine": machine(), "seconds": time.perf_counter() - started, **fields}
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(record, indent=2) + "\n")
+    write_text_atomic(out, json.dumps(record, indent=2) + "\n")
     print(f"wrote {out} in {record['seconds']:.0f} s")
     return record

@@ -20,6 +20,7 @@ from common import print_table
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController
 from agents.rollout import rollout
+from agents.runs import write_text_atomic
 from lanekeep_env.scenario import PAPER_STATES
 from wrappers import FILTERS
 
@@ -59,7 +60,8 @@ def main(args: argparse.Namespace) -> list[dict[str, object]]:
             )
     print_table(rows, COLUMNS)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(
+    write_text_atomic(
+        args.out,
         json.dumps({"dt": args.dt, "sampled": not args.continuous, "rows": rows}, indent=2)
     )
     print(f"\nwrote {args.out}")

@@ -34,6 +34,7 @@ try:
 except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
     raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
 
+from agents.runs import save_figure_atomic, write_text_atomic
 from lanekeep_env import checks, curved, road, roads
 from lanekeep_env.env import TIME_LIMIT_MAX, LaneKeepLagEnv
 from wrappers import FILTERS
@@ -71,7 +72,7 @@ def main(args: argparse.Namespace) -> Path:
     saved = args.out.with_name(args.out.name + ".json")
     if not args.plot_only:
         saved.parent.mkdir(parents=True, exist_ok=True)
-        saved.write_text(json.dumps(simulate(args)) + "\n")
+        write_text_atomic(saved, json.dumps(simulate(args)) + "\n")
         print(f"wrote {saved}")
     draw(json.loads(saved.read_text()), args.figure)
     print(f"wrote {args.figure}")
@@ -151,7 +152,7 @@ def draw(data: dict[str, Any], figure: Path) -> None:
         ax.set_xlim(0.0, max(data["road"]["s"]))
     fig.tight_layout()
     figure.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(figure, dpi=110, metadata={"Software": None})
+    save_figure_atomic(fig, figure, dpi=110, metadata={"Software": None})
     plt.close(fig)
 
 

@@ -22,13 +22,12 @@ numbers, slower.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
-from common import pooled, print_table, progress, write_record
+from common import check_out_file, pooled, print_table, progress, saved_record, write_record
 
 from agents import evaluation
 from lanekeep_env import checks
@@ -64,6 +63,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def check(args: argparse.Namespace) -> None:
     """Every argument checked before any work: only a radius too sharp for the car is a row."""
+    if args.markdown is not None:
+        args.record = saved_record(args.markdown, "--markdown", ("rows",),
+                                   "a run saved by this script")  # fmt: skip
+        return
+    check_out_file(args.out)
     if args.episodes < len(ADVERSARIAL) or args.episodes % len(ADVERSARIAL):
         raise ValueError(f"--episodes {args.episodes}: must be a positive multiple of "
                          f"{len(ADVERSARIAL)}, one share for each adversarial command")
@@ -79,9 +83,7 @@ def check(args: argparse.Namespace) -> None:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
-        record = json.loads(args.markdown.read_text())
-        if not isinstance(record, dict) or "rows" not in record:
-            raise SystemExit(f"--markdown {args.markdown}: not a run saved by this script")
+        record = args.record
         print(markdown(record["rows"]))
         return record
     started = time.perf_counter()

@@ -23,15 +23,14 @@ at ``--address``.
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
-import json
 from pathlib import Path
 from typing import Any
 
 from common import check_writable, print_table, progress
 
 from agents import distributed, evaluation
+from agents.runs import write_rows
 from agents.scripted import CONTROLLERS
 from agents.tasks import TASKS
 from lanekeep_env import lane, plant
@@ -243,6 +242,7 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
                 **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
             )  # fmt: skip
             if cell not in cells:
+                evaluation.check_observation(cell, policy)  # a model's own, before any work
                 cells.append(cell)
     if not cells:
         raise ValueError("the grid is empty")
@@ -324,13 +324,8 @@ def _reader(key: str, fmt: str) -> Any:
 
 
 def write(rows: list[dict[str, Any]], out: Path) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
     json_path, csv_path = outputs(out)
-    json_path.write_text(json.dumps(rows, indent=2) + "\n")
-    with csv_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, json_path, csv_path, indent=2)  # the pair together, never one of each
     print(f"wrote {json_path} and {csv_path}")
 
 

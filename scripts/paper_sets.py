@@ -25,6 +25,7 @@ except ImportError as error:  # pragma: no cover - exercised by a test that hide
     raise ImportError("drawing the paper's figures needs matplotlib: "
                       "pip install 'lanekeep-lag[plot]'") from error  # fmt: skip
 
+from agents.runs import save_figure_atomic
 from lanekeep_env import barriers
 from lanekeep_env.params import Params
 
@@ -203,6 +204,6 @@ def figure_3(data: dict[str, np.ndarray], out: Path
 
 def save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure_atomic(fig, path, dpi=90)
     plt.close(fig)
     return path

@@ -32,6 +32,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from agents.runs import save_figure_atomic, write_text_atomic
+
 LAG = 0.3  # s: the car's lag, Table I
 TRAIN_FILTERS = ("none", "cbf", "lccbf", "bscbf")
 DEPLOY_FILTERS = ("none", "cbf", "lccbf", "bscbf", "hocbf")
@@ -130,7 +132,7 @@ def run_experiments(args: argparse.Namespace) -> dict[str, Any]:
 
 def write_json(report: dict[str, Any], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=1))
+    write_text_atomic(path, json.dumps(report, indent=1))
     print(f"wrote {path}")
 
 
@@ -190,7 +192,7 @@ def plot_curves(report: dict[str, Any], out: Path) -> dict[str, Any]:
     fig.suptitle(title)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=90)
+    save_figure_atomic(fig, out, dpi=90)
     plt.close(fig)
     print(f"wrote {out}")
     return {"title": title, "panels": [ax.get_ylabel() for ax in axes], **data}

@@ -30,13 +30,12 @@ gain ``--stiff-gamma``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
-from common import check_writable, pooled, print_table, progress, write_record
+from common import check_out_file, pooled, print_table, progress, saved_record, write_record
 
 from agents import evaluation
 from agents.evaluation import Cell
@@ -80,28 +79,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.margins = sorted({checks.in_range("--margins", m, 0.0, 0.85, "m")
                                for m in args.margins})  # fmt: skip
         Cell(episodes=args.episodes, seed=args.seed)
+        if args.stiff_gamma != 0:  # 0: no second search; else the gain as a cell takes it
+            try:
+                Cell(gamma=args.stiff_gamma)
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"--stiff-gamma {args.stiff_gamma}: {error}") from None
         if args.markdown is not None:
-            args.record = saved_map(args.markdown)
+            args.record = saved_record(args.markdown, "--markdown", ("rows", "episodes"),
+                                       "a map saved by this script")
         if args.markdown is None:
-            if args.out.is_dir():
-                raise ValueError(f"--out {args.out}: is a folder")
-            check_writable(args.out)
+            check_out_file(args.out)
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return args
 
 
-def saved_map(path: Path) -> dict[str, Any]:
-    """The map saved in ``path``, or a ValueError saying why it is not one."""
-    if not path.is_file():
-        raise ValueError(f"--markdown {path}: no such file")
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"--markdown {path}: not JSON ({error})") from None
-    if not isinstance(record, dict) or "rows" not in record or "episodes" not in record:
-        raise ValueError(f"--markdown {path}: not a map saved by this script")
-    return record
 
 
 def main(args: argparse.Namespace) -> dict[str, Any]:

@@ -20,6 +20,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from agents.runs import save_figure_atomic
+
 try:
     import matplotlib
 
@@ -80,7 +82,7 @@ def main(args: argparse.Namespace) -> Path:
                  "(nominal controller and adversarial commands)")  # fmt: skip
     fig.tight_layout(rect=(0, 0.09, 1, 0.95))
     args.figure.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.figure, dpi=100, metadata={"Software": None})
+    save_figure_atomic(fig, args.figure, dpi=100, metadata={"Software": None})
     plt.close(fig)
     print(f"wrote {args.figure}")
     return args.figure

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.runs import save_figure_atomic
 from lanekeep_env.design import RULES
 
 try:
@@ -162,7 +163,7 @@ def draw(groups: dict[str, list[dict[str, Any]]], filt: str, out: Path) -> list[
     fig.suptitle(f"PPO on {tasks} (xi = {lags} s): mean ± std over up to {seeds} seeds")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    save_figure_atomic(fig, out, dpi=90)
     plt.close(fig)
     print(f"wrote {out}")
     return [ax.get_title() for ax in axes]

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from common import print_table, progress
 
+from agents.runs import write_text_atomic
 from lanekeep_env import barriers, dynamics, lane
 from lanekeep_env.design import design_filter
 from lanekeep_env.env import DEFAULT_DELTA_MAX, steering_limit
@@ -53,7 +54,7 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
         ("first failure: min h", lambda r: r["first_failure_min_h"]),
     ])  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"periods": PERIODS, "rows": rows}, indent=2) + "\n")
+    write_text_atomic(args.out, json.dumps({"periods": PERIODS, "rows": rows}, indent=2) + "\n")
     print(f"wrote {args.out}")
     return rows
 

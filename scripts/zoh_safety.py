@@ -20,6 +20,7 @@ from typing import Any
 from common import print_table, progress
 
 from agents import evaluation
+from agents.runs import write_text_atomic
 from lanekeep_env import dynamics
 from lanekeep_env.params import Params
 
@@ -51,7 +52,7 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
     ])  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {"xi": args.xi, "model": args.model, "seed": args.seed, "rows": rows}
-    args.out.write_text(json.dumps(record, indent=2))
+    write_text_atomic(args.out, json.dumps(record, indent=2))
     print(f"wrote {args.out}")
     return rows
 
