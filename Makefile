@@ -85,6 +85,7 @@ test: install typecheck test-base
 bench: install
 	$(PY) scripts/benchmark.py
 	$(PY) scripts/benchmark_vector.py
+	$(PY) scripts/benchmark_reset.py
 	$(PY) scripts/benchmark_render.py
 	$(PY) scripts/benchmark_ppo.py
 

@@ -220,8 +220,22 @@ def test_curved_figure_draws_from_its_saved_runs(tmp_path):
 
 def test_robustness_maps_an_axis_searches_the_margin_and_prints_markdown(tmp_path):
     out = tmp_path / "map.json"
-    command = [sys.executable, "scripts/robustness.py", "--episodes", "40", "--axes", "rate",
-               "--filters", "none", "lccbf", "--margins", "0.3", "0.05", "--out", str(out)]
+    command = [
+        sys.executable,
+        "scripts/robustness.py",
+        "--episodes",
+        "40",
+        "--axes",
+        "rate",
+        "--filters",
+        "none",
+        "lccbf",
+        "--margins",
+        "0.3",
+        "0.05",
+        "--out",
+        str(out),
+    ]
     subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
     rows = json.loads(out.read_text())["rows"]
     assert {r["label"] for r in rows} == {"2 rad/s", "1 rad/s", "0.5 rad/s"}
@@ -231,8 +245,13 @@ def test_robustness_maps_an_axis_searches_the_margin_and_prints_markdown(tmp_pat
     tried = sorted({r["margin"] for r in rows if r["label"] == "0.5 rad/s"})
     assert tried[:2] == [0.0, 0.05]  # margins in increasing order, from the smallest
     assert not any(r["margin"] for r in rows if r["label"] == "2 rad/s")  # nothing to restore
-    table = subprocess.run([sys.executable, "scripts/robustness.py", "--markdown", str(out)],
-                           cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    table = subprocess.run(
+        [sys.executable, "scripts/robustness.py", "--markdown", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "| rate | 0.5 rad/s |" in table and "LCCBF margin (m) for 0" in table
 
 
@@ -311,3 +330,29 @@ def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
     for bad in ([], {}, [{"name": "x"}]):
         with pytest.raises(ValueError, match=r"not a sweep's results\.json"):
             safe_rl_figure.variants(bad)
+
+
+def test_benchmark_reset_reports_resets_per_second(tmp_path):
+    out = tmp_path / "reset.json"
+    subprocess.run(
+        [
+            sys.executable,
+            "scripts/benchmark_reset.py",
+            "--resets",
+            "2",
+            "--rounds",
+            "1",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    medians = json.loads(out.read_text())["medians"]
+    assert set(medians) == {
+        "CartPole-v1",
+        *(f"LaneKeepLagRoad-v0, time_limit={t:g}" for t in (10, 1e3, 9e4)),
+    }
+    assert all(rate > 0 for rate in medians.values())
