@@ -5,13 +5,17 @@ Importing this package does not import torch.
 
 from typing import Any
 
-from agents.linear import LinearController
+from lanekeep_env import aliases
+
+aliases.install()  # agents.ppo, agents.tasks, ... of earlier versions
+
+from agents.controllers.linear import LinearController  # noqa: E402
 
 __all__ = ["LinearController", "load"]
 
 
 def load(path: Any) -> Any:
-    """A trained PPO policy (:func:`agents.ppo.load`); imports stable-baselines3 only now."""
-    from agents.ppo import load as load_ppo
+    """A trained PPO policy (:func:`agents.rl.ppo.load`); imports stable-baselines3 only now."""
+    from agents.rl.ppo import load as load_ppo
 
     return load_ppo(path)

@@ -32,11 +32,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from agents import distributed
-from agents.cells import FILTER_NAMES, Cell
-from agents.runs import write_text_atomic
-from agents.tasks import TASKS
-from agents.trials import (
+from agents.evaluation.cells import FILTER_NAMES, Cell
+from agents.experiments import distributed
+from agents.experiments.trials import (
     EVALUATED,
     Trial,
     finished,
@@ -47,7 +45,9 @@ from agents.trials import (
     training_row,
     write_table,
 )
-from lanekeep_env.params import Params
+from agents.rl.runs import write_text_atomic
+from agents.rl.tasks import TASKS
+from lanekeep_env.core.params import Params
 from wrappers import FILTERS
 
 OWN = "own"
@@ -95,7 +95,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def check_cars(trials: list[Trial], args: argparse.Namespace) -> None:
     """A ValueError, before anything runs, for a lag that a trial's or a deployment's env and
     filter refuse (the env builds and resets each distinct one: a few milliseconds each)."""
-    from agents.ppo import make_task_env
+    from agents.rl.ppo import make_task_env
 
     cars = {(t.task, t.filter, t.xi) for t in trials}
     cars |= {(t.task, f, float(lag)) for t in trials for f in args.deploy_filters
@@ -160,7 +160,7 @@ def run_trial(config: dict[str, Any]) -> None:
 
 def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
     """Train ``trial`` into ``root/trials/<name>`` unless it is finished there; its row."""
-    from agents.ppo import train
+    from agents.rl.ppo import train
 
     out = folder(root, trial)
     if not finished(trial, out):

@@ -17,7 +17,7 @@ import argparse
 import json
 from pathlib import Path
 
-from agents.tasks import TASKS
+from agents.rl.tasks import TASKS
 from wrappers import FILTERS
 
 
@@ -59,8 +59,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.seed < 0:
         parser.error(f"--seed {args.seed}: seeds are integers >= 0")
     try:  # every number as train() would check it, before anything is built
-        from agents.ppo import make_env
-        from agents.safe_rl import LagrangeMultiplier
+        from agents.rl.ppo import make_env
+        from agents.rl.safe_rl import LagrangeMultiplier
 
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
@@ -73,8 +73,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(args: argparse.Namespace) -> None:
-    from agents.ppo import require_tensorboard, safety_summary, train
-    from agents.runs import run_name
+    from agents.rl.ppo import require_tensorboard, safety_summary, train
+    from agents.rl.runs import run_name
 
     if args.tensorboard is not None:
         require_tensorboard()  # before any training

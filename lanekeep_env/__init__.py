@@ -8,9 +8,13 @@ Only gymnasium and numpy are imported here.
 
 from gymnasium.envs.registration import register, registry
 
-from lanekeep_env.course import ROAD_PREVIEW
-from lanekeep_env.env import LaneKeepLagEnv
-from lanekeep_env.params import Params
+from lanekeep_env import aliases
+
+aliases.install()  # the flat module paths of earlier versions, before anything imports them
+
+from lanekeep_env.core.params import Params  # noqa: E402
+from lanekeep_env.envs.course import ROAD_PREVIEW  # noqa: E402
+from lanekeep_env.envs.env import LaneKeepLagEnv  # noqa: E402
 
 __all__ = ["LaneKeepLagEnv", "Params"]
 
@@ -22,7 +26,7 @@ for _id, _kwargs in ((ENV_ID, {}), (ROAD_ENV_ID, _ROAD_KWARGS)):
     if _id not in registry:
         register(
             id=_id,
-            entry_point="lanekeep_env.env:LaneKeepLagEnv",
-            vector_entry_point="lanekeep_env.vector:LaneKeepLagVectorEnv",
+            entry_point="lanekeep_env.envs.env:LaneKeepLagEnv",
+            vector_entry_point="lanekeep_env.envs.vector:LaneKeepLagVectorEnv",
             kwargs=_kwargs,
         )

@@ -24,9 +24,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import barriers, curved, dynamics, lane, ops, road, safety
-from lanekeep_env.design import FilterDesign
-from lanekeep_env.params import Params, ParamsRecord
+from lanekeep_env import road
+from lanekeep_env.core import ops
+from lanekeep_env.core.params import Params, ParamsRecord
+from lanekeep_env.model import barriers, curved, dynamics, lane, safety
+from lanekeep_env.model.design import FilterDesign
 
 try:
     import numba

@@ -21,7 +21,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents.ppo import PPO_SETTINGS, make_env
+from agents.rl.ppo import PPO_SETTINGS, make_env
 
 
 def parse_args() -> argparse.Namespace:

@@ -26,7 +26,8 @@ from typing import Any
 
 from common import print_table, write_record
 
-from agents import distributed, sweep
+from agents import sweep
+from agents.experiments import distributed
 
 DEPLOY = ["none", "lccbf"]  # each grid policy is evaluated with and without LCCBF
 

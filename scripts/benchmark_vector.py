@@ -31,10 +31,12 @@ from common import interleaved_medians, report_rates
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 import wrappers.vector
-from agents import evaluation, fused
-from agents.linear import LinearController
-from lanekeep_env import compiled, lane
-from lanekeep_env.roads import ROAD_NAMES
+from agents import evaluation
+from agents.controllers.linear import LinearController
+from agents.evaluation import fused
+from lanekeep_env import compiled
+from lanekeep_env.model import lane
+from lanekeep_env.road.named import ROAD_NAMES
 
 
 def parse_args() -> argparse.Namespace:

@@ -21,7 +21,7 @@ from rich.progress import track
 from rich.table import Table
 from rich.text import Text
 
-from agents.runs import write_text_atomic
+from agents.rl.runs import write_text_atomic
 
 T = TypeVar("T")
 Column = tuple[str, Callable[[dict[str, Any]], Any]]

@@ -19,9 +19,9 @@ from common import print_table
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController
-from agents.rollout import rollout
-from agents.runs import write_text_atomic
-from lanekeep_env.scenario import PAPER_STATES
+from agents.controllers.rollout import rollout
+from agents.rl.runs import write_text_atomic
+from lanekeep_env.core.scenario import PAPER_STATES
 from wrappers import FILTERS
 
 

@@ -34,9 +34,13 @@ try:
 except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
     raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
 
-from agents.runs import save_figure_atomic, write_text_atomic
-from lanekeep_env import checks, curved, road, roads
-from lanekeep_env.env import TIME_LIMIT_MAX, LaneKeepLagEnv
+from agents.rl.runs import save_figure_atomic, write_text_atomic
+from lanekeep_env import road
+from lanekeep_env.core import checks
+from lanekeep_env.core.limits import TIME_LIMIT_MAX
+from lanekeep_env.envs.env import LaneKeepLagEnv
+from lanekeep_env.model import curved
+from lanekeep_env.road import named as roads
 from wrappers import FILTERS
 
 RUNS = {  # label: (filter, feedforward)

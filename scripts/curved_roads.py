@@ -30,10 +30,10 @@ from typing import Any
 from common import check_out_file, pooled, print_table, progress, saved_record, write_record
 
 from agents import evaluation
-from lanekeep_env import checks
-from lanekeep_env.road import KAPPA_MAX
-from lanekeep_env.roads import RADIUS_MAX, ROAD_NAMES
-from lanekeep_env.safety import FEEDFORWARDS
+from lanekeep_env.core import checks
+from lanekeep_env.model.safety import FEEDFORWARDS
+from lanekeep_env.road.centerline import KAPPA_MAX
+from lanekeep_env.road.named import RADIUS_MAX, ROAD_NAMES
 
 FILTERS = ("none", "cbf", "lccbf", "lccbf:curvature", "lccbf:none", "bscbf", "hocbf")
 RADIUS_FILTERS = ("cbf", "lccbf", "lccbf:curvature")

@@ -29,14 +29,16 @@ from typing import Any
 
 from common import check_writable, print_table, progress
 
-from agents import distributed, evaluation
-from agents.runs import write_rows
-from agents.scripted import CONTROLLERS
-from agents.tasks import TASKS
-from lanekeep_env import lane, plant
-from lanekeep_env.roads import ROAD_NAMES
-from lanekeep_env.safety import FEEDFORWARDS
-from lanekeep_env.vehicle import CHANNELS, TYRES
+from agents import evaluation
+from agents.controllers.scripted import CONTROLLERS
+from agents.experiments import distributed
+from agents.rl.runs import write_rows
+from agents.rl.tasks import TASKS
+from lanekeep_env import plant
+from lanekeep_env.model import lane
+from lanekeep_env.model.safety import FEEDFORWARDS
+from lanekeep_env.plant.vehicle import CHANNELS, TYRES
+from lanekeep_env.road.named import ROAD_NAMES
 
 DEFAULT_DT = 0.01
 TABLE = [  # (title, key, format)

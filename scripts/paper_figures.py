@@ -23,7 +23,7 @@ except ImportError as error:  # pragma: no cover - exercised by a test that hide
 
 from paper_sets import SETS, draw_section, save
 
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
 
 COLOURS = {"nominal": "tab:orange", "lccbf": "tab:blue", "bscbf": "black", "hocbf": "tab:purple"}
 # the paper's panels (a-i) by column: states, steering, barriers

@@ -25,9 +25,9 @@ except ImportError as error:  # pragma: no cover - exercised by a test that hide
     raise ImportError("drawing the paper's figures needs matplotlib: "
                       "pip install 'lanekeep-lag[plot]'") from error  # fmt: skip
 
-from agents.runs import save_figure_atomic
-from lanekeep_env import barriers
-from lanekeep_env.params import Params
+from agents.rl.runs import save_figure_atomic
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers
 
 Polylines = list[np.ndarray]  # a contour's closed curves, each an (n, 2) array in (psi, y_R)
 Sections = dict[str, Polylines] | dict[float, Polylines]  # a panel's boundaries, by set or level

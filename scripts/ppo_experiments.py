@@ -32,7 +32,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from agents.runs import save_figure_atomic, write_text_atomic
+from agents.rl.runs import save_figure_atomic, write_text_atomic
 
 LAG = 0.3  # s: the car's lag, Table I
 TRAIN_FILTERS = ("none", "cbf", "lccbf", "bscbf")

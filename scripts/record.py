@@ -43,11 +43,11 @@ except ImportError as error:  # pragma: no cover - exercised by a test that hide
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController, load
-from lanekeep_env import barriers
-from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car
-from lanekeep_env.rendering import ALERT, GHOST, REFERENCE, Overlay  # the render extra too
-from lanekeep_env.roads import ROAD_NAMES
-from lanekeep_env.scenario import PAPER_STATES
+from lanekeep_env.core.scenario import PAPER_STATES
+from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car
+from lanekeep_env.envs.rendering import ALERT, GHOST, REFERENCE, Overlay  # the render extra too
+from lanekeep_env.model import barriers
+from lanekeep_env.road.named import ROAD_NAMES
 from wrappers import FILTERS
 
 STRIPS = ("none", *FILTERS)
@@ -129,7 +129,7 @@ def make_env(name: str, args: argparse.Namespace) -> tuple[gym.Env, Any]:
     if name != "none":
         env = FILTERS[name](env)
     if task == "track":
-        from agents.tasks import TrackTask
+        from agents.rl.tasks import TrackTask
 
         env = TrackTask(env)
     return env, policy
@@ -168,7 +168,7 @@ def annotate(overlay: Overlay, name: str, car: LaneKeepLagEnv, obs: np.ndarray,
     if singular and not any("singular" in text for text, _ in overlay.notes):
         overlay.notes.insert(0, (f"singular first at t = {(car.steps - 1) * car.dt:.2f} s", ALERT))
     if "y_ref" in info:
-        from agents.tasks import PREVIEW
+        from agents.rl.tasks import PREVIEW
 
         x = car.s if car.course.curved else car.params.V * car.steps * car.dt  # along the road
         overlay.reference = [*overlay.reference[-TRAIL:], (x, float(info["y_ref"]))]

@@ -33,10 +33,10 @@ import paper_sets
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController
-from lanekeep_env import barriers
-from lanekeep_env.env import lane_keep_car
-from lanekeep_env.params import Params
-from lanekeep_env.scenario import ATTRACTED_STATES, PAPER_STATES
+from lanekeep_env.core.params import Params
+from lanekeep_env.core.scenario import ATTRACTED_STATES, PAPER_STATES
+from lanekeep_env.envs.env import lane_keep_car
+from lanekeep_env.model import barriers
 from wrappers import FILTERS
 
 Run = tuple[tuple[float, float, float], str | None, float]  # initial state, filter, car's lag

@@ -38,8 +38,8 @@ from typing import Any
 from common import check_out_file, pooled, print_table, progress, saved_record, write_record
 
 from agents import evaluation
-from agents.evaluation import Cell
-from lanekeep_env import checks
+from agents.evaluation.engine import Cell
+from lanekeep_env.core import checks
 
 XI = 0.3
 AXES: dict[str, list[tuple[str, dict[str, Any]]]] = {

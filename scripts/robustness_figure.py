@@ -20,7 +20,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from agents.runs import save_figure_atomic
+from agents.rl.runs import save_figure_atomic
 
 try:
     import matplotlib

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.runs import save_figure_atomic
-from lanekeep_env.design import RULES
+from agents.rl.runs import save_figure_atomic
+from lanekeep_env.model.design import RULES
 
 try:
     import matplotlib

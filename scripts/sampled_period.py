@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 from common import print_table, progress
 
-from agents.runs import write_text_atomic
-from lanekeep_env import barriers, dynamics, lane
-from lanekeep_env.design import design_filter
-from lanekeep_env.env import DEFAULT_DELTA_MAX, steering_limit
-from lanekeep_env.params import Params
+from agents.rl.runs import write_text_atomic
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, dynamics, lane
+from lanekeep_env.model.design import design_filter
 
 PERIODS = (0.01, 0.02, 0.025, 0.035, 0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.75, 1.0)
 TOLERANCE = 1e-9

@@ -20,9 +20,9 @@ from typing import Any
 from common import print_table, progress
 
 from agents import evaluation
-from agents.runs import write_text_atomic
-from lanekeep_env import dynamics
-from lanekeep_env.params import Params
+from agents.rl.runs import write_text_atomic
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import dynamics
 
 PERIODS = (0.01, 0.02, 0.05, 0.1)
 WORST_CASES = ("limit", "limit:-1", "bangbang:0.2", "bangbang:1")

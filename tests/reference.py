@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
 
 
 def lagged_vector_field(

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from agents import LinearController
-from agents.rollout import rollout
+from agents.controllers.rollout import rollout
 from wrappers import LCCBFFilter
 
 

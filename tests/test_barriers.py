@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lanekeep_env import barriers, lane
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, lane
 from tests.reference import box_corners, lagged_vector_field
 
 RNG = np.random.default_rng(1)

@@ -13,12 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lanekeep_env  # noqa: F401  (registers the envs)
-from agents.linear import LinearController
-from lanekeep_env import curved, design, road, roads
-from lanekeep_env.env import LaneKeepLagEnv
-from lanekeep_env.params import Params
-from lanekeep_env.roads import RandomRoads
-from lanekeep_env.vector import LaneKeepLagVectorEnv
+from agents.controllers.linear import LinearController
+from lanekeep_env import road
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.env import LaneKeepLagEnv
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
+from lanekeep_env.model import curved, design
+from lanekeep_env.road import named as roads
+from lanekeep_env.road.named import RandomRoads
 from wrappers import filters
 from wrappers import vector as vector_filters
 
@@ -120,7 +122,7 @@ def test_corner_offsets_are_exact_on_an_arc() -> None:
 def test_on_a_straight_road_the_curved_functions_are_the_straight_ones() -> None:
     flat = road.Road(np.array([0.0, 50.0]), np.zeros(2))
     state = (0.3, 0.04, 0.02)
-    from lanekeep_env import dynamics, lane
+    from lanekeep_env.model import dynamics, lane
 
     assert curved.road_margin(state, 7.0, P, flat) == pytest.approx(lane.lane_margin(state, P))
     after, _ = curved.propagate(state, 7.0, 0.1, P, 0.01, "linear", flat)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from lanekeep_env import dynamics
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import dynamics
 from tests.reference import rk4
 
 RNG = np.random.default_rng(2)

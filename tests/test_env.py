@@ -8,7 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from lanekeep_env import LaneKeepLagEnv, barriers, lane
+from lanekeep_env import LaneKeepLagEnv
+from lanekeep_env.model import barriers, lane
 
 
 def run_python(code: str) -> str:
@@ -208,7 +209,7 @@ def test_seeded_runs_are_deterministic():
 def test_env_steps_the_shared_dynamics():
     env = LaneKeepLagEnv(xi=0.4, dt=0.03)
     env.reset(options={"state": [0.1, 0.02, -0.05]})
-    from lanekeep_env import dynamics
+    from lanekeep_env.model import dynamics
 
     expected = dynamics.step(np.array([0.1, 0.02, -0.05]), 0.3, env.params, 0.03)
     env.step(np.array([0.3], dtype=np.float32))

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import evaluation, statistics
-from agents.evaluation import Cell
+from agents import evaluation
+from agents.evaluation import statistics
+from agents.evaluation.engine import Cell
 from lanekeep_env import compiled
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,13 +15,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import wrappers
-from agents import runs
-from agents.evaluation import Cell, check_observation, observation_preview
-from lanekeep_env import plant, vehicle
-from lanekeep_env.params import Params
-from lanekeep_env.road import Road
-from lanekeep_env.roads import RandomRoads, curve, from_json, to_json
-from lanekeep_env.vector import LaneKeepLagVectorEnv
+from agents.evaluation.engine import Cell, check_observation, observation_preview
+from agents.rl import runs
+from lanekeep_env import plant
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
+from lanekeep_env.plant import vehicle
+from lanekeep_env.road.centerline import Road
+from lanekeep_env.road.named import RandomRoads, curve, from_json, to_json
 from wrappers import vector as vector_wrappers
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,7 +89,7 @@ def test_the_vector_env_spec_of_a_road_object_serialises():
 def test_training_on_a_road_object_records_it_and_loads(road, tmp_path):
     pytest.importorskip("stable_baselines3")
     import agents
-    from agents.ppo import train
+    from agents.rl.ppo import train
 
     train(tmp_path / "run", timesteps=1, road=road)
     run = json.loads((tmp_path / "run" / "run.json").read_text())
@@ -99,7 +100,7 @@ def test_training_on_a_road_object_records_it_and_loads(road, tmp_path):
 
 def test_an_argument_that_run_json_cannot_record_is_refused_before_training(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.ppo import train
+    from agents.rl.ppo import train
 
     gust = {"amplitude": 0.1, "profile": lambda t: 0.0 * t}
     with pytest.raises(ValueError, match=r"disturbance=.*run.json cannot record it"):
@@ -113,7 +114,7 @@ def test_an_argument_that_run_json_cannot_record_is_refused_before_training(tmp_
 @pytest.fixture(scope="module")
 def preview_models(tmp_path_factory):
     pytest.importorskip("stable_baselines3")
-    from agents.ppo import train
+    from agents.rl.ppo import train
 
     root = tmp_path_factory.mktemp("models")
     for name, preview in (("road", (10.0, 20.0, 40.0)), ("five", (5.0,))):

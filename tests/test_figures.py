@@ -19,10 +19,10 @@ import paper_figures
 import paper_sets
 import reproduce_paper
 
-from lanekeep_env import barriers
-from lanekeep_env.lane import in_init_set, lane_margin
-from lanekeep_env.params import Params
-from lanekeep_env.scenario import ATTRACTED_STATES, PAPER_STATES
+from lanekeep_env.core.params import Params
+from lanekeep_env.core.scenario import ATTRACTED_STATES, PAPER_STATES
+from lanekeep_env.model import barriers
+from lanekeep_env.model.lane import in_init_set, lane_margin
 
 P = Params()
 

@@ -10,10 +10,10 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from agents import LinearController
-from agents.rollout import rollout
-from lanekeep_env import barriers, lane
-from lanekeep_env.params import Params
-from lanekeep_env.scenario import PAPER_STATES
+from agents.controllers.rollout import rollout
+from lanekeep_env.core.params import Params
+from lanekeep_env.core.scenario import PAPER_STATES
+from lanekeep_env.model import barriers, lane
 from wrappers import FILTERS, BSCBFFilter, CBFFilter, HOCBFFilter, LCCBFFilter
 
 CONTROLLER = LinearController()
@@ -232,8 +232,9 @@ def test_the_instantaneous_filter_only_approximates_theorem_2_under_a_hold():
 def test_with_a_margin_h_keeps_every_corner_that_far_inside(margin, y, psi, kappa, s):
     """The filter's lane, narrowed by ``margin`` (and for the road's curvature): where its h is
     >= 0, every corner is at least ``margin`` inside the car's lane, straight or curved."""
-    from lanekeep_env import curved, roads
-    from lanekeep_env.design import design_filter
+    from lanekeep_env.model import curved
+    from lanekeep_env.model.design import design_filter
+    from lanekeep_env.road import named as roads
 
     rd = roads.straight() if kappa == 0 else roads.curve(radius=1 / kappa)
     design = design_filter("lccbf", Params(), 0.01, 1.0, road_curvature=kappa, margin=margin)

@@ -17,11 +17,12 @@ from hypothesis import strategies as st
 
 import wrappers
 import wrappers.vector
-from lanekeep_env import lane, ops
-from lanekeep_env.design import LongPeriodWarning, design_filter, sampled_period_limit
-from lanekeep_env.env import LaneKeepLagEnv
-from lanekeep_env.params import MODEL_FIELDS, Params
-from lanekeep_env.vector import LaneKeepLagVectorEnv
+from lanekeep_env.core import ops
+from lanekeep_env.core.params import MODEL_FIELDS, Params
+from lanekeep_env.envs.env import LaneKeepLagEnv
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
+from lanekeep_env.model import lane
+from lanekeep_env.model.design import LongPeriodWarning, design_filter, sampled_period_limit
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))  # sampled_period
 SETTINGS = ("dt", "delta_max", "time_limit")
@@ -246,7 +247,7 @@ def test_gymnasiums_checker_passes_on_every_filter(name):
 @pytest.mark.parametrize("task", ["center", "track"])
 def test_gymnasiums_checker_passes_on_the_ppo_stack(filt, task):
     pytest.importorskip("stable_baselines3")
-    from agents import ppo
+    from agents.rl import ppo
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the checker's own note that the stack is wrapped
         check_env(ppo.make_env(filt, task), skip_render_check=True)

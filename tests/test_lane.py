@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from lanekeep_env import barriers, lane
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, lane
 
 
 @pytest.mark.parametrize("init_set", lane.INIT_SETS)

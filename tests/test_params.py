@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
 
 TABLE_I = {
     "l": 2.7,

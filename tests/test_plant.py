@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from lanekeep_env import vehicle
-from lanekeep_env.env import LaneKeepLagEnv
-from lanekeep_env.params import Params
-from lanekeep_env.vector import LaneKeepLagVectorEnv
-from lanekeep_env.vehicle import Tyres
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.env import LaneKeepLagEnv
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
+from lanekeep_env.plant import vehicle
+from lanekeep_env.plant.vehicle import Tyres
 
 COMMANDS = np.random.default_rng(5).uniform(-0.15, 0.15, size=300)
 START = [0.2, 0.02, 0.05]

@@ -14,9 +14,9 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from agents import evaluation, load
-from agents.callbacks import SafetyCounter
-from agents.ppo import make_env, train
-from agents.tasks import TrackTask
+from agents.rl.callbacks import SafetyCounter
+from agents.rl.ppo import make_env, train
+from agents.rl.tasks import TrackTask
 from wrappers import LCCBFFilter
 
 ROOT = Path(__file__).resolve().parents[1]

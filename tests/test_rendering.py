@@ -14,9 +14,9 @@ import pytest
 
 pytest.importorskip("highway_env")
 
-from lanekeep_env import barriers, road, roads
-from lanekeep_env.params import Params
-from lanekeep_env.rendering import (
+from lanekeep_env import road
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.rendering import (
     ALERT,
     BARRIER_LABEL,
     CENTRE_LINE,
@@ -29,6 +29,8 @@ from lanekeep_env.rendering import (
     CentreLine,
     Overlay,
 )
+from lanekeep_env.model import barriers
+from lanekeep_env.road import named as roads
 from wrappers import LCCBFFilter
 
 ROOT = Path(__file__).resolve().parents[1]

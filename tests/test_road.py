@@ -10,10 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lanekeep_env import curved, lane, road, roads
-from lanekeep_env.params import Params
-from lanekeep_env.road import Road
-from lanekeep_env.roads import RandomRoads
+from lanekeep_env import road
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import curved, lane
+from lanekeep_env.road import named as roads
+from lanekeep_env.road.centerline import Road
+from lanekeep_env.road.named import RandomRoads
 
 P = Params()
 ROADS = [roads.curve(radius=50.0), roads.s_curve(), roads.spiral(), roads.curve_jump(radius=200.0),

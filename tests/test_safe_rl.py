@@ -16,10 +16,10 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents.callbacks import CorrectedActionCallback, SafetyCallback
-from agents.ppo import PPO_SETTINGS, make_env, safety_summary, train
-from agents.runs import run_name
-from agents.safe_rl import (
+from agents.rl.callbacks import CorrectedActionCallback, SafetyCallback
+from agents.rl.ppo import PPO_SETTINGS, make_env, safety_summary, train
+from agents.rl.runs import run_name
+from agents.rl.safe_rl import (
     InterventionPenalty,
     LagrangeMultiplier,
     LagrangianReward,

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lanekeep_env import barriers, dynamics, safety
-from lanekeep_env.barriers import Barrier
-from lanekeep_env.params import Params
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, dynamics, safety
+from lanekeep_env.model.barriers import Barrier
 
 RNG = np.random.default_rng(3)
 STATES = RNG.uniform([-1.0, -0.2, -0.4], [1.0, 0.2, 0.4], size=(300, 3))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lanekeep_env.scenario import PAPER_STATES
+from lanekeep_env.core.scenario import PAPER_STATES
 
 ROOT = Path(__file__).resolve().parents[1]
 needs_matplotlib = pytest.mark.skipif(

@@ -9,7 +9,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("ray")
 
-from agents import distributed, evaluation, sweep
+from agents import evaluation, sweep
+from agents.experiments import distributed
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -144,7 +145,7 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     out = tmp_path / trial.name
     out.mkdir()
     (out / "model.zip").write_bytes(b"")
-    from agents.ppo import PPO_SETTINGS
+    from agents.rl.ppo import PPO_SETTINGS
 
     record = {**trial.settings(), "env_kwargs": {"xi": trial.xi}, "ppo": PPO_SETTINGS,
               "n_envs": 1, "lagrangian_lr": None}  # fmt: skip

@@ -8,7 +8,7 @@ import pytest
 
 import wrappers
 import wrappers.vector
-from lanekeep_env.vector import LaneKeepLagVectorEnv
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
 
 N = 6
 KWARGS = {"time_limit": 0.5, "init_set": "lccbf"}  # short episodes, so that autoresets happen

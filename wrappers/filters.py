@@ -36,11 +36,12 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import barriers, checks, safety
-from lanekeep_env.design import design_filter
-from lanekeep_env.env import LaneKeepLagEnv, lane_keep_car, validated_action
-from lanekeep_env.ops import Scalar
-from lanekeep_env.params import Params
+from lanekeep_env.core import checks
+from lanekeep_env.core.ops import Scalar
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
+from lanekeep_env.model import barriers, safety
+from lanekeep_env.model.design import design_filter
 
 Action = NDArray[np.float32]
 

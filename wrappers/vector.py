@@ -21,11 +21,12 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import checks, safety
 from lanekeep_env import compiled as jit
-from lanekeep_env.checks import validated_actions
-from lanekeep_env.design import design_filter
-from lanekeep_env.vector import LaneKeepLagVectorEnv, lane_keep_cars
+from lanekeep_env.core import checks
+from lanekeep_env.core.checks import validated_actions
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars
+from lanekeep_env.model import safety
+from lanekeep_env.model.design import design_filter
 from wrappers import filters
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")

@@ -1,0 +1,182 @@
+"""Violation rates of a controller under each filter: the engine behind ``scripts/evaluate.py``.
+
+A :class:`~agents.cells.Cell` fixes a controller, a task, a filter, the car, the road, the
+initial-state set and the number of episodes. :func:`evaluate` runs its episodes side by side,
+each until the car leaves the lane (``center``) or the 10 s time limit, accumulating
+:class:`~agents.statistics.EpisodeStats`, and :func:`summarize` turns them into the row.
+
+Two paths give the same statistics: ``"numpy"`` steps the vector env under the vector filter
+with any policy that has ``predict``; ``"fused"`` (:mod:`agents.fused`, the ``fast`` extra) runs
+controllers with a pure ``command`` on the linear model in one compiled loop over the same pure
+functions, on straight and curved roads. ``"auto"`` takes the fused path where it can and
+numba is installed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+
+from agents.controllers.linear import LinearController
+from agents.controllers.rollout import Policy
+from agents.controllers.scripted import CONTROLLERS, make_controller
+from agents.evaluation import fused, statistics
+from agents.evaluation.cells import FILTER_NAMES, U_MAX, Cell
+from agents.evaluation.statistics import EpisodeStats
+from agents.rl.tasks import TrackTask, VectorTrackTask
+from lanekeep_env import compiled
+from lanekeep_env.core import checks
+from lanekeep_env.envs.course import ROAD_PREVIEW
+from lanekeep_env.envs.env import LaneKeepLagEnv
+from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
+from lanekeep_env.road.centerline import Road
+from wrappers.vector import FILTERS
+
+PATHS = ("auto", "numpy", "fused")
+
+
+def initial_states(cell: Cell) -> NDArray[np.float64]:
+    """The cell's initial states: drawn from its set for the car's true parameters, in the lane
+    narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps)."""
+    rng = np.random.default_rng(cell.seed)
+    course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
+    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng),
+                                 cell.starts_within)  # fmt: skip
+
+
+def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:
+    """Run the cell's episodes; ``policy`` overrides the named controller (e.g. a PPO model)."""
+    if not isinstance(cell, Cell):
+        raise TypeError(f"cell={cell!r}: must be an agents.evaluation.Cell")
+    checks.choice("path", path, PATHS)
+    if policy is not None and not callable(getattr(policy, "predict", None)):
+        raise TypeError(f"policy={policy!r}: needs stable-baselines3's predict(observation, ...)")
+    if path == "fused":
+        compiled.require_numba()
+    car = cell.car()
+    if policy is None:
+        policy = make_controller(cell.controller, car.u_max, cell.dt, cell.seed)
+        if isinstance(policy, LinearController) and car.course.curved:  # it sees the road
+            p = car.params
+            policy = LinearController(policy.P_y, policy.P_psi, observes_road=True, l=p.l,
+                                      xi=p.xi, V=p.V)  # fmt: skip
+    check_observation(cell, policy)
+    states = initial_states(cell)
+    fusable = runs_fused(cell, policy)
+    if path == "fused" or (path == "auto" and fusable):
+        if not fusable:
+            raise ValueError(
+                f"path='fused' cannot run {cell}: it needs numba (pip install "
+                "'lanekeep-lag[fast]'), the linear model without plant options, the center task "
+                "and a controller with a pure command (linear, limit, bangbang)"
+            )
+        roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
+        return fused.run(policy, cell.design(), car.params, car.dt, car.u_max, states,
+                         car.max_steps, roads)  # fmt: skip
+    return run_numpy(cell, policy, states)
+
+
+def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
+    """Whether the fused path can run the cell (with ``policy`` for its controller)."""
+    if policy is None:
+        if cell.controller.endswith(".zip"):
+            return False
+        policy = make_controller(cell.controller, U_MAX, cell.dt, cell.seed)
+    return cell.plain_plant and fused.supports(policy, cell.model, cell.task)
+
+
+def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
+    """The episodes stepped together through the vector env and the vector filter."""
+    kwargs = cell.env_kwargs(preview=observation_preview(policy, cell))
+    env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
+    if cell.filter != "none":
+        env = FILTERS[cell.filter](env, sampled=cell.sampled, feedforward=cell.feedforward,
+                                   margin=cell.margin, true_state=cell.true_state,
+                                   **cell.filter_kwargs())  # fmt: skip
+    if cell.task == "track":
+        env = VectorTrackTask(env, seed=cell.seed)
+    # Randomised cars draw their own states, from their own sets, with their own box.
+    options = {"init_set": cell.init_set} if cell.randomize else {"state": states}
+    obs, info = env.reset(seed=cell.seed, options=options)
+    car = env.unwrapped
+    states = car.state.copy()
+    stats = statistics.start(info["h"], states[:, 2], states[:, 0])
+    alive = np.ones(len(states), dtype=bool)
+    policy_state = None
+    while alive.any():
+        action, policy_state = policy.predict(obs, state=policy_state, deterministic=True)
+        obs, _, terminated, truncated, info = env.step(action)
+        y, e = car.state[:, 0], car.state[:, 2]
+        after = (info["h"], y, e, info.get("tracking_error", np.abs(y)))
+        stats = statistics.accumulate(
+            stats, alive, info["violation"], info.get("singular", False),
+            info.get("filter_active", False), after, cell.dt,
+        )  # fmt: skip
+        alive &= ~(terminated | truncated)
+    return stats
+
+
+def episode_roads(cell: Cell) -> Road:
+    """The road of each of the cell's episodes, as the vector env draws them at its seeded
+    reset: episode ``i``'s random road from seed ``seed + i``; one road for all if fixed."""
+    course = cell.car().course
+    if isinstance(course.spec, Road):
+        return course.spec
+    rows = [course.draw(seeding.np_random(cell.seed + i)[0]) for i in range(cell.episodes)]
+    return Road(rows[0].s, np.array([r.kappa for r in rows]), "random")
+
+
+def observation_preview(policy: Policy, cell: Cell) -> tuple[float, ...] | None:
+    """The curvature preview (m) of the observation ``policy`` takes: a trained model's is the
+    one it was trained with (its ``run.json``), on any road; a model with an observation space
+    of its own takes :data:`~lanekeep_env.course.ROAD_PREVIEW` on a curved road if its space
+    is wider than the task's; a scripted controller takes it on every curved road (the linear
+    one reads it)."""
+    run = getattr(policy, "run", None)
+    if isinstance(run, dict):
+        preview = run.get("env_kwargs", {}).get("curvature_preview")
+        return None if preview is None else tuple(preview)
+    if cell.road == "straight":
+        return None
+    space = getattr(policy, "observation_space", None)
+    if space is not None and space.shape[-1] <= 3 + 2 * (cell.task == "track"):
+        return None
+    return ROAD_PREVIEW
+
+
+def check_observation(cell: Cell, policy: Policy | None) -> None:
+    """A one-line ValueError, before any episode, if the env of ``cell`` gives ``policy`` an
+    observation of another shape than the one it takes (its ``observation_space``)."""
+    own = getattr(getattr(policy, "model", policy), "observation_space", None)
+    if own is None:
+        return
+    preview = observation_preview(policy, cell)  # type: ignore[arg-type]
+    env: Any = LaneKeepLagEnv(**cell.env_kwargs(preview=preview), init_set=cell.init_set)
+    if cell.task == "track":
+        env = TrackTask(env)
+    given = env.observation_space.shape
+    if given != own.shape:
+        raise ValueError(f"{cell.controller}: the policy takes observations of shape "
+                         f"{own.shape}, and task={cell.task!r} with curvature_preview="
+                         f"{preview} on road={cell.road!r} gives {given}")  # fmt: skip
+
+
+def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) -> dict[str, Any]:
+    """One output row: the cell's settings and its statistics. A filter's own settings are
+    None where there is no filter, and the feedforward where the road is straight."""
+    row = {k: v for k, v in dataclasses.asdict(cell).items() if k != "xi_filter"}
+    return {
+        **row,
+        "controller": controller or cell.controller,
+        "xi_filter": cell.assumed_xi if cell.filter != "none" else None,
+        "feedforward": None if cell.filter == "none" or cell.road == "straight"
+        else cell.feedforward,
+        **statistics.summary(stats),
+    }  # fmt: skip
+
+
+__all__ = ["CONTROLLERS", "FILTER_NAMES", "Cell", "evaluate", "initial_states", "summarize"]

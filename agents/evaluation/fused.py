@@ -1,0 +1,197 @@
+"""The fused evaluation path: every episode of a cell in one numba-compiled loop.
+
+Nothing here restates the model, a filter, a controller or a statistic: the loop calls the pure
+functions that the numpy path calls (registered with numba by :mod:`lanekeep_env.compiled`),
+the controller's own ``command`` and :func:`agents.statistics.accumulate`.
+
+The episodes are laid out as columns, one array per state component and per statistic, and cut
+into blocks of :data:`BLOCK` episodes that the threads share out. Within a block, time is the
+outer loop and the episodes the inner one, and the inner loop has no branch (the controller,
+the filter and the statistics are written with selects), so that it runs in SIMD lanes across
+episodes. An episode that has left the lane keeps its state and statistics; the exact corner
+test, which needs a sine, runs outside the vector loop, only where the lane CBF is negative
+(h >= 0 keeps every corner in the lane).
+
+It runs the controllers that have a pure ``command`` (``linear``, ``limit``, ``bangbang``) on the
+linear model and the ``center`` task, on straight and curved roads (a road is its breakpoints and
+one table per episode, or one for all; the position ``s`` is one more row of a block);
+:func:`agents.evaluation.evaluate` takes the numpy path for everything else.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.evaluation import fused_rules as rules
+from agents.evaluation import statistics
+from agents.evaluation.statistics import EpisodeStats
+from lanekeep_env import compiled
+from lanekeep_env.core import ops
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, safety
+from lanekeep_env.model.design import FilterDesign
+from lanekeep_env.road.centerline import Road
+from lanekeep_env.road.named import straight
+
+if compiled.numba is not None:
+    for _fn in (statistics.accumulate, statistics.steering_angle):
+        compiled.numba.extending.register_jitable(error_model="numpy")(_fn)
+
+BLOCK = 256
+"""Episodes per block: the columns of 256 episodes (14 rows of 8 bytes) fit a core's L1 cache;
+512 ran at 0.6 times the speed, 64 to 320 within noise of 256 (single thread, this machine)."""
+STAT_DTYPES = (bool, bool, np.int64, np.int64, *[np.float64] * 7)
+"""The dtype of each column of :class:`~agents.statistics.EpisodeStats`; ``load`` and ``store``
+in :func:`_kernel` name its 11 rows too, so a new statistic adds a row there."""
+POSITION = 14
+"""The row of a block that holds the arc length ``s``, after the state and the statistics."""
+if len(STAT_DTYPES) != len(EpisodeStats._fields):
+    raise RuntimeError("agents.fused lays out a row per EpisodeStats field: add the new one")
+
+
+def supports(policy: Any, model: str, task: str) -> bool:
+    """Whether the fused path can run this controller on this model and task."""
+    return (
+        compiled.numba is not None
+        and model == "linear"
+        and task == "center"
+        and callable(getattr(policy, "command", None))
+        and hasattr(policy, "gains")
+    )
+
+
+@lru_cache(maxsize=32)
+def _kernel(
+    command: Any, ahead: Any, barrier: str | None, sampled: bool, feedforward: str | None
+) -> Any:
+    """The compiled loop for one controller law (and its road feedforward ``ahead``, or None),
+    filter, update rule and road knowledge (``feedforward=None``: a straight road), once per
+    process."""
+    numba = compiled.require_numba()
+    params_record, zoh_record = compiled.params_record, compiled.zoh_record
+    on_road = feedforward is not None
+    decide = rules.decide_rule(barrier, sampled, feedforward)
+    command_at = rules.command_rule(command, ahead, feedforward is not None)
+    advance, margin = rules.motion_rules(feedforward is not None)
+
+    @numba.njit(inline="always")
+    def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
+        return (x[0, j], x[1, j], x[2, j]), EpisodeStats(
+            x[3, j] != 0.0, x[4, j] != 0.0, x[5, j], x[6, j], x[7, j], x[8, j], x[9, j],
+            x[10, j], x[11, j], x[12, j], x[13, j],
+        )  # fmt: skip
+
+    @numba.njit(inline="always")
+    def store(x: Any, j: int, s: Any, st: Any) -> None:
+        x[0, j], x[1, j], x[2, j] = s
+        (x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j], x[9, j], x[10, j], x[11, j],
+         x[12, j], x[13, j]) = st  # fmt: skip
+
+    @numba.njit(error_model="numpy")
+    def block(  # numba types the arguments
+        x: Any, pc: Any, pn: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float,
+        dt: float, steps: int, grid: Any, tables: Any, first: int,
+    ) -> None:  # fmt: skip
+        travel, last = pc.V * dt, tables.shape[0] - 1
+        for k in range(steps):
+            running, doubtful = 0, 0
+            for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
+                at, e = x[POSITION, j], min(first + j, last)  # the episode's place and road
+                s, st = load(x, j)
+                alive = not st.violated
+                running += alive
+                u_d = command_at(gains, k, s, at, grid, tables, e)
+                u, active, singular = decide(s, at, grid, tables, e, u_d, pf, u_max, held, dt)
+                after = advance(m, s, u, at, grid, tables, e, travel)
+                h = barriers.lane_cbf(after, pn)
+                error = ops.absolute(after[0])  # the center task's reference is y = 0
+                st = statistics.accumulate(
+                    st, alive, False, singular, active, (h, after[0], after[2], error), dt
+                )
+                store(x, j, after if alive else s, st)
+                if on_road:
+                    x[POSITION, j] = at + travel if alive else at
+                doubtful += alive and bool(ops.short_of(h, 0.0))
+            if running == 0:
+                return  # every episode of the block had ended before this step
+            if doubtful:  # the exact corner test, only where h < 0 asks for it
+                for j in range(x.shape[1]):
+                    s = (x[0, j], x[1, j], x[2, j])
+                    if x[3, j] == 0.0 and ops.short_of(barriers.lane_cbf(s, pn), 0.0):
+                        e = min(first + j, last)
+                        out = ops.short_of(margin(s, x[POSITION, j], pc, grid, tables, e), 0.0)
+                        x[3, j] = 1.0 if out else 0.0  # the violation ends its episode here
+
+    @numba.njit(parallel=True, error_model="numpy")
+    def run(
+        blocks: Any, car: Any, narrowed: Any, flt: Any, zoh_car: Any, zoh_flt: Any,
+        curvature: float, decay: float, gains: Any, u_max: float, dt: float, steps: int,
+        grid: Any, tables: Any,
+    ) -> None:  # fmt: skip
+        for b in numba.prange(blocks.shape[0]):
+            # Built inside the loop: numba cannot hand a named tuple into a parallel region.
+            pc, pn, pf = params_record(car), params_record(narrowed), params_record(flt)
+            m, held = zoh_record(zoh_car), safety.Hold(zoh_record(zoh_flt), curvature, decay)
+            block(blocks[b], pc, pn, pf, m, held, gains, u_max, dt, steps, grid, tables,
+                  b * BLOCK)  # fmt: skip
+
+    return run
+
+
+def run(
+    policy: Any,
+    design: FilterDesign | None,
+    car: Params,
+    dt: float,
+    u_max: float,
+    states: NDArray[np.float64],
+    steps: int,
+    roads: tuple[Road, Params] | None = None,
+) -> EpisodeStats:
+    """The statistics of episodes from ``states`` of ``policy`` under ``design`` (None: no
+    filter) on the linear model with parameters ``car``, for at most ``steps`` periods of
+    ``dt``. ``u_max`` is the car's steering limit. ``roads`` is ``(road, narrowed)`` on a curved
+    road: one road for every episode, or a batch with a row per episode, and the lane narrowed
+    for it (the one the lane CBF h is measured in)."""
+    compiled.require_numba()
+    if not supports(policy, "linear", "center"):
+        raise ValueError(f"the fused path needs a controller with a pure command, got {policy}")
+    states = np.asarray(states, dtype=np.float64)
+    rd, narrowed = roads if roads is not None else (straight(), car)
+    first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
+    rows = np.vstack([states.T, np.array([*first], dtype=np.float64), np.zeros((1, len(states)))])
+    blocks = _to_blocks(rows)
+    flt = design.params if design else car
+    zoh_flt, curvature, decay = (
+        compiled.hold_arrays(design, dt) if design else (compiled.zoh_array(car, dt), 0.0, 0.0)
+    )
+    feedforward = None if roads is None else design.feedforward if design else "none"
+    ahead = type(policy).feedforward if getattr(policy, "observes_road", False) else None
+    kernel = _kernel(type(policy).command, ahead, design.barrier if design else None,
+                     bool(design and design.sampled), feedforward)  # fmt: skip
+    compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
+    kernel(
+        blocks, compiled.params_array(car), compiled.params_array(narrowed),
+        compiled.params_array(flt), compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
+        np.array(policy.gains, dtype=np.float64), u_max, dt, steps, rd.s,
+        np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s))),
+    )  # fmt: skip
+    stats = _from_blocks(blocks, len(states))[3:POSITION]
+    return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))
+
+
+def _to_blocks(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(R, N)`` rows as ``(blocks, R, BLOCK)``, each block contiguous; the last one padded
+    with copies of the last episode, whose results are dropped."""
+    n = rows.shape[1]
+    count = -(-n // BLOCK)
+    padded = np.concatenate([rows, np.repeat(rows[:, -1:], count * BLOCK - n, axis=1)], axis=1)
+    return np.ascontiguousarray(padded.reshape(len(rows), count, BLOCK).transpose(1, 0, 2))
+
+
+def _from_blocks(blocks: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    return blocks.transpose(1, 0, 2).reshape(blocks.shape[1], -1)[:, :n]

@@ -1,0 +1,116 @@
+"""The rules one step of the fused loop is built from, each in the variant a cell needs.
+
+:mod:`agents.fused` compiles one loop per controller, filter, update rule and road; each rule
+here returns the compiled function for its variant, picked in Python, so that the loop holds
+only its own code. The road's table is looked up inside the road's variants, from the tables
+and the episode's index: an array assigned in the vector loop (even one never read) costs
+reference counting that stops LLVM vectorising it (the straight loop ran four times slower).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lanekeep_env import compiled, road
+from lanekeep_env.model import barriers, curved, dynamics, lane, safety
+
+
+def _jit(fn: Any) -> Any:
+    return compiled.require_numba().njit(inline="always", error_model="numpy")(fn)
+
+
+def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> Any:
+    """``(u, active, singular)`` of the filter (None: saturation), knowing the road as
+    ``feedforward`` says (None or ``"none"``: as if straight)."""
+    value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
+    with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
+    full = feedforward == "full"
+
+    def saturate(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float, pf: Any,
+                 u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        return min(max(u_d, -u_max), u_max), False, False
+
+    def sampled_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                     pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
+        return out.u, out.active, out.singular
+
+    def continuous_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                        pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
+        return out.u, out.active, out.singular
+
+    def sampled_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                      pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        _, out = safety.sampled_on_road(value, s, at, grid, tables[e], u_d, pf, u_max, held,
+                                        dt, full, False)  # fmt: skip
+        return out.u, out.active, out.singular
+
+    def continuous_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
+                         pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+        _, out = safety.continuous_on_road(with_lie, s, at, grid, tables[e], u_d, pf, u_max,
+                                           full)  # fmt: skip
+        return out.u, out.active, out.singular
+
+    knows_road = feedforward in ("full", "curvature")
+    return _jit(
+        saturate if barrier is None
+        else (sampled_ahead if sampled else continuous_ahead) if knows_road
+        else sampled_here if sampled else continuous_here
+    )  # fmt: skip
+
+
+def command_rule(command: Any, ahead: Any, on_road: bool) -> Any:
+    """The controller's command as the policy would send it (float32 in and out), plus its
+    feedforward ``ahead(gains, kappa, kappa_slope)`` of the observed road where it has one."""
+    law = _jit(command)
+    steer_ahead = _jit(ahead or _no_feedforward)
+
+    @_jit
+    def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
+        return np.float64(np.float32(x))
+
+    def command_here(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
+                     e: int) -> Any:  # fmt: skip
+        return observed(law(gains, k, observed(s[0]), observed(s[1])))
+
+    def command_ahead(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
+                      e: int) -> Any:  # fmt: skip
+        u = law(gains, k, observed(s[0]), observed(s[1]))
+        kappa = observed(road.curvature_of(grid, tables[e], at))
+        slope = observed(road.curvature_slope_of(grid, tables[e], at))
+        return observed(u + steer_ahead(gains, kappa, slope))
+
+    return _jit(command_ahead if on_road and ahead is not None else command_here)
+
+
+def motion_rules(on_road: bool) -> tuple[Any, Any]:
+    """One hold of the linear model (with the road's offset on a curve), and the exact margin
+    (the curved lane's on a curve)."""
+
+    def advance_here(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
+                     travel: float) -> Any:  # fmt: skip
+        return dynamics.advance_linear(m, s, u)
+
+    def advance_on_road(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
+                        travel: float) -> Any:  # fmt: skip
+        after = dynamics.advance_linear(m, s, u)
+        dy, dpsi = road.hold_offset_of(grid, tables[e], at, travel)
+        return (after[0] + dy, after[1] + dpsi, after[2])
+
+
+    def margin_here(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
+        return lane.lane_margin(s, pc)
+
+    def margin_on_road(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
+        return curved.road_margin_of(s, at, pc, grid, tables[e])
+
+    if on_road:
+        return _jit(advance_on_road), _jit(margin_on_road)
+    return _jit(advance_here), _jit(margin_here)
+
+
+def _no_feedforward(gains: Any, kappa: float, kappa_slope: float) -> float:
+    return 0.0

@@ -1,0 +1,138 @@
+"""A sweep's trials on disk: what a trial is, whether it is finished, and the table of them.
+
+A trial's folder ``<root>/trials/<name>`` holds ``model.zip`` and ``run.json`` (written last,
+whole, by ``agents.ppo.train``) and ``evaluations.json`` (its cells, added as they finish).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+from agents.rl.runs import run_name, write_rows
+from lanekeep_env.core.params import Params
+
+TRAILING = 10  # episodes in a trial's final return and cost
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """One training run of the grid; :attr:`name` is its folder."""
+
+    task: str = "track"
+    filter: str = "none"
+    seed: int = 0
+    xi: float = Params.xi
+    intervention_penalty: float = 0.0
+    cost_limit: float | None = None
+    corrected_actions: bool = False
+    timesteps: int = 100_000
+
+    @property
+    def name(self) -> str:
+        return run_name(self.task, self.filter, self.seed, self.intervention_penalty,
+                        self.cost_limit, self.corrected_actions, self.xi)  # fmt: skip
+
+    @property
+    def variant(self) -> str:
+        """The name less the seed: what the seeds of one setting share."""
+        return self.name.rsplit("_s", 1)[0]
+
+    def settings(self) -> dict[str, Any]:
+        """What ``run.json`` records of this trial (a finished trial must match them all)."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if k != "xi"}
+
+
+EVALUATED = ("episodes", "violation_rate", "mean_tracking_error", "filter_active_fraction",
+             "singular_rate")  # fmt: skip
+
+
+def folder(root: Path, trial: Trial) -> Path:
+    """Where ``trial`` lives in the sweep at ``root``."""
+    return root / "trials" / trial.name
+
+
+def finished(trial: Trial, out: Path) -> bool:
+    """Whether ``out`` holds a finished run of exactly this trial, with today's PPO settings
+    and dual-ascent rate, and its model."""
+    if not (out / "run.json").is_file() or not (out / "model.zip").is_file():
+        return False
+    from agents.rl.ppo import PPO_SETTINGS
+    from agents.rl.safe_rl import LAGRANGIAN_LR
+
+    run = read_run(out)
+    expected = {**trial.settings(), "ppo": PPO_SETTINGS, "n_envs": 1,
+                "lagrangian_lr": None if trial.cost_limit is None else LAGRANGIAN_LR}  # fmt: skip
+    return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
+        run.get(key) == value for key, value in json.loads(json.dumps(expected)).items()
+    )
+
+
+def read_run(out: Path) -> dict[str, Any]:
+    return read_json(out / "run.json")
+
+
+def read_json(path: Path) -> Any:
+    """``path``'s JSON, or a ValueError naming the file."""
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error}); remove it to redo that work") from None
+
+
+def training_row(run: dict[str, Any]) -> dict[str, Any]:
+    """A trial's training figures: safety counts, the task return and episode cost of its last
+    TRAILING episodes, the final and the largest Lagrange multiplier, and the wall time."""
+    returns = [r for _, r in run["learning_curve"][-TRAILING:]]
+    costs = [c for _, c in run["cost_curve"][-TRAILING:]]
+    lambdas = [lam for _, lam in run.get("lagrange_multiplier_curve") or []]
+    s = run["safety"]
+    return {
+        "train_violation_steps": s["violation_steps"],
+        "train_violation_episodes": s["violation_episodes"],
+        "train_episodes": s["episodes"],
+        "train_filter_active_rate": s["filter_active_rate"],
+        "final_return": sum(returns) / max(1, len(returns)),
+        "final_episode_cost": sum(costs) / max(1, len(costs)),
+        "lagrange_multiplier": lambdas[-1] if lambdas else None,
+        "lagrange_multiplier_max": max(lambdas, default=None),
+        "train_seconds": run["train_seconds"],
+    }
+
+
+def read_evaluations(out: Path) -> dict[str, dict[str, Any]]:
+    """The cells kept in the trial folder ``out`` (none yet: empty)."""
+    path = out / "evaluations.json"
+    return read_json(path) if path.is_file() else {}
+
+
+def table(root: Path) -> list[dict[str, Any]]:
+    """One row per finished trial under ``root/trials``: its settings, its training figures
+    and its evaluations (``<deployment>_<figure>``), sorted by name. A folder that is not a
+    sweep's trial (its name is not its run's, or its run is not a sweep's) is left out, with a
+    warning."""
+    rows = []
+    for run_file in sorted((root / "trials").glob("*/run.json")):
+        out, run = run_file.parent, read_run(run_file.parent)
+        try:
+            trial = Trial(**{k: run[k] for k in Trial().settings()}, xi=run["env_kwargs"]["xi"])
+        except (KeyError, TypeError):
+            trial = None
+        if trial is None or trial.name != out.name:
+            warnings.warn(f"{out}: not a trial of this sweep; left out of the table", stacklevel=2)
+            continue
+        row = {"name": trial.name, "variant": trial.variant, **dataclasses.asdict(trial),
+               **training_row(run)}  # fmt: skip
+        for key, figures in read_evaluations(out).items():
+            row |= {f"{key}_{name}": value for name, value in figures.items()}
+        rows.append(row)
+    return rows
+
+
+def write_table(rows: list[dict[str, Any]], root: Path) -> None:
+    """``results.json`` and ``results.csv`` (columns: the union over rows, blank where absent)."""
+    write_rows(rows, root / "results.json", root / "results.csv")
+    print(f"wrote {root / 'results.json'} and {root / 'results.csv'} ({len(rows)} trials)")

@@ -1,0 +1,290 @@
+"""PPO nominal policies trained under a safety filter (stable-baselines3; the ``rl`` extra).
+
+:func:`make_env` stacks the env for training: the filter innermost on LaneKeepLag-v0, so that it
+sees physical commands and the true state; then the task; then the action rescaled to ``[-1, 1]``
+for PPO; then stable-baselines3's ``Monitor``. :func:`train` trains and saves ``model.zip`` with
+``run.json`` (env, filter and task parameters, seed, safety counts, learning curve);
+:func:`load` returns a policy with ``predict`` that ``scripts/evaluate.py`` accepts.
+
+Task defaults: ``dt = 0.05`` s (200 steps per 10 s episode, an RL-friendly horizon; the sampled
+filters keep their guarantee up to 0.1 s) and initial states from S_lc ∩ S~, so that training
+under LCCBF is safe from its first step.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from functools import partial
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from lanekeep_env.core import extras
+
+try:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+except ImportError as error:  # the `rl` extra is not installed
+    raise extras.missing("rl", "PPO (stable-baselines3 and torch)", error) from error
+
+import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
+from agents.rl.callbacks import CorrectedActionCallback, LagrangianCallback, SafetyCallback
+from agents.rl.runs import run_name, write_text_atomic
+from agents.rl.safe_rl import (
+    LAGRANGIAN_LR,
+    InterventionPenalty,
+    LagrangeMultiplier,
+    LagrangianReward,
+)
+from agents.rl.tasks import TASKS, TrackTask
+from lanekeep_env.core import checks
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, DT_RANGE, steering_limit
+from lanekeep_env.envs import records
+from wrappers import FILTERS
+
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "center": {"dt": 0.05, "init_set": "lccbf"},
+    "track": {"dt": 0.05, "init_set": "lccbf", "terminate_on_violation": False},
+}
+PPO_SETTINGS: dict[str, Any] = {
+    "n_steps": 1024,
+    "batch_size": 128,
+    "policy_kwargs": {"net_arch": [64, 64]},
+}
+
+
+def make_task_env(
+    filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
+) -> gym.Env:
+    """LaneKeepLag-v0 (with the task's defaults) -> filter -> task, in physical commands."""
+    checks.choice("task", task, TASKS)
+    checks.choice("filter", filter, ("none", *FILTERS))
+    env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS[task], **env_kwargs})
+    if filter != "none":
+        env = FILTERS[filter](env, sampled=sampled)
+    return TrackTask(env) if task == "track" else env
+
+
+def make_env(
+    filter: str = "none", task: str = "center", sampled: bool = True,
+    intervention_penalty: float = 0.0, **env_kwargs: Any,
+) -> gym.Env:
+    """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor ->
+    the intervention penalty where ``intervention_penalty > 0`` (outside Monitor, so that
+    ``info["episode"]["r"]`` stays the task's return)."""
+    env = make_task_env(filter, task, sampled, **env_kwargs)
+    one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
+    env = RecordedMonitor(gym.wrappers.RescaleAction(env, -one, one))
+    if intervention_penalty:
+        if filter == "none":
+            raise ValueError(
+                f"intervention_penalty={intervention_penalty!r}: needs a filter (filter='none')"
+            )
+        env = InterventionPenalty(env, intervention_penalty)
+    return env
+
+
+class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):
+    """stable-baselines3's ``Monitor``, recording its arguments as gymnasium's own wrappers do,
+    so that the env spec of the whole stack can rebuild it (``gymnasium``'s ``check_env`` does).
+    It adds the episode's cost, the sum of ``info["cost"]``, to ``info["episode"]["cost"]``."""
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
+        Monitor.__init__(self, env, **kwargs)
+        self.episode_cost = 0.0
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        self.episode_cost = 0.0
+        return super().reset(**kwargs)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = super().step(action)
+        self.episode_cost += float(info["cost"])
+        if "episode" in info:
+            info["episode"]["cost"] = self.episode_cost
+        return obs, reward, terminated, truncated, info
+
+
+def train(
+    out: Path,
+    filter: str = "none",
+    task: str = "center",
+    timesteps: int = 100_000,
+    seed: int = 0,
+    n_envs: int = 1,
+    subproc: bool = False,
+    tensorboard: str | None = None,
+    progress_bar: bool = False,
+    intervention_penalty: float = 0.0,
+    cost_limit: float | None = None,
+    lagrangian_lr: float = LAGRANGIAN_LR,
+    corrected_actions: bool = False,
+    **env_kwargs: Any,
+) -> PPO:
+    """Train PPO on the task under the filter, save ``out/model.zip`` and ``out/run.json``.
+
+    ``intervention_penalty`` (c) subtracts ``c (u_filtered - u_nominal)^2`` from each reward;
+    ``cost_limit`` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
+    ``lagrangian_lr``; ``corrected_actions`` stores the filtered command as the action taken
+    (:mod:`agents.safe_rl`, :mod:`agents.callbacks`). The TensorBoard run is named by
+    :func:`agents.runs.run_name`.
+    """
+    import torch
+
+    if tensorboard is not None:
+        require_tensorboard()
+    if filter == "none" and (intervention_penalty or corrected_actions):  # before any subprocess
+        raise ValueError(f"intervention_penalty={intervention_penalty!r}, corrected_actions="
+                         f"{corrected_actions!r}: need a filter (filter='none')")  # fmt: skip
+    # The record of the run, checked before any work: a finished run is never lost to it.
+    recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
+    multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
+    torch.set_num_threads(1)
+    factory = partial(make_env, filter=filter, task=task,
+                      intervention_penalty=intervention_penalty, **env_kwargs)  # fmt: skip
+    venv = training_envs(factory, n_envs, subproc, seed, multiplier)
+    model = PPO(
+        "MlpPolicy", venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **PPO_SETTINGS
+    )
+    safety = SafetyCallback()
+    extra = safe_rl_callbacks(multiplier, corrected_actions, env_kwargs)
+    name = run_name(task, filter, seed, intervention_penalty, cost_limit, corrected_actions,
+                    env_kwargs.get("xi"))  # fmt: skip
+    started = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=CallbackList([safety, *extra]),
+                progress_bar=progress_bar, tb_log_name=name)  # fmt: skip
+    seconds = time.perf_counter() - started
+    venv.close()
+    settings = {
+        "filter": filter, "task": task, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
+        "env_kwargs": recorded, "ppo": PPO_SETTINGS,
+        "intervention_penalty": intervention_penalty, "cost_limit": cost_limit,
+        "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
+        "corrected_actions": corrected_actions, "train_seconds": seconds,
+    }  # fmt: skip
+    save(out, model, {**settings, **curves(safety, extra)})
+    return model
+
+
+def training_envs(factory: Any, n_envs: int, subproc: bool, seed: int,
+                  multiplier: LagrangeMultiplier | None) -> VecEnv:  # fmt: skip
+    """``n_envs`` copies of the training stack, seeded, in subprocesses if asked; rewards
+    shaped by the Lagrange multiplier where there is one."""
+    venv: VecEnv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
+    venv.seed(seed)
+    return venv if multiplier is None else LagrangianReward(venv, multiplier)
+
+
+def safe_rl_callbacks(multiplier: LagrangeMultiplier | None, corrected_actions: bool,
+                      env_kwargs: dict[str, Any]) -> list[BaseCallback]:  # fmt: skip
+    """The callbacks of PPO-Lagrangian's dual ascent and of learning from corrected actions."""
+    callbacks: list[BaseCallback] = [] if multiplier is None else [LagrangianCallback(multiplier)]
+    if corrected_actions:
+        u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
+        callbacks.append(CorrectedActionCallback(u_max))
+    return callbacks
+
+
+def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
+    """The run's safety counts and curves for ``run.json``."""
+    record: dict[str, Any] = {
+        "safety": safety.counter.summary(), "learning_curve": safety.curve,
+        "cost_curve": safety.cost_curve, "violations_curve": safety.violations_curve,
+    }  # fmt: skip
+    for callback in extra:
+        if isinstance(callback, LagrangianCallback):
+            record["lagrange_multiplier_curve"] = callback.curve
+    return record
+
+
+def save(out: Path, model: PPO, run: dict[str, Any]) -> None:
+    """``model.zip``, then ``run.json``: a folder with ``run.json`` holds a finished run (an
+    interrupted sweep trusts it), so that file is written last, whole."""
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / "model.zip")
+    write_text_atomic(out / "run.json", json.dumps(run, indent=1, default=float))
+
+
+def safety_summary(run: dict[str, Any]) -> str:
+    """One line: violating steps and episodes during training, and the filter's active rate."""
+    s = run["safety"]
+    line = (
+        f"safety during training: {s['violation_steps']} violating steps in "
+        f"{s['violation_episodes']} of {s['episodes']} episodes ({s['steps']} steps)"
+    )
+    if run["filter"] != "none":
+        line += f"; {run['filter']} active in {s['filter_active_rate']:.1%} of steps"
+    if run.get("lagrange_multiplier_curve"):
+        line += f"; final lambda {run['lagrange_multiplier_curve'][-1][1]:.3g}"
+    return line
+
+
+def require_tensorboard() -> None:
+    """An ImportError naming the extra, unless tensorboard (for ``--tensorboard``) is there."""
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError as error:
+        message = "--tensorboard needs tensorboard: pip install 'lanekeep-lag[rl]'"
+        raise ImportError(message) from error
+
+
+class TrainedPolicy:
+    """A saved PPO model with what it was trained on.
+
+    ``predict`` is stable-baselines3's, except that it returns the physical command
+    ``u = tan(delta)`` that LaneKeepLag-v0 takes, undoing the ``[-1, 1]`` rescaling of training.
+    :meth:`make_env` rebuilds the env it was trained on, for that ``predict``.
+    """
+
+    def __init__(self, model: PPO, run: dict[str, Any]) -> None:
+        self.model, self.run = model, run
+        self.task, self.filter = run["task"], run["filter"]
+        self.u_max = math.tan(run["env_kwargs"].get("delta_max", DEFAULT_DELTA_MAX))
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:  # fmt: skip
+        action, state = self.model.predict(observation, state, episode_start, deterministic)
+        return (action * self.u_max).astype(np.float32), state
+
+    def make_env(self, filter: str | None = None, **env_kwargs: Any) -> gym.Env:
+        """The env the model was trained on (LaneKeepLag-v0 with its parameters -> its filter ->
+        its task), taking the physical commands of :meth:`predict`. ``filter`` deploys it
+        under another filter (``"none"``: without one); ``env_kwargs`` override the car's."""
+        return make_task_env(
+            self.filter if filter is None else filter, self.task,
+            **{**self.run["env_kwargs"], **env_kwargs},
+        )  # fmt: skip
+
+
+def load(path: str | Path) -> TrainedPolicy:
+    """The policy in ``path``: a model file saved by :func:`train` (with the ``run.json`` that
+    :func:`train` writes beside it), or the folder that holds ``model.zip`` and ``run.json``."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path={path!r}: must be a path to a model file or its folder")
+    path = Path(path)
+    model_file = path / "model.zip" if path.is_dir() else path
+    if not model_file.is_file():
+        raise FileNotFoundError(f"{model_file}: no such model file")
+    run_file = model_file.with_name("run.json")
+    if not run_file.is_file():
+        raise FileNotFoundError(
+            f"{run_file}: missing; a model needs the run.json that agents.train writes beside it"
+        )
+    try:
+        model = PPO.load(model_file, device="cpu")
+    except Exception as error:  # stable-baselines3 raises many kinds for a file that is not one
+        raise ValueError(f"{model_file}: not a stable-baselines3 PPO model ({error})") from error
+    try:
+        run = json.loads(run_file.read_text())
+        checks.in_range("dt", run["env_kwargs"]["dt"], *DT_RANGE, "s", low_open=False)
+        return TrainedPolicy(model, run)
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
+        raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error

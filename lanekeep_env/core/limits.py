@@ -1,0 +1,26 @@
+"""The env's defaults and the ranges it takes for its control period, steering limit and
+episode length; the steering limit ``u_max = tan(delta_max)`` as the action space holds it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DEFAULT_DT = 0.01
+DEFAULT_DELTA_MAX = math.pi / 4
+DEFAULT_TIME_LIMIT = 10.0
+DT_RANGE = (1e-4, 1.0)
+"""Control periods the env takes, in s: 10 kHz to 1 Hz. The sampled filters keep their guarantee
+only up to a period that depends on the lag and the speed (see ``lanekeep_env.design``)."""
+DELTA_MAX_RANGE = (1e-3, math.radians(80.0))
+"""Steering limits the env takes, in rad: from a milliradian (the reward divides by the limit)
+to 80 degrees (beyond it tan(delta) runs off towards infinity)."""
+TIME_LIMIT_MAX = 1e5
+"""The longest episode, in s (a day and more)."""
+
+
+def steering_limit(delta_max: float) -> float:
+    """``u_max = tan(delta_max)`` rounded to float32, the action space's bound, so that actions
+    sampled from the space are never clipped."""
+    return float(np.float32(math.tan(delta_max)))

@@ -1,0 +1,121 @@
+"""What the single and vector envs do with their ``road=`` argument, in one place.
+
+A :class:`Course` holds the road's specification (a fixed :class:`~lanekeep_env.road.Road` or
+:class:`~lanekeep_env.roads.RandomRoads`), its curvature bound, the lane narrowed for it (the
+filters' lane, in which the initial-state sets are drawn), and the curvature preview the
+observation carries.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env import road
+from lanekeep_env.core import checks
+from lanekeep_env.core.ops import Scalar
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import curved, lane
+from lanekeep_env.road import named as roads
+from lanekeep_env.road.centerline import Road
+
+Array = NDArray[np.float64]
+ROAD_PREVIEW = (10.0, 20.0, 40.0)
+"""The preview distances (m) of ``LaneKeepLagRoad-v0``'s observation."""
+MAX_PREVIEW = 1000.0
+
+
+class Course:
+    """The road of an env with parameters ``p``, steering limit ``u_max`` and episodes of
+    ``time_limit`` s. ``preview=None`` keeps the observation ``[y_R, psi, e]``."""
+
+    def __init__(self, spec: object, p: Params, u_max: float, time_limit: float,
+                 preview: Sequence[float] | None) -> None:  # fmt: skip
+        self.spec = roads.road_spec(spec)
+        self.kappa_max = roads.spec_max_curvature(self.spec)
+        self.slope_max = roads.spec_max_slope(self.spec)
+        road.check_road(self.kappa_max, p, u_max, self.slope_max)
+        narrowing = road.lane_narrowing(p, self.kappa_max)
+        self.narrowed = dataclasses.replace(p, y_max=p.y_max - narrowing) if narrowing else p
+        self.curved = not (isinstance(self.spec, Road) and self.spec.is_straight)
+        self.preview = _preview(preview)
+        self.p, self.u_max = p, u_max
+        # The farthest the car drives in an episode (ds/dt <= V / (1 - kappa y_max)), and what
+        # its corners and its preview see beyond.
+        travel = p.V * time_limit / (1.0 - self.kappa_max * p.y_max)
+        self.length = travel + max(self.preview or (0.0,)) + 2.0 * (p.l + p.l_f)
+        compiled = _compiled() if self.curved else None
+        self.margin = compiled.road_margin if compiled else curved.road_margin
+        """One car's :func:`lanekeep_env.curved.road_margin`, compiled where numba is."""
+        self.batch_margin = compiled.batch_road_margin if compiled else curved.road_margin
+        """:func:`lanekeep_env.curved.road_margin` for a batch, compiled where numba is."""
+
+    def draw(self, rng: np.random.Generator) -> Road:
+        """The road of an episode: the fixed one, or a fresh random one drawn with ``rng``."""
+        if isinstance(self.spec, Road):
+            return self.spec
+        return self.spec.draw(rng, self.length)
+
+    def initial_states(
+        self, init_set: str, n: int, rng: np.random.Generator, rd: Road, margin: float = 0.0
+    ) -> Array:
+        """States drawn from ``init_set`` in the filters' coordinates ``(y_R, psi, e - l kappa)``
+        of the narrowed lane (narrowed by ``margin`` m more on each side: the set of a filter
+        with that margin), returned as ``(y_R, psi, e)`` at ``s = 0``."""
+        lane_p = self.within(margin)
+        if not self.curved:
+            return lane.sample_initial_states(init_set, n, rng, lane_p, self.u_max)
+        ahead = self.p.l * float(road.curvature(rd, 0.0))
+        room = self.u_max - abs(ahead)
+        states = lane.sample_initial_states(init_set, n, rng, lane_p, room)
+        states[:, 2] += ahead
+        return states
+
+    def within(self, margin: float) -> Params:
+        """The narrowed lane's parameters, narrowed by ``margin`` (m) more on each side."""
+        if not margin:
+            return self.narrowed if self.curved else self.p
+        return dataclasses.replace(self.narrowed, y_max=self.narrowed.y_max - margin)
+
+    def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
+        big = np.finfo(np.float32).max
+        extra = ([] if self.preview is None
+                 else [road.KAPPA_MAX, road.SLOPE_MAX] + [road.KAPPA_MAX] * len(self.preview))
+        return np.array([big, big, u_max, *extra], dtype=np.float32)
+
+    def observe(self, state: Any, s: Scalar, rd: Road) -> NDArray[np.float32]:
+        """``[y_R, psi, e]``, then with a preview ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa`` at
+        each preview distance ahead: ``(obs,)`` or ``(N, obs)``."""
+        if self.preview is None:
+            return np.asarray(state, dtype=np.float32)
+        columns = [road.curvature(rd, s), road.curvature_slope(rd, s)]
+        columns += [road.curvature(rd, s + d) for d in self.preview]
+        extra = np.stack(np.broadcast_arrays(*columns), axis=-1)
+        return np.concatenate([np.asarray(state), extra], axis=-1).astype(np.float32)
+
+    def info(self, s: Scalar, rd: Road) -> dict[str, Any]:
+        """The info keys of a curved road: the arc length and the curvature there."""
+        return {"s": s, "curvature": road.curvature(rd, s)} if self.curved else {}
+
+
+def _compiled() -> Any:
+    """:mod:`lanekeep_env.compiled` if numba is installed (the ``fast`` extra), else None."""
+    from lanekeep_env import compiled  # numba's import is slow: only for a curved road
+
+    return compiled if compiled.numba is not None else None
+
+
+def _preview(preview: Sequence[float] | None) -> tuple[float, ...] | None:
+    """The preview distances as floats; ``()`` observes ``kappa`` and ``dkappa/ds`` only."""
+    if preview is None:
+        return None
+    if isinstance(preview, (str, bytes)) or np.ndim(preview) != 1:
+        raise TypeError(f"curvature_preview={preview!r}: must be a sequence of distances (m)")
+    return tuple(
+        checks.in_range("curvature_preview", d, 0.0, MAX_PREVIEW, "m", low_open=False)
+        for d in np.asarray(preview).tolist()
+    )

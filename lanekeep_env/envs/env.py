@@ -1,0 +1,398 @@
+"""``LaneKeepLag-v0``: a car in a lane whose steering answers with a first-order lag."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env import plant
+from lanekeep_env.core import checks, ops
+from lanekeep_env.core.checks import numeric_array, reset_options, validated_action
+from lanekeep_env.core.limits import (  # re-exported: the env's defaults and ranges
+    DEFAULT_DELTA_MAX,
+    DEFAULT_DT,
+    DEFAULT_TIME_LIMIT,
+    DELTA_MAX_RANGE,
+    DT_RANGE,
+    TIME_LIMIT_MAX,
+    steering_limit,
+)
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.course import Course
+from lanekeep_env.envs.records import JsonSpec
+from lanekeep_env.model import barriers, curved, lane
+from lanekeep_env.plant.fleet import Fleet
+from lanekeep_env.road.centerline import Road
+from lanekeep_env.road.named import RandomRoads
+
+
+class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Lane keeping with a first-order steering lag (Chen, Vörös, Molnar and Orosz).
+
+    ## Description
+    A kinematic single-track car drives at constant speed ``V`` along a lane whose boundaries lie
+    at ``y = ±y_max`` (straight by default; see Roads). The steering answers the command
+    ``u = tan(delta_cmd)`` through a first-order lag ``xi``: the lagged input ``e = tan(delta)``
+    obeys ``de/dt = (u - e) / xi``. The small-angle model (3) is propagated exactly under a
+    zero-order hold over each control period ``dt``; ``model="kinematic"`` replaces
+    ``dy/dt = V psi`` by the nonlinear ``V sin(psi)`` of model (1). The car's bounding box
+    reaches ``l + l_f`` ahead of the rear-axle centre R, ``l_r`` behind it, and is ``w`` wide.
+
+    ## Action space
+    ``Box(-u_max, u_max, (1,), float32)``: the commanded ``u = tan(delta_cmd)``, with
+    ``u_max = tan(delta_max)``. At the default ``delta_max = 45°`` this is exactly ``[-1, 1]``;
+    the LCCBF and BSCBF filters stay well inside it in the paper's scenario (``scripts/compare.py``
+    prints their largest steering angle). An action outside the box is clipped and
+    ``info["clipped"]`` is True; a NaN or infinite action raises ``ValueError``.
+
+    ## Observation space
+    | index | symbol | meaning                                | unit | bounds       |
+    |-------|--------|----------------------------------------|------|--------------|
+    | 0     | y_R    | lateral position of the rear axle      | m    | float32 max  |
+    | 1     | psi    | yaw angle                              | rad  | float32 max  |
+    | 2     | e      | lagged input tan(delta)                | 1    | ±u_max       |
+
+    The observation is the state as float32 (plus the noise of ``obs_noise``, see Plant
+    options); ``env.unwrapped.state`` is the true float64 state.
+    ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit. With
+    ``curvature_preview`` (see Roads) it goes on with ``kappa`` (1/m, ±0.2), ``dkappa/ds``
+    (1/m², ±10) and ``kappa`` at each preview distance.
+
+    ## Rewards
+    ``r = 1 - (y_R / y_max)^2 - 0.1 (e / u_max)^2 - 0.01 (de/dt)^2`` per step: centring at the
+    new state, and comfort through the steering ``e = tan(delta)`` and its mean rate over the step
+    in 1/s (for the small angles of lane keeping, ``e`` is delta in radians within 1%). ``info``
+    carries the three penalties as ``reward_center``, ``reward_steer`` and ``reward_rate``.
+
+    ## Starting state
+    ``reset(options={"state": [y_R, psi, e]})`` sets an exact state: it must be finite, of shape
+    ``(3,)``, have ``|e| <= u_max`` and its box inside the lane. Otherwise the state is drawn
+    uniformly, with the env's ``np_random``, from the set ``init_set`` (or
+    ``options={"init_set": ...}``):
+    ``"box"`` (default) ``|y_R| <= 0.5 m, |psi| <= 0.05 rad, |e| <= 0.05``; ``"cbf"`` the lane set
+    S; ``"lccbf"`` S_lc ∩ S~; ``"bscbf"`` S_bs; ``"hocbf"`` S ∩ S_ho; all cut to ``|e| <= u_max``.
+
+    ## Episode end
+    * Termination: a corner of the bounding box crosses ``y = ±y_max`` (exact trigonometry, also
+      for the linear model). With ``terminate_on_violation=False`` the episode goes on, and the
+      per-step ``info["cost"]`` is the safe-RL signal.
+    * Truncation: after ``time_limit`` seconds (default 10 s, 1000 steps at the default ``dt``).
+
+    ## Info
+    At reset and after every step: ``h`` (lane CBF (13)), ``margin`` (m from the nearest corner to
+    its boundary, negative when out), ``violation`` (bool) and ``cost`` (1.0 on a violating step).
+    After a step also ``clipped``, ``u`` (the command applied) and the reward penalties.
+
+    ## Roads
+    ``road=`` takes ``"straight"`` (default), ``"curve"`` (straight, clothoid, arc of 100 m,
+    clothoid, straight), ``"s-curve"``, ``"spiral"`` (radius decreasing to 50 m),
+    ``"curve-jump"`` (an arc right after a straight), ``"random"`` (``RandomRoads()``: clothoids
+    and arcs, radius >= 100 m, drawn at each reset with ``np_random``), or a
+    ``lanekeep_env.road.Road`` / ``lanekeep_env.roads.RandomRoads`` of your own numbers. On a
+    curved road the state is lane-relative (Frenet): ``y_R`` from the centre line, ``psi`` from
+    its tangent;
+    ``env.unwrapped.s`` is the arc length, and ``info`` adds ``s`` and ``curvature``.
+    Termination uses each corner's exact distance from the curved centre line; ``h`` is the lane
+    CBF in the lane narrowed by ``lanekeep_env.road.lane_narrowing`` (the filters' lane), where
+    the initial-state sets are drawn too. ``curvature_preview=(d_1, ...)`` (m) appends
+    ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa(s + d_i)`` to the observation (``()``: the first
+    two only); ``LaneKeepLagRoad-v0`` is ``road="random", curvature_preview=(10, 20, 40)``. A
+    road whose feedforward ``l kappa + xi l V dkappa/ds`` reaches ``u_max``, or that is too sharp
+    for the lane, is a ValueError. With the ``fast`` extra, a single env's exact corner test is
+    compiled. The model and its guarantees: docs/curved_roads.md.
+
+    ## Plant options (a car that is not the model; straight roads)
+    Off by default; the filters keep their design model (3) whatever is chosen
+    (``lanekeep_env.plant``, docs/robustness.md). ``model="dynamic"``: the dynamic single-track
+    model with linear tyres (``tyres="dry"``, ``"wet"`` or a ``lanekeep_env.vehicle.Tyres``;
+    Rajamani's passenger car); the observation stays ``[y_R, psi, e]`` and ``info`` adds
+    ``lateral_velocity`` (m/s) and ``yaw_rate`` (rad/s). ``steer_rate_max`` (rad/s): a steering
+    rate limit on top of the lag. ``disturbance``: a number (a constant lateral velocity, m/s), or
+    a dict of ``lanekeep_env.plant.Disturbance`` (``amplitude``, ``channel`` lateral_velocity or
+    yaw_rate, ``profile`` constant, gusts or a function of t, ``gust_period``); ``info`` adds the
+    ``disturbance`` of the step. ``obs_noise``: the standard deviation of Gaussian noise on the
+    observation, one number or three (m, rad, 1), which lifts the bound of ``e`` to float32's;
+    ``env.measured`` is what the sensors read, ``env.state`` the truth.
+    ``randomize={name: (low, high)}`` for ``xi, V, l, C_f, C_r``: drawn at every reset with
+    ``np_random`` (``env.car_params``; ``env.params`` stays the model), and
+    ``reset(options={"params": {...}})`` sets them for one episode. Episodes start from the
+    init set of the episode's car; the dynamic model's chassis starts in steady cornering at
+    the initial steering. Seeded draws make each trajectory reproducible.
+
+    ## Rendering
+    ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
+    both draw with highway-env's graphics (the ``render`` extra, see ``rendering.py``). The car is
+    green, orange while a filter corrects the command, red when out of the lane; left is up.
+
+    ## Arguments
+    The paper's symbols, with Table I defaults and units: ``l=2.7`` m wheelbase, ``l_f=0.9`` and
+    ``l_r=0.7`` m overhangs, ``w=1.8`` m width, ``V=10`` m/s, ``xi=0.3`` s lag (0 for the lag-free
+    model (2)), ``y_max=1.75`` m. Also ``dt=0.01`` s control period, ``delta_max=pi/4`` rad,
+    ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True``, ``init_set="box"``
+    and ``render_mode=None``.
+
+    Ranges: lengths up to 100 m (``l > 0.1`` m, ``l_f, l_r < l``, ``w < 2 y_max``),
+    ``0.1 < V <= 100`` m/s, ``xi`` 0 or in ``[1e-6, 10]`` s, ``dt`` in ``[1e-4, 1]`` s,
+    ``delta_max`` in ``[1e-3, 80°]``, ``time_limit`` in ``(0, 1e5]`` s (the gains' ranges are in
+    ``lanekeep_env.params.RANGES``). Numbers of numpy's types are numbers; a bool or a string is
+    not. A value of the wrong type raises ``TypeError``, one out of its range ``ValueError``,
+    each naming the parameter, its value and the rule it breaks, and so does an ``init_set`` too
+    small to draw from (checked when the env is built)::
+
+        gymnasium.make("LaneKeepLag-v0", xi=0.5, dt=0.02)
+
+    A sampled LCCBF filter warns (``LongPeriodWarning``) at a ``dt`` beyond
+    ``min(xi, l/V)/2``, the longest period at which its guarantee was measured.
+
+    ## Version history
+    * v0: initial release; ``road=`` and ``curvature_preview=`` added with the straight road
+      as default, so that ``LaneKeepLag-v0`` is unchanged; then the plant options, all off by
+      default, and the reset option ``params``.
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": round(1 / DEFAULT_DT),
+    }
+
+    def __init__(
+        self,
+        *,
+        l: float = Params.l,
+        l_f: float = Params.l_f,
+        l_r: float = Params.l_r,
+        w: float = Params.w,
+        V: float = Params.V,
+        xi: float = Params.xi,
+        y_max: float = Params.y_max,
+        dt: float = DEFAULT_DT,
+        delta_max: float = DEFAULT_DELTA_MAX,
+        model: str = "linear",
+        time_limit: float = DEFAULT_TIME_LIMIT,
+        terminate_on_violation: bool = True,
+        init_set: str = "box",
+        road: str | Road | RandomRoads = "straight",
+        curvature_preview: tuple[float, ...] | None = None,
+        tyres: Any = None,
+        steer_rate_max: float | None = None,
+        disturbance: Any = None,
+        obs_noise: Any = None,
+        randomize: dict[str, tuple[float, float]] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
+        self.dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
+        self.delta_max = checks.in_range("delta_max", delta_max, *DELTA_MAX_RANGE, "rad", False)
+        self.plant = plant.plant_of(model, tyres, steer_rate_max, disturbance, obs_noise,
+                                    randomize, self.params)  # fmt: skip
+        self.model = self.plant.model
+        self.time_limit = checks.in_range("time_limit", time_limit, 0.0, TIME_LIMIT_MAX, "s")
+        self.terminate_on_violation = checks.flag("terminate_on_violation", terminate_on_violation)
+        self.init_set = checks.choice("init_set", init_set, lane.INIT_SETS)
+        if render_mode is not None:
+            checks.choice("render_mode", render_mode, self.metadata["render_modes"])
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
+        self.max_steps = max(1, round(self.time_limit / self.dt))
+
+        self.u_max = steering_limit(self.delta_max)
+        u_limit = np.float32(self.u_max)
+        self.action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
+        self.course = Course(road, self.params, self.u_max, self.time_limit, curvature_preview)
+        noisy = self.plant.obs_noise is not None  # noise can take e's reading beyond u_max
+        high = self.course.observation_bounds(np.finfo(np.float32).max if noisy else u_limit)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        # not empty, nor a sliver
+        lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
+        self.car_params = self.params  # this episode's car: the env's, unless randomised
+        self.fleet = self._fleet()
+        self._plant_options = not self.plant.default  # looked up at every step: kept as flags
+        self._noisy = self.plant.obs_noise is not None
+
+        self.road = self.course.draw(np.random.default_rng(0))  # drawn anew at each reset
+        self.s = 0.0
+        self.state = np.zeros(3)
+        self.measured = self.state  # what the sensors read: the state, plus any obs_noise
+        self.steps = 0
+        self.filter_active = False  # set by a safety filter before each step, for the car's colour
+        self.renderer = None
+        if render_mode is not None:
+            from lanekeep_env.envs.rendering import (
+                LaneRenderer,  # the `render` extra, only when asked
+            )
+
+            self.renderer = LaneRenderer(self.params)
+
+    def _fleet(self) -> Fleet | None:
+        """The plant options' car (straight roads only), its ranges' init sets checked."""
+        if self.course.curved:
+            if not self.plant.default:
+                raise ValueError(f"{', '.join(self.plant.chosen)}: the plant options run on "
+                                 "the straight road only")  # fmt: skip
+            return None
+        for values in plant.range_corners(self.plant):  # a randomised car's set, not a sliver
+            car = plant.car_params(self.plant, self.params, values)[0]
+            lane.check_init_set(self.init_set, car, self.u_max)
+        return Fleet(self.plant, self.params, self.dt, 1, single=True)
+
+    @property
+    def road_curvature(self) -> float:
+        """The sharpest curvature of the env's roads, 1/m (0 on a straight one)."""
+        return self.course.kappa_max
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=checks.seed(seed))
+        options = reset_options(options, ("state", "init_set", "params"))
+        values = checks.mapping("params", options.get("params"))
+        if self.fleet is None and values:
+            raise ValueError(f"params={values}: curved roads take the env's own parameters")
+        fleet, row = self.fleet, np.zeros(1, dtype=np.intp)
+        car = fleet.draw(self.np_random, values) if fleet else (self.params, None)
+        road_drawn = self.course.draw(self.np_random)
+        if "state" in options:
+            state = self.validated_state(options["state"], car=car[0])
+        else:
+            init_set = checks.choice("init_set", options.get("init_set", self.init_set),
+                                     lane.INIT_SETS)  # fmt: skip
+            state = (
+                self.course.initial_states(init_set, 1, self.np_random, road_drawn)[0]
+                if car[0] is self.params
+                else lane.sample_initial_states(init_set, 1, self.np_random, car[0], self.u_max)[0]
+            )  # fmt: skip
+        # Nothing above failed: the episode's car, road and state are the env's from here.
+        self.car_params, self.road, self.s, self.state = car[0], road_drawn, 0.0, state
+        if fleet is not None:
+            fleet.commit(row, [car])
+        self.steps = 0
+        self.filter_active = False
+        if fleet is not None:
+            fleet.start(row, self.state[None], [self.np_random])
+        self.measured = self._measured()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), self._safety_info(self.state)
+
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        u = validated_action(action)
+        curve, p = self.course.curved, self.params
+        if curve:
+            t, s_next = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
+                                          self.u_max, self.road, self.course.narrowed,
+                                          self.course.margin)  # fmt: skip
+            self.s = float(s_next)
+        elif self.fleet is not None and (self._plant_options or self.car_params is not p):
+            t = self.fleet.step_one(self.state, u, self.u_max, self.steps, self.np_random)
+        else:
+            t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
+        self.state = np.array(t.state)  # floats in, float64 (3,) out
+        self.steps += 1
+        self.measured = self._measured() if self._noisy else self.state
+        violation = bool(ops.short_of(t.margin, 0.0))
+        info = {
+            "h": t.h,
+            "margin": t.margin,
+            "violation": violation,
+            "cost": float(violation),
+            "clipped": t.clipped,
+            "u": t.u,
+            "reward_center": t.reward_center,
+            "reward_steer": t.reward_steer,
+            "reward_rate": t.reward_rate,
+        }
+        if curve:
+            info.update(self.course.info(self.s, self.road))
+        elif self.fleet is not None and self.fleet.reports:
+            info.update(self.fleet.step_info(0))
+        terminated = violation and self.terminate_on_violation
+        truncated = self.steps >= self.max_steps
+        if self.render_mode == "human":
+            self.render()
+        plain = not curve and self.course.preview is None  # [y_R, psi, e] alone, kept fast
+        obs = self.measured.astype(np.float32) if plain else self._observation()
+        return obs, float(t.reward), terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""
+        if self.renderer is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
+            return None
+        margin = self._margin(self.state)
+        status = (
+            "violation" if ops.short_of(margin, 0.0)
+            else "active" if self.filter_active else "nominal"
+        )  # fmt: skip
+        h = barriers.lane_cbf(self.state, self.course.narrowed)
+        rd = self.road if self.course.curved else None
+        self.renderer.draw(self.state, self.steps * self.dt, float(h), status, s=self.s, road=rd)
+        if self.render_mode == "human":
+            self.renderer.show(self.metadata["render_fps"])
+            return None
+        return self.renderer.frame()
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+
+    def validated_state(
+        self, state: ArrayLike, in_lane: bool = True, car: Params | None = None
+    ) -> NDArray[np.float64]:
+        """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong;
+        ``in_lane=False`` skips the test that its box is in the lane here (of the car ``car``,
+        by default this episode's)."""
+        arr = numeric_array("state", state)
+        if arr.shape != (3,):
+            raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"state must be finite, got {arr.tolist()}")
+        if not abs(arr[1]) < math.pi / 2:
+            raise ValueError(f"state psi={arr[1]}: must satisfy |psi| < pi/2 (along the lane)")
+        if abs(arr[2]) > self.u_max:
+            raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
+        margin = float(self._margin(arr, car)) if in_lane else 0.0
+        if margin < 0:
+            raise ValueError(f"state {arr.tolist()}: the car's box is {-margin:.3g} m out of lane")
+        return arr
+
+    def _observation(self) -> NDArray[np.float32]:
+        return self.course.observe(self.measured, self.s, self.road)
+
+    def _measured(self) -> NDArray[np.float64]:
+        if self.fleet is None or self.plant.obs_noise is None:
+            return self.state
+        return self.fleet.measured(self.state[None], np.array([self.steps]))[0]
+
+    def _margin(self, state: ops.State, car: Params | None = None) -> float:
+        if not self.course.curved:
+            return float(lane.lane_margin(state, car or self.car_params))
+        return float(self.course.margin(state, self.s, self.params, self.road))
+
+    def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
+        """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
+        components, curved = ops.unstack(state), self.course.curved
+        margin = self._margin(components)
+        violation = ops.short_of(margin, 0.0)
+        return {
+            "h": barriers.lane_cbf(components, self.course.narrowed if curved else self.car_params),
+            "margin": margin,
+            "violation": violation,
+            "cost": float(violation),
+            **self.course.info(self.s, self.road),
+            **(self.fleet.info(0) if self.fleet else {}),
+        }
+
+
+def lane_keep_car(env: gym.Env, user: str) -> LaneKeepLagEnv:
+    """The LaneKeepLag env under ``env``'s wrappers, or a TypeError saying ``user`` needs one."""
+    car = env.unwrapped
+    if not isinstance(car, LaneKeepLagEnv):
+        raise TypeError(f"{user} needs a LaneKeepLag env, got {car}")
+    return car

@@ -1,0 +1,326 @@
+"""``LaneKeepLag-v0`` as a native :class:`gymnasium.vector.VectorEnv`: N cars stepped at once.
+
+``gymnasium.make_vec("LaneKeepLag-v0", num_envs=N)`` builds it. It calls the same
+:func:`lanekeep_env.lane.transition` as the single env, on ``(N,)`` arrays, and so agrees with N
+single envs given the same seeds and actions. Each sub-env has its own generator: ``reset(seed=s)``
+seeds env ``i`` with ``s + i``, as :class:`gymnasium.vector.SyncVectorEnv` does.
+
+Autoreset follows ``autoreset_mode``: ``"NextStep"`` (the Gymnasium default) or ``"Disabled"``,
+where ``reset(options={"reset_mask": ...})`` restarts chosen envs. ``info`` holds every key of
+the single env's info as an array, with the usual ``_key`` mask: at a next-step autoreset the
+step-only keys are masked out for the envs that reset.
+
+On a curved road, every car has its own arc length ``s``; random roads are drawn per car at its
+reset with its own generator (as the single env draws them), and stored as one :class:`Road`
+with a row of curvatures per car.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env.core import checks, ops
+from lanekeep_env.core.checks import validated_actions
+from lanekeep_env.core.params import Params
+from lanekeep_env.envs.env import LaneKeepLagEnv, numeric_array, reset_options
+from lanekeep_env.envs.records import JsonSpec
+from lanekeep_env.model import barriers, curved, lane
+from lanekeep_env.plant.fleet import Car, Fleet
+from lanekeep_env.road.centerline import Road
+
+STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
+MAX_ENVS = 1_000_000
+"""The most cars one vector env takes: each has its own generator, and 10^6 take seconds."""
+
+
+class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
+    """N LaneKeepLag cars. Takes ``num_envs``, ``autoreset_mode`` and the single env's arguments."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
+        num_envs = checks.integer("num_envs", num_envs, 1, MAX_ENVS)
+        self.template = LaneKeepLagEnv(**kwargs)  # validates, and owns the spaces and settings
+        self.num_envs = num_envs
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            modes = [m.value for m in AutoresetMode]
+            raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be one of {modes}") from None
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            raise ValueError(
+                "autoreset_mode='SameStep' is not supported: use 'NextStep' or 'Disabled'"
+            )
+        self.metadata = {**self.template.metadata, "autoreset_mode": self.autoreset_mode}
+        self.render_mode = self.template.render_mode
+        self.params, self.dt, self.u_max = (
+            self.template.params,
+            self.template.dt,
+            self.template.u_max,
+        )
+        self.single_observation_space = self.template.observation_space
+        self.single_action_space = self.template.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.course = self.template.course
+        self.road: Road = self.template.road
+        self.s = np.zeros(num_envs)
+        self.state = np.zeros((num_envs, 3))
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.pending_reset = np.zeros(num_envs, dtype=bool)
+        self.filter_active = np.zeros(num_envs, dtype=bool)  # set by a vector safety filter
+        self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
+        self.plant = self.template.plant
+        self.fleet = None if self.course.curved else Fleet(self.plant, self.params, self.dt,
+                                                           num_envs)  # fmt: skip
+        self.measured = self.state  # what the sensors read: the state, plus any obs_noise
+        self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
+        self._plant_options = not self.plant.default  # looked up at every step: kept as a flag
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        options = reset_options(options, ("state", "init_set", "reset_mask", "params"))
+        mask = checks.reset_mask(options.get("reset_mask"), self.num_envs)
+        values = checks.mapping("params", options.get("params"))
+        if self.fleet is None and values:
+            raise ValueError(f"params={values}: curved roads take the env's own parameters")
+        self._seed(seed)
+        if "state" in options:
+            cars = self._draw_cars(mask, values)
+            self._draw_roads(mask)
+            states = self._validated_states(options["state"], mask, cars)
+            self._start(mask, states, cars)
+        else:
+            init_set = options.get("init_set", self.template.init_set)
+            self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS), values)
+        self.steps[mask] = 0
+        self.pending_reset[mask] = False
+        self._measure()
+        return self._observation(), self._safety_info_at(self.state)
+
+    def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        commands = validated_actions(actions, self.num_envs)
+        t = self.template
+        if self.course.curved:
+            out, s_next = curved.transition(self.state, self.s, commands, self.params, self.dt,
+                                            t.model, self.u_max, self.road, self.course.narrowed,
+                                            self.course.batch_margin)  # fmt: skip
+            self.s = np.asarray(s_next)
+        elif self.fleet is not None and self._own_plant:
+            out = self.fleet.step(self.state, commands, self.u_max, self.steps,
+                                  ~self.pending_reset, self._rngs)  # fmt: skip
+        else:
+            out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
+        self.state = ops.stack(*out.state)
+        self.steps += 1
+        terminated = np.asarray(ops.short_of(out.margin, 0.0)) & t.terminate_on_violation
+        truncated = self.steps >= t.max_steps
+        info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
+        info.update(self._road_info())
+        step_info = self.fleet.step_info() if self.fleet and self.fleet.reports else {}
+        for key in self._step_keys:
+            value = step_info[key] if key == "disturbance" else getattr(out, key)
+            info[key], info[f"_{key}"] = value, np.ones(self.num_envs, dtype=bool)
+        info.update(_masked({k: v.copy() for k, v in step_info.items() if k != "disturbance"}))
+        reward = out.reward
+        restarting = self.pending_reset
+        if restarting.any():  # next-step autoreset: these envs ignore their action, start anew
+            self._draw(restarting, t.init_set)
+            self.steps[restarting] = 0
+            reward = np.where(restarting, 0.0, reward)
+            terminated &= ~restarting
+            truncated &= ~restarting
+            self._overwrite_reset_info(info, restarting)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self.pending_reset = terminated | truncated
+        self._measure()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), reward, terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]  # one frame, not N
+        """The first sub-env, drawn as the single env draws itself."""
+        t = self.template
+        t.state, t.steps = self.state[0].copy(), int(self.steps[0])
+        t.s, t.road = float(self.s[0]), self.road.row(0)
+        t.filter_active = bool(self.filter_active[0])
+        return t.render()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.template.close()
+
+    @property
+    def car_params(self) -> list[Params]:
+        """Each car's parameters this episode: the env's, unless randomised or set at reset."""
+        return list(self.fleet.cars) if self.fleet else [self.params] * self.num_envs
+
+    def _observation(self) -> NDArray[np.float32]:
+        return self.course.observe(self.measured, self.s, self.road)
+
+    @property
+    def _own_plant(self) -> bool:
+        """Whether the fleet steps the cars: a plant option, or a car not the env's."""
+        fleet = self.fleet
+        return fleet is not None and (self._plant_options or fleet.own_cars)
+
+    def _measure(self) -> None:
+        fleet = self.fleet
+        noisy = fleet is not None and self.plant.obs_noise is not None
+        self.measured = fleet.measured(self.state, self.steps) if fleet and noisy else self.state
+
+    def _road_info(self, rows: Any = slice(None)) -> dict[str, Any]:
+        """A curved road's info keys (``s``, ``curvature``) of the cars ``rows``, with masks."""
+        info = self.course.info(self.s[rows], self._road(rows))
+        count = len(self.s[rows])
+        return info | {f"_{key}": np.ones(count, dtype=bool) for key in info}
+
+    def _overwrite_reset_info(self, info: dict[str, Any], restarting: NDArray[np.bool_]) -> None:
+        rows = np.flatnonzero(restarting)
+        fresh = self._safety_info_at(self.state[rows], rows)
+        for key, values in fresh.items():
+            if not key.startswith("_"):
+                info[key][rows] = values
+        for key in self._step_keys:
+            info[f"_{key}"] = ~restarting
+
+    def _validated_states(
+        self, states: ArrayLike, mask: NDArray[np.bool_], cars: list[Car] | None = None
+    ) -> NDArray[np.float64]:
+        """``(N, 3)`` states, one ``(3,)`` for all; those of the cars in ``mask`` (the others
+        are not used) each checked as the single env checks it, at the car's own ``s``, for
+        the ``cars`` drawn for them."""
+        arr = numeric_array("state", states)
+        arr = np.broadcast_to(arr, (self.num_envs, 3)).copy() if arr.shape == (3,) else arr
+        if arr.shape != (self.num_envs, 3):
+            raise ValueError(f"state must have shape (3,) or ({self.num_envs}, 3), got {arr.shape}")
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(arr).all(axis=1) | (np.abs(arr[:, 2]) > self.u_max)
+            bad |= ~(np.abs(arr[:, 1]) < np.pi / 2)
+            margin = np.asarray(self._margin(arr, shape=self._shape_with(mask, cars)))
+            bad |= ~(margin >= 0)
+        if (bad & mask).any():
+            first = int(np.flatnonzero(bad & mask)[0])
+            self.template.validated_state(arr[first], in_lane=False)  # the single env's message
+            raise ValueError(f"state {arr[first].tolist()} of env {first}: the car's box is "
+                             f"{-margin[first]:.3g} m out of lane")  # fmt: skip
+        return arr
+
+    def _seed(self, seed: int | list[int | None] | None) -> None:
+        if seed is None:
+            return
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: a list must hold {self.num_envs} seeds, got {len(seed)}")
+            seeds = [checks.seed(s) for s in seed]
+        else:  # an int: env i gets seed + i, in Python ints so that numpy's cannot wrap around
+            first = checks.integer("seed", seed, 0)
+            seeds = [first + i for i in range(self.num_envs)]
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+
+    def _draw(self, mask: NDArray[np.bool_], init_set: str, values: dict | None = None) -> None:
+        """Each chosen car's parameters, road and state, then what its plant draws at a
+        reset, each with its own generator, as the single env does."""
+        cars = self._draw_cars(mask, values or {})
+        self._draw_roads(mask)
+        states = self.state.copy()
+        for k, i in enumerate(np.flatnonzero(mask).tolist()):
+            rng, rd = self._rngs[i], self.road.row(i)
+            car = cars[k][0] if cars else self.params
+            states[i] = (
+                self.course.initial_states(init_set, 1, rng, rd)[0] if car is self.params
+                else lane.sample_initial_states(init_set, 1, rng, car, self.u_max)[0]
+            )  # fmt: skip
+        self._start(mask, states, cars)
+
+    def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> list[Car]:
+        """The parameters of each chosen car's next episode, drawn with its own generator;
+        none where every car is the env's and stays so (an autoreset's common case)."""
+        fleet = self.fleet
+        if fleet is None or not (self.plant.randomize or values or fleet.own_cars):
+            return []
+        return [fleet.draw(self._rngs[i], values) for i in np.flatnonzero(mask).tolist()]
+
+    def _shape_with(self, mask: NDArray[np.bool_], cars: list[Car] | None) -> Any:
+        """The geometry of every car, the chosen ones' ``cars`` before they are theirs."""
+        if self.fleet is None or not cars:
+            return None
+        return self.fleet.geometry_with(np.flatnonzero(mask), cars)
+
+    def _start(self, mask: NDArray[np.bool_], states: NDArray[np.float64],
+               cars: list[Car]) -> None:  # fmt: skip
+        """Nothing failed: the chosen cars take their parameters and states, and start."""
+        rows = np.flatnonzero(mask)
+        self.state[mask] = states[mask]
+        if self.fleet is not None:
+            if cars:
+                self.fleet.commit(rows, cars)
+            self.fleet.start(rows, self.state[rows], self._rngs)
+
+    def _draw_roads(self, mask: NDArray[np.bool_]) -> None:
+        self.s[mask] = 0.0
+        if isinstance(self.course.spec, Road):
+            return  # one road for every car
+        if self.road.kappa.ndim == 1:  # the template's road, before the first reset
+            self.road = Road(self.road.s, np.tile(self.road.kappa, (self.num_envs, 1)), "random")
+        rows = np.flatnonzero(mask)
+        drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]
+        self.road = self.road.with_rows(rows, np.array(drawn).reshape(len(rows), -1))
+
+    def _margin(self, states: NDArray[np.float64], rows: Any = slice(None),
+                shape: Any = None) -> Any:  # fmt: skip
+        """The margins of ``states``, those of the cars ``rows`` (all by default), of cars of
+        geometry ``shape`` (by default their own)."""
+        if self.course.curved:
+            return self.course.batch_margin(states, self.s[rows], self.params, self._road(rows))
+        return lane.lane_margin(states, shape if shape is not None else self._shape(rows))
+
+    def _shape(self, rows: Any) -> Any:
+        """The geometry of the cars ``rows``: the env's, or their own wheelbases'."""
+        if self.fleet is None or self.fleet.geometry is self.params:
+            return self.params
+        return self.fleet.geometry_of([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
+
+    def _road(self, rows: Any) -> Road:
+        """The road of the cars ``rows``: a batch's rows, or the one road they share."""
+        if self.road.kappa.ndim == 1 or isinstance(rows, slice):
+            return self.road
+        return Road(self.road.s, self.road.kappa[rows], self.road.name)
+
+    def _safety_info_at(self, states: NDArray[np.float64], rows: Any = slice(None)) -> dict:
+        """The info keys of a reset for ``states``, those of the cars ``rows`` (all by default)."""
+        h = barriers.lane_cbf(states, self._shape(rows) if self.fleet else self.course.narrowed)
+        info = _safety_info(np.asarray(h), np.asarray(self._margin(states, rows)))
+        plant_info = {k: v.copy() for k, v in self.fleet.info(rows).items()} if self.fleet else {}
+        return info | self._road_info(rows) | _masked(plant_info)
+
+
+def _masked(info: dict[str, Any]) -> dict[str, Any]:
+    """``info`` with an all-true ``_key`` mask for each key."""
+    return info | {f"_{key}": np.ones(len(value), dtype=bool) for key, value in info.items()}
+
+
+def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:
+    """The info keys of a reset, as arrays with their all-true ``_key`` masks."""
+    violation = np.asarray(ops.short_of(margin, 0.0))
+    info = {"h": h, "margin": margin, "violation": violation, "cost": violation.astype(np.float64)}
+    mask = np.ones(len(margin), dtype=bool)
+    info.update({f"_{key}": mask for key in list(info)})
+    return info
+
+
+def lane_keep_cars(env: VectorEnv, user: str) -> LaneKeepLagVectorEnv:
+    """The LaneKeepLag vector env under ``env``'s wrappers, or a TypeError naming ``user``."""
+    cars = env.unwrapped
+    if not isinstance(cars, LaneKeepLagVectorEnv):
+        raise TypeError(f"{user} needs a LaneKeepLag vector env, got {cars}")
+    return cars

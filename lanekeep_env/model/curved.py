@@ -1,0 +1,196 @@
+"""The lagged car on a curved road, in lane-relative (Frenet) coordinates, as pure functions.
+
+``s`` is the arc length of the rear-axle centre's foot point on the centre line, ``y_R`` its
+signed distance from it (left positive), ``psi`` the heading from the road's tangent, ``e`` the
+lagged steering. With curvature ``kappa(s)``:
+
+* kinematic model (1): ``ds/dt = V cos(psi) / (1 - kappa y_R)``, ``dy_R/dt = V sin(psi)``,
+  ``dpsi/dt = (V/l) e - kappa ds/dt``, ``de/dt = (u - e)/xi``;
+* small-angle model (3): ``ds/dt = V``, ``dy_R/dt = V psi``, ``dpsi/dt = (V/l)(e - l kappa)``.
+
+The small-angle model is propagated exactly: the straight road's ``Phi x + Gamma u`` plus the
+road's offset (:func:`lanekeep_env.road.hold_offset`). The kinematic model has no closed form on
+a curve; ``e`` is still exact and ``(s, y_R, psi)`` are integrated by classical Runge-Kutta in
+substeps of at most :data:`SUBSTEP` s. Both take floats or ``(N,)`` arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from lanekeep_env import road
+from lanekeep_env.core import ops
+from lanekeep_env.core.ops import Components, Scalar, State, unstack
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, dynamics, lane
+from lanekeep_env.road.centerline import Road
+
+SUBSTEP = 0.002
+"""The longest Runge-Kutta substep of the kinematic model on a curve, s."""
+NEWTON_STEPS = 2
+"""Newton iterations for a corner's foot point, with a coarse quadrature: they start within
+``kappa * 4 m * 2 m`` of it and converge quadratically. The offset is then evaluated with a fine
+one, and its error is second order in the foot point's (``dn/dsigma = 0`` there)."""
+
+
+def _gauss(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:  # nodes, weights on [0, 1]
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+    return tuple(((nodes + 1.0) / 2.0).tolist()), tuple((weights / 2.0).tolist())
+
+
+COARSE, FINE = _gauss(4), _gauss(8)
+
+
+def propagate(
+    state: State, s: Scalar, u: Scalar, p: Params, dt: float, model: str, rd: Road
+) -> tuple[Components, Scalar]:
+    """``((y_R, psi, e), s)`` one period of ``u`` held later, on road ``rd``."""
+    y, psi, e = unstack(state)
+    straight = dynamics.advance_linear(dynamics.zoh_coefficients(p, dt), (y, psi, e), u)
+    if model == "linear":
+        dy, dpsi = road.hold_offset(rd, s, p.V * dt)
+        return (straight[0] + dy, straight[1] + dpsi, straight[2]), s + p.V * dt
+    if model != "kinematic":
+        raise ValueError(f"model={model!r}: must be one of {dynamics.MODELS}")
+    return _kinematic(y, psi, e, s, u, p, dt, rd, straight[2])
+
+
+def _kinematic(
+    y: Scalar, psi: Scalar, e: Scalar, s: Scalar, u: Scalar, p: Params, dt: float, rd: Road,
+    e_next: Scalar,
+) -> tuple[Components, Scalar]:  # fmt: skip
+    steps = max(1, math.ceil(dt / SUBSTEP - 1e-9))
+    h = dt / steps
+
+    def steering(t: float) -> Scalar:  # the exact lagged steering e(t) under the hold
+        return u + (e - u) * (math.exp(-t / p.xi) if p.xi > 0 else 0.0)
+
+    def rates(t: float, x: tuple[Scalar, Scalar, Scalar]) -> tuple[Scalar, Scalar, Scalar]:
+        si, yi, pi = x
+        kappa = road.curvature(rd, si)
+        ds = p.V * ops.cos(pi) / (1.0 - kappa * yi)
+        return ds, p.V * ops.sin(pi), p.V / p.l * steering(t) - kappa * ds
+
+    x = (s, y, psi)
+    for k in range(steps):
+        t = k * h
+        k1 = rates(t, x)
+        k2 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k1, strict=True)))  # type: ignore[arg-type]
+        k3 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k2, strict=True)))  # type: ignore[arg-type]
+        k4 = rates(t + h, tuple(a + h * b for a, b in zip(x, k3, strict=True)))  # type: ignore[arg-type]
+        x = tuple(a + h / 6 * (b + 2 * c + 2 * d + f)  # type: ignore[assignment]
+                  for a, b, c, d, f in zip(x, k1, k2, k3, k4, strict=True))  # fmt: skip
+    return (x[1], x[2], e_next), x[0]
+
+
+def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
+    """The signed distance (m, left positive) of each box corner from the centre line, ``(..., 4)``
+    (see :func:`corner_frenet`)."""
+    return corner_frenet(y, psi, s, p, rd)[1]
+
+
+def corner_frenet(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> tuple[np.ndarray, np.ndarray]:
+    """Each box corner's lane coordinates ``(s_c, n_c)``, each ``(..., 4)``: front left, front
+    right, rear left, rear right (see :func:`foot_point`). All corners at once, in numpy."""
+    a, b = (np.array(v) for v in zip(*corners(p), strict=True))
+    y, psi, s = (np.asarray(v, dtype=np.float64)[..., None] for v in (y, psi, s))
+    qx, qy = corner_point(a, b, y, np.cos(psi), np.sin(psi))
+    return foot_point(qx, qy, s, road.heading_of(rd.s, rd.table, s), rd.s, rd.table)
+
+
+def corners(p: Params) -> tuple[tuple[float, float], ...]:
+    """``(ahead, left)`` of each corner from the rear axle, in the car's frame."""
+    ahead, behind, half = p.l + p.l_f, p.l_r, p.w / 2.0
+    return (ahead, half), (ahead, -half), (-behind, half), (-behind, -half)
+
+
+def corner_point(a: Any, b: Any, y: Any, cos_psi: Any, sin_psi: Any) -> tuple[Any, Any]:
+    """The corner ``(a, b)`` of a car at ``y_R`` with heading ``psi``, in the frame of the road's
+    tangent at the rear axle."""
+    return a * cos_psi - b * sin_psi, y + a * sin_psi + b * cos_psi
+
+
+def foot_point(
+    qx: Any, qy: Any, s: Any, base: Any, grid: np.ndarray, table: np.ndarray
+) -> tuple[Any, Any]:
+    """``(s_c, n_c)`` of a point ``(qx, qy)`` in the frame of the tangent at ``s``: the arc length
+    of its foot point on the centre line and its signed distance from it.
+
+    The foot point ``s + sigma`` solves ``(Q - P(sigma)) . T(sigma) = 0`` by Newton's method, with
+    ``P``, ``T`` the centre line and its tangent in that frame; ``P`` is integrated by
+    Gauss-Legendre quadrature of ``(cos, sin)`` of the tangent's angle, which is closed form.
+    """
+    sigma = qx
+    for _ in range(NEWTON_STEPS):
+        offset, along, kappa = _from_centre(qx, qy, sigma, s, base, grid, table, COARSE)
+        sigma = sigma + along / (1.0 - kappa * offset)
+    return s + sigma, _from_centre(qx, qy, sigma, s, base, grid, table, FINE)[0]
+
+
+def _from_centre(
+    qx: Any, qy: Any, sigma: Any, s: Any, base: Any, grid: np.ndarray, table: np.ndarray,
+    rule: tuple[tuple[float, ...], tuple[float, ...]],
+) -> tuple[Any, Any, Any]:  # fmt: skip
+    """``(normal, tangential)`` components of ``Q - P(sigma)`` and the curvature there."""
+    px, py = tangent_integral(grid, table, s, sigma, base, rule)
+    phi = road.heading_of(grid, table, s + sigma) - base
+    dx, dy = qx - sigma * px, qy - sigma * py
+    cos_phi, sin_phi = ops.cos(phi), ops.sin(phi)
+    kappa = road.curvature_of(grid, table, s + sigma)
+    return dy * cos_phi - dx * sin_phi, dx * cos_phi + dy * sin_phi, kappa
+
+
+def tangent_integral(
+    grid: np.ndarray, table: np.ndarray, s: Any, sigma: Any, base: Any,
+    rule: tuple[tuple[float, ...], tuple[float, ...]],
+) -> tuple[Any, Any]:  # fmt: skip
+    """``int_0^1 (cos, sin)(K1(s + sigma t) - base) dt`` by the quadrature ``rule``: the centre
+    line ``sigma`` ahead, over ``sigma``. One lookup at every node at once; compiled code has a
+    twin that loops over the nodes (``lanekeep_env.compiled``)."""
+    nodes, weights = (np.asarray(r) for r in rule)
+    at = np.asarray(s)[..., None] + np.asarray(sigma)[..., None] * nodes
+    angles = road.heading_of(grid, table, at) - np.asarray(base)[..., None]
+    return np.cos(angles) @ weights, np.sin(angles) @ weights
+
+
+def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:
+    """:func:`lanekeep_env.lane.lane_margin` on a curved road: ``y_max`` less the largest
+    ``|offset|`` of a corner from the centre line; negative when out."""
+    y, psi, _ = unstack(state)
+    margin = p.y_max - np.abs(corner_offsets(y, psi, s, p, rd)).max(axis=-1)
+    return margin if ops.is_batch(y) else float(margin)
+
+
+def road_margin_of(
+    state: Components, s: float, p: Params, grid: np.ndarray, table: np.ndarray
+) -> float:
+    """:func:`road_margin` for one car, corner by corner: the twin that compiled code runs."""
+    y, psi, _ = state
+    cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+    base = road.heading_of(grid, table, s)
+    worst = 0.0
+    for a, b in corners(p):
+        qx, qy = corner_point(a, b, y, cos_psi, sin_psi)
+        worst = max(worst, abs(foot_point(qx, qy, s, base, grid, table)[1]))
+    return p.y_max - worst
+
+
+def transition(
+    state: State, s: Scalar, command: Scalar, p: Params, dt: float, model: str, u_max: float,
+    rd: Road, narrowed: Params, margin: Callable[..., Scalar] | None = None,
+) -> tuple[lane.Transition, Scalar]:  # fmt: skip
+    """:func:`lanekeep_env.lane.transition` on a curved road, and the new ``s``. ``h`` is the
+    lane CBF in the lane narrowed for the curve (``narrowed``), the barrier the filters keep;
+    ``margin`` replaces :func:`road_margin` (by its compiled twin, for one car)."""
+    state = unstack(state)
+    u = ops.clip(command, -u_max, u_max)
+    after, s_next = propagate(state, s, u, p, dt, model, rd)
+    center, steer, rate = lane.reward_terms(state, after, p, dt, u_max)
+    return lane._transition_of(
+        after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,
+        barriers.lane_cbf(after, narrowed), (margin or road_margin)(after, s_next, p, rd),
+    ), s_next  # fmt: skip

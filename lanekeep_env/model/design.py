@@ -1,0 +1,192 @@
+"""A safety filter's specification, apart from any env: barrier, parameters, hold and limit.
+
+:func:`design_filter` turns a barrier's name, the car and the filter's own parameter overrides
+into a validated :class:`FilterDesign`. The single-env and vector wrappers, the compiled vector
+filter and the evaluation engine all take this one value, so that a filter means the same thing
+wherever it runs. The barrier is named, not held as a function object, so that a design survives
+``copy.deepcopy`` and pickling unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from lanekeep_env import road
+from lanekeep_env.core import checks
+from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
+from lanekeep_env.core.ops import Scalar
+from lanekeep_env.core.params import MODEL_FIELDS, Params
+from lanekeep_env.model import barriers, safety
+
+
+@dataclass(frozen=True)
+class BarrierRule:
+    """What a barrier needs of the filter's parameters.
+
+    ``gains``: the gains it reads; ``fixed``: model symbols its own model pins, whatever the
+    car's; ``needs_lag``: whether its Lie derivatives divide by ``xi``.
+    """
+
+    gains: tuple[str, ...] = ("gamma",)
+    fixed: tuple[tuple[str, float], ...] = ()
+    needs_lag: bool = False
+
+    @property
+    def model_fields(self) -> tuple[str, ...]:
+        return tuple(f for f in MODEL_FIELDS if f not in dict(self.fixed))
+
+
+RULES: dict[str, BarrierRule] = {
+    "cbf": BarrierRule(fixed=(("xi", 0.0),)),  # the lag-free model (2)
+    "lccbf": BarrierRule(),
+    "bscbf": BarrierRule(gains=("gamma", "mu", "k_y", "k_psi"), needs_lag=True),
+    "hocbf": BarrierRule(gains=("gamma", "gamma_ho"), needs_lag=True),
+}
+"""The rules of the four barriers of :data:`lanekeep_env.barriers.BARRIERS`, by name."""
+
+
+@dataclass(frozen=True)
+class FilterDesign:
+    """A filter: the barrier's name, the filter's own :class:`Params`, the control period of the
+    sampled filter (``hold=None`` for the paper's instantaneous (10)-(11)) and the steering limit
+    ``u_max = tan(delta_max)``. On a curved road, ``feedforward`` says what the filter knows of
+    it (:data:`lanekeep_env.safety.FEEDFORWARDS`), and ``params.y_max`` is the lane narrowed by
+    :func:`lanekeep_env.road.lane_narrowing` for the road's sharpest curvature."""
+
+    barrier: str
+    params: Params
+    hold: float | None
+    u_max: float
+    feedforward: str = "full"
+    method: barriers.Method = field(init=False, repr=False, compare=False)
+    """The barrier's functions, looked up once: a single env's step calls :meth:`apply`."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
+
+    @property
+    def sampled(self) -> bool:
+        return self.hold is not None
+
+    def apply(
+        self, state: Any, u_d: Scalar, s: Scalar = 0.0, rd: road.Road | None = None
+    ) -> tuple[Scalar, safety.FilterOutput]:
+        """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``, at
+        arc length ``s`` of the road ``rd`` (None: a straight road)."""
+        if rd is None:
+            return safety.filter_command(self.method, state, u_d, self.params, self.u_max,
+                                         self.hold)  # fmt: skip
+        return safety.road_filter_command(self.method, state, s, rd, u_d, self.params, self.u_max,
+                                          self.hold, self.feedforward)  # fmt: skip
+
+
+def sampled_period_limit(p: Params) -> float:
+    """The longest control period (s) at which the sampled LCCBF filter is taken to keep h >= 0:
+    ``min(xi, l/V) / 2`` (``l/(2V)`` without lag), in s.
+
+    Measured, not proven: ``scripts/sampled_period.py`` drove 2000 states of S_lc ∩ S~ with
+    worst-case and random commands for 10 s at lags of 0.05 to 1 s and speeds of 5 to 30 m/s,
+    checking h at and 16 times between the updates; the longest period that kept h >= -1e-9
+    was 1.4 to 6 times this one everywhere (README, "Safety under a zero-order hold").
+    """
+    travel = p.l / p.V  # the time to drive one wheelbase
+    return (min(p.xi, travel) if p.xi > 0 else travel) / 2.0
+
+
+def design_filter(
+    barrier: str,
+    car: Params,
+    dt: float,
+    u_max: float,
+    *,
+    sampled: bool = True,
+    owner: str | None = None,
+    overrides: Mapping[str, float] | None = None,
+    road_curvature: float = 0.0,
+    feedforward: str = "full",
+    margin: float = 0.0,
+) -> FilterDesign:
+    """The design of the filter on ``barrier`` for a car with parameters ``car``.
+
+    ``overrides`` override the car's parameters in the filter's own model (its gains, or a model
+    symbol in which the filter's model differs from the car, e.g. ``xi=0.2``). ``owner`` names
+    the caller in error messages (a wrapper class), defaulting to the barrier's name. On a road
+    whose curvature reaches ``road_curvature`` (1/m), the filter keeps the car in the lane
+    narrowed by :func:`lanekeep_env.road.lane_narrowing`, using the road as ``feedforward`` says.
+    ``margin`` (m) narrows the filter's lane by as much again on each side, for what its model
+    misses: with it, ``h >= 0`` keeps every corner at least ``margin`` inside the car's lane.
+    """
+    checks.choice("barrier", barrier, tuple(RULES))
+    sampled = checks.flag("sampled", sampled)
+    if not isinstance(car, Params):
+        raise TypeError(f"car={car!r}: must be a Params")
+    dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
+    u_max = checks.in_range("u_max", u_max, 0.0, math.tan(DELTA_MAX_RANGE[1]) * 1.0001)
+    rule, who = RULES[barrier], owner or barrier
+    feedforward = checks.choice("feedforward", feedforward, safety.FEEDFORWARDS)
+    if feedforward != "full" and not road_curvature:  # it would change nothing: say so
+        raise ValueError(f"{who}: feedforward={feedforward!r} on a straight road, which has "
+                         "none to give (it only takes effect on a curved road)")
+    own = _own_params(rule, who, car, checks.mapping("overrides", overrides), road_curvature,
+                      margin)  # fmt: skip
+    if rule.needs_lag and own.xi <= 0:
+        raise ValueError(
+            f"xi={own.xi}: {who} divides by the lag and needs xi > 0; "
+            "use the cbf or lccbf filter for the lag-free model"
+        )
+    method = barriers.BARRIERS[barrier]
+    if sampled and barrier == "lccbf":
+        _warn_beyond_the_measured_period(who, dt, car, own)
+    if sampled and not safety.hold(method.value, own, dt).curvature < 0:
+        raise ValueError(
+            f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"
+        )
+    return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward)
+
+
+
+def _own_params(
+    rule: BarrierRule, who: str, car: Params, overrides: dict[str, Any], road_curvature: float,
+    margin: float,
+) -> Params:  # fmt: skip
+    """The filter's own model: the car's, with the barrier's fixed symbols, the overrides and
+    the lane narrowed for a road whose curvature reaches ``road_curvature`` and by ``margin``."""
+    unknown = sorted(set(overrides) - set(rule.gains) - set(rule.model_fields))
+    if unknown:
+        raise TypeError(
+            f"{who} got unknown parameters {unknown}; it takes "
+            f"{list(rule.gains)} and the model symbols {list(rule.model_fields)}"
+        )
+    own = dataclasses.replace(car, **dict(rule.fixed), **overrides)
+    kappa = checks.in_range("road_curvature", road_curvature, 0.0, road.KAPPA_MAX, "1/m", False)
+    narrowing = road.lane_narrowing(own, kappa)
+    room = own.y_max - narrowing - own.w / 2.0  # what the lane leaves the box on each side
+    margin = checks.in_range("margin", margin, 0.0, max(room, 0.0), "m", low_open=False)
+    if margin >= room:
+        raise ValueError(f"margin={margin}: must be below {room:.3g} m, the room the lane "
+                         "leaves the car on each side")  # fmt: skip
+    if narrowing + margin > 0:
+        own = dataclasses.replace(own, y_max=own.y_max - narrowing - margin)
+    return car if own == car else own  # shared: and with it the memo of its period constants
+
+
+def _warn_beyond_the_measured_period(who: str, dt: float, car: Params, own: Params) -> None:
+    slowest = min(sampled_period_limit(car), sampled_period_limit(own))
+    if dt > slowest:
+        warnings.warn(
+            f"{who}: dt={dt} s is longer than {slowest:.3g} s = min(xi, l/V)/2, the longest "
+            "control period at which the sampled filter was measured to keep h >= 0; beyond "
+            "it the car can leave the lane (see lanekeep_env.design.sampled_period_limit)",
+            LongPeriodWarning,
+            stacklevel=4,  # the line that built the filter: design_filter's caller's caller
+        )
+
+
+class LongPeriodWarning(UserWarning):
+    """A sampled filter runs at a control period longer than the one its guarantee was measured
+    at. ``warnings.simplefilter("ignore", LongPeriodWarning)`` silences it on purpose."""

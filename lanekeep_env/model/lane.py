@@ -1,0 +1,190 @@
+"""The lane-keeping task: bounding-box geometry, the reward, and the initial-state sets.
+
+All functions are pure and take a state ``(3,)`` or a batch ``(N, 3)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env.core import ops
+from lanekeep_env.core.ops import Components, Flag, Scalar, State, unstack
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, dynamics
+
+Array = NDArray[np.float64]
+
+STEER_WEIGHT = 0.1
+"""Weight of ``(e / u_max)^2`` in the reward, with ``e = tan(delta)``."""
+RATE_WEIGHT = 0.01
+"""Weight of ``(de/dt)^2``, the steering rate in 1/s, in the reward."""
+
+INIT_SETS = ("box", "cbf", "lccbf", "bscbf", "hocbf")
+"""Initial-state sets: a small box in the lane, S, S_lc ∩ S~, S_bs and S ∩ S_ho."""
+BOX_HALF_WIDTHS = np.array([0.5, 0.05, 0.05])
+"""Half-widths of the ``"box"`` set in ``(y_R [m], psi [rad], e [1])``."""
+
+
+def lane_margin(state: State, p: Params) -> Scalar:
+    """Distance (m) from the corner nearest to a boundary to that boundary; negative when out.
+
+    Exact geometry: the box reaches ``l + l_f`` ahead of R and ``l_r`` behind it, is ``w`` wide
+    and is rotated by psi, so its corners lie at ``y_R + s sin(psi) +- (w/2) cos(psi)`` for
+    ``s`` in ``{l + l_f, -l_r}`` (see :attr:`Params.box_extent`).
+    """
+    y, psi, _ = unstack(state)
+    offset, half_length, half_width = p.box_extent
+    sin_psi = ops.sin(psi)
+    abs_cos_psi = ops.sqrt(1.0 - sin_psi * sin_psi)  # cheaper than a second trigonometric call
+    extent = half_length * ops.absolute(sin_psi) + half_width * abs_cos_psi
+    return p.y_max - ops.absolute(y + offset * sin_psi) - extent
+
+
+def reward_terms(
+    state: State, next_state: State, p: Params, dt: float, u_max: float
+) -> tuple[Scalar, Scalar, Scalar]:
+    """The three penalties of the reward ``1 - center - steer - rate`` over one period.
+
+    ``center = (y_R / y_max)^2`` at the new state, ``steer = STEER_WEIGHT (e / u_max)^2`` and
+    ``rate = RATE_WEIGHT (de/dt)^2`` with the mean rate over the period in 1/s, where
+    ``e = tan(delta)`` is the actual steering: within 1% of delta itself below 10 degrees.
+    """
+    e_before = unstack(state)[2]
+    y, _, e = unstack(next_state)
+    offset, steering, rate = y / p.y_max, e / u_max, (e - e_before) / dt
+    return offset * offset, STEER_WEIGHT * steering * steering, RATE_WEIGHT * rate * rate
+
+
+class Transition(NamedTuple):
+    """One control period of the task: what the env returns, for one car or a batch."""
+
+    state: tuple[Scalar, Scalar, Scalar]  # (y_R, psi, e) after the period
+    u: Scalar  # the command applied, inside the steering limit
+    clipped: Scalar
+    reward: Scalar
+    reward_center: Scalar
+    reward_steer: Scalar
+    reward_rate: Scalar
+    h: Scalar  # the lane CBF (13) after the period
+    margin: Scalar  # see lane_margin; negative when out of the lane
+
+
+def transition(
+    state: State, command: Scalar, p: Params, dt: float, model: str, u_max: float
+) -> Transition:
+    """Saturate the command, hold it for ``dt``, and score the new state."""
+    state = unstack(state)
+    u = ops.clip(command, -u_max, u_max)
+    return score(state, dynamics.propagate(state, u, p, dt, model), u, command, p, dt, u_max)
+
+
+def score(
+    state: Components, after: Components, u: Scalar, command: Scalar, p: Any, dt: float,
+    u_max: float,
+) -> Transition:  # fmt: skip
+    """The :class:`Transition` from ``state`` to ``after`` under the saturated ``command``,
+    ``u``: reward, lane CBF and margin for the car ``p`` (a :class:`Params`, or a
+    :data:`~lanekeep_env.params.ParamsRecord` of per-car arrays)."""
+    center, steer, rate = reward_terms(state, after, p, dt, u_max)
+    return _transition_of(
+        after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,
+        barriers.lane_cbf(after, p), lane_margin(after, p),
+    )  # fmt: skip
+
+
+def _transition_of(*fields: Any) -> Transition:
+    """``Transition(*fields)``, built by ``tuple.__new__``: the namedtuple's own ``__new__`` is
+    Python code, which cost a quarter of a single env's step."""
+    return tuple.__new__(Transition, fields)
+
+
+def in_init_set(init_set: str, states: State, p: Params) -> Flag:
+    """Whether each state lies in the named initial-state set (see :data:`INIT_SETS`)."""
+    states = unstack(states)
+    if init_set == "box":
+        y, psi, e = states
+        hy, hpsi, he = BOX_HALF_WIDTHS.tolist()
+        in_box = (ops.absolute(y) <= hy) & (ops.absolute(psi) <= hpsi) & (ops.absolute(e) <= he)
+        return in_box & (lane_margin(states, p) >= 0.0)
+    lane_safe = barriers.lane_cbf(states, p) >= 0.0
+    if init_set == "cbf":
+        return lane_safe
+    if init_set == "lccbf":
+        return lane_safe & (barriers.lccbf_value(states, p) >= 0.0)
+    if init_set == "bscbf":
+        return barriers.bscbf_value(states, p) >= 0.0
+    if init_set == "hocbf":
+        return lane_safe & (barriers.hocbf_value(states, p) >= 0.0)
+    raise ValueError(f"init_set={init_set!r}: must be one of {INIT_SETS}")
+
+
+def _sampling_box(init_set: str, p: Params, u_max: float) -> Array:
+    """Half-widths of a box that holds the set: the ellipse h >= 0, and ``|e| <= u_max``."""
+    if init_set == "box":
+        return np.minimum(BOX_HALF_WIDTHS, [np.inf, np.inf, u_max])
+    a, b, c, d = p.lane_cbf_coefficients
+    quadratic_form = -np.array([[c, b / 2.0], [b / 2.0, a]])  # h = d - x^T M x, x = (y_R, psi)
+    extents = np.sqrt(d * np.diag(np.linalg.inv(quadratic_form)))
+    return np.array([extents[0], extents[1], u_max])
+
+
+SET_NAMES = {
+    "box": "the box", "cbf": "S", "lccbf": "S_lc ∩ S~", "bscbf": "S_bs", "hocbf": "S ∩ S_ho"
+}
+PROBE_DRAWS = 4096
+"""States drawn around a set by :func:`check_init_set`: a set that none of them hits is empty or
+a sliver, and drawing from it would take millions of tries."""
+MAX_DRAWS = 1_000_000
+"""Candidates :func:`sample_initial_states` draws for each state it is asked for, at most."""
+
+
+def _empty(init_set: str, draws: int) -> ValueError:
+    return ValueError(
+        f"init_set={init_set!r}: none of {draws:,} states drawn around {SET_NAMES[init_set]} lies"
+        " in it: the set is empty or tiny for these parameters (a lane barely wider than the"
+        " car, a tiny steering limit, or a large lag or speed)"
+    )
+
+
+def check_init_set(init_set: str, p: Params, u_max: float) -> None:
+    """A ValueError unless some of :data:`PROBE_DRAWS` seeded draws lie in the set."""
+    candidates = np.random.default_rng(0).uniform(-1.0, 1.0, (PROBE_DRAWS, 3))
+    candidates *= _sampling_box(init_set, p, u_max)
+    if not np.any(_accepted(init_set, candidates, p, u_max)):
+        raise _empty(init_set, PROBE_DRAWS)
+
+
+def _accepted(init_set: str, candidates: Array, p: Params, u_max: float) -> NDArray[np.bool_]:
+    """Which candidates ``(N, 3)`` lie in the set cut to ``|e| <= u_max``."""
+    return np.asarray(in_init_set(init_set, candidates, p)) & (np.abs(candidates[:, 2]) <= u_max)
+
+
+def sample_initial_states(
+    init_set: str, n: int, rng: np.random.Generator, p: Params, u_max: float
+) -> Array:
+    """``n`` states drawn uniformly from the named set by rejection from a bounding box.
+
+    Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit. A
+    ValueError says so when :data:`MAX_DRAWS` candidates a state find none.
+    """
+    half_widths = _sampling_box(init_set, p, u_max)
+    if n == 1:  # a reset: test candidates one by one as floats, far cheaper than as arrays
+        for _ in range(MAX_DRAWS // 16):
+            for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():
+                if abs(candidate[2]) <= u_max and in_init_set(init_set, tuple(candidate), p):
+                    return np.array([candidate])
+        raise _empty(init_set, MAX_DRAWS)
+    accepted: list[Array] = []
+    found = drawn = 0
+    while found < n:
+        if drawn > MAX_DRAWS * n:
+            raise _empty(init_set, drawn)
+        batch = rng.uniform(-1.0, 1.0, size=(4 * (n - found) + 8, 3)) * half_widths
+        drawn += len(batch)
+        batch = batch[_accepted(init_set, batch, p, u_max)]
+        accepted.append(batch)
+        found += len(batch)
+    return np.concatenate(accepted)[:n]
