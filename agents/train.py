@@ -30,15 +30,32 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--xi", type=float, default=None, help="the car's lag (s); Table I if unset"
     )
-    parser.add_argument("--intervention-penalty", type=float, default=0.0, metavar="C",
-                        help="reward minus C (u_filtered - u_nominal)^2; needs a filter")
-    parser.add_argument("--cost-limit", type=float, default=None, metavar="D",
-                        help="PPO-Lagrangian: at most D violating steps per episode")
-    parser.add_argument("--lagrangian-lr", type=float, default=None,
-                        help="the multiplier's dual-ascent rate (with --cost-limit); default: "
-                        "agents.safe_rl.LAGRANGIAN_LR")
-    parser.add_argument("--corrected-actions", action="store_true",
-                        help="store the filtered command as the action taken; needs a filter")
+    parser.add_argument(
+        "--intervention-penalty",
+        type=float,
+        default=0.0,
+        metavar="C",
+        help="reward minus C (u_filtered - u_nominal)^2; needs a filter",
+    )
+    parser.add_argument(
+        "--cost-limit",
+        type=float,
+        default=None,
+        metavar="D",
+        help="PPO-Lagrangian: at most D violating steps per episode",
+    )
+    parser.add_argument(
+        "--lagrangian-lr",
+        type=float,
+        default=None,
+        help="the multiplier's dual-ascent rate (with --cost-limit); default: "
+        "agents.safe_rl.LAGRANGIAN_LR",
+    )
+    parser.add_argument(
+        "--corrected-actions",
+        action="store_true",
+        help="store the filtered command as the action taken; needs a filter",
+    )
     parser.add_argument("--n-envs", type=int, default=1)
     parser.add_argument(
         "--subproc", action="store_true", help="SubprocVecEnv instead of DummyVecEnv"
@@ -46,7 +63,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--tensorboard", default=None, help="TensorBoard log dir")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument(
-        "--out", type=Path, default=None,
+        "--out",
+        type=Path,
+        default=None,
         help="default: results/models/<run name>, e.g. track_lccbf_c1_s0 (agents.runs)",
     )
     args = parser.parse_args(argv)
@@ -65,8 +84,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
             LagrangeMultiplier(args.cost_limit, *rate)
-        make_env(args.filter, args.task, intervention_penalty=args.intervention_penalty,
-                 **({} if args.xi is None else {"xi": args.xi})).reset(seed=0)  # fmt: skip
+        make_env(
+            args.filter,
+            args.task,
+            intervention_penalty=args.intervention_penalty,
+            **({} if args.xi is None else {"xi": args.xi}),
+        ).reset(seed=0)
     except ValueError as error:
         parser.error(str(error))
     return args
@@ -78,17 +101,33 @@ def main(args: argparse.Namespace) -> None:
 
     if args.tensorboard is not None:
         require_tensorboard()  # before any training
-    name = run_name(args.task, args.filter, args.seed, args.intervention_penalty,
-                    args.cost_limit, args.corrected_actions, args.xi)  # fmt: skip
+    name = run_name(
+        args.task,
+        args.filter,
+        args.seed,
+        args.intervention_penalty,
+        args.cost_limit,
+        args.corrected_actions,
+        args.xi,
+    )
     out = args.out or Path("results/models") / name
     given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr}  # unset: train()'s defaults
     options = {key: value for key, value in given.items() if value is not None}
     train(
-        out, filter=args.filter, task=args.task, timesteps=args.timesteps, seed=args.seed,
-        n_envs=args.n_envs, subproc=args.subproc, tensorboard=args.tensorboard,
-        progress_bar=not args.no_progress, intervention_penalty=args.intervention_penalty,
-        cost_limit=args.cost_limit, corrected_actions=args.corrected_actions, **options,
-    )  # fmt: skip
+        out,
+        filter=args.filter,
+        task=args.task,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        subproc=args.subproc,
+        tensorboard=args.tensorboard,
+        progress_bar=not args.no_progress,
+        intervention_penalty=args.intervention_penalty,
+        cost_limit=args.cost_limit,
+        corrected_actions=args.corrected_actions,
+        **options,
+    )
     print(f"wrote {out / 'model.zip'} and {out / 'run.json'}")
     print(safety_summary(json.loads((out / "run.json").read_text())))
 

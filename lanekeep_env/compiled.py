@@ -143,16 +143,38 @@ if numba is not None:
         return integral
 
     for _fn in (
-        barriers._lane_value, barriers._lane_terms, barriers._backstepping_gap,
-        barriers.lane_cbf, barriers.predicted_state, barriers.cbf, barriers.lccbf,
-        barriers.lccbf_value, barriers.bscbf, barriers.bscbf_value, barriers.hocbf,
-        barriers.hocbf_value, dynamics.advance_linear, lane.lane_margin, safety.safety_filter,
-        safety.nearest_feasible, safety._held, safety._quadratic_at, safety.sampled_filter_step,
-        safety.continuous_on_road, safety.sampled_on_road,
-        road.curvature_of, road.curvature_slope_of, road.heading_of, road.heading_integral_of,
-        road.hold_offset_of, curved.corners, curved.corner_point, curved.foot_point,
-        curved._from_centre, curved.road_margin_of,
-    ):  # fmt: skip
+        barriers._lane_value,
+        barriers._lane_terms,
+        barriers._backstepping_gap,
+        barriers.lane_cbf,
+        barriers.predicted_state,
+        barriers.cbf,
+        barriers.lccbf,
+        barriers.lccbf_value,
+        barriers.bscbf,
+        barriers.bscbf_value,
+        barriers.hocbf,
+        barriers.hocbf_value,
+        dynamics.advance_linear,
+        lane.lane_margin,
+        safety.safety_filter,
+        safety.nearest_feasible,
+        safety._held,
+        safety._quadratic_at,
+        safety.sampled_filter_step,
+        safety.continuous_on_road,
+        safety.sampled_on_road,
+        road.curvature_of,
+        road.curvature_slope_of,
+        road.heading_of,
+        road.heading_integral_of,
+        road.hold_offset_of,
+        curved.corners,
+        curved.corner_point,
+        curved.foot_point,
+        curved._from_centre,
+        curved.road_margin_of,
+    ):
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
     # Called from the vector loop of a kernel: inlined in numba's IR, so that LLVM sees one loop
     # body it can vectorise (a call left to LLVM's inliner cost the fused path three quarters).
@@ -162,9 +184,23 @@ if numba is not None:
     def params_record(a: Any) -> Any:
         """:func:`params_array` back into a :data:`ParamsRecord`, inside compiled code."""
         return ParamsRecord(  # type: ignore[call-arg]
-            a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
-            (a[14], a[15], a[16], a[17]), (a[18], a[19], a[20]),
-        )  # fmt: skip
+            a[0],
+            a[1],
+            a[2],
+            a[3],
+            a[4],
+            a[5],
+            a[6],
+            a[7],
+            a[8],
+            a[9],
+            a[10],
+            a[11],
+            a[12],
+            a[13],
+            (a[14], a[15], a[16], a[17]),
+            (a[18], a[19], a[20]),
+        )
 
     @numba.njit
     def zoh_record(a: Any) -> Any:
@@ -196,9 +232,15 @@ def batch_road_margin(states: Any, s: Any, p: Params, rd: road.Road) -> NDArray[
     out = np.empty(len(y))
     numba.set_num_threads(kernel_threads(len(y)))
     tables = np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s)))
-    _batch_margin_kernel()(np.ascontiguousarray(y), np.ascontiguousarray(psi),
-                           np.ascontiguousarray(s, dtype=np.float64),
-                           p.derived("params array", params_array, p), rd.s, tables, out)
+    _batch_margin_kernel()(
+        np.ascontiguousarray(y),
+        np.ascontiguousarray(psi),
+        np.ascontiguousarray(s, dtype=np.float64),
+        p.derived("params array", params_array, p),
+        rd.s,
+        tables,
+        out,
+    )
     return out
 
 
@@ -229,9 +271,18 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
 
     @numba.njit(error_model="numpy")
     def cars(  # numba types the arguments
-        lo: int, hi: int, states: Any, u_d: Any, p: Any, u_max: float, held: Any,
-        h: Any, u: Any, active: Any, singular: Any,
-    ) -> None:  # fmt: skip
+        lo: int,
+        hi: int,
+        states: Any,
+        u_d: Any,
+        p: Any,
+        u_max: float,
+        held: Any,
+        h: Any,
+        u: Any,
+        active: Any,
+        singular: Any,
+    ) -> None:
         for i in range(lo, hi):  # no branch on the car: this loop vectorises
             s = (states[i, 0], states[i, 1], states[i, 2])
             if sampled:
@@ -243,9 +294,18 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
 
     @numba.njit(parallel=True, error_model="numpy")
     def run(  # numba types the arguments
-        states: Any, u_d: Any, pa: Any, u_max: float, zoh: Any, curvature: float, decay: float,
-        h: Any, u: Any, active: Any, singular: Any,
-    ) -> None:  # fmt: skip
+        states: Any,
+        u_d: Any,
+        pa: Any,
+        u_max: float,
+        zoh: Any,
+        curvature: float,
+        decay: float,
+        h: Any,
+        u: Any,
+        active: Any,
+        singular: Any,
+    ) -> None:
         n = states.shape[0]
         for task in numba.prange((n + CARS_PER_TASK - 1) // CARS_PER_TASK):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
@@ -268,7 +328,16 @@ def batch_filter(
     kernel = _batch_kernel(design.barrier, design.sampled)
     numba.set_num_threads(kernel_threads(n))
     kernel(
-        np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(u_d, dtype=np.float64),
-        params_array(design.params), design.u_max, zoh, curvature, decay, h, u, active, singular,
-    )  # fmt: skip
+        np.ascontiguousarray(states, dtype=np.float64),
+        np.ascontiguousarray(u_d, dtype=np.float64),
+        params_array(design.params),
+        design.u_max,
+        zoh,
+        curvature,
+        decay,
+        h,
+        u,
+        active,
+        singular,
+    )
     return h, safety.FilterOutput(u, active, singular)

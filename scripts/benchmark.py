@@ -16,9 +16,9 @@ from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
-from common import interleaved_medians, report_rates
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
+from agents.reporting.benchmarks import interleaved_medians, report_rates
 from wrappers import LCCBFFilter
 
 

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import gymnasium as gym
 import torch
-from common import interleaved_medians, report_rates
 from stable_baselines3 import PPO
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from agents.reporting.benchmarks import interleaved_medians, report_rates
 from agents.rl.ppo import PPO_SETTINGS, make_env
 
 

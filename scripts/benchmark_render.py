@@ -19,9 +19,9 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # no window is needed for rgb
 
 import gymnasium as gym
 import highway_env  # noqa: F401  (registers lane-keeping-v0)
-from common import interleaved_medians, report_rates
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
+from agents.reporting.benchmarks import interleaved_medians, report_rates
 from wrappers import LCCBFFilter
 
 BASELINE = "highway-env lane-keeping-v0"

@@ -27,13 +27,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from common import interleaved_medians, report_rates
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 import wrappers.vector
 from agents import evaluation
 from agents.controllers.linear import LinearController
 from agents.evaluation import fused
+from agents.reporting.benchmarks import interleaved_medians, report_rates
 from lanekeep_env import compiled
 from lanekeep_env.model import lane
 from lanekeep_env.road.named import ROAD_NAMES
@@ -45,16 +45,23 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--steps", type=int, default=30, help="vector steps per measurement")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument(
-        "--fused-filter", default="lccbf", choices=evaluation.FILTER_NAMES,
+        "--fused-filter",
+        default="lccbf",
+        choices=evaluation.FILTER_NAMES,
         help="the fused cell's filter (none: the path without one)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--fused-init-set", default="lccbf", choices=lane.INIT_SETS,
+        "--fused-init-set",
+        default="lccbf",
+        choices=lane.INIT_SETS,
         help="the fused cell's initial states (box keeps unfiltered episodes in the lane longer)",
-    )  # fmt: skip
+    )
     parser.add_argument("--road", default="straight", choices=ROAD_NAMES)
-    parser.add_argument("--plant", action="store_true",
-                        help="add the plant options' rows: the dynamic model, a rate limit")
+    parser.add_argument(
+        "--plant",
+        action="store_true",
+        help="add the plant options' rows: the dynamic model, a rate limit",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
     return parser.parse_args()
 
@@ -77,8 +84,11 @@ def main(args: argparse.Namespace) -> dict[str, float]:
             vec = gym.make_vec("LaneKeepLag-v0", num_envs=n, **road, **kwargs)
             envs[f"LaneKeepLag vector, {label}"] = (vec, lane_actions)
             envs[f"LaneKeepLag vector, {label} + LCCBFFilter"] = (
-                wrappers.vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=n, **road,
-                                                         **kwargs)), lane_actions)  # fmt: skip
+                wrappers.vector.LCCBFFilter(
+                    gym.make_vec("LaneKeepLag-v0", num_envs=n, **road, **kwargs)
+                ),
+                lane_actions,
+            )
     measurements: dict[str, Callable[[], float]] = {
         name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
     }
@@ -86,12 +96,20 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     measurements[name] = fused_cell(n, args.fused_filter, args.fused_init_set, args.road)
     results = interleaved_medians(measurements, args.rounds)
     threads = compiled.kernel_threads(n) if compiled.numba else 0
-    return report_rates(results, "CartPoleVectorEnv", "env-steps/s", args.out, num_envs=n,
-                        fused_threads=threads, road=args.road)  # fmt: skip
+    return report_rates(
+        results,
+        "CartPoleVectorEnv",
+        "env-steps/s",
+        args.out,
+        num_envs=n,
+        fused_threads=threads,
+        road=args.road,
+    )
 
 
 PLANTS: dict[str, dict[str, Any]] = {
-    "model=dynamic": {"model": "dynamic"}, "steer_rate_max=0.5": {"steer_rate_max": 0.5},
+    "model=dynamic": {"model": "dynamic"},
+    "steer_rate_max=0.5": {"steer_rate_max": 0.5},
 }
 """The plant options' rows of ``--plant``."""
 
@@ -108,16 +126,20 @@ def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
 def fused_cell(n: int, filt: str, init_set: str, road: str) -> Callable[[], float]:
     """A measurement of one fused cell of ``n`` episodes, compiled and its states and roads
     drawn first."""
-    cell = evaluation.Cell(controller="linear", filter=filt, episodes=n, init_set=init_set,
-                           road=road)  # fmt: skip
+    cell = evaluation.Cell(
+        controller="linear", filter=filt, episodes=n, init_set=init_set, road=road
+    )
     car, design, states = cell.car(), cell.design(), evaluation.initial_states(cell)
     policy = LinearController()
     roads = (evaluation.episode_roads(cell), car.course.narrowed) if car.course.curved else None
     p = car.params
 
     def run(states: np.ndarray) -> float:
-        return float(fused.run(policy, design, p, car.dt, car.u_max, states, car.max_steps,
-                               roads).steps.sum())  # fmt: skip
+        return float(
+            fused.run(
+                policy, design, p, car.dt, car.u_max, states, car.max_steps, roads
+            ).steps.sum()
+        )
 
     def measure() -> float:
         start = time.perf_counter()

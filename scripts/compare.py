@@ -15,12 +15,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from common import print_table
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import LinearController
 from agents.controllers.rollout import rollout
-from agents.rl.runs import write_text_atomic
+from agents.reporting.files import write_text_atomic
+from agents.reporting.tables import print_table
 from lanekeep_env.core.scenario import PAPER_STATES
 from wrappers import FILTERS
 
@@ -62,7 +62,7 @@ def main(args: argparse.Namespace) -> list[dict[str, object]]:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(
         args.out,
-        json.dumps({"dt": args.dt, "sampled": not args.continuous, "rows": rows}, indent=2)
+        json.dumps({"dt": args.dt, "sampled": not args.continuous, "rows": rows}, indent=2),
     )
     print(f"\nwrote {args.out}")
     return rows

@@ -26,22 +26,16 @@ from typing import Any
 
 import numpy as np
 
-try:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
-    raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
-
-from agents.rl.runs import save_figure_atomic, write_text_atomic
+from agents.reporting.files import save_figure_atomic, write_text_atomic
 from lanekeep_env import road
-from lanekeep_env.core import checks
+from lanekeep_env.core import checks, extras
 from lanekeep_env.core.limits import TIME_LIMIT_MAX
 from lanekeep_env.envs.env import LaneKeepLagEnv
 from lanekeep_env.model import curved
 from lanekeep_env.road import named as roads
 from wrappers import FILTERS
+
+plt = extras.pyplot("drawing")  # matplotlib on Agg, or an ImportError naming the plot extra
 
 RUNS = {  # label: (filter, feedforward)
     "no filter": (None, None),
@@ -90,11 +84,13 @@ def simulate(args: argparse.Namespace) -> dict[str, Any]:
     car = LaneKeepLagEnv(road=rd)
     s = np.linspace(0.0, 10.0 + args.length + 10.0, 400)
     return {
-        "radius": args.radius, "command": args.command, "y_max": car.params.y_max,
+        "radius": args.radius,
+        "command": args.command,
+        "y_max": car.params.y_max,
         "narrowed_y_max": car.course.narrowed.y_max,
         "road": {"s": s.tolist(), "kappa": np.asarray(road.curvature(rd, s)).tolist()},
         "runs": runs,
-    }  # fmt: skip
+    }
 
 
 def run(rd: road.Road, flt: str | None, ff: str | None, args: argparse.Namespace) -> dict:
@@ -104,8 +100,15 @@ def run(rd: road.Road, flt: str | None, ff: str | None, args: argparse.Namespace
         env = FILTERS[flt](env, feedforward=ff or "full")
     env.reset(options={"state": [0.0, 0.0, 0.0]})
     car, dt = env.unwrapped, env.unwrapped.dt
-    rows: dict[str, list] = {"t": [], "s": [], "y": [], "h": [], "margin": [], "outer": [],
-                             "boxes": []}  # fmt: skip
+    rows: dict[str, list] = {
+        "t": [],
+        "s": [],
+        "y": [],
+        "h": [],
+        "margin": [],
+        "outer": [],
+        "boxes": [],
+    }
     every = round(BOX_EVERY / dt)
     for k in range(car.max_steps):
         with warnings.catch_warnings():
@@ -113,8 +116,14 @@ def run(rd: road.Road, flt: str | None, ff: str | None, args: argparse.Namespace
             *_, info = env.step(np.array([args.command], dtype=np.float32))
         y, psi, _ = car.state
         s_c, n_c = curved.corner_frenet(y, psi, car.s, car.params, car.road)
-        for key, value in (("t", (k + 1) * dt), ("s", car.s), ("y", y), ("h", info["h"]),
-                           ("margin", info["margin"]), ("outer", n_c.min())):  # fmt: skip
+        for key, value in (
+            ("t", (k + 1) * dt),
+            ("s", car.s),
+            ("y", y),
+            ("h", info["h"]),
+            ("margin", info["margin"]),
+            ("outer", n_c.min()),
+        ):
             rows[key].append(float(value))
         if (k + 1) % every == 0:
             rows["boxes"].append([s_c.tolist(), n_c.tolist()])
@@ -140,18 +149,29 @@ def draw(data: dict[str, Any], figure: Path) -> None:
         first_out = next((i for i, m in enumerate(rows["margin"]) if m < 0), None)
         if first_out is not None:
             path_ax.plot(rows["s"][first_out], rows["y"][first_out], "x", color=colour, ms=9)
-    path_ax.set(xlabel="s along the road (m)", ylabel="y_R (m)", ylim=(-2.2, 1.2),
-                title="(b) the lane straightened: rear-axle paths, boxes every 1 s "
-                      "(x: a corner leaves the lane)")  # fmt: skip
+    path_ax.set(
+        xlabel="s along the road (m)",
+        ylabel="y_R (m)",
+        ylim=(-2.2, 1.2),
+        title="(b) the lane straightened: rear-axle paths, boxes every 1 s "
+        "(x: a corner leaves the lane)",
+    )
     path_ax.legend(loc="upper right", fontsize=8)
     outer_ax.axhline(-data["y_max"], color="black", lw=1.5)
-    outer_ax.set(xlabel="s along the road (m)", ylabel="n (m)",
-                 ylim=(-data["y_max"] - 0.1, -data["narrowed_y_max"] + 0.25),
-                 title="(c) the outer corner's exact signed distance from the centre line "
-                       "(the lane ends at the black line)")  # fmt: skip
+    outer_ax.set(
+        xlabel="s along the road (m)",
+        ylabel="n (m)",
+        ylim=(-data["y_max"] - 0.1, -data["narrowed_y_max"] + 0.25),
+        title="(c) the outer corner's exact signed distance from the centre line "
+        "(the lane ends at the black line)",
+    )
     h_ax.axhline(0.0, color="gray", lw=0.8)
-    h_ax.set(xlabel="t (s)", ylabel="h", ylim=(-0.02, 0.03),
-             title="(d) lane CBF of the narrowed lane: below 0, out of the filters' lane")
+    h_ax.set(
+        xlabel="t (s)",
+        ylabel="h",
+        ylim=(-0.02, 0.03),
+        title="(d) lane CBF of the narrowed lane: below 0, out of the filters' lane",
+    )
     for ax in (kappa_ax, path_ax, outer_ax):
         ax.set_xlim(0.0, max(data["road"]["s"]))
     fig.tight_layout()

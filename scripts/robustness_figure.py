@@ -20,15 +20,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-from agents.rl.runs import save_figure_atomic
+from agents.reporting.files import save_figure_atomic
+from lanekeep_env.core import extras
 
-try:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
-    raise ImportError("drawing needs matplotlib: pip install 'lanekeep-lag[plot]'") from error
+plt = extras.pyplot("drawing")  # matplotlib on Agg, or an ImportError naming the plot extra
 
 TITLES = {
     "lag": "(a) lag the filter assumes / the car's",
@@ -65,21 +60,29 @@ def main(args: argparse.Namespace) -> Path:
     axes = list(dict.fromkeys(r["axis"] for r in rows))
     columns = min(3, len(axes))
     lines = -(-len(axes) // columns)
-    fig, panels = plt.subplots(lines, columns, squeeze=False,
-                               figsize=(max(4.2 * columns, 9.0), 3.4 * lines))  # fmt: skip
+    fig, panels = plt.subplots(
+        lines, columns, squeeze=False, figsize=(max(4.2 * columns, 9.0), 3.4 * lines)
+    )
     for panel, axis in zip(panels.flat, axes, strict=False):
         draw_axis(panel, [r for r in rows if r["axis"] == axis], axis)
         draw_stiffer(panel, [r for r in stiff if r["axis"] == axis])
-    for panel in list(panels.flat)[len(axes):]:
+    for panel in list(panels.flat)[len(axes) :]:
         panel.set_visible(False)
     legend: dict[str, Any] = {}
     for panel in panels.flat:  # every label once, whichever panel drew it
         for handle, label in zip(*panel.get_legend_handles_labels(), strict=True):
             legend.setdefault(label, handle)
-    fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=min(len(legend), 4),
-               frameon=False)  # fmt: skip
-    fig.suptitle(f"Episodes out of the lane, {2 * record['episodes']:,} a point "
-                 "(nominal controller and adversarial commands)")  # fmt: skip
+    fig.legend(
+        list(legend.values()),
+        list(legend),
+        loc="lower center",
+        ncol=min(len(legend), 4),
+        frameon=False,
+    )
+    fig.suptitle(
+        f"Episodes out of the lane, {2 * record['episodes']:,} a point "
+        "(nominal controller and adversarial commands)"
+    )
     fig.tight_layout(rect=(0, 0.09, 1, 0.95))
     args.figure.parent.mkdir(parents=True, exist_ok=True)
     save_figure_atomic(fig, args.figure, dpi=100, metadata={"Software": None})
@@ -120,10 +123,23 @@ def draw_stiffer(panel: Any, rows: list[dict[str, Any]]) -> None:
         chosen = restoring([r for r in rows if r["index"] == index])
         shares.append(sum(r["violations"] for r in chosen) / sum(r["episodes"] for r in chosen))
         margin = chosen[0]["margin"]
-        panel.annotate(f"{margin:g} m", (index, shares[-1]), textcoords="offset points",
-                       xytext=(4, -11), fontsize=7, color="tab:cyan")  # fmt: skip
-    panel.plot(indices, shares, "^", color="tab:cyan", ms=6, zorder=4,
-               label=f"LCCBF, γ = {rows[0]['gamma']:g}/s, with a margin")
+        panel.annotate(
+            f"{margin:g} m",
+            (index, shares[-1]),
+            textcoords="offset points",
+            xytext=(4, -11),
+            fontsize=7,
+            color="tab:cyan",
+        )
+    panel.plot(
+        indices,
+        shares,
+        "^",
+        color="tab:cyan",
+        ms=6,
+        zorder=4,
+        label=f"LCCBF, γ = {rows[0]['gamma']:g}/s, with a margin",
+    )
 
 
 def draw_axis(panel: Any, rows: list[dict[str, Any]], axis: str) -> None:
@@ -132,18 +148,33 @@ def draw_axis(panel: Any, rows: list[dict[str, Any]], axis: str) -> None:
     x = list(range(len(labels)))
     for flt, (label, colour) in STYLES.items():
         if any(r["filter"] == flt for r in rows):
-            panel.plot(x, series(rows, flt, 0.0), "o-", color=colour, label=label, ms=4,
-                       zorder=3 if flt == "lccbf" else 2, lw=2 if flt == "lccbf" else 1.5)
+            panel.plot(
+                x,
+                series(rows, flt, 0.0),
+                "o-",
+                color=colour,
+                label=label,
+                ms=4,
+                zorder=3 if flt == "lccbf" else 2,
+                lw=2 if flt == "lccbf" else 1.5,
+            )
     if any(r["filter"] == "lccbf" and r["margin"] > 0 for r in rows):
         restored = series(rows, "lccbf", None)
-        panel.plot(x, restored, "s--", color="tab:blue", mfc="white", ms=5,
-                   label="LCCBF with a margin")  # fmt: skip
+        panel.plot(
+            x, restored, "s--", color="tab:blue", mfc="white", ms=5, label="LCCBF with a margin"
+        )
         for i in x:
             at = [r for r in rows if r["index"] == i and r["filter"] == "lccbf"]
             margin = restoring(at)[0]["margin"]
             if margin:
-                panel.annotate(f"{margin:g} m", (i, restored[i]), textcoords="offset points",
-                               xytext=(4, 6), fontsize=7, color="tab:blue")  # fmt: skip
+                panel.annotate(
+                    f"{margin:g} m",
+                    (i, restored[i]),
+                    textcoords="offset points",
+                    xytext=(4, 6),
+                    fontsize=7,
+                    color="tab:blue",
+                )
     panel.set_yscale("symlog", linthresh=FLOOR)
     panel.set_ylim(-FLOOR / 4, 1.5)
     panel.set_xticks(x, labels, rotation=30 if len(labels) > 4 else 0, fontsize=8)

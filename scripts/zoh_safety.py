@@ -13,19 +13,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import warnings
 from pathlib import Path
 from typing import Any
 
-from common import print_table, progress
-
 from agents import evaluation
-from agents.rl.runs import write_text_atomic
+from agents.experiments.adversarial import ADVERSARIAL, run_cell
+from agents.reporting.files import write_text_atomic
+from agents.reporting.tables import print_table, progress
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import dynamics
 
 PERIODS = (0.01, 0.02, 0.05, 0.1)
-WORST_CASES = ("limit", "limit:-1", "bangbang:0.2", "bangbang:1")
 
 
 def parse_args() -> argparse.Namespace:
@@ -35,9 +33,11 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--xi", type=float, default=Params.xi, help="the car's and filter's lag")
     parser.add_argument("--periods", nargs="+", type=float, default=list(PERIODS))
     parser.add_argument(
-        "--model", default="linear", choices=dynamics.MODELS,
+        "--model",
+        default="linear",
+        choices=dynamics.MODELS,
         help="the car's model; the filter always predicts with the linear model (3)",
-    )  # fmt: skip
+    )
     parser.add_argument("--out", type=Path, default=Path("results/zoh_safety.json"))
     return parser.parse_args()
 
@@ -45,11 +45,16 @@ def parse_args() -> argparse.Namespace:
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
     grid = [(dt, sampled) for dt in args.periods for sampled in (False, True)]
     rows = [row(dt, sampled, args) for dt, sampled in progress(grid, "periods")]
-    print_table(rows, [
-        ("dt (s)", lambda r: f"{r['dt']:g}"), ("filter", lambda r: r["filter"]),
-        ("min h", lambda r: f"{r['min_h']:+.2e}"), ("singular", lambda r: r["singular"]),
-        ("left the lane", lambda r: f"{r['episodes_out_of_lane']}/{r['episodes']}"),
-    ])  # fmt: skip
+    print_table(
+        rows,
+        [
+            ("dt (s)", lambda r: f"{r['dt']:g}"),
+            ("filter", lambda r: r["filter"]),
+            ("min h", lambda r: f"{r['min_h']:+.2e}"),
+            ("singular", lambda r: r["singular"]),
+            ("left the lane", lambda r: f"{r['episodes_out_of_lane']}/{r['episodes']}"),
+        ],
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {"xi": args.xi, "model": args.model, "seed": args.seed, "rows": rows}
     write_text_atomic(args.out, json.dumps(record, indent=2))
@@ -60,14 +65,19 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
 def row(dt: float, sampled: bool, args: argparse.Namespace) -> dict[str, Any]:
     """The worst cases at one period and update rule, as one row."""
     summaries = []
-    for controller in WORST_CASES:
+    for controller in ADVERSARIAL:
         cell = evaluation.Cell(
-            controller=controller, filter="lccbf", xi=args.xi, dt=dt, init_set="lccbf",
-            episodes=args.states, seed=args.seed, sampled=sampled, model=args.model,
-        )  # fmt: skip
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # singular states are counted
-            summaries.append(evaluation.summarize(cell, evaluation.evaluate(cell)))
+            controller=controller,
+            filter="lccbf",
+            xi=args.xi,
+            dt=dt,
+            init_set="lccbf",
+            episodes=args.states,
+            seed=args.seed,
+            sampled=sampled,
+            model=args.model,
+        )
+        summaries.append(run_cell(cell))
     return {
         "dt": dt,
         "filter": "sampled" if sampled else "continuous",

@@ -42,8 +42,15 @@ class WorldRoad:
             theta = x[2]
             return [math.cos(theta), math.sin(theta), float(road.curvature(rd, s))]
 
-        self.ode = integrate.solve_ivp(tangent, (-20.0, length), [0.0, 0.0, 0.0], dense_output=True,
-                                       rtol=1e-12, atol=1e-12, max_step=0.5)  # fmt: skip
+        self.ode = integrate.solve_ivp(
+            tangent,
+            (-20.0, length),
+            [0.0, 0.0, 0.0],
+            dense_output=True,
+            rtol=1e-12,
+            atol=1e-12,
+            max_step=0.5,
+        )
         self.shift = self.ode.sol(0.0)  # the frame whose origin is the road at s = 0
 
     def at(self, s: float) -> np.ndarray:
@@ -51,6 +58,7 @@ class WorldRoad:
 
     def frenet(self, x: float, y: float, yaw: float, s_guess: float) -> tuple[float, float, float]:
         """(s, y_R, psi) of a rear axle at world (x, y) with yaw, by the foot point."""
+
         def along(s: float) -> float:
             cx, cy, theta = self.at(s)
             return (x - cx) * math.cos(theta) + (y - cy) * math.sin(theta)
@@ -69,6 +77,7 @@ def _world_episode(rd: road.Road, start: np.ndarray, commands: np.ndarray, dt: f
     x = [cx - y * math.sin(theta), cy + y * math.cos(theta), theta + psi, e]
     out, s = [], 0.0
     for u in commands:
+
         def rates(t: float, z: np.ndarray, u: float = float(u)) -> list[float]:
             return [P.V * math.cos(z[2]), P.V * math.sin(z[2]), P.V / P.l * z[3], (u - z[3]) / P.xi]
 
@@ -78,8 +87,9 @@ def _world_episode(rd: road.Road, start: np.ndarray, commands: np.ndarray, dt: f
     return out
 
 
-@pytest.mark.parametrize("rd", [roads.curve(radius=50.0), roads.s_curve(radius=60.0)],
-                         ids=["curve", "s-curve"])  # fmt: skip
+@pytest.mark.parametrize(
+    "rd", [roads.curve(radius=50.0), roads.s_curve(radius=60.0)], ids=["curve", "s-curve"]
+)
 def test_the_frenet_kinematic_model_matches_a_world_frame_simulation(rd: road.Road) -> None:
     dt, steps = 0.05, 120  # 6 s: through the clothoids and the arc
     commands = 0.054 + 0.03 * np.sin(np.arange(steps) * 0.3)  # about l/R, wobbling
@@ -101,8 +111,15 @@ def test_the_small_angle_model_is_propagated_exactly() -> None:
         return [P.V * z[1], P.V / P.l * (z[2] - P.l * kappa), (u - z[2]) / P.xi, P.V]
 
     state, s = tuple(start), 8.0
-    reference = integrate.solve_ivp(rates, (0.0, 2.0), [*start, s], rtol=1e-12, atol=1e-13,
-                                    t_eval=np.arange(1, 11) * dt, max_step=0.01).y.T  # fmt: skip
+    reference = integrate.solve_ivp(
+        rates,
+        (0.0, 2.0),
+        [*start, s],
+        rtol=1e-12,
+        atol=1e-13,
+        t_eval=np.arange(1, 11) * dt,
+        max_step=0.01,
+    ).y.T
     for expected in reference:
         state, s = curved.propagate(state, s, u, P, dt, "linear", rd)
         assert np.allclose([*state, s], expected, atol=1e-9, rtol=0)
@@ -134,10 +151,12 @@ def _curve_against_straight(dt: float, feedforward: str) -> float:
     and (y_R, psi, e) on the straight road under the same filter fed ``v = u_d - l kappa - xi l
     dkappa/dt``, over 2 s."""
     rd = road.Road(np.array([0.0, 30.0]), np.array([0.0, 1.0 / 60.0]))  # a clothoid from s = 0
-    env = filters.LCCBFFilter(LaneKeepLagEnv(road=rd, dt=dt), sampled=False,
-                              feedforward=feedforward)  # fmt: skip
-    straight = design.design_filter("lccbf", P, dt, env.car.u_max, sampled=False,
-                                    road_curvature=rd.max_curvature)  # the same narrowed lane
+    env = filters.LCCBFFilter(
+        LaneKeepLagEnv(road=rd, dt=dt), sampled=False, feedforward=feedforward
+    )
+    straight = design.design_filter(
+        "lccbf", P, dt, env.car.u_max, sampled=False, road_curvature=rd.max_curvature
+    )  # the same narrowed lane
     start = np.array([0.2, 0.06, 0.02])
     env.reset(options={"state": start})
     state, gap, u_d = tuple(start), 0.0, 0.08  # the filter is active for part of the way
@@ -179,16 +198,27 @@ def test_lccbf_keeps_every_corner_in_on_continuous_curvature_roads(
     at every update and every corner in the curved lane, whatever the nominal command."""
     n = 16
     spec = RandomRoads(kappa_max=kappa_max, kappa_rate_max=rate, cell=5.0)
-    env = vector_filters.LCCBFFilter(LaneKeepLagVectorEnv(
-        n, autoreset_mode="Disabled", road=spec, init_set="lccbf", dt=dt, time_limit=4.0,
-        terminate_on_violation=False,
-    ), compiled=False)  # fmt: skip
+    env = vector_filters.LCCBFFilter(
+        LaneKeepLagVectorEnv(
+            n,
+            autoreset_mode="Disabled",
+            road=spec,
+            init_set="lccbf",
+            dt=dt,
+            time_limit=4.0,
+            terminate_on_violation=False,
+        ),
+        compiled=False,
+    )
     env.reset(seed=seed)
     rng, u_max = np.random.default_rng(seed), env.unwrapped.u_max
     for k in range(round(4.0 / dt)):
-        u = {"random": rng.uniform(-u_max, u_max, n), "left": np.full(n, u_max),
-             "right": np.full(n, -u_max),
-             "bangbang": np.full(n, u_max if (k * dt) % 1.0 < 0.5 else -u_max)}[command]
+        u = {
+            "random": rng.uniform(-u_max, u_max, n),
+            "left": np.full(n, u_max),
+            "right": np.full(n, -u_max),
+            "bangbang": np.full(n, u_max if (k * dt) % 1.0 < 0.5 else -u_max),
+        }[command]
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)  # never singular
             _, _, _, _, info = env.step(u[:, None])
@@ -197,10 +227,13 @@ def test_lccbf_keeps_every_corner_in_on_continuous_curvature_roads(
 
 
 def test_the_vector_env_and_filter_equal_a_loop_of_single_ones_on_random_roads() -> None:
-    n, kw = 3, {"road": "random", "init_set": "lccbf", "curvature_preview": (10.0,),
-                "model": "kinematic"}  # fmt: skip
-    venv = vector_filters.LCCBFFilter(LaneKeepLagVectorEnv(n, autoreset_mode="Disabled", **kw),
-                                      sampled=False, compiled=False)  # fmt: skip
+    n, kw = (
+        3,
+        {"road": "random", "init_set": "lccbf", "curvature_preview": (10.0,), "model": "kinematic"},
+    )
+    venv = vector_filters.LCCBFFilter(
+        LaneKeepLagVectorEnv(n, autoreset_mode="Disabled", **kw), sampled=False, compiled=False
+    )
     singles = [filters.LCCBFFilter(LaneKeepLagEnv(**kw), sampled=False) for _ in range(n)]
     obs, _ = venv.reset(seed=5)
     assert np.array_equal(obs, [e.reset(seed=5 + i)[0] for i, e in enumerate(singles)])

@@ -171,11 +171,27 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
     data = json.loads((tmp_path / "a.json").read_text())
     assert len(data) == 4
     required = {
-        "controller", "filter", "xi", "xi_filter", "V", "dt", "model", "init_set", "episodes",
-        "violations", "violation_rate", "ci_low", "ci_high", "singular_rate", "max_abs_delta_deg",
-        "mean_abs_delta_deg", "mean_abs_steering_rate_deg_s", "filter_active_fraction", "min_h",
+        "controller",
+        "filter",
+        "xi",
+        "xi_filter",
+        "V",
+        "dt",
+        "model",
+        "init_set",
+        "episodes",
+        "violations",
+        "violation_rate",
+        "ci_low",
+        "ci_high",
+        "singular_rate",
+        "max_abs_delta_deg",
+        "mean_abs_delta_deg",
+        "mean_abs_steering_rate_deg_s",
+        "filter_active_fraction",
+        "min_h",
         "mean_final_abs_y",
-    }  # fmt: skip
+    }
     for row in data:
         assert required <= set(row)
         assert 0 <= row["ci_low"] <= row["violation_rate"] <= row["ci_high"] <= 1
@@ -242,15 +258,44 @@ def test_a_margin_is_the_filters_and_costs_tracking():
 
 
 def test_cli_runs_the_plant_axes(tmp_path):
-    cli("--filters", "lccbf", "--model", "dynamic", "--tyres", "dry", "wet", "--margin", "0",
-        "0.1", "--obs-noise", "0.01,0.001,0.001", "--episodes", "20",
-        "--out", str(tmp_path / "p"))  # fmt: skip
+    cli(
+        "--filters",
+        "lccbf",
+        "--model",
+        "dynamic",
+        "--tyres",
+        "dry",
+        "wet",
+        "--margin",
+        "0",
+        "0.1",
+        "--obs-noise",
+        "0.01,0.001,0.001",
+        "--episodes",
+        "20",
+        "--out",
+        str(tmp_path / "p"),
+    )
     rows = json.loads((tmp_path / "p.json").read_text())
     assert {(r["tyres"], r["margin"]) for r in rows} == {
-        ("dry", 0.0), ("dry", 0.1), ("wet", 0.0), ("wet", 0.1)}  # fmt: skip
+        ("dry", 0.0),
+        ("dry", 0.1),
+        ("wet", 0.0),
+        ("wet", 0.1),
+    }
     assert all(r["obs_noise"] == [0.01, 0.001, 0.001] for r in rows)
-    cli("--filters", "none", "lccbf", "--randomize", "xi=0.2:0.4", "V=8:12", "--episodes", "8",
-        "--out", str(tmp_path / "r"))  # fmt: skip
+    cli(
+        "--filters",
+        "none",
+        "lccbf",
+        "--randomize",
+        "xi=0.2:0.4",
+        "V=8:12",
+        "--episodes",
+        "8",
+        "--out",
+        str(tmp_path / "r"),
+    )
     rows = json.loads((tmp_path / "r.json").read_text())
     assert all(r["randomize"] == [["xi", 0.2, 0.4], ["V", 8.0, 12.0]] for r in rows)
     bad = cli("--randomize", "xi=0.2", "--out", str(tmp_path / "q"), check=False)
@@ -270,8 +315,7 @@ def test_cli_runs_the_plant_axes(tmp_path):
     ],
 )
 def test_fused_path_equals_numpy_path_on_curved_roads(controller, filt, sampled, kwargs):
-    cell = Cell(controller=controller, filter=filt, sampled=sampled, seed=3, episodes=200,
-                **kwargs)  # fmt: skip
+    cell = Cell(controller=controller, filter=filt, sampled=sampled, seed=3, episodes=200, **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         numpy_stats = evaluation.evaluate(cell, path="numpy")

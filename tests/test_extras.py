@@ -19,14 +19,17 @@ def without(modules, code):
     hide = f"import sys\nfor name in {list(modules)!r}:\n    sys.modules[name] = None\n"
     return subprocess.run(
         [sys.executable, "-c", hide + textwrap.dedent(code)],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def script(path, *args):
-    """Code that runs a script as ``python path args`` does, its folder first on sys.path."""
+    """Code that runs a script as ``python path args`` does."""
     return (
-        f"import runpy, sys\nsys.argv = {[path, *args]!r}\nsys.path.insert(0, 'scripts')\n"
+        f"import runpy, sys\nsys.argv = {[path, *args]!r}\n"
         f"runpy.run_path({path!r}, run_name='__main__')\n"
     )
 
@@ -54,7 +57,9 @@ CASES = {
         "lanekeep-lag[sweep]",
     ),
     "evaluate.py --ray": (
-        ["ray"], script("scripts/evaluate.py", "--ray", "--episodes", "5"), "lanekeep-lag[sweep]"
+        ["ray"],
+        script("scripts/evaluate.py", "--ray", "--episodes", "5"),
+        "lanekeep-lag[sweep]",
     ),
     "agents.safe_rl": (RL, "import agents.safe_rl", "lanekeep-lag[rl]"),
     "fused path": (
@@ -64,14 +69,19 @@ CASES = {
         "lanekeep-lag[fast]",
     ),
     "evaluate.py --controllers model": (
-        RL, script("scripts/evaluate.py", "--controllers", MODEL, "--episodes", "5"),
+        RL,
+        script("scripts/evaluate.py", "--controllers", MODEL, "--episodes", "5"),
         "lanekeep-lag[rl]",
     ),
     "reproduce_paper.py": (
-        ["matplotlib"], script("scripts/reproduce_paper.py"), "lanekeep-lag[plot]"
+        ["matplotlib"],
+        script("scripts/reproduce_paper.py"),
+        "lanekeep-lag[plot]",
     ),
     "curved_figure.py": (
-        ["matplotlib"], script("scripts/curved_figure.py", "--seconds", "1"), "lanekeep-lag[plot]"
+        ["matplotlib"],
+        script("scripts/curved_figure.py", "--seconds", "1"),
+        "lanekeep-lag[plot]",
     ),
     "record.py": (["imageio", "pygame"], script("scripts/record.py"), "lanekeep-lag[render]"),
     "render_mode": (

@@ -1,24 +1,17 @@
 """The paper's figures show what the paper says: checked on the data behind each panel.
 
-``scripts/reproduce_paper.py`` simulates, saves the runs, and draws every figure from the saved
-file; each figure function returns what it drew, which these tests read.
+``agents.figures.paper_runs.reproduce`` simulates, saves the runs, and draws every figure from
+the saved file; each figure function returns what it drew, which these tests read.
 """
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
-import paper_figures
-import paper_sets
-import reproduce_paper
-
+from agents.figures import paper_figures, paper_runs, paper_sets
 from lanekeep_env.core.params import Params
 from lanekeep_env.core.scenario import ATTRACTED_STATES, PAPER_STATES
 from lanekeep_env.model import barriers
@@ -31,16 +24,18 @@ P = Params()
 def paper(tmp_path_factory):
     """Run the script once: ``(what each figure drew, the saved arrays, the figures folder)``."""
     root = tmp_path_factory.mktemp("paper")
-    args = reproduce_paper.parse_args(["--figures", str(root / "fig"), "--results", str(root)])
-    drawn = reproduce_paper.main(args)
+    drawn = paper_runs.reproduce(root / "fig", root, dt=0.01)
     return drawn, dict(np.load(root / "paper_trajectories.npz")), root / "fig"
 
 
 def test_every_figure_is_drawn_from_the_saved_runs(paper):
     drawn, data, figures = paper
     assert sorted(p.name for p in figures.glob("*.png")) == [
-        "fig2_lag_free_cbf.png", "fig3_safe_sets.png", "fig4_trajectories.png", "fig5_paths.png"
-    ]  # fmt: skip
+        "fig2_lag_free_cbf.png",
+        "fig3_safe_sets.png",
+        "fig4_trajectories.png",
+        "fig5_paths.png",
+    ]
     stop = paper_figures.stop_index(data, "hocbf")
     hocbf = data["hocbf/states"][: stop + 1]
     np.testing.assert_array_equal(drawn["figure_4"]["c"]["states"], hocbf)
@@ -143,8 +138,11 @@ def test_fig4_safe_command_has_no_false_jumps(paper):
         safe = paper[0]["figure_4"][panel]["safe"]
         assert not (np.abs(np.diff(safe)) > 90).any()  # NaN-separated where (11) flips sign
     assert np.isnan(paper_figures.broken(np.array([0.0, 89.0, -89.0, -80.0]))).tolist() == [
-        False, False, True, False
-    ]  # fmt: skip
+        False,
+        False,
+        True,
+        False,
+    ]
 
 
 def test_fig5_nominal_corner_leaves_the_lane_while_the_rear_axle_stays_in(paper):
@@ -162,8 +160,10 @@ def test_fig5_hocbf_is_stuck_at_its_singular_state(paper):
     drawn, data, _ = paper
     hocbf = drawn["figure_5"]["hocbf"]
     assert hocbf["x"][-1] == pytest.approx(P.V * 0.51)
-    np.testing.assert_array_equal(hocbf["boxes"][-1][0], paper_figures.box_corners(
-        data["hocbf/states"][-2], hocbf["x"][-1], P))  # fmt: skip
+    np.testing.assert_array_equal(
+        hocbf["boxes"][-1][0],
+        paper_figures.box_corners(data["hocbf/states"][-2], hocbf["x"][-1], P),
+    )
 
 
 def test_box_corners_match_the_lane_margin():

@@ -255,9 +255,14 @@ def test_lccbf_with_a_margin_keeps_the_car_that_far_inside_under_full_lock():
 
 @pytest.mark.parametrize(
     ("margin", "error", "message"),
-    [(-0.1, ValueError, "margin"), (math.nan, ValueError, "margin"), ("0.1", TypeError, "margin"),
-     (True, TypeError, "margin"), (0.85, ValueError, "room the lane leaves")],
-)  # fmt: skip
+    [
+        (-0.1, ValueError, "margin"),
+        (math.nan, ValueError, "margin"),
+        ("0.1", TypeError, "margin"),
+        (True, TypeError, "margin"),
+        (0.85, ValueError, "room the lane leaves"),
+    ],
+)
 def test_a_bad_margin_is_refused_by_name(margin, error, message):
     with pytest.raises(error, match=message):
         LCCBFFilter(gym.make("LaneKeepLag-v0"), margin=margin)
@@ -280,8 +285,11 @@ def test_a_vector_filter_reads_the_noisy_state_unless_told_the_true_one():
     from wrappers import vector
 
     for true_state in (False, True):
-        env = vector.LCCBFFilter(gym.make_vec("LaneKeepLag-v0", num_envs=3, obs_noise=0.02),
-                                 true_state=true_state, compiled=False)  # fmt: skip
+        env = vector.LCCBFFilter(
+            gym.make_vec("LaneKeepLag-v0", num_envs=3, obs_noise=0.02),
+            true_state=true_state,
+            compiled=False,
+        )
         env.reset(seed=2)
         car = env.unwrapped
         seen = (car.state if true_state else car.measured).copy()

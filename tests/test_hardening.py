@@ -3,10 +3,8 @@
 import copy
 import math
 import pickle
-import sys
 import time
 import warnings
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +15,7 @@ from hypothesis import strategies as st
 
 import wrappers
 import wrappers.vector
+from agents.experiments import sampled_period
 from lanekeep_env.core import ops
 from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.env import LaneKeepLagEnv
@@ -24,7 +23,6 @@ from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import LongPeriodWarning, design_filter, sampled_period_limit
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))  # sampled_period
 SETTINGS = ("dt", "delta_max", "time_limit")
 NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -232,8 +230,9 @@ def test_bad_filter_arguments_are_refused(make, message):
 
 def test_nan_never_passes_a_safety_comparison():
     assert ops.short_of(math.nan, 0.0) and not ops.short_of(0.0, 0.0)
-    np.testing.assert_array_equal(ops.short_of(np.array([math.nan, -1.0, 1.0]), 0.0),
-                                  [True, True, False])  # fmt: skip
+    np.testing.assert_array_equal(
+        ops.short_of(np.array([math.nan, -1.0, 1.0]), 0.0), [True, True, False]
+    )
 
 
 @pytest.mark.parametrize("name", list(wrappers.FILTERS))
@@ -248,6 +247,7 @@ def test_gymnasiums_checker_passes_on_every_filter(name):
 def test_gymnasiums_checker_passes_on_the_ppo_stack(filt, task):
     pytest.importorskip("stable_baselines3")
     from agents.rl import ppo
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the checker's own note that the stack is wrapped
         check_env(ppo.make_env(filt, task), skip_render_check=True)
@@ -277,10 +277,16 @@ def test_the_sampled_period_limit_is_the_measured_rule():
     assert sampled_period_limit(Params(xi=0.0)) == pytest.approx(0.135)
 
 
-@pytest.mark.parametrize(("kwargs", "warns"), [
-    ({"dt": 0.1}, False), ({"dt": 0.135}, False), ({"dt": 0.2}, True),
-    ({"dt": 0.05, "xi": 0.05}, True), ({"dt": 0.02, "xi": 0.05}, False),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("kwargs", "warns"),
+    [
+        ({"dt": 0.1}, False),
+        ({"dt": 0.135}, False),
+        ({"dt": 0.2}, True),
+        ({"dt": 0.05, "xi": 0.05}, True),
+        ({"dt": 0.02, "xi": 0.05}, False),
+    ],
+)
 def test_a_sampled_lccbf_warns_beyond_its_measured_period(kwargs, warns):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -294,7 +300,6 @@ def test_a_sampled_lccbf_warns_beyond_its_measured_period(kwargs, warns):
 
 def test_at_the_limit_the_sampled_filter_keeps_h_nonnegative_between_updates_too():
     """The measurement behind the rule, at Table I and at a short lag, on fewer states."""
-    sampled_period = pytest.importorskip("sampled_period", reason="run from the repository")
     for p in (Params(), Params(xi=0.05, V=20.0)):
         dt = sampled_period_limit(p)
         min_h, min_margin = sampled_period.worst_case(
@@ -306,8 +311,11 @@ def test_at_the_limit_the_sampled_filter_keeps_h_nonnegative_between_updates_too
 def test_the_vector_env_checks_every_state_as_the_single_env_does():
     vec = gym.make_vec("LaneKeepLag-v0", num_envs=3)
     good = [0.0, 0.0, 0.0]
-    for bad, message in (([0.0, 1e160, 0.0], "psi"), ([0.0, 0.0, math.inf], "finite"),
-                         (["a", "b", "c"], "real numbers")):  # fmt: skip
+    for bad, message in (
+        ([0.0, 1e160, 0.0], "psi"),
+        ([0.0, 0.0, math.inf], "finite"),
+        (["a", "b", "c"], "real numbers"),
+    ):
         with pytest.raises((ValueError, TypeError), match=message):
             vec.reset(options={"state": [good, bad, good]})
 
@@ -315,8 +323,10 @@ def test_the_vector_env_checks_every_state_as_the_single_env_does():
 ENV = LaneKeepLagEnv
 REPRODUCERS = {  # what an adversarial run found, each now a clear TypeError or ValueError
     "huge int": (lambda: ENV(V=10**400), "V="),
-    "huge int gain": (lambda: wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0"), gamma=10**400),
-                      "gamma="),
+    "huge int gain": (
+        lambda: wrappers.LCCBFFilter(gym.make("LaneKeepLag-v0"), gamma=10**400),
+        "gamma=",
+    ),
     "options not a dict": (lambda: ENV().reset(options=5), "options=5"),
     "options a string": (lambda: ENV().reset(options="state"), "options="),
     "options with an int key": (lambda: ENV().reset(options={1: 0}), "string keys"),
@@ -325,7 +335,8 @@ REPRODUCERS = {  # what an adversarial run found, each now a clear TypeError or 
     "nested action": (lambda: _stepped(ENV()).step([[0.1]]), "action"),
     "too many envs": (lambda: LaneKeepLagVectorEnv(10**30), "num_envs="),
     "ragged vector actions": (
-        lambda: _stepped(LaneKeepLagVectorEnv(3)).step([[0], [0, 1], [0]]), "actions"
+        lambda: _stepped(LaneKeepLagVectorEnv(3)).step([[0], [0, 1], [0]]),
+        "actions",
     ),
     "autoreset mode": (lambda: LaneKeepLagVectorEnv(3, autoreset_mode="foo"), "autoreset_mode="),
     "float seed": (lambda: LaneKeepLagVectorEnv(3).reset(seed=1.5), "seed="),
@@ -333,10 +344,13 @@ REPRODUCERS = {  # what an adversarial run found, each now a clear TypeError or 
     "design without Params": (lambda: design_filter("lccbf", None, 0.01, 1.0), "car="),
     "design dt 0": (lambda: design_filter("lccbf", Params(), 0.0, 1.0), "dt=0.0"),
     "design u_max nan": (lambda: design_filter("lccbf", Params(), 0.01, math.nan), "u_max="),
-    "design overrides": (lambda: design_filter("lccbf", Params(), 0.01, 1.0, overrides=5),
-                         "overrides="),
+    "design overrides": (
+        lambda: design_filter("lccbf", Params(), 0.01, 1.0, overrides=5),
+        "overrides=",
+    ),
     "compiled flag": (
-        lambda: wrappers.vector.LCCBFFilter(LaneKeepLagVectorEnv(3), compiled="no"), "compiled="
+        lambda: wrappers.vector.LCCBFFilter(LaneKeepLagVectorEnv(3), compiled="no"),
+        "compiled=",
     ),
 }
 

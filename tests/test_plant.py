@@ -46,8 +46,16 @@ def reference(p, tyres, dt, commands, d=(0.0, 0.0), rate=None):
     z = np.array([*START, v0, r0])
     out = []
     for u in commands:
-        sol = solve_ivp(bicycle, (0.0, dt), z, args=(u, p, tyres, d, rate), method="DOP853",
-                        rtol=1e-12, atol=1e-13, max_step=dt / 8)  # fmt: skip
+        sol = solve_ivp(
+            bicycle,
+            (0.0, dt),
+            z,
+            args=(u, p, tyres, d, rate),
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-13,
+            max_step=dt / 8,
+        )
         z = sol.y[:, -1]
         out.append(z.copy())
     return np.array(out)
@@ -162,8 +170,14 @@ def test_short_lags_and_stiff_tyres_stay_stable_under_every_option(model):
     """Explicit RK4 at 1 ms blew up below a lag of 0.4 ms and with stiff tyres."""
     tyres = {"tyres": {"C_f": 1e12, "C_r": 1e12}} if model == "dynamic" else {}
     for xi in (1e-6, 1e-4, 0.3):
-        env = LaneKeepLagEnv(model=model, xi=xi, steer_rate_max=1.0, disturbance=0.05,
-                             terminate_on_violation=False, **tyres)  # fmt: skip
+        env = LaneKeepLagEnv(
+            model=model,
+            xi=xi,
+            steer_rate_max=1.0,
+            disturbance=0.05,
+            terminate_on_violation=False,
+            **tyres,
+        )
         env.reset(options={"state": [0.0, 0.0, 0.0]})
         for _ in range(300):
             env.step(np.array([0.5]))
@@ -183,12 +197,18 @@ def test_a_short_lag_behind_a_rate_limit_is_the_rate_limit_alone():
 OPTIONS = [
     {"model": "dynamic", "tyres": "wet"},
     {"steer_rate_max": 0.3},
-    {"disturbance": {"amplitude": 0.05, "channel": "yaw_rate", "profile": "gusts",
-                     "gust_period": 0.3}},
+    {
+        "disturbance": {
+            "amplitude": 0.05,
+            "channel": "yaw_rate",
+            "profile": "gusts",
+            "gust_period": 0.3,
+        }
+    },
     {"obs_noise": [0.05, 0.005, 0.005]},
     {"randomize": {"xi": (0.2, 0.6), "V": (5.0, 30.0), "l": (2.4, 3.0)}},
     {"model": "dynamic", "randomize": {"C_f": (5e4, 2e5)}, "obs_noise": 0.01},
-]  # fmt: skip
+]
 
 
 def _run_single(kwargs, seed, actions):
@@ -233,8 +253,10 @@ def test_noise_is_on_the_observation_only():
 
 
 def test_gusts_are_held_for_their_period_and_bounded():
-    env = LaneKeepLagEnv(disturbance={"amplitude": 0.2, "profile": "gusts", "gust_period": 0.1},
-                         terminate_on_violation=False)  # fmt: skip
+    env = LaneKeepLagEnv(
+        disturbance={"amplitude": 0.2, "profile": "gusts", "gust_period": 0.1},
+        terminate_on_violation=False,
+    )
     env.reset(seed=0, options={"state": [0.0, 0.0, 0.0]})
     values = np.array([env.step(np.zeros(1))[4]["disturbance"] for _ in range(100)])
     held = values.reshape(10, 10)
@@ -280,8 +302,10 @@ def test_a_randomised_wheelbase_is_the_boxs_too():
     state = {"state": [0.0, 0.15, 0.0]}
     assert env.reset(options=state)[1]["margin"] == longer.reset(options=state)[1]["margin"]
     vec = LaneKeepLagVectorEnv(2, randomize={"l": (3.5, 3.5)})
-    assert vec.reset(options=state)[1]["margin"].tolist() == [longer.reset(options=state)[1][
-        "margin"]] * 2  # fmt: skip
+    assert (
+        vec.reset(options=state)[1]["margin"].tolist()
+        == [longer.reset(options=state)[1]["margin"]] * 2
+    )
 
 
 @pytest.mark.parametrize(
@@ -316,7 +340,7 @@ def test_a_randomised_wheelbase_is_the_boxs_too():
         ({"randomize": [("xi", 0.1, 0.2)]}, TypeError, "randomize=.*must be a dict"),
         ({"road": "curve", "disturbance": 0.1}, ValueError, "plant options run on the straight"),
     ],
-)  # fmt: skip
+)
 def test_bad_plant_options_are_errors_naming_them(kwargs, error, message):
     with pytest.raises(error, match=message):
         LaneKeepLagEnv(**kwargs)
@@ -376,8 +400,9 @@ def test_a_failed_reset_leaves_the_episode_as_it_was():
 
 
 def test_an_autoreset_renews_the_models_of_the_restarting_cars_only():
-    vec = LaneKeepLagVectorEnv(3, model="dynamic", randomize={"C_f": (5e4, 2e5), "l": (2.5, 2.9)},
-                               time_limit=0.05)  # fmt: skip
+    vec = LaneKeepLagVectorEnv(
+        3, model="dynamic", randomize={"C_f": (5e4, 2e5), "l": (2.5, 2.9)}, time_limit=0.05
+    )
     vec.reset(seed=0)
     before = vec.fleet.motion.Phi.copy()
     for _ in range(6):  # five steps to the time limit, then the autoreset
@@ -399,11 +424,14 @@ def test_an_autoreset_renews_the_models_of_the_restarting_cars_only():
         ({"disturbance": {"amp": 0.1}}, TypeError, r"disturbance: unknown keys \['amp'\]"),
         ({"disturbance": {"channel": "yaw_rate"}}, TypeError, "needs an 'amplitude'"),
         ({"disturbance": {"amplitude": -0.1, "profile": "gusts"}}, ValueError, r"\[0, 10\]"),
-        ({"randomize": {"xi": (0.3, 10.0), "V": (10.0, 100.0)}, "init_set": "lccbf"},
-         ValueError, "init_set='lccbf': none of"),
+        (
+            {"randomize": {"xi": (0.3, 10.0), "V": (10.0, 100.0)}, "init_set": "lccbf"},
+            ValueError,
+            "init_set='lccbf': none of",
+        ),
         ({"road": "curve", "obs_noise": 0.1}, ValueError, "obs_noise: the plant options run"),
     ],
-)  # fmt: skip
+)
 def test_more_bad_plant_options(kwargs, error, message):
     with pytest.raises(error, match=message):
         LaneKeepLagEnv(**kwargs)
@@ -418,11 +446,13 @@ def test_a_constant_disturbance_takes_either_sign():
 
 @pytest.mark.parametrize(
     ("profile", "error", "message"),
-    [(lambda t: "wind", TypeError, "must be a real number"),
-     (lambda t: np.zeros(3), ValueError, r"returned shape \(3,\)"),
-     (lambda t: True, TypeError, "must be a real number"),
-     (lambda t: math.nan, ValueError, "must be finite")],
-)  # fmt: skip
+    [
+        (lambda t: "wind", TypeError, "must be a real number"),
+        (lambda t: np.zeros(3), ValueError, r"returned shape \(3,\)"),
+        (lambda t: True, TypeError, "must be a real number"),
+        (lambda t: math.nan, ValueError, "must be finite"),
+    ],
+)
 def test_a_disturbance_function_that_returns_nonsense_is_an_error(profile, error, message):
     env = LaneKeepLagEnv(disturbance={"amplitude": 0.1, "profile": profile})
     env.reset()
@@ -450,8 +480,10 @@ def test_an_oversteering_car_beyond_its_critical_speed_is_refused():
 
 
 def test_noise_leaves_the_kinematic_cars_path_alone():
-    plain, noisy = (LaneKeepLagEnv(model="kinematic", terminate_on_violation=False, **kwargs)
-                    for kwargs in ({}, {"obs_noise": 1e-9}))  # fmt: skip
+    plain, noisy = (
+        LaneKeepLagEnv(model="kinematic", terminate_on_violation=False, **kwargs)
+        for kwargs in ({}, {"obs_noise": 1e-9})
+    )
     for env in (plain, noisy):
         env.reset(options={"state": START})
         for u in COMMANDS[:200]:

@@ -100,11 +100,22 @@ def test_training_under_lccbf_has_no_violation_from_the_first_step_and_round_tri
 
     out = tmp_path / "eval"
     subprocess.run(
-        [sys.executable, "scripts/evaluate.py", "--controllers",
-         str(tmp_path / "run" / "model.zip"), "--filters", "lccbf", "--episodes", "50",
-         "--out", str(out)],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "scripts/evaluate.py",
+            "--controllers",
+            str(tmp_path / "run" / "model.zip"),
+            "--filters",
+            "lccbf",
+            "--episodes",
+            "50",
+            "--out",
+            str(out),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     (row,) = json.loads(out.with_suffix(".json").read_text())
     assert (row["task"], row["dt"], row["violations"]) == ("track", 0.05, 0)
 

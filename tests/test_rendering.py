@@ -149,6 +149,7 @@ def test_gymnasium_check_env_passes_with_rendering():
 
 # What a recording adds: the centre line, the overlay, and scripts/record.py's strips.
 
+
 def renderer_after(state, overlay=None, steps=0):
     env = gym.make("LaneKeepLag-v0", render_mode="rgb_array")
     env.reset(options={"state": state})
@@ -190,8 +191,12 @@ def test_ghost_box_is_drawn_at_the_lccbf_prediction():
 
 
 def test_reference_and_title_are_drawn_where_asked():
-    overlay = Overlay(title="LCCBF filter", reference=[(-5.0, 1.0), (0.0, 1.0)],
-                      preview=(10.0, 1.0), notes=[("note", ALERT)])  # fmt: skip
+    overlay = Overlay(
+        title="LCCBF filter",
+        reference=[(-5.0, 1.0), (0.0, 1.0)],
+        preview=(10.0, 1.0),
+        notes=[("note", ALERT)],
+    )
     frame, renderer = renderer_after([0.0, 0.0, 0.0], overlay)
     reference = pixels(frame, REFERENCE)
     row = renderer.surface.pos2pix(0.0, -1.0)[1]
@@ -208,8 +213,11 @@ def record(tmp_path, *extra):
     out = tmp_path / "filters.gif"
     subprocess.run(
         [sys.executable, "scripts/record.py", "--seconds", "1", "--out", str(out), *extra],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     frames = [f[..., :3] for f in imageio.mimread(out)]
     return frames, frames[0].shape[0] // 5
 
@@ -248,8 +256,9 @@ TEXT_BAND = 30  # px at the top: the overlay's white text, not lane lines
 
 
 def curved_env(rd="curve", wrap=None, **kwargs):
-    env = gym.make("LaneKeepLag-v0", road=rd, render_mode="rgb_array",
-                   terminate_on_violation=False, **kwargs)  # fmt: skip
+    env = gym.make(
+        "LaneKeepLag-v0", road=rd, render_mode="rgb_array", terminate_on_violation=False, **kwargs
+    )
     return wrap(env) if wrap else env
 
 
@@ -311,8 +320,10 @@ def test_curved_centre_line_is_the_integrated_heading():
     for s in (-40.0, 0.0, 30.0, 100.0):
         x, y, yaw = line.pose(s, 0.5, 0.1)  # 0.5 m to the left, 0.1 rad from the tangent
         angle = kappa * s
-        expected = (np.sin(angle) / kappa - 0.5 * np.sin(angle),
-                    (1 - np.cos(angle)) / kappa + 0.5 * np.cos(angle))  # fmt: skip
+        expected = (
+            np.sin(angle) / kappa - 0.5 * np.sin(angle),
+            (1 - np.cos(angle)) / kappa + 0.5 * np.cos(angle),
+        )
         np.testing.assert_allclose((x, y), expected, atol=1e-3)
         assert yaw == pytest.approx(angle + 0.1)
     assert line.end >= 120.0
@@ -419,13 +430,10 @@ def test_record_on_a_curved_road(tmp_path):
 
 def test_record_defaults_follow_the_road():
     pytest.importorskip("imageio")
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import record
-    finally:
-        sys.path.pop(0)
-    straight, curve = record.parse_args([]), record.parse_args(["--road", "s-curve"])
-    assert (straight.seconds, straight.out) == (3.0, Path("docs/figures/filters.gif"))
-    assert straight.state == [-0.4, 0.125, 0.05]
-    assert (curve.seconds, curve.out) == (8.0, Path("docs/figures/filters_s_curve.gif"))
-    assert curve.state == CURVE_STATE
+    from agents.figures import recording
+
+    straight, curve = recording.defaults("straight"), recording.defaults("s-curve")
+    assert (straight["seconds"], straight["out"]) == (3.0, Path("docs/figures/filters.gif"))
+    assert straight["state"] == [-0.4, 0.125, 0.05]
+    assert (curve["seconds"], curve["out"]) == (8.0, Path("docs/figures/filters_s_curve.gif"))
+    assert curve["state"] == list(CURVE_STATE)

@@ -18,8 +18,13 @@ from lanekeep_env.road.centerline import Road
 from lanekeep_env.road.named import RandomRoads
 
 P = Params()
-ROADS = [roads.curve(radius=50.0), roads.s_curve(), roads.spiral(), roads.curve_jump(radius=200.0),
-         RandomRoads(kappa_max=0.02, kappa_rate_max=2e-3).draw(np.random.default_rng(1), 150.0)]
+ROADS = [
+    roads.curve(radius=50.0),
+    roads.s_curve(),
+    roads.spiral(),
+    roads.curve_jump(radius=200.0),
+    RandomRoads(kappa_max=0.02, kappa_rate_max=2e-3).draw(np.random.default_rng(1), 150.0),
+]
 
 
 def _dense(rd: Road, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,8 +151,9 @@ def test_a_batch_replaces_only_the_rows_it_is_given() -> None:
     roads = RandomRoads().draw(np.random.default_rng(0), 100.0, n=4)
     fresh = RandomRoads().draw(np.random.default_rng(1), 100.0, n=2)
     mixed = roads.with_rows(np.array([1, 3]), fresh.kappa)
-    expected = Road(roads.s, np.stack([roads.kappa[0], fresh.kappa[0], roads.kappa[2],
-                                       fresh.kappa[1]]))  # fmt: skip
+    expected = Road(
+        roads.s, np.stack([roads.kappa[0], fresh.kappa[0], roads.kappa[2], fresh.kappa[1]])
+    )
     assert mixed == expected and np.array_equal(mixed.table, expected.table)
     assert roads.row(1) != mixed.row(1)  # the original is untouched
 

@@ -38,8 +38,9 @@ def drive(env, actions, seed=0):
 def test_the_penalty_is_c_times_the_squared_correction_in_physical_units():
     actions = np.random.default_rng(0).uniform(-1, 1, 60)
     plain = drive(make_env("lccbf", "track", delta_max=math.radians(30)), actions)
-    penalised = drive(make_env("lccbf", "track", intervention_penalty=2.5,
-                               delta_max=math.radians(30)), actions)  # fmt: skip
+    penalised = drive(
+        make_env("lccbf", "track", intervention_penalty=2.5, delta_max=math.radians(30)), actions
+    )
     corrected = 0
     for (_, r0, *_), (_, r1, *_, info1) in zip(plain, penalised, strict=True):
         du = info1["u_filtered"] - info1["u_nominal"]  # physical: tan(30°) at a = 1
@@ -100,9 +101,11 @@ def test_dual_ascent_is_projected_adam_on_the_episode_cost_gap():
     assert m.update([0.0]) == pytest.approx(adam_steps([10.0, 95.0, -5.0], 0.1))
     low = LagrangeMultiplier(cost_limit=50.0, lr=0.1)
     assert low.update([0.0]) == 0.0  # projected onto λ >= 0
-    for bad, match in ((dict(cost_limit=-1.0), "cost_limit=-1.0"),
-                       (dict(cost_limit=math.inf), "cost_limit=inf: must be finite"),
-                       (dict(cost_limit=1.0, lr=0.0), "lagrangian_lr=0.0")):  # fmt: skip
+    for bad, match in (
+        (dict(cost_limit=-1.0), "cost_limit=-1.0"),
+        (dict(cost_limit=math.inf), "cost_limit=inf: must be finite"),
+        (dict(cost_limit=1.0, lr=0.0), "lagrangian_lr=0.0"),
+    ):
         with pytest.raises(ValueError, match=match):
             LagrangeMultiplier(**bad)
     assert lagrangian_reward(1.0, 1.0, 3.0) == pytest.approx((1 - 3) / 4)
@@ -111,8 +114,9 @@ def test_dual_ascent_is_projected_adam_on_the_episode_cost_gap():
 
 def test_the_lagrangian_vec_env_shapes_every_reward_at_the_current_multiplier():
     plain = DummyVecEnv([lambda: make_env("none", "track")] * 2)
-    shaped = LagrangianReward(DummyVecEnv([lambda: make_env("none", "track")] * 2),
-                              LagrangeMultiplier(5.0, value=2.0))  # fmt: skip
+    shaped = LagrangianReward(
+        DummyVecEnv([lambda: make_env("none", "track")] * 2), LagrangeMultiplier(5.0, value=2.0)
+    )
     for venv in (plain, shaped):
         venv.seed(4)
         venv.reset()
@@ -136,8 +140,9 @@ class Records(KVWriter):
 
 
 def test_ppo_lagrangian_steps_lambda_on_each_rollouts_episode_costs(tmp_path):
-    train(tmp_path, filter="none", task="track", timesteps=2048, cost_limit=20.0,
-          lagrangian_lr=0.02)  # fmt: skip
+    train(
+        tmp_path, filter="none", task="track", timesteps=2048, cost_limit=20.0, lagrangian_lr=0.02
+    )
     run = json.loads((tmp_path / "run.json").read_text())
     (end1, lam1), (end2, lam2) = run["lagrange_multiplier_curve"]
     first = [c for t, c in run["cost_curve"] if t <= end1]
@@ -151,8 +156,9 @@ def test_ppo_lagrangian_steps_lambda_on_each_rollouts_episode_costs(tmp_path):
 
 
 def test_safety_logs_are_named_as_what_they_count():
-    model = PPO("MlpPolicy", DummyVecEnv([lambda: make_env("lccbf", "track")]), seed=0,
-                **PPO_SETTINGS)  # fmt: skip
+    model = PPO(
+        "MlpPolicy", DummyVecEnv([lambda: make_env("lccbf", "track")]), seed=0, **PPO_SETTINGS
+    )
     records = Records()
     model.set_logger(Logger(folder=None, output_formats=[records]))
     model.learn(total_timesteps=2048, callback=SafetyCallback())
@@ -194,8 +200,9 @@ class CheckStoredActions(BaseCallback):
 
 
 def test_corrected_actions_store_the_filtered_command_with_its_log_probability():
-    model = PPO("MlpPolicy", DummyVecEnv([lambda: make_env("lccbf", "track")] * 2), seed=0,
-                **PPO_SETTINGS)  # fmt: skip
+    model = PPO(
+        "MlpPolicy", DummyVecEnv([lambda: make_env("lccbf", "track")] * 2), seed=0, **PPO_SETTINGS
+    )
     check = CheckStoredActions()
     model.learn(total_timesteps=2048, callback=CallbackList([CorrectedActionCallback(1.0), check]))
     assert check.checked > 500  # the untrained policy is corrected often
@@ -213,11 +220,31 @@ def test_train_names_the_tensorboard_run_and_prints_the_safety_summary(tmp_path)
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     result = subprocess.run(
-        [sys.executable, "-m", "agents.train", "--filter", "lccbf", "--task", "track",
-         "--timesteps", "1024", "--seed", "4", "--intervention-penalty", "0.5", "--no-progress",
-         "--tensorboard", str(tmp_path / "tb"), "--out", str(tmp_path / "run")],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "agents.train",
+            "--filter",
+            "lccbf",
+            "--task",
+            "track",
+            "--timesteps",
+            "1024",
+            "--seed",
+            "4",
+            "--intervention-penalty",
+            "0.5",
+            "--no-progress",
+            "--tensorboard",
+            str(tmp_path / "tb"),
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert "safety during training: 0 violating steps in 0 of 5 episodes" in result.stdout
     assert "lccbf active in" in result.stdout
     (folder,) = (tmp_path / "tb").iterdir()
@@ -227,13 +254,20 @@ def test_train_names_the_tensorboard_run_and_prints_the_safety_summary(tmp_path)
     assert {"safety/violations_total", "safety/episode_cost"} <= set(events.Tags()["scalars"])
     run = json.loads((tmp_path / "run" / "run.json").read_text())
     assert run["intervention_penalty"] == 0.5 and run["safety"]["violation_steps"] == 0
-    bad = subprocess.run([sys.executable, "-m", "agents.train", "--intervention-penalty", "1"],
-                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    bad = subprocess.run(
+        [sys.executable, "-m", "agents.train", "--intervention-penalty", "1"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2 and "need a --filter" in bad.stderr
-    for argv, message in ((["--lagrangian-lr", "0.1"], "--lagrangian-lr needs --cost-limit"),
-                          (["--cost-limit", "-1"], "cost_limit=-1.0: must lie in [0"),
-                          (["--xi", "nan"], "xi=nan: must be finite"),
-                          (["--filter", "lccbf", "--intervention-penalty", "1e308"], "1e+06]")):
-        bad = subprocess.run([sys.executable, "-m", "agents.train", *argv], cwd=ROOT,
-                             capture_output=True, text=True)  # fmt: skip
+    for argv, message in (
+        (["--lagrangian-lr", "0.1"], "--lagrangian-lr needs --cost-limit"),
+        (["--cost-limit", "-1"], "cost_limit=-1.0: must lie in [0"),
+        (["--xi", "nan"], "xi=nan: must be finite"),
+        (["--filter", "lccbf", "--intervention-penalty", "1e308"], "1e+06]"),
+    ):
+        bad = subprocess.run(
+            [sys.executable, "-m", "agents.train", *argv], cwd=ROOT, capture_output=True, text=True
+        )
         assert bad.returncode == 2 and message in bad.stderr, bad.stderr

@@ -62,10 +62,19 @@ def test_benchmark_runs_and_reports_medians(tmp_path):
 @needs_matplotlib
 def test_reproduce_paper_draws_every_figure_from_saved_results(tmp_path):
     subprocess.run(
-        [sys.executable, "scripts/reproduce_paper.py", "--figures", str(tmp_path / "fig"),
-         "--results", str(tmp_path / "res")],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "scripts/reproduce_paper.py",
+            "--figures",
+            str(tmp_path / "fig"),
+            "--results",
+            str(tmp_path / "res"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert (tmp_path / "res" / "paper_trajectories.npz").stat().st_size > 0
     names = sorted(p.name for p in (tmp_path / "fig").glob("*.png"))
     assert names == [
@@ -82,8 +91,11 @@ def test_record_writes_a_gif_with_one_strip_per_filter(tmp_path):
     out = tmp_path / "filters.gif"
     subprocess.run(
         [sys.executable, "scripts/record.py", "--seconds", "1", "--out", str(out)],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     frames = imageio.mimread(out)
     assert len(frames) == 21  # the initial frame and one per 0.05 s (half speed at 10 fps)
     assert frames[0].shape[:2] == (5 * 150, 600)  # no filter and the four filters, stacked
@@ -91,22 +103,22 @@ def test_record_writes_a_gif_with_one_strip_per_filter(tmp_path):
 
 
 def ppo_experiments():
-    """scripts/ppo_experiments.py as a module (its helpers are pure)."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import ppo_experiments
-    finally:
-        sys.path.pop(0)
-    return ppo_experiments
+    """The helpers of scripts/ppo_experiments.py (pure), in the package."""
+    from agents.figures import ppo_curves
+
+    return ppo_curves
 
 
 def fake_run(returns, violations_per_rollout, rollout=1024):
     """A run.json as agents.ppo.train writes it: episodes of 200 steps, cumulative counts."""
     steps = 200 * np.arange(1, len(returns) + 1)
     ends = rollout * np.arange(1, len(violations_per_rollout) + 1)
-    return {"learning_curve": np.column_stack([steps, returns]).tolist(),
-            "violations_curve": np.column_stack([ends, np.cumsum(violations_per_rollout)]).tolist(),
-            "ppo": {"n_steps": rollout}, "n_envs": 1}  # fmt: skip
+    return {
+        "learning_curve": np.column_stack([steps, returns]).tolist(),
+        "violations_curve": np.column_stack([ends, np.cumsum(violations_per_rollout)]).tolist(),
+        "ppo": {"n_steps": rollout},
+        "n_envs": 1,
+    }
 
 
 @needs_matplotlib
@@ -115,8 +127,11 @@ def test_ppo_experiments_writes_under_results_and_never_over_tracked_files():
     args = module.parse_args([])
     assert args.results == args.figures == Path("results")
     assert args.runs == Path("results/ppo_runs") and args.workers == 2 and args.address is None
-    for flag, path in (("--figures", "docs/figures"), ("--results", "docs/results"),
-                       ("--runs", "models")):  # fmt: skip
+    for flag, path in (
+        ("--figures", "docs/figures"),
+        ("--results", "docs/results"),
+        ("--runs", "models"),
+    ):
         with pytest.raises(SystemExit):
             module.parse_args([flag, path])
         assert module.parse_args([flag, path, "--regenerate-docs"]).regenerate_docs
@@ -140,10 +155,19 @@ def test_ppo_curves_on_a_common_grid_and_plot_only_mode(tmp_path):
     report = tmp_path / "report.json"
     report.write_text(json.dumps({"seeds": [0, 2], "curves": curves}))
     subprocess.run(
-        [sys.executable, "scripts/ppo_experiments.py", "--plot-only", str(report),
-         "--results", str(tmp_path)],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "scripts/ppo_experiments.py",
+            "--plot-only",
+            str(report),
+            "--results",
+            str(tmp_path),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert (tmp_path / "ppo_learning_curves.png").stat().st_size > 20_000
     drawn = module.plot_curves(json.loads(report.read_text()), tmp_path / "again.png")
     assert "[" not in drawn["title"] and "seeds 0, 2" in drawn["title"]
@@ -157,19 +181,41 @@ def test_record_writes_an_mp4_through_the_render_extras_ffmpeg(tmp_path):
     out = tmp_path / "filters.mp4"
     subprocess.run(
         [sys.executable, "scripts/record.py", "--seconds", "0.5", "--out", str(out)],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert out.read_bytes()[4:8] == b"ftyp"  # an MP4 container
 
 
 def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_path):
     out = tmp_path / "curved.json"
     result = subprocess.run(
-        [sys.executable, "scripts/curved_roads.py", "--episodes", "40", "--roads", "curve",
-         "--periods", "0.05", "--radii", "50", "8", "--filters", "none", "lccbf",
-         "lccbf:curvature", "--out", str(out)],
-        cwd=ROOT, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "scripts/curved_roads.py",
+            "--episodes",
+            "40",
+            "--roads",
+            "curve",
+            "--periods",
+            "0.05",
+            "--radii",
+            "50",
+            "8",
+            "--filters",
+            "none",
+            "lccbf",
+            "lccbf:curvature",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert "violation rates on curved roads" in result.stdout
     rows = json.loads(out.read_text())["rows"]
     by_key = {(r["radius"], r["filter"], r["feedforward"], r["controller"]): r for r in rows}
@@ -182,20 +228,23 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
 
 @pytest.mark.parametrize(
     ("script", "argument", "message"),
-    [("curved_roads.py", ["--episodes", "6"], "multiple of 4"),
-     ("curved_roads.py", ["--radii", "0"], "--radii"),
-     ("curved_roads.py", ["--periods", "0"], "dt="),
-     ("curved_roads.py", ["--filters", "lccbf:ful"], "feedforward"),
-     ("robustness.py", ["--episodes", "6"], "multiple of 4"),
-     ("robustness.py", ["--margins", "0.9"], "--margins=0.9"),
-     ("robustness.py", ["--axes", "wind"], "invalid choice")],
-)  # fmt: skip
-def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument,
-                                                               message):  # fmt: skip
+    [
+        ("curved_roads.py", ["--episodes", "6"], "multiple of 4"),
+        ("curved_roads.py", ["--radii", "0"], "--radii"),
+        ("curved_roads.py", ["--periods", "0"], "dt="),
+        ("curved_roads.py", ["--filters", "lccbf:ful"], "feedforward"),
+        ("robustness.py", ["--episodes", "6"], "multiple of 4"),
+        ("robustness.py", ["--margins", "0.9"], "--margins=0.9"),
+        ("robustness.py", ["--axes", "wind"], "invalid choice"),
+    ],
+)
+def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument, message):
     result = subprocess.run(
         [sys.executable, f"scripts/{script}", *argument, "--out", str(tmp_path / "x.json")],
-        cwd=ROOT, capture_output=True, text=True,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and message in result.stderr
     assert not (tmp_path / "x.json").exists()
 
@@ -203,12 +252,24 @@ def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script,
 @needs_matplotlib
 def test_curved_figure_draws_from_its_saved_runs(tmp_path):
     out, figure = tmp_path / "paths", tmp_path / "curved.png"
-    command = [sys.executable, "scripts/curved_figure.py", "--seconds", "3", "--out", str(out),
-               "--figure", str(figure)]  # fmt: skip
+    command = [
+        sys.executable,
+        "scripts/curved_figure.py",
+        "--seconds",
+        "3",
+        "--out",
+        str(out),
+        "--figure",
+        str(figure),
+    ]
     subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
     runs = json.loads(out.with_name("paths.json").read_text())["runs"]
-    assert set(runs) == {"no filter", "CBF (lag-free)", "LCCBF, l kappa + xi l dkappa/dt",
-                         "LCCBF, l kappa only"}  # fmt: skip
+    assert set(runs) == {
+        "no filter",
+        "CBF (lag-free)",
+        "LCCBF, l kappa + xi l dkappa/dt",
+        "LCCBF, l kappa only",
+    }
     assert min(runs["no filter"]["margin"]) < 0  # the nominal command leaves the lane
     assert min(runs["LCCBF, l kappa + xi l dkappa/dt"]["margin"]) > 0
     assert min(runs["LCCBF, l kappa + xi l dkappa/dt"]["h"]) > -1e-6
@@ -258,8 +319,14 @@ def test_robustness_maps_an_axis_searches_the_margin_and_prints_markdown(tmp_pat
 @needs_matplotlib
 def test_robustness_figure_draws_the_saved_map_byte_for_byte(tmp_path):
     figure = tmp_path / "map.png"
-    command = [sys.executable, "scripts/robustness_figure.py", "--results",
-               "docs/results/robustness.json", "--figure", str(figure)]  # fmt: skip
+    command = [
+        sys.executable,
+        "scripts/robustness_figure.py",
+        "--results",
+        "docs/results/robustness.json",
+        "--figure",
+        str(figure),
+    ]
     subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
     assert figure.read_bytes() == (ROOT / "docs/figures/robustness.png").read_bytes()
 
@@ -277,39 +344,57 @@ def test_the_saved_map_covers_every_axis_and_filter_and_lccbf_is_safe_on_its_mod
 
 @pytest.mark.parametrize(
     ("argument", "message"),
-    [(["--out", "/proc/no/such.json"], "cannot write there"),
-     (["--markdown", "no/such.json"], "no such file")],
-)  # fmt: skip
+    [
+        (["--out", "/proc/no/such.json"], "cannot write there"),
+        (["--markdown", "no/such.json"], "no such file"),
+    ],
+)
 def test_robustness_checks_its_paths_before_any_work(argument, message):
-    result = subprocess.run([sys.executable, "scripts/robustness.py", *argument], cwd=ROOT,
-                            capture_output=True, text=True)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "scripts/robustness.py", *argument],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and message in result.stderr
 
 
 @needs_matplotlib
 def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import safe_rl_figure
-    finally:
-        sys.path.pop(0)
+    from agents.figures import safe_rl as safe_rl_figure
 
     def row(filt, seed, steps, rate, **extra):
         variant = f"{filt}{extra}"  # what agents.sweep names everything but the seed
-        return {"variant": variant, "task": "track", "filter": filt, "seed": seed, "xi": 0.3,
-                "timesteps": 100,
-                "cost_limit": None,
-                "intervention_penalty": 0.0, "corrected_actions": False,
-                "train_violation_steps": steps, "none_violation_rate": rate,
-                "lccbf_violation_rate": 0.0, **extra}  # fmt: skip
+        return {
+            "variant": variant,
+            "task": "track",
+            "filter": filt,
+            "seed": seed,
+            "xi": 0.3,
+            "timesteps": 100,
+            "cost_limit": None,
+            "intervention_penalty": 0.0,
+            "corrected_actions": False,
+            "train_violation_steps": steps,
+            "none_violation_rate": rate,
+            "lccbf_violation_rate": 0.0,
+            **extra,
+        }
 
-    rows = [row("none", 0, 100, 0.9), row("none", 1, 300, 0.7),
-            row("none", 0, 10, 0.2, cost_limit=5.0),
-            row("lccbf", 0, 0, 1.0, intervention_penalty=1.0, corrected_actions=True),
-            row("lccbf", 0, 0, 0.5, xi=0.0)]  # fmt: skip
+    rows = [
+        row("none", 0, 100, 0.9),
+        row("none", 1, 300, 0.7),
+        row("none", 0, 10, 0.2, cost_limit=5.0),
+        row("lccbf", 0, 0, 1.0, intervention_penalty=1.0, corrected_actions=True),
+        row("lccbf", 0, 0, 0.5, xi=0.0),
+    ]
     groups = safe_rl_figure.variants(rows)
-    assert list(groups) == ["LCCBF-PPO, xi = 0", "PPO", "PPO-Lagrangian, d = 5",
-                            "LCCBF-PPO, c = 1, corrected actions"]  # fmt: skip
+    assert list(groups) == [
+        "LCCBF-PPO, xi = 0",
+        "PPO",
+        "PPO-Lagrangian, d = 5",
+        "LCCBF-PPO, c = 1, corrected actions",
+    ]
     table = safe_rl_figure.markdown(groups, "lccbf").splitlines()
     assert table[3].startswith("| PPO | 2 | 200 ± 100 |")
     assert "| 0.800 ± 0.100 |" in table[3]  # the rate without a filter, over both seeds
@@ -322,8 +407,9 @@ def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
     assert figure.stat().st_size > 10_000
     # Budgets are told apart; seeds evaluated on other episode counts are refused.
     longer = {**rows[0], "timesteps": 2, "seed": 5}
-    assert "PPO, 2 steps" in safe_rl_figure.variants([{**r, "timesteps": 1} for r in rows]
-                                                     + [longer])  # fmt: skip
+    assert "PPO, 2 steps" in safe_rl_figure.variants(
+        [{**r, "timesteps": 1} for r in rows] + [longer]
+    )
     mixed = [{**rows[0], "none_episodes": 10}, {**rows[1], "none_episodes": 20}]
     with pytest.raises(ValueError, match="evaluated on different episode counts"):
         safe_rl_figure.variants(mixed)

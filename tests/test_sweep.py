@@ -1,7 +1,6 @@
 """agents.sweep on a local Ray: the grid, a two-trial sweep with a tiny budget, and its resume."""
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -9,8 +8,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("ray")
 
-from agents import evaluation, sweep
-from agents.experiments import distributed
+from agents import evaluation
+from agents.experiments import distributed, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,36 +22,61 @@ def local_ray():
 
 
 def test_the_grid_is_the_product_less_what_means_nothing_without_a_filter():
-    args = sweep.parse_args(["--filters", "none", "lccbf", "--penalties", "0", "1",
-                             "--cost-limits", "none", "5", "--corrected-actions", "off", "on",
-                             "--seeds", "0", "1"])  # fmt: skip
+    args = sweep.parse_args(
+        [
+            "--filters",
+            "none",
+            "lccbf",
+            "--penalties",
+            "0",
+            "1",
+            "--cost-limits",
+            "none",
+            "5",
+            "--corrected-actions",
+            "off",
+            "on",
+            "--seeds",
+            "0",
+            "1",
+        ]
+    )
     trials = sweep.grid(args)
     # none: 2 limits x 2 seeds; lccbf: 2 penalties x 2 limits x 2 corrected x 2 seeds
     assert len(trials) == 4 + 16 == len({t.name for t in trials})
-    assert all(t.intervention_penalty == 0 and not t.corrected_actions
-               for t in trials if t.filter == "none")  # fmt: skip
+    assert all(
+        t.intervention_penalty == 0 and not t.corrected_actions
+        for t in trials
+        if t.filter == "none"
+    )
     names = {t.name for t in trials}
     assert {"track_none_xi0.3_d5_s1", "track_lccbf_xi0.3_c1_d5_corrected_s0"} <= names
     assert sweep.Trial(filter="lccbf", seed=2).variant == "track_lccbf_xi0.3"
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--cost-limits", "-1"], "a cost limit is 'none' or a finite number >= 0"),
-    (["--cost-limits", "inf"], "a cost limit is 'none' or a finite number >= 0"),
-    (["--lags", "nan"], "--lags [nan]: each must be a finite number >= 0"),
-    (["--penalties", "inf"], "--penalties [inf]: each must be a finite number >= 0"),
-    (["--seeds", "-1"], "seeds are integers >= 0"),
-    (["--filters", "none", "--penalties", "1"], "the grid is empty"),
-    (["--lags", "0.3", "0.30000001"], "two trials would share the folder track_lccbf_xi0.3_s0"),
-    (["--filters", "bscbf", "--lags", "0"], "filter bscbf, lag 0 s: xi=0.0: BSCBFFilter divides"),
-    (["--lags", "0.0000001"], "must be 0 (the lag-free model (2)) or >= 1e-06 s"),
-    (["--deploy-lags", "10"], "filter lccbf, lag 10 s: init_set='lccbf': none of"),
-    (["--out", "pyproject.toml"], "is a file, not a folder"),
-    (["--deploy-lags", "soon"], "a lag is 'own' or a finite number of seconds"),
-    (["--penalties", "-0.5"], "each must be a finite number >= 0"),
-    (["--timesteps", "0"], "must be positive"),
-    (["--filters", "lcbf"], "invalid choice"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--cost-limits", "-1"], "a cost limit is 'none' or a finite number >= 0"),
+        (["--cost-limits", "inf"], "a cost limit is 'none' or a finite number >= 0"),
+        (["--lags", "nan"], "--lags [nan]: each must be a finite number >= 0"),
+        (["--penalties", "inf"], "--penalties [inf]: each must be a finite number >= 0"),
+        (["--seeds", "-1"], "seeds are integers >= 0"),
+        (["--filters", "none", "--penalties", "1"], "the grid is empty"),
+        (["--lags", "0.3", "0.30000001"], "two trials would share the folder track_lccbf_xi0.3_s0"),
+        (
+            ["--filters", "bscbf", "--lags", "0"],
+            "filter bscbf, lag 0 s: xi=0.0: BSCBFFilter divides",
+        ),
+        (["--lags", "0.0000001"], "must be 0 (the lag-free model (2)) or >= 1e-06 s"),
+        (["--deploy-lags", "10"], "filter lccbf, lag 10 s: init_set='lccbf': none of"),
+        (["--out", "pyproject.toml"], "is a file, not a folder"),
+        (["--deploy-lags", "soon"], "a lag is 'own' or a finite number of seconds"),
+        (["--penalties", "-0.5"], "each must be a finite number >= 0"),
+        (["--timesteps", "0"], "must be positive"),
+        (["--filters", "lcbf"], "invalid choice"),
+    ],
+)
 def test_bad_arguments_are_refused_by_name(argv, message, capsys):
     with pytest.raises(SystemExit):
         sweep.parse_args(argv)
@@ -66,8 +90,11 @@ def test_deployments_name_their_columns():
 
 
 def test_ray_tasks_give_the_rows_of_the_sequential_engine(local_ray):
-    cells = [evaluation.Cell(filter=f, episodes=40, xi=xi) for f in ("none", "lccbf")
-             for xi in (0.3, 0.5)]  # fmt: skip
+    cells = [
+        evaluation.Cell(filter=f, episodes=40, xi=xi)
+        for f in ("none", "lccbf")
+        for xi in (0.3, 0.5)
+    ]
     landed = {}
     rows = distributed.evaluate_cells(cells, "numpy", on_row=landed.__setitem__)
     assert sorted(landed) == [0, 1, 2, 3]  # each handed over as its task returned
@@ -77,14 +104,21 @@ def test_ray_tasks_give_the_rows_of_the_sequential_engine(local_ray):
 
 
 def test_evaluate_py_runs_its_cells_on_ray(local_ray, tmp_path):
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import evaluate
-    finally:
-        sys.path.pop(0)
+    from agents.experiments import evaluate
+
     model = "models/track_none/model.zip"
-    argv = ["--controllers", "linear", model, "--filters", "none", "lccbf", "--episodes", "30",
-            "--path", "numpy"]  # fmt: skip
+    argv = [
+        "--controllers",
+        "linear",
+        model,
+        "--filters",
+        "none",
+        "lccbf",
+        "--episodes",
+        "30",
+        "--path",
+        "numpy",
+    ]
     on_ray = evaluate.main(*evaluate.parse_args([*argv, "--ray", "--out", str(tmp_path / "r")]))
     alone = evaluate.main(*evaluate.parse_args([*argv, "--out", str(tmp_path / "s")]))
     assert on_ray == alone and [r["controller"] for r in on_ray][-1] == model
@@ -93,8 +127,22 @@ def test_evaluate_py_runs_its_cells_on_ray(local_ray, tmp_path):
 
 
 def sweep_args(out, *extra):
-    return sweep.parse_args(["--filters", "none", "lccbf", "--seeds", "0", "--timesteps", "64",
-                             "--episodes", "10", "--out", str(out), *extra])  # fmt: skip
+    return sweep.parse_args(
+        [
+            "--filters",
+            "none",
+            "lccbf",
+            "--seeds",
+            "0",
+            "--timesteps",
+            "64",
+            "--episodes",
+            "10",
+            "--out",
+            str(out),
+            *extra,
+        ]
+    )
 
 
 @pytest.mark.slow
@@ -130,14 +178,18 @@ def test_a_two_trial_sweep_writes_one_table_and_resumes(local_ray, tmp_path, cap
     # A copied folder is not a trial of the sweep: the table leaves it out, and says so.
     import shutil
 
-    shutil.copytree(tmp_path / "trials" / "track_none_xi0.3_s0",
-                    tmp_path / "trials" / "track_none_xi0.3_s0.bak")  # fmt: skip
+    shutil.copytree(
+        tmp_path / "trials" / "track_none_xi0.3_s0", tmp_path / "trials" / "track_none_xi0.3_s0.bak"
+    )
     with pytest.warns(UserWarning, match=r"s0\.bak: not a trial of this sweep"):
         assert [r["name"] for r in sweep.table(tmp_path)] == [r["name"] for r in again]
     # Another budget into the same folder would overwrite finished trials: refused up front.
     with pytest.raises(ValueError, match="holds a finished run with other settings"):
-        sweep.main(sweep.parse_args(["--filters", "lccbf", "--seeds", "0", "--timesteps", "128",
-                                     "--out", str(tmp_path)]))  # fmt: skip
+        sweep.main(
+            sweep.parse_args(
+                ["--filters", "lccbf", "--seeds", "0", "--timesteps", "128", "--out", str(tmp_path)]
+            )
+        )
 
 
 def test_a_trial_with_other_settings_is_not_finished(tmp_path):
@@ -147,8 +199,13 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     (out / "model.zip").write_bytes(b"")
     from agents.rl.ppo import PPO_SETTINGS
 
-    record = {**trial.settings(), "env_kwargs": {"xi": trial.xi}, "ppo": PPO_SETTINGS,
-              "n_envs": 1, "lagrangian_lr": None}  # fmt: skip
+    record = {
+        **trial.settings(),
+        "env_kwargs": {"xi": trial.xi},
+        "ppo": PPO_SETTINGS,
+        "n_envs": 1,
+        "lagrangian_lr": None,
+    }
     (out / "run.json").write_text(json.dumps(record))
     assert sweep.finished(trial, out)
     assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=128), out)
@@ -163,11 +220,8 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
 
 @pytest.mark.slow
 def test_benchmark_sweep_times_the_same_trials_here_and_on_tune(local_ray, tmp_path):
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        import benchmark_sweep
-    finally:
-        sys.path.pop(0)
+    from agents.experiments import benchmark_sweep
+
     args = benchmark_sweep.parse_args(["--tiny", "1", "--rounds", "1", "--out", str(tmp_path)])
     record = benchmark_sweep.main(args)
     (only,) = record["overhead_rounds"]

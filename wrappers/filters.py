@@ -46,9 +46,7 @@ from lanekeep_env.model.design import design_filter
 Action = NDArray[np.float32]
 
 
-class SafetyFilter(
-    gym.ActionWrapper[Action, Action, Action], gym.utils.RecordConstructorArgs
-):
+class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordConstructorArgs):
     """Base class: filter the nominal command through the barrier named by ``barrier_name``.
 
     Args:
@@ -71,24 +69,39 @@ class SafetyFilter(
     barrier_name: ClassVar[str]
 
     def __init__(
-        self, env: gym.Env, *, sampled: bool = True, feedforward: str = "full",
-        margin: float = 0.0, true_state: bool = False, follow_car: bool = False,
+        self,
+        env: gym.Env,
+        *,
+        sampled: bool = True,
+        feedforward: str = "full",
+        margin: float = 0.0,
+        true_state: bool = False,
+        follow_car: bool = False,
         **params: float,
-    ) -> None:  # fmt: skip
+    ) -> None:
         if not hasattr(type(self), "barrier_name"):
             raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
-        arguments: dict[str, Any] = {"sampled": sampled, "feedforward": feedforward,
-                                     "margin": margin, "true_state": true_state,
-                                     "follow_car": follow_car, **params}  # fmt: skip
+        arguments: dict[str, Any] = {
+            "sampled": sampled,
+            "feedforward": feedforward,
+            "margin": margin,
+            "true_state": true_state,
+            "follow_car": follow_car,
+            **params,
+        }
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
         self.true_state = checks.flag("true_state", true_state)
         self.follow_car = checks.flag("follow_car", follow_car)
         self._options: dict[str, Any] = {
-            "sampled": sampled, "overrides": params, "feedforward": feedforward, "margin": margin,
-            "owner": type(self).__name__, "road_curvature": self.car.road_curvature,
-        }  # fmt: skip
+            "sampled": sampled,
+            "overrides": params,
+            "feedforward": feedforward,
+            "margin": margin,
+            "owner": type(self).__name__,
+            "road_curvature": self.car.road_curvature,
+        }
         self.design = design_filter(*self._design_for(self.car.params), **self._options)
         self._warned_singular = False
 
@@ -126,9 +139,7 @@ class SafetyFilter(
         # float64, so that rounding to the action space's float32 cannot eat into the guarantee.
         return np.array([self.decide(action)[2].u])
 
-    def step(
-        self, action: ArrayLike
-    ) -> tuple[Action, SupportsFloat, bool, bool, dict[str, Any]]:
+    def step(self, action: ArrayLike) -> tuple[Action, SupportsFloat, bool, bool, dict[str, Any]]:
         u_d, barrier, out = self.decide(action)
         if out.singular and not self._warned_singular:
             self._warned_singular = True

@@ -51,16 +51,24 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         if not hasattr(type(self), "single"):
             raise TypeError(f"{type(self).__name__} names no filter: use one of {list(FILTERS)}")
         if "follow_car" in params:
-            raise TypeError(f"{type(self).__name__}: a vector filter has one model for all cars "
-                            "and takes no follow_car; give it the model symbols it assumes")
+            raise TypeError(
+                f"{type(self).__name__}: a vector filter has one model for all cars "
+                "and takes no follow_car; give it the model symbols it assumes"
+            )
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         self.design = design_filter(
-            self.single.barrier_name, self.car.params, self.car.dt, self.car.u_max,
-            sampled=sampled, owner=type(self).__name__, overrides=params,
-            road_curvature=self.car.template.road_curvature, feedforward=feedforward,
+            self.single.barrier_name,
+            self.car.params,
+            self.car.dt,
+            self.car.u_max,
+            sampled=sampled,
+            owner=type(self).__name__,
+            overrides=params,
+            road_curvature=self.car.template.road_curvature,
+            feedforward=feedforward,
             margin=margin,
-        )  # fmt: skip
+        )
         if compiled is not None:
             checks.flag("compiled", compiled)
         if compiled and jit.numba is None:

@@ -62,8 +62,10 @@ class LinearController:
         u = self.command(self.gains, 0, obs[..., 0], obs[..., 1])
         if self.observes_road:
             if obs.shape[-1] < 5:
-                raise ValueError(f"observes_road=True needs kappa and dkappa/ds in columns 3 and"
-                                 f" 4 (curvature_preview), got observations {obs.shape}")
+                raise ValueError(
+                    f"observes_road=True needs kappa and dkappa/ds in columns 3 and"
+                    f" 4 (curvature_preview), got observations {obs.shape}"
+                )
             u = u + self.feedforward(self.gains, obs[..., 3], obs[..., 4])
         return np.asarray(u)
 

@@ -16,7 +16,17 @@ from agents.evaluation.engine import (
 )
 
 __all__ = [
-    "CONTROLLERS", "FILTER_NAMES", "PATHS", "U_MAX", "Cell", "check_observation",
-    "episode_roads", "evaluate", "initial_states", "observation_preview", "run_numpy",
-    "runs_fused", "summarize",
+    "CONTROLLERS",
+    "FILTER_NAMES",
+    "PATHS",
+    "U_MAX",
+    "Cell",
+    "check_observation",
+    "episode_roads",
+    "evaluate",
+    "initial_states",
+    "observation_preview",
+    "run_numpy",
+    "runs_fused",
+    "summarize",
 ]

@@ -97,12 +97,18 @@ class Cell:
         if self.radius is not None:
             if self.road == "straight":
                 raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
-            object.__setattr__(self, "radius", checks.in_range(
-                "radius", self.radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False))
+            object.__setattr__(
+                self,
+                "radius",
+                checks.in_range(
+                    "radius", self.radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False
+                ),
+            )
         checks.choice("filter", self.filter, FILTER_NAMES)
         checks.choice("init_set", self.init_set, lane.INIT_SETS)
-        object.__setattr__(self, "episodes", checks.integer("episodes", self.episodes, 1,
-                                                            MAX_EPISODES))  # fmt: skip
+        object.__setattr__(
+            self, "episodes", checks.integer("episodes", self.episodes, 1, MAX_EPISODES)
+        )
         object.__setattr__(self, "seed", checks.integer("seed", self.seed, 0))
         object.__setattr__(self, "sampled", checks.flag("sampled", self.sampled))
         if not isinstance(self.controller, str):
@@ -119,8 +125,10 @@ class Cell:
     def _check_plant(self) -> None:
         """The plant's settings are checked by the env; here what only a cell has."""
         if self.filter == "none" and (self.margin or self.true_state or self.gamma is not None):
-            raise ValueError(f"margin={self.margin!r}, true_state={self.true_state!r}, gamma="
-                             f"{self.gamma!r}: settings of a filter, and filter='none'")
+            raise ValueError(
+                f"margin={self.margin!r}, true_state={self.true_state!r}, gamma="
+                f"{self.gamma!r}: settings of a filter, and filter='none'"
+            )
         object.__setattr__(self, "true_state", checks.flag("true_state", self.true_state))
         if self.model == "dynamic" and self.tyres is None:  # said, so that its row shows it
             object.__setattr__(self, "tyres", "dry")
@@ -129,23 +137,31 @@ class Cell:
         if isinstance(self.obs_noise, (list, np.ndarray)):  # kept hashable, as a tuple
             object.__setattr__(self, "obs_noise", tuple(np.asarray(self.obs_noise).tolist()))
         if not isinstance(self.randomize, tuple) or any(
-                not isinstance(r, tuple) or len(r) != 3 for r in self.randomize):  # fmt: skip
+            not isinstance(r, tuple) or len(r) != 3 for r in self.randomize
+        ):
             raise TypeError(f"randomize={self.randomize!r}: must be ((name, low, high), ...)")
         names = [r[0] for r in self.randomize]
         if len(set(names)) < len(names):
             raise ValueError(f"randomize={self.randomize!r}: a name twice")
         if self.randomize and (self.margin or self.start_margin):
-            raise ValueError(f"margin={self.margin!r}: a randomised car draws its initial state "
-                             "in its own lane, not in one narrowed by the margin")  # fmt: skip
+            raise ValueError(
+                f"margin={self.margin!r}: a randomised car draws its initial state "
+                "in its own lane, not in one narrowed by the margin"
+            )
 
     def plant_kwargs(self) -> dict[str, Any]:
         """The env's plant options (``lanekeep_env.plant``) of the cell; empty by default."""
-        kwargs: dict[str, Any] = {"tyres": self.tyres, "steer_rate_max": self.steer_rate_max,
-                                  "obs_noise": self.obs_noise}  # fmt: skip
+        kwargs: dict[str, Any] = {
+            "tyres": self.tyres,
+            "steer_rate_max": self.steer_rate_max,
+            "obs_noise": self.obs_noise,
+        }
         if self.disturbance is not None:
-            kwargs["disturbance"] = {"amplitude": self.disturbance,
-                                     "profile": self.disturbance_profile,
-                                     "channel": self.disturbance_channel}  # fmt: skip
+            kwargs["disturbance"] = {
+                "amplitude": self.disturbance,
+                "profile": self.disturbance_profile,
+                "channel": self.disturbance_channel,
+            }
         if self.randomize:
             kwargs["randomize"] = {name: (low, high) for name, low, high in self.randomize}
         return {key: value for key, value in kwargs.items() if value is not None}
@@ -185,8 +201,14 @@ class Cell:
     def env_kwargs(self, preview: tuple[float, ...] | None = None) -> dict[str, Any]:
         """The env's arguments; ``preview`` (m) adds the curvature preview to the observation
         (:func:`agents.evaluation.observation_preview` gives the one a policy takes)."""
-        kwargs = {"xi": self.xi, "V": self.V, "dt": self.dt, "model": self.model,
-                  "road": self.road_spec(), **self.plant_kwargs()}  # fmt: skip
+        kwargs = {
+            "xi": self.xi,
+            "V": self.V,
+            "dt": self.dt,
+            "model": self.model,
+            "road": self.road_spec(),
+            **self.plant_kwargs(),
+        }
         if preview is not None:
             kwargs["curvature_preview"] = preview
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
@@ -208,7 +230,13 @@ class Cell:
             return None
         car = self.car()
         return design_filter(
-            self.filter, car.params, car.dt, car.u_max, sampled=self.sampled,
-            overrides=self.filter_kwargs(), road_curvature=car.road_curvature,
-            feedforward=self.feedforward, margin=self.margin,
-        )  # fmt: skip
+            self.filter,
+            car.params,
+            car.dt,
+            car.u_max,
+            sampled=self.sampled,
+            overrides=self.filter_kwargs(),
+            road_curvature=car.road_curvature,
+            feedforward=self.feedforward,
+            margin=self.margin,
+        )

@@ -44,8 +44,9 @@ def initial_states(cell: Cell) -> NDArray[np.float64]:
     narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps)."""
     rng = np.random.default_rng(cell.seed)
     course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
-    return course.initial_states(cell.init_set, cell.episodes, rng, course.draw(rng),
-                                 cell.starts_within)  # fmt: skip
+    return course.initial_states(
+        cell.init_set, cell.episodes, rng, course.draw(rng), cell.starts_within
+    )
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:
@@ -62,8 +63,9 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
         policy = make_controller(cell.controller, car.u_max, cell.dt, cell.seed)
         if isinstance(policy, LinearController) and car.course.curved:  # it sees the road
             p = car.params
-            policy = LinearController(policy.P_y, policy.P_psi, observes_road=True, l=p.l,
-                                      xi=p.xi, V=p.V)  # fmt: skip
+            policy = LinearController(
+                policy.P_y, policy.P_psi, observes_road=True, l=p.l, xi=p.xi, V=p.V
+            )
     check_observation(cell, policy)
     states = initial_states(cell)
     fusable = runs_fused(cell, policy)
@@ -75,8 +77,9 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
                 "and a controller with a pure command (linear, limit, bangbang)"
             )
         roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
-        return fused.run(policy, cell.design(), car.params, car.dt, car.u_max, states,
-                         car.max_steps, roads)  # fmt: skip
+        return fused.run(
+            policy, cell.design(), car.params, car.dt, car.u_max, states, car.max_steps, roads
+        )
     return run_numpy(cell, policy, states)
 
 
@@ -94,9 +97,14 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
     kwargs = cell.env_kwargs(preview=observation_preview(policy, cell))
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
-        env = FILTERS[cell.filter](env, sampled=cell.sampled, feedforward=cell.feedforward,
-                                   margin=cell.margin, true_state=cell.true_state,
-                                   **cell.filter_kwargs())  # fmt: skip
+        env = FILTERS[cell.filter](
+            env,
+            sampled=cell.sampled,
+            feedforward=cell.feedforward,
+            margin=cell.margin,
+            true_state=cell.true_state,
+            **cell.filter_kwargs(),
+        )
     if cell.task == "track":
         env = VectorTrackTask(env, seed=cell.seed)
     # Randomised cars draw their own states, from their own sets, with their own box.
@@ -113,9 +121,14 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
         y, e = car.state[:, 0], car.state[:, 2]
         after = (info["h"], y, e, info.get("tracking_error", np.abs(y)))
         stats = statistics.accumulate(
-            stats, alive, info["violation"], info.get("singular", False),
-            info.get("filter_active", False), after, cell.dt,
-        )  # fmt: skip
+            stats,
+            alive,
+            info["violation"],
+            info.get("singular", False),
+            info.get("filter_active", False),
+            after,
+            cell.dt,
+        )
         alive &= ~(terminated | truncated)
     return stats
 
@@ -160,9 +173,11 @@ def check_observation(cell: Cell, policy: Policy | None) -> None:
         env = TrackTask(env)
     given = env.observation_space.shape
     if given != own.shape:
-        raise ValueError(f"{cell.controller}: the policy takes observations of shape "
-                         f"{own.shape}, and task={cell.task!r} with curvature_preview="
-                         f"{preview} on road={cell.road!r} gives {given}")  # fmt: skip
+        raise ValueError(
+            f"{cell.controller}: the policy takes observations of shape "
+            f"{own.shape}, and task={cell.task!r} with curvature_preview="
+            f"{preview} on road={cell.road!r} gives {given}"
+        )
 
 
 def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) -> dict[str, Any]:
@@ -173,10 +188,11 @@ def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) ->
         **row,
         "controller": controller or cell.controller,
         "xi_filter": cell.assumed_xi if cell.filter != "none" else None,
-        "feedforward": None if cell.filter == "none" or cell.road == "straight"
+        "feedforward": None
+        if cell.filter == "none" or cell.road == "straight"
         else cell.feedforward,
         **statistics.summary(stats),
-    }  # fmt: skip
+    }
 
 
 __all__ = ["CONTROLLERS", "FILTER_NAMES", "Cell", "evaluate", "initial_states", "summarize"]

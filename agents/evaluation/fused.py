@@ -81,21 +81,52 @@ def _kernel(
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
         return (x[0, j], x[1, j], x[2, j]), EpisodeStats(
-            x[3, j] != 0.0, x[4, j] != 0.0, x[5, j], x[6, j], x[7, j], x[8, j], x[9, j],
-            x[10, j], x[11, j], x[12, j], x[13, j],
-        )  # fmt: skip
+            x[3, j] != 0.0,
+            x[4, j] != 0.0,
+            x[5, j],
+            x[6, j],
+            x[7, j],
+            x[8, j],
+            x[9, j],
+            x[10, j],
+            x[11, j],
+            x[12, j],
+            x[13, j],
+        )
 
     @numba.njit(inline="always")
     def store(x: Any, j: int, s: Any, st: Any) -> None:
         x[0, j], x[1, j], x[2, j] = s
-        (x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j], x[9, j], x[10, j], x[11, j],
-         x[12, j], x[13, j]) = st  # fmt: skip
+        (
+            x[3, j],
+            x[4, j],
+            x[5, j],
+            x[6, j],
+            x[7, j],
+            x[8, j],
+            x[9, j],
+            x[10, j],
+            x[11, j],
+            x[12, j],
+            x[13, j],
+        ) = st
 
     @numba.njit(error_model="numpy")
     def block(  # numba types the arguments
-        x: Any, pc: Any, pn: Any, pf: Any, m: Any, held: Any, gains: Any, u_max: float,
-        dt: float, steps: int, grid: Any, tables: Any, first: int,
-    ) -> None:  # fmt: skip
+        x: Any,
+        pc: Any,
+        pn: Any,
+        pf: Any,
+        m: Any,
+        held: Any,
+        gains: Any,
+        u_max: float,
+        dt: float,
+        steps: int,
+        grid: Any,
+        tables: Any,
+        first: int,
+    ) -> None:
         travel, last = pc.V * dt, tables.shape[0] - 1
         for k in range(steps):
             running, doubtful = 0, 0
@@ -128,16 +159,26 @@ def _kernel(
 
     @numba.njit(parallel=True, error_model="numpy")
     def run(
-        blocks: Any, car: Any, narrowed: Any, flt: Any, zoh_car: Any, zoh_flt: Any,
-        curvature: float, decay: float, gains: Any, u_max: float, dt: float, steps: int,
-        grid: Any, tables: Any,
-    ) -> None:  # fmt: skip
+        blocks: Any,
+        car: Any,
+        narrowed: Any,
+        flt: Any,
+        zoh_car: Any,
+        zoh_flt: Any,
+        curvature: float,
+        decay: float,
+        gains: Any,
+        u_max: float,
+        dt: float,
+        steps: int,
+        grid: Any,
+        tables: Any,
+    ) -> None:
         for b in numba.prange(blocks.shape[0]):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
             pc, pn, pf = params_record(car), params_record(narrowed), params_record(flt)
             m, held = zoh_record(zoh_car), safety.Hold(zoh_record(zoh_flt), curvature, decay)
-            block(blocks[b], pc, pn, pf, m, held, gains, u_max, dt, steps, grid, tables,
-                  b * BLOCK)  # fmt: skip
+            block(blocks[b], pc, pn, pf, m, held, gains, u_max, dt, steps, grid, tables, b * BLOCK)
 
     return run
 
@@ -171,15 +212,30 @@ def run(
     )
     feedforward = None if roads is None else design.feedforward if design else "none"
     ahead = type(policy).feedforward if getattr(policy, "observes_road", False) else None
-    kernel = _kernel(type(policy).command, ahead, design.barrier if design else None,
-                     bool(design and design.sampled), feedforward)  # fmt: skip
+    kernel = _kernel(
+        type(policy).command,
+        ahead,
+        design.barrier if design else None,
+        bool(design and design.sampled),
+        feedforward,
+    )
     compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
     kernel(
-        blocks, compiled.params_array(car), compiled.params_array(narrowed),
-        compiled.params_array(flt), compiled.zoh_array(car, dt), zoh_flt, curvature, decay,
-        np.array(policy.gains, dtype=np.float64), u_max, dt, steps, rd.s,
+        blocks,
+        compiled.params_array(car),
+        compiled.params_array(narrowed),
+        compiled.params_array(flt),
+        compiled.zoh_array(car, dt),
+        zoh_flt,
+        curvature,
+        decay,
+        np.array(policy.gains, dtype=np.float64),
+        u_max,
+        dt,
+        steps,
+        rd.s,
         np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s))),
-    )  # fmt: skip
+    )
     stats = _from_blocks(blocks, len(states))[3:POSITION]
     return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))
 

@@ -28,38 +28,92 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
     with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     full = feedforward == "full"
 
-    def saturate(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float, pf: Any,
-                 u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+    def saturate(
+        s: Any,
+        at: float,
+        grid: Any,
+        tables: Any,
+        e: int,
+        u_d: float,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:
         return min(max(u_d, -u_max), u_max), False, False
 
-    def sampled_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                     pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+    def sampled_here(
+        s: Any,
+        at: float,
+        grid: Any,
+        tables: Any,
+        e: int,
+        u_d: float,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:
         _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
         return out.u, out.active, out.singular
 
-    def continuous_here(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                        pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
+    def continuous_here(
+        s: Any,
+        at: float,
+        grid: Any,
+        tables: Any,
+        e: int,
+        u_d: float,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:
         out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
         return out.u, out.active, out.singular
 
-    def sampled_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                      pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        _, out = safety.sampled_on_road(value, s, at, grid, tables[e], u_d, pf, u_max, held,
-                                        dt, full, False)  # fmt: skip
+    def sampled_ahead(
+        s: Any,
+        at: float,
+        grid: Any,
+        tables: Any,
+        e: int,
+        u_d: float,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:
+        _, out = safety.sampled_on_road(
+            value, s, at, grid, tables[e], u_d, pf, u_max, held, dt, full, False
+        )
         return out.u, out.active, out.singular
 
-    def continuous_ahead(s: Any, at: float, grid: Any, tables: Any, e: int, u_d: float,
-                         pf: Any, u_max: float, held: Any, dt: float) -> Any:  # fmt: skip
-        _, out = safety.continuous_on_road(with_lie, s, at, grid, tables[e], u_d, pf, u_max,
-                                           full)  # fmt: skip
+    def continuous_ahead(
+        s: Any,
+        at: float,
+        grid: Any,
+        tables: Any,
+        e: int,
+        u_d: float,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:
+        _, out = safety.continuous_on_road(with_lie, s, at, grid, tables[e], u_d, pf, u_max, full)
         return out.u, out.active, out.singular
 
     knows_road = feedforward in ("full", "curvature")
     return _jit(
-        saturate if barrier is None
-        else (sampled_ahead if sampled else continuous_ahead) if knows_road
-        else sampled_here if sampled else continuous_here
-    )  # fmt: skip
+        saturate
+        if barrier is None
+        else (sampled_ahead if sampled else continuous_ahead)
+        if knows_road
+        else sampled_here
+        if sampled
+        else continuous_here
+    )
 
 
 def command_rule(command: Any, ahead: Any, on_road: bool) -> Any:
@@ -72,12 +126,10 @@ def command_rule(command: Any, ahead: Any, on_road: bool) -> Any:
     def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
         return np.float64(np.float32(x))
 
-    def command_here(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
-                     e: int) -> Any:  # fmt: skip
+    def command_here(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any, e: int) -> Any:
         return observed(law(gains, k, observed(s[0]), observed(s[1])))
 
-    def command_ahead(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any,
-                      e: int) -> Any:  # fmt: skip
+    def command_ahead(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any, e: int) -> Any:
         u = law(gains, k, observed(s[0]), observed(s[1]))
         kappa = observed(road.curvature_of(grid, tables[e], at))
         slope = observed(road.curvature_slope_of(grid, tables[e], at))
@@ -90,16 +142,17 @@ def motion_rules(on_road: bool) -> tuple[Any, Any]:
     """One hold of the linear model (with the road's offset on a curve), and the exact margin
     (the curved lane's on a curve)."""
 
-    def advance_here(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
-                     travel: float) -> Any:  # fmt: skip
+    def advance_here(
+        m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int, travel: float
+    ) -> Any:
         return dynamics.advance_linear(m, s, u)
 
-    def advance_on_road(m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int,
-                        travel: float) -> Any:  # fmt: skip
+    def advance_on_road(
+        m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int, travel: float
+    ) -> Any:
         after = dynamics.advance_linear(m, s, u)
         dy, dpsi = road.hold_offset_of(grid, tables[e], at, travel)
         return (after[0] + dy, after[1] + dpsi, after[2])
-
 
     def margin_here(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
         return lane.lane_margin(s, pc)

@@ -140,4 +140,3 @@ def summary(s: EpisodeStats) -> dict[str, float | int]:
         "mean_final_abs_y": float(np.mean(s.final_abs_y)),
         "mean_tracking_error": float(np.sum(s.sum_tracking_error)) / total_steps,
     }
-

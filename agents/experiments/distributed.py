@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import evaluation
+from agents.experiments import adversarial
 from lanekeep_env.core import extras
 
 ONE_THREAD = {"env_vars": {"LANEKEEP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}}
@@ -37,8 +38,12 @@ def start(address: str | None = None, num_cpus: int = 2) -> Any:
     ray = require_ray()
     if not ray.is_initialized():
         if address is None:
-            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
-                     runtime_env=ONE_THREAD)  # fmt: skip
+            ray.init(
+                num_cpus=num_cpus,
+                include_dashboard=False,
+                log_to_driver=False,
+                runtime_env=ONE_THREAD,
+            )
         else:
             ray.init(address=address, log_to_driver=False, runtime_env=ONE_THREAD)
     return ray
@@ -46,22 +51,21 @@ def start(address: str | None = None, num_cpus: int = 2) -> Any:
 
 def evaluate_cell(cell: evaluation.Cell, path: str = "auto") -> dict[str, Any]:
     """One cell's row, as ``scripts/evaluate.py`` makes it; a ``.zip`` controller is loaded."""
-    import warnings
-
     policy = None
     if cell.controller.endswith(".zip"):
-        from agents import load
+        from agents.rl.ppo import load
 
         policy = load(cell.controller)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a singular filter warns once per env
-        return evaluation.summarize(cell, evaluation.evaluate(cell, policy, path))
+    return adversarial.run_cell(cell, policy, path)
 
 
 def evaluate_cells(
-    cells: list[evaluation.Cell], path: str = "auto", address: str | None = None,
-    num_cpus: int = 2, on_row: Callable[[int, dict[str, Any]], None] | None = None,
-) -> list[dict[str, Any]]:  # fmt: skip
+    cells: list[evaluation.Cell],
+    path: str = "auto",
+    address: str | None = None,
+    num_cpus: int = 2,
+    on_row: Callable[[int, dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
     """Every cell's row, each cell a Ray task, in the order given; ``on_row(i, row)`` is called
     for cell ``i`` as soon as its task returns (so that finished work can be kept). Model files
     are handed to the workers as absolute paths; the rows keep the names the cells gave."""
@@ -69,9 +73,10 @@ def evaluate_cells(
     task = ray.remote(num_cpus=1)(evaluate_cell)
     absolute = [
         dataclasses.replace(c, controller=str(Path(c.controller).resolve()))
-        if c.controller.endswith(".zip") else c
+        if c.controller.endswith(".zip")
+        else c
         for c in cells
-    ]  # fmt: skip
+    ]
     pending = {task.remote(cell, path): i for i, cell in enumerate(absolute)}
     rows: list[dict[str, Any]] = [{} for _ in cells]
     while pending:
@@ -84,9 +89,12 @@ def evaluate_cells(
 
 
 def tune_grid(
-    trainable: Callable[[dict[str, Any]], None], configs: list[dict[str, Any]], storage: Path,
-    workers: int | None, names: Callable[[Any], str],
-) -> None:  # fmt: skip
+    trainable: Callable[[dict[str, Any]], None],
+    configs: list[dict[str, Any]],
+    storage: Path,
+    workers: int | None,
+    names: Callable[[Any], str],
+) -> None:
     """Run ``trainable`` once per config as a Ray Tune grid, ``workers`` trials at a time (None:
     as many as the CPUs); a RuntimeError if any trial failed."""
     require_ray()
@@ -95,8 +103,9 @@ def tune_grid(
     tuner = tune.Tuner(
         tune.with_resources(trainable, {"cpu": 1}),
         param_space={"config": tune.grid_search(configs)},
-        tune_config=tune.TuneConfig(max_concurrent_trials=workers, trial_dirname_creator=names,
-                                    reuse_actors=True),  # a process runs many trials: imports once
+        tune_config=tune.TuneConfig(
+            max_concurrent_trials=workers, trial_dirname_creator=names, reuse_actors=True
+        ),  # a process runs many trials: imports once
         run_config=tune.RunConfig(name="tune", storage_path=str(storage.resolve()), verbose=1),
     )
     results = tuner.fit()

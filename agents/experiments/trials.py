@@ -12,7 +12,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from agents.rl.runs import run_name, write_rows
+from agents.reporting.files import write_rows
+from agents.rl.runs import run_name
 from lanekeep_env.core.params import Params
 
 TRAILING = 10  # episodes in a trial's final return and cost
@@ -33,8 +34,15 @@ class Trial:
 
     @property
     def name(self) -> str:
-        return run_name(self.task, self.filter, self.seed, self.intervention_penalty,
-                        self.cost_limit, self.corrected_actions, self.xi)  # fmt: skip
+        return run_name(
+            self.task,
+            self.filter,
+            self.seed,
+            self.intervention_penalty,
+            self.cost_limit,
+            self.corrected_actions,
+            self.xi,
+        )
 
     @property
     def variant(self) -> str:
@@ -46,8 +54,13 @@ class Trial:
         return {k: v for k, v in dataclasses.asdict(self).items() if k != "xi"}
 
 
-EVALUATED = ("episodes", "violation_rate", "mean_tracking_error", "filter_active_fraction",
-             "singular_rate")  # fmt: skip
+EVALUATED = (
+    "episodes",
+    "violation_rate",
+    "mean_tracking_error",
+    "filter_active_fraction",
+    "singular_rate",
+)
 
 
 def folder(root: Path, trial: Trial) -> Path:
@@ -64,8 +77,12 @@ def finished(trial: Trial, out: Path) -> bool:
     from agents.rl.safe_rl import LAGRANGIAN_LR
 
     run = read_run(out)
-    expected = {**trial.settings(), "ppo": PPO_SETTINGS, "n_envs": 1,
-                "lagrangian_lr": None if trial.cost_limit is None else LAGRANGIAN_LR}  # fmt: skip
+    expected = {
+        **trial.settings(),
+        "ppo": PPO_SETTINGS,
+        "n_envs": 1,
+        "lagrangian_lr": None if trial.cost_limit is None else LAGRANGIAN_LR,
+    }
     return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
         run.get(key) == value for key, value in json.loads(json.dumps(expected)).items()
     )
@@ -124,8 +141,12 @@ def table(root: Path) -> list[dict[str, Any]]:
         if trial is None or trial.name != out.name:
             warnings.warn(f"{out}: not a trial of this sweep; left out of the table", stacklevel=2)
             continue
-        row = {"name": trial.name, "variant": trial.variant, **dataclasses.asdict(trial),
-               **training_row(run)}  # fmt: skip
+        row = {
+            "name": trial.name,
+            "variant": trial.variant,
+            **dataclasses.asdict(trial),
+            **training_row(run),
+        }
         for key, figures in read_evaluations(out).items():
             row |= {f"{key}_{name}": value for name, value in figures.items()}
         rows.append(row)

@@ -12,17 +12,7 @@ from typing import TypedDict
 
 import numpy as np
 
-try:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
-    raise ImportError("drawing the paper's figures needs matplotlib: "
-                      "pip install 'lanekeep-lag[plot]'") from error  # fmt: skip
-
-from paper_sets import SETS, draw_section, save
-
+from agents.figures.paper_sets import SETS, draw_section, plt, save
 from lanekeep_env.core.params import Params
 
 COLOURS = {"nominal": "tab:orange", "lccbf": "tab:blue", "bscbf": "black", "hocbf": "tab:purple"}
@@ -92,15 +82,20 @@ def box_corners(state: np.ndarray, x: float, p: Params) -> np.ndarray:
     ``l + l_f`` ahead of the rear axle and ``l_r`` behind it, and is ``w`` wide."""
     y, psi = state[0], state[1]
     ahead, side = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
-    return np.array([[x, y] + s * ahead + t * p.w / 2 * side
-                     for s, t in ((p.l + p.l_f, 1), (p.l + p.l_f, -1), (-p.l_r, -1), (-p.l_r, 1))])
+    return np.array(
+        [
+            [x, y] + s * ahead + t * p.w / 2 * side
+            for s, t in ((p.l + p.l_f, 1), (p.l + p.l_f, -1), (-p.l_r, -1), (-p.l_r, 1))
+        ]
+    )
 
 
 def draw_states(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> StatesPanel:
     """Panel (a), (b) or (c): the set, gray runs from outside it, nominal and filtered runs."""
     draw_section(ax, name, Params())
-    gray = [data[k] for k in sorted(data)
-            if k.startswith(f"gray_{name}_") and k.endswith("/states")]  # fmt: skip
+    gray = [
+        data[k] for k in sorted(data) if k.startswith(f"gray_{name}_") and k.endswith("/states")
+    ]
     for s in gray:
         ax.plot(s[:, 1], s[:, 0], color="grey", lw=1)
         ax.plot(s[0, 1], s[0, 0], "o", color="grey", mfc="none")
@@ -111,8 +106,15 @@ def draw_states(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> StatesP
     ax.plot(filtered[0, 1], filtered[0, 0], "o", color=COLOURS[name])
     singular = stop < len(data[f"{name}/states"]) - 1
     if singular:
-        ax.plot(filtered[-1, 1], filtered[-1, 0], "x", color="red", ms=12, mew=3,
-                label=f"singular, t = {data[f'{name}/times'][stop]:.2f} s")  # fmt: skip
+        ax.plot(
+            filtered[-1, 1],
+            filtered[-1, 0],
+            "x",
+            color="red",
+            ms=12,
+            mew=3,
+            label=f"singular, t = {data[f'{name}/times'][stop]:.2f} s",
+        )
     if gray:
         ax.plot([], [], color="grey", label="from outside the safe domain")
     ax.legend(loc="lower left", fontsize=8)
@@ -122,9 +124,11 @@ def draw_states(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> StatesP
 def draw_steering(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> SteeringPanel:
     """Panel (d), (f) or (h): nominal, safe (11) and filtered commands as angles."""
     stop = stop_index(data, name) + 1  # per-step arrays: up to the singular step, or all
-    lines = {"nominal": degrees(data[f"{name}/u_nominal"][:stop]),
-             "safe": broken(degrees(data[f"{name}/u_safe"][:stop])),
-             "filtered": degrees(data[f"{name}/u_sent"][:stop])}  # fmt: skip
+    lines = {
+        "nominal": degrees(data[f"{name}/u_nominal"][:stop]),
+        "safe": broken(degrees(data[f"{name}/u_safe"][:stop])),
+        "filtered": degrees(data[f"{name}/u_sent"][:stop]),
+    }
     t = data[f"{name}/times"][: len(lines["filtered"])]
     ax.plot(t, lines["nominal"], color=COLOURS["nominal"], label="nominal (4)")
     ax.plot(t, lines["safe"], color="green", alpha=0.8, label="safe (11)")
@@ -140,8 +144,13 @@ def draw_steering(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> Steer
     ax.set_xlabel("t (s)")
     ax.set_ylabel(r"$\delta$ (deg)")
     ax.legend(loc="lower right", fontsize=8)
-    return {"t": t, "nominal": lines["nominal"], "safe": lines["safe"],
-            "filtered": lines["filtered"], "ylim": (-limit, limit)}  # fmt: skip
+    return {
+        "t": t,
+        "nominal": lines["nominal"],
+        "safe": lines["safe"],
+        "filtered": lines["filtered"],
+        "ylim": (-limit, limit),
+    }
 
 
 def draw_barriers(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> BarriersPanel:
@@ -160,8 +169,9 @@ def draw_barriers(ax: plt.Axes, data: dict[str, np.ndarray], name: str) -> Barri
     return {"t": t, "barrier": barrier}
 
 
-def figure_4(data: dict[str, np.ndarray], out: Path
-             ) -> tuple[Path, dict[str, StatesPanel | SteeringPanel | BarriersPanel]]:  # fmt: skip
+def figure_4(
+    data: dict[str, np.ndarray], out: Path
+) -> tuple[Path, dict[str, StatesPanel | SteeringPanel | BarriersPanel]]:
     fig, axes = plt.subplots(3, 3, figsize=(15, 12))
     drawn: dict[str, StatesPanel | SteeringPanel | BarriersPanel] = {}
     for column, (name, (top, middle, bottom)) in enumerate(PANELS.items()):
@@ -190,8 +200,13 @@ def draw_path(ax: plt.Axes, data: dict[str, np.ndarray], run: str, p: Params) ->
     drawn_at = sorted({*range(0, stop + 1, every), stop})  # the final (or singular) state too
     boxes = [(box_corners(states[k], x[k], p), bool(out[k])) for k in drawn_at]
     for corners, is_out in boxes:
-        ax.fill(*corners.T, fc="red" if is_out else "none", alpha=0.5 if is_out else 1,
-                ec="red" if is_out else COLOURS[run], lw=0.8)  # fmt: skip
+        ax.fill(
+            *corners.T,
+            fc="red" if is_out else "none",
+            alpha=0.5 if is_out else 1,
+            ec="red" if is_out else COLOURS[run],
+            lw=0.8,
+        )
     for start, end in runs_of(out):
         ax.axvspan(x[start], x[end], color="red", alpha=0.1, lw=0)
     ax.plot(x, states[:, 0], color=COLOURS[run], lw=2)
@@ -213,15 +228,22 @@ def runs_of(flags: np.ndarray) -> list[tuple[int, int]]:
 def figure_5(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, PathPanel]]:
     p = Params()
     fig, axes = plt.subplots(4, 1, figsize=(12, 10), sharex=True)
-    titles = {"nominal": "(a) nominal controller (4) only", "lccbf": "(b) LCCBF filter",
-              "bscbf": "(c) BSCBF filter", "hocbf": "(d) HOCBF filter"}  # fmt: skip
+    titles = {
+        "nominal": "(a) nominal controller (4) only",
+        "lccbf": "(b) LCCBF filter",
+        "bscbf": "(c) BSCBF filter",
+        "hocbf": "(d) HOCBF filter",
+    }
     drawn: dict[str, PathPanel] = {}
     for ax, (run, title) in zip(axes, titles.items(), strict=True):
         drawn[run] = d = draw_path(ax, data, run, p)
         margin = data[f"{run}/margin"][: len(d["x"]) - 1]
-        note = (f"a corner {-margin.min():.2f} m out of the lane (red), while the rear axle "
-                rf"stays at $|y_R| \leq$ {np.abs(d['y']).max():.2f} m < $y_{{max}}$ = {p.y_max} m"
-                if margin.min() < 0 else "the box stays inside the lane")
+        note = (
+            f"a corner {-margin.min():.2f} m out of the lane (red), while the rear axle "
+            rf"stays at $|y_R| \leq$ {np.abs(d['y']).max():.2f} m < $y_{{max}}$ = {p.y_max} m"
+            if margin.min() < 0
+            else "the box stays inside the lane"
+        )
         if data.get(f"{run}/singular", np.zeros(0, bool)).any():
             note = f"singular at t = {d['x'][-1] / p.V:.2f} s: stuck, the simulation stops"
         ax.set_title(f"{title}: {note}", loc="left")

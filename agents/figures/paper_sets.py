@@ -13,21 +13,21 @@ from typing import cast
 
 import numpy as np
 
+from agents.reporting.files import save_figure_atomic
+from lanekeep_env.core import extras
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers
+
 try:
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # files, no window
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     from mpl_toolkits.mplot3d.axes3d import Axes3D
-except ImportError as error:  # pragma: no cover - exercised by a test that hides matplotlib
-    raise ImportError("drawing the paper's figures needs matplotlib: "
-                      "pip install 'lanekeep-lag[plot]'") from error  # fmt: skip
-
-from agents.rl.runs import save_figure_atomic
-from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers
+except ImportError as error:
+    raise extras.missing("plot", "drawing the paper's figures", error) from error
 
 Polylines = list[np.ndarray]  # a contour's closed curves, each an (n, 2) array in (psi, y_R)
 Sections = dict[str, Polylines] | dict[float, Polylines]  # a panel's boundaries, by set or level
@@ -40,13 +40,16 @@ SETS = {"lccbf": r"$S_{lc}$", "bscbf": r"$S_{bs}$", "hocbf": r"$S_{ho}$"}
 GREEN, LIGHT_GREEN, PURPLE, LIGHT_PURPLE = "#2e8b3a", "#b7e4b0", "#6a3d9a", "#c9a6e0"
 
 
-def grid(n: int = 301, e: float = 0.0, margin: float = 1.0
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+def grid(
+    n: int = 301, e: float = 0.0, margin: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A ``(psi, y_R)`` mesh over the panels' axes (times ``margin``) and its states
     ``[y_R, psi, e]``. A margin > 1 keeps boundaries that leave the axes closed curves."""
     (psi_lo, psi_hi), (y_lo, y_hi) = PSI_LIMITS, Y_LIMITS
-    psi, y = np.meshgrid(np.linspace(psi_lo * margin, psi_hi * margin, n),
-                         np.linspace(y_lo * margin, y_hi * margin, n))  # fmt: skip
+    psi, y = np.meshgrid(
+        np.linspace(psi_lo * margin, psi_hi * margin, n),
+        np.linspace(y_lo * margin, y_hi * margin, n),
+    )
     return psi, y, np.column_stack([y.ravel(), psi.ravel(), np.full(y.size, e)])
 
 
@@ -63,12 +66,20 @@ def safe_domain_value(name: str, states: np.ndarray, p: Params) -> np.ndarray:
     return np.minimum(set_value(name, states, p), set_value(None, states, p))
 
 
-def boundary(ax: plt.Axes, psi: np.ndarray, y: np.ndarray, value: np.ndarray, *,
-             colors: list[str], linewidths: float | None = None,
-             linestyles: str | None = None) -> Polylines:  # fmt: skip
+def boundary(
+    ax: plt.Axes,
+    psi: np.ndarray,
+    y: np.ndarray,
+    value: np.ndarray,
+    *,
+    colors: list[str],
+    linewidths: float | None = None,
+    linestyles: str | None = None,
+) -> Polylines:
     """Draw the zero level of ``value`` and return its polylines as ``(psi, y_R)`` arrays."""
-    cs = ax.contour(psi, y, value, levels=[0], colors=colors, linewidths=linewidths,
-                    linestyles=linestyles)  # fmt: skip
+    cs = ax.contour(
+        psi, y, value, levels=[0], colors=colors, linewidths=linewidths, linestyles=linestyles
+    )
     return [seg for seg in cs.allsegs[0] if len(seg)]
 
 
@@ -82,8 +93,7 @@ def principal_angle(points: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(major[1], major[0])))
 
 
-def draw_section(ax: plt.Axes, name: str, p: Params, outline: bool = True
-                 ) -> dict[str, Polylines]:  # fmt: skip
+def draw_section(ax: plt.Axes, name: str, p: Params, outline: bool = True) -> dict[str, Polylines]:
     """Fig. 3(a,c,e)-style panel at e = 0: S~ (green outline), the named set (purple, outlined
     unless ``outline`` is False) and the safe domain filled green; returns the boundaries."""
     psi, y, states = grid()
@@ -92,9 +102,11 @@ def draw_section(ax: plt.Axes, name: str, p: Params, outline: bool = True
     ax.contourf(psi, y, own, levels=[0, np.inf], colors=[LIGHT_PURPLE], alpha=0.6)
     safe = safe_domain_value(name, states, p).reshape(psi.shape)
     ax.contourf(psi, y, safe, levels=[0, np.inf], colors=[LIGHT_GREEN])
-    drawn = {"S~": boundary(ax, psi, y, lane, colors=[GREEN], linewidths=1.5),
-             "set": boundary(ax, psi, y, own, colors=[PURPLE], linewidths=1.2 * outline),
-             "safe": boundary(ax, psi, y, safe, colors=[GREEN], linewidths=0.6)}  # fmt: skip
+    drawn = {
+        "S~": boundary(ax, psi, y, lane, colors=[GREEN], linewidths=1.5),
+        "set": boundary(ax, psi, y, own, colors=[PURPLE], linewidths=1.2 * outline),
+        "safe": boundary(ax, psi, y, safe, colors=[GREEN], linewidths=0.6),
+    }
     ax.set_xlim(PSI_LIMITS)
     ax.set_ylim(Y_LIMITS)
     ax.set_xlabel(r"$\psi$ (rad)")
@@ -103,9 +115,11 @@ def draw_section(ax: plt.Axes, name: str, p: Params, outline: bool = True
 
 
 def legend_handles(name: str) -> list[object]:
-    return [Line2D([], [], color=GREEN, lw=1.5, label=r"$\tilde S$ (lane, h of (13))"),
-            Patch(color=LIGHT_PURPLE, label=f"{SETS[name]} (purple)"),
-            Patch(color=LIGHT_GREEN, label="safe domain")]  # fmt: skip
+    return [
+        Line2D([], [], color=GREEN, lw=1.5, label=r"$\tilde S$ (lane, h of (13))"),
+        Patch(color=LIGHT_PURPLE, label=f"{SETS[name]} (purple)"),
+        Patch(color=LIGHT_GREEN, label="safe domain"),
+    ]
 
 
 def draw_lags(ax: plt.Axes, p: Params) -> dict[float, Polylines]:
@@ -116,8 +130,10 @@ def draw_lags(ax: plt.Axes, p: Params) -> dict[float, Polylines]:
     for xi in LAGS:
         value = np.asarray(barriers.lccbf_value(states, Params(xi=xi))).reshape(psi.shape)
         drawn[xi] = boundary(ax, psi, y, value, colors=[PURPLE], linestyles=styles[xi])
-    handles = [Line2D([], [], color=PURPLE, ls=styles[xi], label=rf"$S_{{lc}}$, $\xi$ = {xi} s")
-               for xi in LAGS]  # fmt: skip
+    handles = [
+        Line2D([], [], color=PURPLE, ls=styles[xi], label=rf"$S_{{lc}}$, $\xi$ = {xi} s")
+        for xi in LAGS
+    ]
     ax.legend(handles=legend_handles("lccbf")[::2] + handles, loc="lower left", fontsize=8)
     return drawn
 
@@ -127,19 +143,38 @@ def draw_stack(ax3: Axes3D, name: str, p: Params) -> dict[float, Polylines]:
     drawn: dict[float, Polylines] = {}
     for e in E_LEVELS:
         psi, y, states = grid(121, e)
-        for value, colour, width in ((set_value(None, states, p), LIGHT_GREEN, 0.8),
-                                     (set_value(name, states, p), PURPLE, 0.8),
-                                     (safe_domain_value(name, states, p), GREEN, 2.0)):
-            cs = ax3.contour(psi, y, value.reshape(psi.shape), levels=[0], zdir="z", offset=e,
-                             colors=[colour], linewidths=width)  # fmt: skip
+        for value, colour, width in (
+            (set_value(None, states, p), LIGHT_GREEN, 0.8),
+            (set_value(name, states, p), PURPLE, 0.8),
+            (safe_domain_value(name, states, p), GREEN, 2.0),
+        ):
+            cs = ax3.contour(
+                psi,
+                y,
+                value.reshape(psi.shape),
+                levels=[0],
+                zdir="z",
+                offset=e,
+                colors=[colour],
+                linewidths=width,
+            )
         drawn[float(e)] = [seg for seg in cs.allsegs[0] if len(seg)]  # the safe domain's outline
     ax3.set(xlim=PSI_LIMITS, ylim=Y_LIMITS, zlim=(E_LEVELS[0], E_LEVELS[-1]))
     ax3.set_xlabel(r"$\psi$ (rad)")
     ax3.set_ylabel(r"$y_R$ (m)")
     ax3.set_zlabel("e")
-    ax3.legend(handles=[Line2D([], [], color=c, lw=w, label=t) for c, w, t in (
-        (LIGHT_GREEN, 1, r"$\tilde S$"), (PURPLE, 1, SETS[name]),
-        (GREEN, 2, "safe domain"))], loc="upper left", fontsize=8)  # fmt: skip
+    ax3.legend(
+        handles=[
+            Line2D([], [], color=c, lw=w, label=t)
+            for c, w, t in (
+                (LIGHT_GREEN, 1, r"$\tilde S$"),
+                (PURPLE, 1, SETS[name]),
+                (GREEN, 2, "safe domain"),
+            )
+        ],
+        loc="upper left",
+        fontsize=8,
+    )
     return drawn
 
 
@@ -148,8 +183,9 @@ def add_3d(fig: plt.Figure, *position: int) -> Axes3D:
     return cast(Axes3D, fig.add_subplot(*position, projection="3d"))
 
 
-def figure_2(data: dict[str, np.ndarray], out: Path
-             ) -> tuple[Path, dict[str, Polylines | np.ndarray]]:  # fmt: skip
+def figure_2(
+    data: dict[str, np.ndarray], out: Path
+) -> tuple[Path, dict[str, Polylines | np.ndarray]]:
     p = Params()
     fig = plt.figure(figsize=(11, 4.2))
     ax = fig.add_subplot(1, 2, 1)
@@ -157,29 +193,40 @@ def figure_2(data: dict[str, np.ndarray], out: Path
     lane = set_value(None, states, p).reshape(psi.shape)
     ax.contourf(psi, y, lane, levels=[0, np.inf], colors=[LIGHT_GREEN])
     drawn: dict[str, Polylines | np.ndarray] = {"S": boundary(ax, psi, y, lane, colors=[GREEN])}
-    for name, colour, label in (("fig2_no_lag", "tab:blue", "no lag (2)"),
-                                ("fig2_lag", "tab:orange", r"lag $\xi$ = 0.3 s (3)")):
+    for name, colour, label in (
+        ("fig2_no_lag", "tab:blue", "no lag (2)"),
+        ("fig2_lag", "tab:orange", r"lag $\xi$ = 0.3 s (3)"),
+    ):
         s = data[f"{name}/states"]
         ax.plot(s[:, 1], s[:, 0], color=colour, label=label)
         ax.plot(s[0, 1], s[0, 0], "o", color=colour)
         drawn[name] = s[:, 1::-1]  # (psi, y_R)
     ax.set(xlim=PSI_LIMITS, ylim=Y_LIMITS, xlabel=r"$\psi$ (rad)", ylabel=r"$y_R$ (m)")
     ax.set_title("(a) S and the lag-free CBF filter (16)-(17)")
-    ax.legend(handles=[Patch(color=LIGHT_GREEN, label="S: h ≥ 0"),
-                       *ax.get_legend_handles_labels()[0]], loc="lower left")  # fmt: skip
+    ax.legend(
+        handles=[Patch(color=LIGHT_GREEN, label="S: h ≥ 0"), *ax.get_legend_handles_labels()[0]],
+        loc="lower left",
+    )
     ax3 = add_3d(fig, 1, 2, 2)
     for e in E_LEVELS:
         psi, y, states = grid(121, e)
-        ax3.contour(psi, y, set_value(None, states, p).reshape(psi.shape), levels=[0],
-                    zdir="z", offset=e, colors=[GREEN], linewidths=0.8)  # fmt: skip
+        ax3.contour(
+            psi,
+            y,
+            set_value(None, states, p).reshape(psi.shape),
+            levels=[0],
+            zdir="z",
+            offset=e,
+            colors=[GREEN],
+            linewidths=0.8,
+        )
     ax3.set(xlim=PSI_LIMITS, ylim=Y_LIMITS, zlim=(E_LEVELS[0], E_LEVELS[-1]))
     ax3.set(xlabel=r"$\psi$ (rad)", ylabel=r"$y_R$ (m)", zlabel="e")
     ax3.set_title(r"(b) $\tilde S = S \times \mathbb{R}$")
     return save(fig, out / "fig2_lag_free_cbf.png"), drawn
 
 
-def figure_3(data: dict[str, np.ndarray], out: Path
-             ) -> tuple[Path, dict[str, Sections]]:  # fmt: skip
+def figure_3(data: dict[str, np.ndarray], out: Path) -> tuple[Path, dict[str, Sections]]:
     """(a,c,e) the e = 0 sections, (b,d,f) the sets over e, as in the paper's layout."""
     p = Params()
     fig = plt.figure(figsize=(15, 9.5))
@@ -190,8 +237,10 @@ def figure_3(data: dict[str, np.ndarray], out: Path
         drawn[top] = draw_section(ax, name, p, outline=name != "lccbf")
         if name == "lccbf":
             drawn["a_lags"] = draw_lags(ax, p)
-            ax.set_title(rf"(a) $S_{{lc}}$ for several $\xi$; safe domain $S_{{lc}} \cap"
-                         rf" \tilde S$ at $\xi$ = {p.xi} s, e = 0")  # fmt: skip
+            ax.set_title(
+                rf"(a) $S_{{lc}}$ for several $\xi$; safe domain $S_{{lc}} \cap"
+                rf" \tilde S$ at $\xi$ = {p.xi} s, e = 0"
+            )
         else:
             domain = r"$S_{bs}$" if name == "bscbf" else r"$S_{ho} \cap \tilde S$"
             ax.set_title(f"({top}) {SETS[name]} (any ξ); safe domain {domain}, e = 0")

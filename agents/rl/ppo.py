@@ -35,8 +35,9 @@ except ImportError as error:  # the `rl` extra is not installed
     raise extras.missing("rl", "PPO (stable-baselines3 and torch)", error) from error
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
+from agents.reporting.files import write_text_atomic
 from agents.rl.callbacks import CorrectedActionCallback, LagrangianCallback, SafetyCallback
-from agents.rl.runs import run_name, write_text_atomic
+from agents.rl.runs import run_name
 from agents.rl.safe_rl import (
     LAGRANGIAN_LR,
     InterventionPenalty,
@@ -73,8 +74,11 @@ def make_task_env(
 
 
 def make_env(
-    filter: str = "none", task: str = "center", sampled: bool = True,
-    intervention_penalty: float = 0.0, **env_kwargs: Any,
+    filter: str = "none",
+    task: str = "center",
+    sampled: bool = True,
+    intervention_penalty: float = 0.0,
+    **env_kwargs: Any,
 ) -> gym.Env:
     """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor ->
     the intervention penalty where ``intervention_penalty > 0`` (outside Monitor, so that
@@ -142,40 +146,62 @@ def train(
     if tensorboard is not None:
         require_tensorboard()
     if filter == "none" and (intervention_penalty or corrected_actions):  # before any subprocess
-        raise ValueError(f"intervention_penalty={intervention_penalty!r}, corrected_actions="
-                         f"{corrected_actions!r}: need a filter (filter='none')")  # fmt: skip
+        raise ValueError(
+            f"intervention_penalty={intervention_penalty!r}, corrected_actions="
+            f"{corrected_actions!r}: need a filter (filter='none')"
+        )
     # The record of the run, checked before any work: a finished run is never lost to it.
     recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
     multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
     torch.set_num_threads(1)
-    factory = partial(make_env, filter=filter, task=task,
-                      intervention_penalty=intervention_penalty, **env_kwargs)  # fmt: skip
+    factory = partial(
+        make_env, filter=filter, task=task, intervention_penalty=intervention_penalty, **env_kwargs
+    )
     venv = training_envs(factory, n_envs, subproc, seed, multiplier)
     model = PPO(
         "MlpPolicy", venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **PPO_SETTINGS
     )
     safety = SafetyCallback()
     extra = safe_rl_callbacks(multiplier, corrected_actions, env_kwargs)
-    name = run_name(task, filter, seed, intervention_penalty, cost_limit, corrected_actions,
-                    env_kwargs.get("xi"))  # fmt: skip
+    name = run_name(
+        task,
+        filter,
+        seed,
+        intervention_penalty,
+        cost_limit,
+        corrected_actions,
+        env_kwargs.get("xi"),
+    )
     started = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=CallbackList([safety, *extra]),
-                progress_bar=progress_bar, tb_log_name=name)  # fmt: skip
+    model.learn(
+        total_timesteps=timesteps,
+        callback=CallbackList([safety, *extra]),
+        progress_bar=progress_bar,
+        tb_log_name=name,
+    )
     seconds = time.perf_counter() - started
     venv.close()
     settings = {
-        "filter": filter, "task": task, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
-        "env_kwargs": recorded, "ppo": PPO_SETTINGS,
-        "intervention_penalty": intervention_penalty, "cost_limit": cost_limit,
+        "filter": filter,
+        "task": task,
+        "seed": seed,
+        "timesteps": timesteps,
+        "n_envs": n_envs,
+        "env_kwargs": recorded,
+        "ppo": PPO_SETTINGS,
+        "intervention_penalty": intervention_penalty,
+        "cost_limit": cost_limit,
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
-        "corrected_actions": corrected_actions, "train_seconds": seconds,
-    }  # fmt: skip
+        "corrected_actions": corrected_actions,
+        "train_seconds": seconds,
+    }
     save(out, model, {**settings, **curves(safety, extra)})
     return model
 
 
-def training_envs(factory: Any, n_envs: int, subproc: bool, seed: int,
-                  multiplier: LagrangeMultiplier | None) -> VecEnv:  # fmt: skip
+def training_envs(
+    factory: Any, n_envs: int, subproc: bool, seed: int, multiplier: LagrangeMultiplier | None
+) -> VecEnv:
     """``n_envs`` copies of the training stack, seeded, in subprocesses if asked; rewards
     shaped by the Lagrange multiplier where there is one."""
     venv: VecEnv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
@@ -183,8 +209,9 @@ def training_envs(factory: Any, n_envs: int, subproc: bool, seed: int,
     return venv if multiplier is None else LagrangianReward(venv, multiplier)
 
 
-def safe_rl_callbacks(multiplier: LagrangeMultiplier | None, corrected_actions: bool,
-                      env_kwargs: dict[str, Any]) -> list[BaseCallback]:  # fmt: skip
+def safe_rl_callbacks(
+    multiplier: LagrangeMultiplier | None, corrected_actions: bool, env_kwargs: dict[str, Any]
+) -> list[BaseCallback]:
     """The callbacks of PPO-Lagrangian's dual ascent and of learning from corrected actions."""
     callbacks: list[BaseCallback] = [] if multiplier is None else [LagrangianCallback(multiplier)]
     if corrected_actions:
@@ -196,9 +223,11 @@ def safe_rl_callbacks(multiplier: LagrangeMultiplier | None, corrected_actions: 
 def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
     """The run's safety counts and curves for ``run.json``."""
     record: dict[str, Any] = {
-        "safety": safety.counter.summary(), "learning_curve": safety.curve,
-        "cost_curve": safety.cost_curve, "violations_curve": safety.violations_curve,
-    }  # fmt: skip
+        "safety": safety.counter.summary(),
+        "learning_curve": safety.curve,
+        "cost_curve": safety.cost_curve,
+        "violations_curve": safety.violations_curve,
+    }
     for callback in extra:
         if isinstance(callback, LagrangianCallback):
             record["lagrange_multiplier_curve"] = callback.curve
@@ -249,8 +278,13 @@ class TrainedPolicy:
         self.task, self.filter = run["task"], run["filter"]
         self.u_max = math.tan(run["env_kwargs"].get("delta_max", DEFAULT_DELTA_MAX))
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:  # fmt: skip
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         action, state = self.model.predict(observation, state, episode_start, deterministic)
         return (action * self.u_max).astype(np.float32), state
 
@@ -259,9 +293,10 @@ class TrainedPolicy:
         its task), taking the physical commands of :meth:`predict`. ``filter`` deploys it
         under another filter (``"none"``: without one); ``env_kwargs`` override the car's."""
         return make_task_env(
-            self.filter if filter is None else filter, self.task,
+            self.filter if filter is None else filter,
+            self.task,
             **{**self.run["env_kwargs"], **env_kwargs},
-        )  # fmt: skip
+        )
 
 
 def load(path: str | Path) -> TrainedPolicy:

@@ -33,8 +33,14 @@ class Course:
     """The road of an env with parameters ``p``, steering limit ``u_max`` and episodes of
     ``time_limit`` s. ``preview=None`` keeps the observation ``[y_R, psi, e]``."""
 
-    def __init__(self, spec: object, p: Params, u_max: float, time_limit: float,
-                 preview: Sequence[float] | None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        spec: object,
+        p: Params,
+        u_max: float,
+        time_limit: float,
+        preview: Sequence[float] | None,
+    ) -> None:
         self.spec = roads.road_spec(spec)
         self.kappa_max = roads.spec_max_curvature(self.spec)
         self.slope_max = roads.spec_max_slope(self.spec)
@@ -83,8 +89,11 @@ class Course:
 
     def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
         big = np.finfo(np.float32).max
-        extra = ([] if self.preview is None
-                 else [road.KAPPA_MAX, road.SLOPE_MAX] + [road.KAPPA_MAX] * len(self.preview))
+        extra = (
+            []
+            if self.preview is None
+            else [road.KAPPA_MAX, road.SLOPE_MAX] + [road.KAPPA_MAX] * len(self.preview)
+        )
         return np.array([big, big, u_max, *extra], dtype=np.float32)
 
     def observe(self, state: Any, s: Scalar, rd: Road) -> NDArray[np.float32]:

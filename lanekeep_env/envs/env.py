@@ -188,8 +188,9 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
         self.dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
         self.delta_max = checks.in_range("delta_max", delta_max, *DELTA_MAX_RANGE, "rad", False)
-        self.plant = plant.plant_of(model, tyres, steer_rate_max, disturbance, obs_noise,
-                                    randomize, self.params)  # fmt: skip
+        self.plant = plant.plant_of(
+            model, tyres, steer_rate_max, disturbance, obs_noise, randomize, self.params
+        )
         self.model = self.plant.model
         self.time_limit = checks.in_range("time_limit", time_limit, 0.0, TIME_LIMIT_MAX, "s")
         self.terminate_on_violation = checks.flag("terminate_on_violation", terminate_on_violation)
@@ -232,8 +233,10 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         """The plant options' car (straight roads only), its ranges' init sets checked."""
         if self.course.curved:
             if not self.plant.default:
-                raise ValueError(f"{', '.join(self.plant.chosen)}: the plant options run on "
-                                 "the straight road only")  # fmt: skip
+                raise ValueError(
+                    f"{', '.join(self.plant.chosen)}: the plant options run on "
+                    "the straight road only"
+                )
             return None
         for values in plant.range_corners(self.plant):  # a randomised car's set, not a sliver
             car = plant.car_params(self.plant, self.params, values)[0]
@@ -259,13 +262,14 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         if "state" in options:
             state = self.validated_state(options["state"], car=car[0])
         else:
-            init_set = checks.choice("init_set", options.get("init_set", self.init_set),
-                                     lane.INIT_SETS)  # fmt: skip
+            init_set = checks.choice(
+                "init_set", options.get("init_set", self.init_set), lane.INIT_SETS
+            )
             state = (
                 self.course.initial_states(init_set, 1, self.np_random, road_drawn)[0]
                 if car[0] is self.params
                 else lane.sample_initial_states(init_set, 1, self.np_random, car[0], self.u_max)[0]
-            )  # fmt: skip
+            )
         # Nothing above failed: the episode's car, road and state are the env's from here.
         self.car_params, self.road, self.s, self.state = car[0], road_drawn, 0.0, state
         if fleet is not None:
@@ -285,9 +289,18 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         u = validated_action(action)
         curve, p = self.course.curved, self.params
         if curve:
-            t, s_next = curved.transition(self.state, self.s, u, self.params, self.dt, self.model,
-                                          self.u_max, self.road, self.course.narrowed,
-                                          self.course.margin)  # fmt: skip
+            t, s_next = curved.transition(
+                self.state,
+                self.s,
+                u,
+                self.params,
+                self.dt,
+                self.model,
+                self.u_max,
+                self.road,
+                self.course.narrowed,
+                self.course.margin,
+            )
             self.s = float(s_next)
         elif self.fleet is not None and (self._plant_options or self.car_params is not p):
             t = self.fleet.step_one(self.state, u, self.u_max, self.steps, self.np_random)
@@ -327,9 +340,12 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
             return None
         margin = self._margin(self.state)
         status = (
-            "violation" if ops.short_of(margin, 0.0)
-            else "active" if self.filter_active else "nominal"
-        )  # fmt: skip
+            "violation"
+            if ops.short_of(margin, 0.0)
+            else "active"
+            if self.filter_active
+            else "nominal"
+        )
         h = barriers.lane_cbf(self.state, self.course.narrowed)
         rd = self.road if self.course.curved else None
         self.renderer.draw(self.state, self.steps * self.dt, float(h), status, s=self.s, road=rd)

@@ -57,8 +57,10 @@ def recorded_kwargs(kwargs: Mapping[str, Any], where: str) -> dict[str, Any]:
         try:
             json.dumps(value, allow_nan=False)
         except (TypeError, ValueError) as error:
-            raise ValueError(f"{key}={kwargs[key]!r}: {where} cannot record it as JSON "
-                             f"({error}); give it by name or as a dict") from error  # fmt: skip
+            raise ValueError(
+                f"{key}={kwargs[key]!r}: {where} cannot record it as JSON "
+                f"({error}); give it by name or as a dict"
+            ) from error
     return form
 
 

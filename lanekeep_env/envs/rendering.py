@@ -152,9 +152,14 @@ class LaneRenderer:
         self.clock: Any = None
 
     def draw(
-        self, state: NDArray[np.float64], time: float, h: float, status: str,
-        s: float = 0.0, road: geometry.Road | None = None,
-    ) -> None:  # fmt: skip
+        self,
+        state: NDArray[np.float64],
+        time: float,
+        h: float,
+        status: str,
+        s: float = 0.0,
+        road: geometry.Road | None = None,
+    ) -> None:
         """Draw the car of ``state`` coloured by ``status``: at ``x_R = V time`` on the straight
         road (``road=None``), at arc length ``s`` of a curved ``road``."""
         p = self.params
@@ -245,8 +250,10 @@ class LaneRenderer:
         p = self.params
         ahead, behind, half = p.l + p.l_f, -p.l_r, p.w / 2
         c, s = math.cos(psi), math.sin(psi)
-        corners = [(x + a * c - b * s, y + a * s + b * c) for a, b in
-                   ((ahead, half), (ahead, -half), (behind, -half), (behind, half))]  # fmt: skip
+        corners = [
+            (x + a * c - b * s, y + a * s + b * c)
+            for a, b in ((ahead, half), (ahead, -half), (behind, -half), (behind, half))
+        ]
         pixels = [self.surface.pos2pix(cx, -cy) for cx, cy in corners]
         pygame.draw.polygon(self.surface, GHOST, pixels, width=2)
 

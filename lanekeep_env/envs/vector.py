@@ -80,8 +80,9 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         self.filter_active = np.zeros(num_envs, dtype=bool)  # set by a vector safety filter
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self.plant = self.template.plant
-        self.fleet = None if self.course.curved else Fleet(self.plant, self.params, self.dt,
-                                                           num_envs)  # fmt: skip
+        self.fleet = (
+            None if self.course.curved else Fleet(self.plant, self.params, self.dt, num_envs)
+        )
         self.measured = self.state  # what the sensors read: the state, plus any obs_noise
         self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
         self._plant_options = not self.plant.default  # looked up at every step: kept as a flag
@@ -112,13 +113,23 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         commands = validated_actions(actions, self.num_envs)
         t = self.template
         if self.course.curved:
-            out, s_next = curved.transition(self.state, self.s, commands, self.params, self.dt,
-                                            t.model, self.u_max, self.road, self.course.narrowed,
-                                            self.course.batch_margin)  # fmt: skip
+            out, s_next = curved.transition(
+                self.state,
+                self.s,
+                commands,
+                self.params,
+                self.dt,
+                t.model,
+                self.u_max,
+                self.road,
+                self.course.narrowed,
+                self.course.batch_margin,
+            )
             self.s = np.asarray(s_next)
         elif self.fleet is not None and self._own_plant:
-            out = self.fleet.step(self.state, commands, self.u_max, self.steps,
-                                  ~self.pending_reset, self._rngs)  # fmt: skip
+            out = self.fleet.step(
+                self.state, commands, self.u_max, self.steps, ~self.pending_reset, self._rngs
+            )
         else:
             out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
         self.state = ops.stack(*out.state)
@@ -211,8 +222,10 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         if (bad & mask).any():
             first = int(np.flatnonzero(bad & mask)[0])
             self.template.validated_state(arr[first], in_lane=False)  # the single env's message
-            raise ValueError(f"state {arr[first].tolist()} of env {first}: the car's box is "
-                             f"{-margin[first]:.3g} m out of lane")  # fmt: skip
+            raise ValueError(
+                f"state {arr[first].tolist()} of env {first}: the car's box is "
+                f"{-margin[first]:.3g} m out of lane"
+            )
         return arr
 
     def _seed(self, seed: int | list[int | None] | None) -> None:
@@ -237,9 +250,10 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             rng, rd = self._rngs[i], self.road.row(i)
             car = cars[k][0] if cars else self.params
             states[i] = (
-                self.course.initial_states(init_set, 1, rng, rd)[0] if car is self.params
+                self.course.initial_states(init_set, 1, rng, rd)[0]
+                if car is self.params
                 else lane.sample_initial_states(init_set, 1, rng, car, self.u_max)[0]
-            )  # fmt: skip
+            )
         self._start(mask, states, cars)
 
     def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> list[Car]:
@@ -256,8 +270,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             return None
         return self.fleet.geometry_with(np.flatnonzero(mask), cars)
 
-    def _start(self, mask: NDArray[np.bool_], states: NDArray[np.float64],
-               cars: list[Car]) -> None:  # fmt: skip
+    def _start(self, mask: NDArray[np.bool_], states: NDArray[np.float64], cars: list[Car]) -> None:
         """Nothing failed: the chosen cars take their parameters and states, and start."""
         rows = np.flatnonzero(mask)
         self.state[mask] = states[mask]
@@ -276,8 +289,9 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]
         self.road = self.road.with_rows(rows, np.array(drawn).reshape(len(rows), -1))
 
-    def _margin(self, states: NDArray[np.float64], rows: Any = slice(None),
-                shape: Any = None) -> Any:  # fmt: skip
+    def _margin(
+        self, states: NDArray[np.float64], rows: Any = slice(None), shape: Any = None
+    ) -> Any:
         """The margins of ``states``, those of the cars ``rows`` (all by default), of cars of
         geometry ``shape`` (by default their own)."""
         if self.course.curved:

@@ -60,9 +60,16 @@ def propagate(
 
 
 def _kinematic(
-    y: Scalar, psi: Scalar, e: Scalar, s: Scalar, u: Scalar, p: Params, dt: float, rd: Road,
+    y: Scalar,
+    psi: Scalar,
+    e: Scalar,
+    s: Scalar,
+    u: Scalar,
+    p: Params,
+    dt: float,
+    rd: Road,
     e_next: Scalar,
-) -> tuple[Components, Scalar]:  # fmt: skip
+) -> tuple[Components, Scalar]:
     steps = max(1, math.ceil(dt / SUBSTEP - 1e-9))
     h = dt / steps
 
@@ -82,8 +89,10 @@ def _kinematic(
         k2 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k1, strict=True)))  # type: ignore[arg-type]
         k3 = rates(t + h / 2, tuple(a + h / 2 * b for a, b in zip(x, k2, strict=True)))  # type: ignore[arg-type]
         k4 = rates(t + h, tuple(a + h * b for a, b in zip(x, k3, strict=True)))  # type: ignore[arg-type]
-        x = tuple(a + h / 6 * (b + 2 * c + 2 * d + f)  # type: ignore[assignment]
-                  for a, b, c, d, f in zip(x, k1, k2, k3, k4, strict=True))  # fmt: skip
+        x = tuple(
+            a + h / 6 * (b + 2 * c + 2 * d + f)  # type: ignore[assignment]
+            for a, b, c, d, f in zip(x, k1, k2, k3, k4, strict=True)
+        )
     return (x[1], x[2], e_next), x[0]
 
 
@@ -132,9 +141,15 @@ def foot_point(
 
 
 def _from_centre(
-    qx: Any, qy: Any, sigma: Any, s: Any, base: Any, grid: np.ndarray, table: np.ndarray,
+    qx: Any,
+    qy: Any,
+    sigma: Any,
+    s: Any,
+    base: Any,
+    grid: np.ndarray,
+    table: np.ndarray,
     rule: tuple[tuple[float, ...], tuple[float, ...]],
-) -> tuple[Any, Any, Any]:  # fmt: skip
+) -> tuple[Any, Any, Any]:
     """``(normal, tangential)`` components of ``Q - P(sigma)`` and the curvature there."""
     px, py = tangent_integral(grid, table, s, sigma, base, rule)
     phi = road.heading_of(grid, table, s + sigma) - base
@@ -145,9 +160,13 @@ def _from_centre(
 
 
 def tangent_integral(
-    grid: np.ndarray, table: np.ndarray, s: Any, sigma: Any, base: Any,
+    grid: np.ndarray,
+    table: np.ndarray,
+    s: Any,
+    sigma: Any,
+    base: Any,
     rule: tuple[tuple[float, ...], tuple[float, ...]],
-) -> tuple[Any, Any]:  # fmt: skip
+) -> tuple[Any, Any]:
     """``int_0^1 (cos, sin)(K1(s + sigma t) - base) dt`` by the quadrature ``rule``: the centre
     line ``sigma`` ahead, over ``sigma``. One lookup at every node at once; compiled code has a
     twin that loops over the nodes (``lanekeep_env.compiled``)."""
@@ -180,9 +199,17 @@ def road_margin_of(
 
 
 def transition(
-    state: State, s: Scalar, command: Scalar, p: Params, dt: float, model: str, u_max: float,
-    rd: Road, narrowed: Params, margin: Callable[..., Scalar] | None = None,
-) -> tuple[lane.Transition, Scalar]:  # fmt: skip
+    state: State,
+    s: Scalar,
+    command: Scalar,
+    p: Params,
+    dt: float,
+    model: str,
+    u_max: float,
+    rd: Road,
+    narrowed: Params,
+    margin: Callable[..., Scalar] | None = None,
+) -> tuple[lane.Transition, Scalar]:
     """:func:`lanekeep_env.lane.transition` on a curved road, and the new ``s``. ``h`` is the
     lane CBF in the lane narrowed for the curve (``narrowed``), the barrier the filters keep;
     ``margin`` replaces :func:`road_margin` (by its compiled twin, for one car)."""
@@ -191,6 +218,13 @@ def transition(
     after, s_next = propagate(state, s, u, p, dt, model, rd)
     center, steer, rate = lane.reward_terms(state, after, p, dt, u_max)
     return lane._transition_of(
-        after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,
-        barriers.lane_cbf(after, narrowed), (margin or road_margin)(after, s_next, p, rd),
-    ), s_next  # fmt: skip
+        after,
+        u,
+        u != command,
+        1.0 - center - steer - rate,
+        center,
+        steer,
+        rate,
+        barriers.lane_cbf(after, narrowed),
+        (margin or road_margin)(after, s_next, p, rd),
+    ), s_next

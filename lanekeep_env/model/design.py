@@ -79,10 +79,12 @@ class FilterDesign:
         """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``, at
         arc length ``s`` of the road ``rd`` (None: a straight road)."""
         if rd is None:
-            return safety.filter_command(self.method, state, u_d, self.params, self.u_max,
-                                         self.hold)  # fmt: skip
-        return safety.road_filter_command(self.method, state, s, rd, u_d, self.params, self.u_max,
-                                          self.hold, self.feedforward)  # fmt: skip
+            return safety.filter_command(
+                self.method, state, u_d, self.params, self.u_max, self.hold
+            )
+        return safety.road_filter_command(
+            self.method, state, s, rd, u_d, self.params, self.u_max, self.hold, self.feedforward
+        )
 
 
 def sampled_period_limit(p: Params) -> float:
@@ -130,10 +132,13 @@ def design_filter(
     rule, who = RULES[barrier], owner or barrier
     feedforward = checks.choice("feedforward", feedforward, safety.FEEDFORWARDS)
     if feedforward != "full" and not road_curvature:  # it would change nothing: say so
-        raise ValueError(f"{who}: feedforward={feedforward!r} on a straight road, which has "
-                         "none to give (it only takes effect on a curved road)")
-    own = _own_params(rule, who, car, checks.mapping("overrides", overrides), road_curvature,
-                      margin)  # fmt: skip
+        raise ValueError(
+            f"{who}: feedforward={feedforward!r} on a straight road, which has "
+            "none to give (it only takes effect on a curved road)"
+        )
+    own = _own_params(
+        rule, who, car, checks.mapping("overrides", overrides), road_curvature, margin
+    )
     if rule.needs_lag and own.xi <= 0:
         raise ValueError(
             f"xi={own.xi}: {who} divides by the lag and needs xi > 0; "
@@ -149,11 +154,14 @@ def design_filter(
     return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward)
 
 
-
 def _own_params(
-    rule: BarrierRule, who: str, car: Params, overrides: dict[str, Any], road_curvature: float,
+    rule: BarrierRule,
+    who: str,
+    car: Params,
+    overrides: dict[str, Any],
+    road_curvature: float,
     margin: float,
-) -> Params:  # fmt: skip
+) -> Params:
     """The filter's own model: the car's, with the barrier's fixed symbols, the overrides and
     the lane narrowed for a road whose curvature reaches ``road_curvature`` and by ``margin``."""
     unknown = sorted(set(overrides) - set(rule.gains) - set(rule.model_fields))
@@ -168,8 +176,10 @@ def _own_params(
     room = own.y_max - narrowing - own.w / 2.0  # what the lane leaves the box on each side
     margin = checks.in_range("margin", margin, 0.0, max(room, 0.0), "m", low_open=False)
     if margin >= room:
-        raise ValueError(f"margin={margin}: must be below {room:.3g} m, the room the lane "
-                         "leaves the car on each side")  # fmt: skip
+        raise ValueError(
+            f"margin={margin}: must be below {room:.3g} m, the room the lane "
+            "leaves the car on each side"
+        )
     if narrowing + margin > 0:
         own = dataclasses.replace(own, y_max=own.y_max - narrowing - margin)
     return car if own == car else own  # shared: and with it the memo of its period constants

@@ -82,17 +82,29 @@ def transition(
 
 
 def score(
-    state: Components, after: Components, u: Scalar, command: Scalar, p: Any, dt: float,
+    state: Components,
+    after: Components,
+    u: Scalar,
+    command: Scalar,
+    p: Any,
+    dt: float,
     u_max: float,
-) -> Transition:  # fmt: skip
+) -> Transition:
     """The :class:`Transition` from ``state`` to ``after`` under the saturated ``command``,
     ``u``: reward, lane CBF and margin for the car ``p`` (a :class:`Params`, or a
     :data:`~lanekeep_env.params.ParamsRecord` of per-car arrays)."""
     center, steer, rate = reward_terms(state, after, p, dt, u_max)
     return _transition_of(
-        after, u, u != command, 1.0 - center - steer - rate, center, steer, rate,
-        barriers.lane_cbf(after, p), lane_margin(after, p),
-    )  # fmt: skip
+        after,
+        u,
+        u != command,
+        1.0 - center - steer - rate,
+        center,
+        steer,
+        rate,
+        barriers.lane_cbf(after, p),
+        lane_margin(after, p),
+    )
 
 
 def _transition_of(*fields: Any) -> Transition:
@@ -132,7 +144,11 @@ def _sampling_box(init_set: str, p: Params, u_max: float) -> Array:
 
 
 SET_NAMES = {
-    "box": "the box", "cbf": "S", "lccbf": "S_lc ∩ S~", "bscbf": "S_bs", "hocbf": "S ∩ S_ho"
+    "box": "the box",
+    "cbf": "S",
+    "lccbf": "S_lc ∩ S~",
+    "bscbf": "S_bs",
+    "hocbf": "S ∩ S_ho",
 }
 PROBE_DRAWS = 4096
 """States drawn around a set by :func:`check_init_set`: a set that none of them hits is empty or

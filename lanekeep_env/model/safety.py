@@ -201,9 +201,16 @@ def filter_command(
 
 
 def road_filter_command(
-    method: Method, state: State, s: Scalar, rd: Road, u_d: Scalar, p: Params, u_max: float,
-    dt: float | None, feedforward: str = "full",
-) -> tuple[Scalar, FilterOutput]:  # fmt: skip
+    method: Method,
+    state: State,
+    s: Scalar,
+    rd: Road,
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    dt: float | None,
+    feedforward: str = "full",
+) -> tuple[Scalar, FilterOutput]:
     """:func:`filter_command` on a curved road, at arc length ``s``.
 
     With ``eps = e - l kappa`` the steering beyond the curve's own, ``(y_R, psi, eps)`` obeys the
@@ -221,14 +228,22 @@ def road_filter_command(
     if dt is None:
         return continuous_on_road(method.with_lie, state, s, rd.s, rd.table, u_d, p, u_max, full)
     held = hold(method.value, p, dt)
-    return sampled_on_road(method.value, state, s, rd.s, rd.table, u_d, p, u_max, held, dt,
-                           full, True)  # fmt: skip
+    return sampled_on_road(
+        method.value, state, s, rd.s, rd.table, u_d, p, u_max, held, dt, full, True
+    )
 
 
 def continuous_on_road(
-    with_lie: BarrierWithLie, state: Components, s: Scalar, grid: Array, table: Array,
-    u_d: Scalar, p: Params, u_max: float, with_rate: bool,
-) -> tuple[Scalar, FilterOutput]:  # fmt: skip
+    with_lie: BarrierWithLie,
+    state: Components,
+    s: Scalar,
+    grid: Array,
+    table: Array,
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    with_rate: bool,
+) -> tuple[Scalar, FilterOutput]:
     """(10)-(11) at ``(y_R, psi, e - l kappa)`` on ``v``; ``with_rate`` adds the xi term."""
     y, psi, e = state
     kappa = road.curvature_of(grid, table, s)
@@ -241,9 +256,19 @@ def continuous_on_road(
 
 
 def sampled_on_road(
-    value: BarrierValue, state: Components, s: Scalar, grid: Array, table: Array, u_d: Scalar,
-    p: Params, u_max: float, held: Hold, dt: float, with_rate: bool, shortcut: bool,
-) -> tuple[Scalar, FilterOutput]:  # fmt: skip
+    value: BarrierValue,
+    state: Components,
+    s: Scalar,
+    grid: Array,
+    table: Array,
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    held: Hold,
+    dt: float,
+    with_rate: bool,
+    shortcut: bool,
+) -> tuple[Scalar, FilterOutput]:
     """The sampled filter at ``(y_R, psi, e - l kappa)``, predicting the hold with the road's
     offset; without ``with_rate`` the road is taken for an arc of the curvature here."""
     y, psi, e = state

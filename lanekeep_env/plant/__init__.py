@@ -20,7 +20,19 @@ from lanekeep_env.plant.options import (
 )
 
 __all__ = [
-    "CRITICAL_SHARE", "DISTURBANCE_MAX", "MODELS", "NOISE_CHUNK", "NOISE_MAX", "RANDOMIZABLE",
-    "RATE_MAX", "Disturbance", "Plant", "car_params", "oversteer_worst", "plant_of",
-    "range_corners", "stacked", "with_rows",
+    "CRITICAL_SHARE",
+    "DISTURBANCE_MAX",
+    "MODELS",
+    "NOISE_CHUNK",
+    "NOISE_MAX",
+    "RANDOMIZABLE",
+    "RATE_MAX",
+    "Disturbance",
+    "Plant",
+    "car_params",
+    "oversteer_worst",
+    "plant_of",
+    "range_corners",
+    "stacked",
+    "with_rows",
 ]

@@ -100,9 +100,14 @@ class Fleet:
             self.geometry = with_rows(self.geometry, rows, stacked(cars))
 
     def step(
-        self, state: Array, command: Array, u_max: float, steps: NDArray[np.int64],
-        live: NDArray[np.bool_], rngs: Sequence[np.random.Generator],
-    ) -> lane.Transition:  # fmt: skip
+        self,
+        state: Array,
+        command: Array,
+        u_max: float,
+        steps: NDArray[np.int64],
+        live: NDArray[np.bool_],
+        rngs: Sequence[np.random.Generator],
+    ) -> lane.Transition:
         """One period of every car from ``state`` ``(N, 3)``, ``steps`` periods into its
         episode; the cars ``live`` draw what their next period needs (the rest restart)."""
         u = np.clip(command, -u_max, u_max)
@@ -120,28 +125,35 @@ class Fleet:
             before = (state[:, 0], state[:, 1], state[:, 2])
             return dynamics.propagate(before, u, self.p, self.dt, "kinematic")
         size = self._size
-        z = propagate(np.concatenate([state, self.chassis], axis=1)[:, :size], u, d,
-                      self.motion, self.dt)  # fmt: skip
+        z = propagate(
+            np.concatenate([state, self.chassis], axis=1)[:, :size], u, d, self.motion, self.dt
+        )
         self.chassis[:, : size - 3] = z[:, 3:]
         return z[:, 0], z[:, 1], z[:, 2]
 
-    def _scored(self, before: Any, after: Any, u: Any, command: Any, u_max: float,
-                geometry: Any) -> lane.Transition:  # fmt: skip
+    def _scored(
+        self, before: Any, after: Any, u: Any, command: Any, u_max: float, geometry: Any
+    ) -> lane.Transition:
         """The transition's reward (on the env's scales: the lane's and the steering limit's,
         every car's) and its h and margin for the cars' ``geometry``."""
         t = lane.score(before, after, u, command, self.p, self.dt, u_max)
         if geometry is self.p:
             return t
-        return t._replace(h=barriers.lane_cbf(after, geometry),
-                          margin=lane.lane_margin(after, geometry))  # fmt: skip
+        return t._replace(
+            h=barriers.lane_cbf(after, geometry), margin=lane.lane_margin(after, geometry)
+        )
 
     @property
     def _own_kinematics(self) -> bool:
         """The kinematic model with nothing that changes how it moves (noise, say): the env's
         own propagation, so that an option of the sensors leaves the car's path alone."""
         plant = self.plant
-        return (plant.model == "kinematic" and plant.steer_rate_max is None
-                and plant.disturbance is None and not self.motion.per_car)  # fmt: skip
+        return (
+            plant.model == "kinematic"
+            and plant.steer_rate_max is None
+            and plant.disturbance is None
+            and not self.motion.per_car
+        )
 
     @property
     def _size(self) -> int:
@@ -162,16 +174,22 @@ class Fleet:
         raw = profile(float(t[0]) if self.single else t)
         value = np.asarray(raw)
         if value.dtype.kind not in "iuf":
-            raise TypeError(f"disturbance profile returned {raw!r} at t={t[:3].tolist()} s: "
-                            "must be a real number (or one per car)")  # fmt: skip
+            raise TypeError(
+                f"disturbance profile returned {raw!r} at t={t[:3].tolist()} s: "
+                "must be a real number (or one per car)"
+            )
         if value.shape not in ((), (n,)):
-            raise ValueError(f"disturbance profile returned shape {value.shape}: must be a "
-                             f"number or one per car, ({n},)")  # fmt: skip
+            raise ValueError(
+                f"disturbance profile returned shape {value.shape}: must be a "
+                f"number or one per car, ({n},)"
+            )
         value = np.broadcast_to(value.astype(np.float64), (n,))
         bound = abs(dist.amplitude) * (1.0 + 1e-9)  # a function's rounding is not a breach
         if not (np.all(np.isfinite(value)) and np.all(np.abs(value) <= bound)):
-            raise ValueError(f"disturbance profile gave {value[:5].tolist()} at t={t[:5].tolist()}"
-                             f" s: must be finite and within amplitude={dist.amplitude}")
+            raise ValueError(
+                f"disturbance profile gave {value[:5].tolist()} at t={t[:5].tolist()}"
+                f" s: must be finite and within amplitude={dist.amplitude}"
+            )
         return value
 
     def measured(self, state: Array, steps: NDArray[np.int64]) -> Array:
@@ -210,8 +228,9 @@ class Fleet:
         info = {"lateral_velocity": self.chassis[rows, 0], "yaw_rate": self.chassis[rows, 1]}
         return {k: _item(v) for k, v in info.items()} if self.single else info
 
-    def step_one(self, state: Array, command: float, u_max: float, steps: int,
-                 rng: np.random.Generator) -> lane.Transition:  # fmt: skip
+    def step_one(
+        self, state: Array, command: float, u_max: float, steps: int, rng: np.random.Generator
+    ) -> lane.Transition:
         """:meth:`step` for a fleet of one, scored on floats: a state ``(3,)`` in, a transition
         of floats out (the single env's step, without arrays of one)."""
         u = min(max(command, -u_max), u_max)

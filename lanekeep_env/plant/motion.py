@@ -58,10 +58,12 @@ class Motion(NamedTuple):
         """The motion of the cars ``rows`` (itself if all cars share one)."""
         if not self.per_car:
             return self
-        taken: dict[str, Any] = {name: value[rows] for name, value in self._asdict().items()
-                                 if isinstance(value, np.ndarray)}  # fmt: skip
+        taken: dict[str, Any] = {
+            name: value[rows]
+            for name, value in self._asdict().items()
+            if isinstance(value, np.ndarray)
+        }
         return self._replace(**taken)
-
 
     def with_rows(self, rows: NDArray[np.intp], other: Motion) -> Motion:
         """This per-car motion with the cars ``rows`` taking ``other``'s (one per row)."""
@@ -84,8 +86,9 @@ def motion(plant: Any, car: Any, tyres: Any, dt: float) -> Motion:
     substeps = max(1, int(np.ceil(dt / SUBSTEP - 1e-9)))
     hold = _first_order_hold(A, B, dt / substeps)
     xi, V = np.asarray(car.xi, dtype=np.float64), np.asarray(car.V, dtype=np.float64)
-    return Motion(Phi, Gamma, *hold, xi, V, plant.steer_rate_max, kinematic, substeps,
-                  per_car=A.ndim == 3)  # fmt: skip
+    return Motion(
+        Phi, Gamma, *hold, xi, V, plant.steer_rate_max, kinematic, substeps, per_car=A.ndim == 3
+    )
 
 
 def _first_order_hold(A: Array, B: Array, h: float) -> tuple[Array, Array, Array, Array]:
@@ -139,8 +142,12 @@ def _substeps(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
             e_next = np.where(np.abs(ramp - e) < np.abs(e_next - e), ramp, e_next)
         rest = z[:, body]
         slope = (e_next - e) / h
-        moved = (_matvec(m.hold_state, rest) + _scaled(m.hold_start, e)
-                 + _scaled(m.hold_slope, slope) + _scaled(m.hold_disturbance, d))  # fmt: skip
+        moved = (
+            _matvec(m.hold_state, rest)
+            + _scaled(m.hold_start, e)
+            + _scaled(m.hold_slope, slope)
+            + _scaled(m.hold_disturbance, d)
+        )
         if m.kinematic:  # model (1): V sin(psi) where (3) has V psi
             bend = np.sin(rest[:, 1]) - rest[:, 1] + np.sin(moved[:, 1]) - moved[:, 1]
             moved[:, 0] += m.V * h / 2.0 * bend

@@ -77,9 +77,13 @@ class Disturbance:
 
     def __post_init__(self) -> None:
         constant = self.profile == "constant"  # a sign of its own; the others' bound is >= 0
-        amplitude = checks.in_range("disturbance amplitude", self.amplitude,
-                                    -DISTURBANCE_MAX if constant else 0.0, DISTURBANCE_MAX,
-                                    low_open=False)  # fmt: skip
+        amplitude = checks.in_range(
+            "disturbance amplitude",
+            self.amplitude,
+            -DISTURBANCE_MAX if constant else 0.0,
+            DISTURBANCE_MAX,
+            low_open=False,
+        )
         object.__setattr__(self, "amplitude", amplitude)
         checks.choice("disturbance channel", self.channel, CHANNELS)
         if not callable(self.profile):
@@ -112,8 +116,15 @@ class Plant:
         return (["model='dynamic'"] if self.model == "dynamic" else []) + chosen
 
 
-def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: object,
-             obs_noise: object, randomize: object, p: Params) -> Plant:  # fmt: skip
+def plant_of(
+    model: str,
+    tyres: object,
+    steer_rate_max: object,
+    disturbance: object,
+    obs_noise: object,
+    randomize: object,
+    p: Params,
+) -> Plant:
     """The env's plant arguments validated, each error naming its argument."""
     model = checks.choice("model", model, MODELS)
     if tyres is not None and model != "dynamic":
@@ -122,8 +133,14 @@ def plant_of(model: str, tyres: object, steer_rate_max: object, disturbance: obj
     if steer_rate_max is not None:
         steer_rate_max = checks.in_range("steer_rate_max", steer_rate_max, 0.0, RATE_MAX, "rad/s")
     rate = None if steer_rate_max is None else float(steer_rate_max)
-    plant = Plant(model, car_tyres, rate, _disturbance_of(disturbance), _noise_of(obs_noise),
-                  _ranges_of(randomize, model))  # fmt: skip
+    plant = Plant(
+        model,
+        car_tyres,
+        rate,
+        _disturbance_of(disturbance),
+        _noise_of(obs_noise),
+        _ranges_of(randomize, model),
+    )
     for values in range_corners(plant) + oversteer_worst(plant, p):  # every car of the box
         car_params(plant, p, values)
     return plant
@@ -247,17 +264,23 @@ def car_params(plant: Plant, p: Params, values: Mapping[str, float]) -> tuple[Pa
         tyre_values = {k: v for k, v in values.items() if k in ("C_f", "C_r")}
         tyres = dataclasses.replace(tyres, **tyre_values) if tyre_values else tyres
         if not tyres.cg_to_rear < car.l:
-            raise ValueError(f"cg_to_rear={tyres.cg_to_rear}: must be < l={car.l}, the centre "
-                             "of gravity between the axles")  # fmt: skip
+            raise ValueError(
+                f"cg_to_rear={tyres.cg_to_rear}: must be < l={car.l}, the centre "
+                "of gravity between the axles"
+            )
         limit, speed = vehicle.critical_speed(car, tyres), car.V
         if speed >= CRITICAL_SHARE * limit:
-            raise ValueError(f"V={speed}: this car oversteers, and from {CRITICAL_SHARE:.0%} of "
-                             f"its critical speed, {limit:.3g} m/s, on (l={car.l:.4g}, "
-                             f"C_f={tyres.C_f:g}, C_r={tyres.C_r:g}) its steady cornering runs "
-                             "away")  # fmt: skip
+            raise ValueError(
+                f"V={speed}: this car oversteers, and from {CRITICAL_SHARE:.0%} of "
+                f"its critical speed, {limit:.3g} m/s, on (l={car.l:.4g}, "
+                f"C_f={tyres.C_f:g}, C_r={tyres.C_r:g}) its steady cornering runs "
+                "away"
+            )
     if plant.steer_rate_max is not None and car.xi == 0:
-        raise ValueError("steer_rate_max: a rate limit acts on the lagged steering, and xi=0 "
-                         "has none (give xi > 0)")  # fmt: skip
+        raise ValueError(
+            "steer_rate_max: a rate limit acts on the lagged steering, and xi=0 "
+            "has none (give xi > 0)"
+        )
     return car, tyres
 
 
@@ -274,13 +297,16 @@ def stacked(cars: Sequence[Any]) -> Any:
         return TyresRecord(*(np.array([getattr(c, name) for c in cars]) for name in names))
     names = [field.name for field in dataclasses.fields(Params)]
     columns = [np.array([getattr(c, name) for c in cars]) for name in names]
-    derived = [tuple(np.array(x) for x in zip(*(getattr(c, name) for c in cars), strict=True))
-               for name in ("lane_cbf_coefficients", "box_extent")]  # fmt: skip
+    derived = [
+        tuple(np.array(x) for x in zip(*(getattr(c, name) for c in cars), strict=True))
+        for name in ("lane_cbf_coefficients", "box_extent")
+    ]
     return ParamsRecord(*columns, *derived)
 
 
 def with_rows(record: Any, rows: NDArray[np.intp], new: Any) -> Any:
     """A :func:`stacked` record with the cars ``rows`` taking ``new``'s values."""
+
     def put(old: Any, value: Any) -> Any:
         if isinstance(old, tuple):
             return tuple(put(o, v) for o, v in zip(old, value, strict=True))

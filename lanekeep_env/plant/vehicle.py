@@ -58,8 +58,9 @@ class Tyres:
     def __post_init__(self) -> None:
         for f in fields(self):
             low, high, unit = TYRE_RANGES[f.name]
-            object.__setattr__(self, f.name, in_range(f.name, getattr(self, f.name), low, high,
-                                                      unit))  # fmt: skip
+            object.__setattr__(
+                self, f.name, in_range(f.name, getattr(self, f.name), low, high, unit)
+            )
 
 
 TYRE_RANGES = {

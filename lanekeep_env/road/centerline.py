@@ -51,24 +51,30 @@ class Road:
         if s.ndim != 1 or not 1 <= len(s) <= MAX_BREAKPOINTS:
             raise ValueError(f"road s must be 1 to {MAX_BREAKPOINTS:,} breakpoints, got {s.shape}")
         if kappa.shape[-1:] != s.shape or kappa.ndim > 2:
-            raise ValueError(f"road kappa must have shape {s.shape} (or (N, {len(s)})), got "
-                             f"{kappa.shape}")  # fmt: skip
+            raise ValueError(
+                f"road kappa must have shape {s.shape} (or (N, {len(s)})), got {kappa.shape}"
+            )
         if s[0] != 0.0:
             raise ValueError(f"road s[0]={float(s[0])}: a road starts at s = 0")
         steps = np.diff(s)
         if np.any(steps <= 0):
             i = int(np.flatnonzero(steps <= 0)[0])
-            raise ValueError(f"road s must increase: s[{i}]={float(s[i])} then "
-                             f"s[{i + 1}]={float(s[i + 1])}")  # fmt: skip
+            raise ValueError(
+                f"road s must increase: s[{i}]={float(s[i])} then s[{i + 1}]={float(s[i + 1])}"
+            )
         if np.any(np.abs(kappa) > KAPPA_MAX):
-            raise ValueError(f"road kappa={float(np.abs(kappa).max())} 1/m: must satisfy |kappa| "
-                             f"<= {KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)")
+            raise ValueError(
+                f"road kappa={float(np.abs(kappa).max())} 1/m: must satisfy |kappa| "
+                f"<= {KAPPA_MAX} (a radius of at least {1 / KAPPA_MAX:g} m)"
+            )
         with np.errstate(over="ignore", invalid="ignore"):  # refused just below, by name
             table = _table(s, kappa)
         if not np.all(np.isfinite(table)):  # the integrals K1, K2 overflow on absurd lengths
-            raise ValueError(f"road s up to {float(s[-1]):g} m: the curvature's integrals "
-                             "K1 and K2 overflow float64 on a road so long; give breakpoints "
-                             "of a road that a car can drive")  # fmt: skip
+            raise ValueError(
+                f"road s up to {float(s[-1]):g} m: the curvature's integrals "
+                "K1 and K2 overflow float64 on a road so long; give breakpoints "
+                "of a road that a car can drive"
+            )
         for name, value in (("s", s), ("kappa", kappa), ("table", table)):
             value.flags.writeable = False  # checked once: no changing it behind the tables' back
             object.__setattr__(self, name, value)
@@ -81,8 +87,10 @@ class Road:
             raise ValueError("with_rows replaces rows of a batch road (kappa of shape (N, n))")
         fresh = Road(self.s, kappa, self.name)  # checks the new curvatures as any road's
         if fresh.kappa.shape != (len(rows), len(self.s)):
-            raise ValueError(f"with_rows: kappa must have shape ({len(rows)}, {len(self.s)}), "
-                             f"one row per car replaced, got {fresh.kappa.shape}")  # fmt: skip
+            raise ValueError(
+                f"with_rows: kappa must have shape ({len(rows)}, {len(self.s)}), "
+                f"one row per car replaced, got {fresh.kappa.shape}"
+            )
         table, curvature = self.table.copy(), self.kappa.copy()
         table[rows], curvature[rows] = fresh.table, fresh.kappa
         road = object.__new__(Road)
@@ -111,9 +119,13 @@ class Road:
         return Road(self.s, self.kappa[i], self.name) if self.kappa.ndim == 2 else self
 
     def __eq__(self, other: object) -> bool:
-        return (isinstance(other, Road) and self.s.shape == other.s.shape
-                and self.kappa.shape == other.kappa.shape and bool(np.all(self.s == other.s))
-                and bool(np.all(self.kappa == other.kappa)))  # fmt: skip
+        return (
+            isinstance(other, Road)
+            and self.s.shape == other.s.shape
+            and self.kappa.shape == other.kappa.shape
+            and bool(np.all(self.s == other.s))
+            and bool(np.all(self.kappa == other.kappa))
+        )
 
     def __hash__(self) -> int:
         return hash((self.s.tobytes(), self.kappa.tobytes()))
@@ -136,9 +148,11 @@ def _table(s: Array, kappa: Array) -> Array:
     first = np.zeros((*kappa.shape[:-1], 1))  # slope 0 after the last breakpoint, K = 0 at 0
     slope = np.concatenate([np.diff(kappa, axis=-1) / steps, first], axis=-1)
     if np.any(np.abs(slope) > SLOPE_MAX * (1.0 + 1e-9)):  # a step of exactly the bound passes
-        raise ValueError(f"road kappa changes by up to {float(np.abs(slope).max()):.3g} 1/m per "
-                         f"m: |dkappa/ds| must be <= {SLOPE_MAX:g} 1/m^2 (spread a curvature "
-                         "step over a short clothoid)")  # fmt: skip
+        raise ValueError(
+            f"road kappa changes by up to {float(np.abs(slope).max()):.3g} 1/m per "
+            f"m: |dkappa/ds| must be <= {SLOPE_MAX:g} 1/m^2 (spread a curvature "
+            "step over a short clothoid)"
+        )
     k1_steps = (kappa[..., :-1] + kappa[..., 1:]) / 2.0 * steps
     k1 = np.cumsum(np.concatenate([first, k1_steps], axis=-1), axis=-1)
     start, rise = kappa[..., :-1], slope[..., :-1]
@@ -244,8 +258,10 @@ def lane_narrowing(p: Params, kappa_max: float) -> float:
     reach = math.hypot(p.l + p.l_f, p.w / 2.0)
     rho = 1.0 / kappa_max - p.y_max
     if rho <= reach:
-        raise ValueError(f"road curvature {kappa_max:g} 1/m: too sharp for this car and lane "
-                         f"(radius {1 / kappa_max:g} m <= y_max + the car's reach)")  # fmt: skip
+        raise ValueError(
+            f"road curvature {kappa_max:g} 1/m: too sharp for this car and lane "
+            f"(radius {1 / kappa_max:g} m <= y_max + the car's reach)"
+        )
     return rho - math.sqrt(rho * rho - reach * reach)
 
 
@@ -255,11 +271,15 @@ def check_road(kappa_max: float, p: Params, u_max: float, slope_max: float = 0.0
     ``slope_max`` (1/m^2), and the lane narrowed by :func:`lane_narrowing` still holds the car."""
     ahead = p.l * kappa_max + p.xi * p.l * p.V * slope_max
     if ahead >= u_max:
-        raise ValueError(f"road curvature {kappa_max:g} 1/m (changing at {slope_max:g} 1/m^2) "
-                         f"needs steering l kappa + xi l V dkappa/ds = {ahead:.3g} to follow, "
-                         f"beyond the steering limit u_max = {u_max:.3g}: use a larger radius, "
-                         "longer clothoids or a larger delta_max")  # fmt: skip
+        raise ValueError(
+            f"road curvature {kappa_max:g} 1/m (changing at {slope_max:g} 1/m^2) "
+            f"needs steering l kappa + xi l V dkappa/ds = {ahead:.3g} to follow, "
+            f"beyond the steering limit u_max = {u_max:.3g}: use a larger radius, "
+            "longer clothoids or a larger delta_max"
+        )
     narrowed = p.y_max - lane_narrowing(p, kappa_max)
     if narrowed <= p.w / 2.0:
-        raise ValueError(f"road curvature {kappa_max:g} 1/m: the lane narrowed for the curve "
-                         f"({narrowed:.3g} m half-width) no longer holds the car (w/2 = {p.w / 2})")
+        raise ValueError(
+            f"road curvature {kappa_max:g} 1/m: the lane narrowed for the curve "
+            f"({narrowed:.3g} m half-width) no longer holds the car (w/2 = {p.w / 2})"
+        )

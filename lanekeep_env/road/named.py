@@ -37,8 +37,13 @@ def straight() -> Road:
     return Road(np.zeros(1), np.zeros(1), "straight")
 
 
-def curve(radius: float = 100.0, lead: float = 10.0, clothoid: float = 20.0, arc: float = 30.0,
-          left: bool = True) -> Road:  # fmt: skip
+def curve(
+    radius: float = 100.0,
+    lead: float = 10.0,
+    clothoid: float = 20.0,
+    arc: float = 30.0,
+    left: bool = True,
+) -> Road:
     """Straight, clothoid, arc of ``radius`` (m), clothoid, straight."""
     kappa = _signed_curvature(radius, left)
     return from_pieces([(lead, 0.0), (clothoid, kappa), (arc, kappa), (clothoid, 0.0)], "curve")
@@ -99,9 +104,11 @@ class RandomRoads:
         """One road (``n=None``) or ``n`` roads ``(n, cells)`` covering ``length`` m."""
         cells = math.ceil(length / self.cell) + 2
         if cells > MAX_BREAKPOINTS:
-            raise ValueError(f"a random road of {length:g} m needs {cells:,} cells of "
-                             f"{self.cell} m (at most {MAX_BREAKPOINTS:,}): use larger cells or "
-                             "shorter episodes")  # fmt: skip
+            raise ValueError(
+                f"a random road of {length:g} m needs {cells:,} cells of "
+                f"{self.cell} m (at most {MAX_BREAKPOINTS:,}): use larger cells or "
+                "shorter episodes"
+            )
         # Each cell's two numbers drawn together, so that a longer road extends a shorter one
         # drawn with the same generator (an env with a curvature preview drives the same road).
         # One number of rng per road, whatever its length: the next reset's road is the same.
@@ -116,8 +123,13 @@ class RandomRoads:
         return Road(s, kappa if n is not None else kappa[0], "random")
 
 
-NAMED_ROADS = {"straight": straight, "curve": curve, "s-curve": s_curve, "spiral": spiral,
-               "curve-jump": curve_jump}  # fmt: skip
+NAMED_ROADS = {
+    "straight": straight,
+    "curve": curve,
+    "s-curve": s_curve,
+    "spiral": spiral,
+    "curve-jump": curve_jump,
+}
 ROAD_NAMES = (*NAMED_ROADS, "random")
 
 
@@ -143,8 +155,12 @@ def to_json(spec: Road | RandomRoads) -> dict[str, Any]:
     if isinstance(spec, Road):
         if spec.kappa.ndim != 1:
             raise ValueError("to_json: give one road (kappa of shape (n,)), not a batch")
-        return {"type": "Road", "s": spec.s.tolist(), "kappa": spec.kappa.tolist(),
-                "name": spec.name}  # fmt: skip
+        return {
+            "type": "Road",
+            "s": spec.s.tolist(),
+            "kappa": spec.kappa.tolist(),
+            "name": spec.name,
+        }
     if isinstance(spec, RandomRoads):
         return {"type": "RandomRoads", **dataclasses.asdict(spec)}
     raise TypeError(f"road={spec!r}: to_json takes a Road or a RandomRoads")

@@ -1,0 +1,159 @@
+"""The grid of ``scripts/evaluate.py``: its flags' parsers, the cells of every combination of
+its axes (a model file brings its own task, control period and observation), the printed
+table's columns and the rows written to ``<out>.json`` and ``<out>.csv``."""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from typing import Any
+
+from agents import evaluation
+
+DEFAULT_DT = 0.01
+
+
+def noise_level(text: str) -> float | tuple[float, float, float]:
+    """An ``--obs-noise`` value: ``0.05`` for all three components, or ``0.05,0.005,0.005``."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number, or three as y,psi,e") from None
+    if len(values) == 1:
+        return values[0]
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number, or three as y,psi,e")
+    return values[0], values[1], values[2]
+
+
+def parameter_range(text: str) -> tuple[str, float, float]:
+    """A ``--randomize`` value, ``name=low:high``."""
+    name, _, bounds = text.partition("=")
+    low, colon, high = bounds.partition(":")
+    try:
+        if not colon:
+            raise ValueError
+        return name, float(low), float(high)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be name=low:high") from None
+
+
+def lag_or_same(text: str) -> float | None:
+    """A ``--xi-filter`` value: a lag in s, or ``same`` (None: the car's own lag)."""
+    if text == "same":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a lag in s nor 'same'") from None
+
+
+def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
+    """The grid. A model file brings its own task and control period, those it was trained on."""
+    xi_filters = args.xi_filter
+    cells = []
+    for controller in args.controllers:
+        policy = args.policies[controller]
+        task = policy.task if policy else args.task
+        periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
+        grid = itertools.product(
+            args.filters,
+            args.xi,
+            xi_filters,
+            args.V,
+            periods,
+            args.model,
+            args.init_sets,
+            road_settings(args),
+            plant_settings(args),
+            args.margin,
+            args.gamma,
+        )
+        for filt, xi, xi_f, V, dt, model, init_set, (
+            rd,
+            radius,
+            ff,
+        ), plant_kw, margin, gamma in grid:
+            if filt in ("none", "cbf"):
+                xi_f = None  # a filter with no lag of its own to assume
+            if filt == "none":
+                margin, gamma = 0.0, None
+            cell = evaluation.Cell(
+                controller=controller,
+                filter=filt,
+                xi=xi,
+                xi_filter=xi_f,
+                V=V,
+                dt=dt,
+                model=model,
+                init_set=init_set,
+                episodes=args.episodes,
+                seed=args.seed,
+                sampled=not args.continuous,
+                task=task,
+                road=rd,
+                radius=radius,
+                feedforward="full" if filt == "none" else ff,
+                margin=margin,
+                gamma=gamma,
+                true_state=args.true_state and filt != "none",
+                **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
+            )
+            if cell not in cells:
+                evaluation.check_observation(cell, policy)  # a model's own, before any work
+                cells.append(cell)
+    if not cells:
+        raise ValueError("the grid is empty")
+    if (args.margin != [0.0] or args.true_state or args.gamma != [None]) and set(args.filters) == {
+        "none"
+    }:
+        raise ValueError("--margin, --gamma and --true-state are a filter's: add one to --filters")
+    if args.path == "fused":
+        for cell in cells:
+            if not evaluation.runs_fused(cell, args.policies[cell.controller]):
+                raise ValueError(
+                    f"--path fused cannot run {cell}: it needs numba (the fast extra), the "
+                    "linear model, the center task and a controller with a pure command"
+                )
+    return cells
+
+
+def plant_settings(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The plant axes of the grid, as Cell arguments."""
+    if args.tyres != [None] and "dynamic" not in args.model:
+        raise ValueError(f"--tyres {args.tyres}: only --model dynamic has tyres")
+    axes = itertools.product(args.tyres, args.steer_rate_max, args.disturbance, args.obs_noise)
+    return [
+        {
+            "tyres": tyres,
+            "steer_rate_max": rate,
+            "disturbance": amplitude,
+            "disturbance_profile": args.disturbance_profile,
+            "disturbance_channel": args.disturbance_channel,
+            "obs_noise": noise,
+            "randomize": tuple(args.randomize),
+        }
+        for tyres, rate, amplitude, noise in axes
+    ]
+
+
+def road_settings(args: argparse.Namespace) -> list[tuple[str, float | None, str]]:
+    """``(road, radius, feedforward)`` of the grid: a straight road takes neither."""
+    if args.radius != [None] and set(args.road) == {"straight"}:
+        raise ValueError(f"--radius {args.radius}: a straight road has no radius (add --road)")
+    if args.feedforward != ["full"] and set(args.road) == {"straight"}:
+        raise ValueError(f"--feedforward {args.feedforward}: a straight road has none (add --road)")
+    settings = []
+    for rd, radius, ff in itertools.product(args.road, args.radius, args.feedforward):
+        setting = (rd, None, "full") if rd == "straight" else (rd, radius, ff)
+        if setting not in settings:
+            settings.append(setting)
+    return settings
+
+
+def model_periods(policy: Any, asked: list[float] | None) -> list[float]:
+    """A model runs at the control period it was trained at; asking for another is an error."""
+    own = float(policy.run["env_kwargs"]["dt"])
+    if asked is not None and asked != [own]:
+        raise ValueError(f"--dt {asked}: a model file runs at its own control period, {own} s")
+    return [own]

@@ -1,0 +1,266 @@
+"""``scripts/evaluate.py``'s command: its flags, the grid of cells they make, the run (here or
+as Ray tasks), the printed table and ``<out>.json`` with ``<out>.csv``; the script's docstring
+is the command's help.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from agents import evaluation
+from agents.controllers.scripted import CONTROLLERS
+from agents.evaluation import grids
+from agents.experiments import distributed
+from agents.reporting.files import check_writable, write_rows
+from agents.reporting.tables import print_table, progress
+from agents.rl.tasks import TASKS
+from lanekeep_env import plant
+from lanekeep_env.model import lane
+from lanekeep_env.model.safety import FEEDFORWARDS
+from lanekeep_env.plant.vehicle import CHANNELS, TYRES
+from lanekeep_env.road.named import ROAD_NAMES
+
+DESCRIPTION = (
+    "How often does a controller leave the lane under each filter? Violation rates over a grid."
+)
+TABLE = [  # (title, key, format)
+    ("controller", "controller", "{}"),
+    ("task", "task", "{}"),
+    ("filter", "filter", "{}"),
+    ("xi", "xi", "{:g}"),
+    ("xi_f", "xi_filter", "{}"),
+    ("V", "V", "{:g}"),
+    ("dt", "dt", "{:g}"),
+    ("model", "model", "{}"),
+    ("tyres", "tyres", "{}"),
+    ("max rate", "steer_rate_max", "{:g}"),
+    ("dist", "disturbance", "{:g}"),
+    ("noise", "obs_noise", "{}"),
+    ("margin", "margin", "{:g}"),
+    ("gamma", "gamma", "{:g}"),
+    ("true state", "true_state", "{}"),
+    ("randomize", "randomize", "{}"),
+    ("road", "road", "{}"),
+    ("R", "radius", "{:g}"),
+    ("ff", "feedforward", "{}"),
+    ("init", "init_set", "{}"),
+    ("episodes", "episodes", "{}"),
+    ("viol", "violations", "{}"),
+    ("rate", "violation_rate", "{:.4f}"),
+    ("95% CI", "ci", "{}"),
+    ("singular", "singular_rate", "{:.3f}"),
+    ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
+    ("mean|d|", "mean_abs_delta_deg", "{:.3f}"),
+    ("rate deg/s", "mean_abs_steering_rate_deg_s", "{:.3f}"),
+    ("active", "filter_active_fraction", "{:.3f}"),
+    ("min h", "min_h", "{:+.2e}"),
+    ("final|y|", "mean_final_abs_y", "{:.3f}"),
+    ("track err", "mean_tracking_error", "{:.3f}"),
+]
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[evaluation.Cell]]:
+    parser = argparse.ArgumentParser(description=DESCRIPTION)
+    parser.add_argument(
+        "--controllers",
+        nargs="+",
+        default=["linear"],
+        help=f"{', '.join(CONTROLLERS)} (limit:F, bangbang:T take an argument), or a model .zip",
+    )
+    parser.add_argument(
+        "--filters",
+        nargs="+",
+        default=list(evaluation.FILTER_NAMES),
+        choices=evaluation.FILTER_NAMES,
+    )
+    parser.add_argument("--xi", nargs="+", type=float, default=[0.3], help="the car's lag (s)")
+    parser.add_argument(
+        "--xi-filter",
+        nargs="+",
+        type=grids.lag_or_same,
+        default=[None],
+        help="the lag the filter assumes (s), or 'same' as the car's",
+    )
+    parser.add_argument("--V", nargs="+", type=float, default=[10.0], help="speed (m/s)")
+    parser.add_argument(
+        "--dt",
+        nargs="+",
+        type=float,
+        default=None,
+        help=f"control period (s), default {grids.DEFAULT_DT}; a model file runs at its own",
+    )
+    parser.add_argument("--model", nargs="+", default=["linear"], choices=plant.MODELS)
+    parser.add_argument(
+        "--tyres", nargs="+", default=[None], choices=list(TYRES), help="the dynamic model's tyres"
+    )
+    parser.add_argument(
+        "--steer-rate-max",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="steering rate limit (rad/s)",
+    )
+    parser.add_argument(
+        "--disturbance",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="disturbance amplitude (m/s or rad/s, see --disturbance-channel): "
+        "the bound of gusts by default, or with --disturbance-profile constant "
+        "the value itself, of either sign",
+    )
+    parser.add_argument("--disturbance-profile", default="gusts", choices=("constant", "gusts"))
+    parser.add_argument("--disturbance-channel", default=CHANNELS[0], choices=CHANNELS)
+    parser.add_argument(
+        "--obs-noise",
+        nargs="+",
+        type=grids.noise_level,
+        default=[None],
+        help="observation noise: one standard deviation, or y,psi,e",
+    )
+    parser.add_argument(
+        "--randomize",
+        nargs="+",
+        type=grids.parameter_range,
+        default=[],
+        help="per-episode ranges, name=low:high (xi, V, l, C_f, C_r)",
+    )
+    parser.add_argument(
+        "--margin",
+        nargs="+",
+        type=float,
+        default=[0.0],
+        help="lane the filter keeps free on each side (m)",
+    )
+    parser.add_argument(
+        "--gamma",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="the filter's class-K gain (1/s), default Table I's 1",
+    )
+    parser.add_argument(
+        "--true-state",
+        action="store_true",
+        help="the filter reads the true state, not the noisy observation",
+    )
+    parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
+    parser.add_argument("--road", nargs="+", default=["straight"], choices=ROAD_NAMES)
+    parser.add_argument(
+        "--radius",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="the radius (m) of a named curve; for random roads, the bound 1/radius on their "
+        "curvature",
+    )
+    parser.add_argument(
+        "--feedforward",
+        nargs="+",
+        default=["full"],
+        choices=FEEDFORWARDS,
+        help="what a filter knows of a curved road (full: l kappa + xi l dkappa/dt)",
+    )
+    parser.add_argument(
+        "--task",
+        default="center",
+        choices=TASKS,
+        help="the task of the named controllers (a model file brings its own)",
+    )
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--continuous",
+        action="store_true",
+        help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
+    )
+    parser.add_argument("--path", default="auto", choices=("auto", "numpy", "fused"))
+    parser.add_argument(
+        "--ray",
+        action="store_true",
+        help="each cell a Ray task (the sweep extra), on a local Ray by default",
+    )
+    parser.add_argument("--address", default=None, help="with --ray: a Ray cluster to join")
+    parser.add_argument("--workers", type=int, default=2, help="with --ray: a local Ray's CPUs")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/evaluation"),
+        help="output stem: writes <out>.json and <out>.csv",
+    )
+    args = parser.parse_args(argv)
+    if args.address is not None and not args.ray:
+        parser.error("--address needs --ray")
+    if args.ray and args.workers < 1:
+        parser.error(f"--workers {args.workers}: must be >= 1")
+    try:
+        if args.ray:
+            distributed.require_ray()
+        check_output(args.out)
+        args.policies = {name: load_policy(name) for name in args.controllers}
+        cells = grids.build_cells(args)
+    except (ValueError, TypeError, OSError, ImportError) as error:
+        parser.error(str(error))
+    return args, cells
+
+
+def main(args: argparse.Namespace, cells: list[evaluation.Cell]) -> list[dict[str, Any]]:
+    if args.ray:
+        rows = distributed.evaluate_cells(cells, args.path, args.address, args.workers)
+    else:
+        rows = []
+        for cell in progress(cells, "evaluating cells"):
+            stats = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
+            rows.append(evaluation.summarize(cell, stats))
+    print_table(rows, [(title, column(key, fmt)) for title, key, fmt in TABLE])
+    write(rows, args.out)
+    return rows
+
+
+def outputs(out: Path) -> tuple[Path, Path]:
+    """``<out>.json`` and ``<out>.csv``, appended to the stem (``v1.2`` is no suffix to swap)."""
+    return out.with_name(out.name + ".json"), out.with_name(out.name + ".csv")
+
+
+def check_output(out: Path) -> None:
+    """Fail before any work if ``<out>.json`` and ``<out>.csv`` cannot be written."""
+    if not out.name or out.name in (".", "..") or out.is_dir():
+        raise ValueError(f"--out {str(out)!r}: needs a file name stem, e.g. results/evaluation")
+    for path in outputs(out):
+        if path.is_dir():
+            raise ValueError(f"--out {str(out)!r}: {str(path)!r} is a folder")
+    check_writable(out)
+
+
+def load_policy(name: str) -> Any:
+    """None for a named controller, else the model in the file ``name``."""
+    if not name.endswith(".zip"):
+        return None  # a named controller; the cells check its name
+    from agents.rl.ppo import load  # the rl extra: imported only for a model file
+
+    return load(name)
+
+
+def column(key: str, fmt: str) -> Any:
+    """How the printed table reads the cell of ``key`` from a row, formatted with ``fmt``."""
+
+    def read(row: dict[str, Any]) -> str | None:
+        if key == "controller" and row[key].endswith(".zip"):
+            return Path(row[key]).parent.name  # the model's folder names it
+        if key == "ci":
+            return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
+        if key == "disturbance" and row[key] is not None:
+            return f"{row[key]:g} {row['disturbance_profile']} {row['disturbance_channel']}"
+        if key == "randomize" and row[key]:
+            return " ".join(f"{name}={low:g}:{high:g}" for name, low, high in row[key])
+        return None if row[key] is None or row[key] == () else fmt.format(row[key])
+
+    return read
+
+
+def write(rows: list[dict[str, Any]], out: Path) -> None:
+    json_path, csv_path = outputs(out)
+    write_rows(rows, json_path, csv_path, indent=2)  # the pair together, never one of each
+    print(f"wrote {json_path} and {csv_path}")
