@@ -81,6 +81,14 @@ test-base: $(BASE_STAMP)
 test: install typecheck test-base
 	$(PY) -m ruff check .
 	$(PY) -m pytest
+	# The docs, strictly (a warning fails), into a folder that is removed after.
+	DOCS_TMP=$$(mktemp -d) && NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --quiet \
+		-d "$$DOCS_TMP" && rm -rf "$$DOCS_TMP"
+
+.PHONY: docs
+# The documentation site (mkdocs-material, the docs extra) into site/; a warning fails the build.
+docs: install
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict -d site
 
 bench: install
 	$(PY) scripts/benchmark.py
