@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
+from gymnasium.wrappers.utils import rescale_box
 import numpy as np
 
 from lanekeep_env.core import extras
@@ -85,7 +86,7 @@ def make_env(
     ``info["episode"]["r"]`` stays the task's return)."""
     env = make_task_env(filter, task, sampled, **env_kwargs)
     one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
-    env = RecordedMonitor(gym.wrappers.RescaleAction(env, -one, one))
+    env = RecordedMonitor(PicklableRescaleAction(env, -one, one))
     if intervention_penalty:
         if filter == "none":
             raise ValueError(
@@ -93,6 +94,22 @@ def make_env(
             )
         env = InterventionPenalty(env, intervention_penalty)
     return env
+
+
+class PicklableRescaleAction(gym.wrappers.RescaleAction):
+    """gymnasium's ``RescaleAction``, which holds its map as a closure that pickle cannot
+    store: the map is left out of the pickle and rebuilt from the recorded bounds, the same
+    one (SubprocVecEnv and copies of the training stack need it)."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {key: value for key, value in self.__dict__.items() if key != "func"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        bounds = self._saved_kwargs
+        _, _, self.func = rescale_box(
+            self.env.action_space, bounds["min_action"], bounds["max_action"]
+        )
 
 
 class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):

@@ -19,7 +19,7 @@ from agents.rl.ppo import make_env, train
 from agents.rl.tasks import TrackTask
 from wrappers import LCCBFFilter
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def chain(env):
@@ -190,3 +190,27 @@ def test_a_loaded_policy_rebuilds_the_env_it_was_trained_on():
         assert not info["violation"]
     assert chain(policy.make_env(filter="none"))[:2] == ["TrackTask", "OrderEnforcing"]
     assert policy.make_env(xi=0.5).unwrapped.params.xi == 0.5
+
+
+@pytest.mark.parametrize(("filt", "task"), [("lccbf", "track"), ("none", "center")])
+def test_the_training_stack_pickles_and_steps_as_the_original(filt, task):
+    env = make_env(filter=filt, task=task, intervention_penalty=0.5 if filt != "none" else 0.0)
+    clone = pickle.loads(pickle.dumps(env))
+    first, second = env.reset(seed=3)[0], clone.reset(seed=3)[0]
+    assert np.array_equal(first, second)
+    for command in np.linspace(-1.0, 1.0, 9, dtype=np.float32):
+        ours, theirs = env.step(command[None]), clone.step(command[None])
+        assert np.array_equal(ours[0], theirs[0]) and ours[1:4] == theirs[1:4]
+        if ours[2] or ours[3]:
+            assert np.array_equal(env.reset(seed=4)[0], clone.reset(seed=4)[0])
+
+
+def test_subprocesses_run_the_training_stack():
+    venv = SubprocVecEnv([lambda: make_env(filter="lccbf") for _ in range(2)])
+    try:
+        venv.seed(0)
+        obs = venv.reset()
+        obs, _, _, _ = venv.step(np.zeros((2, 1), dtype=np.float32))
+        assert obs.shape == (2, 3) and np.all(np.isfinite(obs))
+    finally:
+        venv.close()

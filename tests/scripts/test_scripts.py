@@ -11,7 +11,7 @@ import pytest
 
 from lanekeep_env.core.scenario import PAPER_STATES
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 needs_matplotlib = pytest.mark.skipif(
     importlib.util.find_spec("matplotlib") is None, reason="the plot extra is missing"
 )

@@ -14,7 +14,7 @@ from agents.evaluation import statistics
 from agents.evaluation.engine import Cell
 from lanekeep_env import compiled
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 needs_numba = pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
 
 

@@ -33,7 +33,7 @@ from lanekeep_env.model import barriers
 from lanekeep_env.road import named as roads
 from wrappers import LCCBFFilter
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 WHITE = np.array([255, 255, 255])
 
 

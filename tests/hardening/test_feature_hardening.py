@@ -25,7 +25,7 @@ from lanekeep_env.road.centerline import Road
 from lanekeep_env.road.named import RandomRoads, curve, from_json, to_json
 from wrappers import vector as vector_wrappers
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ROADS = [
     curve(radius=50),
     RandomRoads(kappa_max=0.02),

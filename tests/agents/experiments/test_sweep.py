@@ -11,7 +11,7 @@ pytest.importorskip("ray")
 from agents import evaluation
 from agents.experiments import distributed, sweep
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 @pytest.fixture(scope="module")

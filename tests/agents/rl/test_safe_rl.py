@@ -27,7 +27,7 @@ from agents.rl.safe_rl import (
     lagrangian_reward,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def drive(env, actions, seed=0):
