@@ -129,15 +129,30 @@ if numba is not None:
 
     @overload(curved.tangent_integral)
     def _tangent_integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
-        """The quadrature node by node, for one point."""
+        """The quadrature piece by piece between the breakpoints, node by node, for one
+        point (the pieces in the order of ``t``, as the numpy version sums them)."""
 
         def integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
             nodes, weights = rule
-            px, py = 0.0, 0.0
-            for k in range(len(nodes)):
-                angle = road.heading_of(grid, table, s + sigma * nodes[k]) - base
-                px += weights[k] * math.cos(angle)
-                py += weights[k] * math.sin(angle)
+            low, high = min(s, s + sigma), max(s, s + sigma)
+            first = np.searchsorted(grid, low, side="right")
+            count = np.searchsorted(grid, high, side="left") - first
+            px, py, start = 0.0, 0.0, 0.0
+            for j in range(count + 1):
+                if j < count:
+                    k = first + j if sigma > 0 else first + count - 1 - j
+                    end = (grid[k] - s) / sigma
+                else:
+                    end = 1.0
+                length = end - start
+                piece_x, piece_y = 0.0, 0.0
+                for k in range(len(nodes)):
+                    angle = road.heading_of(grid, table, s + sigma * (start + length * nodes[k]))
+                    piece_x += weights[k] * math.cos(angle - base)
+                    piece_y += weights[k] * math.sin(angle - base)
+                px += piece_x * length
+                py += piece_y * length
+                start = end
             return px, py
 
         return integral

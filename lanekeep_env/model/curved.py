@@ -167,13 +167,41 @@ def tangent_integral(
     base: Any,
     rule: tuple[tuple[float, ...], tuple[float, ...]],
 ) -> tuple[Any, Any]:
-    """``int_0^1 (cos, sin)(K1(s + sigma t) - base) dt`` by the quadrature ``rule``: the centre
-    line ``sigma`` ahead, over ``sigma``. One lookup at every node at once; compiled code has a
-    twin that loops over the nodes (``lanekeep_env.compiled``)."""
+    """``int_0^1 (cos, sin)(K1(s + sigma t) - base) dt`` by the quadrature ``rule`` on each
+    piece between the breakpoints that ``[s, s + sigma]`` spans: the centre line ``sigma``
+    ahead, over ``sigma``. ``K1`` is a quadratic on each segment but only once differentiable
+    across a breakpoint, where one Gauss rule over the whole interval loses its accuracy (1e-5 m
+    instead of 1e-12); split there, each piece is smooth. Without a breakpoint inside, this is
+    the one rule on ``[0, 1]``. Compiled code has a twin that loops over the pieces and nodes
+    (``lanekeep_env.compiled``)."""
     nodes, weights = (np.asarray(r) for r in rule)
-    at = np.asarray(s)[..., None] + np.asarray(sigma)[..., None] * nodes
-    angles = road.heading_of(grid, table, at) - np.asarray(base)[..., None]
-    return np.cos(angles) @ weights, np.sin(angles) @ weights
+    s, sigma = np.asarray(s, dtype=np.float64), np.asarray(sigma, dtype=np.float64)
+    cuts = _breakpoints_within(grid, s, sigma)  # (..., k): t in (0, 1), sorted; 1 pads
+    ends = np.concatenate([cuts, np.ones((*cuts.shape[:-1], 1))], axis=-1)
+    starts = np.concatenate([np.zeros((*cuts.shape[:-1], 1)), cuts], axis=-1)
+    length = ends - starts  # (..., k + 1): a padded piece has length 0
+    t = starts[..., None] + length[..., None] * nodes  # (..., k + 1, n)
+    at = s[..., None, None] + sigma[..., None, None] * t
+    angles = road.heading_of(grid, table, at) - np.asarray(base)[..., None, None]
+    px = ((np.cos(angles) @ weights) * length).sum(axis=-1)
+    py = ((np.sin(angles) @ weights) * length).sum(axis=-1)
+    return px, py
+
+
+def _breakpoints_within(grid: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """The breakpoints strictly inside ``[s, s + sigma]`` (either order) as fractions ``t`` of
+    the way, sorted; ``(..., k)`` with ``k`` the most any point has, padded with 1."""
+    low, high = np.minimum(s, s + sigma), np.maximum(s, s + sigma)
+    first = np.searchsorted(grid, low, side="right")
+    count = np.searchsorted(grid, high, side="left") - first
+    most = int(count.max(initial=0))
+    if most == 0:
+        return np.ones((*s.shape, 0))
+    index = first[..., None] + np.arange(most)
+    inside = np.arange(most) < count[..., None]
+    at = grid[np.minimum(index, len(grid) - 1)]
+    safe = np.where(sigma == 0.0, 1.0, sigma)[..., None]
+    return np.sort(np.where(inside, (at - s[..., None]) / safe, 1.0), axis=-1)
 
 
 def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:

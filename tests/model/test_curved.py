@@ -340,3 +340,55 @@ def test_a_vector_reset_checks_each_reset_state_at_its_own_place_on_the_road() -
         env.reset(options={"reset_mask": mask, "state": [[0.0, 0.0, 0.0], [1.5, 0.0, 0.0]]})
     env.reset(options={"reset_mask": mask, "state": [[9.0, 0.0, 0.0], [0.1, 0.0, 0.0]]})
     assert env.state[1].tolist() == [0.1, 0.0, 0.0] and env.s[1] == 0.0  # row 0 is not used
+
+
+def test_the_corner_quadrature_is_exact_across_breakpoints():
+    """Against scipy's adaptive quadrature, told where the breakpoints are: one Gauss rule over
+    an interval that spans one was off by about 1e-5; split there, it is exact to rounding."""
+    integrate = pytest.importorskip("scipy.integrate")
+    rd = road.Road(
+        np.array([0.0, 10.0, 10.5, 11.0, 30.0, 32.0]), np.array([0.0, 0.05, -0.05, 0.08, 0.08, 0.0])
+    )
+    rng = np.random.default_rng(0)
+    s, sigma = rng.uniform(5.0, 30.0, 200), rng.uniform(-4.0, 4.0, 200)
+    base = road.heading_of(rd.s, rd.table, s)
+    px, py = curved.tangent_integral(rd.s, rd.table, s, sigma, base, curved.FINE)
+    spans = 0
+    for i in range(len(s)):
+        cuts = sorted(t for b in rd.s if 0.0 < (t := (b - s[i]) / sigma[i]) < 1.0)
+        spans += bool(cuts)
+
+        def angle(t, i=i):
+            return float(road.heading_of(rd.s, rd.table, s[i] + sigma[i] * t)) - base[i]
+
+        for value, f in ((px[i], np.cos), (py[i], np.sin)):
+            exact = integrate.quad(
+                lambda t, f=f: f(angle(t)),
+                0.0,
+                1.0,
+                points=cuts or None,
+                epsabs=1e-15,
+                epsrel=1e-15,
+                limit=200,
+            )[0]
+            assert value == pytest.approx(exact, abs=1e-13)
+    assert spans > 25  # many intervals cross a breakpoint: the case in question
+
+
+def test_the_compiled_quadrature_is_the_numpy_one_across_breakpoints():
+    pytest.importorskip("numba")
+    import numba
+
+    from lanekeep_env import compiled  # noqa: F401  (registers the compiled twins)
+
+    @numba.njit
+    def one(grid, table, s, sigma, base, rule):
+        return curved.tangent_integral(grid, table, s, sigma, base, rule)
+
+    rd = road.Road(np.array([0.0, 2.0, 2.02, 5.0]), np.array([0.0, 0.1, -0.1, -0.1]))
+    s, sigma = np.array([1.0, 3.0, 2.01, 4.0, 1.5]), np.array([2.5, -2.0, 0.0, -3.5, 0.3])
+    base = road.heading_of(rd.s, rd.table, s)
+    px, py = curved.tangent_integral(rd.s, rd.table, s, sigma, base, curved.FINE)
+    for i in range(len(s)):
+        cx, cy = one(rd.s, rd.table, s[i], sigma[i], base[i], curved.FINE)
+        assert cx == pytest.approx(px[i], abs=1e-15) and cy == pytest.approx(py[i], abs=1e-15)
