@@ -70,3 +70,36 @@ def test_narrow_lane_shrinks_the_box_set_to_the_lane():
     p = Params(y_max=1.0)  # the box |y_R| <= 0.5 reaches out of a 2 m lane
     states = lane.sample_initial_states("box", 500, np.random.default_rng(3), p, 1.0)
     assert (lane.lane_margin(states, p) >= 0).all()
+
+
+def test_the_margin_proofs_condition_holds_at_table_i():
+    """docs/curved_roads.md, "The margin property": psi_bar <= psi_star."""
+    p = Params()
+    ahead, behind = p.l + p.l_f, p.l_r
+    psi_bar = np.sqrt(2.0) * (p.y_max - p.w / 2.0) / (ahead + behind)
+    psi_star = 2.0 * np.arctan(p.w / (2.0 * max(ahead, behind)))
+    assert psi_bar == pytest.approx(0.280, abs=1e-3) and psi_star == pytest.approx(0.490, abs=1e-3)
+    assert psi_bar <= psi_star
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.1, 0.4, 0.8])
+def test_with_a_margin_h_nonnegative_keeps_every_corner_that_far_inside(margin):
+    """The property itself, with exact trigonometry, on the boundary of the set (where it is
+    tightest) and inside it."""
+    p = Params()
+    narrowed = Params(y_max=p.y_max - margin)
+    ahead, behind = p.l + p.l_f, p.l_r
+    radius = narrowed.y_max - p.w / 2.0
+    angle = np.linspace(0.0, 2.0 * np.pi, 20_001)
+    scale = np.concatenate(
+        [np.ones_like(angle), np.random.default_rng(1).uniform(0, 1, angle.size)]
+    )
+    u = radius * scale * np.cos(np.tile(angle, 2))
+    v = radius * scale * np.sin(np.tile(angle, 2))
+    psi = (u - v) / (ahead + behind)
+    y = u - ahead * psi
+    h = barriers.lane_cbf(np.stack([y, psi, np.zeros_like(y)], axis=-1), narrowed)
+    assert h.min() >= -1e-12  # the disc is the set h >= 0
+    for x in (ahead, -behind):
+        reach = np.abs(y + x * np.sin(psi)) + p.w / 2.0 * np.cos(psi)
+        assert reach.max() <= p.y_max - margin + 1e-12
