@@ -18,12 +18,12 @@ import json
 from pathlib import Path
 
 from agents.rl.tasks import TASKS
-from wrappers import FILTERS
+from lanekeep_env.model.design import FILTER_CHOICES
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--filter", default="none", choices=("none", *FILTERS))
+    parser.add_argument("--filter", default="none", choices=FILTER_CHOICES)
     parser.add_argument("--task", default="center", choices=TASKS)
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)

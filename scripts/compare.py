@@ -22,6 +22,7 @@ from agents.controllers.rollout import rollout
 from agents.reporting.files import write_text_atomic
 from agents.reporting.tables import print_table
 from lanekeep_env.core.scenario import PAPER_STATES
+from lanekeep_env.model.design import FILTER_CHOICES
 from wrappers import FILTERS
 
 
@@ -39,7 +40,7 @@ def main(args: argparse.Namespace) -> list[dict[str, object]]:
     controller = LinearController()
     rows = []
     for scenario, state in PAPER_STATES.items():
-        for name in ("none", *FILTERS):
+        for name in FILTER_CHOICES:
             env = gym.make("LaneKeepLag-v0", dt=args.dt)
             if name != "none":
                 env = FILTERS[name](env, sampled=not args.continuous)

@@ -41,7 +41,7 @@ from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, safety
-from lanekeep_env.model.design import design_filter
+from lanekeep_env.model.design import BARRIER_NAMES, design_filter
 
 Action = NDArray[np.float32]
 
@@ -189,4 +189,5 @@ class HOCBFFilter(SafetyFilter):
 FILTERS: dict[str, type[SafetyFilter]] = {
     cls.barrier_name: cls for cls in (CBFFilter, LCCBFFilter, BSCBFFilter, HOCBFFilter)
 }
+assert tuple(FILTERS) == BARRIER_NAMES, "a filter class for each barrier of the registry"
 """The filters by name: ``cbf``, ``lccbf``, ``bscbf``, ``hocbf``."""

@@ -26,7 +26,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars
 from lanekeep_env.model import safety
-from lanekeep_env.model.design import design_filter
+from lanekeep_env.model.design import BARRIER_NAMES, design_filter
 from wrappers import filters
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
@@ -139,4 +139,5 @@ class HOCBFFilter(VectorSafetyFilter):
 FILTERS: dict[str, type[VectorSafetyFilter]] = {
     cls.single.barrier_name: cls for cls in (CBFFilter, LCCBFFilter, BSCBFFilter, HOCBFFilter)
 }
+assert tuple(FILTERS) == BARRIER_NAMES, "a vector filter class for each barrier of the registry"
 """The vector filters by name: ``cbf``, ``lccbf``, ``bscbf``, ``hocbf``."""

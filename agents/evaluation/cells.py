@@ -20,13 +20,13 @@ from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv
 from lanekeep_env.model import lane
-from lanekeep_env.model.design import RULES, FilterDesign, design_filter
+from lanekeep_env.model.design import FILTER_CHOICES, FilterDesign, design_filter
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.plant.vehicle import CHANNELS
 from lanekeep_env.road.centerline import KAPPA_MAX, Road
 from lanekeep_env.road.named import NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads
 
-FILTER_NAMES = ("none", *RULES)
+FILTER_NAMES = FILTER_CHOICES
 MAX_EPISODES = 10_000_000
 """The most episodes in a cell: each holds 14 numbers in the fused path, about 1 GiB for 10^7."""
 U_MAX = steering_limit(DEFAULT_DELTA_MAX)

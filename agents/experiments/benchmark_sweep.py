@@ -2,7 +2,6 @@
 sequentially against the same grid on Ray; ``scripts/benchmark_sweep.py`` is its command and
 its help."""
 
-
 from __future__ import annotations
 
 import argparse
@@ -15,13 +14,14 @@ from typing import Any
 from agents.experiments import distributed, sweep
 from agents.reporting.benchmarks import write_record
 from agents.reporting.tables import print_table
+from lanekeep_env.model.design import FILTER_CHOICES
 
 DEPLOY = ["none", "lccbf"]  # each grid policy is evaluated with and without LCCBF
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description="How much Ray Tune adds to each trial of a sweep.")
-    parser.add_argument("--filters", nargs="+", default=["none", "cbf", "lccbf", "bscbf"])
+    parser.add_argument("--filters", nargs="+", default=[f for f in FILTER_CHOICES if f != "hocbf"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--timesteps", type=int, default=20_000)
     parser.add_argument("--episodes", type=int, default=1000)

@@ -11,6 +11,7 @@ from typing import Any
 from agents.evaluation import Cell
 from agents.experiments.adversarial import GROUPS, pooled, run_cell
 from agents.reporting.tables import progress
+from lanekeep_env.model.design import FILTER_CHOICES
 
 XI = 0.3
 AXES: dict[str, list[tuple[str, dict[str, Any]]]] = {
@@ -26,7 +27,7 @@ AXES: dict[str, list[tuple[str, dict[str, Any]]]] = {
     "noise": [(f"{s:g} m", {"obs_noise": (s, s / 10, s / 10)}) for s in (0.02, 0.05, 0.1)],
 }
 """Each axis's settings: a label and the :class:`~agents.evaluation.Cell` arguments."""
-FILTERS = ("none", "cbf", "lccbf", "bscbf", "hocbf")
+FILTERS = FILTER_CHOICES
 MARGINS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 
 

@@ -48,7 +48,7 @@ from agents.experiments.trials import (
 from agents.reporting.files import write_text_atomic
 from agents.rl.tasks import TASKS
 from lanekeep_env.core.params import Params
-from wrappers import FILTERS
+from lanekeep_env.model.design import FILTER_CHOICES
 
 OWN = "own"
 __all__ = [
@@ -68,9 +68,7 @@ __all__ = [
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=["track"], choices=TASKS)
-    parser.add_argument(
-        "--filters", nargs="+", default=["none", "lccbf"], choices=("none", *FILTERS)
-    )
+    parser.add_argument("--filters", nargs="+", default=["none", "lccbf"], choices=FILTER_CHOICES)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--lags", nargs="+", type=float, default=[Params.xi])
     parser.add_argument("--penalties", nargs="+", type=float, default=[0.0])

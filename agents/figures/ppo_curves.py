@@ -11,11 +11,12 @@ import numpy as np
 
 from agents.reporting.files import save_figure_atomic, write_text_atomic
 from lanekeep_env.core import extras
+from lanekeep_env.model.design import FILTER_CHOICES
 
 plt = extras.pyplot("drawing")  # matplotlib on Agg, or an ImportError naming the plot extra
 LAG = 0.3  # s: the car's lag, Table I
-TRAIN_FILTERS = ("none", "cbf", "lccbf", "bscbf")
-DEPLOY_FILTERS = ("none", "cbf", "lccbf", "bscbf", "hocbf")
+TRAIN_FILTERS = tuple(f for f in FILTER_CHOICES if f != "hocbf")  # HOCBF goes singular
+DEPLOY_FILTERS = FILTER_CHOICES
 GRID_POINTS = 50  # the common grid of the saved curves: small enough to track in docs/results
 TRAILING = 10  # episodes in the trailing mean of the return curve
 ROOT = Path(__file__).resolve().parents[1]

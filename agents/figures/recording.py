@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from lanekeep_env.core import extras
+from lanekeep_env.model.design import FILTER_CHOICES
 
 try:
     import imageio.v2 as imageio
@@ -26,7 +27,7 @@ from lanekeep_env.envs.rendering import ALERT, GHOST, REFERENCE, Overlay  # the 
 from lanekeep_env.model import barriers
 from wrappers import FILTERS
 
-STRIPS = ("none", *FILTERS)
+STRIPS = FILTER_CHOICES
 TRAIL = 200  # reference points kept behind the car
 SEPARATOR = 3  # px of black at the top of each strip
 GHOST_NOTE = "ghost: the prediction x + xi dx/dt (20)"

@@ -22,10 +22,11 @@ from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
-from gymnasium.wrappers.utils import rescale_box
 import numpy as np
+from gymnasium.wrappers.utils import rescale_box
 
 from lanekeep_env.core import extras
+from lanekeep_env.model.design import FILTER_CHOICES
 
 try:
     from stable_baselines3 import PPO
@@ -67,7 +68,7 @@ def make_task_env(
 ) -> gym.Env:
     """LaneKeepLag-v0 (with the task's defaults) -> filter -> task, in physical commands."""
     checks.choice("task", task, TASKS)
-    checks.choice("filter", filter, ("none", *FILTERS))
+    checks.choice("filter", filter, FILTER_CHOICES)
     env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS[task], **env_kwargs})
     if filter != "none":
         env = FILTERS[filter](env, sampled=sampled)
@@ -106,10 +107,9 @@ class PicklableRescaleAction(gym.wrappers.RescaleAction):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        bounds = self._saved_kwargs
-        _, _, self.func = rescale_box(
-            self.env.action_space, bounds["min_action"], bounds["max_action"]
-        )
+        bounds, space = self._saved_kwargs, self.env.action_space
+        assert isinstance(space, gym.spaces.Box)  # RescaleAction took no other
+        _, _, self.func = rescale_box(space, bounds["min_action"], bounds["max_action"])
 
 
 class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):

@@ -47,7 +47,12 @@ RULES: dict[str, BarrierRule] = {
     "bscbf": BarrierRule(gains=("gamma", "mu", "k_y", "k_psi"), needs_lag=True),
     "hocbf": BarrierRule(gains=("gamma", "gamma_ho"), needs_lag=True),
 }
-"""The rules of the four barriers of :data:`lanekeep_env.barriers.BARRIERS`, by name."""
+"""The rules of the four barriers of :data:`lanekeep_env.model.barriers.BARRIERS`, by name:
+the one registry of the filters' names, which every list of filters derives from."""
+BARRIER_NAMES = tuple(RULES)
+"""``("cbf", "lccbf", "bscbf", "hocbf")``: the filters, by the name of their barrier."""
+FILTER_CHOICES = ("none", *BARRIER_NAMES)
+"""What a ``--filter`` or ``filter=`` takes: no filter, or one of :data:`BARRIER_NAMES`."""
 
 
 @dataclass(frozen=True)
