@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env import road
-from lanekeep_env.core import checks
+from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import curved, lane
@@ -59,6 +59,27 @@ class Course:
         """One car's :func:`lanekeep_env.curved.road_margin`, compiled where numba is."""
         self.batch_margin = compiled.batch_road_margin if compiled else curved.road_margin
         """:func:`lanekeep_env.curved.road_margin` for a batch, compiled where numba is."""
+
+    def transition(
+        self,
+        state: Any,
+        s: Scalar,
+        command: Scalar,
+        p: Params,
+        dt: float,
+        model: str,
+        u_max: float,
+        rd: Road,
+        batch: bool = False,
+    ) -> tuple[lane.Transition, Scalar]:
+        """One control period of the filters' car on this road, and the new ``s``: the
+        straight lane's :func:`~lanekeep_env.model.lane.transition`, or on a curved road
+        :func:`~lanekeep_env.model.curved.transition` (``batch``: many cars at once). The single
+        and the vector env both step through here."""
+        if not self.curved:
+            return lane.transition(state, command, p, dt, model, u_max), s
+        margin = self.batch_margin if batch else self.margin
+        return curved.transition(state, s, command, p, dt, model, u_max, rd, self.narrowed, margin)
 
     def draw(self, rng: np.random.Generator) -> Road:
         """The road of an episode: the fixed one, or a fresh random one drawn with ``rng``."""
@@ -109,6 +130,24 @@ class Course:
     def info(self, s: Scalar, rd: Road) -> dict[str, Any]:
         """The info keys of a curved road: the arc length and the curvature there."""
         return {"s": s, "curvature": road.curvature(rd, s)} if self.curved else {}
+
+
+STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
+"""What a step's info holds of its :class:`~lanekeep_env.model.lane.Transition` beside the
+safety keys of :func:`safety_info`."""
+
+
+def safety_info(h: Any, margin: Any) -> dict[str, Any]:
+    """The safety keys of a reset's or a step's info: the lane CBF ``h``, the margin, whether
+    the car is out of the lane (``violation``) and its cost (1.0 if so), for one car or many."""
+    violation = ops.short_of(margin, 0.0)
+    cost = violation.astype(np.float64) if isinstance(violation, np.ndarray) else float(violation)
+    return {"h": h, "margin": margin, "violation": violation, "cost": cost}
+
+
+def step_info(t: lane.Transition) -> dict[str, Any]:
+    """The info of a step from its transition: :func:`safety_info` and :data:`STEP_KEYS`."""
+    return safety_info(t.h, t.margin) | {key: getattr(t, key) for key in STEP_KEYS}
 
 
 def _compiled() -> Any:

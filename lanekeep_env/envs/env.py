@@ -23,9 +23,9 @@ from lanekeep_env.core.limits import (  # re-exported: the env's defaults and ra
     steering_limit,
 )
 from lanekeep_env.core.params import Params
-from lanekeep_env.envs.course import Course
+from lanekeep_env.envs.course import Course, safety_info, step_info
 from lanekeep_env.envs.records import JsonSpec
-from lanekeep_env.model import barriers, curved, lane
+from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Fleet
 from lanekeep_env.road.centerline import Road
 from lanekeep_env.road.named import RandomRoads
@@ -287,40 +287,19 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         u = validated_action(action)
-        curve, p = self.course.curved, self.params
-        if curve:
-            t, s_next = curved.transition(
-                self.state,
-                self.s,
-                u,
-                self.params,
-                self.dt,
-                self.model,
-                self.u_max,
-                self.road,
-                self.course.narrowed,
-                self.course.margin,
-            )
-            self.s = float(s_next)
-        elif self.fleet is not None and (self._plant_options or self.car_params is not p):
+        curve = self.course.curved
+        if self.fleet is not None and (self._plant_options or self.car_params is not self.params):
             t = self.fleet.step_one(self.state, u, self.u_max, self.steps, self.np_random)
         else:
-            t = lane.transition(self.state, u, self.params, self.dt, self.model, self.u_max)
+            t, s_next = self.course.transition(
+                self.state, self.s, u, self.params, self.dt, self.model, self.u_max, self.road
+            )
+            self.s = float(s_next)
         self.state = np.array(t.state)  # floats in, float64 (3,) out
         self.steps += 1
         self.measured = self._measured() if self._noisy else self.state
-        violation = bool(ops.short_of(t.margin, 0.0))
-        info = {
-            "h": t.h,
-            "margin": t.margin,
-            "violation": violation,
-            "cost": float(violation),
-            "clipped": t.clipped,
-            "u": t.u,
-            "reward_center": t.reward_center,
-            "reward_steer": t.reward_steer,
-            "reward_rate": t.reward_rate,
-        }
+        info = step_info(t)
+        violation = info["violation"] = bool(info["violation"])
         if curve:
             info.update(self.course.info(self.s, self.road))
         elif self.fleet is not None and self.fleet.reports:
@@ -394,13 +373,9 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
         """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
         components, curved = ops.unstack(state), self.course.curved
-        margin = self._margin(components)
-        violation = ops.short_of(margin, 0.0)
+        h = barriers.lane_cbf(components, self.course.narrowed if curved else self.car_params)
         return {
-            "h": barriers.lane_cbf(components, self.course.narrowed if curved else self.car_params),
-            "margin": margin,
-            "violation": violation,
-            "cost": float(violation),
+            **safety_info(h, self._margin(components)),
             **self.course.info(self.s, self.road),
             **(self.fleet.info(0) if self.fleet else {}),
         }

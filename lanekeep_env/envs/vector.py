@@ -28,13 +28,13 @@ from numpy.typing import ArrayLike, NDArray
 from lanekeep_env.core import checks, ops
 from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.core.params import Params
+from lanekeep_env.envs.course import STEP_KEYS, safety_info, step_info
 from lanekeep_env.envs.env import LaneKeepLagEnv, numeric_array, reset_options
 from lanekeep_env.envs.records import JsonSpec
-from lanekeep_env.model import barriers, curved, lane
+from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Car, Fleet
 from lanekeep_env.road.centerline import Road
 
-STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
 MAX_ENVS = 1_000_000
 """The most cars one vector env takes: each has its own generator, and 10^6 take seconds."""
 
@@ -85,6 +85,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         )
         self.measured = self.state  # what the sensors read: the state, plus any obs_noise
         self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
+        """The keys of a step that a restarting car has no value for (masked off)."""
         self._plant_options = not self.plant.default  # looked up at every step: kept as a flag
 
     def reset(
@@ -112,8 +113,12 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
     def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         commands = validated_actions(actions, self.num_envs)
         t = self.template
-        if self.course.curved:
-            out, s_next = curved.transition(
+        if self.fleet is not None and self._own_plant:
+            out = self.fleet.step(
+                self.state, commands, self.u_max, self.steps, ~self.pending_reset, self._rngs
+            )
+        else:
+            out, s_next = self.course.transition(
                 self.state,
                 self.s,
                 commands,
@@ -122,27 +127,16 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
                 t.model,
                 self.u_max,
                 self.road,
-                self.course.narrowed,
-                self.course.batch_margin,
+                batch=True,
             )
             self.s = np.asarray(s_next)
-        elif self.fleet is not None and self._own_plant:
-            out = self.fleet.step(
-                self.state, commands, self.u_max, self.steps, ~self.pending_reset, self._rngs
-            )
-        else:
-            out = lane.transition(self.state, commands, self.params, self.dt, t.model, self.u_max)
         self.state = ops.stack(*out.state)
         self.steps += 1
         terminated = np.asarray(ops.short_of(out.margin, 0.0)) & t.terminate_on_violation
         truncated = self.steps >= t.max_steps
-        info = _safety_info(np.asarray(out.h), np.asarray(out.margin))
-        info.update(self._road_info())
-        step_info = self.fleet.step_info() if self.fleet and self.fleet.reports else {}
-        for key in self._step_keys:
-            value = step_info[key] if key == "disturbance" else getattr(out, key)
-            info[key], info[f"_{key}"] = value, np.ones(self.num_envs, dtype=bool)
-        info.update(_masked({k: v.copy() for k, v in step_info.items() if k != "disturbance"}))
+        info = _masked(step_info(out)) | self._road_info()
+        plant_info = self.fleet.step_info() if self.fleet and self.fleet.reports else {}
+        info.update(_masked({key: value.copy() for key, value in plant_info.items()}))
         reward = out.reward
         restarting = self.pending_reset
         if restarting.any():  # next-step autoreset: these envs ignore their action, start anew
@@ -313,7 +307,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
     def _safety_info_at(self, states: NDArray[np.float64], rows: Any = slice(None)) -> dict:
         """The info keys of a reset for ``states``, those of the cars ``rows`` (all by default)."""
         h = barriers.lane_cbf(states, self._shape(rows) if self.fleet else self.course.narrowed)
-        info = _safety_info(np.asarray(h), np.asarray(self._margin(states, rows)))
+        info = _masked(safety_info(np.asarray(h), np.asarray(self._margin(states, rows))))
         plant_info = {k: v.copy() for k, v in self.fleet.info(rows).items()} if self.fleet else {}
         return info | self._road_info(rows) | _masked(plant_info)
 
@@ -321,15 +315,6 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
 def _masked(info: dict[str, Any]) -> dict[str, Any]:
     """``info`` with an all-true ``_key`` mask for each key."""
     return info | {f"_{key}": np.ones(len(value), dtype=bool) for key, value in info.items()}
-
-
-def _safety_info(h: NDArray[np.float64], margin: NDArray[np.float64]) -> dict[str, Any]:
-    """The info keys of a reset, as arrays with their all-true ``_key`` masks."""
-    violation = np.asarray(ops.short_of(margin, 0.0))
-    info = {"h": h, "margin": margin, "violation": violation, "cost": violation.astype(np.float64)}
-    mask = np.ones(len(margin), dtype=bool)
-    info.update({f"_{key}": mask for key in list(info)})
-    return info
 
 
 def lane_keep_cars(env: VectorEnv, user: str) -> LaneKeepLagVectorEnv:

@@ -244,15 +244,6 @@ def transition(
     state = unstack(state)
     u = ops.clip(command, -u_max, u_max)
     after, s_next = propagate(state, s, u, p, dt, model, rd)
-    center, steer, rate = lane.reward_terms(state, after, p, dt, u_max)
-    return lane._transition_of(
-        after,
-        u,
-        u != command,
-        1.0 - center - steer - rate,
-        center,
-        steer,
-        rate,
-        barriers.lane_cbf(after, narrowed),
-        (margin or road_margin)(after, s_next, p, rd),
-    ), s_next
+    h = barriers.lane_cbf(after, narrowed)
+    out = (margin or road_margin)(after, s_next, p, rd)
+    return lane.score(state, after, u, command, p, dt, u_max, h, out), s_next

@@ -89,10 +89,13 @@ def score(
     p: Any,
     dt: float,
     u_max: float,
+    h: Scalar | None = None,
+    margin: Scalar | None = None,
 ) -> Transition:
     """The :class:`Transition` from ``state`` to ``after`` under the saturated ``command``,
     ``u``: reward, lane CBF and margin for the car ``p`` (a :class:`Params`, or a
-    :data:`~lanekeep_env.params.ParamsRecord` of per-car arrays)."""
+    :data:`~lanekeep_env.core.params.ParamsRecord` of per-car arrays). ``h`` and ``margin``
+    replace the straight lane's where the caller measures them otherwise (a curved road)."""
     center, steer, rate = reward_terms(state, after, p, dt, u_max)
     return _transition_of(
         after,
@@ -102,8 +105,8 @@ def score(
         center,
         steer,
         rate,
-        barriers.lane_cbf(after, p),
-        lane_margin(after, p),
+        barriers.lane_cbf(after, p) if h is None else h,
+        lane_margin(after, p) if margin is None else margin,
     )
 
 
