@@ -41,7 +41,7 @@ from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, safety
-from lanekeep_env.model.design import BARRIER_NAMES, design_filter
+from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
 
 Action = NDArray[np.float32]
 
@@ -61,6 +61,11 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             read, the state plus the env's ``obs_noise`` (the same as the true state without it).
         follow_car: redesign the filter at every reset for the episode's car (``randomize`` or
             a reset's ``params``); by default its model stays the env's, whatever the car.
+        design: a :class:`~lanekeep_env.model.design.FilterDesign` made beforehand (by
+            ``design_filter``, or an evaluation cell's), used as it is instead of designing one
+            here: then ``sampled``, ``feedforward``, ``margin``, ``follow_car`` and ``params``
+            are its own and may not be given. It must be this filter's barrier, for the car's
+            control period and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
             any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
             from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
@@ -77,6 +82,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         margin: float = 0.0,
         true_state: bool = False,
         follow_car: bool = False,
+        design: FilterDesign | None = None,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "barrier_name"):
@@ -102,7 +108,20 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "owner": type(self).__name__,
             "road_curvature": self.car.road_curvature,
         }
-        self.design = design_filter(*self._design_for(self.car.params), **self._options)
+        if design is None:
+            self.design = design_filter(*self._design_for(self.car.params), **self._options)
+        else:
+            given = {
+                "sampled": sampled is not True,
+                "feedforward": feedforward != "full",
+                "margin": bool(margin),
+                "follow_car": self.follow_car,
+                "params": bool(params),
+            }
+            self.design = given_design(
+                design, type(self).__name__, self.barrier_name, self.car, given
+            )
+            self._designed_for = self.car.params
         self._warned_singular = False
 
     def _design_for(self, car: Params) -> tuple[str, Params, float, float]:
@@ -157,6 +176,28 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         info["barrier"] = barrier
         info["singular"] = out.singular
         return obs, reward, terminated, truncated, info
+
+
+def given_design(
+    design: object, owner: str, barrier: str, car: Any, given: dict[str, bool]
+) -> FilterDesign:
+    """``design`` checked for the filter ``owner`` on ``barrier`` for the env ``car`` (its
+    control period and steering limit): a TypeError or ValueError naming what does not fit, or
+    what of ``given`` (the wrapper's other design arguments) was given beside it."""
+    dt, u_max = car.dt, car.u_max
+    if not isinstance(design, FilterDesign):
+        raise TypeError(f"{owner}: design={design!r} must be a FilterDesign (design_filter)")
+    both = [name for name, set_too in given.items() if set_too]
+    if both:
+        raise TypeError(f"{owner}: design= holds {', '.join(both)} already; give one or the other")
+    if design.barrier != barrier:
+        raise ValueError(f"{owner}: design is for barrier {design.barrier!r}, not {barrier!r}")
+    if design.hold not in (None, dt) or design.u_max != u_max:
+        raise ValueError(
+            f"{owner}: design is for hold={design.hold} s and u_max="
+            f"{design.u_max}; the car has dt={dt} s and u_max={u_max}"
+        )
+    return design
 
 
 class CBFFilter(SafetyFilter):

@@ -26,7 +26,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars
 from lanekeep_env.model import safety
-from lanekeep_env.model.design import BARRIER_NAMES, design_filter
+from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
 from wrappers import filters
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
@@ -46,6 +46,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         feedforward: str = "full",
         margin: float = 0.0,
         true_state: bool = False,
+        design: FilterDesign | None = None,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "single"):
@@ -57,18 +58,29 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             )
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
-        self.design = design_filter(
-            self.single.barrier_name,
-            self.car.params,
-            self.car.dt,
-            self.car.u_max,
-            sampled=sampled,
-            owner=type(self).__name__,
-            overrides=params,
-            road_curvature=self.car.template.road_curvature,
-            feedforward=feedforward,
-            margin=margin,
-        )
+        if design is not None:
+            given = {
+                "sampled": sampled is not True,
+                "feedforward": feedforward != "full",
+                "margin": bool(margin),
+                "params": bool(params),
+            }
+            self.design = filters.given_design(
+                design, type(self).__name__, self.single.barrier_name, self.car, given
+            )
+        else:  # here, so that a LongPeriodWarning points at the line that built the filter
+            self.design = design_filter(
+                self.single.barrier_name,
+                self.car.params,
+                self.car.dt,
+                self.car.u_max,
+                sampled=sampled,
+                owner=type(self).__name__,
+                overrides=params,
+                road_curvature=self.car.template.road_curvature,
+                feedforward=feedforward,
+                margin=margin,
+            )
         if compiled is not None:
             checks.flag("compiled", compiled)
         if compiled and jit.numba is None:

@@ -9,6 +9,7 @@ the filter's arguments from them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,8 @@ from lanekeep_env.road.centerline import KAPPA_MAX, Road
 from lanekeep_env.road.named import NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads
 
 FILTER_NAMES = FILTER_CHOICES
+CACHED = ("_car", "_design")
+"""What a cell builds once and keeps beside its fields."""
 MAX_EPISODES = 10_000_000
 """The most episodes in a cell: each holds 14 numbers in the fused path, about 1 GiB for 10^7."""
 U_MAX = steering_limit(DEFAULT_DELTA_MAX)
@@ -121,6 +124,14 @@ class Cell:
         lane.check_init_set(self.init_set, car.course.within(self.starts_within), car.u_max)
         if not self.controller.endswith(".zip"):
             make_controller(self.controller, car.u_max, self.dt, self.seed)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The cell's fields only: its env and design are built again where it is unpickled
+        (a Ray worker), not shipped there."""
+        return {key: value for key, value in self.__dict__.items() if key not in CACHED}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
     def _check_plant(self) -> None:
         """The plant's settings are checked by the env; here what only a cell has."""
@@ -221,11 +232,21 @@ class Cell:
 
     def car(self) -> LaneKeepLagEnv:
         """A single env of the cell's car: its parameters, steering limit and time limit, and
-        its initial-state set (so that the env checks the set the cell draws from)."""
+        its initial-state set (so that the env checks the set the cell draws from). Built once
+        per cell: the evaluation reads its course, parameters and limits from this one."""
+        return self._car
+
+    @cached_property
+    def _car(self) -> LaneKeepLagEnv:
         return LaneKeepLagEnv(**self.env_kwargs(), init_set=self.init_set)
 
     def design(self) -> FilterDesign | None:
-        """The cell's filter, or None for ``filter="none"``."""
+        """The cell's filter, or None for ``filter="none"``: designed once per cell, and the
+        one design both paths run (the numpy path hands it to the vector filter)."""
+        return self._design
+
+    @cached_property
+    def _design(self) -> FilterDesign | None:
         if self.filter == "none":
             return None
         car = self.car()

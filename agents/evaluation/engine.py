@@ -97,14 +97,7 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
     kwargs = cell.env_kwargs(preview=observation_preview(policy, cell))
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
-        env = FILTERS[cell.filter](
-            env,
-            sampled=cell.sampled,
-            feedforward=cell.feedforward,
-            margin=cell.margin,
-            true_state=cell.true_state,
-            **cell.filter_kwargs(),
-        )
+        env = FILTERS[cell.filter](env, design=cell.design(), true_state=cell.true_state)
     if cell.task == "track":
         env = VectorTrackTask(env, seed=cell.seed)
     # Randomised cars draw their own states, from their own sets, with their own box.

@@ -310,3 +310,70 @@ def test_the_filters_model_stays_the_envs_unless_it_follows_the_car():
         assert (follows.params.xi, follows.params.V) == (car.xi, car.V) != (0.3, 10.0)
     with pytest.raises(TypeError, match="follow_car='yes': must be True or False"):
         LCCBFFilter(gym.make("LaneKeepLag-v0"), follow_car="yes")
+
+
+def test_a_filter_takes_a_design_made_beforehand_and_runs_it():
+    from lanekeep_env.model.design import design_filter
+    from wrappers import vector as vector_filters
+
+    env = gym.make("LaneKeepLag-v0", dt=0.05)
+    car = env.unwrapped
+    design = design_filter("lccbf", car.params, car.dt, car.u_max, margin=0.1)
+    given, built = (
+        LCCBFFilter(env, design=design),
+        LCCBFFilter(gym.make("LaneKeepLag-v0", dt=0.05), margin=0.1),
+    )
+    assert given.design is design and built.design == design
+    for wrapper in (given, built):
+        wrapper.reset(options={"state": [0.3, 0.05, 0.0]})
+    for command in (1.0, 1.0, -1.0, 0.3):
+        a, b = given.step(np.array([command])), built.step(np.array([command]))
+        assert np.array_equal(a[0], b[0]) and a[4]["u_filtered"] == b[4]["u_filtered"]
+    cars = gym.make_vec("LaneKeepLag-v0", 3, vectorization_mode="vector_entry_point", dt=0.05)
+    assert vector_filters.LCCBFFilter(cars, design=design).design is design
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"design": "lccbf"}, TypeError, "must be a FilterDesign"),
+        ({"margin": 0.1}, TypeError, "holds margin already"),
+        ({"gamma": 2.0}, TypeError, "holds params already"),
+        ({"sampled": False}, TypeError, "holds sampled already"),
+        ({"follow_car": True}, TypeError, "holds follow_car already"),
+    ],
+)
+def test_a_design_with_settings_of_its_own_beside_it_is_refused(kwargs, error, message):
+    from lanekeep_env.model.design import design_filter
+
+    car = gym.make("LaneKeepLag-v0").unwrapped
+    kwargs = {"design": design_filter("lccbf", car.params, car.dt, car.u_max), **kwargs}
+    with pytest.raises(error, match=message):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), **kwargs)
+
+
+def test_a_design_for_another_filter_or_car_is_refused():
+    from lanekeep_env.model.design import design_filter
+    from wrappers import BSCBFFilter
+
+    car = gym.make("LaneKeepLag-v0").unwrapped
+    with pytest.raises(ValueError, match="design is for barrier 'lccbf', not 'bscbf'"):
+        BSCBFFilter(
+            gym.make("LaneKeepLag-v0"), design=design_filter("lccbf", car.params, 0.01, 1.0)
+        )
+    with pytest.raises(ValueError, match=r"design is for hold=0\.05 s"):
+        LCCBFFilter(
+            gym.make("LaneKeepLag-v0"), design=design_filter("lccbf", car.params, 0.05, 1.0)
+        )
+
+
+def test_a_cell_builds_its_car_and_its_design_once_and_ships_neither():
+    import pickle
+
+    from agents.evaluation import Cell
+
+    cell = Cell(filter="lccbf", episodes=4)
+    assert cell.car() is cell.car() and cell.design() is cell.design()
+    shipped = pickle.loads(pickle.dumps(cell))
+    assert shipped == cell and "_car" not in shipped.__dict__
+    assert shipped.design() == cell.design()
