@@ -30,7 +30,7 @@ from agents import evaluation
 from agents.experiments import curved_roads
 from agents.experiments.adversarial import check_episodes
 from agents.reporting.benchmarks import write_record
-from agents.reporting.files import check_out_file, saved_record
+from agents.reporting.files import check_out_file, rendered, saved_record
 from agents.reporting.tables import print_table, progress
 from lanekeep_env.core import checks
 from lanekeep_env.model.safety import FEEDFORWARDS
@@ -68,8 +68,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def check(args: argparse.Namespace) -> None:
     """Every argument checked before any work: only a radius too sharp for the car is a row."""
     if args.markdown is not None:
-        args.record = saved_record(
-            args.markdown, "--markdown", ("rows",), "a run saved by this script"
+        what = "a run saved by this script"
+        args.record = saved_record(args.markdown, "--markdown", ("rows",), what)
+        args.text = rendered(
+            args.record,
+            lambda r: curved_roads.markdown(r["rows"]),
+            "--markdown",
+            args.markdown,
+            what,
         )
         return
     check_out_file(args.out)
@@ -86,9 +92,8 @@ def check(args: argparse.Namespace) -> None:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
-        record = args.record
-        print(curved_roads.markdown(record["rows"]))
-        return record
+        print(args.text)
+        return args.record
     started = time.perf_counter()
     filters = [curved_roads.parse_filter(name) for name in args.filters]
     grid = [(rd, None, dt, flt) for rd in args.roads for dt in args.periods for flt in filters]

@@ -39,7 +39,7 @@ from agents.experiments import robustness
 from agents.experiments.adversarial import check_episodes
 from agents.experiments.robustness import AXES, FILTERS, MARGINS
 from agents.reporting.benchmarks import write_record
-from agents.reporting.files import check_out_file, saved_record
+from agents.reporting.files import check_out_file, rendered, saved_record
 from agents.reporting.tables import print_table
 from lanekeep_env.core import checks
 
@@ -78,8 +78,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             except (TypeError, ValueError) as error:
                 raise ValueError(f"--stiff-gamma {args.stiff_gamma}: {error}") from None
         if args.markdown is not None:
-            args.record = saved_record(
-                args.markdown, "--markdown", ("rows", "episodes"), "a map saved by this script"
+            what = "a map saved by this script"
+            args.record = saved_record(args.markdown, "--markdown", ("rows", "episodes"), what)
+            args.text = rendered(
+                args.record,
+                lambda r: robustness.markdown(r["rows"], r["episodes"]),
+                "--markdown",
+                args.markdown,
+                what,
             )
         if args.markdown is None:
             check_out_file(args.out)
@@ -90,9 +96,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
-        record = args.record
-        print(robustness.markdown(record["rows"], record["episodes"]))
-        return record
+        print(args.text)
+        return args.record
     started = time.perf_counter()
     search = robustness.Search(
         args.episodes, args.seed, tuple(args.filters), tuple(args.margins), args.stiff_gamma

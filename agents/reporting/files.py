@@ -6,8 +6,9 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,14 +19,23 @@ def write_text_atomic(path: Path, text: str) -> None:
 
 
 def write_files_atomic(texts: Mapping[Path, str]) -> None:
-    """Write several files so that a reader never finds one half-written, nor one new beside
-    one old: each is written whole beside its place first; then the old ones are removed, and
-    only then are the new ones moved in (a rename each, atomic). A reader between those steps
-    finds a file missing, never a mixed pair; an interrupt there leaves the ``.partial`` files
-    and no outputs, and the next run writes them again."""
-    partials = {path: path.with_name(path.name + ".partial") for path in texts}
-    for path, text in texts.items():
-        partials[path].write_text(text)
+    """Write several files so that no file is ever half-written and the folder never holds one
+    new file beside one old: each is written whole (and synced to disk) under a name of its own
+    beside its place first; then the old ones are removed, and only then are the new ones moved
+    in (a rename each, atomic). Between those steps a file is missing, never mixed; an interrupt
+    there leaves ``.partial`` files and no outputs, and the next run writes them again. Two
+    writers never share a partial file. What no pair of files can promise without a lock: a
+    reader that opens one file, and the other after a write has happened in between, reads one
+    of each; read the JSON, the record, where it matters."""
+    partials: dict[Path, Path] = {}
+    try:
+        for path, text in texts.items():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            partials[path] = write_partial(path, text)
+    except BaseException:
+        for partial in partials.values():
+            partial.unlink(missing_ok=True)
+        raise
     if len(texts) > 1:
         for path in texts:
             path.unlink(missing_ok=True)
@@ -33,12 +43,27 @@ def write_files_atomic(texts: Mapping[Path, str]) -> None:
         partial.replace(path)
 
 
+def write_partial(path: Path, text: str) -> Path:
+    """``text`` in a new file beside ``path``, named for this writer alone, synced to disk."""
+    handle, name = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.", suffix=".partial")
+    try:
+        with os.fdopen(handle, "w", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:  # an interrupt while writing leaves no partial file behind
+        Path(name).unlink(missing_ok=True)
+        raise
+    return Path(name)
+
+
 def save_figure_atomic(figure: Any, path: Path, **kwargs: Any) -> None:
     """matplotlib's ``figure.savefig(path, **kwargs)``, whole or not at all (the format from
     the suffix, as savefig takes it)."""
-    partial = path.with_name(path.name + ".partial")
-    figure.savefig(partial, format=path.suffix.lstrip(".") or None, **kwargs)
-    partial.replace(path)
+    handle, name = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.", suffix=".partial")
+    os.close(handle)
+    figure.savefig(name, format=path.suffix.lstrip(".") or None, **kwargs)
+    Path(name).replace(path)
 
 
 def write_rows(
@@ -68,6 +93,24 @@ def check_writable(out: Path, flag: str = "--out") -> None:
         raise ValueError(f"{flag} {str(out)!r}: cannot write there ({error})") from None
 
 
+def check_out_folder(out: object, flag: str = "out") -> Path:
+    """``out`` as a Path to a folder that can be made and written in, or an error naming
+    ``flag`` (a TypeError for what is no path, a ValueError for a file or a place that cannot
+    be written): checked before work whose results go there."""
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"{flag}={out!r}: must be a path to a folder")
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{flag}={str(folder)!r}: is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise ValueError(f"{flag}={str(folder)!r}: cannot write there ({error})") from None
+    return folder
+
+
 def check_out_file(out: Path, flag: str = "--out") -> None:
     """A ValueError naming ``flag`` unless ``out`` can be written as a file (not a folder)."""
     if out.is_dir():
@@ -87,3 +130,18 @@ def saved_record(path: Path, flag: str, keys: Sequence[str], what: str) -> dict[
     if not isinstance(record, dict) or any(key not in record for key in keys):
         raise ValueError(f"{flag} {path}: not {what}")
     return record
+
+
+def rendered(
+    record: dict[str, Any],
+    render: Callable[[dict[str, Any]], str],
+    flag: str,
+    path: Path,
+    what: str,
+) -> str:
+    """``render(record)``, or a ValueError naming ``flag`` where the record's contents are not
+    what ``render`` reads (its keys may be right and its rows not): before any output."""
+    try:
+        return render(record)
+    except (TypeError, KeyError, ValueError, AttributeError, IndexError) as error:
+        raise ValueError(f"{flag} {path}: not {what} ({type(error).__name__}: {error})") from None

@@ -37,7 +37,7 @@ except ImportError as error:  # the `rl` extra is not installed
     raise extras.missing("rl", "PPO (stable-baselines3 and torch)", error) from error
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
-from agents.reporting.files import write_text_atomic
+from agents.reporting.files import check_out_folder, write_text_atomic
 from agents.rl.callbacks import CorrectedActionCallback, LagrangianCallback, SafetyCallback
 from agents.rl.runs import run_name
 from agents.rl.safe_rl import (
@@ -169,6 +169,7 @@ def train(
         )
     # The record of the run, checked before any work: a finished run is never lost to it.
     recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
+    out = check_out_folder(out)  # where the run goes, made last: nothing left behind a refusal
     multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
     torch.set_num_threads(1)
     factory = partial(

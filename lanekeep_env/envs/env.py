@@ -1,4 +1,4 @@
-"""``LaneKeepLag-v0``: a car in a lane whose steering answers with a first-order lag."""
+"""`LaneKeepLag-v0`: a car in a lane whose steering answers with a first-order lag."""
 
 from __future__ import annotations
 
@@ -35,20 +35,20 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     """Lane keeping with a first-order steering lag (Chen, Vörös, Molnar and Orosz).
 
     ## Description
-    A kinematic single-track car drives at constant speed ``V`` along a lane whose boundaries lie
-    at ``y = ±y_max`` (straight by default; see Roads). The steering answers the command
-    ``u = tan(delta_cmd)`` through a first-order lag ``xi``: the lagged input ``e = tan(delta)``
-    obeys ``de/dt = (u - e) / xi``. The small-angle model (3) is propagated exactly under a
-    zero-order hold over each control period ``dt``; ``model="kinematic"`` replaces
-    ``dy/dt = V psi`` by the nonlinear ``V sin(psi)`` of model (1). The car's bounding box
-    reaches ``l + l_f`` ahead of the rear-axle centre R, ``l_r`` behind it, and is ``w`` wide.
+    A kinematic single-track car drives at constant speed `V` along a lane whose boundaries lie
+    at `y = ±y_max` (straight by default; see Roads). The steering answers the command
+    `u = tan(delta_cmd)` through a first-order lag `xi`: the lagged input `e = tan(delta)`
+    obeys `de/dt = (u - e) / xi`. The small-angle model (3) is propagated exactly under a
+    zero-order hold over each control period `dt`; `model="kinematic"` replaces
+    `dy/dt = V psi` by the nonlinear `V sin(psi)` of model (1). The car's bounding box
+    reaches `l + l_f` ahead of the rear-axle centre R, `l_r` behind it, and is `w` wide.
 
     ## Action space
-    ``Box(-u_max, u_max, (1,), float32)``: the commanded ``u = tan(delta_cmd)``, with
-    ``u_max = tan(delta_max)``. At the default ``delta_max = 45°`` this is exactly ``[-1, 1]``;
-    the LCCBF and BSCBF filters stay well inside it in the paper's scenario (``scripts/compare.py``
+    `Box(-u_max, u_max, (1,), float32)`: the commanded `u = tan(delta_cmd)`, with
+    `u_max = tan(delta_max)`. At the default `delta_max = 45°` this is exactly `[-1, 1]`;
+    the LCCBF and BSCBF filters stay well inside it in the paper's scenario (`scripts/compare.py`
     prints their largest steering angle). An action outside the box is clipped and
-    ``info["clipped"]`` is True; a NaN or infinite action raises ``ValueError``.
+    `info["clipped"]` is True; a NaN or infinite action raises `ValueError`.
 
     ## Observation space
     | index | symbol | meaning                                | unit | bounds       |
@@ -57,102 +57,106 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     | 1     | psi    | yaw angle                              | rad  | float32 max  |
     | 2     | e      | lagged input tan(delta)                | 1    | ±u_max       |
 
-    The observation is the state as float32 (plus the noise of ``obs_noise``, see Plant
-    options); ``env.unwrapped.state`` is the true float64 state.
-    ``|e| <= u_max`` always holds, since ``e`` relaxes towards a command inside the limit. With
-    ``curvature_preview`` (see Roads) it goes on with ``kappa`` (1/m, ±0.2), ``dkappa/ds``
-    (1/m², ±10) and ``kappa`` at each preview distance.
+    The observation is the state as float32 (plus the noise of `obs_noise`, see Plant
+    options); `env.unwrapped.state` is the true float64 state.
+    `|e| <= u_max` always holds, since `e` relaxes towards a command inside the limit. With
+    `curvature_preview` (see Roads) it goes on with `kappa` (1/m, ±0.2), `dkappa/ds`
+    (1/m², ±10) and `kappa` at each preview distance.
 
     ## Rewards
-    ``r = 1 - (y_R / y_max)^2 - 0.1 (e / u_max)^2 - 0.01 (de/dt)^2`` per step: centring at the
-    new state, and comfort through the steering ``e = tan(delta)`` and its mean rate over the step
-    in 1/s (for the small angles of lane keeping, ``e`` is delta in radians within 1%). ``info``
-    carries the three penalties as ``reward_center``, ``reward_steer`` and ``reward_rate``.
+    `r = 1 - (y_R / y_max)^2 - 0.1 (e / u_max)^2 - 0.01 (de/dt)^2` per step: centring at the
+    new state, and comfort through the steering `e = tan(delta)` and its mean rate over the step
+    in 1/s (for the small angles of lane keeping, `e` is delta in radians within 1%). `info`
+    carries the three penalties as `reward_center`, `reward_steer` and `reward_rate`.
 
     ## Starting state
-    ``reset(options={"state": [y_R, psi, e]})`` sets an exact state: it must be finite, of shape
-    ``(3,)``, have ``|e| <= u_max`` and its box inside the lane. Otherwise the state is drawn
-    uniformly, with the env's ``np_random``, from the set ``init_set`` (or
-    ``options={"init_set": ...}``):
-    ``"box"`` (default) ``|y_R| <= 0.5 m, |psi| <= 0.05 rad, |e| <= 0.05``; ``"cbf"`` the lane set
-    S; ``"lccbf"`` S_lc ∩ S~; ``"bscbf"`` S_bs; ``"hocbf"`` S ∩ S_ho; all cut to ``|e| <= u_max``.
+    `reset(options={"state": [y_R, psi, e]})` sets an exact state: it must be finite, of shape
+    `(3,)`, have `|e| <= u_max` and its box inside the lane. Otherwise the state is drawn
+    uniformly, with the env's `np_random`, from the set `init_set` (or
+    `options={"init_set": ...}`):
+    `"box"` (default) `|y_R| <= 0.5 m, |psi| <= 0.05 rad, |e| <= 0.05`; `"cbf"` the lane set
+    S; `"lccbf"` S_lc ∩ S~; `"bscbf"` S_bs; `"hocbf"` S ∩ S_ho; all cut to `|e| <= u_max`.
 
     ## Episode end
-    * Termination: a corner of the bounding box crosses ``y = ±y_max`` (exact trigonometry, also
-      for the linear model). With ``terminate_on_violation=False`` the episode goes on, and the
-      per-step ``info["cost"]`` is the safe-RL signal.
-    * Truncation: after ``time_limit`` seconds (default 10 s, 1000 steps at the default ``dt``).
+    * Termination: a corner of the bounding box crosses `y = ±y_max` (exact trigonometry, also
+      for the linear model). With `terminate_on_violation=False` the episode goes on, and the
+      per-step `info["cost"]` is the safe-RL signal.
+    * Truncation: after `time_limit` seconds (default 10 s, 1000 steps at the default `dt`).
 
     ## Info
-    At reset and after every step: ``h`` (lane CBF (13)), ``margin`` (m from the nearest corner to
-    its boundary, negative when out), ``violation`` (bool) and ``cost`` (1.0 on a violating step).
-    After a step also ``clipped``, ``u`` (the command applied) and the reward penalties.
+    At reset and after every step: `h` (lane CBF (13)), `margin` (m from the nearest corner to
+    its boundary, negative when out), `violation` (bool) and `cost` (1.0 on a violating step).
+    After a step also `clipped`, `u` (the command applied) and the reward penalties.
 
     ## Roads
-    ``road=`` takes ``"straight"`` (default), ``"curve"`` (straight, clothoid, arc of 100 m,
-    clothoid, straight), ``"s-curve"``, ``"spiral"`` (radius decreasing to 50 m),
-    ``"curve-jump"`` (an arc right after a straight), ``"random"`` (``RandomRoads()``: clothoids
-    and arcs, radius >= 100 m, drawn at each reset with ``np_random``), or a
-    ``lanekeep_env.road.Road`` / ``lanekeep_env.roads.RandomRoads`` of your own numbers. On a
-    curved road the state is lane-relative (Frenet): ``y_R`` from the centre line, ``psi`` from
-    its tangent;
-    ``env.unwrapped.s`` is the arc length, and ``info`` adds ``s`` and ``curvature``.
-    Termination uses each corner's exact distance from the curved centre line; ``h`` is the lane
-    CBF in the lane narrowed by ``lanekeep_env.road.lane_narrowing`` (the filters' lane), where
-    the initial-state sets are drawn too. ``curvature_preview=(d_1, ...)`` (m) appends
-    ``kappa(s)``, ``dkappa/ds(s)`` and ``kappa(s + d_i)`` to the observation (``()``: the first
-    two only); ``LaneKeepLagRoad-v0`` is ``road="random", curvature_preview=(10, 20, 40)``. A
-    road whose feedforward ``l kappa + xi l V dkappa/ds`` reaches ``u_max``, or that is too sharp
-    for the lane, is a ValueError. With the ``fast`` extra, a single env's exact corner test is
-    compiled. The model and its guarantees: docs/curved_roads.md.
+    `road=` takes `"straight"` (default), `"curve"` (straight, clothoid, arc of 100 m,
+    clothoid, straight), `"s-curve"`, `"spiral"` (radius decreasing to 50 m),
+    `"curve-jump"` (an arc right after a straight), `"random"` (`RandomRoads()`: clothoids
+    and arcs, radius >= 100 m, drawn at each reset with `np_random`), or a
+    [Road][lanekeep_env.road.centerline.Road] or [RandomRoads][lanekeep_env.road.named.RandomRoads]
+    (both in `lanekeep_env.road`) of your own numbers. On a curved road the state is
+    lane-relative (Frenet): `y_R` from the centre line, `psi` from its tangent;
+    `env.unwrapped.s` is the arc length, and `info` adds `s` and `curvature`.
+    Termination uses each corner's exact distance from the curved centre line; `h` is the lane
+    CBF in the lane narrowed by [lane_narrowing][lanekeep_env.road.centerline.lane_narrowing]
+    (the filters' lane), where the initial-state sets are drawn too.
+    `curvature_preview=(d_1, ...)` (m) appends
+    `kappa(s)`, `dkappa/ds(s)` and `kappa(s + d_i)` to the observation (`()`: the first
+    two only); `LaneKeepLagRoad-v0` is `road="random", curvature_preview=(10, 20, 40)`. A
+    road whose feedforward `l kappa + xi l V dkappa/ds` reaches `u_max`, or that is too sharp
+    for the lane, is a ValueError. With the `fast` extra, a single env's exact corner test is
+    compiled. The model, and what is proven and what measured on it: docs/curved_roads.md.
 
     ## Plant options (a car that is not the model; straight roads)
     Off by default; the filters keep their design model (3) whatever is chosen
-    (``lanekeep_env.plant``, docs/robustness.md). ``model="dynamic"``: the dynamic single-track
-    model with linear tyres (``tyres="dry"``, ``"wet"`` or a ``lanekeep_env.vehicle.Tyres``;
-    Rajamani's passenger car); the observation stays ``[y_R, psi, e]`` and ``info`` adds
-    ``lateral_velocity`` (m/s) and ``yaw_rate`` (rad/s). ``steer_rate_max`` (rad/s): a steering
-    rate limit on top of the lag. ``disturbance``: a number (a constant lateral velocity, m/s), or
-    a dict of ``lanekeep_env.plant.Disturbance`` (``amplitude``, ``channel`` lateral_velocity or
-    yaw_rate, ``profile`` constant, gusts or a function of t, ``gust_period``); ``info`` adds the
-    ``disturbance`` of the step. ``obs_noise``: the standard deviation of Gaussian noise on the
-    observation, one number or three (m, rad, 1), which lifts the bound of ``e`` to float32's;
-    ``env.measured`` is what the sensors read, ``env.state`` the truth.
-    ``randomize={name: (low, high)}`` for ``xi, V, l, C_f, C_r``: drawn at every reset with
-    ``np_random`` (``env.car_params``; ``env.params`` stays the model), and
-    ``reset(options={"params": {...}})`` sets them for one episode. Episodes start from the
+    (`lanekeep_env.plant`, docs/robustness.md). `model="dynamic"`: the dynamic single-track
+    model with linear tyres (`tyres="dry"`, `"wet"` or a `lanekeep_env.plant.vehicle.Tyres`;
+    Rajamani's passenger car); the observation stays `[y_R, psi, e]` and `info` adds
+    `lateral_velocity` (m/s) and `yaw_rate` (rad/s). `steer_rate_max` (rad/s): a steering
+    rate limit on top of the lag. `disturbance`: a number (a constant lateral velocity, m/s), or
+    a dict of `lanekeep_env.plant.Disturbance` (`amplitude`, `channel` lateral_velocity or
+    yaw_rate, `profile` constant, gusts or a function of t, `gust_period`); `info` adds the
+    `disturbance` of the step. `obs_noise`: the standard deviation of Gaussian noise on the
+    observation, one number or three (m, rad, 1), which lifts the bound of `e` to float32's;
+    `env.measured` is what the sensors read, `env.state` the truth.
+    `randomize={name: (low, high)}` for `xi, V, l, C_f, C_r`: drawn at every reset with
+    `np_random` (`env.car_params`; `env.params` stays the model), and
+    `reset(options={"params": {...}})` sets them for one episode. Episodes start from the
     init set of the episode's car; the dynamic model's chassis starts in steady cornering at
     the initial steering. Seeded draws make each trajectory reproducible.
 
     ## Rendering
-    ``render_mode="rgb_array"`` returns ``(150, 600, 3)`` uint8 frames, ``"human"`` opens a window;
-    both draw with highway-env's graphics (the ``render`` extra, see ``rendering.py``). The car is
+    `render_mode="rgb_array"` returns `(150, 600, 3)` uint8 frames, `"human"` opens a window;
+    both draw with highway-env's graphics (the `render` extra, see `rendering.py`). The car is
     green, orange while a filter corrects the command, red when out of the lane; left is up.
 
     ## Arguments
-    The paper's symbols, with Table I defaults and units: ``l=2.7`` m wheelbase, ``l_f=0.9`` and
-    ``l_r=0.7`` m overhangs, ``w=1.8`` m width, ``V=10`` m/s, ``xi=0.3`` s lag (0 for the lag-free
-    model (2)), ``y_max=1.75`` m. Also ``dt=0.01`` s control period, ``delta_max=pi/4`` rad,
-    ``model="linear"``, ``time_limit=10`` s, ``terminate_on_violation=True``, ``init_set="box"``
-    and ``render_mode=None``.
+    The paper's symbols, with Table I defaults and units: `l=2.7` m wheelbase, `l_f=0.9` and
+    `l_r=0.7` m overhangs, `w=1.8` m width, `V=10` m/s, `xi=0.3` s lag (0 for the lag-free
+    model (2)), `y_max=1.75` m. Also `dt=0.01` s control period, `delta_max=pi/4` rad,
+    `model="linear"`, `time_limit=10` s, `terminate_on_violation=True`, `init_set="box"`
+    and `render_mode=None`.
 
-    Ranges: lengths up to 100 m (``l > 0.1`` m, ``l_f, l_r < l``, ``w < 2 y_max``),
-    ``0.1 < V <= 100`` m/s, ``xi`` 0 or in ``[1e-6, 10]`` s, ``dt`` in ``[1e-4, 1]`` s,
-    ``delta_max`` in ``[1e-3, 80°]``, ``time_limit`` in ``(0, 1e5]`` s (the gains' ranges are in
-    ``lanekeep_env.params.RANGES``). Numbers of numpy's types are numbers; a bool or a string is
-    not. A value of the wrong type raises ``TypeError``, one out of its range ``ValueError``,
-    each naming the parameter, its value and the rule it breaks, and so does an ``init_set`` too
-    small to draw from (checked when the env is built)::
+    Ranges: lengths up to 100 m (`l > 0.1` m, `l_f, l_r < l`, `w < 2 y_max`),
+    `0.1 < V <= 100` m/s, `xi` 0 or in `[1e-6, 10]` s, `dt` in `[1e-4, 1]` s,
+    `delta_max` in `[1e-3, 80°]`, `time_limit` in `(0, 1e5]` s (the gains' ranges are in
+    `lanekeep_env.core.params.RANGES`). Numbers of numpy's types are numbers; a bool or a string is
+    not. A value of the wrong type raises `TypeError`, one out of its range `ValueError`,
+    each naming the parameter, its value and the rule it breaks, and so does an `init_set` too
+    small to draw from (checked when the env is built):
 
         gymnasium.make("LaneKeepLag-v0", xi=0.5, dt=0.02)
 
-    A sampled LCCBF filter warns (``LongPeriodWarning``) at a ``dt`` beyond
-    ``min(xi, l/V)/2``, the longest period at which its guarantee was measured.
+    A sampled LCCBF filter warns
+    ([LongPeriodWarning][lanekeep_env.model.design.LongPeriodWarning]) at a `dt` beyond
+    `min(xi, l/V)/2`, a rule drawn from measured periods, not a guarantee: what the sampled
+    filter proves is `h_lc >= 0` at the sample instants while it is feasible (on its model);
+    between samples it is measured (docs/filters.md).
 
     ## Version history
-    * v0: initial release; ``road=`` and ``curvature_preview=`` added with the straight road
-      as default, so that ``LaneKeepLag-v0`` is unchanged; then the plant options, all off by
-      default, and the reset option ``params``.
+    * v0: initial release; `road=` and `curvature_preview=` added with the straight road
+      as default, so that `LaneKeepLag-v0` is unchanged; then the plant options, all off by
+      default, and the reset option `params`.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)
@@ -251,6 +255,30 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode: this episode's car, road and state, drawn with `np_random`.
+
+        The episode's car, road and state become the env's only once every check has passed.
+
+        Args:
+            seed: seeds `np_random` (an integer >= 0), as Gymnasium's `reset` does; None
+                goes on with its stream.
+            options: `state`, an exact `[y_R, psi, e]` (m, rad, 1); or `init_set`, the set to
+                draw the state from in this episode (see Starting state), not both; and
+                `params`, this episode's car (the symbols of `randomize`, straight roads only).
+
+        Returns:
+            `(observation, info)`: the observation as float32 (see Observation space), and the
+                info of a reset: `h`, `margin` (m), `violation`, `cost`, and on a curved road
+                or with plant options their keys.
+
+        Raises:
+            ValueError: an unknown option, both `state` and `init_set`, a state that is not
+                finite, not of shape `(3,)`, with `|psi| >= pi/2`, `|e| > u_max` or its box
+                out of the lane, an unknown `init_set`, `params` on a curved road, or a
+                negative `seed`.
+            TypeError: `options` or `params` is not a dict with string keys, a state that
+                holds no real numbers, or a `seed` that is not an integer.
+        """
         super().reset(seed=checks.seed(seed))
         options = reset_options(options, ("state", "init_set", "params"))
         values = checks.mapping("params", options.get("params"))
@@ -286,6 +314,20 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Apply the command `u = tan(delta_cmd)` for one control period `dt` (s).
+
+        Args:
+            action: the command `u`, shape `(1,)` or a scalar, dimensionless; clipped to
+                `[-u_max, u_max]` (`info["clipped"]`).
+
+        Returns:
+            `(observation, reward, terminated, truncated, info)`, as Gymnasium's `step`:
+                see Rewards, Episode end and Info.
+
+        Raises:
+            ValueError: the action is not finite, or not of shape `(1,)` or `()`.
+            TypeError: the action holds no real numbers (a string or a bool).
+        """
         u = validated_action(action)
         curve = self.course.curved
         if self.fleet is not None and (self._plant_options or self.car_params is not self.params):
@@ -313,7 +355,12 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         return obs, float(t.reward), terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:
-        """An RGB frame (``"rgb_array"``), or a window update (``"human"``); see rendering.py."""
+        """An RGB frame (`"rgb_array"`), or a window update (`"human"`); see rendering.py.
+
+        Returns:
+            The frame, `(150, 600, 3)` uint8, for `render_mode="rgb_array"`; None for
+                `"human"`, and None (with a warning) without a `render_mode`.
+        """
         if self.renderer is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
@@ -340,9 +387,23 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     def validated_state(
         self, state: ArrayLike, in_lane: bool = True, car: Params | None = None
     ) -> NDArray[np.float64]:
-        """``state`` as a float64 ``(3,)`` array, or a ``ValueError`` saying what is wrong;
-        ``in_lane=False`` skips the test that its box is in the lane here (of the car ``car``,
-        by default this episode's)."""
+        """`state` as a float64 `(3,)` array, or a `ValueError` saying what is wrong;
+        `in_lane=False` skips the test that its box is in the lane here (of the car `car`,
+        by default this episode's).
+
+        Args:
+            state: `[y_R, psi, e]`, in m, rad and 1.
+            in_lane: whether to check that the car's box is in the lane.
+            car: the car whose box is checked; None: this episode's.
+
+        Returns:
+            The state, float64, shape `(3,)`.
+
+        Raises:
+            ValueError: the state is not of shape `(3,)`, not finite, has `|psi| >= pi/2` or
+                `|e| > u_max`, or (with `in_lane`) its box is out of the lane.
+            TypeError: the state holds no real numbers.
+        """
         arr = numeric_array("state", state)
         if arr.shape != (3,):
             raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
@@ -371,7 +432,7 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         return float(self.course.margin(state, self.s, self.params, self.road))
 
     def _safety_info(self, state: ArrayLike) -> dict[str, Any]:
-        """The info at reset; :meth:`step` builds the same keys inline, since it runs hot."""
+        """The info at reset; `step` builds the same keys inline, since it runs hot."""
         components, curved = ops.unstack(state), self.course.curved
         h = barriers.lane_cbf(components, self.course.narrowed if curved else self.car_params)
         return {
@@ -382,7 +443,7 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
 
 
 def lane_keep_car(env: gym.Env, user: str) -> LaneKeepLagEnv:
-    """The LaneKeepLag env under ``env``'s wrappers, or a TypeError saying ``user`` needs one."""
+    """The LaneKeepLag env under `env`'s wrappers, or a TypeError saying `user` needs one."""
     car = env.unwrapped
     if not isinstance(car, LaneKeepLagEnv):
         raise TypeError(f"{user} needs a LaneKeepLag env, got {car}")

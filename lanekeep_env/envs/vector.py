@@ -1,18 +1,19 @@
-"""``LaneKeepLag-v0`` as a native :class:`gymnasium.vector.VectorEnv`: N cars stepped at once.
+"""`LaneKeepLag-v0` as a native `gymnasium.vector.VectorEnv`: N cars stepped at once.
 
-``gymnasium.make_vec("LaneKeepLag-v0", num_envs=N)`` builds it. It calls the same
-:func:`lanekeep_env.lane.transition` as the single env, on ``(N,)`` arrays, and so agrees with N
-single envs given the same seeds and actions. Each sub-env has its own generator: ``reset(seed=s)``
-seeds env ``i`` with ``s + i``, as :class:`gymnasium.vector.SyncVectorEnv` does.
+`gymnasium.make_vec("LaneKeepLag-v0", num_envs=N)` builds it. It steps through the same
+`Course.transition` as the single env (`lanekeep_env.envs.course`; on a straight road
+`lanekeep_env.model.lane.transition`), on `(N,)` arrays, and so agrees with N single envs given
+the same seeds and actions. Each sub-env has its own generator: `reset(seed=s)` seeds env `i`
+with `s + i`, as `gymnasium.vector.SyncVectorEnv` does.
 
-Autoreset follows ``autoreset_mode``: ``"NextStep"`` (the Gymnasium default) or ``"Disabled"``,
-where ``reset(options={"reset_mask": ...})`` restarts chosen envs. ``info`` holds every key of
-the single env's info as an array, with the usual ``_key`` mask: at a next-step autoreset the
+Autoreset follows `autoreset_mode`: `"NextStep"` (the Gymnasium default) or `"Disabled"`,
+where `reset(options={"reset_mask": ...})` restarts chosen envs. `info` holds every key of
+the single env's info as an array, with the usual `_key` mask: at a next-step autoreset the
 step-only keys are masked out for the envs that reset.
 
-On a curved road, every car has its own arc length ``s``; random roads are drawn per car at its
-reset with its own generator (as the single env draws them), and stored as one :class:`Road`
-with a row of curvatures per car.
+On a curved road, every car has its own arc length `s`; random roads are drawn per car at its
+reset with its own generator (as the single env draws them), and stored as one
+[Road][lanekeep_env.road.centerline.Road] with a row of curvatures per car.
 """
 
 from __future__ import annotations
@@ -40,7 +41,25 @@ MAX_ENVS = 1_000_000
 
 
 class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
-    """N LaneKeepLag cars. Takes ``num_envs``, ``autoreset_mode`` and the single env's arguments."""
+    """N LaneKeepLag cars. Takes `num_envs`, `autoreset_mode` and the single env's arguments.
+
+    The spaces are the single env's, batched: observations `(N, obs)` float32, actions `(N, 1)`
+    (the command `u = tan(delta_cmd)` of each car). `info` holds the single env's keys as arrays
+    of shape `(N,)`, each with its `_key` mask.
+
+    Args:
+        num_envs: the number of cars N, 1 to `MAX_ENVS`.
+        autoreset_mode: `"NextStep"` (default: a car that ended restarts at the next step,
+            ignoring its action there) or `"Disabled"` (restart cars with
+            `reset(options={"reset_mask": ...})`).
+        **kwargs: the arguments of the single env, `LaneKeepLagEnv`, with its units and
+            defaults (`xi=0.3` s, `dt=0.01` s, ...).
+
+    Raises:
+        ValueError: `num_envs` out of range, an unknown `autoreset_mode` or `"SameStep"`
+            (not supported), or any error of the single env's arguments.
+        TypeError: `num_envs` is not an integer, or an argument of the wrong type.
+    """
 
     def __init__(
         self,
@@ -91,6 +110,26 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode for the cars of `reset_mask` (all by default), each with its own
+        generator.
+
+        Args:
+            seed: an integer `s` (env `i` gets `s + i`), a list of N seeds (None there: a
+                fresh, unseeded generator for that env), or None (every env goes on with its
+                stream).
+            options: as the single env's (`state`, `init_set`, `params`), with `state` one
+                `(3,)` `[y_R, psi, e]` (m, rad, 1) for every car or `(N, 3)`; and
+                `reset_mask`, a boolean array `(N,)` of the cars to restart.
+
+        Returns:
+            `(observations, infos)`: float32 observations `(N, obs)`, and the info of a reset
+                with arrays `(N,)` and their `_key` masks.
+
+        Raises:
+            ValueError: as the single env's reset, naming the first car whose state is
+                refused; a list of seeds not N long; a `reset_mask` of the wrong shape.
+            TypeError: as the single env's reset.
+        """
         options = reset_options(options, ("state", "init_set", "reset_mask", "params"))
         mask = checks.reset_mask(options.get("reset_mask"), self.num_envs)
         values = checks.mapping("params", options.get("params"))
@@ -111,6 +150,22 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         return self._observation(), self._safety_info_at(self.state)
 
     def step(self, actions: ArrayLike) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        """Apply each car's command `u = tan(delta_cmd)` for one control period `dt` (s).
+
+        Args:
+            actions: the commands, shape `(N, 1)` or `(N,)`, dimensionless; each clipped to
+                `[-u_max, u_max]`.
+
+        Returns:
+            `(observations, rewards, terminated, truncated, infos)`, arrays of N: as the
+                single env's step for each car. At a next-step autoreset, a restarting car
+                reports reward 0, `terminated` and `truncated` False and its reset info, with
+                its step-only keys masked out.
+
+        Raises:
+            ValueError: the actions are not finite or not of one of those shapes.
+            TypeError: the actions hold no real numbers.
+        """
         commands = validated_actions(actions, self.num_envs)
         t = self.template
         if self.fleet is not None and self._own_plant:
@@ -154,7 +209,12 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         return self._observation(), reward, terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]  # one frame, not N
-        """The first sub-env, drawn as the single env draws itself."""
+        """The first sub-env, drawn as the single env draws itself.
+
+        Returns:
+            The first car's frame, `(150, 600, 3)` uint8, for `render_mode="rgb_array"`;
+                None for `"human"` or without a `render_mode`.
+        """
         t = self.template
         t.state, t.steps = self.state[0].copy(), int(self.steps[0])
         t.s, t.road = float(self.s[0]), self.road.row(0)
@@ -184,7 +244,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         self.measured = fleet.measured(self.state, self.steps) if fleet and noisy else self.state
 
     def _road_info(self, rows: Any = slice(None)) -> dict[str, Any]:
-        """A curved road's info keys (``s``, ``curvature``) of the cars ``rows``, with masks."""
+        """A curved road's info keys (`s`, `curvature`) of the cars `rows`, with masks."""
         info = self.course.info(self.s[rows], self._road(rows))
         count = len(self.s[rows])
         return info | {f"_{key}": np.ones(count, dtype=bool) for key in info}
@@ -201,9 +261,9 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
     def _validated_states(
         self, states: ArrayLike, mask: NDArray[np.bool_], cars: list[Car] | None = None
     ) -> NDArray[np.float64]:
-        """``(N, 3)`` states, one ``(3,)`` for all; those of the cars in ``mask`` (the others
-        are not used) each checked as the single env checks it, at the car's own ``s``, for
-        the ``cars`` drawn for them."""
+        """`(N, 3)` states, one `(3,)` for all; those of the cars in `mask` (the others
+        are not used) each checked as the single env checks it, at the car's own `s`, for
+        the `cars` drawn for them."""
         arr = numeric_array("state", states)
         arr = np.broadcast_to(arr, (self.num_envs, 3)).copy() if arr.shape == (3,) else arr
         if arr.shape != (self.num_envs, 3):
@@ -259,7 +319,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         return [fleet.draw(self._rngs[i], values) for i in np.flatnonzero(mask).tolist()]
 
     def _shape_with(self, mask: NDArray[np.bool_], cars: list[Car] | None) -> Any:
-        """The geometry of every car, the chosen ones' ``cars`` before they are theirs."""
+        """The geometry of every car, the chosen ones' `cars` before they are theirs."""
         if self.fleet is None or not cars:
             return None
         return self.fleet.geometry_with(np.flatnonzero(mask), cars)
@@ -286,26 +346,26 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
     def _margin(
         self, states: NDArray[np.float64], rows: Any = slice(None), shape: Any = None
     ) -> Any:
-        """The margins of ``states``, those of the cars ``rows`` (all by default), of cars of
-        geometry ``shape`` (by default their own)."""
+        """The margins of `states`, those of the cars `rows` (all by default), of cars of
+        geometry `shape` (by default their own)."""
         if self.course.curved:
             return self.course.batch_margin(states, self.s[rows], self.params, self._road(rows))
         return lane.lane_margin(states, shape if shape is not None else self._shape(rows))
 
     def _shape(self, rows: Any) -> Any:
-        """The geometry of the cars ``rows``: the env's, or their own wheelbases'."""
+        """The geometry of the cars `rows`: the env's, or their own wheelbases'."""
         if self.fleet is None or self.fleet.geometry is self.params:
             return self.params
         return self.fleet.geometry_of([self.fleet.cars[i] for i in np.arange(self.num_envs)[rows]])
 
     def _road(self, rows: Any) -> Road:
-        """The road of the cars ``rows``: a batch's rows, or the one road they share."""
+        """The road of the cars `rows`: a batch's rows, or the one road they share."""
         if self.road.kappa.ndim == 1 or isinstance(rows, slice):
             return self.road
         return Road(self.road.s, self.road.kappa[rows], self.road.name)
 
     def _safety_info_at(self, states: NDArray[np.float64], rows: Any = slice(None)) -> dict:
-        """The info keys of a reset for ``states``, those of the cars ``rows`` (all by default)."""
+        """The info keys of a reset for `states`, those of the cars `rows` (all by default)."""
         h = barriers.lane_cbf(states, self._shape(rows) if self.fleet else self.course.narrowed)
         info = _masked(safety_info(np.asarray(h), np.asarray(self._margin(states, rows))))
         plant_info = {k: v.copy() for k, v in self.fleet.info(rows).items()} if self.fleet else {}
@@ -313,12 +373,12 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
 
 
 def _masked(info: dict[str, Any]) -> dict[str, Any]:
-    """``info`` with an all-true ``_key`` mask for each key."""
+    """`info` with an all-true `_key` mask for each key."""
     return info | {f"_{key}": np.ones(len(value), dtype=bool) for key, value in info.items()}
 
 
 def lane_keep_cars(env: VectorEnv, user: str) -> LaneKeepLagVectorEnv:
-    """The LaneKeepLag vector env under ``env``'s wrappers, or a TypeError naming ``user``."""
+    """The LaneKeepLag vector env under `env`'s wrappers, or a TypeError naming `user`."""
     cars = env.unwrapped
     if not isinstance(cars, LaneKeepLagVectorEnv):
         raise TypeError(f"{user} needs a LaneKeepLag vector env, got {cars}")

@@ -1,10 +1,11 @@
 """A safety filter's specification, apart from any env: barrier, parameters, hold and limit.
 
-:func:`design_filter` turns a barrier's name, the car and the filter's own parameter overrides
-into a validated :class:`FilterDesign`. The single-env and vector wrappers, the compiled vector
-filter and the evaluation engine all take this one value, so that a filter means the same thing
-wherever it runs. The barrier is named, not held as a function object, so that a design survives
-``copy.deepcopy`` and pickling unchanged.
+[design_filter][lanekeep_env.model.design.design_filter] turns a barrier's name, the car and the
+filter's own parameter overrides into a validated
+[FilterDesign][lanekeep_env.model.design.FilterDesign]. The single-env and vector wrappers, the
+compiled vector filter and the evaluation engine all take this one value, so that a filter means
+the same thing wherever it runs. The barrier is named, not held as a function object, so that a
+design survives `copy.deepcopy` and pickling unchanged.
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ from lanekeep_env.model import barriers, safety
 class BarrierRule:
     """What a barrier needs of the filter's parameters.
 
-    ``gains``: the gains it reads; ``fixed``: model symbols its own model pins, whatever the
-    car's; ``needs_lag``: whether its Lie derivatives divide by ``xi``.
+    `gains`: the gains it reads; `fixed`: model symbols its own model pins, whatever the
+    car's; `needs_lag`: whether its Lie derivatives divide by `xi`.
     """
 
     gains: tuple[str, ...] = ("gamma",)
@@ -47,21 +48,39 @@ RULES: dict[str, BarrierRule] = {
     "bscbf": BarrierRule(gains=("gamma", "mu", "k_y", "k_psi"), needs_lag=True),
     "hocbf": BarrierRule(gains=("gamma", "gamma_ho"), needs_lag=True),
 }
-"""The rules of the four barriers of :data:`lanekeep_env.model.barriers.BARRIERS`, by name:
+"""The rules of the four barriers of `lanekeep_env.model.barriers.BARRIERS`, by name:
 the one registry of the filters' names, which every list of filters derives from."""
 BARRIER_NAMES = tuple(RULES)
-"""``("cbf", "lccbf", "bscbf", "hocbf")``: the filters, by the name of their barrier."""
+"""`("cbf", "lccbf", "bscbf", "hocbf")`: the filters, by the name of their barrier."""
 FILTER_CHOICES = ("none", *BARRIER_NAMES)
-"""What a ``--filter`` or ``filter=`` takes: no filter, or one of :data:`BARRIER_NAMES`."""
+"""What a `--filter` or `filter=` takes: no filter, or one of `BARRIER_NAMES`."""
 
 
 @dataclass(frozen=True)
 class FilterDesign:
-    """A filter: the barrier's name, the filter's own :class:`Params`, the control period of the
-    sampled filter (``hold=None`` for the paper's instantaneous (10)-(11)) and the steering limit
-    ``u_max = tan(delta_max)``. On a curved road, ``feedforward`` says what the filter knows of
-    it (:data:`lanekeep_env.safety.FEEDFORWARDS`), and ``params.y_max`` is the lane narrowed by
-    :func:`lanekeep_env.road.lane_narrowing` for the road's sharpest curvature."""
+    """A filter: the barrier's name, the filter's own [Params][lanekeep_env.core.params.Params],
+    the control period of the sampled filter (`hold=None` for the paper's instantaneous
+    (10)-(11)) and the steering limit `u_max = tan(delta_max)`. On a curved road, `feedforward`
+    says what the filter knows of it (`lanekeep_env.model.safety.FEEDFORWARDS`), and
+    `params.y_max` is the lane narrowed by
+    [lane_narrowing][lanekeep_env.road.centerline.lane_narrowing] for the road's sharpest
+    curvature.
+
+    Built by [design_filter][lanekeep_env.model.design.design_filter], which validates it.
+
+    Attributes:
+        barrier: the barrier's name, one of `BARRIER_NAMES` (`"cbf"`, `"lccbf"`, `"bscbf"`,
+            `"hocbf"`).
+        params: the filter's own model and gains, with units as in
+            [Params][lanekeep_env.core.params.Params]; `y_max` (m) already narrowed for the
+            road and the margin.
+        hold: the control period the sampled filter predicts over, s; None for the paper's
+            instantaneous filter (10)-(11).
+        u_max: the steering limit `tan(delta_max)`, dimensionless.
+        feedforward: what the filter knows of a curved road: `"full"` (default),
+            `"curvature"` or `"none"`.
+        method: the barrier's functions, looked up from `barrier`; not an argument.
+    """
 
     barrier: str
     params: Params
@@ -69,20 +88,37 @@ class FilterDesign:
     u_max: float
     feedforward: str = "full"
     method: barriers.Method = field(init=False, repr=False, compare=False)
-    """The barrier's functions, looked up once: a single env's step calls :meth:`apply`."""
+    """The barrier's functions, looked up once: a single env's step calls
+    [apply][lanekeep_env.model.design.FilterDesign.apply]."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
 
     @property
     def sampled(self) -> bool:
+        """Whether the filter is the sampled-data one (`hold` is a period, not None)."""
         return self.hold is not None
 
     def apply(
         self, state: Any, u_d: Scalar, s: Scalar = 0.0, rd: road.Road | None = None
     ) -> tuple[Scalar, safety.FilterOutput]:
-        """``(barrier value, filter output)`` for one state ``(3,)`` or a batch ``(N, 3)``, at
-        arc length ``s`` of the road ``rd`` (None: a straight road)."""
+        """`(barrier value, filter output)` for one state `(3,)` or a batch `(N, 3)`, at
+        arc length `s` of the road `rd` (None: a straight road).
+
+        Args:
+            state: `[y_R, psi, e]` (m, rad, 1), shape `(3,)` or `(N, 3)`, as the filter reads
+                it.
+            u_d: the nominal command `u = tan(delta_cmd)`, dimensionless: a float, or `(N,)`.
+            s: the arc length of each car on the road, m (ignored on a straight road).
+            rd: the road, or None for a straight one.
+
+        Returns:
+            `(h, out)`: the filter's own barrier at the state (dimensionless; on a curved road
+                at `(y_R, psi, e - l kappa)`), and a `FilterOutput`
+                (`lanekeep_env.model.safety`) with the command sent `u`, whether the filter
+                changed it (`active`) and whether no admissible command met its condition
+                (`singular`).
+        """
         if rd is None:
             return safety.filter_command(
                 self.method, state, u_d, self.params, self.u_max, self.hold
@@ -93,13 +129,22 @@ class FilterDesign:
 
 
 def sampled_period_limit(p: Params) -> float:
-    """The longest control period (s) at which the sampled LCCBF filter is taken to keep h >= 0:
-    ``min(xi, l/V) / 2`` (``l/(2V)`` without lag), in s.
+    """The sampled LCCBF filter's period rule: `min(xi, l/V) / 2` (`l/(2V)` without lag), in s.
 
-    Measured, not proven: ``scripts/sampled_period.py`` drove 2000 states of S_lc ∩ S~ with
-    worst-case and random commands for 10 s at lags of 0.05 to 1 s and speeds of 5 to 30 m/s,
-    checking h at and 16 times between the updates; the longest period that kept h >= -1e-9
-    was 1.4 to 6 times this one everywhere (README, "Safety under a zero-order hold").
+    A rule drawn from measured periods, not a guarantee. What the sampled filter proves is
+    `h_lc >= 0` at the sample instants while it is feasible, on its model; between samples h is
+    measured, and so is this rule: `scripts/sampled_period.py` drove 2000 states of S_lc ∩ S~
+    with worst-case and random commands for 10 s at lags of 0.05 to 1 s and speeds of 5 to
+    30 m/s, checking h at and 16 times between the updates; the longest period that kept
+    h >= -1e-9 was 1.4 to 6 times this one everywhere (docs/filters.md, "Which control periods
+    were measured safe"). A sampled LCCBF filter built with a longer period issues a
+    [LongPeriodWarning][lanekeep_env.model.design.LongPeriodWarning].
+
+    Args:
+        p: the car's parameters; reads `xi` (s), `l` (m) and `V` (m/s).
+
+    Returns:
+        The period, s: 0.135 s at Table I.
     """
     travel = p.l / p.V  # the time to drive one wheelbase
     return (min(p.xi, travel) if p.xi > 0 else travel) / 2.0
@@ -118,15 +163,52 @@ def design_filter(
     feedforward: str = "full",
     margin: float = 0.0,
 ) -> FilterDesign:
-    """The design of the filter on ``barrier`` for a car with parameters ``car``.
+    """The design of the filter on `barrier` for a car with parameters `car`.
 
-    ``overrides`` override the car's parameters in the filter's own model (its gains, or a model
-    symbol in which the filter's model differs from the car, e.g. ``xi=0.2``). ``owner`` names
+    `overrides` override the car's parameters in the filter's own model (its gains, or a model
+    symbol in which the filter's model differs from the car, e.g. `xi=0.2`). `owner` names
     the caller in error messages (a wrapper class), defaulting to the barrier's name. On a road
-    whose curvature reaches ``road_curvature`` (1/m), the filter keeps the car in the lane
-    narrowed by :func:`lanekeep_env.road.lane_narrowing`, using the road as ``feedforward`` says.
-    ``margin`` (m) narrows the filter's lane by as much again on each side, for what its model
-    misses: with it, ``h >= 0`` keeps every corner at least ``margin`` inside the car's lane.
+    whose curvature reaches `road_curvature` (1/m), the filter keeps the car in the lane
+    narrowed by [lane_narrowing][lanekeep_env.road.centerline.lane_narrowing], using the road as
+    `feedforward` says. `margin` (m) narrows the filter's lane by as much again on each side,
+    for what its model misses: with it, `h >= 0` keeps every corner at least `margin` inside
+    the car's lane.
+
+    Args:
+        barrier: the barrier's name: `"cbf"`, `"lccbf"`, `"bscbf"` or `"hocbf"`.
+        car: the car's parameters, the filter's model unless `overrides` say otherwise.
+        dt: control period, s, in `[1e-4, 1]`; the sampled filter's hold.
+        u_max: steering limit `tan(delta_max)`, dimensionless, up to `tan(80°)`.
+        sampled: True (default) for the sampled-data filter over a hold of `dt`, False for
+            the paper's instantaneous filter (10)-(11).
+        owner: the caller's name in error messages; None: the barrier's name.
+        overrides: the filter's own gains, those its barrier takes (`gamma` and `gamma_ho` in
+            1/s, `k_y` in 1/m, `mu` and `k_psi` dimensionless), and model symbols in which its
+            model differs from the car (units as in [Params][lanekeep_env.core.params.Params]).
+        road_curvature: the sharpest curvature of the roads the filter drives, 1/m, in
+            `[0, 0.2]`; 0 for a straight road.
+        feedforward: what the filter knows of a curved road: `"full"` (default), `"curvature"`
+            or `"none"`.
+        margin: the lane the filter keeps free on each side, m, at least 0 and below the room
+            the lane leaves the car.
+
+    Returns:
+        The validated design; its `hold` is `dt` if `sampled`, else None.
+
+    Raises:
+        ValueError: an unknown barrier or feedforward, a value out of its range (`dt`,
+            `u_max`, `road_curvature`, `margin`, or an override, as
+            [Params][lanekeep_env.core.params.Params] checks it), a feedforward other than
+            `"full"` on a straight road, `xi = 0` for BSCBF or HOCBF (which divide by the lag),
+            a road too sharp for the car and lane, or a sampled barrier that is not concave
+            in `u` one hold ahead.
+        TypeError: `car` is not a Params, `overrides` is not a dict with string keys or names
+            a parameter the barrier does not take, or a value of the wrong type.
+
+    Warns:
+        LongPeriodWarning: a sampled LCCBF filter at a `dt` beyond
+            [sampled_period_limit][lanekeep_env.model.design.sampled_period_limit] of the car
+            or of the filter's model.
     """
     checks.choice("barrier", barrier, tuple(RULES))
     sampled = checks.flag("sampled", sampled)
@@ -168,7 +250,7 @@ def _own_params(
     margin: float,
 ) -> Params:
     """The filter's own model: the car's, with the barrier's fixed symbols, the overrides and
-    the lane narrowed for a road whose curvature reaches ``road_curvature`` and by ``margin``."""
+    the lane narrowed for a road whose curvature reaches `road_curvature` and by `margin`."""
     unknown = sorted(set(overrides) - set(rule.gains) - set(rule.model_fields))
     if unknown:
         raise TypeError(
@@ -196,12 +278,17 @@ def _warn_beyond_the_measured_period(who: str, dt: float, car: Params, own: Para
         warnings.warn(
             f"{who}: dt={dt} s is longer than {slowest:.3g} s = min(xi, l/V)/2, the longest "
             "control period at which the sampled filter was measured to keep h >= 0; beyond "
-            "it the car can leave the lane (see lanekeep_env.design.sampled_period_limit)",
+            "it the car can leave the lane (see lanekeep_env.model.design.sampled_period_limit)",
             LongPeriodWarning,
             stacklevel=4,  # the line that built the filter: design_filter's caller's caller
         )
 
 
 class LongPeriodWarning(UserWarning):
-    """A sampled filter runs at a control period longer than the one its guarantee was measured
-    at. ``warnings.simplefilter("ignore", LongPeriodWarning)`` silences it on purpose."""
+    """A sampled LCCBF filter runs at a control period beyond the rule `min(xi, l/V)/2`.
+
+    The rule ([sampled_period_limit][lanekeep_env.model.design.sampled_period_limit]) is drawn
+    from measured periods, not a guarantee: what the sampled filter proves is `h_lc >= 0` at the
+    sample instants while it is feasible; between samples it is measured.
+    `warnings.simplefilter("ignore", LongPeriodWarning)` silences it on purpose.
+    """

@@ -1,16 +1,17 @@
 """The min-norm safety filter (9), in continuous time (10)-(11) and under a zero-order hold.
 
-Both take floats for one state or ``(N,)`` arrays for a batch, like the rest of the package.
+Both take floats for one state or `(N,)` arrays for a batch, like the rest of the package.
 
-* :func:`safety_filter` is the paper's closed form (10)-(11). It enforces the CBF condition (8)
-  at the sampling instant only, so under a zero-order hold the guarantee is approximate: with the
-  command held for ``dt`` the barrier can dip below zero between updates.
-* :func:`sampled_filter_command` enforces the condition over the whole hold instead:
-  ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)``, with ``x_{k+1}`` the exact one-period prediction of the
-  filter's linear model, the discrete-time counterpart of ``dB/dt >= -gamma B``. Every barrier
-  here is a quadratic form in the state and the prediction is affine in ``u``, so the condition is
-  a quadratic inequality in ``u`` with a closed-form min-norm solution. As ``dt -> 0`` it tends
-  to (10)-(11).
+* `safety_filter` is the paper's closed form (10)-(11). It enforces the CBF condition (8) at the
+  sampling instant only, so under a zero-order hold nothing is proven between updates: with the
+  command held for `dt` the barrier can dip below zero between them (measured, docs/filters.md).
+* `sampled_filter_command` enforces the condition over the whole hold instead:
+  `B(x_{k+1}) >= exp(-gamma dt) B(x_k)`, with `x_{k+1}` the exact one-period prediction of the
+  filter's linear model, the discrete-time counterpart of `dB/dt >= -gamma B`. Every barrier
+  here is a quadratic form in the state and the prediction is affine in `u`, so the condition is
+  a quadratic inequality in `u` with a closed-form min-norm solution. As `dt -> 0` it tends
+  to (10)-(11). On the filter's model and while it is feasible, `B >= 0` at every update
+  follows from `B >= 0` at the start; between updates, h is measured.
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ from lanekeep_env.model.barriers import Barrier, BarrierValue, BarrierWithLie, M
 from lanekeep_env.road.centerline import Array, Road
 
 FEEDFORWARDS = ("full", "curvature", "none")
-"""What a filter on a curved road knows of it: curvature and its rate (``full``), the curvature
-here as if the road were an arc (``curvature``: no ``xi dkappa/dt`` term), or nothing."""
+"""What a filter on a curved road knows of it: curvature and its rate (`full`), the curvature
+here as if the road were an arc (`curvature`: no `xi dkappa/dt` term), or nothing."""
 
 
 class FilterOutput(NamedTuple):
@@ -43,13 +44,13 @@ def safety_filter(
     u_d: Scalar, barrier: Barrier, gamma: float, u_max: float, centre: Scalar = 0.0
 ) -> FilterOutput:
     """The min-norm filter (9) in its closed form (10)-(11), then saturated at
-    ``|u - centre| <= u_max`` (``centre`` is nonzero on a curved road, where the filter's input
-    is the steering beyond the road's feedforward; see :func:`road_filter_command`).
+    `|u - centre| <= u_max` (`centre` is nonzero on a curved road, where the filter's input
+    is the steering beyond the road's feedforward; see `road_filter_command`).
 
-    (10) keeps ``u_d`` where it meets ``lf + lg u >= -gamma h`` and otherwise takes the safe
-    command (11), ``u_s = -(lf + gamma h) / lg``; at ``lg = 0`` it keeps ``u_d``. ``singular``
-    marks states where no admissible command meets the condition: ``u_s`` lies beyond the
-    steering limit, or ``lg = 0`` with ``lf + gamma h < 0`` (the HOCBF singularity (30)-(31)).
+    (10) keeps `u_d` where it meets `lf + lg u >= -gamma h` and otherwise takes the safe
+    command (11), `u_s = -(lf + gamma h) / lg`; at `lg = 0` it keeps `u_d`. `singular`
+    marks states where no admissible command meets the condition: `u_s` lies beyond the
+    steering limit, or `lg = 0` with `lf + gamma h < 0` (the HOCBF singularity (30)-(31)).
     The saturated command is then the best the car can do.
     """
     slack = barrier.lf + gamma * barrier.h  # dh/dt + gamma h at u = 0
@@ -64,7 +65,7 @@ def safety_filter(
 
 
 class Quadratic(NamedTuple):
-    """``q(u) = a2 u^2 + a1 u + a0``."""
+    """`q(u) = a2 u^2 + a1 u + a0`."""
 
     a2: Scalar
     a1: Scalar
@@ -72,7 +73,7 @@ class Quadratic(NamedTuple):
 
 
 class Hold(NamedTuple):
-    """What the sampled filter needs of one hold, fixed by the barrier, ``p`` and ``dt``."""
+    """What the sampled filter needs of one hold, fixed by the barrier, `p` and `dt`."""
 
     zoh: dynamics.ZohCoefficients
     curvature: float  # the u^2 coefficient of the barrier one hold ahead
@@ -80,8 +81,8 @@ class Hold(NamedTuple):
 
 
 def hold(value: BarrierValue, p: Params, dt: float) -> Hold:
-    """The :class:`Hold` of a barrier (memoised on ``p``). The barrier is a quadratic form in the
-    state, so its ``u^2`` coefficient one hold ahead, ``Gamma^T H Gamma / 2``, depends on no
+    """The `Hold` of a barrier (memoised on `p`). The barrier is a quadratic form in the
+    state, so its `u^2` coefficient one hold ahead, `Gamma^T H Gamma / 2`, depends on no
     state."""
     return p.derived(("hold", value, dt), _hold, value, p, dt)
 
@@ -94,10 +95,10 @@ def _hold(value: BarrierValue, p: Params, dt: float) -> Hold:
 
 
 def barrier_after_hold(value: BarrierValue, state: State, p: Params, dt: float) -> Quadratic:
-    """The barrier one period ahead as a quadratic in the held command ``u``.
+    """The barrier one period ahead as a quadratic in the held command `u`.
 
-    The prediction ``z + Gamma u`` uses the linear model (3) with the filter's parameters ``p``,
-    exactly discretised; ``z = Phi x`` is the free response. With the curvature known, two values
+    The prediction `z + Gamma u` uses the linear model (3) with the filter's parameters `p`,
+    exactly discretised; `z = Phi x` is the free response. With the curvature known, two values
     of the barrier fix the quadratic.
     """
     held = hold(value, p, dt)
@@ -118,9 +119,9 @@ def _quadratic_at(
 
 
 def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterOutput:
-    """The min-norm command in ``|u| <= u_max`` with ``condition(u) >= 0``, for a concave
-    ``condition`` (``a2 < 0``, as for every barrier here): the feasible commands then form an
-    interval, and ``u_d`` is clipped into it. ``singular`` marks states where no admissible
+    """The min-norm command in `|u| <= u_max` with `condition(u) >= 0`, for a concave
+    `condition` (`a2 < 0`, as for every barrier here): the feasible commands then form an
+    interval, and `u_d` is clipped into it. `singular` marks states where no admissible
     command is feasible; the admissible command that maximises the condition is then sent.
     """
     a2, a1, a0 = condition
@@ -140,7 +141,7 @@ def nearest_feasible(u_d: Scalar, condition: Quadratic, u_max: float) -> FilterO
 def sampled_filter_command(
     value: BarrierValue, state: State, u_d: Scalar, p: Params, u_max: float, dt: float
 ) -> tuple[Scalar, FilterOutput]:
-    """``(B(x_k), filter output)`` for ``B(x_{k+1}) >= exp(-gamma dt) B(x_k)`` over a hold."""
+    """`(B(x_k), filter output)` for `B(x_{k+1}) >= exp(-gamma dt) B(x_k)` over a hold."""
     return sampled_filter_step(value, unstack(state), u_d, p, u_max, hold(value, p, dt), True)
 
 
@@ -153,10 +154,10 @@ def sampled_filter_step(
     held: Hold,
     shortcut: bool,
 ) -> tuple[Scalar, FilterOutput]:
-    """:func:`sampled_filter_command` with the hold's constants given: the part that compiles.
+    """`sampled_filter_command` with the hold's constants given: the part that compiles.
 
-    The saturated ``u_d`` is kept where it meets the condition, and replaced by the nearest
-    feasible command where it does not. ``shortcut`` skips forming the quadratic when every
+    The saturated `u_d` is kept where it meets the condition, and replaced by the nearest
+    feasible command where it does not. `shortcut` skips forming the quadratic when every
     command is kept, as most are: worth a branch in Python and numpy, while compiled code passes
     False and computes both sides, so that its loop over the cars has no branch and vectorises.
     """
@@ -174,8 +175,8 @@ def sampled_filter_from(
     held: Hold,
     shortcut: bool,
 ) -> tuple[Scalar, FilterOutput]:
-    """:func:`sampled_filter_step` given the barrier's state ``now`` and its prediction one hold
-    ahead at ``u = 0``, ``z``, which the hold's ``Gamma u`` completes."""
+    """`sampled_filter_step` given the barrier's state `now` and its prediction one hold
+    ahead at `u = 0`, `z`, which the hold's `Gamma u` completes."""
     h_now = value(now, p)
     floor = held.decay * h_now
     u_saturated = ops.clip(u_d, -u_max, u_max)
@@ -192,8 +193,8 @@ def sampled_filter_from(
 def filter_command(
     method: Method, state: State, u_d: Scalar, p: Params, u_max: float, dt: float | None
 ) -> tuple[Scalar, FilterOutput]:
-    """``(barrier at the state, filter output)``: continuous (10)-(11) if ``dt`` is None, else
-    sampled over a hold of ``dt``. ``p`` holds the filter's model and gains."""
+    """`(barrier at the state, filter output)`: continuous (10)-(11) if `dt` is None, else
+    sampled over a hold of `dt`. `p` holds the filter's model and gains."""
     if dt is None:
         barrier = method.with_lie(state, p)
         return barrier.h, safety_filter(u_d, barrier, p.gamma, u_max)
@@ -211,15 +212,18 @@ def road_filter_command(
     dt: float | None,
     feedforward: str = "full",
 ) -> tuple[Scalar, FilterOutput]:
-    """:func:`filter_command` on a curved road, at arc length ``s``.
+    """`filter_command` on a curved road, at arc length `s`.
 
-    With ``eps = e - l kappa`` the steering beyond the curve's own, ``(y_R, psi, eps)`` obeys the
-    straight-road model (3) with the input ``v = u - l kappa - xi l dkappa/dt``
-    (docs/curved_roads.md), so the barrier is evaluated at ``(y_R, psi, eps)``. The continuous
-    filter (10)-(11) filters ``v`` and sends ``u = v + l kappa + xi l dkappa/dt``, with
-    ``|u| <= u_max`` (``singular`` when the feedforward leaves no admissible ``v``). The sampled
-    filter predicts the hold exactly, road included, so it filters ``u`` itself. ``feedforward``
-    picks what the filter knows (:data:`FEEDFORWARDS`).
+    With `eps = e - l kappa` the steering beyond the curve's own, `(y_R, psi, eps)` of the
+    small-angle Frenet model obeys the straight-road model (3) with the input
+    `v = u - l kappa - xi l dkappa/dt` (docs/curved_roads.md). That model also drops the factor
+    `1/(1 - kappa y_R)` of `ds/dt`, which is fair while `|kappa y_R| << 1`; for the exact
+    kinematic car the transformation is not exact. The barrier is evaluated at
+    `(y_R, psi, eps)`. The continuous
+    filter (10)-(11) filters `v` and sends `u = v + l kappa + xi l dkappa/dt`, with
+    `|u| <= u_max` (`singular` when the feedforward leaves no admissible `v`). The sampled
+    filter predicts the hold exactly, road included, so it filters `u` itself. `feedforward`
+    picks what the filter knows (`FEEDFORWARDS`).
     """
     state = unstack(state)
     if feedforward == "none":
@@ -244,7 +248,7 @@ def continuous_on_road(
     u_max: float,
     with_rate: bool,
 ) -> tuple[Scalar, FilterOutput]:
-    """(10)-(11) at ``(y_R, psi, e - l kappa)`` on ``v``; ``with_rate`` adds the xi term."""
+    """(10)-(11) at `(y_R, psi, e - l kappa)` on `v`; `with_rate` adds the xi term."""
     y, psi, e = state
     kappa = road.curvature_of(grid, table, s)
     rate = p.V * road.curvature_slope_of(grid, table, s) if with_rate else 0.0 * kappa
@@ -269,8 +273,8 @@ def sampled_on_road(
     with_rate: bool,
     shortcut: bool,
 ) -> tuple[Scalar, FilterOutput]:
-    """The sampled filter at ``(y_R, psi, e - l kappa)``, predicting the hold with the road's
-    offset; without ``with_rate`` the road is taken for an arc of the curvature here."""
+    """The sampled filter at `(y_R, psi, e - l kappa)`, predicting the hold with the road's
+    offset; without `with_rate` the road is taken for an arc of the curvature here."""
     y, psi, e = state
     kappa = road.curvature_of(grid, table, s)
     travel = p.V * dt

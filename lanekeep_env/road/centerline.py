@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env.core import checks
+from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 
@@ -215,11 +215,21 @@ def hold_offset_of(grid: Array, table: Array, s: Scalar, ds: float) -> tuple[Sca
     """What the road adds to ``(y_R, psi)`` of the small-angle model while the car drives from
     ``s`` to ``s + ds`` at constant speed: ``dpsi/dt = ... - V kappa`` integrates to
     ``-(K1(s + ds) - K1(s))``, and ``dy/dt = V psi`` to ``-(K2(s + ds) - K2(s) - ds K1(s))``.
-    Exact for any number of breakpoints crossed."""
+    Exact for any number of breakpoints crossed. Within one segment (the common case: a hold
+    is shorter than a segment) the differences are taken in closed form from the segment's own
+    curvature, ``ds kappa(s) + ds^2 slope/2`` and ``ds^2 kappa(s)/2 + ds^3 slope/6``, since
+    ``K1`` and ``K2`` grow with ``s`` and their differences would lose digits far along a road
+    (a relative 3e-2 at 3e6 m)."""
     k1, k1_ahead = heading_of(grid, table, s), heading_of(grid, table, s + ds)
     k2 = heading_integral_of(grid, table, s)
     k2_ahead = heading_integral_of(grid, table, s + ds)
-    return -(k2_ahead - k2 - ds * k1), -(k1_ahead - k1)
+    far_dy, far_dpsi = -(k2_ahead - k2 - ds * k1), -(k1_ahead - k1)
+    sigma, kappa, slope, _, _ = segment(grid, table, s)
+    here = kappa + slope * sigma  # kappa(s)
+    near_dy = -(ds * ds * (here / 2.0 + ds * slope / 6.0))
+    near_dpsi = -(ds * (here + ds * slope / 2.0))
+    same = np.searchsorted(grid, s, side="right") == np.searchsorted(grid, s + ds, side="right")
+    return ops.select(same, near_dy, far_dy), ops.select(same, near_dpsi, far_dpsi)
 
 
 def curvature(rd: Road, s: Scalar) -> Scalar:

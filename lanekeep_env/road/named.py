@@ -90,10 +90,15 @@ class RandomRoads:
     arc: float = 0.3
 
     def __post_init__(self) -> None:
-        checks.in_range("kappa_max", self.kappa_max, 0.0, KAPPA_MAX, "1/m")
-        checks.in_range("kappa_rate_max", self.kappa_rate_max, 0.0, 1.0, "1/m^2")
-        checks.in_range("cell", self.cell, 0.1, 1e4, "m", low_open=False)
-        checks.in_range("arc", self.arc, 0.0, 1.0, low_open=False)
+        bounds = {
+            "kappa_max": (0.0, KAPPA_MAX, "1/m", True),
+            "kappa_rate_max": (0.0, 1.0, "1/m^2", True),
+            "cell": (0.1, 1e4, "m", False),
+            "arc": (0.0, 1.0, "", False),
+        }
+        for name, (low, high, unit, low_open) in bounds.items():  # kept as floats: JSON's own
+            value = checks.in_range(name, getattr(self, name), low, high, unit, low_open)
+            object.__setattr__(self, name, float(value))
 
     def _walk(self, kappa: float, change: float) -> float:
         """One step of the walk cut at the bound, on floats: sequential by nature, and a
@@ -168,6 +173,8 @@ def to_json(spec: Road | RandomRoads) -> dict[str, Any]:
 
 def from_json(form: Mapping[str, Any]) -> Road | RandomRoads:
     """The road of a JSON form of :func:`to_json`; an error naming any key it does not take."""
+    if any(not isinstance(key, str) for key in form):
+        raise TypeError(f"road={dict(form)!r}: its keys must be strings"[:300])
     kind = checks.choice("road type", form.get("type"), tuple(JSON_FIELDS))
     fields = JSON_FIELDS[kind]
     unknown = sorted(set(form) - {"type", *fields})

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 import wrappers
 from agents.evaluation.engine import Cell, check_observation, observation_preview
-from agents.rl import runs
+from agents.reporting import files
 from lanekeep_env import plant
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
@@ -254,7 +254,7 @@ def test_the_worst_car_of_a_box_is_the_one_that_runs_away_first():
 
 def test_a_pair_is_never_seen_mixed_nor_half_written(tmp_path, monkeypatch):
     json_path, csv_path = tmp_path / "out.json", tmp_path / "out.csv"
-    runs.write_rows([{"a": 1}], json_path, csv_path)
+    files.write_rows([{"a": 1}], json_path, csv_path)
     old = {json_path: json_path.read_text(), csv_path: csv_path.read_text()}
     seen = []
     real_replace = Path.replace
@@ -264,7 +264,7 @@ def test_a_pair_is_never_seen_mixed_nor_half_written(tmp_path, monkeypatch):
         return real_replace(self, target)
 
     monkeypatch.setattr(Path, "replace", replace)
-    runs.write_rows([{"a": 2, "b": 3}], json_path, csv_path)
+    files.write_rows([{"a": 2, "b": 3}], json_path, csv_path)
     seen.append({p: p.read_text() for p in old})
     for view in seen:
         present = [text for p, text in view.items() if text is not None]
@@ -277,20 +277,35 @@ def test_a_pair_is_never_seen_mixed_nor_half_written(tmp_path, monkeypatch):
 
 def test_an_interrupt_while_writing_leaves_the_old_pair(tmp_path, monkeypatch):
     json_path, csv_path = tmp_path / "out.json", tmp_path / "out.csv"
-    runs.write_rows([{"a": 1}], json_path, csv_path)
+    files.write_rows([{"a": 1}], json_path, csv_path)
     before = json_path.read_text(), csv_path.read_text()
-    real_write = Path.write_text
+    syncs = []
 
-    def interrupted(self, text, *args, **kwargs):
-        if self.name == "out.csv.partial":
-            real_write(self, text[:3])
+    def interrupted(descriptor):  # the second file, the CSV, is cut off while it is written
+        syncs.append(descriptor)
+        if len(syncs) == 2:
             raise KeyboardInterrupt
-        return real_write(self, text, *args, **kwargs)
 
-    monkeypatch.setattr(Path, "write_text", interrupted)
+    monkeypatch.setattr(files.os, "fsync", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        runs.write_rows([{"a": 2}], json_path, csv_path)
+        files.write_rows([{"a": 2}], json_path, csv_path)
     assert (json_path.read_text(), csv_path.read_text()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.csv", "out.json"]
+
+
+def test_two_writers_never_share_a_partial_file(tmp_path):
+    """Many writes at once to one pair: each lands whole, and no partial file is left."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    json_path, csv_path = tmp_path / "r.json", tmp_path / "r.csv"
+
+    def write(i):
+        files.write_rows([{"i": i}], json_path, csv_path)
+
+    with ThreadPoolExecutor(4) as pool:
+        list(pool.map(write, range(40)))
+    assert json.loads(json_path.read_text())[0]["i"] in range(40)
+    assert not list(tmp_path.glob("*.partial"))
 
 
 # 5. The scripts' bad arguments are one line, before any work.
@@ -382,3 +397,52 @@ def test_a_long_episode_on_a_random_road_resets(tmp_path):
     env.reset(seed=0)
     assert env.unwrapped.road.s[-1] >= 9e5  # 10 m/s for 9e4 s: the road reaches that far
     assert dataclasses.asdict(env.unwrapped.course.spec) == dataclasses.asdict(RandomRoads())
+
+
+# Found by the attack on these fixes: the rest of "never after the work".
+
+
+@pytest.mark.parametrize("kind", ["file", "under_a_file", "not_a_path"])
+def test_trainings_output_is_checked_before_training(kind, tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from agents.rl import ppo
+
+    monkeypatch.setattr(ppo.PPO, "learn", lambda *a, **k: pytest.fail("trained before the check"))
+    (tmp_path / "run.json").write_text("{}")
+    out = {
+        "file": tmp_path / "run.json",
+        "under_a_file": tmp_path / "run.json" / "x",
+        "not_a_path": 3.5,
+    }[kind]
+    with pytest.raises((TypeError, ValueError), match="out="):
+        ppo.train(out, timesteps=1)
+
+
+def test_a_random_road_of_numpy_numbers_serialises():
+    road = RandomRoads(kappa_max=np.float32(0.02), cell=np.int64(10))
+    assert all(type(getattr(road, f.name)) is float for f in dataclasses.fields(road))
+    env = gym.make("LaneKeepLag-v0", road=road)
+    assert json.loads(env.spec.to_json())["kwargs"]["road"]["cell"] == 10.0
+
+
+def test_a_road_form_with_keys_that_are_no_strings_is_refused_by_name():
+    with pytest.raises(TypeError, match="its keys must be strings"):
+        from_json({"type": "Road", "s": [0, 10], "kappa": [0, 0.01], 3: 4})
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "extra"),
+    [
+        ("curved_roads.py", '{"rows": 5}', []),
+        ("curved_roads.py", '{"rows": [{"road": "curve"}]}', []),
+        ("robustness.py", '{"rows": 5, "episodes": 8}', []),
+    ],
+)
+def test_a_saved_file_with_the_right_keys_and_wrong_rows_is_one_line(
+    name, content, extra, tmp_path
+):
+    saved = tmp_path / "saved.json"
+    saved.write_text(content)
+    result = script(name, "--markdown", str(saved), *extra)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "not a" in result.stderr.strip().splitlines()[-1]

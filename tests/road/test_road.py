@@ -201,3 +201,29 @@ def test_replacing_rows_checks_them_as_a_road() -> None:
     assert Road([0.0, 1.0, 1.001, 20.0], [0.0, 0.0, 0.01, 0.01]).max_curvature_slope == (
         pytest.approx(10.0)
     )  # a step of exactly the bound: rounding does not refuse it
+
+
+def test_the_hold_offset_keeps_its_digits_far_along_a_road():
+    """On an arc, the offset of a hold of ds is (-kappa ds^2/2, -kappa ds) at any s: taken from
+    the segment's own curvature, not as a difference of integrals that grow with s."""
+    rd = road.Road(np.array([0.0, 10.0]), np.array([0.0, 0.01]))
+    s = np.array([20.0, 1e3, 1e5, 1e6, 3e6])
+    dy, dpsi = road.hold_offset(rd, s, 0.1)
+    np.testing.assert_allclose(dy, -0.01 * 0.1**2 / 2.0, rtol=1e-12)
+    np.testing.assert_allclose(dpsi, -0.01 * 0.1, rtol=1e-12)
+
+
+@pytest.mark.parametrize("s", [9.95, 4.0, 0.0, 9.999])
+def test_the_hold_offset_across_a_breakpoint_is_the_integral(s):
+    """Against the definition, -int (K1(u) - K1(s)) du over the hold, by scipy's quadrature."""
+    integrate = pytest.importorskip("scipy.integrate")
+    rd = road.Road(np.array([0.0, 10.0]), np.array([0.0, 0.01]))
+    ds = 0.1
+
+    def rise(u):
+        return float(road.heading(rd, u) - road.heading(rd, s))
+
+    dy, dpsi = road.hold_offset(rd, s, ds)
+    exact = integrate.quad(rise, s, s + ds, points=[10.0], epsabs=1e-16, epsrel=1e-13)[0]
+    assert dy == pytest.approx(-exact, rel=1e-9, abs=1e-16)
+    assert dpsi == pytest.approx(-rise(s + ds), rel=1e-12, abs=1e-16)
