@@ -1,9 +1,14 @@
 """Barrier functions, their Lie derivatives and the closed-form safety filter, as pure functions.
 
-Every function takes a state ``[y_R, psi, e]`` of shape ``(3,)`` or a batch ``(N, 3)`` and returns
-floats or arrays of shape ``(N,)`` accordingly (see :mod:`lanekeep_env.ops`). The Lie
-derivatives are along the lagged model (3) written control-affine as (18), except for :func:`cbf`,
-the lag-free baseline, whose Lie derivatives are along the lag-free model (12) and ignore ``e``.
+Every function takes a state `[y_R, psi, e]` of shape `(3,)` or a batch `(N, 3)` and returns
+floats or arrays of shape `(N,)` accordingly (see `lanekeep_env.core.ops`). The Lie
+derivatives are along the lagged model (3) written control-affine as (18), except for `cbf`,
+the lag-free baseline, whose Lie derivatives are along the lag-free model (12) and ignore `e`.
+
+What is proven, in continuous time on model (3), each filter with its own lag: LCCBF (Theorem 2,
+while the filter is feasible) and BSCBF; the lag-free CBF only for the lag-free car (`xi = 0`).
+HOCBF is not a valid CBF under the steering limit (the paper shows that it goes singular,
+(30)-(31)). Everything else is measured.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from lanekeep_env.core.params import Params
 
 
 class Barrier(NamedTuple):
-    """A barrier ``h`` and its Lie derivatives, so that ``dh/dt = lf + lg * u``."""
+    """A barrier `h` and its Lie derivatives, so that `dh/dt = lf + lg * u`."""
 
     h: Scalar
     lf: Scalar
@@ -38,20 +43,20 @@ def _lane_terms(y: Scalar, psi: Scalar, p: Params) -> Barrier:
 
 
 def lane_cbf(state: State, p: Params) -> Scalar:
-    """The lane CBF h (13)-(14), also the lifted h~ of Section IV: ``h >= 0`` keeps the box in."""
+    """The lane CBF h (13)-(14), also the lifted h~ of Section IV: `h >= 0` keeps the box in."""
     y, psi, _ = unstack(state)
     return _lane_value(y, psi, p)
 
 
 def predicted_state(state: State, p: Params) -> tuple[Scalar, Scalar]:
-    """The lag-compensating transformation (20): ``x_hat = x + xi * dx/dt``."""
+    """The lag-compensating transformation (20): `x_hat = x + xi * dx/dt`."""
     y, psi, e = unstack(state)
     # The constant factors first, so that a loop over cars multiplies instead of dividing.
     return y + p.xi * p.V * psi, psi + p.xi * p.V / p.l * e
 
 
 def cbf(state: State, p: Params) -> Barrier:
-    """The lag-free CBF (13), (15): the filter (16)-(17) that treats ``u`` as the steering."""
+    """The lag-free CBF (13), (15): the filter (16)-(17) that treats `u` as the steering."""
     y, psi, _ = unstack(state)
     return _lane_terms(y, psi, p)
 
@@ -67,7 +72,7 @@ def lccbf(state: State, p: Params) -> Barrier:
 
 
 def _backstepping_gap(y: Scalar, psi: Scalar, e: Scalar, p: Params) -> Scalar:
-    """``e - u_v(x)`` of (26), with the virtual controller ``u_v = -k_y y_R - k_psi psi``."""
+    """`e - u_v(x)` of (26), with the virtual controller `u_v = -k_y y_R - k_psi psi`."""
     return e + p.k_y * y + p.k_psi * psi
 
 
@@ -78,7 +83,7 @@ def bscbf_value(state: State, p: Params) -> Scalar:
 
 
 def bscbf(state: State, p: Params) -> Barrier:
-    """The backstepping CBF (26) and its Lie derivatives (27). Needs ``xi > 0``."""
+    """The backstepping CBF (26) and its Lie derivatives (27). Needs `xi > 0`."""
     y, psi, e = unstack(state)
     lane = _lane_terms(y, psi, p)
     eta = _backstepping_gap(y, psi, e, p) / p.mu
@@ -88,14 +93,14 @@ def bscbf(state: State, p: Params) -> Barrier:
 
 
 def hocbf_value(state: State, p: Params) -> Scalar:
-    """The high-order CBF h_ho (28): ``L_F h~ + gamma_ho h~``, with L_F h~ of (19)."""
+    """The high-order CBF h_ho (28): `L_F h~ + gamma_ho h~`, with L_F h~ of (19)."""
     y, psi, e = unstack(state)
     lane = _lane_terms(y, psi, p)
     return lane.lf + lane.lg * e + p.gamma_ho * lane.h
 
 
 def hocbf(state: State, p: Params) -> Barrier:
-    """The high-order CBF (28) and its Lie derivatives (29). Needs ``xi > 0``."""
+    """The high-order CBF (28) and its Lie derivatives (29). Needs `xi > 0`."""
     y, psi, e = unstack(state)
     a, b, c, _ = p.lane_cbf_coefficients
     lane = _lane_terms(y, psi, p)
