@@ -1,8 +1,8 @@
-"""The roads the env names, and random ones: built from :class:`~lanekeep_env.road.Road`.
+"""The roads the env names, and random ones: built from [Road][lanekeep_env.road.centerline.Road].
 
-``straight``, ``curve``, ``s-curve``, ``spiral`` and ``curve-jump`` are fixed roads with a
-straight lead-in; :class:`RandomRoads` draws seeded roads of clothoids and arcs. :func:`road_spec`
-turns the env's ``road=`` into one of them.
+`straight`, `curve`, `s-curve`, `spiral` and `curve-jump` are fixed roads with a straight
+lead-in; [RandomRoads][lanekeep_env.road.named.RandomRoads] draws seeded roads of clothoids and
+arcs. `road_spec` turns the env's `road=` into one of them.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ RADIUS_MAX = 1e9
 
 
 def from_pieces(pieces: list[tuple[float, float]], name: str) -> Road:
-    """A road from ``(length, curvature at its end)`` pieces, starting straight at ``s = 0``."""
+    """A road from `(length, curvature at its end)` pieces, starting straight at `s = 0`."""
     s, kappa = [0.0], [0.0]
     for length, end in pieces:
         checks.in_range("road piece length", length, 0.0, 1e6, "m")
@@ -44,7 +44,22 @@ def curve(
     arc: float = 30.0,
     left: bool = True,
 ) -> Road:
-    """Straight, clothoid, arc of ``radius`` (m), clothoid, straight."""
+    """Straight, clothoid, arc of `radius` (m), clothoid, straight.
+
+    Args:
+        radius: radius of the arc, m, in `[5, 1e9]`.
+        lead: length of the straight lead-in, m.
+        clothoid: length of each clothoid, into and out of the arc, m.
+        arc: length of the arc, m.
+        left: True for a left turn (positive curvature), False for a right one.
+
+    Returns:
+        The road, named `"curve"`, straight again after `lead + 2 clothoid + arc` m.
+    Raises:
+        ValueError: a radius below 5 m (`1/KAPPA_MAX`) or above 1e9 m, a length not in
+            `(0, 1e6]` m, or a road whose curvature changes faster than 10 1/m^2.
+        TypeError: a value that is not a real number, or `left` that is not a bool.
+    """
     kappa = _signed_curvature(radius, left)
     return from_pieces([(lead, 0.0), (clothoid, kappa), (arc, kappa), (clothoid, 0.0)], "curve")
 
@@ -52,20 +67,61 @@ def curve(
 def s_curve(
     radius: float = 100.0, lead: float = 10.0, clothoid: float = 15.0, arc: float = 15.0
 ) -> Road:
-    """Straight, a left arc of ``radius``, a right one, straight: clothoids in between."""
+    """Straight, a left arc of `radius`, a right one, straight: clothoids in between.
+
+    Args:
+        radius: radius of both arcs, m, in `[5, 1e9]`.
+        lead: length of the straight lead-in, m.
+        clothoid: length of the clothoids into the first arc and out of the second, m; the
+            one from left to right is twice as long.
+        arc: length of each arc, m.
+
+    Returns:
+        The road, named `"s-curve"`.
+    Raises:
+        ValueError: a radius below 5 m (`1/KAPPA_MAX`) or above 1e9 m, a length not in
+            `(0, 1e6]` m, or a road whose curvature changes faster than 10 1/m^2.
+        TypeError: a value that is not a real number.
+    """
     k = _signed_curvature(radius, True)
     pieces = [(lead, 0.0), (clothoid, k), (arc, k), (2 * clothoid, -k), (arc, -k), (clothoid, 0.0)]
     return from_pieces(pieces, "s-curve")
 
 
 def spiral(radius: float = 50.0, lead: float = 10.0, length: float = 90.0) -> Road:
-    """Straight, then a clothoid whose radius decreases to ``radius`` (m) over ``length``."""
+    """Straight, then a clothoid whose radius decreases to `radius` (m) over `length`.
+
+    Args:
+        radius: the radius at the end of the clothoid, m, in `[5, 1e9]`; an arc of it beyond.
+        lead: length of the straight lead-in, m.
+        length: length of the clothoid, m.
+
+    Returns:
+        The road, named `"spiral"`.
+    Raises:
+        ValueError: a radius below 5 m (`1/KAPPA_MAX`) or above 1e9 m, a length not in
+            `(0, 1e6]` m, or a road whose curvature changes faster than 10 1/m^2.
+        TypeError: a value that is not a real number.
+    """
     return from_pieces([(lead, 0.0), (length, _signed_curvature(radius, True))], "spiral")
 
 
 def curve_jump(radius: float = 100.0, lead: float = 10.0, arc: float = 60.0) -> Road:
-    """Straight, then at once an arc of ``radius``: a curvature step (over 0.1 m), which a
-    lagged actuator cannot follow; the filters need a preview of the lag to meet it."""
+    """Straight, then at once an arc of `radius`: a curvature step (over 0.1 m), which a
+    lagged actuator cannot follow; the filters need a preview of the lag to meet it.
+
+    Args:
+        radius: radius of the arc, m, in `[5, 1e9]`.
+        lead: length of the straight lead-in, m.
+        arc: length of the arc, m; the road then steps back to straight (over 0.1 m).
+
+    Returns:
+        The road, named `"curve-jump"`.
+    Raises:
+        ValueError: a radius below 5 m (`1/KAPPA_MAX`) or above 1e9 m, a length not in
+            `(0, 1e6]` m, or a road whose curvature changes faster than 10 1/m^2.
+        TypeError: a value that is not a real number.
+    """
     kappa = _signed_curvature(radius, True)
     return from_pieces([(lead, 0.0), (0.1, kappa), (arc, kappa), (0.1, 0.0)], "curve-jump")
 
@@ -77,11 +133,23 @@ def _signed_curvature(radius: float, left: bool) -> float:
 
 @dataclass(frozen=True)
 class RandomRoads:
-    """Seeded random roads of clothoids and arcs on a grid of ``cell`` m.
+    """Seeded random roads of clothoids and arcs on a grid of `cell` m.
 
-    Each cell after a straight first one is, with probability ``arc``, an arc (the curvature
-    held), else a clothoid to a curvature drawn uniformly within ``+-kappa_rate_max * cell`` of
-    the last, cut to ``|kappa| <= kappa_max``. Curvature is continuous along every road.
+    Each cell after a straight first one is, with probability `arc`, an arc (the curvature
+    held), else a clothoid to a curvature drawn uniformly within `+-kappa_rate_max * cell` of
+    the last, cut to `|kappa| <= kappa_max`. Curvature is continuous along every road.
+    `road="random"` is `RandomRoads()`.
+
+    Attributes:
+        kappa_max: the sharpest curvature, 1/m, in `(0, 0.2]` (default 0.01: a radius of at
+            least 100 m).
+        kappa_rate_max: the fastest change of curvature, 1/m^2, in `(0, 1]` (default 5e-4).
+        cell: the length of each piece, m, in `[0.1, 1e4]` (default 10).
+        arc: the probability that a piece is an arc, in `[0, 1]` (default 0.3).
+
+    Raises:
+        ValueError: a value out of its range.
+        TypeError: a value that is not a real number.
     """
 
     kappa_max: float = 0.01  # 1/m: a radius of at least 100 m
@@ -106,7 +174,23 @@ class RandomRoads:
         return min(max(kappa + change, -self.kappa_max), self.kappa_max)
 
     def draw(self, rng: np.random.Generator, length: float, n: int | None = None) -> Road:
-        """One road (``n=None``) or ``n`` roads ``(n, cells)`` covering ``length`` m."""
+        """One road (`n=None`) or `n` roads `(n, cells)` covering `length` m.
+
+        One number of `rng` per call, whatever the length, and a longer road drawn from the
+        same generator state extends a shorter one.
+
+        Args:
+            rng: the generator to draw with (the env's `np_random`).
+            length: the arc length the road must cover, m.
+            n: the number of roads, for a batch; None for one.
+
+        Returns:
+            A road named `"random"` with breakpoints every `cell` m: `kappa` of shape
+                `(cells,)`, or `(n, cells)` for a batch.
+
+        Raises:
+            ValueError: the road would need more than 100,000 cells.
+        """
         cells = math.ceil(length / self.cell) + 2
         if cells > MAX_BREAKPOINTS:
             raise ValueError(
@@ -139,9 +223,8 @@ ROAD_NAMES = (*NAMED_ROADS, "random")
 
 
 def road_spec(road: object) -> Road | RandomRoads:
-    """What the env's ``road=`` takes: a name of :data:`ROAD_NAMES`, a :class:`Road`, a
-    :class:`RandomRoads` (``"random"`` is ``RandomRoads()``) or the JSON form of either
-    (:func:`to_json`)."""
+    """What the env's `road=` takes: a name of `ROAD_NAMES`, a `Road`, a `RandomRoads`
+    (`"random"` is `RandomRoads()`) or the JSON form of either (`to_json`)."""
     if isinstance(road, Mapping):
         road = from_json(road)
     if isinstance(road, (Road, RandomRoads)):
@@ -153,9 +236,9 @@ def road_spec(road: object) -> Road | RandomRoads:
 
 
 def to_json(spec: Road | RandomRoads) -> dict[str, Any]:
-    """The JSON form of a road (what ``run.json`` and ``env.spec.to_json()`` record):
-    ``{"type": "Road", "s": [...], "kappa": [...], "name": ...}`` or
-    ``{"type": "RandomRoads", "kappa_max": ..., ...}``; :func:`from_json` inverts it exactly
+    """The JSON form of a road (what `run.json` and `env.spec.to_json()` record):
+    `{"type": "Road", "s": [...], "kappa": [...], "name": ...}` or
+    `{"type": "RandomRoads", "kappa_max": ..., ...}`; `from_json` inverts it exactly
     (floats go through JSON's shortest round-trip repr)."""
     if isinstance(spec, Road):
         if spec.kappa.ndim != 1:
@@ -172,7 +255,7 @@ def to_json(spec: Road | RandomRoads) -> dict[str, Any]:
 
 
 def from_json(form: Mapping[str, Any]) -> Road | RandomRoads:
-    """The road of a JSON form of :func:`to_json`; an error naming any key it does not take."""
+    """The road of a JSON form of `to_json`; an error naming any key it does not take."""
     if any(not isinstance(key, str) for key in form):
         raise TypeError(f"road={dict(form)!r}: its keys must be strings"[:300])
     kind = checks.choice("road type", form.get("type"), tuple(JSON_FIELDS))
