@@ -1,14 +1,17 @@
-"""PPO nominal policies trained under a safety filter (stable-baselines3; the ``rl`` extra).
+"""PPO nominal policies trained under a safety filter (stable-baselines3; the `rl` extra).
 
-:func:`make_env` stacks the env for training: the filter innermost on LaneKeepLag-v0, so that it
-sees physical commands and the true state; then the task; then the action rescaled to ``[-1, 1]``
-for PPO; then stable-baselines3's ``Monitor``. :func:`train` trains and saves ``model.zip`` with
-``run.json`` (env, filter and task parameters, seed, safety counts, learning curve);
-:func:`load` returns a policy with ``predict`` that ``scripts/evaluate.py`` accepts.
+[make_env][agents.rl.ppo.make_env] stacks the env for training: the filter innermost on
+LaneKeepLag-v0, so that it sees physical commands and the true state; then the task; then the
+action rescaled to `[-1, 1]` for PPO; then stable-baselines3's `Monitor`.
+[train][agents.rl.ppo.train] trains and saves `model.zip` with `run.json` (env, filter and task
+parameters, seed, safety counts, learning curve); [load][agents.rl.ppo.load] returns a policy
+with `predict` that `scripts/evaluate.py` accepts.
 
-Task defaults: ``dt = 0.05`` s (200 steps per 10 s episode, an RL-friendly horizon; the sampled
-filters keep their guarantee up to 0.1 s) and initial states from S_lc ∩ S~, so that training
-under LCCBF is safe from its first step.
+Task defaults: `dt = 0.05` s (200 steps per 10 s episode, an RL-friendly horizon) and initial
+states from S_lc ∩ S~, so that training under LCCBF starts inside its safe set. The period lies
+inside the sampled LCCBF filter's rule `min(xi, l/V)/2` (0.135 s at Table I), a rule drawn from
+measured periods, not a guarantee: what the sampled filter proves is `h_lc >= 0` at the sample
+instants while it is feasible, on its model; between samples it is measured.
 """
 
 from __future__ import annotations
@@ -82,9 +85,28 @@ def make_env(
     intervention_penalty: float = 0.0,
     **env_kwargs: Any,
 ) -> gym.Env:
-    """The training stack: :func:`make_task_env` -> actions rescaled to [-1, 1] -> Monitor ->
-    the intervention penalty where ``intervention_penalty > 0`` (outside Monitor, so that
-    ``info["episode"]["r"]`` stays the task's return)."""
+    """The training stack: `make_task_env` -> actions rescaled to [-1, 1] -> Monitor ->
+    the intervention penalty where `intervention_penalty > 0` (outside Monitor, so that
+    `info["episode"]["r"]` stays the task's return).
+
+    Args:
+        filter: `"none"` or a filter's barrier: `"cbf"`, `"lccbf"`, `"bscbf"`, `"hocbf"`.
+        task: `"center"` (hold the lane centre) or `"track"` (follow a moving lateral
+            reference `y_ref(t)`, m).
+        sampled: the filter's `sampled=`: True (default) for the sampled-data filter, False
+            for the paper's instantaneous (10)-(11).
+        intervention_penalty: `c` of the penalty `c (u_filtered - u_nominal)^2` subtracted
+            from each reward (commands dimensionless); 0 for none.
+        **env_kwargs: LaneKeepLag-v0's arguments (units as there), over the task's defaults
+            (`dt=0.05` s, `init_set="lccbf"`; `track` also `terminate_on_violation=False`).
+
+    Returns:
+        The wrapped env, whose actions lie in `[-1, 1]` (`u / u_max`).
+
+    Raises:
+        ValueError: an unknown filter or task, an intervention penalty without a filter, or
+            an error of the env's or the filter's arguments.
+    """
     env = make_task_env(filter, task, sampled, **env_kwargs)
     one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
     env = RecordedMonitor(PicklableRescaleAction(env, -one, one))
@@ -98,7 +120,7 @@ def make_env(
 
 
 class PicklableRescaleAction(gym.wrappers.RescaleAction):
-    """gymnasium's ``RescaleAction``, which holds its map as a closure that pickle cannot
+    """gymnasium's `RescaleAction`, which holds its map as a closure that pickle cannot
     store: the map is left out of the pickle and rebuilt from the recorded bounds, the same
     one (SubprocVecEnv and copies of the training stack need it)."""
 
@@ -113,9 +135,9 @@ class PicklableRescaleAction(gym.wrappers.RescaleAction):
 
 
 class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):
-    """stable-baselines3's ``Monitor``, recording its arguments as gymnasium's own wrappers do,
-    so that the env spec of the whole stack can rebuild it (``gymnasium``'s ``check_env`` does).
-    It adds the episode's cost, the sum of ``info["cost"]``, to ``info["episode"]["cost"]``."""
+    """stable-baselines3's `Monitor`, recording its arguments as gymnasium's own wrappers do,
+    so that the env spec of the whole stack can rebuild it (`gymnasium`'s `check_env` does).
+    It adds the episode's cost, the sum of `info["cost"]`, to `info["episode"]["cost"]`."""
 
     def __init__(self, env: gym.Env, **kwargs: Any) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
@@ -150,13 +172,42 @@ def train(
     corrected_actions: bool = False,
     **env_kwargs: Any,
 ) -> PPO:
-    """Train PPO on the task under the filter, save ``out/model.zip`` and ``out/run.json``.
+    """Train PPO on the task under the filter, save `out/model.zip` and `out/run.json`.
 
-    ``intervention_penalty`` (c) subtracts ``c (u_filtered - u_nominal)^2`` from each reward;
-    ``cost_limit`` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
-    ``lagrangian_lr``; ``corrected_actions`` stores the filtered command as the action taken
-    (:mod:`agents.safe_rl`, :mod:`agents.callbacks`). The TensorBoard run is named by
-    :func:`agents.runs.run_name`.
+    `intervention_penalty` (c) subtracts `c (u_filtered - u_nominal)^2` from each reward;
+    `cost_limit` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
+    `lagrangian_lr`; `corrected_actions` stores the filtered command as the action taken
+    (`agents.rl.safe_rl`, `agents.rl.callbacks`). The TensorBoard run is named by
+    `agents.rl.runs.run_name`.
+
+    Args:
+        out: the folder of the run, made if missing; `model.zip` and `run.json` go there.
+        filter: `"none"` or a filter's barrier: `"cbf"`, `"lccbf"`, `"bscbf"`, `"hocbf"`.
+        task: `"center"` or `"track"`.
+        timesteps: PPO's training budget, in env steps over all copies.
+        seed: seeds PPO and the envs.
+        n_envs: the number of env copies PPO collects from.
+        subproc: run the copies in subprocesses (`SubprocVecEnv`) when `n_envs > 1`.
+        tensorboard: a folder for TensorBoard logs (needs tensorboard), or None.
+        progress_bar: show stable-baselines3's progress bar.
+        intervention_penalty: `c` of the penalty `c (u_filtered - u_nominal)^2` per step; needs
+            a filter.
+        cost_limit: the cost budget `d` of PPO-Lagrangian, violating steps per episode; None
+            for plain PPO.
+        lagrangian_lr: Adam's step size on the multiplier (default 0.035).
+        corrected_actions: store the filtered command as the action taken; needs a filter.
+        **env_kwargs: LaneKeepLag-v0's arguments (units as there), over the task's defaults;
+            recorded in `run.json`.
+
+    Returns:
+        The trained stable-baselines3 PPO model.
+
+    Raises:
+        ValueError: an intervention penalty or corrected actions without a filter, an unknown
+            filter or task, env arguments that `run.json` cannot record, or an `out` that is a
+            file or cannot be written.
+        TypeError: an `out` that is not a path.
+        ImportError: `tensorboard` is given and tensorboard is not installed.
     """
     import torch
 
@@ -220,7 +271,7 @@ def train(
 def training_envs(
     factory: Any, n_envs: int, subproc: bool, seed: int, multiplier: LagrangeMultiplier | None
 ) -> VecEnv:
-    """``n_envs`` copies of the training stack, seeded, in subprocesses if asked; rewards
+    """`n_envs` copies of the training stack, seeded, in subprocesses if asked; rewards
     shaped by the Lagrange multiplier where there is one."""
     venv: VecEnv = (SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv)([factory] * n_envs)
     venv.seed(seed)
@@ -239,7 +290,7 @@ def safe_rl_callbacks(
 
 
 def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
-    """The run's safety counts and curves for ``run.json``."""
+    """The run's safety counts and curves for `run.json`."""
     record: dict[str, Any] = {
         "safety": safety.counter.summary(),
         "learning_curve": safety.curve,
@@ -253,7 +304,7 @@ def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
 
 
 def save(out: Path, model: PPO, run: dict[str, Any]) -> None:
-    """``model.zip``, then ``run.json``: a folder with ``run.json`` holds a finished run (an
+    """`model.zip`, then `run.json`: a folder with `run.json` holds a finished run (an
     interrupted sweep trusts it), so that file is written last, whole."""
     out.mkdir(parents=True, exist_ok=True)
     model.save(out / "model.zip")
@@ -275,7 +326,7 @@ def safety_summary(run: dict[str, Any]) -> str:
 
 
 def require_tensorboard() -> None:
-    """An ImportError naming the extra, unless tensorboard (for ``--tensorboard``) is there."""
+    """An ImportError naming the extra, unless tensorboard (for `--tensorboard`) is there."""
     try:
         import tensorboard  # noqa: F401
     except ImportError as error:
@@ -286,9 +337,14 @@ def require_tensorboard() -> None:
 class TrainedPolicy:
     """A saved PPO model with what it was trained on.
 
-    ``predict`` is stable-baselines3's, except that it returns the physical command
-    ``u = tan(delta)`` that LaneKeepLag-v0 takes, undoing the ``[-1, 1]`` rescaling of training.
-    :meth:`make_env` rebuilds the env it was trained on, for that ``predict``.
+    `predict` is stable-baselines3's, except that it returns the physical command
+    `u = tan(delta)` that LaneKeepLag-v0 takes, undoing the `[-1, 1]` rescaling of training.
+    [make_env][agents.rl.ppo.TrainedPolicy.make_env] rebuilds the env it was trained on, for
+    that `predict`. [load][agents.rl.ppo.load] builds one.
+
+    Args:
+        model: the stable-baselines3 PPO model.
+        run: the run's record, `run.json` as a dict (its `task`, `filter` and `env_kwargs`).
     """
 
     def __init__(self, model: PPO, run: dict[str, Any]) -> None:
@@ -303,13 +359,33 @@ class TrainedPolicy:
         episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
+        """The policy's physical command for each observation.
+
+        Args:
+            observation: one observation of the env it was trained on, or a batch.
+            state: the recurrent state, as stable-baselines3's `predict` takes it.
+            episode_start: whether each observation starts an episode, as there.
+            deterministic: the policy's mean action (default) rather than a sample.
+
+        Returns:
+            `(action, state)`: float32 commands `u = tan(delta_cmd)`, dimensionless, in
+                `[-u_max, u_max]` for PPO's actions in `[-1, 1]`; and the next state.
+        """
         action, state = self.model.predict(observation, state, episode_start, deterministic)
         return (action * self.u_max).astype(np.float32), state
 
     def make_env(self, filter: str | None = None, **env_kwargs: Any) -> gym.Env:
         """The env the model was trained on (LaneKeepLag-v0 with its parameters -> its filter ->
-        its task), taking the physical commands of :meth:`predict`. ``filter`` deploys it
-        under another filter (``"none"``: without one); ``env_kwargs`` override the car's."""
+        its task), taking the physical commands of `predict`. `filter` deploys it
+        under another filter (`"none"`: without one); `env_kwargs` override the car's.
+
+        Args:
+            filter: the filter to deploy under; None: the one it was trained under.
+            **env_kwargs: LaneKeepLag-v0's arguments (units as there) over those of training.
+
+        Returns:
+            The env, unscaled: its actions are physical commands `u`.
+        """
         return make_task_env(
             self.filter if filter is None else filter,
             self.task,
@@ -318,8 +394,21 @@ class TrainedPolicy:
 
 
 def load(path: str | Path) -> TrainedPolicy:
-    """The policy in ``path``: a model file saved by :func:`train` (with the ``run.json`` that
-    :func:`train` writes beside it), or the folder that holds ``model.zip`` and ``run.json``."""
+    """The policy in `path`: a model file saved by [train][agents.rl.ppo.train] (with the
+    `run.json` that it writes beside it), or the folder that holds `model.zip` and `run.json`.
+
+    Args:
+        path: the model file, or its folder.
+
+    Returns:
+        The policy, with what it was trained on.
+
+    Raises:
+        TypeError: `path` is not a path.
+        FileNotFoundError: no model file there, or no `run.json` beside it.
+        ValueError: the file is not a stable-baselines3 PPO model, or `run.json` is not a
+            run record of `train`.
+    """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path={path!r}: must be a path to a model file or its folder")
     path = Path(path)
