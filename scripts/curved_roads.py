@@ -1,21 +1,21 @@
 """Violation rates of every filter on curved roads, with and without the feedforward's xi term.
 
-A grid of evaluation cells (``agents.evaluation``): from states drawn uniformly from S_lc ∩ S~
+A grid of evaluation cells (`agents.evaluation`): from states drawn uniformly from S_lc ∩ S~
 (in the lane narrowed for the road's curvature, the filters' lane), for 10 s, the nominal
-controller (4) with its curvature feedforward (``linear``) and the worst-case commands of
-``scripts/zoh_safety.py`` (``adversarial``: full lock either way, bang-bang every 0.2 s and
+controller (4) with its curvature feedforward (`linear`) and the worst-case commands of
+`scripts/zoh_safety.py` (`adversarial`: full lock either way, bang-bang every 0.2 s and
 1 s, a quarter of the episodes each) drive the car on each road at each control period, under
-no filter, the lag-free CBF, LCCBF with the full feedforward ``l kappa + xi l dkappa/dt``, with
+no filter, the lag-free CBF, LCCBF with the full feedforward `l kappa + xi l dkappa/dt`, with
 the curvature only (no xi term) and with none, BSCBF and HOCBF. A second grid shrinks the
-radius of the ``curve`` road until the env refuses it. ``random`` draws one road per episode.
+radius of the `curve` road until the env refuses it. `random` draws one road per episode.
 
     python scripts/curved_roads.py [--episodes 1000] [--roads curve s-curve random curve-jump]
         [--periods 0.01 0.05] [--radii 500 200 100 50 30 20 12 10] [--filters none lccbf ...]
         [--out results/curved_roads.json]
-    python scripts/curved_roads.py --markdown results/curved_roads.json  # the README's tables
+    python scripts/curved_roads.py --markdown results/curved_roads.json  # docs/curved_roads.md's
 
-A filter is named ``barrier[:feedforward]`` (``lccbf:curvature``; the feedforward is ``full`` by
-default). The fused path runs every cell (the ``fast`` extra); the numpy path gives the same
+A filter is named `barrier[:feedforward]` (`lccbf:curvature`; the feedforward is `full` by
+default). The fused path runs every cell (the `fast` extra); the numpy path gives the same
 numbers, slower.
 """
 

@@ -3,28 +3,28 @@
 The filters keep their design model, (3) with Table I's car and the car's speed; the car departs
 from it along one axis at a time (the rest at Table I, V = 10 m/s, dt = 0.01 s):
 
-* ``lag``: the filter assumes ``xi_filter`` = 0.5 to 2 times the car's lag of 0.3 s;
-* ``speed``: V from 5 to 30 m/s (the filter knows V; a range of operation, not a mismatch);
-* ``dynamic``: the dynamic single-track model at 10, 20 and 30 m/s, dry and wet tyres;
-* ``rate``: a steering-rate limit of 2, 1 and 0.5 rad/s;
-* ``disturbance``: gusts of lateral velocity (the drift a crosswind would cause), a value in
-  ``[-A, A]`` m/s held for 1 s, A = 0.1, 0.2, 0.5;
-* ``noise``: Gaussian observation noise, sigma = 0.02, 0.05, 0.1 m on y_R and a tenth of it
+* `lag`: the filter assumes `xi_filter` = 0.5 to 2 times the car's lag of 0.3 s;
+* `speed`: V from 5 to 30 m/s (the filter knows V; a range of operation, not a mismatch);
+* `dynamic`: the dynamic single-track model at 10, 20 and 30 m/s, dry and wet tyres;
+* `rate`: a steering-rate limit of 2, 1 and 0.5 rad/s;
+* `disturbance`: gusts of lateral velocity (the drift a crosswind would cause), a value in
+  `[-A, A]` m/s held for 1 s, A = 0.1, 0.2, 0.5;
+* `noise`: Gaussian observation noise, sigma = 0.02, 0.05, 0.1 m on y_R and a tenth of it
   (rad, 1) on psi and e; the filters read the noisy state.
 
-Every setting runs ``--episodes`` episodes of 10 s from states of S_lc ∩ S~ under the nominal
-controller (4) (``linear``) and as many under four adversarial commands (``adversarial``: full
+Every setting runs `--episodes` episodes of 10 s from states of S_lc ∩ S~ under the nominal
+controller (4) (`linear`) and as many under four adversarial commands (`adversarial`: full
 lock either way and bang-bang every 0.2 s and 1 s, a quarter each), for no filter, CBF, LCCBF,
-BSCBF and HOCBF. Where LCCBF lets a car out, the map tries ``--margins`` in turn until no episode
+BSCBF and HOCBF. Where LCCBF lets a car out, the map tries `--margins` in turn until no episode
 of either group leaves the lane, and reports each group's smallest margin with its price: the
 nominal controller's tracking error (mean |y_R|), filter activity and steering, against LCCBF
 without a margin from the same starts. With a margin, episodes start in S_lc ∩ S~ of the lane
 narrowed by it (the filter's own set). Where no margin is enough, the search runs again at the
-gain ``--stiff-gamma``.
+gain `--stiff-gamma`.
 
     python scripts/robustness.py [--episodes 10000] [--axes lag speed dynamic rate ...]
         [--margins 0.05 0.1 ... 0.7] [--out results/robustness.json]
-    python scripts/robustness.py --markdown docs/results/robustness.json  # the README's table
+    python scripts/robustness.py --markdown docs/results/robustness.json  # docs/robustness.md's
 """
 
 from __future__ import annotations
@@ -64,7 +64,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/robustness.json"))
-    parser.add_argument("--markdown", type=Path, help="print a saved map as the README's table")
+    parser.add_argument(
+        "--markdown", type=Path, help="print a saved map as the table of docs/robustness.md"
+    )
     args = parser.parse_args(argv)
     try:
         check_episodes(args.episodes)

@@ -3,11 +3,11 @@
     python scripts/safe_rl_figure.py --results results/safe_rl/results.json
     python scripts/safe_rl_figure.py   # redraws docs/figures/safe_rl.png from docs/results/
 
-Reads the ``results.json`` that ``agents.sweep`` writes (one row per trial), groups the trials
-by variant (everything but the seed), prints the Markdown table of the README and draws four
+Reads the `results.json` that `agents.sweep` writes (one row per trial), groups the trials
+by variant (everything but the seed), prints the Markdown table of docs/safe_rl.md and draws four
 panels: violating steps during training; the violation rate deployed with and without the
 filter; the tracking error with the filter; how often the filter acts, in training and
-deployed. ``--filter`` names the deployment filter the table calls "with filter".
+deployed. `--filter` names the deployment filter the table calls "with filter".
 """
 
 from __future__ import annotations

@@ -14,11 +14,11 @@ from lanekeep_env.core import extras
 plt = extras.pyplot("drawing")  # matplotlib on Agg, or an ImportError naming the plot extra
 DOCS_RESULTS = Path("docs/results/safe_rl.json")
 DOCS_FIGURE = Path("docs/figures/safe_rl.png")
-LAG = 0.3  # s: Table I's, the README's comparison
+LAG = 0.3  # s: Table I's, the comparison's on docs/safe_rl.md
 
 
 def label(row: dict[str, Any]) -> str:
-    """What a variant is, in words: the task and the lag where they are not the README's."""
+    """What a variant is, in words: the task and the lag where they are not docs/safe_rl.md's."""
     if row["filter"] == "none":
         words = ["PPO" if row["cost_limit"] is None else "PPO-Lagrangian"]
     else:
