@@ -1,15 +1,15 @@
 """Road geometry: a centre line of piecewise-linear curvature, as pure functions of arc length.
 
-A :class:`Road` is given by breakpoints ``s_0 = 0 < s_1 < ... < s_n`` (m) and the curvature
-``kappa_i`` (1/m, positive turning left) at each. Between breakpoints the curvature is linear in
-``s`` (a clothoid; an arc where both ends agree), and beyond the last one it stays constant, so a
-road goes on for ever. Before ``s = 0`` it is an arc of the first curvature.
+A [Road][lanekeep_env.road.centerline.Road] is given by breakpoints `s_0 = 0 < s_1 < ... < s_n`
+(m) and the curvature `kappa_i` (1/m, positive turning left) at each. Between breakpoints the
+curvature is linear in `s` (a clothoid; an arc where both ends agree), and beyond the last one it
+stays constant, so a road goes on for ever. Before `s = 0` it is an arc of the first curvature.
 
-With ``K1(s) = int_0^s kappa`` (the tangent's angle) and ``K2(s) = int_0^s K1``, both closed form
+With `K1(s) = int_0^s kappa` (the tangent's angle) and `K2(s) = int_0^s K1`, both closed form
 on each segment, the road's effect on the small-angle model over a hold is exact (see
-:func:`hold_offset`). Every function takes one ``s`` as a float or many as an array; a road's
-``kappa`` may also be ``(N, n)``, one row per car of a batch sharing the breakpoints (the random
-roads of :mod:`lanekeep_env.roads` do). The roads the env names are built in that module.
+`hold_offset`). Every function takes one `s` as a float or many as an array; a road's
+`kappa` may also be `(N, n)`, one row per car of a batch sharing the breakpoints (the random
+roads of `lanekeep_env.road.named` do). The roads the env names are built in that module.
 """
 
 from __future__ import annotations
@@ -35,13 +35,32 @@ MAX_BREAKPOINTS = 100_000
 
 @dataclass(frozen=True, eq=False)
 class Road:
-    """A centre line: curvature ``kappa`` (1/m) at breakpoints ``s`` (m), linear in between."""
+    """A centre line: curvature `kappa` (1/m) at breakpoints `s` (m), linear in between.
+
+    A clothoid between breakpoints (an arc where both ends agree), constant beyond the last
+    one, and an arc of the first curvature before `s = 0`. The arrays are checked once and
+    made read-only.
+
+    Attributes:
+        s: the breakpoints, m: `s[0] = 0`, increasing, 1 to 100,000 of them.
+        kappa: the curvature at each breakpoint, 1/m, positive turning left, `|kappa| <= 0.2`
+            (`KAPPA_MAX`); shape `(n,)`, or `(N, n)` for a batch of N cars' roads.
+        name: a name for the road, shown in records (default `"custom"`).
+        table: computed, not an argument: `(4, n)` or `(N, 4, n)`, kappa (1/m), dkappa/ds
+            (1/m^2), K1 (rad) and K2 (m) at the breakpoints.
+
+    Raises:
+        ValueError: the arrays are not finite or of those shapes, `s` does not start at 0 or
+            does not increase, `|kappa|` exceeds `KAPPA_MAX`, the curvature changes faster
+            than `SLOPE_MAX` (10 1/m^2), or the road is so long that K1 and K2 overflow.
+        TypeError: the arrays hold no real numbers, or `name` is not a string.
+    """
 
     s: Array
     kappa: Array
     name: str = "custom"
     table: Array = field(init=False, repr=False)
-    """``(4, n)``, or ``(N, 4, n)`` for a batch: kappa, dkappa/ds, K1 and K2 at the breakpoints."""
+    """`(4, n)`, or `(N, 4, n)` for a batch: kappa, dkappa/ds, K1 and K2 at the breakpoints."""
 
     def __post_init__(self) -> None:
         s = _finite_array("s", self.s)
@@ -80,7 +99,7 @@ class Road:
             object.__setattr__(self, name, value)
 
     def with_rows(self, rows: NDArray[np.intp], kappa: Array) -> Road:
-        """A batch with the curvature of cars ``rows`` replaced by ``kappa`` ``(len(rows), n)``:
+        """A batch with the curvature of cars `rows` replaced by `kappa` `(len(rows), n)`:
         only their tables are computed anew (a vector env's autoreset)."""
         rows = np.asarray(rows)
         if self.kappa.ndim != 2:
@@ -102,12 +121,12 @@ class Road:
 
     @property
     def max_curvature(self) -> float:
-        """The largest ``|kappa|`` anywhere on the road, 1/m."""
+        """The largest `|kappa|` anywhere on the road, 1/m."""
         return float(np.abs(self.kappa).max())
 
     @property
     def max_curvature_slope(self) -> float:
-        """The largest ``|dkappa/ds|``, 1/m^2."""
+        """The largest `|dkappa/ds|`, 1/m^2."""
         return float(np.abs(self.table[..., 1, :]).max())
 
     @property
@@ -115,7 +134,7 @@ class Road:
         return not np.any(self.kappa)
 
     def row(self, i: int) -> Road:
-        """Car ``i``'s road of a batch ``(N, n)``."""
+        """Car `i`'s road of a batch `(N, n)`."""
         return Road(self.s, self.kappa[i], self.name) if self.kappa.ndim == 2 else self
 
     def __eq__(self, other: object) -> bool:
@@ -142,8 +161,8 @@ def _finite_array(name: str, value: ArrayLike) -> Array:
 
 
 def _table(s: Array, kappa: Array) -> Array:
-    """:attr:`Road.table` of breakpoints ``s`` and curvatures ``kappa`` ``(n,)`` or ``(N, n)``;
-    a ValueError if the curvature changes faster than :data:`SLOPE_MAX`."""
+    """`Road.table` of breakpoints `s` and curvatures `kappa` `(n,)` or `(N, n)`;
+    a ValueError if the curvature changes faster than `SLOPE_MAX`."""
     steps = np.diff(s)
     first = np.zeros((*kappa.shape[:-1], 1))  # slope 0 after the last breakpoint, K = 0 at 0
     slope = np.concatenate([np.diff(kappa, axis=-1) / steps, first], axis=-1)
@@ -165,10 +184,10 @@ Segment = tuple[Scalar, Scalar, Scalar, Scalar, Scalar]
 
 
 def segment(grid: Array, table: Array, s: Scalar) -> Segment:
-    """``(sigma, kappa_i, slope_i, K1_i, K2_i)`` of the segment of breakpoints ``grid`` holding
-    ``s``, with ``sigma`` the distance from its start; ``table`` is a road's :attr:`Road.table`
-    (a batch's pairs car ``i`` with ``s[i]``). Before ``s = 0`` the road is an arc: slope 0.
-    Compiled code has its own twin of this lookup (``lanekeep_env.compiled``); the math on
+    """`(sigma, kappa_i, slope_i, K1_i, K2_i)` of the segment of breakpoints `grid` holding
+    `s`, with `sigma` the distance from its start; `table` is a road's `Road.table`
+    (a batch's pairs car `i` with `s[i]`). Before `s = 0` the road is an arc: slope 0.
+    Compiled code has its own twin of this lookup (`lanekeep_env.compiled`); the math on
     top of it is shared."""
     if not isinstance(s, np.ndarray):
         i = int(np.searchsorted(grid, s, side="right")) - 1
@@ -189,36 +208,36 @@ def segment(grid: Array, table: Array, s: Scalar) -> Segment:
 
 
 def curvature_of(grid: Array, table: Array, s: Scalar) -> Scalar:
-    """``kappa(s)``, 1/m."""
+    """`kappa(s)`, 1/m."""
     sigma, kappa, slope, _, _ = segment(grid, table, s)
     return kappa + slope * sigma
 
 
 def curvature_slope_of(grid: Array, table: Array, s: Scalar) -> Scalar:
-    """``dkappa/ds`` at ``s`` (the segment ahead at a breakpoint), 1/m^2."""
+    """`dkappa/ds` at `s` (the segment ahead at a breakpoint), 1/m^2."""
     return segment(grid, table, s)[2]
 
 
 def heading_of(grid: Array, table: Array, s: Scalar) -> Scalar:
-    """``K1(s) = int_0^s kappa``: the tangent's angle at ``s`` from the one at 0, rad."""
+    """`K1(s) = int_0^s kappa`: the tangent's angle at `s` from the one at 0, rad."""
     sigma, kappa, slope, k1, _ = segment(grid, table, s)
     return k1 + sigma * (kappa + sigma * slope / 2.0)
 
 
 def heading_integral_of(grid: Array, table: Array, s: Scalar) -> Scalar:
-    """``K2(s) = int_0^s K1``, m."""
+    """`K2(s) = int_0^s K1`, m."""
     sigma, kappa, slope, k1, k2 = segment(grid, table, s)
     return k2 + sigma * (k1 + sigma * (kappa / 2.0 + sigma * slope / 6.0))
 
 
 def hold_offset_of(grid: Array, table: Array, s: Scalar, ds: float) -> tuple[Scalar, Scalar]:
-    """What the road adds to ``(y_R, psi)`` of the small-angle model while the car drives from
-    ``s`` to ``s + ds`` at constant speed: ``dpsi/dt = ... - V kappa`` integrates to
-    ``-(K1(s + ds) - K1(s))``, and ``dy/dt = V psi`` to ``-(K2(s + ds) - K2(s) - ds K1(s))``.
+    """What the road adds to `(y_R, psi)` of the small-angle model while the car drives from
+    `s` to `s + ds` at constant speed: `dpsi/dt = ... - V kappa` integrates to
+    `-(K1(s + ds) - K1(s))`, and `dy/dt = V psi` to `-(K2(s + ds) - K2(s) - ds K1(s))`.
     Exact for any number of breakpoints crossed. Within one segment (the common case: a hold
     is shorter than a segment) the differences are taken in closed form from the segment's own
-    curvature, ``ds kappa(s) + ds^2 slope/2`` and ``ds^2 kappa(s)/2 + ds^3 slope/6``, since
-    ``K1`` and ``K2`` grow with ``s`` and their differences would lose digits far along a road
+    curvature, `ds kappa(s) + ds^2 slope/2` and `ds^2 kappa(s)/2 + ds^3 slope/6`, since
+    `K1` and `K2` grow with `s` and their differences would lose digits far along a road
     (a relative 3e-2 at 3e6 m)."""
     k1, k1_ahead = heading_of(grid, table, s), heading_of(grid, table, s + ds)
     k2 = heading_integral_of(grid, table, s)
@@ -249,19 +268,31 @@ def heading_integral(rd: Road, s: Scalar) -> Scalar:
 
 
 def hold_offset(rd: Road, s: Scalar, ds: float) -> tuple[Scalar, Scalar]:
-    """:func:`hold_offset_of` on road ``rd``."""
+    """`hold_offset_of` on road `rd`."""
     return hold_offset_of(rd.s, rd.table, s, ds)
 
 
 def lane_narrowing(p: Params, kappa_max: float) -> float:
     """How far (m) a box corner can sit inside the straight-lane boundary yet outside the curved
-    one, on roads with ``|kappa| <= kappa_max``.
+    one, on roads with `|kappa| <= kappa_max`.
 
-    In the frame of the road's tangent at the rear axle, a corner lies within ``d =
-    hypot(l + l_f, w/2)`` of the axle, and a lane boundary is a curve through ``(0, +-y_max)``
-    tangent to the axis with curvature at most ``1/rho``, ``rho = 1/kappa_max - y_max``. Such a
-    curve stays within the sagitta ``rho - sqrt(rho^2 - x^2)`` of its tangent at abscissa ``x``,
-    so a corner with ``|y| <= y_max - delta``, ``delta = rho - sqrt(rho^2 - d^2)``, is in the lane.
+    In the frame of the road's tangent at the rear axle, a corner lies within `d =
+    hypot(l + l_f, w/2)` of the axle, and a lane boundary is a curve through `(0, +-y_max)`
+    tangent to the axis with curvature at most `1/rho`, `rho = 1/kappa_max - y_max`. Such a
+    curve stays within the sagitta `rho - sqrt(rho^2 - x^2)` of its tangent at abscissa `x`,
+    so a corner with `|y| <= y_max - delta`, `delta = rho - sqrt(rho^2 - d^2)`, is in the lane.
+
+    Args:
+        p: the car and lane; reads `l`, `l_f`, `w` and `y_max` (m).
+        kappa_max: the sharpest curvature of the roads, 1/m (0 or less: a straight road).
+
+    Returns:
+        The narrowing `delta`, m, by which the filters' lane is narrower on each side (0 on a
+            straight road).
+
+    Raises:
+        ValueError: the curvature is too sharp for this car and lane: `1/kappa_max - y_max`
+            does not exceed the car's reach `hypot(l + l_f, w/2)`.
     """
     if kappa_max <= 0.0:
         return 0.0
@@ -276,9 +307,9 @@ def lane_narrowing(p: Params, kappa_max: float) -> float:
 
 
 def check_road(kappa_max: float, p: Params, u_max: float, slope_max: float = 0.0) -> None:
-    """A ValueError unless the lag-compensating feedforward ``l kappa + xi l V dkappa/ds`` stays
-    inside the steering limit for curvatures up to ``kappa_max`` changing at up to
-    ``slope_max`` (1/m^2), and the lane narrowed by :func:`lane_narrowing` still holds the car."""
+    """A ValueError unless the lag-compensating feedforward `l kappa + xi l V dkappa/ds` stays
+    inside the steering limit for curvatures up to `kappa_max` changing at up to
+    `slope_max` (1/m^2), and the lane narrowed by `lane_narrowing` still holds the car."""
     ahead = p.l * kappa_max + p.xi * p.l * p.V * slope_max
     if ahead >= u_max:
         raise ValueError(
