@@ -100,7 +100,19 @@ class Road:
 
     def with_rows(self, rows: NDArray[np.intp], kappa: Array) -> Road:
         """A batch with the curvature of cars `rows` replaced by `kappa` `(len(rows), n)`:
-        only their tables are computed anew (a vector env's autoreset)."""
+        only their tables are computed anew (a vector env's autoreset).
+
+        Args:
+            rows: the indices of the cars whose roads are replaced.
+            kappa: their new curvatures at the same breakpoints, 1/m, `(len(rows), n)`.
+
+        Returns:
+            A new batch road; this one is unchanged.
+
+        Raises:
+            ValueError: this road is not a batch, `kappa` is not of that shape, or its
+                curvatures are refused as any road's.
+        """
         rows = np.asarray(rows)
         if self.kappa.ndim != 2:
             raise ValueError("with_rows replaces rows of a batch road (kappa of shape (N, n))")
@@ -131,10 +143,11 @@ class Road:
 
     @property
     def is_straight(self) -> bool:
+        """Whether the curvature is 0 everywhere."""
         return not np.any(self.kappa)
 
     def row(self, i: int) -> Road:
-        """Car `i`'s road of a batch `(N, n)`."""
+        """Car `i`'s road of a batch `(N, n)`; a single road is its own row."""
         return Road(self.s, self.kappa[i], self.name) if self.kappa.ndim == 2 else self
 
     def __eq__(self, other: object) -> bool:
