@@ -80,6 +80,7 @@ test-base: $(BASE_STAMP)
 
 test: install typecheck test-base
 	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 	$(PY) -m pytest
 	# The docs, strictly (a warning fails), into a folder that is removed after.
 	DOCS_TMP=$$(mktemp -d) && NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --quiet \

@@ -8,7 +8,6 @@ observation carries.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -45,8 +44,7 @@ class Course:
         self.kappa_max = roads.spec_max_curvature(self.spec)
         self.slope_max = roads.spec_max_slope(self.spec)
         road.check_road(self.kappa_max, p, u_max, self.slope_max)
-        narrowing = road.lane_narrowing(p, self.kappa_max)
-        self.narrowed = dataclasses.replace(p, y_max=p.y_max - narrowing) if narrowing else p
+        self.narrowed = road.lane_within(p, self.kappa_max)
         self.curved = not (isinstance(self.spec, Road) and self.spec.is_straight)
         self.preview = _preview(preview)
         self.p, self.u_max = p, u_max
@@ -106,7 +104,7 @@ class Course:
         """The narrowed lane's parameters, narrowed by ``margin`` (m) more on each side."""
         if not margin:
             return self.narrowed if self.curved else self.p
-        return dataclasses.replace(self.narrowed, y_max=self.narrowed.y_max - margin)
+        return road.lane_within(self.p, self.kappa_max, margin)
 
     def observation_bounds(self, u_max: float) -> NDArray[np.float32]:
         big = np.finfo(np.float32).max

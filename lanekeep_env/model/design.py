@@ -267,8 +267,7 @@ def _own_params(
             f"margin={margin}: must be below {room:.3g} m, the room the lane "
             "leaves the car on each side"
         )
-    if narrowing + margin > 0:
-        own = dataclasses.replace(own, y_max=own.y_max - narrowing - margin)
+    own = road.lane_within(own, kappa, margin)
     return car if own == car else own  # shared: and with it the memo of its period constants
 
 

@@ -18,6 +18,7 @@ from lanekeep_env.road.centerline import (
     hold_offset,
     hold_offset_of,
     lane_narrowing,
+    lane_within,
     segment,
 )
 from lanekeep_env.road.named import (
@@ -61,6 +62,7 @@ __all__ = [
     "hold_offset",
     "hold_offset_of",
     "lane_narrowing",
+    "lane_within",
     "road_spec",
     "s_curve",
     "segment",

@@ -14,6 +14,7 @@ roads of `lanekeep_env.road.named` do). The roads the env names are built in tha
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -317,6 +318,16 @@ def lane_narrowing(p: Params, kappa_max: float) -> float:
             f"(radius {1 / kappa_max:g} m <= y_max + the car's reach)"
         )
     return rho - math.sqrt(rho * rho - reach * reach)
+
+
+def lane_within(p: Params, kappa_max: float, margin: float = 0.0) -> Params:
+    """`p` with its lane narrowed for roads of curvature up to `kappa_max`
+    (`lane_narrowing`) and by `margin` (m) more on each side; `p` itself where nothing
+    narrows it. The env's course and the filters' design both narrow the lane here."""
+    narrowing = lane_narrowing(p, kappa_max)
+    if not narrowing + margin:
+        return p
+    return dataclasses.replace(p, y_max=p.y_max - narrowing - margin)
 
 
 def check_road(kappa_max: float, p: Params, u_max: float, slope_max: float = 0.0) -> None:
