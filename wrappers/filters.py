@@ -123,6 +123,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             )
             self._designed_for = self.car.params
         self._warned_singular = False
+        self._active = False  # whether the last command was changed, for render()
 
     def _design_for(self, car: Params) -> tuple[str, Params, float, float]:
         """The positional arguments of :func:`design_filter` for ``car``; called at the line
@@ -134,9 +135,14 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Action, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
+        self._active = False
         if self.follow_car and self._designed_for is not self.car.car_params:
             self.design = design_filter(*self._design_for(self.car.car_params), **self._options)
         return obs, info
+
+    def render(self) -> Any:
+        """The env's frame, with the car coloured as corrected while this filter acts."""
+        return self.car.frame(self._active)
 
     @property
     def params(self) -> Params:
@@ -168,8 +174,10 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 RuntimeWarning,
                 stacklevel=2,
             )
-        self.car.filter_active = bool(out.active)  # the renderer colours the car by it
+        self._active = bool(out.active)  # reported in info, and coloured by render()
         obs, reward, terminated, truncated, info = self.env.step(np.array([out.u]))
+        if self.car.render_mode == "human":  # the env drew the step: draw it as corrected
+            self.car.frame(self._active)
         info["u_nominal"] = u_d
         info["u_filtered"] = out.u
         info["filter_active"] = out.active

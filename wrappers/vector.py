@@ -77,7 +77,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 sampled=sampled,
                 owner=type(self).__name__,
                 overrides=params,
-                road_curvature=self.car.template.road_curvature,
+                road_curvature=self.car.road_curvature,
                 feedforward=feedforward,
                 margin=margin,
             )
@@ -88,6 +88,11 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)
         self.true_state = checks.flag("true_state", true_state)
         self._warned_singular = False
+        self._active = np.zeros(self.num_envs, dtype=bool)  # the last step's, for render()
+
+    def render(self) -> Any:
+        """The first car's frame, coloured as corrected while this filter acts on it."""
+        return self.car.frame(bool(self._active[0]))
 
     def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` for every car."""
@@ -115,8 +120,10 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 RuntimeWarning,
                 stacklevel=2,
             )
-        self.car.filter_active = np.asarray(out.active)  # the renderer colours the car by it
+        self._active = np.asarray(out.active)  # reported in info, and coloured by render()
         obs, reward, terminated, truncated, info = self.env.step(np.asarray(out.u)[:, None])
+        if self.car.render_mode == "human":  # the env drew the step: draw it as corrected
+            self.car.frame(bool(self._active[0]))
         for key, value in zip(
             FILTER_KEYS, (u_d, out.u, out.active, barrier, out.singular), strict=True
         ):

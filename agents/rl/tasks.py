@@ -131,7 +131,7 @@ class VectorTrackTask(gym.vector.VectorWrapper):
 
     def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
-        self.targets = draw_targets(self.rng, self.car.state[:, 0], self.car.template.time_limit)
+        self.targets = draw_targets(self.rng, self.car.state[:, 0], self.car.time_limit)
         return self._observation(obs), info
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:

@@ -2,33 +2,28 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env import plant
 from lanekeep_env.core import checks, ops
-from lanekeep_env.core.checks import numeric_array, reset_options, validated_action
-from lanekeep_env.core.limits import (  # re-exported: the env's defaults and ranges
-    DEFAULT_DELTA_MAX,
-    DEFAULT_DT,
-    DEFAULT_TIME_LIMIT,
-    DELTA_MAX_RANGE,
-    DT_RANGE,
-    TIME_LIMIT_MAX,
-    steering_limit,
-)
+from lanekeep_env.core.checks import reset_options, validated_action
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX as DEFAULT_DELTA_MAX  # re-exported
+from lanekeep_env.core.limits import DEFAULT_DT
+from lanekeep_env.core.limits import DEFAULT_TIME_LIMIT as DEFAULT_TIME_LIMIT  # re-exported
+from lanekeep_env.core.limits import DELTA_MAX_RANGE as DELTA_MAX_RANGE  # re-exported
+from lanekeep_env.core.limits import DT_RANGE as DT_RANGE  # re-exported
+from lanekeep_env.core.limits import TIME_LIMIT_MAX as TIME_LIMIT_MAX  # re-exported
+from lanekeep_env.core.limits import steering_limit as steering_limit  # re-exported
 from lanekeep_env.core.params import Params
-from lanekeep_env.envs.course import Course, safety_info, step_info
+from lanekeep_env.envs.course import safety_info, step_info
 from lanekeep_env.envs.records import JsonSpec
+from lanekeep_env.envs.settings import EnvSettings, configure, validated_state_of
 from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Fleet
 from lanekeep_env.road.centerline import Road
-from lanekeep_env.road.named import RandomRoads
 
 
 class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -164,56 +159,19 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         "render_fps": round(1 / DEFAULT_DT),
     }
 
-    def __init__(
-        self,
-        *,
-        l: float = Params.l,
-        l_f: float = Params.l_f,
-        l_r: float = Params.l_r,
-        w: float = Params.w,
-        V: float = Params.V,
-        xi: float = Params.xi,
-        y_max: float = Params.y_max,
-        dt: float = DEFAULT_DT,
-        delta_max: float = DEFAULT_DELTA_MAX,
-        model: str = "linear",
-        time_limit: float = DEFAULT_TIME_LIMIT,
-        terminate_on_violation: bool = True,
-        init_set: str = "box",
-        road: str | Road | RandomRoads = "straight",
-        curvature_preview: tuple[float, ...] | None = None,
-        tyres: Any = None,
-        steer_rate_max: float | None = None,
-        disturbance: Any = None,
-        obs_noise: Any = None,
-        randomize: dict[str, tuple[float, float]] | None = None,
-        render_mode: str | None = None,
-    ) -> None:
-        self.params = Params(l=l, l_f=l_f, l_r=l_r, w=w, V=V, xi=xi, y_max=y_max)
-        self.dt = checks.in_range("dt", dt, *DT_RANGE, "s", low_open=False)
-        self.delta_max = checks.in_range("delta_max", delta_max, *DELTA_MAX_RANGE, "rad", False)
-        self.plant = plant.plant_of(
-            model, tyres, steer_rate_max, disturbance, obs_noise, randomize, self.params
-        )
-        self.model = self.plant.model
-        self.time_limit = checks.in_range("time_limit", time_limit, 0.0, TIME_LIMIT_MAX, "s")
-        self.terminate_on_violation = checks.flag("terminate_on_violation", terminate_on_violation)
-        self.init_set = checks.choice("init_set", init_set, lane.INIT_SETS)
-        if render_mode is not None:
-            checks.choice("render_mode", render_mode, self.metadata["render_modes"])
-        self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
-        self.max_steps = max(1, round(self.time_limit / self.dt))
-
-        self.u_max = steering_limit(self.delta_max)
-        u_limit = np.float32(self.u_max)
-        self.action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
-        self.course = Course(road, self.params, self.u_max, self.time_limit, curvature_preview)
-        noisy = self.plant.obs_noise is not None  # noise can take e's reading beyond u_max
-        high = self.course.observation_bounds(np.finfo(np.float32).max if noisy else u_limit)
-        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
-        # not empty, nor a sliver
-        lane.check_init_set(self.init_set, self.course.narrowed, self.u_max)
+    def __init__(self, **kwargs: Any) -> None:
+        """The env of the arguments above (see Parameters), checked by
+        [configure][lanekeep_env.envs.settings.configure]."""
+        self.settings = settings = configure(**kwargs)
+        self.params, self.dt, self.u_max = settings.params, settings.dt, settings.u_max
+        self.delta_max, self.plant, self.model = settings.delta_max, settings.plant, settings.model
+        self.time_limit, self.max_steps = settings.time_limit, settings.max_steps
+        self.terminate_on_violation = settings.terminate_on_violation
+        self.init_set, self.render_mode = settings.init_set, settings.render_mode
+        self.metadata = {**self.metadata, "render_fps": settings.render_fps}
+        self.action_space = settings.action_space
+        self.observation_space = settings.observation_space
+        self.course = settings.course
         self.car_params = self.params  # this episode's car: the env's, unless randomised
         self.fleet = self._fleet()
         self._plant_options = not self.plant.default  # looked up at every step: kept as flags
@@ -224,9 +182,8 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         self.state = np.zeros(3)
         self.measured = self.state  # what the sensors read: the state, plus any obs_noise
         self.steps = 0
-        self.filter_active = False  # set by a safety filter before each step, for the car's colour
         self.renderer = None
-        if render_mode is not None:
+        if self.render_mode is not None:
             from lanekeep_env.envs.rendering import (
                 LaneRenderer,  # the `render` extra, only when asked
             )
@@ -234,17 +191,9 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
             self.renderer = LaneRenderer(self.params)
 
     def _fleet(self) -> Fleet | None:
-        """The plant options' car (straight roads only), its ranges' init sets checked."""
+        """The plant options' car (straight roads only: configure refuses them on a curve)."""
         if self.course.curved:
-            if not self.plant.default:
-                raise ValueError(
-                    f"{', '.join(self.plant.chosen)}: the plant options run on "
-                    "the straight road only"
-                )
             return None
-        for values in plant.range_corners(self.plant):  # a randomised car's set, not a sliver
-            car = plant.car_params(self.plant, self.params, values)[0]
-            lane.check_init_set(self.init_set, car, self.u_max)
         return Fleet(self.plant, self.params, self.dt, 1, single=True)
 
     @property
@@ -303,7 +252,6 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         if fleet is not None:
             fleet.commit(row, [car])
         self.steps = 0
-        self.filter_active = False
         if fleet is not None:
             fleet.start(row, self.state[None], [self.np_random])
         self.measured = self._measured()
@@ -361,24 +309,33 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
             The frame, `(150, 600, 3)` uint8, for `render_mode="rgb_array"`; None for
                 `"human"`, and None (with a warning) without a `render_mode`.
         """
+        return self.frame()
+
+    def frame(self, filter_active: bool = False) -> NDArray[np.uint8] | None:
+        """What [render][lanekeep_env.envs.env.LaneKeepLagEnv.render] draws, with the car
+        coloured as corrected where `filter_active`: a filter wrapper's `render` passes what it
+        did, which it reports in `info`; the env is never told.
+
+        Args:
+            filter_active: whether a filter changed the last command.
+
+        Returns:
+            The frame, or None, as `render` returns it.
+        """
         if self.renderer is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make()")
             return None
         margin = self._margin(self.state)
-        status = (
-            "violation"
-            if ops.short_of(margin, 0.0)
-            else "active"
-            if self.filter_active
-            else "nominal"
+        return frame_of(
+            self.renderer,
+            self.settings,
+            self.state,
+            self.steps,
+            self.s,
+            self.road,
+            margin,
+            filter_active,
         )
-        h = barriers.lane_cbf(self.state, self.course.narrowed)
-        rd = self.road if self.course.curved else None
-        self.renderer.draw(self.state, self.steps * self.dt, float(h), status, s=self.s, road=rd)
-        if self.render_mode == "human":
-            self.renderer.show(self.metadata["render_fps"])
-            return None
-        return self.renderer.frame()
 
     def close(self) -> None:
         if self.renderer is not None:
@@ -404,15 +361,7 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
                 `|e| > u_max`, or (with `in_lane`) its box is out of the lane.
             TypeError: the state holds no real numbers.
         """
-        arr = numeric_array("state", state)
-        if arr.shape != (3,):
-            raise ValueError(f"state must have shape (3,) as [y_R, psi, e], got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"state must be finite, got {arr.tolist()}")
-        if not abs(arr[1]) < math.pi / 2:
-            raise ValueError(f"state psi={arr[1]}: must satisfy |psi| < pi/2 (along the lane)")
-        if abs(arr[2]) > self.u_max:
-            raise ValueError(f"state e={arr[2]}: must satisfy |e| <= u_max={self.u_max}")
+        arr = validated_state_of(state, self.u_max)
         margin = float(self._margin(arr, car)) if in_lane else 0.0
         if margin < 0:
             raise ValueError(f"state {arr.tolist()}: the car's box is {-margin:.3g} m out of lane")
@@ -448,3 +397,26 @@ def lane_keep_car(env: gym.Env, user: str) -> LaneKeepLagEnv:
     if not isinstance(car, LaneKeepLagEnv):
         raise TypeError(f"{user} needs a LaneKeepLag env, got {car}")
     return car
+
+
+def frame_of(
+    renderer: Any,
+    settings: EnvSettings,
+    state: ArrayLike,
+    steps: int,
+    s: float,
+    rd: Road,
+    margin: float,
+    active: bool,
+) -> NDArray[np.uint8] | None:
+    """One car drawn by `renderer`: green, orange while a filter corrects it (`active`), red
+    once out of the lane; a frame for `"rgb_array"`, a window update for `"human"`. The single
+    and the vector env both draw through here."""
+    status = "violation" if ops.short_of(margin, 0.0) else "active" if active else "nominal"
+    h = barriers.lane_cbf(state, settings.course.narrowed)
+    road = rd if settings.course.curved else None
+    renderer.draw(state, steps * settings.dt, float(h), status, s=s, road=road)
+    if settings.render_mode == "human":
+        renderer.show(settings.render_fps)
+        return None
+    return renderer.frame()

@@ -27,11 +27,12 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env.core import checks, ops
-from lanekeep_env.core.checks import validated_actions
+from lanekeep_env.core.checks import numeric_array, reset_options, validated_actions
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.course import STEP_KEYS, safety_info, step_info
-from lanekeep_env.envs.env import LaneKeepLagEnv, numeric_array, reset_options
+from lanekeep_env.envs.env import LaneKeepLagEnv, frame_of
 from lanekeep_env.envs.records import JsonSpec
+from lanekeep_env.envs.settings import configure, validated_state_of
 from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Car, Fleet
 from lanekeep_env.road.centerline import Road
@@ -68,7 +69,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         **kwargs: Any,
     ) -> None:
         num_envs = checks.integer("num_envs", num_envs, 1, MAX_ENVS)
-        self.template = LaneKeepLagEnv(**kwargs)  # validates, and owns the spaces and settings
+        self.settings = settings = configure(**kwargs)  # the single env's settings, checked
         self.num_envs = num_envs
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
@@ -79,26 +80,28 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             raise ValueError(
                 "autoreset_mode='SameStep' is not supported: use 'NextStep' or 'Disabled'"
             )
-        self.metadata = {**self.template.metadata, "autoreset_mode": self.autoreset_mode}
-        self.render_mode = self.template.render_mode
-        self.params, self.dt, self.u_max = (
-            self.template.params,
-            self.template.dt,
-            self.template.u_max,
-        )
-        self.single_observation_space = self.template.observation_space
-        self.single_action_space = self.template.action_space
+        self.metadata = {
+            **LaneKeepLagEnv.metadata,
+            "render_fps": settings.render_fps,
+            "autoreset_mode": self.autoreset_mode,
+        }
+        self.render_mode = settings.render_mode
+        self.params, self.dt, self.u_max = settings.params, settings.dt, settings.u_max
+        self.model, self.init_set = settings.model, settings.init_set
+        self.time_limit, self.max_steps = settings.time_limit, settings.max_steps
+        self.terminate_on_violation = settings.terminate_on_violation
+        self.single_observation_space = settings.observation_space
+        self.single_action_space = settings.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self.course = self.template.course
-        self.road: Road = self.template.road
+        self.course = settings.course
+        self.road: Road = self.course.draw(np.random.default_rng(0))  # drawn anew at resets
         self.s = np.zeros(num_envs)
         self.state = np.zeros((num_envs, 3))
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.pending_reset = np.zeros(num_envs, dtype=bool)
-        self.filter_active = np.zeros(num_envs, dtype=bool)  # set by a vector safety filter
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
-        self.plant = self.template.plant
+        self.plant = settings.plant
         self.fleet = (
             None if self.course.curved else Fleet(self.plant, self.params, self.dt, num_envs)
         )
@@ -106,6 +109,11 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
         """The keys of a step that a restarting car has no value for (masked off)."""
         self._plant_options = not self.plant.default  # looked up at every step: kept as a flag
+        self.renderer = None
+        if self.render_mode is not None:  # the render extra, only when asked
+            from lanekeep_env.envs.rendering import LaneRenderer
+
+            self.renderer = LaneRenderer(self.params)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -142,7 +150,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             states = self._validated_states(options["state"], mask, cars)
             self._start(mask, states, cars)
         else:
-            init_set = options.get("init_set", self.template.init_set)
+            init_set = options.get("init_set", self.init_set)
             self._draw(mask, checks.choice("init_set", init_set, lane.INIT_SETS), values)
         self.steps[mask] = 0
         self.pending_reset[mask] = False
@@ -167,7 +175,6 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             TypeError: the actions hold no real numbers.
         """
         commands = validated_actions(actions, self.num_envs)
-        t = self.template
         if self.fleet is not None and self._own_plant:
             out = self.fleet.step(
                 self.state, commands, self.u_max, self.steps, ~self.pending_reset, self._rngs
@@ -179,7 +186,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
                 commands,
                 self.params,
                 self.dt,
-                t.model,
+                self.model,
                 self.u_max,
                 self.road,
                 batch=True,
@@ -187,15 +194,15 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             self.s = np.asarray(s_next)
         self.state = ops.stack(*out.state)
         self.steps += 1
-        terminated = np.asarray(ops.short_of(out.margin, 0.0)) & t.terminate_on_violation
-        truncated = self.steps >= t.max_steps
+        terminated = np.asarray(ops.short_of(out.margin, 0.0)) & self.terminate_on_violation
+        truncated = self.steps >= self.max_steps
         info = _masked(step_info(out)) | self._road_info()
         plant_info = self.fleet.step_info() if self.fleet and self.fleet.reports else {}
         info.update(_masked({key: value.copy() for key, value in plant_info.items()}))
         reward = out.reward
         restarting = self.pending_reset
         if restarting.any():  # next-step autoreset: these envs ignore their action, start anew
-            self._draw(restarting, t.init_set)
+            self._draw(restarting, self.init_set)
             self.steps[restarting] = 0
             reward = np.where(restarting, 0.0, reward)
             terminated &= ~restarting
@@ -215,14 +222,34 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             The first car's frame, `(150, 600, 3)` uint8, for `render_mode="rgb_array"`;
                 None for `"human"` or without a `render_mode`.
         """
-        t = self.template
-        t.state, t.steps = self.state[0].copy(), int(self.steps[0])
-        t.s, t.road = float(self.s[0]), self.road.row(0)
-        t.filter_active = bool(self.filter_active[0])
-        return t.render()
+        return self.frame()
+
+    def frame(self, filter_active: bool = False) -> NDArray[np.uint8] | None:
+        """The first car's frame, coloured as corrected where `filter_active` (a vector
+        filter's `render` passes what it did to that car)."""
+        if self.renderer is None:
+            return None
+        first = slice(0, 1)
+        margin = float(np.asarray(self._margin(self.state[first], first))[0])
+        return frame_of(
+            self.renderer,
+            self.settings,
+            self.state[0],
+            int(self.steps[0]),
+            float(self.s[0]),
+            self.road.row(0),
+            margin,
+            filter_active,
+        )
 
     def close_extras(self, **kwargs: Any) -> None:
-        self.template.close()
+        if self.renderer is not None:
+            self.renderer.close()
+
+    @property
+    def road_curvature(self) -> float:
+        """The sharpest curvature of the env's roads, 1/m (0 on a straight one)."""
+        return self.course.kappa_max
 
     @property
     def car_params(self) -> list[Params]:
@@ -275,7 +302,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             bad |= ~(margin >= 0)
         if (bad & mask).any():
             first = int(np.flatnonzero(bad & mask)[0])
-            self.template.validated_state(arr[first], in_lane=False)  # the single env's message
+            validated_state_of(arr[first], self.u_max)  # the single env's message
             raise ValueError(
                 f"state {arr[first].tolist()} of env {first}: the car's box is "
                 f"{-margin[first]:.3g} m out of lane"
@@ -337,7 +364,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         self.s[mask] = 0.0
         if isinstance(self.course.spec, Road):
             return  # one road for every car
-        if self.road.kappa.ndim == 1:  # the template's road, before the first reset
+        if self.road.kappa.ndim == 1:  # one road, before the first reset
             self.road = Road(self.road.s, np.tile(self.road.kappa, (self.num_envs, 1)), "random")
         rows = np.flatnonzero(mask)
         drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]

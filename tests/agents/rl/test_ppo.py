@@ -32,7 +32,7 @@ def chain(env):
 
 def test_filter_innermost_then_task_then_rescale_then_monitor():
     names = chain(make_env("lccbf", "track"))
-    assert names[:4] == ["RecordedMonitor", "RescaleAction", "TrackTask", "LCCBFFilter"]
+    assert names[:4] == ["RecordedMonitor", "PicklableRescaleAction", "TrackTask", "LCCBFFilter"]
     assert names[-1] == "LaneKeepLagEnv"
     assert isinstance(make_env("none", "center"), Monitor)
 
