@@ -19,7 +19,7 @@ from agents.rl.tasks import TASKS
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.core.params import Params
-from lanekeep_env.envs.env import LaneKeepLagEnv
+from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import FILTER_CHOICES, FilterDesign, design_filter
 from lanekeep_env.model.safety import FEEDFORWARDS
@@ -230,15 +230,16 @@ class Cell:
         lag = {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
         return lag | ({} if self.gamma is None else {"gamma": self.gamma})
 
-    def car(self) -> LaneKeepLagEnv:
-        """A single env of the cell's car: its parameters, steering limit and time limit, and
-        its initial-state set (so that the env checks the set the cell draws from). Built once
-        per cell: the evaluation reads its course, parameters and limits from this one."""
+    def car(self) -> EnvSettings:
+        """The settings of the cell's env, checked as the env checks them: the car's parameters,
+        control period, steering limit and time limit, the course, and its initial-state set
+        (so that the set the cell draws from is checked). Made once per cell, and no env is
+        built: the evaluation reads its course, parameters and limits from these."""
         return self._car
 
     @cached_property
-    def _car(self) -> LaneKeepLagEnv:
-        return LaneKeepLagEnv(**self.env_kwargs(), init_set=self.init_set)
+    def _car(self) -> EnvSettings:
+        return configure(**self.env_kwargs(), init_set=self.init_set)
 
     def design(self) -> FilterDesign | None:
         """The cell's filter, or None for ``filter="none"``: designed once per cell, and the

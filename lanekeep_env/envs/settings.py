@@ -72,6 +72,11 @@ class EnvSettings:
         return self.plant.model
 
     @property
+    def road_curvature(self) -> float:
+        """The sharpest curvature of the env's roads, 1/m (0 on a straight one)."""
+        return self.course.kappa_max
+
+    @property
     def render_fps(self) -> float:
         return 1.0 / self.dt
 
