@@ -61,6 +61,32 @@ class Cell:
     episodes start in the init set of the lane narrowed by the margin (the filter's own set),
     or by ``start_margin`` where given. A randomised car draws its own initial state, in its
     own lane, so ``randomize`` takes no margin. Cells with plant options take the numpy path.
+
+    Attributes:
+        controller: a named controller or a PPO model `.zip`.
+        filter: `"none"` or a barrier of the registry (`cbf`, `lccbf`, `bscbf`, `hocbf`).
+        xi: the car's lag, s (Table I: 0.3).
+        xi_filter: the lag the filter assumes, s; None: the car's.
+        V: speed, m/s (10).
+        dt: control period, s (0.01).
+        model: `"linear"` (3), `"kinematic"` (1) or `"dynamic"` (tyres).
+        init_set: the initial-state set (`"lccbf"`: S_lc ∩ S~).
+        episodes: how many, 1 to 10^7.
+        seed: the seed of the initial states (and of episode `i`'s road, `seed + i`).
+        sampled: the sampled-data filter (default) or the instantaneous (10)-(11).
+        task: `"center"` or `"track"`.
+        road: a road of `ROAD_NAMES`; radius: its radius, m (or `1/kappa_max` for `random`).
+        feedforward: what the filter knows of a curved road: `full`, `curvature`, `none`.
+        tyres: the dynamic model's tyres, `"dry"` or `"wet"`.
+        steer_rate_max: a steering-rate limit, rad/s.
+        disturbance: a disturbance's amplitude, m/s or rad/s, of `disturbance_profile`
+            (`gusts`, `constant`) on `disturbance_channel`.
+        obs_noise: observation noise's standard deviations, m, rad and 1.
+        randomize: `((name, low, high), ...)` ranges the cars are drawn from.
+        margin: lane the filter keeps free on each side, m.
+        true_state: the filter reads the true state, not the noisy one.
+        gamma: the filter's class-K gain, 1/s (Table I's where None).
+        start_margin: the lane narrowing the episodes start in, m; None: `margin`.
     """
 
     controller: str = "linear"

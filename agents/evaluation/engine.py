@@ -50,7 +50,26 @@ def initial_states(cell: Cell) -> NDArray[np.float64]:
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:
-    """Run the cell's episodes; ``policy`` overrides the named controller (e.g. a PPO model)."""
+    """Run the cell's episodes, side by side, each to the lane's edge (`center`) or the 10 s
+    time limit.
+
+    Args:
+        cell: what to run: controller, filter, car, road, initial-state set, episodes.
+        policy: anything with stable-baselines3's `predict` (a trained model from
+            `agents.load`), in place of the cell's named controller.
+        path: `"numpy"` (the vector env under the vector filter, any policy), `"fused"`
+            (one compiled loop; the `fast` extra, the linear model, a pure command) or
+            `"auto"` (fused where it can run).
+
+    Returns:
+        The accumulated statistics of every episode (see `summarize` for the row).
+
+    Raises:
+        TypeError: `cell` is no `Cell`, or `policy` has no `predict`.
+        ValueError: `path="fused"` for a cell it cannot run, an unknown `path`, or a policy
+            that takes another observation than the cell's env gives.
+        ImportError: `path="fused"` without numba (`pip install 'lanekeep-lag[fast]'`).
+    """
     if not isinstance(cell, Cell):
         raise TypeError(f"cell={cell!r}: must be an agents.evaluation.Cell")
     checks.choice("path", path, PATHS)
@@ -174,8 +193,21 @@ def check_observation(cell: Cell, policy: Policy | None) -> None:
 
 
 def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) -> dict[str, Any]:
-    """One output row: the cell's settings and its statistics. A filter's own settings are
-    None where there is no filter, and the feedforward where the road is straight."""
+    """One output row: the cell's settings and its statistics.
+
+    Args:
+        cell: the cell that was run.
+        stats: what `evaluate` returned for it.
+        controller: the name the row gives the controller; by default the cell's.
+
+    Returns:
+        The cell's fields (a filter's own settings None where there is no filter, the
+        feedforward None where the road is straight), then the statistics: `episodes`,
+        `violations`, `violation_rate` with its 95% Wilson interval `ci_low`/`ci_high`,
+        `singular_rate`, `max_abs_delta_deg` and `mean_abs_delta_deg` (deg),
+        `mean_abs_steering_rate_deg_s` (deg/s), `filter_active_fraction`, `min_h`,
+        `mean_final_abs_y` and `mean_tracking_error` (m).
+    """
     row = {k: v for k, v in dataclasses.asdict(cell).items() if k != "xi_filter"}
     return {
         **row,
