@@ -51,7 +51,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=Path,
         default=None,
         metavar="REPORT.json",
-        help="draw the learning ppo_curves.curves from a saved report; train nothing",
+        help="draw the learning curves from a saved report; train nothing",
     )
     parser.add_argument(
         "--regenerate-docs",

@@ -19,7 +19,7 @@ TRAIN_FILTERS = tuple(f for f in FILTER_CHOICES if f != "hocbf")  # HOCBF goes s
 DEPLOY_FILTERS = FILTER_CHOICES
 GRID_POINTS = 50  # the common grid of the saved curves: small enough to track in docs/results
 TRAILING = 10  # episodes in the trailing mean of the return curve
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the clone: its tracked docs and models
 PROTECTED = ("docs", "models")  # tracked outputs: never overwritten without --regenerate-docs
 DOCS_REPORT = Path("docs/results/ppo_experiments.json")
 DOCS_FIGURE = Path("docs/figures/ppo_learning_curves.png")

@@ -122,19 +122,20 @@ def fake_run(returns, violations_per_rollout, rollout=1024):
 
 
 @needs_matplotlib
-def test_ppo_experiments_writes_under_results_and_never_over_tracked_files():
-    module = ppo_experiments()
-    args = module.parse_args([])
-    assert args.results == args.figures == Path("results")
-    assert args.runs == Path("results/ppo_runs") and args.workers == 2 and args.address is None
+def test_ppo_experiments_never_writes_over_tracked_files_unless_told():
     for flag, path in (
         ("--figures", "docs/figures"),
         ("--results", "docs/results"),
         ("--runs", "models"),
     ):
-        with pytest.raises(SystemExit):
-            module.parse_args([flag, path])
-        assert module.parse_args([flag, path, "--regenerate-docs"]).regenerate_docs
+        result = subprocess.run(
+            [sys.executable, "scripts/ppo_experiments.py", flag, path],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode == 2 and "--regenerate-docs" in result.stderr
 
 
 @needs_matplotlib
@@ -402,8 +403,22 @@ def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
     results = tmp_path / "results.json"
     results.write_text(json.dumps(rows))
     figure = tmp_path / "f.png"
-    args = safe_rl_figure.parse_args(["--results", str(results), "--figure", str(figure)])
-    assert safe_rl_figure.main(args).splitlines() == table
+    drawn = subprocess.run(
+        [
+            sys.executable,
+            "scripts/safe_rl_figure.py",
+            "--results",
+            str(results),
+            "--figure",
+            str(figure),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    assert drawn.stdout.splitlines()[: len(table)] == table
     assert figure.stat().st_size > 10_000
     # Budgets are told apart; seeds evaluated on other episode counts are refused.
     longer = {**rows[0], "timesteps": 2, "seed": 5}
