@@ -144,8 +144,21 @@ def safety_info(h: Any, margin: Any) -> dict[str, Any]:
 
 
 def step_info(t: lane.Transition) -> dict[str, Any]:
-    """The info of a step from its transition: :func:`safety_info` and :data:`STEP_KEYS`."""
-    return safety_info(t.h, t.margin) | {key: getattr(t, key) for key in STEP_KEYS}
+    """The info of a step from its transition: the keys of `safety_info` and `STEP_KEYS`,
+    written out (a single env's step builds it every time)."""
+    violation = ops.short_of(t.margin, 0.0)
+    cost = violation.astype(np.float64) if isinstance(violation, np.ndarray) else float(violation)
+    return {
+        "h": t.h,
+        "margin": t.margin,
+        "violation": violation,
+        "cost": cost,
+        "clipped": t.clipped,
+        "u": t.u,
+        "reward_center": t.reward_center,
+        "reward_steer": t.reward_steer,
+        "reward_rate": t.reward_rate,
+    }
 
 
 def _compiled() -> Any:

@@ -253,15 +253,21 @@ def hold_offset_of(grid: Array, table: Array, s: Scalar, ds: float) -> tuple[Sca
     curvature, `ds kappa(s) + ds^2 slope/2` and `ds^2 kappa(s)/2 + ds^3 slope/6`, since
     `K1` and `K2` grow with `s` and their differences would lose digits far along a road
     (a relative 3e-2 at 3e6 m)."""
-    k1, k1_ahead = heading_of(grid, table, s), heading_of(grid, table, s + ds)
-    k2 = heading_integral_of(grid, table, s)
-    k2_ahead = heading_integral_of(grid, table, s + ds)
-    far_dy, far_dpsi = -(k2_ahead - k2 - ds * k1), -(k1_ahead - k1)
-    sigma, kappa, slope, _, _ = segment(grid, table, s)
+    sigma, kappa, slope, k1, k2 = segment(grid, table, s)
+    end = s + ds
+    sigma_end, kappa_end, slope_end, k1_end, k2_end = segment(grid, table, end)
+    heading = k1 + sigma * (kappa + sigma * slope / 2.0)  # K1, as heading_of computes it
+    heading_end = k1_end + sigma_end * (kappa_end + sigma_end * slope_end / 2.0)
+    integral = k2 + sigma * (k1 + sigma * (kappa / 2.0 + sigma * slope / 6.0))  # K2
+    integral_end = k2_end + sigma_end * (
+        k1_end + sigma_end * (kappa_end / 2.0 + sigma_end * slope_end / 6.0)
+    )
+    far_dy, far_dpsi = -(integral_end - integral - ds * heading), -(heading_end - heading)
     here = kappa + slope * sigma  # kappa(s)
     near_dy = -(ds * ds * (here / 2.0 + ds * slope / 6.0))
     near_dpsi = -(ds * (here + ds * slope / 2.0))
-    same = np.searchsorted(grid, s, side="right") == np.searchsorted(grid, s + ds, side="right")
+    # One segment: the same start (a segment's start is s - sigma), on the same side of s = 0.
+    same = (s - sigma == end - sigma_end) & ((s < 0.0) == (end < 0.0))
     return ops.select(same, near_dy, far_dy), ops.select(same, near_dpsi, far_dpsi)
 
 
