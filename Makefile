@@ -83,7 +83,7 @@ test: install typecheck test-base
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest
 	# The docs, strictly (a warning fails), into a folder that is removed after.
-	DOCS_TMP=$$(mktemp -d) && NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --quiet \
+	DOCS_TMP=$$(mktemp -d) && NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict \
 		-d "$$DOCS_TMP" && rm -rf "$$DOCS_TMP"
 
 .PHONY: docs

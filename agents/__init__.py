@@ -7,7 +7,7 @@ from typing import Any
 
 from lanekeep_env import aliases
 
-aliases.install()  # agents.ppo, agents.tasks, ... of earlier versions
+aliases.install()  # agents.rl.ppo, agents.rl.tasks, ... of earlier versions
 
 from agents.controllers.linear import LinearController  # noqa: E402
 
@@ -15,7 +15,7 @@ __all__ = ["LinearController", "load"]
 
 
 def load(path: Any) -> Any:
-    """A trained PPO policy (:func:`agents.rl.ppo.load`); imports stable-baselines3 only now."""
+    """A trained PPO policy (`agents.rl.ppo.load`); imports stable-baselines3 only now."""
     from agents.rl.ppo import load as load_ppo
 
     return load_ppo(path)

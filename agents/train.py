@@ -8,7 +8,7 @@ Writes ``<out>/model.zip`` and ``<out>/run.json`` (env, filter and task paramete
 safety counts during training and the learning curve) and prints the safety summary.
 ``--intervention-penalty c`` subtracts ``c (u_filtered - u_nominal)^2`` from each step's reward;
 ``--cost-limit d`` trains PPO-Lagrangian against ``d`` violating steps per episode;
-``--corrected-actions`` makes PPO learn from the filtered command (``agents.safe_rl``).
+``--corrected-actions`` makes PPO learn from the filtered command (``agents.rl.safe_rl``).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=float,
         default=None,
         help="the multiplier's dual-ascent rate (with --cost-limit); default: "
-        "agents.safe_rl.LAGRANGIAN_LR",
+        "agents.rl.safe_rl.LAGRANGIAN_LR",
     )
     parser.add_argument(
         "--corrected-actions",
@@ -66,7 +66,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--out",
         type=Path,
         default=None,
-        help="default: results/models/<run name>, e.g. track_lccbf_c1_s0 (agents.runs)",
+        help="default: results/models/<run name>, e.g. track_lccbf_c1_s0 (agents.rl.runs)",
     )
     args = parser.parse_args(argv)
     if args.timesteps < 1 or args.n_envs < 1:

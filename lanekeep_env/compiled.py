@@ -1,13 +1,13 @@
-"""The pure functions of :mod:`lanekeep_env`, compiled by numba as they are (the ``fast`` extra).
+"""The pure functions of `lanekeep_env`, compiled by numba as they are (the ``fast`` extra).
 
-Nothing here restates the math. :func:`numba.extending.register_jitable` registers each pure
+Nothing here restates the math. `numba.extending.register_jitable` registers each pure
 function for use in compiled code, and the float branch of every helper of
-:mod:`lanekeep_env.ops` gets a compiled twin; compiled code then calls the very functions the
-numpy paths call. :func:`batch_filter` is the filter of a vector wrapper as a loop over the cars;
-``agents.fused`` builds the fused evaluation on the same registrations. Without numba,
-``numba`` is None and callers keep to numpy (:func:`require_numba` says which extra to install).
+`lanekeep_env.core.ops` gets a compiled twin; compiled code then calls the very functions the
+numpy paths call. `batch_filter` is the filter of a vector wrapper as a loop over the cars;
+``agents.evaluation.fused`` builds the fused evaluation on the same registrations. Without numba,
+``numba`` is None and callers keep to numpy (`require_numba` says which extra to install).
 
-Threads: a parallel kernel runs on :func:`kernel_threads` threads, the cores that no other
+Threads: a parallel kernel runs on `kernel_threads` threads, the cores that no other
 process is running on right now (at least one), so that it does not oversubscribe a shared
 machine. ``LANEKEEP_NUM_THREADS=k`` fixes the count; numba's ``NUMBA_NUM_THREADS`` caps it.
 """
@@ -49,19 +49,19 @@ def require_numba() -> Any:
 
 
 def params_array(p: Params) -> NDArray[np.float64]:
-    """``p`` flattened for compiled code, which rebuilds a :data:`ParamsRecord` from it."""
+    """``p`` flattened for compiled code, which rebuilds a `ParamsRecord` from it."""
     return np.array(
         [getattr(p, f) for f in PARAM_FIELDS] + [*p.lane_cbf_coefficients, *p.box_extent]
     )
 
 
 def zoh_array(p: Params, dt: float) -> NDArray[np.float64]:
-    """:func:`lanekeep_env.dynamics.zoh_coefficients` flattened, for :func:`zoh_record`."""
+    """`lanekeep_env.model.dynamics.zoh_coefficients` flattened, for `zoh_record`."""
     return np.array(dynamics.zoh_coefficients(p, dt))
 
 
 def hold_arrays(design: FilterDesign, dt: float) -> tuple[NDArray[np.float64], float, float]:
-    """The sampled filter's :class:`~lanekeep_env.safety.Hold` flattened: (zoh, curvature,
+    """The sampled filter's `Hold` flattened: (zoh, curvature,
     decay). A continuous design gets the hold of ``dt``, which its kernel does not read."""
     held = safety.hold(design.method.value, design.params, design.hold or dt)
     return np.array(held.zoh), held.curvature, held.decay
@@ -102,7 +102,7 @@ def kernel_threads(items: int) -> int:
 
 
 if numba is not None:
-    # The float branch of each helper of lanekeep_env.ops, for compiled code.
+    # The float branch of each helper of lanekeep_env.core.ops, for compiled code.
     overload(ops.unstack)(lambda state: lambda state: state)
     overload(ops.absolute)(lambda x: lambda x: abs(x))
     overload(ops.sin)(lambda x: lambda x: math.sin(x))
@@ -197,7 +197,7 @@ if numba is not None:
 
     @numba.njit
     def params_record(a: Any) -> Any:
-        """:func:`params_array` back into a :data:`ParamsRecord`, inside compiled code."""
+        """`params_array` back into a `ParamsRecord`, inside compiled code."""
         return ParamsRecord(  # type: ignore[call-arg]
             a[0],
             a[1],
@@ -219,12 +219,12 @@ if numba is not None:
 
     @numba.njit
     def zoh_record(a: Any) -> Any:
-        """:func:`zoh_array` back into :class:`~lanekeep_env.dynamics.ZohCoefficients`."""
+        """`zoh_array` back into `ZohCoefficients`."""
         return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
 
 
 def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:
-    """:func:`lanekeep_env.curved.road_margin` for one car, compiled: a single env's step on a
+    """`lanekeep_env.model.curved.road_margin` for one car, compiled: a single env's step on a
     curved road spends most of its time there in numpy (the same numbers, to round-off)."""
     y, psi, _ = ops.unstack(state)
     params = p.derived("params array", params_array, p)
@@ -241,8 +241,8 @@ def _road_margin_kernel() -> Any:
 
 
 def batch_road_margin(states: Any, s: Any, p: Params, rd: road.Road) -> NDArray[np.float64]:
-    """:func:`lanekeep_env.curved.road_margin` for a batch, compiled and car by car on the
-    threads :func:`kernel_threads` allows; each car on its own row of a batch road."""
+    """`lanekeep_env.model.curved.road_margin` for a batch, compiled and car by car on the
+    threads `kernel_threads` allows; each car on its own row of a batch road."""
     y, psi = (np.asarray(c, dtype=np.float64) for c in ops.unstack(states)[:2])
     out = np.empty(len(y))
     numba.set_num_threads(kernel_threads(len(y)))
@@ -276,7 +276,7 @@ def _batch_margin_kernel() -> Any:
 
 
 CARS_PER_TASK = 1024
-"""Cars a thread takes at a time in :func:`batch_filter`."""
+"""Cars a thread takes at a time in `batch_filter`."""
 
 
 @lru_cache(maxsize=16)

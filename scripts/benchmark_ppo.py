@@ -1,7 +1,7 @@
 """PPO training throughput on LaneKeepLag (track, LCCBF in the loop) beside CartPole-v1.
 
-Both train stable-baselines3 PPO with the project's settings (``agents.ppo.PPO_SETTINGS``), one env,
-one torch thread, for ``--steps`` steps after a warm-up, ``--rounds`` times interleaved; prints
+Both train stable-baselines3 PPO with the project's settings (``agents.rl.ppo.PPO_SETTINGS``), one
+env, one torch thread, for ``--steps`` steps after a warm-up, ``--rounds`` times interleaved; prints
 the median steps per second with their ratio to CartPole-v1 and writes them to ``--out``.
 
     python scripts/benchmark_ppo.py [--steps 8192] [--rounds 3]

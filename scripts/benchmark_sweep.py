@@ -2,7 +2,7 @@
 
     python scripts/benchmark_sweep.py [--tiny 8] [--rounds 3] [--grid --timesteps 20000]
 
-1. Ray's start in this process (``agents.distributed.start``, ``--workers`` CPUs).
+1. Ray's start in this process (``agents.experiments.distributed.start``, ``--workers`` CPUs).
 2. The overhead per trial: ``--tiny`` trials of one PPO rollout each, run one after another in
    this process (``agents.sweep.train_trial``), then through Ray Tune one at a time; the
    difference over the count is what Tune adds to each trial. ``--rounds`` times, interleaved;

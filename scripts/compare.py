@@ -1,6 +1,6 @@
 """Compare the nominal controller (4) with each safety filter in the paper's scenario (Table I).
 
-Runs every recorded initial state of ``lanekeep_env.scenario`` with no filter and with each of
+Runs every recorded initial state of ``lanekeep_env.core.scenario`` with no filter and with each of
 the four filters, prints a table and writes it to ``--out`` as JSON.
 
     python scripts/compare.py [--dt 0.01] [--continuous] [--out results/compare.json]

@@ -16,8 +16,8 @@ The plant axes (``--model dynamic``, ``--tyres``, ``--steer-rate-max``, ``--dist
 its ``--disturbance-profile``/``--disturbance-channel``, ``--obs-noise``, ``--randomize``) are
 the env's options of ``lanekeep_env.plant``; ``--margin`` (m) and ``--true-state`` are the
 filter's. Cells with plant options run on the numpy path. ``--ray`` runs each cell as a Ray
-task (``agents.distributed``): on a Ray started here with ``--workers`` CPUs, or on the cluster
-at ``--address``.
+task (``agents.experiments.distributed``): on a Ray started here with ``--workers`` CPUs, or on the
+cluster at ``--address``.
 """
 
 from agents.experiments import evaluate

@@ -9,8 +9,9 @@ barrier; the LCCBF strip draws its prediction (20) ``x + xi dx/dt`` as a cyan gh
 ahead; a ``track`` policy's reference is drawn in magenta. The dashed centre line is fixed to the
 road, so it runs past as the camera follows the car.
 
-The default state ("steered-out" of ``lanekeep_env.scenario``) keeps every filter busy for about
-half a second to a second, and makes the HOCBF singular; ``--speed 0.5`` plays it at half speed.
+The default state ("steered-out" of ``lanekeep_env.core.scenario``) keeps every filter busy for
+about half a second to a second, and makes the HOCBF singular; ``--speed 0.5`` plays it at half
+speed.
 
 ``--road curve`` (or ``s-curve``, ``spiral``, ``random``: the env's ``road=``) records the strips
 on a curved road, drawn in the world frame: the lane tilts and bends as the road turns, the camera

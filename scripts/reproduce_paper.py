@@ -1,6 +1,6 @@
 """Draw the paper's Figures 2-5 from simulations of its scenario (Table I).
 
-First simulates the recorded initial states of ``lanekeep_env.scenario`` with the nominal
+First simulates the recorded initial states of ``lanekeep_env.core.scenario`` with the nominal
 controller (4) and each filter, using the paper's instantaneous filter (10)-(11), and saves the
 trajectories to ``<results>/paper_trajectories.npz``; then draws every figure from that file
 into ``--figures`` (``paper_sets.py`` draws Figs. 2-3, ``paper_figures.py`` Figs. 4-5):

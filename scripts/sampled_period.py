@@ -7,7 +7,8 @@ control periods of increasing length. The lane CBF h is checked at every update 
 ``--between`` instants inside every hold (the exact solution of model (3) under the held
 command). A period passes when h >= -1e-9 everywhere (the guarantee: h >= 0 keeps the box in);
 the table gives the longest period that passes, and the longest at which no corner left the
-lane. ``lanekeep_env.design.sampled_period_limit`` is the rule drawn from it. Writes ``--out``.
+lane. ``lanekeep_env.model.design.sampled_period_limit`` is the rule drawn from it. Writes
+``--out``.
 
     python scripts/sampled_period.py [--xi 0.1 0.3 0.6] [--V 5 10 20 30] [--states 500]
 """

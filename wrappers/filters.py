@@ -1,7 +1,7 @@
 """The four CBF safety filters as Gymnasium ActionWrappers.
 
-A filter is a barrier from :mod:`lanekeep_env.barriers` plus the shared min-norm filter of
-:mod:`lanekeep_env.safety`. The agent's action is the nominal command ``u_d``; the wrapper reads
+A filter is a barrier from `lanekeep_env.model.barriers` plus the shared min-norm filter of
+`lanekeep_env.model.safety`. The agent's action is the nominal command ``u_d``; the wrapper reads
 the state from the unwrapped env (what its sensors read: the true state, unless the env has
 ``obs_noise`` and the filter no ``true_state=True``), sends the filtered command on, and adds to
 ``info``:
@@ -17,7 +17,7 @@ the state from the unwrapped env (what its sensors read: the true state, unless 
 
 ``sampled=True`` (the default) enforces the discrete condition ``B(x_{k+1}) >= exp(-gamma dt)
 B(x_k)`` with the exact prediction of the hold of one control period, so ``B >= 0`` holds at every
-update (see :mod:`lanekeep_env.safety`; between updates it was measured, README);
+update (see `lanekeep_env.model.safety`; between updates it was measured, README);
 ``sampled=False`` is the paper's continuous-time closed form (10)-(11) evaluated at each update.
 
 On a curved road (the env's ``road=``) the filter works in the coordinates ``(y_R, psi,
@@ -50,7 +50,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
     """Base class: filter the nominal command through the barrier named by ``barrier_name``.
 
     Args:
-        env: an env whose unwrapped env is a :class:`~lanekeep_env.LaneKeepLagEnv`.
+        env: an env whose unwrapped env is a `LaneKeepLagEnv`.
         sampled: enforce the CBF condition over the hold (default) or at the instant (10)-(11).
         feedforward: on a curved road, what the filter knows of it: ``"full"``, ``"curvature"``
             or ``"none"`` (see above).
@@ -61,7 +61,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             read, the state plus the env's ``obs_noise`` (the same as the true state without it).
         follow_car: redesign the filter at every reset for the episode's car (``randomize`` or
             a reset's ``params``); by default its model stays the env's, whatever the car.
-        design: a :class:`~lanekeep_env.model.design.FilterDesign` made beforehand (by
+        design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), used as it is instead of designing one
             here: then ``sampled``, ``feedforward``, ``margin``, ``follow_car`` and ``params``
             are its own and may not be given. It must be this filter's barrier, for the car's
@@ -95,6 +95,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "follow_car": follow_car,
             **params,
         }
+        if design is not None:  # the spec rebuilds the filter with this very design
+            arguments["design"] = design
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         super().__init__(env)
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
@@ -126,7 +128,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         self._active = False  # whether the last command was changed, for render()
 
     def _design_for(self, car: Params) -> tuple[str, Params, float, float]:
-        """The positional arguments of :func:`design_filter` for ``car``; called at the line
+        """The positional arguments of `design_filter` for ``car``; called at the line
         that builds the filter, so that a LongPeriodWarning points there."""
         self._designed_for = car
         return self.barrier_name, car, self.car.dt, self.car.u_max
@@ -200,6 +202,13 @@ def given_design(
         raise TypeError(f"{owner}: design= holds {', '.join(both)} already; give one or the other")
     if design.barrier != barrier:
         raise ValueError(f"{owner}: design is for barrier {design.barrier!r}, not {barrier!r}")
+    lane = car.course.narrowed.y_max  # the lane narrowed for the env's road
+    if design.params.y_max > lane:
+        raise ValueError(
+            f"{owner}: design keeps a lane of y_max={design.params.y_max:.4g} m, wider than "
+            f"this road's lane narrowed for its curvature ({lane:.4g} m): design it with "
+            f"road_curvature={car.road_curvature:g}"
+        )
     if design.hold not in (None, dt) or design.u_max != u_max:
         raise ValueError(
             f"{owner}: design is for hold={design.hold} s and u_max="

@@ -4,12 +4,12 @@ They take the single-env filters' arguments but ``follow_car``: a vector filter'
 for all cars (give it the model symbols in which it differs from the env's, e.g. ``xi=0.4``).
 
 ``wrappers.vector.LCCBFFilter(gymnasium.make_vec("LaneKeepLag-v0", num_envs=N))`` filters all N
-nominal commands at once with the same :class:`~lanekeep_env.design.FilterDesign` as the
+nominal commands at once with the same `FilterDesign` as the
 single-env filter, and adds the same info keys as arrays, each with its ``_key`` mask. Envs that
 autoreset on this step ignore their command, so their filter keys are masked out. With numba
 installed (the ``fast`` extra) the filter runs the same pure functions compiled, car by car, on
-the threads :func:`lanekeep_env.compiled.kernel_threads` allows
-(:func:`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy.
+the threads `lanekeep_env.compiled.kernel_threads` allows
+(`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular"
 
 
 class VectorSafetyFilter(gym.vector.VectorActionWrapper):
-    """Base class: the vector counterpart of :class:`~wrappers.filters.SafetyFilter` ``single``."""
+    """Base class: the vector counterpart of `SafetyFilter` ``single``."""
 
     single: ClassVar[type[filters.SafetyFilter]]
 
@@ -132,25 +132,25 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
 
 
 class CBFFilter(VectorSafetyFilter):
-    """:class:`wrappers.filters.CBFFilter` for a vector env."""
+    """`wrappers.filters.CBFFilter` for a vector env."""
 
     single = filters.CBFFilter
 
 
 class LCCBFFilter(VectorSafetyFilter):
-    """:class:`wrappers.filters.LCCBFFilter` for a vector env."""
+    """`wrappers.filters.LCCBFFilter` for a vector env."""
 
     single = filters.LCCBFFilter
 
 
 class BSCBFFilter(VectorSafetyFilter):
-    """:class:`wrappers.filters.BSCBFFilter` for a vector env."""
+    """`wrappers.filters.BSCBFFilter` for a vector env."""
 
     single = filters.BSCBFFilter
 
 
 class HOCBFFilter(VectorSafetyFilter):
-    """:class:`wrappers.filters.HOCBFFilter` for a vector env."""
+    """`wrappers.filters.HOCBFFilter` for a vector env."""
 
     single = filters.HOCBFFilter
 

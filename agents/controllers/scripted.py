@@ -141,7 +141,7 @@ commands; ``limit[:f]``, constant ``f`` times full lock (default 1, full lock le
 
 
 def make_controller(spec: str, u_max: float, dt: float, seed: int = 0) -> Policy:
-    """The controller named ``spec`` (see :data:`CONTROLLERS`) for steering limit ``u_max``,
+    """The controller named ``spec`` (see `CONTROLLERS`) for steering limit ``u_max``,
     control period ``dt`` and random seed ``seed``."""
     if not isinstance(spec, str):
         raise TypeError(f"controller={spec!r}: must be a name, one of {tuple(CONTROLLERS)}")

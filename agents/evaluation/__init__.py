@@ -1,5 +1,5 @@
-"""Violation rates of a controller under a filter: a :class:`Cell` is one evaluation,
-:func:`evaluate` runs it (numpy or fused path) and :func:`summarize` makes its row."""
+"""Violation rates of a controller under a filter: a `Cell` is one evaluation,
+`evaluate` runs it (numpy or fused path) and `summarize` makes its row."""
 
 from agents.evaluation.cells import FILTER_NAMES, U_MAX, Cell
 from agents.evaluation.engine import (

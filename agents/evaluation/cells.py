@@ -1,6 +1,6 @@
-"""An evaluation cell: what :func:`agents.evaluation.evaluate` runs, as one validated value.
+"""An evaluation cell: what `agents.evaluation.evaluate` runs, as one validated value.
 
-A :class:`Cell` fixes a controller, a task, a filter and the car (lag ``xi``, the lag
+A `Cell` fixes a controller, a task, a filter and the car (lag ``xi``, the lag
 ``xi_filter`` the filter assumes, speed ``V``, control period ``dt``, ``model`` and the plant
 options), the road, the initial-state set and the number of episodes; it builds the env's and
 the filter's arguments from them.
@@ -40,10 +40,10 @@ U_MAX = steering_limit(DEFAULT_DELTA_MAX)
 class Cell:
     """One evaluation: ``xi_filter=None`` means the filter assumes the car's lag.
 
-    ``controller`` names one of :data:`agents.scripted.CONTROLLERS` (``linear``, ``random``,
-    ``limit[:f]``, ``bangbang[:T]``) or a PPO model ``.zip``, passed to :func:`evaluate`.
+    ``controller`` names one of `agents.controllers.scripted.CONTROLLERS` (``linear``, ``random``,
+    ``limit[:f]``, ``bangbang[:T]``) or a PPO model ``.zip``, passed to `evaluate`.
 
-    ``road`` names a road of :data:`lanekeep_env.roads.ROAD_NAMES`; ``radius`` (m) sets the
+    ``road`` names a road of `lanekeep_env.road.named.ROAD_NAMES`; ``radius`` (m) sets the
     named curve's radius (``curve``, ``s-curve``, ``spiral``, ``curve-jump``), or for ``random``
     bounds the curvature at ``1/radius`` (``RandomRoads(kappa_max=1/radius)``: the sharpest
     curve its roads may reach, for which the lane is narrowed; with the default curvature rate
@@ -52,7 +52,7 @@ class Cell:
     ``linear`` one adds its curvature feedforward; episode ``i``'s random road is drawn from
     seed ``seed + i``.
 
-    The plant options of :mod:`lanekeep_env.plant` are the env's: ``model="dynamic"`` with
+    The plant options of `lanekeep_env.plant` are the env's: ``model="dynamic"`` with
     ``tyres`` (``"dry"``, ``"wet"``), ``steer_rate_max`` (rad/s), ``disturbance`` (the amplitude,
     m/s or rad/s, of a ``disturbance_profile`` on ``disturbance_channel``), ``obs_noise`` and
     ``randomize`` (``((name, low, high), ...)``; its cars draw their own initial states). The
@@ -237,7 +237,7 @@ class Cell:
 
     def env_kwargs(self, preview: tuple[float, ...] | None = None) -> dict[str, Any]:
         """The env's arguments; ``preview`` (m) adds the curvature preview to the observation
-        (:func:`agents.evaluation.observation_preview` gives the one a policy takes)."""
+        (`agents.evaluation.observation_preview` gives the one a policy takes)."""
         kwargs = {
             "xi": self.xi,
             "V": self.V,

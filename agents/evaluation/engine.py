@@ -1,13 +1,13 @@
 """Violation rates of a controller under each filter: the engine behind ``scripts/evaluate.py``.
 
-A :class:`~agents.cells.Cell` fixes a controller, a task, a filter, the car, the road, the
-initial-state set and the number of episodes. :func:`evaluate` runs its episodes side by side,
+A `Cell` fixes a controller, a task, a filter, the car, the road, the
+initial-state set and the number of episodes. `evaluate` runs its episodes side by side,
 each until the car leaves the lane (``center``) or the 10 s time limit, accumulating
-:class:`~agents.statistics.EpisodeStats`, and :func:`summarize` turns them into the row.
+`EpisodeStats`, and `summarize` turns them into the row.
 
 Two paths give the same statistics: ``"numpy"`` steps the vector env under the vector filter
-with any policy that has ``predict``; ``"fused"`` (:mod:`agents.fused`, the ``fast`` extra) runs
-controllers with a pure ``command`` on the linear model in one compiled loop over the same pure
+with any policy that has ``predict``; ``"fused"`` (`agents.evaluation.fused`, the ``fast`` extra)
+runs controllers with a pure ``command`` on the linear model in one compiled loop over the same pure
 functions, on straight and curved roads. ``"auto"`` takes the fused path where it can and
 numba is installed.
 """
@@ -158,7 +158,7 @@ def episode_roads(cell: Cell) -> Road:
 def observation_preview(policy: Policy, cell: Cell) -> tuple[float, ...] | None:
     """The curvature preview (m) of the observation ``policy`` takes: a trained model's is the
     one it was trained with (its ``run.json``), on any road; a model with an observation space
-    of its own takes :data:`~lanekeep_env.course.ROAD_PREVIEW` on a curved road if its space
+    of its own takes `ROAD_PREVIEW` on a curved road if its space
     is wider than the task's; a scripted controller takes it on every curved road (the linear
     one reads it)."""
     run = getattr(policy, "run", None)

@@ -1,11 +1,11 @@
 """The fused evaluation path: every episode of a cell in one numba-compiled loop.
 
 Nothing here restates the model, a filter, a controller or a statistic: the loop calls the pure
-functions that the numpy path calls (registered with numba by :mod:`lanekeep_env.compiled`),
-the controller's own ``command`` and :func:`agents.statistics.accumulate`.
+functions that the numpy path calls (registered with numba by `lanekeep_env.compiled`),
+the controller's own ``command`` and `agents.evaluation.statistics.accumulate`.
 
 The episodes are laid out as columns, one array per state component and per statistic, and cut
-into blocks of :data:`BLOCK` episodes that the threads share out. Within a block, time is the
+into blocks of `BLOCK` episodes that the threads share out. Within a block, time is the
 outer loop and the episodes the inner one, and the inner loop has no branch (the controller,
 the filter and the statistics are written with selects), so that it runs in SIMD lanes across
 episodes. An episode that has left the lane keeps its state and statistics; the exact corner
@@ -15,7 +15,7 @@ test, which needs a sine, runs outside the vector loop, only where the lane CBF 
 It runs the controllers that have a pure ``command`` (``linear``, ``limit``, ``bangbang``) on the
 linear model and the ``center`` task, on straight and curved roads (a road is its breakpoints and
 one table per episode, or one for all; the position ``s`` is one more row of a block);
-:func:`agents.evaluation.evaluate` takes the numpy path for everything else.
+`agents.evaluation.evaluate` takes the numpy path for everything else.
 """
 
 from __future__ import annotations
@@ -45,12 +45,14 @@ BLOCK = 256
 """Episodes per block: the columns of 256 episodes (14 rows of 8 bytes) fit a core's L1 cache;
 512 ran at 0.6 times the speed, 64 to 320 within noise of 256 (single thread, this machine)."""
 STAT_DTYPES = (bool, bool, np.int64, np.int64, *[np.float64] * 7)
-"""The dtype of each column of :class:`~agents.statistics.EpisodeStats`; ``load`` and ``store``
-in :func:`_kernel` name its 11 rows too, so a new statistic adds a row there."""
+"""The dtype of each column of `EpisodeStats`; ``load`` and ``store``
+in `_kernel` name its 11 rows too, so a new statistic adds a row there."""
 POSITION = 14
 """The row of a block that holds the arc length ``s``, after the state and the statistics."""
 if len(STAT_DTYPES) != len(EpisodeStats._fields):
-    raise RuntimeError("agents.fused lays out a row per EpisodeStats field: add the new one")
+    raise RuntimeError(
+        "agents.evaluation.fused lays out a row per EpisodeStats field: add the new one"
+    )
 
 
 def supports(policy: Any, model: str, task: str) -> bool:

@@ -1,6 +1,6 @@
 """The rules one step of the fused loop is built from, each in the variant a cell needs.
 
-:mod:`agents.fused` compiles one loop per controller, filter, update rule and road; each rule
+`agents.evaluation.fused` compiles one loop per controller, filter, update rule and road; each rule
 here returns the compiled function for its variant, picked in Python, so that the loop holds
 only its own code. The road's table is looked up inside the road's variants, from the tables
 and the episode's index: an array assigned in the vector loop (even one never read) costs

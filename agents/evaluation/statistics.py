@@ -1,10 +1,10 @@
 """Per-episode statistics of an evaluation, accumulated step by step by one pure function.
 
-:func:`accumulate` takes the statistics so far and what one step did, for one episode (floats)
+`accumulate` takes the statistics so far and what one step did, for one episode (floats)
 or for a batch (``(N,)`` arrays), and returns the statistics after it. Both evaluation paths call
 it: the numpy path on arrays after each vector-env step, the fused path compiled by numba, one
 episode at a time inside its loop. A new statistic is one field here, one line of
-:func:`accumulate` and one entry of :func:`summary`.
+`accumulate` and one entry of `summary`.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ def check_episodes(episodes: int, flag: str = "--episodes") -> None:
 def run_cell(
     cell: evaluation.Cell, policy: Policy | None = None, path: str = "auto"
 ) -> dict[str, Any]:
-    """The cell's row (:func:`agents.evaluation.summarize`), with the filters' warnings of a
+    """The cell's row (`agents.evaluation.summarize`), with the filters' warnings of a
     singular state silenced: the rows count those states."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

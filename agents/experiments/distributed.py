@@ -1,6 +1,6 @@
 """Ray for the project's grids (the ``sweep`` extra): Ray Tune trains, Ray tasks evaluate.
 
-:func:`start` starts Ray in this process with ``num_cpus`` CPUs and no dashboard, unless it is
+`start` starts Ray in this process with ``num_cpus`` CPUs and no dashboard, unless it is
 running already or ``address`` names a cluster (``"auto"``, ``"ray://head:10001"``). On a
 cluster, every node must see the same files: the sweep's folder and the models it evaluates.
 

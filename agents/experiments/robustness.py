@@ -26,7 +26,7 @@ AXES: dict[str, list[tuple[str, dict[str, Any]]]] = {
     "disturbance": [(f"{a:g} m/s", {"disturbance": a}) for a in (0.1, 0.2, 0.5)],
     "noise": [(f"{s:g} m", {"obs_noise": (s, s / 10, s / 10)}) for s in (0.02, 0.05, 0.1)],
 }
-"""Each axis's settings: a label and the :class:`~agents.evaluation.Cell` arguments."""
+"""Each axis's settings: a label and the `Cell` arguments."""
 FILTERS = FILTER_CHOICES
 MARGINS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 

@@ -18,7 +18,7 @@ U_MAX = steering_limit(DEFAULT_DELTA_MAX)
 
 
 def longest_periods(p: Params, args: argparse.Namespace) -> dict[str, Any]:
-    """The longest period of :data:`PERIODS` that keeps h >= 0, and that keeps the box in."""
+    """The longest period of `PERIODS` that keeps h >= 0, and that keeps the box in."""
     starts = lane.sample_initial_states(
         "lccbf", args.states, np.random.default_rng(args.seed), p, U_MAX
     )

@@ -9,7 +9,7 @@ The grid is every combination of ``--tasks``, ``--filters``, ``--lags`` (the car
 filter's lag, s), ``--penalties`` (``agents.train --intervention-penalty``), ``--cost-limits``
 (PPO-Lagrangian's limit; ``none``: plain PPO), ``--corrected-actions`` and ``--seeds``, less the
 combinations that mean nothing: a penalty or corrected actions without a filter. Each trial
-trains ``agents.ppo.train`` into ``<out>/trials/<name>/`` (``model.zip`` and ``run.json``).
+trains ``agents.rl.ppo.train`` into ``<out>/trials/<name>/`` (``model.zip`` and ``run.json``).
 Then every trained policy is evaluated, one Ray task per cell, under each ``--deploy-filters``
 on the car of each ``--deploy-lags`` (``own``: its training lag), on ``--episodes`` episodes
 from S_lc ∩ S~; each trial keeps its cells in ``evaluations.json``.

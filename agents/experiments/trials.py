@@ -1,7 +1,7 @@
 """A sweep's trials on disk: what a trial is, whether it is finished, and the table of them.
 
 A trial's folder ``<root>/trials/<name>`` holds ``model.zip`` and ``run.json`` (written last,
-whole, by ``agents.ppo.train``) and ``evaluations.json`` (its cells, added as they finish).
+whole, by ``agents.rl.ppo.train``) and ``evaluations.json`` (its cells, added as they finish).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ TRAILING = 10  # episodes in a trial's final return and cost
 
 @dataclasses.dataclass(frozen=True)
 class Trial:
-    """One training run of the grid; :attr:`name` is its folder."""
+    """One training run of the grid; `name` is its folder."""
 
     task: str = "track"
     filter: str = "none"

@@ -13,6 +13,16 @@ from pathlib import Path
 from typing import Any
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+FILE_MODE = 0o666 & ~_umask()
+"""The mode of an output file: what `open(path, "w")` would give it under this umask."""
+
+
 def write_text_atomic(path: Path, text: str) -> None:
     """Write ``path`` whole or not at all: a reader never finds it half-written."""
     write_files_atomic({path: text})
@@ -47,6 +57,7 @@ def write_partial(path: Path, text: str) -> Path:
     """``text`` in a new file beside ``path``, named for this writer alone, synced to disk."""
     handle, name = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.", suffix=".partial")
     try:
+        os.chmod(name, FILE_MODE)  # mkstemp's 0600 is for secrets: outputs as open() makes them
         with os.fdopen(handle, "w", newline="") as f:
             f.write(text)
             f.flush()
@@ -62,6 +73,7 @@ def save_figure_atomic(figure: Any, path: Path, **kwargs: Any) -> None:
     the suffix, as savefig takes it)."""
     handle, name = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.", suffix=".partial")
     os.close(handle)
+    os.chmod(name, FILE_MODE)
     figure.savefig(name, format=path.suffix.lstrip(".") or None, **kwargs)
     Path(name).replace(path)
 
@@ -70,7 +82,7 @@ def write_rows(
     rows: Sequence[Mapping[str, Any]], json_path: Path, csv_path: Path, indent: int = 1
 ) -> None:
     """``rows`` as a JSON list and as a CSV table (columns: the union over rows in order of
-    appearance, blank where a row has none), written together by :func:`write_files_atomic`."""
+    appearance, blank where a row has none), written together by `write_files_atomic`."""
     columns = list(dict.fromkeys(key for row in rows for key in row))
     table = io.StringIO(newline="")
     writer = csv.DictWriter(table, fieldnames=columns, lineterminator="\r\n")

@@ -1,10 +1,10 @@
 """stable-baselines3 callbacks for training under a filter or a cost constraint.
 
-* :class:`SafetyCallback` counts violations, interventions and episode costs, and logs them
+* `SafetyCallback` counts violations, interventions and episode costs, and logs them
   (``safety/*``) with the learning curve.
-* :class:`LagrangianCallback` takes a dual-ascent step on λ after each rollout
-  (:mod:`agents.safe_rl`).
-* :class:`CorrectedActionCallback` makes PPO learn from the command the filter sent: where the
+* `LagrangianCallback` takes a dual-ascent step on λ after each rollout
+  (`agents.rl.safe_rl`).
+* `CorrectedActionCallback` makes PPO learn from the command the filter sent: where the
   filter changed the command, it stores that command as the action taken, with its
   log-probability under the policy that collected the rollout.
 """

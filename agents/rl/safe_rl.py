@@ -1,7 +1,7 @@
 """Safe-RL signals for PPO: the intervention penalty and the Lagrangian relaxation (PPO-Lag).
 
 **Intervention penalty.** Under a filter the agent's command ``u_nominal`` is replaced by
-``u_filtered``; :class:`InterventionPenalty` subtracts
+``u_filtered``; `InterventionPenalty` subtracts
 
     c * (u_filtered - u_nominal)^2
 
@@ -20,8 +20,8 @@ follows dual ascent: after each rollout, an Adam step (OmniSafe's optimiser and 
 
 projected onto λ >= 0 (no step after a rollout in which no episode ended). PPO learns from the
 shaped reward ``(r - λ cost) / (1 + λ)`` on one critic, where OmniSafe keeps a second critic
-for the cost (docs/safe_rl.md lists the differences). :class:`LagrangianReward` applies the
-shaping to a stable-baselines3 VecEnv and ``agents.callbacks.LagrangianCallback`` updates λ.
+for the cost (docs/safe_rl.md lists the differences). `LagrangianReward` applies the
+shaping to a stable-baselines3 VecEnv and ``agents.rl.callbacks.LagrangianCallback`` updates λ.
 
 Both shape only what PPO learns from: ``Monitor`` sits inside them, so ``info["episode"]["r"]``
 is the task's own return, the same quantity in every run.
@@ -62,7 +62,7 @@ def intervention_penalty(c: float, u_filtered: float, u_nominal: float) -> float
 
 
 class InterventionPenalty(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """The reward minus :func:`intervention_penalty`, on any env whose info carries the filter's
+    """The reward minus `intervention_penalty`, on any env whose info carries the filter's
     ``u_nominal`` and ``u_filtered`` (a safety filter inside); ``info["intervention_penalty"]``
     is what was subtracted."""
 
@@ -116,7 +116,7 @@ def lagrangian_reward(reward: Any, cost: Any, multiplier: float) -> Any:
 
 
 class LagrangianReward(VecEnvWrapper):
-    """Shapes a VecEnv's rewards with :func:`lagrangian_reward` at the current λ."""
+    """Shapes a VecEnv's rewards with `lagrangian_reward` at the current λ."""
 
     def __init__(self, venv: VecEnv, multiplier: LagrangeMultiplier) -> None:
         super().__init__(venv)

@@ -13,7 +13,7 @@ road's columns on a curved road with a curvature preview). Episodes do not end a
 a violation (``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
 
 The reference is a pure function of time and the drawn targets, for one env or a batch, and
-:class:`TrackTask` (one env) and :class:`VectorTrackTask` (the vector env) both use it.
+`TrackTask` (one env) and `VectorTrackTask` (the vector env) both use it.
 """
 
 from __future__ import annotations

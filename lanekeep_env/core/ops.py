@@ -42,7 +42,7 @@ def unstack(state: State) -> Components:
 
 
 def stack(y: Scalar, psi: Scalar, e: Scalar) -> NDArray[np.float64]:
-    """The inverse of :func:`unstack`: a float64 array ``(3,)`` or ``(N, 3)``."""
+    """The inverse of `unstack`: a float64 array ``(3,)`` or ``(N, 3)``."""
     if isinstance(y, np.ndarray):
         return np.stack(np.broadcast_arrays(y, psi, e), axis=-1)
     return np.array([y, psi, e])

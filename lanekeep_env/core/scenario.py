@@ -2,7 +2,7 @@
 
 The paper does not give the initial states of Figs. 2, 4 and 5. These were chosen to show what its
 text describes; each is ``[y_R (m), psi (rad), e]``. ``scripts/compare.py`` runs all of
-:data:`PAPER_STATES`.
+`PAPER_STATES`.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """What the single and vector envs do with their ``road=`` argument, in one place.
 
-A :class:`Course` holds the road's specification (a fixed :class:`~lanekeep_env.road.Road` or
-:class:`~lanekeep_env.roads.RandomRoads`), its curvature bound, the lane narrowed for it (the
+A `Course` holds the road's specification (a fixed `Road` or
+`RandomRoads`), its curvature bound, the lane narrowed for it (the
 filters' lane, in which the initial-state sets are drawn), and the curvature preview the
 observation carries.
 """
@@ -54,9 +54,9 @@ class Course:
         self.length = travel + max(self.preview or (0.0,)) + 2.0 * (p.l + p.l_f)
         compiled = _compiled() if self.curved else None
         self.margin = compiled.road_margin if compiled else curved.road_margin
-        """One car's :func:`lanekeep_env.curved.road_margin`, compiled where numba is."""
+        """One car's `lanekeep_env.model.curved.road_margin`, compiled where numba is."""
         self.batch_margin = compiled.batch_road_margin if compiled else curved.road_margin
-        """:func:`lanekeep_env.curved.road_margin` for a batch, compiled where numba is."""
+        """`lanekeep_env.model.curved.road_margin` for a batch, compiled where numba is."""
 
     def transition(
         self,
@@ -71,8 +71,8 @@ class Course:
         batch: bool = False,
     ) -> tuple[lane.Transition, Scalar]:
         """One control period of the filters' car on this road, and the new ``s``: the
-        straight lane's :func:`~lanekeep_env.model.lane.transition`, or on a curved road
-        :func:`~lanekeep_env.model.curved.transition` (``batch``: many cars at once). The single
+        straight lane's `transition`, or on a curved road
+        `transition` (``batch``: many cars at once). The single
         and the vector env both step through here."""
         if not self.curved:
             return lane.transition(state, command, p, dt, model, u_max), s
@@ -131,8 +131,8 @@ class Course:
 
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")
-"""What a step's info holds of its :class:`~lanekeep_env.model.lane.Transition` beside the
-safety keys of :func:`safety_info`."""
+"""What a step's info holds of its `Transition` beside the
+safety keys of `safety_info`."""
 
 
 def safety_info(h: Any, margin: Any) -> dict[str, Any]:
@@ -162,7 +162,7 @@ def step_info(t: lane.Transition) -> dict[str, Any]:
 
 
 def _compiled() -> Any:
-    """:mod:`lanekeep_env.compiled` if numba is installed (the ``fast`` extra), else None."""
+    """`lanekeep_env.compiled` if numba is installed (the ``fast`` extra), else None."""
     from lanekeep_env import compiled  # numba's import is slow: only for a curved road
 
     return compiled if compiled.numba is not None else None

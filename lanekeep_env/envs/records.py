@@ -2,9 +2,9 @@
 record, so that ``gymnasium.make(env.spec)``, ``env.spec.to_json()`` and ``agents.load`` rebuild
 the same env.
 
-A :class:`~lanekeep_env.road.Road` or :class:`~lanekeep_env.roads.RandomRoads` becomes its
-:func:`~lanekeep_env.roads.to_json` form, a :class:`~lanekeep_env.vehicle.Tyres` or a
-:class:`~lanekeep_env.plant.Disturbance` with a named profile the dict of its fields, numpy
+A `Road` or `RandomRoads` becomes its
+`to_json` form, a `Tyres` or a
+`Disturbance` with a named profile the dict of its fields, numpy
 arrays and numbers plain lists and floats. The env takes each of these forms back as it is.
 """
 
@@ -45,7 +45,7 @@ def json_value(value: Any) -> Any:
 
 
 def json_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """Every value of ``kwargs`` in its JSON form (:func:`json_value`)."""
+    """Every value of ``kwargs`` in its JSON form (`json_value`)."""
     return {key: json_value(value) for key, value in kwargs.items()}
 
 

@@ -12,12 +12,12 @@ dashed centre line is fixed to the road, so it runs past the car and shows its m
 On a curved road (``draw(..., road=rd)``) the lane is a highway-env ``PolyLaneFixedWidth`` along
 the centre line in the world frame, the x axis along the road's tangent at ``s = 0``:
 ``C(s) = int_0^s (cos theta, sin theta)`` with ``theta`` the road's heading (closed form), summed
-by trapezoids :data:`SPACING` m apart, once per road (:class:`CentreLine`). The car's rear axle is
+by trapezoids `SPACING` m apart, once per road (`CentreLine`). The car's rear axle is
 at ``C(s) + y_R N(s)``, ``N`` the left normal, with yaw ``theta(s) + psi``; the camera keeps it in
 the middle of the frame without turning, so the lane tilts and bends as the road turns. The car's
-path, its last :data:`PATH_POINTS` drawn positions, trails behind it; a reset clears it.
+path, its last `PATH_POINTS` drawn positions, trails behind it; a reset clears it.
 
-A recording can set :attr:`LaneRenderer.overlay` before each ``env.render()``: a title inside the
+A recording can set `LaneRenderer.overlay` before each ``env.render()``: a title inside the
 frame, the LCCBF's predicted state (20) as a ghost box, and a track task's reference.
 """
 
@@ -259,7 +259,7 @@ class LaneRenderer:
 
     def draw_reference(self) -> None:
         """A track task's reference: the path of ``y_ref`` so far and the previewed point, as
-        ``(x, y_ref)`` lane coordinates (see :meth:`world`)."""
+        ``(x, y_ref)`` lane coordinates (see `world`)."""
         world = [self.world(x, y)[:2] for x, y in self.overlay.reference]
         points = [self.surface.pos2pix(x, -y) for x, y in world]
         if len(points) >= 2:

@@ -9,9 +9,9 @@ lagged steering. With curvature ``kappa(s)``:
 * small-angle model (3): ``ds/dt = V``, ``dy_R/dt = V psi``, ``dpsi/dt = (V/l)(e - l kappa)``.
 
 The small-angle model is propagated exactly: the straight road's ``Phi x + Gamma u`` plus the
-road's offset (:func:`lanekeep_env.road.hold_offset`). The kinematic model has no closed form on
+road's offset (`lanekeep_env.road.hold_offset`). The kinematic model has no closed form on
 a curve; ``e`` is still exact and ``(s, y_R, psi)`` are integrated by classical Runge-Kutta in
-substeps of at most :data:`SUBSTEP` s. Both take floats or ``(N,)`` arrays.
+substeps of at most `SUBSTEP` s. Both take floats or ``(N,)`` arrays.
 """
 
 from __future__ import annotations
@@ -98,13 +98,13 @@ def _kinematic(
 
 def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
     """The signed distance (m, left positive) of each box corner from the centre line, ``(..., 4)``
-    (see :func:`corner_frenet`)."""
+    (see `corner_frenet`)."""
     return corner_frenet(y, psi, s, p, rd)[1]
 
 
 def corner_frenet(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> tuple[np.ndarray, np.ndarray]:
     """Each box corner's lane coordinates ``(s_c, n_c)``, each ``(..., 4)``: front left, front
-    right, rear left, rear right (see :func:`foot_point`). All corners at once, in numpy."""
+    right, rear left, rear right (see `foot_point`). All corners at once, in numpy."""
     a, b = (np.array(v) for v in zip(*corners(p), strict=True))
     y, psi, s = (np.asarray(v, dtype=np.float64)[..., None] for v in (y, psi, s))
     qx, qy = corner_point(a, b, y, np.cos(psi), np.sin(psi))
@@ -205,7 +205,7 @@ def _breakpoints_within(grid: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> n
 
 
 def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:
-    """:func:`lanekeep_env.lane.lane_margin` on a curved road: ``y_max`` less the largest
+    """`lanekeep_env.model.lane.lane_margin` on a curved road: ``y_max`` less the largest
     ``|offset|`` of a corner from the centre line; negative when out."""
     y, psi, _ = unstack(state)
     margin = p.y_max - np.abs(corner_offsets(y, psi, s, p, rd)).max(axis=-1)
@@ -215,7 +215,7 @@ def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:
 def road_margin_of(
     state: Components, s: float, p: Params, grid: np.ndarray, table: np.ndarray
 ) -> float:
-    """:func:`road_margin` for one car, corner by corner: the twin that compiled code runs."""
+    """`road_margin` for one car, corner by corner: the twin that compiled code runs."""
     y, psi, _ = state
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
     base = road.heading_of(grid, table, s)
@@ -238,9 +238,9 @@ def transition(
     narrowed: Params,
     margin: Callable[..., Scalar] | None = None,
 ) -> tuple[lane.Transition, Scalar]:
-    """:func:`lanekeep_env.lane.transition` on a curved road, and the new ``s``. ``h`` is the
+    """`lanekeep_env.model.lane.transition` on a curved road, and the new ``s``. ``h`` is the
     lane CBF in the lane narrowed for the curve (``narrowed``), the barrier the filters keep;
-    ``margin`` replaces :func:`road_margin` (by its compiled twin, for one car)."""
+    ``margin`` replaces `road_margin` (by its compiled twin, for one car)."""
     state = unstack(state)
     u = ops.clip(command, -u_max, u_max)
     after, s_next = propagate(state, s, u, p, dt, model, rd)

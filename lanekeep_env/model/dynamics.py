@@ -3,7 +3,7 @@
 ``step`` takes a state ``(3,)`` with a float command, or a batch ``(N, 3)`` with commands ``(N,)``.
 
 * ``model="linear"``: the small-angle model (3), propagated exactly. It is linear, so one period
-  is ``x+ = Phi x + Gamma u`` with the closed-form matrices of :func:`zoh`.
+  is ``x+ = Phi x + Gamma u`` with the closed-form matrices of `zoh`.
 * ``model="kinematic"``: the single-track model (1) with the same lag. Its psi and e obey the same
   linear equations as (3), so they are propagated exactly too; only ``dy/dt = V sin(psi)`` differs,
   and it is integrated by Gauss-Legendre quadrature over the exact psi(t).
@@ -70,7 +70,7 @@ class ZohCoefficients(NamedTuple):
 
 
 def zoh_coefficients(p: Params, dt: float) -> ZohCoefficients:
-    """:func:`zoh` as named floats, for componentwise propagation (memoised on ``p``)."""
+    """`zoh` as named floats, for componentwise propagation (memoised on ``p``)."""
     return p.derived(("zoh", dt), _zoh_coefficients, p, dt)
 
 
@@ -104,7 +104,7 @@ def step(state: State, u: Scalar, p: Params, dt: float, model: str = "linear") -
 def advance_linear(
     m: ZohCoefficients, state: tuple[Scalar, Scalar, Scalar], u: Scalar
 ) -> tuple[Scalar, Scalar, Scalar]:
-    """``Phi x + Gamma u`` for unstacked components, with the coefficients of :func:`zoh`."""
+    """``Phi x + Gamma u`` for unstacked components, with the coefficients of `zoh`."""
     y, psi, e = state
     return (
         y + m.y_psi * psi + m.y_e * e + m.y_u * u,
@@ -116,7 +116,7 @@ def advance_linear(
 def propagate(
     state: State, u: Scalar, p: Params, dt: float, model: str = "linear"
 ) -> tuple[Scalar, Scalar, Scalar]:
-    """:func:`step` on unstacked components: ``(y_R, psi, e)`` one period later."""
+    """`step` on unstacked components: ``(y_R, psi, e)`` one period later."""
     y, psi, e = unstack(state)
     y_next, psi_next, e_next = advance_linear(zoh_coefficients(p, dt), (y, psi, e), u)
     if model == "linear":

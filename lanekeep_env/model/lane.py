@@ -33,7 +33,7 @@ def lane_margin(state: State, p: Params) -> Scalar:
 
     Exact geometry: the box reaches ``l + l_f`` ahead of R and ``l_r`` behind it, is ``w`` wide
     and is rotated by psi, so its corners lie at ``y_R + s sin(psi) +- (w/2) cos(psi)`` for
-    ``s`` in ``{l + l_f, -l_r}`` (see :attr:`Params.box_extent`).
+    ``s`` in ``{l + l_f, -l_r}`` (see `Params.box_extent`).
     """
     y, psi, _ = unstack(state)
     offset, half_length, half_width = p.box_extent
@@ -92,9 +92,9 @@ def score(
     h: Scalar | None = None,
     margin: Scalar | None = None,
 ) -> Transition:
-    """The :class:`Transition` from ``state`` to ``after`` under the saturated ``command``,
-    ``u``: reward, lane CBF and margin for the car ``p`` (a :class:`Params`, or a
-    :data:`~lanekeep_env.core.params.ParamsRecord` of per-car arrays). ``h`` and ``margin``
+    """The `Transition` from ``state`` to ``after`` under the saturated ``command``,
+    ``u``: reward, lane CBF and margin for the car ``p`` (a `Params`, or a
+    `ParamsRecord` of per-car arrays). ``h`` and ``margin``
     replace the straight lane's where the caller measures them otherwise (a curved road)."""
     center, steer, rate = reward_terms(state, after, p, dt, u_max)
     return _transition_of(
@@ -117,7 +117,7 @@ def _transition_of(*fields: Any) -> Transition:
 
 
 def in_init_set(init_set: str, states: State, p: Params) -> Flag:
-    """Whether each state lies in the named initial-state set (see :data:`INIT_SETS`)."""
+    """Whether each state lies in the named initial-state set (see `INIT_SETS`)."""
     states = unstack(states)
     if init_set == "box":
         y, psi, e = states
@@ -154,10 +154,10 @@ SET_NAMES = {
     "hocbf": "S ∩ S_ho",
 }
 PROBE_DRAWS = 4096
-"""States drawn around a set by :func:`check_init_set`: a set that none of them hits is empty or
+"""States drawn around a set by `check_init_set`: a set that none of them hits is empty or
 a sliver, and drawing from it would take millions of tries."""
 MAX_DRAWS = 1_000_000
-"""Candidates :func:`sample_initial_states` draws for each state it is asked for, at most."""
+"""Candidates `sample_initial_states` draws for each state it is asked for, at most."""
 
 
 def _empty(init_set: str, draws: int) -> ValueError:
@@ -169,7 +169,7 @@ def _empty(init_set: str, draws: int) -> ValueError:
 
 
 def check_init_set(init_set: str, p: Params, u_max: float) -> None:
-    """A ValueError unless some of :data:`PROBE_DRAWS` seeded draws lie in the set."""
+    """A ValueError unless some of `PROBE_DRAWS` seeded draws lie in the set."""
     candidates = np.random.default_rng(0).uniform(-1.0, 1.0, (PROBE_DRAWS, 3))
     candidates *= _sampling_box(init_set, p, u_max)
     if not np.any(_accepted(init_set, candidates, p, u_max)):
@@ -187,7 +187,7 @@ def sample_initial_states(
     """``n`` states drawn uniformly from the named set by rejection from a bounding box.
 
     Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit. A
-    ValueError says so when :data:`MAX_DRAWS` candidates a state find none.
+    ValueError says so when `MAX_DRAWS` candidates a state find none.
     """
     half_widths = _sampling_box(init_set, p, u_max)
     if n == 1:  # a reset: test candidates one by one as floats, far cheaper than as arrays

@@ -1,9 +1,9 @@
 """The per-episode state of the plant options for N cars: what a reset draws and a step moves.
 
 The single env is a fleet of one, so that both envs run the same code (and agree car by car).
-A :class:`Fleet` holds each car's parameters (the env's, or drawn by ``randomize``), the
+A `Fleet` holds each car's parameters (the env's, or drawn by ``randomize``), the
 dynamic model's chassis ``(v, r)``, the gust in force, and the noise ahead; see
-:mod:`lanekeep_env.plant` for what is drawn when.
+`lanekeep_env.plant` for what is drawn when.
 """
 
 from __future__ import annotations
@@ -43,12 +43,12 @@ class Fleet:
 
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
         """A car's parameters for its next episode, drawn from the ranges with ``rng``, then
-        ``values`` put in (a reset's ``params`` option); :meth:`commit` makes them its own."""
+        ``values`` put in (a reset's ``params`` option); `commit` makes them its own."""
         drawn = {name: float(rng.uniform(low, high)) for name, low, high in self.plant.randomize}
         return car_params(self.plant, self.p, {**drawn, **values})
 
     def commit(self, rows: Rows, cars: Sequence[Car]) -> None:
-        """The cars ``rows`` take ``cars`` (drawn by :meth:`draw`) for their next episode."""
+        """The cars ``rows`` take ``cars`` (drawn by `draw`) for their next episode."""
         for row, (car, tyres) in zip(rows.tolist(), cars, strict=True):
             self.cars[row], self.tyres[row] = car, tyres
             if car is self.p and tyres is self.plant.tyres:
@@ -215,7 +215,7 @@ class Fleet:
         return self.plant.tyres is not None or self.plant.disturbance is not None
 
     def step_info(self, rows: Any = slice(None)) -> dict[str, Any]:
-        """:meth:`info` after a step, and the disturbance applied over it."""
+        """`info` after a step, and the disturbance applied over it."""
         info: dict[str, Any] = self.info(rows)
         if self.plant.disturbance is not None:
             info["disturbance"] = self.applied[rows]
@@ -231,7 +231,7 @@ class Fleet:
     def step_one(
         self, state: Array, command: float, u_max: float, steps: int, rng: np.random.Generator
     ) -> lane.Transition:
-        """:meth:`step` for a fleet of one, scored on floats: a state ``(3,)`` in, a transition
+        """`step` for a fleet of one, scored on floats: a state ``(3,)`` in, a transition
         of floats out (the single env's step, without arrays of one)."""
         u = min(max(command, -u_max), u_max)
         moved = self._advance(state[None], np.array([u]), self.disturbance(np.array([steps])))

@@ -2,8 +2,8 @@
 
 * **Exact** where the car is linear: model (3) and the dynamic model, with a disturbance, are
   linear time-invariant, so one period is ``z+ = Phi z + Gamma [u, d]`` from a matrix
-  exponential (:func:`lanekeep_env.vehicle.discretise`), whatever the lag or the tyres.
-* **In substeps** of at most :data:`SUBSTEP` for a car whose steering-rate limit binds in the
+  exponential (`lanekeep_env.plant.vehicle.discretise`), whatever the lag or the tyres.
+* **In substeps** of at most `SUBSTEP` for a car whose steering-rate limit binds in the
   period, and for the kinematic model (1). In each substep of length ``h``:
 
   - the steering ``e`` moves exactly as the slower of the lag, ``e -> u + (e - u) exp(-h/xi)``,
@@ -77,8 +77,8 @@ class Motion(NamedTuple):
 
 
 def motion(plant: Any, car: Any, tyres: Any, dt: float) -> Motion:
-    """The :class:`Motion` of ``car`` (a Params, or a ParamsRecord of arrays) on ``tyres`` for
-    the plant options ``plant`` (:class:`lanekeep_env.plant.Plant`)."""
+    """The `Motion` of ``car`` (a Params, or a ParamsRecord of arrays) on ``tyres`` for
+    the plant options ``plant`` (`lanekeep_env.plant.Plant`)."""
     channel = plant.disturbance.channel if plant.disturbance else CHANNELS[0]
     A, B = vehicle.continuous_model(car, tyres, channel)
     kinematic = plant.model == "kinematic"

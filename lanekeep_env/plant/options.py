@@ -4,24 +4,24 @@ Each option is off by default, so that ``LaneKeepLag-v0`` is unchanged; the filt
 kinematic design model whatever the car does.
 
 * ``model="dynamic"``: the dynamic single-track model with linear tyres
-  (:mod:`lanekeep_env.vehicle`), ``tyres="dry"`` (default), ``"wet"`` or a
-  :class:`~lanekeep_env.vehicle.Tyres`.
+  (`lanekeep_env.plant.vehicle`), ``tyres="dry"`` (default), ``"wet"`` or a
+  `Tyres`.
 * ``steer_rate_max`` (rad/s): the steering motor turns the wheels at most this fast, on top of
   the lag: ``|d delta/dt| <= steer_rate_max``, that is ``|de/dt| <= steer_rate_max (1 + e^2)``.
-* ``disturbance``: a :class:`Disturbance` added to ``dy_R/dt`` or ``dpsi/dt``.
+* ``disturbance``: a `Disturbance` added to ``dy_R/dt`` or ``dpsi/dt``.
 * ``obs_noise``: Gaussian noise on the observation, one standard deviation per component.
-* ``randomize``: ranges ``{name: (low, high)}`` of :data:`RANDOMIZABLE`, drawn uniformly at
+* ``randomize``: ranges ``{name: (low, high)}`` of `RANDOMIZABLE`, drawn uniformly at
   every reset with the env's generator; ``reset(options={"params": {...}})`` sets them.
 
-Propagation (:mod:`lanekeep_env.motion`): exact for model (3) and the dynamic model with a
+Propagation (`lanekeep_env.plant.motion`): exact for model (3) and the dynamic model with a
 disturbance held over the period (a matrix exponential); in substeps where a rate limit binds or
 the kinematic model's ``V sin(psi)`` enters.
 
 Randomness: gusts and noise are drawn with the env's ``np_random`` (in the vector env, each car's
 own generator) at fixed points of the episode, so that a seed fixes the trajectory, and N single
 envs agree with the vector env: per car, the parameters, the initial state, the first gust and
-the first :data:`NOISE_CHUNK` noise vectors at reset; then a gust every ``gust_period`` and a
-chunk of noise every :data:`NOISE_CHUNK` steps.
+the first `NOISE_CHUNK` noise vectors at reset; then a gust every ``gust_period`` and a
+chunk of noise every `NOISE_CHUNK` steps.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ RATE_MAX = 100.0
 @dataclass(frozen=True)
 class Disturbance:
     """A bounded lateral disturbance: ``amplitude`` (m/s or rad/s) on ``channel``
-    (:data:`~lanekeep_env.vehicle.CHANNELS`), with ``profile`` ``"constant"`` (``amplitude``
+    (`CHANNELS`), with ``profile`` ``"constant"`` (``amplitude``
     itself, either sign), ``"gusts"`` (a value drawn uniformly from ``[-amplitude, amplitude]``
     and held for ``gust_period`` s, rounded to a whole number of control periods, at least one)
     or a function of the time ``t`` (s; a float in the single env, an ``(N,)`` array in the
@@ -159,7 +159,7 @@ def _tyres_of(tyres: object) -> Tyres:
 
 
 def _disturbance_of(value: object) -> Disturbance | None:
-    """None, a number (a constant lateral velocity, m/s), a dict of :class:`Disturbance`'s
+    """None, a number (a constant lateral velocity, m/s), a dict of `Disturbance`'s
     fields, or a Disturbance."""
     if value is None or isinstance(value, Disturbance):
         return value
@@ -226,7 +226,7 @@ def range_corners(plant: Plant) -> list[dict[str, float]]:
 
 def oversteer_worst(plant: Plant, p: Params) -> list[dict[str, float]]:
     """The cars of the ranges nearest to running away, one per corner of ``(V, C_f, C_r)``:
-    if these pass the critical-speed check of :func:`car_params`, every car of the box does.
+    if these pass the critical-speed check of `car_params`, every car of the box does.
 
     With ``s = CRITICAL_SHARE`` and ``a = l - b``, a car is refused where
     ``V >= s V_crit``, that is where ``g = s^2 l^2 C_f C_r - m V^2 (a C_f - b C_r) <= 0``
@@ -290,7 +290,7 @@ TyresRecord: Any = namedtuple(  # type: ignore[misc]  # its fields follow Tyres
 
 
 def stacked(cars: Sequence[Any]) -> Any:
-    """The :data:`~lanekeep_env.params.ParamsRecord` (or a record of :class:`Tyres`) of
+    """The `ParamsRecord` (or a record of `Tyres`) of
     several cars: an ``(N,)`` array in each field, for the elementwise math of a batch."""
     if isinstance(cars[0], Tyres):
         names: list[str] = list(TyresRecord._fields)
@@ -305,7 +305,7 @@ def stacked(cars: Sequence[Any]) -> Any:
 
 
 def with_rows(record: Any, rows: NDArray[np.intp], new: Any) -> Any:
-    """A :func:`stacked` record with the cars ``rows`` taking ``new``'s values."""
+    """A `stacked` record with the cars ``rows`` taking ``new``'s values."""
 
     def put(old: Any, value: Any) -> Any:
         if isinstance(old, tuple):

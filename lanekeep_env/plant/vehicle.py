@@ -45,7 +45,7 @@ CHANNELS = ("lateral_velocity", "yaw_rate")
 
 @dataclass(frozen=True)
 class Tyres:
-    """The dynamic model's car beyond :class:`~lanekeep_env.params.Params`: ``mass`` (kg),
+    """The dynamic model's car beyond `Params`: ``mass`` (kg),
     ``yaw_inertia`` (kg m²), ``cg_to_rear`` (m, the centre of gravity ahead of the rear axle,
     below the wheelbase) and the axle cornering stiffnesses ``C_f``, ``C_r`` (N/rad)."""
 

@@ -1,5 +1,5 @@
 """Roads: the centre line of piecewise-linear curvature as pure functions of arc length
-(:mod:`.centerline`), and the roads the env names or draws at random (:mod:`.named`)."""
+(`.centerline`), and the roads the env names or draws at random (`.named`)."""
 
 from lanekeep_env.road.centerline import (
     KAPPA_MAX,

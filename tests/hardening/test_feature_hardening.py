@@ -446,3 +446,17 @@ def test_a_saved_file_with_the_right_keys_and_wrong_rows_is_one_line(
     result = script(name, "--markdown", str(saved), *extra)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "not a" in result.stderr.strip().splitlines()[-1]
+
+
+def test_outputs_get_the_mode_open_would_give_them(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    try:
+        files.write_rows([{"a": 1}], tmp_path / "r.json", tmp_path / "r.csv")
+        files.write_text_atomic(tmp_path / "t.json", "{}")
+    finally:
+        os.umask(mask)
+    for name in ("r.json", "r.csv", "t.json"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == files.FILE_MODE

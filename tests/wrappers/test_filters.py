@@ -377,3 +377,28 @@ def test_a_cell_builds_its_car_and_its_design_once_and_ships_neither():
     shipped = pickle.loads(pickle.dumps(cell))
     assert shipped == cell and "_car" not in shipped.__dict__
     assert shipped.design() == cell.design()
+
+
+def test_a_filter_from_a_design_rebuilds_from_its_spec_with_that_design():
+    from lanekeep_env.model.design import design_filter
+
+    env = gym.make("LaneKeepLag-v0")
+    car = env.unwrapped
+    design = design_filter(
+        "lccbf", car.params, car.dt, car.u_max, overrides={"xi": 0.2}, margin=0.1
+    )
+    rebuilt = gym.make(LCCBFFilter(env, design=design).spec)
+    assert rebuilt.design == design
+
+
+def test_a_design_for_a_wider_lane_than_the_roads_is_refused():
+    from lanekeep_env.model.design import design_filter
+    from lanekeep_env.road import curve
+
+    car = gym.make("LaneKeepLag-v0").unwrapped
+    straight = design_filter("lccbf", car.params, car.dt, car.u_max)
+    with pytest.raises(ValueError, match="wider than this road's lane narrowed"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0", road=curve(radius=50)), design=straight)
+    curved = gym.make("LaneKeepLag-v0", road=curve(radius=50))
+    fitting = design_filter("lccbf", car.params, car.dt, car.u_max, road_curvature=0.02)
+    assert LCCBFFilter(curved, design=fitting).design is fitting
