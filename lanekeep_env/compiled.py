@@ -183,6 +183,8 @@ if numba is not None:
         road.curvature_slope_of,
         road.heading_of,
         road.heading_integral_of,
+        road.heading_on,
+        road.heading_integral_on,
         road.hold_offset_of,
         curved.corners,
         curved.corner_point,

@@ -234,13 +234,23 @@ def curvature_slope_of(grid: Array, table: Array, s: Scalar) -> Scalar:
 
 def heading_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """`K1(s) = int_0^s kappa`: the tangent's angle at `s` from the one at 0, rad."""
-    sigma, kappa, slope, k1, _ = segment(grid, table, s)
-    return k1 + sigma * (kappa + sigma * slope / 2.0)
+    return heading_on(segment(grid, table, s))
 
 
 def heading_integral_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """`K2(s) = int_0^s K1`, m."""
-    sigma, kappa, slope, k1, k2 = segment(grid, table, s)
+    return heading_integral_on(segment(grid, table, s))
+
+
+def heading_on(at: Segment) -> Scalar:
+    """`K1` at a point given by its `segment` lookup."""
+    sigma, kappa, slope, k1, _ = at
+    return k1 + sigma * (kappa + sigma * slope / 2.0)
+
+
+def heading_integral_on(at: Segment) -> Scalar:
+    """`K2` at a point given by its `segment` lookup."""
+    sigma, kappa, slope, k1, k2 = at
     return k2 + sigma * (k1 + sigma * (kappa / 2.0 + sigma * slope / 6.0))
 
 
@@ -253,21 +263,17 @@ def hold_offset_of(grid: Array, table: Array, s: Scalar, ds: float) -> tuple[Sca
     curvature, `ds kappa(s) + ds^2 slope/2` and `ds^2 kappa(s)/2 + ds^3 slope/6`, since
     `K1` and `K2` grow with `s` and their differences would lose digits far along a road
     (a relative 3e-2 at 3e6 m)."""
-    sigma, kappa, slope, k1, k2 = segment(grid, table, s)
     end = s + ds
-    sigma_end, kappa_end, slope_end, k1_end, k2_end = segment(grid, table, end)
-    heading = k1 + sigma * (kappa + sigma * slope / 2.0)  # K1, as heading_of computes it
-    heading_end = k1_end + sigma_end * (kappa_end + sigma_end * slope_end / 2.0)
-    integral = k2 + sigma * (k1 + sigma * (kappa / 2.0 + sigma * slope / 6.0))  # K2
-    integral_end = k2_end + sigma_end * (
-        k1_end + sigma_end * (kappa_end / 2.0 + sigma_end * slope_end / 6.0)
-    )
+    here_at, end_at = segment(grid, table, s), segment(grid, table, end)
+    heading, heading_end = heading_on(here_at), heading_on(end_at)
+    integral, integral_end = heading_integral_on(here_at), heading_integral_on(end_at)
+    sigma, kappa, slope = here_at[0], here_at[1], here_at[2]
     far_dy, far_dpsi = -(integral_end - integral - ds * heading), -(heading_end - heading)
     here = kappa + slope * sigma  # kappa(s)
     near_dy = -(ds * ds * (here / 2.0 + ds * slope / 6.0))
     near_dpsi = -(ds * (here + ds * slope / 2.0))
     # One segment: the same start (a segment's start is s - sigma), on the same side of s = 0.
-    same = (s - sigma == end - sigma_end) & ((s < 0.0) == (end < 0.0))
+    same = (s - sigma == end - end_at[0]) & ((s < 0.0) == (end < 0.0))
     return ops.select(same, near_dy, far_dy), ops.select(same, near_dpsi, far_dpsi)
 
 
