@@ -8,6 +8,7 @@ from wrappers.filters import (
     LCCBFFilter,
     SafetyFilter,
 )
+from wrappers.placement import passes_through
 
 __all__ = [
     "FILTERS",
@@ -16,4 +17,5 @@ __all__ = [
     "HOCBFFilter",
     "LCCBFFilter",
     "SafetyFilter",
+    "passes_through",
 ]

@@ -42,6 +42,7 @@ from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, safety
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
+from wrappers import placement
 
 Action = NDArray[np.float32]
 
@@ -50,7 +51,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
     """Base class: filter the nominal command through the barrier named by ``barrier_name``.
 
     Args:
-        env: an env whose unwrapped env is a `LaneKeepLagEnv`.
+        env: a `LaneKeepLagEnv`, under no wrapper that may change its command or observation
+            (`wrappers.placement`): the filter goes innermost.
         sampled: enforce the CBF condition over the hold (default) or at the instant (10)-(11).
         feedforward: on a curved road, what the filter knows of it: ``"full"``, ``"curvature"``
             or ``"none"`` (see above).
@@ -98,6 +100,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         if design is not None:  # the spec rebuilds the filter with this very design
             arguments["design"] = design
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
+        placement.check_place(env, type(self).__name__)
         super().__init__(env)
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
         self.true_state = checks.flag("true_state", true_state)
@@ -136,6 +139,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Action, dict[str, Any]]:
+        placement.check_place(self.env, type(self).__name__)  # in case the chain was rewired
         obs, info = self.env.reset(seed=seed, options=options)
         self._active = False
         if self.follow_car and self._designed_for is not self.car.car_params:

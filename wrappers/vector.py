@@ -27,7 +27,7 @@ from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars
 from lanekeep_env.model import safety
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
-from wrappers import filters
+from wrappers import filters, placement
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
 
@@ -56,6 +56,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 f"{type(self).__name__}: a vector filter has one model for all cars "
                 "and takes no follow_car; give it the model symbols it assumes"
             )
+        placement.check_place(env, type(self).__name__, vector=True)
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         if design is not None:
@@ -89,6 +90,12 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         self.true_state = checks.flag("true_state", true_state)
         self._warned_singular = False
         self._active = np.zeros(self.num_envs, dtype=bool)  # the last step's, for render()
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        placement.check_place(self.env, type(self).__name__, vector=True)  # rewired since?
+        return self.env.reset(seed=seed, options=options)
 
     def render(self) -> Any:
         """The first car's frame, coloured as corrected while this filter acts on it."""
