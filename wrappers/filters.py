@@ -41,7 +41,7 @@ from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, safety
-from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
+from lanekeep_env.model.design import BARRIER_NAMES, RULES, FilterDesign, design_filter
 from wrappers import placement
 
 Action = NDArray[np.float32]
@@ -89,6 +89,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
     ) -> None:
         if not hasattr(type(self), "barrier_name"):
             raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
+        check_arguments(type(self).__name__, self.barrier_name, params, OPTIONS)
         arguments: dict[str, Any] = {
             "sampled": sampled,
             "feedforward": feedforward,
@@ -190,6 +191,18 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         info["barrier"] = barrier
         info["singular"] = out.singular
         return obs, reward, terminated, truncated, info
+
+
+OPTIONS = ("sampled", "feedforward", "margin", "true_state", "follow_car", "design")
+"""The keyword options of a filter beside its gains and model symbols."""
+
+
+def check_arguments(owner: str, barrier: str, params: dict[str, Any], options: tuple) -> None:
+    """A TypeError for a name in ``params`` that is none of the filter's gains, model symbols
+    or ``options``, with the nearest as a suggestion (a typo of ``margin`` lands in ``params``)."""
+    rule = RULES[barrier]
+    groups = {"the options": options, "the gains": rule.gains, "model symbols": rule.model_fields}
+    checks.known_names(owner, params, groups)
 
 
 def given_design(

@@ -51,12 +51,14 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
     ) -> None:
         if not hasattr(type(self), "single"):
             raise TypeError(f"{type(self).__name__} names no filter: use one of {list(FILTERS)}")
+        options = ("sampled", "compiled", "feedforward", "margin", "true_state", "design")
         if "follow_car" in params:
             raise TypeError(
                 f"{type(self).__name__}: a vector filter has one model for all cars "
                 "and takes no follow_car; give it the model symbols it assumes"
             )
         placement.check_place(env, type(self).__name__, vector=True)
+        filters.check_arguments(type(self).__name__, self.single.barrier_name, params, options)
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         if design is not None:

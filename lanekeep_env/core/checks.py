@@ -7,9 +7,10 @@ a string is never taken for one.
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -148,3 +149,19 @@ def validated_actions(actions: ArrayLike, num_envs: int) -> NDArray[np.float64]:
         bad = np.flatnonzero(~np.isfinite(arr))
         raise ValueError(f"actions must be finite; envs {bad[:10].tolist()} got {arr[bad[:10]]}")
     return arr
+
+
+def known_names(owner: str, given: Iterable[str], groups: Mapping[str, Sequence[str]]) -> None:
+    """A TypeError for each name of ``given`` in none of ``groups`` (``{"gains": (...), ...}``),
+    with the nearest known name as a suggestion and every group listed."""
+    known = [name for names in groups.values() for name in names]
+    unknown = sorted(set(given) - set(known))
+    if not unknown:
+        return
+    hints = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, known, n=1)
+        hints.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
+    takes = "; ".join(f"{label} {list(names)}" for label, names in groups.items() if names)
+    plural = "s" if len(unknown) > 1 else ""
+    raise TypeError(f"{owner} got unknown argument{plural} {', '.join(hints)}; it takes {takes}")

@@ -20,7 +20,7 @@ from lanekeep_env.core.limits import steering_limit as steering_limit  # re-expo
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.course import safety_info, step_info
 from lanekeep_env.envs.records import JsonSpec
-from lanekeep_env.envs.settings import EnvSettings, configure, validated_state_of
+from lanekeep_env.envs.settings import EnvSettings, configured, validated_state_of
 from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Fleet
 from lanekeep_env.road.centerline import Road
@@ -162,7 +162,7 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     def __init__(self, **kwargs: Any) -> None:
         """The env of the arguments above (see Parameters), checked by
         [configure][lanekeep_env.envs.settings.configure]."""
-        self.settings = settings = configure(**kwargs)
+        self.settings = settings = configured("LaneKeepLag-v0", kwargs)
         self.params, self.dt, self.u_max = settings.params, settings.dt, settings.u_max
         self.delta_max, self.plant, self.model = settings.delta_max, settings.plant, settings.model
         self.time_limit, self.max_steps = settings.time_limit, settings.max_steps

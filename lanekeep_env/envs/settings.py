@@ -3,6 +3,7 @@ vector env are both built from (neither builds the other)."""
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -79,6 +80,14 @@ class EnvSettings:
     @property
     def render_fps(self) -> float:
         return 1.0 / self.dt
+
+
+def configured(owner: str, kwargs: dict[str, Any]) -> EnvSettings:
+    """`configure` of ``kwargs``, where a name it does not take gets a TypeError from ``owner``
+    with the nearest name it does take (``xii`` for ``xi``), not Python's bare one."""
+    names = [name for name in inspect.signature(configure).parameters]
+    checks.known_names(owner, kwargs, {"the arguments": names})
+    return configure(**kwargs)
 
 
 def configure(

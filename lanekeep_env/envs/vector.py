@@ -32,7 +32,7 @@ from lanekeep_env.core.params import Params
 from lanekeep_env.envs.course import STEP_KEYS, safety_info, step_info
 from lanekeep_env.envs.env import LaneKeepLagEnv, frame_of
 from lanekeep_env.envs.records import JsonSpec
-from lanekeep_env.envs.settings import configure, validated_state_of
+from lanekeep_env.envs.settings import configured, validated_state_of
 from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Car, Fleet
 from lanekeep_env.road.centerline import Road
@@ -69,7 +69,9 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         **kwargs: Any,
     ) -> None:
         num_envs = checks.integer("num_envs", num_envs, 1, MAX_ENVS)
-        self.settings = settings = configure(**kwargs)  # the single env's settings, checked
+        self.settings = settings = configured(
+            "LaneKeepLag-v0 (vector)", kwargs
+        )  # as the single env
         self.num_envs = num_envs
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)

@@ -251,12 +251,9 @@ def _own_params(
 ) -> Params:
     """The filter's own model: the car's, with the barrier's fixed symbols, the overrides and
     the lane narrowed for a road whose curvature reaches `road_curvature` and by `margin`."""
-    unknown = sorted(set(overrides) - set(rule.gains) - set(rule.model_fields))
-    if unknown:
-        raise TypeError(
-            f"{who} got unknown parameters {unknown}; it takes "
-            f"{list(rule.gains)} and the model symbols {list(rule.model_fields)}"
-        )
+    checks.known_names(
+        who, overrides, {"the gains": rule.gains, "the model symbols": rule.model_fields}
+    )
     own = dataclasses.replace(car, **dict(rule.fixed), **overrides)
     kappa = checks.in_range("road_curvature", road_curvature, 0.0, road.KAPPA_MAX, "1/m", False)
     narrowing = road.lane_narrowing(own, kappa)

@@ -65,9 +65,21 @@ def test_bad_settings_raise_value_error_naming_them(kwargs, name):
         gym.make("LaneKeepLag-v0", **kwargs)
 
 
-def test_a_typo_is_never_accepted():
-    with pytest.raises(TypeError):
-        gym.make("LaneKeepLag-v0", xii=0.5)
+@pytest.mark.parametrize(
+    ("make", "typo", "meant"),
+    [
+        (lambda kw: gym.make("LaneKeepLag-v0", **kw), "xii", "xi"),
+        (lambda kw: gym.make("LaneKeepLag-v0", **kw), "init_sets", "init_set"),
+        (
+            lambda kw: gym.make_vec("LaneKeepLag-v0", num_envs=2, **kw),
+            "steer_rate",
+            "steer_rate_max",
+        ),
+    ],
+)
+def test_a_typo_is_never_accepted_and_the_name_meant_is_suggested(make, typo, meant):
+    with pytest.raises(TypeError, match=rf"unknown argument '{typo}' \(did you mean '{meant}'\?\)"):
+        make({typo: 0.5})
 
 
 def test_spaces():

@@ -220,7 +220,7 @@ def test_a_boolean_reset_mask_redraws_exactly_its_envs():
         (lambda env: wrappers.LCCBFFilter(env, sampled="no"), "sampled='no'"),
         (lambda env: wrappers.BSCBFFilter(env, k_y=-0.8), "k_y=-0.8: must be > 1e-06"),
         (lambda env: wrappers.LCCBFFilter(env, gamma=True), "gamma=True"),
-        (lambda env: wrappers.LCCBFFilter(env, gama=1.0), "unknown parameters"),
+        (lambda env: wrappers.LCCBFFilter(env, gama=1.0), "unknown argument 'gama'"),
     ],
 )
 def test_bad_filter_arguments_are_refused(make, message):

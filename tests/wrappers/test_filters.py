@@ -81,8 +81,26 @@ def test_the_lag_free_filter_models_no_lag():
     [(LCCBFFilter, {"mu": 1.0}), (CBFFilter, {"k_y": 0.8}), (BSCBFFilter, {"gama": 1.0})],
 )
 def test_unknown_filter_parameters_are_rejected(cls, kwargs):
-    with pytest.raises(TypeError, match="unknown parameters"):
+    with pytest.raises(TypeError, match="unknown argument"):
         cls(gym.make("LaneKeepLag-v0"), **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("typo", "meant"),
+    [
+        ("margn", "margin"),
+        ("sampeld", "sampled"),
+        ("feed_forward", "feedforward"),
+        ("truestate", "true_state"),
+        ("follow_cars", "follow_car"),
+        ("gama", "gamma"),
+        ("xii", "xi"),
+    ],
+)
+def test_a_typo_of_any_filter_argument_names_the_one_meant(typo, meant):
+    message = rf"unknown argument '{typo}' \(did you mean '{meant}'\?\).*the options \['sampled'"
+    with pytest.raises(TypeError, match=message):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), **{typo: 0.1})
 
 
 def test_bad_filter_parameter_values_are_rejected():
