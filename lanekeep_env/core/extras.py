@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Any
 
 
@@ -24,3 +25,8 @@ def pyplot(what: str) -> Any:
     except ImportError as error:
         raise missing("plot", what, error) from error
     return plt
+
+
+def installed(*modules: str) -> bool:
+    """Whether every one of ``modules`` can be imported, found without importing it."""
+    return all(importlib.util.find_spec(module) is not None for module in modules)

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lanekeep_env.core import checks, ops
+from lanekeep_env.core import checks, extras, ops
 from lanekeep_env.core.checks import reset_options, validated_action
 from lanekeep_env.core.limits import DEFAULT_DELTA_MAX as DEFAULT_DELTA_MAX  # re-exported
 from lanekeep_env.core.limits import DEFAULT_DT
@@ -20,7 +20,13 @@ from lanekeep_env.core.limits import steering_limit as steering_limit  # re-expo
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.course import safety_info, step_info
 from lanekeep_env.envs.records import JsonSpec
-from lanekeep_env.envs.settings import EnvSettings, configured, validated_state_of
+from lanekeep_env.envs.settings import (
+    RENDER_MODES,
+    RENDER_MODULES,
+    EnvSettings,
+    configured,
+    validated_state_of,
+)
 from lanekeep_env.model import barriers, lane
 from lanekeep_env.plant.fleet import Fleet
 from lanekeep_env.road.centerline import Road
@@ -155,7 +161,9 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)
-        "render_modes": ["human", "rgb_array"],
+        # Only the modes this install can draw: without the `render` extra there are none, so
+        # that gymnasium's check_env does not try one (`render_mode=` then names the extra).
+        "render_modes": list(RENDER_MODES) if extras.installed(*RENDER_MODULES) else [],
         "render_fps": round(1 / DEFAULT_DT),
     }
 

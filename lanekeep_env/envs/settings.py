@@ -31,6 +31,8 @@ from lanekeep_env.road.centerline import Road
 from lanekeep_env.road.named import RandomRoads
 
 RENDER_MODES = ("human", "rgb_array")
+RENDER_MODULES = ("highway_env", "pygame")
+"""What drawing imports: the `render` extra."""
 
 
 @dataclass(frozen=True)

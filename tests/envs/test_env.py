@@ -242,3 +242,34 @@ def test_stable_baselines3_check_env_passes_without_warnings():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_checker.check_env(LaneKeepLagEnv(), warn=True)
+
+
+HIDE_RENDER_EXTRA = """
+import sys
+sys.modules["highway_env"] = sys.modules["pygame"] = None  # as on an install without [render]
+import warnings
+import gymnasium as gym
+from gymnasium.utils.env_checker import check_env
+import lanekeep_env
+env = gym.make("LaneKeepLag-v0")
+assert env.metadata["render_modes"] == [], env.metadata
+with warnings.catch_warnings():
+    warnings.simplefilter("error")
+    check_env(env.unwrapped)  # the render check included
+try:
+    gym.make("LaneKeepLag-v0", render_mode="rgb_array")
+except ImportError as error:
+    assert "lanekeep-lag[render]" in str(error), error
+else:
+    raise AssertionError("render_mode without the extra was accepted")
+"""
+
+
+def test_without_the_render_extra_check_env_passes_its_render_check_too():
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-c", HIDE_RENDER_EXTRA], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr

@@ -437,3 +437,18 @@ def test_record_defaults_follow_the_road():
     assert straight["state"] == [-0.4, 0.125, 0.05]
     assert (curve["seconds"], curve["out"]) == (8.0, Path("docs/figures/filters_s_curve.gif"))
     assert curve["state"] == list(CURVE_STATE)
+
+
+def test_record_video_works_with_the_render_extra(tmp_path):
+    pytest.importorskip("moviepy")  # in the render extra, for gymnasium's RecordVideo
+    env = gym.make("LaneKeepLag-v0", render_mode="rgb_array", time_limit=0.3)
+    folder = tmp_path / "videos"
+    env = gym.wrappers.RecordVideo(LCCBFFilter(env), str(folder), disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.ones(1, dtype=np.float32))
+        done = terminated or truncated
+    env.close()
+    videos = list(folder.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
