@@ -46,12 +46,12 @@ demo: install
 		--margins 0.1 0.3 --out results/robustness_demo.json
 	$(PY) scripts/robustness_figure.py --results results/robustness_demo.json \
 		--figure results/robustness_demo.png
-	$(PY) scripts/robustness_figure.py
+	$(PY) scripts/robustness_figure.py --figure docs/figures/robustness.png
 	$(PY) -m agents.sweep --filters none lccbf --penalties 0 1 --seeds 0 --timesteps 4096 \
 		--episodes 200 --out results/sweep_demo
 	$(PY) scripts/safe_rl_figure.py --results results/sweep_demo/results.json \
 		--figure results/sweep_demo/safe_rl.png
-	$(PY) scripts/safe_rl_figure.py
+	$(PY) scripts/safe_rl_figure.py --figure docs/figures/safe_rl.png
 
 # The safe-RL comparison of the README: three sweeps into one folder, 24 trials on local Ray.
 SAFE_RL := $(PY) -m agents.sweep --tasks track --seeds 0 1 2 --timesteps 100000 --episodes 1000 \

@@ -13,7 +13,7 @@ every corner inside the real, curved lane; so h < 0 in (d) is a breach of the fi
 yet of the real one.
 
     python scripts/curved_figure.py [--radius 20] [--out results/curved_paths] \
-        [--figure docs/figures/curved_road.png]
+        [--figure results/figures/curved_road.png]   # docs/figures/ by make demo
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--command", type=float, default=-0.1, help="the nominal u, held")
     parser.add_argument("--seconds", type=float, default=9.0)
     parser.add_argument("--out", type=Path, default=Path("results/curved_paths"))
-    parser.add_argument("--figure", type=Path, default=Path("docs/figures/curved_road.png"))
+    parser.add_argument("--figure", type=Path, default=Path("results/figures/curved_road.png"))
     parser.add_argument("--plot-only", action="store_true", help="draw from <out>.json")
     args = parser.parse_args(argv)
     try:  # every number checked before any work, by the names the env gives them

@@ -17,12 +17,13 @@ speed.
 on a curved road, drawn in the world frame: the lane tilts and bends as the road turns, the camera
 keeps the car in the middle, and a thin line trails its path. There the defaults are 8 s (at
 ``V = 10`` m/s the default curve's 80 m, to its end) from ``(0.3, 0.04, 0.0)``, a state of the
-LCCBF's safe set in each named road's narrowed lane, written to ``docs/figures/filters_<road>.gif``
-(``filters_curve.gif``). The nominal controller (4) observes only ``[y_R, psi, e]``: unfiltered,
-it leaves the lane in the curve; each filter keeps the car in it.
+LCCBF's safe set in each named road's narrowed lane, written to
+``results/figures/filters_<road>.gif`` (``filters_curve.gif``). The nominal controller (4)
+observes only ``[y_R, psi, e]``: unfiltered, it leaves the lane in the curve; each filter keeps
+the car in it.
 
     python scripts/record.py [--state -0.4 0.125 0.05] [--seconds 3] [--policy models/x/model.zip]
-    python scripts/record.py --road curve [--out docs/figures/filters_curve.gif]
+    python scripts/record.py --road curve [--out docs/figures/filters_curve.gif]   # the docs' copy
 """
 
 from __future__ import annotations

@@ -15,7 +15,9 @@ into ``--figures`` (``paper_sets.py`` draws Figs. 2-3, ``paper_figures.py`` Figs
 A run with a lag-aware filter stops after the first step at which the filter is singular (no
 command within the steering limit meets its CBF condition), as the paper's simulations do.
 
-    python scripts/reproduce_paper.py [--figures docs/figures] [--results results]
+    python scripts/reproduce_paper.py [--figures results/figures] [--results results]
+
+``make demo`` redraws the docs' copies with ``--figures docs/figures``.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from agents.figures import paper_runs  # the plot extra, named if missing
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--figures", type=Path, default=Path("docs/figures"))
+    parser.add_argument("--figures", type=Path, default=Path("results/figures"))
     parser.add_argument("--results", type=Path, default=Path("results"))
     parser.add_argument("--dt", type=float, default=0.01)
     return parser.parse_args(argv)

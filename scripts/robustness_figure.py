@@ -10,7 +10,7 @@ none did; the triangles, where no margin was enough at Table I's gain, are LCCBF
 ``gamma = 10/s`` and its own restoring margin.
 
     python scripts/robustness_figure.py [--results docs/results/robustness.json]
-        [--figure docs/figures/robustness.png]
+        [--figure results/figures/robustness.png]   # docs/figures/robustness.png by make demo
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ FLOOR = 1e-3  # below it the y axis is linear
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=Path("docs/results/robustness.json"))
-    parser.add_argument("--figure", type=Path, default=Path("docs/figures/robustness.png"))
+    parser.add_argument("--figure", type=Path, default=Path("results/figures/robustness.png"))
     return parser.parse_args(argv)
 
 
@@ -122,15 +122,7 @@ def draw_stiffer(panel: Any, rows: list[dict[str, Any]]) -> None:
     for index in indices:
         chosen = restoring([r for r in rows if r["index"] == index])
         shares.append(sum(r["violations"] for r in chosen) / sum(r["episodes"] for r in chosen))
-        margin = chosen[0]["margin"]
-        panel.annotate(
-            f"{margin:g} m",
-            (index, shares[-1]),
-            textcoords="offset points",
-            xytext=(4, -11),
-            fontsize=7,
-            color="tab:cyan",
-        )
+        label_margin(panel, chosen[0]["margin"], (index, shares[-1]), "tab:cyan", below=True)
     panel.plot(
         indices,
         shares,
@@ -139,6 +131,26 @@ def draw_stiffer(panel: Any, rows: list[dict[str, Any]]) -> None:
         ms=6,
         zorder=4,
         label=f"LCCBF, γ = {rows[0]['gamma']:g}/s, with a margin",
+    )
+
+
+def label_margin(
+    panel: Any, margin: float, point: tuple[float, float], colour: str, below: bool
+) -> None:
+    """``margin`` written beside its point, on a white ground so that no line crosses it: the
+    gain's (``below``) under the point, the margin line's above, so that two at one setting
+    do not meet."""
+    panel.annotate(
+        f"{margin:g} m",
+        point,
+        textcoords="offset points",
+        xytext=(0, -12 if below else 8),
+        ha="center",
+        va="top" if below else "bottom",
+        fontsize=7,
+        color=colour,
+        zorder=5,
+        bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85},
     )
 
 
@@ -167,16 +179,9 @@ def draw_axis(panel: Any, rows: list[dict[str, Any]], axis: str) -> None:
             at = [r for r in rows if r["index"] == i and r["filter"] == "lccbf"]
             margin = restoring(at)[0]["margin"]
             if margin:
-                panel.annotate(
-                    f"{margin:g} m",
-                    (i, restored[i]),
-                    textcoords="offset points",
-                    xytext=(4, 6),
-                    fontsize=7,
-                    color="tab:blue",
-                )
+                label_margin(panel, margin, (i, restored[i]), "tab:blue", below=False)
     panel.set_yscale("symlog", linthresh=FLOOR)
-    panel.set_ylim(-FLOOR / 4, 1.5)
+    panel.set_ylim(-FLOOR, 1.5)  # room under 0 for the gain's margins
     panel.set_xticks(x, labels, rotation=30 if len(labels) > 4 else 0, fontsize=8)
     panel.set_title(TITLES.get(axis, axis), fontsize=10)
     panel.grid(alpha=0.3)

@@ -1,7 +1,8 @@
 """The safe-RL comparison from a sweep's table: a Markdown table and a figure, over seeds.
 
     python scripts/safe_rl_figure.py --results results/safe_rl/results.json
-    python scripts/safe_rl_figure.py   # redraws docs/figures/safe_rl.png from docs/results/
+    python scripts/safe_rl_figure.py   # draws docs/results/' table into results/figures/
+    python scripts/safe_rl_figure.py --figure docs/figures/safe_rl.png   # the docs' figure
 
 Reads the `results.json` that `agents.sweep` writes (one row per trial), groups the trials
 by variant (everything but the seed), prints the Markdown table of docs/safe_rl.md and draws four
@@ -23,7 +24,7 @@ from lanekeep_env.model.design import RULES
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=safe_rl.DOCS_RESULTS)
-    parser.add_argument("--figure", type=Path, default=safe_rl.DOCS_FIGURE)
+    parser.add_argument("--figure", type=Path, default=safe_rl.FIGURE)
     parser.add_argument(
         "--filter",
         default="lccbf",

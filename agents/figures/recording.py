@@ -42,10 +42,11 @@ DEFAULTS = {  # --road straight's, then any curved road's
 def defaults(road: str) -> dict[str, Any]:
     """The state, the seconds and the output file of a recording on ``road`` unless given:
     the paper's "steered-out" state for 3 s on the straight road, a state of the narrowed
-    lane's safe set for 8 s on a curved one, into ``docs/figures/filters[_<road>].gif``."""
+    lane's safe set for 8 s on a curved one, into ``results/figures/filters[_<road>].gif``
+    (``make demo`` redraws the docs' copy with ``--out``)."""
     suffix = "" if road == "straight" else "_" + road.replace("-", "_")
     kind = "straight" if road == "straight" else "curved"
-    return {**DEFAULTS[kind], "out": Path(f"docs/figures/filters{suffix}.gif")}
+    return {**DEFAULTS[kind], "out": Path(f"results/figures/filters{suffix}.gif")}
 
 
 def record(args: argparse.Namespace) -> Path:

@@ -14,6 +14,8 @@ from lanekeep_env.core import extras
 plt = extras.pyplot("drawing")  # matplotlib on Agg, or an ImportError naming the plot extra
 DOCS_RESULTS = Path("docs/results/safe_rl.json")
 DOCS_FIGURE = Path("docs/figures/safe_rl.png")
+FIGURE = Path("results/figures/safe_rl.png")
+"""Where the figure goes unless told: never into docs/ by default."""
 LAG = 0.3  # s: Table I's, the comparison's on docs/safe_rl.md
 
 

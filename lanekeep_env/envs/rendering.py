@@ -278,6 +278,10 @@ class LaneRenderer:
             self.blit_line(self.overlay.notes, self.size[1] - self.font.get_height() - 3)
 
     def blit_line(self, parts: list[tuple[str, tuple[int, int, int]]], top: int) -> None:
+        """``parts`` in a row at ``top``, on a band of the road's colour: where the road turns,
+        its lines pass under the text, and the band keeps them from running through it."""
+        band = pygame.Rect(0, top - 2, self.size[0], self.font.get_height() + 3)
+        self.surface.fill(ROAD, band)
         left = 6
         for text, colour in parts:
             rendered = self.font.render(text, True, colour)

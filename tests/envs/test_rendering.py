@@ -25,6 +25,7 @@ from lanekeep_env.envs.rendering import (
     PATH,
     REACH,
     REFERENCE,
+    ROAD,
     TITLE,
     CentreLine,
     Overlay,
@@ -452,3 +453,20 @@ def test_record_video_works_with_the_render_extra(tmp_path):
     env.close()
     videos = list(folder.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_the_header_sits_on_a_band_that_the_turning_lane_lines_do_not_cross():
+    env = curved_env(wrap=LCCBFFilter)
+    env.reset(options={"state": CURVE_STATE})
+    renderer = env.unwrapped.renderer
+    band = slice(2, 5 + renderer.font.get_height())  # blit_line's band at the top
+    clear = slice(480, None)  # columns right of the header's text
+    crossed = 0
+    for _ in range(16):
+        for _ in range(50):
+            env.step(np.zeros(1, np.float32))
+        frame = env.render()
+        assert (frame[band, clear] == ROAD).all()  # the band: only the road's colour
+        below = frame[band.stop : band.stop + 3, clear]
+        crossed += bool((below == WHITE).all(axis=-1).any())  # a lane line reaches the band
+    assert crossed > 0

@@ -457,3 +457,32 @@ def test_benchmark_reset_reports_resets_per_second(tmp_path):
         *(f"LaneKeepLagRoad-v0, time_limit={t:g}" for t in (10, 1e3, 9e4)),
     }
     assert all(rate > 0 for rate in medians.values())
+
+
+def script_module(name: str):
+    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@needs_matplotlib
+@pytest.mark.parametrize(
+    ("script", "argv"),
+    [
+        ("reproduce_paper", []),
+        ("record", []),
+        ("record", ["--road", "curve"]),
+        ("curved_figure", []),
+        ("robustness_figure", []),
+        ("safe_rl_figure", []),
+        ("ppo_experiments", []),
+    ],
+)
+def test_no_script_writes_into_docs_unless_told(script, argv):
+    pytest.importorskip("imageio")
+    args = script_module(script).parse_args(argv)
+    outputs = {k: v for k, v in vars(args).items() if k in ("out", "figure", "figures")}
+    assert outputs, f"{script} names no output"
+    for name, value in outputs.items():
+        assert Path(value).parts[0] == "results", f"{script} --{name} defaults to {value}"
