@@ -11,7 +11,7 @@ aliases.install()  # agents.rl.ppo, agents.rl.tasks, ... of earlier versions
 
 from agents.controllers.linear import LinearController  # noqa: E402
 
-__all__ = ["LinearController", "load"]
+__all__ = ["LinearController", "load", "pretrained"]
 
 
 def load(path: Any) -> Any:
@@ -19,3 +19,11 @@ def load(path: Any) -> Any:
     from agents.rl.ppo import load as load_ppo
 
     return load_ppo(path)
+
+
+def pretrained(name: str) -> Any:
+    """A pretrained policy by name (`agents.policies.NAMES`: ``center_none``, ``track_none``,
+    ``track_lccbf``), from the installed package, whatever the working folder."""
+    from agents.policies import pretrained as load_pretrained
+
+    return load_pretrained(name)
