@@ -1,14 +1,20 @@
-"""Train a PPO nominal policy under a safety filter, or PPO-Lagrangian without one.
+"""Train a nominal policy (PPO, SAC or TD3) under a safety filter, or PPO-Lagrangian without one.
 
     python -m agents.train --filter lccbf --task track --timesteps 100000 --seed 0 --out DIR
     python -m agents.train --filter lccbf --task track --intervention-penalty 1
     python -m agents.train --filter none --task track --cost-limit 5
+    python -m agents.train --algorithm sac --filter lccbf --set learning_rate=1e-4
+    python -m agents.train --hyperparameters ppo.yaml --set n_steps=512
 
 Writes ``<out>/model.zip`` and ``<out>/run.json`` (env, filter and task parameters, the seed,
 safety counts during training and the learning curve) and prints the safety summary.
 ``--intervention-penalty c`` subtracts ``c (u_filtered - u_nominal)^2`` from each step's reward;
 ``--cost-limit d`` trains PPO-Lagrangian against ``d`` violating steps per episode;
 ``--corrected-actions`` makes PPO learn from the filtered command (``agents.rl.safe_rl``).
+``--algorithm`` picks stable-baselines3's PPO (default), SAC or TD3; ``--hyperparameters FILE``
+(JSON, or YAML) and ``--set KEY=VALUE`` (repeatable, over the file; a JSON literal, else a
+string) set its constructor's arguments over the project's defaults
+(``agents.rl.algorithms``). ``--cost-limit`` and ``--corrected-actions`` are PPO's alone.
 """
 
 from __future__ import annotations
@@ -17,13 +23,15 @@ import argparse
 import json
 from pathlib import Path
 
+from agents.rl.cli import add_algorithm_arguments, checked_hyperparameters
 from agents.rl.tasks import TASKS
 from lanekeep_env.model.design import FILTER_CHOICES
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--filter", default="none", choices=FILTER_CHOICES)
+    add_algorithm_arguments(parser)
     parser.add_argument("--task", default="center", choices=TASKS)
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
@@ -78,9 +86,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.seed < 0:
         parser.error(f"--seed {args.seed}: seeds are integers >= 0")
     try:  # every number as train() would check it, before anything is built
+        from agents.rl import algorithms
         from agents.rl.ppo import make_env
+        from agents.rl.runs import check_out_place
         from agents.rl.safe_rl import LagrangeMultiplier
 
+        if args.out is not None:
+            check_out_place(args.out)
+        args.hyperparameters = checked_hyperparameters(args)
+        algorithms.check_safety_options(args.algorithm, args.cost_limit, args.corrected_actions)
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
             LagrangeMultiplier(args.cost_limit, *rate)
@@ -98,6 +112,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(args: argparse.Namespace) -> None:
     from agents.rl.ppo import require_tensorboard, safety_summary, train
     from agents.rl.runs import run_name
+    from agents.rl.safe_rl import LAGRANGIAN_LR
 
     if args.tensorboard is not None:
         require_tensorboard()  # before any training
@@ -109,6 +124,9 @@ def main(args: argparse.Namespace) -> None:
         args.cost_limit,
         args.corrected_actions,
         args.xi,
+        args.algorithm,
+        args.hyperparameters,
+        None if args.lagrangian_lr == LAGRANGIAN_LR else args.lagrangian_lr,
     )
     out = args.out or Path("results/models") / name
     given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr}  # unset: train()'s defaults
@@ -126,6 +144,8 @@ def main(args: argparse.Namespace) -> None:
         intervention_penalty=args.intervention_penalty,
         cost_limit=args.cost_limit,
         corrected_actions=args.corrected_actions,
+        algorithm=args.algorithm,
+        hyperparameters=args.hyperparameters,
         **options,
     )
     print(f"wrote {out / 'model.zip'} and {out / 'run.json'}")

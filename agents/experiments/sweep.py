@@ -1,20 +1,30 @@
-"""A grid of PPO runs on Ray: Ray Tune trains the trials, Ray tasks evaluate what they learned.
+"""A grid (or a search) of training runs on Ray: Ray Tune trains the trials, Ray tasks evaluate
+what they learned.
 
     python -m agents.sweep --filters none lccbf --tasks track --seeds 0 1 2
     python -m agents.sweep --filters lccbf --penalties 0 0.1 1 10 --seeds 0 1 2
     python -m agents.sweep --filters none --cost-limits none 5 25 --seeds 0 1 2
     python -m agents.sweep --filters lccbf --corrected-actions on --address auto  # a cluster
+    python -m agents.sweep --filters lccbf --algorithm sac --set learning_starts=500
+    python -m agents.sweep --filters lccbf --search learning_rate=loguniform:1e-5:1e-3 \
+        --samples 8 --scheduler asha
 
 The grid is every combination of ``--tasks``, ``--filters``, ``--lags`` (the car's and the
 filter's lag, s), ``--penalties`` (``agents.train --intervention-penalty``), ``--cost-limits``
 (PPO-Lagrangian's limit; ``none``: plain PPO), ``--corrected-actions`` and ``--seeds``, less the
-combinations that mean nothing: a penalty or corrected actions without a filter. Each trial
-trains ``agents.rl.ppo.train`` into ``<out>/trials/<name>/`` (``model.zip`` and ``run.json``).
+combinations that mean nothing: a penalty or corrected actions without a filter. Every trial
+trains ``--algorithm`` (PPO, SAC or TD3) with the hyperparameters of ``--hyperparameters`` and
+``--set`` (as ``agents.train`` takes them). ``--search`` draws ``--samples`` configurations of
+hyperparameters and settings from Ray Tune search spaces, each crossed with the grid, and
+``--scheduler asha`` stops the trials that lag behind (``agents.experiments.search``). Each
+trial trains ``agents.rl.ppo.train`` into ``<out>/trials/<name>/`` (``model.zip`` and
+``run.json``).
 Then every trained policy is evaluated, one Ray task per cell, under each ``--deploy-filters``
 on the car of each ``--deploy-lags`` (``own``: its training lag), on ``--episodes`` episodes
 from S_lc ∩ S~; each trial keeps its cells in ``evaluations.json``.
 
-Resume: a trial whose folder holds ``run.json`` for the same settings is not trained again,
+Resume: a trial whose folder holds ``run.json`` for the same settings (the algorithm and its
+hyperparameters among them; a search draws the same trials again) is not trained again,
 and a cell already in ``evaluations.json`` is not run again; an interrupted sweep, run again,
 does only what is left. The table gathers every finished trial under ``<out>/trials``, so that
 sweeps run one after another into one folder make one table: ``<out>/results.json`` and
@@ -33,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.evaluation.cells import FILTER_NAMES, Cell
-from agents.experiments import distributed
+from agents.experiments import distributed, search
 from agents.experiments.trials import (
     EVALUATED,
     Trial,
@@ -46,6 +56,8 @@ from agents.experiments.trials import (
     write_table,
 )
 from agents.reporting.files import write_text_atomic
+from agents.rl.cli import add_algorithm_arguments, checked_hyperparameters
+from agents.rl.runs import check_out_place
 from agents.rl.tasks import TASKS
 from lanekeep_env.core.params import Params
 from lanekeep_env.model.design import FILTER_CHOICES
@@ -66,7 +78,9 @@ __all__ = [
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=" ".join(__doc__.split("\n\n")[0].split()), allow_abbrev=False
+    )
     parser.add_argument("--tasks", nargs="+", default=["track"], choices=TASKS)
     parser.add_argument("--filters", nargs="+", default=["none", "lccbf"], choices=FILTER_CHOICES)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
@@ -85,7 +99,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--workers", type=int, default=2, help="trials at a time, and a local Ray's CPUs"
     )
     parser.add_argument("--address", default=None, help="a Ray cluster to join (e.g. auto)")
+    add_algorithm_arguments(parser)
+    search.add_arguments(parser)
     args = parser.parse_args(argv)
+    try:
+        check_out_place(args.out)  # before Ray, which would die on it deep inside pyarrow
+    except ValueError as error:
+        parser.error(str(error))
     distributed.require_ray()  # names the extra, before any check needs what it installs
     if args.timesteps < 1 or args.episodes < 1 or args.workers < 1:
         parser.error("--timesteps, --episodes and --workers must be positive")
@@ -94,10 +114,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             parser.error(f"--{flag} {getattr(args, flag)}: each must be a finite number >= 0")
     if min(args.seeds) < 0:
         parser.error(f"--seeds {args.seeds}: seeds are integers >= 0")
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {args.out}: is a file, not a folder")
     try:
-        check_cars(grid(args), args)
+        args.hyperparameters = checked_hyperparameters(args)
+        search.check_args(args)
+        space = search.search_space(args.search, args.algorithm)
+        search.check_space(space, args.algorithm, args.hyperparameters)
+        trials = grid(args)
+        search.check_trials(trials)
+        check_cars(trials, args)
     except ValueError as error:
         parser.error(str(error))
     return args
@@ -147,8 +171,8 @@ def number_or(text: str, rule: str) -> float:
 
 def grid(args: argparse.Namespace) -> list[Trial]:
     """The trials, less a penalty or corrected actions without a filter (they would change
-    nothing but the name), in a fixed order. A ValueError if none is left, or if two would
-    share a folder."""
+    nothing but the name), each with each configuration the search draws, in a fixed order.
+    A ValueError if none is left, or if two would share a folder."""
     axes = (
         args.tasks,
         args.filters,
@@ -158,11 +182,14 @@ def grid(args: argparse.Namespace) -> list[Trial]:
         args.corrected_actions,
         args.seeds,
     )
+    algorithm = {"algorithm": args.algorithm, "hyperparameters": args.hyperparameters}
     trials = [
-        Trial(task, filt, seed, xi, penalty, limit, corrected == "on", args.timesteps)
+        Trial(task, filt, seed, xi, penalty, limit, corrected == "on", args.timesteps, **algorithm)
         for task, filt, xi, penalty, limit, corrected, seed in itertools.product(*axes)
         if filt != "none" or (penalty == 0 and corrected == "off")
     ]
+    space = search.search_space(args.search, args.algorithm)
+    trials = search.sampled_trials(trials, search.draw(space, args.samples, args.search_seed))
     trials = list(dict.fromkeys(trials))
     if not trials:
         raise ValueError("the grid is empty: a penalty or corrected actions need a filter")
@@ -177,19 +204,33 @@ def grid(args: argparse.Namespace) -> list[Trial]:
 
 
 def run_trial(config: dict[str, Any]) -> None:
-    """The Tune trainable: train the trial unless it is finished, report its training row."""
+    """The Tune trainable: train the trial unless it is finished, report its training row.
+    Under a scheduler it reports as it trains; one that Tune stopped ends without a last
+    report, as Tune expects of a stopped trial (it waits for none)."""
     from ray import tune
 
-    tune.report(train_trial(Trial(**config["config"]["trial"]), Path(config["config"]["root"])))
+    given = config["config"]
+    reporter = search.TuneReporter()
+    row = train_trial(Trial(**given["trial"]), Path(given["root"]), reporter, given["report"])
+    if reporter.stopped:
+        raise SystemExit(0)  # how Tune's own report ends a stopped trial's thread
+    tune.report({**row, search.TIME_ATTR: row["timesteps_trained"]})
 
 
-def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
-    """Train ``trial`` into ``root/trials/<name>`` unless it is finished there; its row."""
+def train_trial(
+    trial: Trial, root: Path, reporter: Any = None, report_every: int | None = None
+) -> dict[str, Any]:
+    """Train ``trial`` into ``root/trials/<name>`` unless it is finished there; its row. With
+    ``report_every`` steps, ``reporter`` is handed the returns so far that often (and stops
+    training where it returns False: ``agents.rl.callbacks.ProgressCallback``)."""
+    from agents.rl.callbacks import ProgressCallback
     from agents.rl.ppo import train
+    from agents.rl.safe_rl import LAGRANGIAN_LR
 
     out = folder(root, trial)
     if not finished(trial, out):
         (out / "evaluations.json").unlink(missing_ok=True)  # the cells of another model
+        progress = [] if report_every is None else [ProgressCallback(reporter, report_every)]
         train(
             out,
             filter=trial.filter,
@@ -199,6 +240,10 @@ def train_trial(trial: Trial, root: Path) -> dict[str, Any]:
             intervention_penalty=trial.intervention_penalty,
             cost_limit=trial.cost_limit,
             corrected_actions=trial.corrected_actions,
+            algorithm=trial.algorithm,
+            hyperparameters=trial.hyperparameters,
+            callbacks=progress,
+            lagrangian_lr=trial.lagrangian_lr or LAGRANGIAN_LR,
             xi=trial.xi,
         )
     return {"name": trial.name, **training_row(read_run(out))}
@@ -244,8 +289,17 @@ class Deployment:
         )
 
 
-def train_trials(trials: list[Trial], root: Path, workers: int, address: str | None) -> None:
-    """Train, as one Ray Tune grid, the trials that are not finished under ``root/trials``."""
+def train_trials(
+    trials: list[Trial],
+    root: Path,
+    workers: int,
+    address: str | None,
+    scheduler: Any = None,
+    report_every: int | None = None,
+) -> None:
+    """Train, as one Ray Tune grid, the trials that are not finished under ``root/trials``:
+    under Tune's ``scheduler``, if one, to which each trial reports every ``report_every``
+    steps (`agents.experiments.search`)."""
     pending = [t for t in trials if not finished(t, folder(root, t))]
     taken = [
         folder(root, t)
@@ -261,10 +315,15 @@ def train_trials(trials: list[Trial], root: Path, workers: int, address: str | N
     if pending:
         distributed.start(address, workers)
         configs = [
-            {"name": t.name, "trial": dataclasses.asdict(t), "root": str(root.resolve())}
+            {
+                "name": t.name,
+                "trial": dataclasses.asdict(t),
+                "root": str(root.resolve()),
+                "report": report_every,
+            }
             for t in pending
         ]
-        distributed.tune_grid(run_trial, configs, root, workers, trial_dirname)
+        search.tune_trials(run_trial, configs, root, workers, trial_dirname, scheduler)
         left = [t for t in pending if not finished(t, folder(root, t))]
         if left:  # Tune stops on Ctrl-C and returns as if done
             raise SystemExit(
@@ -296,7 +355,8 @@ def evaluate_trials(
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
     trials = grid(args)
-    train_trials(trials, args.out, args.workers, args.address)
+    scheduler, every = search.scheduler(args), search.report_interval(args)
+    train_trials(trials, args.out, args.workers, args.address, scheduler, every)
     cells = [d for t in trials for d in deployments(t, args.deploy_filters, args.deploy_lags)]
     evaluate_trials(cells, args.out, args.episodes, args.workers, args.address)
     rows = table(args.out)

@@ -2,12 +2,15 @@
 
 A trial's folder ``<root>/trials/<name>`` holds ``model.zip`` and ``run.json`` (written last,
 whole, by ``agents.rl.ppo.train``) and ``evaluations.json`` (its cells, added as they finish).
+A trial that a scheduler stopped early is finished too: its ``run.json`` records the steps it
+trained (``timesteps_trained``, fewer than its ``timesteps``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any
@@ -31,6 +34,12 @@ class Trial:
     cost_limit: float | None = None
     corrected_actions: bool = False
     timesteps: int = 100_000
+    algorithm: str = "ppo"
+    hyperparameters: dict[str, Any] = dataclasses.field(default_factory=dict, hash=False)
+    """The algorithm's hyperparameters given over its defaults (a trial is hashed without
+    them, and compared with them)."""
+    lagrangian_lr: float | None = None
+    """PPO-Lagrangian's dual-ascent rate; None: the default, ``LAGRANGIAN_LR``."""
 
     @property
     def name(self) -> str:
@@ -42,6 +51,9 @@ class Trial:
             self.cost_limit,
             self.corrected_actions,
             self.xi,
+            self.algorithm,
+            self.hyperparameters,
+            self.lagrangian_lr,
         )
 
     @property
@@ -51,9 +63,48 @@ class Trial:
 
     def settings(self) -> dict[str, Any]:
         """What ``run.json`` records of this trial (a finished trial must match them all)."""
-        return {k: v for k, v in dataclasses.asdict(self).items() if k != "xi"}
+        from agents.rl.algorithms import effective_hyperparameters
+        from agents.rl.safe_rl import LAGRANGIAN_LR
+
+        own = dataclasses.asdict(self)
+        del own["xi"], own["hyperparameters"]  # xi is in env_kwargs
+        rate = None if self.cost_limit is None else self.lagrangian_lr or LAGRANGIAN_LR
+        return {
+            **own,
+            "lagrangian_lr": rate,
+            "hyperparameters": effective_hyperparameters(self.algorithm, self.hyperparameters),
+            "hyperparameter_overrides": self.hyperparameters,
+        }
 
 
+def trial_of(run: dict[str, Any]) -> Trial | None:
+    """The trial that a run record is of (None: it is no sweep's), as `Trial.settings` and
+    ``env_kwargs`` record it; records written before there were algorithms are PPO's."""
+    from agents.rl.safe_rl import LAGRANGIAN_LR
+
+    try:
+        rate = run.get("lagrangian_lr")
+        fields = {k: run[k] for k in TRIAL_KEYS}
+        return Trial(
+            **fields,
+            xi=run["env_kwargs"]["xi"],
+            algorithm=run.get("algorithm", "ppo"),
+            hyperparameters=run.get("hyperparameter_overrides", {}),
+            lagrangian_lr=None if rate is None or math.isclose(rate, LAGRANGIAN_LR) else rate,
+        )
+    except (KeyError, TypeError):
+        return None
+
+
+TRIAL_KEYS = (
+    "task",
+    "filter",
+    "seed",
+    "intervention_penalty",
+    "cost_limit",
+    "corrected_actions",
+    "timesteps",
+)  # what every run.json of a sweep records as the trial has it
 EVALUATED = (
     "episodes",
     "violation_rate",
@@ -69,22 +120,24 @@ def folder(root: Path, trial: Trial) -> Path:
 
 
 def finished(trial: Trial, out: Path) -> bool:
-    """Whether ``out`` holds a finished run of exactly this trial, with today's PPO settings
-    and dual-ascent rate, and its model."""
+    """Whether ``out`` holds a finished run of exactly this trial (its algorithm and its
+    hyperparameters, today's defaults under those it gives, the dual-ascent rate), and its
+    model. A run stopped early by a scheduler is finished."""
     if not (out / "run.json").is_file() or not (out / "model.zip").is_file():
         return False
-    from agents.rl.ppo import PPO_SETTINGS
-    from agents.rl.safe_rl import LAGRANGIAN_LR
+    from agents.rl.algorithms import recorded_algorithm
 
     run = read_run(out)
-    expected = {
-        **trial.settings(),
-        "ppo": PPO_SETTINGS,
-        "n_envs": 1,
-        "lagrangian_lr": None if trial.cost_limit is None else LAGRANGIAN_LR,
-    }
+    algorithm, hyperparameters = recorded_algorithm(run)
+    recorded = {
+        **run,
+        "algorithm": algorithm,
+        "hyperparameters": hyperparameters,
+        "hyperparameter_overrides": run.get("hyperparameter_overrides", {}),
+    }  # a record of before there were algorithms: PPO's, as it was trained
+    expected = {**trial.settings(), "n_envs": 1}
     return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
-        run.get(key) == value for key, value in json.loads(json.dumps(expected)).items()
+        recorded.get(key) == value for key, value in json.loads(json.dumps(expected)).items()
     )
 
 
@@ -102,7 +155,8 @@ def read_json(path: Path) -> Any:
 
 def training_row(run: dict[str, Any]) -> dict[str, Any]:
     """A trial's training figures: safety counts, the task return and episode cost of its last
-    TRAILING episodes, the final and the largest Lagrange multiplier, and the wall time."""
+    TRAILING episodes, the final and the largest Lagrange multiplier, the steps it trained
+    (fewer than its budget where a scheduler stopped it) and the wall time."""
     returns = [r for _, r in run["learning_curve"][-TRAILING:]]
     costs = [c for _, c in run["cost_curve"][-TRAILING:]]
     lambdas = [lam for _, lam in run.get("lagrange_multiplier_curve") or []]
@@ -116,6 +170,7 @@ def training_row(run: dict[str, Any]) -> dict[str, Any]:
         "final_episode_cost": sum(costs) / max(1, len(costs)),
         "lagrange_multiplier": lambdas[-1] if lambdas else None,
         "lagrange_multiplier_max": max(lambdas, default=None),
+        "timesteps_trained": run.get("timesteps_trained", s["steps"]),
         "train_seconds": run["train_seconds"],
     }
 
@@ -127,24 +182,25 @@ def read_evaluations(out: Path) -> dict[str, dict[str, Any]]:
 
 
 def table(root: Path) -> list[dict[str, Any]]:
-    """One row per finished trial under ``root/trials``: its settings, its training figures
-    and its evaluations (``<deployment>_<figure>``), sorted by name. A folder that is not a
+    """One row per finished trial under ``root/trials``: its settings (each hyperparameter it
+    gives as ``hp_<key>``), its training figures and its evaluations
+    (``<deployment>_<figure>``), sorted by name. A folder that is not a
     sweep's trial (its name is not its run's, or its run is not a sweep's) is left out, with a
     warning."""
     rows = []
     for run_file in sorted((root / "trials").glob("*/run.json")):
         out, run = run_file.parent, read_run(run_file.parent)
-        try:
-            trial = Trial(**{k: run[k] for k in Trial().settings()}, xi=run["env_kwargs"]["xi"])
-        except (KeyError, TypeError):
-            trial = None
+        trial = trial_of(run)
         if trial is None or trial.name != out.name:
             warnings.warn(f"{out}: not a trial of this sweep; left out of the table", stacklevel=2)
             continue
+        own = dataclasses.asdict(trial)
+        given = own.pop("hyperparameters")  # one column each: a search's table sorts by them
         row = {
             "name": trial.name,
             "variant": trial.variant,
-            **dataclasses.asdict(trial),
+            **own,
+            **{f"hp_{key}": value for key, value in given.items()},
             **training_row(run),
         }
         for key, figures in read_evaluations(out).items():

@@ -1,16 +1,24 @@
 """stable-baselines3 callbacks for training under a filter or a cost constraint.
 
 * `SafetyCallback` counts violations, interventions and episode costs, and logs them
-  (``safety/*``) with the learning curve.
+  (``safety/*``) with the learning curve. It works with every algorithm: an off-policy one
+  (SAC, TD3) ends a "rollout" every few steps, so its window spans at least ``window`` steps.
 * `LagrangianCallback` takes a dual-ascent step on λ after each rollout
   (`agents.rl.safe_rl`).
+* `ProgressCallback` hands a scheduler (Ray Tune's ASHA) the returns so far, and stops
+  training where it says so.
 * `CorrectedActionCallback` makes PPO learn from the command the filter sent: where the
   filter changed the command, it stores that command as the action taken, with its
   log-probability under the policy that collected the rollout.
+
+`LagrangianCallback` and `CorrectedActionCallback` read what PPO's rollouts are (one dual step
+per rollout; the rollout buffer): `agents.rl.algorithms.check_safety_options` keeps them to
+PPO. The others read only the infos of each step, which every algorithm hands its callbacks.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -66,44 +74,58 @@ class SafetyCallback(BaseCallback):
     """Logs ``safety/*`` during training; keeps the learning and violation curves.
 
     ``safety/violations_total`` and ``safety/violation_episodes_total`` count from the start of
-    training; ``safety/episode_cost`` and ``safety/filter_active_rate`` are of the last rollout.
+    training; ``safety/episode_cost`` and ``safety/filter_active_rate`` are of the last window:
+    the rollouts since the last point of the violations curve, at least ``window`` steps (0:
+    every rollout, which is PPO's 1024 steps; SAC's and TD3's rollouts are a step or a few, and
+    a point a step would make the curve as long as the run).
+
+    Args:
+        window: the fewest steps between two points of the violations curve (and two logs).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, window: int = 0) -> None:
         super().__init__()
+        self.window = window
         self.counter = SafetyCounter()
         self.curve: list[tuple[int, float]] = []  # (timesteps, episode return)
         self.cost_curve: list[tuple[int, float]] = []  # (timesteps, episode cost)
         self.violations_curve: list[tuple[int, int]] = []  # (timesteps, violating steps so far)
-        self._rollout_active = self._rollout_steps = 0
-        self._rollout_costs: list[float] = []
-
-    def _on_rollout_start(self) -> None:
-        self._rollout_active = self._rollout_steps = 0
-        self._rollout_costs = []
+        self._window_active = self._window_steps = 0
+        self._window_costs: list[float] = []
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
         self.counter.update(infos, dones)
-        self._rollout_steps += len(infos)
-        self._rollout_active += sum(bool(i.get("filter_active", False)) for i in infos)
+        self._window_steps += len(infos)
+        self._window_active += sum(bool(i.get("filter_active", False)) for i in infos)
         for episode in ended_episodes(infos):
             self.curve.append((self.num_timesteps, episode["r"]))
             self.cost_curve.append((self.num_timesteps, episode["cost"]))
-            self._rollout_costs.append(episode["cost"])
+            self._window_costs.append(episode["cost"])
         return True
 
     def _on_rollout_end(self) -> None:
+        if self._window_steps >= max(1, self.window):
+            self.close_window()
+
+    def _on_training_end(self) -> None:
+        if self._window_steps:  # an off-policy run ends inside a window: its last point
+            self.close_window()
+
+    def close_window(self) -> None:
+        """A point of the violations curve, and the window's logs; a new window."""
         s = self.counter.summary()
         self.violations_curve.append((self.num_timesteps, int(s["violation_steps"])))
         self.logger.record("safety/violations_total", s["violation_steps"])
         self.logger.record("safety/violation_episodes_total", s["violation_episodes"])
         self.logger.record("safety/singular_total", s["singular_steps"])
         self.logger.record(
-            "safety/filter_active_rate", self._rollout_active / max(1, self._rollout_steps)
+            "safety/filter_active_rate", self._window_active / max(1, self._window_steps)
         )
-        if self._rollout_costs:
-            self.logger.record("safety/episode_cost", float(np.mean(self._rollout_costs)))
+        if self._window_costs:
+            self.logger.record("safety/episode_cost", float(np.mean(self._window_costs)))
+        self._window_active = self._window_steps = 0
+        self._window_costs = []
 
 
 class LagrangianCallback(BaseCallback):
@@ -168,3 +190,30 @@ class CorrectedActionCallback(BaseCallback):
         with torch.no_grad():
             _, log_prob, _ = self.model.policy.evaluate_actions(obs, actions)
         buffer.log_probs[:] = log_prob.cpu().numpy().reshape(n_steps, n_envs)
+
+
+class ProgressCallback(BaseCallback):
+    """Hands ``report(timesteps, returns, costs)`` the returns and costs of every episode that
+    has ended so far, every ``every`` steps once one has ended (a scheduler such as Tune's
+    ASHA judges a run by them); training stops where ``report`` returns False.
+
+    Args:
+        report: called with the steps so far and the episodes' returns and costs.
+        every: the fewest steps between two calls.
+    """
+
+    def __init__(self, report: Callable[[int, list[float], list[float]], bool], every: int) -> None:
+        super().__init__()
+        self.report, self.every = report, every
+        self.returns: list[float] = []
+        self.costs: list[float] = []
+        self._next = every
+
+    def _on_step(self) -> bool:
+        for episode in ended_episodes(self.locals["infos"]):
+            self.returns.append(episode["r"])
+            self.costs.append(episode["cost"])
+        if self.num_timesteps < self._next or not self.returns:
+            return True
+        self._next = self.num_timesteps + self.every
+        return self.report(self.num_timesteps, self.returns, self.costs)

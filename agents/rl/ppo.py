@@ -1,11 +1,12 @@
-"""PPO nominal policies trained under a safety filter (stable-baselines3; the `rl` extra).
+"""Nominal policies trained under a safety filter: PPO, or SAC or TD3 (stable-baselines3; the
+`rl` extra; `agents.rl.algorithms` holds the algorithms and their settings).
 
 [make_env][agents.rl.ppo.make_env] stacks the env for training: the filter innermost on
 LaneKeepLag-v0, so that it sees physical commands and the true state; then the task; then the
-action rescaled to `[-1, 1]` for PPO; then stable-baselines3's `Monitor`.
+action rescaled to `[-1, 1]` for the algorithm; then stable-baselines3's `Monitor`.
 [train][agents.rl.ppo.train] trains and saves `model.zip` with `run.json` (env, filter and task
-parameters, seed, safety counts, learning curve); [load][agents.rl.ppo.load] returns a policy
-with `predict` that `scripts/evaluate.py` accepts.
+parameters, algorithm and hyperparameters, seed, safety counts, learning curve);
+[load][agents.rl.ppo.load] returns a policy with `predict` that `scripts/evaluate.py` accepts.
 
 Task defaults: `dt = 0.05` s (200 steps per 10 s episode, an RL-friendly horizon) and initial
 states from S_lc ∩ S~, so that training under LCCBF starts inside its safe set. The period lies
@@ -20,28 +21,29 @@ import json
 import math
 import os
 import time
+from collections.abc import Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any, SupportsFloat
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.wrappers.utils import rescale_box
 
 from lanekeep_env.core import extras
 from lanekeep_env.model.design import FILTER_CHOICES
 
 try:
-    from stable_baselines3 import PPO
+    from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-    from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 except ImportError as error:  # the `rl` extra is not installed
-    raise extras.missing("rl", "PPO (stable-baselines3 and torch)", error) from error
+    raise extras.missing("rl", "RL training (stable-baselines3 and torch)", error) from error
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
 from agents.reporting.files import check_out_folder, write_text_atomic
+from agents.rl import algorithms
 from agents.rl.callbacks import CorrectedActionCallback, LagrangianCallback, SafetyCallback
+from agents.rl.env_wrappers import PicklableRescaleAction, RecordedMonitor
 from agents.rl.runs import run_name
 from agents.rl.safe_rl import (
     LAGRANGIAN_LR,
@@ -59,11 +61,10 @@ TASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "center": {"dt": 0.05, "init_set": "lccbf"},
     "track": {"dt": 0.05, "init_set": "lccbf", "terminate_on_violation": False},
 }
-PPO_SETTINGS: dict[str, Any] = {
-    "n_steps": 1024,
-    "batch_size": 128,
-    "policy_kwargs": {"net_arch": [64, 64]},
-}
+PPO_SETTINGS: dict[str, Any] = algorithms.DEFAULTS["ppo"]
+"""PPO's settings where a run gives none (`agents.rl.algorithms.DEFAULTS` holds all three)."""
+PPO = algorithms.PPO  # stable-baselines3's class, where callers of this module have found it
+OFF_POLICY_WINDOW = 1024  # steps between safety logs of SAC and TD3: PPO's rollout
 
 
 def make_task_env(
@@ -119,43 +120,6 @@ def make_env(
     return env
 
 
-class PicklableRescaleAction(gym.wrappers.RescaleAction):
-    """gymnasium's `RescaleAction`, which holds its map as a closure that pickle cannot
-    store: the map is left out of the pickle and rebuilt from the recorded bounds, the same
-    one (SubprocVecEnv and copies of the training stack need it)."""
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {key: value for key, value in self.__dict__.items() if key != "func"}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        bounds, space = self._saved_kwargs, self.env.action_space
-        assert isinstance(space, gym.spaces.Box)  # RescaleAction took no other
-        _, _, self.func = rescale_box(space, bounds["min_action"], bounds["max_action"])
-
-
-class RecordedMonitor(Monitor, gym.utils.RecordConstructorArgs):
-    """stable-baselines3's `Monitor`, recording its arguments as gymnasium's own wrappers do,
-    so that the env spec of the whole stack can rebuild it (`gymnasium`'s `check_env` does).
-    It adds the episode's cost, the sum of `info["cost"]`, to `info["episode"]["cost"]`."""
-
-    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
-        Monitor.__init__(self, env, **kwargs)
-        self.episode_cost = 0.0
-
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        self.episode_cost = 0.0
-        return super().reset(**kwargs)
-
-    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = super().step(action)
-        self.episode_cost += float(info["cost"])
-        if "episode" in info:
-            info["episode"]["cost"] = self.episode_cost
-        return obs, reward, terminated, truncated, info
-
-
 def train(
     out: Path,
     filter: str = "none",
@@ -170,9 +134,12 @@ def train(
     cost_limit: float | None = None,
     lagrangian_lr: float = LAGRANGIAN_LR,
     corrected_actions: bool = False,
+    algorithm: str = "ppo",
+    hyperparameters: dict[str, Any] | None = None,
+    callbacks: Sequence[BaseCallback] | None = None,
     **env_kwargs: Any,
-) -> PPO:
-    """Train PPO on the task under the filter, save `out/model.zip` and `out/run.json`.
+) -> BaseAlgorithm:
+    """Train the algorithm on the task under the filter, save `out/model.zip` and `out/run.json`.
 
     `intervention_penalty` (c) subtracts `c (u_filtered - u_nominal)^2` from each reward;
     `cost_limit` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
@@ -184,28 +151,35 @@ def train(
         out: the folder of the run, made if missing; `model.zip` and `run.json` go there.
         filter: `"none"` or a filter's barrier: `"cbf"`, `"lccbf"`, `"bscbf"`, `"hocbf"`.
         task: `"center"` or `"track"`.
-        timesteps: PPO's training budget, in env steps over all copies.
-        seed: seeds PPO and the envs.
-        n_envs: the number of env copies PPO collects from.
+        timesteps: the training budget, in env steps over all copies.
+        seed: seeds the algorithm and the envs.
+        n_envs: the number of env copies the algorithm collects from.
         subproc: run the copies in subprocesses (`SubprocVecEnv`) when `n_envs > 1`.
         tensorboard: a folder for TensorBoard logs (needs tensorboard), or None.
         progress_bar: show stable-baselines3's progress bar.
         intervention_penalty: `c` of the penalty `c (u_filtered - u_nominal)^2` per step; needs
             a filter.
         cost_limit: the cost budget `d` of PPO-Lagrangian, violating steps per episode; None
-            for plain PPO.
+            for plain PPO. PPO only.
         lagrangian_lr: Adam's step size on the multiplier (default 0.035).
         corrected_actions: store the filtered command as the action taken; needs a filter.
+            PPO only.
+        algorithm: `"ppo"`, `"sac"` or `"td3"` (`agents.rl.algorithms`).
+        hyperparameters: the algorithm's constructor arguments over the project's defaults
+            (`agents.rl.algorithms.DEFAULTS`), as JSON values; both are recorded.
+        callbacks: more stable-baselines3 callbacks; one that stops training early (returns
+            False) leaves a run of fewer steps, recorded as `timesteps_trained`.
         **env_kwargs: LaneKeepLag-v0's arguments (units as there), over the task's defaults;
             recorded in `run.json`.
 
     Returns:
-        The trained stable-baselines3 PPO model.
+        The trained stable-baselines3 model.
 
     Raises:
-        ValueError: an intervention penalty or corrected actions without a filter, an unknown
-            filter or task, env arguments that `run.json` cannot record, or an `out` that is a
-            file or cannot be written.
+        ValueError: an intervention penalty or corrected actions without a filter, the cost
+            limit or corrected actions with SAC or TD3, an unknown algorithm or hyperparameter,
+            an unknown filter or task, env arguments that `run.json` cannot record, or an `out`
+            that is a file or cannot be written.
         TypeError: an `out` that is not a path.
         ImportError: `tensorboard` is given and tensorboard is not installed.
     """
@@ -218,6 +192,9 @@ def train(
             f"intervention_penalty={intervention_penalty!r}, corrected_actions="
             f"{corrected_actions!r}: need a filter (filter='none')"
         )
+    algorithms.check_safety_options(algorithm, cost_limit, corrected_actions)
+    given = dict(hyperparameters or {})
+    settings = algorithms.effective_hyperparameters(algorithm, given)
     # The record of the run, checked before any work: a finished run is never lost to it.
     recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
     out = check_out_folder(out)  # where the run goes, made last: nothing left behind a refusal
@@ -227,11 +204,13 @@ def train(
         make_env, filter=filter, task=task, intervention_penalty=intervention_penalty, **env_kwargs
     )
     venv = training_envs(factory, n_envs, subproc, seed, multiplier)
-    model = PPO(
-        "MlpPolicy", venv, seed=seed, tensorboard_log=tensorboard, verbose=0, **PPO_SETTINGS
+    model = algorithms.build_model(
+        algorithm, venv, settings, seed=seed, tensorboard_log=tensorboard, verbose=0
     )
-    safety = SafetyCallback()
+    on_policy = algorithms.is_on_policy(algorithm)
+    safety = SafetyCallback(window=0 if on_policy else OFF_POLICY_WINDOW)
     extra = safe_rl_callbacks(multiplier, corrected_actions, env_kwargs)
+    dual_rate = None if cost_limit is None or lagrangian_lr == LAGRANGIAN_LR else lagrangian_lr
     name = run_name(
         task,
         filter,
@@ -240,31 +219,38 @@ def train(
         cost_limit,
         corrected_actions,
         env_kwargs.get("xi"),
+        algorithm,
+        given,
+        dual_rate,
     )
     started = time.perf_counter()
     model.learn(
         total_timesteps=timesteps,
-        callback=CallbackList([safety, *extra]),
+        callback=CallbackList([safety, *extra, *(callbacks or [])]),
         progress_bar=progress_bar,
         tb_log_name=name,
     )
     seconds = time.perf_counter() - started
     venv.close()
-    settings = {
+    run = {
         "filter": filter,
         "task": task,
         "seed": seed,
         "timesteps": timesteps,
+        "timesteps_trained": model.num_timesteps,
         "n_envs": n_envs,
         "env_kwargs": recorded,
-        "ppo": PPO_SETTINGS,
+        "algorithm": algorithm,
+        "hyperparameters": settings,
+        "hyperparameter_overrides": json.loads(json.dumps(given)),  # what names the run
+        **({"ppo": settings} if algorithm == "ppo" else {}),  # the key that older readers read
         "intervention_penalty": intervention_penalty,
         "cost_limit": cost_limit,
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
         "corrected_actions": corrected_actions,
         "train_seconds": seconds,
     }
-    save(out, model, {**settings, **curves(safety, extra)})
+    save(out, model, {**run, **curves(safety, extra)})
     return model
 
 
@@ -303,7 +289,7 @@ def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
     return record
 
 
-def save(out: Path, model: PPO, run: dict[str, Any]) -> None:
+def save(out: Path, model: BaseAlgorithm, run: dict[str, Any]) -> None:
     """`model.zip`, then `run.json`: a folder with `run.json` holds a finished run (an
     interrupted sweep trusts it), so that file is written last, whole."""
     out.mkdir(parents=True, exist_ok=True)
@@ -335,7 +321,7 @@ def require_tensorboard() -> None:
 
 
 class TrainedPolicy:
-    """A saved PPO model with what it was trained on.
+    """A saved model (PPO, SAC or TD3) with what it was trained on.
 
     `predict` is stable-baselines3's, except that it returns the physical command
     `u = tan(delta)` that LaneKeepLag-v0 takes, undoing the `[-1, 1]` rescaling of training.
@@ -343,11 +329,11 @@ class TrainedPolicy:
     that `predict`. [load][agents.rl.ppo.load] builds one.
 
     Args:
-        model: the stable-baselines3 PPO model.
+        model: the stable-baselines3 model.
         run: the run's record, `run.json` as a dict (its `task`, `filter` and `env_kwargs`).
     """
 
-    def __init__(self, model: PPO, run: dict[str, Any]) -> None:
+    def __init__(self, model: BaseAlgorithm, run: dict[str, Any]) -> None:
         self.model, self.run = model, run
         self.task, self.filter = run["task"], run["filter"]
         self.u_max = math.tan(run["env_kwargs"].get("delta_max", DEFAULT_DELTA_MAX))
@@ -369,7 +355,7 @@ class TrainedPolicy:
 
         Returns:
             `(action, state)`: float32 commands `u = tan(delta_cmd)`, dimensionless, in
-                `[-u_max, u_max]` for PPO's actions in `[-1, 1]`; and the next state.
+                `[-u_max, u_max]` for the model's actions in `[-1, 1]`; and the next state.
         """
         action, state = self.model.predict(observation, state, episode_start, deterministic)
         return (action * self.u_max).astype(np.float32), state
@@ -396,6 +382,8 @@ class TrainedPolicy:
 def load(path: str | Path) -> TrainedPolicy:
     """The policy in `path`: a model file saved by [train][agents.rl.ppo.train] (with the
     `run.json` that it writes beside it), or the folder that holds `model.zip` and `run.json`.
+    The model is loaded with the class of the algorithm that `run.json` names (PPO for a
+    record without one: those were written before there was a choice).
 
     Args:
         path: the model file, or its folder.
@@ -406,8 +394,8 @@ def load(path: str | Path) -> TrainedPolicy:
     Raises:
         TypeError: `path` is not a path.
         FileNotFoundError: no model file there, or no `run.json` beside it.
-        ValueError: the file is not a stable-baselines3 PPO model, or `run.json` is not a
-            run record of `train`.
+        ValueError: the file is not a stable-baselines3 model of the recorded algorithm, or
+            `run.json` is not a run record of `train`.
     """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path={path!r}: must be a path to a model file or its folder")
@@ -421,11 +409,16 @@ def load(path: str | Path) -> TrainedPolicy:
             f"{run_file}: missing; a model needs the run.json that agents.train writes beside it"
         )
     try:
-        model = PPO.load(model_file, device="cpu")
-    except Exception as error:  # stable-baselines3 raises many kinds for a file that is not one
-        raise ValueError(f"{model_file}: not a stable-baselines3 PPO model ({error})") from error
-    try:
         run = json.loads(run_file.read_text())
+        cls = algorithms.algorithm_class(algorithms.recorded_algorithm(run)[0])
+    except (ValueError, TypeError, AttributeError) as error:
+        raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error
+    try:
+        model = cls.load(model_file, device="cpu")
+    except Exception as error:  # stable-baselines3 raises many kinds for a file that is not one
+        name = cls.__name__
+        raise ValueError(f"{model_file}: not a stable-baselines3 {name} model ({error})") from error
+    try:
         checks.in_range("dt", run["env_kwargs"]["dt"], *DT_RANGE, "s", low_open=False)
         return TrainedPolicy(model, run)
     except (ValueError, KeyError, TypeError, AttributeError) as error:

@@ -9,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("ray")
 
 from agents import evaluation
-from agents.experiments import distributed, sweep
+from agents.experiments import distributed, search, sweep
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -199,13 +199,14 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     (out / "model.zip").write_bytes(b"")
     from agents.rl.ppo import PPO_SETTINGS
 
-    record = {
-        **trial.settings(),
+    record = {  # as agents.train wrote it before there were algorithms: PPO's
+        **{key: value for key, value in trial.settings().items() if "hyperparameter" not in key},
         "env_kwargs": {"xi": trial.xi},
         "ppo": PPO_SETTINGS,
         "n_envs": 1,
         "lagrangian_lr": None,
     }
+    del record["algorithm"]
     (out / "run.json").write_text(json.dumps(record))
     assert sweep.finished(trial, out)
     assert not sweep.finished(sweep.Trial(filter="lccbf", timesteps=128), out)
@@ -234,6 +235,6 @@ def test_benchmark_sweep_times_the_same_trials_here_and_on_tune(local_ray, tmp_p
 def test_an_interrupted_tune_run_stops_the_sweep(tmp_path, monkeypatch):
     """Tune returns quietly on Ctrl-C; the sweep must not go on as if the trials were done."""
     monkeypatch.setattr(distributed, "start", lambda *a, **k: None)
-    monkeypatch.setattr(distributed, "tune_grid", lambda *a, **k: None)  # trained nothing
+    monkeypatch.setattr(search, "tune_trials", lambda *a, **k: None)  # trained nothing
     with pytest.raises(SystemExit, match="interrupted: 2 of 2 trials unfinished; run the same"):
         sweep.train_trials([sweep.Trial(seed=0), sweep.Trial(seed=1)], tmp_path, 2, None)
