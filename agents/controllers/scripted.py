@@ -147,5 +147,7 @@ def make_controller(spec: str, u_max: float, dt: float, seed: int = 0) -> Policy
         raise TypeError(f"controller={spec!r}: must be a name, one of {tuple(CONTROLLERS)}")
     name, colon, arg = spec.partition(":")
     if name not in CONTROLLERS:
-        raise ValueError(f"controller={spec!r}: must be one of {tuple(CONTROLLERS)} or a .zip")
+        raise ValueError(
+            f"controller={spec!r}: must be one of {tuple(CONTROLLERS)}, a .zip or module:Class"
+        )
     return CONTROLLERS[name](arg if colon else None, u_max, dt, seed)

@@ -1,7 +1,7 @@
 """Violation rates of a controller under a filter: a `Cell` is one evaluation,
 `evaluate` runs it (numpy or fused path) and `summarize` makes its row."""
 
-from agents.evaluation.cells import FILTER_NAMES, U_MAX, Cell
+from agents.evaluation.cells import CAR_PARAMETERS, FILTER_NAMES, U_MAX, Cell
 from agents.evaluation.engine import (
     CONTROLLERS,
     PATHS,
@@ -14,8 +14,11 @@ from agents.evaluation.engine import (
     runs_fused,
     summarize,
 )
+from agents.evaluation.policies import warn_unseen_road
+from agents.evaluation.roads import read_road_file
 
 __all__ = [
+    "CAR_PARAMETERS",
     "CONTROLLERS",
     "FILTER_NAMES",
     "PATHS",
@@ -26,7 +29,9 @@ __all__ = [
     "evaluate",
     "initial_states",
     "observation_preview",
+    "read_road_file",
     "run_numpy",
     "runs_fused",
     "summarize",
+    "warn_unseen_road",
 ]

@@ -1,9 +1,9 @@
 """An evaluation cell: what `agents.evaluation.evaluate` runs, as one validated value.
 
 A `Cell` fixes a controller, a task, a filter and the car (lag ``xi``, the lag
-``xi_filter`` the filter assumes, speed ``V``, control period ``dt``, ``model`` and the plant
-options), the road, the initial-state set and the number of episodes; it builds the env's and
-the filter's arguments from them.
+``xi_filter`` the filter assumes, speed ``V``, its dimensions, control period ``dt``, ``model``
+and the plant options of `agents.evaluation.plant_options`), the road, the initial-state set and
+the number of episodes; it builds the env's and the filter's arguments from them.
 """
 
 from __future__ import annotations
@@ -12,20 +12,18 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-import numpy as np
-
-from agents.controllers.scripted import make_controller
+from agents.evaluation import plant_options, policies, roads
+from agents.evaluation.roads import RoadSpec
 from agents.rl.tasks import TASKS
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
-from lanekeep_env.core.params import Params
+from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import FILTER_CHOICES, FilterDesign, design_filter
 from lanekeep_env.model.safety import FEEDFORWARDS
-from lanekeep_env.plant.vehicle import CHANNELS
-from lanekeep_env.road.centerline import KAPPA_MAX, Road
-from lanekeep_env.road.named import NAMED_ROADS, RADIUS_MAX, ROAD_NAMES, RandomRoads
+from lanekeep_env.road.centerline import KAPPA_MAX
+from lanekeep_env.road.named import NAMED_ROADS, RADIUS_MAX, RandomRoads
 
 FILTER_NAMES = FILTER_CHOICES
 CACHED = ("_car", "_design")
@@ -34,6 +32,9 @@ MAX_EPISODES = 10_000_000
 """The most episodes in a cell: each holds 14 numbers in the fused path, about 1 GiB for 10^7."""
 U_MAX = steering_limit(DEFAULT_DELTA_MAX)
 """The steering limit of every cell: the env's default, 45 degrees."""
+CAR_PARAMETERS = tuple(name for name in MODEL_FIELDS if name not in ("xi", "V"))
+"""The car's parameters a cell takes by name besides its lag and speed (``l``, ``l_f``,
+``l_r``, ``w``, ``y_max``): the env's own keyword arguments, checked by the env's rules."""
 
 
 @dataclass(frozen=True)
@@ -41,9 +42,17 @@ class Cell:
     """One evaluation: ``xi_filter=None`` means the filter assumes the car's lag.
 
     ``controller`` names one of `agents.controllers.scripted.CONTROLLERS` (``linear``, ``random``,
-    ``limit[:f]``, ``bangbang[:T]``) or a PPO model ``.zip``, passed to `evaluate`.
+    ``limit[:f]``, ``bangbang[:T]``), a PPO model ``.zip``, a class of one's own as
+    ``"module:Class"``, or is an object with stable-baselines3's ``predict``
+    (`agents.evaluation.policies` says how each is built and run).
 
-    ``road`` names a road of `lanekeep_env.road.named.ROAD_NAMES`; ``radius`` (m) sets the
+    The car is the env's: ``xi``, ``V`` and the parameters of `CAR_PARAMETERS` (``l``, ``l_f``,
+    ``l_r``, ``w``, ``y_max``) are checked by the env's own rules, the episodes start in the
+    set of that car and the filter is designed for it.
+
+    ``road`` names a road of `lanekeep_env.road.named.ROAD_NAMES`, or is a ``Road``, a
+    ``RandomRoads`` or the JSON form of either (`lanekeep_env.road.to_json`, kept as the road
+    object: a cell given the form equals one given the road); ``radius`` (m) sets the
     named curve's radius (``curve``, ``s-curve``, ``spiral``, ``curve-jump``), or for ``random``
     bounds the curvature at ``1/radius`` (``RandomRoads(kappa_max=1/radius)``: the sharpest
     curve its roads may reach, for which the lane is narrowed; with the default curvature rate
@@ -63,7 +72,7 @@ class Cell:
     own lane, so ``randomize`` takes no margin. Cells with plant options take the numpy path.
 
     Attributes:
-        controller: a named controller or a PPO model `.zip`.
+        controller: a named controller, a PPO model `.zip`, `"module:Class"` or a policy.
         filter: `"none"` or a barrier of the registry (`cbf`, `lccbf`, `bscbf`, `hocbf`).
         xi: the car's lag, s (Table I: 0.3).
         xi_filter: the lag the filter assumes, s; None: the car's.
@@ -75,7 +84,8 @@ class Cell:
         seed: the seed of the initial states (and of episode `i`'s road, `seed + i`).
         sampled: the sampled-data filter (default) or the instantaneous (10)-(11).
         task: `"center"` or `"track"`.
-        road: a road of `ROAD_NAMES`; radius: its radius, m (or `1/kappa_max` for `random`).
+        road: a road of `ROAD_NAMES`, a `Road` or a `RandomRoads`; radius: a named road's
+            radius, m (or `1/kappa_max` for `random`).
         feedforward: what the filter knows of a curved road: `full`, `curvature`, `none`.
         tyres: the dynamic model's tyres, `"dry"` or `"wet"`.
         steer_rate_max: a steering-rate limit, rad/s.
@@ -87,9 +97,11 @@ class Cell:
         true_state: the filter reads the true state, not the noisy one.
         gamma: the filter's class-K gain, 1/s (Table I's where None).
         start_margin: the lane narrowing the episodes start in, m; None: `margin`.
+        l: wheelbase, m (2.7); l_f, l_r: front and rear overhang, m (0.9, 0.7); w: width,
+            m (1.8); y_max: the lane's half-width, m (1.75).
     """
 
-    controller: str = "linear"
+    controller: Any = "linear"  # str | Policy; Any while callers read it as a str
     filter: str = "lccbf"
     xi: float = Params.xi
     xi_filter: float | None = None
@@ -101,7 +113,7 @@ class Cell:
     seed: int = 0
     sampled: bool = True
     task: str = "center"
-    road: str = "straight"
+    road: RoadSpec = "straight"
     radius: float | None = None
     feedforward: str = "full"
     tyres: str | None = None
@@ -115,24 +127,16 @@ class Cell:
     true_state: bool = False
     gamma: float | None = None
     start_margin: float | None = None
+    l: float = Params.l
+    l_f: float = Params.l_f
+    l_r: float = Params.l_r
+    w: float = Params.w
+    y_max: float = Params.y_max
 
     def __post_init__(self) -> None:
         checks.choice("task", self.task, TASKS)
-        self._check_plant()
-        checks.choice("road", self.road, ROAD_NAMES)
-        checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
-        if self.road == "straight" and self.feedforward != "full":
-            raise ValueError(f"feedforward={self.feedforward!r}: a straight road has none to give")
-        if self.radius is not None:
-            if self.road == "straight":
-                raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
-            object.__setattr__(
-                self,
-                "radius",
-                checks.in_range(
-                    "radius", self.radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False
-                ),
-            )
+        plant_options.check_plant(self)
+        self._check_road()
         checks.choice("filter", self.filter, FILTER_NAMES)
         checks.choice("init_set", self.init_set, lane.INIT_SETS)
         object.__setattr__(
@@ -140,16 +144,13 @@ class Cell:
         )
         object.__setattr__(self, "seed", checks.integer("seed", self.seed, 0))
         object.__setattr__(self, "sampled", checks.flag("sampled", self.sampled))
-        if not isinstance(self.controller, str):
-            raise TypeError(f"controller={self.controller!r}: must be a name or a .zip path")
         self._check_xi_filter()
-        car = self.car()  # validates xi, V, dt and model as the env does
+        car = self.car()  # validates the car's parameters, dt and model as the env does
         self.design()  # validates the margin before the set narrowed by it
         if self.start_margin is not None:  # the same rule as a filter's margin
             design_filter("lccbf", car.params, car.dt, car.u_max, margin=self.start_margin)
         lane.check_init_set(self.init_set, car.course.within(self.starts_within), car.u_max)
-        if not self.controller.endswith(".zip"):
-            make_controller(self.controller, car.u_max, self.dt, self.seed)
+        policies.check_controller(self.controller, car.u_max, self.dt, self.seed)
 
     def __getstate__(self) -> dict[str, Any]:
         """The cell's fields only: its env and design are built again where it is unpickled
@@ -159,49 +160,27 @@ class Cell:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
 
-    def _check_plant(self) -> None:
-        """The plant's settings are checked by the env; here what only a cell has."""
-        if self.filter == "none" and (self.margin or self.true_state or self.gamma is not None):
-            raise ValueError(
-                f"margin={self.margin!r}, true_state={self.true_state!r}, gamma="
-                f"{self.gamma!r}: settings of a filter, and filter='none'"
-            )
-        object.__setattr__(self, "true_state", checks.flag("true_state", self.true_state))
-        if self.model == "dynamic" and self.tyres is None:  # said, so that its row shows it
-            object.__setattr__(self, "tyres", "dry")
-        checks.choice("disturbance_profile", self.disturbance_profile, ("constant", "gusts"))
-        checks.choice("disturbance_channel", self.disturbance_channel, CHANNELS)
-        if isinstance(self.obs_noise, (list, np.ndarray)):  # kept hashable, as a tuple
-            object.__setattr__(self, "obs_noise", tuple(np.asarray(self.obs_noise).tolist()))
-        if not isinstance(self.randomize, tuple) or any(
-            not isinstance(r, tuple) or len(r) != 3 for r in self.randomize
-        ):
-            raise TypeError(f"randomize={self.randomize!r}: must be ((name, low, high), ...)")
-        names = [r[0] for r in self.randomize]
-        if len(set(names)) < len(names):
-            raise ValueError(f"randomize={self.randomize!r}: a name twice")
-        if self.randomize and (self.margin or self.start_margin):
-            raise ValueError(
-                f"margin={self.margin!r}: a randomised car draws its initial state "
-                "in its own lane, not in one narrowed by the margin"
-            )
+    def _check_road(self) -> None:
+        """A named road, a road object or its JSON form (kept as the object); a radius for a
+        named curve only, and a feedforward for a curved road only."""
+        object.__setattr__(self, "road", roads.cell_road(self.road))
+        checks.choice("feedforward", self.feedforward, FEEDFORWARDS)
+        if not roads.is_curved(self.road) and self.feedforward != "full":
+            raise ValueError(f"feedforward={self.feedforward!r}: a straight road has none to give")
+        if self.radius is None:
+            return
+        if not isinstance(self.road, str):
+            raise ValueError(f"radius={self.radius!r}: a road object has its own curvature")
+        if self.road == "straight":
+            raise ValueError(f"radius={self.radius!r}: a straight road has no radius")
+        radius = checks.in_range(
+            "radius", self.radius, 1.0 / KAPPA_MAX, RADIUS_MAX, "m", low_open=False
+        )
+        object.__setattr__(self, "radius", radius)
 
     def plant_kwargs(self) -> dict[str, Any]:
         """The env's plant options (``lanekeep_env.plant``) of the cell; empty by default."""
-        kwargs: dict[str, Any] = {
-            "tyres": self.tyres,
-            "steer_rate_max": self.steer_rate_max,
-            "obs_noise": self.obs_noise,
-        }
-        if self.disturbance is not None:
-            kwargs["disturbance"] = {
-                "amplitude": self.disturbance,
-                "profile": self.disturbance_profile,
-                "channel": self.disturbance_channel,
-            }
-        if self.randomize:
-            kwargs["randomize"] = {name: (low, high) for name, low, high in self.randomize}
-        return {key: value for key, value in kwargs.items() if value is not None}
+        return plant_options.plant_kwargs(self)
 
     @property
     def plain_plant(self) -> bool:
@@ -227,9 +206,9 @@ class Cell:
     def assumed_xi(self) -> float:
         return self.xi if self.xi_filter is None else self.xi_filter
 
-    def road_spec(self) -> str | Road | RandomRoads:
-        """The env's ``road=``: the named road, with ``radius`` where given."""
-        if self.radius is None:
+    def road_spec(self) -> RoadSpec:
+        """The env's ``road=``: the road object, or the named road with ``radius`` where given."""
+        if self.radius is None or not isinstance(self.road, str):
             return self.road
         if self.road == "random":
             return RandomRoads(kappa_max=1.0 / checks.real_number("radius", self.radius))
@@ -243,6 +222,7 @@ class Cell:
             "V": self.V,
             "dt": self.dt,
             "model": self.model,
+            **{name: getattr(self, name) for name in CAR_PARAMETERS},
             "road": self.road_spec(),
             **self.plant_kwargs(),
         }

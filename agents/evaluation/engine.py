@@ -21,11 +21,10 @@ import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
-from agents.controllers.linear import LinearController
 from agents.controllers.rollout import Policy
-from agents.controllers.scripted import CONTROLLERS, make_controller
-from agents.evaluation import fused, statistics
-from agents.evaluation.cells import FILTER_NAMES, U_MAX, Cell
+from agents.controllers.scripted import CONTROLLERS
+from agents.evaluation import fused, policies, roads, statistics
+from agents.evaluation.cells import FILTER_NAMES, Cell
 from agents.evaluation.statistics import EpisodeStats
 from agents.rl.tasks import TrackTask, VectorTrackTask
 from lanekeep_env import compiled
@@ -79,13 +78,9 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
         compiled.require_numba()
     car = cell.car()
     if policy is None:
-        policy = make_controller(cell.controller, car.u_max, cell.dt, cell.seed)
-        if isinstance(policy, LinearController) and car.course.curved:  # it sees the road
-            p = car.params
-            policy = LinearController(
-                policy.P_y, policy.P_psi, observes_road=True, l=p.l, xi=p.xi, V=p.V
-            )
+        policy = policies.cell_policy(cell)
     check_observation(cell, policy)
+    policies.warn_unseen_road(cell, policy)
     states = initial_states(cell)
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):
@@ -105,9 +100,9 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
 def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
     """Whether the fused path can run the cell (with ``policy`` for its controller)."""
     if policy is None:
-        if cell.controller.endswith(".zip"):
-            return False
-        policy = make_controller(cell.controller, U_MAX, cell.dt, cell.seed)
+        if isinstance(cell.controller, str) and cell.controller.endswith(".zip"):
+            return False  # a model: never fused, and not loaded to be told so
+        policy = policies.cell_policy(cell)
     return cell.plain_plant and fused.supports(policy, cell.model, cell.task)
 
 
@@ -165,7 +160,7 @@ def observation_preview(policy: Policy, cell: Cell) -> tuple[float, ...] | None:
     if isinstance(run, dict):
         preview = run.get("env_kwargs", {}).get("curvature_preview")
         return None if preview is None else tuple(preview)
-    if cell.road == "straight":
+    if not cell.car().course.curved:
         return None
     space = getattr(policy, "observation_space", None)
     if space is not None and space.shape[-1] <= 3 + 2 * (cell.task == "track"):
@@ -186,9 +181,9 @@ def check_observation(cell: Cell, policy: Policy | None) -> None:
     given = env.observation_space.shape
     if given != own.shape:
         raise ValueError(
-            f"{cell.controller}: the policy takes observations of shape "
-            f"{own.shape}, and task={cell.task!r} with curvature_preview="
-            f"{preview} on road={cell.road!r} gives {given}"
+            f"{policies.controller_name(cell.controller)}: the policy takes observations of "
+            f"shape {own.shape}, and task={cell.task!r} with curvature_preview="
+            f"{preview} on road={roads.road_label(cell.road)!r} gives {given}"
         )
 
 
@@ -202,20 +197,27 @@ def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) ->
 
     Returns:
         The cell's fields (a filter's own settings None where there is no filter, the
-        feedforward None where the road is straight), then the statistics: `episodes`,
+        feedforward None where the road is straight; the controller by its name, an object's
+        as `module:Class`; the road by its name, with `road_json`, the JSON form of a road
+        object, beside it), then the statistics: `episodes`,
         `violations`, `violation_rate` with its 95% Wilson interval `ci_low`/`ci_high`,
         `singular_rate`, `max_abs_delta_deg` and `mean_abs_delta_deg` (deg),
         `mean_abs_steering_rate_deg_s` (deg/s), `filter_active_fraction`, `min_h`,
         `mean_final_abs_y` and `mean_tracking_error` (m).
     """
-    row = {k: v for k, v in dataclasses.asdict(cell).items() if k != "xi_filter"}
+    row: dict[str, Any] = {}
+    for f in dataclasses.fields(cell):  # as they are: asdict would deep-copy a policy object
+        row[f.name] = getattr(cell, f.name)
+        if f.name == "road":
+            row["road"] = roads.road_label(cell.road)
+            row["road_json"] = None if isinstance(cell.road, str) else roads.road_record(cell.road)
+    del row["xi_filter"]
+    curved = cell.car().course.curved
     return {
         **row,
-        "controller": controller or cell.controller,
+        "controller": controller or policies.controller_name(cell.controller),
         "xi_filter": cell.assumed_xi if cell.filter != "none" else None,
-        "feedforward": None
-        if cell.filter == "none" or cell.road == "straight"
-        else cell.feedforward,
+        "feedforward": None if cell.filter == "none" or not curved else cell.feedforward,
         **statistics.summary(stats),
     }
 

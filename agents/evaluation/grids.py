@@ -5,10 +5,17 @@ table's columns and the rows written to ``<out>.json`` and ``<out>.csv``."""
 from __future__ import annotations
 
 import argparse
+import difflib
 import itertools
+from collections.abc import Iterator
 from typing import Any
 
 from agents import evaluation
+from agents.evaluation import roads
+from agents.evaluation.cells import CAR_PARAMETERS
+from agents.evaluation.roads import RoadSpec
+from lanekeep_env.road.centerline import Road
+from lanekeep_env.road.named import RandomRoads
 
 DEFAULT_DT = 0.01
 
@@ -50,55 +57,10 @@ def lag_or_same(text: str) -> float | None:
 
 def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     """The grid. A model file brings its own task and control period, those it was trained on."""
-    xi_filters = args.xi_filter
-    cells = []
+    cells: list[evaluation.Cell] = []
     for controller in args.controllers:
         policy = args.policies[controller]
-        task = policy.task if policy else args.task
-        periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
-        grid = itertools.product(
-            args.filters,
-            args.xi,
-            xi_filters,
-            args.V,
-            periods,
-            args.model,
-            args.init_sets,
-            road_settings(args),
-            plant_settings(args),
-            args.margin,
-            args.gamma,
-        )
-        for filt, xi, xi_f, V, dt, model, init_set, (
-            rd,
-            radius,
-            ff,
-        ), plant_kw, margin, gamma in grid:
-            if filt in ("none", "cbf"):
-                xi_f = None  # a filter with no lag of its own to assume
-            if filt == "none":
-                margin, gamma = 0.0, None
-            cell = evaluation.Cell(
-                controller=controller,
-                filter=filt,
-                xi=xi,
-                xi_filter=xi_f,
-                V=V,
-                dt=dt,
-                model=model,
-                init_set=init_set,
-                episodes=args.episodes,
-                seed=args.seed,
-                sampled=not args.continuous,
-                task=task,
-                road=rd,
-                radius=radius,
-                feedforward="full" if filt == "none" else ff,
-                margin=margin,
-                gamma=gamma,
-                true_state=args.true_state and filt != "none",
-                **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
-            )
+        for cell in controller_cells(args, controller, policy):
             if cell not in cells:
                 evaluation.check_observation(cell, policy)  # a model's own, before any work
                 cells.append(cell)
@@ -116,6 +78,56 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
                     "linear model, the center task and a controller with a pure command"
                 )
     return cells
+
+
+def controller_cells(
+    args: argparse.Namespace, controller: str, policy: Any
+) -> Iterator[evaluation.Cell]:
+    """The cells of one controller: every combination of the other axes."""
+    task = policy.task if policy else args.task
+    periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
+    grid = itertools.product(
+        args.filters,
+        args.xi,
+        args.xi_filter,
+        args.V,
+        periods,
+        args.model,
+        args.init_sets,
+        road_settings(args),
+        plant_settings(args),
+        args.margin,
+        args.gamma,
+        car_settings(args),
+    )
+    for filt, xi, xi_f, V, dt, model, init_set, road, plant_kw, margin, gamma, car in grid:
+        rd, radius, ff = road
+        if filt in ("none", "cbf"):
+            xi_f = None  # a filter with no lag of its own to assume
+        if filt == "none":
+            margin, gamma = 0.0, None
+        yield evaluation.Cell(
+            controller=controller,
+            filter=filt,
+            xi=xi,
+            xi_filter=xi_f,
+            V=V,
+            dt=dt,
+            model=model,
+            init_set=init_set,
+            episodes=args.episodes,
+            seed=args.seed,
+            sampled=not args.continuous,
+            task=task,
+            road=rd,
+            radius=radius,
+            feedforward="full" if filt == "none" else ff,
+            margin=margin,
+            gamma=gamma,
+            true_state=args.true_state and filt != "none",
+            **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
+            **car,
+        )
 
 
 def plant_settings(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -137,18 +149,68 @@ def plant_settings(args: argparse.Namespace) -> list[dict[str, Any]]:
     ]
 
 
-def road_settings(args: argparse.Namespace) -> list[tuple[str, float | None, str]]:
-    """``(road, radius, feedforward)`` of the grid: a straight road takes neither."""
-    if args.radius != [None] and set(args.road) == {"straight"}:
-        raise ValueError(f"--radius {args.radius}: a straight road has no radius (add --road)")
-    if args.feedforward != ["full"] and set(args.road) == {"straight"}:
+def road_settings(args: argparse.Namespace) -> list[tuple[RoadSpec, float | None, str]]:
+    """``(road, radius, feedforward)`` of the grid: the named roads (``straight`` unless
+    ``--road-file`` gives roads) and the roads of the files; only a named curve takes a radius,
+    and a straight road no feedforward."""
+    named = args.road or ([] if args.road_file else ["straight"])
+    every = [*named, *args.road_file]
+    if args.radius != [None] and set(named) <= {"straight"}:
+        raise ValueError(
+            f"--radius {args.radius}: only a named curve has a radius (add --road); "
+            "a road file gives its own curvature"
+        )
+    if args.feedforward != ["full"] and not any(roads.is_curved(rd) for rd in every):
         raise ValueError(f"--feedforward {args.feedforward}: a straight road has none (add --road)")
-    settings = []
-    for rd, radius, ff in itertools.product(args.road, args.radius, args.feedforward):
-        setting = (rd, None, "full") if rd == "straight" else (rd, radius, ff)
+    settings: list[tuple[RoadSpec, float | None, str]] = []
+    for rd, radius, ff in itertools.product(every, args.radius, args.feedforward):
+        if not roads.is_curved(rd):
+            setting: tuple[RoadSpec, float | None, str] = (rd, None, "full")
+        else:
+            setting = (rd, radius if isinstance(rd, str) else None, ff)
         if setting not in settings:
             settings.append(setting)
     return settings
+
+
+def car_parameter(text: str) -> tuple[str, list[float]]:
+    """A ``--param`` value, ``name=value`` or ``name=v1,v2,...`` (an axis of the grid), for a
+    car parameter the env takes (`agents.evaluation.cells.CAR_PARAMETERS`)."""
+    name, equals, values = text.partition("=")
+    name = name.strip()
+    if name in ("xi", "V"):
+        raise argparse.ArgumentTypeError(f"{text!r}: the car's {name} has --{name} of its own")
+    if name not in CAR_PARAMETERS:
+        close = difflib.get_close_matches(name, CAR_PARAMETERS, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: {name!r} is no car parameter of the env; {hint}"
+            f"it takes {', '.join(CAR_PARAMETERS)} (and --xi, --V)"
+        )
+    try:
+        if not equals:
+            raise ValueError
+        return name, [float(v) for v in values.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be name=value or name=v1,v2") from None
+
+
+def car_settings(args: argparse.Namespace) -> list[dict[str, float]]:
+    """The car parameters' axes of the grid, as Cell arguments (none: the env's defaults)."""
+    names = [name for name, _ in args.param]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ValueError(f"--param {twice[0]}: given twice; give its values as {twice[0]}=a,b")
+    axes = itertools.product(*(values for _, values in args.param))
+    return [dict(zip(names, combination, strict=True)) for combination in axes]
+
+
+def road_file(text: str) -> Road | RandomRoads:
+    """A ``--road-file`` value: the road in that file (`agents.evaluation.roads`)."""
+    try:
+        return roads.read_road_file(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--road-file ")) from None
 
 
 def model_periods(policy: Any, asked: list[float] | None) -> list[float]:

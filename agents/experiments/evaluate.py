@@ -11,7 +11,8 @@ from typing import Any
 
 from agents import evaluation
 from agents.controllers.scripted import CONTROLLERS
-from agents.evaluation import grids
+from agents.evaluation import grids, table
+from agents.evaluation.cells import CAR_PARAMETERS
 from agents.experiments import distributed
 from agents.reporting.files import check_writable, write_rows
 from agents.reporting.tables import print_table, progress
@@ -25,40 +26,6 @@ from lanekeep_env.road.named import ROAD_NAMES
 DESCRIPTION = (
     "How often does a controller leave the lane under each filter? Violation rates over a grid."
 )
-TABLE = [  # (title, key, format)
-    ("controller", "controller", "{}"),
-    ("task", "task", "{}"),
-    ("filter", "filter", "{}"),
-    ("xi", "xi", "{:g}"),
-    ("xi_f", "xi_filter", "{}"),
-    ("V", "V", "{:g}"),
-    ("dt", "dt", "{:g}"),
-    ("model", "model", "{}"),
-    ("tyres", "tyres", "{}"),
-    ("max rate", "steer_rate_max", "{:g}"),
-    ("dist", "disturbance", "{:g}"),
-    ("noise", "obs_noise", "{}"),
-    ("margin", "margin", "{:g}"),
-    ("gamma", "gamma", "{:g}"),
-    ("true state", "true_state", "{}"),
-    ("randomize", "randomize", "{}"),
-    ("road", "road", "{}"),
-    ("R", "radius", "{:g}"),
-    ("ff", "feedforward", "{}"),
-    ("init", "init_set", "{}"),
-    ("episodes", "episodes", "{}"),
-    ("viol", "violations", "{}"),
-    ("rate", "violation_rate", "{:.4f}"),
-    ("95% CI", "ci", "{}"),
-    ("singular", "singular_rate", "{:.3f}"),
-    ("max|d|deg", "max_abs_delta_deg", "{:.2f}"),
-    ("mean|d|", "mean_abs_delta_deg", "{:.3f}"),
-    ("rate deg/s", "mean_abs_steering_rate_deg_s", "{:.3f}"),
-    ("active", "filter_active_fraction", "{:.3f}"),
-    ("min h", "min_h", "{:+.2e}"),
-    ("final|y|", "mean_final_abs_y", "{:.3f}"),
-    ("track err", "mean_tracking_error", "{:.3f}"),
-]
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[evaluation.Cell]]:
@@ -67,7 +34,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         "--controllers",
         nargs="+",
         default=["linear"],
-        help=f"{', '.join(CONTROLLERS)} (limit:F, bangbang:T take an argument), or a model .zip",
+        help=f"{', '.join(CONTROLLERS)} (limit:F, bangbang:T take an argument), a model .zip, "
+        "or module:Class, a class with predict() importable from here or sys.path",
     )
     parser.add_argument(
         "--filters",
@@ -147,7 +115,31 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         help="the filter reads the true state, not the noisy observation",
     )
     parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
-    parser.add_argument("--road", nargs="+", default=["straight"], choices=ROAD_NAMES)
+    parser.add_argument(
+        "--road",
+        nargs="+",
+        default=None,
+        choices=ROAD_NAMES,
+        help="named roads (default straight, unless --road-file gives roads)",
+    )
+    parser.add_argument(
+        "--road-file",
+        nargs="+",
+        type=grids.road_file,
+        default=[],
+        metavar="FILE",
+        help="roads of breakpoints: JSON as lanekeep_env.road.to_json writes it, or text lines "
+        "'s kappa' (m, 1/m)",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        type=grids.car_parameter,
+        default=[],
+        metavar="NAME=V[,V...]",
+        help=f"a car parameter of the env ({', '.join(CAR_PARAMETERS)}), one value or an axis; "
+        "repeat for several",
+    )
     parser.add_argument(
         "--radius",
         nargs="+",
@@ -208,13 +200,15 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
 
 def main(args: argparse.Namespace, cells: list[evaluation.Cell]) -> list[dict[str, Any]]:
     if args.ray:
+        for cell in cells:  # said here: a Ray worker's warnings do not reach this terminal
+            evaluation.warn_unseen_road(cell, args.policies[cell.controller])
         rows = distributed.evaluate_cells(cells, args.path, args.address, args.workers)
     else:
         rows = []
         for cell in progress(cells, "evaluating cells"):
             stats = evaluation.evaluate(cell, args.policies[cell.controller], args.path)
             rows.append(evaluation.summarize(cell, stats))
-    print_table(rows, [(title, column(key, fmt)) for title, key, fmt in TABLE])
+    print_table(rows, table.columns(rows))
     write(rows, args.out)
     return rows
 
@@ -241,23 +235,6 @@ def load_policy(name: str) -> Any:
     from agents.rl.ppo import load  # the rl extra: imported only for a model file
 
     return load(name)
-
-
-def column(key: str, fmt: str) -> Any:
-    """How the printed table reads the cell of ``key`` from a row, formatted with ``fmt``."""
-
-    def read(row: dict[str, Any]) -> str | None:
-        if key == "controller" and row[key].endswith(".zip"):
-            return Path(row[key]).parent.name  # the model's folder names it
-        if key == "ci":
-            return f"[{row['ci_low']:.4f}, {row['ci_high']:.4f}]"
-        if key == "disturbance" and row[key] is not None:
-            return f"{row[key]:g} {row['disturbance_profile']} {row['disturbance_channel']}"
-        if key == "randomize" and row[key]:
-            return " ".join(f"{name}={low:g}:{high:g}" for name, low, high in row[key])
-        return None if row[key] is None or row[key] == () else fmt.format(row[key])
-
-    return read
 
 
 def write(rows: list[dict[str, Any]], out: Path) -> None:
