@@ -97,8 +97,11 @@ class Cell:
         true_state: the filter reads the true state, not the noisy one.
         gamma: the filter's class-K gain, 1/s (Table I's where None).
         start_margin: the lane narrowing the episodes start in, m; None: `margin`.
-        l: wheelbase, m (2.7); l_f, l_r: front and rear overhang, m (0.9, 0.7); w: width,
-            m (1.8); y_max: the lane's half-width, m (1.75).
+        l: wheelbase, m (Table I: 2.7).
+        l_f: front overhang, m (0.9).
+        l_r: rear overhang, m (0.7).
+        w: the car's width, m (1.8).
+        y_max: the lane's half-width, m (1.75).
     """
 
     controller: Any = "linear"  # str | Policy; Any while callers read it as a str

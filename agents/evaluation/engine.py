@@ -10,6 +10,13 @@ with any policy that has ``predict``; ``"fused"`` (`agents.evaluation.fused`, th
 runs controllers with a pure ``command`` on the linear model in one compiled loop over the same pure
 functions, on straight and curved roads. ``"auto"`` takes the fused path where it can and
 numba is installed.
+
+Which cells go where: the fused path runs the linear model without plant options on the
+``center`` task, for any car parameters (``l``, ``w``, ...) and any road (a name, a ``Road``,
+a ``RandomRoads``), with a controller that has the project's pure ``command`` and ``gains``
+(the named ``linear``, ``limit``, ``bangbang``, or an object or class of one's own written so);
+the numpy path runs everything else: ``random``, a model ``.zip``, a controller with ``predict``
+alone, the plant options, the ``kinematic`` and ``dynamic`` models and the ``track`` task.
 """
 
 from __future__ import annotations
@@ -55,7 +62,9 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     Args:
         cell: what to run: controller, filter, car, road, initial-state set, episodes.
         policy: anything with stable-baselines3's `predict` (a trained model from
-            `agents.load`), in place of the cell's named controller.
+            `agents.load`), in place of the cell's controller; None: the cell's, built by
+            `agents.evaluation.policies.cell_policy`. A policy trained on the straight road
+            (its `run.json` says so) on a curved cell's road runs with a UserWarning.
         path: `"numpy"` (the vector env under the vector filter, any policy), `"fused"`
             (one compiled loop; the `fast` extra, the linear model, a pure command) or
             `"auto"` (fused where it can run).

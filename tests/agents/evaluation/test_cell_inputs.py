@@ -16,7 +16,7 @@ from agents.evaluation import Cell, roads
 from lanekeep_env import compiled
 from lanekeep_env.core.params import MODEL_FIELDS
 from lanekeep_env.envs.env import LaneKeepLagEnv
-from lanekeep_env.road import Road, curve, to_json
+from lanekeep_env.road import RandomRoads, Road, curve, to_json
 from tests.agents.evaluation import controller_examples
 from wrappers import FILTERS
 
@@ -96,6 +96,14 @@ def test_a_road_object_is_its_json_form_and_the_named_road_it_equals():
     assert row["road"] == "curve" and row["road_json"] == to_json(road)
     assert evaluation.summarize(named, stats)["road_json"] is None
     json.dumps(row)  # a row is JSON
+
+
+def test_a_random_roads_object_is_the_random_road_of_its_bound():
+    cell = Cell(road=RandomRoads(kappa_max=0.02), dt=0.05, episodes=4)
+    stats = quiet(cell)
+    same(stats, quiet(Cell(road="random", radius=50.0, dt=0.05, episodes=4)))
+    row = evaluation.summarize(cell, stats)
+    assert row["road"] == "random(kappa_max=0.02)" and row["road_json"]["kappa_max"] == 0.02
 
 
 def test_road_files_hold_json_or_text(tmp_path):
