@@ -179,8 +179,11 @@ def test_the_fused_path_runs_car_parameters_and_road_objects_as_numpy_does(
 def test_a_policy_trained_on_the_straight_road_is_warned_about_on_a_curve():
     policy = controller_examples.StraightTrained()
     cell = Cell(controller=policy, road="curve", radius=100.0, episodes=4)
-    with pytest.warns(UserWarning, match="trained on road='straight', evaluated on road='curve'"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
         quiet(cell)
+    (warning,) = [w for w in caught if w.category is UserWarning]  # one for the cell
+    assert "trained on road='straight', evaluated on road='curve'" in str(warning.message)
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         quiet(Cell(controller=policy, episodes=4))  # straight on straight
