@@ -20,8 +20,9 @@ trains only the rest (the sweep's resume), and every drawn value is checked firs
 successive halving): each trial reports `METRIC`, its mean return over its last 10 episodes,
 every `report_interval` steps; at each rung (``--grace-period`` steps, times
 ``--reduction-factor``, up to the trial's budget) a trial below the rung's top
-``1 / reduction factor`` is stopped. A stopped trial saves its model and ``run.json`` as it is
-(``timesteps_trained`` says how far it got) and counts as finished.
+``1 / reduction factor`` is stopped. A stopped trial keeps its model and its record as they
+were at that report (``timesteps_trained`` says how far it got; `keep_stopped`) and counts as
+finished.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.experiments.trials import TRAILING, Trial
+from agents.experiments.trials import Trial, training_row
 
 SETTINGS = ("intervention_penalty", "cost_limit", "lagrangian_lr")
 """The trial's own settings that a search may set (everything else is a hyperparameter)."""
@@ -46,6 +47,7 @@ METRIC = "final_return"  # the table's column of the same name: higher is better
 TIME_ATTR = "timesteps"  # ASHA's clock: env steps trained
 SCHEDULERS = ("none", "asha")
 REPORT_EVERY = 1024  # steps between a trial's reports to Tune at most (PPO's rollout)
+PROGRESS_FILE = "progress.json"  # agents.rl.ppo.PROGRESS_FILE, without importing torch
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -258,9 +260,9 @@ def scheduler(args: argparse.Namespace) -> Any:
     """Tune's scheduler for ``--scheduler`` (None: every trial runs its whole budget)."""
     if args.scheduler == "none":
         return None
-    from ray.tune.schedulers import ASHAScheduler
+    from agents.experiments.asha import RecordingASHA
 
-    return ASHAScheduler(
+    return RecordingASHA(
         time_attr=TIME_ATTR,
         metric=METRIC,
         mode="max",
@@ -311,21 +313,26 @@ def tune_trials(
         raise RuntimeError(f"{len(results.errors)} trial(s) failed; the first: {results.errors[0]}")
 
 
-class TuneReporter:
-    """Hands Tune a trial's progress; remembers whether Tune stopped it. Tune stops a trial by
-    raising ``SystemExit(0)`` in its ``tune.report``: the reporter catches it, so that training
-    ends there (the callback returns False) and the trial saves what it has."""
+def report_to_tune(run: dict[str, Any]) -> None:
+    """Hand Tune a trial's record so far (``agents.rl.ppo.train``'s ``progress``): its steps
+    and `METRIC`. Where the scheduler stops the trial, this call does not return: Tune ends
+    the trial's thread in it (``SystemExit(0)``, which Tune takes as a clean end)."""
+    from ray import tune
 
-    def __init__(self) -> None:
-        self.stopped = False
+    row = training_row(run)
+    tune.report(
+        {
+            TIME_ATTR: run["timesteps_trained"],
+            METRIC: row[METRIC],
+            "final_episode_cost": row["final_episode_cost"],
+        }
+    )
 
-    def __call__(self, timesteps: int, returns: list[float], costs: list[float]) -> bool:
-        from ray import tune
 
-        recent, cost = returns[-TRAILING:], costs[-TRAILING:]
-        metrics = {TIME_ATTR: timesteps, METRIC: float(np.mean(recent))}
-        try:
-            tune.report({**metrics, "final_episode_cost": float(np.mean(cost))})
-        except SystemExit:
-            self.stopped = True
-        return not self.stopped
+def keep_stopped(scheduler: Any, root: Path) -> None:
+    """Promote the record that each trial the scheduler stopped saved at its last report
+    (``progress.json``) to its ``run.json``: the trial is finished, at fewer steps."""
+    for name in sorted(getattr(scheduler, "stopped", ())):
+        out = root / "trials" / name
+        if (out / PROGRESS_FILE).is_file() and not (out / "run.json").is_file():
+            (out / PROGRESS_FILE).replace(out / "run.json")

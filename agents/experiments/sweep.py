@@ -210,27 +210,19 @@ def run_trial(config: dict[str, Any]) -> None:
     from ray import tune
 
     given = config["config"]
-    reporter = search.TuneReporter()
-    row = train_trial(Trial(**given["trial"]), Path(given["root"]), reporter, given["report"])
-    if reporter.stopped:
-        raise SystemExit(0)  # how Tune's own report ends a stopped trial's thread
+    row = train_trial(Trial(**given["trial"]), Path(given["root"]), given["report"])
     tune.report({**row, search.TIME_ATTR: row["timesteps_trained"]})
 
 
-def train_trial(
-    trial: Trial, root: Path, reporter: Any = None, report_every: int | None = None
-) -> dict[str, Any]:
+def train_trial(trial: Trial, root: Path, report_every: int | None = None) -> dict[str, Any]:
     """Train ``trial`` into ``root/trials/<name>`` unless it is finished there; its row. With
-    ``report_every`` steps, ``reporter`` is handed the returns so far that often (and stops
-    training where it returns False: ``agents.rl.callbacks.ProgressCallback``)."""
-    from agents.rl.callbacks import ProgressCallback
+    ``report_every`` steps, it reports to Tune that often (`search.report_to_tune`)."""
     from agents.rl.ppo import train
     from agents.rl.safe_rl import LAGRANGIAN_LR
 
     out = folder(root, trial)
     if not finished(trial, out):
         (out / "evaluations.json").unlink(missing_ok=True)  # the cells of another model
-        progress = [] if report_every is None else [ProgressCallback(reporter, report_every)]
         train(
             out,
             filter=trial.filter,
@@ -242,7 +234,8 @@ def train_trial(
             corrected_actions=trial.corrected_actions,
             algorithm=trial.algorithm,
             hyperparameters=trial.hyperparameters,
-            callbacks=progress,
+            progress=None if report_every is None else search.report_to_tune,
+            progress_every=report_every or search.REPORT_EVERY,
             lagrangian_lr=trial.lagrangian_lr or LAGRANGIAN_LR,
             xi=trial.xi,
         )
@@ -324,6 +317,7 @@ def train_trials(
             for t in pending
         ]
         search.tune_trials(run_trial, configs, root, workers, trial_dirname, scheduler)
+        search.keep_stopped(scheduler, root)
         left = [t for t in pending if not finished(t, folder(root, t))]
         if left:  # Tune stops on Ctrl-C and returns as if done
             raise SystemExit(

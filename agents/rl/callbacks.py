@@ -5,8 +5,8 @@
   (SAC, TD3) ends a "rollout" every few steps, so its window spans at least ``window`` steps.
 * `LagrangianCallback` takes a dual-ascent step on λ after each rollout
   (`agents.rl.safe_rl`).
-* `ProgressCallback` hands a scheduler (Ray Tune's ASHA) the returns so far, and stops
-  training where it says so.
+* `ProgressCallback` calls a function every so many steps: a run's snapshot for a scheduler
+  (Ray Tune's ASHA).
 * `CorrectedActionCallback` makes PPO learn from the command the filter sent: where the
   filter changed the command, it stores that command as the action taken, with its
   log-probability under the policy that collected the rollout.
@@ -193,27 +193,23 @@ class CorrectedActionCallback(BaseCallback):
 
 
 class ProgressCallback(BaseCallback):
-    """Hands ``report(timesteps, returns, costs)`` the returns and costs of every episode that
-    has ended so far, every ``every`` steps once one has ended (a scheduler such as Tune's
-    ASHA judges a run by them); training stops where ``report`` returns False.
+    """Calls ``on_progress()`` every ``every`` steps, from the first step at which an episode
+    has ended on (a scheduler such as Tune's ASHA judges a run by its episodes' returns).
 
     Args:
-        report: called with the steps so far and the episodes' returns and costs.
+        on_progress: called without arguments.
         every: the fewest steps between two calls.
     """
 
-    def __init__(self, report: Callable[[int, list[float], list[float]], bool], every: int) -> None:
+    def __init__(self, on_progress: Callable[[], None], every: int) -> None:
         super().__init__()
-        self.report, self.every = report, every
-        self.returns: list[float] = []
-        self.costs: list[float] = []
+        self.on_progress, self.every = on_progress, every
+        self.episodes = 0
         self._next = every
 
     def _on_step(self) -> bool:
-        for episode in ended_episodes(self.locals["infos"]):
-            self.returns.append(episode["r"])
-            self.costs.append(episode["cost"])
-        if self.num_timesteps < self._next or not self.returns:
-            return True
-        self._next = self.num_timesteps + self.every
-        return self.report(self.num_timesteps, self.returns, self.costs)
+        self.episodes += len(ended_episodes(self.locals["infos"]))
+        if self.num_timesteps >= self._next and self.episodes:
+            self._next = self.num_timesteps + self.every
+            self.on_progress()
+        return True

@@ -21,7 +21,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -42,7 +42,12 @@ except ImportError as error:  # the `rl` extra is not installed
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
 from agents.reporting.files import check_out_folder, write_text_atomic
 from agents.rl import algorithms
-from agents.rl.callbacks import CorrectedActionCallback, LagrangianCallback, SafetyCallback
+from agents.rl.callbacks import (
+    CorrectedActionCallback,
+    LagrangianCallback,
+    ProgressCallback,
+    SafetyCallback,
+)
 from agents.rl.env_wrappers import PicklableRescaleAction, RecordedMonitor
 from agents.rl.runs import run_name
 from agents.rl.safe_rl import (
@@ -65,6 +70,9 @@ PPO_SETTINGS: dict[str, Any] = algorithms.DEFAULTS["ppo"]
 """PPO's settings where a run gives none (`agents.rl.algorithms.DEFAULTS` holds all three)."""
 PPO = algorithms.PPO  # stable-baselines3's class, where callers of this module have found it
 OFF_POLICY_WINDOW = 1024  # steps between safety logs of SAC and TD3: PPO's rollout
+PROGRESS_EVERY = 1024
+PROGRESS_FILE = "progress.json"
+"""A run's record so far, beside the model of that moment (`train`'s `progress`)."""
 
 
 def make_task_env(
@@ -136,7 +144,8 @@ def train(
     corrected_actions: bool = False,
     algorithm: str = "ppo",
     hyperparameters: dict[str, Any] | None = None,
-    callbacks: Sequence[BaseCallback] | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    progress_every: int = PROGRESS_EVERY,
     **env_kwargs: Any,
 ) -> BaseAlgorithm:
     """Train the algorithm on the task under the filter, save `out/model.zip` and `out/run.json`.
@@ -167,8 +176,11 @@ def train(
         algorithm: `"ppo"`, `"sac"` or `"td3"` (`agents.rl.algorithms`).
         hyperparameters: the algorithm's constructor arguments over the project's defaults
             (`agents.rl.algorithms.DEFAULTS`), as JSON values; both are recorded.
-        callbacks: more stable-baselines3 callbacks; one that stops training early (returns
-            False) leaves a run of fewer steps, recorded as `timesteps_trained`.
+        progress: called with the run's record so far every `progress_every` steps (once an
+            episode has ended), just after that record and its model are saved as
+            `out/progress.json` and `out/model.zip`: a scheduler that stops the run there can
+            keep them (`agents.sweep --scheduler asha`). None: no snapshots.
+        progress_every: the fewest steps between two calls of `progress`.
         **env_kwargs: LaneKeepLag-v0's arguments (units as there), over the task's defaults;
             recorded in `run.json`.
 
@@ -224,20 +236,23 @@ def train(
         dual_rate,
     )
     started = time.perf_counter()
-    model.learn(
-        total_timesteps=timesteps,
-        callback=CallbackList([safety, *extra, *(callbacks or [])]),
-        progress_bar=progress_bar,
-        tb_log_name=name,
-    )
-    seconds = time.perf_counter() - started
-    venv.close()
+
+    def record() -> dict[str, Any]:  # the run's record as it stands
+        seconds = {"train_seconds": time.perf_counter() - started}
+        return {**run, "timesteps_trained": model.num_timesteps, **seconds, **curves(safety, extra)}
+
+    def snapshot() -> None:
+        assert progress is not None  # the callback is there only with it
+        now = record()
+        save(out, model, now, PROGRESS_FILE)
+        progress(now)
+
+    snapshots = [] if progress is None else [ProgressCallback(snapshot, progress_every)]
     run = {
         "filter": filter,
         "task": task,
         "seed": seed,
         "timesteps": timesteps,
-        "timesteps_trained": model.num_timesteps,
         "n_envs": n_envs,
         "env_kwargs": recorded,
         "algorithm": algorithm,
@@ -248,9 +263,16 @@ def train(
         "cost_limit": cost_limit,
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
         "corrected_actions": corrected_actions,
-        "train_seconds": seconds,
     }
-    save(out, model, {**run, **curves(safety, extra)})
+    model.learn(
+        total_timesteps=timesteps,
+        callback=CallbackList([safety, *extra, *snapshots]),
+        progress_bar=progress_bar,
+        tb_log_name=name,
+    )
+    venv.close()
+    save(out, model, record())
+    (out / PROGRESS_FILE).unlink(missing_ok=True)  # run.json holds it all now
     return model
 
 
@@ -289,12 +311,12 @@ def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
     return record
 
 
-def save(out: Path, model: BaseAlgorithm, run: dict[str, Any]) -> None:
-    """`model.zip`, then `run.json`: a folder with `run.json` holds a finished run (an
-    interrupted sweep trusts it), so that file is written last, whole."""
+def save(out: Path, model: BaseAlgorithm, run: dict[str, Any], name: str = "run.json") -> None:
+    """`model.zip`, then `run.json` (or `name`): a folder with `run.json` holds a finished run
+    (an interrupted sweep trusts it), so that file is written last, whole."""
     out.mkdir(parents=True, exist_ok=True)
     model.save(out / "model.zip")
-    write_text_atomic(out / "run.json", json.dumps(run, indent=1, default=float))
+    write_text_atomic(out / name, json.dumps(run, indent=1, default=float))
 
 
 def safety_summary(run: dict[str, Any]) -> str:

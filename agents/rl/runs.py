@@ -50,7 +50,7 @@ def check_out_place(out: Path, flag: str = "--out") -> None:
     """A one-line ValueError naming ``flag`` unless ``out`` is, or can be made as, a folder
     to write in: its nearest existing ancestor (itself, if it exists) must be a folder that a
     file can be written in. It makes nothing, so a refused command leaves nothing behind."""
-    existing = next(p for p in (out, *out.absolute().parents) if p.exists())
+    existing = next(p for p in (out, *out.parents) if p.exists())  # "." ends a relative one
     if not existing.is_dir():
         where = "is a file" if existing == out else f"lies under the file {existing}"
         raise ValueError(f"{flag} {out}: {where}, not a folder")
