@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import evaluation
+from agents.evaluation.policies import controller_name
 from agents.experiments import adversarial
 from lanekeep_env.core import extras
 
@@ -52,7 +53,7 @@ def start(address: str | None = None, num_cpus: int = 2) -> Any:
 def evaluate_cell(cell: evaluation.Cell, path: str = "auto") -> dict[str, Any]:
     """One cell's row, as ``scripts/evaluate.py`` makes it; a ``.zip`` controller is loaded."""
     policy = None
-    if cell.controller.endswith(".zip"):
+    if isinstance(cell.controller, str) and cell.controller.endswith(".zip"):
         from agents.rl.ppo import load
 
         policy = load(cell.controller)
@@ -73,7 +74,7 @@ def evaluate_cells(
     task = ray.remote(num_cpus=1)(evaluate_cell)
     absolute = [
         dataclasses.replace(c, controller=str(Path(c.controller).resolve()))
-        if c.controller.endswith(".zip")
+        if isinstance(c.controller, str) and c.controller.endswith(".zip")
         else c
         for c in cells
     ]
@@ -82,7 +83,7 @@ def evaluate_cells(
     while pending:
         (ready,), _ = ray.wait(list(pending), num_returns=1)
         i = pending.pop(ready)
-        rows[i] = {**ray.get(ready), "controller": cells[i].controller}
+        rows[i] = {**ray.get(ready), "controller": controller_name(cells[i].controller)}
         if on_row is not None:
             on_row(i, rows[i])
     return rows
