@@ -21,8 +21,8 @@ successive halving): each trial reports `METRIC`, its mean return over its last 
 every `report_interval` steps; at each rung (``--grace-period`` steps, times
 ``--reduction-factor``, up to the trial's budget) a trial below the rung's top
 ``1 / reduction factor`` is stopped. A stopped trial keeps its model and its record as they
-were at that report (``timesteps_trained`` says how far it got; `keep_stopped`) and counts as
-finished.
+were at that report (``timesteps_trained`` says how far it got; `agents.experiments.tuning`),
+and counts as finished.
 """
 
 from __future__ import annotations
@@ -32,13 +32,11 @@ import dataclasses
 import difflib
 import json
 import math
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.experiments.trials import Trial, training_row
+from agents.experiments.trials import Trial
 
 SETTINGS = ("intervention_penalty", "cost_limit", "lagrangian_lr")
 """The trial's own settings that a search may set (everything else is a hyperparameter)."""
@@ -260,7 +258,7 @@ def scheduler(args: argparse.Namespace) -> Any:
     """Tune's scheduler for ``--scheduler`` (None: every trial runs its whole budget)."""
     if args.scheduler == "none":
         return None
-    from agents.experiments.asha import RecordingASHA
+    from agents.experiments.tuning import RecordingASHA
 
     return RecordingASHA(
         time_attr=TIME_ATTR,
@@ -282,57 +280,3 @@ def report_interval(args: argparse.Namespace) -> int | None:
     if args.scheduler == "none":
         return None
     return max(1, min(REPORT_EVERY, grace_period(args) // 2))
-
-
-def tune_trials(
-    trainable: Callable[[dict[str, Any]], None],
-    configs: list[dict[str, Any]],
-    storage: Path,
-    workers: int | None,
-    names: Callable[[Any], str],
-    scheduler: Any = None,
-) -> None:
-    """Run ``trainable`` once per config as a Ray Tune grid under ``scheduler`` (None: Tune's
-    first-in first-out), ``workers`` trials at a time; a RuntimeError if any trial failed.
-    (``distributed.tune_grid``, with a scheduler.)"""
-    from ray import tune
-
-    tuner = tune.Tuner(
-        tune.with_resources(trainable, {"cpu": 1}),
-        param_space={"config": tune.grid_search(configs)},
-        tune_config=tune.TuneConfig(
-            max_concurrent_trials=workers,
-            trial_dirname_creator=names,
-            reuse_actors=True,  # a process runs many trials: imports once
-            scheduler=scheduler,
-        ),
-        run_config=tune.RunConfig(name="tune", storage_path=str(storage.resolve()), verbose=1),
-    )
-    results = tuner.fit()
-    if results.errors:
-        raise RuntimeError(f"{len(results.errors)} trial(s) failed; the first: {results.errors[0]}")
-
-
-def report_to_tune(run: dict[str, Any]) -> None:
-    """Hand Tune a trial's record so far (``agents.rl.ppo.train``'s ``progress``): its steps
-    and `METRIC`. Where the scheduler stops the trial, this call does not return: Tune ends
-    the trial's thread in it (``SystemExit(0)``, which Tune takes as a clean end)."""
-    from ray import tune
-
-    row = training_row(run)
-    tune.report(
-        {
-            TIME_ATTR: run["timesteps_trained"],
-            METRIC: row[METRIC],
-            "final_episode_cost": row["final_episode_cost"],
-        }
-    )
-
-
-def keep_stopped(scheduler: Any, root: Path) -> None:
-    """Promote the record that each trial the scheduler stopped saved at its last report
-    (``progress.json``) to its ``run.json``: the trial is finished, at fewer steps."""
-    for name in sorted(getattr(scheduler, "stopped", ())):
-        out = root / "trials" / name
-        if (out / PROGRESS_FILE).is_file() and not (out / "run.json").is_file():
-            (out / PROGRESS_FILE).replace(out / "run.json")

@@ -217,6 +217,7 @@ def run_trial(config: dict[str, Any]) -> None:
 def train_trial(trial: Trial, root: Path, report_every: int | None = None) -> dict[str, Any]:
     """Train ``trial`` into ``root/trials/<name>`` unless it is finished there; its row. With
     ``report_every`` steps, it reports to Tune that often (`search.report_to_tune`)."""
+    from agents.experiments import tuning
     from agents.rl.ppo import train
     from agents.rl.safe_rl import LAGRANGIAN_LR
 
@@ -234,7 +235,7 @@ def train_trial(trial: Trial, root: Path, report_every: int | None = None) -> di
             corrected_actions=trial.corrected_actions,
             algorithm=trial.algorithm,
             hyperparameters=trial.hyperparameters,
-            progress=None if report_every is None else search.report_to_tune,
+            progress=None if report_every is None else tuning.report_to_tune,
             progress_every=report_every or search.REPORT_EVERY,
             lagrangian_lr=trial.lagrangian_lr or LAGRANGIAN_LR,
             xi=trial.xi,
@@ -316,8 +317,10 @@ def train_trials(
             }
             for t in pending
         ]
-        search.tune_trials(run_trial, configs, root, workers, trial_dirname, scheduler)
-        search.keep_stopped(scheduler, root)
+        from agents.experiments import tuning  # Ray's, checked at parse time
+
+        tuning.tune_trials(run_trial, configs, root, workers, trial_dirname, scheduler)
+        tuning.keep_stopped(scheduler, root)
         left = [t for t in pending if not finished(t, folder(root, t))]
         if left:  # Tune stops on Ctrl-C and returns as if done
             raise SystemExit(

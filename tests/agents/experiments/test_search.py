@@ -18,7 +18,7 @@ from ray import tune
 from ray.tune.schedulers import ASHAScheduler
 from ray.tune.search.sample import Categorical, Float, Integer, LogUniform, Uniform
 
-from agents.experiments import distributed, search, sweep
+from agents.experiments import distributed, search, sweep, tuning
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -170,7 +170,7 @@ def test_asha_is_handed_to_the_tuner_with_its_metric_and_clock(tmp_path, monkeyp
 
     monkeypatch.setattr(tune, "Tuner", Tuner)
     configs = [{"name": "a"}, {"name": "b"}]
-    search.tune_trials(sweep.run_trial, configs, tmp_path, 2, sweep.trial_dirname, scheduler)
+    tuning.tune_trials(sweep.run_trial, configs, tmp_path, 2, sweep.trial_dirname, scheduler)
     assert built["config"].scheduler is scheduler and built["config"].max_concurrent_trials == 2
     assert built["space"] == {"config": tune.grid_search(configs)}
 

@@ -9,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("ray")
 
 from agents import evaluation
-from agents.experiments import distributed, search, sweep
+from agents.experiments import distributed, sweep, tuning
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -235,6 +235,6 @@ def test_benchmark_sweep_times_the_same_trials_here_and_on_tune(local_ray, tmp_p
 def test_an_interrupted_tune_run_stops_the_sweep(tmp_path, monkeypatch):
     """Tune returns quietly on Ctrl-C; the sweep must not go on as if the trials were done."""
     monkeypatch.setattr(distributed, "start", lambda *a, **k: None)
-    monkeypatch.setattr(search, "tune_trials", lambda *a, **k: None)  # trained nothing
+    monkeypatch.setattr(tuning, "tune_trials", lambda *a, **k: None)  # trained nothing
     with pytest.raises(SystemExit, match="interrupted: 2 of 2 trials unfinished; run the same"):
         sweep.train_trials([sweep.Trial(seed=0), sweep.Trial(seed=1)], tmp_path, 2, None)
