@@ -7,13 +7,13 @@ STAMP := $(VENV)/.installed
 BASE_VENV := .venv-base
 BASE_PY := $(BASE_VENV)/bin/python
 BASE_STAMP := $(BASE_VENV)/.installed
-# Where `make train` writes; `make train MODELS_OUT=models` remakes the shipped policies.
+# Where `make train` writes; `make train MODELS_OUT=agents/policies` remakes the shipped policies.
 MODELS_OUT ?= results/models
 
 .PHONY: install demo test test-base typecheck train safe-rl bench clean
 
 # The pretrained PPO policies that `make demo` evaluates.
-MODELS := models/center_none models/track_none models/track_lccbf
+MODELS := agents/policies/center_none agents/policies/track_none agents/policies/track_lccbf
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

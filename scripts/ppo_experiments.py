@@ -11,7 +11,7 @@ and cells already done under ``--runs`` are not redone. Writes
 draws ``<figures>/ppo_learning_curves.png`` from that report and prints the tables.
 
 Everything goes under ``results/`` by default. The tracked copies (``docs/results/`` and
-``docs/figures/``) and anything under ``docs/`` or ``models/`` are written only with
+``docs/figures/``) and anything under ``docs/`` or ``agents/policies/`` are written only with
 ``--regenerate-docs``. ``--plot-only REPORT.json`` redraws the figure from a saved report
 without training.
 

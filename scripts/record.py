@@ -22,7 +22,8 @@ LCCBF's safe set in each named road's narrowed lane, written to
 observes only ``[y_R, psi, e]``: unfiltered, it leaves the lane in the curve; each filter keeps
 the car in it.
 
-    python scripts/record.py [--state -0.4 0.125 0.05] [--seconds 3] [--policy models/x/model.zip]
+    python scripts/record.py [--state -0.4 0.125 0.05] [--seconds 3]
+        [--policy agents/policies/track_lccbf/model.zip]
     python scripts/record.py --road curve [--out docs/figures/filters_curve.gif]   # the docs' copy
 """
 

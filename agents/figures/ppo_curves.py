@@ -20,7 +20,10 @@ DEPLOY_FILTERS = FILTER_CHOICES
 GRID_POINTS = 50  # the common grid of the saved curves: small enough to track in docs/results
 TRAILING = 10  # episodes in the trailing mean of the return curve
 ROOT = Path(__file__).resolve().parents[2]  # the clone: its tracked docs and models
-PROTECTED = ("docs", "models")  # tracked outputs: never overwritten without --regenerate-docs
+PROTECTED = (
+    "docs",
+    "agents/policies",
+)  # tracked outputs: never overwritten without --regenerate-docs
 DOCS_REPORT = Path("docs/results/ppo_experiments.json")
 DOCS_FIGURE = Path("docs/figures/ppo_learning_curves.png")
 FIGURE_NAME = "ppo_learning_curves.png"
@@ -28,7 +31,8 @@ STYLES: dict[str, dict[str, Any]] = {"lccbf": {"lw": 3}, "bscbf": {"ls": "--"}}
 
 
 def is_protected(path: Path) -> bool:
-    """Whether ``path`` lies in a tracked output folder of the repository (docs/, models/)."""
+    """Whether ``path`` lies in a tracked output folder of the repository (``docs/``, the
+    pretrained policies in ``agents/policies/``)."""
     resolved = (Path.cwd() / path).resolve()
     return any(resolved.is_relative_to(ROOT / folder) for folder in PROTECTED)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-MODEL = "models/track_none/model.zip"
+MODEL = "agents/policies/track_none/model.zip"
 
 
 def without(modules, code):

@@ -244,7 +244,7 @@ def test_record_labels_each_strip_inside_it_and_shows_the_filters_at_work(tmp_pa
 
 def test_record_draws_a_track_policys_reference(tmp_path):
     pytest.importorskip("stable_baselines3")
-    frames, height = record(tmp_path, "--policy", "models/track_lccbf/model.zip")
+    frames, height = record(tmp_path, "--policy", "agents/policies/track_lccbf/model.zip")
     last = frames[-1]
     for k in range(5):
         assert len(pixels(last[k * height : (k + 1) * height], REFERENCE)) > 30

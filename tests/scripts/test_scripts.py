@@ -126,7 +126,7 @@ def test_ppo_experiments_never_writes_over_tracked_files_unless_told():
     for flag, path in (
         ("--figures", "docs/figures"),
         ("--results", "docs/results"),
-        ("--runs", "models"),
+        ("--runs", "agents/policies"),
     ):
         result = subprocess.run(
             [sys.executable, "scripts/ppo_experiments.py", flag, path],

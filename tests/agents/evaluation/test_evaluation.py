@@ -205,7 +205,10 @@ def test_cli_writes_json_and_csv_with_the_schema_and_is_reproducible(tmp_path):
         (["--filters", "cbff"], "invalid choice"),
         (["--controllers", "pid"], "controller='pid'"),
         (["--seed", "-1"], "seed=-1"),
-        (["--controllers", "models/track_none/model.zip", "--dt", "0.01"], "own control period"),
+        (
+            ["--controllers", "agents/policies/track_none/model.zip", "--dt", "0.01"],
+            "own control period",
+        ),
         (["--out", ""], "needs a file name"),
         (["--out", "/proc/no/such"], "cannot write"),
         (["--filters"], "expected at least one"),

@@ -5,8 +5,8 @@ import pytest
 from agents import evaluation
 
 pytest.importorskip("ray")
-from agents.experiments import distributed  # noqa: E402
-from tests.agents.evaluation.controller_examples import PredictOnlyLinear  # noqa: E402
+from agents.experiments import distributed
+from tests.agents.evaluation.controller_examples import PredictOnlyLinear
 
 
 @pytest.fixture(scope="module")

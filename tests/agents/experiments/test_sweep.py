@@ -106,7 +106,7 @@ def test_ray_tasks_give_the_rows_of_the_sequential_engine(local_ray):
 def test_evaluate_py_runs_its_cells_on_ray(local_ray, tmp_path):
     from agents.experiments import evaluate
 
-    model = "models/track_none/model.zip"
+    model = "agents/policies/track_none/model.zip"
     argv = [
         "--controllers",
         "linear",

@@ -156,7 +156,7 @@ def test_off_policy_runs_are_recorded_and_load_as_their_class(algorithm, tmp_pat
 
 
 def test_old_run_records_load_as_ppo_and_ppo_names_are_unchanged():
-    policy = agents.load(ROOT / "models/track_lccbf")
+    policy = agents.load(ROOT / "agents/policies/track_lccbf")
     assert "algorithm" not in policy.run and type(policy.model) is PPO
     assert algorithms.recorded_algorithm(policy.run) == ("ppo", policy.run["ppo"])
     assert run_name("track", "lccbf", 0) == "track_lccbf_s0"
@@ -167,8 +167,10 @@ def test_old_run_records_load_as_ppo_and_ppo_names_are_unchanged():
 
 
 def test_a_load_of_a_model_under_another_algorithm_says_which(tmp_path):
-    (tmp_path / "model.zip").write_bytes((ROOT / "models/track_none/model.zip").read_bytes())
-    record = json.loads((ROOT / "models/track_none/run.json").read_text())
+    (tmp_path / "model.zip").write_bytes(
+        (ROOT / "agents/policies/track_none/model.zip").read_bytes()
+    )
+    record = json.loads((ROOT / "agents/policies/track_none/run.json").read_text())
     (tmp_path / "run.json").write_text(json.dumps({**record, "algorithm": "sac"}))
     with pytest.raises(ValueError, match="not a stable-baselines3 SAC model"):
         agents.load(tmp_path)

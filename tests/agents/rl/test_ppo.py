@@ -163,7 +163,7 @@ def test_track_task_reference_and_observation():
 
 def test_load_takes_exactly_the_path_given(tmp_path):
     with pytest.raises(FileNotFoundError, match=r"typo\.zip: no such model file"):
-        load("models/track_none/typo.zip")
+        load("agents/policies/track_none/typo.zip")
     with pytest.raises(FileNotFoundError, match="no such model file"):
         load(tmp_path)  # a folder without model.zip
     fake = tmp_path / "model.zip"
@@ -173,13 +173,13 @@ def test_load_takes_exactly_the_path_given(tmp_path):
         load(fake)
     alone = tmp_path / "alone"
     alone.mkdir()
-    (alone / "model.zip").write_bytes((ROOT / "models/track_none/model.zip").read_bytes())
+    (alone / "model.zip").write_bytes((ROOT / "agents/policies/track_none/model.zip").read_bytes())
     with pytest.raises(FileNotFoundError, match=r"run\.json: missing"):
         load(alone / "model.zip")
 
 
 def test_a_loaded_policy_rebuilds_the_env_it_was_trained_on():
-    policy = load(ROOT / "models/track_lccbf/model.zip")
+    policy = load(ROOT / "agents/policies/track_lccbf/model.zip")
     env = policy.make_env()
     assert chain(env)[:2] == ["TrackTask", "LCCBFFilter"] and chain(env)[-1] == "LaneKeepLagEnv"
     assert env.unwrapped.dt == policy.run["env_kwargs"]["dt"]
