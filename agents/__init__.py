@@ -15,7 +15,7 @@ __all__ = ["LinearController", "load", "pretrained"]
 
 
 def load(path: Any) -> Any:
-    """A trained PPO policy (`agents.rl.ppo.load`); imports stable-baselines3 only now."""
+    """A trained policy (`agents.rl.policy.load`); imports stable-baselines3 only now."""
     from agents.rl.ppo import load as load_ppo
 
     return load_ppo(path)

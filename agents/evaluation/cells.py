@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-from agents.evaluation import plant_options, policies, roads
+from agents.controllers.specs import check_controller
+from agents.evaluation import plant_options, roads
 from agents.evaluation.roads import RoadSpec
 from agents.rl.tasks import TASKS
 from lanekeep_env.core import checks
@@ -153,7 +154,7 @@ class Cell:
         if self.start_margin is not None:  # the same rule as a filter's margin
             design_filter("lccbf", car.params, car.dt, car.u_max, margin=self.start_margin)
         lane.check_init_set(self.init_set, car.course.within(self.starts_within), car.u_max)
-        policies.check_controller(self.controller, car.u_max, self.dt, self.seed)
+        check_controller(self.controller, car.u_max, self.dt, self.seed)
 
     def __getstate__(self) -> dict[str, Any]:
         """The cell's fields only: its env and design are built again where it is unpickled

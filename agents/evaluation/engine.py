@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from agents.controllers.rollout import Policy
 from agents.controllers.scripted import CONTROLLERS
+from agents.controllers.specs import controller_name
 from agents.evaluation import fused, policies, roads, statistics
 from agents.evaluation.cells import FILTER_NAMES, Cell
 from agents.evaluation.statistics import EpisodeStats
@@ -190,7 +191,7 @@ def check_observation(cell: Cell, policy: Policy | None) -> None:
     given = env.observation_space.shape
     if given != own.shape:
         raise ValueError(
-            f"{policies.controller_name(cell.controller)}: the policy takes observations of "
+            f"{controller_name(cell.controller)}: the policy takes observations of "
             f"shape {own.shape}, and task={cell.task!r} with curvature_preview="
             f"{preview} on road={roads.road_label(cell.road)!r} gives {given}"
         )
@@ -224,7 +225,7 @@ def summarize(cell: Cell, stats: EpisodeStats, controller: str | None = None) ->
     curved = cell.car().course.curved
     return {
         **row,
-        "controller": controller or policies.controller_name(cell.controller),
+        "controller": controller or controller_name(cell.controller),
         "xi_filter": cell.assumed_xi if cell.filter != "none" else None,
         "feedforward": None if cell.filter == "none" or not curved else cell.feedforward,
         **statistics.summary(stats),

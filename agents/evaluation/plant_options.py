@@ -3,18 +3,59 @@ arguments they make. The env checks the values themselves when the cell builds i
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from lanekeep_env.core import checks
 from lanekeep_env.plant.vehicle import CHANNELS
 
-if TYPE_CHECKING:
-    from agents.evaluation.cells import Cell
+
+class PlantFields(Protocol):
+    """What of an `agents.evaluation.Cell` these functions read: its plant options and the
+    filter settings they constrain (a protocol, so that this module needs no cell)."""
+
+    @property
+    def filter(self) -> str: ...
+
+    @property
+    def model(self) -> str: ...
+
+    @property
+    def tyres(self) -> str | None: ...
+
+    @property
+    def steer_rate_max(self) -> float | None: ...
+
+    @property
+    def disturbance(self) -> float | None: ...
+
+    @property
+    def disturbance_profile(self) -> str: ...
+
+    @property
+    def disturbance_channel(self) -> str: ...
+
+    @property
+    def obs_noise(self) -> Any: ...
+
+    @property
+    def randomize(self) -> tuple[tuple[str, float, float], ...]: ...
+
+    @property
+    def margin(self) -> float: ...
+
+    @property
+    def start_margin(self) -> float | None: ...
+
+    @property
+    def true_state(self) -> bool: ...
+
+    @property
+    def gamma(self) -> float | None: ...
 
 
-def check_plant(cell: Cell) -> None:
+def check_plant(cell: PlantFields) -> None:
     """The plant's settings are checked by the env; here what only a cell has (a filter's
     settings without a filter, a margin for a randomised car), and the forms kept hashable."""
     if cell.filter == "none" and (cell.margin or cell.true_state or cell.gamma is not None):
@@ -43,7 +84,7 @@ def check_plant(cell: Cell) -> None:
         )
 
 
-def plant_kwargs(cell: Cell) -> dict[str, Any]:
+def plant_kwargs(cell: PlantFields) -> dict[str, Any]:
     """The env's plant options of ``cell``; empty by default."""
     kwargs: dict[str, Any] = {
         "tyres": cell.tyres,

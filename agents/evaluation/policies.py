@@ -1,4 +1,5 @@
-"""The controller of a cell: checked when the cell is made, built where it runs, named in its row.
+"""The controller of a cell, built where it runs (`agents.controllers.specs` checks it when the
+cell is made and names it in its row).
 
 A cell's ``controller`` is one of four things:
 
@@ -20,33 +21,16 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
 
 from agents.controllers import external
 from agents.controllers.linear import LinearController
 from agents.controllers.rollout import Policy
 from agents.controllers.scripted import make_controller
+from agents.controllers.specs import controller_name
 from agents.evaluation import roads
+from agents.evaluation.cells import Cell
 from lanekeep_env.envs.course import ROAD_PREVIEW
 from lanekeep_env.envs.env import LaneKeepLagEnv
-
-if TYPE_CHECKING:
-    from agents.evaluation.cells import Cell
-
-
-def check_controller(controller: object, u_max: float, dt: float, seed: int) -> None:
-    """A one-line error unless ``controller`` is one of the four (see the module); a ``.zip``
-    is loaded only where it runs, and a class is imported but not built."""
-    if not isinstance(controller, str):
-        if not callable(getattr(controller, "predict", None)):
-            raise TypeError(
-                f"controller={controller!r}: must be a name, a .zip, 'module:Class' or an "
-                "object with predict(observation, deterministic=...)"
-            )
-    elif external.is_import_spec(controller):
-        external.import_class(controller)
-    elif not controller.endswith(".zip"):
-        make_controller(controller, u_max, dt, seed)
 
 
 def cell_policy(cell: Cell) -> Policy:
@@ -77,15 +61,6 @@ def _env(cell: Cell) -> LaneKeepLagEnv:
     a controller without an observation space of its own is given on a curved road."""
     preview = ROAD_PREVIEW if cell.car().course.curved else None
     return LaneKeepLagEnv(**cell.env_kwargs(preview=preview), init_set=cell.init_set)
-
-
-def controller_name(controller: object) -> str:
-    """How a row names the controller: as the cell names it, or an object's class as
-    ``module:Class``."""
-    if isinstance(controller, str):
-        return controller
-    cls = type(controller)
-    return f"{cls.__module__}:{cls.__qualname__}"
 
 
 def warn_unseen_road(cell: Cell, policy: Policy) -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import evaluation
-from agents.evaluation.policies import controller_name
+from agents.controllers.specs import controller_name
 from agents.experiments import adversarial
 from lanekeep_env.core import extras
 
@@ -87,28 +87,3 @@ def evaluate_cells(
         if on_row is not None:
             on_row(i, rows[i])
     return rows
-
-
-def tune_grid(
-    trainable: Callable[[dict[str, Any]], None],
-    configs: list[dict[str, Any]],
-    storage: Path,
-    workers: int | None,
-    names: Callable[[Any], str],
-) -> None:
-    """Run ``trainable`` once per config as a Ray Tune grid, ``workers`` trials at a time (None:
-    as many as the CPUs); a RuntimeError if any trial failed."""
-    require_ray()
-    from ray import tune
-
-    tuner = tune.Tuner(
-        tune.with_resources(trainable, {"cpu": 1}),
-        param_space={"config": tune.grid_search(configs)},
-        tune_config=tune.TuneConfig(
-            max_concurrent_trials=workers, trial_dirname_creator=names, reuse_actors=True
-        ),  # a process runs many trials: imports once
-        run_config=tune.RunConfig(name="tune", storage_path=str(storage.resolve()), verbose=1),
-    )
-    results = tuner.fit()
-    if results.errors:
-        raise RuntimeError(f"{len(results.errors)} trial(s) failed; the first: {results.errors[0]}")

@@ -254,20 +254,19 @@ def check_args(args: argparse.Namespace) -> None:
         raise ValueError("--search lagrangian_lr needs a cost limit (--cost-limits)")
 
 
-def scheduler(args: argparse.Namespace) -> Any:
-    """Tune's scheduler for ``--scheduler`` (None: every trial runs its whole budget)."""
+def scheduler_settings(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The arguments of ASHA for ``--scheduler asha`` (`agents.experiments.tuning.scheduler`
+    builds it where Ray is imported); None: every trial runs its whole budget."""
     if args.scheduler == "none":
         return None
-    from agents.experiments.tuning import RecordingASHA
-
-    return RecordingASHA(
-        time_attr=TIME_ATTR,
-        metric=METRIC,
-        mode="max",
-        max_t=args.timesteps,
-        grace_period=grace_period(args),
-        reduction_factor=args.reduction_factor,
-    )
+    return {
+        "time_attr": TIME_ATTR,
+        "metric": METRIC,
+        "mode": "max",
+        "max_t": args.timesteps,
+        "grace_period": grace_period(args),
+        "reduction_factor": args.reduction_factor,
+    }
 
 
 def grace_period(args: argparse.Namespace) -> int:

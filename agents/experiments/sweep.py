@@ -288,12 +288,12 @@ def train_trials(
     root: Path,
     workers: int,
     address: str | None,
-    scheduler: Any = None,
+    scheduler: dict[str, Any] | None = None,
     report_every: int | None = None,
 ) -> None:
     """Train, as one Ray Tune grid, the trials that are not finished under ``root/trials``:
-    under Tune's ``scheduler``, if one, to which each trial reports every ``report_every``
-    steps (`agents.experiments.search`)."""
+    under ASHA with the ``scheduler`` settings, if given, to which each trial reports every
+    ``report_every`` steps (`agents.experiments.search.scheduler_settings`)."""
     pending = [t for t in trials if not finished(t, folder(root, t))]
     taken = [
         folder(root, t)
@@ -319,8 +319,9 @@ def train_trials(
         ]
         from agents.experiments import tuning  # Ray's, checked at parse time
 
-        tuning.tune_trials(run_trial, configs, root, workers, trial_dirname, scheduler)
-        tuning.keep_stopped(scheduler, root)
+        asha = tuning.scheduler(scheduler)
+        tuning.tune_trials(run_trial, configs, root, workers, trial_dirname, asha)
+        tuning.keep_stopped(asha, root)
         left = [t for t in pending if not finished(t, folder(root, t))]
         if left:  # Tune stops on Ctrl-C and returns as if done
             raise SystemExit(
@@ -352,7 +353,7 @@ def evaluate_trials(
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
     trials = grid(args)
-    scheduler, every = search.scheduler(args), search.report_interval(args)
+    scheduler, every = search.scheduler_settings(args), search.report_interval(args)
     train_trials(trials, args.out, args.workers, args.address, scheduler, every)
     cells = [d for t in trials for d in deployments(t, args.deploy_filters, args.deploy_lags)]
     evaluate_trials(cells, args.out, args.episodes, args.workers, args.address)

@@ -21,6 +21,11 @@ from agents.experiments.search import METRIC, PROGRESS_FILE, TIME_ATTR
 from agents.experiments.trials import training_row
 
 
+def scheduler(settings: dict[str, Any] | None) -> RecordingASHA | None:
+    """ASHA with ``settings`` (`agents.experiments.search.scheduler_settings`); None for none."""
+    return None if settings is None else RecordingASHA(**settings)
+
+
 class RecordingASHA(ASHAScheduler):
     """``ASHAScheduler`` that adds the name of each trial it stops to `stopped`."""
 
@@ -44,8 +49,7 @@ def tune_trials(
     scheduler: Any = None,
 ) -> None:
     """Run ``trainable`` once per config as a Ray Tune grid under ``scheduler`` (None: Tune's
-    first-in first-out), ``workers`` trials at a time; a RuntimeError if any trial failed.
-    (``distributed.tune_grid``, with a scheduler.)"""
+    first-in first-out), ``workers`` trials at a time; a RuntimeError if any trial failed."""
     tuner = tune.Tuner(
         tune.with_resources(trainable, {"cpu": 1}),
         param_space={"config": tune.grid_search(configs)},

@@ -194,7 +194,7 @@ def check_buildable(algorithm: str, hyperparameters: Mapping[str, Any]) -> None:
     second), so that a bad value stops a command before it trains anything."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from agents.rl.ppo import make_env  # the training stack imports this module
+    from agents.rl.stack import make_env
 
     venv = DummyVecEnv([make_env])
     try:

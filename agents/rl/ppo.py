@@ -1,12 +1,12 @@
 """Nominal policies trained under a safety filter: PPO, or SAC or TD3 (stable-baselines3; the
 `rl` extra; `agents.rl.algorithms` holds the algorithms and their settings).
 
-[make_env][agents.rl.ppo.make_env] stacks the env for training: the filter innermost on
+[make_env][agents.rl.stack.make_env] stacks the env for training: the filter innermost on
 LaneKeepLag-v0, so that it sees physical commands and the true state; then the task; then the
 action rescaled to `[-1, 1]` for the algorithm; then stable-baselines3's `Monitor`.
 [train][agents.rl.ppo.train] trains and saves `model.zip` with `run.json` (env, filter and task
 parameters, algorithm and hyperparameters, seed, safety counts, learning curve);
-[load][agents.rl.ppo.load] returns a policy with `predict` that `scripts/evaluate.py` accepts.
+[load][agents.rl.policy.load] returns a policy with `predict` that `scripts/evaluate.py` accepts.
 
 Task defaults: `dt = 0.05` s (200 steps per 10 s episode, an RL-friendly horizon) and initial
 states from S_lc ∩ S~, so that training under LCCBF starts inside its safe set. The period lies
@@ -18,19 +18,13 @@ instants while it is feasible, on its model; between samples it is measured.
 from __future__ import annotations
 
 import json
-import math
-import os
 import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
-import numpy as np
-
 from lanekeep_env.core import extras
-from lanekeep_env.model.design import FILTER_CHOICES
 
 try:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -48,24 +42,17 @@ from agents.rl.callbacks import (
     ProgressCallback,
     SafetyCallback,
 )
-from agents.rl.env_wrappers import PicklableRescaleAction, RecordedMonitor
+from agents.rl.policy import TrainedPolicy, load  # noqa: F401  (re-exported)
 from agents.rl.runs import run_name
 from agents.rl.safe_rl import (
     LAGRANGIAN_LR,
-    InterventionPenalty,
     LagrangeMultiplier,
     LagrangianReward,
 )
-from agents.rl.tasks import TASKS, TrackTask
-from lanekeep_env.core import checks
-from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, DT_RANGE, steering_limit
+from agents.rl.stack import TASK_DEFAULTS, make_env, make_task_env  # noqa: F401  (re-exported)
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.envs import records
-from wrappers import FILTERS
 
-TASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    "center": {"dt": 0.05, "init_set": "lccbf"},
-    "track": {"dt": 0.05, "init_set": "lccbf", "terminate_on_violation": False},
-}
 PPO_SETTINGS: dict[str, Any] = algorithms.DEFAULTS["ppo"]
 """PPO's settings where a run gives none (`agents.rl.algorithms.DEFAULTS` holds all three)."""
 PPO = algorithms.PPO  # stable-baselines3's class, where callers of this module have found it
@@ -73,59 +60,6 @@ OFF_POLICY_WINDOW = 1024  # steps between safety logs of SAC and TD3: PPO's roll
 PROGRESS_EVERY = 1024
 PROGRESS_FILE = "progress.json"
 """A run's record so far, beside the model of that moment (`train`'s `progress`)."""
-
-
-def make_task_env(
-    filter: str = "none", task: str = "center", sampled: bool = True, **env_kwargs: Any
-) -> gym.Env:
-    """LaneKeepLag-v0 (with the task's defaults) -> filter -> task, in physical commands."""
-    checks.choice("task", task, TASKS)
-    checks.choice("filter", filter, FILTER_CHOICES)
-    env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS[task], **env_kwargs})
-    if filter != "none":
-        env = FILTERS[filter](env, sampled=sampled)
-    return TrackTask(env) if task == "track" else env
-
-
-def make_env(
-    filter: str = "none",
-    task: str = "center",
-    sampled: bool = True,
-    intervention_penalty: float = 0.0,
-    **env_kwargs: Any,
-) -> gym.Env:
-    """The training stack: `make_task_env` -> actions rescaled to [-1, 1] -> Monitor ->
-    the intervention penalty where `intervention_penalty > 0` (outside Monitor, so that
-    `info["episode"]["r"]` stays the task's return).
-
-    Args:
-        filter: `"none"` or a filter's barrier: `"cbf"`, `"lccbf"`, `"bscbf"`, `"hocbf"`.
-        task: `"center"` (hold the lane centre) or `"track"` (follow a moving lateral
-            reference `y_ref(t)`, m).
-        sampled: the filter's `sampled=`: True (default) for the sampled-data filter, False
-            for the paper's instantaneous (10)-(11).
-        intervention_penalty: `c` of the penalty `c (u_filtered - u_nominal)^2` subtracted
-            from each reward (commands dimensionless); 0 for none.
-        **env_kwargs: LaneKeepLag-v0's arguments (units as there), over the task's defaults
-            (`dt=0.05` s, `init_set="lccbf"`; `track` also `terminate_on_violation=False`).
-
-    Returns:
-        The wrapped env, whose actions lie in `[-1, 1]` (`u / u_max`).
-
-    Raises:
-        ValueError: an unknown filter or task, an intervention penalty without a filter, or
-            an error of the env's or the filter's arguments.
-    """
-    env = make_task_env(filter, task, sampled, **env_kwargs)
-    one = np.ones(1, dtype=np.float32)  # float32 bounds: no precision warning from the Box
-    env = RecordedMonitor(PicklableRescaleAction(env, -one, one))
-    if intervention_penalty:
-        if filter == "none":
-            raise ValueError(
-                f"intervention_penalty={intervention_penalty!r}: needs a filter (filter='none')"
-            )
-        env = InterventionPenalty(env, intervention_penalty)
-    return env
 
 
 def train(
@@ -340,108 +274,3 @@ def require_tensorboard() -> None:
     except ImportError as error:
         message = "--tensorboard needs tensorboard: pip install 'lanekeep-lag[rl]'"
         raise ImportError(message) from error
-
-
-class TrainedPolicy:
-    """A saved model (PPO, SAC or TD3) with what it was trained on.
-
-    `predict` is stable-baselines3's, except that it returns the physical command
-    `u = tan(delta)` that LaneKeepLag-v0 takes, undoing the `[-1, 1]` rescaling of training.
-    [make_env][agents.rl.ppo.TrainedPolicy.make_env] rebuilds the env it was trained on, for
-    that `predict`. [load][agents.rl.ppo.load] builds one.
-
-    Args:
-        model: the stable-baselines3 model.
-        run: the run's record, `run.json` as a dict (its `task`, `filter` and `env_kwargs`).
-    """
-
-    def __init__(self, model: BaseAlgorithm, run: dict[str, Any]) -> None:
-        self.model, self.run = model, run
-        self.task, self.filter = run["task"], run["filter"]
-        self.u_max = math.tan(run["env_kwargs"].get("delta_max", DEFAULT_DELTA_MAX))
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """The policy's physical command for each observation.
-
-        Args:
-            observation: one observation of the env it was trained on, or a batch.
-            state: the recurrent state, as stable-baselines3's `predict` takes it.
-            episode_start: whether each observation starts an episode, as there.
-            deterministic: the policy's mean action (default) rather than a sample.
-
-        Returns:
-            `(action, state)`: float32 commands `u = tan(delta_cmd)`, dimensionless, in
-                `[-u_max, u_max]` for the model's actions in `[-1, 1]`; and the next state.
-        """
-        action, state = self.model.predict(observation, state, episode_start, deterministic)
-        return (action * self.u_max).astype(np.float32), state
-
-    def make_env(self, filter: str | None = None, **env_kwargs: Any) -> gym.Env:
-        """The env the model was trained on (LaneKeepLag-v0 with its parameters -> its filter ->
-        its task), taking the physical commands of `predict`. `filter` deploys it
-        under another filter (`"none"`: without one); `env_kwargs` override the car's.
-
-        Args:
-            filter: the filter to deploy under; None: the one it was trained under.
-            **env_kwargs: LaneKeepLag-v0's arguments (units as there) over those of training.
-
-        Returns:
-            The env, unscaled: its actions are physical commands `u`.
-        """
-        return make_task_env(
-            self.filter if filter is None else filter,
-            self.task,
-            **{**self.run["env_kwargs"], **env_kwargs},
-        )
-
-
-def load(path: str | Path) -> TrainedPolicy:
-    """The policy in `path`: a model file saved by [train][agents.rl.ppo.train] (with the
-    `run.json` that it writes beside it), or the folder that holds `model.zip` and `run.json`.
-    The model is loaded with the class of the algorithm that `run.json` names (PPO for a
-    record without one: those were written before there was a choice).
-
-    Args:
-        path: the model file, or its folder.
-
-    Returns:
-        The policy, with what it was trained on.
-
-    Raises:
-        TypeError: `path` is not a path.
-        FileNotFoundError: no model file there, or no `run.json` beside it.
-        ValueError: the file is not a stable-baselines3 model of the recorded algorithm, or
-            `run.json` is not a run record of `train`.
-    """
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path={path!r}: must be a path to a model file or its folder")
-    path = Path(path)
-    model_file = path / "model.zip" if path.is_dir() else path
-    if not model_file.is_file():
-        raise FileNotFoundError(f"{model_file}: no such model file")
-    run_file = model_file.with_name("run.json")
-    if not run_file.is_file():
-        raise FileNotFoundError(
-            f"{run_file}: missing; a model needs the run.json that agents.train writes beside it"
-        )
-    try:
-        run = json.loads(run_file.read_text())
-        cls = algorithms.algorithm_class(algorithms.recorded_algorithm(run)[0])
-    except (ValueError, TypeError, AttributeError) as error:
-        raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error
-    try:
-        model = cls.load(model_file, device="cpu")
-    except Exception as error:  # stable-baselines3 raises many kinds for a file that is not one
-        name = cls.__name__
-        raise ValueError(f"{model_file}: not a stable-baselines3 {name} model ({error})") from error
-    try:
-        checks.in_range("dt", run["env_kwargs"]["dt"], *DT_RANGE, "s", low_open=False)
-        return TrainedPolicy(model, run)
-    except (ValueError, KeyError, TypeError, AttributeError) as error:
-        raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error

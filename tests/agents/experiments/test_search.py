@@ -152,13 +152,13 @@ def test_an_unwritable_out_is_refused(tmp_path, monkeypatch, capsys):
 
 def test_asha_is_handed_to_the_tuner_with_its_metric_and_clock(tmp_path, monkeypatch):
     args = sweep_args("--scheduler", "asha", "--grace-period", "128", "--reduction-factor", "3")
-    scheduler = search.scheduler(args)
+    scheduler = tuning.scheduler(search.scheduler_settings(args))
     assert isinstance(scheduler, ASHAScheduler)
     stated = (scheduler._time_attr, scheduler._metric, scheduler._mode, scheduler._max_t)
     assert stated == ("timesteps", "final_return", "max", 512)
     assert [rung for rung, _ in scheduler._brackets[0]._rungs] == [384, 128]  # grace x 3
     assert search.report_interval(args) == 64 and search.report_interval(sweep_args()) is None
-    assert search.scheduler(sweep_args()) is None
+    assert search.scheduler_settings(sweep_args()) is None
     built = {}
 
     class Tuner:
