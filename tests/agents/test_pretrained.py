@@ -1,5 +1,6 @@
 """The pretrained policies load by name from the installed package, from any folder."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -52,6 +53,14 @@ def test_the_loaded_policy_is_the_file_in_the_package():
 
 @pytest.mark.slow
 def test_the_wheel_ships_the_policies(tmp_path):
+    source = tmp_path / "source"  # a copy, so that the build leaves nothing in the clone
+    source.mkdir()
+    for part in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / part, source / part)
+    for package in ("lanekeep_env", "wrappers", "agents"):
+        shutil.copytree(
+            ROOT / package, source / package, ignore=shutil.ignore_patterns("__pycache__")
+        )
     subprocess.run(
         [
             sys.executable,
@@ -63,7 +72,7 @@ def test_the_wheel_ships_the_policies(tmp_path):
             "-q",
             "-w",
             str(tmp_path),
-            str(ROOT),
+            str(source),
         ],
         check=True,
         capture_output=True,
