@@ -43,7 +43,7 @@ nav:
       - Roads: api/road.md
       - Evaluation: api/evaluation.md
       - Controllers: api/controllers.md
-      - PPO: api/ppo.md
+      - Training: api/ppo.md
 
 markdown_extensions:
   - admonition

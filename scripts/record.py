@@ -74,7 +74,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         type=Path,
         default=None,
         help="a .gif, or a .mp4 (needs imageio-ffmpeg); default "
-        "docs/figures/filters.gif, filters_<road>.gif on a curved road",
+        "results/figures/filters.gif, filters_<road>.gif on a curved road",
     )
     args = parser.parse_args(argv)
     for name, value in recording.defaults(args.road).items():

@@ -140,7 +140,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Action, dict[str, Any]]:
-        placement.check_place(self.env, type(self).__name__)  # in case the chain was rewired
+        placement.check_place(self.env, type(self).__name__)  # rewired since?
         obs, info = self.env.reset(seed=seed, options=options)
         self._active = False
         if self.follow_car and self._designed_for is not self.car.car_params:

@@ -6,15 +6,23 @@ wraps. Its guarantee is about the command the car receives, and its ``info`` des
 command and that state; so every layer between the filter and the `LaneKeepLagEnv` must pass
 the command down and the observation up unchanged. An action transform below the filter
 (``RescaleAction``, ``ClipAction``, ``StickyAction``, another filter) changes the command after
-the filter has made it safe: ``LCCBFFilter(RescaleAction(env, -1, 1))`` let 507 violating steps
-through in 20 full-lock episodes, against 0 with the filter innermost. An observation transform
+the filter has made it safe: with a policy's ``[-2, 2]`` rescaled onto the car's steering limit
+(``delta_max=0.3``, ``dt=0.05``), LCCBF below the rescaling let 623 violating steps through in 20
+full-lock episodes, against 0 with the filter innermost (`tests/wrappers/test_placement.py`).
+An observation transform
 below it (``NormalizeObservation``, ``FrameStackObservation``, ``TimeAwareObservation``) leaves
 the filter's guarantee intact but its observation no longer the car's, and is refused too, so
 that the rule stays one: transforms go outside the filter.
 
-A layer passes through when it is one of gymnasium's and stable-baselines3's bookkeeping wrappers
-(`PASS_THROUGH`), a reward wrapper that keeps `gymnasium.RewardWrapper`'s ``step``, a wrapper
-that overrides neither ``step`` nor ``reset``, or a class registered with `passes_through`.
+A filter checks the chain when it is built and at every reset: a wrapper slipped in under it
+in the middle of an episode (``filter.env = ...``) is refused at the next reset, not before (a
+check at every step would cost about 5% of a filtered step, 1 us on the 2-core machine). A layer
+passes through when nothing is set on it in place of a method (``layer.step = ...``) and it is
+one of gymnasium's and stable-baselines3's bookkeeping wrappers (`PASS_THROUGH`), a reward
+wrapper that keeps `gymnasium.RewardWrapper`'s ``step``, a wrapper that overrides neither
+``step`` nor ``reset``, or a class registered with `passes_through`. The check is against
+mistakes, not against code that sets out to deceive it (a class that takes an allowed class's
+name, a registered class that changes the command).
 """
 
 from __future__ import annotations
@@ -33,12 +41,15 @@ PASS_THROUGH = frozenset(
         "gymnasium.wrappers.rendering.RenderCollection",
         "gymnasium.wrappers.rendering.HumanRendering",
         "gymnasium.wrappers.stateful_reward.NormalizeReward",
+        "gymnasium.wrappers.vector.stateful_reward.NormalizeReward",
         "gymnasium.wrappers.vector.common.RecordEpisodeStatistics",
         "stable_baselines3.common.monitor.Monitor",
     }
 )
 """The wrappers, by qualified class name, that pass commands and observations through."""
 
+HOOKS = ("step", "reset", "action", "actions", "observation", "observations")
+"""What a layer may not have set on itself (``layer.step = ...``), whatever its class."""
 _REGISTERED: set[type] = set()
 Layer = TypeVar("Layer", bound=type)
 
@@ -83,6 +94,8 @@ def check_place(env: Any, owner: str, vector: bool = False) -> None:
 
 
 def _passes(layer: Any, vector: bool) -> bool:
+    if any(hook in vars(layer) for hook in HOOKS):  # a method replaced on the instance
+        return False
     cls = type(layer)
     if cls in _REGISTERED or f"{cls.__module__}.{cls.__qualname__}" in PASS_THROUGH:
         return True
@@ -113,7 +126,7 @@ def _misplaced(owner: str, layer: Any, chain: list[Any], car: Any, vector: bool)
     if hasattr(layer, "design") and hasattr(layer, "decide"):  # another safety filter
         return (
             f"{owner} wraps another safety filter, {kind} ({names}), which would change its "
-            "command after it was made safe: put one filter on a car"
+            f"command after it was made safe: put one filter on a car, {owner}({make})"
         )
     return (
         f"{owner} must wrap the car directly, with no wrapper between that may change its "

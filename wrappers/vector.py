@@ -96,7 +96,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        placement.check_place(self.env, type(self).__name__, vector=True)  # rewired since?
+        placement.check_place(self.env, type(self).__name__, vector=True)
         return self.env.reset(seed=seed, options=options)
 
     def render(self) -> Any:

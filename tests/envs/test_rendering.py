@@ -434,9 +434,9 @@ def test_record_defaults_follow_the_road():
     from agents.figures import recording
 
     straight, curve = recording.defaults("straight"), recording.defaults("s-curve")
-    assert (straight["seconds"], straight["out"]) == (3.0, Path("docs/figures/filters.gif"))
+    assert (straight["seconds"], straight["out"]) == (3.0, Path("results/figures/filters.gif"))
     assert straight["state"] == [-0.4, 0.125, 0.05]
-    assert (curve["seconds"], curve["out"]) == (8.0, Path("docs/figures/filters_s_curve.gif"))
+    assert (curve["seconds"], curve["out"]) == (8.0, Path("results/figures/filters_s_curve.gif"))
     assert curve["state"] == list(CURVE_STATE)
 
 

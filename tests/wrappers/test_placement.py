@@ -110,7 +110,7 @@ def test_a_wrapper_of_ones_own_is_refused_until_registered():
 
 
 def test_a_filter_on_a_filter_is_refused():
-    with pytest.raises(ValueError, match="wraps another safety filter"):
+    with pytest.raises(ValueError, match=r"wraps another safety filter.*LCCBFFilter\(gymnasium"):
         LCCBFFilter(LCCBFFilter(car()))
 
 
@@ -150,3 +150,16 @@ def test_a_vector_filter_may_sit_on_vector_bookkeeping_and_checks_at_reset():
     env.env = gym.wrappers.vector.ClipAction(env.env)
     with pytest.raises(ValueError, match="ClipAction lies between"):
         env.reset(seed=0)
+
+
+def test_a_method_replaced_on_an_instance_is_refused_even_on_an_allowed_wrapper():
+    inner = gym.wrappers.RecordEpisodeStatistics(car())
+    step = inner.step
+    inner.step = lambda action: step(3 * action)
+    with pytest.raises(ValueError, match="RecordEpisodeStatistics lies between"):
+        LCCBFFilter(inner)
+
+
+def test_the_vector_reward_normaliser_may_sit_below_a_vector_filter():
+    cars = gym.wrappers.vector.NormalizeReward(gym.make_vec("LaneKeepLag-v0", num_envs=2))
+    vector_filters.LCCBFFilter(cars).reset(seed=0)
