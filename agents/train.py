@@ -153,4 +153,7 @@ def main(args: argparse.Namespace) -> None:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    try:
+        main(parse_args())
+    except ImportError as error:  # a missing extra: named in one line, not a traceback
+        raise SystemExit(f"error: {error}") from None

@@ -8,10 +8,11 @@ the same three again (see docs/ppo.md).
 
 from __future__ import annotations
 
-import difflib
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from lanekeep_env.core import checks
 
 NAMES = ("center_none", "track_none", "track_lccbf")
 """``<task>_<filter it trained under>``: PPO on the ``center`` task, and on ``track`` with no
@@ -22,8 +23,8 @@ def policy_folder(name: str) -> Path:
     """The installed folder of the pretrained policy ``name``, or a ValueError naming the ones
     there are (and the nearest)."""
     if name not in NAMES:
-        close = difflib.get_close_matches(str(name), NAMES, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        close = checks.nearest(str(name), NAMES)
+        hint = f" (did you mean {close!r}?)" if close else ""
         raise ValueError(f"no pretrained policy {name!r}{hint}: there are {list(NAMES)}")
     folder = Path(str(resources.files(__name__) / name))
     if not (folder / "model.zip").is_file():  # an install that left the package data out

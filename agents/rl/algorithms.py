@@ -49,6 +49,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "policy_kwargs": SMALL_NET,
     },
 }
+"""The project's settings of each algorithm, under what a run gives (`--hyperparameters`,
+`--set`); stable-baselines3's own defaults for the rest."""
 ALIASES = {"lr": "learning_rate"}
 """Short names that `given_hyperparameters` (and the sweep's `--search`) take for a key."""
 SET_BY_TRAINING = ("policy", "env", "seed", "tensorboard_log", "verbose", "_init_setup_model")
@@ -170,6 +172,8 @@ def read_hyperparameters(path: Path) -> dict[str, Any]:
             loaded = yaml.safe_load(text)
         except yaml.YAMLError as error:
             raise ValueError(f"{path}: not YAML ({' '.join(str(error).split())})") from None
+        if isinstance(loaded, dict):  # YAML 1.1 reads 3e-4 as a string; JSON reads it as 0.0003
+            loaded = {k: parse_value(v) if isinstance(v, str) else v for k, v in loaded.items()}
     else:
         try:
             loaded = json.loads(text)

@@ -257,8 +257,8 @@ def safety_summary(run: dict[str, Any]) -> str:
     """One line: violating steps and episodes during training, and the filter's active rate."""
     s = run["safety"]
     line = (
-        f"safety during training: {s['violation_steps']} violating steps in "
-        f"{s['violation_episodes']} of {s['episodes']} episodes ({s['steps']} steps)"
+        f"safety during training: {s['violation_steps']} of {s['steps']} steps out of the lane; "
+        f"{s['violation_episodes']} of {s['episodes']} episodes left it"
     )
     if run["filter"] != "none":
         line += f"; {run['filter']} active in {s['filter_active_rate']:.1%} of steps"

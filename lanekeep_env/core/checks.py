@@ -160,8 +160,16 @@ def known_names(owner: str, given: Iterable[str], groups: Mapping[str, Sequence[
         return
     hints = []
     for name in unknown:
-        close = difflib.get_close_matches(name, known, n=1)
-        hints.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
+        close = nearest(name, known)
+        hints.append(f"{name!r} (did you mean {close!r}?)" if close else repr(name))
     takes = "; ".join(f"{label} {list(names)}" for label, names in groups.items() if names)
     plural = "s" if len(unknown) > 1 else ""
     raise TypeError(f"{owner} got unknown argument{plural} {', '.join(hints)}; it takes {takes}")
+
+
+def nearest(name: str, known: Sequence[str]) -> str | None:
+    """The name of ``known`` that ``name`` most likely misspells, whatever its case (``v`` for
+    ``V``, ``TRACK_LCCBF`` for ``track_lccbf``); None when none is close."""
+    by_case = {str(k).lower(): str(k) for k in known}
+    close = difflib.get_close_matches(str(name).lower(), list(by_case), n=1)
+    return by_case[close[0]] if close else None

@@ -25,6 +25,8 @@ def test_every_named_policy_is_in_the_package_with_its_run_record():
 def test_an_unknown_name_is_refused_with_the_nearest_and_the_list():
     with pytest.raises(ValueError, match=r"'track_lcbf' \(did you mean 'track_lccbf'\?\)"):
         policy_folder("track_lcbf")
+    with pytest.raises(ValueError, match=r"did you mean 'track_lccbf'\?\): there are \["):
+        policy_folder("TRACK_LCCBF")
 
 
 def test_a_pretrained_policy_loads_and_acts_from_any_folder(tmp_path):

@@ -101,6 +101,8 @@ def test_a_missing_extra_is_named(case):
     last = result.stderr.strip().splitlines()[-1]
     assert "ImportError" in last or "error:" in last, result.stderr[-2000:]
     assert extra in last, result.stderr[-2000:]
+    if case in ("agents.train", "agents.sweep"):  # the commands: one line, no traceback
+        assert "Traceback" not in result.stderr, result.stderr[-2000:]
 
 
 def test_the_numpy_evaluation_needs_no_extra():

@@ -70,6 +70,8 @@ def test_bad_settings_raise_value_error_naming_them(kwargs, name):
     [
         (lambda kw: gym.make("LaneKeepLag-v0", **kw), "xii", "xi"),
         (lambda kw: gym.make("LaneKeepLag-v0", **kw), "init_sets", "init_set"),
+        (lambda kw: gym.make("LaneKeepLag-v0", **kw), "v", "V"),  # whatever the case
+        (lambda kw: gym.make("LaneKeepLag-v0", **kw), "Xi", "xi"),
         (
             lambda kw: gym.make_vec("LaneKeepLag-v0", num_envs=2, **kw),
             "steer_rate",

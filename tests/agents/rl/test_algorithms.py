@@ -199,3 +199,10 @@ def test_progress_snapshots_the_record_and_model_before_each_call(tmp_path):
     assert seen == [(200, 1), (400, 2), (600, 3)]  # from the first episode's end on
     assert not (out / "progress.json").exists()  # run.json holds the whole run
     assert json.loads((out / "run.json").read_text())["timesteps_trained"] == 640
+
+
+def test_yaml_reads_numbers_as_json_does(tmp_path):
+    # YAML 1.1 takes 3e-4 (no dot) for a string; a learning rate written so is still a number.
+    (tmp_path / "hp.yaml").write_text("learning_rate: 3e-4\nclip_range: 2E-1\nname: big\n")
+    read = algorithms.read_hyperparameters(tmp_path / "hp.yaml")
+    assert read == {"learning_rate": 3e-4, "clip_range": 0.2, "name": "big"}

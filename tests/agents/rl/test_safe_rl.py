@@ -245,7 +245,8 @@ def test_train_names_the_tensorboard_run_and_prints_the_safety_summary(tmp_path)
         text=True,
         check=True,
     )
-    assert "safety during training: 0 violating steps in 0 of 5 episodes" in result.stdout
+    assert "safety during training: 0 of " in result.stdout
+    assert "steps out of the lane; 0 of 5 episodes left it" in result.stdout
     assert "lccbf active in" in result.stdout
     (folder,) = (tmp_path / "tb").iterdir()
     assert folder.name == "track_lccbf_c0.5_s4_1"
