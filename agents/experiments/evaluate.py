@@ -28,110 +28,51 @@ DESCRIPTION = (
 )
 
 
-def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[evaluation.Cell]]:
-    parser = argparse.ArgumentParser(description=DESCRIPTION)
-    parser.add_argument(
+def add_controller_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of the controllers, the filters and the task."""
+    group = parser.add_argument_group("controllers and filters")
+    group.add_argument(
         "--controllers",
         nargs="+",
         default=["linear"],
         help=f"{', '.join(CONTROLLERS)} (limit:F, bangbang:T take an argument), a model .zip, "
         "or module:Class, a class with predict() importable from here or sys.path",
     )
-    parser.add_argument(
+    group.add_argument(
         "--filters",
         nargs="+",
         default=list(evaluation.FILTER_NAMES),
         choices=evaluation.FILTER_NAMES,
     )
-    parser.add_argument("--xi", nargs="+", type=float, default=[0.3], help="the car's lag (s)")
-    parser.add_argument(
+    group.add_argument(
+        "--task",
+        default="center",
+        choices=TASKS,
+        help="the task of the named controllers (a model file brings its own)",
+    )
+
+
+def add_car_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of the car: its lag, the filter's, speed, period, model and parameters."""
+    group = parser.add_argument_group("the car")
+    group.add_argument("--xi", nargs="+", type=float, default=[0.3], help="the car's lag (s)")
+    group.add_argument(
         "--xi-filter",
         nargs="+",
         type=grids.lag_or_same,
         default=[None],
         help="the lag the filter assumes (s), or 'same' as the car's",
     )
-    parser.add_argument("--V", nargs="+", type=float, default=[10.0], help="speed (m/s)")
-    parser.add_argument(
+    group.add_argument("--V", nargs="+", type=float, default=[10.0], help="speed (m/s)")
+    group.add_argument(
         "--dt",
         nargs="+",
         type=float,
         default=None,
         help=f"control period (s), default {grids.DEFAULT_DT}; a model file runs at its own",
     )
-    parser.add_argument("--model", nargs="+", default=["linear"], choices=plant.MODELS)
-    parser.add_argument(
-        "--tyres", nargs="+", default=[None], choices=list(TYRES), help="the dynamic model's tyres"
-    )
-    parser.add_argument(
-        "--steer-rate-max",
-        nargs="+",
-        type=float,
-        default=[None],
-        help="steering rate limit (rad/s)",
-    )
-    parser.add_argument(
-        "--disturbance",
-        nargs="+",
-        type=float,
-        default=[None],
-        help="disturbance amplitude (m/s or rad/s, see --disturbance-channel): "
-        "the bound of gusts by default, or with --disturbance-profile constant "
-        "the value itself, of either sign",
-    )
-    parser.add_argument("--disturbance-profile", default="gusts", choices=("constant", "gusts"))
-    parser.add_argument("--disturbance-channel", default=CHANNELS[0], choices=CHANNELS)
-    parser.add_argument(
-        "--obs-noise",
-        nargs="+",
-        type=grids.noise_level,
-        default=[None],
-        help="observation noise: one standard deviation, or y,psi,e",
-    )
-    parser.add_argument(
-        "--randomize",
-        nargs="+",
-        type=grids.parameter_range,
-        default=[],
-        help="per-episode ranges, name=low:high (xi, V, l, C_f, C_r)",
-    )
-    parser.add_argument(
-        "--margin",
-        nargs="+",
-        type=float,
-        default=[0.0],
-        help="lane the filter keeps free on each side (m)",
-    )
-    parser.add_argument(
-        "--gamma",
-        nargs="+",
-        type=float,
-        default=[None],
-        help="the filter's class-K gain (1/s), default Table I's 1",
-    )
-    parser.add_argument(
-        "--true-state",
-        action="store_true",
-        help="the filter reads the true state, not the noisy observation",
-    )
-    parser.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
-    parser.add_argument(
-        "--road",
-        nargs="+",
-        default=None,
-        choices=ROAD_NAMES,
-        help="named roads (default straight, unless --road-file gives roads)",
-    )
-    parser.add_argument(
-        "--road-file",
-        nargs="+",
-        type=grids.road_file,
-        default=[],
-        metavar="FILE",
-        help="roads of breakpoints: JSON as lanekeep_env.road.to_json writes it, or text lines "
-        "'s kappa' (m, 1/m)",
-    )
-    parser.add_argument(
+    group.add_argument("--model", nargs="+", default=["linear"], choices=plant.MODELS)
+    group.add_argument(
         "--param",
         action="append",
         type=grids.car_parameter,
@@ -140,7 +81,98 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         help=f"a car parameter of the env ({', '.join(CAR_PARAMETERS)}), one value or an axis; "
         "repeat for several",
     )
-    parser.add_argument(
+
+
+def add_plant_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of the plant options: tyres, a rate limit, disturbances, noise, randomised cars."""
+    group = parser.add_argument_group("plant options")
+    group.add_argument(
+        "--tyres", nargs="+", default=[None], choices=list(TYRES), help="the dynamic model's tyres"
+    )
+    group.add_argument(
+        "--steer-rate-max",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="steering rate limit (rad/s)",
+    )
+    group.add_argument(
+        "--disturbance",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="disturbance amplitude (m/s or rad/s, see --disturbance-channel): "
+        "the bound of gusts by default, or with --disturbance-profile constant "
+        "the value itself, of either sign",
+    )
+    group.add_argument("--disturbance-profile", default="gusts", choices=("constant", "gusts"))
+    group.add_argument("--disturbance-channel", default=CHANNELS[0], choices=CHANNELS)
+    group.add_argument(
+        "--obs-noise",
+        nargs="+",
+        type=grids.noise_level,
+        default=[None],
+        help="observation noise: one standard deviation, or y,psi,e",
+    )
+    group.add_argument(
+        "--randomize",
+        nargs="+",
+        type=grids.parameter_range,
+        default=[],
+        help="per-episode ranges, name=low:high (xi, V, l, C_f, C_r)",
+    )
+
+
+def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of the filter's margin, gain and state, its form, and the initial-state sets."""
+    group = parser.add_argument_group("the filter")
+    group.add_argument(
+        "--margin",
+        nargs="+",
+        type=float,
+        default=[0.0],
+        help="lane the filter keeps free on each side (m)",
+    )
+    group.add_argument(
+        "--gamma",
+        nargs="+",
+        type=float,
+        default=[None],
+        help="the filter's class-K gain (1/s), default Table I's 1",
+    )
+    group.add_argument(
+        "--true-state",
+        action="store_true",
+        help="the filter reads the true state, not the noisy observation",
+    )
+    group.add_argument(
+        "--continuous",
+        action="store_true",
+        help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
+    )
+    group.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
+
+
+def add_road_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of the roads: named, from files, their radius and what the filter knows of them."""
+    group = parser.add_argument_group("roads")
+    group.add_argument(
+        "--road",
+        nargs="+",
+        default=None,
+        choices=ROAD_NAMES,
+        help="named roads (default straight, unless --road-file gives roads)",
+    )
+    group.add_argument(
+        "--road-file",
+        nargs="+",
+        type=grids.road_file,
+        default=[],
+        metavar="FILE",
+        help="roads of breakpoints: JSON as lanekeep_env.road.to_json writes it, or text lines "
+        "'s kappa' (m, 1/m)",
+    )
+    group.add_argument(
         "--radius",
         nargs="+",
         type=float,
@@ -148,40 +180,44 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
         help="the radius (m) of a named curve; for random roads, the bound 1/radius on their "
         "curvature",
     )
-    parser.add_argument(
+    group.add_argument(
         "--feedforward",
         nargs="+",
         default=["full"],
         choices=FEEDFORWARDS,
         help="what a filter knows of a curved road (full: l kappa + xi l dkappa/dt)",
     )
-    parser.add_argument(
-        "--task",
-        default="center",
-        choices=TASKS,
-        help="the task of the named controllers (a model file brings its own)",
-    )
-    parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--continuous",
-        action="store_true",
-        help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
-    )
-    parser.add_argument("--path", default="auto", choices=("auto", "numpy", "fused"))
-    parser.add_argument(
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of how many episodes, which path, Ray, and where the results go."""
+    group = parser.add_argument_group("the run")
+    group.add_argument("--episodes", type=int, default=1000)
+    group.add_argument("--seed", type=int, default=0)
+    group.add_argument("--path", default="auto", choices=("auto", "numpy", "fused"))
+    group.add_argument(
         "--ray",
         action="store_true",
         help="each cell a Ray task (the sweep extra), on a local Ray by default",
     )
-    parser.add_argument("--address", default=None, help="with --ray: a Ray cluster to join")
-    parser.add_argument("--workers", type=int, default=2, help="with --ray: a local Ray's CPUs")
-    parser.add_argument(
+    group.add_argument("--address", default=None, help="with --ray: a Ray cluster to join")
+    group.add_argument("--workers", type=int, default=2, help="with --ray: a local Ray's CPUs")
+    group.add_argument(
         "--out",
         type=Path,
         default=Path("results/evaluation"),
         help="output stem: writes <out>.json and <out>.csv",
     )
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[evaluation.Cell]]:
+    parser = argparse.ArgumentParser(description=DESCRIPTION, allow_abbrev=False)
+    add_controller_arguments(parser)
+    add_car_arguments(parser)
+    add_plant_arguments(parser)
+    add_filter_arguments(parser)
+    add_road_arguments(parser)
+    add_run_arguments(parser)
     args = parser.parse_args(argv)
     if args.address is not None and not args.ray:
         parser.error("--address needs --ray")
