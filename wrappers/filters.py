@@ -30,6 +30,7 @@ dkappa/dt`` (``feedforward="full"``, the default; ``"curvature"`` drops the ``xi
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
@@ -40,7 +41,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
-from lanekeep_env.model import barriers, safety
+from lanekeep_env.model import barriers, design_json, safety
 from lanekeep_env.model.design import BARRIER_NAMES, RULES, FilterDesign, design_filter
 from wrappers import placement
 
@@ -64,10 +65,11 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         follow_car: redesign the filter at every reset for the episode's car (``randomize`` or
             a reset's ``params``); by default its model stays the env's, whatever the car.
         design: a `FilterDesign` made beforehand (by
-            ``design_filter``, or an evaluation cell's), used as it is instead of designing one
-            here: then ``sampled``, ``feedforward``, ``margin``, ``follow_car`` and ``params``
-            are its own and may not be given. It must be this filter's barrier, for the car's
-            control period and steering limit.
+            ``design_filter``, or an evaluation cell's), or its JSON form
+            (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
+            of designing one here: then ``sampled``, ``feedforward``, ``margin``,
+            ``follow_car`` and ``params`` are its own and may not be given. It must be this
+            filter's barrier, for the car's control period and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
             any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
             from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
@@ -84,7 +86,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         margin: float = 0.0,
         true_state: bool = False,
         follow_car: bool = False,
-        design: FilterDesign | None = None,
+        design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "barrier_name"):
@@ -98,8 +100,10 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "follow_car": follow_car,
             **params,
         }
-        if design is not None:  # the spec rebuilds the filter with this very design
-            arguments["design"] = design
+        if isinstance(design, Mapping):  # its JSON form, as the spec records it
+            design = design_json.from_json(design)
+        if design is not None:  # the spec rebuilds the filter with this very design, from JSON
+            arguments["design"] = design_json.to_json(given_type(design, type(self).__name__))
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         placement.check_place(env, type(self).__name__)
         super().__init__(env)
@@ -193,6 +197,17 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         return obs, reward, terminated, truncated, info
 
 
+def given_type(design: object, owner: str) -> FilterDesign:
+    """``design`` if it is a `FilterDesign` (its JSON form turned into one), else a TypeError."""
+    if isinstance(design, Mapping):
+        design = design_json.from_json(design)
+    if not isinstance(design, FilterDesign):
+        raise TypeError(
+            f"{owner}: design={design!r} must be a FilterDesign (design_filter) or its JSON form"
+        )
+    return design
+
+
 OPTIONS = ("sampled", "feedforward", "margin", "true_state", "follow_car", "design")
 """The keyword options of a filter beside its gains and model symbols."""
 
@@ -212,8 +227,7 @@ def given_design(
     control period and steering limit): a TypeError or ValueError naming what does not fit, or
     what of ``given`` (the wrapper's other design arguments) was given beside it."""
     dt, u_max = car.dt, car.u_max
-    if not isinstance(design, FilterDesign):
-        raise TypeError(f"{owner}: design={design!r} must be a FilterDesign (design_filter)")
+    design = given_type(design, owner)
     both = [name for name, set_too in given.items() if set_too]
     if both:
         raise TypeError(f"{owner}: design= holds {', '.join(both)} already; give one or the other")

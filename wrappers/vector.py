@@ -15,6 +15,7 @@ the threads `lanekeep_env.compiled.kernel_threads` allows
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -46,7 +47,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         feedforward: str = "full",
         margin: float = 0.0,
         true_state: bool = False,
-        design: FilterDesign | None = None,
+        design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "single"):

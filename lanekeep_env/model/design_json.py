@@ -1,0 +1,67 @@
+"""A `FilterDesign`'s JSON form, so that a filter built with ``design=`` has a spec that
+``env.spec.to_json()`` can write and ``gym.make(EnvSpec.from_json(...))`` can rebuild.
+
+The form is ``{"type": "FilterDesign", "barrier", "params", "hold", "u_max", "feedforward"}``,
+with ``params`` every field of `Params`; `from_json` inverts `to_json` exactly (floats go
+through JSON's shortest round-trip repr) and checks every value, as `design_filter` would have.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from lanekeep_env.core import checks
+from lanekeep_env.core.limits import DT_RANGE
+from lanekeep_env.core.params import Params
+from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign
+from lanekeep_env.model.safety import FEEDFORWARDS
+
+FIELDS = ("barrier", "params", "hold", "u_max", "feedforward")
+"""The keys of the form beside ``type``."""
+
+
+def to_json(design: FilterDesign) -> dict[str, Any]:
+    """The JSON form of ``design``."""
+    if not isinstance(design, FilterDesign):
+        raise TypeError(f"design={design!r}: to_json takes a FilterDesign")
+    return {
+        "type": "FilterDesign",
+        "barrier": design.barrier,
+        "params": dataclasses.asdict(design.params),
+        "hold": design.hold,
+        "u_max": design.u_max,
+        "feedforward": design.feedforward,
+    }
+
+
+def from_json(form: Mapping[str, Any]) -> FilterDesign:
+    """The design of a form of `to_json`; an error naming a key or a value it does not take."""
+    if form.get("type") != "FilterDesign":
+        raise ValueError(f"design type={form.get('type')!r}: must be 'FilterDesign'")
+    unknown = sorted(set(form) - {"type", *FIELDS})
+    missing = sorted(set(FIELDS) - set(form))
+    if unknown or missing:
+        raise TypeError(f"design form: unknown keys {unknown}, missing {missing}; takes {FIELDS}")
+    if not isinstance(form["params"], Mapping):
+        raise TypeError(f"design params={form['params']!r}: must be a mapping of Params' fields")
+    checks.known_names("design params", form["params"], {"the fields": _param_names()})
+    hold = form["hold"]
+    if hold is not None:
+        hold = checks.in_range("design hold", hold, *DT_RANGE, "s", low_open=False)
+    u_max = checks.real_number("design u_max", form["u_max"])
+    if not 0.0 < u_max < math.inf:
+        raise ValueError(f"design u_max={u_max!r}: must be > 0")
+    return FilterDesign(
+        checks.choice("design barrier", form["barrier"], BARRIER_NAMES),
+        Params(**form["params"]),
+        hold,
+        u_max,
+        checks.choice("design feedforward", form["feedforward"], FEEDFORWARDS),
+    )
+
+
+def _param_names() -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(Params))
