@@ -30,6 +30,7 @@ nav:
   - Sweeps on Ray: sweeps.md
   - Curved roads: curved_roads.md
   - When the car is not the model: robustness.md
+  - Lag compensation for any linear plant: linear_plants.md
   - Watching a filter at work: rendering.md
   - Benchmarks: benchmarks.md
   - The erratum to eq. (14): erratum.md

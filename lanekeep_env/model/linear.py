@@ -1,0 +1,147 @@
+"""Lag compensation for any linear plant: the general construction of which the paper's LCCBF
+(20)-(25) is the instance of model (3).
+
+A linear plant with a first-order actuator lag,
+
+    dx/dt = A x + B e,    de/dt = (u - e) / xi,
+
+has the lag-ahead prediction ``x^ = x + xi dx/dt = x + xi (A x + B e)``, which obeys
+
+    dx^/dt = (A x + B e) + xi A (A x + B e) + xi B (u - e) / xi = A x^ + B u
+
+exactly: the prediction is driven by the command as the lag-free plant is by its input. So a
+CBF ``h`` of the lag-free plant ``dx/dt = A x + B u`` gives the CBF ``h(x^)`` of the lagged one,
+with Lie derivatives ``L_f = grad h(x^) . A x^`` and ``L_g = grad h(x^) . B`` (the paper's
+(22)-(23) for A, B of (3)). Here ``h`` is a quadratic ``x^T Q x + q^T x + d``, as the lane CBF
+(13) is. `lane_plant` and `lane_barrier` write model (3) and (13) in this form; the tests check
+that the construction then gives `lanekeep_env.model.barriers.lccbf`, and its filters today's.
+
+The sampled filter needs the plant's exact zero-order hold: `zero_order_hold` discretises the
+lagged plant ``z = (x, e)``, ``dz/dt = M z + N u``, over one period, so that the prediction
+``x^_{k+1} = P (Phi z + Gamma u)`` is affine in the held ``u`` and ``h(x^_{k+1})`` quadratic in
+it, with ``u^2`` coefficient ``(P Gamma)^T Q (P Gamma)``: concave (the condition an interval, the
+command a clipped ``u_d``) exactly when that number is <= 0, which `sampled_condition` checks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lanekeep_env.core.params import Params
+from lanekeep_env.model.barriers import Barrier
+from lanekeep_env.model.safety import Quadratic
+
+Matrix = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LinearPlant:
+    """``dx/dt = A x + B e`` with the lag ``de/dt = (u - e) / xi`` (``xi`` in s, > 0)."""
+
+    A: Matrix
+    B: Matrix
+    xi: float
+
+    def __post_init__(self) -> None:
+        A, B = np.asarray(self.A, dtype=float), np.asarray(self.B, dtype=float)
+        if A.ndim != 2 or A.shape[0] != A.shape[1] or B.shape != (A.shape[0],):
+            raise ValueError(f"A {A.shape} must be square and B {B.shape} a vector of its size")
+        if not (np.isfinite(A).all() and np.isfinite(B).all()):
+            raise ValueError("A and B must be finite")
+        if not (math.isfinite(self.xi) and self.xi > 0.0):
+            raise ValueError(f"xi={self.xi!r}: must be > 0 (a lag to compensate)")
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B)
+
+    def prediction(self, x: ArrayLike, e: float) -> Matrix:
+        """The lag-ahead prediction ``x^ = x + xi (A x + B e)`` (the paper's (20))."""
+        x = np.asarray(x, dtype=float)
+        return x + self.xi * (self.A @ x + self.B * e)
+
+    def lagged(self) -> tuple[Matrix, Matrix]:
+        """``(M, N)`` of the lagged plant ``dz/dt = M z + N u`` in ``z = (x, e)``."""
+        n = self.A.shape[0]
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n], M[:n, n], M[n, n] = self.A, self.B, -1.0 / self.xi
+        N = np.zeros(n + 1)
+        N[n] = 1.0 / self.xi
+        return M, N
+
+    def projection(self) -> Matrix:
+        """``P`` with ``x^ = P z``: ``[I + xi A, xi B]``."""
+        n = self.A.shape[0]
+        return np.hstack([np.eye(n) + self.xi * self.A, self.xi * self.B[:, None]])
+
+
+@dataclass(frozen=True)
+class QuadraticBarrier:
+    """``h(x) = x^T Q x + q^T x + d`` (``Q`` symmetric)."""
+
+    Q: Matrix
+    q: Matrix
+    d: float
+
+    def value(self, x: ArrayLike) -> float:
+        x = np.asarray(x, dtype=float)
+        return float(x @ self.Q @ x + self.q @ x + self.d)
+
+    def gradient(self, x: ArrayLike) -> Matrix:
+        return 2.0 * self.Q @ np.asarray(x, dtype=float) + self.q
+
+
+def lag_compensating(plant: LinearPlant, h: QuadraticBarrier, x: ArrayLike, e: float) -> Barrier:
+    """The LCCBF ``h(x^)`` and its Lie derivatives along ``dx^/dt = A x^ + B u``."""
+    predicted = plant.prediction(x, e)
+    grad = h.gradient(predicted)
+    return Barrier(h.value(predicted), float(grad @ plant.A @ predicted), float(grad @ plant.B))
+
+
+def zero_order_hold(plant: LinearPlant, dt: float) -> tuple[Matrix, Matrix]:
+    """``(Phi, Gamma)``: ``z_{k+1} = Phi z_k + Gamma u`` under a command held for ``dt``, from
+    the exponential of the block matrix ``[[M, N], [0, 0]] dt`` (scaling and squaring of its
+    Taylor series, to rounding for the small norms of a control period)."""
+    M, N = plant.lagged()
+    size = M.shape[0]
+    block = np.zeros((size + 1, size + 1))
+    block[:size, :size], block[:size, size] = M * dt, N * dt
+    squarings = max(0, math.ceil(math.log2(max(np.abs(block).sum(axis=1).max(), 1e-300))) + 4)
+    scaled = block / 2.0**squarings
+    term, total = np.eye(size + 1), np.eye(size + 1)
+    for k in range(1, 20):
+        term = term @ scaled / k
+        total = total + term
+    for _ in range(squarings):
+        total = total @ total
+    return total[:size, :size], total[:size, size]
+
+
+def sampled_condition(
+    plant: LinearPlant, h: QuadraticBarrier, z: ArrayLike, dt: float, gamma: float
+) -> Quadratic:
+    """``h(x^_{k+1}) - exp(-gamma dt) h(x^_k)`` as a quadratic in the held ``u``; a ValueError
+    where it is not concave in ``u`` (the clipped-``u_d`` filter then does not apply)."""
+    z = np.asarray(z, dtype=float)
+    Phi, Gamma = zero_order_hold(plant, dt)
+    P = plant.projection()
+    free, driven = P @ (Phi @ z), P @ Gamma
+    a2 = float(driven @ h.Q @ driven)
+    if a2 > 0.0:
+        raise ValueError(f"h one hold ahead is convex in u (u^2 coefficient {a2:.3g} > 0)")
+    a1 = float(2.0 * free @ h.Q @ driven + h.q @ driven)
+    floor = math.exp(-gamma * dt) * h.value(P @ z)
+    return Quadratic(a2, a1, h.value(free) - floor)
+
+
+def lane_plant(p: Params) -> LinearPlant:
+    """Model (3) in ``x = (y_R, psi)``: ``dy/dt = V psi``, ``dpsi/dt = V e / l``."""
+    return LinearPlant(np.array([[0.0, p.V], [0.0, 0.0]]), np.array([0.0, p.V / p.l]), p.xi)
+
+
+def lane_barrier(p: Params) -> QuadraticBarrier:
+    """The lane CBF (13), ``a psi^2 + b y psi + c y^2 + d`` (b as corrected in docs/erratum.md)."""
+    a, b, c, d = p.lane_cbf_coefficients
+    return QuadraticBarrier(np.array([[c, b / 2.0], [b / 2.0, a]]), np.zeros(2), d)
