@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lanekeep_env.core.linalg import discretise
 from lanekeep_env.core.params import Params
 from lanekeep_env.model.barriers import Barrier
 from lanekeep_env.model.safety import Quadratic
@@ -101,22 +102,11 @@ def lag_compensating(plant: LinearPlant, h: QuadraticBarrier, x: ArrayLike, e: f
 
 
 def zero_order_hold(plant: LinearPlant, dt: float) -> tuple[Matrix, Matrix]:
-    """``(Phi, Gamma)``: ``z_{k+1} = Phi z_k + Gamma u`` under a command held for ``dt``, from
-    the exponential of the block matrix ``[[M, N], [0, 0]] dt`` (scaling and squaring of its
-    Taylor series, to rounding for the small norms of a control period)."""
+    """``(Phi, Gamma)``: ``z_{k+1} = Phi z_k + Gamma u`` under a command held for ``dt``
+    (`lanekeep_env.core.linalg.discretise`, the exponential the dynamic car uses too)."""
     M, N = plant.lagged()
-    size = M.shape[0]
-    block = np.zeros((size + 1, size + 1))
-    block[:size, :size], block[:size, size] = M * dt, N * dt
-    squarings = max(0, math.ceil(math.log2(max(np.abs(block).sum(axis=1).max(), 1e-300))) + 4)
-    scaled = block / 2.0**squarings
-    term, total = np.eye(size + 1), np.eye(size + 1)
-    for k in range(1, 20):
-        term = term @ scaled / k
-        total = total + term
-    for _ in range(squarings):
-        total = total @ total
-    return total[:size, :size], total[:size, size]
+    Phi, Gamma = discretise(M, N[:, None], dt)
+    return Phi, Gamma[:, 0]
 
 
 def sampled_condition(

@@ -37,6 +37,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core.checks import in_range
+from lanekeep_env.core.linalg import TAYLOR_TERMS as TAYLOR_TERMS  # re-exported
+from lanekeep_env.core.linalg import discretise as discretise  # re-exported
+from lanekeep_env.core.linalg import expm as expm  # re-exported
 
 Array = NDArray[np.float64]
 CHANNELS = ("lateral_velocity", "yaw_rate")
@@ -135,34 +138,3 @@ def steady_chassis(e: Any, p: Any, tyres: Any) -> tuple[Any, Any]:
     drive = A[..., 3:, 2] * np.asarray(e, dtype=np.float64)[..., None]  # e's pull on (v, r)
     v, r = np.moveaxis(np.linalg.solve(chassis, -drive[..., None])[..., 0], -1, 0)
     return v, r
-
-
-def discretise(A: Array, B: Array, dt: float) -> tuple[Array, Array]:
-    """The exact zero-order hold of ``(A, B)`` over ``dt``: ``z+ = Phi z + Gamma w`` with the
-    inputs ``w`` held, from the exponential of ``[[A, B], [0, 0]] dt``."""
-    n, k = B.shape[-2:]
-    augmented = np.zeros((*A.shape[:-2], n + k, n + k))
-    augmented[..., :n, :n], augmented[..., :n, n:] = A * dt, B * dt
-    exponential = expm(augmented)
-    return exponential[..., :n, :n], exponential[..., :n, n:]
-
-
-TAYLOR_TERMS = 18
-"""Terms of the Taylor series after scaling to a norm of at most 1/2: the remainder is below
-``0.5**19 / 19!``, far under float64's resolution."""
-
-
-def expm(M: Array) -> Array:
-    """The matrix exponential of ``M`` ``(..., n, n)`` by scaling and squaring of its Taylor
-    series, batched over the leading axes (numpy has none; scipy is only a test dependency)."""
-    norm = np.max(np.sum(np.abs(M), axis=-2), axis=-1)  # the 1-norm of each matrix
-    squarings = int(max(0, np.ceil(np.log2(max(float(np.max(norm, initial=0.0)), 1e-300) / 0.5))))
-    scaled = M / 2.0**squarings
-    term = np.broadcast_to(np.eye(M.shape[-1]), M.shape).copy()
-    total = term.copy()
-    for k in range(1, TAYLOR_TERMS + 1):
-        term = term @ scaled / k
-        total += term
-    for _ in range(squarings):
-        total = total @ total
-    return total

@@ -130,15 +130,6 @@ def test_steady_chassis_is_the_kinematic_one_for_stiff_tyres_and_solves_the_mode
     assert r < p.V * e / p.l  # Rajamani's car understeers: it turns less than the model says
 
 
-def test_expm_matches_scipy():
-    linalg = pytest.importorskip("scipy.linalg")
-    rng = np.random.default_rng(0)
-    for scale in (1e-3, 1.0, 30.0):
-        M = rng.normal(size=(4, 6, 6)) * scale
-        expected = np.array([linalg.expm(m) for m in M])
-        np.testing.assert_allclose(vehicle.expm(M), expected, rtol=1e-11, atol=1e-13)
-
-
 def test_the_lag_free_car_with_a_disturbance_is_the_closed_form():
     env = LaneKeepLagEnv(xi=0.0, disturbance={"amplitude": 0.02, "channel": "yaw_rate"})
     env.reset(options={"state": [0.0, 0.0, 0.0]})
