@@ -130,6 +130,20 @@ def test_a_plant_the_construction_cannot_serve_is_refused(make, message):
         make()
 
 
+cars = st.tuples(
+    st.floats(1.0, 6.0), st.floats(0.05, 0.95), st.floats(0.05, 0.95), st.floats(0.05, 1.0)
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(cars, st.floats(2.0, 40.0), st.floats(0.01, 0.5))
+def test_the_lane_cbf_is_concave_in_the_held_command_for_every_car(car, V, dt):
+    l, front, rear, xi = car  # the overhangs as fractions of the wheelbase, as Params needs
+    p = Params(l=l, l_f=front * l, l_r=rear * l, xi=xi, V=V)
+    assert np.linalg.eigvalsh(lane_barrier(p).Q).max() < 0.0  # negative definite
+    assert sampled_condition(lane_plant(p), lane_barrier(p), np.zeros(3), dt, 1.0).a2 < 0.0
+
+
 def test_a_barrier_convex_in_the_held_command_is_refused():
     convex = QuadraticBarrier(np.eye(2), np.zeros(2), -1.0)
     with pytest.raises(ValueError, match="convex in u"):
