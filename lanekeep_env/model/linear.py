@@ -58,10 +58,11 @@ class LinearPlant:
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", B)
 
-    def prediction(self, x: ArrayLike, e: float) -> Matrix:
-        """The lag-ahead prediction ``x^ = x + xi (A x + B e)`` (the paper's (20))."""
+    def prediction(self, x: ArrayLike, e: ArrayLike) -> Matrix:
+        """The lag-ahead prediction ``x^ = x + xi (A x + B e)`` (the paper's (20)), for one
+        state ``x`` ``(n,)`` or a batch ``(N, n)`` with ``e`` ``(N,)``."""
         x = np.asarray(x, dtype=float)
-        return x + self.xi * (self.A @ x + self.B * e)
+        return x + self.xi * (x @ self.A.T + np.asarray(e, dtype=float)[..., None] * self.B)
 
     def lagged(self) -> tuple[Matrix, Matrix]:
         """``(M, N)`` of the lagged plant ``dz/dt = M z + N u`` in ``z = (x, e)``."""
@@ -86,19 +87,35 @@ class QuadraticBarrier:
     q: Matrix
     d: float
 
-    def value(self, x: ArrayLike) -> float:
+    def __post_init__(self) -> None:
+        Q, q = np.asarray(self.Q, dtype=float), np.asarray(self.q, dtype=float)
+        if Q.ndim != 2 or Q.shape[0] != Q.shape[1] or q.shape != (Q.shape[0],):
+            raise ValueError(f"Q {Q.shape} must be square and q {q.shape} a vector of its size")
+        if not np.array_equal(Q, Q.T):
+            raise ValueError("Q must be symmetric: give (Q + Q^T)/2, which has the same form")
+        if not (np.isfinite(Q).all() and np.isfinite(q).all() and math.isfinite(self.d)):
+            raise ValueError("Q, q and d must be finite")
+        object.__setattr__(self, "Q", Q)
+        object.__setattr__(self, "q", q)
+
+    def value(self, x: ArrayLike) -> Matrix:
+        """``h`` at one state ``(n,)`` (a 0-d array) or at each of a batch ``(N, n)``."""
         x = np.asarray(x, dtype=float)
-        return float(x @ self.Q @ x + self.q @ x + self.d)
+        return np.einsum("...i,ij,...j->...", x, self.Q, x) + x @ self.q + self.d
 
     def gradient(self, x: ArrayLike) -> Matrix:
-        return 2.0 * self.Q @ np.asarray(x, dtype=float) + self.q
+        return 2.0 * np.asarray(x, dtype=float) @ self.Q + self.q  # Q symmetric
 
 
-def lag_compensating(plant: LinearPlant, h: QuadraticBarrier, x: ArrayLike, e: float) -> Barrier:
-    """The LCCBF ``h(x^)`` and its Lie derivatives along ``dx^/dt = A x^ + B u``."""
+def lag_compensating(
+    plant: LinearPlant, h: QuadraticBarrier, x: ArrayLike, e: ArrayLike
+) -> Barrier:
+    """The LCCBF ``h(x^)`` and its Lie derivatives along ``dx^/dt = A x^ + B u``, for one state
+    or a batch (as `LinearPlant.prediction` takes them)."""
     predicted = plant.prediction(x, e)
     grad = h.gradient(predicted)
-    return Barrier(h.value(predicted), float(grad @ plant.A @ predicted), float(grad @ plant.B))
+    lf = np.einsum("...i,...i->...", grad, predicted @ plant.A.T)
+    return Barrier(h.value(predicted), lf, grad @ plant.B)
 
 
 def zero_order_hold(plant: LinearPlant, dt: float) -> tuple[Matrix, Matrix]:
@@ -112,8 +129,9 @@ def zero_order_hold(plant: LinearPlant, dt: float) -> tuple[Matrix, Matrix]:
 def sampled_condition(
     plant: LinearPlant, h: QuadraticBarrier, z: ArrayLike, dt: float, gamma: float
 ) -> Quadratic:
-    """``h(x^_{k+1}) - exp(-gamma dt) h(x^_k)`` as a quadratic in the held ``u``; a ValueError
-    where it is not concave in ``u`` (the clipped-``u_d`` filter then does not apply)."""
+    """``h(x^_{k+1}) - exp(-gamma dt) h(x^_k)`` as a quadratic in the held ``u``, at one state
+    ``z = (x, e)``; a ValueError where it is not concave in ``u`` (the clipped-``u_d`` filter
+    then does not apply)."""
     z = np.asarray(z, dtype=float)
     Phi, Gamma = zero_order_hold(plant, dt)
     P = plant.projection()
@@ -122,8 +140,8 @@ def sampled_condition(
     if a2 > 0.0:
         raise ValueError(f"h one hold ahead is convex in u (u^2 coefficient {a2:.3g} > 0)")
     a1 = float(2.0 * free @ h.Q @ driven + h.q @ driven)
-    floor = math.exp(-gamma * dt) * h.value(P @ z)
-    return Quadratic(a2, a1, h.value(free) - floor)
+    floor = math.exp(-gamma * dt) * float(h.value(P @ z))
+    return Quadratic(a2, a1, float(h.value(free)) - floor)
 
 
 def lane_plant(p: Params) -> LinearPlant:

@@ -144,6 +144,32 @@ def test_the_lane_cbf_is_concave_in_the_held_command_for_every_car(car, V, dt):
     assert sampled_condition(lane_plant(p), lane_barrier(p), np.zeros(3), dt, 1.0).a2 < 0.0
 
 
+def test_a_batch_is_a_loop_of_single_states():
+    rng = np.random.default_rng(11)
+    plant = random_plant(rng, 4)
+    Q = rng.normal(size=(4, 4))
+    h = QuadraticBarrier((Q + Q.T) / 2, rng.normal(size=4), 0.3)
+    x, e = rng.normal(size=(64, 4)), rng.normal(size=64)
+    batch = lag_compensating(plant, h, x, e)
+    for k in range(64):
+        single = lag_compensating(plant, h, x[k], e[k])
+        for many, one in zip(batch, single, strict=True):
+            assert many[k] == pytest.approx(float(one), rel=1e-13, abs=1e-13)
+
+
+@pytest.mark.parametrize(
+    ("Q", "q", "d", "message"),
+    [
+        (np.array([[0.0, 1.0], [0.0, 0.0]]), np.zeros(2), 0.0, "must be symmetric"),
+        (np.eye(2), np.zeros(3), 0.0, "a vector of its size"),
+        (np.eye(2), np.zeros(2), np.nan, "finite"),
+    ],
+)
+def test_a_bad_barrier_is_refused(Q, q, d, message):
+    with pytest.raises(ValueError, match=message):
+        QuadraticBarrier(Q, q, d)
+
+
 def test_a_barrier_convex_in_the_held_command_is_refused():
     convex = QuadraticBarrier(np.eye(2), np.zeros(2), -1.0)
     with pytest.raises(ValueError, match="convex in u"):
