@@ -100,10 +100,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "follow_car": follow_car,
             **params,
         }
-        if isinstance(design, Mapping):  # its JSON form, as the spec records it
-            design = design_json.from_json(design)
         if design is not None:  # the spec rebuilds the filter with this very design, from JSON
-            arguments["design"] = design_json.to_json(given_type(design, type(self).__name__))
+            design = given_type(design, type(self).__name__)
+            arguments["design"] = design_json.to_json(design)
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
         placement.check_place(env, type(self).__name__)
         super().__init__(env)

@@ -15,8 +15,8 @@ the filter's guarantee intact but its observation no longer the car's, and is re
 that the rule stays one: transforms go outside the filter.
 
 A filter checks the chain when it is built and at every reset: a wrapper slipped in under it
-in the middle of an episode (``filter.env = ...``) is refused at the next reset, not before (a
-check at every step would cost about 5% of a filtered step, 1 us on the 2-core machine). A layer
+in the middle of an episode (``filter.env = ...``) is refused at the next reset, not before: a
+check at every step would put a walk down the chain into the filter's hot path. A layer
 passes through when nothing is set on it in place of a method (``layer.step = ...``) and it is
 one of gymnasium's and stable-baselines3's bookkeeping wrappers (`PASS_THROUGH`), a reward
 wrapper that keeps `gymnasium.RewardWrapper`'s ``step``, a wrapper that overrides neither

@@ -87,8 +87,7 @@ class EnvSettings:
 def configured(owner: str, kwargs: dict[str, Any]) -> EnvSettings:
     """`configure` of ``kwargs``, where a name it does not take gets a TypeError from ``owner``
     with the nearest name it does take (``xii`` for ``xi``), not Python's bare one."""
-    names = [name for name in inspect.signature(configure).parameters]
-    checks.known_names(owner, kwargs, {"the arguments": names})
+    checks.known_names(owner, kwargs, {"the arguments": CONFIGURE_NAMES})
     return configure(**kwargs)
 
 
@@ -154,6 +153,10 @@ def configure(
         action_space,
         observation_space,
     )
+
+
+CONFIGURE_NAMES = tuple(inspect.signature(configure).parameters)
+"""The arguments `configure` takes, for `configured`'s suggestions."""
 
 
 def _check_ranges(init_set: str, p: Params, pl: plant.Plant, u_max: float, course: Course) -> None:

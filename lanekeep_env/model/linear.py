@@ -39,6 +39,22 @@ from lanekeep_env.model.safety import Quadratic
 Matrix = NDArray[np.float64]
 
 
+def _square_and_vector(
+    matrix_name: str, matrix: ArrayLike, vector_name: str, vector: ArrayLike
+) -> tuple[Matrix, Matrix]:
+    """Both as float arrays, or a ValueError unless the matrix is square, the vector of its
+    size and both finite."""
+    M, v = np.asarray(matrix, dtype=float), np.asarray(vector, dtype=float)
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or v.shape != (M.shape[0],):
+        raise ValueError(
+            f"{matrix_name} {M.shape} must be square and {vector_name} {v.shape} a vector of "
+            "its size"
+        )
+    if not (np.isfinite(M).all() and np.isfinite(v).all()):
+        raise ValueError(f"{matrix_name} and {vector_name} must be finite")
+    return M, v
+
+
 @dataclass(frozen=True)
 class LinearPlant:
     """``dx/dt = A x + B e`` with the lag ``de/dt = (u - e) / xi`` (``xi`` in s, > 0)."""
@@ -48,11 +64,7 @@ class LinearPlant:
     xi: float
 
     def __post_init__(self) -> None:
-        A, B = np.asarray(self.A, dtype=float), np.asarray(self.B, dtype=float)
-        if A.ndim != 2 or A.shape[0] != A.shape[1] or B.shape != (A.shape[0],):
-            raise ValueError(f"A {A.shape} must be square and B {B.shape} a vector of its size")
-        if not (np.isfinite(A).all() and np.isfinite(B).all()):
-            raise ValueError("A and B must be finite")
+        A, B = _square_and_vector("A", self.A, "B", self.B)
         if not (math.isfinite(self.xi) and self.xi > 0.0):
             raise ValueError(f"xi={self.xi!r}: must be > 0 (a lag to compensate)")
         object.__setattr__(self, "A", A)
@@ -88,13 +100,11 @@ class QuadraticBarrier:
     d: float
 
     def __post_init__(self) -> None:
-        Q, q = np.asarray(self.Q, dtype=float), np.asarray(self.q, dtype=float)
-        if Q.ndim != 2 or Q.shape[0] != Q.shape[1] or q.shape != (Q.shape[0],):
-            raise ValueError(f"Q {Q.shape} must be square and q {q.shape} a vector of its size")
+        Q, q = _square_and_vector("Q", self.Q, "q", self.q)
         if not np.array_equal(Q, Q.T):
             raise ValueError("Q must be symmetric: give (Q + Q^T)/2, which has the same form")
-        if not (np.isfinite(Q).all() and np.isfinite(q).all() and math.isfinite(self.d)):
-            raise ValueError("Q, q and d must be finite")
+        if not math.isfinite(self.d):
+            raise ValueError(f"d={self.d!r}: must be finite")
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "q", q)
 
