@@ -111,7 +111,7 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     ## Plant options (a car that is not the model; straight roads)
     Off by default; the filters keep their design model (3) whatever is chosen
     (`lanekeep_env.plant`, docs/robustness.md). `model="dynamic"`: the dynamic single-track
-    model with linear tyres (`tyres="dry"`, `"wet"` or a `lanekeep_env.plant.vehicle.Tyres`;
+    model with linear tyres (`tyres="dry"`, `"wet"` or a `lanekeep_env.model.vehicle.Tyres`;
     Rajamani's passenger car); the observation stays `[y_R, psi, e]` and `info` adds
     `lateral_velocity` (m/s) and `yaw_rate` (rad/s). `steer_rate_max` (rad/s): a steering
     rate limit on top of the lag. `disturbance`: a number (a constant lateral velocity, m/s), or

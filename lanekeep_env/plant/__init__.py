@@ -1,5 +1,5 @@
 """The car that drives where it is not the filters' model: the plant options (`.options`),
-the dynamic single-track car (`.vehicle`), its motion and the fleet of a vector env."""
+its motion (the dynamic single-track car is `lanekeep_env.model.vehicle`) and the fleet of a vector env."""
 
 from lanekeep_env.plant.options import (
     CRITICAL_SHARE,

@@ -2,7 +2,7 @@
 
 * **Exact** where the car is linear: model (3) and the dynamic model, with a disturbance, are
   linear time-invariant, so one period is ``z+ = Phi z + Gamma [u, d]`` from a matrix
-  exponential (`lanekeep_env.plant.vehicle.discretise`), whatever the lag or the tyres.
+  exponential (`lanekeep_env.model.vehicle.discretise`), whatever the lag or the tyres.
 * **In substeps** of at most `SUBSTEP` for a car whose steering-rate limit binds in the
   period, and for the kinematic model (1). In each substep of length ``h``:
 
@@ -26,8 +26,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env.plant import vehicle
-from lanekeep_env.plant.vehicle import CHANNELS
+from lanekeep_env.model import vehicle
+from lanekeep_env.model.vehicle import CHANNELS
 
 Array = NDArray[np.float64]
 SUBSTEP = 1e-3

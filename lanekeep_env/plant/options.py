@@ -4,7 +4,7 @@ Each option is off by default, so that ``LaneKeepLag-v0`` is unchanged; the filt
 kinematic design model whatever the car does.
 
 * ``model="dynamic"``: the dynamic single-track model with linear tyres
-  (`lanekeep_env.plant.vehicle`), ``tyres="dry"`` (default), ``"wet"`` or a
+  (`lanekeep_env.model.vehicle`), ``tyres="dry"`` (default), ``"wet"`` or a
   `Tyres`.
 * ``steer_rate_max`` (rad/s): the steering motor turns the wheels at most this fast, on top of
   the lag: ``|d delta/dt| <= steer_rate_max``, that is ``|de/dt| <= steer_rate_max (1 + e^2)``.
@@ -38,8 +38,8 @@ from numpy.typing import NDArray
 
 from lanekeep_env.core import checks
 from lanekeep_env.core.params import MIN_LAG, Params, ParamsRecord
-from lanekeep_env.plant import vehicle
-from lanekeep_env.plant.vehicle import CHANNELS, TYRES, Tyres
+from lanekeep_env.model import vehicle
+from lanekeep_env.model.vehicle import CHANNELS, CRITICAL_SHARE, TYRES, Tyres
 
 Array = NDArray[np.float64]
 MODELS = ("linear", "kinematic", "dynamic")
@@ -52,10 +52,6 @@ wheelbase and (the dynamic model) the cornering stiffnesses."""
 DISTURBANCE_MAX = 10.0
 """The largest disturbance amplitude: 10 m/s of drift or 10 rad/s of yaw."""
 NOISE_MAX = 10.0
-CRITICAL_SHARE = 0.9
-"""An oversteering car is refused from this share of its critical speed on: there its steady
-yaw gain is over 5 times model (3)'s (``1 / (1 - 0.9^2)``), and an episode's chassis, which
-starts in steady cornering, would start sliding at many g."""
 RATE_MAX = 100.0
 """The fastest steering rate limit, in rad/s (faster is no limit at all)."""
 

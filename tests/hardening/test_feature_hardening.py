@@ -20,7 +20,7 @@ from agents.reporting import files
 from lanekeep_env import plant
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
-from lanekeep_env.plant import vehicle
+from lanekeep_env.model import vehicle
 from lanekeep_env.road.centerline import Road
 from lanekeep_env.road.named import RandomRoads, curve, from_json, to_json
 from wrappers import vector as vector_wrappers

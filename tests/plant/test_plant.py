@@ -9,8 +9,8 @@ import pytest
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
-from lanekeep_env.plant import vehicle
-from lanekeep_env.plant.vehicle import Tyres
+from lanekeep_env.model import vehicle
+from lanekeep_env.model.vehicle import Tyres
 
 COMMANDS = np.random.default_rng(5).uniform(-0.15, 0.15, size=300)
 START = [0.2, 0.02, 0.05]

@@ -44,6 +44,10 @@ from lanekeep_env.core.linalg import expm as expm  # re-exported
 Array = NDArray[np.float64]
 CHANNELS = ("lateral_velocity", "yaw_rate")
 """Where a disturbance enters: ``dy_R/dt`` (m/s, a crosswind's drift) or ``dpsi/dt`` (rad/s)."""
+CRITICAL_SHARE = 0.9
+"""An oversteering car is refused from this share of its critical speed on: there its steady
+yaw gain is over 5 times model (3)'s (``1 / (1 - 0.9^2)``), and an episode's chassis, which
+starts in steady cornering, would start sliding at many g."""
 
 
 @dataclass(frozen=True)
