@@ -19,6 +19,7 @@ from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import curved, lane
+from lanekeep_env.model.vehicle import Tyres
 from lanekeep_env.road import named as roads
 from lanekeep_env.road.centerline import Road
 
@@ -30,7 +31,8 @@ MAX_PREVIEW = 1000.0
 
 class Course:
     """The road of an env with parameters ``p``, steering limit ``u_max`` and episodes of
-    ``time_limit`` s. ``preview=None`` keeps the observation ``[y_R, psi, e]``."""
+    ``time_limit`` s. ``preview=None`` keeps the observation ``[y_R, psi, e]``. ``tyres``:
+    the dynamic car's (None for model (3)), for its initial-state sets."""
 
     def __init__(
         self,
@@ -39,6 +41,7 @@ class Course:
         u_max: float,
         time_limit: float,
         preview: Sequence[float] | None,
+        tyres: Tyres | None = None,
     ) -> None:
         self.spec = roads.road_spec(spec)
         self.kappa_max = roads.spec_max_curvature(self.spec)
@@ -48,6 +51,8 @@ class Course:
         self.curved = not (isinstance(self.spec, Road) and self.spec.is_straight)
         self.preview = _preview(preview)
         self.p, self.u_max = p, u_max
+        self.tyres = tyres
+        """The dynamic car's tyres, whose init set ``"lccbf"`` is its own (`lane.INIT_SETS`)."""
         # The farthest the car drives in an episode (ds/dt <= V / (1 - kappa y_max)), and what
         # its corners and its preview see beyond.
         travel = p.V * time_limit / (1.0 - self.kappa_max * p.y_max)
@@ -93,7 +98,7 @@ class Course:
         with that margin), returned as ``(y_R, psi, e)`` at ``s = 0``."""
         lane_p = self.within(margin)
         if not self.curved:
-            return lane.sample_initial_states(init_set, n, rng, lane_p, self.u_max)
+            return lane.sample_initial_states(init_set, n, rng, lane_p, self.u_max, self.tyres)
         ahead = self.p.l * float(road.curvature(rd, 0.0))
         room = self.u_max - abs(ahead)
         states = lane.sample_initial_states(init_set, n, rng, lane_p, room)

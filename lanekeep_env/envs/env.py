@@ -250,10 +250,12 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
             init_set = checks.choice(
                 "init_set", options.get("init_set", self.init_set), lane.INIT_SETS
             )
+            rng, (p, tyres) = self.np_random, car
+            own = p is not self.params or tyres is not self.course.tyres
             state = (
-                self.course.initial_states(init_set, 1, self.np_random, road_drawn)[0]
-                if car[0] is self.params
-                else lane.sample_initial_states(init_set, 1, self.np_random, car[0], self.u_max)[0]
+                lane.sample_initial_states(init_set, 1, rng, p, self.u_max, tyres)[0]
+                if own
+                else self.course.initial_states(init_set, 1, rng, road_drawn)[0]
             )
         # Nothing above failed: the episode's car, road and state are the env's from here.
         self.car_params, self.road, self.s, self.state = car[0], road_drawn, 0.0, state

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from lanekeep_env.plant.options import Disturbance
 from lanekeep_env.model.vehicle import Tyres
+from lanekeep_env.plant.options import Disturbance
 from lanekeep_env.road import named as roads
 from lanekeep_env.road.centerline import Road
 

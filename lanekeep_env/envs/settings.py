@@ -131,12 +131,12 @@ def configure(
     u_max = steering_limit(delta_max)
     u_limit = np.float32(u_max)
     action_space = spaces.Box(-u_limit, u_limit, shape=(1,), dtype=np.float32)
-    course = Course(road, p, u_max, time_limit, curvature_preview)
+    course = Course(road, p, u_max, time_limit, curvature_preview, pl.tyres)
     noisy = pl.obs_noise is not None  # noise can take e's reading beyond u_max
     high = course.observation_bounds(np.finfo(np.float32).max if noisy else u_limit)
     observation_space = spaces.Box(-high, high, dtype=np.float32)
     # not empty, nor a sliver
-    lane.check_init_set(init_set, course.narrowed, u_max)
+    lane.check_init_set(init_set, course.narrowed, u_max, pl.tyres)
     _check_ranges(init_set, p, pl, u_max, course)
     return EnvSettings(
         p,
@@ -169,8 +169,8 @@ def _check_ranges(init_set: str, p: Params, pl: plant.Plant, u_max: float, cours
             )
         return
     for values in plant.range_corners(pl):
-        car = plant.car_params(pl, p, values)[0]
-        lane.check_init_set(init_set, car, u_max)
+        car, tyres = plant.car_params(pl, p, values)
+        lane.check_init_set(init_set, car, u_max, tyres)
 
 
 def validated_state_of(state: ArrayLike, u_max: float) -> NDArray[np.float64]:

@@ -331,11 +331,11 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         states = self.state.copy()
         for k, i in enumerate(np.flatnonzero(mask).tolist()):
             rng, rd = self._rngs[i], self.road.row(i)
-            car = cars[k][0] if cars else self.params
+            car, tyres = cars[k] if cars else (self.params, self.course.tyres)
             states[i] = (
                 self.course.initial_states(init_set, 1, rng, rd)[0]
-                if car is self.params
-                else lane.sample_initial_states(init_set, 1, rng, car, self.u_max)[0]
+                if car is self.params and tyres is self.course.tyres
+                else lane.sample_initial_states(init_set, 1, rng, car, self.u_max, tyres)[0]
             )
         self._start(mask, states, cars)
 

@@ -22,7 +22,9 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
-from lanekeep_env.model import barriers, safety
+from lanekeep_env.model import barriers, safety, tyre_lane
+from lanekeep_env.model.linear_filter import QuadraticFilter
+from lanekeep_env.model.vehicle import Tyres
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,10 @@ class FilterDesign:
         u_max: the steering limit `tan(delta_max)`, dimensionless.
         feedforward: what the filter knows of a curved road: `"full"` (default),
             `"curvature"` or `"none"`.
+        tyres: None (default) for a filter designed on model (3); the car's
+            [Tyres][lanekeep_env.model.vehicle.Tyres] for one designed on the dynamic
+            single-track model ([tyre_lane][lanekeep_env.model.tyre_lane]), which reads states
+            `(y_R, psi, e, v, r)`.
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -87,12 +93,25 @@ class FilterDesign:
     hold: float | None
     u_max: float
     feedforward: str = "full"
+    tyres: Tyres | None = None
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
+    linear: QuadraticFilter | None = field(init=False, repr=False, compare=False)
+    """The tyre-model filter's closed forms, built once; None on model (3)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
+        linear = None
+        if self.tyres is not None:
+            args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
+            linear = tyre_lane.tyre_model_filter(*args)
+        object.__setattr__(self, "linear", linear)
+
+    @property
+    def state_size(self) -> int:
+        """The states the filter reads: 3 on model (3), 5 (with `v, r`) on the tyre model."""
+        return 3 if self.tyres is None else 5
 
     @property
     def sampled(self) -> bool:
@@ -107,7 +126,8 @@ class FilterDesign:
 
         Args:
             state: `[y_R, psi, e]` (m, rad, 1), shape `(3,)` or `(N, 3)`, as the filter reads
-                it.
+                it; with `tyres`, `[y_R, psi, e, v, r]` (`v` in m/s, `r` in rad/s), `(5,)` or
+                `(N, 5)`.
             u_d: the nominal command `u = tan(delta_cmd)`, dimensionless: a float, or `(N,)`.
             s: the arc length of each car on the road, m (ignored on a straight road).
             rd: the road, or None for a straight one.
@@ -119,6 +139,8 @@ class FilterDesign:
                 changed it (`active`) and whether no admissible command met its condition
                 (`singular`).
         """
+        if self.linear is not None:  # design_filter refuses a curved road for it
+            return self.linear.apply(state, u_d)
         if rd is None:
             return safety.filter_command(
                 self.method, state, u_d, self.params, self.u_max, self.hold
@@ -162,6 +184,7 @@ def design_filter(
     road_curvature: float = 0.0,
     feedforward: str = "full",
     margin: float = 0.0,
+    tyres: Tyres | None = None,
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -191,6 +214,10 @@ def design_filter(
             or `"none"`.
         margin: the lane the filter keeps free on each side, m, at least 0 and below the room
             the lane leaves the car.
+        tyres: None (default) to design on model (3); a
+            [Tyres][lanekeep_env.model.vehicle.Tyres] to design on the dynamic single-track
+            model with those tyres ([tyre_lane][lanekeep_env.model.tyre_lane]): LCCBF and
+            BSCBF, on straight roads.
 
     Returns:
         The validated design; its `hold` is `dt` if `sampled`, else None.
@@ -201,7 +228,9 @@ def design_filter(
             [Params][lanekeep_env.core.params.Params] checks it), a feedforward other than
             `"full"` on a straight road, `xi = 0` for BSCBF or HOCBF (which divide by the lag),
             a road too sharp for the car and lane, or a sampled barrier that is not concave
-            in `u` one hold ahead.
+            in `u` one hold ahead; with `tyres`, a barrier, road or gain the tyre model does not
+            take, or a car it cannot serve (see
+            [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]).
         TypeError: `car` is not a Params, `overrides` is not a dict with string keys or names
             a parameter the barrier does not take, or a value of the wrong type.
 
@@ -234,6 +263,12 @@ def design_filter(
     method = barriers.BARRIERS[barrier]
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)
+    if tyres is not None:
+        tyre_lane.check_tyre_design(who, barrier, overrides or {}, road_curvature)
+        try:
+            return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward, tyres)
+        except ValueError as error:
+            raise ValueError(f"{who} on the tyre model: {error}") from None
     if sampled and not safety.hold(method.value, own, dt).curvature < 0:
         raise ValueError(
             f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"

@@ -1,9 +1,11 @@
 """A `FilterDesign`'s JSON form, so that a filter built with ``design=`` has a spec that
 ``env.spec.to_json()`` can write and ``gym.make(EnvSpec.from_json(...))`` can rebuild.
 
-The form is ``{"type": "FilterDesign", "barrier", "params", "hold", "u_max", "feedforward"}``,
-with ``params`` every field of `Params`; `from_json` inverts `to_json` exactly (floats go
-through JSON's shortest round-trip repr) and checks every value, as `design_filter` would have.
+The form is ``{"type": "FilterDesign", "barrier", "params", "hold", "u_max", "feedforward",
+"tyres"}``, with ``params`` every field of `Params` and ``tyres`` None (model (3); a form
+without the key, written before the tyre model, reads so too) or every field of `Tyres`.
+`from_json` inverts `to_json` exactly (floats go through JSON's shortest round-trip repr) and
+checks every value, as `design_filter` would have.
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ from lanekeep_env.core.limits import DT_RANGE
 from lanekeep_env.core.params import Params
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign
 from lanekeep_env.model.safety import FEEDFORWARDS
+from lanekeep_env.model.vehicle import Tyres
 
-FIELDS = ("barrier", "params", "hold", "u_max", "feedforward")
-"""The keys of the form beside ``type``."""
+FIELDS = ("barrier", "params", "hold", "u_max", "feedforward", "tyres")
+"""The keys of the form beside ``type``; all but ``tyres`` are required."""
 
 
 def to_json(design: FilterDesign) -> dict[str, Any]:
@@ -34,6 +37,7 @@ def to_json(design: FilterDesign) -> dict[str, Any]:
         "hold": design.hold,
         "u_max": design.u_max,
         "feedforward": design.feedforward,
+        "tyres": None if design.tyres is None else dataclasses.asdict(design.tyres),
     }
 
 
@@ -42,7 +46,7 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
     if form.get("type") != "FilterDesign":
         raise ValueError(f"design type={form.get('type')!r}: must be 'FilterDesign'")
     unknown = sorted(set(form) - {"type", *FIELDS})
-    missing = sorted(set(FIELDS) - set(form))
+    missing = sorted(set(FIELDS) - set(form) - {"tyres"})
     if unknown or missing:
         raise TypeError(f"design form: unknown keys {unknown}, missing {missing}; takes {FIELDS}")
     if not isinstance(form["params"], Mapping):
@@ -60,7 +64,18 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
         hold,
         u_max,
         checks.choice("design feedforward", form["feedforward"], FEEDFORWARDS),
+        _tyres_of(form.get("tyres")),
     )
+
+
+def _tyres_of(form: object) -> Tyres | None:
+    if form is None:
+        return None
+    if not isinstance(form, Mapping):
+        raise TypeError(f"design tyres={form!r}: must be None or a mapping of Tyres' fields")
+    names = tuple(f.name for f in dataclasses.fields(Tyres))
+    checks.known_names("design tyres", form, {"the fields": names})
+    return Tyres(**form)
 
 
 def _param_names() -> tuple[str, ...]:

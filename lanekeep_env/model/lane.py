@@ -13,7 +13,8 @@ from numpy.typing import NDArray
 from lanekeep_env.core import ops
 from lanekeep_env.core.ops import Components, Flag, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, dynamics
+from lanekeep_env.model import barriers, dynamics, tyre_lane
+from lanekeep_env.model.vehicle import Tyres
 
 Array = NDArray[np.float64]
 
@@ -23,7 +24,10 @@ RATE_WEIGHT = 0.01
 """Weight of ``(de/dt)^2``, the steering rate in 1/s, in the reward."""
 
 INIT_SETS = ("box", "cbf", "lccbf", "bscbf", "hocbf")
-"""Initial-state sets: a small box in the lane, S, S_lc ∩ S~, S_bs and S ∩ S_ho."""
+"""Initial-state sets: a small box in the lane, S, S_lc ∩ S~, S_bs and S ∩ S_ho. On the dynamic
+car (``tyres`` given), ``"lccbf"`` is the tyre-model filter's S_lc ∩ S~
+(`lanekeep_env.model.tyre_lane.in_lccbf_set`), on the slice where an episode starts: the
+chassis in steady cornering at ``e``."""
 BOX_HALF_WIDTHS = np.array([0.5, 0.05, 0.05])
 """Half-widths of the ``"box"`` set in ``(y_R [m], psi [rad], e [1])``."""
 
@@ -136,8 +140,10 @@ def in_init_set(init_set: str, states: State, p: Params) -> Flag:
     raise ValueError(f"init_set={init_set!r}: must be one of {INIT_SETS}")
 
 
-def _sampling_box(init_set: str, p: Params, u_max: float) -> Array:
+def _sampling_box(init_set: str, p: Params, u_max: float, tyres: Tyres | None) -> Array:
     """Half-widths of a box that holds the set: the ellipse h >= 0, and ``|e| <= u_max``."""
+    if tyres is not None and init_set == "lccbf":
+        return tyre_lane.sampling_box(p, tyres, u_max)
     if init_set == "box":
         return np.minimum(BOX_HALF_WIDTHS, [np.inf, np.inf, u_max])
     a, b, c, d = p.lane_cbf_coefficients
@@ -168,29 +174,42 @@ def _empty(init_set: str, draws: int) -> ValueError:
     )
 
 
-def check_init_set(init_set: str, p: Params, u_max: float) -> None:
-    """A ValueError unless some of `PROBE_DRAWS` seeded draws lie in the set."""
+def check_init_set(init_set: str, p: Params, u_max: float, tyres: Tyres | None = None) -> None:
+    """A ValueError unless some of `PROBE_DRAWS` seeded draws lie in the set (of the dynamic
+    car with ``tyres``, see `INIT_SETS`)."""
     candidates = np.random.default_rng(0).uniform(-1.0, 1.0, (PROBE_DRAWS, 3))
-    candidates *= _sampling_box(init_set, p, u_max)
-    if not np.any(_accepted(init_set, candidates, p, u_max)):
+    candidates *= _sampling_box(init_set, p, u_max, tyres)
+    if not np.any(_accepted(init_set, candidates, p, u_max, tyres)):
         raise _empty(init_set, PROBE_DRAWS)
 
 
-def _accepted(init_set: str, candidates: Array, p: Params, u_max: float) -> NDArray[np.bool_]:
+def _accepted(
+    init_set: str, candidates: Array, p: Params, u_max: float, tyres: Tyres | None
+) -> NDArray[np.bool_]:
     """Which candidates ``(N, 3)`` lie in the set cut to ``|e| <= u_max``."""
-    return np.asarray(in_init_set(init_set, candidates, p)) & (np.abs(candidates[:, 2]) <= u_max)
+    within = np.abs(candidates[:, 2]) <= u_max
+    if tyres is not None and init_set == "lccbf":
+        return tyre_lane.in_lccbf_set(candidates, p, tyres, u_max) & within
+    return np.asarray(in_init_set(init_set, candidates, p)) & within
 
 
 def sample_initial_states(
-    init_set: str, n: int, rng: np.random.Generator, p: Params, u_max: float
+    init_set: str,
+    n: int,
+    rng: np.random.Generator,
+    p: Params,
+    u_max: float,
+    tyres: Tyres | None = None,
 ) -> Array:
     """``n`` states drawn uniformly from the named set by rejection from a bounding box.
 
     Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit. A
-    ValueError says so when `MAX_DRAWS` candidates a state find none.
+    ValueError says so when `MAX_DRAWS` candidates a state find none. ``tyres``: the dynamic
+    car's, whose ``"lccbf"`` set is its own filter's (`INIT_SETS`).
     """
-    half_widths = _sampling_box(init_set, p, u_max)
-    if n == 1:  # a reset: test candidates one by one as floats, far cheaper than as arrays
+    half_widths = _sampling_box(init_set, p, u_max, tyres)
+    one_by_one = n == 1 and (tyres is None or init_set != "lccbf")  # the tyre set takes arrays
+    if one_by_one:  # a reset: test candidates one by one as floats, far cheaper than as arrays
         for _ in range(MAX_DRAWS // 16):
             for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():
                 if abs(candidate[2]) <= u_max and in_init_set(init_set, tuple(candidate), p):
@@ -203,7 +222,7 @@ def sample_initial_states(
             raise _empty(init_set, drawn)
         batch = rng.uniform(-1.0, 1.0, size=(4 * (n - found) + 8, 3)) * half_widths
         drawn += len(batch)
-        batch = batch[_accepted(init_set, batch, p, u_max)]
+        batch = batch[_accepted(init_set, batch, p, u_max, tyres)]
         accepted.append(batch)
         found += len(batch)
     return np.concatenate(accepted)[:n]

@@ -31,6 +31,7 @@ linear_plants.md, "A lane CBF for the tyre model").
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -182,3 +183,27 @@ def sampling_box(p: Params, tyres: vehicle.Tyres, u_max: float) -> Matrix:
     lane = lane_cbf_of(p, tyres, u_max)
     extents = np.sqrt(lane.level * np.diag(np.linalg.inv(-lane.barrier.Q)))
     return np.array([extents[0], extents[1], u_max])
+
+
+def check_tyre_design(
+    who: str, barrier: str, overrides: Mapping[str, Any], road_curvature: float
+) -> None:
+    """A ValueError for what the tyre-model filter does not take: a barrier other than
+    `TYRE_BARRIERS`, a curved road (its feedforward is model (3)'s), or the virtual-controller
+    gains ``k_y, k_psi`` of BSCBF, whose virtual controller here is the lane CBF's ``-K x``."""
+    if barrier not in TYRE_BARRIERS:
+        raise ValueError(
+            f"{who}: the tyre model has the filters {TYRE_BARRIERS}; {barrier} is designed on "
+            "model (3) only (model='kinematic')"
+        )
+    if road_curvature:
+        raise ValueError(
+            f"{who}: the tyre-model filter is built for the straight road; on a curved road "
+            "use model='kinematic'"
+        )
+    gains = sorted({"k_y", "k_psi"} & set(overrides))
+    if gains:
+        raise ValueError(
+            f"{who}: {', '.join(gains)}: the tyre-model BSCBF's virtual controller is the lane "
+            "CBF's feedback e = -K x (lanekeep_env.model.tyre_lane), which takes no gains"
+        )

@@ -1,5 +1,6 @@
 """The car that drives where it is not the filters' model: the plant options (`.options`),
-its motion (the dynamic single-track car is `lanekeep_env.model.vehicle`) and the fleet of a vector env."""
+its motion and the fleet of a vector env (the dynamic single-track car itself is
+`lanekeep_env.model.vehicle`, which the tyre-model filters design on too)."""
 
 from lanekeep_env.plant.options import (
     CRITICAL_SHARE,

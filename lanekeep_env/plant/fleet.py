@@ -15,8 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, dynamics, lane
-from lanekeep_env.model import vehicle
+from lanekeep_env.model import barriers, dynamics, lane, vehicle
 from lanekeep_env.plant.motion import motion, propagate
 from lanekeep_env.plant.options import NOISE_CHUNK, Plant, car_params, stacked, with_rows
 
