@@ -42,8 +42,17 @@ from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, design_json, safety
-from lanekeep_env.model.design import BARRIER_NAMES, RULES, FilterDesign, design_filter
+from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
+from lanekeep_env.model.vehicle import Tyres
 from wrappers import placement
+from wrappers.arguments import (
+    OPTIONS,
+    check_arguments,
+    filter_tyres,
+    given_design,
+    given_type,
+    tyres_argument,
+)
 
 Action = NDArray[np.float32]
 
@@ -64,6 +73,13 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             read, the state plus the env's ``obs_noise`` (the same as the true state without it).
         follow_car: redesign the filter at every reset for the episode's car (``randomize`` or
             a reset's ``params``); by default its model stays the env's, whatever the car.
+        model: the model the filter is designed on: ``"kinematic"`` (default), the paper's
+            model (3); or ``"dynamic"``, the dynamic single-track model with linear tyres
+            (`lanekeep_env.model.tyre_lane`; LCCBF and BSCBF, straight roads), which reads the
+            chassis ``(v, r)`` too and so needs an env of ``model="dynamic"``.
+        tyres: the tyres of the dynamic filter's model, as the env's ``tyres=`` takes them
+            (``"dry"``, ``"wet"``, a dict or a `Tyres`); by default the car's. Only with
+            ``model="dynamic"``.
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form
             (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
@@ -86,6 +102,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         margin: float = 0.0,
         true_state: bool = False,
         follow_car: bool = False,
+        model: str = "kinematic",
+        tyres: Any = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -98,6 +116,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "margin": margin,
             "true_state": true_state,
             "follow_car": follow_car,
+            "model": model,
+            "tyres": tyres_argument(tyres),
             **params,
         }
         if design is not None:  # the spec rebuilds the filter with this very design, from JSON
@@ -109,7 +129,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         self.car: LaneKeepLagEnv = lane_keep_car(env, type(self).__name__)
         self.true_state = checks.flag("true_state", true_state)
         self.follow_car = checks.flag("follow_car", follow_car)
+        self._own_tyres = tyres is not None  # else the car's, which follow_car follows
         self._options: dict[str, Any] = {
+            "tyres": filter_tyres(type(self).__name__, model, tyres, self.car),
             "sampled": sampled,
             "overrides": params,
             "feedforward": feedforward,
@@ -126,6 +148,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 "margin": bool(margin),
                 "follow_car": self.follow_car,
                 "params": bool(params),
+                "model": model != "kinematic" or tyres is not None,
             }
             self.design = given_design(
                 design, type(self).__name__, self.barrier_name, self.car, given
@@ -146,9 +169,18 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         placement.check_place(self.env, type(self).__name__)  # rewired since?
         obs, info = self.env.reset(seed=seed, options=options)
         self._active = False
-        if self.follow_car and self._designed_for is not self.car.car_params:
-            self.design = design_filter(*self._design_for(self.car.car_params), **self._options)
+        if self.follow_car:
+            tyres = self._episode_tyres()
+            if self._designed_for is not self.car.car_params or tyres is not self._options["tyres"]:
+                self._options["tyres"] = tyres
+                self.design = design_filter(*self._design_for(self.car.car_params), **self._options)
         return obs, info
+
+    def _episode_tyres(self) -> Tyres | None:
+        """The tyres of the filter's model this episode: its own, or the episode's car's."""
+        if self._options["tyres"] is None or self._own_tyres:
+            return self._options["tyres"]
+        return self.car.fleet.tyres[0]
 
     def render(self) -> Any:
         """The env's frame, with the car coloured as corrected while this filter acts."""
@@ -168,6 +200,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         car = self.car
         rd = car.road if car.course.curved else None
         state = car.state if self.true_state else car.measured
+        if self.design.tyres is not None:  # the tyre model's filter reads the chassis too
+            state = np.concatenate([state, car.fleet.chassis[0]])
         return (u_d, *self.design.apply(state, u_d, car.s, rd))
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]
@@ -194,57 +228,6 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         info["barrier"] = barrier
         info["singular"] = out.singular
         return obs, reward, terminated, truncated, info
-
-
-def given_type(design: object, owner: str) -> FilterDesign:
-    """``design`` if it is a `FilterDesign` (its JSON form turned into one), else a TypeError."""
-    if isinstance(design, Mapping):
-        design = design_json.from_json(design)
-    if not isinstance(design, FilterDesign):
-        raise TypeError(
-            f"{owner}: design={design!r} must be a FilterDesign (design_filter) or its JSON form"
-        )
-    return design
-
-
-OPTIONS = ("sampled", "feedforward", "margin", "true_state", "follow_car", "design")
-"""The keyword options of a filter beside its gains and model symbols."""
-
-
-def check_arguments(owner: str, barrier: str, params: dict[str, Any], options: tuple) -> None:
-    """A TypeError for a name in ``params`` that is none of the filter's gains, model symbols
-    or ``options``, with the nearest as a suggestion (a typo of ``margin`` lands in ``params``)."""
-    rule = RULES[barrier]
-    groups = {"the options": options, "the gains": rule.gains, "model symbols": rule.model_fields}
-    checks.known_names(owner, params, groups)
-
-
-def given_design(
-    design: object, owner: str, barrier: str, car: Any, given: dict[str, bool]
-) -> FilterDesign:
-    """``design`` checked for the filter ``owner`` on ``barrier`` for the env ``car`` (its
-    control period and steering limit): a TypeError or ValueError naming what does not fit, or
-    what of ``given`` (the wrapper's other design arguments) was given beside it."""
-    dt, u_max = car.dt, car.u_max
-    design = given_type(design, owner)
-    both = [name for name, set_too in given.items() if set_too]
-    if both:
-        raise TypeError(f"{owner}: design= holds {', '.join(both)} already; give one or the other")
-    if design.barrier != barrier:
-        raise ValueError(f"{owner}: design is for barrier {design.barrier!r}, not {barrier!r}")
-    lane = car.course.narrowed.y_max  # the lane narrowed for the env's road
-    if design.params.y_max > lane:
-        raise ValueError(
-            f"{owner}: design keeps a lane of y_max={design.params.y_max:.4g} m, wider than "
-            f"this road's lane narrowed for its curvature ({lane:.4g} m): design it with "
-            f"road_curvature={car.road_curvature:g}"
-        )
-    if design.hold not in (None, dt) or design.u_max != u_max:
-        raise ValueError(
-            f"{owner}: design is for hold={design.hold} s and u_max="
-            f"{design.u_max}; the car has dt={dt} s and u_max={u_max}"
-        )
-    return design
 
 
 class CBFFilter(SafetyFilter):

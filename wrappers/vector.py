@@ -9,7 +9,8 @@ single-env filter, and adds the same info keys as arrays, each with its ``_key``
 autoreset on this step ignore their command, so their filter keys are masked out. With numba
 installed (the ``fast`` extra) the filter runs the same pure functions compiled, car by car, on
 the threads `lanekeep_env.compiled.kernel_threads` allows
-(`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy.
+(`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy, and so does a
+filter of ``model="dynamic"`` (`lanekeep_env.model.tyre_lane`), which reads the chassis too.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars
 from lanekeep_env.model import safety
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
-from wrappers import filters, placement
+from wrappers import arguments, filters, placement
 
 FILTER_KEYS = ("u_nominal", "u_filtered", "filter_active", "barrier", "singular")
 
@@ -47,29 +48,42 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         feedforward: str = "full",
         margin: float = 0.0,
         true_state: bool = False,
+        model: str = "kinematic",
+        tyres: Any = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
         if not hasattr(type(self), "single"):
             raise TypeError(f"{type(self).__name__} names no filter: use one of {list(FILTERS)}")
-        options = ("sampled", "compiled", "feedforward", "margin", "true_state", "design")
+        options = (
+            "sampled",
+            "compiled",
+            "feedforward",
+            "margin",
+            "true_state",
+            "model",
+            "tyres",
+            "design",
+        )
         if "follow_car" in params:
             raise TypeError(
                 f"{type(self).__name__}: a vector filter has one model for all cars "
                 "and takes no follow_car; give it the model symbols it assumes"
             )
         placement.check_place(env, type(self).__name__, vector=True)
-        filters.check_arguments(type(self).__name__, self.single.barrier_name, params, options)
+        arguments.check_arguments(type(self).__name__, self.single.barrier_name, params, options)
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
+        own_tyres = arguments.filter_tyres(type(self).__name__, model, tyres, self.car)
         if design is not None:
             given = {
                 "sampled": sampled is not True,
                 "feedforward": feedforward != "full",
                 "margin": bool(margin),
                 "params": bool(params),
+                "model": model != "kinematic" or tyres is not None,
             }
-            self.design = filters.given_design(
+            self.design = arguments.given_design(
                 design, type(self).__name__, self.single.barrier_name, self.car, given
             )
         else:  # here, so that a LongPeriodWarning points at the line that built the filter
@@ -84,6 +98,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 road_curvature=self.car.road_curvature,
                 feedforward=feedforward,
                 margin=margin,
+                tyres=own_tyres,
             )
         if compiled is not None:
             checks.flag("compiled", compiled)
@@ -110,6 +125,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         if self.car.course.curved:  # numpy: the compiled kernel knows no road
             return (u_d, *self.design.apply(self.car.state, u_d, self.car.s, self.car.road))
         state = self.car.state if self.true_state else self.car.measured
+        if self.design.tyres is not None:  # numpy: the tyre model's filter reads the chassis
+            return (u_d, *self.design.apply(np.hstack([state, self.car.fleet.chassis]), u_d))
         if self.compiled:  # the same functions, compiled and run car by car in parallel
             return (u_d, *jit.batch_filter(self.design, state, u_d))
         return (u_d, *self.design.apply(state, u_d))

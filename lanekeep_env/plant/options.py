@@ -125,7 +125,7 @@ def plant_of(
     model = checks.choice("model", model, MODELS)
     if tyres is not None and model != "dynamic":
         raise ValueError(f"tyres={tyres!r}: only the dynamic model has tyres (model='dynamic')")
-    car_tyres = _tyres_of(tyres) if model == "dynamic" else None
+    car_tyres = tyres_of(tyres) if model == "dynamic" else None
     if steer_rate_max is not None:
         steer_rate_max = checks.in_range("steer_rate_max", steer_rate_max, 0.0, RATE_MAX, "rad/s")
     rate = None if steer_rate_max is None else float(steer_rate_max)
@@ -142,7 +142,9 @@ def plant_of(
     return plant
 
 
-def _tyres_of(tyres: object) -> Tyres:
+def tyres_of(tyres: object) -> Tyres:
+    """``tyres=`` as the env takes it (None: dry, ``"dry"``, ``"wet"``, a dict of `Tyres`'
+    fields or a `Tyres`) as a `Tyres`; a TypeError or ValueError naming what is wrong."""
     if tyres is None:
         return TYRES["dry"]
     if isinstance(tyres, str):

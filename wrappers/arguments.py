@@ -1,0 +1,104 @@
+"""What a filter wrapper is given, checked: its keyword arguments, a design made beforehand,
+and the tyres of a filter designed on the dynamic model. Shared by the single-env filters
+(`wrappers.filters`) and the vector ones (`wrappers.vector`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+from lanekeep_env.core import checks
+from lanekeep_env.model import design_json
+from lanekeep_env.model.design import RULES, FilterDesign
+from lanekeep_env.model.vehicle import Tyres
+from lanekeep_env.plant.options import tyres_of
+
+
+def given_type(design: object, owner: str) -> FilterDesign:
+    """``design`` if it is a `FilterDesign` (its JSON form turned into one), else a TypeError."""
+    if isinstance(design, Mapping):
+        design = design_json.from_json(design)
+    if not isinstance(design, FilterDesign):
+        raise TypeError(
+            f"{owner}: design={design!r} must be a FilterDesign (design_filter) or its JSON form"
+        )
+    return design
+
+
+OPTIONS = (
+    "sampled",
+    "feedforward",
+    "margin",
+    "true_state",
+    "follow_car",
+    "model",
+    "tyres",
+    "design",
+)
+"""The keyword options of a filter beside its gains and model symbols."""
+
+
+def check_arguments(owner: str, barrier: str, params: dict[str, Any], options: tuple) -> None:
+    """A TypeError for a name in ``params`` that is none of the filter's gains, model symbols
+    or ``options``, with the nearest as a suggestion (a typo of ``margin`` lands in ``params``)."""
+    rule = RULES[barrier]
+    groups = {"the options": options, "the gains": rule.gains, "model symbols": rule.model_fields}
+    checks.known_names(owner, params, groups)
+
+
+def given_design(
+    design: object, owner: str, barrier: str, car: Any, given: dict[str, bool]
+) -> FilterDesign:
+    """``design`` checked for the filter ``owner`` on ``barrier`` for the env ``car`` (its
+    control period and steering limit): a TypeError or ValueError naming what does not fit, or
+    what of ``given`` (the wrapper's other design arguments) was given beside it."""
+    dt, u_max = car.dt, car.u_max
+    design = given_type(design, owner)
+    both = [name for name, set_too in given.items() if set_too]
+    if both:
+        raise TypeError(f"{owner}: design= holds {', '.join(both)} already; give one or the other")
+    if design.barrier != barrier:
+        raise ValueError(f"{owner}: design is for barrier {design.barrier!r}, not {barrier!r}")
+    lane = car.course.narrowed.y_max  # the lane narrowed for the env's road
+    if design.params.y_max > lane:
+        raise ValueError(
+            f"{owner}: design keeps a lane of y_max={design.params.y_max:.4g} m, wider than "
+            f"this road's lane narrowed for its curvature ({lane:.4g} m): design it with "
+            f"road_curvature={car.road_curvature:g}"
+        )
+    if design.tyres is not None:
+        filter_tyres(owner, "dynamic", design.tyres, car)  # the car has a chassis to read
+    if design.hold not in (None, dt) or design.u_max != u_max:
+        raise ValueError(
+            f"{owner}: design is for hold={design.hold} s and u_max="
+            f"{design.u_max}; the car has dt={dt} s and u_max={u_max}"
+        )
+    return design
+
+
+FILTER_MODELS = ("kinematic", "dynamic")
+"""What a filter's ``model=`` takes: the paper's model (3), or the dynamic single-track model."""
+
+
+def filter_tyres(owner: str, model: str, tyres: object, car: Any) -> Tyres | None:
+    """The tyres of the filter's model: None for ``model="kinematic"``, else ``tyres`` (the
+    car's by default); a ValueError where the env's car has no chassis for the filter to read,
+    or ``tyres`` come without ``model="dynamic"``."""
+    checks.choice("model", model, FILTER_MODELS)
+    if model == "kinematic":
+        if tyres is not None:
+            raise ValueError(f"{owner}: tyres={tyres!r} needs model='dynamic'")
+        return None
+    fleet = car.fleet
+    if fleet is None or fleet.plant.tyres is None:
+        raise ValueError(
+            f"{owner}: model='dynamic' reads the chassis (v, r), which this env's car "
+            f"(model={car.model!r}) does not have: make the env with model='dynamic'"
+        )
+    return fleet.plant.tyres if tyres is None else tyres_of(tyres)
+
+
+def tyres_argument(tyres: object) -> object:
+    """``tyres`` as the spec records it: a `Tyres` as the dict of its fields (JSON)."""
+    return dataclasses.asdict(tyres) if isinstance(tyres, Tyres) else tyres
