@@ -10,7 +10,7 @@ from typing import Any
 
 from lanekeep_env.core import checks
 from lanekeep_env.model import design_json
-from lanekeep_env.model.design import RULES, FilterDesign
+from lanekeep_env.model.design import FILTER_MODELS, RULES, FilterDesign
 from lanekeep_env.model.vehicle import Tyres
 from lanekeep_env.plant.options import tyres_of
 
@@ -75,10 +75,6 @@ def given_design(
             f"{design.u_max}; the car has dt={dt} s and u_max={u_max}"
         )
     return design
-
-
-FILTER_MODELS = ("kinematic", "dynamic")
-"""What a filter's ``model=`` takes: the paper's model (3), or the dynamic single-track model."""
 
 
 def filter_tyres(owner: str, model: str, tyres: object, car: Any) -> Tyres | None:

@@ -21,8 +21,9 @@ from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
-from lanekeep_env.model.design import FILTER_CHOICES, FilterDesign, design_filter
+from lanekeep_env.model.design import FILTER_CHOICES, FILTER_MODELS, FilterDesign, design_filter
 from lanekeep_env.model.safety import FEEDFORWARDS
+from lanekeep_env.model.vehicle import TYRES, Tyres
 from lanekeep_env.road.centerline import KAPPA_MAX
 from lanekeep_env.road.named import NAMED_ROADS, RADIUS_MAX, RandomRoads
 
@@ -98,6 +99,11 @@ class Cell:
         true_state: the filter reads the true state, not the noisy one.
         gamma: the filter's class-K gain, 1/s (Table I's where None).
         start_margin: the lane narrowing the episodes start in, m; None: `margin`.
+        filter_model: the model the filter is designed on: `"kinematic"` (3) or `"dynamic"`
+            (the tyre model, `lanekeep_env.model.tyre_lane`; LCCBF and BSCBF, on a car of
+            `model="dynamic"`).
+        filter_tyres: the tyres of the dynamic filter's model, `"dry"` or `"wet"`; None: the
+            car's.
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -131,6 +137,8 @@ class Cell:
     true_state: bool = False
     gamma: float | None = None
     start_margin: float | None = None
+    filter_model: str = "kinematic"
+    filter_tyres: str | None = None
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -149,6 +157,7 @@ class Cell:
         object.__setattr__(self, "seed", checks.integer("seed", self.seed, 0))
         object.__setattr__(self, "sampled", checks.flag("sampled", self.sampled))
         self._check_xi_filter()
+        self._check_filter_model()
         car = self.car()  # validates the car's parameters, dt and model as the env does
         self.design()  # validates the margin before the set narrowed by it
         if self.start_margin is not None:  # the same rule as a filter's margin
@@ -199,6 +208,25 @@ class Cell:
                 f"xi_filter={self.xi_filter!r}: filter={self.filter!r} assumes no lag of its own"
             )
         Params(xi=checks.real_number("xi_filter", self.xi_filter))  # the lag's range
+
+    def _check_filter_model(self) -> None:
+        checks.choice("filter_model", self.filter_model, FILTER_MODELS)
+        if self.filter_tyres is not None:
+            checks.choice("filter_tyres", self.filter_tyres, tuple(TYRES))
+        dynamic = self.filter_model == "dynamic"
+        if dynamic and (self.filter == "none" or self.model != "dynamic"):
+            raise ValueError(
+                "filter_model='dynamic': a filter designed on the tyre model, for a car of "
+                f"model='dynamic' (here filter={self.filter!r}, model={self.model!r})"
+            )
+        if self.filter_tyres is not None and not dynamic:
+            raise ValueError(f"filter_tyres={self.filter_tyres!r} needs filter_model='dynamic'")
+
+    def filter_tyre_model(self) -> Tyres | None:
+        """The tyres of the filter's model: None on model (3), else its own or the car's."""
+        if self.filter_model != "dynamic":
+            return None
+        return TYRES[self.filter_tyres or self.tyres or "dry"]
 
     @property
     def starts_within(self) -> float:
@@ -271,4 +299,5 @@ class Cell:
             road_curvature=car.road_curvature,
             feedforward=self.feedforward,
             margin=self.margin,
+            tyres=self.filter_tyre_model(),
         )

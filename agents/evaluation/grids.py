@@ -99,13 +99,15 @@ def controller_cells(
         args.margin,
         args.gamma,
         car_settings(args),
+        args.filter_model,
+        args.filter_tyres,
     )
-    for filt, xi, xi_f, V, dt, model, init_set, road, plant_kw, margin, gamma, car in grid:
+    for filt, xi, xi_f, V, dt, model, init_set, road, plant_kw, margin, gamma, car, *fm in grid:
         rd, radius, ff = road
         if filt in ("none", "cbf"):
             xi_f = None  # a filter with no lag of its own to assume
         if filt == "none":
-            margin, gamma = 0.0, None
+            margin, gamma, fm = 0.0, None, ["kinematic", None]
         yield evaluation.Cell(
             controller=controller,
             filter=filt,
@@ -125,6 +127,8 @@ def controller_cells(
             margin=margin,
             gamma=gamma,
             true_state=args.true_state and filt != "none",
+            filter_model=fm[0],
+            filter_tyres=fm[1],
             **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
             **car,
         )

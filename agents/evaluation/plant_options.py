@@ -8,7 +8,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from lanekeep_env.core import checks
-from lanekeep_env.plant.vehicle import CHANNELS
+from lanekeep_env.model.vehicle import CHANNELS
 
 
 class PlantFields(Protocol):

@@ -36,6 +36,8 @@ TABLE = [  # (title, key, format)
     ("road", "road", "{}"),
     ("R", "radius", "{:g}"),
     ("ff", "feedforward", "{}"),
+    ("f model", "filter_model", "{}"),
+    ("f tyres", "filter_tyres", "{}"),
     ("init", "init_set", "{}"),
     ("l", "l", "{:g}"),
     ("l_f", "l_f", "{:g}"),

@@ -19,8 +19,9 @@ from agents.reporting.tables import print_table, progress
 from agents.rl.tasks import TASKS
 from lanekeep_env import plant
 from lanekeep_env.model import lane
+from lanekeep_env.model.design import FILTER_MODELS
 from lanekeep_env.model.safety import FEEDFORWARDS
-from lanekeep_env.plant.vehicle import CHANNELS, TYRES
+from lanekeep_env.model.vehicle import CHANNELS, TYRES
 from lanekeep_env.road.named import ROAD_NAMES
 
 DESCRIPTION = (
@@ -149,6 +150,21 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         "--continuous",
         action="store_true",
         help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
+    )
+    group.add_argument(
+        "--filter-model",
+        nargs="+",
+        default=["kinematic"],
+        choices=FILTER_MODELS,
+        help="the model the filter is designed on: kinematic (3), or dynamic (the tyre model; "
+        "lccbf and bscbf, with --model dynamic)",
+    )
+    group.add_argument(
+        "--filter-tyres",
+        nargs="+",
+        default=[None],
+        choices=list(TYRES),
+        help="the tyres of a dynamic filter's model (default the car's)",
     )
     group.add_argument("--init-sets", nargs="+", default=["lccbf"], choices=lane.INIT_SETS)
 

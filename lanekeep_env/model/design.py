@@ -54,6 +54,9 @@ RULES: dict[str, BarrierRule] = {
 the one registry of the filters' names, which every list of filters derives from."""
 BARRIER_NAMES = tuple(RULES)
 """`("cbf", "lccbf", "bscbf", "hocbf")`: the filters, by the name of their barrier."""
+FILTER_MODELS = ("kinematic", "dynamic")
+"""What a filter's ``model=`` takes: the paper's model (3), or the dynamic single-track model
+with linear tyres (`lanekeep_env.model.tyre_lane`)."""
 FILTER_CHOICES = ("none", *BARRIER_NAMES)
 """What a `--filter` or `filter=` takes: no filter, or one of `BARRIER_NAMES`."""
 
