@@ -104,6 +104,7 @@ class Cell:
             `model="dynamic"`).
         filter_tyres: the tyres of the dynamic filter's model, `"dry"` or `"wet"`; None: the
             car's.
+        V_filter: the speed the filter assumes, m/s; None: the car's.
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -139,6 +140,7 @@ class Cell:
     start_margin: float | None = None
     filter_model: str = "kinematic"
     filter_tyres: str | None = None
+    V_filter: float | None = None
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -221,6 +223,10 @@ class Cell:
             )
         if self.filter_tyres is not None and not dynamic:
             raise ValueError(f"filter_tyres={self.filter_tyres!r} needs filter_model='dynamic'")
+        if self.V_filter is not None:
+            if self.filter == "none":
+                raise ValueError(f"V_filter={self.V_filter!r}: filter='none' assumes nothing")
+            Params(V=checks.real_number("V_filter", self.V_filter))  # the speed's range
 
     def filter_tyre_model(self) -> Tyres | None:
         """The tyres of the filter's model: None on model (3), else its own or the car's."""
@@ -263,10 +269,11 @@ class Cell:
         return kwargs | ({"terminate_on_violation": False} if self.task == "track" else {})
 
     def filter_kwargs(self) -> dict[str, Any]:
-        """The filter's own parameters: its lag where it assumes another than the car's, and
-        its class-K gain ``gamma`` where given (Table I's 1/s otherwise)."""
+        """The filter's own parameters: its lag and speed where it assumes others than the
+        car's, and its class-K gain ``gamma`` where given (Table I's 1/s otherwise)."""
         lag = {} if self.filter == "cbf" or self.xi_filter is None else {"xi": self.xi_filter}
-        return lag | ({} if self.gamma is None else {"gamma": self.gamma})
+        speed = {} if self.V_filter is None else {"V": self.V_filter}
+        return lag | speed | ({} if self.gamma is None else {"gamma": self.gamma})
 
     def car(self) -> EnvSettings:
         """The settings of the cell's env, checked as the env checks them: the car's parameters,

@@ -22,6 +22,7 @@ alone, the plant options, the ``kinematic`` and ``dynamic`` models and the ``tra
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -116,8 +117,15 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
     return cell.plain_plant and fused.supports(policy, cell.model, cell.task)
 
 
-def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> EpisodeStats:
-    """The episodes stepped together through the vector env and the vector filter."""
+def run_numpy(
+    cell: Cell,
+    policy: Policy,
+    states: NDArray[np.float64],
+    watch: Callable[[dict[str, Any], NDArray[np.bool_]], None] | None = None,
+) -> EpisodeStats:
+    """The episodes stepped together through the vector env and the vector filter;
+    ``watch(info, running)``, where given, sees each step's info and which episodes it
+    stepped (a measurement beyond the statistics, e.g. the filter's own barrier)."""
     kwargs = cell.env_kwargs(preview=observation_preview(policy, cell))
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
@@ -146,6 +154,8 @@ def run_numpy(cell: Cell, policy: Policy, states: NDArray[np.float64]) -> Episod
             after,
             cell.dt,
         )
+        if watch is not None:
+            watch(info, alive)
         alive &= ~(terminated | truncated)
     return stats
 

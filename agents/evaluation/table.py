@@ -38,6 +38,7 @@ TABLE = [  # (title, key, format)
     ("ff", "feedforward", "{}"),
     ("f model", "filter_model", "{}"),
     ("f tyres", "filter_tyres", "{}"),
+    ("V_f", "V_filter", "{}"),
     ("init", "init_set", "{}"),
     ("l", "l", "{:g}"),
     ("l_f", "l_f", "{:g}"),
