@@ -121,7 +121,7 @@ def set_sections() -> dict[str, Any]:
         z = tyre_lane.with_steady_chassis(states, p, tyres)
         found = {
             "S~": lane_cbf.value(z[:, list(tyre_lane.CHASSIS)]) >= 0.0,
-            "S_lc ∩ S~": tyre_lane.in_lccbf_set(states, p, tyres, u_max),
+            "S_lc ∩ S~": tyre_lane.in_own_set("lccbf", states, p, tyres, u_max),
             "(3) S_lc ∩ S~": np.asarray(lane.in_init_set("lccbf", states, p)),
             "corners": np.asarray(lane.lane_margin(states, p)) >= 0.0,
         }

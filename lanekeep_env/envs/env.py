@@ -77,6 +77,9 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     `options={"init_set": ...}`):
     `"box"` (default) `|y_R| <= 0.5 m, |psi| <= 0.05 rad, |e| <= 0.05`; `"cbf"` the lane set
     S; `"lccbf"` S_lc ∩ S~; `"bscbf"` S_bs; `"hocbf"` S ∩ S_ho; all cut to `|e| <= u_max`.
+    On a car of `model="dynamic"`, `"lccbf"` and `"bscbf"` are the S_lc ∩ S~ and S_bs of the
+    filters designed on its tyre model (`lanekeep_env.model.tyre_lane`), on the slice where its
+    chassis starts.
 
     ## Episode end
     * Termination: a corner of the bounding box crosses `y = ±y_max` (exact trigonometry, also
@@ -110,21 +113,21 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
 
     ## Plant options (a car that is not the model; straight roads)
     Off by default; the filters keep their design model (3) whatever is chosen
-    (`lanekeep_env.plant`, docs/robustness.md). `model="dynamic"`: the dynamic single-track
-    model with linear tyres (`tyres="dry"`, `"wet"` or a `lanekeep_env.model.vehicle.Tyres`;
-    Rajamani's passenger car); the observation stays `[y_R, psi, e]` and `info` adds
-    `lateral_velocity` (m/s) and `yaw_rate` (rad/s). `steer_rate_max` (rad/s): a steering
-    rate limit on top of the lag. `disturbance`: a number (a constant lateral velocity, m/s), or
-    a dict of `lanekeep_env.plant.Disturbance` (`amplitude`, `channel` lateral_velocity or
+    (`lanekeep_env.plant`, docs/robustness.md), unless made with `model="dynamic"`, which designs
+    LCCBF and BSCBF on the tyre model (docs/linear_plants.md). `model="dynamic"`: the dynamic
+    single-track model with linear tyres (`tyres="dry"`, `"wet"` or a
+    `lanekeep_env.model.vehicle.Tyres`; Rajamani's passenger car); the observation stays `[y_R, psi,
+    e]` and `info` adds `lateral_velocity` (m/s) and `yaw_rate` (rad/s). `steer_rate_max` (rad/s): a
+    steering rate limit on top of the lag. `disturbance`: a number (a constant lateral velocity,
+    m/s), or a dict of `lanekeep_env.plant.Disturbance` (`amplitude`, `channel` lateral_velocity or
     yaw_rate, `profile` constant, gusts or a function of t, `gust_period`); `info` adds the
     `disturbance` of the step. `obs_noise`: the standard deviation of Gaussian noise on the
     observation, one number or three (m, rad, 1), which lifts the bound of `e` to float32's;
-    `env.measured` is what the sensors read, `env.state` the truth.
-    `randomize={name: (low, high)}` for `xi, V, l, C_f, C_r`: drawn at every reset with
-    `np_random` (`env.car_params`; `env.params` stays the model), and
-    `reset(options={"params": {...}})` sets them for one episode. Episodes start from the
-    init set of the episode's car; the dynamic model's chassis starts in steady cornering at
-    the initial steering. Seeded draws make each trajectory reproducible.
+    `env.measured` is what the sensors read, `env.state` the truth. `randomize={name: (low, high)}`
+    for `xi, V, l, C_f, C_r`: drawn at every reset with `np_random` (`env.car_params`; `env.params`
+    stays the model), and `reset(options={"params": {...}})` sets them for one episode. Episodes
+    start from the init set of the episode's car; the dynamic model's chassis starts in steady
+    cornering at the initial steering. Seeded draws make each trajectory reproducible.
 
     ## Rendering
     `render_mode="rgb_array"` returns `(150, 600, 3)` uint8 frames, `"human"` opens a window;
@@ -157,7 +160,10 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
     ## Version history
     * v0: initial release; `road=` and `curvature_preview=` added with the straight road
       as default, so that `LaneKeepLag-v0` is unchanged; then the plant options, all off by
-      default, and the reset option `params`.
+      default, and the reset option `params`; then, for `model="dynamic"` only,
+      `init_set="lccbf"` and `"bscbf"` draw from the tyre-model filters' own sets
+      (`lanekeep_env.model.tyre_lane`) instead of model (3)'s; the kinematic cars are
+      unchanged.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)

@@ -142,7 +142,7 @@ def in_init_set(init_set: str, states: State, p: Params) -> Flag:
 
 def _sampling_box(init_set: str, p: Params, u_max: float, tyres: Tyres | None) -> Array:
     """Half-widths of a box that holds the set: the ellipse h >= 0, and ``|e| <= u_max``."""
-    if tyres is not None and init_set == "lccbf":
+    if tyres is not None and init_set in tyre_lane.TYRE_BARRIERS:
         return tyre_lane.sampling_box(p, tyres, u_max)
     if init_set == "box":
         return np.minimum(BOX_HALF_WIDTHS, [np.inf, np.inf, u_max])
@@ -188,8 +188,8 @@ def _accepted(
 ) -> NDArray[np.bool_]:
     """Which candidates ``(N, 3)`` lie in the set cut to ``|e| <= u_max``."""
     within = np.abs(candidates[:, 2]) <= u_max
-    if tyres is not None and init_set == "lccbf":
-        return tyre_lane.in_lccbf_set(candidates, p, tyres, u_max) & within
+    if tyres is not None and init_set in tyre_lane.TYRE_BARRIERS:
+        return tyre_lane.in_own_set(init_set, candidates, p, tyres, u_max) & within
     return np.asarray(in_init_set(init_set, candidates, p)) & within
 
 
@@ -205,10 +205,11 @@ def sample_initial_states(
 
     Every set is cut to ``|e| <= u_max``: a lagged command never exceeds the steering limit. A
     ValueError says so when `MAX_DRAWS` candidates a state find none. ``tyres``: the dynamic
-    car's, whose ``"lccbf"`` set is its own filter's (`INIT_SETS`).
+    car's, whose ``"lccbf"`` and ``"bscbf"`` sets are its own filters' (`INIT_SETS`), tested
+    as arrays.
     """
     half_widths = _sampling_box(init_set, p, u_max, tyres)
-    one_by_one = n == 1 and (tyres is None or init_set != "lccbf")  # the tyre set takes arrays
+    one_by_one = n == 1 and (tyres is None or init_set not in tyre_lane.TYRE_BARRIERS)
     if one_by_one:  # a reset: test candidates one by one as floats, far cheaper than as arrays
         for _ in range(MAX_DRAWS // 16):
             for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():

@@ -6,7 +6,7 @@ The car with linear tyres (`lanekeep_env.model.vehicle`) without its lag is the 
     h(x) = d - x^T X x,
 
 with ``X`` the stabilising solution of the Riccati equation of the lane-keeping cost
-``integral of x^T W x + rho e^2`` (``W = diag(LANE_WEIGHTS, 0, 0)``, ``rho = STEER_WEIGHT``) and
+``integral of x^T W x + rho e^2`` (``W = diag(LANE_WEIGHTS)``, ``rho = STEER_WEIGHT``) and
 ``d`` the largest level whose ellipsoid keeps every corner of the box in the lane and asks at
 most ``u_max`` of the feedback ``e = -K x``, ``K = B^T X / rho``:
 
@@ -43,11 +43,13 @@ from lanekeep_env.model import vehicle
 from lanekeep_env.model.linear import LinearPlant, Matrix, QuadraticBarrier
 from lanekeep_env.model.linear_filter import QuadraticFilter, bscbf_filter, lccbf_filter
 
-LANE_WEIGHTS = (1.0, 10.0)
-"""``W`` on ``(y_R, psi)``, in 1/m² and 1/rad²: from a grid of 1 to 300 on ``psi`` and 0.01 to
-10 on the steering, this pair gives (y_R, psi) sets within 5% of the largest found at 10 and
-30 m/s, dry and wet."""
-STEER_WEIGHT = 1.0
+LANE_WEIGHTS = (1.0, 3.0, 0.1, 0.3)
+"""``W``'s diagonal on ``(y_R, psi, v, r)``, in 1/m², 1/rad², s²/m² and s²/rad². Picked from a
+grid (``psi`` 3 to 30, ``v`` 0.03 to 0.3, ``r`` 0.3 to 3, the steering 3 to 30) as the choice
+whose S_lc ∩ S~ on the steady-chassis slice is largest at its worst of 10, 20 and 30 m/s, dry
+and wet: 23 to 37% of the volume of model (3)'s set at the same speed. Weights on ``(y_R,
+psi)`` alone give an ellipsoid long in ``v`` and ``r`` whose slice there is 1 to 5% of it."""
+STEER_WEIGHT = 3.0
 """``rho``, the weight of ``e^2`` (dimensionless ``e = tan(delta)``)."""
 CHASSIS = (0, 1, 3, 4)
 """Where ``x = (y_R, psi, v, r)`` sits in the env's state order ``(y_R, psi, e, v, r)``."""
@@ -76,7 +78,9 @@ def riccati(A: Matrix, B: Matrix, W: Matrix, rho: float) -> Matrix:
     hamiltonian = np.block([[A, -np.outer(B, B) / rho], [-W, -A.T]])
     values, vectors = np.linalg.eig(hamiltonian)
     stable = vectors[:, values.real < 0.0]
-    if stable.shape[1] != n:
+    # n stable eigenvalues, and a stable subspace that is a graph over x (an invertible upper
+    # block): both fail for a mode the input cannot reach.
+    if stable.shape[1] != n or np.linalg.cond(stable[:n]) > 1e12:
         raise ValueError("the lane-keeping Riccati equation has no stabilising solution")
     X = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
     return (X + X.T) / 2.0
@@ -120,7 +124,7 @@ def level(X: Matrix, K: Matrix, p: Params, u_max: float) -> float:
 def tyre_lane_cbf(p: Params, tyres: vehicle.Tyres, u_max: float) -> TyreLaneCBF:
     """The lane CBF of the tyre car ``(p, tyres)`` without its lag, for ``|e| <= u_max``."""
     plant = chassis_plant(p, tyres)
-    W = np.diag([*LANE_WEIGHTS, 0.0, 0.0])
+    W = np.diag(LANE_WEIGHTS)
     X = riccati(plant.A, plant.B, W, STEER_WEIGHT)
     K = plant.B @ X / STEER_WEIGHT
     d = level(X, K, p, u_max)
@@ -167,15 +171,19 @@ def with_steady_chassis(states: ArrayLike, p: Params, tyres: vehicle.Tyres) -> M
     return np.column_stack([states, v, r])
 
 
-def in_lccbf_set(states: ArrayLike, p: Params, tyres: vehicle.Tyres, u_max: float) -> Matrix:
-    """Whether each start ``(N, 3)``, with its chassis in steady cornering, lies in the tyre
-    filter's ``S_lc ∩ S~``: ``h(x^) >= 0`` and ``h(x) >= 0``."""
+def in_own_set(
+    init_set: str, states: ArrayLike, p: Params, tyres: vehicle.Tyres, u_max: float
+) -> Matrix:
+    """Whether each start ``(N, 3)``, with its chassis in steady cornering, lies in the set of
+    the tyre filter ``init_set`` (one of `TYRE_BARRIERS`): ``S_lc ∩ S~`` (``h(x^) >= 0`` and
+    ``h(x) >= 0``) for ``"lccbf"``, ``S_bs`` for ``"bscbf"``."""
     z = with_steady_chassis(states, p, tyres)
-    lane = lane_cbf_of(p, tyres, u_max).barrier
-    ahead = p.derived(
-        ("tyre lccbf", tyres, u_max), tyre_model_filter, "lccbf", p, tyres, u_max, None
-    )
-    return (np.asarray(ahead.value(z)) >= 0.0) & (lane.value(z[:, list(CHASSIS)]) >= 0.0)
+    key = ("tyre filter", init_set, tyres, u_max)
+    own = p.derived(key, tyre_model_filter, init_set, p, tyres, u_max, None)
+    inside = np.asarray(own.value(z)) >= 0.0
+    if init_set == "lccbf":
+        inside &= lane_cbf_of(p, tyres, u_max).barrier.value(z[:, list(CHASSIS)]) >= 0.0
+    return inside
 
 
 def sampling_box(p: Params, tyres: vehicle.Tyres, u_max: float) -> Matrix:

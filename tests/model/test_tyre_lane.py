@@ -27,7 +27,7 @@ CARS = {
 
 
 def weights() -> np.ndarray:
-    return np.diag([*tyre_lane.LANE_WEIGHTS, 0.0, 0.0])
+    return np.diag(tyre_lane.LANE_WEIGHTS)
 
 
 def design(p: Params, tyres: Tyres, u_max: float = U_MAX):
@@ -74,12 +74,6 @@ def test_riccati_refuses_a_cost_that_leaves_a_mode_on_the_imaginary_axis():
         tyre_lane.riccati(np.zeros((1, 1)), np.zeros(1), np.zeros((1, 1)), 1.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="riccati of an unstabilisable plant (an unstable mode the input does not reach) "
-    "finds n stable eigenvalues of the Hamiltonian, whose eigenvector block is singular, and "
-    "raises numpy's LinAlgError 'Singular matrix' instead of its own 'no stabilising solution'",
-)
 def test_riccati_refuses_a_plant_it_cannot_stabilise():
     A = np.diag([1.0, -1.0])  # the unstable mode gets no input
     with pytest.raises(ValueError, match="no stabilising solution"):
