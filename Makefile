@@ -47,6 +47,10 @@ demo: install
 	$(PY) scripts/robustness_figure.py --results results/robustness_demo.json \
 		--figure results/robustness_demo.png
 	$(PY) scripts/robustness_figure.py --figure docs/figures/robustness.png
+	$(PY) scripts/tyre_filters.py --episodes 400 --dt 0.05 --parts dynamic sets \
+		--out results/tyre_filters_demo.json
+	$(PY) scripts/tyre_filters_figure.py --sets docs/figures/tyre_sets.png \
+		--map docs/figures/tyre_map.png
 	$(PY) -m agents.sweep --filters none lccbf --penalties 0 1 --seeds 0 --timesteps 4096 \
 		--episodes 200 --out results/sweep_demo
 	$(PY) scripts/safe_rl_figure.py --results results/sweep_demo/results.json \

@@ -86,8 +86,9 @@ class FilterDesign:
             `"curvature"` or `"none"`.
         tyres: None (default) for a filter designed on model (3); the car's
             [Tyres][lanekeep_env.model.vehicle.Tyres] for one designed on the dynamic
-            single-track model ([tyre_lane][lanekeep_env.model.tyre_lane]), which reads states
-            `(y_R, psi, e, v, r)`.
+            single-track model
+            ([tyre_model_filter][lanekeep_env.model.tyre_lane.tyre_model_filter]), which reads
+            states `(y_R, psi, e, v, r)`.
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -219,7 +220,8 @@ def design_filter(
             the lane leaves the car.
         tyres: None (default) to design on model (3); a
             [Tyres][lanekeep_env.model.vehicle.Tyres] to design on the dynamic single-track
-            model with those tyres ([tyre_lane][lanekeep_env.model.tyre_lane]): LCCBF and
+            model with those tyres
+            ([tyre_model_filter][lanekeep_env.model.tyre_lane.tyre_model_filter]): LCCBF and
             BSCBF, on straight roads.
 
     Returns:

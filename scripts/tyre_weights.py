@@ -1,0 +1,79 @@
+"""How big the tyre-model filter's starting set is for each choice of its Riccati weights.
+
+For each weight choice ``(psi, v, r, rho)`` (``y_R``'s weight 1), the share of `--samples`
+states drawn uniformly from the box ``|y_R| <= 0.85 m, |psi| <= 0.3 rad, |e| <= 0.5`` that lie
+in the tyre-model LCCBF's S_lc ∩ S~ with the chassis in steady cornering (where episodes
+start), divided by the share in model (3)'s S_lc ∩ S~ at the same speed; at 10, 20 and 30 m/s,
+dry and wet. `lanekeep_env.model.tyre_lane.LANE_WEIGHTS` is the grid's best at its worst car;
+the first row is the weights on ``(y_R, psi)`` alone.
+
+    python scripts/tyre_weights.py [--samples 40000] [--out results/tyre_weights.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.reporting.benchmarks import write_record
+from agents.reporting.files import check_out_file
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import lane, tyre_lane, vehicle
+from lanekeep_env.model.linear import QuadraticBarrier
+from lanekeep_env.model.linear_filter import lccbf_filter
+
+CARS = [(V, tyres) for V in (10.0, 20.0, 30.0) for tyres in ("dry", "wet")]
+BOX = np.array([0.85, 0.3, 0.5])
+GRID = list(itertools.product((3.0, 10.0, 30.0), (0.03, 0.1, 0.3), (0.3, 1.0, 3.0), (3, 10, 30)))
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=40_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/tyre_weights.json"))
+    args = parser.parse_args(argv)
+    if args.samples < 1000:
+        parser.error(f"--samples {args.samples}: must be >= 1000")
+    try:
+        check_out_file(args.out)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    return args
+
+
+def share(weights: tuple[float, ...], rho: float, V: float, tyres: str, states: Any) -> float:
+    """The share of ``states`` in the tyre LCCBF's S_lc ∩ S~ at these weights."""
+    p, car = Params(V=V), vehicle.TYRES[tyres]
+    plant = tyre_lane.chassis_plant(p, car)
+    X = tyre_lane.riccati(plant.A, plant.B, np.diag(weights), rho)
+    K = plant.B @ X / rho
+    h = QuadraticBarrier(-X, np.zeros(4), tyre_lane.level(X, K, p, 1.0))
+    A, B = vehicle.continuous_model(p, car, vehicle.CHANNELS[0])
+    ahead = lccbf_filter(A, B[:, 0], tyre_lane.LAG_INDEX, p.xi, h, gamma=1.0, u_max=1.0, dt=None)
+    z = tyre_lane.with_steady_chassis(states, p, car)
+    inside = (np.asarray(ahead.value(z)) >= 0.0) & (h.value(z[:, list(tyre_lane.CHASSIS)]) >= 0.0)
+    return float(inside.mean())
+
+
+def main(args: argparse.Namespace) -> dict[str, Any]:
+    started = time.perf_counter()
+    states = np.random.default_rng(args.seed).uniform(-1.0, 1.0, (args.samples, 3)) * BOX
+    kinematic = {V: float(np.mean(lane.in_init_set("lccbf", states, Params(V=V)))) for V, _ in CARS}
+    rows = []
+    for psi, v, r, rho in [(10.0, 0.0, 0.0, 1.0), *GRID]:
+        ratios = [share((1.0, psi, v, r), rho, V, t, states) / kinematic[V] for V, t in CARS]
+        rows.append({"weights": [1.0, psi, v, r], "rho": rho, "ratios": ratios})
+        print(f"W = (1, {psi:g}, {v:g}, {r:g}), rho = {rho:g}: worst {min(ratios):.3f}")
+    best = max(rows[1:], key=lambda row: min(row["ratios"]))
+    print(f"best at its worst car: W = {best['weights']}, rho = {best['rho']:g}")
+    return write_record(args.out, started, samples=args.samples, cars=CARS, rows=rows, best=best)
+
+
+if __name__ == "__main__":
+    main(parse_args())
