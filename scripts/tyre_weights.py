@@ -8,6 +8,7 @@ dry and wet. `lanekeep_env.model.tyre_lane.LANE_WEIGHTS` is the grid's best at i
 the first row is the weights on ``(y_R, psi)`` alone.
 
     python scripts/tyre_weights.py [--samples 40000] [--out results/tyre_weights.json]
+    # docs/results/tyre_weights.json is its record at the defaults
 """
 
 from __future__ import annotations
