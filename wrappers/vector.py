@@ -102,6 +102,11 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             )
         if compiled is not None:
             checks.flag("compiled", compiled)
+        if compiled and self.design.tyres is not None:
+            raise ValueError(
+                f"{type(self).__name__}: compiled=True: the tyre-model filter (model='dynamic') "
+                "runs on numpy only"
+            )
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)

@@ -201,6 +201,12 @@ def test_a_car_the_tyre_model_cannot_serve_is_refused_by_the_wrapper():
         BSCBFFilter(dynamic_env(), model="dynamic", xi=0.0)
 
 
+def test_the_vector_tyre_model_filter_refuses_to_be_compiled():
+    venv = gym.make_vec("LaneKeepLag-v0", num_envs=2, model="dynamic")
+    with pytest.raises(ValueError, match="runs on numpy only"):
+        vector.LCCBFFilter(venv, model="dynamic", compiled=True)
+
+
 def test_a_tyre_design_on_a_car_without_a_chassis_is_refused():
     design = design_filter("lccbf", Params(), 0.01, 1.0, tyres=TYRES["dry"])
     with pytest.raises(ValueError, match=r"LCCBFFilter: model='dynamic' reads the chassis"):
