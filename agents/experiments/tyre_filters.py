@@ -102,7 +102,8 @@ def measured(cell: Cell) -> dict[str, Any]:
     policy, starts = policies.cell_policy(cell), start_states(cell)
     stats = quiet(run_numpy, cell=cell, policy=policy, states=starts, watch=watch)
     own = 0 if watch.own is None else int(watch.own.sum())
-    return {**summarize(cell, stats), "min_barrier": watch.value, "starts_in_own_set": own}
+    lowest = None if np.isinf(watch.value) else watch.value  # None: no start in its own set
+    return {**summarize(cell, stats), "min_barrier": lowest, "starts_in_own_set": own}
 
 
 def group_rows(run: Run, **kwargs: Any) -> list[dict[str, Any]]:
@@ -124,7 +125,8 @@ def group_rows(run: Run, **kwargs: Any) -> list[dict[str, Any]]:
             for c in controllers
         ]
         pooled_row = pooled(summaries)
-        pooled_row["min_barrier"] = min(s["min_barrier"] for s in summaries)
+        lows = [s["min_barrier"] for s in summaries if s["min_barrier"] is not None]
+        pooled_row["min_barrier"] = min(lows) if lows else None
         pooled_row["starts_in_own_set"] = sum(s["starts_in_own_set"] for s in summaries)
         rows.append({"group": group, "dt": run.dt, **kwargs, **pooled_row})
     return rows

@@ -29,7 +29,11 @@ def _pair(rows: list[dict[str, Any]]) -> str:
 
 
 def _lowest(rows: list[dict[str, Any]]) -> str:
-    return f"{min(r['min_barrier'] for r in rows):+.1e}"
+    """The lowest barrier at an update of the rows' episodes that started in the filter's own
+    set, and how many did."""
+    lows = [r["min_barrier"] for r in rows if r.get("min_barrier") is not None]
+    own = sum(r.get("starts_in_own_set", 0) for r in rows)
+    return f"{min(lows):+.1e} ({own:,})" if lows else f"- ({own:,})"
 
 
 def dynamic_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
@@ -39,7 +43,7 @@ def dynamic_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
     own = [f for f in filters if f.endswith("(tyres)")]
     lines = [
         f"| dt (s) | car | {' | '.join(filters)} | "
-        + " | ".join(f"min barrier, {f}" for f in own)
+        + " | ".join(f"min barrier, {f} (starts in its set)" for f in own)
         + " |",
         "| --- " * (2 + len(filters) + len(own)) + "|",
     ]
@@ -55,7 +59,8 @@ def mismatch_table(rows: list[dict[str, Any]]) -> list[str]:
     """Per mismatch: out without a margin, the margin that brings both groups to 0 and the
     lowest barrier at an update there."""
     lines = [
-        "| dt (s) | design and car | out, no margin | margin for 0 (m) | min barrier, no margin |",
+        "| dt (s) | design and car | out, no margin | margin for 0 (m) "
+        "| min barrier, no margin (starts in its set) |",
         "| --- | --- | --- | --- | --- |",
     ]
     for dt, name in dict.fromkeys((r["dt"], r["label"]) for r in rows):
