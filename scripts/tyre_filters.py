@@ -11,7 +11,7 @@ Four parts, each a list of rows in the one JSON record `--out`:
   lane and the lowest value of each filter's own barrier at an update.
 * `mismatch`: the tyre-model LCCBF designed for dry tyres on a wet car (and the reverse), for
   10 m/s on a car at 12 m/s and for 20 on 24; from the design's own set, then with margins
-  (0.02 to 0.3 m) in turn until no episode leaves the lane.
+  (0.02 to 0.7 m) in turn until no episode leaves the lane.
 * `cost`: the nominal and the random controller under the kinematic LCCBF on the kinematic car
   and under the tyre-model LCCBF on the dynamic car (dry), from the same starts: steering, rate,
   filter activity and tracking error.

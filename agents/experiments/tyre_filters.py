@@ -48,7 +48,7 @@ MISMATCHES: dict[str, dict[str, Any]] = {
     "20 m/s filter, 24 m/s car (dry)": {"V": 24.0, "tyres": "dry", "V_filter": 20.0},
 }
 """The tyre-model LCCBF where its design and the car differ: the Cell arguments."""
-MARGINS = (0.02, 0.05, 0.1, 0.2, 0.3)
+MARGINS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 
 
 @dataclass(frozen=True)
@@ -144,12 +144,18 @@ def dynamic_axis(run: Run) -> list[dict[str, Any]]:
 
 def mismatch_rows(run: Run) -> list[dict[str, Any]]:
     """The tyre-model LCCBF at each of `MISMATCHES`, then at `MARGINS` in turn while a group
-    still leaves the lane."""
+    still leaves the lane (a margin that leaves its set empty ends the search with a row that
+    says so)."""
     rows = []
     for label, setting in MISMATCHES.items():
         setting = {**setting, "filter": "lccbf", "filter_model": "dynamic"}
         for margin in (0.0, *MARGINS):
-            tried = group_rows(run, **setting, margin=margin)
+            try:
+                tried = group_rows(run, **setting, margin=margin)
+            except ValueError as error:  # the margin leaves the filter no set to start from
+                row = {"margin": margin, "dt": run.dt, "refused": str(error)}
+                rows.append({"part": "mismatch", "label": label, **row})
+                break
             rows += [{"part": "mismatch", "label": label, **r} for r in tried]
             if all(r["violations"] == 0 for r in tried):
                 break

@@ -64,7 +64,7 @@ def mismatch_table(rows: list[dict[str, Any]]) -> list[str]:
         "| --- | --- | --- | --- | --- |",
     ]
     for dt, name in dict.fromkeys((r["dt"], r["label"]) for r in rows):
-        at = [r for r in rows if (r["dt"], r["label"]) == (dt, name)]
+        at = [r for r in rows if (r["dt"], r["label"]) == (dt, name) and "refused" not in r]
         bare = [r for r in at if r["margin"] == 0.0]
         margins = sorted({r["margin"] for r in at})
         clean = [m for m in margins if all(r["violations"] == 0 for r in at if r["margin"] == m)]

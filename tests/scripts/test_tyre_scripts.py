@@ -101,7 +101,11 @@ def test_tyre_filters_mismatch_searches_the_margins_in_order(tmp_path):
         *("--episodes", 4, "--dt", 0.05, "--parts", "mismatch", "--out", out),
     )
     record = json.loads(out.read_text())
-    rows = record["rows"]
+    refused = [r for r in record["rows"] if "refused" in r]  # a margin leaving no set
+    rows = [r for r in record["rows"] if "refused" not in r]
+    assert all(
+        "room the lane leaves" in r["refused"] or "lies in it" in r["refused"] for r in refused
+    )
     assert record["sets"] is None
     assert {r["part"] for r in rows} == {"mismatch"}
     assert {r["label"] for r in rows} == set(MISMATCHES)
@@ -117,7 +121,7 @@ def test_tyre_filters_mismatch_searches_the_margins_in_order(tmp_path):
             clean = all(r["violations"] == 0 for r in groups)
             if margin != tried[-1]:
                 assert not clean  # the search goes on only while a group leaves the lane
-            elif margin != MARGINS[-1]:
+            elif margin != MARGINS[-1] and not any(r["label"] == label for r in refused):
                 assert clean  # and stops at the first margin that holds both
     table = run_script("scripts/tyre_filters.py", "--markdown", out).stdout
     assert "| dt (s) | design and car | out, no margin | margin for 0 (m) |" in table
