@@ -31,10 +31,10 @@ SETS = {  # name in the record: (label, colour, filled)
     "S_lc ∩ S~": ("S_lc ∩ S~ of the tyre model", "tab:orange", True),
 }
 FILTER_STYLES = {  # (barrier, model): (label, colour)
-    ("cbf", "kinematic"): ("CBF", "tab:red"),
-    ("lccbf", "kinematic"): ("LCCBF, model (3)", "tab:blue"),
-    ("bscbf", "kinematic"): ("BSCBF, model (3)", "tab:green"),
-    ("hocbf", "kinematic"): ("HOCBF", "tab:purple"),
+    ("cbf", "linear"): ("CBF", "tab:red"),
+    ("lccbf", "linear"): ("LCCBF, model (3)", "tab:blue"),
+    ("bscbf", "linear"): ("BSCBF, model (3)", "tab:green"),
+    ("hocbf", "linear"): ("HOCBF", "tab:purple"),
     ("lccbf", "dynamic"): ("LCCBF, tyre model", "tab:orange"),
     ("bscbf", "dynamic"): ("BSCBF, tyre model", "tab:brown"),
 }

@@ -11,8 +11,7 @@ from typing import Any
 from lanekeep_env.core import checks
 from lanekeep_env.model import design_json
 from lanekeep_env.model.design import FILTER_MODELS, RULES, FilterDesign
-from lanekeep_env.model.vehicle import Tyres
-from lanekeep_env.plant.options import tyres_of
+from lanekeep_env.model.vehicle import TYRE_RANGES, Tyres, tyres_of
 
 
 def given_type(design: object, owner: str) -> FilterDesign:
@@ -42,6 +41,12 @@ OPTIONS = (
 def check_arguments(owner: str, barrier: str, params: dict[str, Any], options: tuple) -> None:
     """A TypeError for a name in ``params`` that is none of the filter's gains, model symbols
     or ``options``, with the nearest as a suggestion (a typo of ``margin`` lands in ``params``)."""
+    tyre_fields = sorted(set(params) & set(TYRE_RANGES))
+    if tyre_fields:
+        raise TypeError(
+            f"{owner}: {', '.join(tyre_fields)} belong to the tyres: give "
+            f"model='dynamic', tyres={{'{tyre_fields[0]}': ...}}"
+        )
     rule = RULES[barrier]
     groups = {"the options": options, "the gains": rule.gains, "model symbols": rule.model_fields}
     checks.known_names(owner, params, groups)
@@ -78,11 +83,14 @@ def given_design(
 
 
 def filter_tyres(owner: str, model: str, tyres: object, car: Any) -> Tyres | None:
-    """The tyres of the filter's model: None for ``model="kinematic"``, else ``tyres`` (the
+    """The tyres of the filter's model: None for ``model="linear"``, else ``tyres`` (the
     car's by default); a ValueError where the env's car has no chassis for the filter to read,
     or ``tyres`` come without ``model="dynamic"``."""
-    checks.choice("model", model, FILTER_MODELS)
-    if model == "kinematic":
+    try:
+        checks.choice("model", model, FILTER_MODELS)
+    except (TypeError, ValueError) as error:
+        raise type(error)(f"{owner}: {error} (the models the filter can be designed on)") from None
+    if model == "linear":
         if tyres is not None:
             raise ValueError(f"{owner}: tyres={tyres!r} needs model='dynamic'")
         return None

@@ -73,7 +73,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             read, the state plus the env's ``obs_noise`` (the same as the true state without it).
         follow_car: redesign the filter at every reset for the episode's car (``randomize`` or
             a reset's ``params``); by default its model stays the env's, whatever the car.
-        model: the model the filter is designed on: ``"kinematic"`` (default), the paper's
+        model: the model the filter is designed on, named as the env names it: ``"linear"``
+            (default), the paper's
             model (3); or ``"dynamic"``, the dynamic single-track model with linear tyres
             (`lanekeep_env.model.tyre_lane`; LCCBF and BSCBF, straight roads), which reads the
             chassis ``(v, r)`` too and so needs an env of ``model="dynamic"``.
@@ -102,7 +103,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         margin: float = 0.0,
         true_state: bool = False,
         follow_car: bool = False,
-        model: str = "kinematic",
+        model: str = "linear",
         tyres: Any = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
@@ -148,7 +149,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 "margin": bool(margin),
                 "follow_car": self.follow_car,
                 "params": bool(params),
-                "model": model != "kinematic" or tyres is not None,
+                "model": model != "linear" or tyres is not None,
             }
             self.design = given_design(
                 design, type(self).__name__, self.barrier_name, self.car, given

@@ -48,7 +48,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         feedforward: str = "full",
         margin: float = 0.0,
         true_state: bool = False,
-        model: str = "kinematic",
+        model: str = "linear",
         tyres: Any = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
@@ -81,7 +81,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 "feedforward": feedforward != "full",
                 "margin": bool(margin),
                 "params": bool(params),
-                "model": model != "kinematic" or tyres is not None,
+                "model": model != "linear" or tyres is not None,
             }
             self.design = arguments.given_design(
                 design, type(self).__name__, self.single.barrier_name, self.car, given

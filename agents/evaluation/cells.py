@@ -99,7 +99,7 @@ class Cell:
         true_state: the filter reads the true state, not the noisy one.
         gamma: the filter's class-K gain, 1/s (Table I's where None).
         start_margin: the lane narrowing the episodes start in, m; None: `margin`.
-        filter_model: the model the filter is designed on: `"kinematic"` (3) or `"dynamic"`
+        filter_model: the model the filter is designed on: `"linear"` (3) or `"dynamic"`
             (the tyre model, `lanekeep_env.model.tyre_lane`; LCCBF and BSCBF, on a car of
             `model="dynamic"`).
         filter_tyres: the tyres of the dynamic filter's model, `"dry"` or `"wet"`; None: the
@@ -138,7 +138,7 @@ class Cell:
     true_state: bool = False
     gamma: float | None = None
     start_margin: float | None = None
-    filter_model: str = "kinematic"
+    filter_model: str = "linear"
     filter_tyres: str | None = None
     V_filter: float | None = None
     l: float = Params.l

@@ -107,7 +107,7 @@ def controller_cells(
         if filt in ("none", "cbf"):
             xi_f = None  # a filter with no lag of its own to assume
         if filt == "none":
-            margin, gamma, fm = 0.0, None, ["kinematic", None]
+            margin, gamma, fm = 0.0, None, ["linear", None]
         yield evaluation.Cell(
             controller=controller,
             filter=filt,

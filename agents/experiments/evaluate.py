@@ -154,9 +154,9 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--filter-model",
         nargs="+",
-        default=["kinematic"],
+        default=["linear"],
         choices=FILTER_MODELS,
-        help="the model the filter is designed on: kinematic (3), or dynamic (the tyre model; "
+        help="the model the filter is designed on: linear (3), or dynamic (the tyre model; "
         "lccbf and bscbf, with --model dynamic)",
     )
     group.add_argument(

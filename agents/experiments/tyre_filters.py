@@ -25,10 +25,10 @@ from lanekeep_env.model import lane
 from lanekeep_env.model.design import LongPeriodWarning
 
 FILTERS = (
-    ("cbf", "kinematic"),
-    ("lccbf", "kinematic"),
-    ("bscbf", "kinematic"),
-    ("hocbf", "kinematic"),
+    ("cbf", "linear"),
+    ("lccbf", "linear"),
+    ("bscbf", "linear"),
+    ("hocbf", "linear"),
     ("lccbf", "dynamic"),
     ("bscbf", "dynamic"),
 )
@@ -182,7 +182,7 @@ def cost_rows(run: Run) -> list[dict[str, Any]]:
             )
             starts = start_states(dynamic)
             starts = starts[np.asarray(lane.in_init_set("lccbf", starts, dynamic.car().params))]
-            kinematic = {"model": "linear", "tyres": None, "filter_model": "kinematic"}
+            kinematic = {"model": "linear", "tyres": None, "filter_model": "linear"}
             for changes in (kinematic, {}):
                 cell = quiet(dataclasses.replace, dynamic, **changes, episodes=len(starts))
                 policy = policies.cell_policy(cell)

@@ -24,7 +24,7 @@ from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.model import barriers, safety, tyre_lane
 from lanekeep_env.model.linear_filter import QuadraticFilter
-from lanekeep_env.model.vehicle import Tyres
+from lanekeep_env.model.vehicle import Tyres, tyres_of
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ RULES: dict[str, BarrierRule] = {
 the one registry of the filters' names, which every list of filters derives from."""
 BARRIER_NAMES = tuple(RULES)
 """`("cbf", "lccbf", "bscbf", "hocbf")`: the filters, by the name of their barrier."""
-FILTER_MODELS = ("kinematic", "dynamic")
+FILTER_MODELS = ("linear", "dynamic")
 """What a filter's ``model=`` takes: the paper's model (3), or the dynamic single-track model
 with linear tyres (`lanekeep_env.model.tyre_lane`)."""
 FILTER_CHOICES = ("none", *BARRIER_NAMES)
@@ -107,6 +107,8 @@ class FilterDesign:
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
         linear = None
+        if self.tyres is not None and not isinstance(self.tyres, Tyres):
+            raise TypeError(f"tyres={self.tyres!r}: must be a Tyres (design_filter takes names)")
         if self.tyres is not None:
             args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
             linear = tyre_lane.tyre_model_filter(*args)
@@ -188,7 +190,7 @@ def design_filter(
     road_curvature: float = 0.0,
     feedforward: str = "full",
     margin: float = 0.0,
-    tyres: Tyres | None = None,
+    tyres: Tyres | str | Mapping[str, float] | None = None,
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -218,9 +220,9 @@ def design_filter(
             or `"none"`.
         margin: the lane the filter keeps free on each side, m, at least 0 and below the room
             the lane leaves the car.
-        tyres: None (default) to design on model (3); a
-            [Tyres][lanekeep_env.model.vehicle.Tyres] to design on the dynamic single-track
-            model with those tyres
+        tyres: None (default) to design on model (3); tyres as the env takes them (`"dry"`,
+            `"wet"`, a dict of fields or a [Tyres][lanekeep_env.model.vehicle.Tyres]) to design
+            on the dynamic single-track model with those tyres
             ([tyre_model_filter][lanekeep_env.model.tyre_lane.tyre_model_filter]): LCCBF and
             BSCBF, on straight roads.
 
@@ -269,6 +271,7 @@ def design_filter(
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)
     if tyres is not None:
+        tyres = tyres_of(tyres)
         tyre_lane.check_tyre_design(who, barrier, overrides or {}, road_curvature)
         try:
             return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward, tyres)

@@ -58,7 +58,13 @@ CHASSIS = (0, 1, 3, 4)
 def chassis_plant(p: Params, tyres: vehicle.Tyres) -> LinearPlant:
     """The car of `lanekeep_env.model.vehicle.continuous_model` as ``dx/dt = A x + B e`` in
     ``x = (y_R, psi, v, r)``, with its lag ``p.xi``; a ValueError for a lag of 0 (nothing to
-    compensate) or a car too near its critical speed (`vehicle.CRITICAL_SHARE`)."""
+    compensate), a centre of gravity beyond the axles, or a car too near its critical speed
+    (`vehicle.CRITICAL_SHARE`)."""
+    if not tyres.cg_to_rear < p.l:
+        raise ValueError(
+            f"cg_to_rear={tyres.cg_to_rear}: must be < l={p.l}, the centre of gravity between "
+            "the axles"
+        )
     limit = vehicle.critical_speed(p, tyres)
     if vehicle.CRITICAL_SHARE * limit <= p.V:
         raise ValueError(
@@ -202,12 +208,12 @@ def check_tyre_design(
     if barrier not in TYRE_BARRIERS:
         raise ValueError(
             f"{who}: the tyre model has the filters {TYRE_BARRIERS}; {barrier} is designed on "
-            "model (3) only (model='kinematic')"
+            "model (3) only (model='linear')"
         )
     if road_curvature:
         raise ValueError(
             f"{who}: the tyre-model filter is built for the straight road; on a curved road "
-            "use model='kinematic'"
+            "use model='linear'"
         )
     gains = sorted({"k_y", "k_psi"} & set(overrides))
     if gains:

@@ -30,12 +30,14 @@ Every function takes scalars, or ``(N,)`` arrays of per-car values (a randomised
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from lanekeep_env.core import checks
 from lanekeep_env.core.checks import in_range
 from lanekeep_env.core.linalg import TAYLOR_TERMS as TAYLOR_TERMS  # re-exported
 from lanekeep_env.core.linalg import discretise as discretise  # re-exported
@@ -81,6 +83,27 @@ TYRE_RANGES = {
 limit for every practical purpose; below 100 N/rad a car would not turn."""
 TYRES = {"dry": Tyres(), "wet": Tyres(C_f=80_000.0, C_r=80_000.0)}
 """The named cars of ``tyres=``: dry and wet road."""
+
+
+def tyres_of(tyres: object) -> Tyres:
+    """``tyres=`` as the env and the filters take it (None: dry, ``"dry"``, ``"wet"``, a dict
+    of `Tyres`' fields or a `Tyres`) as a `Tyres`; a TypeError or ValueError naming what is
+    wrong."""
+    if tyres is None:
+        return TYRES["dry"]
+    if isinstance(tyres, str):
+        if tyres not in TYRES:
+            raise ValueError(
+                f"tyres={tyres!r}: must be one of {tuple(TYRES)}, a dict of Tyres' fields "
+                f"({', '.join(TYRE_RANGES)}) or a Tyres"
+            )
+        return TYRES[tyres]
+    if isinstance(tyres, Mapping):
+        checks.known_names("tyres", tyres, {"Tyres' fields": tuple(TYRE_RANGES)})
+        return Tyres(**tyres)
+    if not isinstance(tyres, Tyres):
+        raise TypeError(f"tyres={tyres!r}: must be 'dry', 'wet', a dict or a Tyres")
+    return tyres
 
 
 def state_size(tyres: Tyres | None) -> int:

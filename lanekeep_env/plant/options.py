@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from lanekeep_env.core import checks
 from lanekeep_env.core.params import MIN_LAG, Params, ParamsRecord
 from lanekeep_env.model import vehicle
-from lanekeep_env.model.vehicle import CHANNELS, CRITICAL_SHARE, TYRES, Tyres
+from lanekeep_env.model.vehicle import CHANNELS, CRITICAL_SHARE, Tyres, tyres_of
 
 Array = NDArray[np.float64]
 MODELS = ("linear", "kinematic", "dynamic")
@@ -140,20 +140,6 @@ def plant_of(
     for values in range_corners(plant) + oversteer_worst(plant, p):  # every car of the box
         car_params(plant, p, values)
     return plant
-
-
-def tyres_of(tyres: object) -> Tyres:
-    """``tyres=`` as the env takes it (None: dry, ``"dry"``, ``"wet"``, a dict of `Tyres`'
-    fields or a `Tyres`) as a `Tyres`; a TypeError or ValueError naming what is wrong."""
-    if tyres is None:
-        return TYRES["dry"]
-    if isinstance(tyres, str):
-        return TYRES[checks.choice("tyres", tyres, tuple(TYRES))]
-    if isinstance(tyres, Mapping):
-        return Tyres(**_fields_of("tyres", tyres, Tyres))
-    if not isinstance(tyres, Tyres):
-        raise TypeError(f"tyres={tyres!r}: must be 'dry', 'wet', a dict or a Tyres")
-    return tyres
 
 
 def _disturbance_of(value: object) -> Disturbance | None:

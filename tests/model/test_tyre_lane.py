@@ -277,7 +277,7 @@ def test_an_unknown_barrier_is_refused_by_the_filter_builder():
         ("hocbf", {}, 0.0, r"who: the tyre model has the filters .*; hocbf is designed on"),
         ("cbf", {}, 0.0, r"who: the tyre model has the filters .*; cbf is designed on"),
         ("lccbf", {}, 0.01, "who: the tyre-model filter is built for the straight road"),
-        ("bscbf", {}, 0.02, "straight road; on a curved road use model='kinematic'"),
+        ("bscbf", {}, 0.02, "straight road; on a curved road use model='linear'"),
         ("bscbf", {"k_y": 1.0}, 0.0, "who: k_y: the tyre-model BSCBF's virtual controller"),
         ("bscbf", {"k_psi": 1.0, "k_y": 1.0}, 0.0, "who: k_psi, k_y: the tyre-model BSCBF"),
     ],

@@ -411,7 +411,11 @@ def test_an_autoreset_renews_the_models_of_the_restarting_cars_only():
     ("kwargs", "error", "message"),
     [
         ({"randomize": {"xi": (0.0, 0.3)}}, ValueError, "a drawn lag must be >= 1e-06 s"),
-        ({"model": "dynamic", "tyres": {"Cf": 1.0}}, TypeError, r"tyres: unknown keys \['Cf'\]"),
+        (
+            {"model": "dynamic", "tyres": {"Cf": 1.0}},
+            TypeError,
+            r"tyres got unknown argument 'Cf' \(did you mean 'C_f'\?\)",
+        ),
         ({"disturbance": {"amp": 0.1}}, TypeError, r"disturbance: unknown keys \['amp'\]"),
         ({"disturbance": {"channel": "yaw_rate"}}, TypeError, "needs an 'amplitude'"),
         ({"disturbance": {"amplitude": -0.1, "profile": "gusts"}}, ValueError, r"\[0, 10\]"),

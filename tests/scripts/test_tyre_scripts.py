@@ -48,14 +48,14 @@ def test_tyre_filters_costs_both_lccbfs_from_the_same_starts(cost_record):
     by_key = {(r["V"], r["controller"], r["filter_model"]): r for r in rows}
     assert len(rows) == len(by_key) == 12
     assert set(by_key) == set(
-        itertools.product((10.0, 20.0, 30.0), ("linear", "random"), ("kinematic", "dynamic"))
+        itertools.product((10.0, 20.0, 30.0), ("linear", "random"), ("linear", "dynamic"))
     )
     assert all(r["filter"] == "lccbf" and r["dt"] == 0.05 for r in rows)
     for (V, controller, model), row in by_key.items():
-        if model == "kinematic":  # model (3)'s LCCBF on the kinematic car
+        if model == "linear":  # model (3)'s LCCBF on the kinematic car
             assert row["model"] == "linear" and row["tyres"] is None
             continue
-        kinematic = by_key[(V, controller, "kinematic")]
+        kinematic = by_key[(V, controller, "linear")]
         assert row["model"] == "dynamic" and row["tyres"] == "dry"
         assert 1 <= row["episodes"] == kinematic["episodes"] <= 8  # the same starts
         assert row["violations"] == 0  # the tyre-model LCCBF holds its own car
@@ -156,7 +156,7 @@ def test_tyre_figure_draws_the_sets_and_the_map_only_with_dynamic_rows(cost_reco
                 (0.01, 0.05),
                 (10.0, 20.0),
                 ("dry", "wet"),
-                [("cbf", "kinematic"), ("lccbf", "kinematic"), ("lccbf", "dynamic")],
+                [("cbf", "linear"), ("lccbf", "linear"), ("lccbf", "dynamic")],
                 ("linear", "adversarial"),
             )
         )
