@@ -91,6 +91,9 @@ def draw_map(rows: list[dict[str, Any]], out: Path) -> Path:
                 share.append(at[0]["violations"] / at[0]["episodes"] if at else np.nan)
             x = np.arange(len(settings)) + (j - len(FILTER_STYLES) / 2 + 0.5) * width
             panel.bar(x, share, width, color=colour, label=label)
+            for xi, value in zip(x, share, strict=True):
+                if value == 0.0:  # a bar of no height: say it is a measured 0, not a gap
+                    panel.text(xi, 0.005, "0", color=colour, ha="center", va="bottom", fontsize=6)
         panel.set_xticks(range(len(settings)), [f"{V:g} m/s\n{t}" for V, t in settings])
         panel.set_title(f"dt = {dt:g} s, adversarial commands")
     np.atleast_1d(panels)[0].set_ylabel("share of episodes out of the lane")
@@ -102,10 +105,22 @@ def draw_map(rows: list[dict[str, Any]], out: Path) -> Path:
     return out
 
 
+def load(path: Path) -> dict[str, Any]:
+    """The record at ``path``, or SystemExit with one line saying why it is not one."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise SystemExit(f"--results {path}: {error}") from None
+    rows = record.get("rows") if isinstance(record, dict) else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) and "part" in r for r in rows):
+        raise SystemExit(f"--results {path}: not a record of scripts/tyre_filters.py")
+    if not rows and not record.get("sets"):
+        raise SystemExit(f"--results {path}: the record holds nothing to draw")
+    return record
+
+
 def main(args: argparse.Namespace) -> list[Path]:
-    record = json.loads(args.results.read_text())
-    if not isinstance(record, dict) or "rows" not in record:
-        raise SystemExit(f"--results {args.results}: not a record of scripts/tyre_filters.py")
+    record = load(args.results)
     drawn = []
     if record.get("sets"):
         drawn.append(draw_sets(record["sets"], args.sets))

@@ -212,3 +212,45 @@ def test_the_tyre_scripts_refuse_bad_input_before_any_work(tmp_path, script, arg
     assert result.returncode == 2 and message in result.stderr
     assert "usage:" in result.stderr and not result.stdout
     assert not out.exists()
+
+
+def test_the_saved_record_covers_every_cell_and_the_tyre_filters_hold_their_car():
+    record = json.loads((ROOT / "docs/results/tyre_filters.json").read_text())
+    rows = [r for r in record["rows"] if "refused" not in r]
+    assert record["episodes"] == 10_000
+    dynamic = [r for r in rows if r["part"] == "dynamic"]
+    cells = {(r["dt"], r["V"], r["tyres"], r["filter"], r["filter_model"]) for r in dynamic}
+    assert len(cells) == 2 * 6 * 6 and len(dynamic) == 2 * len(cells)  # two groups a cell
+    own = [r for r in dynamic if r["filter_model"] == "dynamic"]
+    assert all(r["violations"] == 0 and r["episodes"] == 10_000 for r in own)
+    assert all(r["min_barrier"] >= -1e-9 for r in own if r["filter"] == "lccbf")
+    assert any(r["violations"] for r in dynamic if r["filter_model"] == "linear")
+    assert {r["label"] for r in rows if r["part"] == "mismatch"} == set(MISMATCHES)
+
+
+@needs_matplotlib
+def test_the_tyre_figures_are_drawn_from_the_saved_record_byte_for_byte(tmp_path):
+    sets, drawn_map = tmp_path / "sets.png", tmp_path / "map.png"
+    run_script(
+        "scripts/tyre_filters_figure.py",
+        *("--results", "docs/results/tyre_filters.json", "--sets", sets, "--map", drawn_map),
+    )
+    assert sets.read_bytes() == (ROOT / "docs/figures/tyre_sets.png").read_bytes()
+    assert drawn_map.read_bytes() == (ROOT / "docs/figures/tyre_map.png").read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [("not json", "Expecting value"), ('{"rows": [{"x": 1}]}', "not a record"), ("{}", "not a")],
+)
+def test_the_tyre_figure_refuses_what_is_not_a_record(tmp_path, content, message):
+    bad = tmp_path / "bad.json"
+    bad.write_text(content)
+    result = subprocess.run(
+        [sys.executable, "scripts/tyre_filters_figure.py", "--results", str(bad)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode != 0 and message in result.stderr
+    assert "Traceback" not in result.stderr
