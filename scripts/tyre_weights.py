@@ -74,7 +74,7 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
     started = time.perf_counter()
     states = np.random.default_rng(args.seed).uniform(-1.0, 1.0, (args.samples, 3)) * BOX
     kinematic = {V: float(np.mean(lane.in_init_set("lccbf", states, Params(V=V)))) for V, _ in CARS}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for psi, v, r, rho in [(10.0, 0.0, 0.0, 1.0), *GRID]:
         ratios = [share((1.0, psi, v, r), rho, V, t, states) / kinematic[V] for V, t in CARS]
         rows.append({"weights": [1.0, psi, v, r], "rho": rho, "ratios": ratios})

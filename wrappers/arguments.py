@@ -103,6 +103,15 @@ def filter_tyres(owner: str, model: str, tyres: object, car: Any) -> Tyres | Non
     return fleet.plant.tyres if tyres is None else tyres_of(tyres)
 
 
+def chassis_of(car: Any) -> Any:
+    """The chassis ``(v, r)`` of the env's cars, ``(N, 2)``, which a tyre-model filter reads;
+    `filter_tyres` made sure the car has one."""
+    fleet = car.fleet
+    if fleet is None:
+        raise ValueError("this env's car has no chassis: make it with model='dynamic'")
+    return fleet.chassis
+
+
 def tyres_argument(tyres: object) -> object:
     """``tyres`` as the spec records it: a `Tyres` as the dict of its fields (JSON)."""
     return dataclasses.asdict(tyres) if isinstance(tyres, Tyres) else tyres

@@ -47,6 +47,7 @@ from lanekeep_env.model.vehicle import Tyres
 from wrappers import placement
 from wrappers.arguments import (
     OPTIONS,
+    chassis_of,
     check_arguments,
     filter_tyres,
     given_design,
@@ -181,7 +182,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         """The tyres of the filter's model this episode: its own, or the episode's car's."""
         if self._options["tyres"] is None or self._own_tyres:
             return self._options["tyres"]
-        return self.car.fleet.tyres[0]
+        fleet = self.car.fleet
+        assert fleet is not None  # filter_tyres checked it: a car with tyres has a fleet
+        return fleet.tyres[0]
 
     def render(self) -> Any:
         """The env's frame, with the car coloured as corrected while this filter acts."""
@@ -202,7 +205,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         rd = car.road if car.course.curved else None
         state = car.state if self.true_state else car.measured
         if self.design.tyres is not None:  # the tyre model's filter reads the chassis too
-            state = np.concatenate([state, car.fleet.chassis[0]])
+            state = np.concatenate([state, chassis_of(car)[0]])
         return (u_d, *self.design.apply(state, u_d, car.s, rd))
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]

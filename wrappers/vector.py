@@ -131,7 +131,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             return (u_d, *self.design.apply(self.car.state, u_d, self.car.s, self.car.road))
         state = self.car.state if self.true_state else self.car.measured
         if self.design.tyres is not None:  # numpy: the tyre model's filter reads the chassis
-            return (u_d, *self.design.apply(np.hstack([state, self.car.fleet.chassis]), u_d))
+            chassis = arguments.chassis_of(self.car)
+            return (u_d, *self.design.apply(np.hstack([state, chassis]), u_d))
         if self.compiled:  # the same functions, compiled and run car by car in parallel
             return (u_d, *jit.batch_filter(self.design, state, u_d))
         return (u_d, *self.design.apply(state, u_d))

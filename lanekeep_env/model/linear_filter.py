@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -116,7 +117,7 @@ def prediction_rows(M: Matrix, lag_index: int, xi: float) -> Matrix:
 
 
 def lccbf_filter(
-    M: Matrix, N: Matrix, lag_index: int, xi: float, lane: QuadraticBarrier, **filter_args: float
+    M: Matrix, N: Matrix, lag_index: int, xi: float, lane: QuadraticBarrier, **filter_args: Any
 ) -> QuadraticFilter:
     """The LCCBF ``h(x + xi dx/dt)`` of the lane barrier ``h`` (Theorem 2's construction)."""
     P = prediction_rows(M, lag_index, xi)
@@ -130,7 +131,7 @@ def bscbf_filter(
     lane: QuadraticBarrier,
     gain: Matrix,
     mu: float,
-    **filter_args: float,
+    **filter_args: Any,
 ) -> QuadraticFilter:
     """The backstepping CBF ``h(x) - (e + K x)^2 / (2 mu)`` with the virtual controller
     ``e = -K x`` (the paper's (26) has ``K = (k_y, k_psi)`` on model (3))."""

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import vehicle
@@ -179,7 +179,7 @@ def with_steady_chassis(states: ArrayLike, p: Params, tyres: vehicle.Tyres) -> M
 
 def in_own_set(
     init_set: str, states: ArrayLike, p: Params, tyres: vehicle.Tyres, u_max: float
-) -> Matrix:
+) -> NDArray[np.bool_]:
     """Whether each start ``(N, 3)``, with its chassis in steady cornering, lies in the set of
     the tyre filter ``init_set`` (one of `TYRE_BARRIERS`): ``S_lc ∩ S~`` (``h(x^) >= 0`` and
     ``h(x) >= 0``) for ``"lccbf"``, ``S_bs`` for ``"bscbf"``."""
