@@ -239,3 +239,25 @@ def test_the_bscbf_is_the_lane_cbf_less_the_backstepping_gap():
         gap = z[LAG] + float(cbf.gain @ x)
         expected = float(cbf.barrier.value(x)) - gap**2 / (2 * p.mu)
         assert f.value(z) == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", [n for n in sorted(TYRE_FILTERS) if not n.endswith("None")])
+def test_the_sampled_command_is_the_nearest_admissible_one_a_brute_force_search_finds(name):
+    """Against a search over 200,001 admissible commands: where some meets the condition, the
+    filter's command meets it and is the one nearest the saturated ``u_d`` (to the grid's step);
+    where none does, the filter says singular."""
+    f = TYRE_FILTERS[name]
+    grid = np.linspace(-U_MAX, U_MAX, 200_001)
+    step = grid[1] - grid[0]
+    states, u_d = tyre_states(np.random.default_rng(11), 60)
+    for z, u in zip(states, u_d, strict=True):
+        a2, a1, a0 = f.condition(z)
+        feasible = grid[(a2 * grid + a1) * grid + a0 >= 0.0]
+        _, out = f.apply(z, float(u))
+        if feasible.size == 0:
+            assert out.singular
+            continue
+        nearest = feasible[np.argmin(np.abs(feasible - np.clip(u, -U_MAX, U_MAX)))]
+        assert not out.singular
+        assert (a2 * out.u + a1) * out.u + a0 >= -1e-12
+        assert abs(out.u - nearest) <= step

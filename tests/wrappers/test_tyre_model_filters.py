@@ -7,6 +7,8 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import design_json, tyre_lane
@@ -292,3 +294,29 @@ def test_a_cell_refuses_the_tyre_model_filter_on_a_car_without_tyres():
             Cell(filter_model="dynamic", model=model)
     with pytest.raises(ValueError, match=r"filter_model='dynamic'.*filter='none'"):
         Cell(filter="none", filter_model="dynamic", model="dynamic")
+
+
+@settings(max_examples=10, deadline=None)
+@given(
+    V=st.floats(5.0, 30.0),
+    tyres=st.sampled_from(sorted(TYRES)),
+    dt=st.sampled_from([0.01, 0.05]),
+    seed=st.integers(0, 2**16),
+)
+def test_the_sampled_tyre_lccbf_keeps_its_barrier_and_every_corner_as_a_property(
+    V, tyres, dt, seed
+):
+    """From its own S_lc ∩ S~, at any speed of 5 to 30 m/s: h_lc >= -1e-9 at every update and
+    every corner in, under random, constant and bang-bang commands, for whole episodes."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LongPeriodWarning)
+        f = vector.LCCBFFilter(
+            dynamic_cars(tyres=tyres, V=V, dt=dt, time_limit=2.0), model="dynamic"
+        )
+    f.reset(seed=seed)
+    rng, car = np.random.default_rng(seed), f.unwrapped
+    for k in range(car.max_steps):
+        *_, info = f.step(commands(k, dt, rng))
+        assert np.all(info["margin"] >= 0.0), f"corner out at step {k}"
+        assert np.all(info["barrier"] >= -H_TOLERANCE), f"barrier {info['barrier'].min()}"
+    assert np.all(final_barrier(f) >= -H_TOLERANCE)
