@@ -239,6 +239,7 @@ def test_the_tyre_figures_are_drawn_from_the_saved_record_byte_for_byte(tmp_path
     assert drawn_map.read_bytes() == (ROOT / "docs/figures/tyre_map.png").read_bytes()
 
 
+@needs_matplotlib
 @pytest.mark.parametrize(
     ("content", "message"),
     [("not json", "Expecting value"), ('{"rows": [{"x": 1}]}', "not a record"), ("{}", "not a")],
