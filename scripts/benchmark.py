@@ -47,6 +47,9 @@ def main(args: argparse.Namespace) -> dict[str, float]:
         "LaneKeepLag-v0, model=dynamic + LCCBFFilter": LCCBFFilter(
             gym.make("LaneKeepLag-v0", model="dynamic")
         ),
+        "LaneKeepLag-v0, model=dynamic + LCCBFFilter(model='dynamic')": LCCBFFilter(
+            gym.make("LaneKeepLag-v0", model="dynamic"), model="dynamic"
+        ),
         "LaneKeepLag-v0, steer_rate_max=0.5": gym.make("LaneKeepLag-v0", steer_rate_max=0.5),
     }
     measurements = {name: partial(steps_per_second, env, args.steps) for name, env in envs.items()}
