@@ -27,8 +27,6 @@ from agents.reporting.benchmarks import write_record
 from agents.reporting.files import check_out_file
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import lane, tyre_lane, vehicle
-from lanekeep_env.model.linear import QuadraticBarrier
-from lanekeep_env.model.linear_filter import lccbf_filter
 
 CARS = [(V, tyres) for V in (10.0, 20.0, 30.0) for tyres in ("dry", "wet")]
 BOX = np.array([0.85, 0.3, 0.5])
@@ -59,15 +57,8 @@ def share(
 ) -> float:
     """The share of ``states`` in the tyre LCCBF's S_lc ∩ S~ at these weights."""
     p, car = Params(V=V), vehicle.tyres_of(tyres)
-    plant = tyre_lane.chassis_plant(p, car)
-    X = tyre_lane.riccati(plant.A, plant.B, np.diag(weights), rho)
-    K = plant.B @ X / rho
-    h = QuadraticBarrier(-X, np.zeros(4), tyre_lane.level(X, K, p, 1.0))
-    A, B = vehicle.continuous_model(p, car, vehicle.CHANNELS[0])
-    ahead = lccbf_filter(A, B[:, 0], tyre_lane.LAG_INDEX, p.xi, h, gamma=1.0, u_max=1.0, dt=None)
-    z = tyre_lane.with_steady_chassis(states, p, car)
-    inside = (np.asarray(ahead.value(z)) >= 0.0) & (h.value(z[:, list(tyre_lane.CHASSIS)]) >= 0.0)
-    return float(inside.mean())
+    lane = tyre_lane.tyre_lane_cbf(p, car, 1.0, weights, rho)
+    return float(tyre_lane.in_own_set("lccbf", states, p, car, 1.0, lane).mean())
 
 
 def main(args: argparse.Namespace) -> dict[str, Any]:

@@ -140,10 +140,17 @@ def in_init_set(init_set: str, states: State, p: Params) -> Flag:
     raise ValueError(f"init_set={init_set!r}: must be one of {INIT_SETS}")
 
 
+def _own_tyre_set(init_set: str, tyres: Tyres | None) -> Tyres | None:
+    """``tyres`` where the set is a tyre filter's own (`INIT_SETS`; tested as arrays, in five
+    states), else None."""
+    return tyres if init_set in tyre_lane.TYRE_BARRIERS else None
+
+
 def _sampling_box(init_set: str, p: Params, u_max: float, tyres: Tyres | None) -> Array:
     """Half-widths of a box that holds the set: the ellipse h >= 0, and ``|e| <= u_max``."""
-    if tyres is not None and init_set in tyre_lane.TYRE_BARRIERS:
-        return tyre_lane.sampling_box(p, tyres, u_max)
+    own = _own_tyre_set(init_set, tyres)
+    if own is not None:
+        return tyre_lane.sampling_box(p, own, u_max)
     if init_set == "box":
         return np.minimum(BOX_HALF_WIDTHS, [np.inf, np.inf, u_max])
     a, b, c, d = p.lane_cbf_coefficients
@@ -188,8 +195,9 @@ def _accepted(
 ) -> NDArray[np.bool_]:
     """Which candidates ``(N, 3)`` lie in the set cut to ``|e| <= u_max``."""
     within = np.abs(candidates[:, 2]) <= u_max
-    if tyres is not None and init_set in tyre_lane.TYRE_BARRIERS:
-        return tyre_lane.in_own_set(init_set, candidates, p, tyres, u_max) & within
+    own = _own_tyre_set(init_set, tyres)
+    if own is not None:
+        return tyre_lane.in_own_set(init_set, candidates, p, own, u_max) & within
     return np.asarray(in_init_set(init_set, candidates, p)) & within
 
 
@@ -209,7 +217,7 @@ def sample_initial_states(
     as arrays.
     """
     half_widths = _sampling_box(init_set, p, u_max, tyres)
-    one_by_one = n == 1 and (tyres is None or init_set not in tyre_lane.TYRE_BARRIERS)
+    one_by_one = n == 1 and _own_tyre_set(init_set, tyres) is None
     if one_by_one:  # a reset: test candidates one by one as floats, far cheaper than as arrays
         for _ in range(MAX_DRAWS // 16):
             for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():

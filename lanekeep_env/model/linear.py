@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env.core.linalg import discretise
+from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.model.barriers import Barrier
 from lanekeep_env.model.safety import Quadratic
@@ -87,8 +88,14 @@ class LinearPlant:
 
     def projection(self) -> Matrix:
         """``P`` with ``x^ = P z``: ``[I + xi A, xi B]``."""
-        n = self.A.shape[0]
-        return np.hstack([np.eye(n) + self.xi * self.A, self.xi * self.B[:, None]])
+        return prediction_rows(self.lagged()[0], self.A.shape[0], self.xi)
+
+
+def prediction_rows(M: Matrix, lag_index: int, xi: float) -> Matrix:
+    """``P`` with ``P z = x + xi dx/dt`` for the lagged plant ``dz/dt = M z + N u``, ``x`` the
+    states of ``z`` but the lag ``e`` (at ``lag_index``)."""
+    rows = [i for i in range(M.shape[0]) if i != lag_index]
+    return (np.eye(M.shape[0]) + xi * M)[rows]
 
 
 @dataclass(frozen=True)
@@ -110,11 +117,42 @@ class QuadraticBarrier:
 
     def value(self, x: ArrayLike) -> Matrix:
         """``h`` at one state ``(n,)`` (a 0-d array) or at each of a batch ``(N, n)``."""
-        x = np.asarray(x, dtype=float)
-        return np.einsum("...i,ij,...j->...", x, self.Q, x) + x @ self.q + self.d
+        return quadratic_value(self.Q, self.q, self.d, x)
 
     def gradient(self, x: ArrayLike) -> Matrix:
-        return 2.0 * np.asarray(x, dtype=float) @ self.Q + self.q  # Q symmetric
+        return quadratic_gradient(self.Q, self.q, x)
+
+
+# The quadratic form's math, once, for a barrier in x (here) and one in the lagged state z
+# (`lanekeep_env.model.linear_filter`), on one state (n,) or a batch (N, n).
+
+
+def quadratic_value(Q: Matrix, q: Matrix, d: float, x: ArrayLike) -> Matrix:
+    """``x^T Q x + q^T x + d``."""
+    x = np.asarray(x, dtype=float)
+    return np.einsum("...i,ij,...j->...", x, Q, x) + x @ q + d
+
+
+def quadratic_gradient(Q: Matrix, q: Matrix, x: ArrayLike) -> Matrix:
+    """``2 Q x + q`` (``Q`` symmetric)."""
+    return 2.0 * np.asarray(x, dtype=float) @ Q + q
+
+
+def lie_derivatives(Q: Matrix, q: Matrix, d: float, A: Matrix, B: Matrix, x: ArrayLike) -> Barrier:
+    """The quadratic barrier at ``x`` and its Lie derivatives along ``dx/dt = A x + B u``."""
+    grad = quadratic_gradient(Q, q, x)
+    lf = np.einsum("...i,...i->...", grad, np.asarray(x, dtype=float) @ A.T)
+    return Barrier(quadratic_value(Q, q, d, x), lf, grad @ B)
+
+
+def quadratic_in_u(
+    Q: Matrix, q: Matrix, d: float, free: ArrayLike, driven: Matrix, floor: Scalar
+) -> Quadratic:
+    """``h(free + driven u) - floor`` as ``a2 u^2 + a1 u + a0``: a barrier one hold ahead, whose
+    prediction is affine in the held command, against the floor it must keep."""
+    free = np.asarray(free, dtype=float)
+    a1 = 2.0 * free @ Q @ driven + q @ driven
+    return Quadratic(driven @ Q @ driven, a1, quadratic_value(Q, q, d, free) - floor)
 
 
 def lag_compensating(
@@ -122,10 +160,7 @@ def lag_compensating(
 ) -> Barrier:
     """The LCCBF ``h(x^)`` and its Lie derivatives along ``dx^/dt = A x^ + B u``, for one state
     or a batch (as `LinearPlant.prediction` takes them)."""
-    predicted = plant.prediction(x, e)
-    grad = h.gradient(predicted)
-    lf = np.einsum("...i,...i->...", grad, predicted @ plant.A.T)
-    return Barrier(h.value(predicted), lf, grad @ plant.B)
+    return lie_derivatives(h.Q, h.q, h.d, plant.A, plant.B, plant.prediction(x, e))
 
 
 def zero_order_hold(plant: LinearPlant, dt: float) -> tuple[Matrix, Matrix]:
@@ -145,13 +180,11 @@ def sampled_condition(
     z = np.asarray(z, dtype=float)
     Phi, Gamma = zero_order_hold(plant, dt)
     P = plant.projection()
-    free, driven = P @ (Phi @ z), P @ Gamma
-    a2 = float(driven @ h.Q @ driven)
+    floor = math.exp(-gamma * dt) * float(h.value(P @ z))
+    a2, a1, a0 = quadratic_in_u(h.Q, h.q, h.d, P @ (Phi @ z), P @ Gamma, floor)
     if a2 > 0.0:
         raise ValueError(f"h one hold ahead is convex in u (u^2 coefficient {a2:.3g} > 0)")
-    a1 = float(2.0 * free @ h.Q @ driven + h.q @ driven)
-    floor = math.exp(-gamma * dt) * float(h.value(P @ z))
-    return Quadratic(a2, a1, float(h.value(free)) - floor)
+    return Quadratic(float(a2), float(a1), float(a0))
 
 
 def lane_plant(p: Params) -> LinearPlant:

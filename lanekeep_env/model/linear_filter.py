@@ -31,7 +31,14 @@ from lanekeep_env.core import ops
 from lanekeep_env.core.linalg import discretise
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.model.barriers import Barrier
-from lanekeep_env.model.linear import Matrix, QuadraticBarrier
+from lanekeep_env.model.linear import (
+    Matrix,
+    QuadraticBarrier,
+    lie_derivatives,
+    prediction_rows,
+    quadratic_in_u,
+    quadratic_value,
+)
 from lanekeep_env.model.safety import FilterOutput, Quadratic, nearest_feasible, safety_filter
 
 
@@ -62,31 +69,24 @@ class QuadraticFilter:
                 f"the barrier one hold of dt={self.dt} ahead is not concave in u (u^2 "
                 f"coefficient {a2:.3g}); use sampled=False"
             )
-        decay = math.exp(-self.gamma * self.dt)
-        ahead = Phi.T @ self.H @ Phi - decay * self.H  # a0's quadratic part
-        object.__setattr__(
-            self,
-            "_hold",
-            (Phi, Gamma, np.array(a2), 2.0 * Phi.T @ self.H @ Gamma, ahead, self.g @ Phi, decay),
-        )
+        object.__setattr__(self, "_hold", (Phi, Gamma, math.exp(-self.gamma * self.dt)))
 
     def value(self, z: ArrayLike) -> Scalar:
-        z = np.asarray(z, dtype=float)
-        return _scalar(np.einsum("...i,ij,...j->...", z, self.H, z) + z @ self.g + self.c)
+        return _scalar(quadratic_value(self.H, self.g, self.c, z))
 
     def with_lie(self, z: ArrayLike) -> Barrier:
-        z = np.asarray(z, dtype=float)
-        grad = 2.0 * z @ self.H + self.g  # H symmetric
-        lf = np.einsum("...i,...i->...", grad, z @ self.M.T)
-        return Barrier(self.value(z), _scalar(lf), _scalar(grad @ self.N))
+        h, lf, lg = lie_derivatives(self.H, self.g, self.c, self.M, self.N, z)
+        return Barrier(_scalar(h), _scalar(lf), _scalar(lg))
 
     def condition(self, z: ArrayLike) -> Quadratic:
         """``B(z_{k+1}) - exp(-gamma dt) B(z)`` as a quadratic in the held ``u``."""
-        _, Gamma, a2, linear, ahead, g_ahead, decay = self._hold
-        z = np.asarray(z, dtype=float)
-        a1 = z @ linear + float(self.g @ Gamma)
-        a0 = np.einsum("...i,ij,...j->...", z, ahead, z) + z @ (g_ahead - decay * self.g)
-        return Quadratic(float(a2), _scalar(a1), _scalar(a0 + (1.0 - decay) * self.c))
+        return self._condition(z, self.value(z))
+
+    def _condition(self, z: ArrayLike, now: Scalar) -> Quadratic:
+        Phi, Gamma, decay = self._hold
+        free = np.asarray(z, dtype=float) @ Phi.T  # the hold's response to u = 0
+        a2, a1, a0 = quadratic_in_u(self.H, self.g, self.c, free, Gamma, decay * now)
+        return Quadratic(float(a2), _scalar(a1), _scalar(a0))
 
     def apply(self, z: ArrayLike, u_d: Scalar) -> tuple[Scalar, FilterOutput]:
         """``(B(z), filter output)``: the continuous filter (10)-(11), or the sampled one, which
@@ -95,25 +95,22 @@ class QuadraticFilter:
         if self.dt is None:
             barrier = self.with_lie(z)
             return barrier.h, safety_filter(u_d, barrier, self.gamma, self.u_max)
-        condition = self.condition(z)
+        now = self.value(z)
+        condition = self._condition(z, now)
         a2, a1, a0 = condition
         u_saturated = ops.clip(u_d, -self.u_max, self.u_max)
         rejected = ops.short_of((a2 * u_saturated + a1) * u_saturated + a0, 0.0)
+        if not ops.any_true(rejected):  # as most commands are: no interval to clip into
+            return now, FilterOutput(u_saturated, rejected, rejected)
         out = nearest_feasible(u_d, condition, self.u_max)
         u = ops.select(rejected, out.u, u_saturated)
-        return self.value(z), FilterOutput(u, rejected & out.active, rejected & out.singular)
+        return now, FilterOutput(u, rejected & out.active, rejected & out.singular)
 
 
 def _scalar(x: ArrayLike) -> Scalar:
     """A float for one state, the array for a batch."""
     x = np.asarray(x)
     return float(x) if x.ndim == 0 else x
-
-
-def prediction_rows(M: Matrix, lag_index: int, xi: float) -> Matrix:
-    """``P`` with ``P z = x + xi dx/dt``, ``x`` the states of ``z`` but the lag ``e``."""
-    rows = [i for i in range(M.shape[0]) if i != lag_index]
-    return (np.eye(M.shape[0]) + xi * M)[rows]
 
 
 def lccbf_filter(

@@ -127,12 +127,18 @@ def level(X: Matrix, K: Matrix, p: Params, u_max: float) -> float:
     return low
 
 
-def tyre_lane_cbf(p: Params, tyres: vehicle.Tyres, u_max: float) -> TyreLaneCBF:
-    """The lane CBF of the tyre car ``(p, tyres)`` without its lag, for ``|e| <= u_max``."""
+def tyre_lane_cbf(
+    p: Params,
+    tyres: vehicle.Tyres,
+    u_max: float,
+    weights: tuple[float, ...] = LANE_WEIGHTS,
+    rho: float = STEER_WEIGHT,
+) -> TyreLaneCBF:
+    """The lane CBF of the tyre car ``(p, tyres)`` without its lag, for ``|e| <= u_max``, of
+    the Riccati weights ``weights`` (on ``x``) and ``rho`` (on ``e``)."""
     plant = chassis_plant(p, tyres)
-    W = np.diag(LANE_WEIGHTS)
-    X = riccati(plant.A, plant.B, W, STEER_WEIGHT)
-    K = plant.B @ X / STEER_WEIGHT
+    X = riccati(plant.A, plant.B, np.diag(weights), rho)
+    K = plant.B @ X / rho
     d = level(X, K, p, u_max)
     if not d > 0.0:
         raise ValueError(
@@ -149,12 +155,18 @@ LAG_INDEX = 2
 
 
 def tyre_model_filter(
-    barrier: str, p: Params, tyres: vehicle.Tyres, u_max: float, dt: float | None
+    barrier: str,
+    p: Params,
+    tyres: vehicle.Tyres,
+    u_max: float,
+    dt: float | None,
+    lane: TyreLaneCBF | None = None,
 ) -> QuadraticFilter:
     """The filter on ``barrier`` (one of `TYRE_BARRIERS`) designed on the tyre car ``(p,
     tyres)`` with its lag ``p.xi``, gains ``p.gamma`` (and ``p.mu``), over a hold of ``dt``
-    (None: continuous), reading states ``(y_R, psi, e, v, r)``."""
-    lane = tyre_lane_cbf(p, tyres, u_max)
+    (None: continuous), reading states ``(y_R, psi, e, v, r)``; on the lane CBF ``lane``,
+    `lane_cbf_of` the car's by default."""
+    lane = lane_cbf_of(p, tyres, u_max) if lane is None else lane
     A, B = vehicle.continuous_model(p, tyres, vehicle.CHANNELS[0])
     args: dict[str, Any] = {"gamma": p.gamma, "u_max": u_max, "dt": dt}
     if barrier == "lccbf":
@@ -178,17 +190,27 @@ def with_steady_chassis(states: ArrayLike, p: Params, tyres: vehicle.Tyres) -> M
 
 
 def in_own_set(
-    init_set: str, states: ArrayLike, p: Params, tyres: vehicle.Tyres, u_max: float
+    init_set: str,
+    states: ArrayLike,
+    p: Params,
+    tyres: vehicle.Tyres,
+    u_max: float,
+    lane: TyreLaneCBF | None = None,
 ) -> NDArray[np.bool_]:
     """Whether each start ``(N, 3)``, with its chassis in steady cornering, lies in the set of
     the tyre filter ``init_set`` (one of `TYRE_BARRIERS`): ``S_lc ∩ S~`` (``h(x^) >= 0`` and
-    ``h(x) >= 0``) for ``"lccbf"``, ``S_bs`` for ``"bscbf"``."""
+    ``h(x) >= 0``) for ``"lccbf"``, ``S_bs`` for ``"bscbf"``; on the lane CBF ``lane``, the
+    car's (memoised) by default."""
     z = with_steady_chassis(states, p, tyres)
-    key = ("tyre filter", init_set, tyres, u_max)
-    own = p.derived(key, tyre_model_filter, init_set, p, tyres, u_max, None)
+    if lane is None:
+        lane = lane_cbf_of(p, tyres, u_max)
+        key = ("tyre filter", init_set, tyres, u_max)
+        own = p.derived(key, tyre_model_filter, init_set, p, tyres, u_max, None)
+    else:
+        own = tyre_model_filter(init_set, p, tyres, u_max, None, lane)
     inside = np.asarray(own.value(z)) >= 0.0
     if init_set == "lccbf":
-        inside &= lane_cbf_of(p, tyres, u_max).barrier.value(z[:, list(CHASSIS)]) >= 0.0
+        inside &= lane.barrier.value(z[:, list(CHASSIS)]) >= 0.0
     return inside
 
 
