@@ -29,6 +29,7 @@ from lanekeep_env.core import ops
 from lanekeep_env.core.params import Params, ParamsRecord
 from lanekeep_env.model import barriers, curved, dynamics, lane, safety
 from lanekeep_env.model.design import FilterDesign
+from lanekeep_env.plant import motion
 
 try:
     import numba
@@ -108,6 +109,9 @@ if numba is not None:
     overload(ops.sin)(lambda x: lambda x: math.sin(x))
     overload(ops.cos)(lambda x: lambda x: math.cos(x))
     overload(ops.sqrt)(lambda x: lambda x: math.sqrt(x))
+    overload(ops.tan)(lambda x: lambda x: math.tan(x))
+    overload(ops.arctan)(lambda x: lambda x: math.atan(x))
+    overload(ops.sign)(lambda x: lambda x: 1.0 if x > 0 else -1.0 if x < 0 else 0.0)
     overload(ops.any_true)(lambda x: lambda x: bool(x))
     overload(ops.clip)(lambda x, low, high: lambda x, low, high: min(max(x, low), high))
     overload(ops.select)(lambda c, a, b: lambda c, a, b: a if c else b)
@@ -157,7 +161,51 @@ if numba is not None:
 
         return integral
 
+    @overload(motion.affine)
+    def _affine(M: Any, z: Any, B: Any, w: Any) -> Any:
+        """``M z + B w`` as a tuple of its ``len(z)`` rows: numba builds no tuple in a loop."""
+        row = motion.row_dot
+
+        def two(M: Any, z: Any, B: Any, w: Any) -> Any:
+            return (row(M, 0, z) + row(B, 0, w), row(M, 1, z) + row(B, 1, w))
+
+        def three(M: Any, z: Any, B: Any, w: Any) -> Any:
+            return (
+                row(M, 0, z) + row(B, 0, w),
+                row(M, 1, z) + row(B, 1, w),
+                row(M, 2, z) + row(B, 2, w),
+            )
+
+        def four(M: Any, z: Any, B: Any, w: Any) -> Any:
+            return (
+                row(M, 0, z) + row(B, 0, w),
+                row(M, 1, z) + row(B, 1, w),
+                row(M, 2, z) + row(B, 2, w),
+                row(M, 3, z) + row(B, 3, w),
+            )
+
+        def five(M: Any, z: Any, B: Any, w: Any) -> Any:
+            return (
+                row(M, 0, z) + row(B, 0, w),
+                row(M, 1, z) + row(B, 1, w),
+                row(M, 2, z) + row(B, 2, w),
+                row(M, 3, z) + row(B, 3, w),
+                row(M, 4, z) + row(B, 4, w),
+            )
+
+        sizes = {2: two, 3: three, 4: four, 5: five}
+        if len(z) not in sizes:
+            raise TypeError(f"compiled motion: 2 to 5 components, got {len(z)}")
+        return sizes[len(z)]
+
     for _fn in (
+        motion.row_dot,
+        motion.steered,
+        motion.exact_period,
+        motion.binds,
+        motion.substep,
+        motion.substepped,
+        motion.one_period,
         barriers._lane_value,
         barriers._lane_terms,
         barriers._backstepping_gap,

@@ -68,6 +68,21 @@ def cos(x: Scalar) -> Scalar:
     return np.cos(x) if isinstance(x, np.ndarray) else math.cos(x)
 
 
+def tan(x: Scalar) -> Scalar:
+    return np.tan(x) if isinstance(x, np.ndarray) else math.tan(x)
+
+
+def arctan(x: Scalar) -> Scalar:
+    return np.arctan(x) if isinstance(x, np.ndarray) else math.atan(x)
+
+
+def sign(x: Scalar) -> Scalar:
+    """-1, 0 or 1 as ``np.sign``: a float for a float."""
+    if isinstance(x, np.ndarray):
+        return np.sign(x)
+    return 1.0 if x > 0 else -1.0 if x < 0 else 0.0
+
+
 def sqrt(x: Scalar) -> Scalar:
     return np.sqrt(x) if isinstance(x, np.ndarray) else math.sqrt(x)
 

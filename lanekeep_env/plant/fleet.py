@@ -16,7 +16,14 @@ from numpy.typing import NDArray
 
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, dynamics, lane, vehicle
-from lanekeep_env.plant.motion import motion, propagate
+from lanekeep_env.plant.motion import (
+    FlatMotion,
+    as_floats,
+    flat_motion,
+    motion,
+    one_period,
+    propagate,
+)
 from lanekeep_env.plant.options import NOISE_CHUNK, Plant, car_params, stacked, with_rows
 
 Array = NDArray[np.float64]
@@ -39,6 +46,7 @@ class Fleet:
         self.geometry: Any = p  # one Params, or per car (a ParamsRecord) where l varies
         self.applied = np.zeros(n)  # the disturbance of the last period
         self._own_rows: set[int] = set()  # the cars with parameters or tyres of their own
+        self._floats: tuple[Any, FlatMotion] | None = None  # the single env's motion in floats
 
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
         """A car's parameters for its next episode, drawn from the ranges with ``rng``, then
@@ -142,6 +150,20 @@ class Fleet:
             h=barriers.lane_cbf(after, geometry), margin=lane.lane_margin(after, geometry)
         )
 
+    def _advance_one(self, state: Array, before: Any, u: float, d: float) -> tuple[Any, Any, Any]:
+        """`_advance` for a fleet of one: in Python floats where the car is the fleet's own
+        (`motion.one_period`, a few microseconds), else as a batch of one."""
+        if self._own_kinematics or self.motion.per_car:
+            moved = self._advance(state[None], np.array([u]), np.array([d]))
+            return float(moved[0][0]), float(moved[1][0]), float(moved[2][0])
+        self.applied = np.array([d])
+        if self._floats is None or self._floats[0] is not self.motion:
+            self._floats = (self.motion, as_floats(flat_motion(self.motion, self.dt)))
+        size = self._size
+        z = one_period(self._floats[1], (*before, *self.chassis[0].tolist())[:size], u, d)
+        self.chassis[0, : size - 3] = z[3:]
+        return z[0], z[1], z[2]
+
     @property
     def _own_kinematics(self) -> bool:
         """The kinematic model with nothing that changes how it moves (noise, say): the env's
@@ -233,9 +255,9 @@ class Fleet:
         """`step` for a fleet of one, scored on floats: a state ``(3,)`` in, a transition
         of floats out (the single env's step, without arrays of one)."""
         u = min(max(command, -u_max), u_max)
-        moved = self._advance(state[None], np.array([u]), self.disturbance(np.array([steps])))
-        after = (float(moved[0][0]), float(moved[1][0]), float(moved[2][0]))
+        d = float(self.disturbance(np.array([steps]))[0])
         before = (float(state[0]), float(state[1]), float(state[2]))
+        after = self._advance_one(state, before, u, d)
         car = self.cars[0]
         t = self._scored(before, after, u, command, u_max, car if car.l != self.p.l else self.p)
         self._refill(np.zeros(1, dtype=np.intp), np.array([steps + 1]), [rng])

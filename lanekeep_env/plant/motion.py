@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from lanekeep_env.core import ops
 from lanekeep_env.model import vehicle
 from lanekeep_env.model.vehicle import CHANNELS
 
@@ -105,64 +106,156 @@ def _first_order_hold(A: Array, B: Array, h: float) -> tuple[Array, Array, Array
     return E[..., :nb, :nb], E[..., :nb, nb], E[..., :nb, nb + 1], E[..., :nb, nb + 2]
 
 
+class FlatMotion(NamedTuple):
+    """A `Motion` as the componentwise math reads it: each matrix flattened row by row, so
+    that entry ``(i, k)`` of an ``r x c`` matrix is ``M[i * c + k]``, a number (one car, or
+    every car alike) or an ``(N,)`` array (a car each); floats for the single env, arrays for a
+    batch, 1-d arrays in compiled code. ``hold_inputs`` are the columns ``hold_start``,
+    ``hold_slope`` and ``hold_disturbance`` side by side; ``decay`` is the lag's over a
+    substep ``h`` (0 without lag), ``period_decay`` over the whole period."""
+
+    Phi: Any
+    Gamma: Any
+    hold_state: Any
+    hold_inputs: Any
+    xi: Any
+    V: Any
+    rate: float | None
+    kinematic: bool
+    substeps: int
+    h: float
+    decay: Any
+    period_decay: Any
+
+
+def flat_motion(m: Motion, dt: float) -> FlatMotion:
+    """``m`` flattened for `step` (see `FlatMotion`)."""
+    h = dt / m.substeps
+    lagged = m.xi > 0
+    with np.errstate(divide="ignore"):  # no lag: the decay is 0 either way
+        decay = np.exp(-h / np.where(lagged, m.xi, 1.0)) * lagged
+        period_decay = np.exp(-dt / np.where(lagged, m.xi, 1.0)) * lagged
+    inputs = np.stack([m.hold_start, m.hold_slope, m.hold_disturbance], axis=-1)
+    return FlatMotion(
+        *(None if M is None else _flat(M, m.per_car) for M in (m.Phi, m.Gamma)),
+        _flat(m.hold_state, m.per_car),
+        _flat(inputs, m.per_car),
+        m.xi,
+        m.V,
+        m.rate,
+        m.kinematic,
+        m.substeps,
+        h,
+        decay,
+        period_decay,
+    )
+
+
+def _flat(M: Array, per_car: bool) -> Array:
+    """``(r, c)`` as ``(r c,)``; per car, ``(N, r, c)`` as ``(r c, N)``."""
+    return M.reshape(len(M), -1).T if per_car else M.reshape(-1)
+
+
+def as_floats(fm: FlatMotion) -> FlatMotion:
+    """A shared car's `FlatMotion` in Python floats: the single env's step, a few microseconds."""
+    return fm._replace(
+        **{
+            name: value.tolist() if value.ndim else float(value)
+            for name, value in fm._asdict().items()
+            if isinstance(value, np.ndarray)
+        }
+    )
+
+
 def propagate(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
     """The plant states ``z`` ``(N, n)`` one period later, under the held command ``u`` and
-    disturbance ``d`` ``(N,)``. Without lag the steering takes the command at once."""
-    z = z.copy()
-    z[:, 2] = np.where(m.xi == 0, u, z[:, 2])
-    if m.Phi is None or m.Gamma is None:
-        return _substeps(z, u, d, m, dt)
-    exact = _matvec(m.Phi, z) + _matvec(m.Gamma, np.stack([u, d], axis=-1))
-    if m.rate is None:
+    disturbance ``d`` ``(N,)``: `exact_period`, or `substepped` for the cars where that is
+    needed (the kinematic model; a rate limit that `binds`)."""
+    fm = flat_motion(m, dt)
+    columns = steered(tuple(z[:, i] for i in range(z.shape[1])), u, fm.xi)
+    if fm.Phi is None:
+        return _stacked(substepped(fm, columns, u, d))
+    exact = _stacked(exact_period(fm, columns, u, d))
+    if fm.rate is None:
         return exact
-    rows = np.flatnonzero(_binds(z[:, 2], u, m, dt))
+    rows = np.flatnonzero(binds(fm, columns[2], u))
     if len(rows):
-        exact[rows] = _substeps(z[rows], u[rows], d[rows], m.rows(rows), dt)
+        few = flat_motion(m.rows(rows), dt)
+        exact[rows] = _stacked(substepped(few, tuple(c[rows] for c in columns), u[rows], d[rows]))
     return exact
 
 
-def _binds(e: Array, u: Array, m: Motion, dt: float) -> NDArray[np.bool_]:
+def one_period(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any, ...]:
+    """`propagate` for one car: its components ``z`` one period later (floats, or compiled
+    code, where a branch on the car is cheap)."""
+    z = steered(z, u, fm.xi)
+    if fm.Phi is None or (fm.rate is not None and binds(fm, z[2], u)):
+        return substepped(fm, z, u, d)
+    return exact_period(fm, z, u, d)
+
+
+def _stacked(columns: tuple[Any, ...]) -> Array:
+    return np.stack(np.broadcast_arrays(*columns), axis=1)
+
+
+def steered(z: tuple[Any, ...], u: Any, xi: Any) -> tuple[Any, ...]:
+    """``z`` with the steering ``e`` (index 2) set to the command where there is no lag."""
+    return z[:2] + (ops.select(xi == 0, u, z[2]),) + z[3:]  # noqa: RUF005 (see `substep`)
+
+
+def exact_period(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any, ...]:
+    """``Phi z + Gamma [u, d]``: one period of a linear car, exactly."""
+    return affine(fm.Phi, z, fm.Gamma, (u, d))
+
+
+def binds(fm: FlatMotion, e: Any, u: Any) -> Any:
     """Whether the rate limit can bind in the period: the lag's rate ``|u - e|/xi`` is largest
     at its start, and the limit ``rate (1 + e^2)`` smallest at the smallest ``|e|`` passed."""
-    assert m.rate is not None
-    end = u + (e - u) * np.exp(-dt / m.xi)
-    smallest = np.where(e * end < 0.0, 0.0, np.minimum(e * e, end * end))
-    return np.abs(u - e) > m.xi * m.rate * (1.0 + smallest)
+    end = u + (e - u) * fm.period_decay
+    smallest = ops.select(e * end < 0.0, 0.0, ops.minimum(e * e, end * end))
+    return ops.absolute(u - e) > fm.xi * fm.rate * (1.0 + smallest)
 
 
-def _substeps(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
-    h = dt / m.substeps
-    decay = np.exp(-h / np.where(m.xi > 0, m.xi, 1.0)) * (m.xi > 0)
-    body = _besides_e(z.shape[1])
-    for _ in range(m.substeps):
-        e = z[:, 2]
-        e_next = u + (e - u) * decay
-        if m.rate is not None:  # the motor turns the wheels at most rate h in the substep
-            ramp = np.tan(np.arctan(e) + np.sign(u - e) * m.rate * h)
-            e_next = np.where(np.abs(ramp - e) < np.abs(e_next - e), ramp, e_next)
-        rest = z[:, body]
-        slope = (e_next - e) / h
-        moved = (
-            _matvec(m.hold_state, rest)
-            + _scaled(m.hold_start, e)
-            + _scaled(m.hold_slope, slope)
-            + _scaled(m.hold_disturbance, d)
-        )
-        if m.kinematic:  # model (1): V sin(psi) where (3) has V psi
-            bend = np.sin(rest[:, 1]) - rest[:, 1] + np.sin(moved[:, 1]) - moved[:, 1]
-            moved[:, 0] += m.V * h / 2.0 * bend
-        z = np.insert(moved, 2, e_next, axis=1)
+def substepped(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any, ...]:
+    """One period in `FlatMotion.substeps` substeps (see the module docstring)."""
+    for _ in range(fm.substeps):
+        z = substep(fm, z, u, d)
     return z
+
+
+def substep(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any, ...]:
+    """One substep: ``e`` as the slower of the lag and the rate limit, the rest of the car
+    exactly for ``e`` linear between the substep's ends."""
+    e = z[2]
+    e_next = u + (e - u) * fm.decay
+    if fm.rate is not None:  # the motor turns the wheels at most rate h in the substep
+        ramp = ops.tan(ops.arctan(e) + ops.sign(u - e) * fm.rate * fm.h)
+        e_next = ops.select(ops.absolute(ramp - e) < ops.absolute(e_next - e), ramp, e_next)
+    body = z[:2] + z[3:]
+    slope = (e_next - e) / fm.h
+    moved = affine(fm.hold_state, body, fm.hold_inputs, (e, slope, d))
+    if fm.kinematic:  # model (1): V sin(psi) where (3) has V psi
+        bend = ops.sin(body[1]) - body[1] + ops.sin(moved[1]) - moved[1]
+        moved = (moved[0] + fm.V * fm.h / 2.0 * bend,) + moved[1:]  # noqa: RUF005
+    # Concatenated, not starred: numba compiles `a + (x,) + b` and fails on `(*a, x, *b)`.
+    return moved[:2] + (e_next,) + moved[2:]  # noqa: RUF005
+
+
+def affine(M: Any, z: tuple[Any, ...], B: Any, w: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``M z + B w`` for flat ``M`` ``(n x n)`` and ``B`` ``(n x len(w))``, each row summed
+    in one fixed order, so that numpy, floats and compiled code agree bit for bit."""
+    return tuple(row_dot(M, i, z) + row_dot(B, i, w) for i in range(len(z)))
+
+
+def row_dot(M: Any, i: int, z: tuple[Any, ...]) -> Any:
+    """Row ``i`` of the flat matrix ``M`` (``len(z)`` columns) times ``z``, left to right."""
+    n = len(z)
+    total = M[i * n] * z[0]
+    for k in range(1, n):
+        total = total + M[i * n + k] * z[k]
+    return total
 
 
 def _besides_e(n: int) -> list[int]:
     """The state indices of the car but its steering ``e`` (index 2)."""
     return [i for i in range(n) if i != 2]
-
-
-def _scaled(column: Array, x: Array) -> Array:
-    return column * x[:, None]
-
-
-def _matvec(M: Array, z: Array) -> Array:
-    return z @ M.T if M.ndim == 2 else (M @ z[:, :, None])[:, :, 0]
