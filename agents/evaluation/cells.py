@@ -197,11 +197,6 @@ class Cell:
         """The env's plant options (``lanekeep_env.plant``) of the cell; empty by default."""
         return plant_options.plant_kwargs(self)
 
-    @property
-    def plain_plant(self) -> bool:
-        """No plant option: the car is the filters' model, up to its lag and speed."""
-        return self.model != "dynamic" and not self.plant_kwargs()
-
     def _check_xi_filter(self) -> None:
         if self.xi_filter is None:
             return

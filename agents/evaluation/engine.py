@@ -11,12 +11,14 @@ runs controllers with a pure ``command`` on the linear model in one compiled loo
 functions, on straight and curved roads. ``"auto"`` takes the fused path where it can and
 numba is installed.
 
-Which cells go where: the fused path runs the linear model without plant options on the
-``center`` task, for any car parameters (``l``, ``w``, ...) and any road (a name, a ``Road``,
-a ``RandomRoads``), with a controller that has the project's pure ``command`` and ``gains``
-(the named ``linear``, ``limit``, ``bangbang``, or an object or class of one's own written so);
-the numpy path runs everything else: ``random``, a model ``.zip``, a controller with ``predict``
-alone, the plant options, the ``kinematic`` and ``dynamic`` models and the ``track`` task.
+Which cells go where: the fused path runs the ``center`` task with a controller that has the
+project's pure ``command`` and ``gains`` (the named ``linear``, ``limit``, ``bangbang``, or an
+object or class of one's own written so), for model (3) with any car parameters on any road (a
+name, a ``Road``, a ``RandomRoads``), and for every linear car of the plant options on the
+straight road: the dynamic model, a disturbance (constant or gusts), a steering-rate limit and
+observation noise (`agents.evaluation.fused_plant`). The numpy path runs everything else:
+``random``, a model ``.zip``, a controller with ``predict`` alone, the ``kinematic`` model,
+randomised cars, the tyre-model filters (``filter_model="dynamic"``) and the ``track`` task.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from agents.controllers.scripted import CONTROLLERS
 from agents.controllers.specs import controller_name
 from agents.evaluation import fused, policies, roads, statistics
 from agents.evaluation.cells import FILTER_NAMES, Cell
+from agents.evaluation.fused_plant import Sensed, fusable
 from agents.evaluation.statistics import EpisodeStats
 from agents.rl.tasks import TrackTask, VectorTrackTask
 from lanekeep_env import compiled
@@ -98,12 +101,22 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
         if not fusable:
             raise ValueError(
                 f"path='fused' cannot run {cell}: it needs numba (pip install "
-                "'lanekeep-lag[fast]'), the linear model without plant options, the center task "
-                "and a controller with a pure command (linear, limit, bangbang)"
+                "'lanekeep-lag[fast]'), model (3) or the dynamic model (not kinematic, not "
+                "randomised), a filter of model (3), the center task and a controller with a "
+                "pure command (linear, limit, bangbang)"
             )
         roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
+        plant = Sensed(car.plant, cell.seed, cell.true_state)
         return fused.run(
-            policy, cell.design(), car.params, car.dt, car.u_max, states, car.max_steps, roads
+            policy,
+            cell.design(),
+            car.params,
+            car.dt,
+            car.u_max,
+            states,
+            car.max_steps,
+            roads,
+            plant,
         )
     return run_numpy(cell, policy, states)
 
@@ -114,7 +127,12 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
         if isinstance(cell.controller, str) and cell.controller.endswith(".zip"):
             return False  # a model: never fused, and not loaded to be told so
         policy = policies.cell_policy(cell)
-    return cell.plain_plant and fused.supports(policy, cell.model, cell.task)
+    design = cell.design()
+    return (
+        fusable(cell.car().plant)
+        and (design is None or design.tyres is None)  # the tyre model's filters: numpy
+        and fused.supports(policy, cell.task)
+    )
 
 
 def run_numpy(

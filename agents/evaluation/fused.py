@@ -28,6 +28,15 @@ from numpy.typing import NDArray
 
 from agents.evaluation import fused_rules as rules
 from agents.evaluation import statistics
+from agents.evaluation.fused_plant import (
+    NO_PLANT,
+    PlantArrays,
+    PlantSpec,
+    Sensed,
+    plant_arrays,
+    plant_rules,
+    spec_of,
+)
 from agents.evaluation.statistics import EpisodeStats
 from lanekeep_env import compiled
 from lanekeep_env.core import ops
@@ -55,11 +64,11 @@ if len(STAT_DTYPES) != len(EpisodeStats._fields):
     )
 
 
-def supports(policy: Any, model: str, task: str) -> bool:
-    """Whether the fused path can run this controller on this model and task."""
+def supports(policy: Any, task: str) -> bool:
+    """Whether the fused path can run this controller on this task (and its car, where
+    `agents.evaluation.fused_plant.fusable` says so)."""
     return (
         compiled.numba is not None
-        and model == "linear"
         and task == "center"
         and callable(getattr(policy, "command", None))
         and hasattr(policy, "gains")
@@ -68,17 +77,24 @@ def supports(policy: Any, model: str, task: str) -> bool:
 
 @lru_cache(maxsize=32)
 def _kernel(
-    command: Any, ahead: Any, barrier: str | None, sampled: bool, feedforward: str | None
+    command: Any,
+    ahead: Any,
+    barrier: str | None,
+    sampled: bool,
+    feedforward: str | None,
+    plant: PlantSpec | None = None,
 ) -> Any:
     """The compiled loop for one controller law (and its road feedforward ``ahead``, or None),
-    filter, update rule and road knowledge (``feedforward=None``: a straight road), once per
-    process."""
+    filter, update rule, road knowledge (``feedforward=None``: a straight road) and plant
+    (None: model (3) alone), once per process."""
     numba = compiled.require_numba()
     params_record, zoh_record = compiled.params_record, compiled.zoh_record
     on_road = feedforward is not None
     decide = rules.decide_rule(barrier, sampled, feedforward)
     command_at = rules.command_rule(command, ahead, feedforward is not None)
     advance, margin = rules.motion_rules(feedforward is not None)
+    motion_of, state_of, keep_chassis, sensed, moved = plant_rules(plant, advance)
+    filter_reads_sensors = plant is not None and plant.noisy and not plant.true_state
 
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
@@ -128,18 +144,40 @@ def _kernel(
         grid: Any,
         tables: Any,
         first: int,
+        car: Any,
     ) -> None:
         travel, last = pc.V * dt, tables.shape[0] - 1
+        fm = motion_of(car.coefficients, car.scalars)
         for k in range(steps):
             running, doubtful = 0, 0
             for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
                 at, e = x[POSITION, j], min(first + j, last)  # the episode's place and road
                 s, st = load(x, j)
+                z = state_of(x, j)
                 alive = not st.violated
                 running += alive
-                u_d = command_at(gains, k, s, at, grid, tables, e)
-                u, active, singular = decide(s, at, grid, tables, e, u_d, pf, u_max, held, dt)
-                after = advance(m, s, u, at, grid, tables, e, travel)
+                seen = sensed(s, car.noise, first + j, k)
+                u_d = command_at(gains, k, seen, at, grid, tables, e)
+                read = seen if filter_reads_sensors else s
+                u, active, singular = decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt)
+                z_next = moved(
+                    m,
+                    fm,
+                    z,
+                    u,
+                    car.gusts,
+                    car.scalars,
+                    first + j,
+                    k,
+                    car.every,
+                    at,
+                    grid,
+                    tables,
+                    e,
+                    travel,
+                )
+                after = (z_next[0], z_next[1], z_next[2])
+                keep_chassis(x, j, z_next if alive else z)
                 h = barriers.lane_cbf(after, pn)
                 error = ops.absolute(after[0])  # the center task's reference is y = 0
                 st = statistics.accumulate(
@@ -175,12 +213,33 @@ def _kernel(
         steps: int,
         grid: Any,
         tables: Any,
+        coefficients: Any,
+        scalars: Any,
+        gusts: Any,
+        every: int,
+        noise: Any,
     ) -> None:
         for b in numba.prange(blocks.shape[0]):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
             pc, pn, pf = params_record(car), params_record(narrowed), params_record(flt)
             m, held = zoh_record(zoh_car), safety.Hold(zoh_record(zoh_flt), curvature, decay)
-            block(blocks[b], pc, pn, pf, m, held, gains, u_max, dt, steps, grid, tables, b * BLOCK)
+            plant = PlantArrays(coefficients, scalars, gusts, every, noise)
+            block(
+                blocks[b],
+                pc,
+                pn,
+                pf,
+                m,
+                held,
+                gains,
+                u_max,
+                dt,
+                steps,
+                grid,
+                tables,
+                b * BLOCK,
+                plant,
+            )
 
     return run
 
@@ -194,19 +253,28 @@ def run(
     states: NDArray[np.float64],
     steps: int,
     roads: tuple[Road, Params] | None = None,
+    plant: Sensed | None = None,
 ) -> EpisodeStats:
     """The statistics of episodes from ``states`` of ``policy`` under ``design`` (None: no
     filter) on the linear model with parameters ``car``, for at most ``steps`` periods of
     ``dt``. ``u_max`` is the car's steering limit. ``roads`` is ``(road, narrowed)`` on a curved
     road: one road for every episode, or a batch with a row per episode, and the lane narrowed
-    for it (the one the lane CBF h is measured in)."""
+    for it (the one the lane CBF h is measured in). ``plant`` is the car's plant options, the
+    seed of the first episode's generator and whether the filter reads the true state (see
+    `agents.evaluation.fused_plant`); None: model (3) alone."""
     compiled.require_numba()
-    if not supports(policy, "linear", "center"):
+    if not supports(policy, "center"):
         raise ValueError(f"the fused path needs a controller with a pure command, got {policy}")
     states = np.asarray(states, dtype=np.float64)
     rd, narrowed = roads if roads is not None else (straight(), car)
+    spec = None if plant is None else spec_of(plant.plant, plant.true_state)
+    arrays, chassis = NO_PLANT, np.zeros((0, len(states)))
+    if plant is not None and spec is not None:
+        arrays, chassis = plant_arrays(plant.plant, car, dt, states, steps, plant.seed)
     first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
-    rows = np.vstack([states.T, np.array([*first], dtype=np.float64), np.zeros((1, len(states)))])
+    rows = np.vstack(
+        [states.T, np.array([*first], dtype=np.float64), np.zeros((1, len(states))), chassis]
+    )
     blocks = _to_blocks(rows)
     flt = design.params if design else car
     zoh_flt, curvature, decay = (
@@ -220,6 +288,7 @@ def run(
         design.barrier if design else None,
         bool(design and design.sampled),
         feedforward,
+        spec,
     )
     compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
     kernel(
@@ -237,6 +306,7 @@ def run(
         steps,
         rd.s,
         np.ascontiguousarray(rd.table.reshape(-1, 4, len(rd.s))),
+        *arrays,
     )
     stats = _from_blocks(blocks, len(states))[3:POSITION]
     return EpisodeStats(*(row.astype(t) for row, t in zip(stats, STAT_DTYPES, strict=True)))

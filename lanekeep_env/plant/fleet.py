@@ -223,12 +223,46 @@ class Fleet:
         """A new gust, and a chunk of noise, for the cars ``rows`` whose turn it is."""
         dist, noise = self.plant.disturbance, self.plant.obs_noise
         if dist is not None and dist.profile == "gusts":
-            every = max(1, round(dist.gust_period / self.dt))
+            every = self.gust_every
             for row in rows[steps % every == 0].tolist():
                 self.gusts[row] = rngs[row].uniform(-dist.amplitude, dist.amplitude)
         if noise is not None:  # after the gust: each car's generator draws in this order
             for row in rows[steps % NOISE_CHUNK == 0].tolist():
                 self.noise[row] = rngs[row].normal(size=(NOISE_CHUNK, 3)) * noise
+
+    @property
+    def gust_every(self) -> int:
+        """The periods a gust is held: its ``gust_period`` in whole periods, at least one."""
+        dist = self.plant.disturbance
+        return 1 if dist is None else max(1, round(dist.gust_period / self.dt))
+
+    def schedule(self, rngs: Sequence[Any], steps: int) -> tuple[Array, Array]:
+        """Every gust and noise vector of ``steps`` periods of episodes that start now, car
+        ``i`` drawing with ``rngs[i]`` as `start` and `step` would have it draw: gusts
+        ``(N, G)``, one for each `gust_every` periods, and noise ``(N, steps, 3)`` (empty
+        where the plant has none). What a car draws does not depend on how it drives, so a
+        compiled loop can read it ahead (`agents.evaluation.fused_plant`)."""
+        n, dist, sigmas = len(rngs), self.plant.disturbance, self.plant.obs_noise
+        rows, every = np.arange(n), self.gust_every
+        gusts, noise = [], []
+        if sigmas is not None and (dist is None or dist.profile != "gusts"):
+            # Noise alone: a generator's normals come out the same drawn in one call as in
+            # chunks, and one call a car is ten times faster.
+            drawn = np.empty((n, -(-steps // NOISE_CHUNK) * NOISE_CHUNK, 3))
+            for i, rng in enumerate(rngs):
+                drawn[i] = rng.normal(size=drawn.shape[1:])
+            drawn *= sigmas  # as each chunk is scaled: elementwise
+            return np.zeros((n, 0)), drawn[:, :steps]
+        for t in range(steps):
+            self._refill(rows, np.full(n, t), rngs)
+            if dist is not None and dist.profile == "gusts" and t % every == 0:
+                gusts.append(self.gusts[:n].copy())
+            if self.plant.obs_noise is not None and t % NOISE_CHUNK == 0:
+                noise.append(self.noise[:n].copy())
+        return (
+            np.stack(gusts, axis=1) if gusts else np.zeros((n, 0)),
+            np.concatenate(noise, axis=1)[:, :steps] if noise else np.zeros((n, 0, 3)),
+        )
 
     @property
     def reports(self) -> bool:

@@ -137,7 +137,8 @@ def flat_motion(m: Motion, dt: float) -> FlatMotion:
         period_decay = np.exp(-dt / np.where(lagged, m.xi, 1.0)) * lagged
     inputs = np.stack([m.hold_start, m.hold_slope, m.hold_disturbance], axis=-1)
     return FlatMotion(
-        *(None if M is None else _flat(M, m.per_car) for M in (m.Phi, m.Gamma)),
+        None if m.Phi is None else _flat(m.Phi, m.per_car),
+        None if m.Gamma is None else _flat(m.Gamma, m.per_car),
         _flat(m.hold_state, m.per_car),
         _flat(inputs, m.per_car),
         m.xi,
@@ -158,13 +159,12 @@ def _flat(M: Array, per_car: bool) -> Array:
 
 def as_floats(fm: FlatMotion) -> FlatMotion:
     """A shared car's `FlatMotion` in Python floats: the single env's step, a few microseconds."""
-    return fm._replace(
-        **{
-            name: value.tolist() if value.ndim else float(value)
-            for name, value in fm._asdict().items()
-            if isinstance(value, np.ndarray)
-        }
-    )
+    floats: dict[str, Any] = {
+        name: value.tolist() if value.ndim else float(value)
+        for name, value in fm._asdict().items()
+        if isinstance(value, np.ndarray)
+    }
+    return fm._replace(**floats)
 
 
 def propagate(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:

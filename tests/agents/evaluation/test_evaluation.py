@@ -234,14 +234,12 @@ def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_
 @pytest.mark.parametrize(
     "kwargs",
     [
-        {"model": "dynamic", "tyres": "wet", "V": 20.0},
-        {"steer_rate_max": 1.0},
-        {"disturbance": 0.2},
-        {"obs_noise": (0.05, 0.005, 0.005)},
         {"randomize": (("xi", 0.2, 0.4), ("l", 2.6, 2.8))},
+        {"model": "kinematic", "steer_rate_max": 1.0},
+        {"model": "dynamic", "filter": "lccbf", "filter_model": "dynamic"},
     ],
 )
-def test_plant_cells_run_on_the_numpy_path_reproducibly(kwargs):
+def test_cells_the_fused_path_cannot_run_take_the_numpy_path_reproducibly(kwargs):
     cell = Cell(controller="limit", episodes=40, **kwargs)
     assert not evaluation.runs_fused(cell)
     a, b = evaluation.evaluate(cell), evaluation.evaluate(cell, path="numpy")
@@ -250,7 +248,7 @@ def test_plant_cells_run_on_the_numpy_path_reproducibly(kwargs):
         with pytest.raises(ImportError, match=r"lanekeep-lag\[fast\]"):
             evaluation.evaluate(cell, path="fused")
     else:
-        with pytest.raises(ValueError, match="without plant options"):
+        with pytest.raises(ValueError, match="not kinematic, not randomised"):
             evaluation.evaluate(cell, path="fused")
 
 
