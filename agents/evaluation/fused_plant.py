@@ -157,7 +157,9 @@ def _motion_of(jit: Any, size: int) -> Any:
     ends = np.cumsum([0, size * size, 2 * size, body * body, 3 * body]).tolist()
     a, b, c, d, last = ends
     n_phi, n_gamma, n_state, n_inputs = (ends[i + 1] - ends[i] for i in range(4))
-    from numba.np.unsafe.ndarray import to_fixed_tuple as tupled  # numba is there: compiling
+    from numba.np.unsafe.ndarray import to_fixed_tuple  # numba is there: this compiles
+
+    tupled: Any = to_fixed_tuple  # an intrinsic: typed by numba, not by its Python signature
 
     def motion_of(coefficients: Any, scalars: Any) -> Any:
         return FlatMotion(
