@@ -18,7 +18,7 @@ import math
 import os
 import time
 from dataclasses import fields
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any
 
 import numpy as np
@@ -161,45 +161,15 @@ if numba is not None:
 
         return integral
 
-    @overload(motion.affine)
+    @overload(motion.affine, inline="always")
     def _affine(M: Any, z: Any, B: Any, w: Any) -> Any:
-        """``M z + B w`` as a tuple of its ``len(z)`` rows: numba builds no tuple in a loop."""
-        row = motion.row_dot
-
-        def two(M: Any, z: Any, B: Any, w: Any) -> Any:
-            return (row(M, 0, z) + row(B, 0, w), row(M, 1, z) + row(B, 1, w))
-
-        def three(M: Any, z: Any, B: Any, w: Any) -> Any:
-            return (
-                row(M, 0, z) + row(B, 0, w),
-                row(M, 1, z) + row(B, 1, w),
-                row(M, 2, z) + row(B, 2, w),
-            )
-
-        def four(M: Any, z: Any, B: Any, w: Any) -> Any:
-            return (
-                row(M, 0, z) + row(B, 0, w),
-                row(M, 1, z) + row(B, 1, w),
-                row(M, 2, z) + row(B, 2, w),
-                row(M, 3, z) + row(B, 3, w),
-            )
-
-        def five(M: Any, z: Any, B: Any, w: Any) -> Any:
-            return (
-                row(M, 0, z) + row(B, 0, w),
-                row(M, 1, z) + row(B, 1, w),
-                row(M, 2, z) + row(B, 2, w),
-                row(M, 3, z) + row(B, 3, w),
-                row(M, 4, z) + row(B, 4, w),
-            )
-
-        sizes = {2: two, 3: three, 4: four, 5: five}
-        if len(z) not in sizes:
-            raise TypeError(f"compiled motion: 2 to 5 components, got {len(z)}")
-        return sizes[len(z)]
+        """``M z + B w`` written out with constant indices, each row's sum left to right as
+        `lanekeep_env.plant.motion.row_dot` adds it: straight-line code on the tuples' own
+        entries, which LLVM vectorises across cars (a loop over a tuple, or an index it must
+        compute, it did not: the dynamic car ran five times slower)."""
+        return _affine_written_out(len(z), len(w))
 
     for _fn in (
-        motion.row_dot,
         motion.steered,
         motion.exact_period,
         motion.binds,
@@ -271,6 +241,24 @@ if numba is not None:
     def zoh_record(a: Any) -> Any:
         """`zoh_array` back into `ZohCoefficients`."""
         return dynamics.ZohCoefficients(a[0], a[1], a[2], a[3], a[4], a[5], a[6])
+
+
+@cache
+def _affine_written_out(n: int, inputs: int) -> Any:
+    """`lanekeep_env.plant.motion.affine` for ``n`` states and ``inputs`` inputs as source
+    with constant indices (the same sums in the same order), compiled into the caller."""
+
+    def dot(matrix: str, vector: str, i: int, size: int) -> str:
+        return " + ".join(f"{matrix}[{i * size + k}] * {vector}[{k}]" for k in range(size))
+
+    rows = [f"{dot('M', 'z', i, n)} + ({dot('B', 'w', i, inputs)})" for i in range(n)]
+    # Annotated as the overload is (exec keeps this module's postponed annotations): numba
+    # compares the two signatures.
+    arguments = ", ".join(f"{name}: Any" for name in "MzBw")
+    source = f"def affine({arguments}) -> Any:\n    return ({', '.join(rows)},)\n"
+    namespace: dict[str, Any] = {}
+    exec(source, namespace)  # our own template: numbers and names only
+    return namespace["affine"]
 
 
 def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:

@@ -33,6 +33,7 @@ import wrappers.vector
 from agents import evaluation
 from agents.controllers.linear import LinearController
 from agents.evaluation import fused
+from agents.evaluation.fused_plant import Sensed
 from agents.reporting.benchmarks import interleaved_medians, report_rates
 from lanekeep_env import compiled
 from lanekeep_env.model import lane
@@ -60,7 +61,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--plant",
         action="store_true",
-        help="add the plant options' rows: the dynamic model, a rate limit",
+        help="add the plant options' rows: the dynamic model, a rate limit (vector env and "
+        "fused cell)",
     )
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
     return parser.parse_args()
@@ -93,7 +95,10 @@ def main(args: argparse.Namespace) -> dict[str, float]:
         name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
     }
     name = f"fused evaluation, linear + {args.fused_filter}"
-    measurements[name] = fused_cell(n, args.fused_filter, args.fused_init_set, args.road)
+    cell = {"filter": args.fused_filter, "init_set": args.fused_init_set, "road": args.road}
+    measurements[name] = fused_cell(n, cell)
+    for label, kwargs in PLANTS.items() if args.plant else ():
+        measurements[f"{name}, {label}"] = fused_cell(n, {**cell, **kwargs})
     results = interleaved_medians(measurements, args.rounds)
     threads = compiled.kernel_threads(n) if compiled.numba else 0
     return report_rates(
@@ -123,21 +128,20 @@ def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
     return actions.shape[0] * env.num_envs / (time.perf_counter() - start)
 
 
-def fused_cell(n: int, filt: str, init_set: str, road: str) -> Callable[[], float]:
-    """A measurement of one fused cell of ``n`` episodes, compiled and its states and roads
-    drawn first."""
-    cell = evaluation.Cell(
-        controller="linear", filter=filt, episodes=n, init_set=init_set, road=road
-    )
+def fused_cell(n: int, settings: dict[str, Any]) -> Callable[[], float]:
+    """A measurement of one fused cell of ``n`` episodes of LinearController (4) with the
+    `agents.evaluation.Cell` arguments ``settings``, compiled and its states, roads and (for
+    plant options) draws made first."""
+    cell = evaluation.Cell(controller="linear", episodes=n, **settings)
     car, design, states = cell.car(), cell.design(), evaluation.initial_states(cell)
     policy = LinearController()
     roads = (evaluation.episode_roads(cell), car.course.narrowed) if car.course.curved else None
-    p = car.params
+    p, plant = car.params, Sensed(car.plant, cell.seed, cell.true_state)
 
     def run(states: np.ndarray) -> float:
         return float(
             fused.run(
-                policy, design, p, car.dt, car.u_max, states, car.max_steps, roads
+                policy, design, p, car.dt, car.u_max, states, car.max_steps, roads, plant
             ).steps.sum()
         )
 

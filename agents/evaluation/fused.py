@@ -29,8 +29,8 @@ from numpy.typing import NDArray
 from agents.evaluation import fused_rules as rules
 from agents.evaluation import statistics
 from agents.evaluation.fused_plant import (
+    CHASSIS_ROW,
     NO_PLANT,
-    PlantArrays,
     PlantSpec,
     Sensed,
     plant_arrays,
@@ -95,6 +95,143 @@ def _kernel(
     advance, margin = rules.motion_rules(feedforward is not None)
     motion_of, state_of, keep_chassis, sensed, moved = plant_rules(plant, advance)
     filter_reads_sensors = plant is not None and plant.noisy and not plant.true_state
+    # The dynamic car's period (a 5 x 5 matrix), the filter and the statistics in one loop
+    # body: LLVM did not vectorise it (5x slower). Split, each loop is vectorised: the filter's
+    # loop leaves each command, with its flags, in three scratch rows of the block, the car's
+    # loop moves the car, and the main loop scores where it went.
+    split = plant is not None and plant.size > 3
+    scratch = CHASSIS_ROW + (0 if plant is None else plant.size - 3)
+
+    @numba.njit(inline="always")
+    def control(
+        s: Any,
+        k: int,
+        i: int,
+        at: float,
+        e: int,
+        noise: Any,
+        gains: Any,
+        grid: Any,
+        tables: Any,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:  # the command as the controller sends it and the filter corrects it
+        seen = sensed(s, noise, i, k)
+        u_d = command_at(gains, k, seen, at, grid, tables, e)
+        read = seen if filter_reads_sensors else s
+        return decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt)
+
+    @numba.njit(inline="always")
+    def control_of(
+        x: Any,
+        j: int,
+        s: Any,
+        k: int,
+        i: int,
+        at: float,
+        e: int,
+        noise: Any,
+        gains: Any,
+        grid: Any,
+        tables: Any,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> Any:
+        if split:  # left by the filter's loop
+            return x[scratch, j], x[scratch + 1, j] != 0.0, x[scratch + 2, j] != 0.0
+        return control(s, k, i, at, e, noise, gains, grid, tables, pf, u_max, held, dt)
+
+    @numba.njit(inline="always")
+    def moved_of(
+        x: Any,
+        j: int,
+        m: Any,
+        fm: Any,
+        z: Any,
+        u: float,
+        gusts: Any,
+        amplitude: float,
+        i: int,
+        k: int,
+        every: int,
+        at: float,
+        grid: Any,
+        tables: Any,
+        e: int,
+        travel: float,
+    ) -> Any:
+        if split:  # moved by the car's loop
+            return z
+        return moved(m, fm, z, u, gusts, amplitude, i, k, every, at, grid, tables, e, travel)
+
+    @numba.njit(inline="always")
+    def car_loop(
+        x: Any,
+        k: int,
+        first: int,
+        m: Any,
+        fm: Any,
+        gusts: Any,
+        amplitude: float,
+        every: int,
+        grid: Any,
+        tables: Any,
+        travel: float,
+    ) -> None:
+        if not split:
+            return
+        for j in range(x.shape[1]):  # a vector loop of its own
+            z = state_of(x, j)
+            z_next = moved(
+                m,
+                fm,
+                z,
+                x[scratch, j],
+                gusts,
+                amplitude,
+                first + j,
+                k,
+                every,
+                0.0,
+                grid,
+                tables,
+                0,
+                travel,
+            )
+            z_next = z_next if x[3, j] == 0.0 else z  # an episode that has ended stays
+            x[0, j], x[1, j], x[2, j] = z_next[0], z_next[1], z_next[2]
+            keep_chassis(x, j, z_next)
+
+    @numba.njit(inline="always")
+    def control_loop(
+        x: Any,
+        k: int,
+        first: int,
+        last: int,
+        noise: Any,
+        gains: Any,
+        grid: Any,
+        tables: Any,
+        pf: Any,
+        u_max: float,
+        held: Any,
+        dt: float,
+    ) -> None:
+        if not split:
+            return
+        for j in range(x.shape[1]):  # a vector loop of its own
+            at, e = x[POSITION, j], min(first + j, last)
+            s = (x[0, j], x[1, j], x[2, j])
+            u, active, singular = control(
+                s, k, first + j, at, e, noise, gains, grid, tables, pf, u_max, held, dt
+            )
+            x[scratch, j] = u
+            x[scratch + 1, j] = 1.0 if active else 0.0
+            x[scratch + 2, j] = 1.0 if singular else 0.0
 
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
@@ -144,11 +281,20 @@ def _kernel(
         grid: Any,
         tables: Any,
         first: int,
-        car: Any,
+        coefficients: Any,
+        scalars: Any,
+        gusts: Any,
+        every: int,
+        noise: Any,
     ) -> None:
+        # The plant's arrays come as arguments: an array taken out of a tuple is a local that
+        # the loop reference-counts, and that stopped LLVM vectorising it (3x slower).
         travel, last = pc.V * dt, tables.shape[0] - 1
-        fm = motion_of(car.coefficients, car.scalars)
+        fm = motion_of(coefficients, scalars)  # numbers and tuples of numbers only
+        amplitude = scalars[7]  # read here: a load in the loop stopped it vectorising
         for k in range(steps):
+            control_loop(x, k, first, last, noise, gains, grid, tables, pf, u_max, held, dt)
+            car_loop(x, k, first, m, fm, gusts, amplitude, every, grid, tables, travel)
             running, doubtful = 0, 0
             for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
                 at, e = x[POSITION, j], min(first + j, last)  # the episode's place and road
@@ -156,20 +302,21 @@ def _kernel(
                 z = state_of(x, j)
                 alive = not st.violated
                 running += alive
-                seen = sensed(s, car.noise, first + j, k)
-                u_d = command_at(gains, k, seen, at, grid, tables, e)
-                read = seen if filter_reads_sensors else s
-                u, active, singular = decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt)
-                z_next = moved(
+                u, active, singular = control_of(
+                    x, j, s, k, first + j, at, e, noise, gains, grid, tables, pf, u_max, held, dt
+                )
+                z_next = moved_of(
+                    x,
+                    j,
                     m,
                     fm,
                     z,
                     u,
-                    car.gusts,
-                    car.scalars,
+                    gusts,
+                    amplitude,
                     first + j,
                     k,
-                    car.every,
+                    every,
                     at,
                     grid,
                     tables,
@@ -223,7 +370,6 @@ def _kernel(
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
             pc, pn, pf = params_record(car), params_record(narrowed), params_record(flt)
             m, held = zoh_record(zoh_car), safety.Hold(zoh_record(zoh_flt), curvature, decay)
-            plant = PlantArrays(coefficients, scalars, gusts, every, noise)
             block(
                 blocks[b],
                 pc,
@@ -238,7 +384,11 @@ def _kernel(
                 grid,
                 tables,
                 b * BLOCK,
-                plant,
+                coefficients,
+                scalars,
+                gusts,
+                every,
+                noise,
             )
 
     return run
@@ -272,8 +422,15 @@ def run(
     if plant is not None and spec is not None:
         arrays, chassis = plant_arrays(plant.plant, car, dt, states, steps, plant.seed)
     first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
+    scratch = np.zeros((3 if spec is not None and spec.size > 3 else 0, len(states)))
     rows = np.vstack(
-        [states.T, np.array([*first], dtype=np.float64), np.zeros((1, len(states))), chassis]
+        [
+            states.T,
+            np.array([*first], dtype=np.float64),
+            np.zeros((1, len(states))),
+            chassis,
+            scratch,
+        ]
     )
     blocks = _to_blocks(rows)
     flt = design.params if design else car

@@ -129,7 +129,7 @@ def plant_rules(spec: PlantSpec | None, advance: Any) -> tuple[Any, Any, Any, An
     """The compiled rules of ``spec``'s plant (None: model (3) alone, moved by ``advance``):
     ``motion_of(coefficients, scalars)`` (its `FlatMotion`, once a block), ``state_of(x, j)``
     and ``keep_chassis(x, j, z)`` (the car's rows of a block), ``sensed(s, noise, e, k)`` (what
-    its sensors read) and ``moved(m, fm, z, u, gusts, scalars, i, k, every, at, grid, tables, e,
+    its sensors read) and ``moved(m, fm, z, u, gusts, amplitude, i, k, every, at, grid, tables, e,
     travel)`` (one period, under the period's disturbance; ``i`` the episode, ``k`` the
     period)."""
     jit = compiled.require_numba().njit(inline="always", error_model="numpy")
@@ -205,9 +205,10 @@ def _sensed(jit: Any, noisy: bool) -> Any:
 
 
 def _moved(jit: Any, spec: PlantSpec) -> Any:
-    """One period of the car under the period's disturbance: the gust in force, the constant,
-    or none."""
-    gusty, constant, rated = spec.disturbance == "gusts", spec.disturbance == "constant", spec.rate
+    """One period of the car under the period's disturbance. Each choice is made here, in
+    Python: a branch left in the loop, even one never taken, stopped LLVM vectorising it."""
+    disturbed = _disturbance_rule(jit, spec.disturbance)
+    period = motion.one_period if spec.rate else _exact_rule(jit)
 
     def moved(
         m: Any,
@@ -215,7 +216,7 @@ def _moved(jit: Any, spec: PlantSpec) -> Any:
         z: Any,
         u: float,
         gusts: Any,
-        scalars: Any,
+        amplitude: float,
         i: int,
         k: int,
         every: int,
@@ -225,15 +226,27 @@ def _moved(jit: Any, spec: PlantSpec) -> Any:
         e: int,
         travel: float,
     ) -> Any:
-        if gusty:  # the gust in force: the episode's (a padded one reads the last one's)
-            d = gusts[min(i, gusts.shape[0] - 1), k // every]
-        else:
-            d = scalars[7] if constant else 0.0
-        if rated:  # a branch on the car: the substeps where the limit binds
-            return motion.one_period(fm, z, u, d)
-        return motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d)
+        return period(fm, z, u, disturbed(gusts, amplitude, i, k, every))
 
     return jit(moved)
+
+
+def _exact_rule(jit: Any) -> Any:
+    return jit(lambda fm, z, u, d: motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d))
+
+
+def _disturbance_rule(jit: Any, profile: str | None) -> Any:
+    """The disturbance over period ``k`` of episode ``i``: the gust in force (a padded
+    episode reads the last one's), the constant ``amplitude``, or none."""
+
+    def gust(gusts: Any, amplitude: float, i: int, k: int, every: int) -> float:
+        return gusts[min(i, gusts.shape[0] - 1), k // every]
+
+    if profile == "gusts":
+        return jit(gust)
+    if profile == "constant":
+        return jit(lambda gusts, amplitude, i, k, every: amplitude)
+    return jit(lambda gusts, amplitude, i, k, every: 0.0)
 
 
 def _moved_by(jit: Any, advance: Any) -> Any:
@@ -243,7 +256,7 @@ def _moved_by(jit: Any, advance: Any) -> Any:
         z: Any,
         u: float,
         gusts: Any,
-        scalars: Any,
+        amplitude: float,
         i: int,
         k: int,
         every: int,
