@@ -26,10 +26,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.evaluation import fused_plant, statistics
 from agents.evaluation import fused_rules as rules
-from agents.evaluation import statistics
 from agents.evaluation.fused_plant import (
-    CHASSIS_ROW,
     NO_PLANT,
     PlantSpec,
     Sensed,
@@ -93,23 +92,18 @@ def _kernel(
     decide = rules.decide_rule(barrier, sampled, feedforward)
     command_at = rules.command_rule(command, ahead, feedforward is not None)
     advance, margin = rules.motion_rules(feedforward is not None)
-    motion_of, state_of, keep_chassis, sensed, moved = plant_rules(plant, advance)
+    motion_of, state_of, keep_chassis, feed, sensed, moved = plant_rules(plant, advance)
     filter_reads_sensors = plant is not None and plant.noisy and not plant.true_state
-    # The dynamic car's period (a 5 x 5 matrix), the filter and the statistics in one loop
-    # body: LLVM did not vectorise it (5x slower). Split, each loop is vectorised: the filter's
-    # loop leaves each command, with its flags, in three scratch rows of the block, the car's
-    # loop moves the car, and the main loop scores where it went.
-    split = plant is not None and plant.size > 3
-    scratch = CHASSIS_ROW + (0 if plant is None else plant.size - 3)
+    split, scratch = fused_plant.split(plant), fused_plant.layout_of(plant).control
 
     @numba.njit(inline="always")
     def control(
+        x: Any,
+        j: int,
         s: Any,
         k: int,
-        i: int,
         at: float,
         e: int,
-        noise: Any,
         gains: Any,
         grid: Any,
         tables: Any,
@@ -118,7 +112,7 @@ def _kernel(
         held: Any,
         dt: float,
     ) -> Any:  # the command as the controller sends it and the filter corrects it
-        seen = sensed(s, noise, i, k)
+        seen = sensed(x, j, s)
         u_d = command_at(gains, k, seen, at, grid, tables, e)
         read = seen if filter_reads_sensors else s
         return decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt)
@@ -129,10 +123,8 @@ def _kernel(
         j: int,
         s: Any,
         k: int,
-        i: int,
         at: float,
         e: int,
-        noise: Any,
         gains: Any,
         grid: Any,
         tables: Any,
@@ -143,7 +135,7 @@ def _kernel(
     ) -> Any:
         if split:  # left by the filter's loop
             return x[scratch, j], x[scratch + 1, j] != 0.0, x[scratch + 2, j] != 0.0
-        return control(s, k, i, at, e, noise, gains, grid, tables, pf, u_max, held, dt)
+        return control(x, j, s, k, at, e, gains, grid, tables, pf, u_max, held, dt)
 
     @numba.njit(inline="always")
     def moved_of(
@@ -153,11 +145,7 @@ def _kernel(
         fm: Any,
         z: Any,
         u: float,
-        gusts: Any,
         amplitude: float,
-        i: int,
-        k: int,
-        every: int,
         at: float,
         grid: Any,
         tables: Any,
@@ -166,53 +154,17 @@ def _kernel(
     ) -> Any:
         if split:  # moved by the car's loop
             return z
-        return moved(m, fm, z, u, gusts, amplitude, i, k, every, at, grid, tables, e, travel)
+        return moved(m, fm, z, u, x, j, amplitude, at, grid, tables, e, travel)
 
     @numba.njit(inline="always")
-    def car_loop(
-        x: Any,
-        k: int,
-        first: int,
-        m: Any,
-        fm: Any,
-        gusts: Any,
-        amplitude: float,
-        every: int,
-        grid: Any,
-        tables: Any,
-        travel: float,
-    ) -> None:
-        if not split:
-            return
-        for j in range(x.shape[1]):  # a vector loop of its own
-            z = state_of(x, j)
-            z_next = moved(
-                m,
-                fm,
-                z,
-                x[scratch, j],
-                gusts,
-                amplitude,
-                first + j,
-                k,
-                every,
-                0.0,
-                grid,
-                tables,
-                0,
-                travel,
-            )
-            z_next = z_next if x[3, j] == 0.0 else z  # an episode that has ended stays
-            x[0, j], x[1, j], x[2, j] = z_next[0], z_next[1], z_next[2]
-            keep_chassis(x, j, z_next)
-
-    @numba.njit(inline="always")
-    def control_loop(
+    def split_loops(
         x: Any,
         k: int,
         first: int,
         last: int,
-        noise: Any,
+        m: Any,
+        fm: Any,
+        amplitude: float,
         gains: Any,
         grid: Any,
         tables: Any,
@@ -220,18 +172,26 @@ def _kernel(
         u_max: float,
         held: Any,
         dt: float,
+        travel: float,
     ) -> None:
+        """A split car's filter, then the car, each in a vector loop of its own."""
         if not split:
             return
-        for j in range(x.shape[1]):  # a vector loop of its own
+        for j in range(x.shape[1]):
             at, e = x[POSITION, j], min(first + j, last)
             s = (x[0, j], x[1, j], x[2, j])
             u, active, singular = control(
-                s, k, first + j, at, e, noise, gains, grid, tables, pf, u_max, held, dt
+                x, j, s, k, at, e, gains, grid, tables, pf, u_max, held, dt
             )
             x[scratch, j] = u
             x[scratch + 1, j] = 1.0 if active else 0.0
             x[scratch + 2, j] = 1.0 if singular else 0.0
+        for j in range(x.shape[1]):
+            z = state_of(x, j)
+            z_next = moved(m, fm, z, x[scratch, j], x, j, amplitude, 0.0, grid, tables, 0, travel)
+            z_next = z_next if x[3, j] == 0.0 else z  # an episode that has ended stays
+            x[0, j], x[1, j], x[2, j] = z_next[0], z_next[1], z_next[2]
+            keep_chassis(x, j, z_next)
 
     @numba.njit(inline="always")
     def load(x: Any, j: int) -> Any:  # column j of a block: the state and the statistics
@@ -293,8 +253,24 @@ def _kernel(
         fm = motion_of(coefficients, scalars)  # numbers and tuples of numbers only
         amplitude = scalars[7]  # read here: a load in the loop stopped it vectorising
         for k in range(steps):
-            control_loop(x, k, first, last, noise, gains, grid, tables, pf, u_max, held, dt)
-            car_loop(x, k, first, m, fm, gusts, amplitude, every, grid, tables, travel)
+            feed(x, k, first, gusts, noise, every)
+            split_loops(
+                x,
+                k,
+                first,
+                last,
+                m,
+                fm,
+                amplitude,
+                gains,
+                grid,
+                tables,
+                pf,
+                u_max,
+                held,
+                dt,
+                travel,
+            )
             running, doubtful = 0, 0
             for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
                 at, e = x[POSITION, j], min(first + j, last)  # the episode's place and road
@@ -303,26 +279,9 @@ def _kernel(
                 alive = not st.violated
                 running += alive
                 u, active, singular = control_of(
-                    x, j, s, k, first + j, at, e, noise, gains, grid, tables, pf, u_max, held, dt
+                    x, j, s, k, at, e, gains, grid, tables, pf, u_max, held, dt
                 )
-                z_next = moved_of(
-                    x,
-                    j,
-                    m,
-                    fm,
-                    z,
-                    u,
-                    gusts,
-                    amplitude,
-                    first + j,
-                    k,
-                    every,
-                    at,
-                    grid,
-                    tables,
-                    e,
-                    travel,
-                )
+                z_next = moved_of(x, j, m, fm, z, u, amplitude, at, grid, tables, e, travel)
                 after = (z_next[0], z_next[1], z_next[2])
                 keep_chassis(x, j, z_next if alive else z)
                 h = barriers.lane_cbf(after, pn)
@@ -420,18 +379,14 @@ def run(
     spec = None if plant is None else spec_of(plant.plant, plant.true_state)
     arrays, chassis = NO_PLANT, np.zeros((0, len(states)))
     if plant is not None and spec is not None:
-        arrays, chassis = plant_arrays(plant.plant, car, dt, states, steps, plant.seed)
+        padded = -(-len(states) // BLOCK) * BLOCK
+        arrays, chassis = plant_arrays(plant.plant, car, dt, states, steps, plant.seed, padded)
     first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
-    scratch = np.zeros((3 if spec is not None and spec.size > 3 else 0, len(states)))
-    rows = np.vstack(
-        [
-            states.T,
-            np.array([*first], dtype=np.float64),
-            np.zeros((1, len(states))),
-            chassis,
-            scratch,
-        ]
-    )
+    layout = fused_plant.layout_of(spec)
+    rows = np.zeros((layout.rows, len(states)))
+    rows[:3], rows[3:POSITION] = states.T, np.array([*first], dtype=np.float64)
+    if layout.chassis >= 0:
+        rows[layout.chassis : layout.chassis + 2] = chassis
     blocks = _to_blocks(rows)
     flt = design.params if design else car
     zoh_flt, curvature, decay = (

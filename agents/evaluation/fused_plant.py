@@ -49,8 +49,8 @@ class PlantSpec(NamedTuple):
 class PlantArrays(NamedTuple):
     """A fused cell's car as the loop reads it: the flat motion's matrices end to end
     (``coefficients``) and its numbers (``scalars``: the `FlatMotion`'s, then the
-    disturbance's amplitude), each episode's gusts ``(E, G)``, one every ``every`` periods,
-    and its noise ``(E, steps, 3)``."""
+    disturbance's amplitude), each episode's gusts ``(G, E')``, one every ``every`` periods,
+    and its noise ``(steps, 3, E')`` (`plant_arrays`)."""
 
     coefficients: Array
     scalars: Array
@@ -93,60 +93,127 @@ def spec_of(plant: Plant, true_state: bool) -> PlantSpec | None:
 
 
 def plant_arrays(
-    plant: Plant, car: Params, dt: float, states: Array, steps: int, seed: int
+    plant: Plant, car: Params, dt: float, states: Array, steps: int, seed: int, padded: int
 ) -> tuple[PlantArrays, Array]:
     """What the loop reads of the car of episodes from ``states`` ``(E, 3)``, episode ``i``
     drawing with the generator of seed ``seed + i`` as the vector env seeds it, and the rows
-    its chassis starts with ``(size - 3, E)``."""
+    its chassis starts with ``(size - 3, E)``. The draws (`drawn`) cover at least the
+    ``padded`` episodes of whole blocks (a padded episode's results are dropped)."""
     fm = flat_motion(motion.motion(plant, car, plant.tyres, dt), dt)
-    fleet, dist = Fleet(plant, car, dt, len(states)), plant.disturbance
-    draws = plant.obs_noise is not None or (dist is not None and dist.profile == "gusts")
-    rngs = [seeding.np_random(seed + i)[0] for i in range(len(states))] if draws else []
-    gusts, noise = fleet.schedule(rngs, steps) if draws else (np.zeros((0, 0)), np.zeros(0))
+    gusts, noise = drawn(plant, car, dt, seed, padded, steps)
     chassis = np.zeros((0, len(states)))
     if plant.tyres is not None:  # steady cornering at the start, as the envs begin
         chassis = np.array(vehicle.steady_chassis(states[:, 2], car, plant.tyres))
+    dist = plant.disturbance
     scalars = [fm.xi, fm.V, fm.rate or 0.0, fm.substeps, fm.h, fm.decay, fm.period_decay]
     arrays = PlantArrays(
         np.concatenate([fm.Phi, fm.Gamma, fm.hold_state, fm.hold_inputs]),
         np.array([*scalars, 0.0 if dist is None else dist.amplitude], dtype=np.float64),
-        gusts if gusts.size else np.zeros((len(states), 1)),
-        fleet.gust_every,
-        noise if noise.size else np.zeros((1, 1, 3)),
+        gusts,
+        Fleet(plant, car, dt, 0).gust_every,
+        noise,
     )
     return arrays, chassis
 
 
-NO_PLANT = PlantArrays(np.zeros(1), np.zeros(8), np.zeros((1, 1)), 1, np.zeros((1, 1, 3)))
+_DRAWN: dict[tuple[Any, ...], tuple[Array, Array]] = {}
+"""The last draws made (`drawn`): a map's cells share them."""
+
+
+def drawn(
+    plant: Plant, car: Params, dt: float, seed: int, episodes: int, steps: int
+) -> tuple[Array, Array]:
+    """`lanekeep_env.plant.fleet.Fleet.schedule` of at least ``episodes`` episodes from
+    ``seed``, with the episodes last (gusts ``(G, E)``, noise ``(steps, 3, E)``), so that the
+    vector loop reads them in stride; ``(1, 1)`` and ``(1, 3, 1)`` where there are none. Kept:
+    episode ``i`` draws with seed ``seed + i`` whatever the count, so a cell of no more
+    episodes with the same seed and plant (as a map runs them) reads the first of the last."""
+    dist = plant.disturbance
+    if plant.obs_noise is None and (dist is None or dist.profile != "gusts"):
+        return np.zeros((1, 1)), np.zeros((1, 3, 1))
+    key = (plant.disturbance, plant.obs_noise, dt, seed, steps)
+    kept = _DRAWN.get(key)
+    if kept is None or kept[0].shape[-1] < episodes or kept[1].shape[-1] < episodes:
+        rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
+        gusts, noise = Fleet(plant, car, dt, 0).schedule(rngs, steps)
+        _DRAWN.clear()  # one set at a time: the noise of 10^4 episodes is 240 MB
+        _DRAWN[key] = (
+            np.ascontiguousarray(gusts.T) if gusts.size else np.zeros((1, episodes)),
+            np.ascontiguousarray(np.moveaxis(noise, 0, -1))
+            if noise.size
+            else np.zeros((1, 3, episodes)),
+        )
+    return _DRAWN[key]
+
+
+NO_PLANT = PlantArrays(np.zeros(1), np.zeros(8), np.zeros((1, 1)), 1, np.zeros((1, 3, 1)))
 """The arrays of model (3) alone: nothing the loop reads."""
 
 
 CHASSIS_ROW = 15
-"""The first row of a block that holds the dynamic model's chassis ``(v, r)``."""
+"""The first row of a block after the state, the statistics and the position."""
 
 
-def plant_rules(spec: PlantSpec | None, advance: Any) -> tuple[Any, Any, Any, Any, Any]:
+class Layout(NamedTuple):
+    """The rows a plant adds to a block (-1: none): the dynamic model's chassis ``(v, r)``;
+    three scratch rows for the commands of a car whose loop is split (`split`); the gust in
+    force and this period's noise, fed from the draws before each step, so that the vector
+    loop reads its rows alone (a load from another array stopped LLVM vectorising it)."""
+
+    chassis: int
+    control: int
+    gust: int
+    noise: int
+    rows: int
+
+
+def split(spec: PlantSpec | None) -> bool:
+    """Whether the filter, the car and the scoring run in loops of their own: the filter, the
+    statistics and a 5 x 5 period, or a gust or noise read from their rows, in one loop body,
+    LLVM did not vectorise (3 to 5x slower)."""
+    return spec is not None and (spec.size > 3 or spec.noisy or spec.disturbance == "gusts")
+
+
+def layout_of(spec: PlantSpec | None) -> Layout:
+    """Where the rows of ``spec``'s plant go."""
+    row, places = CHASSIS_ROW, []
+    for count in (
+        0 if spec is None else spec.size - 3,
+        3 if split(spec) else 0,
+        1 if spec is not None and spec.disturbance == "gusts" else 0,
+        3 if spec is not None and spec.noisy else 0,
+    ):
+        places.append(row if count else -1)
+        row += count
+    chassis, control, gust, noise = places
+    return Layout(chassis, control, gust, noise, row)
+
+
+def plant_rules(spec: PlantSpec | None, advance: Any) -> tuple[Any, ...]:
     """The compiled rules of ``spec``'s plant (None: model (3) alone, moved by ``advance``):
     ``motion_of(coefficients, scalars)`` (its `FlatMotion`, once a block), ``state_of(x, j)``
-    and ``keep_chassis(x, j, z)`` (the car's rows of a block), ``sensed(s, noise, e, k)`` (what
-    its sensors read) and ``moved(m, fm, z, u, gusts, amplitude, i, k, every, at, grid, tables, e,
-    travel)`` (one period, under the period's disturbance; ``i`` the episode, ``k`` the
-    period)."""
+    and ``keep_chassis(x, j, z)`` (the car's rows of a block), ``feed(x, k, first, gusts,
+    noise, every)`` (the draws of period ``k`` into their rows), ``sensed(x, j, s)`` (what its
+    sensors read) and ``moved(m, fm, z, u, x, j, amplitude, at, grid, tables, e, travel)``
+    (one period, under the period's disturbance)."""
     jit = compiled.require_numba().njit(inline="always", error_model="numpy")
+    at = layout_of(spec)
     if spec is None:
         return (
             jit(lambda coefficients, scalars: 0.0),
             jit(lambda x, j: (x[0, j], x[1, j], x[2, j])),
             jit(lambda x, j, z: None),
-            jit(lambda s, noise, e, k: s),
+            jit(lambda x, k, first, gusts, noise, every: None),
+            jit(lambda x, j, s: s),
             _moved_by(jit, advance),
         )
     return (
         _motion_of(jit, spec.size),
-        _state_of(jit, spec.size),
-        _keep_chassis(jit, spec.size),
-        _sensed(jit, spec.noisy),
-        _moved(jit, spec),
+        _state_of(jit, at.chassis),
+        _keep_chassis(jit, at.chassis),
+        _feed(jit, at),
+        _sensed(jit, at.noise),
+        _moved(jit, spec, at.gust),
     )
 
 
@@ -180,53 +247,68 @@ def _motion_of(jit: Any, size: int) -> Any:
     return jit(motion_of)
 
 
-def _state_of(jit: Any, size: int) -> Any:
-    row = CHASSIS_ROW
-    if size == 3:
+def _state_of(jit: Any, row: int) -> Any:
+    if row < 0:
         return jit(lambda x, j: (x[0, j], x[1, j], x[2, j]))
     return jit(lambda x, j: (x[0, j], x[1, j], x[2, j], x[row, j], x[row + 1, j]))
 
 
-def _keep_chassis(jit: Any, size: int) -> Any:
-    row = CHASSIS_ROW
-
+def _keep_chassis(jit: Any, row: int) -> Any:
     def keep(x: Any, j: int, z: Any) -> None:
         x[row, j], x[row + 1, j] = z[3], z[4]
 
-    return jit(lambda x, j, z: None) if size == 3 else jit(keep)
+    return jit(lambda x, j, z: None) if row < 0 else jit(keep)
 
 
-def _sensed(jit: Any, noisy: bool) -> Any:
-    def sensed(s: Any, noise: Any, i: int, k: int) -> Any:  # the state plus its noise
-        e = min(i, noise.shape[0] - 1)  # a padded episode reads the last one's
-        return (s[0] + noise[e, k, 0], s[1] + noise[e, k, 1], s[2] + noise[e, k, 2])
+def _feed(jit: Any, at: Layout) -> Any:
+    gust_row, noise_row = at.gust, at.noise
 
-    return jit(sensed) if noisy else jit(lambda s, noise, e, k: s)
+    def feed(x: Any, k: int, first: int, gusts: Any, noise: Any, every: int) -> None:
+        if gust_row >= 0 and k % every == 0:  # a new gust from this period on
+            for j in range(x.shape[1]):
+                x[gust_row, j] = gusts[k // every, first + j]
+        if noise_row >= 0:
+            for c in range(3):
+                for j in range(x.shape[1]):
+                    x[noise_row + c, j] = noise[k, c, first + j]
+
+    return jit(feed)
 
 
-def _moved(jit: Any, spec: PlantSpec) -> Any:
-    """One period of the car under the period's disturbance. Each choice is made here, in
-    Python: a branch left in the loop, even one never taken, stopped LLVM vectorising it."""
-    disturbed = _disturbance_rule(jit, spec.disturbance)
+def _sensed(jit: Any, row: int) -> Any:
+    def sensed(x: Any, j: int, s: Any) -> Any:  # the state plus its noise
+        return (s[0] + x[row, j], s[1] + x[row + 1, j], s[2] + x[row + 2, j])
+
+    return jit(lambda x, j, s: s) if row < 0 else jit(sensed)
+
+
+def _moved(jit: Any, spec: PlantSpec, gust_row: int) -> Any:
+    """One period of the car under the period's disturbance: the gust in force (its row),
+    the constant ``amplitude``, or none. Each choice is made here, in Python: a branch left in
+    the loop, even one never taken, stopped LLVM vectorising it."""
     period = motion.one_period if spec.rate else _exact_rule(jit)
+    if spec.disturbance == "gusts":
+        disturbed = jit(lambda x, j, amplitude: x[gust_row, j])
+    elif spec.disturbance == "constant":
+        disturbed = jit(lambda x, j, amplitude: amplitude)
+    else:
+        disturbed = jit(lambda x, j, amplitude: 0.0)
 
     def moved(
         m: Any,
         fm: Any,
         z: Any,
         u: float,
-        gusts: Any,
+        x: Any,
+        j: int,
         amplitude: float,
-        i: int,
-        k: int,
-        every: int,
         at: float,
         grid: Any,
         tables: Any,
         e: int,
         travel: float,
     ) -> Any:
-        return period(fm, z, u, disturbed(gusts, amplitude, i, k, every))
+        return period(fm, z, u, disturbed(x, j, amplitude))
 
     return jit(moved)
 
@@ -235,31 +317,15 @@ def _exact_rule(jit: Any) -> Any:
     return jit(lambda fm, z, u, d: motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d))
 
 
-def _disturbance_rule(jit: Any, profile: str | None) -> Any:
-    """The disturbance over period ``k`` of episode ``i``: the gust in force (a padded
-    episode reads the last one's), the constant ``amplitude``, or none."""
-
-    def gust(gusts: Any, amplitude: float, i: int, k: int, every: int) -> float:
-        return gusts[min(i, gusts.shape[0] - 1), k // every]
-
-    if profile == "gusts":
-        return jit(gust)
-    if profile == "constant":
-        return jit(lambda gusts, amplitude, i, k, every: amplitude)
-    return jit(lambda gusts, amplitude, i, k, every: 0.0)
-
-
 def _moved_by(jit: Any, advance: Any) -> Any:
     def moved(
         m: Any,
         fm: Any,
         z: Any,
         u: float,
-        gusts: Any,
+        x: Any,
+        j: int,
         amplitude: float,
-        i: int,
-        k: int,
-        every: int,
         at: float,
         grid: Any,
         tables: Any,

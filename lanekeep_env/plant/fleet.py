@@ -238,31 +238,34 @@ class Fleet:
 
     def schedule(self, rngs: Sequence[Any], steps: int) -> tuple[Array, Array]:
         """Every gust and noise vector of ``steps`` periods of episodes that start now, car
-        ``i`` drawing with ``rngs[i]`` as `start` and `step` would have it draw: gusts
-        ``(N, G)``, one for each `gust_every` periods, and noise ``(N, steps, 3)`` (empty
-        where the plant has none). What a car draws does not depend on how it drives, so a
-        compiled loop can read it ahead (`agents.evaluation.fused_plant`)."""
+        ``i`` drawing with ``rngs[i]`` what `start` and `step` would have it draw, in their
+        order (`_refill`'s: at each period due, the gust, then the noise): gusts ``(N, G)``,
+        one for each `gust_every` periods, and noise ``(N, steps, 3)`` (empty where the plant
+        has none). What a car draws does not depend on how it drives, so a compiled loop can
+        read it ahead (`agents.evaluation.fused_plant`). A generator's draws come out the
+        same in one call as one by one, so a car with one kind of draw makes one call."""
         n, dist, sigmas = len(rngs), self.plant.disturbance, self.plant.obs_noise
-        rows, every = np.arange(n), self.gust_every
-        gusts, noise = [], []
-        if sigmas is not None and (dist is None or dist.profile != "gusts"):
-            # Noise alone: a generator's normals come out the same drawn in one call as in
-            # chunks, and one call a car is ten times faster.
-            drawn = np.empty((n, -(-steps // NOISE_CHUNK) * NOISE_CHUNK, 3))
-            for i, rng in enumerate(rngs):
-                drawn[i] = rng.normal(size=drawn.shape[1:])
-            drawn *= sigmas  # as each chunk is scaled: elementwise
-            return np.zeros((n, 0)), drawn[:, :steps]
-        for t in range(steps):
-            self._refill(rows, np.full(n, t), rngs)
-            if dist is not None and dist.profile == "gusts" and t % every == 0:
-                gusts.append(self.gusts[:n].copy())
-            if self.plant.obs_noise is not None and t % NOISE_CHUNK == 0:
-                noise.append(self.noise[:n].copy())
-        return (
-            np.stack(gusts, axis=1) if gusts else np.zeros((n, 0)),
-            np.concatenate(noise, axis=1)[:, :steps] if noise else np.zeros((n, 0, 3)),
-        )
+        gusty = dist is not None and dist.profile == "gusts"
+        amplitude = dist.amplitude if dist is not None else 0.0
+        gust_at = range(0, steps, self.gust_every) if gusty else range(0)
+        noise_at = range(0, steps, NOISE_CHUNK) if sigmas is not None else range(0)
+        gusts = np.empty((n, len(gust_at)))
+        noise = np.empty((n, len(noise_at) * NOISE_CHUNK, 3))
+        due = sorted([(t, 0) for t in gust_at] + [(t, 1) for t in noise_at])
+        for i, rng in enumerate(rngs):
+            if not noise_at:
+                gusts[i] = rng.uniform(-amplitude, amplitude, size=len(gust_at))
+            elif not gust_at:
+                noise[i] = rng.normal(size=noise.shape[1:])
+            else:
+                for t, kind in due:
+                    if kind == 0:
+                        gusts[i, t // self.gust_every] = rng.uniform(-amplitude, amplitude)
+                    else:
+                        noise[i, t : t + NOISE_CHUNK] = rng.normal(size=(NOISE_CHUNK, 3))
+        if sigmas is not None:
+            noise *= sigmas  # as each chunk is scaled: elementwise
+        return gusts, noise[:, :steps]
 
     @property
     def reports(self) -> bool:

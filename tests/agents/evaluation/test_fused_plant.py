@@ -9,7 +9,7 @@ from gymnasium.utils import seeding
 
 from agents import evaluation
 from agents.evaluation import Cell
-from agents.evaluation.fused_plant import fusable
+from agents.evaluation.fused_plant import drawn, fusable
 from lanekeep_env import compiled
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
 from lanekeep_env.plant.fleet import Fleet
@@ -95,3 +95,17 @@ def test_noise_alone_is_drawn_in_one_call_as_in_chunks():
 )
 def test_which_plants_are_fusable(kwargs, fused):
     assert fusable(Cell(episodes=4, **kwargs).car().plant) is fused
+
+
+def test_fewer_episodes_read_the_first_of_the_draws_kept():
+    cell = Cell(episodes=40, disturbance=0.3, obs_noise=0.01)
+    car = cell.car()
+    many = [a.copy() for a in drawn(car.plant, car.params, car.dt, 3, 40, 120)]
+    few = drawn(car.plant, car.params, car.dt, 3, 15, 120)
+    fresh = Fleet(car.plant, car.params, car.dt, 0).schedule(
+        [seeding.np_random(3 + i)[0] for i in range(15)], 120
+    )
+    assert few[0].shape == (120 // 100 + 1, 40)  # the kept draws, episodes last
+    np.testing.assert_array_equal(many[0], few[0])
+    np.testing.assert_array_equal(few[0][:, :15], fresh[0].T)
+    np.testing.assert_array_equal(few[1][..., :15], np.moveaxis(fresh[1], 0, -1))
