@@ -261,6 +261,90 @@ def _affine_written_out(n: int, inputs: int) -> Any:
     return namespace["affine"]
 
 
+def motion_arrays(fm: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A shared car's `lanekeep_env.plant.motion.FlatMotion` as two arrays for compiled code:
+    its matrices end to end, and its numbers (`motion_from_arrays` rebuilds it)."""
+    scalars = [fm.xi, fm.V, fm.rate or 0.0, fm.substeps, fm.h, fm.decay, fm.period_decay]
+    return (
+        np.concatenate([fm.Phi, fm.Gamma, fm.hold_state, fm.hold_inputs]),
+        np.array(scalars, dtype=np.float64),
+    )
+
+
+@lru_cache(maxsize=8)
+def motion_from_arrays(size: int) -> Any:
+    """The compiled inverse of `motion_arrays` for a car of ``size`` states: a `FlatMotion`
+    whose matrices are tuples of numbers, held in registers through a vector loop (read from
+    an array, LLVM must allow for the loop's stores to other arrays)."""
+    from numba.np.unsafe.ndarray import to_fixed_tuple
+
+    tupled: Any = to_fixed_tuple  # an intrinsic: typed by numba, not by its Python signature
+    body = size - 1
+    lengths = (size * size, 2 * size, body * body, 3 * body)
+    ends = np.cumsum((0, *lengths)).tolist()
+    a, b, c, d, e = ends
+    n_phi, n_gamma, n_state, n_inputs = lengths
+
+    @require_numba().njit(inline="always", error_model="numpy")
+    def motion_of(coefficients: Any, scalars: Any) -> Any:
+        return motion.FlatMotion(
+            tupled(coefficients[a:b], n_phi),
+            tupled(coefficients[b:c], n_gamma),
+            tupled(coefficients[c:d], n_state),
+            tupled(coefficients[d:e], n_inputs),
+            scalars[0],
+            scalars[1],
+            scalars[2],
+            False,
+            int(scalars[3]),
+            scalars[4],
+            scalars[5],
+            scalars[6],
+        )
+
+    return motion_of
+
+
+def batch_period(z: Any, u: Any, d: Any, m: Any, dt: float) -> NDArray[np.float64]:
+    """`lanekeep_env.plant.motion.propagate` compiled: car by car through
+    `lanekeep_env.plant.motion.one_period`, the same numbers (tested); a motion per car, or the
+    kinematic model, stays in numpy."""
+    if m.per_car or m.Phi is None:
+        return motion.propagate(z, u, d, m, dt)
+    fm = motion.flat_motion(m, dt)
+    out = np.empty(z.shape)
+    _period_kernel(z.shape[1], fm.rate is not None)(
+        np.ascontiguousarray(z, dtype=np.float64),
+        np.ascontiguousarray(u, dtype=np.float64),
+        np.ascontiguousarray(d, dtype=np.float64),
+        *motion_arrays(fm),
+        out,
+    )
+    return out
+
+
+@lru_cache(maxsize=8)
+def _period_kernel(size: int, rated: bool) -> Any:
+    from numba.np.unsafe.ndarray import to_fixed_tuple
+
+    tupled: Any = to_fixed_tuple
+    motion_of = motion_from_arrays(size)
+
+    @require_numba().njit(error_model="numpy")
+    def periods(z: Any, u: Any, d: Any, coefficients: Any, scalars: Any, out: Any) -> None:
+        fm = motion_of(coefficients, scalars)
+        for i in range(z.shape[0]):
+            zi = tupled(z[i], size)
+            if rated:  # the substeps where the limit binds, as propagate's rows
+                after = motion.one_period(fm, zi, u[i], d[i])
+            else:
+                after = motion.exact_period(fm, motion.steered(zi, u[i], fm.xi), u[i], d[i])
+            for k in range(size):
+                out[i, k] = after[k]
+
+    return periods
+
+
 def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:
     """`lanekeep_env.model.curved.road_margin` for one car, compiled: a single env's step on a
     curved road spends most of its time there in numpy (the same numbers, to round-off)."""

@@ -29,7 +29,7 @@ from lanekeep_env.core.params import Params
 from lanekeep_env.model import vehicle
 from lanekeep_env.plant import Plant, motion
 from lanekeep_env.plant.fleet import Fleet
-from lanekeep_env.plant.motion import FlatMotion, flat_motion
+from lanekeep_env.plant.motion import flat_motion
 
 Array = NDArray[np.float64]
 
@@ -105,10 +105,10 @@ def plant_arrays(
     if plant.tyres is not None:  # steady cornering at the start, as the envs begin
         chassis = np.array(vehicle.steady_chassis(states[:, 2], car, plant.tyres))
     dist = plant.disturbance
-    scalars = [fm.xi, fm.V, fm.rate or 0.0, fm.substeps, fm.h, fm.decay, fm.period_decay]
+    coefficients, scalars = compiled.motion_arrays(fm)
     arrays = PlantArrays(
-        np.concatenate([fm.Phi, fm.Gamma, fm.hold_state, fm.hold_inputs]),
-        np.array([*scalars, 0.0 if dist is None else dist.amplitude], dtype=np.float64),
+        coefficients,
+        np.append(scalars, 0.0 if dist is None else dist.amplitude),
         gusts,
         Fleet(plant, car, dt, 0).gust_every,
         noise,
@@ -208,43 +208,13 @@ def plant_rules(spec: PlantSpec | None, advance: Any) -> tuple[Any, ...]:
             _moved_by(jit, advance),
         )
     return (
-        _motion_of(jit, spec.size),
+        compiled.motion_from_arrays(spec.size),
         _state_of(jit, at.chassis),
         _keep_chassis(jit, at.chassis),
         _feed(jit, at),
         _sensed(jit, at.noise),
         _moved(jit, spec, at.gust),
     )
-
-
-def _motion_of(jit: Any, size: int) -> Any:
-    """The `FlatMotion` from the arrays, its matrices as tuples of numbers: held in registers
-    through the vector loop (read from an array, LLVM must allow for the block's stores)."""
-    body = size - 1
-    ends = np.cumsum([0, size * size, 2 * size, body * body, 3 * body]).tolist()
-    a, b, c, d, last = ends
-    n_phi, n_gamma, n_state, n_inputs = (ends[i + 1] - ends[i] for i in range(4))
-    from numba.np.unsafe.ndarray import to_fixed_tuple  # numba is there: this compiles
-
-    tupled: Any = to_fixed_tuple  # an intrinsic: typed by numba, not by its Python signature
-
-    def motion_of(coefficients: Any, scalars: Any) -> Any:
-        return FlatMotion(
-            tupled(coefficients[a:b], n_phi),
-            tupled(coefficients[b:c], n_gamma),
-            tupled(coefficients[c:d], n_state),
-            tupled(coefficients[d:last], n_inputs),
-            scalars[0],
-            scalars[1],
-            scalars[2],
-            False,
-            int(scalars[3]),
-            scalars[4],
-            scalars[5],
-            scalars[6],
-        )
-
-    return jit(motion_of)
 
 
 def _state_of(jit: Any, row: int) -> Any:

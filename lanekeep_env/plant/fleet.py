@@ -8,7 +8,7 @@ dynamic model's chassis ``(v, r)``, the gust in force, and the noise ahead; see
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -35,8 +35,17 @@ Car = tuple[Params, Any]
 class Fleet:
     """N cars of ``plant`` with the env's parameters ``p``, stepped every ``dt`` s."""
 
-    def __init__(self, plant: Plant, p: Params, dt: float, n: int, single: bool = False) -> None:
+    def __init__(
+        self,
+        plant: Plant,
+        p: Params,
+        dt: float,
+        n: int,
+        single: bool = False,
+        propagator: Callable[..., Array] = propagate,
+    ) -> None:
         self.plant, self.p, self.dt, self.single = plant, p, dt, single
+        self.propagator = propagator  # motion.propagate, or the same compiled
         self.cars: list[Params] = [p] * n
         self.tyres: list[Any] = [plant.tyres] * n
         self.chassis = np.zeros((n, 2))
@@ -132,7 +141,7 @@ class Fleet:
             before = (state[:, 0], state[:, 1], state[:, 2])
             return dynamics.propagate(before, u, self.p, self.dt, "kinematic")
         size = self._size
-        z = propagate(
+        z = self.propagator(
             np.concatenate([state, self.chassis], axis=1)[:, :size], u, d, self.motion, self.dt
         )
         self.chassis[:, : size - 3] = z[:, 3:]

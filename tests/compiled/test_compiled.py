@@ -10,6 +10,8 @@ import pytest
 
 import wrappers.vector
 from lanekeep_env import compiled
+from lanekeep_env.core.params import Params
+from lanekeep_env.plant import motion, plant_of
 
 pytestmark = pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
 
@@ -53,3 +55,26 @@ def test_a_copied_compiled_vector_filter_steps_as_the_original(clone):
         a, b = original.step(actions), twin.step(actions)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[4]["u_filtered"], b[4]["u_filtered"])
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"model": "dynamic"},
+        {"model": "dynamic", "tyres": "wet", "steer_rate_max": 0.5},
+        {"model": "linear", "steer_rate_max": 1.0},
+        {"model": "linear"},
+    ],
+)
+def test_the_compiled_plant_period_is_numpys_bit_for_bit(options):
+    p = Params()
+    plant = plant_of(
+        options["model"], options.get("tyres"), options.get("steer_rate_max"), 0.2, None, {}, p
+    )
+    m = motion.motion(plant, p, plant.tyres, 0.01)
+    rng = np.random.default_rng(4)
+    z = rng.normal(size=(700, 3 if plant.tyres is None else 5)) * 0.1
+    u, d = rng.uniform(-0.3, 0.3, 700), rng.uniform(-0.2, 0.2, 700)
+    np.testing.assert_array_equal(
+        compiled.batch_period(z, u, d, m, 0.01), motion.propagate(z, u, d, m, 0.01)
+    )
