@@ -454,6 +454,53 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
     return run
 
 
+def single_filter(
+    design: FilterDesign, state: Any, u_d: float
+) -> tuple[float, safety.FilterOutput]:
+    """``design.apply(state, u_d)`` for one car on a straight road, compiled: the same
+    numbers as the Python floats (tested), a few microseconds fewer a step."""
+    key = ("single filter arrays", design.barrier, design.sampled, design.hold, design.u_max)
+    arrays = design.params.derived(key, _single_arrays, design)
+    y, psi, e = ops.unstack(state)
+    h, u, active, singular = _single_kernel(design.barrier, design.sampled)(
+        y, psi, e, u_d, design.u_max, *arrays
+    )
+    return h, safety.FilterOutput(u, active, singular)
+
+
+def _single_arrays(design: FilterDesign) -> tuple[Any, ...]:
+    return (params_array(design.params), *hold_arrays(design, 1.0))
+
+
+@lru_cache(maxsize=16)
+def _single_kernel(barrier: str, sampled: bool) -> Any:
+    method = barriers.BARRIERS[barrier]
+    value, with_lie = method.value, method.with_lie
+
+    @require_numba().njit(error_model="numpy")
+    def one(
+        y: float,
+        psi: float,
+        e: float,
+        u_d: float,
+        u_max: float,
+        pa: Any,
+        zoh: Any,
+        curvature: float,
+        decay: float,
+    ) -> Any:
+        p, s = params_record(pa), (y, psi, e)
+        if sampled:
+            held = safety.Hold(zoh_record(zoh), curvature, decay)  # one car: the shortcut pays
+            h, out = safety.sampled_filter_step(value, s, u_d, p, u_max, held, True)
+        else:
+            b = with_lie(s, p)
+            h, out = b.h, safety.safety_filter(u_d, b, p.gamma, u_max)
+        return h, out.u, out.active, out.singular
+
+    return one
+
+
 def batch_filter(
     design: FilterDesign, states: NDArray[np.float64], u_d: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], safety.FilterOutput]:

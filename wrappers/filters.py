@@ -37,6 +37,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lanekeep_env import compiled as jit
 from lanekeep_env.core import checks
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
@@ -206,6 +207,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         state = car.state if self.true_state else car.measured
         if self.design.tyres is not None:  # the tyre model's filter reads the chassis too
             state = np.concatenate([state, chassis_of(car)[0]])
+        elif rd is None and self.design.linear is None and jit.numba is not None:
+            return (u_d, *jit.single_filter(self.design, state, u_d))  # the same, compiled
         return (u_d, *self.design.apply(state, u_d, car.s, rd))
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]

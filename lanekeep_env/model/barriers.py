@@ -79,7 +79,10 @@ def _backstepping_gap(y: Scalar, psi: Scalar, e: Scalar, p: Params) -> Scalar:
 def bscbf_value(state: State, p: Params) -> Scalar:
     """The backstepping CBF h_bs (26)."""
     y, psi, e = unstack(state)
-    return _lane_value(y, psi, p) - _backstepping_gap(y, psi, e, p) ** 2 / (2.0 * p.mu)
+    gap = _backstepping_gap(y, psi, e, p)
+    # Squares as products: Python's float ** 2 is C's pow(), which can differ from x * x (what
+    # numpy and numba compute) in the last bit; written so, floats, numpy and compiled agree.
+    return _lane_value(y, psi, p) - gap * gap / (2.0 * p.mu)
 
 
 def bscbf(state: State, p: Params) -> Barrier:
@@ -104,12 +107,12 @@ def hocbf(state: State, p: Params) -> Barrier:
     y, psi, e = unstack(state)
     a, b, c, _ = p.lane_cbf_coefficients
     lane = _lane_terms(y, psi, p)
-    V2 = p.V**2
+    V2 = p.V * p.V  # products, not ** 2: see bscbf_value
     curvature = (
-        2.0 * c * V2 * psi**2
+        2.0 * c * V2 * (psi * psi)
         + 3.0 * b * V2 * psi * e / p.l
         + 2.0 * c * V2 * y * e / p.l
-        + 2.0 * a * V2 * e**2 / p.l**2
+        + 2.0 * a * V2 * (e * e) / (p.l * p.l)
     )
     lf = p.gamma_ho * (lane.lf + lane.lg * e) - lane.lg * e / p.xi + curvature
     lg = lane.lg / p.xi

@@ -78,3 +78,23 @@ def test_the_compiled_plant_period_is_numpys_bit_for_bit(options):
     np.testing.assert_array_equal(
         compiled.batch_period(z, u, d, m, 0.01), motion.propagate(z, u, d, m, 0.01)
     )
+
+
+@pytest.mark.parametrize("barrier", ["cbf", "lccbf", "bscbf", "hocbf"])
+@pytest.mark.parametrize("sampled", [True, False])
+def test_the_compiled_single_filter_is_the_python_floats_bit_for_bit(barrier, sampled):
+    from lanekeep_env.model.design import design_filter
+
+    design = design_filter(barrier, Params(), 0.01, 0.5, sampled=sampled)
+    rng = np.random.default_rng(6)
+    for state, u_d in zip(
+        rng.normal(size=(500, 3)) * (0.5, 0.1, 0.1), rng.uniform(-1, 1, 500), strict=True
+    ):
+        h, out = compiled.single_filter(design, state, float(u_d))
+        h_py, out_py = design.apply(state, float(u_d))
+        assert (h, out.u, out.active, out.singular) == (
+            h_py,
+            out_py.u,
+            out_py.active,
+            out_py.singular,
+        )
