@@ -34,7 +34,7 @@ import numpy as np
 
 from agents import evaluation
 from agents.controllers.linear import LinearController
-from agents.evaluation import fused
+from agents.evaluation import fused, fused_kernel
 from agents.evaluation.fused_plant import Sensed
 from agents.reporting.benchmarks import interleaved_medians, write_record
 from lanekeep_env import compiled
@@ -112,7 +112,7 @@ def fused_cell(episodes: int) -> tuple[Any, Any]:
 
     run(states[:8])  # compiles
     assert design is not None
-    kernel = fused._kernel(type(policy).command, None, design.barrier, True, None, None)
+    kernel = fused_kernel.kernel(type(policy).command, None, design.barrier, True, None, None)
     return measure, kernel
 
 
