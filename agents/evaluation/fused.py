@@ -13,9 +13,11 @@ test, which needs a sine, runs outside the vector loop, only where the lane CBF 
 (h >= 0 keeps every corner in the lane).
 
 It runs the controllers that have a pure ``command`` (``linear``, ``limit``, ``bangbang``) on the
-linear model and the ``center`` task, on straight and curved roads (a road is its breakpoints and
-one table per episode, or one for all; the position ``s`` is one more row of a block);
-`agents.evaluation.evaluate` takes the numpy path for everything else.
+``center`` task: on model (3) on straight and curved roads (a road is its breakpoints and one
+table per episode, or one for all; the position ``s`` is one more row of a block), and on every
+linear car of the plant options on the straight road (`agents.evaluation.fused_plant`);
+`agents.evaluation.evaluate` takes the numpy path for everything else. The loop itself is
+`agents.evaluation.fused_kernel`.
 """
 
 from __future__ import annotations
