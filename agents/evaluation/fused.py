@@ -80,7 +80,10 @@ def run(
         arrays, chassis = plant_arrays(plant.plant, car, dt, states, steps, plant.seed, padded)
     first = statistics.start(barriers.lane_cbf(states, narrowed), states[:, 2], states[:, 0])
     layout = fused_plant.layout_of(spec)
-    rows = np.zeros((layout.rows, len(states)))
+    if roads is not None and spec is not None:
+        raise ValueError("the plant options run on the straight road only")
+    road_rows = 8 if roads is not None else 0  # the road ahead (5, at ROAD_ROW), scratch (3)
+    rows = np.zeros((layout.rows + road_rows, len(states)))
     rows[:3], rows[3:POSITION] = states.T, np.array([*first], dtype=np.float64)
     if layout.chassis >= 0:
         rows[layout.chassis : layout.chassis + 2] = chassis

@@ -60,8 +60,12 @@ def kernel(
     command_at = rules.command_rule(command, ahead, feedforward is not None)
     advance, margin = rules.motion_rules(feedforward is not None)
     motion_of, state_of, keep_chassis, feed, sensed, moved = plant_rules(plant, advance)
+    feed_road, road_of = rules.road_rules(on_road)
     filter_reads_sensors = plant is not None and plant.noisy and not plant.true_state
-    split, scratch = fused_plant.split(plant), fused_plant.layout_of(plant).control
+    # On a curved road too the filter, the car and the scoring run in loops of their own (in
+    # one, LLVM did not vectorise it); its scratch rows follow the road's (`fused.run`).
+    split = fused_plant.split(plant) or on_road
+    scratch = rules.ROAD_ROW + 5 if on_road else fused_plant.layout_of(plant).control
 
     @numba.njit(inline="always")
     def control(
@@ -79,10 +83,10 @@ def kernel(
         held: Any,
         dt: float,
     ) -> Any:  # the command as the controller sends it and the filter corrects it
-        seen = sensed(x, j, s)
-        u_d = command_at(gains, k, seen, at, grid, tables, e)
+        seen, road_here = sensed(x, j, s), road_of(x, j)
+        u_d = command_at(gains, k, seen, road_here)
         read = seen if filter_reads_sensors else s
-        return decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt)
+        return decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt, road_here)
 
     @numba.njit(inline="always")
     def control_of(
@@ -121,7 +125,7 @@ def kernel(
     ) -> Any:
         if split:  # moved by the car's loop
             return z
-        return moved(m, fm, z, u, x, j, amplitude, at, grid, tables, e, travel)
+        return moved(m, fm, z, u, x, j, amplitude, road_of(x, j))
 
     @numba.njit(inline="always")
     def split_loops(
@@ -155,7 +159,7 @@ def kernel(
             x[scratch + 2, j] = 1.0 if singular else 0.0
         for j in range(x.shape[1]):
             z = state_of(x, j)
-            z_next = moved(m, fm, z, x[scratch, j], x, j, amplitude, 0.0, grid, tables, 0, travel)
+            z_next = moved(m, fm, z, x[scratch, j], x, j, amplitude, road_of(x, j))
             z_next = z_next if x[3, j] == 0.0 else z  # an episode that has ended stays
             x[0, j], x[1, j], x[2, j] = z_next[0], z_next[1], z_next[2]
             keep_chassis(x, j, z_next)
@@ -221,6 +225,7 @@ def kernel(
         amplitude = scalars[7]  # read here: a load in the loop stopped it vectorising
         for k in range(steps):
             feed(x, k, first, gusts, noise, every)
+            feed_road(x, first, last, grid, tables, travel)
             split_loops(
                 x,
                 k,

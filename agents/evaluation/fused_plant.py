@@ -194,7 +194,7 @@ def plant_rules(spec: PlantSpec | None, advance: Any) -> tuple[Any, ...]:
     ``motion_of(coefficients, scalars)`` (its `FlatMotion`, once a block), ``state_of(x, j)``
     and ``keep_chassis(x, j, z)`` (the car's rows of a block), ``feed(x, k, first, gusts,
     noise, every)`` (the draws of period ``k`` into their rows), ``sensed(x, j, s)`` (what its
-    sensors read) and ``moved(m, fm, z, u, x, j, amplitude, at, grid, tables, e, travel)``
+    sensors read) and ``moved(m, fm, z, u, x, j, amplitude, ahead)``
     (one period, under the period's disturbance)."""
     jit = compiled.require_numba().njit(inline="always", error_model="numpy")
     at = layout_of(spec)
@@ -272,11 +272,7 @@ def _moved(jit: Any, spec: PlantSpec, gust_row: int) -> Any:
         x: Any,
         j: int,
         amplitude: float,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
-        travel: float,
+        ahead: Any,
     ) -> Any:
         return period(fm, z, u, disturbed(x, j, amplitude))
 
@@ -296,12 +292,8 @@ def _moved_by(jit: Any, advance: Any) -> Any:
         x: Any,
         j: int,
         amplitude: float,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
-        travel: float,
+        ahead: Any,
     ) -> Any:
-        return advance(m, z, u, at, grid, tables, e, travel)
+        return advance(m, z, u, ahead)
 
     return jit(moved)

@@ -39,6 +39,7 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
         u_max: float,
         held: Any,
         dt: float,
+        ahead: Any,
     ) -> Any:
         return min(max(u_d, -u_max), u_max), False, False
 
@@ -53,6 +54,7 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
         u_max: float,
         held: Any,
         dt: float,
+        ahead: Any,
     ) -> Any:
         _, out = safety.sampled_filter_step(value, s, u_d, pf, u_max, held, False)
         return out.u, out.active, out.singular
@@ -68,6 +70,7 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
         u_max: float,
         held: Any,
         dt: float,
+        ahead: Any,
     ) -> Any:
         out = safety.safety_filter(u_d, with_lie(s, pf), pf.gamma, u_max)
         return out.u, out.active, out.singular
@@ -83,9 +86,19 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
         u_max: float,
         held: Any,
         dt: float,
+        ahead: Any,
     ) -> Any:
-        _, out = safety.sampled_on_road(
-            value, s, at, grid, tables[e], u_d, pf, u_max, held, dt, full, False
+        _, out = safety.sampled_on_road_at(
+            value,
+            s,
+            (ahead[0], ahead[2], ahead[3], ahead[4]),
+            u_d,
+            pf,
+            u_max,
+            held,
+            dt,
+            full,
+            False,
         )
         return out.u, out.active, out.singular
 
@@ -100,8 +113,9 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
         u_max: float,
         held: Any,
         dt: float,
+        ahead: Any,
     ) -> Any:
-        _, out = safety.continuous_on_road(with_lie, s, at, grid, tables[e], u_d, pf, u_max, full)
+        _, out = safety.continuous_on_road_at(with_lie, s, ahead[0], ahead[1], u_d, pf, u_max, full)
         return out.u, out.active, out.singular
 
     knows_road = feedforward in ("full", "curvature")
@@ -126,13 +140,12 @@ def command_rule(command: Any, ahead: Any, on_road: bool) -> Any:
     def observed(x: float) -> Any:  # what the policy sees and sends: float32, as the env's spaces
         return np.float64(np.float32(x))
 
-    def command_here(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any, e: int) -> Any:
+    def command_here(gains: Any, k: int, s: Any, ahead: Any) -> Any:
         return observed(law(gains, k, observed(s[0]), observed(s[1])))
 
-    def command_ahead(gains: Any, k: int, s: Any, at: float, grid: Any, tables: Any, e: int) -> Any:
+    def command_ahead(gains: Any, k: int, s: Any, ahead: Any) -> Any:
         u = law(gains, k, observed(s[0]), observed(s[1]))
-        kappa = observed(road.curvature_of(grid, tables[e], at))
-        slope = observed(road.curvature_slope_of(grid, tables[e], at))
+        kappa, slope = observed(ahead[0]), observed(ahead[1])
         return observed(u + steer_ahead(gains, kappa, slope))
 
     return _jit(command_ahead if on_road and ahead is not None else command_here)
@@ -142,17 +155,12 @@ def motion_rules(on_road: bool) -> tuple[Any, Any]:
     """One hold of the linear model (with the road's offset on a curve), and the exact margin
     (the curved lane's on a curve)."""
 
-    def advance_here(
-        m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int, travel: float
-    ) -> Any:
+    def advance_here(m: Any, s: Any, u: float, ahead: Any) -> Any:
         return dynamics.advance_linear(m, s, u)
 
-    def advance_on_road(
-        m: Any, s: Any, u: float, at: float, grid: Any, tables: Any, e: int, travel: float
-    ) -> Any:
+    def advance_on_road(m: Any, s: Any, u: float, ahead: Any) -> Any:
         after = dynamics.advance_linear(m, s, u)
-        dy, dpsi = road.hold_offset_of(grid, tables[e], at, travel)
-        return (after[0] + dy, after[1] + dpsi, after[2])
+        return (after[0] + ahead[2], after[1] + ahead[3], after[2])
 
     def margin_here(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
         return lane.lane_margin(s, pc)
@@ -167,3 +175,54 @@ def motion_rules(on_road: bool) -> tuple[Any, Any]:
 
 def _no_feedforward(gains: Any, kappa: float, kappa_slope: float) -> float:
     return 0.0
+
+
+ROAD_ROW = 15
+"""The first of a curved road's five rows in a block (no plant option runs on a curve): what
+the road holds ahead of each episode this step, `road_rules`' ``ahead``."""
+
+
+def road_rules(on_road: bool) -> tuple[Any, Any]:
+    """``feed(x, first, last, grid, tables, travel)``, which writes what the road holds ahead of
+    each episode into its rows before a step (the curvature and its slope at ``s``, the hold's
+    offset ``(dy, dpsi)`` over ``travel`` and the curvature at ``s + travel``: every road
+    lookup of a step, once, out of the vector loop), and ``ahead_of(x, j)``, which reads them.
+    On one road for every episode the lookups are made once a block: the episodes still
+    running share their position (they start at 0 and move alike), and an ended episode's
+    step is not kept."""
+    row = ROAD_ROW
+
+    @_jit
+    def terms(grid: Any, table: Any, at: float, travel: float) -> Any:
+        dy, dpsi = road.hold_offset_of(grid, table, at, travel)
+        kappa = road.curvature_of(grid, table, at)
+        slope = road.curvature_slope_of(grid, table, at)
+        return kappa, slope, dy, dpsi, road.curvature_of(grid, table, at + travel)
+
+    def feed(x: Any, first: int, last: int, grid: Any, tables: Any, travel: float) -> None:
+        lead = 0  # the first episode still running (its position is every running one's)
+        for j in range(x.shape[1]):
+            if x[3, j] == 0.0:
+                lead = j
+                break
+        shared = terms(grid, tables[0], x[POSITION_ROW, lead], travel)
+        for j in range(x.shape[1]):
+            ahead = shared
+            if last > 0:  # a road per episode
+                ahead = terms(grid, tables[min(first + j, last)], x[POSITION_ROW, j], travel)
+            for c in range(5):
+                x[row + c, j] = ahead[c]
+
+    def nowhere(x: Any, first: int, last: int, grid: Any, tables: Any, travel: float) -> None:
+        return None
+
+    if not on_road:
+        return _jit(nowhere), _jit(lambda x, j: (0.0, 0.0, 0.0, 0.0, 0.0))
+    read = _jit(
+        lambda x, j: (x[row, j], x[row + 1, j], x[row + 2, j], x[row + 3, j], x[row + 4, j])
+    )
+    return _jit(feed), read
+
+
+POSITION_ROW = 14
+"""The row of a block that holds the arc length ``s`` (`agents.evaluation.fused_kernel`)."""

@@ -249,9 +249,23 @@ def continuous_on_road(
     with_rate: bool,
 ) -> tuple[Scalar, FilterOutput]:
     """(10)-(11) at `(y_R, psi, e - l kappa)` on `v`; `with_rate` adds the xi term."""
+    kappa, slope = road.curvature_of(grid, table, s), road.curvature_slope_of(grid, table, s)
+    return continuous_on_road_at(with_lie, state, kappa, slope, u_d, p, u_max, with_rate)
+
+
+def continuous_on_road_at(
+    with_lie: BarrierWithLie,
+    state: Components,
+    kappa: Scalar,
+    slope: Scalar,
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    with_rate: bool,
+) -> tuple[Scalar, FilterOutput]:
+    """`continuous_on_road` given the road's curvature and its slope at the car."""
     y, psi, e = state
-    kappa = road.curvature_of(grid, table, s)
-    rate = p.V * road.curvature_slope_of(grid, table, s) if with_rate else 0.0 * kappa
+    rate = p.V * slope if with_rate else 0.0 * kappa
     ahead = p.l * kappa + p.xi * p.l * rate
     barrier = with_lie((y, psi, e - p.l * kappa), p)
     u_nominal = ops.clip(u_d, -u_max, u_max)
@@ -275,12 +289,35 @@ def sampled_on_road(
 ) -> tuple[Scalar, FilterOutput]:
     """The sampled filter at `(y_R, psi, e - l kappa)`, predicting the hold with the road's
     offset; without `with_rate` the road is taken for an arc of the curvature here."""
-    y, psi, e = state
-    kappa = road.curvature_of(grid, table, s)
-    travel = p.V * dt
+    kappa, travel = road.curvature_of(grid, table, s), p.V * dt
     if with_rate:
         dy, dpsi = road.hold_offset_of(grid, table, s, travel)
         kappa_next = road.curvature_of(grid, table, s + travel)
+    else:
+        dy, dpsi, kappa_next = 0.0 * kappa, 0.0 * kappa, kappa  # not read
+    ahead = (kappa, dy, dpsi, kappa_next)
+    return sampled_on_road_at(value, state, ahead, u_d, p, u_max, held, dt, with_rate, shortcut)
+
+
+def sampled_on_road_at(
+    value: BarrierValue,
+    state: Components,
+    ahead: tuple[Scalar, Scalar, Scalar, Scalar],
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    held: Hold,
+    dt: float,
+    with_rate: bool,
+    shortcut: bool,
+) -> tuple[Scalar, FilterOutput]:
+    """`sampled_on_road` given the road ahead of the car: the curvature here, the hold's
+    offset `(dy, dpsi)` of `road.hold_offset_of` and the curvature at the hold's end (the
+    last three read only `with_rate`)."""
+    y, psi, e = state
+    kappa, travel = ahead[0], p.V * dt
+    if with_rate:
+        dy, dpsi, kappa_next = ahead[1], ahead[2], ahead[3]
     else:
         dy, dpsi, kappa_next = -kappa * travel * travel / 2.0, -kappa * travel, kappa
     z = dynamics.advance_linear(held.zoh, state, 0.0)
