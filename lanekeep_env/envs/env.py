@@ -163,7 +163,9 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
       default, and the reset option `params`; then, for `model="dynamic"` only,
       `init_set="lccbf"` and `"bscbf"` draw from the tyre-model filters' own sets
       (`lanekeep_env.model.tyre_lane`) instead of model (3)'s; the kinematic cars are
-      unchanged.
+      unchanged; then a plant option's period is summed in one fixed order (not a matrix
+      product), and BSCBF and HOCBF square by products, so that a single env, the vector env
+      and the compiled paths agree bit for bit: trajectories move in the last bit.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium declares it so)
