@@ -307,13 +307,13 @@ def motion_from_arrays(size: int) -> Any:
     return motion_of
 
 
-def batch_period(z: Any, u: Any, d: Any, m: Any, dt: float) -> NDArray[np.float64]:
+def batch_period(z: Any, u: Any, d: Any, m: Any, dt: float, fm: Any = None) -> NDArray[np.float64]:
     """`lanekeep_env.plant.motion.propagate` compiled: car by car through
     `lanekeep_env.plant.motion.one_period`, the same numbers (tested); a motion per car, or the
     kinematic model, stays in numpy."""
     if m.per_car or m.Phi is None:
-        return motion.propagate(z, u, d, m, dt)
-    fm = motion.flat_motion(m, dt)
+        return motion.propagate(z, u, d, m, dt, fm)
+    fm = motion.flat_motion(m, dt) if fm is None else fm
     out = np.empty(z.shape)
     _period_kernel(z.shape[1], fm.rate is not None)(
         np.ascontiguousarray(z, dtype=np.float64),

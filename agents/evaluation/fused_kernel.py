@@ -73,11 +73,7 @@ def kernel(
         j: int,
         s: Any,
         k: int,
-        at: float,
-        e: int,
         gains: Any,
-        grid: Any,
-        tables: Any,
         pf: Any,
         u_max: float,
         held: Any,
@@ -86,7 +82,7 @@ def kernel(
         seen, road_here = sensed(x, j, s), road_of(x, j)
         u_d = command_at(gains, k, seen, road_here)
         read = seen if filter_reads_sensors else s
-        return decide(read, at, grid, tables, e, u_d, pf, u_max, held, dt, road_here)
+        return decide(read, u_d, pf, u_max, held, dt, road_here)
 
     @numba.njit(inline="always")
     def control_of(
@@ -94,11 +90,7 @@ def kernel(
         j: int,
         s: Any,
         k: int,
-        at: float,
-        e: int,
         gains: Any,
-        grid: Any,
-        tables: Any,
         pf: Any,
         u_max: float,
         held: Any,
@@ -106,7 +98,7 @@ def kernel(
     ) -> Any:
         if split:  # left by the filter's loop
             return x[scratch, j], x[scratch + 1, j] != 0.0, x[scratch + 2, j] != 0.0
-        return control(x, j, s, k, at, e, gains, grid, tables, pf, u_max, held, dt)
+        return control(x, j, s, k, gains, pf, u_max, held, dt)
 
     @numba.njit(inline="always")
     def moved_of(
@@ -117,11 +109,6 @@ def kernel(
         z: Any,
         u: float,
         amplitude: float,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
-        travel: float,
     ) -> Any:
         if split:  # moved by the car's loop
             return z
@@ -131,29 +118,21 @@ def kernel(
     def split_loops(
         x: Any,
         k: int,
-        first: int,
-        last: int,
         m: Any,
         fm: Any,
         amplitude: float,
         gains: Any,
-        grid: Any,
-        tables: Any,
         pf: Any,
         u_max: float,
         held: Any,
         dt: float,
-        travel: float,
     ) -> None:
         """A split car's filter, then the car, each in a vector loop of its own."""
         if not split:
             return
         for j in range(x.shape[1]):
-            at, e = x[POSITION, j], min(first + j, last)
             s = (x[0, j], x[1, j], x[2, j])
-            u, active, singular = control(
-                x, j, s, k, at, e, gains, grid, tables, pf, u_max, held, dt
-            )
+            u, active, singular = control(x, j, s, k, gains, pf, u_max, held, dt)
             x[scratch, j] = u
             x[scratch + 1, j] = 1.0 if active else 0.0
             x[scratch + 2, j] = 1.0 if singular else 0.0
@@ -226,34 +205,16 @@ def kernel(
         for k in range(steps):
             feed(x, k, first, gusts, noise, every)
             feed_road(x, first, last, grid, tables, travel)
-            split_loops(
-                x,
-                k,
-                first,
-                last,
-                m,
-                fm,
-                amplitude,
-                gains,
-                grid,
-                tables,
-                pf,
-                u_max,
-                held,
-                dt,
-                travel,
-            )
+            split_loops(x, k, m, fm, amplitude, gains, pf, u_max, held, dt)
             running, doubtful = 0, 0
             for j in range(x.shape[1]):  # the vector loop: no branch on a straight road
-                at, e = x[POSITION, j], min(first + j, last)  # the episode's place and road
+                at = x[POSITION, j]  # the episode's place on its road
                 s, st = load(x, j)
                 z = state_of(x, j)
                 alive = not st.violated
                 running += alive
-                u, active, singular = control_of(
-                    x, j, s, k, at, e, gains, grid, tables, pf, u_max, held, dt
-                )
-                z_next = moved_of(x, j, m, fm, z, u, amplitude, at, grid, tables, e, travel)
+                u, active, singular = control_of(x, j, s, k, gains, pf, u_max, held, dt)
+                z_next = moved_of(x, j, m, fm, z, u, amplitude)
                 after = (z_next[0], z_next[1], z_next[2])
                 keep_chassis(x, j, z_next if alive else z)
                 h = barriers.lane_cbf(after, pn)

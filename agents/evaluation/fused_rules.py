@@ -2,9 +2,10 @@
 
 `agents.evaluation.fused` compiles one loop per controller, filter, update rule and road; each rule
 here returns the compiled function for its variant, picked in Python, so that the loop holds
-only its own code. The road's table is looked up inside the road's variants, from the tables
-and the episode's index: an array assigned in the vector loop (even one never read) costs
-reference counting that stops LLVM vectorising it (the straight loop ran four times slower).
+only its own code. A curved road is looked up once a step, out of the vector loop
+(`road_rules`), and the variants read what it holds ahead from rows of the block: an array
+assigned in the vector loop (even one never read) costs reference counting that stops LLVM
+vectorising it (the straight loop ran four times slower).
 """
 
 from __future__ import annotations
@@ -23,17 +24,14 @@ def _jit(fn: Any) -> Any:
 
 def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> Any:
     """``(u, active, singular)`` of the filter (None: saturation), knowing the road as
-    ``feedforward`` says (None or ``"none"``: as if straight)."""
+    ``feedforward`` says (None or ``"none"``: as if straight) from what it holds ``ahead``
+    (`road_rules`)."""
     value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
     with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     full = feedforward == "full"
 
     def saturate(
         s: Any,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
         u_d: float,
         pf: Any,
         u_max: float,
@@ -45,10 +43,6 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
 
     def sampled_here(
         s: Any,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
         u_d: float,
         pf: Any,
         u_max: float,
@@ -61,10 +55,6 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
 
     def continuous_here(
         s: Any,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
         u_d: float,
         pf: Any,
         u_max: float,
@@ -77,10 +67,6 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
 
     def sampled_ahead(
         s: Any,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
         u_d: float,
         pf: Any,
         u_max: float,
@@ -104,10 +90,6 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
 
     def continuous_ahead(
         s: Any,
-        at: float,
-        grid: Any,
-        tables: Any,
-        e: int,
         u_d: float,
         pf: Any,
         u_max: float,

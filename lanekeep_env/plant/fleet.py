@@ -55,6 +55,7 @@ class Fleet:
         self.geometry: Any = p  # one Params, or per car (a ParamsRecord) where l varies
         self.applied = np.zeros(n)  # the disturbance of the last period
         self._own_rows: set[int] = set()  # the cars with parameters or tyres of their own
+        self._flat: tuple[Any, FlatMotion] | None = None  # the motion flattened (`_flat_motion`)
         self._floats: tuple[Any, FlatMotion] | None = None  # the single env's motion in floats
 
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
@@ -142,7 +143,12 @@ class Fleet:
             return dynamics.propagate(before, u, self.p, self.dt, "kinematic")
         size = self._size
         z = self.propagator(
-            np.concatenate([state, self.chassis], axis=1)[:, :size], u, d, self.motion, self.dt
+            np.concatenate([state, self.chassis], axis=1)[:, :size],
+            u,
+            d,
+            self.motion,
+            self.dt,
+            self._flat_motion(),
         )
         self.chassis[:, : size - 3] = z[:, 3:]
         return z[:, 0], z[:, 1], z[:, 2]
@@ -167,11 +173,18 @@ class Fleet:
             return float(moved[0][0]), float(moved[1][0]), float(moved[2][0])
         self.applied = np.array([d])
         if self._floats is None or self._floats[0] is not self.motion:
-            self._floats = (self.motion, as_floats(flat_motion(self.motion, self.dt)))
+            self._floats = (self.motion, as_floats(self._flat_motion()))
         size = self._size
         z = one_period(self._floats[1], (*before, *self.chassis[0].tolist())[:size], u, d)
         self.chassis[0, : size - 3] = z[3:]
         return z[0], z[1], z[2]
+
+    def _flat_motion(self) -> FlatMotion:
+        """`flat_motion` of the fleet's motion, made again only when the motion changes (a
+        step would otherwise spend some 40 µs on it)."""
+        if self._flat is None or self._flat[0] is not self.motion:
+            self._flat = (self.motion, flat_motion(self.motion, self.dt))
+        return self._flat[1]
 
     @property
     def _own_kinematics(self) -> bool:

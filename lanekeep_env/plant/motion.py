@@ -167,11 +167,14 @@ def as_floats(fm: FlatMotion) -> FlatMotion:
     return fm._replace(**floats)
 
 
-def propagate(z: Array, u: Array, d: Array, m: Motion, dt: float) -> Array:
+def propagate(
+    z: Array, u: Array, d: Array, m: Motion, dt: float, fm: FlatMotion | None = None
+) -> Array:
     """The plant states ``z`` ``(N, n)`` one period later, under the held command ``u`` and
     disturbance ``d`` ``(N,)``: `exact_period`, or `substepped` for the cars where that is
-    needed (the kinematic model; a rate limit that `binds`)."""
-    fm = flat_motion(m, dt)
+    needed (the kinematic model; a rate limit that `binds`). ``fm``: ``flat_motion(m, dt)``,
+    where the caller keeps it."""
+    fm = flat_motion(m, dt) if fm is None else fm
     columns = steered(tuple(z[:, i] for i in range(z.shape[1])), u, fm.xi)
     if fm.Phi is None:
         return _stacked(substepped(fm, columns, u, d))
