@@ -16,9 +16,10 @@ from numpy.typing import NDArray
 
 from lanekeep_env import road
 from lanekeep_env.core import checks, ops
+from lanekeep_env.core.generators import Generators
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import curved, lane
+from lanekeep_env.model import curved, lane, tyre_lane
 from lanekeep_env.model.vehicle import Tyres
 from lanekeep_env.road import named as roads
 from lanekeep_env.road.centerline import Road
@@ -102,6 +103,24 @@ class Course:
         ahead = self.p.l * float(road.curvature(rd, 0.0))
         room = self.u_max - abs(ahead)
         states = lane.sample_initial_states(init_set, n, rng, lane_p, room)
+        states[:, 2] += ahead
+        return states
+
+    def initial_state_each(
+        self, init_set: str, generators: Generators, rows: NDArray[np.intp], rd: Road
+    ) -> Array | None:
+        """A state for each generator ``rows`` picks, bit for bit the one `initial_states`
+        draws with it (``n = 1``, no margin), with the candidates of all tested at once (a
+        vector env's resets); ``rd``: the road of each (a batch of ``len(rows)``) or of all.
+        None where the set is the dynamic car's own, which `initial_states` draws as arrays."""
+        if self.tyres is not None and init_set in tyre_lane.TYRE_BARRIERS:
+            return None
+        if not self.curved:
+            return lane.one_state_each(init_set, generators, rows, self.p, self.u_max)
+        zeros = np.zeros(len(rows)) if rd.kappa.ndim == 2 else 0.0
+        ahead = self.p.l * np.asarray(road.curvature(rd, zeros), dtype=np.float64)
+        room = self.u_max - np.abs(ahead)
+        states = lane.one_state_each(init_set, generators, rows, self.narrowed, room)
         states[:, 2] += ahead
         return states
 

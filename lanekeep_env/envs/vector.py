@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env.core import checks, ops
 from lanekeep_env.core.checks import numeric_array, reset_options, validated_actions
+from lanekeep_env.core.generators import Generators
 from lanekeep_env.core.params import Params
 from lanekeep_env.envs.course import STEP_KEYS, safety_info, step_info
 from lanekeep_env.envs.env import LaneKeepLagEnv, frame_of
@@ -104,6 +105,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.pending_reset = np.zeros(num_envs, dtype=bool)
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
+        self._generators = Generators(self._rngs)  # the same, drawn from at once
         self.plant = settings.plant
         self.fleet = (
             None
@@ -327,22 +329,37 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
             first = checks.integer("seed", seed, 0)
             seeds = [first + i for i in range(self.num_envs)]
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        self._generators = Generators(self._rngs)
 
     def _draw(self, mask: NDArray[np.bool_], init_set: str, values: dict | None = None) -> None:
         """Each chosen car's parameters, road and state, then what its plant draws at a
         reset, each with its own generator, as the single env does."""
         cars = self._draw_cars(mask, values or {})
         self._draw_roads(mask)
+        rows = np.flatnonzero(mask)
         states = self.state.copy()
-        for k, i in enumerate(np.flatnonzero(mask).tolist()):
+        states[rows] = self._states_for(rows, init_set, cars)
+        self._start(mask, states, cars)
+
+    def _states_for(self, rows: NDArray[np.intp], init_set: str, cars: list[Car]) -> Any:
+        """The states of the cars `rows`, each drawn with its own generator: all at once
+        where every car is the env's (`Course.initial_state_each`), else car by car."""
+        if not cars:
+            drawn = self.course.initial_state_each(
+                init_set, self._generators, rows, self._road(rows)
+            )
+            if drawn is not None:
+                return drawn
+        states = []
+        for k, i in enumerate(rows.tolist()):
             rng, rd = self._rngs[i], self.road.row(i)
             car, tyres = cars[k] if cars else (self.params, self.course.tyres)
-            states[i] = (
+            states.append(
                 self.course.initial_states(init_set, 1, rng, rd)[0]
                 if car is self.params and tyres is self.course.tyres
                 else lane.sample_initial_states(init_set, 1, rng, car, self.u_max, tyres)[0]
             )
-        self._start(mask, states, cars)
+        return np.reshape(states, (-1, 3))
 
     def _draw_cars(self, mask: NDArray[np.bool_], values: dict) -> list[Car]:
         """The parameters of each chosen car's next episode, drawn with its own generator;

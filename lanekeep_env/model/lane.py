@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import ops
+from lanekeep_env.core.generators import Generators
 from lanekeep_env.core.ops import Components, Flag, Scalar, State, unstack
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, dynamics, tyre_lane
@@ -124,10 +125,7 @@ def in_init_set(init_set: str, states: State, p: Params) -> Flag:
     """Whether each state lies in the named initial-state set (see `INIT_SETS`)."""
     states = unstack(states)
     if init_set == "box":
-        y, psi, e = states
-        hy, hpsi, he = BOX_HALF_WIDTHS.tolist()
-        in_box = (ops.absolute(y) <= hy) & (ops.absolute(psi) <= hpsi) & (ops.absolute(e) <= he)
-        return in_box & (lane_margin(states, p) >= 0.0)
+        return _in_box(states) & (lane_margin(states, p) >= 0.0)
     lane_safe = barriers.lane_cbf(states, p) >= 0.0
     if init_set == "cbf":
         return lane_safe
@@ -138,6 +136,13 @@ def in_init_set(init_set: str, states: State, p: Params) -> Flag:
     if init_set == "hocbf":
         return lane_safe & (barriers.hocbf_value(states, p) >= 0.0)
     raise ValueError(f"init_set={init_set!r}: must be one of {INIT_SETS}")
+
+
+def _in_box(states: Components) -> Flag:
+    """Whether each state lies in the box of `BOX_HALF_WIDTHS` (not yet cut to the lane)."""
+    y, psi, e = states
+    hy, hpsi, he = BOX_HALF_WIDTHS.tolist()
+    return (ops.absolute(y) <= hy) & (ops.absolute(psi) <= hpsi) & (ops.absolute(e) <= he)
 
 
 def _own_tyre_set(init_set: str, tyres: Tyres | None) -> Tyres | None:
@@ -171,6 +176,9 @@ PROBE_DRAWS = 4096
 a sliver, and drawing from it would take millions of tries."""
 MAX_DRAWS = 1_000_000
 """Candidates `sample_initial_states` draws for each state it is asked for, at most."""
+RESET_CHUNK = 16
+"""Candidates a reset draws at a time: at least one lies in every set at Table I's parameters
+most of the time, and 16 cost hardly more to draw than one."""
 
 
 def _empty(init_set: str, draws: int) -> ValueError:
@@ -219,8 +227,9 @@ def sample_initial_states(
     half_widths = _sampling_box(init_set, p, u_max, tyres)
     one_by_one = n == 1 and _own_tyre_set(init_set, tyres) is None
     if one_by_one:  # a reset: test candidates one by one as floats, far cheaper than as arrays
-        for _ in range(MAX_DRAWS // 16):
-            for candidate in (rng.uniform(-1.0, 1.0, size=(16, 3)) * half_widths).tolist():
+        for _ in range(MAX_DRAWS // RESET_CHUNK):
+            candidates = rng.uniform(-1.0, 1.0, size=(RESET_CHUNK, 3)) * half_widths
+            for candidate in candidates.tolist():
                 if abs(candidate[2]) <= u_max and in_init_set(init_set, tuple(candidate), p):
                     return np.array([candidate])
         raise _empty(init_set, MAX_DRAWS)
@@ -235,3 +244,53 @@ def sample_initial_states(
         accepted.append(batch)
         found += len(batch)
     return np.concatenate(accepted)[:n]
+
+
+def one_state_each(
+    init_set: str,
+    generators: Generators,
+    rows: NDArray[np.intp],
+    p: Params,
+    u_max: float | Array,
+) -> Array:
+    """A state ``(len(rows), 3)`` for each generator ``rows`` picks, bit for bit the one that
+    ``sample_initial_states(init_set, 1, rng, p, u_max)`` draws with it (a reset of model
+    (3)), and each generator left where that leaves it. The candidates of every generator
+    are tested at once: a vector env's autoreset costs a draw per car and no Python test.
+    ``u_max``: one steering limit, or one per row."""
+    limits = np.broadcast_to(np.asarray(u_max, dtype=np.float64), (len(rows),))
+    half_widths = np.tile(_sampling_box(init_set, p, np.inf, None), (len(rows), 1))
+    half_widths[:, 2] = np.minimum(half_widths[:, 2], limits)  # as the box of each limit
+    states = np.empty((len(rows), 3))
+    pending = np.arange(len(rows))
+    for _ in range(MAX_DRAWS // RESET_CHUNK):
+        if not len(pending):
+            return states
+        # uniform(-1, 1) is -1 + 2 U of random()'s U, bit for bit
+        draws = generators.random(rows[pending], 3 * RESET_CHUNK).reshape(-1, RESET_CHUNK, 3)
+        candidates = (-1.0 + 2.0 * draws) * half_widths[pending, None, :]
+        inside = _inside(
+            init_set, candidates.reshape(-1, 3), p, np.repeat(limits[pending], RESET_CHUNK)
+        ).reshape(len(pending), RESET_CHUNK)
+        found = inside.any(axis=1)
+        first = inside.argmax(axis=1)  # the first candidate in the set, as the loop takes it
+        states[pending[found]] = candidates[found, first[found]]
+        pending = pending[~found]
+    if len(pending):
+        raise _empty(init_set, MAX_DRAWS)
+    return states
+
+
+def _inside(init_set: str, candidates: Array, p: Params, limits: Array) -> NDArray[np.bool_]:
+    """`in_init_set` of each candidate as arrays, cut to ``|e| <= limits``; for the box,
+    decided as floats (as a single reset decides) where the array's sine could differ in the
+    last bit: the corners within 1e-9 m of the lane's boundary."""
+    within = np.abs(candidates[:, 2]) <= limits
+    if init_set != "box":
+        return within & in_init_set(init_set, candidates, p)
+    margin = lane_margin(candidates, p)
+    inside = within & _in_box(unstack(candidates)) & (margin >= 0.0)
+    for i in np.flatnonzero(np.abs(margin) <= 1e-9).tolist():
+        state = tuple(candidates[i].tolist())
+        inside[i] = bool(within[i]) and bool(in_init_set(init_set, state, p))
+    return inside

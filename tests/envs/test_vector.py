@@ -8,6 +8,7 @@ import pytest
 
 import wrappers
 import wrappers.vector
+from lanekeep_env.core import generators
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
 
 N = 6
@@ -167,3 +168,26 @@ def test_the_compiled_vector_filter_equals_the_numpy_one_bit_for_bit(name, sampl
             np.testing.assert_array_equal(a[0], b[0])
             for key in ("u_filtered", "filter_active", "barrier", "singular"):
                 np.testing.assert_array_equal(a[4][key], b[4][key])
+
+
+@pytest.mark.parametrize("compiled_from", [0, generators.COMPILED_FROM])
+@pytest.mark.parametrize("road", ["straight", "curve", "random"])
+@pytest.mark.parametrize("init_set", ["box", "lccbf"])
+def test_resets_draw_each_cars_state_bit_for_bit(road, init_set, compiled_from, monkeypatch):
+    """The vector env tests every restarting car's candidates at once (its generators read
+    in compiled code, or one by one); each car's state is still, bit for bit, the one its
+    single env draws with the same generator."""
+    if compiled_from == 0:
+        pytest.importorskip("numba")
+    monkeypatch.setattr(generators, "COMPILED_FROM", compiled_from)
+    kwargs = {"init_set": init_set, "road": road}
+    vector = gym.make_vec("LaneKeepLag-v0", num_envs=N, **kwargs).unwrapped
+    singles = [gym.make("LaneKeepLag-v0", **kwargs).unwrapped for _ in range(N)]
+    vector.reset(seed=3)
+    for i, env in enumerate(singles):
+        env.reset(seed=3 + i)
+    for _ in range(3):  # and again, from where the last reset left each generator
+        np.testing.assert_array_equal(vector.state, [env.state for env in singles])
+        vector.reset()
+        for env in singles:
+            env.reset()

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from lanekeep_env.core import generators
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, lane
 
@@ -103,3 +104,66 @@ def test_with_a_margin_h_nonnegative_keeps_every_corner_that_far_inside(margin):
     for x in (ahead, -behind):
         reach = np.abs(y + x * np.sin(psi)) + p.w / 2.0 * np.cos(psi)
         assert reach.max() <= p.y_max - margin + 1e-12
+
+
+@pytest.mark.parametrize("compiled_from", [0, generators.COMPILED_FROM])
+@pytest.mark.parametrize("init_set", lane.INIT_SETS)
+def test_one_state_each_is_what_a_reset_draws_bit_for_bit(init_set, compiled_from, monkeypatch):
+    """A vector env's resets test every car's candidates at once (its generators read in
+    compiled code or one by one); each car still gets the very state, and leaves its
+    generator where, a single env's reset does."""
+    if compiled_from == 0:
+        pytest.importorskip("numba")
+    monkeypatch.setattr(generators, "COMPILED_FROM", compiled_from)
+    p = Params(y_max=1.0)  # a narrow lane: the box's corners reach out, some draws fail
+    limits = np.linspace(0.05, 1.0, 40)
+    alone = [np.random.default_rng(seed) for seed in range(40)]
+    batched = generators.Generators([np.random.default_rng(seed) for seed in range(40)])
+    assert (batched._kernel is not None) == (compiled_from == 0)
+    rows = np.arange(40)
+    for _ in range(3):  # three resets in a row: each from where the last left the generator
+        expected = [
+            lane.sample_initial_states(init_set, 1, rng, p, float(u))[0]
+            for rng, u in zip(alone, limits, strict=True)
+        ]
+        drawn = lane.one_state_each(init_set, batched, rows, p, limits)
+        np.testing.assert_array_equal(drawn, expected)
+    after = [rng.random() for rng in alone]
+    assert [rng.random() for rng in batched.rngs] == after
+
+
+def test_one_state_each_draws_for_the_rows_asked_only(params):
+    batched = generators.Generators([np.random.default_rng(seed) for seed in range(3)])
+    untouched = np.random.default_rng(1).random()
+    states = lane.one_state_each("lccbf", batched, np.array([0, 2]), params, 0.5)
+    assert states.shape == (2, 3) and (np.abs(states[:, 2]) <= 0.5).all()
+    assert batched.rngs[1].random() == untouched
+    empty = lane.one_state_each("cbf", batched, np.array([], dtype=np.intp), params, 1.0)
+    assert empty.shape == (0, 3)
+
+
+def test_one_state_each_names_a_set_too_small_to_draw_from(monkeypatch):
+    p = Params(xi=10.0, V=100.0)  # S_lc ∩ S~ is a sliver: about 1 in 10^6
+    monkeypatch.setattr(lane, "MAX_DRAWS", 1000)
+    batched = generators.Generators([np.random.default_rng(0)])
+    with pytest.raises(ValueError, match="init_set='lccbf': none of 1,000 states drawn"):
+        lane.one_state_each("lccbf", batched, np.array([0]), p, 1.0)
+
+
+def test_the_batched_box_test_decides_the_boundary_as_a_reset_does():
+    """Where the box's corner touches the lane's edge, numpy's sine and math's could differ
+    in the last bit; there the batched test decides as floats, as a single reset does."""
+    p = Params(y_max=1.0)
+    psi = np.linspace(-0.05, 0.05, 201)
+    offset, half_length, half_width = p.box_extent
+    extent = half_length * np.abs(np.sin(psi)) + half_width * np.cos(psi)
+    y_edge = p.y_max - extent - offset * np.sin(psi)  # where the corner meets the edge
+    nudges = np.array([-1e-12, -1e-15, 0.0, 1e-15, 1e-12])
+    candidates = np.array(
+        [[y + d, a, 0.01] for y, a in zip(y_edge, psi, strict=True) for d in nudges]
+    )
+    margins = lane.lane_margin(candidates, p)
+    assert (np.abs(margins) <= 1e-9).sum() > 100  # the guarded band is what is tested
+    as_floats = [bool(lane.in_init_set("box", tuple(c), p)) for c in candidates.tolist()]
+    limits = np.full(len(candidates), 1.0)
+    np.testing.assert_array_equal(lane._inside("box", candidates, p, limits), as_floats)
