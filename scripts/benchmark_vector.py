@@ -61,8 +61,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--plant",
         action="store_true",
-        help="add the plant options' rows: the dynamic model, a rate limit (vector env and "
-        "fused cell)",
+        help="add the plant options' rows (vector env and fused cell): the dynamic model, a "
+        "rate limit, gusts, observation noise; and the fused cell on the curve",
     )
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
     return parser.parse_args()
@@ -99,6 +99,8 @@ def main(args: argparse.Namespace) -> dict[str, float]:
     measurements[name] = fused_cell(n, cell)
     for label, kwargs in PLANTS.items() if args.plant else ():
         measurements[f"{name}, {label}"] = fused_cell(n, {**cell, **kwargs})
+    if args.plant and args.road == "straight":  # a curved road beside the straight one
+        measurements[f"{name}, road=curve"] = fused_cell(n, {**cell, "road": "curve"})
     results = interleaved_medians(measurements, args.rounds)
     threads = compiled.kernel_threads(n) if compiled.numba else 0
     return report_rates(
@@ -115,8 +117,10 @@ def main(args: argparse.Namespace) -> dict[str, float]:
 PLANTS: dict[str, dict[str, Any]] = {
     "model=dynamic": {"model": "dynamic"},
     "steer_rate_max=0.5": {"steer_rate_max": 0.5},
+    "disturbance=0.2": {"disturbance": 0.2},
+    "obs_noise=0.05": {"obs_noise": (0.05, 0.005, 0.005)},
 }
-"""The plant options' rows of ``--plant``."""
+"""The plant options' rows of ``--plant`` (the robustness map's settings)."""
 
 
 def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:

@@ -117,7 +117,10 @@ def plant_arrays(
 
 
 _DRAWN: dict[tuple[Any, ...], tuple[Array, Array]] = {}
-"""The last draws made (`drawn`): a map's cells share them."""
+"""The last draws made (`drawn`), oldest first: a map's cells share them."""
+KEEP = 300_000_000
+"""Bytes of draws `drawn` keeps, beside the last set however big: the noise of 10^4 episodes
+of 1000 steps is 240 MB, gusts are a few hundred kB."""
 
 
 def drawn(
@@ -136,13 +139,15 @@ def drawn(
     if kept is None or kept[0].shape[-1] < episodes or kept[1].shape[-1] < episodes:
         rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
         gusts, noise = Fleet(plant, car, dt, 0).schedule(rngs, steps)
-        _DRAWN.clear()  # one set at a time: the noise of 10^4 episodes is 240 MB
+        _DRAWN.pop(key, None)
         _DRAWN[key] = (
             np.ascontiguousarray(gusts.T) if gusts.size else np.zeros((1, episodes)),
             np.ascontiguousarray(np.moveaxis(noise, 0, -1))
             if noise.size
             else np.zeros((1, 3, episodes)),
         )
+        while len(_DRAWN) > 1 and sum(a.nbytes + b.nbytes for a, b in _DRAWN.values()) > KEEP:
+            del _DRAWN[next(iter(_DRAWN))]  # the oldest first
     return _DRAWN[key]
 
 

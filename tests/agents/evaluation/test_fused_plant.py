@@ -8,7 +8,7 @@ import pytest
 from gymnasium.utils import seeding
 
 from agents import evaluation
-from agents.evaluation import Cell
+from agents.evaluation import Cell, fused_plant
 from agents.evaluation.fused_plant import drawn, fusable
 from lanekeep_env import compiled
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
@@ -109,3 +109,15 @@ def test_fewer_episodes_read_the_first_of_the_draws_kept():
     np.testing.assert_array_equal(many[0], few[0])
     np.testing.assert_array_equal(few[0][:, :15], fresh[0].T)
     np.testing.assert_array_equal(few[1][..., :15], np.moveaxis(fresh[1], 0, -1))
+
+
+def test_draws_are_kept_up_to_a_size_oldest_dropped_first(monkeypatch):
+    """Two plants measured in turn (a benchmark's rounds) draw once each, not every round."""
+    fused_plant._DRAWN.clear()
+    car_a, car_b = (Cell(episodes=10, obs_noise=s).car() for s in (0.01, 0.02))
+    first = drawn(car_a.plant, car_a.params, car_a.dt, 0, 10, 50)
+    drawn(car_b.plant, car_b.params, car_b.dt, 0, 10, 50)
+    assert drawn(car_a.plant, car_a.params, car_a.dt, 0, 10, 50)[1] is first[1]  # kept
+    monkeypatch.setattr(fused_plant, "KEEP", first[1].nbytes)  # room for one set only
+    drawn(car_b.plant, car_b.params, car_b.dt, 1, 10, 50)
+    assert len(fused_plant._DRAWN) == 1  # the newest, however big, stays
