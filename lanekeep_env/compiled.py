@@ -196,9 +196,7 @@ if numba is not None:
         safety._quadratic_at,
         safety.sampled_filter_step,
         safety.continuous_on_road,
-        safety.continuous_on_road_at,
         safety.sampled_on_road,
-        safety.sampled_on_road_at,
         road.curvature_of,
         road.curvature_slope_of,
         road.heading_of,
@@ -215,7 +213,12 @@ if numba is not None:
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
     # Called from the vector loop of a kernel: inlined in numba's IR, so that LLVM sees one loop
     # body it can vectorise (a call left to LLVM's inliner cost the fused path three quarters).
-    register_jitable(error_model="numpy", inline="always")(safety.sampled_filter_from)
+    for _fn in (
+        safety.sampled_filter_from,
+        safety.sampled_on_road_at,
+        safety.continuous_on_road_at,
+    ):
+        register_jitable(error_model="numpy", inline="always")(_fn)
 
     @numba.njit
     def params_record(a: Any) -> Any:

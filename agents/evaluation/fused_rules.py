@@ -187,13 +187,15 @@ def road_rules(on_road: bool) -> tuple[Any, Any]:
             if x[3, j] == 0.0:
                 lead = j
                 break
-        shared = terms(grid, tables[0], x[POSITION_ROW, lead], travel)
-        for j in range(x.shape[1]):
-            ahead = shared
-            if last > 0:  # a road per episode
+        if last > 0:  # a road per episode
+            for j in range(x.shape[1]):
                 ahead = terms(grid, tables[min(first + j, last)], x[POSITION_ROW, j], travel)
-            for c in range(5):
-                x[row + c, j] = ahead[c]
+                for c in range(5):
+                    x[row + c, j] = ahead[c]
+            return
+        shared = terms(grid, tables[0], x[POSITION_ROW, lead], travel)
+        for c in range(5):  # a row at a time, the branch out of the loop: it vectorises
+            x[row + c, :] = shared[c]
 
     def nowhere(x: Any, first: int, last: int, grid: Any, tables: Any, travel: float) -> None:
         return None
