@@ -14,6 +14,7 @@ CartPoleVectorEnv. The fused path's threads follow ``lanekeep_env.compiled.kerne
     python scripts/benchmark_vector.py [--num-envs 100000] [--steps 30] [--rounds 5]
     python scripts/benchmark_vector.py --road curve --num-envs 10000
     python scripts/benchmark_vector.py --plant --num-envs 10000
+    python scripts/benchmark_vector.py --num-envs 10000 --warmup 300  # with steady autoresets
 """
 
 from __future__ import annotations
@@ -44,6 +45,13 @@ def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-envs", type=int, default=100_000)
     parser.add_argument("--steps", type=int, default=30, help="vector steps per measurement")
+    parser.add_argument(
+        "--warmup",
+        type=int,
+        default=0,
+        help="vector steps before each measurement: from a few hundred, the cars that leave "
+        "the lane restart at a steady rate, and the measurement includes their resets",
+    )
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument(
         "--fused-filter",
@@ -70,8 +78,8 @@ def parse_args() -> argparse.Namespace:
 
 def main(args: argparse.Namespace) -> dict[str, float]:
     n, rng = args.num_envs, np.random.default_rng(0)
-    lane_actions = rng.uniform(-1, 1, (args.steps, n, 1))
-    cart_actions = rng.integers(0, 2, (args.steps, n))
+    lane_actions = rng.uniform(-1, 1, (args.warmup + args.steps, n, 1))
+    cart_actions = rng.integers(0, 2, (args.warmup + args.steps, n))
     road = {} if args.road == "straight" else {"road": args.road}
     envs = {
         "CartPoleVectorEnv": (gym.make_vec("CartPole-v1", num_envs=n), cart_actions),
@@ -92,7 +100,7 @@ def main(args: argparse.Namespace) -> dict[str, float]:
                 lane_actions,
             )
     measurements: dict[str, Callable[[], float]] = {
-        name: partial(vector_rate, env, acts) for name, (env, acts) in envs.items()
+        name: partial(vector_rate, env, acts, args.warmup) for name, (env, acts) in envs.items()
     }
     name = f"fused evaluation, linear + {args.fused_filter}"
     cell = {"filter": args.fused_filter, "init_set": args.fused_init_set, "road": args.road}
@@ -123,13 +131,16 @@ PLANTS: dict[str, dict[str, Any]] = {
 """The plant options' rows of ``--plant`` (the robustness map's settings)."""
 
 
-def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray) -> float:
+def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray, warmup: int) -> float:
+    """Env-steps/s of the steps after the first ``warmup`` of ``actions``."""
     env.reset(seed=0)
     env.step(actions[0])  # compiles the filter's kernel on the first call
-    start = time.perf_counter()
-    for action in actions:
+    for action in actions[:warmup]:
         env.step(action)
-    return actions.shape[0] * env.num_envs / (time.perf_counter() - start)
+    start = time.perf_counter()
+    for action in actions[warmup:]:
+        env.step(action)
+    return (actions.shape[0] - warmup) * env.num_envs / (time.perf_counter() - start)
 
 
 def fused_cell(n: int, settings: dict[str, Any]) -> Callable[[], float]:

@@ -2,6 +2,7 @@
 
 import copy
 import io
+import math
 import pickle
 
 import gymnasium as gym
@@ -75,8 +76,21 @@ def test_the_compiled_plant_period_is_numpys_bit_for_bit(options):
     rng = np.random.default_rng(4)
     z = rng.normal(size=(700, 3 if plant.tyres is None else 5)) * 0.1
     u, d = rng.uniform(-0.3, 0.3, 700), rng.uniform(-0.2, 0.2, 700)
-    np.testing.assert_array_equal(
-        compiled.batch_period(z, u, d, m, 0.01), motion.propagate(z, u, d, m, 0.01)
+    twin, numpys = compiled.batch_period(z, u, d, m, 0.01), motion.propagate(z, u, d, m, 0.01)
+    if plant.steer_rate_max is None or numpy_trigonometry_is_libms():
+        np.testing.assert_array_equal(twin, numpys)
+    else:  # numpy's own SIMD tan and arctan (AVX-512): a last bit apart, and what follows
+        np.testing.assert_allclose(twin, numpys, rtol=1e-13, atol=1e-15)
+
+
+def numpy_trigonometry_is_libms() -> bool:
+    """Whether numpy's tan and arctan give the C library's numbers here (compiled code calls
+    the C library's; numpy has SIMD versions of its own for AVX-512, a last bit apart)."""
+    x = np.random.default_rng(0).uniform(-1.5, 1.5, 100_000)
+    tan, atan = np.tan(x), np.arctan(x)
+    return all(
+        a == math.tan(v) and b == math.atan(v)
+        for v, a, b in zip(x.tolist(), tan.tolist(), atan.tolist(), strict=True)
     )
 
 
