@@ -11,6 +11,7 @@ its static ``feedforward(gains, kappa, kappa_slope)`` on a curved road, if it ob
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -30,16 +31,21 @@ def _like(observation: ArrayLike, values: Any) -> NDArray[np.float32]:
     return np.broadcast_to(values, np.shape(observation)[:-1]).astype(np.float32)[..., None]
 
 
+def switching(gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar) -> Scalar:
+    """``gains[0]``, its sign switched every ``gains[1]`` steps (never for ``inf``): the law of
+    `ConstantCommand` and `BangBang` both, so that the fused evaluation compiles one loop for
+    the two (a constant is exactly ``u * 1.0``)."""
+    return gains[0] * (1.0 - 2.0 * ((step // gains[1]) % 2))  # no branch: it compiles
+
+
 class ConstantCommand:
     """Always command ``u``: at ``u = ±u_max``, constant full lock, a worst case for a filter."""
 
     def __init__(self, u: float) -> None:
         self.u = float(u)
-        self.gains = (self.u, 0.0)
+        self.gains = (self.u, math.inf)  # `switching` that never switches
 
-    @staticmethod
-    def command(gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar) -> Scalar:
-        return gains[0]
+    command = staticmethod(switching)
 
     def predict(
         self,
@@ -60,9 +66,7 @@ class BangBang:
         self.u, self.half_period = float(u), int(half_period)
         self.gains = (self.u, float(self.half_period))
 
-    @staticmethod
-    def command(gains: tuple[float, float], step: Scalar, y: Scalar, psi: Scalar) -> Scalar:
-        return gains[0] * (1.0 - 2.0 * ((step // gains[1]) % 2))  # no branch: it compiles
+    command = staticmethod(switching)
 
     def predict(
         self,

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.evaluation import fused_plant, statistics
+from agents.evaluation import fused_plant, source_cache, statistics
 from agents.evaluation import fused_rules as rules
 from agents.evaluation.fused_plant import PlantSpec, plant_rules
 from agents.evaluation.statistics import EpisodeStats
@@ -283,4 +283,4 @@ def kernel(
                 noise,
             )
 
-    return run
+    return source_cache.cached(run, (command, ahead, barrier, sampled, feedforward, plant))

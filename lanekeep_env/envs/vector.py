@@ -4,7 +4,11 @@
 `Course.transition` as the single env (`lanekeep_env.envs.course`; on a straight road
 `lanekeep_env.model.lane.transition`), on `(N,)` arrays, and so agrees with N single envs given
 the same seeds and actions. Each sub-env has its own generator: `reset(seed=s)` seeds env `i`
-with `s + i`, as `gymnasium.vector.SyncVectorEnv` does.
+with `s + i`, as `gymnasium.vector.SyncVectorEnv` does. The cars that restart draw their states
+at once, each from its own generator, bit for bit what its single env draws
+(`lanekeep_env.model.lane.one_state_each`; the generators are read in compiled code where
+`[fast]` is installed, `lanekeep_env.core.generators`), unless they are cars of their own
+(randomised, or given `params`) or the set is a dynamic car's own: those draw car by car.
 
 Autoreset follows `autoreset_mode`: `"NextStep"` (the Gymnasium default) or `"Disabled"`,
 where `reset(options={"reset_mask": ...})` restarts chosen envs. `info` holds every key of
