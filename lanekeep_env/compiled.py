@@ -213,12 +213,12 @@ if numba is not None:
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
     # Called from the vector loop of a kernel: inlined in numba's IR, so that LLVM sees one loop
     # body it can vectorise (a call left to LLVM's inliner cost the fused path three quarters).
-    for _fn in (
+    for _inlined in (
         safety.sampled_filter_from,
         safety.sampled_on_road_at,
         safety.continuous_on_road_at,
     ):
-        register_jitable(error_model="numpy", inline="always")(_fn)
+        register_jitable(error_model="numpy", inline="always")(_inlined)
 
     @numba.njit
     def params_record(a: Any) -> Any:

@@ -86,7 +86,7 @@ def controller_cells(
     """The cells of one controller: every combination of the other axes."""
     task = policy.task if policy else args.task
     periods = model_periods(policy, args.dt) if policy else args.dt or [DEFAULT_DT]
-    grid = itertools.product(
+    grid: Iterator[tuple[Any, ...]] = itertools.product(  # 14 axes: past typeshed's overloads
         args.filters,
         args.xi,
         args.xi_filter,

@@ -37,7 +37,7 @@ def cached(dispatcher: Any, variant: tuple[Any, ...]) -> Any:
 
     key = (variant_key(variant), sources_hash())
 
-    class VariantCache(FunctionCache):  # type: ignore[misc]  # numba ships no types
+    class VariantCache(FunctionCache):
         def _index_key(self, sig: Any, codegen: Any) -> Any:
             return (sig, codegen.magic_tuple(), key)
 
