@@ -52,12 +52,27 @@ PATHS = ("auto", "numpy", "fused")
 
 def initial_states(cell: Cell) -> NDArray[np.float64]:
     """The cell's initial states: drawn from its set for the car's true parameters, in the lane
-    narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps)."""
-    rng = np.random.default_rng(cell.seed)
+    narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps).
+    Kept for the cells that draw the same (`STARTS_KEPT`): a map's filters and controller
+    groups start from the same states, and a tyre set rejects 99 draws in 100."""
     course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
-    return course.initial_states(
-        cell.init_set, cell.episodes, rng, course.draw(rng), cell.starts_within
-    )
+    what = (cell.init_set, cell.episodes, cell.seed, cell.starts_within)
+    key = (*what, course.p, course.u_max, course.tyres, course.spec)
+    if key not in _STARTS:
+        rng = np.random.default_rng(cell.seed)
+        states = course.initial_states(
+            cell.init_set, cell.episodes, rng, course.draw(rng), cell.starts_within
+        )
+        states.flags.writeable = False
+        _STARTS[key] = states
+        while len(_STARTS) > STARTS_KEPT:
+            del _STARTS[next(iter(_STARTS))]  # the oldest first
+    return _STARTS[key].copy()
+
+
+STARTS_KEPT = 64
+"""Sets of initial states `initial_states` keeps (24 B a state: 15 MB at 10^4 episodes)."""
+_STARTS: dict[tuple[Any, ...], NDArray[np.float64]] = {}
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:

@@ -203,8 +203,8 @@ def segment(grid: Array, table: Array, s: Scalar) -> Segment:
     (a batch's pairs car `i` with `s[i]`). Before `s = 0` the road is an arc: slope 0.
     Compiled code has its own twin of this lookup (`lanekeep_env.compiled`); the math on
     top of it is shared."""
-    if not isinstance(s, np.ndarray):
-        i = int(np.searchsorted(grid, s, side="right")) - 1
+    if not isinstance(s, np.ndarray):  # the method: np.searchsorted's wrapper costs 0.7 us
+        i = int(grid.searchsorted(s, side="right")) - 1
         if i < 0:
             return s, float(table[0, 0]), 0.0, 0.0, 0.0
         kappa, slope, k1, k2 = table[:, i].tolist()

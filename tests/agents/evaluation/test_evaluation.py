@@ -368,3 +368,20 @@ def test_start_margin_draws_the_starts_of_a_margin_for_a_filter_without_one():
     assert not np.array_equal(narrowed, evaluation.initial_states(Cell(episodes=50)))
     with pytest.raises(ValueError, match=r"margin=0\.9"):
         Cell(start_margin=0.9)
+
+
+def test_cells_that_draw_the_same_starts_share_them_and_the_rest_draw_their_own():
+    from agents.evaluation import engine
+
+    engine._STARTS.clear()
+    a = Cell(controller="linear", filter="lccbf", init_set="lccbf", episodes=50, seed=3)
+    b = Cell(controller="limit", filter="cbf", init_set="lccbf", episodes=50, seed=3)
+    first = evaluation.initial_states(a)
+    first[:] = 0.0  # a caller's copy: what is kept does not change
+    fresh = np.random.default_rng(3)
+    course = a.car().course
+    expected = course.initial_states("lccbf", 50, fresh, course.draw(fresh), 0.0)
+    np.testing.assert_array_equal(evaluation.initial_states(b), expected)
+    assert len(engine._STARTS) == 1
+    other = evaluation.initial_states(Cell(init_set="lccbf", episodes=50, seed=4))
+    assert not np.array_equal(other, expected) and len(engine._STARTS) == 2
