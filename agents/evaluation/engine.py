@@ -53,8 +53,8 @@ PATHS = ("auto", "numpy", "fused")
 def initial_states(cell: Cell) -> NDArray[np.float64]:
     """The cell's initial states: drawn from its set for the car's true parameters, in the lane
     narrowed by the filter's margin (the filter's own safe set: outside it, no margin helps).
-    Kept for the cells that draw the same (`STARTS_KEPT`): a map's filters and controller
-    groups start from the same states, and a tyre set rejects 99 draws in 100."""
+    Kept for the cells that draw the same (up to `STARTS_KEPT` bytes): a map's filters and
+    controller groups start from the same states, and a tyre set rejects 99 draws in 100."""
     course = cell.car().course  # every road of a cell starts straight: kappa(0) = 0
     what = (cell.init_set, cell.episodes, cell.seed, cell.starts_within)
     key = (*what, course.p, course.u_max, course.tyres, course.spec)
@@ -65,13 +65,14 @@ def initial_states(cell: Cell) -> NDArray[np.float64]:
         )
         states.flags.writeable = False
         _STARTS[key] = states
-        while len(_STARTS) > STARTS_KEPT:
+        while len(_STARTS) > 1 and sum(a.nbytes for a in _STARTS.values()) > STARTS_KEPT:
             del _STARTS[next(iter(_STARTS))]  # the oldest first
     return _STARTS[key].copy()
 
 
-STARTS_KEPT = 64
-"""Sets of initial states `initial_states` keeps (24 B a state: 15 MB at 10^4 episodes)."""
+STARTS_KEPT = 100_000_000
+"""Bytes of initial states `initial_states` keeps beside the last set (24 B a state: 400 sets
+of 10^4 episodes)."""
 _STARTS: dict[tuple[Any, ...], NDArray[np.float64]] = {}
 
 

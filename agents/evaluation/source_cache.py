@@ -5,50 +5,71 @@ built from, and numba keys its cache on the pickled closure, which holds compile
 whose pickles differ from process to process: it never hit, and every process compiled every
 loop again (3 to 7 s each). Here the key is instead the loop's variant (its controller law,
 filter, update rule, road knowledge and plant; each function by its code and the whole file it
-is written in) and a hash of every Python file of ``lanekeep_env`` and ``agents.evaluation``,
-so that a loop compiled once is loaded by every later process until one of those files
-changes. numba adds the machine's CPU and features and its own version, and keeps the files
-where it keeps any cache (``__pycache__`` beside ``fused_kernel.py``, or ``NUMBA_CACHE_DIR``).
-``LANEKEEP_NO_CACHE=1`` compiles every loop afresh and writes nothing.
+is written in) and a hash of every Python file of the packages ``lanekeep_env`` and ``agents``,
+taken when this module is imported, so that a loop compiled once is loaded by every later
+process until one of those files changes. Each variant has an index file of its own, so that
+processes saving different variants at once cannot cross their entries. numba adds the
+machine's CPU and features and its own version, and keeps the files where it keeps any cache
+(``__pycache__`` beside ``fused_kernel.py``, ``NUMBA_CACHE_DIR``, or the user's cache folder).
+
+Not cached, compiled in each process as before: a variant with a function that captures values
+(a closure, default arguments) or is written outside those packages, whose code alone does not
+say what it computes; and any loop where no cache folder can be written.
+``LANEKEEP_NO_CACHE=1`` turns the cache off.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import marshal
 import os
-from functools import cache
 from pathlib import Path
 from typing import Any
 
+import agents
 import lanekeep_env
 
-SOURCES = (Path(lanekeep_env.__file__).parent, Path(__file__).parent)
-"""The folders whose Python files every fused loop is compiled from."""
+SOURCES = (Path(lanekeep_env.__file__).parent, Path(agents.__file__).parent)
+"""The packages whose Python files the fused loops and the project's controllers are in."""
 
 
 def cached(dispatcher: Any, variant: tuple[Any, ...]) -> Any:
-    """``dispatcher``, with numba's disk cache keyed by ``variant`` and the sources (unless
-    ``LANEKEEP_NO_CACHE`` is set)."""
-    if os.environ.get("LANEKEEP_NO_CACHE"):
+    """``dispatcher``, with numba's disk cache keyed by ``variant`` and the sources, where the
+    variant can be keyed and a cache folder written (see the module docstring)."""
+    key = variant_key(variant)
+    if key is None or os.environ.get("LANEKEEP_NO_CACHE"):
         return dispatcher
-    from numba.core.caching import FunctionCache
+    from numba.core.caching import FunctionCache, IndexDataCacheFile
 
-    key = (variant_key(variant), sources_hash())
+    full_key, tag = (key, SOURCES_HASH), key[:20]
 
     class VariantCache(FunctionCache):
-        def _index_key(self, sig: Any, codegen: Any) -> Any:
-            return (sig, codegen.magic_tuple(), key)
+        def __init__(self, py_func: Any) -> None:
+            super().__init__(py_func)
+            self._cache_file = IndexDataCacheFile(  # an index of the variant's own
+                cache_path=self._cache_path,
+                filename_base=f"{self._impl.filename_base}-{tag}",
+                source_stamp=self._impl.locator.get_source_stamp(),
+            )
 
-    dispatcher._cache = VariantCache(dispatcher.py_func)
+        def _index_key(self, sig: Any, codegen: Any) -> Any:
+            return (sig, codegen.magic_tuple(), full_key)
+
+    with contextlib.suppress(RuntimeError, OSError):  # no folder to write: compile, as before
+        dispatcher._cache = VariantCache(dispatcher.py_func)
     return dispatcher
 
 
-def variant_key(variant: tuple[Any, ...]) -> str:
-    """A hash of ``variant``: a function by its module, name, code and source file (a
-    controller's law may change under one name, or a helper beside it), the rest by repr."""
-    return hashlib.sha256(repr([_described(part) for part in variant]).encode()).hexdigest()
+def variant_key(variant: tuple[Any, ...]) -> str | None:
+    """A hash of ``variant``: a function by its module, name, code and source file, the rest
+    by repr; None where a function's code does not say all it computes (see the module
+    docstring)."""
+    described = [_described(part) for part in variant]
+    if any(part is None for part in described):
+        return None
+    return hashlib.sha256(repr(described).encode()).hexdigest()
 
 
 def _described(part: Any) -> Any:
@@ -56,21 +77,26 @@ def _described(part: Any) -> Any:
     if code is None:
         return repr(part)
     source = inspect.getsourcefile(part)
-    text = Path(source).read_bytes() if source and Path(source).is_file() else b""
+    inside = source is not None and any(Path(source).is_relative_to(f) for f in SOURCES)
+    if part.__closure__ or part.__defaults__ or part.__kwdefaults__ or not inside:
+        return None
     return (
         part.__module__,
         part.__qualname__,
         hashlib.sha256(marshal.dumps(code)).hexdigest(),
-        hashlib.sha256(text).hexdigest(),
+        hashlib.sha256(Path(str(source)).read_bytes()).hexdigest(),
     )
 
 
-@cache
-def sources_hash() -> str:
-    """A hash of every Python file under `SOURCES`, names and contents, once a process."""
+def sources_hash(folders: tuple[Path, ...] = SOURCES) -> str:
+    """A hash of every Python file under ``folders``, names and contents."""
     digest = hashlib.sha256()
-    for folder in SOURCES:
+    for folder in folders:
         for path in sorted(folder.rglob("*.py")):
             digest.update(str(path.relative_to(folder)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
+
+
+SOURCES_HASH = sources_hash()
+"""The sources as they were imported: a file edited later is not what this process runs."""

@@ -30,8 +30,16 @@ class Generators:
     generator's lock."""
 
     def __init__(self, rngs: Sequence[np.random.Generator]) -> None:
-        self.rngs = list(rngs)
+        self.rngs = tuple(rngs)  # a tuple: a generator replaced would leave its address behind
         self._addresses, self._kernel = _compiled_access(self.rngs)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The generators alone: a copy or an unpickled one reads its own (addresses and
+        compiled code are this process's)."""
+        return {"rngs": self.rngs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["rngs"])  # type: ignore[misc]
 
     def __len__(self) -> int:
         return len(self.rngs)
@@ -47,12 +55,18 @@ class Generators:
         return out
 
 
-def _compiled_access(rngs: list[np.random.Generator]) -> tuple[Any, Any]:
+NUMPYS_OWN = (np.random.PCG64, np.random.PCG64DXSM, np.random.MT19937, np.random.Philox)
+"""The bit generators whose ``next_double`` is one C function for the type (numpy's own; a
+user-defined one may set it per instance), the only ones read in compiled code."""
+
+
+def _compiled_access(rngs: tuple[np.random.Generator, ...]) -> tuple[Any, Any]:
     """The state addresses of ``rngs`` and the compiled loop that draws from them, or
     ``(None, None)`` where that does not pay or cannot be done (fewer than `COMPILED_FROM`,
-    no numba, or more than one kind of bit generator)."""
+    no numba, more than one kind of bit generator, or one not of `NUMPYS_OWN`)."""
     kinds = {type(rng.bit_generator) for rng in rngs}
-    if len(rngs) < COMPILED_FROM or len(kinds) != 1 or not extras.installed("numba"):
+    own = len(kinds) == 1 and next(iter(kinds)) in NUMPYS_OWN
+    if len(rngs) < COMPILED_FROM or not own or not extras.installed("numba"):
         return None, None
     interfaces = [rng.bit_generator.ctypes for rng in rngs]
     addresses = np.array([c.state_address for c in interfaces], dtype=np.uintp)

@@ -32,3 +32,25 @@ def test_few_or_mixed_generators_are_drawn_one_by_one(monkeypatch):
     expected = [g.random(4) for g in seeded(2) + seeded(2, np.random.MT19937)]
     np.testing.assert_array_equal(mixed.random(np.arange(4), 4), expected)
     assert mixed.random(np.array([], dtype=np.intp), 4).shape == (0, 4)
+
+
+def test_a_copy_or_a_pickle_reads_its_own_generators(monkeypatch):
+    import copy
+    import pickle
+
+    pytest.importorskip("numba")
+    monkeypatch.setattr(generators, "COMPILED_FROM", 1)
+    many = generators.Generators(seeded(3))
+    for duplicate in (copy.deepcopy, lambda g: pickle.loads(pickle.dumps(g))):
+        twin = duplicate(many)
+        assert twin._kernel is not None
+        np.testing.assert_array_equal(twin.random(np.arange(3), 5), many.random(np.arange(3), 5))
+        assert twin.rngs[0] is not many.rngs[0]
+
+
+def test_only_numpys_own_bit_generators_are_read_in_compiled_code(monkeypatch):
+    class Own(np.random.PCG64):  # a subclass could set its next_double per instance
+        pass
+
+    monkeypatch.setattr(generators, "COMPILED_FROM", 1)
+    assert generators.Generators([np.random.Generator(Own(0))])._kernel is None

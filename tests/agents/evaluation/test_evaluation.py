@@ -385,3 +385,13 @@ def test_cells_that_draw_the_same_starts_share_them_and_the_rest_draw_their_own(
     assert len(engine._STARTS) == 1
     other = evaluation.initial_states(Cell(init_set="lccbf", episodes=50, seed=4))
     assert not np.array_equal(other, expected) and len(engine._STARTS) == 2
+
+
+def test_the_starts_kept_are_bounded_in_bytes(monkeypatch):
+    from agents.evaluation import engine
+
+    engine._STARTS.clear()
+    monkeypatch.setattr(engine, "STARTS_KEPT", 50 * 24)  # room for one set of 50 states
+    for seed in (1, 2, 3):
+        evaluation.initial_states(Cell(init_set="lccbf", episodes=50, seed=seed))
+    assert len(engine._STARTS) == 1  # the newest stays

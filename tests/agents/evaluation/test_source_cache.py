@@ -8,42 +8,50 @@ import textwrap
 
 import pytest
 
+from agents.controllers import scripted
+from agents.controllers.linear import LinearController
 from agents.evaluation import source_cache
 from lanekeep_env import compiled
 
 
-def law_a(gains, step, y, psi):
+def test_a_variant_is_keyed_by_each_functions_code():
+    linear, switching = LinearController.command, scripted.switching
+    key = source_cache.variant_key
+    assert key((linear, "lccbf", True)) == key((linear, "lccbf", True))
+    assert key((linear, "lccbf")) != key((switching, "lccbf"))
+    assert key((linear, "cbf")) != key((linear, "lccbf"))
+
+
+def test_a_law_whose_code_does_not_say_all_it_computes_is_not_cached():
+    def made(k):
+        def law(gains, step, y, psi):
+            return k * y  # k is captured: two such laws share their code
+
+        return law
+
+    def defaulted(gains, step, y, psi, k=2.0):
+        return k * y
+
+    for law in (made(1.0), defaulted, outside_law):  # a closure, a default, a file of one's own
+        assert source_cache.variant_key((law, "lccbf")) is None
+
+        class Dispatcher:
+            _cache = "numba's"
+            py_func = law
+
+        assert source_cache.cached(Dispatcher, (law,))._cache == "numba's"
+
+
+def outside_law(gains, step, y, psi):
     return gains[0] * y
 
 
-def law_b(gains, step, y, psi):
-    return gains[0] * psi
-
-
-def test_a_variant_is_keyed_by_each_functions_code():
-    assert source_cache.variant_key((law_a, "lccbf", True)) == source_cache.variant_key(
-        (law_a, "lccbf", True)
-    )
-    renamed = law_b
-    renamed.__qualname__ = law_a.__qualname__  # the same name, another law
-    assert source_cache.variant_key((renamed, "lccbf")) != source_cache.variant_key(
-        (law_a, "lccbf")
-    )
-    assert source_cache.variant_key((law_a, "cbf")) != source_cache.variant_key((law_a, "lccbf"))
-
-
-def test_the_sources_hash_follows_every_file(tmp_path, monkeypatch):
+def test_the_sources_hash_follows_every_file(tmp_path):
     (tmp_path / "a.py").write_text("x = 1\n")
-    monkeypatch.setattr(source_cache, "SOURCES", (tmp_path,))
-    source_cache.sources_hash.cache_clear()
-    try:
-        before = source_cache.sources_hash()
-        (tmp_path / "sub").mkdir()
-        (tmp_path / "sub" / "b.py").write_text("y = 2\n")
-        source_cache.sources_hash.cache_clear()
-        assert source_cache.sources_hash() != before
-    finally:
-        source_cache.sources_hash.cache_clear()
+    before = source_cache.sources_hash((tmp_path,))
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "b.py").write_text("y = 2\n")
+    assert source_cache.sources_hash((tmp_path,)) != before
 
 
 RUN_A_CELL = textwrap.dedent(
@@ -83,5 +91,6 @@ def test_no_cache_leaves_numbas_own(monkeypatch):
 
     class Dispatcher:
         _cache = "numba's"
+        py_func = scripted.switching
 
-    assert source_cache.cached(Dispatcher, (law_a,))._cache == "numba's"
+    assert source_cache.cached(Dispatcher, (scripted.switching,))._cache == "numba's"
