@@ -28,10 +28,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-import agents
 import lanekeep_env
 
-SOURCES = (Path(lanekeep_env.__file__).parent, Path(agents.__file__).parent)
+SOURCES = (Path(lanekeep_env.__file__).parent, Path(__file__).parents[1])  # and `agents`
 """The packages whose Python files the fused loops and the project's controllers are in."""
 
 
