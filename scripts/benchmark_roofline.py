@@ -24,6 +24,7 @@ it. Medians of ``--rounds`` interleaved rounds.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import statistics
 import time
@@ -67,6 +68,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     compiled.require_numba()
+    # The count reads the loop's LLVM IR, which only a compilation makes: a loop loaded from
+    # numba's disk cache (agents.evaluation.source_cache) has none.
+    os.environ["LANEKEEP_NO_CACHE"] = "1"
     started = time.perf_counter()
     cell, kernel = fused_cell(args.episodes)
     count = loop_count(kernel)
