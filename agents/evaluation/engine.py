@@ -37,6 +37,7 @@ from agents.controllers.specs import controller_name
 from agents.evaluation import fused, policies, roads, statistics
 from agents.evaluation.cells import FILTER_NAMES, Cell
 from agents.evaluation.fused_plant import Sensed, fusable
+from agents.evaluation.kept import Kept
 from agents.evaluation.statistics import EpisodeStats
 from agents.rl.tasks import TrackTask, VectorTrackTask
 from lanekeep_env import compiled
@@ -64,16 +65,15 @@ def initial_states(cell: Cell) -> NDArray[np.float64]:
             cell.init_set, cell.episodes, rng, course.draw(rng), cell.starts_within
         )
         states.flags.writeable = False
-        _STARTS[key] = states
-        while len(_STARTS) > 1 and sum(a.nbytes for a in _STARTS.values()) > STARTS_KEPT:
-            del _STARTS[next(iter(_STARTS))]  # the oldest first
+        _STARTS.limit = STARTS_KEPT
+        _STARTS.keep(key, states)
     return _STARTS[key].copy()
 
 
 STARTS_KEPT = 100_000_000
 """Bytes of initial states `initial_states` keeps beside the last set (24 B a state: 400 sets
 of 10^4 episodes)."""
-_STARTS: dict[tuple[Any, ...], NDArray[np.float64]] = {}
+_STARTS = Kept(STARTS_KEPT, lambda states: states.nbytes)
 
 
 def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> EpisodeStats:

@@ -24,6 +24,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
+from agents.evaluation.kept import Kept
 from lanekeep_env import compiled
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import vehicle
@@ -116,11 +117,11 @@ def plant_arrays(
     return arrays, chassis
 
 
-_DRAWN: dict[tuple[Any, ...], tuple[Array, Array]] = {}
-"""The last draws made (`drawn`), oldest first: a map's cells share them."""
 KEEP = 300_000_000
 """Bytes of draws `drawn` keeps, beside the last set however big: the noise of 10^4 episodes
 of 1000 steps is 240 MB, gusts are a few hundred kB."""
+_DRAWN = Kept(KEEP, lambda drawn: drawn[0].nbytes + drawn[1].nbytes)
+"""The last draws made (`drawn`), oldest first: a map's cells share them."""
 
 
 def drawn(
@@ -139,15 +140,16 @@ def drawn(
     if kept is None or kept[0].shape[-1] < episodes or kept[1].shape[-1] < episodes:
         rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
         gusts, noise = Fleet(plant, car, dt, 0).schedule(rngs, steps)
-        _DRAWN.pop(key, None)
-        _DRAWN[key] = (
-            np.ascontiguousarray(gusts.T) if gusts.size else np.zeros((1, episodes)),
-            np.ascontiguousarray(np.moveaxis(noise, 0, -1))
-            if noise.size
-            else np.zeros((1, 3, episodes)),
+        _DRAWN.limit = KEEP
+        _DRAWN.keep(
+            key,
+            (
+                np.ascontiguousarray(gusts.T) if gusts.size else np.zeros((1, episodes)),
+                np.ascontiguousarray(np.moveaxis(noise, 0, -1))
+                if noise.size
+                else np.zeros((1, 3, episodes)),
+            ),
         )
-        while len(_DRAWN) > 1 and sum(a.nbytes + b.nbytes for a, b in _DRAWN.values()) > KEEP:
-            del _DRAWN[next(iter(_DRAWN))]  # the oldest first
     return _DRAWN[key]
 
 

@@ -1,11 +1,11 @@
 """Many random generators drawn from at once: each car of a vector env has its own.
 
 A vector env gives car ``i`` the generator that a single env seeded ``seed + i`` has, so that
-it equals a loop of single envs. Drawing from 10,000 generators one Python call at a time costs
-about 1.5 us a call; where numba (the ``fast`` extra) is installed, `Generators` reads each
-generator's bit generator through its C interface (``bit_generator.ctypes``, numpy's own
-interface for compiled code) in one compiled loop instead, 0.2 us a generator, with the same
-numbers, and leaves each generator where its own ``random`` would.
+it equals a loop of single envs. Drawing from 10,000 generators is one Python call each; where
+numba (the ``fast`` extra) is installed, `Generators` reads each generator's bit generator
+through its C interface (``bit_generator.ctypes``, numpy's own interface for compiled code) in
+one compiled loop instead, with the same numbers, and leaves each generator where its own
+``random`` would (`docs/benchmarks.md`, "Resets", measures what it buys).
 """
 
 from __future__ import annotations

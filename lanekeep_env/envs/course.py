@@ -100,11 +100,16 @@ class Course:
         lane_p = self.within(margin)
         if not self.curved:
             return lane.sample_initial_states(init_set, n, rng, lane_p, self.u_max, self.tyres)
-        ahead = self.p.l * float(road.curvature(rd, 0.0))
-        room = self.u_max - abs(ahead)
-        states = lane.sample_initial_states(init_set, n, rng, lane_p, room)
+        ahead, room = self._steering_at_start(rd, 0.0)
+        states = lane.sample_initial_states(init_set, n, rng, lane_p, float(room))
         states[:, 2] += ahead
         return states
+
+    def _steering_at_start(self, rd: Road, start: Scalar) -> tuple[Scalar, Scalar]:
+        """The steering ``l kappa`` the road asks for at ``s = start`` (``start`` a float, or
+        zeros for each car of a batch road), and the room it leaves below ``u_max``."""
+        ahead = self.p.l * road.curvature(rd, start)
+        return ahead, self.u_max - ops.absolute(ahead)
 
     def initial_state_each(
         self, init_set: str, generators: Generators, rows: NDArray[np.intp], rd: Road
@@ -117,9 +122,9 @@ class Course:
             return None
         if not self.curved:
             return lane.one_state_each(init_set, generators, rows, self.p, self.u_max)
-        zeros = np.zeros(len(rows)) if rd.kappa.ndim == 2 else 0.0
-        ahead = self.p.l * np.asarray(road.curvature(rd, zeros), dtype=np.float64)
-        room = self.u_max - np.abs(ahead)
+        ahead, room = self._steering_at_start(
+            rd, np.zeros(len(rows)) if rd.kappa.ndim == 2 else 0.0
+        )
         states = lane.one_state_each(init_set, generators, rows, self.narrowed, room)
         states[:, 2] += ahead
         return states
