@@ -131,6 +131,23 @@ if numba is not None:
 
         return lookup
 
+    @overload(road.constant_stretch)
+    def _constant_stretch(grid: Any, table: Any, s: Any) -> Any:
+        """The stretch of one road ``(4, n)`` around one ``s``, as a scalar search."""
+
+        def stretch(grid: Any, table: Any, s: Any) -> Any:
+            index = np.searchsorted(grid, s, side="right") - 1
+            j = max(index, 0)
+            kappa, arc = table[0, j], table[1, j] == 0.0
+            if index < 0:
+                return kappa, -math.inf, (grid[1] if len(grid) > 1 else math.inf) if arc else 0.0
+            if not arc:
+                return kappa, math.inf, -math.inf
+            high = grid[j + 1] if j + 1 < len(grid) else math.inf
+            return kappa, -math.inf if j == 0 else grid[j], high
+
+        return stretch
+
     @overload(curved.tangent_integral)
     def _tangent_integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
         """The quadrature piece by piece between the breakpoints, node by node, for one
@@ -208,6 +225,8 @@ if numba is not None:
         curved.corner_point,
         curved.foot_point,
         curved._from_centre,
+        curved.arc_offset,
+        curved.on_the_arc,
         curved.road_margin_of,
     ):
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks

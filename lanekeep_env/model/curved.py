@@ -97,9 +97,45 @@ def _kinematic(
 
 
 def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
-    """The signed distance (m, left positive) of each box corner from the centre line, ``(..., 4)``
-    (see `corner_frenet`)."""
-    return corner_frenet(y, psi, s, p, rd)[1]
+    """The signed distance (m, left positive) of each box corner from the centre line,
+    ``(..., 4)``: in closed form where the corner's foot point lies on the arc or straight
+    around ``s`` (`arc_offset`), by `foot_point`'s Newton iteration elsewhere."""
+    a, b = (np.array(v) for v in zip(*corners(p), strict=True))
+    y, psi, s = (np.asarray(v, dtype=np.float64)[..., None] for v in (y, psi, s))
+    qx, qy = corner_point(a, b, y, np.cos(psi), np.sin(psi))
+    kappa, low, high = road.constant_stretch(rd.s, rd.table, s)
+    offsets = arc_offset(qx, qy, kappa)
+    on_arc = on_the_arc(qx, qy, s, kappa, low, high)
+    cars = ~on_arc.all(axis=-1)
+    if cars.any():  # a clothoid within reach: Newton for those cars' other corners
+        table = rd.table[cars] if rd.table.ndim == 3 else rd.table
+        base = road.heading_of(rd.s, table, s[cars])
+        newton = foot_point(qx[cars], qy[cars], s[cars], base, rd.s, table)[1]
+        offsets[cars] = np.where(on_arc[cars], offsets[cars], newton)
+    return offsets
+
+
+def arc_offset(qx: Any, qy: Any, kappa: Any) -> Any:
+    """The signed distance (m, left positive) of the point ``(qx, qy)`` from the circle of
+    curvature ``kappa`` through the origin and tangent to the x-axis there (the x-axis itself
+    where ``kappa = 0``): the centre line in the frame of its tangent at ``s``, where it is an
+    arc. ``(1 - sqrt((kappa qx)^2 + (1 - kappa qy)^2)) / kappa``, written without the
+    cancellation as ``kappa -> 0``."""
+    square = qx * qx + qy * qy
+    return (2.0 * qy - kappa * square) / (1.0 + ops.sqrt(1.0 + kappa * (kappa * square - 2.0 * qy)))
+
+
+def on_the_arc(qx: Any, qy: Any, s: Any, kappa: Any, low: Any, high: Any) -> Any:
+    """Whether `arc_offset` is the offset of the point ``(qx, qy)`` (in the frame of the tangent
+    at ``s``) from the road whose curvature is ``kappa`` on ``[low, high]`` around ``s``
+    (`lanekeep_env.road.constant_stretch`): the point is on the near side of the circle's centre
+    (``1 - kappa qy > 0``), where its foot point on the circle is the one `foot_point` finds, at
+    the angle ``theta = atan2(kappa qx, 1 - kappa qy)`` within a quarter turn, and that foot
+    point, ``theta / kappa`` along, lies on the stretch: ``|theta| <= |tan(theta)|`` puts it
+    at most ``|qx| / (1 - kappa qy)`` ahead or behind."""
+    inward = 1.0 - kappa * qy
+    reach = ops.absolute(qx) / ops.select(inward > 0.0, inward, 1.0)
+    return (inward > 0.0) & (low <= s - reach) & (s + reach <= high)
 
 
 def corner_frenet(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> tuple[np.ndarray, np.ndarray]:
@@ -218,11 +254,15 @@ def road_margin_of(
     """`road_margin` for one car, corner by corner: the twin that compiled code runs."""
     y, psi, _ = state
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
-    base = road.heading_of(grid, table, s)
+    kappa, low, high = road.constant_stretch(grid, table, s)
     worst = 0.0
     for a, b in corners(p):
         qx, qy = corner_point(a, b, y, cos_psi, sin_psi)
-        worst = max(worst, abs(foot_point(qx, qy, s, base, grid, table)[1]))
+        if on_the_arc(qx, qy, s, kappa, low, high):
+            offset = arc_offset(qx, qy, kappa)
+        else:
+            offset = foot_point(qx, qy, s, road.heading_of(grid, table, s), grid, table)[1]
+        worst = max(worst, abs(offset))
     return p.y_max - worst
 
 

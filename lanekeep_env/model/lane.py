@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env.core import ops
+from lanekeep_env.core import ahead, ops
 from lanekeep_env.core.generators import Generators
 from lanekeep_env.core.ops import Components, Flag, Scalar, State, unstack
 from lanekeep_env.core.params import Params
@@ -233,6 +233,15 @@ def sample_initial_states(
                 if abs(candidate[2]) <= u_max and in_init_set(init_set, tuple(candidate), p):
                     return np.array([candidate])
         raise _empty(init_set, MAX_DRAWS)
+    if ahead.can_draw_ahead(rng):  # the loop below, bit for bit, in a few large draws
+        return ahead.draw_ahead(
+            rng,
+            n,
+            half_widths,
+            lambda found: 4 * (n - found) + 8,
+            lambda candidates: _accepted(init_set, candidates, p, u_max, tyres),
+            lambda drawn: _empty(init_set, drawn) if drawn > MAX_DRAWS * n else None,
+        )
     accepted: list[Array] = []
     found = drawn = 0
     while found < n:

@@ -221,6 +221,30 @@ def segment(grid: Array, table: Array, s: Scalar) -> Segment:
     return s - grid[index], kappa, np.where(before, 0.0, slope), k1, k2
 
 
+def constant_stretch(grid: Array, table: Array, s: Any) -> tuple[Any, Any, Any]:
+    """`(kappa, low, high)`: the curvature at `s` and the stretch `[low, high]` of road around
+    `s` over which it stays that, where the segment holding `s` is an arc or a straight (slope
+    0; the first one joined to the arc before `s = 0`, the last one going on for ever). Where a
+    clothoid holds `s`, the stretch is empty (`low = inf`, `high = -inf`) and `kappa` the
+    curvature at the clothoid's start. `s` an array (of
+    any shape, a batch's `table` pairing car `i` with `s[i]`); compiled code has a twin for one
+    `s` (`lanekeep_env.compiled`)."""
+    s = np.asarray(s, dtype=np.float64)
+    index = np.searchsorted(grid, s, side="right") - 1
+    j = np.maximum(index, 0)
+    if table.ndim == 2:
+        kappa, slope = table[0, j], table[1, j]
+    else:
+        rows = np.arange(len(table)).reshape((-1,) + (1,) * (j.ndim - 1))
+        kappa, slope = table[rows, 0, j], table[rows, 1, j]
+    ends = np.append(grid[1:], math.inf)
+    arc, before = slope == 0.0, index < 0
+    low = np.where(arc, np.where(j == 0, -math.inf, grid[j]), math.inf)
+    high = np.where(arc, ends[j], -math.inf)
+    low, high = np.where(before, -math.inf, low), np.where(before & ~arc, 0.0, high)
+    return kappa, low, high
+
+
 def curvature_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """`kappa(s)`, 1/m."""
     sigma, kappa, slope, _, _ = segment(grid, table, s)

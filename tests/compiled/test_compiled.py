@@ -112,3 +112,36 @@ def test_the_compiled_single_filter_is_the_python_floats_bit_for_bit(barrier, sa
             out_py.active,
             out_py.singular,
         )
+
+
+def test_the_compiled_road_margin_is_numpys_to_round_off():
+    """On every kind of stretch (straight, clothoid, arc, a hairpin, across breakpoints, a
+    batch of random roads): the compiled twin, car by car and for one car, and numpy's."""
+    from lanekeep_env.model import curved
+    from lanekeep_env.road import Road
+    from lanekeep_env.road import named as roads
+
+    p, rng = Params(), np.random.default_rng(5)
+    hairpin = Road(np.array([0.0, 5.0, 7.0]), np.array([0.0, 0.0, 0.2]))
+    batch = roads.RandomRoads(kappa_max=0.05, kappa_rate_max=0.01).draw(rng, 120.0, 400)
+    for rd in (roads.curve(), roads.s_curve(), roads.spiral(), hairpin, batch):
+        y, psi = rng.uniform(-1.5, 1.5, 400), rng.uniform(-0.4, 0.4, 400)
+        s = rng.uniform(-10.0, 110.0, 400)
+        states = np.stack([y, psi, np.zeros(400)], axis=1)
+        numpys = curved.road_margin(states, s, p, rd)
+        np.testing.assert_allclose(
+            compiled.batch_road_margin(states, s, p, rd), numpys, rtol=0, atol=1e-12
+        )
+        one = [compiled.road_margin(states[i], s[i], p, rd.row(i)) for i in range(20)]
+        np.testing.assert_allclose(one, numpys[:20], rtol=0, atol=1e-12)
+
+
+def test_the_compiled_constant_stretch_is_numpys():
+    from lanekeep_env import road
+    from lanekeep_env.road import named as roads
+
+    twin = compiled.numba.njit(lambda grid, table, s: road.constant_stretch(grid, table, s))
+    for rd in (roads.curve(), roads.s_curve(), roads.straight(), roads.curve_jump()):
+        for s in np.linspace(-20.0, 150.0, 341):
+            expected = tuple(float(v) for v in road.constant_stretch(rd.s, rd.table, s))
+            assert twin(rd.s, rd.table, s) == expected, (rd.name, s)

@@ -136,6 +136,71 @@ def test_corner_offsets_are_exact_on_an_arc() -> None:
     assert np.allclose(curved.corner_offsets(y, psi, 12.0, P, arc), circle, atol=1e-12)
 
 
+def _world_offsets(rd: road.Road, y: float, psi: float, s: float) -> np.ndarray:
+    """Each corner's signed distance from the centre line integrated in the world frame, its
+    foot point found by a bracketing root finder: independent of `lanekeep_env.model.curved`."""
+    world, (_, optimize) = WorldRoad(rd, s + 20.0), _scipy()
+    cx, cy, theta = world.at(s)
+    out = []
+    for a, b in curved.corners(P):
+        ahead, left = (
+            a * math.cos(psi) - b * math.sin(psi),
+            y + a * math.sin(psi) + b * math.cos(psi),
+        )
+        qx = cx + ahead * math.cos(theta) - left * math.sin(theta)
+        qy = cy + ahead * math.sin(theta) + left * math.cos(theta)
+
+        def along(t: float, qx: float = qx, qy: float = qy) -> float:
+            px, py, heading = world.at(t)
+            return (qx - px) * math.cos(heading) + (qy - py) * math.sin(heading)
+
+        foot = optimize.brentq(along, s + ahead - 3.0, s + ahead + 3.0, xtol=1e-13)
+        px, py, heading = world.at(foot)
+        out.append(-(qx - px) * math.sin(heading) + (qy - py) * math.cos(heading))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("s", [-3.0, 4.0, 12.0, 28.0, 45.0, 58.0, 75.0, 120.0])
+def test_corner_offsets_match_the_world_frame_on_arcs_clothoids_and_across_them(s: float) -> None:
+    """Closed form on the straights and the arc, Newton on the clothoids and across the
+    breakpoints: each against the world frame."""
+    rd = roads.curve(radius=30.0, lead=10.0, clothoid=20.0, arc=30.0)
+    for y, psi in ((0.4, 0.07), (-1.2, -0.2), (1.5, 0.3)):
+        got = curved.corner_offsets(y, psi, s, P, rd)
+        assert np.allclose(got, _world_offsets(rd, y, psi, s), atol=1e-9, rtol=0), (y, psi)
+
+
+def test_the_closed_form_holds_on_a_hairpin_far_from_the_line() -> None:
+    """On an arc of 5 m a corner 3 m off the line is exact to round-off: the two Newton
+    steps that the clothoids take are 4 cm off here (the closed form replaced them on arcs)."""
+    radius, rng = 5.0, np.random.default_rng(3)
+    arc = road.Road(np.zeros(1), np.array([1.0 / radius]))
+    y, psi = rng.uniform(-3.0, 3.0, 5000), rng.uniform(-0.6, 0.6, 5000)
+    a = np.array([P.l + P.l_f, P.l + P.l_f, -P.l_r, -P.l_r])
+    b = np.array([P.w, -P.w, P.w, -P.w]) / 2
+    qx, qy = curved.corner_point(a, b, y[:, None], np.cos(psi)[:, None], np.sin(psi)[:, None])
+    near = (qy < radius).all(axis=1)  # on the near side of the centre
+    circle = radius - np.hypot(qx, radius - qy)
+    got = curved.corner_offsets(y, psi, rng.uniform(-20.0, 20.0, 5000), P, arc)
+    assert near.mean() > 0.9
+    assert np.allclose(got[near], circle[near], atol=1e-12, rtol=0)
+
+
+def test_arc_offset_is_the_line_where_the_curvature_vanishes() -> None:
+    qx, qy = np.array([3.0, -1.0, 0.5]), np.array([0.7, -1.2, 0.0])
+    assert np.array_equal(curved.arc_offset(qx, qy, 0.0), qy)
+    tiny = curved.arc_offset(qx, qy, 1e-12)
+    assert np.allclose(tiny, qy, atol=1e-11, rtol=0)  # no cancellation as kappa -> 0
+
+
+def test_on_the_arc_refuses_a_clothoid_the_far_side_and_a_foot_beyond_the_stretch() -> None:
+    inside = curved.on_the_arc(4.0, 0.5, 50.0, 0.01, 30.0, 60.0)
+    beyond = curved.on_the_arc(4.0, 0.5, 57.0, 0.01, 30.0, 60.0)  # its foot past 60 m
+    far_side = curved.on_the_arc(0.5, 6.0, 50.0, 0.2, 30.0, 60.0)  # beyond the centre, 5 m
+    clothoid = curved.on_the_arc(0.0, 0.0, 50.0, 0.01, math.inf, -math.inf)
+    assert inside and not beyond and not far_side and not clothoid
+
+
 def test_on_a_straight_road_the_curved_functions_are_the_straight_ones() -> None:
     flat = road.Road(np.array([0.0, 50.0]), np.zeros(2))
     state = (0.3, 0.04, 0.02)

@@ -53,6 +53,29 @@ def test_curvature_is_linear_between_breakpoints_and_constant_beyond() -> None:
     assert road.heading(rd, -2.0) == 0.0  # an arc of the first curvature before s = 0
 
 
+def test_the_constant_stretch_is_the_arc_or_straight_around_s() -> None:
+    """A straight, a clothoid, an arc, then the arc's curvature for ever; and a road that
+    starts on a clothoid, whose stretch before s = 0 ends at 0."""
+    rd = Road(np.array([0.0, 10.0, 30.0, 60.0]), np.array([0.0, 0.0, 0.02, 0.02]))
+    s = np.array([-5.0, 4.0, 20.0, 45.0, 1e4])
+    expected = [
+        [0.0, -math.inf, 10.0],  # the arc before 0 joins the first straight
+        [0.0, -math.inf, 10.0],
+        [0.0, math.inf, -math.inf],  # a clothoid (its start's curvature): no stretch
+        [0.02, 30.0, 60.0],
+        [0.02, 60.0, math.inf],  # beyond the last breakpoint
+    ]
+    assert np.array(road.constant_stretch(rd.s, rd.table, s)).T.tolist() == expected
+    clothoid_first = Road(np.array([0.0, 10.0]), np.array([0.0, 0.01]))
+    assert road.constant_stretch(clothoid_first.s, clothoid_first.table, -1.0)[1:] == (
+        -math.inf,
+        0.0,
+    )
+    batch = Road(rd.s, np.stack([rd.kappa, -rd.kappa]))
+    kappa, low, high = road.constant_stretch(batch.s, batch.table, np.array([45.0, 45.0]))
+    assert kappa.tolist() == [0.02, -0.02] and low.tolist() == [30.0] * 2 == (high - 30).tolist()
+
+
 def test_a_float_and_an_array_give_the_same_numbers() -> None:
     rd = ROADS[1]
     s = np.linspace(-5.0, 130.0, 97)
