@@ -13,6 +13,7 @@ is every later draw.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,7 +45,8 @@ def draw_ahead(
     ``uniform(-1, 1) * scale``, keep those ``accept`` takes" keeps, bit for bit, with ``rng``
     left where that loop leaves it. ``too_many(drawn)``: the error the loop raises before a
     batch, once it has drawn so many (None: go on)."""
-    start = rng.bit_generator.state  # where the rows kept ahead begin
+    bits = cast(np.random.PCG64, rng.bit_generator)
+    start = bits.state  # where the rows kept ahead begin
     width = len(scale)
     rows, taken = np.empty((0, width)), np.empty(0, dtype=bool)
     batches: list[Array] = []
@@ -58,7 +60,7 @@ def draw_ahead(
             rate = max(float(taken[:used].mean()) if used else 1.0, 1e-3)
             ahead = max(used + batch - len(rows), int(1.25 * (n - found) / rate))
             fresh = rng.uniform(-1.0, 1.0, size=(min(ahead, CHUNK_MAX), width)) * scale
-            start = _moved(rng, start, used * width)
+            start = _moved(bits, start, used * width)
             rows = np.concatenate([rows[used:], fresh])
             taken = np.concatenate([taken[used:], accept(fresh)])
             used = 0
@@ -66,17 +68,17 @@ def draw_ahead(
         kept = rows[used : used + batch][taken[used : used + batch]]
         batches.append(kept)
         found, drawn, used = found + len(kept), drawn + batch, used + batch
-    rng.bit_generator.state = start
-    rng.bit_generator.advance(used * width)
+    bits.state = start
+    bits.advance(used * width)
     return np.concatenate(batches)[:n]
 
 
-def _moved(rng: np.random.Generator, start: dict, outputs: int) -> dict:
-    """The bit generator's state ``start`` moved on by ``outputs`` draws, ``rng`` itself left
+def _moved(bits: np.random.PCG64, start: Any, outputs: int) -> Any:
+    """The bit generator's state ``start`` moved on by ``outputs`` draws, ``bits`` itself left
     where it is."""
-    now = rng.bit_generator.state
-    rng.bit_generator.state = start
-    rng.bit_generator.advance(outputs)
-    moved = rng.bit_generator.state
-    rng.bit_generator.state = now
+    now = bits.state
+    bits.state = start
+    bits.advance(outputs)
+    moved = bits.state
+    bits.state = now
     return moved
