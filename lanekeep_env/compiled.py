@@ -167,8 +167,15 @@ if numba is not None:
                     end = 1.0
                 length = end - start
                 piece_x, piece_y = 0.0, 0.0
+                # The piece lies within one segment: found once, not node by node.
+                i = np.searchsorted(grid, s + sigma * (start + length / 2.0), side="right") - 1
                 for k in range(len(nodes)):
-                    angle = road.heading_of(grid, table, s + sigma * (start + length * nodes[k]))
+                    at = s + sigma * (start + length * nodes[k])
+                    if i < 0:  # as `road.segment` reads the arc before s = 0
+                        here = (at, table[0, 0], 0.0, 0.0, 0.0)
+                    else:
+                        here = (at - grid[i], table[0, i], table[1, i], table[2, i], table[3, i])
+                    angle = road.heading_on(here)
                     piece_x += weights[k] * math.cos(angle - base)
                     piece_y += weights[k] * math.sin(angle - base)
                 px += piece_x * length
