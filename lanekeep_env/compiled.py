@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import fields
 from functools import cache, lru_cache
 from typing import Any
@@ -374,6 +375,29 @@ def _period_kernel(size: int, rated: bool) -> Any:
                 out[i, k] = after[k]
 
     return periods
+
+
+def single_period(fm: Any) -> Callable[[tuple[float, ...], float, float], tuple[float, ...]]:
+    """`lanekeep_env.plant.motion.one_period` of one car of the shared motion ``fm`` (a
+    `FlatMotion` of a linear car), compiled: the single env's period in about 1 us instead of
+    6 (floats), the same numbers as the vector env's `batch_period` (tested)."""
+    coefficients, scalars = motion_arrays(fm)
+    kernel = _single_period_kernel(math.isqrt(len(fm.Phi)), fm.rate is not None)
+    return lambda z, u, d: kernel(coefficients, scalars, z, u, d)
+
+
+@lru_cache(maxsize=8)
+def _single_period_kernel(size: int, rated: bool) -> Any:
+    motion_of = motion_from_arrays(size)
+
+    @require_numba().njit(error_model="numpy")
+    def period(coefficients: Any, scalars: Any, z: Any, u: float, d: float) -> Any:
+        fm = motion_of(coefficients, scalars)
+        if rated:  # the substeps where the limit binds (its rate is 0.0 here, not None)
+            return motion.one_period(fm, z, u, d)
+        return motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d)
+
+    return period
 
 
 def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:

@@ -21,6 +21,8 @@ from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import curved, lane, tyre_lane
 from lanekeep_env.model.vehicle import Tyres
+from lanekeep_env.plant import Plant
+from lanekeep_env.plant.fleet import Fleet
 from lanekeep_env.road import named as roads
 from lanekeep_env.road.centerline import Road
 
@@ -190,9 +192,21 @@ def step_info(t: lane.Transition) -> dict[str, Any]:
     }
 
 
+def fleet_of(plant: Plant, p: Params, dt: float, n: int, single: bool = False) -> Fleet:
+    """The fleet of ``n`` cars of the plant options ``plant``: its periods compiled where the
+    `fast` extra is installed (car by car for a vector env, one call a step for the single
+    env; the same numbers, tested), numpy or floats otherwise. Without an option, numba is not
+    even imported."""
+    compiled = None if plant.default else _compiled()
+    if compiled is None:
+        return Fleet(plant, p, dt, n, single=single)
+    one_car = None if plant.model == "kinematic" else compiled.single_period
+    return Fleet(plant, p, dt, n, single, compiled.batch_period, one_car)
+
+
 def _compiled() -> Any:
     """`lanekeep_env.compiled` if numba is installed (the ``fast`` extra), else None."""
-    from lanekeep_env import compiled  # numba's import is slow: only for a curved road
+    from lanekeep_env import compiled  # numba's import is slow: only where it is used
 
     return compiled if compiled.numba is not None else None
 

@@ -18,7 +18,7 @@ from lanekeep_env.core.limits import DT_RANGE as DT_RANGE  # re-exported
 from lanekeep_env.core.limits import TIME_LIMIT_MAX as TIME_LIMIT_MAX  # re-exported
 from lanekeep_env.core.limits import steering_limit as steering_limit  # re-exported
 from lanekeep_env.core.params import Params
-from lanekeep_env.envs.course import safety_info, step_info
+from lanekeep_env.envs.course import fleet_of, safety_info, step_info
 from lanekeep_env.envs.records import JsonSpec
 from lanekeep_env.envs.settings import (
     RENDER_MODES,
@@ -210,7 +210,7 @@ class LaneKeepLagEnv(JsonSpec, gym.Env[NDArray[np.float32], NDArray[np.float32]]
         """The plant options' car (straight roads only: configure refuses them on a curve)."""
         if self.course.curved:
             return None
-        return Fleet(self.plant, self.params, self.dt, 1, single=True)
+        return fleet_of(self.plant, self.params, self.dt, 1, single=True)
 
     @property
     def road_curvature(self) -> float:

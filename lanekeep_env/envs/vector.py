@@ -34,13 +34,12 @@ from lanekeep_env.core import checks, ops
 from lanekeep_env.core.checks import numeric_array, reset_options, validated_actions
 from lanekeep_env.core.generators import Generators
 from lanekeep_env.core.params import Params
-from lanekeep_env.envs.course import STEP_KEYS, safety_info, step_info
+from lanekeep_env.envs.course import STEP_KEYS, fleet_of, safety_info, step_info
 from lanekeep_env.envs.env import LaneKeepLagEnv, frame_of
 from lanekeep_env.envs.records import JsonSpec
 from lanekeep_env.envs.settings import configured, validated_state_of
 from lanekeep_env.model import barriers, lane
-from lanekeep_env.plant import motion
-from lanekeep_env.plant.fleet import Car, Fleet
+from lanekeep_env.plant.fleet import Car
 from lanekeep_env.road.centerline import Road
 
 MAX_ENVS = 1_000_000
@@ -112,11 +111,7 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         self._generators = Generators(self._rngs)  # the same, drawn from at once
         self.plant = settings.plant
         self.fleet = (
-            None
-            if self.course.curved
-            else Fleet(
-                self.plant, self.params, self.dt, num_envs, propagator=_propagator(self.plant)
-            )
+            None if self.course.curved else fleet_of(self.plant, self.params, self.dt, num_envs)
         )
         self.measured = self.state  # what the sensors read: the state, plus any obs_noise
         self._step_keys = STEP_KEYS + (("disturbance",) if self.plant.disturbance else ())
@@ -425,16 +420,6 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         info = _masked(safety_info(np.asarray(h), np.asarray(self._margin(states, rows))))
         plant_info = {k: v.copy() for k, v in self.fleet.info(rows).items()} if self.fleet else {}
         return info | self._road_info(rows) | _masked(plant_info)
-
-
-def _propagator(plant: Any) -> Any:
-    """The fleet's motion: for plant options, compiled car by car where the `fast` extra is
-    installed (the same numbers, tested), numpy otherwise."""
-    if plant.default:  # no option: the env's own propagation, numba not even imported
-        return motion.propagate
-    from lanekeep_env import compiled
-
-    return motion.propagate if compiled.numba is None else compiled.batch_period
 
 
 def _masked(info: dict[str, Any]) -> dict[str, Any]:

@@ -30,6 +30,9 @@ Array = NDArray[np.float64]
 Rows = NDArray[np.intp]
 Car = tuple[Params, Any]
 """A car's parameters and tyres (None: no tyres)."""
+OnePeriod = Callable[[tuple[float, ...], float, float], tuple[float, ...]]
+"""One car's period: its components, the held command and disturbance in, its components
+one period later out."""
 
 
 class Fleet:
@@ -43,9 +46,11 @@ class Fleet:
         n: int,
         single: bool = False,
         propagator: Callable[..., Array] = propagate,
+        one_car: Callable[[FlatMotion], OnePeriod] | None = None,
     ) -> None:
         self.plant, self.p, self.dt, self.single = plant, p, dt, single
         self.propagator = propagator  # motion.propagate, or the same compiled
+        self.one_car = one_car or _in_floats  # a fleet of one's period, in floats or compiled
         self.cars: list[Params] = [p] * n
         self.tyres: list[Any] = [plant.tyres] * n
         self.chassis = np.zeros((n, 2))
@@ -56,7 +61,7 @@ class Fleet:
         self.applied = np.zeros(n)  # the disturbance of the last period
         self._own_rows: set[int] = set()  # the cars with parameters or tyres of their own
         self._flat: tuple[Any, FlatMotion] | None = None  # the motion flattened (`_flat_motion`)
-        self._floats: tuple[Any, FlatMotion] | None = None  # the single env's motion in floats
+        self._one: tuple[Any, OnePeriod] | None = None  # the single env's period (`one_car`)
 
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
         """A car's parameters for its next episode, drawn from the ranges with ``rng``, then
@@ -172,10 +177,10 @@ class Fleet:
             moved = self._advance(state[None], np.array([u]), np.array([d]))
             return float(moved[0][0]), float(moved[1][0]), float(moved[2][0])
         self.applied = np.array([d])
-        if self._floats is None or self._floats[0] is not self.motion:
-            self._floats = (self.motion, as_floats(self._flat_motion()))
+        if self._one is None or self._one[0] is not self.motion:
+            self._one = (self.motion, self.one_car(self._flat_motion()))
         size = self._size
-        z = one_period(self._floats[1], (*before, *self.chassis[0].tolist())[:size], u, d)
+        z = self._one[1]((*before, *self.chassis[0].tolist())[:size], u, d)
         self.chassis[0, : size - 3] = z[3:]
         return z[0], z[1], z[2]
 
@@ -298,15 +303,18 @@ class Fleet:
         """`info` after a step, and the disturbance applied over it."""
         info: dict[str, Any] = self.info(rows)
         if self.plant.disturbance is not None:
-            info["disturbance"] = self.applied[rows]
-        return {k: _item(v) for k, v in info.items()} if self.single else info
+            info["disturbance"] = float(self.applied[0]) if self.single else self.applied[rows]
+        return info
 
     def info(self, rows: Any = slice(None)) -> dict[str, Any]:
-        """The plant's info keys of the cars ``rows``: the dynamic model's chassis."""
+        """The plant's info keys of the cars ``rows`` (floats for a fleet of one): the dynamic
+        model's chassis."""
         if self.plant.tyres is None:
             return {}
-        info = {"lateral_velocity": self.chassis[rows, 0], "yaw_rate": self.chassis[rows, 1]}
-        return {k: _item(v) for k, v in info.items()} if self.single else info
+        if self.single:
+            v, r = self.chassis[0].tolist()
+            return {"lateral_velocity": v, "yaw_rate": r}
+        return {"lateral_velocity": self.chassis[rows, 0], "yaw_rate": self.chassis[rows, 1]}
 
     def step_one(
         self, state: Array, command: float, u_max: float, steps: int, rng: np.random.Generator
@@ -314,15 +322,18 @@ class Fleet:
         """`step` for a fleet of one, scored on floats: a state ``(3,)`` in, a transition
         of floats out (the single env's step, without arrays of one)."""
         u = min(max(command, -u_max), u_max)
-        d = float(self.disturbance(np.array([steps]))[0])
+        dist = self.plant.disturbance
+        d = 0.0 if dist is None else float(self.disturbance(np.array([steps]))[0])
         before = (float(state[0]), float(state[1]), float(state[2]))
         after = self._advance_one(state, before, u, d)
         car = self.cars[0]
         t = self._scored(before, after, u, command, u_max, car if car.l != self.p.l else self.p)
-        self._refill(np.zeros(1, dtype=np.intp), np.array([steps + 1]), [rng])
+        if self.plant.obs_noise is not None or (dist is not None and dist.profile == "gusts"):
+            self._refill(np.zeros(1, dtype=np.intp), np.array([steps + 1]), [rng])
         return t
 
 
-def _item(x: Any) -> Any:
-    value = np.asarray(x).reshape(-1)[0]
-    return bool(value) if value.dtype == np.bool_ else float(value)
+def _in_floats(fm: FlatMotion) -> OnePeriod:
+    """`one_period` of the shared motion ``fm`` in Python floats (a few microseconds)."""
+    floats = as_floats(fm)
+    return lambda z, u, d: one_period(floats, z, u, d)

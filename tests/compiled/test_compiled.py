@@ -145,3 +145,43 @@ def test_the_compiled_constant_stretch_is_numpys():
         for s in np.linspace(-20.0, 150.0, 341):
             expected = tuple(float(v) for v in road.constant_stretch(rd.s, rd.table, s))
             assert twin(rd.s, rd.table, s) == expected, (rd.name, s)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"model": "dynamic"},
+        {"model": "dynamic", "tyres": "wet", "steer_rate_max": 0.5},
+        {"model": "linear", "steer_rate_max": 1.0},
+    ],
+)
+def test_the_compiled_single_period_is_the_floats_bit_for_bit(options):
+    """The single env's period (`compiled.single_period`) against Python floats, and the
+    single env with it against the floats' fleet, step by step."""
+    from lanekeep_env.plant.fleet import _in_floats
+
+    p = Params()
+    plant = plant_of(
+        options["model"], options.get("tyres"), options.get("steer_rate_max"), 0.2, None, {}, p
+    )
+    fm = motion.flat_motion(motion.motion(plant, p, plant.tyres, 0.01), 0.01)
+    twin, floats = compiled.single_period(fm), _in_floats(fm)
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        z = tuple((rng.normal(size=3 if plant.tyres is None else 5) * 0.1).tolist())
+        u, d = rng.uniform(-0.3, 0.3, 2).tolist()
+        assert twin(z, u, d) == floats(z, u, d)
+
+
+def test_the_single_env_with_a_compiled_period_steps_as_with_floats(monkeypatch):
+    from lanekeep_env.envs import course
+
+    def run() -> list:
+        env = gym.make("LaneKeepLag-v0", model="dynamic", steer_rate_max=1.0)
+        env.reset(seed=3)
+        env.action_space.seed(3)
+        return [env.step(env.action_space.sample())[0].tolist() for _ in range(200)]
+
+    compiled_run = run()
+    monkeypatch.setattr(course, "_compiled", lambda: None)
+    assert run() == compiled_run
