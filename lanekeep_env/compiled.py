@@ -514,13 +514,21 @@ def single_filter(
 ) -> tuple[float, safety.FilterOutput]:
     """``design.apply(state, u_d)`` for one car on a straight road, compiled: the same
     numbers as the Python floats (tested), a few microseconds fewer a step."""
-    key = ("single filter arrays", design.barrier, design.sampled, design.hold, design.u_max)
-    arrays = design.params.derived(key, _single_arrays, design)
-    y, psi, e = ops.unstack(state)
-    h, u, active, singular = _single_kernel(design.barrier, design.sampled)(
-        y, psi, e, u_d, design.u_max, *arrays
-    )
-    return h, safety.FilterOutput(u, active, singular)
+    return single_filter_of(design)(state, u_d)
+
+
+def single_filter_of(design: FilterDesign) -> Callable[[Any, float], tuple[float, Any]]:
+    """`single_filter` bound to ``design``, its arrays and compiled kernel looked up once:
+    what a filter wrapper calls each step (the lookups cost as much as the kernel)."""
+    arrays = _single_arrays(design)
+    kernel, u_max = _single_kernel(design.barrier, design.sampled), design.u_max
+
+    def run(state: Any, u_d: float) -> tuple[float, Any]:
+        y, psi, e = state.tolist()
+        h, u, active, singular = kernel(y, psi, e, u_d, u_max, *arrays)
+        return h, tuple.__new__(safety.FilterOutput, (u, active, singular))
+
+    return run
 
 
 def _single_arrays(design: FilterDesign) -> tuple[Any, ...]:

@@ -159,6 +159,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             self._designed_for = self.car.params
         self._warned_singular = False
         self._active = False  # whether the last command was changed, for render()
+        self._compiled_for: tuple[Any, Any] = (None, None)  # a design and its compiled filter
 
     def _design_for(self, car: Params) -> tuple[str, Params, float, float]:
         """The positional arguments of `design_filter` for ``car``; called at the line
@@ -208,8 +209,14 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         if self.design.tyres is not None:  # the tyre model's filter reads the chassis too
             state = np.concatenate([state, chassis_of(car)[0]])
         elif rd is None and self.design.linear is None and jit.numba is not None:
-            return (u_d, *jit.single_filter(self.design, state, u_d))  # the same, compiled
+            return (u_d, *self._compiled()(state, u_d))  # the same, compiled
         return (u_d, *self.design.apply(state, u_d, car.s, rd))
+
+    def _compiled(self) -> Any:
+        """`lanekeep_env.compiled.single_filter_of` the design, made again when it changes."""
+        if self._compiled_for[0] is not self.design:
+            self._compiled_for = (self.design, jit.single_filter_of(self.design))
+        return self._compiled_for[1]
 
     def action(self, action: ArrayLike) -> NDArray[np.float64]:  # type: ignore[override]
         # float64, so that rounding to the action space's float32 cannot eat into the guarantee.
