@@ -26,9 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env import road
-from lanekeep_env.core import ops
+from lanekeep_env.core import linalg, ops
 from lanekeep_env.core.params import Params, ParamsRecord
-from lanekeep_env.model import barriers, curved, dynamics, lane, safety
+from lanekeep_env.model import barriers, curved, dynamics, lane, linear_filter, safety
 from lanekeep_env.model.design import FilterDesign
 from lanekeep_env.plant import motion
 
@@ -194,7 +194,18 @@ if numba is not None:
         compute, it did not: the dynamic car ran five times slower)."""
         return _affine_written_out(len(z), len(w))
 
+    @overload(linalg.dot, inline="always")
+    def _dot(a: Any, b: Any) -> Any:
+        """``a . b`` written out with constant indices, left to right as
+        `lanekeep_env.core.linalg.row_dot` adds it (see ``_affine``)."""
+        return _dot_written_out(len(a))
+
     for _fn in (
+        linear_filter.barrier_value,
+        linear_filter.lie_derivatives_of,
+        linear_filter.sampled_condition,
+        linear_filter.sampled_step,
+        linear_filter.continuous_step,
         motion.steered,
         motion.exact_period,
         motion.binds,
@@ -291,6 +302,15 @@ def _affine_written_out(n: int, inputs: int) -> Any:
     namespace: dict[str, Any] = {}
     exec(source, namespace)  # our own template: numbers and names only
     return namespace["affine"]
+
+
+@cache
+def _dot_written_out(n: int) -> Any:
+    """`lanekeep_env.core.linalg.dot` of two ``n``-tuples as source with constant indices."""
+    total = " + ".join(f"a[{k}] * b[{k}]" for k in range(n))
+    namespace: dict[str, Any] = {}
+    exec(f"def dot(a: Any, b: Any) -> Any:\n    return {total}\n", namespace)  # our template
+    return namespace["dot"]
 
 
 def motion_arrays(fm: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -517,13 +537,15 @@ def single_filter(
     return single_filter_of(design)(state, u_d)
 
 
-def single_filter_of(design: FilterDesign) -> Callable[[Any, float], tuple[float, Any]]:
+def single_filter_of(
+    design: FilterDesign,
+) -> Callable[[Any, float], tuple[float, safety.FilterOutput]]:
     """`single_filter` bound to ``design``, its arrays and compiled kernel looked up once:
     what a filter wrapper calls each step (the lookups cost as much as the kernel)."""
     arrays = _single_arrays(design)
     kernel, u_max = _single_kernel(design.barrier, design.sampled), design.u_max
 
-    def run(state: Any, u_d: float) -> tuple[float, Any]:
+    def run(state: Any, u_d: float) -> tuple[float, safety.FilterOutput]:
         y, psi, e = state.tolist()
         h, u, active, singular = kernel(y, psi, e, u_d, u_max, *arrays)
         return h, tuple.__new__(safety.FilterOutput, (u, active, singular))

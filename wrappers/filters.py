@@ -209,7 +209,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         if self.design.tyres is not None:  # the tyre model's filter reads the chassis too
             state = np.concatenate([state, chassis_of(car)[0]])
         elif rd is None and self.design.linear is None and jit.numba is not None:
-            return (u_d, *self._compiled()(state, u_d))  # the same, compiled
+            h, out = self._compiled()(state, u_d)  # the same, compiled
+            return u_d, h, out
         return (u_d, *self.design.apply(state, u_d, car.s, rd))
 
     def _compiled(self) -> Any:

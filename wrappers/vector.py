@@ -9,8 +9,9 @@ single-env filter, and adds the same info keys as arrays, each with its ``_key``
 autoreset on this step ignore their command, so their filter keys are masked out. With numba
 installed (the ``fast`` extra) the filter runs the same pure functions compiled, car by car, on
 the threads `lanekeep_env.compiled.kernel_threads` allows
-(`lanekeep_env.compiled.batch_filter`); ``compiled=False`` keeps it in numpy, and so does a
-filter of ``model="dynamic"`` (`lanekeep_env.model.tyre_lane`), which reads the chassis too.
+(`lanekeep_env.compiled.batch_filter`; a filter of ``model="dynamic"``, which reads the
+chassis too, `lanekeep_env.compiled_quadratic.batch_quadratic_filter`); ``compiled=False``
+keeps it in numpy.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import compiled as jit
+from lanekeep_env.compiled_quadratic import batch_quadratic_filter
 from lanekeep_env.core import checks
 from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars
@@ -102,11 +104,6 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             )
         if compiled is not None:
             checks.flag("compiled", compiled)
-        if compiled and self.design.tyres is not None:
-            raise ValueError(
-                f"{type(self).__name__}: compiled=True: the tyre-model filter (model='dynamic') "
-                "runs on numpy only"
-            )
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)
@@ -130,9 +127,11 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         if self.car.course.curved:  # numpy: the compiled kernel knows no road
             return (u_d, *self.design.apply(self.car.state, u_d, self.car.s, self.car.road))
         state = self.car.state if self.true_state else self.car.measured
-        if self.design.tyres is not None:  # numpy: the tyre model's filter reads the chassis
-            chassis = arguments.chassis_of(self.car)
-            return (u_d, *self.design.apply(np.hstack([state, chassis]), u_d))
+        if self.design.linear is not None:  # the tyre model's filter reads the chassis too
+            z = np.hstack([state, arguments.chassis_of(self.car)])
+            if self.compiled:  # its componentwise math, compiled: the same numbers
+                return (u_d, *batch_quadratic_filter(self.design.linear, z, u_d))
+            return (u_d, *self.design.apply(z, u_d))
         if self.compiled:  # the same functions, compiled and run car by car in parallel
             return (u_d, *jit.batch_filter(self.design, state, u_d))
         return (u_d, *self.design.apply(state, u_d))

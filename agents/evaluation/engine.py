@@ -16,9 +16,10 @@ project's pure ``command`` and ``gains`` (the named ``linear``, ``limit``, ``ban
 object or class of one's own written so), for model (3) with any car parameters on any road (a
 name, a ``Road``, a ``RandomRoads``), and for every linear car of the plant options on the
 straight road: the dynamic model, a disturbance (constant or gusts), a steering-rate limit and
-observation noise (`agents.evaluation.fused_plant`). The numpy path runs everything else:
-``random``, a model ``.zip``, a controller with ``predict`` alone, the ``kinematic`` model,
-randomised cars, the tyre-model filters (``filter_model="dynamic"``) and the ``track`` task.
+observation noise (`agents.evaluation.fused_plant`), with a filter of model (3) or, on the
+dynamic car, one designed on the tyre model (``filter_model="dynamic"``, reading the chassis too).
+The numpy path runs everything else: ``random``, a model ``.zip``, a controller with ``predict``
+alone, the ``kinematic`` model, randomised cars and the ``track`` task.
 """
 
 from __future__ import annotations
@@ -118,8 +119,8 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
             raise ValueError(
                 f"path='fused' cannot run {cell}: it needs numba (pip install "
                 "'lanekeep-lag[fast]'), model (3) or the dynamic model (not kinematic, not "
-                "randomised), a filter of model (3), the center task and a controller with a "
-                "pure command (linear, limit, bangbang)"
+                "randomised), a filter of model (3) (or of the tyre model, on the dynamic car), "
+                "the center task and a controller with a pure command (linear, limit, bangbang)"
             )
         roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
         plant = Sensed(car.plant, cell.seed, cell.true_state)
@@ -143,10 +144,10 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
         if isinstance(cell.controller, str) and cell.controller.endswith(".zip"):
             return False  # a model: never fused, and not loaded to be told so
         policy = policies.cell_policy(cell)
-    design = cell.design()
+    design, plant = cell.design(), cell.car().plant
     return (
-        fusable(cell.car().plant)
-        and (design is None or design.tyres is None)  # the tyre model's filters: numpy
+        fusable(plant)
+        and (design is None or design.tyres is None or plant.tyres is not None)  # its chassis
         and fused.supports(policy, cell.task)
     )
 

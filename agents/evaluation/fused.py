@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from agents.evaluation import fused_plant, statistics
 from agents.evaluation.fused_kernel import BLOCK, POSITION, STAT_DTYPES, kernel
 from agents.evaluation.fused_plant import NO_PLANT, Sensed, plant_arrays, spec_of
+from agents.evaluation.fused_rules import quadratic_array
 from agents.evaluation.statistics import EpisodeStats
 from lanekeep_env import compiled
 from lanekeep_env.core.params import Params
@@ -88,9 +89,17 @@ def run(
     if layout.chassis >= 0:
         rows[layout.chassis : layout.chassis + 2] = chassis
     blocks = _to_blocks(rows)
-    flt = design.params if design else car
+    quadratic = design is not None and design.linear is not None  # designed on the tyre model
+    if quadratic and layout.chassis < 0:
+        raise ValueError("a filter designed on the tyre model needs the dynamic car (its chassis)")
+    if design is not None and design.linear is not None:
+        flt = quadratic_array(design.linear.flat)
+    else:
+        flt = compiled.params_array(design.params if design else car)
     zoh_flt, curvature, decay = (
-        compiled.hold_arrays(design, dt) if design else (compiled.zoh_array(car, dt), 0.0, 0.0)
+        compiled.hold_arrays(design, dt)
+        if design and not quadratic
+        else (compiled.zoh_array(car, dt), 0.0, 0.0)
     )
     feedforward = None if roads is None else design.feedforward if design else "none"
     ahead = type(policy).feedforward if getattr(policy, "observes_road", False) else None
@@ -101,13 +110,14 @@ def run(
         bool(design and design.sampled),
         feedforward,
         spec,
+        quadratic,
     )
     compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
     compiled_loop(
         blocks,
         compiled.params_array(car),
         compiled.params_array(narrowed),
-        compiled.params_array(flt),
+        flt,
         compiled.zoh_array(car, dt),
         zoh_flt,
         curvature,

@@ -49,14 +49,18 @@ def kernel(
     sampled: bool,
     feedforward: str | None,
     plant: PlantSpec | None = None,
+    quadratic: bool = False,
 ) -> Any:
     """The compiled loop for one controller law (and its road feedforward ``ahead``, or None),
-    filter, update rule, road knowledge (``feedforward=None``: a straight road) and plant
-    (None: model (3) alone), once per process."""
+    filter (``quadratic``: designed on the tyre model, reading the chassis too), update rule,
+    road knowledge (``feedforward=None``: a straight road) and plant (None: model (3) alone),
+    once per process."""
     numba = compiled.require_numba()
     params_record, zoh_record = compiled.params_record, compiled.zoh_record
+    filter_record = rules.quadratic_record(5) if quadratic else params_record
     on_road = feedforward is not None
-    decide = rules.decide_rule(barrier, sampled, feedforward)
+    decide = rules.decide_rule(barrier, sampled, feedforward, quadratic)
+    chassis_row = fused_plant.layout_of(plant).chassis
     command_at = rules.command_rule(command, ahead, feedforward is not None)
     advance, margin = rules.motion_rules(feedforward is not None)
     motion_of, state_of, keep_chassis, feed, sensed, moved = plant_rules(plant, advance)
@@ -66,6 +70,12 @@ def kernel(
     # one, LLVM did not vectorise it); its scratch rows follow the road's (`fused.run`).
     split = fused_plant.split(plant) or on_road
     scratch = rules.ROAD_ROW + 5 if on_road else fused_plant.layout_of(plant).control
+
+    @numba.njit(inline="always")
+    def with_chassis(x: Any, j: int, read: Any) -> Any:  # the tyre filter's (y, psi, e, v, r)
+        return (read[0], read[1], read[2], x[chassis_row, j], x[chassis_row + 1, j])
+
+    filter_input = with_chassis if quadratic else numba.njit(inline="always")(lambda x, j, r: r)
 
     @numba.njit(inline="always")
     def control(
@@ -81,7 +91,7 @@ def kernel(
     ) -> Any:  # the command as the controller sends it and the filter corrects it
         seen, road_here = sensed(x, j, s), road_of(x, j)
         u_d = command_at(gains, k, seen, road_here)
-        read = seen if filter_reads_sensors else s
+        read = filter_input(x, j, seen if filter_reads_sensors else s)
         return decide(read, u_d, pf, u_max, held, dt, road_here)
 
     @numba.njit(inline="always")
@@ -260,7 +270,7 @@ def kernel(
     ) -> None:
         for b in numba.prange(blocks.shape[0]):
             # Built inside the loop: numba cannot hand a named tuple into a parallel region.
-            pc, pn, pf = params_record(car), params_record(narrowed), params_record(flt)
+            pc, pn, pf = params_record(car), params_record(narrowed), filter_record(flt)
             m, held = zoh_record(zoh_car), safety.Hold(zoh_record(zoh_flt), curvature, decay)
             block(
                 blocks[b],
@@ -283,4 +293,5 @@ def kernel(
                 noise,
             )
 
-    return source_cache.cached(run, (command, ahead, barrier, sampled, feedforward, plant))
+    variant = (command, ahead, barrier, sampled, feedforward, plant, quadratic)
+    return source_cache.cached(run, variant)

@@ -15,17 +15,24 @@ from typing import Any
 import numpy as np
 
 from lanekeep_env import compiled, road
-from lanekeep_env.model import barriers, curved, dynamics, lane, safety
+from lanekeep_env.compiled_quadratic import quadratic_array as quadratic_array
+from lanekeep_env.compiled_quadratic import quadratic_record as quadratic_record
+from lanekeep_env.model import barriers, curved, dynamics, lane, linear_filter, safety
 
 
 def _jit(fn: Any) -> Any:
     return compiled.require_numba().njit(inline="always", error_model="numpy")(fn)
 
 
-def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> Any:
+def decide_rule(
+    barrier: str | None, sampled: bool, feedforward: str | None, quadratic: bool = False
+) -> Any:
     """``(u, active, singular)`` of the filter (None: saturation), knowing the road as
     ``feedforward`` says (None or ``"none"``: as if straight) from what it holds ``ahead``
-    (`road_rules`)."""
+    (`road_rules`). ``quadratic``: a filter designed on the tyre model, a
+    `lanekeep_env.model.linear_filter.FlatFilter` (``pf``) on the car's five components."""
+    if quadratic:
+        return _quadratic_rule(sampled)
     value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
     with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     full = feedforward == "full"
@@ -110,6 +117,22 @@ def decide_rule(barrier: str | None, sampled: bool, feedforward: str | None) -> 
         if sampled
         else continuous_here
     )
+
+
+def _quadratic_rule(sampled: bool) -> Any:
+    def sampled_quadratic(
+        z: Any, u_d: float, pf: Any, u_max: float, held: Any, dt: float, ahead: Any
+    ) -> Any:
+        _, out = linear_filter.sampled_step(pf, z, u_d, False)
+        return out.u, out.active, out.singular
+
+    def continuous_quadratic(
+        z: Any, u_d: float, pf: Any, u_max: float, held: Any, dt: float, ahead: Any
+    ) -> Any:
+        _, out = linear_filter.continuous_step(pf, z, u_d)
+        return out.u, out.active, out.singular
+
+    return _jit(sampled_quadratic if sampled else continuous_quadratic)
 
 
 def command_rule(command: Any, ahead: Any, on_road: bool) -> Any:

@@ -1,7 +1,12 @@
 """Linear algebra numpy lacks: the matrix exponential, and the exact zero-order hold of a linear
-system built on it (used by the dynamic car and by the general lag compensation alike)."""
+system built on it (used by the dynamic car and by the general lag compensation alike); and
+matrix-vector products written componentwise, each sum in one fixed order, so that Python
+floats, numpy columns and compiled code (`lanekeep_env.compiled` writes them out) give the same
+numbers bit for bit."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,3 +43,23 @@ def expm(M: Array) -> Array:
     for _ in range(squarings):
         total = total @ total
     return total
+
+
+def affine(M: Any, z: tuple[Any, ...], B: Any, w: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``M z + B w`` for flat ``M`` ``(n x n)`` and ``B`` ``(n x len(w))``, each row summed
+    in one fixed order, so that numpy, floats and compiled code agree bit for bit."""
+    return tuple(row_dot(M, i, z) + row_dot(B, i, w) for i in range(len(z)))
+
+
+def row_dot(M: Any, i: int, z: tuple[Any, ...]) -> Any:
+    """Row ``i`` of the flat matrix ``M`` (``len(z)`` columns) times ``z``, left to right."""
+    n = len(z)
+    total = M[i * n] * z[0]
+    for k in range(1, n):
+        total = total + M[i * n + k] * z[k]
+    return total
+
+
+def dot(a: tuple[Any, ...], b: tuple[Any, ...]) -> Any:
+    """``a . b``, left to right (`row_dot` of a one-row matrix)."""
+    return row_dot(a, 0, b)

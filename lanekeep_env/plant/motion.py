@@ -27,6 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import ops
+from lanekeep_env.core.linalg import affine as affine  # re-exported: the period's sums
+from lanekeep_env.core.linalg import row_dot as row_dot
 from lanekeep_env.model import vehicle
 from lanekeep_env.model.vehicle import CHANNELS
 
@@ -242,21 +244,6 @@ def substep(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any, ..
         moved = (moved[0] + fm.V * fm.h / 2.0 * bend,) + moved[1:]  # noqa: RUF005
     # Concatenated, not starred: numba compiles `a + (x,) + b` and fails on `(*a, x, *b)`.
     return moved[:2] + (e_next,) + moved[2:]  # noqa: RUF005
-
-
-def affine(M: Any, z: tuple[Any, ...], B: Any, w: tuple[Any, ...]) -> tuple[Any, ...]:
-    """``M z + B w`` for flat ``M`` ``(n x n)`` and ``B`` ``(n x len(w))``, each row summed
-    in one fixed order, so that numpy, floats and compiled code agree bit for bit."""
-    return tuple(row_dot(M, i, z) + row_dot(B, i, w) for i in range(len(z)))
-
-
-def row_dot(M: Any, i: int, z: tuple[Any, ...]) -> Any:
-    """Row ``i`` of the flat matrix ``M`` (``len(z)`` columns) times ``z``, left to right."""
-    n = len(z)
-    total = M[i * n] * z[0]
-    for k in range(1, n):
-        total = total + M[i * n + k] * z[k]
-    return total
 
 
 def _besides_e(n: int) -> list[int]:

@@ -203,10 +203,26 @@ def test_a_car_the_tyre_model_cannot_serve_is_refused_by_the_wrapper():
         BSCBFFilter(dynamic_env(), model="dynamic", xi=0.0)
 
 
-def test_the_vector_tyre_model_filter_refuses_to_be_compiled():
-    venv = gym.make_vec("LaneKeepLag-v0", num_envs=2, model="dynamic")
-    with pytest.raises(ValueError, match="runs on numpy only"):
-        vector.LCCBFFilter(venv, model="dynamic", compiled=True)
+@pytest.mark.parametrize("sampled", [True, False])
+@pytest.mark.parametrize("filter_class", ["LCCBFFilter", "BSCBFFilter"])
+def test_the_compiled_vector_tyre_model_filter_is_numpys_bit_for_bit(filter_class, sampled):
+    pytest.importorskip("numba")
+
+    def run(compiled: bool) -> list:
+        venv = gym.make_vec("LaneKeepLag-v0", num_envs=64, model="dynamic", tyres="wet")
+        env = getattr(vector, filter_class)(
+            venv, model="dynamic", sampled=sampled, compiled=compiled
+        )
+        env.reset(seed=4)
+        rng, out = np.random.default_rng(4), []
+        for _ in range(60):
+            _, _, _, _, info = env.step(rng.uniform(-0.6, 0.6, (64, 1)))
+            out.append([info[k].tolist() for k in ("u_filtered", "barrier", "filter_active")])
+        return out
+
+    compiled, numpys = run(True), run(False)
+    assert compiled == numpys
+    assert any(any(step[2]) for step in compiled)  # the filter acted
 
 
 def test_a_tyre_design_on_a_car_without_a_chassis_is_refused():

@@ -236,7 +236,7 @@ def test_cli_bad_input_gets_a_one_line_error_before_any_work(args, message, tmp_
     [
         {"randomize": (("xi", 0.2, 0.4), ("l", 2.6, 2.8))},
         {"model": "kinematic", "steer_rate_max": 1.0},
-        {"model": "dynamic", "filter": "lccbf", "filter_model": "dynamic"},
+        {"model": "kinematic", "filter": "lccbf"},
     ],
 )
 def test_cells_the_fused_path_cannot_run_take_the_numpy_path_reproducibly(kwargs):

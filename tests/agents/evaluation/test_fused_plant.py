@@ -49,6 +49,39 @@ def test_each_plant_option_runs_fused_bit_for_bit_as_the_numpy_path(controller, 
 
 
 @needs_numba
+@pytest.mark.parametrize(
+    ("controller", "filt", "kwargs"),
+    [
+        ("linear", "lccbf", {"tyres": "wet", "V": 20.0}),
+        ("bangbang:0.2", "lccbf", {"V": 30.0, "dt": 0.05}),
+        ("bangbang:1", "bscbf", {"filter_tyres": "dry", "tyres": "wet"}),  # the wrong tyres
+        ("limit", "lccbf", {"steer_rate_max": 0.5, **GUSTS}),
+        ("bangbang:0.2", "bscbf", NOISE),  # the sensors, and the true chassis
+        ("linear", "lccbf", {**NOISE, "true_state": True, "sampled": False}),
+        ("limit:-1", "bscbf", {"sampled": False, "disturbance": 0.2}),
+    ],
+)
+def test_the_tyre_model_filters_run_fused_bit_for_bit_as_the_numpy_path(controller, filt, kwargs):
+    cell = Cell(
+        controller=controller,
+        filter=filt,
+        filter_model="dynamic",
+        model="dynamic",
+        init_set="lccbf",
+        episodes=60,
+        seed=5,
+        **kwargs,
+    )
+    assert evaluation.runs_fused(cell)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # singular states, counted in the rows
+        numpy_stats = evaluation.evaluate(cell, path="numpy")
+    fused_stats = evaluation.evaluate(cell, path="fused")
+    identical(numpy_stats, fused_stats)
+    assert fused_stats.active_steps.sum() > 0  # the filter acted: the test can tell
+
+
+@needs_numba
 def test_a_rate_limit_that_binds_takes_the_substeps_on_the_fused_path():
     """Full lock from a straight start binds a 0.5 rad/s limit: without the substeps the car
     would turn as fast as its lag lets it, and leave the lane another way."""
