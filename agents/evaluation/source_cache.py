@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import inspect
-import marshal
 import os
 from pathlib import Path
 from typing import Any
@@ -79,10 +78,14 @@ def _described(part: Any) -> Any:
     inside = source is not None and any(Path(source).is_relative_to(f) for f in SOURCES)
     if part.__closure__ or part.__defaults__ or part.__kwdefaults__ or not inside:
         return None
+    # Its place and bytecode, not `marshal.dumps(code)`: marshal writes an object shared by
+    # reference differently as its reference count differs, so that key changed from process
+    # to process for some laws (`switching`), and their loops were compiled every time.
     return (
         part.__module__,
         part.__qualname__,
-        hashlib.sha256(marshal.dumps(code)).hexdigest(),
+        code.co_firstlineno,
+        hashlib.sha256(code.co_code).hexdigest(),
         hashlib.sha256(Path(str(source)).read_bytes()).hexdigest(),
     )
 

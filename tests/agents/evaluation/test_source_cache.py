@@ -22,6 +22,29 @@ def test_a_variant_is_keyed_by_each_functions_code():
     assert key((linear, "cbf")) != key((linear, "lccbf"))
 
 
+KEYS = """
+import sys
+from agents.controllers import linear, scripted
+from agents.evaluation import source_cache
+laws = [linear.LinearController.command, linear.LinearController.feedforward, scripted.switching]
+held = [c for law in laws for c in law.__code__.co_consts] * int(sys.argv[1])  # more references
+print(source_cache.variant_key((*laws, "hocbf", True, "full", None, False)))
+"""
+
+
+def test_a_variant_has_the_same_key_in_every_process():
+    """The key of a law was its marshalled code once, which differs with the reference counts
+    of the objects it shares (a process that holds more references to a law's constants):
+    `switching`'s loops were compiled again in every process of the curved-road grid."""
+    keys = {
+        subprocess.run(
+            [sys.executable, "-c", KEYS, str(k)], capture_output=True, check=True, text=True
+        ).stdout.strip()
+        for k in (0, 1, 3)
+    }
+    assert len(keys) == 1 and "None" not in keys
+
+
 def test_a_law_whose_code_does_not_say_all_it_computes_is_not_cached():
     def made(k):
         def law(gains, step, y, psi):
