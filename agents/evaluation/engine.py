@@ -198,11 +198,8 @@ def run_numpy(
 def episode_roads(cell: Cell) -> Road:
     """The road of each of the cell's episodes, as the vector env draws them at its seeded
     reset: episode ``i``'s random road from seed ``seed + i``; one road for all if fixed."""
-    course = cell.car().course
-    if isinstance(course.spec, Road):
-        return course.spec
-    rows = [course.draw(seeding.np_random(cell.seed + i)[0]) for i in range(cell.episodes)]
-    return Road(rows[0].s, np.array([r.kappa for r in rows]), "random")
+    rngs = (seeding.np_random(cell.seed + i)[0] for i in range(cell.episodes))
+    return cell.car().course.draw_each(list(rngs))
 
 
 def observation_preview(policy: Policy, cell: Cell) -> tuple[float, ...] | None:

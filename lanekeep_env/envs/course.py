@@ -93,6 +93,14 @@ class Course:
             return self.spec
         return self.spec.draw(rng, self.length)
 
+    def draw_each(self, rngs: Sequence[np.random.Generator]) -> Road:
+        """The roads of episodes each drawn with its own generator of ``rngs``, as `draw` draws
+        them, in one batch road (one road for all where it is fixed)."""
+        if isinstance(self.spec, Road):
+            return self.spec
+        drawn = [self.spec.curvatures(rng, self.length) for rng in rngs]
+        return Road(drawn[0][0], np.array([kappa for _, kappa in drawn]), "random")
+
     def initial_states(
         self, init_set: str, n: int, rng: np.random.Generator, rd: Road, margin: float = 0.0
     ) -> Array:

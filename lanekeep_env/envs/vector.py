@@ -390,8 +390,10 @@ class LaneKeepLagVectorEnv(JsonSpec, VectorEnv):
         if self.road.kappa.ndim == 1:  # one road, before the first reset
             self.road = Road(self.road.s, np.tile(self.road.kappa, (self.num_envs, 1)), "random")
         rows = np.flatnonzero(mask)
-        drawn = [self.course.draw(self._rngs[i]).kappa for i in rows]
-        self.road = self.road.with_rows(rows, np.array(drawn).reshape(len(rows), -1))
+        if not len(rows):
+            return
+        drawn = self.course.draw_each([self._rngs[i] for i in rows.tolist()])
+        self.road = self.road.with_rows(rows, drawn.kappa.reshape(len(rows), -1))
 
     def _margin(
         self, states: NDArray[np.float64], rows: Any = slice(None), shape: Any = None

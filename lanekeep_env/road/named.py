@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from lanekeep_env.core import checks
 from lanekeep_env.road.centerline import KAPPA_MAX, MAX_BREAKPOINTS, Road
@@ -191,6 +192,14 @@ class RandomRoads:
         Raises:
             ValueError: the road would need more than 100,000 cells.
         """
+        s, kappa = self.curvatures(rng, length, n)
+        return Road(s, kappa, "random")
+
+    def curvatures(
+        self, rng: np.random.Generator, length: float, n: int | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """`draw`'s breakpoints and curvatures, without the `Road` around them: for many
+        roads drawn with a generator each, stacked into one batch road and checked once."""
         cells = math.ceil(length / self.cell) + 2
         if cells > MAX_BREAKPOINTS:
             raise ValueError(
@@ -209,7 +218,7 @@ class RandomRoads:
         for row, steps in zip(kappa, change.tolist(), strict=True):
             row[2:] = list(itertools.accumulate(steps, self._walk, initial=0.0))[1:]
         s = np.arange(cells, dtype=np.float64) * self.cell
-        return Road(s, kappa if n is not None else kappa[0], "random")
+        return s, kappa if n is not None else kappa[0]
 
 
 NAMED_ROADS = {

@@ -250,3 +250,18 @@ def test_the_hold_offset_across_a_breakpoint_is_the_integral(s):
     exact = integrate.quad(rise, s, s + ds, points=[10.0], epsabs=1e-16, epsrel=1e-13)[0]
     assert dy == pytest.approx(-exact, rel=1e-9, abs=1e-16)
     assert dpsi == pytest.approx(-rise(s + ds), rel=1e-12, abs=1e-16)
+
+
+def test_roads_drawn_each_with_its_generator_are_drawn_as_one_by_one():
+    from lanekeep_env.envs.course import Course
+
+    spec = RandomRoads(kappa_max=0.02, kappa_rate_max=2e-3)
+    course = Course(spec, P, 0.5, 10.0, None)
+    batch = course.draw_each([np.random.default_rng(i) for i in range(5)])
+    one_by_one = [course.draw(np.random.default_rng(i)) for i in range(5)]
+    assert batch.kappa.shape == (5, len(one_by_one[0].s))
+    np.testing.assert_array_equal(batch.kappa, [r.kappa for r in one_by_one])
+    np.testing.assert_array_equal(batch.table, np.stack([r.table for r in one_by_one]))
+    s, kappa = spec.curvatures(np.random.default_rng(9), 120.0)
+    drawn = spec.draw(np.random.default_rng(9), 120.0)
+    assert np.array_equal(s, drawn.s) and np.array_equal(kappa, drawn.kappa)
