@@ -221,16 +221,13 @@ if numba is not None:
         barriers.lccbf,
         barriers.lccbf_value,
         barriers.bscbf,
-        barriers.bscbf_value,
         barriers.hocbf,
-        barriers.hocbf_value,
         dynamics.advance_linear,
         lane.lane_margin,
         safety.safety_filter,
         safety.nearest_feasible,
         safety._held,
         safety._quadratic_at,
-        safety.sampled_filter_step,
         safety.continuous_on_road,
         safety.sampled_on_road,
         road.curvature_of,
@@ -250,8 +247,14 @@ if numba is not None:
     ):
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
     # Called from the vector loop of a kernel: inlined in numba's IR, so that LLVM sees one loop
-    # body it can vectorise (a call left to LLVM's inliner cost the fused path three quarters).
+    # body it can vectorise (a call left to LLVM's inliner cost the fused path three quarters;
+    # the sampled filter step and the BSCBF and HOCBF values left to it, which it did not
+    # inline into a loop body that large, ran those filters' loops 10x slower than LCCBF's).
+    # Not inlined: functions called with *args (numba's IR inlining takes no such call).
     for _inlined in (
+        barriers.bscbf_value,
+        barriers.hocbf_value,
+        safety.sampled_filter_step,
         safety.sampled_filter_from,
         safety.sampled_on_road_at,
         safety.continuous_on_road_at,

@@ -69,7 +69,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--plant",
         action="store_true",
-        help="add the plant options' rows (vector env and fused cell): the dynamic model, a "
+        help="add the plant options' rows (vector env and fused cell): the dynamic model (and "
+        "the filter designed on its tyres), a "
         "rate limit, gusts, observation noise; and the fused cell on the curve",
     )
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
@@ -99,6 +100,10 @@ def main(args: argparse.Namespace) -> dict[str, float]:
                 ),
                 lane_actions,
             )
+        tyre_filter = wrappers.vector.LCCBFFilter(  # designed on the tyre model, compiled
+            gym.make_vec("LaneKeepLag-v0", num_envs=n, **road, model="dynamic"), model="dynamic"
+        )
+        envs[f"LaneKeepLag vector, model=dynamic + {TYRE_FILTER}"] = (tyre_filter, lane_actions)
     measurements: dict[str, Callable[[], float]] = {
         name: partial(vector_rate, env, acts, args.warmup) for name, (env, acts) in envs.items()
     }
@@ -109,6 +114,8 @@ def main(args: argparse.Namespace) -> dict[str, float]:
         measurements[f"{name}, {label}"] = fused_cell(n, {**cell, **kwargs})
     if args.plant and args.road == "straight":  # a curved road beside the straight one
         measurements[f"{name}, road=curve"] = fused_cell(n, {**cell, "road": "curve"})
+        tyres = {**cell, "model": "dynamic", "filter_model": "dynamic"}
+        measurements[f"{name}, model=dynamic, {TYRE_FILTER}"] = fused_cell(n, tyres)
     results = interleaved_medians(measurements, args.rounds)
     threads = compiled.kernel_threads(n) if compiled.numba else 0
     return report_rates(
@@ -129,6 +136,8 @@ PLANTS: dict[str, dict[str, Any]] = {
     "obs_noise=0.05": {"obs_noise": (0.05, 0.005, 0.005)},
 }
 """The plant options' rows of ``--plant`` (the robustness map's settings)."""
+TYRE_FILTER = "LCCBFFilter(model='dynamic')"
+"""The ``--plant`` rows of the filter designed on the tyre model, on the dynamic car."""
 
 
 def vector_rate(env: gym.vector.VectorEnv, actions: np.ndarray, warmup: int) -> float:
