@@ -201,11 +201,6 @@ if numba is not None:
         return _dot_written_out(len(a))
 
     for _fn in (
-        linear_filter.barrier_value,
-        linear_filter.lie_derivatives_of,
-        linear_filter.sampled_condition,
-        linear_filter.sampled_step,
-        linear_filter.continuous_step,
         motion.steered,
         motion.exact_period,
         motion.binds,
@@ -252,6 +247,11 @@ if numba is not None:
     # inline into a loop body that large, ran those filters' loops 10x slower than LCCBF's).
     # Not inlined: functions called with *args (numba's IR inlining takes no such call).
     for _inlined in (
+        linear_filter.barrier_value,
+        linear_filter.lie_derivatives_of,
+        linear_filter.sampled_condition,
+        linear_filter.sampled_step,
+        linear_filter.continuous_step,
         barriers.bscbf_value,
         barriers.hocbf_value,
         safety.sampled_filter_step,

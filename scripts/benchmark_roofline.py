@@ -116,7 +116,10 @@ def fused_cell(episodes: int) -> tuple[Any, Any]:
 
     run(states[:8])  # compiles
     assert design is not None
-    kernel = fused_kernel.kernel(type(policy).command, None, design.barrier, True, None, None)
+    # The very call fused.run makes (lru_cache tells a defaulted argument from a given one).
+    kernel = fused_kernel.kernel(
+        type(policy).command, None, design.barrier, True, None, None, False
+    )
     return measure, kernel
 
 
