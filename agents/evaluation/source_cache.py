@@ -12,6 +12,11 @@ processes saving different variants at once cannot cross their entries. numba ad
 machine's CPU and features and its own version, and keeps the files where it keeps any cache
 (``__pycache__`` beside ``fused_kernel.py``, ``NUMBA_CACHE_DIR``, or the user's cache folder).
 
+A loop is saved only if the sources still hash as they did at import: a file edited while a
+process ran (a developer's) would otherwise have its loops saved under the new sources' key and
+loaded by every later process with the wrong code (it happened once, during this project's own
+development: two fused cells then disagreed with numpy until the cache was cleared).
+
 Not cached, compiled in each process as before: a variant with a function that captures values
 (a closure, default arguments) or is written outside those packages, whose code alone does not
 say what it computes; and any loop where no cache folder can be written.
@@ -54,6 +59,10 @@ def cached(dispatcher: Any, variant: tuple[Any, ...]) -> Any:
 
         def _index_key(self, sig: Any, codegen: Any) -> Any:
             return (sig, codegen.magic_tuple(), full_key)
+
+        def save_overload(self, sig: Any, data: Any) -> None:
+            if sources_hash() == SOURCES_HASH:  # else edited since import: what ran is not them
+                super().save_overload(sig, data)
 
     with contextlib.suppress(RuntimeError, OSError):  # no folder to write: compile, as before
         dispatcher._cache = VariantCache(dispatcher.py_func)

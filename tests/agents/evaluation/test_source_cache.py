@@ -117,3 +117,22 @@ def test_no_cache_leaves_numbas_own(monkeypatch):
         py_func = scripted.switching
 
     assert source_cache.cached(Dispatcher, (scripted.switching,))._cache == "numba's"
+
+
+EDITED_SINCE_IMPORT = textwrap.dedent(
+    """
+    from agents import evaluation
+    from agents.evaluation import source_cache
+    source_cache.sources_hash = lambda *folders: "a file edited since this process imported it"
+    cell = evaluation.Cell(controller="linear", filter="lccbf", init_set="lccbf", episodes=64)
+    evaluation.evaluate(cell, path="fused")
+    """
+)
+
+
+@pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
+def test_a_process_whose_sources_changed_since_import_saves_no_loop(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "LANEKEEP_NUM_THREADS": "1"}
+    env.pop("LANEKEEP_NO_CACHE", None)
+    subprocess.run([sys.executable, "-c", EDITED_SINCE_IMPORT], env=env, check=True)
+    assert not any(tmp_path.rglob("*.nbc"))  # compiled and run, not saved under the new sources
