@@ -125,12 +125,16 @@ if numba is not None:
         """The lookup of one road ``(4, n)`` at one ``s``, as a scalar search."""
 
         def lookup(grid: Any, table: Any, s: Any) -> Any:
-            i = np.searchsorted(grid, s, side="right") - 1
-            if i < 0:
-                return s, table[0, 0], 0.0, 0.0, 0.0
-            return s - grid[i], table[0, i], table[1, i], table[2, i], table[3, i]
+            return _segment_at(grid, table, np.searchsorted(grid, s, side="right") - 1, s)
 
         return lookup
+
+    @register_jitable(inline="always")
+    def _segment_at(grid: Any, table: Any, i: int, s: Any) -> Any:
+        """`road.segment` of ``s`` in the segment ``i`` found for it (-1: before s = 0)."""
+        if i < 0:
+            return s, table[0, 0], 0.0, 0.0, 0.0
+        return s - grid[i], table[0, i], table[1, i], table[2, i], table[3, i]
 
     @overload(road.constant_stretch)
     def _constant_stretch(grid: Any, table: Any, s: Any) -> Any:
@@ -172,11 +176,7 @@ if numba is not None:
                 i = np.searchsorted(grid, s + sigma * (start + length / 2.0), side="right") - 1
                 for k in range(len(nodes)):
                     at = s + sigma * (start + length * nodes[k])
-                    if i < 0:  # as `road.segment` reads the arc before s = 0
-                        here = (at, table[0, 0], 0.0, 0.0, 0.0)
-                    else:
-                        here = (at - grid[i], table[0, i], table[1, i], table[2, i], table[3, i])
-                    angle = road.heading_on(here)
+                    angle = road.heading_on(_segment_at(grid, table, i, at))
                     piece_x += weights[k] * math.cos(angle - base)
                     piece_y += weights[k] * math.sin(angle - base)
                 px += piece_x * length
@@ -385,15 +385,13 @@ def _period_kernel(size: int, rated: bool) -> Any:
     tupled: Any = to_fixed_tuple
     motion_of = motion_from_arrays(size)
 
+    period = period_rule(rated)
+
     @require_numba().njit(error_model="numpy")
     def periods(z: Any, u: Any, d: Any, coefficients: Any, scalars: Any, out: Any) -> None:
         fm = motion_of(coefficients, scalars)
         for i in range(z.shape[0]):
-            zi = tupled(z[i], size)
-            if rated:  # the substeps where the limit binds, as propagate's rows
-                after = motion.one_period(fm, zi, u[i], d[i])
-            else:
-                after = motion.exact_period(fm, motion.steered(zi, u[i], fm.xi), u[i], d[i])
+            after = period(fm, tupled(z[i], size), u[i], d[i])
             for k in range(size):
                 out[i, k] = after[k]
 
@@ -411,16 +409,24 @@ def single_period(fm: Any) -> Callable[[tuple[float, ...], float, float], tuple[
 
 @lru_cache(maxsize=8)
 def _single_period_kernel(size: int, rated: bool) -> Any:
-    motion_of = motion_from_arrays(size)
+    motion_of, period = motion_from_arrays(size), period_rule(rated)
 
     @require_numba().njit(error_model="numpy")
-    def period(coefficients: Any, scalars: Any, z: Any, u: float, d: float) -> Any:
-        fm = motion_of(coefficients, scalars)
-        if rated:  # the substeps where the limit binds (its rate is 0.0 here, not None)
-            return motion.one_period(fm, z, u, d)
-        return motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d)
+    def one(coefficients: Any, scalars: Any, z: Any, u: float, d: float) -> Any:
+        return period(motion_of(coefficients, scalars), z, u, d)
 
-    return period
+    return one
+
+
+@lru_cache(maxsize=2)
+def period_rule(rated: bool) -> Any:
+    """One car's period in compiled code: with a rate limit, `motion.one_period` (the substeps
+    where the limit binds; the limit's rate is 0.0 there, not None, so the choice is made here),
+    else the exact period."""
+    if rated:
+        return motion.one_period
+    jit = require_numba().njit(inline="always", error_model="numpy")
+    return jit(lambda fm, z, u, d: motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d))
 
 
 def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:

@@ -263,7 +263,7 @@ def _moved(jit: Any, spec: PlantSpec, gust_row: int) -> Any:
     """One period of the car under the period's disturbance: the gust in force (its row),
     the constant ``amplitude``, or none. Each choice is made here, in Python: a branch left in
     the loop, even one never taken, stopped LLVM vectorising it."""
-    period = motion.one_period if spec.rate else _exact_rule(jit)
+    period = compiled.period_rule(spec.rate)
     if spec.disturbance == "gusts":
         disturbed = jit(lambda x, j, amplitude: x[gust_row, j])
     elif spec.disturbance == "constant":
@@ -284,10 +284,6 @@ def _moved(jit: Any, spec: PlantSpec, gust_row: int) -> Any:
         return period(fm, z, u, disturbed(x, j, amplitude))
 
     return jit(moved)
-
-
-def _exact_rule(jit: Any) -> Any:
-    return jit(lambda fm, z, u, d: motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d))
 
 
 def _moved_by(jit: Any, advance: Any) -> Any:
