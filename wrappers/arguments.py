@@ -33,6 +33,9 @@ OPTIONS = (
     "follow_car",
     "model",
     "tyres",
+    "instants",
+    "disturbance_bound",
+    "disturbance_channel",
     "design",
 )
 """The keyword options of a filter beside its gains and model symbols."""

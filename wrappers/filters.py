@@ -83,12 +83,22 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         tyres: the tyres of the dynamic filter's model, as the env's ``tyres=`` takes them
             (``"dry"``, ``"wet"``, a dict or a `Tyres`); by default the car's. Only with
             ``model="dynamic"``.
+        instants: None (default) for the condition at the hold's end; a count, e.g. 16, for
+            the filter that keeps its barrier and the lane's ``h`` >= 0 at every instant of
+            the hold (`lanekeep_env.model.every_instant`: proven on model (3), straight roads;
+            run in numpy).
+        disturbance_bound: with ``instants``, the largest disturbance (m/s, or rad/s on the yaw
+            rate) the filter withstands, held over each hold: LCCBF then keeps ``h_lc`` above
+            a buffer that keeps the lane's ``h`` >= 0 whatever the disturbance within it
+            (`lanekeep_env.model.every_instant.gust_buffer`). 0 by default.
+        disturbance_channel: ``"lateral_velocity"`` (default) or ``"yaw_rate"``.
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form
             (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
             of designing one here: then ``sampled``, ``feedforward``, ``margin``,
-            ``follow_car`` and ``params`` are its own and may not be given. It must be this
-            filter's barrier, for the car's control period and steering limit.
+            ``instants``, ``disturbance_bound``, ``follow_car`` and ``params`` are its own and
+            may not be given. It must be this filter's barrier, for the car's control period
+            and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
             any model symbol (``l, l_f, l_r, w, V, xi, y_max``) in which the filter's model differs
             from the car's, e.g. ``xi=0.2`` for a filter that assumes a shorter lag than the car's.
@@ -107,6 +117,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         follow_car: bool = False,
         model: str = "linear",
         tyres: Any = None,
+        instants: int | None = None,
+        disturbance_bound: float = 0.0,
+        disturbance_channel: str = "lateral_velocity",
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -121,6 +134,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "follow_car": follow_car,
             "model": model,
             "tyres": tyres_argument(tyres),
+            "instants": instants,
+            "disturbance_bound": disturbance_bound,
+            "disturbance_channel": disturbance_channel,
             **params,
         }
         if design is not None:  # the spec rebuilds the filter with this very design, from JSON
@@ -139,6 +155,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "overrides": params,
             "feedforward": feedforward,
             "margin": margin,
+            "instants": instants,
+            "disturbance_bound": disturbance_bound,
+            "disturbance_channel": disturbance_channel,
             "owner": type(self).__name__,
             "road_curvature": self.car.road_curvature,
         }
@@ -152,6 +171,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 "follow_car": self.follow_car,
                 "params": bool(params),
                 "model": model != "linear" or tyres is not None,
+                "instants": instants is not None,
+                "disturbance_bound": bool(disturbance_bound),
             }
             self.design = given_design(
                 design, type(self).__name__, self.barrier_name, self.car, given
@@ -208,7 +229,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         state = car.state if self.true_state else car.measured
         if self.design.tyres is not None:  # the tyre model's filter reads the chassis too
             state = np.concatenate([state, chassis_of(car)[0]])
-        elif rd is None and self.design.linear is None and jit.numba is not None:
+        elif rd is None and self.design.compiles and jit.numba is not None:
             h, out = self._compiled()(state, u_d)  # the same, compiled
             return u_d, h, out
         return (u_d, *self.design.apply(state, u_d, car.s, rd))

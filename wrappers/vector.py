@@ -11,7 +11,7 @@ installed (the ``fast`` extra) the filter runs the same pure functions compiled,
 the threads `lanekeep_env.compiled.kernel_threads` allows
 (`lanekeep_env.compiled.batch_filter`; a filter of ``model="dynamic"``, which reads the
 chassis too, `lanekeep_env.compiled_quadratic.batch_quadratic_filter`); ``compiled=False``
-keeps it in numpy.
+keeps it in numpy, and so does ``instants=`` (the every-instant filter), which has no kernel.
 """
 
 from __future__ import annotations
@@ -52,6 +52,9 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         true_state: bool = False,
         model: str = "linear",
         tyres: Any = None,
+        instants: int | None = None,
+        disturbance_bound: float = 0.0,
+        disturbance_channel: str = "lateral_velocity",
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -65,6 +68,9 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             "true_state",
             "model",
             "tyres",
+            "instants",
+            "disturbance_bound",
+            "disturbance_channel",
             "design",
         )
         if "follow_car" in params:
@@ -84,6 +90,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 "margin": bool(margin),
                 "params": bool(params),
                 "model": model != "linear" or tyres is not None,
+                "instants": instants is not None,
+                "disturbance_bound": bool(disturbance_bound),
             }
             self.design = arguments.given_design(
                 design, type(self).__name__, self.single.barrier_name, self.car, given
@@ -101,12 +109,18 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 feedforward=feedforward,
                 margin=margin,
                 tyres=own_tyres,
+                instants=instants,
+                disturbance_bound=disturbance_bound,
+                disturbance_channel=disturbance_channel,
             )
         if compiled is not None:
             checks.flag("compiled", compiled)
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
+        if compiled and self.design.instants is not None:
+            raise ValueError(f"{type(self).__name__}: instants= runs in numpy; give no compiled=")
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)
+        self.compiled &= self.design.instants is None
         self.true_state = checks.flag("true_state", true_state)
         self._warned_singular = False
         self._active = np.zeros(self.num_envs, dtype=bool)  # the last step's, for render()

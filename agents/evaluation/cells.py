@@ -105,6 +105,12 @@ class Cell:
         filter_tyres: the tyres of the dynamic filter's model, `"dry"` or `"wet"`; None: the
             car's.
         V_filter: the speed the filter assumes, m/s; None: the car's.
+        instants: None, or the every-instant filter's count of instants a hold
+            (`lanekeep_env.model.every_instant`; sampled, model (3), straight roads; the numpy
+            path).
+        disturbance_bound: the disturbance the every-instant filter withstands, on the cell's
+            `disturbance_channel` (m/s or rad/s); None: none (LCCBF and the lag-free CBF, with
+            `instants`).
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -141,6 +147,8 @@ class Cell:
     filter_model: str = "linear"
     filter_tyres: str | None = None
     V_filter: float | None = None
+    instants: int | None = None
+    disturbance_bound: float | None = None
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -218,6 +226,9 @@ class Cell:
             )
         if self.filter_tyres is not None and not dynamic:
             raise ValueError(f"filter_tyres={self.filter_tyres!r} needs filter_model='dynamic'")
+        for name in ("instants", "disturbance_bound"):
+            if getattr(self, name) is not None and self.filter == "none":
+                raise ValueError(f"{name}={getattr(self, name)!r}: filter='none' takes none")
         if self.V_filter is not None:
             if self.filter == "none":
                 raise ValueError(f"V_filter={self.V_filter!r}: filter='none' assumes nothing")
@@ -302,4 +313,13 @@ class Cell:
             feedforward=self.feedforward,
             margin=self.margin,
             tyres=self.filter_tyre_model(),
+            instants=self.instants,
+            **self._gust(),
         )
+
+    def _gust(self) -> dict[str, Any]:
+        """The filter's disturbance bound, on the cell's channel; none by default."""
+        if not self.disturbance_bound:
+            return {}
+        channel = self.disturbance_channel
+        return {"disturbance_bound": self.disturbance_bound, "disturbance_channel": channel}

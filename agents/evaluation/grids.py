@@ -55,6 +55,24 @@ def lag_or_same(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"{text!r} is neither a lag in s nor 'same'") from None
 
 
+def bound_or_same(text: str) -> float | str:
+    """A ``--disturbance-bound`` value: a bound (m/s or rad/s), or ``same`` (the cell's own)."""
+    if text == "same":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a bound nor 'same'") from None
+
+
+def filter_bound(args: argparse.Namespace, plant_kw: dict[str, Any]) -> float | None:
+    """The filter's disturbance bound in a cell: ``--disturbance-bound``, or the cell's own
+    disturbance where it says ``same`` (None where the cell has none)."""
+    if args.disturbance_bound == "same":
+        return plant_kw["disturbance"]
+    return args.disturbance_bound
+
+
 def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     """The grid. A model file brings its own task and control period, those it was trained on."""
     cells: list[evaluation.Cell] = []
@@ -66,10 +84,13 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
                 cells.append(cell)
     if not cells:
         raise ValueError("the grid is empty")
-    if (args.margin != [0.0] or args.true_state or args.gamma != [None]) and set(args.filters) == {
-        "none"
-    }:
-        raise ValueError("--margin, --gamma and --true-state are a filter's: add one to --filters")
+    own = args.margin != [0.0] or args.true_state or args.gamma != [None]
+    own = own or args.instants is not None or args.disturbance_bound is not None
+    if own and set(args.filters) == {"none"}:
+        raise ValueError(
+            "--margin, --gamma, --instants, --disturbance-bound and --true-state are a "
+            "filter's: add one to --filters"
+        )
     if args.path == "fused":
         for cell in cells:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):
@@ -127,6 +148,8 @@ def controller_cells(
             margin=margin,
             gamma=gamma,
             true_state=args.true_state and filt != "none",
+            instants=None if filt == "none" else args.instants,
+            disturbance_bound=None if filt == "none" else filter_bound(args, plant_kw),
             filter_model=fm[0],
             filter_tyres=fm[1],
             **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},

@@ -32,6 +32,8 @@ TABLE = [  # (title, key, format)
     ("margin", "margin", "{:g}"),
     ("gamma", "gamma", "{:g}"),
     ("true state", "true_state", "{}"),
+    ("instants", "instants", "{}"),
+    ("f dist", "disturbance_bound", "{}"),
     ("randomize", "randomize", "{}"),
     ("road", "road", "{}"),
     ("R", "radius", "{:g}"),

@@ -152,6 +152,20 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         help="the paper's instantaneous filter (10)-(11) instead of the sampled one",
     )
     group.add_argument(
+        "--instants",
+        type=int,
+        default=None,
+        help="the every-instant filter: check each hold at this many instants, keeping the "
+        "filter's barrier and the lane's >= 0 at every instant (sampled, linear, straight)",
+    )
+    group.add_argument(
+        "--disturbance-bound",
+        type=grids.bound_or_same,
+        default=None,
+        help="with --instants, the disturbance the filter withstands (m/s or rad/s, on "
+        "--disturbance-channel), or 'same': each cell's --disturbance",
+    )
+    group.add_argument(
         "--filter-model",
         nargs="+",
         default=["linear"],

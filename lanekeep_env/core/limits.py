@@ -19,6 +19,9 @@ warns beyond `min(xi, l/V)/2`, a rule drawn from measured periods, not a guarant
 DELTA_MAX_RANGE = (1e-3, math.radians(80.0))
 """Steering limits the env takes, in rad: from a milliradian (the reward divides by the limit)
 to 80 degrees (beyond it tan(delta) runs off towards infinity)."""
+DISTURBANCE_MAX = 10.0
+"""The largest disturbance amplitude, and the largest bound a filter is given: 10 m/s of drift
+or 10 rad/s of yaw."""
 TIME_LIMIT_MAX = 1e5
 """The longest episode, in s (a day and more)."""
 

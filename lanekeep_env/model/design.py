@@ -22,7 +22,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
-from lanekeep_env.model import barriers, safety, tyre_lane
+from lanekeep_env.model import barriers, every_instant, safety, tyre_lane
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.vehicle import Tyres, tyres_of
 
@@ -89,6 +89,12 @@ class FilterDesign:
             single-track model
             ([tyre_model_filter][lanekeep_env.model.tyre_lane.tyre_model_filter]), which reads
             states `(y_R, psi, e, v, r)`.
+        instants: None (default) for the condition at the hold's end; a count of instants
+            inside the hold at which the filter keeps its barrier and the lane's above the
+            proven margin of [every_instant][lanekeep_env.model.every_instant], so that both
+            stay >= 0 at every instant (model (3), straight roads).
+        gust: the disturbance the every-instant filter is given, a bound on a channel
+            ([Gust][lanekeep_env.model.every_instant.Gust]); none by default.
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -98,6 +104,8 @@ class FilterDesign:
     u_max: float
     feedforward: str = "full"
     tyres: Tyres | None = None
+    instants: int | None = None
+    gust: every_instant.Gust = every_instant.NO_GUST
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
@@ -109,6 +117,11 @@ class FilterDesign:
         linear = None
         if self.tyres is not None and not isinstance(self.tyres, Tyres):
             raise TypeError(f"tyres={self.tyres!r}: must be a Tyres (design_filter takes names)")
+        if self.instants is not None:  # a design made here or read from JSON, checked
+            every_instant.check_design("FilterDesign", self.instants, self.sampled, self.tyres, 0)
+        if self.gust != every_instant.NO_GUST:
+            who, gust = "FilterDesign", self.gust
+            every_instant.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
         if self.tyres is not None:
             args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
             linear = tyre_lane.tyre_model_filter(*args)
@@ -118,6 +131,12 @@ class FilterDesign:
     def state_size(self) -> int:
         """The states the filter reads: 3 on model (3), 5 (with `v, r`) on the tyre model."""
         return 3 if self.tyres is None else 5
+
+    @property
+    def compiles(self) -> bool:
+        """Whether `lanekeep_env.compiled` has the filter's kernels (model (3), the condition
+        at the hold's end or the instant's); the tyre model's has its own module."""
+        return self.linear is None and self.instants is None
 
     @property
     def sampled(self) -> bool:
@@ -147,6 +166,10 @@ class FilterDesign:
         """
         if self.linear is not None:  # design_filter refuses a curved road for it
             return self.linear.apply(state, u_d)
+        if self.instants is not None:  # and for this one
+            hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
+            args = (self.params, self.u_max, hold, self.instants, self.gust)
+            return every_instant.every_instant_command(self.method.value, state, u_d, *args)
         if rd is None:
             return safety.filter_command(
                 self.method, state, u_d, self.params, self.u_max, self.hold
@@ -191,6 +214,9 @@ def design_filter(
     feedforward: str = "full",
     margin: float = 0.0,
     tyres: Tyres | str | Mapping[str, float] | None = None,
+    instants: int | None = None,
+    disturbance_bound: float = 0.0,
+    disturbance_channel: str = "lateral_velocity",
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -225,6 +251,15 @@ def design_filter(
             on the dynamic single-track model with those tyres
             ([tyre_model_filter][lanekeep_env.model.tyre_lane.tyre_model_filter]): LCCBF and
             BSCBF, on straight roads.
+        instants: None (default), or how many instants of each hold the filter checks, 1 to
+            1024, keeping its barrier and the lane's >= 0 at every instant
+            ([every_instant][lanekeep_env.model.every_instant]): sampled filters on model (3)
+            and straight roads.
+        disturbance_bound: the largest disturbance the every-instant filter is to withstand,
+            m/s on the lateral velocity, rad/s on the yaw rate, held over each hold; 0 (default)
+            for none. With `instants`, for LCCBF and the lag-free CBF
+            ([gust_buffer][lanekeep_env.model.every_instant.gust_buffer]).
+        disturbance_channel: `"lateral_velocity"` (default) or `"yaw_rate"`.
 
     Returns:
         The validated design; its `hold` is `dt` if `sampled`, else None.
@@ -237,14 +272,16 @@ def design_filter(
             a road too sharp for the car and lane, or a sampled barrier that is not concave
             in `u` one hold ahead; with `tyres`, a barrier, road or gain the tyre model does not
             take, or a car it cannot serve (see
-            [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]).
+            [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]); `instants`
+            out of its range, or beside `sampled=False`, `tyres` or a curved road; a
+            `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier.
         TypeError: `car` is not a Params, `overrides` is not a dict with string keys or names
             a parameter the barrier does not take, or a value of the wrong type.
 
     Warns:
         LongPeriodWarning: a sampled LCCBF filter at a `dt` beyond
             [sampled_period_limit][lanekeep_env.model.design.sampled_period_limit] of the car
-            or of the filter's model.
+            or of the filter's model (not with `instants`, which is proven at every period).
     """
     checks.choice("barrier", barrier, tuple(RULES))
     sampled = checks.flag("sampled", sampled)
@@ -268,6 +305,11 @@ def design_filter(
             "use the cbf or lccbf filter for the lag-free model"
         )
     method = barriers.BARRIERS[barrier]
+    gust = every_instant.check_gust(who, barrier, disturbance_bound, disturbance_channel, instants)
+    if instants is not None:
+        instants = every_instant.check_design(who, instants, sampled, tyres, road_curvature)
+        every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)
+        return FilterDesign(barrier, own, dt, u_max, feedforward, instants=instants, gust=gust)
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)
     if tyres is not None:

@@ -2,8 +2,10 @@
 ``env.spec.to_json()`` can write and ``gym.make(EnvSpec.from_json(...))`` can rebuild.
 
 The form is ``{"type": "FilterDesign", "barrier", "params", "hold", "u_max", "feedforward",
-"tyres"}``, with ``params`` every field of `Params` and ``tyres`` None (model (3); a form
-without the key, written before the tyre model, reads so too) or every field of `Tyres`.
+"tyres", "instants"}``, with ``params`` every field of `Params`, ``tyres`` None (model (3); a
+form without the key, written before the tyre model, reads so too) or every field of `Tyres`,
+``instants`` None (a form without it reads so) or the every-instant filter's count, and
+``gust`` None (no disturbance; so too without the key) or ``{"channel", "bound"}``.
 `from_json` inverts `to_json` exactly (floats go through JSON's shortest round-trip repr) and
 checks every value, as `design_filter` would have.
 """
@@ -19,11 +21,13 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DT_RANGE
 from lanekeep_env.core.params import Params
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign
+from lanekeep_env.model.every_instant import MAX_INSTANTS, NO_GUST, Gust
 from lanekeep_env.model.safety import FEEDFORWARDS
-from lanekeep_env.model.vehicle import Tyres
+from lanekeep_env.model.vehicle import CHANNELS, Tyres
 
-FIELDS = ("barrier", "params", "hold", "u_max", "feedforward", "tyres")
-"""The keys of the form beside ``type``; all but ``tyres`` are required."""
+FIELDS = ("barrier", "params", "hold", "u_max", "feedforward", "tyres", "instants", "gust")
+OPTIONAL = ("tyres", "instants", "gust")
+"""The keys of the form beside ``type``; all but ``OPTIONAL`` are required."""
 
 
 def to_json(design: FilterDesign) -> dict[str, Any]:
@@ -38,6 +42,8 @@ def to_json(design: FilterDesign) -> dict[str, Any]:
         "u_max": design.u_max,
         "feedforward": design.feedforward,
         "tyres": None if design.tyres is None else dataclasses.asdict(design.tyres),
+        "instants": design.instants,
+        "gust": None if design.gust == NO_GUST else design.gust._asdict(),
     }
 
 
@@ -46,7 +52,7 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
     if form.get("type") != "FilterDesign":
         raise ValueError(f"design type={form.get('type')!r}: must be 'FilterDesign'")
     unknown = sorted(set(form) - {"type", *FIELDS})
-    missing = sorted(set(FIELDS) - set(form) - {"tyres"})
+    missing = sorted(set(FIELDS) - set(form) - set(OPTIONAL))
     if unknown or missing:
         raise TypeError(f"design form: unknown keys {unknown}, missing {missing}; takes {FIELDS}")
     if not isinstance(form["params"], Mapping):
@@ -65,7 +71,27 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
         u_max,
         checks.choice("design feedforward", form["feedforward"], FEEDFORWARDS),
         _tyres_of(form.get("tyres")),
+        _instants_of(form.get("instants"), hold),
+        _gust_of(form.get("gust")),
     )
+
+
+def _instants_of(count: object, hold: float | None) -> int | None:
+    if count is None:
+        return None
+    if hold is None:
+        raise ValueError(f"design instants={count!r}: needs a hold (the sampled filter)")
+    return checks.integer("design instants", count, 1, MAX_INSTANTS)
+
+
+def _gust_of(form: object) -> Gust:
+    if form is None:
+        return NO_GUST
+    if not isinstance(form, Mapping):
+        raise TypeError(f"design gust={form!r}: must be None or {{'channel': ..., 'bound': ...}}")
+    checks.known_names("design gust", form, {"the fields": Gust._fields})
+    bound = checks.real_number("design gust bound", form.get("bound"))
+    return Gust(checks.choice("design gust channel", form.get("channel"), CHANNELS), bound)
 
 
 def _tyres_of(form: object) -> Tyres | None:

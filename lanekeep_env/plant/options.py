@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import checks
+from lanekeep_env.core.limits import DISTURBANCE_MAX
 from lanekeep_env.core.params import MIN_LAG, Params, ParamsRecord
 from lanekeep_env.model import vehicle
 from lanekeep_env.model.vehicle import CHANNELS, CRITICAL_SHARE, Tyres, tyres_of
@@ -49,8 +50,6 @@ per chunk instead of one per step."""
 RANDOMIZABLE = ("xi", "V", "l", "C_f", "C_r")
 """What ``randomize`` and ``reset(options={"params": ...})`` may vary: the lag, the speed, the
 wheelbase and (the dynamic model) the cornering stiffnesses."""
-DISTURBANCE_MAX = 10.0
-"""The largest disturbance amplitude: 10 m/s of drift or 10 rad/s of yaw."""
 NOISE_MAX = 10.0
 RATE_MAX = 100.0
 """The fastest steering rate limit, in rad/s (faster is no limit at all)."""

@@ -22,6 +22,7 @@ DESIGNS = {
     "cbf, no feedforward": design_filter(
         "cbf", ENV.params, 0.05, 0.5, feedforward="none", road_curvature=ENV.road_curvature
     ),
+    "lccbf, every instant": design_filter("lccbf", ENV.params, 0.05, 1.0, instants=16),
 }
 
 
@@ -41,6 +42,8 @@ def test_the_form_round_trips_exactly_through_json_text(design):
         ({"feedforward": "some"}, "design feedforward='some'"),
         ({"params": {"gama": 1.0}}, r"'gama' \(did you mean 'gamma'\?\)"),
         ({"params": {"xi": -1.0}}, "xi=-1.0"),
+        ({"instants": 0}, "design instants=0"),
+        ({"instants": 4, "hold": None}, "design instants=4: needs a hold"),
     ],
 )
 def test_a_bad_form_is_refused_by_name(change, message):
@@ -71,3 +74,8 @@ def test_a_filter_takes_the_form_itself_and_checks_it_as_a_design():
         BSCBFFilter(env, design=to_json(DESIGNS["lccbf, margin"]))
     with pytest.raises(TypeError, match=r"must be a FilterDesign .* or its JSON form"):
         LCCBFFilter(env, design=3)
+
+
+def test_a_form_without_instants_reads_as_the_one_step_filter():
+    form = {k: v for k, v in to_json(DESIGNS["lccbf, margin"]).items() if k != "instants"}
+    assert from_json(form) == DESIGNS["lccbf, margin"] and from_json(form).instants is None

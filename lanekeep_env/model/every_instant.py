@@ -1,0 +1,352 @@
+"""The sampled filter that keeps its barrier, and the lane's, >= 0 at every instant of the hold.
+
+The sampled filter of `lanekeep_env.model.safety` enforces its condition at the end of the hold
+only, so between updates its barrier can dip (measured, docs/filters.md). This one enforces it at
+`count` instants `tau_j = j dt / count` inside the hold, on two barriers: the filter's own `B`
+and the lane CBF `h` (13), which is what keeps the box in the lane. On model (3) under a
+zero-order hold, `x(tau) = Phi(tau) x_k + Gamma(tau) u`, so each barrier at each instant is a
+quadratic in the held `u` (concave: its `u^2` coefficient `B(Gamma) + B(-Gamma))/2 - B(0)` is
+negative for every barrier here), and each condition keeps an interval of commands; their
+intersection is an interval too, and `u_d` is clipped into it.
+
+**What lies between the instants** is bounded, not sampled. A barrier is a quadratic
+`B(x) = x'Qx + q'x + d`, so along the hold `B'' = 2 x_dot' Q x_dot + (2Qx + q)' x_ddot`, and
+`|B''| <= M` follows from bounds on `|x|`, `|x_dot|`, `|x_ddot|` over the hold
+(`curvature_bound`). A function whose second derivative is at most `M` in size lies at most
+`M delta^2 / 8` below the chord between two points `delta` apart. The filter therefore asks each
+barrier to stay above `eps = M delta^2 / 8` at the instants:
+
+* the filter's own barrier: `B(x(tau_j)) >= eps_B + exp(-gamma tau_j) (B(x_k) - eps_B)`, the
+  discrete CBF condition on `B - eps_B` (at `count = 1`, `eps = 0` the sampled filter's);
+* the lane's: `h(x(tau_j)) >= eps_h`.
+
+**A disturbance of known bound** (`Gust`: `|d| <= D` on the lateral velocity or the yaw rate,
+held over each hold, as the env's gusts are) moves `x(tau)` by `d` times a known response, so
+each barrier at each instant is concave in `d` too, and its least value over `[-D, D]` lies at
+`d = D` or `d = -D`: the filter asks every condition at both, exactly, and bounds `B''` with
+`d` in it.
+
+**Proven** (docs/guarantees.md): on the filter's model (3), on a straight road, under any
+disturbance within the `Gust` held over each hold, from a state with `B >= eps_B`, `h >= eps_h`
+and `|e| <= u_max`, while the filter is feasible at every update, `B >= 0` and `h >= 0` at
+every instant of every hold, and both stay above their `eps` at the updates. The bounds on
+`|x|` come from `h >= 0` at the update (which bounds `y_R` and `psi`), `|e| <= u_max` (the lag
+keeps `e` between its start and `u`), the disturbance's bound and the hold's length. Nothing
+proves that the filter stays feasible: where no admissible command meets every condition it
+sends what the one-step sampled filter sends and reports `singular`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env.core import checks, ops
+from lanekeep_env.core.limits import DISTURBANCE_MAX
+from lanekeep_env.core.ops import Components, Scalar, State, unstack
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import dynamics, safety
+from lanekeep_env.model.barriers import BarrierValue, lane_cbf
+from lanekeep_env.model.safety import FilterOutput
+from lanekeep_env.model.vehicle import CHANNELS
+
+Array = NDArray[np.float64]
+MAX_INSTANTS = 1024
+"""The most instants a hold may be checked at: beyond, the margin is already negligible."""
+
+
+class QuadraticForm(NamedTuple):
+    """`B(x) = x'Qx + q'x + d` of a barrier, in the state `(y_R, psi, e)`."""
+
+    Q: Array
+    q: Array
+    d: float
+
+
+def quadratic_form(value: BarrierValue, p: Params) -> QuadraticForm:
+    """`Q`, `q` and `d` of a barrier from its values at 0, at `+-` the unit vectors and at their
+    pairwise sums: exact for a quadratic, up to rounding."""
+
+    def at(*entries: tuple[int, float]) -> float:
+        x = [0.0, 0.0, 0.0]
+        for index, entry in entries:
+            x[index] += entry
+        return float(value((x[0], x[1], x[2]), p))
+
+    d = at()
+    Q, q = np.zeros((3, 3)), np.zeros(3)
+    for i in range(3):
+        plus, minus = at((i, 1.0)), at((i, -1.0))
+        q[i], Q[i, i] = (plus - minus) / 2.0, (plus + minus) / 2.0 - d
+    for i in range(3):
+        for j in range(i + 1, 3):
+            both = at((i, 1.0), (j, 1.0))
+            Q[i, j] = Q[j, i] = (both - at((i, 1.0)) - at((j, 1.0)) + d) / 2.0
+    return QuadraticForm(Q, q, d)
+
+
+class Gust(NamedTuple):
+    """A disturbance the filter is given: at most `bound` in size (m/s on `"lateral_velocity"`,
+    added to `dy_R/dt`; rad/s on `"yaw_rate"`, added to `dpsi/dt`), held over each hold."""
+
+    channel: str = "lateral_velocity"
+    bound: float = 0.0
+
+
+NO_GUST = Gust()
+
+
+def hold_box(
+    p: Params, dt: float, u_max: float, gust: Gust = NO_GUST
+) -> tuple[Array, Array, Array]:
+    """Bounds on `|x|`, `|dx/dt|` and `|d^2x/dt^2|` over a hold of `dt` on model (3), from any
+    state with `h >= 0` and `|e| <= u_max`, under any `|u| <= u_max` and any `gust` held
+    over the hold.
+
+    `h >= 0` puts `(y_R, psi)` in the ellipse of (13), within `|y_R| <= Y`, `|psi| <= P`; `e`
+    moves from its start towards `u`, so `|e| <= u_max`; `dpsi/dt = V e / l (+ d)` and
+    `dy/dt = V psi (+ d)` then bound how far `psi` and `y_R` go in `dt`. Without lag (`xi = 0`,
+    the model (2)) `e = u` and its rates are not defined: they are 0 here, and a barrier that
+    reads `e` is refused by `curvature_bound`.
+    """
+    a, b, c, d = p.lane_cbf_coefficients
+    det = a * c - b * b / 4.0  # of the ellipse's matrix -[[c, b/2], [b/2, a]]: positive
+    drift = gust.bound if gust.channel == "lateral_velocity" else 0.0
+    yaw = gust.bound - drift
+    E = u_max
+    turn = p.V * E / p.l + yaw  # |dpsi/dt|
+    P = math.sqrt(d * -a / det) + turn * dt
+    Y = math.sqrt(d * -c / det) + (p.V * P + drift) * dt
+    x = np.array([Y, P, E])
+    rate = 2.0 * E / p.xi if p.xi > 0.0 else 0.0  # |u - e| / xi
+    x_dot = np.array([p.V * P + drift, turn, rate])
+    x_ddot = np.array([p.V * turn, p.V / p.l * rate, rate / p.xi if p.xi > 0.0 else 0.0])
+    return x, x_dot, x_ddot
+
+
+def curvature_bound(
+    value: BarrierValue, p: Params, dt: float, u_max: float, gust: Gust = NO_GUST
+) -> float:
+    """`M >= |d^2 B/dt^2|` along every hold of `hold_box`, for the barrier `value`:
+    `2 |x_dot|'|Q||x_dot| + (2 |Q||x| + |q|)' |x_ddot|`, from `B'' = 2 x_dot'Q x_dot +
+    (2Qx + q)' x_ddot`."""
+    form = quadratic_form(value, p)
+    x, x_dot, x_ddot = hold_box(p, dt, u_max, gust)
+    if p.xi == 0.0 and (np.any(form.Q[2] != 0.0) or form.q[2] != 0.0):
+        raise ValueError("a barrier that reads e has no bounded rate on the lag-free model")
+    Q = np.abs(form.Q)
+    return float(2.0 * x_dot @ Q @ x_dot + (2.0 * Q @ x + np.abs(form.q)) @ x_ddot)
+
+
+class Instants(NamedTuple):
+    """What the every-instant filter needs of one hold, fixed by the barrier, `p`, `dt`,
+    `count` and `u_max`: each field an array over the instants, but the margins."""
+
+    zoh: dynamics.ZohCoefficients  # Phi(tau_j), Gamma(tau_j), each entry (count,)
+    decay: Array  # exp(-gamma tau_j)
+    own_curvature: Array  # the u^2 coefficient of B(x(tau_j))
+    lane_curvature: Array  # the u^2 coefficient of h(x(tau_j))
+    own_margin: float  # eps_B = M_B delta^2 / 8
+    lane_margin: float  # eps_h
+    gust: Components  # x(tau_j) under a unit disturbance held from the hold's start
+    buffer: float  # c_D: how far above 0 the own barrier is kept, for the disturbance
+
+
+def instants(
+    value: BarrierValue, p: Params, dt: float, count: int, u_max: float, gust: Gust = NO_GUST
+) -> Instants:
+    """The `Instants` of a barrier (memoised on `p`)."""
+    key = ("instants", value, dt, count, u_max, gust)
+    return p.derived(key, _instants, value, p, dt, count, u_max, gust)
+
+
+def _instants(
+    value: BarrierValue, p: Params, dt: float, count: int, u_max: float, gust: Gust
+) -> Instants:
+    times = dt * np.arange(1, count + 1) / count
+    rows = [dynamics.zoh_coefficients(p, float(t)) for t in times]
+    columns = (np.array(column) for column in zip(*rows, strict=True))
+    zoh = dynamics.ZohCoefficients(*columns)  # type: ignore[arg-type]  # arrays, elementwise
+    gain = (zoh.y_u, zoh.psi_u, zoh.e_u)
+    chord = (dt / count) ** 2 / 8.0  # how far below its chord a function of B'' <= 1 can lie
+    return Instants(
+        zoh,
+        np.exp(-p.gamma * times),
+        _curvature(value, gain, p),
+        _curvature(lane_cbf, gain, p),
+        curvature_bound(value, p, dt, u_max, gust) * chord,
+        curvature_bound(lane_cbf, p, dt, u_max, gust) * chord,
+        _gust_response(p, times, gust.channel),
+        gust_buffer(p, gust) if gust.bound else 0.0,
+    )
+
+
+def gust_buffer(p: Params, gust: Gust) -> float:
+    """`c_D = xi D max |dh/dx . E|` over the lane's ellipse `h >= 0`: what LCCBF keeps `h_lc`
+    above so that a disturbance within `gust` cannot push `h` below 0 (docs/guarantees.md).
+
+    Concavity of h gives `dh/dt >= (h_lc - h)/xi + (dh/dx . E) d`, so at `h_lc >= c_D` and
+    `h = 0` the lane's h cannot fall. `dh/dx . E` is `2c y + b psi` on the lateral velocity,
+    `b y + 2a psi` on the yaw rate, and a linear form `g` peaks on the ellipse
+    `[y psi] N [y psi]' <= d` at `sqrt(d g' N^-1 g)`.
+    """
+    a, b, c, d = p.lane_cbf_coefficients
+    g = np.array([2.0 * c, b] if gust.channel == "lateral_velocity" else [b, 2.0 * a])
+    N = -np.array([[c, b / 2.0], [b / 2.0, a]])
+    return float(p.xi * gust.bound * math.sqrt(d * g @ np.linalg.solve(N, g)))
+
+
+def _gust_response(p: Params, times: Array, channel: str) -> Components:
+    """`x(tau)` from 0 under a unit disturbance on `channel`: `y_R = tau` on the lateral
+    velocity; `psi = tau`, `y_R = V tau^2 / 2` on the yaw rate; `e` untouched."""
+    zero = np.zeros_like(times)
+    if channel == "lateral_velocity":
+        return times, zero, zero
+    return p.V * times * times / 2.0, times, zero
+
+
+def _curvature(value: BarrierValue, gain: Components, p: Params) -> Array:
+    """`B(Gamma) + B(-Gamma))/2 - B(0)`: the `u^2` coefficient of B one instant ahead."""
+    minus = (-gain[0], -gain[1], -gain[2])
+    return np.asarray((value(gain, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p))
+
+
+def admissible(
+    value: BarrierValue,
+    z: Components,
+    m: dynamics.ZohCoefficients,
+    curvature: Array,
+    floor: Array,
+    p: Params,
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """`(low, high, feasible)`: the commands with `B(z + Gamma u) >= floor`, at each instant.
+
+    The roots of the concave quadratic by the cancellation-free formula: near the hold's start
+    `Gamma` is tiny, its `u^2` coefficient tinier, and one root runs off to infinity, as it
+    should, while the other stays exact.
+    """
+    b_zero = np.asarray(value(z, p))
+    slope = value((z[0] + m.y_u, z[1] + m.psi_u, z[2] + m.e_u), p) - b_zero - curvature
+    c = b_zero - floor
+    radicand = slope * slope - 4.0 * curvature * c
+    root = np.sqrt(np.maximum(radicand, 0.0))
+    far = -0.5 * (slope + np.copysign(root, slope))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        first = far / curvature
+        second = np.where(far == 0.0, 0.0, c / np.where(far == 0.0, 1.0, far))
+    return np.minimum(first, second), np.maximum(first, second), radicand >= 0.0
+
+
+def every_instant_command(
+    value: BarrierValue,
+    state: State,
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    dt: float,
+    count: int,
+    gust: Gust = NO_GUST,
+) -> tuple[Scalar, FilterOutput]:
+    """`(B(x_k), filter output)`: `u_d` clipped into the commands that keep `B` and `h` above
+    their margins at `count` instants of the hold (see the module), under every disturbance
+    within `gust` held over the hold. One state `(3,)` with a float `u_d`, or a batch `(N, 3)`
+    with `(N,)`."""
+    components = unstack(state)
+    y, psi, e = (np.asarray(x, dtype=np.float64)[..., None] for x in components)
+    now: Components = (y, psi, e)  # a column: the instants run along the last axis
+    held = instants(value, p, dt, count, u_max, gust)
+    b_now = np.asarray(value(now, p))
+    low, high, feasible = _commands_kept(value, now, b_now, held, p, gust.bound)
+    low, high = np.maximum(low, -u_max), np.minimum(high, u_max)
+    feasible &= low <= high
+    u_saturated = np.clip(u_d, -u_max, u_max)
+    fallback = safety.sampled_filter_command(value, state, u_d, p, u_max, dt)[1].u
+    u = np.where(feasible, np.clip(u_saturated, low, np.maximum(low, high)), fallback)
+    out = FilterOutput(u, u != u_saturated, ~feasible)
+    h = b_now[..., 0]
+    if not ops.is_batch(components[0]):
+        return float(h), FilterOutput(float(u), bool(out.active), bool(out.singular))
+    return h, out
+
+
+def _commands_kept(
+    value: BarrierValue, now: Components, b_now: Array, held: Instants, p: Params, bound: float
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """The interval of commands meeting every condition, at every instant, for both barriers
+    and both extremes of the disturbance (each barrier is concave in it, so its minimum over
+    the disturbance's interval lies at one end); and whether each condition is feasible."""
+    free = dynamics.advance_linear(held.zoh, now, 0.0)  # each (N, count): the response at u = 0
+    keep = held.own_margin + held.buffer  # the own barrier's floor at the instants
+    own_floor = keep + held.decay * (b_now - keep)
+    lane_floor = np.full_like(own_floor, held.lane_margin)
+    shape = b_now.shape[:-1]
+    low, high = np.full(shape, -np.inf), np.full(shape, np.inf)
+    feasible = np.ones(shape, dtype=bool)
+    for shift in (bound, -bound) if bound else (0.0,):
+        g = held.gust
+        z = (free[0] + shift * g[0], free[1] + shift * g[1], free[2] + shift * g[2])
+        for barrier, curvature, floor in (
+            (value, held.own_curvature, own_floor),
+            (lane_cbf, held.lane_curvature, lane_floor),
+        ):
+            below, above, ok = admissible(barrier, z, held.zoh, curvature, floor, p)
+            low = np.maximum(low, np.max(below, axis=-1))
+            high = np.minimum(high, np.min(above, axis=-1))
+            feasible &= np.all(ok, axis=-1)
+    return low, high, feasible
+
+
+def check_design(
+    who: str, count: object, sampled: bool, tyres: object, road_curvature: float
+) -> int:
+    """`count` as an int in `[1, MAX_INSTANTS]`, for a design the filter serves: a
+    ValueError naming what it does not (the instantaneous filter, the tyre model, a curve)."""
+    count = checks.integer("instants", count, 1, MAX_INSTANTS)
+    refused = {
+        "sampled=False (it is the sampled filter's)": not sampled,
+        "tyres (it is built on model (3))": tyres is not None,
+        "a curved road (it predicts a straight one)": bool(road_curvature),
+    }
+    for what, given in refused.items():
+        if given:
+            raise ValueError(f"{who}: instants={count} does not take {what}")
+    return count
+
+
+def check_gust(who: str, barrier: str, bound: object, channel: object, count: object) -> Gust:
+    """The `Gust` a filter is given: `bound` (>= 0, up to `DISTURBANCE_MAX`) on `channel`
+    (`CHANNELS`); a ValueError where it is given without `instants` or to a filter other than
+    LCCBF and the lag-free CBF (the buffer `gust_buffer` is LCCBF's identity)."""
+    channel = checks.choice("disturbance_channel", channel, CHANNELS)
+    bound = checks.in_range("disturbance_bound", bound, 0.0, DISTURBANCE_MAX, "", low_open=False)
+    if not bound:
+        if channel != CHANNELS[0]:
+            raise ValueError(f"{who}: disturbance_channel={channel!r} needs a disturbance_bound")
+        return NO_GUST
+    if count is None:
+        raise ValueError(f"{who}: disturbance_bound={bound} needs instants= (e.g. 16)")
+    if barrier not in ("lccbf", "cbf"):
+        raise ValueError(f"{who}: disturbance_bound is built for lccbf and cbf, not {barrier!r}")
+    return Gust(channel, bound)
+
+
+def check_hold(
+    who: str, value: BarrierValue, p: Params, dt: float, count: int, u_max: float, gust: Gust
+) -> None:
+    """A ValueError where a barrier at an instant is not concave in `u` (`admissible` needs
+    it), or where the margins and the buffer leave the filter no state (its own barrier, and
+    the lane's, are at most `d` of (13))."""
+    held = instants(value, p, dt, count, u_max, gust)
+    if not (np.all(held.own_curvature < 0.0) and np.all(held.lane_curvature < 0.0)):
+        raise ValueError(f"{who}: a barrier at an instant of the hold is not concave in u")
+    d, floor = p.lane_cbf_coefficients[3], held.own_margin + held.buffer
+    if floor >= d or held.lane_margin >= d:
+        raise ValueError(
+            f"{who}: instants={count} at dt={dt} with disturbance_bound={gust.bound} leaves no "
+            f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
+            f"{held.lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants "
+            "or a smaller bound"
+        )

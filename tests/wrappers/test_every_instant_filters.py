@@ -1,0 +1,85 @@
+"""The every-instant filter as the wrappers and the evaluation take it: ``instants=``, its
+checks, its numpy path, and the default filters unchanged."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
+from agents import evaluation
+from lanekeep_env.model import every_instant, safety
+from lanekeep_env.model.design import design_filter
+from wrappers import LCCBFFilter
+from wrappers import vector as vector_filters
+
+
+def test_the_single_filter_sends_the_every_instant_command():
+    env = LCCBFFilter(gym.make("LaneKeepLag-v0"), instants=16)
+    env.reset(seed=1)
+    car = env.unwrapped
+    for _ in range(100):
+        state = car.state.copy()
+        _, _, _, _, info = env.step(np.array([1.0], dtype=np.float32))
+        h, out = every_instant.every_instant_command(
+            env.design.method.value, state, 1.0, env.params, car.u_max, car.dt, 16
+        )
+        assert (info["barrier"], info["u_filtered"], info["singular"]) == (h, out.u, out.singular)
+
+
+def test_the_vector_filter_equals_the_single_one_and_runs_in_numpy():
+    venv = gym.make_vec("LaneKeepLag-v0", num_envs=6, vectorization_mode="vector_entry_point")
+    env = vector_filters.LCCBFFilter(venv, instants=8)
+    assert not env.compiled
+    env.reset(seed=2)
+    states = env.unwrapped.state.copy()
+    _, _, _, _, info = env.step(np.ones((6, 1)))
+    for i in range(6):
+        _, one = env.design.apply(states[i], 1.0)
+        assert info["u_filtered"][i] == one.u
+    with pytest.raises(ValueError, match="instants= runs in numpy"):
+        vector_filters.LCCBFFilter(venv, instants=8, compiled=True)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"instants": 0}, ValueError, "instants=0: must be >= 1"),
+        ({"instants": 2.5}, TypeError, "instants=2.5: must be an integer"),
+        ({"instants": 4, "sampled": False}, ValueError, "does not take sampled=False"),
+        ({"instants": 4, "design": "made"}, TypeError, "design= holds instants already"),
+    ],
+)
+def test_a_bad_instants_is_refused_by_name(kwargs, error, message):
+    env = gym.make("LaneKeepLag-v0")
+    if kwargs.get("design") == "made":
+        kwargs["design"] = design_filter("lccbf", env.unwrapped.params, 0.01, 1.0)
+    with pytest.raises(error, match=message):
+        LCCBFFilter(env, **kwargs)
+
+
+def test_a_curved_road_is_refused():
+    with pytest.raises(ValueError, match="does not take a curved road"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0", road="curve"), instants=4)
+
+
+def test_the_default_filter_is_unchanged():
+    env = gym.make("LaneKeepLag-v0").unwrapped
+    design = design_filter("lccbf", env.params, env.dt, env.u_max)
+    assert design.instants is None and design.compiles
+    states = np.random.default_rng(0).uniform([-1, -0.2, -0.5], [1, 0.2, 0.5], (200, 3))
+    u_d = np.random.default_rng(1).uniform(-1.5, 1.5, 200)
+    h, out = design.apply(states, u_d)
+    expected = safety.sampled_filter_command(
+        design.method.value, states, u_d, design.params, design.u_max, env.dt
+    )
+    np.testing.assert_array_equal(h, expected[0])
+    np.testing.assert_array_equal(out.u, expected[1].u)
+
+
+def test_an_evaluation_cell_runs_it_on_the_numpy_path():
+    cell = evaluation.Cell(filter="lccbf", instants=16, episodes=20, dt=0.05)
+    assert not evaluation.runs_fused(cell)
+    row = evaluation.summarize(cell, evaluation.evaluate(cell))
+    assert row["instants"] == 16 and row["violations"] == 0 and row["min_h"] >= 0.0
+    with pytest.raises(ValueError, match="instants=16: filter='none' takes none"):
+        evaluation.Cell(filter="none", instants=16)
