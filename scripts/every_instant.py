@@ -26,7 +26,7 @@ from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.core.params import Params
 
 
-def parse_args() -> argparse.Namespace:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dt", nargs="+", type=float, default=[0.01, 0.02, 0.05, 0.1, 0.2, 0.5])
     parser.add_argument("--states", type=int, default=2000)
@@ -34,7 +34,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--spacing", type=float, default=0.002, help="s between instants")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/every_instant.json"))
-    return parser.parse_args()
+    return parser.parse_args(argv)
 
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:

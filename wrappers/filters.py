@@ -90,7 +90,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         disturbance_bound: with ``instants``, the largest disturbance (m/s, or rad/s on the yaw
             rate) the filter withstands, held over each hold: LCCBF then keeps ``h_lc`` above
             a buffer that keeps the lane's ``h`` >= 0 whatever the disturbance within it
-            (`lanekeep_env.model.every_instant.gust_buffer`). 0 by default.
+            (`lanekeep_env.model.gusts.buffer`). 0 by default.
         disturbance_channel: ``"lateral_velocity"`` (default) or ``"yaw_rate"``.
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form

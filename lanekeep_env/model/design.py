@@ -22,7 +22,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
-from lanekeep_env.model import barriers, every_instant, safety, tyre_lane
+from lanekeep_env.model import barriers, every_instant, gusts, safety, tyre_lane
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.vehicle import Tyres, tyres_of
 
@@ -94,7 +94,7 @@ class FilterDesign:
             proven margin of [every_instant][lanekeep_env.model.every_instant], so that both
             stay >= 0 at every instant (model (3), straight roads).
         gust: the disturbance the every-instant filter is given, a bound on a channel
-            ([Gust][lanekeep_env.model.every_instant.Gust]); none by default.
+            ([Gust][lanekeep_env.model.gusts.Gust]); none by default.
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -105,7 +105,7 @@ class FilterDesign:
     feedforward: str = "full"
     tyres: Tyres | None = None
     instants: int | None = None
-    gust: every_instant.Gust = every_instant.NO_GUST
+    gust: gusts.Gust = gusts.NO_GUST
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
@@ -119,9 +119,9 @@ class FilterDesign:
             raise TypeError(f"tyres={self.tyres!r}: must be a Tyres (design_filter takes names)")
         if self.instants is not None:  # a design made here or read from JSON, checked
             every_instant.check_design("FilterDesign", self.instants, self.sampled, self.tyres, 0)
-        if self.gust != every_instant.NO_GUST:
+        if self.gust != gusts.NO_GUST:
             who, gust = "FilterDesign", self.gust
-            every_instant.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
+            gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
         if self.tyres is not None:
             args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
             linear = tyre_lane.tyre_model_filter(*args)
@@ -258,7 +258,7 @@ def design_filter(
         disturbance_bound: the largest disturbance the every-instant filter is to withstand,
             m/s on the lateral velocity, rad/s on the yaw rate, held over each hold; 0 (default)
             for none. With `instants`, for LCCBF and the lag-free CBF
-            ([gust_buffer][lanekeep_env.model.every_instant.gust_buffer]).
+            ([buffer][lanekeep_env.model.gusts.buffer]).
         disturbance_channel: `"lateral_velocity"` (default) or `"yaw_rate"`.
 
     Returns:
@@ -305,7 +305,7 @@ def design_filter(
             "use the cbf or lccbf filter for the lag-free model"
         )
     method = barriers.BARRIERS[barrier]
-    gust = every_instant.check_gust(who, barrier, disturbance_bound, disturbance_channel, instants)
+    gust = gusts.check_gust(who, barrier, disturbance_bound, disturbance_channel, instants)
     if instants is not None:
         instants = every_instant.check_design(who, instants, sampled, tyres, road_curvature)
         every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)

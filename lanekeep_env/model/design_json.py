@@ -21,7 +21,8 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DT_RANGE
 from lanekeep_env.core.params import Params
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign
-from lanekeep_env.model.every_instant import MAX_INSTANTS, NO_GUST, Gust
+from lanekeep_env.model.every_instant import MAX_INSTANTS
+from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.model.vehicle import CHANNELS, Tyres
 

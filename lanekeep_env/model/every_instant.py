@@ -45,13 +45,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import checks, ops
-from lanekeep_env.core.limits import DISTURBANCE_MAX
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import dynamics, safety
+from lanekeep_env.model import dynamics, gusts, safety
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
+from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.safety import FilterOutput
-from lanekeep_env.model.vehicle import CHANNELS
 
 Array = NDArray[np.float64]
 MAX_INSTANTS = 1024
@@ -86,17 +85,6 @@ def quadratic_form(value: BarrierValue, p: Params) -> QuadraticForm:
             both = at((i, 1.0), (j, 1.0))
             Q[i, j] = Q[j, i] = (both - at((i, 1.0)) - at((j, 1.0)) + d) / 2.0
     return QuadraticForm(Q, q, d)
-
-
-class Gust(NamedTuple):
-    """A disturbance the filter is given: at most `bound` in size (m/s on `"lateral_velocity"`,
-    added to `dy_R/dt`; rad/s on `"yaw_rate"`, added to `dpsi/dt`), held over each hold."""
-
-    channel: str = "lateral_velocity"
-    bound: float = 0.0
-
-
-NO_GUST = Gust()
 
 
 def hold_box(
@@ -179,33 +167,9 @@ def _instants(
         _curvature(lane_cbf, gain, p),
         curvature_bound(value, p, dt, u_max, gust) * chord,
         curvature_bound(lane_cbf, p, dt, u_max, gust) * chord,
-        _gust_response(p, times, gust.channel),
-        gust_buffer(p, gust) if gust.bound else 0.0,
+        gusts.response(p, times, gust.channel),
+        gusts.buffer(p, gust) if gust.bound else 0.0,
     )
-
-
-def gust_buffer(p: Params, gust: Gust) -> float:
-    """`c_D = xi D max |dh/dx . E|` over the lane's ellipse `h >= 0`: what LCCBF keeps `h_lc`
-    above so that a disturbance within `gust` cannot push `h` below 0 (docs/guarantees.md).
-
-    Concavity of h gives `dh/dt >= (h_lc - h)/xi + (dh/dx . E) d`, so at `h_lc >= c_D` and
-    `h = 0` the lane's h cannot fall. `dh/dx . E` is `2c y + b psi` on the lateral velocity,
-    `b y + 2a psi` on the yaw rate, and a linear form `g` peaks on the ellipse
-    `[y psi] N [y psi]' <= d` at `sqrt(d g' N^-1 g)`.
-    """
-    a, b, c, d = p.lane_cbf_coefficients
-    g = np.array([2.0 * c, b] if gust.channel == "lateral_velocity" else [b, 2.0 * a])
-    N = -np.array([[c, b / 2.0], [b / 2.0, a]])
-    return float(p.xi * gust.bound * math.sqrt(d * g @ np.linalg.solve(N, g)))
-
-
-def _gust_response(p: Params, times: Array, channel: str) -> Components:
-    """`x(tau)` from 0 under a unit disturbance on `channel`: `y_R = tau` on the lateral
-    velocity; `psi = tau`, `y_R = V tau^2 / 2` on the yaw rate; `e` untouched."""
-    zero = np.zeros_like(times)
-    if channel == "lateral_velocity":
-        return times, zero, zero
-    return p.V * times * times / 2.0, times, zero
 
 
 def _curvature(value: BarrierValue, gain: Components, p: Params) -> Array:
@@ -314,23 +278,6 @@ def check_design(
         if given:
             raise ValueError(f"{who}: instants={count} does not take {what}")
     return count
-
-
-def check_gust(who: str, barrier: str, bound: object, channel: object, count: object) -> Gust:
-    """The `Gust` a filter is given: `bound` (>= 0, up to `DISTURBANCE_MAX`) on `channel`
-    (`CHANNELS`); a ValueError where it is given without `instants` or to a filter other than
-    LCCBF and the lag-free CBF (the buffer `gust_buffer` is LCCBF's identity)."""
-    channel = checks.choice("disturbance_channel", channel, CHANNELS)
-    bound = checks.in_range("disturbance_bound", bound, 0.0, DISTURBANCE_MAX, "", low_open=False)
-    if not bound:
-        if channel != CHANNELS[0]:
-            raise ValueError(f"{who}: disturbance_channel={channel!r} needs a disturbance_bound")
-        return NO_GUST
-    if count is None:
-        raise ValueError(f"{who}: disturbance_bound={bound} needs instants= (e.g. 16)")
-    if barrier not in ("lccbf", "cbf"):
-        raise ValueError(f"{who}: disturbance_bound is built for lccbf and cbf, not {barrier!r}")
-    return Gust(channel, bound)
 
 
 def check_hold(

@@ -23,6 +23,15 @@ DESIGNS = {
         "cbf", ENV.params, 0.05, 0.5, feedforward="none", road_curvature=ENV.road_curvature
     ),
     "lccbf, every instant": design_filter("lccbf", ENV.params, 0.05, 1.0, instants=16),
+    "lccbf, gusts": design_filter(
+        "lccbf",
+        ENV.params,
+        0.05,
+        1.0,
+        instants=25,
+        disturbance_bound=0.05,
+        disturbance_channel="yaw_rate",
+    ),
 }
 
 
@@ -44,6 +53,12 @@ def test_the_form_round_trips_exactly_through_json_text(design):
         ({"params": {"xi": -1.0}}, "xi=-1.0"),
         ({"instants": 0}, "design instants=0"),
         ({"instants": 4, "hold": None}, "design instants=4: needs a hold"),
+        ({"gust": 3}, "design gust=3: must be None or"),
+        ({"gust": {"channel": "wind", "bound": 0.1}, "instants": 8}, "gust channel='wind'"),
+        ({"gust": {"channel": "yaw_rate", "bound": "x"}, "instants": 8}, "gust bound='x'"),
+        ({"gust": {"chanel": "yaw_rate", "bound": 0.1}}, "'chanel'"),
+        ({"gust": {"channel": "yaw_rate", "bound": 0.1}}, "needs instants="),
+        ({"gust": {"channel": "yaw_rate", "bound": -1.0}, "instants": 8}, "bound=-1.0"),
     ],
 )
 def test_a_bad_form_is_refused_by_name(change, message):
@@ -79,3 +94,10 @@ def test_a_filter_takes_the_form_itself_and_checks_it_as_a_design():
 def test_a_form_without_instants_reads_as_the_one_step_filter():
     form = {k: v for k, v in to_json(DESIGNS["lccbf, margin"]).items() if k != "instants"}
     assert from_json(form) == DESIGNS["lccbf, margin"] and from_json(form).instants is None
+
+
+def test_a_filter_with_a_gust_rebuilds_from_its_json_spec():
+    design = DESIGNS["lccbf, gusts"]
+    built = LCCBFFilter(gym.make("LaneKeepLag-v0", dt=0.05), design=design)
+    again = gym.make(EnvSpec.from_json(built.spec.to_json()))
+    assert again.design == design and again.design.gust.channel == "yaw_rate"

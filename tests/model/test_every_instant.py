@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, dynamics, every_instant, lane, safety
+from lanekeep_env.model import barriers, dynamics, every_instant, gusts, lane, safety
 from lanekeep_env.model.design import LongPeriodWarning, design_filter
 
 U_MAX = 1.0
@@ -199,24 +199,9 @@ def gusty_step(x: np.ndarray, u, d, t: float, p: Params, channel: str) -> np.nda
 
 
 @pytest.mark.parametrize("channel", ["lateral_velocity", "yaw_rate"])
-def test_the_buffer_is_the_largest_rate_a_disturbance_gives_h_on_the_ellipse(channel):
-    p, gust = Params(), every_instant.Gust(channel, 0.3)
-    a, b, c, d = p.lane_cbf_coefficients
-    angle = np.linspace(0.0, 2.0 * np.pi, 200001)
-    # Points of the ellipse h = 0, by bisection along rays from its centre.
-    direction = np.stack([np.cos(angle), 0.2 * np.sin(angle)], axis=1)
-    quadratic = -(c * direction[:, 0] ** 2 + b * direction[:, 0] * direction[:, 1])
-    quadratic -= a * direction[:, 1] ** 2
-    y, psi = (direction * np.sqrt(d / quadratic)[:, None]).T
-    rate = 2 * c * y + b * psi if channel == "lateral_velocity" else b * y + 2 * a * psi
-    expected = p.xi * gust.bound * np.max(np.abs(rate))
-    assert every_instant.gust_buffer(p, gust) == pytest.approx(expected, rel=1e-8)
-
-
-@pytest.mark.parametrize("channel", ["lateral_velocity", "yaw_rate"])
 def test_curvature_bound_holds_under_the_disturbance(channel):
     p, value, dt = Params(), barriers.lccbf_value, 0.1
-    gust = every_instant.Gust(channel, 0.5)
+    gust = gusts.Gust(channel, 0.5)
     bound = every_instant.curvature_bound(value, p, dt, U_MAX, gust)
     assert bound > every_instant.curvature_bound(value, p, dt, U_MAX)
     rng = np.random.default_rng(8)
@@ -232,7 +217,7 @@ def gusty_episode(channel: str, bound: float, dt: float, count: int, seed: int) 
     """`(min h_lc - c_D, min h, singular steps, states)` over 64 instants of every hold, from
     the robust filter's set, under full lock and gusts within the bound (a new one each 0.5 s,
     of either sign, at 50 to 100 % of the bound)."""
-    p, gust = Params(), every_instant.Gust(channel, bound)
+    p, gust = Params(), gusts.Gust(channel, bound)
     held = every_instant.instants(barriers.lccbf_value, p, dt, count, U_MAX, gust)
     x = lane.sample_initial_states("lccbf", 300, np.random.default_rng(seed), p, U_MAX)
     keep = barriers.lccbf_value(x, p) >= held.own_margin + held.buffer

@@ -237,6 +237,10 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
         ("robustness.py", ["--episodes", "6"], "multiple of 4"),
         ("robustness.py", ["--margins", "0.9"], "--margins=0.9"),
         ("robustness.py", ["--axes", "wind"], "invalid choice"),
+        ("gusts.py", ["--episodes", "6"], "multiple of 4"),
+        ("gusts.py", ["--bound", "0"], "--bound=0.0: must lie in"),
+        ("gusts.py", ["--dt", "0.01", "--spacing", "0.02"], "--spacing=0.02"),
+        ("gusts.py", ["--channel", "wind"], "invalid choice"),
     ],
 )
 def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument, message):
@@ -477,6 +481,8 @@ def script_module(name: str):
         ("robustness_figure", []),
         ("safe_rl_figure", []),
         ("ppo_experiments", []),
+        ("gusts", []),
+        ("every_instant", []),
     ],
 )
 def test_no_script_writes_into_docs_unless_told(script, argv):

@@ -7,7 +7,7 @@ import pytest
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import evaluation
-from lanekeep_env.model import every_instant, safety
+from lanekeep_env.model import every_instant, gusts, safety
 from lanekeep_env.model.design import design_filter
 from wrappers import LCCBFFilter
 from wrappers import vector as vector_filters
@@ -83,3 +83,33 @@ def test_an_evaluation_cell_runs_it_on_the_numpy_path():
     assert row["instants"] == 16 and row["violations"] == 0 and row["min_h"] >= 0.0
     with pytest.raises(ValueError, match="instants=16: filter='none' takes none"):
         evaluation.Cell(filter="none", instants=16)
+
+
+def test_both_wrappers_take_the_disturbance_bound_and_refuse_a_bad_one():
+    kwargs = {"instants": 5, "disturbance_bound": 0.2, "disturbance_channel": "yaw_rate"}
+    single = LCCBFFilter(gym.make("LaneKeepLag-v0"), **kwargs)
+    assert single.design.gust == gusts.Gust("yaw_rate", 0.2)
+    venv = gym.make_vec("LaneKeepLag-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert vector_filters.LCCBFFilter(venv, **kwargs).design == single.design
+    with pytest.raises(ValueError, match=r"disturbance_bound=-0\.2: must lie in"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), instants=5, disturbance_bound=-0.2)
+    with pytest.raises(ValueError, match="needs instants="):
+        vector_filters.LCCBFFilter(venv, disturbance_bound=0.2)
+
+
+def test_a_cell_gives_its_filter_the_bound_on_its_own_channel():
+    cell = evaluation.Cell(
+        filter="lccbf",
+        instants=5,
+        disturbance=0.05,
+        disturbance_channel="yaw_rate",
+        disturbance_bound=0.05,
+        episodes=8,
+    )
+    assert cell.design().gust == gusts.Gust("yaw_rate", 0.05)
+    row = evaluation.summarize(cell, evaluation.evaluate(cell))
+    assert row["disturbance_bound"] == 0.05 and row["episodes"] == 8
+    with pytest.raises(ValueError, match="needs instants="):
+        evaluation.Cell(filter="lccbf", disturbance_bound=0.1)
+    with pytest.raises(ValueError, match=r"disturbance_bound=0\.1: filter='none' takes none"):
+        evaluation.Cell(filter="none", disturbance_bound=0.1)

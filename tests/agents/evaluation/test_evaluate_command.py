@@ -89,6 +89,9 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--road-file", "tests/agents/evaluation/controller_examples.py"], "line 1: "),
         (["--road", "curve", "--road-file", "BEND", "--radius", "50"], None),
         (["--road-file", "BEND", "--radius", "50"], "only a named curve has a radius"),
+        (["--disturbance-bound", "big", "--instants", "5"], "'big' is neither a bound"),
+        (["--disturbance-bound", "0.2", "--filters", "lccbf"], "needs instants="),
+        (["--instants", "5", "--filters", "none"], "are a filter's: add one to --filters"),
     ],
 )
 def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
@@ -115,3 +118,17 @@ def test_a_class_in_the_folder_the_command_is_started_from(tmp_path):
     subprocess.run(argv, cwd=tmp_path, check=True, capture_output=True, text=True)
     (row,) = json.loads((tmp_path / "out.json").read_text())
     assert row["controller"] == "my_controller:Straight" and row["violations"] == 0
+
+
+def test_the_filter_is_given_each_cells_own_disturbance(tmp_path, capsys):
+    argv = [*QUICK, "--filters", "none", "lccbf", "--disturbance", "0.05", "0.1"]
+    argv += ["--instants", "25", "--disturbance-bound", "same", "--out", str(tmp_path / "g")]
+    rows, out = run(argv, capsys)
+    bounds = {(r["filter"], r["disturbance"]): r["disturbance_bound"] for r in rows}
+    assert bounds == {
+        ("none", 0.05): None,
+        ("none", 0.1): None,
+        ("lccbf", 0.05): 0.05,
+        ("lccbf", 0.1): 0.1,
+    }
+    assert " f dist " in next(line for line in out.splitlines() if "┃" in line)

@@ -1,0 +1,83 @@
+"""The disturbance a filter is given: its buffer, its own set as a lane narrowing, its checks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lanekeep_env.core.limits import DISTURBANCE_MAX
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import barriers, gusts, lane
+from lanekeep_env.model.design import design_filter
+
+U_MAX = 1.0
+
+
+@pytest.mark.parametrize("channel", ["lateral_velocity", "yaw_rate"])
+def test_the_buffer_is_the_largest_rate_a_disturbance_gives_h_on_the_ellipse(channel):
+    p, gust = Params(), gusts.Gust(channel, 0.3)
+    a, b, c, d = p.lane_cbf_coefficients
+    angle = np.linspace(0.0, 2.0 * np.pi, 200001)
+    # Points of the ellipse h = 0, by bisection along rays from its centre.
+    direction = np.stack([np.cos(angle), 0.2 * np.sin(angle)], axis=1)
+    quadratic = -(c * direction[:, 0] ** 2 + b * direction[:, 0] * direction[:, 1])
+    quadratic -= a * direction[:, 1] ** 2
+    y, psi = (direction * np.sqrt(d / quadratic)[:, None]).T
+    rate = 2 * c * y + b * psi if channel == "lateral_velocity" else b * y + 2 * a * psi
+    expected = p.xi * gust.bound * np.max(np.abs(rate))
+    assert gusts.buffer(p, gust) == pytest.approx(expected, rel=1e-8)
+
+
+@pytest.mark.parametrize("floor", [0.0, 1e-4, 0.01, 0.05])
+def test_the_start_margin_lowers_both_barriers_by_the_floor(floor):
+    p = Params()
+    narrowed = dataclasses.replace(p, y_max=p.y_max - gusts.start_margin(p, floor))
+    x = np.random.default_rng(0).uniform([-1, -0.2, -0.5], [1, 0.2, 0.5], (500, 3))
+    for value in (barriers.lane_cbf, barriers.lccbf_value):
+        np.testing.assert_allclose(value(x, narrowed), value(x, p) - floor, atol=1e-14)
+
+
+def test_states_drawn_in_the_narrowed_lane_lie_in_the_floor_set():
+    p, floor = Params(), 0.02
+    narrowed = dataclasses.replace(p, y_max=p.y_max - gusts.start_margin(p, floor))
+    x = lane.sample_initial_states("lccbf", 2000, np.random.default_rng(1), narrowed, U_MAX)
+    assert np.min(barriers.lccbf_value(x, p)) >= floor - 1e-12
+    assert np.min(barriers.lane_cbf(x, p)) >= floor - 1e-12
+
+
+@pytest.mark.parametrize("floor", [-1e-3, 0.0537175, 1.0])
+def test_a_floor_that_leaves_no_state_is_refused(floor):
+    with pytest.raises(ValueError, match="leaves no state of S_lc"):
+        gusts.start_margin(Params(), floor)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"disturbance_bound": -0.1, "instants": 8}, "disturbance_bound=-0.1: must lie in"),
+        ({"disturbance_bound": DISTURBANCE_MAX * 2, "instants": 8}, "disturbance_bound=20"),
+        ({"disturbance_bound": float("nan"), "instants": 8}, "disturbance_bound=nan"),
+        ({"disturbance_bound": 0.1}, "disturbance_bound=0.1 needs instants="),
+        ({"disturbance_channel": "yaw_rate", "instants": 8}, "needs a disturbance_bound"),
+        (
+            {"disturbance_bound": 0.1, "disturbance_channel": "wind", "instants": 8},
+            "disturbance_channel='wind'",
+        ),
+        ({"disturbance_bound": 1.0, "instants": 5}, "leaves no state"),
+    ],
+)
+def test_a_bad_disturbance_is_refused_by_name(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        design_filter("lccbf", Params(), 0.01, U_MAX, **kwargs)
+
+
+@pytest.mark.parametrize("barrier", ["bscbf", "hocbf"])
+def test_only_lccbf_and_the_lag_free_cbf_take_a_bound(barrier):
+    with pytest.raises(ValueError, match=f"built for lccbf and cbf, not '{barrier}'"):
+        design_filter(barrier, Params(), 0.01, U_MAX, instants=8, disturbance_bound=0.1)
+
+
+def test_the_lag_free_cbf_keeps_no_buffer():
+    design = design_filter("cbf", Params(), 0.01, U_MAX, instants=8, disturbance_bound=0.2)
+    assert design.gust == gusts.Gust("lateral_velocity", 0.2)
+    assert gusts.buffer(design.params, design.gust) == 0.0  # its design has xi = 0
