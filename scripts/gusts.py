@@ -29,6 +29,7 @@ from agents.reporting.files import check_out_file
 from agents.reporting.tables import print_table, progress
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DISTURBANCE_MAX
+from lanekeep_env.model.every_instant import MAX_INSTANTS
 from lanekeep_env.model.vehicle import CHANNELS
 
 
@@ -46,6 +47,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         check_episodes(args.episodes)
         Cell(dt=args.dt, episodes=args.episodes, seed=args.seed)
         checks.in_range("--spacing", args.spacing, 0.0, args.dt, "s")
+        count = instants_for(args.dt, args.spacing)
+        checks.integer("--dt / --spacing (the instants a hold)", count, 1, MAX_INSTANTS)
         for bound in args.bound:  # each as a cell's disturbance takes it, > 0
             checks.in_range("--bound", bound, 0.0, DISTURBANCE_MAX, "")
         check_out_file(args.out)

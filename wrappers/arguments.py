@@ -11,7 +11,7 @@ from typing import Any
 from lanekeep_env.core import checks
 from lanekeep_env.model import design_json
 from lanekeep_env.model.design import FILTER_MODELS, RULES, FilterDesign
-from lanekeep_env.model.vehicle import TYRE_RANGES, Tyres, tyres_of
+from lanekeep_env.model.vehicle import CHANNELS, TYRE_RANGES, Tyres, tyres_of
 
 
 def given_type(design: object, owner: str) -> FilterDesign:
@@ -36,6 +36,7 @@ OPTIONS = (
     "instants",
     "disturbance_bound",
     "disturbance_channel",
+    "steer_rate_max",
     "design",
 )
 """The keyword options of a filter beside its gains and model symbols."""
@@ -118,3 +119,12 @@ def chassis_of(car: Any) -> Any:
 def tyres_argument(tyres: object) -> object:
     """``tyres`` as the spec records it: a `Tyres` as the dict of its fields (JSON)."""
     return dataclasses.asdict(tyres) if isinstance(tyres, Tyres) else tyres
+
+
+def channel_of(channel: str | None, car: Any) -> str:
+    """The channel of a filter's disturbance bound: ``channel``, or where None the channel of
+    the car's own disturbance (the lateral velocity where it has none)."""
+    if channel is not None:
+        return channel
+    disturbance = car.plant.disturbance
+    return CHANNELS[0] if disturbance is None else str(disturbance.channel)

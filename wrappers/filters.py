@@ -48,6 +48,7 @@ from lanekeep_env.model.vehicle import Tyres
 from wrappers import placement
 from wrappers.arguments import (
     OPTIONS,
+    channel_of,
     chassis_of,
     check_arguments,
     filter_tyres,
@@ -91,12 +92,17 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             rate) the filter withstands, held over each hold: LCCBF then keeps ``h_lc`` above
             a buffer that keeps the lane's ``h`` >= 0 whatever the disturbance within it
             (`lanekeep_env.model.gusts.buffer`). 0 by default.
-        disturbance_channel: ``"lateral_velocity"`` (default) or ``"yaw_rate"``.
+        disturbance_channel: ``"lateral_velocity"`` or ``"yaw_rate"``; None (default): the
+            channel of the car's own disturbance, the lateral velocity where it has none.
+        steer_rate_max: with ``instants``, the car's steering-rate limit (rad/s): the filter
+            sends only commands the lagged steering follows within it, so the limit never
+            binds (`lanekeep_env.model.rate_limit`). None by default; not for the lag-free CBF.
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form
             (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
             of designing one here: then ``sampled``, ``feedforward``, ``margin``,
-            ``instants``, ``disturbance_bound``, ``follow_car`` and ``params`` are its own and
+            ``instants``, ``disturbance_bound``, ``disturbance_channel``, ``steer_rate_max``,
+            ``follow_car`` and ``params`` are its own and
             may not be given. It must be this filter's barrier, for the car's control period
             and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
@@ -119,7 +125,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         tyres: Any = None,
         instants: int | None = None,
         disturbance_bound: float = 0.0,
-        disturbance_channel: str = "lateral_velocity",
+        disturbance_channel: str | None = None,
+        steer_rate_max: float | None = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -137,6 +144,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "instants": instants,
             "disturbance_bound": disturbance_bound,
             "disturbance_channel": disturbance_channel,
+            "steer_rate_max": steer_rate_max,
             **params,
         }
         if design is not None:  # the spec rebuilds the filter with this very design, from JSON
@@ -157,7 +165,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "margin": margin,
             "instants": instants,
             "disturbance_bound": disturbance_bound,
-            "disturbance_channel": disturbance_channel,
+            "disturbance_channel": channel_of(disturbance_channel, self.car),
+            "steer_rate_max": steer_rate_max,
             "owner": type(self).__name__,
             "road_curvature": self.car.road_curvature,
         }
@@ -173,6 +182,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 "model": model != "linear" or tyres is not None,
                 "instants": instants is not None,
                 "disturbance_bound": bool(disturbance_bound),
+                "disturbance_channel": disturbance_channel is not None,
+                "steer_rate_max": steer_rate_max is not None,
             }
             self.design = given_design(
                 design, type(self).__name__, self.barrier_name, self.car, given

@@ -54,7 +54,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         tyres: Any = None,
         instants: int | None = None,
         disturbance_bound: float = 0.0,
-        disturbance_channel: str = "lateral_velocity",
+        disturbance_channel: str | None = None,
+        steer_rate_max: float | None = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -71,6 +72,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             "instants",
             "disturbance_bound",
             "disturbance_channel",
+            "steer_rate_max",
             "design",
         )
         if "follow_car" in params:
@@ -92,6 +94,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 "model": model != "linear" or tyres is not None,
                 "instants": instants is not None,
                 "disturbance_bound": bool(disturbance_bound),
+                "disturbance_channel": disturbance_channel is not None,
+                "steer_rate_max": steer_rate_max is not None,
             }
             self.design = arguments.given_design(
                 design, type(self).__name__, self.single.barrier_name, self.car, given
@@ -111,7 +115,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 tyres=own_tyres,
                 instants=instants,
                 disturbance_bound=disturbance_bound,
-                disturbance_channel=disturbance_channel,
+                disturbance_channel=arguments.channel_of(disturbance_channel, self.car),
+                steer_rate_max=steer_rate_max,
             )
         if compiled is not None:
             checks.flag("compiled", compiled)

@@ -111,6 +111,9 @@ class Cell:
         disturbance_bound: the disturbance the every-instant filter withstands, on the cell's
             `disturbance_channel` (m/s or rad/s); None: none (LCCBF and the lag-free CBF, with
             `instants`).
+        filter_steer_rate_max: the steering-rate limit the every-instant filter respects,
+            rad/s (`lanekeep_env.model.rate_limit`); None: none (with `instants`; not for the
+            lag-free CBF).
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -149,6 +152,7 @@ class Cell:
     V_filter: float | None = None
     instants: int | None = None
     disturbance_bound: float | None = None
+    filter_steer_rate_max: float | None = None
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -226,7 +230,7 @@ class Cell:
             )
         if self.filter_tyres is not None and not dynamic:
             raise ValueError(f"filter_tyres={self.filter_tyres!r} needs filter_model='dynamic'")
-        for name in ("instants", "disturbance_bound"):
+        for name in ("instants", "disturbance_bound", "filter_steer_rate_max"):
             if getattr(self, name) is not None and self.filter == "none":
                 raise ValueError(f"{name}={getattr(self, name)!r}: filter='none' takes none")
         if self.V_filter is not None:
@@ -314,12 +318,15 @@ class Cell:
             margin=self.margin,
             tyres=self.filter_tyre_model(),
             instants=self.instants,
+            steer_rate_max=self.filter_steer_rate_max,
             **self._gust(),
         )
 
     def _gust(self) -> dict[str, Any]:
         """The filter's disturbance bound, on the cell's channel; none by default."""
-        if not self.disturbance_bound:
+        bound = self.disturbance_bound
+        if bound is None:
             return {}
-        channel = self.disturbance_channel
-        return {"disturbance_bound": self.disturbance_bound, "disturbance_channel": channel}
+        return {"disturbance_bound": bound} | (
+            {"disturbance_channel": self.disturbance_channel} if bound else {}
+        )

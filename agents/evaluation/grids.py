@@ -65,12 +65,26 @@ def bound_or_same(text: str) -> float | str:
         raise argparse.ArgumentTypeError(f"{text!r} is neither a bound nor 'same'") from None
 
 
-def filter_bound(args: argparse.Namespace, plant_kw: dict[str, Any]) -> float | None:
-    """The filter's disturbance bound in a cell: ``--disturbance-bound``, or the cell's own
-    disturbance where it says ``same`` (None where the cell has none)."""
-    if args.disturbance_bound == "same":
-        return plant_kw["disturbance"]
-    return args.disturbance_bound
+def filter_bound(args: argparse.Namespace, plant_kw: dict[str, Any], flag: str) -> float | None:
+    """What the filter is given of a plant option in a cell: ``--disturbance-bound`` or
+    ``--filter-steer-rate-max`` (``flag``: ``disturbance`` or ``steer_rate_max``), or the
+    cell's own value where it says ``same`` (None where the cell has none)."""
+    name = "disturbance_bound" if flag == "disturbance" else f"filter_{flag}"
+    given = getattr(args, name)
+    if given == "same" and plant_kw[flag] is None:
+        option = "--" + flag.replace("_", "-")
+        raise ValueError(f"--{name.replace('_', '-')} same: a cell has no {option} to take")
+    return plant_kw[flag] if given == "same" else given
+
+
+def every_instant_kwargs(args: argparse.Namespace, plant_kw: dict[str, Any]) -> dict[str, Any]:
+    """A filter's every-instant options in a cell: its instants, and what it is given of the
+    cell's disturbance and rate limit."""
+    return {
+        "instants": args.instants,
+        "disturbance_bound": filter_bound(args, plant_kw, "disturbance"),
+        "filter_steer_rate_max": filter_bound(args, plant_kw, "steer_rate_max"),
+    }
 
 
 def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
@@ -86,10 +100,11 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
         raise ValueError("the grid is empty")
     own = args.margin != [0.0] or args.true_state or args.gamma != [None]
     own = own or args.instants is not None or args.disturbance_bound is not None
+    own = own or args.filter_steer_rate_max is not None
     if own and set(args.filters) == {"none"}:
         raise ValueError(
-            "--margin, --gamma, --instants, --disturbance-bound and --true-state are a "
-            "filter's: add one to --filters"
+            "--margin, --gamma, --instants, --disturbance-bound, --filter-steer-rate-max and "
+            "--true-state are a filter's: add one to --filters"
         )
     if args.path == "fused":
         for cell in cells:
@@ -148,8 +163,7 @@ def controller_cells(
             margin=margin,
             gamma=gamma,
             true_state=args.true_state and filt != "none",
-            instants=None if filt == "none" else args.instants,
-            disturbance_bound=None if filt == "none" else filter_bound(args, plant_kw),
+            **({} if filt == "none" else every_instant_kwargs(args, plant_kw)),
             filter_model=fm[0],
             filter_tyres=fm[1],
             **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},

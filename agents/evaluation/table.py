@@ -34,6 +34,7 @@ TABLE = [  # (title, key, format)
     ("true state", "true_state", "{}"),
     ("instants", "instants", "{}"),
     ("f dist", "disturbance_bound", "{}"),
+    ("f rate", "filter_steer_rate_max", "{}"),
     ("randomize", "randomize", "{}"),
     ("road", "road", "{}"),
     ("R", "radius", "{:g}"),

@@ -166,6 +166,13 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         "--disturbance-channel), or 'same': each cell's --disturbance",
     )
     group.add_argument(
+        "--filter-steer-rate-max",
+        type=grids.bound_or_same,
+        default=None,
+        help="with --instants, the steering-rate limit the filter's commands respect (rad/s), "
+        "or 'same': each cell's --steer-rate-max",
+    )
+    group.add_argument(
         "--filter-model",
         nargs="+",
         default=["linear"],

@@ -22,6 +22,9 @@ to 80 degrees (beyond it tan(delta) runs off towards infinity)."""
 DISTURBANCE_MAX = 10.0
 """The largest disturbance amplitude, and the largest bound a filter is given: 10 m/s of drift
 or 10 rad/s of yaw."""
+RATE_MAX = 100.0
+"""The fastest steering rate limit, in rad/s (faster is no limit at all): the env's
+``steer_rate_max`` and the every-instant filter's."""
 TIME_LIMIT_MAX = 1e5
 """The longest episode, in s (a day and more)."""
 

@@ -22,7 +22,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
-from lanekeep_env.model import barriers, every_instant, gusts, safety, tyre_lane
+from lanekeep_env.model import barriers, every_instant, gusts, rate_limit, safety, tyre_lane
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.vehicle import Tyres, tyres_of
 
@@ -95,6 +95,9 @@ class FilterDesign:
             stay >= 0 at every instant (model (3), straight roads).
         gust: the disturbance the every-instant filter is given, a bound on a channel
             ([Gust][lanekeep_env.model.gusts.Gust]); none by default.
+        rate: None (default), or the steering-rate limit (rad/s) the every-instant filter's
+            commands respect, so that the lagged steering never turns faster
+            ([rate_limit][lanekeep_env.model.rate_limit]).
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -106,6 +109,7 @@ class FilterDesign:
     tyres: Tyres | None = None
     instants: int | None = None
     gust: gusts.Gust = gusts.NO_GUST
+    rate: float | None = None
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
@@ -117,15 +121,29 @@ class FilterDesign:
         linear = None
         if self.tyres is not None and not isinstance(self.tyres, Tyres):
             raise TypeError(f"tyres={self.tyres!r}: must be a Tyres (design_filter takes names)")
-        if self.instants is not None:  # a design made here or read from JSON, checked
-            every_instant.check_design("FilterDesign", self.instants, self.sampled, self.tyres, 0)
-        if self.gust != gusts.NO_GUST:
-            who, gust = "FilterDesign", self.gust
-            gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
+        self._check_every_instant()
         if self.tyres is not None:
             args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
             linear = tyre_lane.tyre_model_filter(*args)
         object.__setattr__(self, "linear", linear)
+
+    def _check_every_instant(self) -> None:
+        """The every-instant options of a design made here or read from JSON, checked as
+        `design_filter` checks them."""
+        who = "FilterDesign"
+        if self.instants is not None:
+            every_instant.check_design(who, self.instants, self.sampled, self.tyres, 0)
+        if self.gust != gusts.NO_GUST:
+            gust = self.gust
+            gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
+        if self.rate is not None:
+            rate_limit.check_rate(who, self.barrier, self.rate, self.instants, self.params)
+        if self.instants is not None:
+            hold = float(self.hold)  # type: ignore[arg-type]  # check_design: sampled
+            value = barriers.BARRIERS[self.barrier].value
+            every_instant.check_hold(
+                who, value, self.params, hold, self.instants, self.u_max, self.gust
+            )
 
     @property
     def state_size(self) -> int:
@@ -168,7 +186,7 @@ class FilterDesign:
             return self.linear.apply(state, u_d)
         if self.instants is not None:  # and for this one
             hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
-            args = (self.params, self.u_max, hold, self.instants, self.gust)
+            args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate)
             return every_instant.every_instant_command(self.method.value, state, u_d, *args)
         if rd is None:
             return safety.filter_command(
@@ -217,6 +235,7 @@ def design_filter(
     instants: int | None = None,
     disturbance_bound: float = 0.0,
     disturbance_channel: str = "lateral_velocity",
+    steer_rate_max: float | None = None,
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -260,6 +279,10 @@ def design_filter(
             for none. With `instants`, for LCCBF and the lag-free CBF
             ([buffer][lanekeep_env.model.gusts.buffer]).
         disturbance_channel: `"lateral_velocity"` (default) or `"yaw_rate"`.
+        steer_rate_max: None (default), or the steering-rate limit of the car's motor, rad/s
+            in `(0, 100]`: with `instants`, the filter sends only commands the lagged steering
+            follows within it ([rate_limit][lanekeep_env.model.rate_limit]); not for the
+            lag-free CBF.
 
     Returns:
         The validated design; its `hold` is `dt` if `sampled`, else None.
@@ -274,7 +297,8 @@ def design_filter(
             take, or a car it cannot serve (see
             [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]); `instants`
             out of its range, or beside `sampled=False`, `tyres` or a curved road; a
-            `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier.
+            `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier; a
+            `steer_rate_max` out of its range, without `instants` or for the lag-free CBF.
         TypeError: `car` is not a Params, `overrides` is not a dict with string keys or names
             a parameter the barrier does not take, or a value of the wrong type.
 
@@ -306,10 +330,13 @@ def design_filter(
         )
     method = barriers.BARRIERS[barrier]
     gust = gusts.check_gust(who, barrier, disturbance_bound, disturbance_channel, instants)
+    if steer_rate_max is not None and instants is None:
+        rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)  # says it needs them
     if instants is not None:
         instants = every_instant.check_design(who, instants, sampled, tyres, road_curvature)
         every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)
-        return FilterDesign(barrier, own, dt, u_max, feedforward, instants=instants, gust=gust)
+        rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
+        return FilterDesign(barrier, own, dt, u_max, feedforward, None, instants, gust, rate)
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)
     if tyres is not None:

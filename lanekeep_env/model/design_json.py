@@ -5,7 +5,8 @@ The form is ``{"type": "FilterDesign", "barrier", "params", "hold", "u_max", "fe
 "tyres", "instants"}``, with ``params`` every field of `Params`, ``tyres`` None (model (3); a
 form without the key, written before the tyre model, reads so too) or every field of `Tyres`,
 ``instants`` None (a form without it reads so) or the every-instant filter's count, and
-``gust`` None (no disturbance; so too without the key) or ``{"channel", "bound"}``.
+``gust`` None (no disturbance; so too without the key) or ``{"channel", "bound"}``, and
+``rate`` None (so too without the key) or the steering-rate limit the filter respects.
 `from_json` inverts `to_json` exactly (floats go through JSON's shortest round-trip repr) and
 checks every value, as `design_filter` would have.
 """
@@ -26,8 +27,18 @@ from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.model.vehicle import CHANNELS, Tyres
 
-FIELDS = ("barrier", "params", "hold", "u_max", "feedforward", "tyres", "instants", "gust")
-OPTIONAL = ("tyres", "instants", "gust")
+FIELDS = (
+    "barrier",
+    "params",
+    "hold",
+    "u_max",
+    "feedforward",
+    "tyres",
+    "instants",
+    "gust",
+    "rate",
+)
+OPTIONAL = ("tyres", "instants", "gust", "rate")
 """The keys of the form beside ``type``; all but ``OPTIONAL`` are required."""
 
 
@@ -45,6 +56,7 @@ def to_json(design: FilterDesign) -> dict[str, Any]:
         "tyres": None if design.tyres is None else dataclasses.asdict(design.tyres),
         "instants": design.instants,
         "gust": None if design.gust == NO_GUST else design.gust._asdict(),
+        "rate": design.rate,
     }
 
 
@@ -74,6 +86,7 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
         _tyres_of(form.get("tyres")),
         _instants_of(form.get("instants"), hold),
         _gust_of(form.get("gust")),
+        None if form.get("rate") is None else checks.real_number("design rate", form["rate"]),
     )
 
 

@@ -5,8 +5,8 @@ only, so between updates its barrier can dip (measured, docs/filters.md). This o
 `count` instants `tau_j = j dt / count` inside the hold, on two barriers: the filter's own `B`
 and the lane CBF `h` (13), which is what keeps the box in the lane. On model (3) under a
 zero-order hold, `x(tau) = Phi(tau) x_k + Gamma(tau) u`, so each barrier at each instant is a
-quadratic in the held `u` (concave: its `u^2` coefficient `B(Gamma) + B(-Gamma))/2 - B(0)` is
-negative for every barrier here), and each condition keeps an interval of commands; their
+quadratic in the held `u` (concave: its `u^2` coefficient `Gamma' Q Gamma` is negative for
+every barrier here), and each condition keeps an interval of commands; their
 intersection is an interval too, and `u_d` is clipped into it.
 
 **What lies between the instants** is bounded, not sampled. A barrier is a quadratic
@@ -47,7 +47,7 @@ from numpy.typing import NDArray
 from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import dynamics, gusts, safety
+from lanekeep_env.model import dynamics, gusts, rate_limit, safety
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.safety import FilterOutput
@@ -106,8 +106,9 @@ def hold_box(
     yaw = gust.bound - drift
     E = u_max
     turn = p.V * E / p.l + yaw  # |dpsi/dt|
-    P = math.sqrt(d * -a / det) + turn * dt
-    Y = math.sqrt(d * -c / det) + (p.V * P + drift) * dt
+    # h = c y^2 + b y psi + a psi^2 + d >= 0: |y| <= sqrt(d (-a) / det), |psi| <= sqrt(d (-c) / det)
+    P = math.sqrt(d * -c / det) + turn * dt
+    Y = math.sqrt(d * -a / det) + (p.V * P + drift) * dt
     x = np.array([Y, P, E])
     rate = 2.0 * E / p.xi if p.xi > 0.0 else 0.0  # |u - e| / xi
     x_dot = np.array([p.V * P + drift, turn, rate])
@@ -173,9 +174,11 @@ def _instants(
 
 
 def _curvature(value: BarrierValue, gain: Components, p: Params) -> Array:
-    """`B(Gamma) + B(-Gamma))/2 - B(0)`: the `u^2` coefficient of B one instant ahead."""
-    minus = (-gain[0], -gain[1], -gain[2])
-    return np.asarray((value(gain, p) + value(minus, p)) / 2.0 - value((0.0, 0.0, 0.0), p))
+    """`Gamma' Q Gamma`: the `u^2` coefficient of B one instant ahead. From `Q` itself, since
+    `(B(Gamma) + B(-Gamma))/2 - B(0)` cancels to noise where `Gamma` is tiny (the first of
+    many instants)."""
+    g = np.stack(gain)  # (3, count)
+    return np.asarray(np.einsum("ik,ij,jk->k", g, quadratic_form(value, p).Q, g))
 
 
 def admissible(
@@ -213,6 +216,7 @@ def every_instant_command(
     dt: float,
     count: int,
     gust: Gust = NO_GUST,
+    rate: float | None = None,
 ) -> tuple[Scalar, FilterOutput]:
     """`(B(x_k), filter output)`: `u_d` clipped into the commands that keep `B` and `h` above
     their margins at `count` instants of the hold (see the module), under every disturbance
@@ -224,7 +228,11 @@ def every_instant_command(
     held = instants(value, p, dt, count, u_max, gust)
     b_now = np.asarray(value(now, p))
     low, high, feasible = _commands_kept(value, now, b_now, held, p, gust.bound)
-    low, high = np.maximum(low, -u_max), np.minimum(high, u_max)
+    box_low, box_high = np.full_like(low, -u_max), np.full_like(high, u_max)
+    if rate is not None:  # the commands the rate-limited motor follows (`rate_limit`)
+        reach_low, reach_high = rate_limit.command_box(e[..., 0], p, rate)
+        box_low, box_high = np.maximum(box_low, reach_low), np.minimum(box_high, reach_high)
+    low, high = np.maximum(low, box_low), np.minimum(high, box_high)
     feasible &= low <= high
     u_saturated = np.clip(u_d, -u_max, u_max)
     fallback = safety.sampled_filter_command(value, state, u_d, p, u_max, dt)[1].u
@@ -294,6 +302,6 @@ def check_hold(
         raise ValueError(
             f"{who}: instants={count} at dt={dt} with disturbance_bound={gust.bound} leaves no "
             f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
-            f"{held.lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants "
-            "or a smaller bound"
+            f"{held.lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
+            + (" or a smaller bound" if gust.bound else "")
         )

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import checks
-from lanekeep_env.core.limits import DISTURBANCE_MAX
+from lanekeep_env.core.limits import DISTURBANCE_MAX, RATE_MAX
 from lanekeep_env.core.params import MIN_LAG, Params, ParamsRecord
 from lanekeep_env.model import vehicle
 from lanekeep_env.model.vehicle import CHANNELS, CRITICAL_SHARE, Tyres, tyres_of
@@ -51,8 +51,6 @@ RANDOMIZABLE = ("xi", "V", "l", "C_f", "C_r")
 """What ``randomize`` and ``reset(options={"params": ...})`` may vary: the lag, the speed, the
 wheelbase and (the dynamic model) the cornering stiffnesses."""
 NOISE_MAX = 10.0
-RATE_MAX = 100.0
-"""The fastest steering rate limit, in rad/s (faster is no limit at all)."""
 
 
 @dataclass(frozen=True)

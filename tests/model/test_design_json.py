@@ -32,6 +32,9 @@ DESIGNS = {
         disturbance_bound=0.05,
         disturbance_channel="yaw_rate",
     ),
+    "bscbf, rate limit": design_filter(
+        "bscbf", ENV.params, 0.05, 1.0, instants=25, steer_rate_max=1.0
+    ),
 }
 
 
@@ -59,6 +62,10 @@ def test_the_form_round_trips_exactly_through_json_text(design):
         ({"gust": {"chanel": "yaw_rate", "bound": 0.1}}, "'chanel'"),
         ({"gust": {"channel": "yaw_rate", "bound": 0.1}}, "needs instants="),
         ({"gust": {"channel": "yaw_rate", "bound": -1.0}, "instants": 8}, "bound=-1.0"),
+        ({"rate": "fast", "instants": 8}, "design rate='fast'"),
+        ({"rate": 0.0, "instants": 8}, "steer_rate_max=0.0"),
+        ({"rate": 1.0}, "steer_rate_max=1.0 needs instants="),
+        ({"gust": {"channel": "lateral_velocity", "bound": 1.0}, "instants": 5}, "leaves no state"),
     ],
 )
 def test_a_bad_form_is_refused_by_name(change, message):

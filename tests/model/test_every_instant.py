@@ -58,6 +58,43 @@ def test_curvature_bound_bounds_the_second_derivative_along_holds(name, dt):
         assert np.max(np.abs(second)) <= bound * (1.0 + 1e-6) + 1e-6
 
 
+SMALL_CAR = Params(l=0.3, l_f=0.1, l_r=0.1, w=0.5, y_max=1.0)  # (l + l_f)^2 + l_r^2 < 2 m^2
+
+
+def ellipse_points(p: Params, n: int = 20001) -> np.ndarray:
+    """Points `(y_R, psi)` of the lane's `h = 0`, by rays from its centre."""
+    a, b, c, d = p.lane_cbf_coefficients
+    angle = np.linspace(0.0, 2.0 * np.pi, n)
+    ray = np.stack([np.cos(angle), np.sin(angle)])
+    quadratic = -(c * ray[0] ** 2 + b * ray[0] * ray[1] + a * ray[1] ** 2)
+    return (ray * np.sqrt(d / quadratic)).T
+
+
+@pytest.mark.parametrize("p", [Params(), SMALL_CAR], ids=["Table I", "small car"])
+def test_the_hold_box_starts_at_the_ellipses_own_extents(p):
+    box = every_instant.hold_box(p, 0.0, U_MAX)[0]
+    extents = np.max(np.abs(ellipse_points(p)), axis=0)
+    np.testing.assert_allclose(box[:2], extents, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["lccbf", "bscbf"])
+def test_curvature_bound_bounds_the_second_derivative_of_a_small_car_on_its_boundary(name):
+    """On the ellipse's boundary, at full steering either way, where B'' is largest."""
+    p, value, dt = SMALL_CAR, barriers.BARRIERS[name].value, 0.01
+    bound = every_instant.curvature_bound(value, p, dt, U_MAX)
+    edge = ellipse_points(p, 2001)
+    worst = 0.0
+    for e, u in ((U_MAX, -U_MAX), (-U_MAX, U_MAX), (U_MAX, U_MAX), (0.0, U_MAX)):
+        x = np.column_stack([edge, np.full(len(edge), e)])
+        step = 1e-5
+        at = [
+            value(dynamics.step(x, np.full(len(x), u), p, 2 * step + k * step), p)
+            for k in (-1, 0, 1)
+        ]
+        worst = max(worst, float(np.max(np.abs(at[0] - 2.0 * at[1] + at[2]))) / step**2)
+    assert 0.3 * bound <= worst <= bound
+
+
 def test_the_lag_free_model_refuses_a_barrier_that_reads_e():
     with pytest.raises(ValueError, match="reads e"):
         every_instant.curvature_bound(barriers.bscbf_value, Params(xi=0.0), 0.1, U_MAX)

@@ -241,6 +241,13 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
         ("gusts.py", ["--bound", "0"], "--bound=0.0: must lie in"),
         ("gusts.py", ["--dt", "0.01", "--spacing", "0.02"], "--spacing=0.02"),
         ("gusts.py", ["--channel", "wind"], "invalid choice"),
+        ("rate_limit.py", ["--rate", "0"], "--rate=0.0: must lie in"),
+        ("rate_limit.py", ["--states", "0"], "--states=0"),
+        ("rate_limit.py", ["--duration", "-1"], "--duration=-1.0"),
+        ("rate_limit.py", ["--spacing", "1e-9"], "the instants a hold"),
+        ("gusts.py", ["--spacing", "1e-9"], "the instants a hold"),
+        ("every_instant.py", ["--spacing", "1e-9"], "the instants a hold"),
+        ("every_instant.py", ["--dt", "0"], "dt=0.0"),
     ],
 )
 def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument, message):
@@ -483,6 +490,8 @@ def script_module(name: str):
         ("ppo_experiments", []),
         ("gusts", []),
         ("every_instant", []),
+        ("rate_limit", []),
+        ("rate_limit_figure", []),
     ],
 )
 def test_no_script_writes_into_docs_unless_told(script, argv):
@@ -492,3 +501,19 @@ def test_no_script_writes_into_docs_unless_told(script, argv):
     assert outputs, f"{script} names no output"
     for name, value in outputs.items():
         assert Path(value).parts[0] == "results", f"{script} --{name} defaults to {value}"
+
+
+@needs_matplotlib
+def test_rate_limit_measures_both_filters_and_the_figure_draws_the_served_states(tmp_path):
+    out, figure = tmp_path / "rate.json", tmp_path / "rate.png"
+    argv = ["--rate", "0.5", "--states", "30", "--duration", "2", "--out", str(out)]
+    subprocess.run([sys.executable, "scripts/rate_limit.py", *argv], cwd=ROOT, check=True)
+    record = json.loads(out.read_text())
+    rows = {r["filter"]: r for r in record["rows"]}
+    assert set(rows) == {"LCCBF", "rate-aware LCCBF"} and len(record["starts"]) == 30
+    aware = rows["rate-aware LCCBF"]
+    assert aware["episodes"] == 150 and aware["out_clean"] == 0 and aware["singular"] > 0
+    assert aware["served"] == np.mean(aware["served_mask"]) < rows["LCCBF"]["served"] + 1e-12
+    drawn = ["--results", str(out), "--figure", str(figure)]
+    subprocess.run([sys.executable, "scripts/rate_limit_figure.py", *drawn], cwd=ROOT, check=True)
+    assert figure.stat().st_size > 10_000

@@ -9,7 +9,7 @@ import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import evaluation
 from lanekeep_env.model import every_instant, gusts, safety
 from lanekeep_env.model.design import design_filter
-from wrappers import LCCBFFilter
+from wrappers import CBFFilter, LCCBFFilter
 from wrappers import vector as vector_filters
 
 
@@ -113,3 +113,30 @@ def test_a_cell_gives_its_filter_the_bound_on_its_own_channel():
         evaluation.Cell(filter="lccbf", disturbance_bound=0.1)
     with pytest.raises(ValueError, match=r"disturbance_bound=0\.1: filter='none' takes none"):
         evaluation.Cell(filter="none", disturbance_bound=0.1)
+
+
+def test_both_wrappers_take_the_rate_limit_and_a_design_holds_it():
+    env = gym.make("LaneKeepLag-v0", steer_rate_max=1.0)
+    single = LCCBFFilter(env, instants=5, steer_rate_max=1.0)
+    assert single.design.rate == 1.0
+    venv = gym.make_vec("LaneKeepLag-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert vector_filters.LCCBFFilter(venv, instants=5, steer_rate_max=1.0).design == single.design
+    with pytest.raises(TypeError, match="design= holds steer_rate_max already"):
+        LCCBFFilter(env, design=single.design, steer_rate_max=1.0)
+    with pytest.raises(TypeError, match="design= holds disturbance_channel already"):
+        LCCBFFilter(env, design=single.design, disturbance_channel="yaw_rate")
+    with pytest.raises(ValueError, match="needs instants="):
+        vector_filters.BSCBFFilter(venv, steer_rate_max=1.0)
+    with pytest.raises(ValueError, match="has no lag"):
+        CBFFilter(env, instants=5, steer_rate_max=1.0)
+
+
+def test_a_cell_gives_its_filter_the_rate_and_evaluates_it():
+    cell = evaluation.Cell(
+        filter="lccbf", instants=5, steer_rate_max=2.0, filter_steer_rate_max=2.0, episodes=8
+    )
+    assert cell.design().rate == 2.0 and not evaluation.runs_fused(cell)
+    row = evaluation.summarize(cell, evaluation.evaluate(cell))
+    assert row["filter_steer_rate_max"] == 2.0 and row["violations"] == 0
+    with pytest.raises(ValueError, match=r"filter_steer_rate_max=1\.0: filter='none' takes none"):
+        evaluation.Cell(filter="none", filter_steer_rate_max=1.0)

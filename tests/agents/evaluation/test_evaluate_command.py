@@ -92,6 +92,10 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--disturbance-bound", "big", "--instants", "5"], "'big' is neither a bound"),
         (["--disturbance-bound", "0.2", "--filters", "lccbf"], "needs instants="),
         (["--instants", "5", "--filters", "none"], "are a filter's: add one to --filters"),
+        (["--filter-steer-rate-max", "1", "--filters", "lccbf"], "needs instants="),
+        (["--filter-steer-rate-max", "x", "--instants", "5"], "'x' is neither a bound"),
+        (["--disturbance-bound", "same", "--instants", "5"], "a cell has no --disturbance"),
+        (["--filter-steer-rate-max", "same", "--instants", "5"], "no --steer-rate-max"),
     ],
 )
 def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
@@ -132,3 +136,11 @@ def test_the_filter_is_given_each_cells_own_disturbance(tmp_path, capsys):
         ("lccbf", 0.1): 0.1,
     }
     assert " f dist " in next(line for line in out.splitlines() if "┃" in line)
+
+
+def test_the_filter_is_given_each_cells_own_rate_limit(tmp_path, capsys):
+    argv = [*QUICK, "--filters", "lccbf", "--steer-rate-max", "1", "2", "--instants", "25"]
+    argv += ["--filter-steer-rate-max", "same", "--out", str(tmp_path / "r")]
+    rows, out = run(argv, capsys)
+    assert [(r["steer_rate_max"], r["filter_steer_rate_max"]) for r in rows] == [(1, 1), (2, 2)]
+    assert " f rate " in next(line for line in out.splitlines() if "┃" in line)

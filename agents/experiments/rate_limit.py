@@ -1,0 +1,106 @@
+"""Which states LCCBF can serve on a car whose steering motor is rate-limited: today's filter
+beside the every-instant one that respects the limit (``steer_rate_max=``), on the env's
+rate-limited car, from the same states of S_lc ∩ S~, under worst-case commands."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.experiments.every_instant import PATTERNS, commands
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import lane
+from wrappers import vector as vector_filters
+
+FILTERS = ("LCCBF", "rate-aware LCCBF")
+
+
+def episodes(
+    rate: float, dt: float, count: int, starts: NDArray, aware: bool, args: Any
+) -> dict[str, NDArray]:
+    """Per car (each start under each of `PATTERNS`, stacked), over ``args.duration`` s on the
+    rate-limited vector env: whether it left the lane, whether an update was singular, its
+    least h, and its share of steps the filter acted on."""
+    n = len(starts) * len(PATTERNS)
+    venv = gym.make_vec(
+        "LaneKeepLag-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        dt=dt,
+        steer_rate_max=rate,
+        terminate_on_violation=False,
+        time_limit=args.duration,
+    )
+    env = vector_filters.LCCBFFilter(
+        venv, instants=count if aware else None, steer_rate_max=rate if aware else None
+    )
+    env.reset(seed=args.seed, options={"state": np.tile(starts, (len(PATTERNS), 1))})
+    rng, u_max = np.random.default_rng(args.seed + 1), steering_limit(DEFAULT_DELTA_MAX)
+    out, singular = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    min_h, active = np.full(n, np.inf), np.zeros(n)
+    steps = round(args.duration / dt)
+    with warnings.catch_warnings():  # singular states are counted, not warned of
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for k in range(steps):
+            u_d = commands(k, dt, u_max, rng, len(starts))
+            _, _, _, _, info = env.step(u_d[:, None])
+            out |= info["violation"]
+            singular |= info["singular"]
+            min_h = np.minimum(min_h, info["h"])
+            active += info["filter_active"]
+    env.close()
+    return {"out": out, "singular": singular, "min_h": min_h, "active": active / steps}
+
+
+def row(rate: float, name: str, cars: dict[str, NDArray], n: int) -> dict[str, Any]:
+    """A table row: episodes out, singular, and out without a singular update (which the
+    theorem excludes for the rate-aware filter), the least h of the clean episodes, and the
+    share of the starts served (no singular update under any pattern)."""
+    clean = ~cars["singular"]
+    served = np.all(clean.reshape(len(PATTERNS), n), axis=0)
+    return {
+        "rate": rate,
+        "filter": name,
+        "episodes": len(clean),
+        "out": int(cars["out"].sum()),
+        "singular": int(cars["singular"].sum()),
+        "out_clean": int((cars["out"] & clean).sum()),
+        "min_h_clean": float(np.min(cars["min_h"][clean], initial=np.inf)),
+        "active": float(np.mean(cars["active"])),
+        "served": float(np.mean(served)),
+        "served_mask": served.tolist(),
+    }
+
+
+def starts_of(args: Any) -> NDArray:
+    """``args.states`` starts drawn from S_lc ∩ S~ (Table I), the same at every rate."""
+    u_max = steering_limit(DEFAULT_DELTA_MAX)
+    rng = np.random.default_rng(args.seed)
+    return lane.sample_initial_states("lccbf", args.states, rng, Params(), u_max)
+
+
+def compare(rate: float, dt: float, count: int, starts: NDArray, args: Any) -> list[dict[str, Any]]:
+    """Both filters' rows at one rate, from the same starts."""
+    return [
+        row(rate, name, episodes(rate, dt, count, starts, aware, args), len(starts))
+        for name, aware in zip(FILTERS, (False, True), strict=True)
+    ]
+
+
+COLUMNS = [
+    ("rate (rad/s)", lambda r: f"{r['rate']:g}"),
+    ("filter", lambda r: r["filter"]),
+    ("episodes", lambda r: r["episodes"]),
+    ("out", lambda r: r["out"]),
+    ("singular", lambda r: r["singular"]),
+    ("out, never singular", lambda r: r["out_clean"]),
+    ("min h, never singular", lambda r: f"{r['min_h_clean']:+.1e}"),
+    ("active", lambda r: f"{r['active']:.3f}"),
+    ("served", lambda r: f"{r['served']:.3f}"),
+]
+"""The table's columns."""
