@@ -19,14 +19,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-from agents.evaluation import Cell
 from agents.experiments import every_instant
 from agents.reporting.files import check_out_file, write_text_atomic
 from agents.reporting.tables import print_table, progress
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.core.params import Params
-from lanekeep_env.model.every_instant import MAX_INSTANTS
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -42,10 +40,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         checks.integer("--states", args.states, 1, 10**6)
         checks.in_range("--duration", args.duration, 0.0, 1e3, "s")
         for dt in args.dt:
-            Cell(dt=dt, seed=args.seed)
-            checks.in_range("--spacing", args.spacing, 0.0, dt, "s")
-            count = every_instant.instants_for(dt, args.spacing)
-            checks.integer("--dt / --spacing (the instants a hold)", count, 1, MAX_INSTANTS)
+            every_instant.checked_instants(dt, args.spacing, args.seed)
         check_out_file(args.out)
     except (TypeError, ValueError) as error:
         parser.error(str(error))

@@ -17,38 +17,25 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 from typing import Any
 
-from agents.evaluation import Cell
 from agents.experiments import gusts
 from agents.experiments.adversarial import check_episodes
-from agents.experiments.every_instant import instants_for
+from agents.experiments.every_instant import checked_instants
 from agents.reporting.benchmarks import write_record
 from agents.reporting.files import check_out_file
 from agents.reporting.tables import print_table, progress
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DISTURBANCE_MAX
-from lanekeep_env.model.every_instant import MAX_INSTANTS
-from lanekeep_env.model.vehicle import CHANNELS
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--bound", nargs="+", type=float, default=[0.1, 0.2, 0.5, 1.0])
-    parser.add_argument("--channel", default=CHANNELS[0], choices=CHANNELS)
-    parser.add_argument("--dt", type=float, default=0.01)
-    parser.add_argument("--spacing", type=float, default=0.002, help="s between instants")
-    parser.add_argument("--episodes", type=int, default=10000, help="a group's episodes")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("results/gusts.json"))
+    gusts.add_arguments(parser, "results/gusts.json")
     args = parser.parse_args(argv)
     try:
         check_episodes(args.episodes)
-        Cell(dt=args.dt, episodes=args.episodes, seed=args.seed)
-        checks.in_range("--spacing", args.spacing, 0.0, args.dt, "s")
-        count = instants_for(args.dt, args.spacing)
-        checks.integer("--dt / --spacing (the instants a hold)", count, 1, MAX_INSTANTS)
+        args.count = checked_instants(args.dt, args.spacing, args.seed)
         for bound in args.bound:  # each as a cell's disturbance takes it, > 0
             checks.in_range("--bound", bound, 0.0, DISTURBANCE_MAX, "")
         check_out_file(args.out)
@@ -59,7 +46,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     started = time.perf_counter()
-    count = instants_for(args.dt, args.spacing)
+    count = args.count
     base = {"episodes": args.episodes, "seed": args.seed}
     grid = [(bound, variant) for bound in args.bound for variant in gusts.VARIANTS]
     rows = [

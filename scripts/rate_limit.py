@@ -22,15 +22,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.evaluation import Cell
 from agents.experiments import rate_limit
-from agents.experiments.every_instant import instants_for
+from agents.experiments.every_instant import checked_instants
 from agents.reporting.benchmarks import write_record
 from agents.reporting.files import check_out_file
 from agents.reporting.tables import print_table, progress
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import RATE_MAX
-from lanekeep_env.model.every_instant import MAX_INSTANTS
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -44,12 +42,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, default=Path("results/rate_limit.json"))
     args = parser.parse_args(argv)
     try:
-        Cell(dt=args.dt, seed=args.seed)
         checks.integer("--states", args.states, 1, 10**6)
         checks.in_range("--duration", args.duration, 0.0, 1e3, "s")
-        checks.in_range("--spacing", args.spacing, 0.0, args.dt, "s")
-        count = instants_for(args.dt, args.spacing)
-        checks.integer("--dt / --spacing (the instants a hold)", count, 1, MAX_INSTANTS)
+        args.count = checked_instants(args.dt, args.spacing, args.seed)
         for rate in args.rate:
             checks.in_range("--rate", rate, 0.0, RATE_MAX, "rad/s")
         check_out_file(args.out)
@@ -60,7 +55,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(args: argparse.Namespace) -> dict[str, Any]:
     started = time.perf_counter()
-    count = instants_for(args.dt, args.spacing)
+    count = args.count
     starts = rate_limit.starts_of(args)
     rows = [
         row

@@ -37,6 +37,8 @@ OPTIONS = (
     "disturbance_bound",
     "disturbance_channel",
     "steer_rate_max",
+    "issf_epsilon",
+    "issf_lambda",
     "design",
 )
 """The keyword options of a filter beside its gains and model symbols."""

@@ -97,12 +97,15 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         steer_rate_max: with ``instants``, the car's steering-rate limit (rad/s): the filter
             sends only commands the lagged steering follows within it, so the limit never
             binds (`lanekeep_env.model.rate_limit`). None by default; not for the lag-free CBF.
+        issf_epsilon: with ``instants``, ``eps_0`` of the tunable input-to-state-safe term for
+            a disturbance of unknown bound on ``disturbance_channel``
+            (`lanekeep_env.model.issf`); None by default. ``issf_lambda``: its ``lam`` (0).
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form
             (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
             of designing one here: then ``sampled``, ``feedforward``, ``margin``,
             ``instants``, ``disturbance_bound``, ``disturbance_channel``, ``steer_rate_max``,
-            ``follow_car`` and ``params`` are its own and
+            ``issf_epsilon``, ``issf_lambda``, ``follow_car`` and ``params`` are its own and
             may not be given. It must be this filter's barrier, for the car's control period
             and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
@@ -127,6 +130,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         disturbance_bound: float = 0.0,
         disturbance_channel: str | None = None,
         steer_rate_max: float | None = None,
+        issf_epsilon: float | None = None,
+        issf_lambda: float = 0.0,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -145,6 +150,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "disturbance_bound": disturbance_bound,
             "disturbance_channel": disturbance_channel,
             "steer_rate_max": steer_rate_max,
+            "issf_epsilon": issf_epsilon,
+            "issf_lambda": issf_lambda,
             **params,
         }
         if design is not None:  # the spec rebuilds the filter with this very design, from JSON
@@ -167,6 +174,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "disturbance_bound": disturbance_bound,
             "disturbance_channel": channel_of(disturbance_channel, self.car),
             "steer_rate_max": steer_rate_max,
+            "issf_epsilon": issf_epsilon,
+            "issf_lambda": issf_lambda,
             "owner": type(self).__name__,
             "road_curvature": self.car.road_curvature,
         }
@@ -184,6 +193,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 "disturbance_bound": bool(disturbance_bound),
                 "disturbance_channel": disturbance_channel is not None,
                 "steer_rate_max": steer_rate_max is not None,
+                "issf_epsilon": issf_epsilon is not None,
+                "issf_lambda": bool(issf_lambda),
             }
             self.design = given_design(
                 design, type(self).__name__, self.barrier_name, self.car, given

@@ -56,6 +56,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         disturbance_bound: float = 0.0,
         disturbance_channel: str | None = None,
         steer_rate_max: float | None = None,
+        issf_epsilon: float | None = None,
+        issf_lambda: float = 0.0,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -73,6 +75,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             "disturbance_bound",
             "disturbance_channel",
             "steer_rate_max",
+            "issf_epsilon",
+            "issf_lambda",
             "design",
         )
         if "follow_car" in params:
@@ -96,6 +100,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 "disturbance_bound": bool(disturbance_bound),
                 "disturbance_channel": disturbance_channel is not None,
                 "steer_rate_max": steer_rate_max is not None,
+                "issf_epsilon": issf_epsilon is not None,
+                "issf_lambda": bool(issf_lambda),
             }
             self.design = arguments.given_design(
                 design, type(self).__name__, self.single.barrier_name, self.car, given
@@ -117,6 +123,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 disturbance_bound=disturbance_bound,
                 disturbance_channel=arguments.channel_of(disturbance_channel, self.car),
                 steer_rate_max=steer_rate_max,
+                issf_epsilon=issf_epsilon,
+                issf_lambda=issf_lambda,
             )
         if compiled is not None:
             checks.flag("compiled", compiled)

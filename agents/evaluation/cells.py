@@ -114,6 +114,9 @@ class Cell:
         filter_steer_rate_max: the steering-rate limit the every-instant filter respects,
             rad/s (`lanekeep_env.model.rate_limit`); None: none (with `instants`; not for the
             lag-free CBF).
+        issf_epsilon: `eps_0` of the every-instant filter's input-to-state-safe term, for the
+            cell's disturbance of a bound the filter is not given (`lanekeep_env.model.issf`);
+            None: none. `issf_lambda`: its `lam` (0: constant).
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -153,6 +156,8 @@ class Cell:
     instants: int | None = None
     disturbance_bound: float | None = None
     filter_steer_rate_max: float | None = None
+    issf_epsilon: float | None = None
+    issf_lambda: float = 0.0
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -230,7 +235,7 @@ class Cell:
             )
         if self.filter_tyres is not None and not dynamic:
             raise ValueError(f"filter_tyres={self.filter_tyres!r} needs filter_model='dynamic'")
-        for name in ("instants", "disturbance_bound", "filter_steer_rate_max"):
+        for name in ("instants", "disturbance_bound", "filter_steer_rate_max", "issf_epsilon"):
             if getattr(self, name) is not None and self.filter == "none":
                 raise ValueError(f"{name}={getattr(self, name)!r}: filter='none' takes none")
         if self.V_filter is not None:
@@ -319,14 +324,16 @@ class Cell:
             tyres=self.filter_tyre_model(),
             instants=self.instants,
             steer_rate_max=self.filter_steer_rate_max,
+            issf_epsilon=self.issf_epsilon,
+            issf_lambda=self.issf_lambda,
             **self._gust(),
         )
 
     def _gust(self) -> dict[str, Any]:
-        """The filter's disturbance bound, on the cell's channel; none by default."""
+        """The filter's disturbance bound, or its input-to-state-safe term, on the cell's
+        channel; none by default."""
         bound = self.disturbance_bound
-        if bound is None:
-            return {}
-        return {"disturbance_bound": bound} | (
-            {"disturbance_channel": self.disturbance_channel} if bound else {}
-        )
+        given: dict[str, Any] = {} if bound is None else {"disturbance_bound": bound}
+        if bound or self.issf_epsilon is not None:
+            given["disturbance_channel"] = self.disturbance_channel
+        return given

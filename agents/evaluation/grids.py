@@ -84,6 +84,8 @@ def every_instant_kwargs(args: argparse.Namespace, plant_kw: dict[str, Any]) -> 
         "instants": args.instants,
         "disturbance_bound": filter_bound(args, plant_kw, "disturbance"),
         "filter_steer_rate_max": filter_bound(args, plant_kw, "steer_rate_max"),
+        "issf_epsilon": args.issf_epsilon,
+        "issf_lambda": args.issf_lambda,
     }
 
 
@@ -100,11 +102,11 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
         raise ValueError("the grid is empty")
     own = args.margin != [0.0] or args.true_state or args.gamma != [None]
     own = own or args.instants is not None or args.disturbance_bound is not None
-    own = own or args.filter_steer_rate_max is not None
+    own = own or args.filter_steer_rate_max is not None or args.issf_epsilon is not None
     if own and set(args.filters) == {"none"}:
         raise ValueError(
-            "--margin, --gamma, --instants, --disturbance-bound, --filter-steer-rate-max and "
-            "--true-state are a filter's: add one to --filters"
+            "--margin, --gamma, --instants, --disturbance-bound, --filter-steer-rate-max, "
+            "--issf-epsilon and --true-state are a filter's: add one to --filters"
         )
     if args.path == "fused":
         for cell in cells:

@@ -35,6 +35,8 @@ TABLE = [  # (title, key, format)
     ("instants", "instants", "{}"),
     ("f dist", "disturbance_bound", "{}"),
     ("f rate", "filter_steer_rate_max", "{}"),
+    ("issf eps", "issf_epsilon", "{}"),
+    ("issf lam", "issf_lambda", "{:g}"),
     ("randomize", "randomize", "{}"),
     ("road", "road", "{}"),
     ("R", "radius", "{:g}"),

@@ -173,6 +173,16 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         "or 'same': each cell's --steer-rate-max",
     )
     group.add_argument(
+        "--issf-epsilon",
+        type=float,
+        default=None,
+        help="with --instants, eps_0 of the tunable input-to-state-safe term for the cells' "
+        "disturbance of a bound the filter is not given",
+    )
+    group.add_argument(
+        "--issf-lambda", type=float, default=0.0, help="lam of eps(B) = eps_0 exp(lam B)"
+    )
+    group.add_argument(
         "--filter-model",
         nargs="+",
         default=["linear"],

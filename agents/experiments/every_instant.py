@@ -10,9 +10,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.evaluation import Cell
+from lanekeep_env.core import checks
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, dynamics, every_instant, lane
 from lanekeep_env.model.design import FilterDesign, LongPeriodWarning, design_filter
+from lanekeep_env.model.every_instant import MAX_INSTANTS
 
 PATTERNS = ("+lock", "-lock", "bang-bang 0.2 s", "bang-bang 1 s", "random")
 CHECKS = 64
@@ -22,6 +25,15 @@ CHECKS = 64
 def instants_for(dt: float, spacing: float) -> int:
     """The every-instant filter's count at period ``dt``: instants at most ``spacing`` s apart."""
     return max(1, math.ceil(dt / spacing - 1e-9))
+
+
+def checked_instants(dt: float, spacing: float, seed: int = 0) -> int:
+    """`instants_for(dt, spacing)`, with `dt` checked as a cell takes it, `spacing` in
+    `(0, dt]` and the count in `[1, MAX_INSTANTS]`: a ValueError naming the flags."""
+    Cell(dt=dt, seed=seed)
+    checks.in_range("--spacing", spacing, 0.0, dt, "s")
+    count = instants_for(dt, spacing)
+    return checks.integer("--dt / --spacing (the instants a hold)", count, 1, MAX_INSTANTS)
 
 
 def filter_set(p: Params, dt: float, count: int, u_max: float, n: int, seed: int) -> dict:

@@ -4,6 +4,8 @@ commands."""
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
 from typing import Any
 
 from agents.evaluation import Cell
@@ -11,6 +13,7 @@ from agents.experiments.adversarial import group_summaries, pooled
 from agents.experiments.robustness import price
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, every_instant, gusts
+from lanekeep_env.model.vehicle import CHANNELS
 
 VARIANTS = {
     "LCCBF": {"robust": False, "own_set": False},
@@ -55,18 +58,8 @@ def group_rows(
     robust = how["robust"]
 
     def cell_of(controller: str, episodes: int) -> Cell:
-        return Cell(
-            controller=controller,
-            filter="lccbf",
-            dt=dt,
-            disturbance=bound,
-            disturbance_channel=channel,
-            start_margin=margin,
-            episodes=episodes,
-            seed=base["seed"],
-            instants=count if robust else None,
-            disturbance_bound=bound if robust else None,
-        )
+        own = {"instants": count, "disturbance_bound": bound} if robust else {}
+        return gusty_cell(controller, episodes, bound, channel, dt, base["seed"], margin, own)
 
     return [
         {"group": group, "start_margin": margin, **pooled(rows), **price(rows[0])}
@@ -93,3 +86,39 @@ COLUMNS = [
     ("track err (m)", lambda r: _cell(r, "tracking", ".3f")),
 ]
 """The table's columns; a refused filter's row says so in each."""
+
+
+def gusty_cell(
+    controller: str,
+    episodes: int,
+    bound: float,
+    channel: str,
+    dt: float,
+    seed: int,
+    start_margin: float | None,
+    own: dict[str, Any],
+) -> Cell:
+    """LCCBF's cell under the env's gusts within `bound` on `channel`, with the filter's
+    options `own` (none: today's filter)."""
+    return Cell(
+        controller=controller,
+        filter="lccbf",
+        dt=dt,
+        disturbance=bound,
+        disturbance_channel=channel,
+        start_margin=start_margin,
+        episodes=episodes,
+        seed=seed,
+        **own,
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser, out: str) -> None:
+    """The flags the gust scripts share: the gusts, the period and instants, the episodes."""
+    parser.add_argument("--bound", nargs="+", type=float, default=[0.1, 0.2, 0.5, 1.0])
+    parser.add_argument("--channel", default=CHANNELS[0], choices=CHANNELS)
+    parser.add_argument("--dt", type=float, default=0.01)
+    parser.add_argument("--spacing", type=float, default=0.002, help="s between instants")
+    parser.add_argument("--episodes", type=int, default=10000, help="a group's episodes")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path(out))

@@ -22,7 +22,8 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
-from lanekeep_env.model import barriers, every_instant, gusts, rate_limit, safety, tyre_lane
+from lanekeep_env.model import barriers, every_instant, gusts, issf, rate_limit, safety, tyre_lane
+from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.vehicle import Tyres, tyres_of
 
@@ -98,6 +99,8 @@ class FilterDesign:
         rate: None (default), or the steering-rate limit (rad/s) the every-instant filter's
             commands respect, so that the lagged steering never turns faster
             ([rate_limit][lanekeep_env.model.rate_limit]).
+        issf: None (default), or the input-to-state-safe term's gains for a disturbance of
+            unknown bound ([Issf][lanekeep_env.model.issf.Issf]).
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -110,6 +113,7 @@ class FilterDesign:
     instants: int | None = None
     gust: gusts.Gust = gusts.NO_GUST
     rate: float | None = None
+    issf: Issf | None = None
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
@@ -138,6 +142,10 @@ class FilterDesign:
             gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
         if self.rate is not None:
             rate_limit.check_rate(who, self.barrier, self.rate, self.instants, self.params)
+        if self.issf is not None:
+            robust = self.issf
+            args = (robust.epsilon, robust.lam, robust.channel, self.instants, self.gust.bound)
+            issf.check_issf(who, *args)
         if self.instants is not None:
             hold = float(self.hold)  # type: ignore[arg-type]  # check_design: sampled
             value = barriers.BARRIERS[self.barrier].value
@@ -186,7 +194,7 @@ class FilterDesign:
             return self.linear.apply(state, u_d)
         if self.instants is not None:  # and for this one
             hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
-            args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate)
+            args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate, self.issf)
             return every_instant.every_instant_command(self.method.value, state, u_d, *args)
         if rd is None:
             return safety.filter_command(
@@ -236,6 +244,8 @@ def design_filter(
     disturbance_bound: float = 0.0,
     disturbance_channel: str = "lateral_velocity",
     steer_rate_max: float | None = None,
+    issf_epsilon: float | None = None,
+    issf_lambda: float = 0.0,
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -283,6 +293,11 @@ def design_filter(
             in `(0, 100]`: with `instants`, the filter sends only commands the lagged steering
             follows within it ([rate_limit][lanekeep_env.model.rate_limit]); not for the
             lag-free CBF.
+        issf_epsilon: None (default), or `eps_0` of the tunable input-to-state-safe term for a
+            disturbance of unknown bound on `disturbance_channel`, in `[1e-6, 1e6]` (s/m^2 on
+            the lateral velocity, s on the yaw rate); with `instants`, not beside a
+            `disturbance_bound` ([issf][lanekeep_env.model.issf]).
+        issf_lambda: `lam >= 0` of `eps(B) = eps_0 exp(lam B)`; 0 (default): constant.
 
     Returns:
         The validated design; its `hold` is `dt` if `sampled`, else None.
@@ -329,14 +344,18 @@ def design_filter(
             "use the cbf or lccbf filter for the lag-free model"
         )
     method = barriers.BARRIERS[barrier]
-    gust = gusts.check_gust(who, barrier, disturbance_bound, disturbance_channel, instants)
+    channel, given_issf = disturbance_channel, issf_epsilon is not None
+    gust = gusts.check_gust(who, barrier, disturbance_bound, channel, instants, given_issf)
     if steer_rate_max is not None and instants is None:
         rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)  # says it needs them
+    robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
     if instants is not None:
         instants = every_instant.check_design(who, instants, sampled, tyres, road_curvature)
         every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
-        return FilterDesign(barrier, own, dt, u_max, feedforward, None, instants, gust, rate)
+        return FilterDesign(
+            barrier, own, dt, u_max, feedforward, None, instants, gust, rate, robust
+        )
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)
     if tyres is not None:

@@ -6,7 +6,8 @@ The form is ``{"type": "FilterDesign", "barrier", "params", "hold", "u_max", "fe
 form without the key, written before the tyre model, reads so too) or every field of `Tyres`,
 ``instants`` None (a form without it reads so) or the every-instant filter's count, and
 ``gust`` None (no disturbance; so too without the key) or ``{"channel", "bound"}``, and
-``rate`` None (so too without the key) or the steering-rate limit the filter respects.
+``rate`` None (so too without the key) or the steering-rate limit the filter respects, and
+``issf`` None (so too without the key) or ``{"epsilon", "lam", "channel"}``.
 `from_json` inverts `to_json` exactly (floats go through JSON's shortest round-trip repr) and
 checks every value, as `design_filter` would have.
 """
@@ -24,6 +25,7 @@ from lanekeep_env.core.params import Params
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign
 from lanekeep_env.model.every_instant import MAX_INSTANTS
 from lanekeep_env.model.gusts import NO_GUST, Gust
+from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.model.vehicle import CHANNELS, Tyres
 
@@ -37,8 +39,9 @@ FIELDS = (
     "instants",
     "gust",
     "rate",
+    "issf",
 )
-OPTIONAL = ("tyres", "instants", "gust", "rate")
+OPTIONAL = ("tyres", "instants", "gust", "rate", "issf")
 """The keys of the form beside ``type``; all but ``OPTIONAL`` are required."""
 
 
@@ -57,6 +60,7 @@ def to_json(design: FilterDesign) -> dict[str, Any]:
         "instants": design.instants,
         "gust": None if design.gust == NO_GUST else design.gust._asdict(),
         "rate": design.rate,
+        "issf": None if design.issf is None else design.issf._asdict(),
     }
 
 
@@ -87,6 +91,7 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
         _instants_of(form.get("instants"), hold),
         _gust_of(form.get("gust")),
         None if form.get("rate") is None else checks.real_number("design rate", form["rate"]),
+        _issf_of(form.get("issf")),
     )
 
 
@@ -106,6 +111,17 @@ def _gust_of(form: object) -> Gust:
     checks.known_names("design gust", form, {"the fields": Gust._fields})
     bound = checks.real_number("design gust bound", form.get("bound"))
     return Gust(checks.choice("design gust channel", form.get("channel"), CHANNELS), bound)
+
+
+def _issf_of(form: object) -> Issf | None:
+    if form is None:
+        return None
+    if not isinstance(form, Mapping):
+        raise TypeError(f"design issf={form!r}: must be None or {{'epsilon', 'lam', 'channel'}}")
+    checks.known_names("design issf", form, {"the fields": Issf._fields})
+    epsilon = checks.real_number("design issf epsilon", form.get("epsilon"))
+    lam = checks.real_number("design issf lam", form.get("lam", 0.0))
+    return Issf(epsilon, lam, checks.choice("design issf channel", form.get("channel"), CHANNELS))
 
 
 def _tyres_of(form: object) -> Tyres | None:

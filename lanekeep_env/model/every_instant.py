@@ -47,9 +47,10 @@ from numpy.typing import NDArray
 from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import dynamics, gusts, rate_limit, safety
+from lanekeep_env.model import dynamics, gusts, issf, rate_limit, safety
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST, Gust
+from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.safety import FilterOutput
 
 Array = NDArray[np.float64]
@@ -217,17 +218,20 @@ def every_instant_command(
     count: int,
     gust: Gust = NO_GUST,
     rate: float | None = None,
+    robust: Issf | None = None,
 ) -> tuple[Scalar, FilterOutput]:
     """`(B(x_k), filter output)`: `u_d` clipped into the commands that keep `B` and `h` above
     their margins at `count` instants of the hold (see the module), under every disturbance
-    within `gust` held over the hold. One state `(3,)` with a float `u_d`, or a batch `(N, 3)`
-    with `(N,)`."""
+    within `gust` held over the hold, within `rate`'s box (`rate_limit`), and with the floor
+    raised by the input-to-state-safe term `robust` (`issf`). One state `(3,)` with a float
+    `u_d`, or a batch `(N, 3)` with `(N,)`."""
     components = unstack(state)
     y, psi, e = (np.asarray(x, dtype=np.float64)[..., None] for x in components)
     now: Components = (y, psi, e)  # a column: the instants run along the last axis
     held = instants(value, p, dt, count, u_max, gust)
     b_now = np.asarray(value(now, p))
-    low, high, feasible = _commands_kept(value, now, b_now, held, p, gust.bound)
+    rise = 0.0 if robust is None else _issf_rise(value, now, b_now, held, p, robust)
+    low, high, feasible = _commands_kept(value, now, b_now, held, p, gust.bound, rise)
     box_low, box_high = np.full_like(low, -u_max), np.full_like(high, u_max)
     if rate is not None:  # the commands the rate-limited motor follows (`rate_limit`)
         reach_low, reach_high = rate_limit.command_box(e[..., 0], p, rate)
@@ -244,15 +248,31 @@ def every_instant_command(
     return h, out
 
 
+def _issf_rise(
+    value: BarrierValue, now: Components, b_now: Array, held: Instants, p: Params, robust: Issf
+) -> Array:
+    """`(1 - exp(-gamma tau_j)) / gamma * (L_E B)^2 / eps(B)` at each instant: the term
+    (ISSf) of `issf`, held over the hold."""
+    form = p.derived(("quadratic_form", value), quadratic_form, value, p)
+    slope = issf.channel_slope(issf.gradient_at(form.Q, form.q, now), robust.channel)
+    return (1.0 - held.decay) / p.gamma * issf.term(slope, b_now, robust)
+
+
 def _commands_kept(
-    value: BarrierValue, now: Components, b_now: Array, held: Instants, p: Params, bound: float
+    value: BarrierValue,
+    now: Components,
+    b_now: Array,
+    held: Instants,
+    p: Params,
+    bound: float,
+    rise: Array | float = 0.0,
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """The interval of commands meeting every condition, at every instant, for both barriers
     and both extremes of the disturbance (each barrier is concave in it, so its minimum over
     the disturbance's interval lies at one end); and whether each condition is feasible."""
     free = dynamics.advance_linear(held.zoh, now, 0.0)  # each (N, count): the response at u = 0
     keep = held.own_margin + held.buffer  # the own barrier's floor at the instants
-    own_floor = keep + held.decay * (b_now - keep)
+    own_floor = keep + held.decay * (b_now - keep) + rise
     lane_floor = np.full_like(own_floor, held.lane_margin)
     shape = b_now.shape[:-1]
     low, high = np.full(shape, -np.inf), np.full(shape, np.inf)

@@ -80,15 +80,18 @@ def start_margin(p: Params, floor: float) -> float:
     return p.y_max - (p.w + math.sqrt(4.0 * K * (d - floor))) / 2.0
 
 
-def check_gust(who: str, barrier: str, bound: object, channel: object, count: object) -> Gust:
+def check_gust(
+    who: str, barrier: str, bound: object, channel: object, count: object, used: bool = False
+) -> Gust:
     """The `Gust` a filter is given: `bound` (>= 0, up to `DISTURBANCE_MAX`) on `channel`
     (`CHANNELS`); a ValueError where it is given without `instants` or to a filter other than
     LCCBF and the lag-free CBF (the buffer is LCCBF's; the lag-free CBF's design has `xi = 0`,
-    and so none)."""
+    and so none). `used`: whether something else reads the channel (the input-to-state-safe
+    term), so that a channel without a bound is no mistake."""
     channel = checks.choice("disturbance_channel", channel, CHANNELS)
     bound = checks.in_range("disturbance_bound", bound, 0.0, DISTURBANCE_MAX, "", low_open=False)
     if not bound:
-        if channel != CHANNELS[0]:
+        if channel != CHANNELS[0] and not used:
             raise ValueError(f"{who}: disturbance_channel={channel!r} needs a disturbance_bound")
         return NO_GUST
     if count is None:

@@ -248,6 +248,9 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
         ("gusts.py", ["--spacing", "1e-9"], "the instants a hold"),
         ("every_instant.py", ["--spacing", "1e-9"], "the instants a hold"),
         ("every_instant.py", ["--dt", "0"], "dt=0.0"),
+        ("issf.py", ["--epsilon", "0"], "issf_epsilon=0.0"),
+        ("issf.py", ["--lam", "-1"], "issf_lambda=-1.0"),
+        ("issf.py", ["--episodes", "6"], "multiple of 4"),
     ],
 )
 def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument, message):
@@ -492,6 +495,7 @@ def script_module(name: str):
         ("every_instant", []),
         ("rate_limit", []),
         ("rate_limit_figure", []),
+        ("issf", []),
     ],
 )
 def test_no_script_writes_into_docs_unless_told(script, argv):
@@ -517,3 +521,14 @@ def test_rate_limit_measures_both_filters_and_the_figure_draws_the_served_states
     drawn = ["--results", str(out), "--figure", str(figure)]
     subprocess.run([sys.executable, "scripts/rate_limit_figure.py", *drawn], cwd=ROOT, check=True)
     assert figure.stat().st_size > 10_000
+
+
+def test_issf_measures_each_setting_beside_its_theorems_floor(tmp_path):
+    out = tmp_path / "issf.json"
+    argv = ["--epsilon", "0.1", "--lam", "0", "--bound", "0.2", "--episodes", "8"]
+    subprocess.run(
+        [sys.executable, "scripts/issf.py", *argv, "--out", str(out)], cwd=ROOT, check=True
+    )
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["group"] for r in rows] == ["linear", "adversarial"]
+    assert all(r["floor"] == pytest.approx(-0.1 * 0.2**2 / 4) and r["episodes"] == 8 for r in rows)

@@ -7,7 +7,7 @@ import pytest
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import evaluation
-from lanekeep_env.model import every_instant, gusts, safety
+from lanekeep_env.model import every_instant, gusts, issf, safety
 from lanekeep_env.model.design import design_filter
 from wrappers import CBFFilter, LCCBFFilter
 from wrappers import vector as vector_filters
@@ -140,3 +140,23 @@ def test_a_cell_gives_its_filter_the_rate_and_evaluates_it():
     assert row["filter_steer_rate_max"] == 2.0 and row["violations"] == 0
     with pytest.raises(ValueError, match=r"filter_steer_rate_max=1\.0: filter='none' takes none"):
         evaluation.Cell(filter="none", filter_steer_rate_max=1.0)
+
+
+def test_both_wrappers_and_a_cell_take_the_input_to_state_safe_term():
+    env = gym.make("LaneKeepLag-v0", disturbance={"amplitude": 0.05, "channel": "yaw_rate"})
+    single = LCCBFFilter(env, instants=5, issf_epsilon=0.1, issf_lambda=5.0)
+    assert single.design.issf == issf.Issf(0.1, 5.0, "yaw_rate")  # the car's channel
+    venv = gym.make_vec("LaneKeepLag-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert vector_filters.LCCBFFilter(venv, instants=5, issf_epsilon=0.1).design.issf.lam == 0
+    with pytest.raises(TypeError, match="design= holds issf_epsilon already"):
+        LCCBFFilter(env, design=single.design, issf_epsilon=0.1)
+    with pytest.raises(ValueError, match="needs instants="):
+        vector_filters.LCCBFFilter(venv, issf_epsilon=0.1)
+    cell = evaluation.Cell(
+        filter="lccbf", instants=5, disturbance=0.2, issf_epsilon=0.1, episodes=8
+    )
+    assert cell.design().issf == issf.Issf(0.1, 0.0, "lateral_velocity")
+    row = evaluation.summarize(cell, evaluation.evaluate(cell))
+    assert row["issf_epsilon"] == 0.1 and row["episodes"] == 8
+    with pytest.raises(ValueError, match=r"issf_epsilon=0\.1: filter='none' takes none"):
+        evaluation.Cell(filter="none", issf_epsilon=0.1)

@@ -96,6 +96,8 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--filter-steer-rate-max", "x", "--instants", "5"], "'x' is neither a bound"),
         (["--disturbance-bound", "same", "--instants", "5"], "a cell has no --disturbance"),
         (["--filter-steer-rate-max", "same", "--instants", "5"], "no --steer-rate-max"),
+        (["--issf-epsilon", "0.1", "--filters", "lccbf"], "issf_epsilon=0.1 needs instants="),
+        (["--issf-epsilon", "0", "--instants", "5"], "issf_epsilon=0.0: must lie in"),
     ],
 )
 def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
