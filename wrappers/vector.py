@@ -128,10 +128,10 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             )
         if compiled is not None:
             checks.flag("compiled", compiled)
+        if compiled and self.design.instants is not None:  # whether numba is there or not
+            raise ValueError(f"{type(self).__name__}: instants= runs in numpy; give no compiled=")
         if compiled and jit.numba is None:
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
-        if compiled and self.design.instants is not None:
-            raise ValueError(f"{type(self).__name__}: instants= runs in numpy; give no compiled=")
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)
         self.compiled &= self.design.instants is None
         self.true_state = checks.flag("true_state", true_state)
