@@ -130,3 +130,15 @@ def channel_of(channel: str | None, car: Any) -> str:
         return channel
     disturbance = car.plant.disturbance
     return CHANNELS[0] if disturbance is None else str(disturbance.channel)
+
+
+def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
+    """A ValueError where the design respects a steering-rate limit faster than the car's
+    motor: its commands would ask more than the motor gives, the limit would bind, and the car
+    would not be the filter's model."""
+    limit = car.plant.steer_rate_max
+    if design.rate is not None and limit is not None and design.rate > limit:
+        raise ValueError(
+            f"{owner}: steer_rate_max={design.rate} is faster than the car's motor "
+            f"(steer_rate_max={limit}); give the car's limit or a slower one"
+        )

@@ -51,6 +51,7 @@ from wrappers.arguments import (
     channel_of,
     chassis_of,
     check_arguments,
+    check_rate_for,
     filter_tyres,
     given_design,
     given_type,
@@ -200,6 +201,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
                 design, type(self).__name__, self.barrier_name, self.car, given
             )
             self._designed_for = self.car.params
+        check_rate_for(type(self).__name__, self.design, self.car)
         self._warned_singular = False
         self._active = False  # whether the last command was changed, for render()
         self._compiled_for: tuple[Any, Any] = (None, None)  # a design and its compiled filter

@@ -126,6 +126,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 issf_epsilon=issf_epsilon,
                 issf_lambda=issf_lambda,
             )
+        arguments.check_rate_for(type(self).__name__, self.design, self.car)
         if compiled is not None:
             checks.flag("compiled", compiled)
         if compiled and self.design.instants is not None:  # whether numba is there or not

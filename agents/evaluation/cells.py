@@ -17,7 +17,7 @@ from agents.evaluation import plant_options, roads
 from agents.evaluation.roads import RoadSpec
 from agents.rl.tasks import TASKS
 from lanekeep_env.core import checks
-from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, RATE_MAX, steering_limit
 from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
@@ -238,6 +238,9 @@ class Cell:
         for name in ("instants", "disturbance_bound", "filter_steer_rate_max", "issf_epsilon"):
             if getattr(self, name) is not None and self.filter == "none":
                 raise ValueError(f"{name}={getattr(self, name)!r}: filter='none' takes none")
+        if self.issf_lambda != 0.0 and self.filter == "none":
+            raise ValueError(f"issf_lambda={self.issf_lambda!r}: filter='none' takes none")
+        self._check_filter_rate()
         if self.V_filter is not None:
             if self.filter == "none":
                 raise ValueError(f"V_filter={self.V_filter!r}: filter='none' assumes nothing")
@@ -328,6 +331,19 @@ class Cell:
             issf_lambda=self.issf_lambda,
             **self._gust(),
         )
+
+    def _check_filter_rate(self) -> None:
+        """`filter_steer_rate_max` in its range, and no faster than the car's motor (the limit
+        would bind, and the car would not be the filter's model)."""
+        rate = self.filter_steer_rate_max
+        if rate is None:
+            return
+        rate = checks.in_range("filter_steer_rate_max", rate, 0.0, RATE_MAX, "rad/s")
+        if self.steer_rate_max is not None and rate > self.steer_rate_max:
+            raise ValueError(
+                f"filter_steer_rate_max={rate} is faster than the car's "
+                f"steer_rate_max={self.steer_rate_max}"
+            )
 
     def _gust(self) -> dict[str, Any]:
         """The filter's disturbance bound, or its input-to-state-safe term, on the cell's

@@ -121,7 +121,8 @@ def _issf_of(form: object) -> Issf | None:
     checks.known_names("design issf", form, {"the fields": Issf._fields})
     epsilon = checks.real_number("design issf epsilon", form.get("epsilon"))
     lam = checks.real_number("design issf lam", form.get("lam", 0.0))
-    return Issf(epsilon, lam, checks.choice("design issf channel", form.get("channel"), CHANNELS))
+    channel = form.get("channel", CHANNELS[0])
+    return Issf(epsilon, lam, checks.choice("design issf channel", channel, CHANNELS))
 
 
 def _tyres_of(form: object) -> Tyres | None:

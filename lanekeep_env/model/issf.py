@@ -38,7 +38,8 @@ Array = NDArray[np.float64]
 EPSILON_RANGE = (1e-6, 1e6)
 """The gains `eps_0` a filter takes (s/m^2 on the lateral velocity, s on the yaw rate)."""
 LAMBDA_MAX = 1e3
-"""The largest `lam` (dimensionless, per unit of B): beyond it `exp(lam B)` overflows."""
+"""The largest `lam` a filter takes (per unit of B): at `B <= d` (0.054 at Table I) far beyond
+what shapes `eps`, and far below where `exp(lam B)` would overflow."""
 
 
 class Issf(NamedTuple):
@@ -78,12 +79,12 @@ def check_issf(
 ) -> Issf | None:
     """The term a filter is given, or None where `epsilon` is None; a ValueError where it is
     given without `instants` or beside a known `disturbance_bound` (one or the other)."""
+    lam = checks.in_range("issf_lambda", lam, 0.0, LAMBDA_MAX, "", low_open=False)
     if epsilon is None:
         if lam:
             raise ValueError(f"{who}: issf_lambda={lam!r} needs issf_epsilon")
         return None
     epsilon = checks.in_range("issf_epsilon", epsilon, *EPSILON_RANGE, "", low_open=False)
-    lam = checks.in_range("issf_lambda", lam, 0.0, LAMBDA_MAX, "", low_open=False)
     if count is None:
         raise ValueError(f"{who}: issf_epsilon={epsilon} needs instants= (e.g. 16)")
     if bound:

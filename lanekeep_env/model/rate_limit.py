@@ -52,9 +52,14 @@ def check_rate(who: str, barrier: str, rate: object, count: object, p: Params) -
     rate = checks.in_range("steer_rate_max", rate, 0.0, RATE_MAX, "rad/s")
     if count is None:
         raise ValueError(f"{who}: steer_rate_max={rate} needs instants= (e.g. 16)")
-    if barrier == "cbf" or p.xi <= 0.0:
+    if barrier == "cbf":
+        raise ValueError(
+            f"{who}: steer_rate_max={rate} limits the lagged steering, and the lag-free CBF "
+            "models no lag; use lccbf, bscbf or hocbf"
+        )
+    if p.xi <= 0.0:
         raise ValueError(
             f"{who}: steer_rate_max={rate} limits the lagged steering, and the filter's model "
-            f"has no lag (xi={p.xi}); use lccbf, bscbf or hocbf"
+            f"has no lag (xi={p.xi}); give it the car's lag"
         )
     return rate

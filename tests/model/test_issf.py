@@ -47,28 +47,33 @@ def test_the_floor_is_the_closed_form_at_constant_epsilon_and_shallower_with_lam
 @given(
     epsilon=st.floats(0.01, 1.0),
     lam=st.floats(0.0, 50.0),
-    bound=st.floats(0.0, 0.5),
+    size=st.floats(0.0, 1.0),
+    channel=st.sampled_from(["lateral_velocity", "yaw_rate"]),
     seed=st.integers(0, 2**16),
 )
-def test_theorem_the_floor_holds_in_continuous_time_on_model_3(epsilon, lam, bound, seed):
-    """Euler at 0.1 ms on model (3) under the lateral-velocity disturbance of its worst sign,
+def test_theorem_the_floor_holds_in_continuous_time_on_model_3(epsilon, lam, size, channel, seed):
+    """Euler at 0.1 ms on model (3) under the disturbance of its worst sign on either channel,
     with the paper's instantaneous filter (10)-(11) on the condition (ISSf) (its `L_f B` less
     the term) and a wide steering limit: while no update is singular, h_lc stays above
-    B*(D)."""
-    p, term, method = Params(), issf.Issf(epsilon, lam), barriers.BARRIERS["lccbf"]
+    B*(D), for D up to 0.5 m/s or 0.15 rad/s."""
+    bound = size * (0.5 if channel == "lateral_velocity" else 0.15)
+    p, term, method = Params(), issf.Issf(epsilon, lam, channel), barriers.BARRIERS["lccbf"]
     form = every_instant.quadratic_form(method.value, p)
     floor = issf.invariant_floor(bound, term, p.gamma)
     x = lane.sample_initial_states("lccbf", 20, np.random.default_rng(seed), p, U_MAX)
     h, worst, clean = 1e-4, np.inf, np.ones(len(x), dtype=bool)
     for _ in range(round(1.5 / h)):
         barrier = method.with_lie(x, p)
-        slope = issf.gradient_at(form.Q, form.q, tuple(x.T))[0]
+        gradient = issf.gradient_at(form.Q, form.q, tuple(x.T))
+        slope = issf.channel_slope(gradient, channel)
         shifted = barrier._replace(lf=barrier.lf - issf.term(slope, barrier.h, term))
         out = safety.safety_filter(np.full(len(x), 1.5), shifted, p.gamma, 5.0)
         clean &= ~out.singular
         d = -bound * np.sign(slope)  # the gust that lowers B the most
         _, psi, e = x.T
-        x = x + h * np.column_stack([p.V * psi + d, p.V * e / p.l, (out.u - e) / p.xi])
+        lateral, yaw = (d, 0.0) if channel == "lateral_velocity" else (0.0, d)
+        rates = [p.V * psi + lateral, p.V * e / p.l + yaw, (out.u - e) / p.xi]
+        x = x + h * np.column_stack(rates)
         worst = min(worst, float(np.min(method.value(x[clean], p), initial=np.inf)))
     assert clean.any() and worst >= floor - 1e-5
 
@@ -94,6 +99,7 @@ def test_the_sampled_filter_raises_its_floor_by_the_term():
         ({"issf_epsilon": float("nan"), "instants": 5}, "issf_epsilon=nan"),
         ({"issf_epsilon": 0.1, "issf_lambda": -1.0, "instants": 5}, "issf_lambda=-1.0"),
         ({"issf_lambda": 2.0, "instants": 5}, "issf_lambda=2.0 needs issf_epsilon"),
+        ({"issf_lambda": -1.0}, "issf_lambda=-1.0: must lie in"),
         (
             {"issf_epsilon": 0.1, "disturbance_bound": 0.1, "instants": 5},
             "give one or the other",

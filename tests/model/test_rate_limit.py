@@ -101,8 +101,12 @@ def test_theorem_on_the_rate_limited_car_h_stays_nonnegative_while_feasible(rate
         ("lccbf", {"steer_rate_max": -1.0, "instants": 5}, "steer_rate_max=-1.0"),
         ("lccbf", {"steer_rate_max": float("inf"), "instants": 5}, "steer_rate_max=inf"),
         ("lccbf", {"steer_rate_max": 1e3, "instants": 5}, "steer_rate_max=1000.0"),
-        ("cbf", {"steer_rate_max": 1.0, "instants": 5}, "the filter's model has no lag"),
-        ("lccbf", {"steer_rate_max": 1.0, "instants": 5, "overrides": {"xi": 0.0}}, "no lag"),
+        ("cbf", {"steer_rate_max": 1.0, "instants": 5}, "the lag-free CBF models no lag"),
+        (
+            "lccbf",
+            {"steer_rate_max": 1.0, "instants": 5, "overrides": {"xi": 0.0}},
+            "has no lag .xi=0.0.; give it the car's lag",
+        ),
     ],
 )
 def test_a_bad_rate_is_refused_by_name(barrier, kwargs, message):

@@ -127,8 +127,20 @@ def test_both_wrappers_take_the_rate_limit_and_a_design_holds_it():
         LCCBFFilter(env, design=single.design, disturbance_channel="yaw_rate")
     with pytest.raises(ValueError, match="needs instants="):
         vector_filters.BSCBFFilter(venv, steer_rate_max=1.0)
-    with pytest.raises(ValueError, match="has no lag"):
+    with pytest.raises(ValueError, match="models no lag"):
         CBFFilter(env, instants=5, steer_rate_max=1.0)
+    with pytest.raises(ValueError, match=r"steer_rate_max=2\.0 is faster than the car's motor"):
+        LCCBFFilter(env, instants=5, steer_rate_max=2.0)
+    with pytest.raises(ValueError, match="is faster than the car's motor"):
+        vector_filters.LCCBFFilter(
+            gym.make_vec(
+                "LaneKeepLag-v0",
+                num_envs=2,
+                vectorization_mode="vector_entry_point",
+                steer_rate_max=0.5,
+            ),
+            design=single.design,
+        )
 
 
 def test_a_cell_gives_its_filter_the_rate_and_evaluates_it():
@@ -140,6 +152,10 @@ def test_a_cell_gives_its_filter_the_rate_and_evaluates_it():
     assert row["filter_steer_rate_max"] == 2.0 and row["violations"] == 0
     with pytest.raises(ValueError, match=r"filter_steer_rate_max=1\.0: filter='none' takes none"):
         evaluation.Cell(filter="none", filter_steer_rate_max=1.0)
+    with pytest.raises(ValueError, match=r"filter_steer_rate_max=2\.0 is faster than the car's"):
+        evaluation.Cell(filter="lccbf", instants=5, steer_rate_max=1.0, filter_steer_rate_max=2.0)
+    with pytest.raises(ValueError, match=r"filter_steer_rate_max=0\.0: must lie in"):
+        evaluation.Cell(filter="lccbf", instants=5, filter_steer_rate_max=0.0)
 
 
 def test_both_wrappers_and_a_cell_take_the_input_to_state_safe_term():
@@ -160,3 +176,5 @@ def test_both_wrappers_and_a_cell_take_the_input_to_state_safe_term():
     assert row["issf_epsilon"] == 0.1 and row["episodes"] == 8
     with pytest.raises(ValueError, match=r"issf_epsilon=0\.1: filter='none' takes none"):
         evaluation.Cell(filter="none", issf_epsilon=0.1)
+    with pytest.raises(ValueError, match=r"issf_lambda=2\.0: filter='none' takes none"):
+        evaluation.Cell(filter="none", issf_lambda=2.0)
