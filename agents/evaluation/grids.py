@@ -109,6 +109,8 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
             "--issf-epsilon and --true-state are a filter's: add one to --filters"
         )
     if args.path == "fused":
+        if args.instants is not None:
+            raise ValueError("--path fused: --instants (the every-instant filter) runs in numpy")
         for cell in cells:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):
                 raise ValueError(

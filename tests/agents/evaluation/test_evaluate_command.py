@@ -98,6 +98,7 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--filter-steer-rate-max", "same", "--instants", "5"], "no --steer-rate-max"),
         (["--issf-epsilon", "0.1", "--filters", "lccbf"], "issf_epsilon=0.1 needs instants="),
         (["--issf-epsilon", "0", "--instants", "5"], "issf_epsilon=0.0: must lie in"),
+        (["--instants", "5", "--path", "fused"], "--instants (the every-instant filter) runs in"),
     ],
 )
 def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
