@@ -251,6 +251,8 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
         ("issf.py", ["--epsilon", "0"], "issf_epsilon=0.0"),
         ("issf.py", ["--lam", "-1"], "issf_lambda=-1.0"),
         ("issf.py", ["--episodes", "6"], "multiple of 4"),
+        ("remedies.py", ["--episodes", "6"], "multiple of 4"),
+        ("remedies.py", ["--axes", "lag"], "invalid choice"),
     ],
 )
 def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument, message):
@@ -496,6 +498,7 @@ def script_module(name: str):
         ("rate_limit", []),
         ("rate_limit_figure", []),
         ("issf", []),
+        ("remedies", []),
     ],
 )
 def test_no_script_writes_into_docs_unless_told(script, argv):
