@@ -14,8 +14,10 @@ machine. ``LANEKEEP_NUM_THREADS=k`` fixes the count; numba's ``NUMBA_NUM_THREADS
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
+import secrets
 import time
 from collections.abc import Callable
 from dataclasses import fields
@@ -34,9 +36,19 @@ from lanekeep_env.plant import motion
 
 try:
     import numba
+    from numba.core import bytecode
     from numba.extending import overload, register_jitable
 except ImportError:  # the `fast` extra is not installed
     numba = None  # type: ignore[assignment]
+else:
+    # numba names each compiled function `qualname$N`, N from a counter that starts at 1 in
+    # every process. A loop loaded from the disk cache (`agents.evaluation.source_cache`)
+    # brings the names of the process that compiled it, so two loops compiled by two processes
+    # and loaded into a third could share a name for two different closures
+    # (`kernel.<locals>.block$N`), and the second was linked to the first's code: a fused LCCBF
+    # cell returned the unfiltered car's statistics. A random 48-bit start keeps every process's
+    # names apart.
+    bytecode.FunctionIdentity._unique_ids = itertools.count(secrets.randbits(48) << 8)
 
 PARAM_FIELDS = [f.name for f in fields(Params)]
 PARALLEL_MIN_ITEMS = 4096

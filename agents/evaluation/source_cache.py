@@ -17,6 +17,12 @@ process ran (a developer's) would otherwise have its loops saved under the new s
 loaded by every later process with the wrong code (it happened once, during this project's own
 development: two fused cells then disagreed with numpy until the cache was cleared).
 
+Two loops loaded side by side must not share a function's name: numba names each compiled
+function `qualname$N` with a counter of the process, and a loop brings the names of the process
+that compiled it; `lanekeep_env.compiled` starts the counter at a random offset in every process
+(before it, a fused LCCBF cell loaded beside the unfiltered one returned the unfiltered car's
+statistics), and `NAMES` keys out the loops saved before.
+
 Not cached, compiled in each process as before: a variant with a function that captures values
 (a closure, default arguments) or is written outside those packages, whose code alone does not
 say what it computes; and any loop where no cache folder can be written.
@@ -46,7 +52,7 @@ def cached(dispatcher: Any, variant: tuple[Any, ...]) -> Any:
         return dispatcher
     from numba.core.caching import FunctionCache, IndexDataCacheFile
 
-    full_key, tag = (key, SOURCES_HASH), key[:20]
+    full_key, tag = (key, SOURCES_HASH, NAMES), key[:20]
 
     class VariantCache(FunctionCache):
         def __init__(self, py_func: Any) -> None:
@@ -109,5 +115,8 @@ def sources_hash(folders: tuple[Path, ...] = SOURCES) -> str:
     return digest.hexdigest()
 
 
+NAMES = "names apart"
+"""Loops saved before `lanekeep_env.compiled` kept each process's function names apart could
+be linked to another loop's code when loaded beside it: this tag keys them out."""
 SOURCES_HASH = sources_hash()
 """The sources as they were imported: a file edited later is not what this process runs."""

@@ -136,3 +136,35 @@ def test_a_process_whose_sources_changed_since_import_saves_no_loop(tmp_path):
     env.pop("LANEKEEP_NO_CACHE", None)
     subprocess.run([sys.executable, "-c", EDITED_SINCE_IMPORT], env=env, check=True)
     assert not any(tmp_path.rglob("*.nbc"))  # compiled and run, not saved under the new sources
+
+
+RUN_CELLS = textwrap.dedent(
+    """
+    import json, sys
+    from agents import evaluation
+    rows = {}
+    for flt in sys.argv[1:]:
+        cell = evaluation.Cell(filter=flt, steer_rate_max=2.0, episodes=40)
+        row = evaluation.summarize(cell, evaluation.evaluate(cell, path="fused"))
+        rows[flt] = [row["violations"], row["filter_active_fraction"], row["min_h"]]
+    print(json.dumps(rows))
+    """
+)
+
+
+@pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
+def test_two_loops_saved_by_two_processes_load_side_by_side_in_a_third(tmp_path):
+    """numba names a function `qualname$N` with a per-process counter: without distinct names
+    per process, the second cached loop loaded here was linked to the first's code (a fused
+    LCCBF cell returned the unfiltered car's statistics)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "LANEKEEP_NUM_THREADS": "1"}
+    env.pop("LANEKEEP_NO_CACHE", None)
+
+    def run(*filters: str) -> dict:
+        command = [sys.executable, "-c", RUN_CELLS, *filters]
+        out = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+        return json.loads(out.stdout.splitlines()[-1])
+
+    compiled_apart = {**run("none"), **run("lccbf")}  # each compiled, and saved, alone
+    assert compiled_apart["lccbf"][0] == 0 < compiled_apart["none"][0]
+    assert run("none", "lccbf") == compiled_apart  # both loaded from the cache
