@@ -58,6 +58,39 @@ def check_arguments(owner: str, barrier: str, params: dict[str, Any], options: t
     checks.known_names(owner, params, groups)
 
 
+def options_given(
+    follow_car: bool | None,
+    params: dict[str, Any],
+    model: str,
+    tyres: object,
+    sampled: object = True,
+    feedforward: object = "full",
+    margin: object = 0.0,
+    instants: object = None,
+    disturbance_bound: object = 0.0,
+    disturbance_channel: object = None,
+    steer_rate_max: object = None,
+    issf_epsilon: object = None,
+    issf_lambda: object = 0.0,
+) -> dict[str, bool]:
+    """Which of a wrapper's design options were given off their defaults, for `given_design`
+    (a design holds them all); ``follow_car`` None where the wrapper has none (a vector one)."""
+    return {
+        "sampled": sampled is not True,
+        "feedforward": feedforward != "full",
+        "margin": bool(margin),
+        **({} if follow_car is None else {"follow_car": follow_car}),
+        "params": bool(params),
+        "model": model != "linear" or tyres is not None,
+        "instants": instants is not None,
+        "disturbance_bound": bool(disturbance_bound),
+        "disturbance_channel": disturbance_channel is not None,
+        "steer_rate_max": steer_rate_max is not None,
+        "issf_epsilon": issf_epsilon is not None,
+        "issf_lambda": bool(issf_lambda),
+    }
+
+
 def given_design(
     design: object, owner: str, barrier: str, car: Any, given: dict[str, bool]
 ) -> FilterDesign:

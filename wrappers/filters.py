@@ -55,6 +55,7 @@ from wrappers.arguments import (
     filter_tyres,
     given_design,
     given_type,
+    options_given,
     tyres_argument,
 )
 
@@ -139,20 +140,23 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         if not hasattr(type(self), "barrier_name"):
             raise TypeError(f"{type(self).__name__} names no barrier: use one of {list(FILTERS)}")
         check_arguments(type(self).__name__, self.barrier_name, params, OPTIONS)
-        arguments: dict[str, Any] = {
+        design_options: dict[str, Any] = {
             "sampled": sampled,
             "feedforward": feedforward,
             "margin": margin,
-            "true_state": true_state,
-            "follow_car": follow_car,
-            "model": model,
-            "tyres": tyres_argument(tyres),
             "instants": instants,
             "disturbance_bound": disturbance_bound,
             "disturbance_channel": disturbance_channel,
             "steer_rate_max": steer_rate_max,
             "issf_epsilon": issf_epsilon,
             "issf_lambda": issf_lambda,
+        }
+        arguments: dict[str, Any] = {
+            **design_options,
+            "true_state": true_state,
+            "follow_car": follow_car,
+            "model": model,
+            "tyres": tyres_argument(tyres),
             **params,
         }
         if design is not None:  # the spec rebuilds the filter with this very design, from JSON
@@ -167,36 +171,16 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         self._own_tyres = tyres is not None  # else the car's, which follow_car follows
         self._options: dict[str, Any] = {
             "tyres": filter_tyres(type(self).__name__, model, tyres, self.car),
-            "sampled": sampled,
             "overrides": params,
-            "feedforward": feedforward,
-            "margin": margin,
-            "instants": instants,
-            "disturbance_bound": disturbance_bound,
+            **design_options,
             "disturbance_channel": channel_of(disturbance_channel, self.car),
-            "steer_rate_max": steer_rate_max,
-            "issf_epsilon": issf_epsilon,
-            "issf_lambda": issf_lambda,
             "owner": type(self).__name__,
             "road_curvature": self.car.road_curvature,
         }
         if design is None:
             self.design = design_filter(*self._design_for(self.car.params), **self._options)
         else:
-            given = {
-                "sampled": sampled is not True,
-                "feedforward": feedforward != "full",
-                "margin": bool(margin),
-                "follow_car": self.follow_car,
-                "params": bool(params),
-                "model": model != "linear" or tyres is not None,
-                "instants": instants is not None,
-                "disturbance_bound": bool(disturbance_bound),
-                "disturbance_channel": disturbance_channel is not None,
-                "steer_rate_max": steer_rate_max is not None,
-                "issf_epsilon": issf_epsilon is not None,
-                "issf_lambda": bool(issf_lambda),
-            }
+            given = options_given(self.follow_car, params, model, tyres, **design_options)
             self.design = given_design(
                 design, type(self).__name__, self.barrier_name, self.car, given
             )

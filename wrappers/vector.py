@@ -89,20 +89,19 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         super().__init__(env)
         self.car: LaneKeepLagVectorEnv = lane_keep_cars(env, type(self).__name__)
         own_tyres = arguments.filter_tyres(type(self).__name__, model, tyres, self.car)
+        design_options: dict[str, Any] = {
+            "sampled": sampled,
+            "feedforward": feedforward,
+            "margin": margin,
+            "instants": instants,
+            "disturbance_bound": disturbance_bound,
+            "disturbance_channel": disturbance_channel,
+            "steer_rate_max": steer_rate_max,
+            "issf_epsilon": issf_epsilon,
+            "issf_lambda": issf_lambda,
+        }
         if design is not None:
-            given = {
-                "sampled": sampled is not True,
-                "feedforward": feedforward != "full",
-                "margin": bool(margin),
-                "params": bool(params),
-                "model": model != "linear" or tyres is not None,
-                "instants": instants is not None,
-                "disturbance_bound": bool(disturbance_bound),
-                "disturbance_channel": disturbance_channel is not None,
-                "steer_rate_max": steer_rate_max is not None,
-                "issf_epsilon": issf_epsilon is not None,
-                "issf_lambda": bool(issf_lambda),
-            }
+            given = arguments.options_given(None, params, model, tyres, **design_options)
             self.design = arguments.given_design(
                 design, type(self).__name__, self.single.barrier_name, self.car, given
             )
@@ -112,19 +111,14 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 self.car.params,
                 self.car.dt,
                 self.car.u_max,
-                sampled=sampled,
                 owner=type(self).__name__,
                 overrides=params,
                 road_curvature=self.car.road_curvature,
-                feedforward=feedforward,
-                margin=margin,
                 tyres=own_tyres,
-                instants=instants,
-                disturbance_bound=disturbance_bound,
-                disturbance_channel=arguments.channel_of(disturbance_channel, self.car),
-                steer_rate_max=steer_rate_max,
-                issf_epsilon=issf_epsilon,
-                issf_lambda=issf_lambda,
+                **{
+                    **design_options,
+                    "disturbance_channel": arguments.channel_of(disturbance_channel, self.car),
+                },
             )
         arguments.check_rate_for(type(self).__name__, self.design, self.car)
         if compiled is not None:

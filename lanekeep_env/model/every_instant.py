@@ -38,7 +38,6 @@ sends what the one-step sampled filter sends and reports `singular`.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -47,10 +46,11 @@ from numpy.typing import NDArray
 from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import dynamics, gusts, issf, rate_limit, safety
+from lanekeep_env.model import dynamics, gusts, issf, lane, linear, rate_limit, safety
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.issf import Issf
+from lanekeep_env.model.linear import QuadraticBarrier
 from lanekeep_env.model.safety import FilterOutput
 
 Array = NDArray[np.float64]
@@ -58,17 +58,14 @@ MAX_INSTANTS = 1024
 """The most instants a hold may be checked at: beyond, the margin is already negligible."""
 
 
-class QuadraticForm(NamedTuple):
-    """`B(x) = x'Qx + q'x + d` of a barrier, in the state `(y_R, psi, e)`."""
+def quadratic_form(value: BarrierValue, p: Params) -> QuadraticBarrier:
+    """The barrier as `B(x) = x'Qx + q'x + d` in the state `(y_R, psi, e)`: `Q`, `q` and `d`
+    from its values at 0, at `+-` the unit vectors and at their pairwise sums, exact for a
+    quadratic up to rounding (memoised on `p`)."""
+    return p.derived(("quadratic_form", value), _quadratic_form, value, p)
 
-    Q: Array
-    q: Array
-    d: float
 
-
-def quadratic_form(value: BarrierValue, p: Params) -> QuadraticForm:
-    """`Q`, `q` and `d` of a barrier from its values at 0, at `+-` the unit vectors and at their
-    pairwise sums: exact for a quadratic, up to rounding."""
+def _quadratic_form(value: BarrierValue, p: Params) -> QuadraticBarrier:
 
     def at(*entries: tuple[int, float]) -> float:
         x = [0.0, 0.0, 0.0]
@@ -85,7 +82,7 @@ def quadratic_form(value: BarrierValue, p: Params) -> QuadraticForm:
         for j in range(i + 1, 3):
             both = at((i, 1.0), (j, 1.0))
             Q[i, j] = Q[j, i] = (both - at((i, 1.0)) - at((j, 1.0)) + d) / 2.0
-    return QuadraticForm(Q, q, d)
+    return QuadraticBarrier(Q, q, d)
 
 
 def hold_box(
@@ -101,15 +98,13 @@ def hold_box(
     the model (2)) `e = u` and its rates are not defined: they are 0 here, and a barrier that
     reads `e` is refused by `curvature_bound`.
     """
-    a, b, c, d = p.lane_cbf_coefficients
-    det = a * c - b * b / 4.0  # of the ellipse's matrix -[[c, b/2], [b/2, a]]: positive
+    y_most, psi_most = lane.lane_extents(p)
     drift = gust.bound if gust.channel == "lateral_velocity" else 0.0
     yaw = gust.bound - drift
     E = u_max
     turn = p.V * E / p.l + yaw  # |dpsi/dt|
-    # h = c y^2 + b y psi + a psi^2 + d >= 0: |y| <= sqrt(d (-a) / det), |psi| <= sqrt(d (-c) / det)
-    P = math.sqrt(d * -c / det) + turn * dt
-    Y = math.sqrt(d * -a / det) + (p.V * P + drift) * dt
+    P = float(psi_most) + turn * dt
+    Y = float(y_most) + (p.V * P + drift) * dt
     x = np.array([Y, P, E])
     rate = 2.0 * E / p.xi if p.xi > 0.0 else 0.0  # |u - e| / xi
     x_dot = np.array([p.V * P + drift, turn, rate])
@@ -239,8 +234,10 @@ def every_instant_command(
     low, high = np.maximum(low, box_low), np.minimum(high, box_high)
     feasible &= low <= high
     u_saturated = np.clip(u_d, -u_max, u_max)
-    fallback = safety.sampled_filter_command(value, state, u_d, p, u_max, dt)[1].u
-    u = np.where(feasible, np.clip(u_saturated, low, np.maximum(low, high)), fallback)
+    u = np.clip(u_saturated, low, np.maximum(low, high))
+    if not np.all(feasible):  # the one-step filter's command, only where it is sent
+        fallback = safety.sampled_filter_command(value, state, u_d, p, u_max, dt)[1].u
+        u = np.where(feasible, u, fallback)
     out = FilterOutput(u, u != u_saturated, ~feasible)
     h = b_now[..., 0]
     if not ops.is_batch(components[0]):
@@ -253,8 +250,9 @@ def _issf_rise(
 ) -> Array:
     """`(1 - exp(-gamma tau_j)) / gamma * (L_E B)^2 / eps(B)` at each instant: the term
     (ISSf) of `issf`, held over the hold."""
-    form = p.derived(("quadratic_form", value), quadratic_form, value, p)
-    slope = issf.channel_slope(issf.gradient_at(form.Q, form.q, now), robust.channel)
+    form = quadratic_form(value, p)
+    gradient = linear.quadratic_gradient(form.Q, form.q, np.concatenate(now, axis=-1))
+    slope = issf.channel_slope(gradient, robust.channel)[..., None]  # a column, as `now`
     return (1.0 - held.decay) / p.gamma * issf.term(slope, b_now, robust)
 
 

@@ -21,6 +21,7 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DISTURBANCE_MAX
 from lanekeep_env.core.ops import Components
 from lanekeep_env.core.params import Params
+from lanekeep_env.model import lane
 from lanekeep_env.model.vehicle import CHANNELS
 
 Array = NDArray[np.float64]
@@ -47,9 +48,9 @@ def buffer(p: Params, gust: Gust) -> float:
     `b y + 2a psi` on the yaw rate, and a linear form `g` peaks on the ellipse
     `[y psi] N [y psi]' <= d` at `sqrt(d g' N^-1 g)`.
     """
-    a, b, c, d = p.lane_cbf_coefficients
+    a, b, c, _ = p.lane_cbf_coefficients
     g = np.array([2.0 * c, b] if gust.channel == "lateral_velocity" else [b, 2.0 * a])
-    N = -np.array([[c, b / 2.0], [b / 2.0, a]])
+    N, d = lane.lane_ellipse(p)
     return float(p.xi * gust.bound * math.sqrt(d * g @ np.linalg.solve(N, g)))
 
 

@@ -31,7 +31,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import checks
-from lanekeep_env.core.ops import Components
 from lanekeep_env.model.vehicle import CHANNELS
 
 Array = NDArray[np.float64]
@@ -50,10 +49,10 @@ class Issf(NamedTuple):
     channel: str = "lateral_velocity"
 
 
-def channel_slope(gradient: Components, channel: str) -> Array:
-    """`L_E B = dB/dx . E`: the gradient's `y_R` entry on the lateral velocity, `psi` on the
-    yaw rate."""
-    return np.asarray(gradient[0] if channel == CHANNELS[0] else gradient[1])
+def channel_slope(gradient: Array, channel: str) -> Array:
+    """`L_E B = dB/dx . E` from the gradient `(..., 3)` (`linear.quadratic_gradient`): its
+    `y_R` entry on the lateral velocity, `psi` on the yaw rate."""
+    return np.asarray(gradient[..., 0] if channel == CHANNELS[0] else gradient[..., 1])
 
 
 def term(slope: Array, b_now: Array, issf: Issf) -> Array:
@@ -93,10 +92,3 @@ def check_issf(
             f"disturbance_bound={bound} gives one: give one or the other"
         )
     return Issf(epsilon, lam, checks.choice("disturbance_channel", channel, CHANNELS))
-
-
-def gradient_at(Q: Array, q: Array, now: Components) -> Components:
-    """`2 Q x + q` of a quadratic barrier at the states `now` (each component an array)."""
-    return tuple(
-        2.0 * (Q[i, 0] * now[0] + Q[i, 1] * now[1] + Q[i, 2] * now[2]) + q[i] for i in range(3)
-    )

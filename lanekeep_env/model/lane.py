@@ -158,10 +158,21 @@ def _sampling_box(init_set: str, p: Params, u_max: float, tyres: Tyres | None) -
         return tyre_lane.sampling_box(p, own, u_max)
     if init_set == "box":
         return np.minimum(BOX_HALF_WIDTHS, [np.inf, np.inf, u_max])
-    a, b, c, d = p.lane_cbf_coefficients
-    quadratic_form = -np.array([[c, b / 2.0], [b / 2.0, a]])  # h = d - x^T M x, x = (y_R, psi)
-    extents = np.sqrt(d * np.diag(np.linalg.inv(quadratic_form)))
+    extents = lane_extents(p)
     return np.array([extents[0], extents[1], u_max])
+
+
+def lane_ellipse(p: Params) -> tuple[Array, float]:
+    """`(M, d)` with `h = d - x'M x` of (13), `x = (y_R, psi)`: `h >= 0` is the ellipse
+    `x'M x <= d` (`M` positive definite)."""
+    a, b, c, d = p.lane_cbf_coefficients
+    return -np.array([[c, b / 2.0], [b / 2.0, a]]), d
+
+
+def lane_extents(p: Params) -> Array:
+    """`(max |y_R|, max |psi|)` over the ellipse `h >= 0`: `sqrt(d diag(M^-1))`."""
+    M, d = lane_ellipse(p)
+    return np.sqrt(d * np.diag(np.linalg.inv(M)))
 
 
 SET_NAMES = {

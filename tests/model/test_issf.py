@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, every_instant, issf, lane, safety
+from lanekeep_env.model import barriers, every_instant, issf, lane, linear, safety
 from lanekeep_env.model.design import design_filter
 from lanekeep_env.model.design_json import from_json, to_json
 
@@ -22,8 +22,7 @@ def test_the_slope_is_the_barriers_derivative_along_the_channel(channel):
     p, value = Params(), barriers.lccbf_value
     form = every_instant.quadratic_form(value, p)
     x = lane.sample_initial_states("lccbf", 50, np.random.default_rng(0), p, U_MAX)
-    now = tuple(x.T)
-    slope = issf.channel_slope(issf.gradient_at(form.Q, form.q, now), channel)
+    slope = issf.channel_slope(linear.quadratic_gradient(form.Q, form.q, x), channel)
     unit = np.array([1.0, 0.0, 0.0] if channel == "lateral_velocity" else [0.0, 1.0, 0.0])
     step = 1e-6
     numeric = (value(x + step * unit, p) - value(x - step * unit, p)) / (2 * step)
@@ -64,7 +63,7 @@ def test_theorem_the_floor_holds_in_continuous_time_on_model_3(epsilon, lam, siz
     h, worst, clean = 1e-4, np.inf, np.ones(len(x), dtype=bool)
     for _ in range(round(1.5 / h)):
         barrier = method.with_lie(x, p)
-        gradient = issf.gradient_at(form.Q, form.q, tuple(x.T))
+        gradient = linear.quadratic_gradient(form.Q, form.q, x)
         slope = issf.channel_slope(gradient, channel)
         shifted = barrier._replace(lf=barrier.lf - issf.term(slope, barrier.h, term))
         out = safety.safety_filter(np.full(len(x), 1.5), shifted, p.gamma, 5.0)
