@@ -1,4 +1,4 @@
-"""The robustness map's rate and gust axes with #22's remedies beside today's LCCBF.
+"""The robustness map's rate and gust axes, and curve-jump, with the remedies beside today's LCCBF.
 
 The settings, starts and controller groups of ``scripts/robustness.py`` (the car at Table I,
 V = 10 m/s, dt = 0.01 s; ``--episodes`` from S_lc ∩ S~ under the nominal controller (4) and as
@@ -6,11 +6,13 @@ many under the adversarial commands): on the `rate` axis (2, 1, 0.5 rad/s) today
 every-instant LCCBF given the car's limit (``steer_rate_max=``); on the `disturbance` axis
 (gusts of 0.1, 0.2, 0.5 m/s) today's LCCBF, the every-instant LCCBF given the gusts' bound
 (``disturbance_bound=``) and the one with the input-to-state-safe term (``issf_epsilon=0.1``,
-not given the bound). All start in S_lc ∩ S~, as the map's rows do, not in a remedy's own
-smaller set (docs/guarantees.md measures them from there). Writes ``--out`` and prints the
-table of docs/robustness.md.
+not given the bound); and on a road axis the map does not have, ``curve-jump`` at dt = 0.01 and
+0.05 s, today's LCCBF and the every-instant LCCBF that previews the road 0.3 s ahead
+(``preview=``). All start in S_lc ∩ S~, as the map's rows do, not in a remedy's own smaller set
+(docs/guarantees.md measures them from there). Writes ``--out`` and prints the table of
+docs/robustness.md.
 
-    python scripts/remedies.py [--episodes 10000] [--axes rate disturbance]
+    python scripts/remedies.py [--episodes 10000] [--axes rate disturbance curve-jump]
 """
 
 from __future__ import annotations

@@ -36,3 +36,16 @@ def box_corners(state: np.ndarray, p: Params) -> np.ndarray:
     y, psi, _ = state
     corners = [(s, q) for s in (p.l + p.l_f, -p.l_r) for q in (p.w / 2, -p.w / 2)]
     return np.array([y + s * np.sin(psi) + q * np.cos(psi) for s, q in corners])
+
+
+def command_pattern(
+    pattern: str, n: int, dt: float, steps: int, rng: np.random.Generator
+) -> list[np.ndarray]:
+    """``steps`` nominal commands for ``n`` cars beyond a steering limit of 1: full lock either
+    way (``"lock"``), bang-bang every 0.3 s (``"bang-bang"``), or uniform random."""
+    sign = rng.choice([-1.0, 1.0], size=n)
+    if pattern == "lock":
+        return [sign * 1.5] * steps
+    if pattern == "bang-bang":
+        return [sign * 1.5 * (-1.0) ** (k * dt // 0.3) for k in range(steps)]
+    return [rng.uniform(-1.5, 1.5, n) for _ in range(steps)]

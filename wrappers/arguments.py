@@ -11,6 +11,8 @@ from typing import Any
 from lanekeep_env.core import checks
 from lanekeep_env.model import design_json
 from lanekeep_env.model.design import FILTER_MODELS, RULES, FilterDesign
+from lanekeep_env.model.every_instant import check_road_margins
+from lanekeep_env.model.preview import check_preview_road
 from lanekeep_env.model.vehicle import CHANNELS, TYRE_RANGES, Tyres, tyres_of
 
 
@@ -39,6 +41,7 @@ OPTIONS = (
     "steer_rate_max",
     "issf_epsilon",
     "issf_lambda",
+    "preview",
     "design",
 )
 """The keyword options of a filter beside its gains and model symbols."""
@@ -72,6 +75,7 @@ def options_given(
     steer_rate_max: object = None,
     issf_epsilon: object = None,
     issf_lambda: object = 0.0,
+    preview: object = None,
 ) -> dict[str, bool]:
     """Which of a wrapper's design options were given off their defaults, for `given_design`
     (a design holds them all); ``follow_car`` None where the wrapper has none (a vector one)."""
@@ -88,6 +92,7 @@ def options_given(
         "steer_rate_max": steer_rate_max is not None,
         "issf_epsilon": issf_epsilon is not None,
         "issf_lambda": bool(issf_lambda),
+        "preview": preview is not None,
     }
 
 
@@ -110,6 +115,11 @@ def given_design(
             f"{owner}: design keeps a lane of y_max={design.params.y_max:.4g} m, wider than "
             f"this road's lane narrowed for its curvature ({lane:.4g} m): design it with "
             f"road_curvature={car.road_curvature:g}"
+        )
+    if design.instants is not None and design.preview is None and car.course.curved:
+        raise ValueError(
+            f"{owner}: design has instants={design.instants} and no preview=, so it predicts a "
+            "straight road; design it with road_curvature= and preview= for this curved one"
         )
     if design.tyres is not None:
         filter_tyres(owner, "dynamic", design.tyres, car)  # the car has a chassis to read
@@ -175,3 +185,13 @@ def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
             f"{owner}: steer_rate_max={design.rate} is faster than the car's motor "
             f"(steer_rate_max={limit}); give the car's limit or a slower one"
         )
+
+
+def check_preview_for(owner: str, design: FilterDesign, car: Any) -> None:
+    """A ValueError where the design previews farther than the road the env's episodes drive
+    (`lanekeep_env.envs.course.Course.length`), or where on this road its margins leave it no
+    state (`lanekeep_env.model.preview.check_road_margins`)."""
+    course = car.course
+    check_preview_road(owner, design.preview, design.params.V, course.length)
+    if design.preview is not None and course.curved:
+        check_road_margins(owner, design, course.kappa_max, course.slope_max)

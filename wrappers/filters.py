@@ -51,6 +51,7 @@ from wrappers.arguments import (
     channel_of,
     chassis_of,
     check_arguments,
+    check_preview_for,
     check_rate_for,
     filter_tyres,
     given_design,
@@ -88,8 +89,8 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             ``model="dynamic"``.
         instants: None (default) for the condition at the hold's end; a count, e.g. 16, for
             the filter that keeps its barrier and the lane's ``h`` >= 0 at every instant of
-            the hold (`lanekeep_env.model.every_instant`: proven on model (3), straight roads;
-            run in numpy).
+            the hold (`lanekeep_env.model.every_instant`: proven on model (3), and on the
+            small-angle model of a curved road with ``preview``; run in numpy).
         disturbance_bound: with ``instants``, the largest disturbance (m/s, or rad/s on the yaw
             rate) the filter withstands, held over each hold: LCCBF then keeps ``h_lc`` above
             a buffer that keeps the lane's ``h`` >= 0 whatever the disturbance within it
@@ -102,12 +103,17 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         issf_epsilon: with ``instants``, ``eps_0`` of the tunable input-to-state-safe term for
             a disturbance of unknown bound on ``disturbance_channel``
             (`lanekeep_env.model.issf`); None by default. ``issf_lambda``: its ``lam`` (0).
+        preview: with ``instants`` on a curved road (where they need it), how far ahead the
+            filter previews the curvature, s (`lanekeep_env.model.preview`): its barrier
+            reads the steering beyond the mean curvature of the next ``V preview`` metres,
+            so that it turns before a curvature jump. None by default.
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form
             (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
             of designing one here: then ``sampled``, ``feedforward``, ``margin``,
             ``instants``, ``disturbance_bound``, ``disturbance_channel``, ``steer_rate_max``,
-            ``issf_epsilon``, ``issf_lambda``, ``follow_car`` and ``params`` are its own and
+            ``issf_epsilon``, ``issf_lambda``, ``preview``, ``follow_car`` and ``params`` are
+            its own and
             may not be given. It must be this filter's barrier, for the car's control period
             and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
@@ -134,6 +140,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         steer_rate_max: float | None = None,
         issf_epsilon: float | None = None,
         issf_lambda: float = 0.0,
+        preview: float | None = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -150,6 +157,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "steer_rate_max": steer_rate_max,
             "issf_epsilon": issf_epsilon,
             "issf_lambda": issf_lambda,
+            "preview": preview,
         }
         arguments: dict[str, Any] = {
             **design_options,
@@ -186,6 +194,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             )
             self._designed_for = self.car.params
         check_rate_for(type(self).__name__, self.design, self.car)
+        check_preview_for(type(self).__name__, self.design, self.car)
         self._warned_singular = False
         self._active = False  # whether the last command was changed, for render()
         self._compiled_for: tuple[Any, Any] = (None, None)  # a design and its compiled filter

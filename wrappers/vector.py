@@ -58,6 +58,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         steer_rate_max: float | None = None,
         issf_epsilon: float | None = None,
         issf_lambda: float = 0.0,
+        preview: float | None = None,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -77,6 +78,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             "steer_rate_max",
             "issf_epsilon",
             "issf_lambda",
+            "preview",
             "design",
         )
         if "follow_car" in params:
@@ -99,6 +101,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             "steer_rate_max": steer_rate_max,
             "issf_epsilon": issf_epsilon,
             "issf_lambda": issf_lambda,
+            "preview": preview,
         }
         if design is not None:
             given = arguments.options_given(None, params, model, tyres, **design_options)
@@ -121,6 +124,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 },
             )
         arguments.check_rate_for(type(self).__name__, self.design, self.car)
+        arguments.check_preview_for(type(self).__name__, self.design, self.car)
         if compiled is not None:
             checks.flag("compiled", compiled)
         if compiled and self.design.instants is not None:  # whether numba is there or not

@@ -22,6 +22,7 @@ from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import FILTER_CHOICES, FILTER_MODELS, FilterDesign, design_filter
+from lanekeep_env.model.preview import check_preview_road
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.model.vehicle import TYRES, Tyres
 from lanekeep_env.road.centerline import KAPPA_MAX
@@ -106,8 +107,8 @@ class Cell:
             car's.
         V_filter: the speed the filter assumes, m/s; None: the car's.
         instants: None, or the every-instant filter's count of instants a hold
-            (`lanekeep_env.model.every_instant`; sampled, model (3), straight roads; the numpy
-            path).
+            (`lanekeep_env.model.every_instant`; sampled, model (3); on a curved road with
+            `preview`; the numpy path).
         disturbance_bound: the disturbance the every-instant filter withstands, on the cell's
             `disturbance_channel` (m/s or rad/s); None: none (LCCBF and the lag-free CBF, with
             `instants`).
@@ -117,6 +118,9 @@ class Cell:
         issf_epsilon: `eps_0` of the every-instant filter's input-to-state-safe term, for the
             cell's disturbance of a bound the filter is not given (`lanekeep_env.model.issf`);
             None: none. `issf_lambda`: its `lam` (0: constant).
+        preview: how far ahead (s) the every-instant filter on a curved road previews the
+            curvature (`lanekeep_env.model.preview`); None: none (with `instants`, which need
+            it on a curved road).
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -158,6 +162,7 @@ class Cell:
     filter_steer_rate_max: float | None = None
     issf_epsilon: float | None = None
     issf_lambda: float = 0.0
+    preview: float | None = None
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -178,7 +183,9 @@ class Cell:
         self._check_xi_filter()
         self._check_filter_model()
         car = self.car()  # validates the car's parameters, dt and model as the env does
-        self.design()  # validates the margin before the set narrowed by it
+        design = self.design()  # validates the margin before the set narrowed by it
+        if design is not None:
+            check_preview_road("Cell", design.preview, design.params.V, car.course.length)
         if self.start_margin is not None:  # the same rule as a filter's margin
             design_filter("lccbf", car.params, car.dt, car.u_max, margin=self.start_margin)
         lane.check_init_set(self.init_set, car.course.within(self.starts_within), car.u_max)
@@ -235,7 +242,13 @@ class Cell:
             )
         if self.filter_tyres is not None and not dynamic:
             raise ValueError(f"filter_tyres={self.filter_tyres!r} needs filter_model='dynamic'")
-        for name in ("instants", "disturbance_bound", "filter_steer_rate_max", "issf_epsilon"):
+        for name in (
+            "instants",
+            "disturbance_bound",
+            "filter_steer_rate_max",
+            "issf_epsilon",
+            "preview",
+        ):
             if getattr(self, name) is not None and self.filter == "none":
                 raise ValueError(f"{name}={getattr(self, name)!r}: filter='none' takes none")
         if self.issf_lambda != 0.0 and self.filter == "none":
@@ -329,6 +342,7 @@ class Cell:
             steer_rate_max=self.filter_steer_rate_max,
             issf_epsilon=self.issf_epsilon,
             issf_lambda=self.issf_lambda,
+            preview=self.preview,
             **self._gust(),
         )
 

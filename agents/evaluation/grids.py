@@ -77,10 +77,13 @@ def filter_bound(args: argparse.Namespace, plant_kw: dict[str, Any], flag: str) 
     return plant_kw[flag] if given == "same" else given
 
 
-def every_instant_kwargs(args: argparse.Namespace, plant_kw: dict[str, Any]) -> dict[str, Any]:
-    """A filter's every-instant options in a cell: its instants, and what it is given of the
-    cell's disturbance and rate limit."""
+def every_instant_kwargs(
+    args: argparse.Namespace, plant_kw: dict[str, Any], rd: RoadSpec
+) -> dict[str, Any]:
+    """A filter's every-instant options in a cell on road ``rd``: its instants, what it is
+    given of the cell's disturbance and rate limit, and its preview (on a curved road)."""
     return {
+        "preview": args.preview if roads.is_curved(rd) else None,
         "instants": args.instants,
         "disturbance_bound": filter_bound(args, plant_kw, "disturbance"),
         "filter_steer_rate_max": filter_bound(args, plant_kw, "steer_rate_max"),
@@ -103,10 +106,11 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     own = args.margin != [0.0] or args.true_state or args.gamma != [None]
     own = own or args.instants is not None or args.disturbance_bound is not None
     own = own or args.filter_steer_rate_max is not None or args.issf_epsilon is not None
+    own = own or args.preview is not None
     if own and set(args.filters) == {"none"}:
         raise ValueError(
             "--margin, --gamma, --instants, --disturbance-bound, --filter-steer-rate-max, "
-            "--issf-epsilon and --true-state are a filter's: add one to --filters"
+            "--issf-epsilon, --preview and --true-state are a filter's: add one to --filters"
         )
     if args.path == "fused":
         if args.instants is not None:
@@ -167,7 +171,7 @@ def controller_cells(
             margin=margin,
             gamma=gamma,
             true_state=args.true_state and filt != "none",
-            **({} if filt == "none" else every_instant_kwargs(args, plant_kw)),
+            **({} if filt == "none" else every_instant_kwargs(args, plant_kw, rd)),
             filter_model=fm[0],
             filter_tyres=fm[1],
             **{**plant_kw, "tyres": plant_kw["tyres"] if model == "dynamic" else None},
@@ -205,8 +209,11 @@ def road_settings(args: argparse.Namespace) -> list[tuple[RoadSpec, float | None
             f"--radius {args.radius}: only a named curve has a radius (add --road); "
             "a road file gives its own curvature"
         )
-    if args.feedforward != ["full"] and not any(roads.is_curved(rd) for rd in every):
+    curved = any(roads.is_curved(rd) for rd in every)
+    if args.feedforward != ["full"] and not curved:
         raise ValueError(f"--feedforward {args.feedforward}: a straight road has none (add --road)")
+    if args.preview is not None and not curved:
+        raise ValueError(f"--preview {args.preview}: a straight road has none (add --road)")
     settings: list[tuple[RoadSpec, float | None, str]] = []
     for rd, radius, ff in itertools.product(every, args.radius, args.feedforward):
         if not roads.is_curved(rd):

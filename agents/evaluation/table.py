@@ -37,6 +37,7 @@ TABLE = [  # (title, key, format)
     ("f rate", "filter_steer_rate_max", "{}"),
     ("issf eps", "issf_epsilon", "{}"),
     ("issf lam", "issf_lambda", "{:g}"),
+    ("preview", "preview", "{}"),
     ("randomize", "randomize", "{}"),
     ("road", "road", "{}"),
     ("R", "radius", "{:g}"),

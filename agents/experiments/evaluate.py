@@ -156,7 +156,8 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="the every-instant filter: check each hold at this many instants, keeping the "
-        "filter's barrier and the lane's >= 0 at every instant (sampled, linear, straight)",
+        "filter's barrier and the lane's >= 0 at every instant (sampled, linear; on a curved "
+        "road with --preview)",
     )
     group.add_argument(
         "--disturbance-bound",
@@ -181,6 +182,13 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--issf-lambda", type=float, default=0.0, help="lam of eps(B) = eps_0 exp(lam B)"
+    )
+    group.add_argument(
+        "--preview",
+        type=float,
+        default=None,
+        help="with --instants on a curved road (which needs it), how far ahead the filter "
+        "previews the curvature, s",
     )
     group.add_argument(
         "--filter-model",

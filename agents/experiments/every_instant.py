@@ -22,6 +22,16 @@ CHECKS = 64
 """Instants inside each hold at which h_lc and h are checked (the hold's end included)."""
 
 
+HOLD_COLUMNS = [
+    ("states", lambda r: r["states"]),
+    ("min h_lc", lambda r: f"{r['min_h_lc']:+.2e}"),
+    ("min h", lambda r: f"{r['min_h']:+.2e}"),
+    ("active", lambda r: f"{r['active']:.3f}"),
+    ("singular", lambda r: f"{r['singular']:.4f}"),
+]
+"""The columns of a row of `worst_inside_holds`, for the scripts' tables."""
+
+
 def instants_for(dt: float, spacing: float) -> int:
     """The every-instant filter's count at period ``dt``: instants at most ``spacing`` s apart."""
     return max(1, math.ceil(dt / spacing - 1e-9))

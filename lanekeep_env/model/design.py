@@ -22,9 +22,18 @@ from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
 from lanekeep_env.core.ops import Scalar
 from lanekeep_env.core.params import MODEL_FIELDS, Params
-from lanekeep_env.model import barriers, every_instant, gusts, issf, rate_limit, safety, tyre_lane
+from lanekeep_env.model import (
+    barriers,
+    every_instant,
+    gusts,
+    issf,
+    rate_limit,
+    safety,
+    tyre_lane,
+)
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear_filter import QuadraticFilter
+from lanekeep_env.model.preview import RoadAhead, ahead_on, check_preview
 from lanekeep_env.model.vehicle import Tyres, tyres_of
 
 
@@ -93,7 +102,8 @@ class FilterDesign:
         instants: None (default) for the condition at the hold's end; a count of instants
             inside the hold at which the filter keeps its barrier and the lane's above the
             proven margin of [every_instant][lanekeep_env.model.every_instant], so that both
-            stay >= 0 at every instant (model (3), straight roads).
+            stay >= 0 at every instant (model (3); on a curved road, its small-angle model,
+            with `preview`).
         gust: the disturbance the every-instant filter is given, a bound on a channel
             ([Gust][lanekeep_env.model.gusts.Gust]); none by default.
         rate: None (default), or the steering-rate limit (rad/s) the every-instant filter's
@@ -101,6 +111,8 @@ class FilterDesign:
             ([rate_limit][lanekeep_env.model.rate_limit]).
         issf: None (default), or the input-to-state-safe term's gains for a disturbance of
             unknown bound ([Issf][lanekeep_env.model.issf.Issf]).
+        preview: None (default), or how far ahead (s) the every-instant filter on a curved
+            road previews the curvature ([preview][lanekeep_env.model.preview]).
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -114,6 +126,7 @@ class FilterDesign:
     gust: gusts.Gust = gusts.NO_GUST
     rate: float | None = None
     issf: Issf | None = None
+    preview: float | None = None
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
@@ -136,7 +149,9 @@ class FilterDesign:
         `design_filter` checks them."""
         who = "FilterDesign"
         if self.instants is not None:
-            every_instant.check_design(who, self.instants, self.sampled, self.tyres, 0)
+            every_instant.check_design(who, self.instants, self.sampled, self.tyres)
+        if self.preview is not None:  # a straight road's design has none: a curve's is checked
+            check_preview(who, self.preview, self.instants, curved=True)
         if self.gust != gusts.NO_GUST:
             gust = self.gust
             gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
@@ -195,7 +210,9 @@ class FilterDesign:
         if self.instants is not None:  # and for this one
             hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
             args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate, self.issf)
-            return every_instant.every_instant_command(self.method.value, state, u_d, *args)
+            return every_instant.every_instant_command(
+                self.method.value, state, u_d, *args, self._ahead(s, rd)
+            )
         if rd is None:
             return safety.filter_command(
                 self.method, state, u_d, self.params, self.u_max, self.hold
@@ -203,6 +220,18 @@ class FilterDesign:
         return safety.road_filter_command(
             self.method, state, s, rd, u_d, self.params, self.u_max, self.hold, self.feedforward
         )
+
+    def _ahead(self, s: Scalar, rd: road.Road | None) -> RoadAhead | None:
+        """The every-instant filter's road: None on a straight one; a ValueError where the
+        design, made for a straight road, has no preview for a curved one."""
+        if rd is None:
+            return None
+        if self.preview is None:
+            raise ValueError(
+                "this every-instant design has no preview= and predicts a straight road: "
+                "design it with road_curvature= and preview= for a curved one"
+            )
+        return ahead_on(rd, s, self.preview, self.params.V)
 
 
 def sampled_period_limit(p: Params) -> float:
@@ -246,6 +275,7 @@ def design_filter(
     steer_rate_max: float | None = None,
     issf_epsilon: float | None = None,
     issf_lambda: float = 0.0,
+    preview: float | None = None,
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -282,8 +312,8 @@ def design_filter(
             BSCBF, on straight roads.
         instants: None (default), or how many instants of each hold the filter checks, 1 to
             1024, keeping its barrier and the lane's >= 0 at every instant
-            ([every_instant][lanekeep_env.model.every_instant]): sampled filters on model (3)
-            and straight roads.
+            ([every_instant][lanekeep_env.model.every_instant]): sampled filters on model (3);
+            on a curved road with `preview`.
         disturbance_bound: the largest disturbance the every-instant filter is to withstand,
             m/s on the lateral velocity, rad/s on the yaw rate, held over each hold; 0 (default)
             for none. With `instants`, for LCCBF and the lag-free CBF
@@ -298,6 +328,9 @@ def design_filter(
             the lateral velocity, s on the yaw rate); with `instants`, not beside a
             `disturbance_bound` ([issf][lanekeep_env.model.issf]).
         issf_lambda: `lam >= 0` of `eps(B) = eps_0 exp(lam B)`; 0 (default): constant.
+        preview: None (default), or how far ahead the every-instant filter previews the
+            road's curvature, s in `(0, 10]`: needed by `instants` on a curved road, and only
+            there ([preview][lanekeep_env.model.preview]).
 
     Returns:
         The validated design; its `hold` is `dt` if `sampled`, else None.
@@ -311,7 +344,9 @@ def design_filter(
             in `u` one hold ahead; with `tyres`, a barrier, road or gain the tyre model does not
             take, or a car it cannot serve (see
             [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]); `instants`
-            out of its range, or beside `sampled=False`, `tyres` or a curved road; a
+            out of its range, or beside `sampled=False` or `tyres`, or on a curved road
+            without `preview`; a `preview` out of its range, without `instants` or on a
+            straight road; a
             `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier; a
             `steer_rate_max` out of its range, without `instants` or for the lag-free CBF.
         TypeError: `car` is not a Params, `overrides` is not a dict with string keys or names
@@ -349,12 +384,18 @@ def design_filter(
     if steer_rate_max is not None and instants is None:
         rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)  # says it needs them
     robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
+    ahead = check_preview(who, preview, instants, bool(road_curvature))
+    if instants is not None and feedforward != "full":
+        raise ValueError(
+            f"{who}: instants={instants} predict the hold with the whole road; "
+            f"feedforward={feedforward!r} is the one-step filter's"
+        )
     if instants is not None:
-        instants = every_instant.check_design(who, instants, sampled, tyres, road_curvature)
+        instants = every_instant.check_design(who, instants, sampled, tyres)
         every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
         return FilterDesign(
-            barrier, own, dt, u_max, feedforward, None, instants, gust, rate, robust
+            barrier, own, dt, u_max, feedforward, None, instants, gust, rate, robust, ahead
         )
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)

@@ -7,7 +7,8 @@ form without the key, written before the tyre model, reads so too) or every fiel
 ``instants`` None (a form without it reads so) or the every-instant filter's count, and
 ``gust`` None (no disturbance; so too without the key) or ``{"channel", "bound"}``, and
 ``rate`` None (so too without the key) or the steering-rate limit the filter respects, and
-``issf`` None (so too without the key) or ``{"epsilon", "lam", "channel"}``.
+``issf`` None (so too without the key) or ``{"epsilon", "lam", "channel"}``, and
+``preview`` None (so too without the key) or the every-instant filter's preview, s.
 `from_json` inverts `to_json` exactly (floats go through JSON's shortest round-trip repr) and
 checks every value, as `design_filter` would have.
 """
@@ -40,8 +41,9 @@ FIELDS = (
     "gust",
     "rate",
     "issf",
+    "preview",
 )
-OPTIONAL = ("tyres", "instants", "gust", "rate", "issf")
+OPTIONAL = ("tyres", "instants", "gust", "rate", "issf", "preview")
 """The keys of the form beside ``type``; all but ``OPTIONAL`` are required."""
 
 
@@ -61,6 +63,7 @@ def to_json(design: FilterDesign) -> dict[str, Any]:
         "gust": None if design.gust == NO_GUST else design.gust._asdict(),
         "rate": design.rate,
         "issf": None if design.issf is None else design.issf._asdict(),
+        "preview": design.preview,
     }
 
 
@@ -92,7 +95,12 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
         _gust_of(form.get("gust")),
         None if form.get("rate") is None else checks.real_number("design rate", form["rate"]),
         _issf_of(form.get("issf")),
+        _preview_of(form.get("preview")),
     )
+
+
+def _preview_of(preview: object) -> float | None:
+    return None if preview is None else checks.real_number("design preview", preview)
 
 
 def _instants_of(count: object, hold: float | None) -> int | None:

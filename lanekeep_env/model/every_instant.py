@@ -26,7 +26,15 @@ each barrier at each instant is concave in `d` too, and its least value over `[-
 `d = D` or `d = -D`: the filter asks every condition at both, exactly, and bounds `B''` with
 `d` in it.
 
-**Proven** (docs/guarantees.md): on the filter's model (3), on a straight road, under any
+**On a curved road** the hold is predicted on the small-angle model of the road, `x(tau) =
+Phi(tau) x_k + Gamma(tau) u + w(tau)` with the road's known offset `w`
+(`lanekeep_env.road.hold_offset_of`), and the filter's own barrier is read at the steering
+beyond the previewed curvature, `e - l kappa_P` (`preview`); each condition is the same
+concave quadratic in `u`, shifted, and the margins bound `B''` with the road's curvature and
+its rates in it.
+
+**Proven** (docs/guarantees.md): on the filter's model (3) on a straight road, or its
+small-angle model of a curved road with a preview, under any
 disturbance within the `Gust` held over each hold, from a state with `B >= eps_B`, `h >= eps_h`
 and `|e| <= u_max`, while the filter is feasible at every update, `B >= 0` and `h >= 0` at
 every instant of every hold, and both stay above their `eps` at the updates. The bounds on
@@ -38,19 +46,21 @@ sends what the one-step sampled filter sends and reports `singular`.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from lanekeep_env import road
 from lanekeep_env.core import checks, ops
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import dynamics, gusts, issf, lane, linear, rate_limit, safety
+from lanekeep_env.model import dynamics, gusts, issf, lane, linear, preview, rate_limit, safety
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear import QuadraticBarrier
+from lanekeep_env.model.preview import RoadAhead, RoadBounds
 from lanekeep_env.model.safety import FilterOutput
 
 Array = NDArray[np.float64]
@@ -86,40 +96,57 @@ def _quadratic_form(value: BarrierValue, p: Params) -> QuadraticBarrier:
 
 
 def hold_box(
-    p: Params, dt: float, u_max: float, gust: Gust = NO_GUST
+    p: Params, dt: float, u_max: float, gust: Gust = NO_GUST, on_road: RoadBounds | None = None
 ) -> tuple[Array, Array, Array]:
     """Bounds on `|x|`, `|dx/dt|` and `|d^2x/dt^2|` over a hold of `dt` on model (3), from any
     state with `h >= 0` and `|e| <= u_max`, under any `|u| <= u_max` and any `gust` held
-    over the hold.
+    over the hold; `on_road`: on the small-angle model of a curved road, with the third
+    component the own barrier's `e - l kappa_P` (`preview`).
 
     `h >= 0` puts `(y_R, psi)` in the ellipse of (13), within `|y_R| <= Y`, `|psi| <= P`; `e`
     moves from its start towards `u`, so `|e| <= u_max`; `dpsi/dt = V e / l (+ d)` and
-    `dy/dt = V psi (+ d)` then bound how far `psi` and `y_R` go in `dt`. Without lag (`xi = 0`,
-    the model (2)) `e = u` and its rates are not defined: they are 0 here, and a barrier that
-    reads `e` is refused by `curvature_bound`.
+    `dy/dt = V psi (+ d)` then bound how far `psi` and `y_R` go in `dt`. On a road,
+    `dpsi/dt` has `- V kappa`, `d^2 psi/dt^2` has `- V^2 kappa'` (almost everywhere), and
+    `e - l kappa_P` moves at `de/dt - l V kappa_P'` (`preview.reference_rates`). Without lag
+    (`xi = 0`, the model (2)) `e = u` and its rates are not defined: they are 0 here, and a
+    barrier that reads `e` is refused by `curvature_bound`.
     """
     y_most, psi_most = lane.lane_extents(p)
     drift = gust.bound if gust.channel == "lateral_velocity" else 0.0
     yaw = gust.bound - drift
+    kappa, slope = (0.0, 0.0) if on_road is None else on_road[:2]
+    rate_ref, curve_ref = (0.0, 0.0) if on_road is None else preview.reference_rates(on_road)
     E = u_max
-    turn = p.V * E / p.l + yaw  # |dpsi/dt|
+    turn = p.V * E / p.l + yaw + p.V * kappa  # |dpsi/dt|
     P = float(psi_most) + turn * dt
     Y = float(y_most) + (p.V * P + drift) * dt
-    x = np.array([Y, P, E])
+    x = np.array([Y, P, E + p.l * kappa])
     rate = 2.0 * E / p.xi if p.xi > 0.0 else 0.0  # |u - e| / xi
-    x_dot = np.array([p.V * P + drift, turn, rate])
-    x_ddot = np.array([p.V * turn, p.V / p.l * rate, rate / p.xi if p.xi > 0.0 else 0.0])
+    x_dot = np.array([p.V * P + drift, turn, rate + p.l * p.V * rate_ref])
+    e_ddot = rate / p.xi if p.xi > 0.0 else 0.0
+    x_ddot = np.array(
+        [
+            p.V * turn,
+            p.V / p.l * rate + p.V * p.V * slope,
+            e_ddot + p.l * p.V * p.V * curve_ref,
+        ]
+    )
     return x, x_dot, x_ddot
 
 
 def curvature_bound(
-    value: BarrierValue, p: Params, dt: float, u_max: float, gust: Gust = NO_GUST
+    value: BarrierValue,
+    p: Params,
+    dt: float,
+    u_max: float,
+    gust: Gust = NO_GUST,
+    on_road: RoadBounds | None = None,
 ) -> float:
     """`M >= |d^2 B/dt^2|` along every hold of `hold_box`, for the barrier `value`:
     `2 |x_dot|'|Q||x_dot| + (2 |Q||x| + |q|)' |x_ddot|`, from `B'' = 2 x_dot'Q x_dot +
     (2Qx + q)' x_ddot`."""
     form = quadratic_form(value, p)
-    x, x_dot, x_ddot = hold_box(p, dt, u_max, gust)
+    x, x_dot, x_ddot = hold_box(p, dt, u_max, gust, on_road)
     if p.xi == 0.0 and (np.any(form.Q[2] != 0.0) or form.q[2] != 0.0):
         raise ValueError("a barrier that reads e has no bounded rate on the lag-free model")
     Q = np.abs(form.Q)
@@ -214,19 +241,26 @@ def every_instant_command(
     gust: Gust = NO_GUST,
     rate: float | None = None,
     robust: Issf | None = None,
+    ahead: RoadAhead | None = None,
 ) -> tuple[Scalar, FilterOutput]:
     """`(B(x_k), filter output)`: `u_d` clipped into the commands that keep `B` and `h` above
     their margins at `count` instants of the hold (see the module), under every disturbance
     within `gust` held over the hold, within `rate`'s box (`rate_limit`), and with the floor
-    raised by the input-to-state-safe term `robust` (`issf`). One state `(3,)` with a float
-    `u_d`, or a batch `(N, 3)` with `(N,)`."""
+    raised by the input-to-state-safe term `robust` (`issf`). On a curved road, `ahead` is
+    the road and its preview (`preview`): the hold is predicted with the road's offset and
+    the own barrier read at `e - l kappa_P`. One state
+    `(3,)` with a float `u_d`, or a batch `(N, 3)` with `(N,)`."""
     components = unstack(state)
     y, psi, e = (np.asarray(x, dtype=np.float64)[..., None] for x in components)
     now: Components = (y, psi, e)  # a column: the instants run along the last axis
     held = instants(value, p, dt, count, u_max, gust)
+    free = dynamics.advance_linear(held.zoh, now, 0.0)  # each (N, count): the response at u = 0
+    present = None
+    if ahead is not None:
+        now, free, present, held = _on_road(value, now, free, held, p, dt, u_max, gust, ahead)
     b_now = np.asarray(value(now, p))
     rise = 0.0 if robust is None else _issf_rise(value, now, b_now, held, p, robust)
-    low, high, feasible = _commands_kept(value, now, b_now, held, p, gust.bound, rise)
+    low, high, feasible = _commands_kept(value, free, b_now, held, p, gust.bound, rise, present)
     box_low, box_high = np.full_like(low, -u_max), np.full_like(high, u_max)
     if rate is not None:  # the commands the rate-limited motor follows (`rate_limit`)
         reach_low, reach_high = rate_limit.command_box(e[..., 0], p, rate)
@@ -236,13 +270,81 @@ def every_instant_command(
     u_saturated = np.clip(u_d, -u_max, u_max)
     u = np.clip(u_saturated, low, np.maximum(low, high))
     if not np.all(feasible):  # the one-step filter's command, only where it is sent
-        fallback = safety.sampled_filter_command(value, state, u_d, p, u_max, dt)[1].u
-        u = np.where(feasible, u, fallback)
+        u = np.where(feasible, u, _one_step(value, components, u_d, p, u_max, dt, ahead))
     out = FilterOutput(u, u != u_saturated, ~feasible)
     h = b_now[..., 0]
     if not ops.is_batch(components[0]):
         return float(h), FilterOutput(float(u), bool(out.active), bool(out.singular))
     return h, out
+
+
+def _on_road(
+    value: BarrierValue,
+    now: Components,
+    free: Components,
+    held: Instants,
+    p: Params,
+    dt: float,
+    u_max: float,
+    gust: Gust,
+    ahead: RoadAhead,
+) -> tuple[Components, Components, Components, Instants]:
+    """The state, the free response (and the free response read at the present curvature,
+    `e - l kappa`) and the margins on the road `ahead`: `(y_R, psi)` moved by
+    the road's offset at each instant (`road.hold_offset_of`, exact on the small-angle
+    model), the steering read beyond the previewed curvature (`e - l kappa_P`), and the chord
+    margins for the road's sharpest curvature and fastest change of it (`preview.RoadBounds`)."""
+    s = np.asarray(ahead.s, dtype=np.float64)[..., None]
+    travel = p.V * dt * np.arange(1, len(held.decay) + 1) / len(held.decay)
+    dy, dpsi = road.hold_offset_of(ahead.grid, ahead.table, s, travel)  # type: ignore[arg-type]
+    reference = preview.previewed_curvature(ahead.grid, ahead.table, s + travel, ahead.distance)
+    here = preview.previewed_curvature(ahead.grid, ahead.table, s, ahead.distance)
+    present_kappa = road.curvature_of(ahead.grid, ahead.table, s + travel)
+    present = (free[0] + dy, free[1] + dpsi, free[2] - p.l * present_kappa)
+    free = (free[0] + dy, free[1] + dpsi, free[2] - p.l * reference)
+    now = (now[0], now[1], now[2] - p.l * here)
+    bounds = RoadBounds(*_road_extremes(ahead), ahead.distance)
+    own, lane_margin = road_margins(value, p, dt, len(held.decay), u_max, gust, bounds)
+    return now, free, present, held._replace(own_margin=own, lane_margin=lane_margin)
+
+
+def road_margins(
+    value: BarrierValue,
+    p: Params,
+    dt: float,
+    count: int,
+    u_max: float,
+    gust: Gust,
+    bounds: RoadBounds,
+) -> tuple[float, float]:
+    """The chord margins `M delta^2 / 8` of the own barrier and the lane's on a road of
+    `bounds` (`preview.RoadBounds`)."""
+    chord = (dt / count) ** 2 / 8.0
+    own = curvature_bound(value, p, dt, u_max, gust, bounds) * chord
+    return own, curvature_bound(lane_cbf, p, dt, u_max, gust, bounds) * chord
+
+
+def _road_extremes(ahead: RoadAhead) -> tuple[float, float]:
+    """The sharpest curvature and the fastest change of it on the road's table."""
+    return float(np.abs(ahead.table[..., 0, :]).max()), float(np.abs(ahead.table[..., 1, :]).max())
+
+
+def _one_step(
+    value: BarrierValue,
+    state: Components,
+    u_d: Scalar,
+    p: Params,
+    u_max: float,
+    dt: float,
+    ahead: RoadAhead | None,
+) -> Scalar:
+    """The one-step sampled filter's command, the every-instant filter's fallback; on a road,
+    the sampled filter on it with the full feedforward (`safety.sampled_on_road`)."""
+    if ahead is None:
+        return safety.sampled_filter_command(value, state, u_d, p, u_max, dt)[1].u
+    held = safety.hold(value, p, dt)
+    args = (u_d, p, u_max, held, dt, True, True)
+    return safety.sampled_on_road(value, state, ahead.s, ahead.grid, ahead.table, *args)[1].u
 
 
 def _issf_rise(
@@ -258,17 +360,18 @@ def _issf_rise(
 
 def _commands_kept(
     value: BarrierValue,
-    now: Components,
+    free: Components,
     b_now: Array,
     held: Instants,
     p: Params,
     bound: float,
     rise: Array | float = 0.0,
+    present: Components | None = None,
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """The interval of commands meeting every condition, at every instant, for both barriers
     and both extremes of the disturbance (each barrier is concave in it, so its minimum over
-    the disturbance's interval lies at one end); and whether each condition is feasible."""
-    free = dynamics.advance_linear(held.zoh, now, 0.0)  # each (N, count): the response at u = 0
+    the disturbance's interval lies at one end); and whether each condition is feasible.
+    `free`: each instant's state at `u = 0`, in the barrier's coordinates."""
     keep = held.own_margin + held.buffer  # the own barrier's floor at the instants
     own_floor = keep + held.decay * (b_now - keep) + rise
     lane_floor = np.full_like(own_floor, held.lane_margin)
@@ -278,27 +381,29 @@ def _commands_kept(
     for shift in (bound, -bound) if bound else (0.0,):
         g = held.gust
         z = (free[0] + shift * g[0], free[1] + shift * g[1], free[2] + shift * g[2])
-        for barrier, curvature, floor in (
-            (value, held.own_curvature, own_floor),
-            (lane_cbf, held.lane_curvature, lane_floor),
-        ):
-            below, above, ok = admissible(barrier, z, held.zoh, curvature, floor, p)
+        conditions = [
+            (value, z, held.own_curvature, own_floor),
+            (lane_cbf, z, held.lane_curvature, lane_floor),
+        ]
+        if present is not None:
+            zp = (present[0] + shift * g[0], present[1] + shift * g[1], present[2] + shift * g[2])
+            conditions.append((value, zp, held.own_curvature, np.full_like(own_floor, keep)))
+        for barrier, at, curvature, floor in conditions:
+            below, above, ok = admissible(barrier, at, held.zoh, curvature, floor, p)
             low = np.maximum(low, np.max(below, axis=-1))
             high = np.minimum(high, np.min(above, axis=-1))
             feasible &= np.all(ok, axis=-1)
     return low, high, feasible
 
 
-def check_design(
-    who: str, count: object, sampled: bool, tyres: object, road_curvature: float
-) -> int:
+def check_design(who: str, count: object, sampled: bool, tyres: object) -> int:
     """`count` as an int in `[1, MAX_INSTANTS]`, for a design the filter serves: a
-    ValueError naming what it does not (the instantaneous filter, the tyre model, a curve)."""
+    ValueError naming what it does not (the instantaneous filter, the tyre model); on a
+    curved road it takes a preview (`preview.check_preview`)."""
     count = checks.integer("instants", count, 1, MAX_INSTANTS)
     refused = {
         "sampled=False (it is the sampled filter's)": not sampled,
         "tyres (it is built on model (3))": tyres is not None,
-        "a curved road (it predicts a straight one)": bool(road_curvature),
     }
     for what, given in refused.items():
         if given:
@@ -322,4 +427,26 @@ def check_hold(
             f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
             f"{held.lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
             + (" or a smaller bound" if gust.bound else "")
+        )
+
+
+def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float) -> None:
+    """A ValueError where on a road of curvature up to `kappa_max` (1/m) changing at up to
+    `slope_max` (1/m^2) the every-instant design's margins (`road_margins`) and buffer leave
+    it no state, as `check_hold` says of a straight road."""
+    p, hold, count = design.params, float(design.hold), int(design.instants)
+    bounds = RoadBounds(kappa_max, slope_max, design.preview * p.V)
+    value = design.method.value
+    own, lane_margin = road_margins(value, p, hold, count, design.u_max, design.gust, bounds)
+    d, floor = (
+        p.lane_cbf_coefficients[3],
+        own + instants(value, p, hold, count, design.u_max, design.gust).buffer,
+    )
+    if floor >= d or lane_margin >= d:
+        raise ValueError(
+            f"{who}: instants={count} at dt={hold} with preview={design.preview} on this road "
+            f"(curvature up to {kappa_max:g} 1/m, changing at {slope_max:g} 1/m^2) leaves no "
+            f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
+            f"{lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants or a "
+            "longer preview"
         )

@@ -35,6 +35,9 @@ DESIGNS = {
     "bscbf, rate limit": design_filter(
         "bscbf", ENV.params, 0.05, 1.0, instants=25, steer_rate_max=1.0
     ),
+    "lccbf, preview": design_filter(
+        "lccbf", ENV.params, 0.05, 1.0, road_curvature=0.01, instants=25, preview=0.3
+    ),
 }
 
 
@@ -65,6 +68,9 @@ def test_the_form_round_trips_exactly_through_json_text(design):
         ({"rate": "fast", "instants": 8}, "design rate='fast'"),
         ({"rate": 0.0, "instants": 8}, "steer_rate_max=0.0"),
         ({"rate": 1.0}, "steer_rate_max=1.0 needs instants="),
+        ({"preview": "far", "instants": 8}, "design preview='far'"),
+        ({"preview": 0.3}, "preview=0.3 needs instants="),
+        ({"preview": 20.0, "instants": 8}, "preview=20.0: must lie in"),
         ({"gust": {"channel": "lateral_velocity", "bound": 1.0}, "instants": 5}, "leaves no state"),
     ],
 )

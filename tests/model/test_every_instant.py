@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, dynamics, every_instant, gusts, lane, safety
 from lanekeep_env.model.design import LongPeriodWarning, design_filter
+from tests.reference import command_pattern
 
 U_MAX = 1.0
 NAMES = ("cbf", "lccbf", "bscbf")  # HOCBF's is not a valid CBF under the limit: singular
@@ -192,13 +193,7 @@ def test_theorem_b_and_h_stay_nonnegative_at_every_instant_while_feasible(
     if not len(x):
         return  # the margin at this period and count leaves no state of the sample
     rng, steps = np.random.default_rng(seed), max(20, round(1.5 / dt))
-    sign = rng.choice([-1.0, 1.0], size=len(x))
-    if pattern == "lock":
-        commands = [sign * 1.5] * steps
-    elif pattern == "bang-bang":
-        commands = [sign * 1.5 * (-1.0) ** (k * dt // 0.3) for k in range(steps)]
-    else:
-        commands = [rng.uniform(-1.5, 1.5, len(x)) for _ in range(steps)]
+    commands = command_pattern(pattern, len(x), dt, steps, rng)
     worst_b, worst_h, singular = worst_of_episode(name, dt, count, x, commands, gamma)
     if singular == 0:
         assert worst_b >= -1e-12 and worst_h >= -1e-12

@@ -253,6 +253,9 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
         ("issf.py", ["--episodes", "6"], "multiple of 4"),
         ("remedies.py", ["--episodes", "6"], "multiple of 4"),
         ("remedies.py", ["--axes", "lag"], "invalid choice"),
+        ("preview.py", ["--preview", "0"], "--preview=0.0: must lie in"),
+        ("preview.py", ["--states", "0"], "--states=0"),
+        ("preview.py", ["--spacing", "1e-9"], "the instants a hold"),
     ],
 )
 def test_the_map_scripts_check_their_arguments_before_any_work(tmp_path, script, argument, message):
@@ -499,6 +502,7 @@ def script_module(name: str):
         ("rate_limit_figure", []),
         ("issf", []),
         ("remedies", []),
+        ("preview", []),
     ],
 )
 def test_no_script_writes_into_docs_unless_told(script, argv):
@@ -535,3 +539,17 @@ def test_issf_measures_each_setting_beside_its_theorems_floor(tmp_path):
     rows = json.loads(out.read_text())["rows"]
     assert [r["group"] for r in rows] == ["linear", "adversarial"]
     assert all(r["floor"] == pytest.approx(-0.1 * 0.2**2 / 4) and r["episodes"] == 8 for r in rows)
+
+
+def test_preview_measures_todays_filter_beside_the_previewing_one(tmp_path):
+    out = tmp_path / "preview.json"
+    argv = ["--dt", "0.05", "--preview", "0.3", "--states", "20", "--duration", "2"]
+    subprocess.run(
+        [sys.executable, "scripts/preview.py", *argv, "--out", str(out)], cwd=ROOT, check=True
+    )
+    rows = json.loads(out.read_text())["rows"]
+    assert [(r["filter"], r["preview"], r["instants"]) for r in rows] == [
+        ("today", None, None),
+        ("every instant", 0.3, 25),
+    ]
+    assert rows[1]["states"] == 20 and rows[1]["singular"] == 0 and rows[1]["min_h"] >= 0.0

@@ -57,9 +57,53 @@ def test_a_bad_instants_is_refused_by_name(kwargs, error, message):
         LCCBFFilter(env, **kwargs)
 
 
-def test_a_curved_road_is_refused():
-    with pytest.raises(ValueError, match="does not take a curved road"):
+def test_a_curved_road_needs_a_preview_and_a_straight_road_takes_none():
+    with pytest.raises(ValueError, match="on a curved road needs preview="):
         LCCBFFilter(gym.make("LaneKeepLag-v0", road="curve"), instants=4)
+    with pytest.raises(ValueError, match=r"preview=0\.3 on a straight road"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), instants=4, preview=0.3)
+    with pytest.raises(ValueError, match=r"preview=0\.3 needs instants="):
+        LCCBFFilter(gym.make("LaneKeepLag-v0", road="curve"), preview=0.3)
+
+
+def test_both_wrappers_preview_a_curved_road_alike_and_keep_it_in_the_spec():
+    kwargs = {"road": "curve-jump", "dt": 0.05}
+    single = LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs), instants=25, preview=0.3)
+    venv = gym.make_vec(
+        "LaneKeepLag-v0", num_envs=4, vectorization_mode="vector_entry_point", **kwargs
+    )
+    vector = vector_filters.LCCBFFilter(venv, instants=25, preview=0.3)
+    assert single.design == vector.design and single.design.preview == 0.3
+    vector.reset(seed=3)
+    car = vector.unwrapped
+    for _ in range(40):  # across the jump at 10 m
+        states, s = car.state.copy(), car.s.copy()
+        _, _, _, _, info = vector.step(np.full((4, 1), 1.0))
+        for i in range(4):
+            _, one = single.design.apply(states[i], 1.0, float(s[i]), car.road.row(i))
+            assert info["u_filtered"][i] == one.u
+    assert not info["singular"].any()
+    rebuilt = gym.make(single.spec)
+    assert rebuilt.design == single.design
+
+
+def test_a_straight_design_or_a_preview_too_long_for_the_episode_is_refused():
+    params = gym.make("LaneKeepLag-v0").unwrapped.params
+    straight = design_filter("lccbf", params, 0.01, 1.0, instants=5, margin=0.1)  # lane fits
+    with pytest.raises(ValueError, match="predicts a straight road"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0", road="curve"), design=straight)
+    short = gym.make("LaneKeepLag-v0", road="curve-jump", time_limit=1.0)
+    with pytest.raises(ValueError, match="longer than the road an episode drives"):
+        LCCBFFilter(short, instants=5, preview=3.0)
+    with pytest.raises(ValueError, match="longer than the road an episode drives"):
+        evaluation.Cell(filter="lccbf", road="curve-jump", instants=5, preview=10.0, V_filter=30.0)
+
+
+def test_a_preview_whose_margins_leave_no_state_on_the_road_is_refused():
+    with pytest.raises(ValueError, match=r"on this road .* leaves no state"):
+        LCCBFFilter(
+            gym.make("LaneKeepLag-v0", road="curve-jump", dt=0.05), instants=3, preview=0.01
+        )
 
 
 def test_the_default_filter_is_unchanged():
@@ -178,3 +222,14 @@ def test_both_wrappers_and_a_cell_take_the_input_to_state_safe_term():
         evaluation.Cell(filter="none", issf_epsilon=0.1)
     with pytest.raises(ValueError, match=r"issf_lambda=2\.0: filter='none' takes none"):
         evaluation.Cell(filter="none", issf_lambda=2.0)
+
+
+def test_a_cell_previews_its_curved_road_on_the_numpy_path():
+    cell = evaluation.Cell(
+        filter="lccbf", road="curve-jump", instants=25, preview=0.3, dt=0.05, episodes=12
+    )
+    assert not evaluation.runs_fused(cell) and cell.design().preview == 0.3
+    row = evaluation.summarize(cell, evaluation.evaluate(cell))
+    assert row["preview"] == 0.3 and row["violations"] == 0 and row["min_h"] >= 0.0
+    with pytest.raises(ValueError, match=r"preview=0\.3: filter='none' takes none"):
+        evaluation.Cell(filter="none", road="curve", preview=0.3)

@@ -99,6 +99,11 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--issf-epsilon", "0.1", "--filters", "lccbf"], "issf_epsilon=0.1 needs instants="),
         (["--issf-epsilon", "0", "--instants", "5"], "issf_epsilon=0.0: must lie in"),
         (["--instants", "5", "--path", "fused"], "--instants (the every-instant filter) runs in"),
+        (["--preview", "0.3", "--instants", "5"], "--preview 0.3: a straight road has none"),
+        (["--preview", "0.3", "--road", "curve"], "preview=0.3 needs instants="),
+        (["--instants", "5", "--road", "curve"], "on a curved road needs preview="),
+        (["--instants", "5", "--road", "curve", "--preview", "-1"], "preview=-1.0: must lie"),
+        (["--preview", "0.3", "--filters", "none", "--road", "curve"], "add one to --filters"),
     ],
 )
 def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):

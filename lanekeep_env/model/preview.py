@@ -1,0 +1,115 @@
+"""The road ahead, for the every-instant filter on a curved road: a preview of the curvature.
+
+On a curved road the filters work in `(y_R, psi, e - l kappa)`: the steering beyond what the
+curve needs. Where the curvature changes faster than the lag can follow (the 0.1 m clothoid of
+`curve-jump`, at 0.1 1/m^2), `e - l kappa` falls as fast as `kappa` rises, and so does the
+filter's own barrier, within a fraction of a period: no command of one hold can make up for
+it. A filter given the road `preview` seconds ahead instead reads the steering beyond the
+*mean* curvature of the next `P = V preview` metres,
+
+    kappa_P(s) = (1/P) int_s^{s+P} kappa = (K1(s + P) - K1(s)) / P,
+
+which starts to turn `P` metres before the road does and, with it, the filter's command:
+`kappa_P' = (kappa(s + P) - kappa(s)) / P` is at most `2 kappa_max / P` however steep the road.
+The lane barrier `h` is the road's own (the prediction of `(y_R, psi)` over the hold is exact,
+`lanekeep_env.road.hold_offset_of`); only the filter's own barrier reads `kappa_P`.
+
+Because the road's curvature is continuous (`lanekeep_env.road.Road` is piecewise linear),
+`kappa_P` is continuously differentiable and its second derivative
+`(kappa'(s + P) - kappa'(s)) / P` is bounded almost everywhere: the own barrier's rate along
+a hold is continuous and its second derivative bounded, which is what the every-instant
+filter's chord margin needs (`bounds`). With `kappa` itself the rate would jump at every
+breakpoint, and the margin would not hold: so on a curved road the every-instant filter takes a
+preview.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lanekeep_env import road
+from lanekeep_env.core import checks
+from lanekeep_env.core.ops import Scalar
+from lanekeep_env.road.centerline import Road
+
+Array = NDArray[np.float64]
+PREVIEW_MAX = 10.0
+"""The longest preview, s."""
+
+
+class RoadAhead(NamedTuple):
+    """What the every-instant filter knows of the road: each car's arc length `s` (m), the
+    road's breakpoints `grid` and `table` (`lanekeep_env.road.Road`), and how far it looks
+    ahead, `distance = V preview` (m)."""
+
+    s: Any
+    grid: Array
+    table: Array
+    distance: float
+
+
+class RoadBounds(NamedTuple):
+    """What bounds the barriers' second derivatives on a road: its sharpest curvature
+    (1/m), its fastest change of curvature (1/m^2) and the preview's distance (m)."""
+
+    kappa_max: float
+    slope_max: float
+    distance: float
+
+
+def ahead_on(rd: Road, s: Any, preview: float, V: float) -> RoadAhead:
+    """The `RoadAhead` of cars at `s` on `rd`, looking `preview` s ahead at speed `V`."""
+    return RoadAhead(s, rd.s, rd.table, preview * V)
+
+
+def bounds_of(rd: Road, distance: float) -> RoadBounds:
+    """The `RoadBounds` of road `rd` (every row of a batch's) with a preview of `distance` m."""
+    return RoadBounds(rd.max_curvature, rd.max_curvature_slope, distance)
+
+
+def previewed_curvature(grid: Array, table: Array, s: Scalar, distance: float) -> Scalar:
+    """`kappa_P(s)`: the mean curvature over `[s, s + distance]`, 1/m; from the road's offset
+    over that stretch (`road.hold_offset_of`: `-(K1(s + P) - K1(s))`), which keeps its digits
+    far along a road."""
+    return -road.hold_offset_of(grid, table, s, distance)[1] / distance
+
+
+def reference_rates(b: RoadBounds) -> tuple[float, float]:
+    """Bounds on `|kappa_P'|` (1/m^2) and `|kappa_P''|` (1/m^3, almost everywhere): the
+    mean-value theorem gives `|kappa_P'| <= min(slope_max, 2 kappa_max / P)`, and
+    `kappa_P'' = (kappa'(s + P) - kappa'(s)) / P`."""
+    return min(b.slope_max, 2.0 * b.kappa_max / b.distance), 2.0 * b.slope_max / b.distance
+
+
+def check_preview(who: str, preview: object, count: object, curved: bool) -> float | None:
+    """The preview (s, in `(0, PREVIEW_MAX]`) or None; a ValueError where it is given without
+    `instants` or on a straight road, or where `instants` on a curved road have none."""
+    if preview is None:
+        if count is not None and curved:
+            raise ValueError(
+                f"{who}: instants={count} on a curved road needs preview= (s, e.g. 0.3): the "
+                "filter's barrier reads e - l kappa, whose rate jumps at each breakpoint of "
+                "the road, and the preview's mean curvature is smooth (docs/guarantees.md)"
+            )
+        return None
+    preview = checks.in_range("preview", preview, 0.0, PREVIEW_MAX, "s")
+    if count is None:
+        raise ValueError(f"{who}: preview={preview} needs instants= (e.g. 16)")
+    if not curved:
+        raise ValueError(
+            f"{who}: preview={preview} on a straight road, which has no curvature to preview "
+            "(it only takes effect with road_curvature > 0)"
+        )
+    return preview
+
+
+def check_preview_road(who: str, preview: float | None, V: float, length: float) -> None:
+    """A ValueError where the preview looks farther ahead than the road's `length` (m)."""
+    if preview is not None and preview * V > length:
+        raise ValueError(
+            f"{who}: preview={preview} s looks {preview * V:.4g} m ahead at V={V} m/s, "
+            f"longer than the road an episode drives ({length:.4g} m)"
+        )

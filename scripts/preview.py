@@ -1,0 +1,80 @@
+"""Whether the lane's h stays >= 0 inside every hold on a road with curvature jumps: today's
+sampled LCCBF beside the every-instant LCCBF with a preview (``instants=``, ``preview=``), from
+the same states, under worst-case commands.
+
+On ``curve-jump`` (a straight of 10 m, then an arc of radius 100 m entered and left by 0.1 m
+clothoids: the curvature changes at 0.1 1/m^2, faster than the lag can follow), for each control
+period, ``--states`` states of S_lc ∩ S~ of the narrowed lane in which the every-instant
+filter's margins hold (its instants at most ``--spacing`` s apart) start at s = 0 and are driven
+for ``--duration`` s by five command patterns (full lock either way, bang-bang at 0.2 s and 1 s,
+uniform random, all beyond the steering limit) through each filter on the road's small-angle
+model. h_lc (at the steering beyond the road's curvature, ``e - l kappa``) and h are checked at
+64 instants inside every hold. Writes ``--out``.
+
+    python scripts/preview.py [--dt 0.01 0.05] [--states 2000] [--preview 0.05 0.3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from agents.experiments import every_instant, preview
+from agents.reporting.files import check_out_file, write_text_atomic
+from agents.reporting.tables import print_table, progress
+from lanekeep_env.core import checks
+from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
+from lanekeep_env.core.params import Params
+from lanekeep_env.model.preview import PREVIEW_MAX
+from lanekeep_env.road import curve_jump
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dt", nargs="+", type=float, default=[0.01, 0.05])
+    parser.add_argument("--preview", nargs="+", type=float, default=[0.05, 0.3], help="s")
+    parser.add_argument("--states", type=int, default=2000)
+    parser.add_argument("--duration", type=float, default=10.0, help="s of each episode")
+    parser.add_argument("--spacing", type=float, default=0.002, help="s between instants")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/preview.json"))
+    args = parser.parse_args(argv)
+    try:
+        checks.integer("--states", args.states, 1, 10**6)
+        checks.in_range("--duration", args.duration, 0.0, 1e3, "s")
+        for value in args.preview:
+            checks.in_range("--preview", value, 0.0, PREVIEW_MAX, "s")
+        for dt in args.dt:
+            every_instant.checked_instants(dt, args.spacing, args.seed)
+        check_out_file(args.out)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    return args
+
+
+def main(args: argparse.Namespace) -> list[dict[str, Any]]:
+    p, u_max, rd = Params(), steering_limit(DEFAULT_DELTA_MAX), curve_jump()
+    rows = [
+        row for dt in progress(args.dt, "dt") for row in preview.compare(p, rd, dt, args, u_max)
+    ]
+    print_table(
+        rows,
+        [
+            ("dt (s)", lambda r: f"{r['dt']:g}"),
+            ("filter", lambda r: r["filter"]),
+            ("instants", lambda r: r["instants"] or "-"),
+            ("preview (s)", lambda r: "-" if r["preview"] is None else f"{r['preview']:g}"),
+            *every_instant.HOLD_COLUMNS,
+            ("set kept", lambda r: f"{r['set_fraction']:.3f}"),
+        ],
+    )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(args.out, json.dumps({"rows": rows}, indent=2) + "\n")
+    print(f"wrote {args.out}")
+    return rows
+
+
+if __name__ == "__main__":
+    main(parse_args())
