@@ -46,7 +46,8 @@ demo: install
 		--margins 0.1 0.3 --out results/robustness_demo.json
 	$(PY) scripts/robustness_figure.py --results results/robustness_demo.json \
 		--figure results/robustness_demo.png
-	$(PY) scripts/robustness_figure.py --figure docs/figures/robustness.png
+	$(PY) scripts/robustness_figure.py --remedies docs/results/remedies.json \
+		--figure docs/figures/robustness.png
 	$(PY) scripts/tyre_filters.py --episodes 400 --dt 0.05 --parts dynamic sets \
 		--out results/tyre_filters_demo.json
 	$(PY) scripts/tyre_filters_figure.py --sets docs/figures/tyre_sets.png \

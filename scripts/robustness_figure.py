@@ -7,9 +7,13 @@ episodes; the y axis is linear below 1e-3 and logarithmic above, so that 0 and a
 episodes in 10^4 both show. The dashed line is LCCBF with the smallest tried margin that kept
 every episode in the lane (its value, in m, is written by the point), or the largest tried where
 none did; the triangles, where no margin was enough at Table I's gain, are LCCBF with the gain
-``gamma = 10/s`` and its own restoring margin.
+``gamma = 10/s`` and its own restoring margin. With ``--remedies`` (a record of
+``scripts/remedies.py``), the remedies of docs/guarantees.md on the map's axes that record has
+(the every-instant LCCBF given the rate limit, the gusts' bound, or the input-to-state-safe
+term) are drawn beside them, as open markers.
 
     python scripts/robustness_figure.py [--results docs/results/robustness.json]
+        [--remedies docs/results/remedies.json]
         [--figure results/figures/robustness.png]   # docs/figures/robustness.png by make demo
 """
 
@@ -40,12 +44,18 @@ STYLES = {  # filter: (label, colour)
     "bscbf": ("BSCBF", "tab:green"),
     "hocbf": ("HOCBF", "tab:purple"),
 }
+REMEDY_STYLES = {  # remedy: (label, colour, marker)
+    "rate-aware": ("every-instant LCCBF, rate-aware", "tab:olive", "D"),
+    "bound given": ("every-instant LCCBF, bound given", "tab:orange", "v"),
+    "ISSf": ("every-instant LCCBF, ISSf", "tab:brown", "P"),
+}
 FLOOR = 1e-3  # below it the y axis is linear
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=Path("docs/results/robustness.json"))
+    parser.add_argument("--remedies", type=Path, default=None, help="scripts/remedies.py's record")
     parser.add_argument("--figure", type=Path, default=Path("results/figures/robustness.png"))
     return parser.parse_args(argv)
 
@@ -58,6 +68,7 @@ def main(args: argparse.Namespace) -> Path:
     rows = [r for r in every if r.get("gamma") is None]
     stiff = [r for r in every if r.get("gamma") is not None]
     axes = list(dict.fromkeys(r["axis"] for r in rows))
+    remedies = remedy_rows(args.remedies)
     columns = min(3, len(axes))
     lines = -(-len(axes) // columns)
     fig, panels = plt.subplots(
@@ -66,6 +77,7 @@ def main(args: argparse.Namespace) -> Path:
     for panel, axis in zip(panels.flat, axes, strict=False):
         draw_axis(panel, [r for r in rows if r["axis"] == axis], axis)
         draw_stiffer(panel, [r for r in stiff if r["axis"] == axis])
+        draw_remedies(panel, [r for r in remedies if r["axis"] == axis])
     for panel in list(panels.flat)[len(axes) :]:
         panel.set_visible(False)
     legend: dict[str, Any] = {}
@@ -89,6 +101,30 @@ def main(args: argparse.Namespace) -> Path:
     plt.close(fig)
     print(f"wrote {args.figure}")
     return args.figure
+
+
+def remedy_rows(path: Path | None) -> list[dict[str, Any]]:
+    """The rows of a record of ``scripts/remedies.py`` but today's (the map has those), or none."""
+    if path is None:
+        return []
+    record = json.loads(path.read_text())
+    if not isinstance(record, dict) or "rows" not in record:
+        raise SystemExit(f"--remedies {path}: not a record saved by scripts/remedies.py")
+    return [r for r in record["rows"] if r["remedy"] != "today"]
+
+
+def draw_remedies(panel: Any, rows: list[dict[str, Any]]) -> None:
+    """Each remedy's pooled share out of the lane at the settings it was run at."""
+    for remedy in dict.fromkeys(r["remedy"] for r in rows):
+        label, colour, marker = REMEDY_STYLES[remedy]
+        indices = sorted({r["index"] for r in rows if r["remedy"] == remedy})
+        shares = []
+        for index in indices:
+            at = [r for r in rows if r["remedy"] == remedy and r["index"] == index]
+            shares.append(sum(r["violations"] for r in at) / sum(r["episodes"] for r in at))
+        panel.plot(
+            indices, shares, marker, color=colour, mfc="none", ms=7, mew=1.5, zorder=4, label=label
+        )
 
 
 def series(rows: list[dict[str, Any]], flt: str, margin: float | None) -> list[float]:

@@ -344,6 +344,8 @@ def test_robustness_figure_draws_the_saved_map_byte_for_byte(tmp_path):
         "scripts/robustness_figure.py",
         "--results",
         "docs/results/robustness.json",
+        "--remedies",
+        "docs/results/remedies.json",
         "--figure",
         str(figure),
     ]
