@@ -4,14 +4,17 @@ the same states, under worst-case commands.
 
 On ``curve-jump`` (a straight of 10 m, then an arc of radius 100 m entered and left by 0.1 m
 clothoids: the curvature changes at 0.1 1/m^2, faster than the lag can follow), for each control
-period, ``--states`` states of S_lc ∩ S~ of the narrowed lane in which the every-instant
-filter's margins hold (its instants at most ``--spacing`` s apart) start at s = 0 and are driven
-for ``--duration`` s by five command patterns (full lock either way, bang-bang at 0.2 s and 1 s,
-uniform random, all beyond the steering limit) through each filter on the road's small-angle
-model. h_lc (at the steering beyond the road's curvature, ``e - l kappa``) and h are checked at
-64 instants inside every hold. Writes ``--out``.
+period and each kind of start (``--starts``: at s = 0, or at arc lengths uniform on [0, 80] m,
+some right at a jump), ``--states`` states of S_lc ∩ S~ of the narrowed lane in which the
+every-instant filter's margins hold at every preview (its instants at most ``--spacing`` s
+apart) are driven for ``--duration`` s by five command patterns (full lock either way,
+bang-bang at 0.2 s and 1 s, uniform random, all beyond the steering limit) through each filter
+on the road's small-angle model. h_lc at the road's own curvature (``e - l kappa``), the
+previewed barrier (at ``e - l kappa_P``, the theorem's) and h are checked at 64 instants inside
+every hold. Writes ``--out``.
 
     python scripts/preview.py [--dt 0.01 0.05] [--states 2000] [--preview 0.05 0.3]
+        [--starts origin random]
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--dt", nargs="+", type=float, default=[0.01, 0.05])
     parser.add_argument("--preview", nargs="+", type=float, default=[0.05, 0.3], help="s")
     parser.add_argument("--states", type=int, default=2000)
+    parser.add_argument(
+        "--starts", nargs="+", default=["origin", "random"], choices=["origin", "random"]
+    )
     parser.add_argument("--duration", type=float, default=10.0, help="s of each episode")
     parser.add_argument("--spacing", type=float, default=0.002, help="s between instants")
     parser.add_argument("--seed", type=int, default=0)
@@ -66,7 +72,9 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
             ("filter", lambda r: r["filter"]),
             ("instants", lambda r: r["instants"] or "-"),
             ("preview (s)", lambda r: "-" if r["preview"] is None else f"{r['preview']:g}"),
+            ("start", lambda r: r["start"]),
             *every_instant.HOLD_COLUMNS,
+            ("min B_P", lambda r: "-" if r["min_b_p"] is None else f"{r['min_b_p']:+.2e}"),
             ("set kept", lambda r: f"{r['set_fraction']:.3f}"),
         ],
     )

@@ -116,6 +116,11 @@ def given_design(
             f"this road's lane narrowed for its curvature ({lane:.4g} m): design it with "
             f"road_curvature={car.road_curvature:g}"
         )
+    if design.preview is not None and not car.course.curved:
+        raise ValueError(
+            f"{owner}: design has preview={design.preview}, and this env's road is straight: "
+            "give a design without one"
+        )
     if design.instants is not None and design.preview is None and car.course.curved:
         raise ValueError(
             f"{owner}: design has instants={design.instants} and no preview=, so it predicts a "
@@ -189,9 +194,9 @@ def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
 
 def check_preview_for(owner: str, design: FilterDesign, car: Any) -> None:
     """A ValueError where the design previews farther than the road the env's episodes drive
-    (`lanekeep_env.envs.course.Course.length`), or where on this road its margins leave it no
-    state (`lanekeep_env.model.preview.check_road_margins`)."""
+    (`lanekeep_env.envs.course.Course.travel`), or where on this road its margins leave it no
+    state (`lanekeep_env.model.every_instant.check_road_margins`)."""
     course = car.course
-    check_preview_road(owner, design.preview, design.params.V, course.length)
+    check_preview_road(owner, design.preview, design.params.V, course.travel)
     if design.preview is not None and course.curved:
         check_road_margins(owner, design, course.kappa_max, course.slope_max)

@@ -58,8 +58,9 @@ class Course:
         """The dynamic car's tyres, whose init set ``"lccbf"`` is its own (`lane.INIT_SETS`)."""
         # The farthest the car drives in an episode (ds/dt <= V / (1 - kappa y_max)), and what
         # its corners and its preview see beyond.
-        travel = p.V * time_limit / (1.0 - self.kappa_max * p.y_max)
-        self.length = travel + max(self.preview or (0.0,)) + 2.0 * (p.l + p.l_f)
+        self.travel = p.V * time_limit / (1.0 - self.kappa_max * p.y_max)
+        """The farthest the car drives in an episode, m."""
+        self.length = self.travel + max(self.preview or (0.0,)) + 2.0 * (p.l + p.l_f)
         compiled = _compiled() if self.curved else None
         self.margin = compiled.road_margin if compiled else curved.road_margin
         """One car's `lanekeep_env.model.curved.road_margin`, compiled where numba is."""

@@ -17,6 +17,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from lanekeep_env import road
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
@@ -150,8 +152,9 @@ class FilterDesign:
         who = "FilterDesign"
         if self.instants is not None:
             every_instant.check_design(who, self.instants, self.sampled, self.tyres)
-        if self.preview is not None:  # a straight road's design has none: a curve's is checked
-            check_preview(who, self.preview, self.instants, curved=True)
+        if self.instants is not None or self.preview is not None:  # a straight road's has none
+            curved = self.preview is not None
+            check_preview(who, self.preview, self.instants, curved, self.feedforward)
         if self.gust != gusts.NO_GUST:
             gust = self.gust
             gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
@@ -211,7 +214,7 @@ class FilterDesign:
             hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
             args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate, self.issf)
             return every_instant.every_instant_command(
-                self.method.value, state, u_d, *args, self._ahead(s, rd)
+                self.method.value, state, u_d, *args, self._ahead(state, s, rd)
             )
         if rd is None:
             return safety.filter_command(
@@ -221,7 +224,7 @@ class FilterDesign:
             self.method, state, s, rd, u_d, self.params, self.u_max, self.hold, self.feedforward
         )
 
-    def _ahead(self, s: Scalar, rd: road.Road | None) -> RoadAhead | None:
+    def _ahead(self, state: Any, s: Scalar, rd: road.Road | None) -> RoadAhead | None:
         """The every-instant filter's road: None on a straight one; a ValueError where the
         design, made for a straight road, has no preview for a curved one."""
         if rd is None:
@@ -231,7 +234,8 @@ class FilterDesign:
                 "this every-instant design has no preview= and predicts a straight road: "
                 "design it with road_curvature= and preview= for a curved one"
             )
-        return ahead_on(rd, s, self.preview, self.params.V)
+        shape = np.shape(state)
+        return ahead_on(rd, s, self.preview, self.params.V, shape[0] if len(shape) == 2 else None)
 
 
 def sampled_period_limit(p: Params) -> float:
@@ -384,19 +388,17 @@ def design_filter(
     if steer_rate_max is not None and instants is None:
         rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)  # says it needs them
     robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
-    ahead = check_preview(who, preview, instants, bool(road_curvature))
-    if instants is not None and feedforward != "full":
-        raise ValueError(
-            f"{who}: instants={instants} predict the hold with the whole road; "
-            f"feedforward={feedforward!r} is the one-step filter's"
-        )
+    ahead = check_preview(who, preview, instants, bool(road_curvature), feedforward)
     if instants is not None:
         instants = every_instant.check_design(who, instants, sampled, tyres)
         every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
-        return FilterDesign(
+        made = FilterDesign(
             barrier, own, dt, u_max, feedforward, None, instants, gust, rate, robust, ahead
         )
+        if ahead is not None:  # what the design knows of the road: its sharpest curvature
+            every_instant.check_road_margins(who, made, float(road_curvature), 0.0)
+        return made
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)
     if tyres is not None:

@@ -120,18 +120,19 @@ def hold_box(
     turn = p.V * E / p.l + yaw + p.V * kappa  # |dpsi/dt|
     P = float(psi_most) + turn * dt
     Y = float(y_most) + (p.V * P + drift) * dt
-    x = np.array([Y, P, E + p.l * kappa])
     rate = 2.0 * E / p.xi if p.xi > 0.0 else 0.0  # |u - e| / xi
-    x_dot = np.array([p.V * P + drift, turn, rate + p.l * p.V * rate_ref])
     e_ddot = rate / p.xi if p.xi > 0.0 else 0.0
-    x_ddot = np.array(
-        [
-            p.V * turn,
-            p.V / p.l * rate + p.V * p.V * slope,
-            e_ddot + p.l * p.V * p.V * curve_ref,
-        ]
+    x = _column(Y, P, E + p.l * kappa)
+    x_dot = _column(p.V * P + drift, turn, rate + p.l * p.V * rate_ref)
+    x_ddot = _column(
+        p.V * turn, p.V / p.l * rate + p.V * p.V * slope, e_ddot + p.l * p.V * p.V * curve_ref
     )
     return x, x_dot, x_ddot
+
+
+def _column(*components: Any) -> Array:
+    """`(3,)`, or `(3, N)` where the road's bounds are a row per car."""
+    return np.stack(np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in components)))
 
 
 def curvature_bound(
@@ -141,16 +142,22 @@ def curvature_bound(
     u_max: float,
     gust: Gust = NO_GUST,
     on_road: RoadBounds | None = None,
-) -> float:
+) -> Any:
     """`M >= |d^2 B/dt^2|` along every hold of `hold_box`, for the barrier `value`:
     `2 |x_dot|'|Q||x_dot| + (2 |Q||x| + |q|)' |x_ddot|`, from `B'' = 2 x_dot'Q x_dot +
-    (2Qx + q)' x_ddot`."""
+    (2Qx + q)' x_ddot`. A float; an `(N,)` array where `on_road` holds a row per car."""
     form = quadratic_form(value, p)
     x, x_dot, x_ddot = hold_box(p, dt, u_max, gust, on_road)
     if p.xi == 0.0 and (np.any(form.Q[2] != 0.0) or form.q[2] != 0.0):
         raise ValueError("a barrier that reads e has no bounded rate on the lag-free model")
     Q = np.abs(form.Q)
-    return float(2.0 * x_dot @ Q @ x_dot + (2.0 * Q @ x + np.abs(form.q)) @ x_ddot)
+    gradient = 2.0 * np.einsum("ij,j...->i...", Q, x) + np.abs(form.q).reshape(
+        (3,) + (1,) * (x.ndim - 1)
+    )
+    bound = 2.0 * np.einsum("i...,ij,j...->...", x_dot, Q, x_dot) + np.sum(
+        gradient * x_ddot, axis=0
+    )
+    return float(bound) if bound.ndim == 0 else bound
 
 
 class Instants(NamedTuple):
@@ -161,8 +168,8 @@ class Instants(NamedTuple):
     decay: Array  # exp(-gamma tau_j)
     own_curvature: Array  # the u^2 coefficient of B(x(tau_j))
     lane_curvature: Array  # the u^2 coefficient of h(x(tau_j))
-    own_margin: float  # eps_B = M_B delta^2 / 8
-    lane_margin: float  # eps_h
+    own_margin: Any  # eps_B = M_B delta^2 / 8: a float, or a column of a row per car on roads
+    lane_margin: Any  # eps_h
     gust: Components  # x(tau_j) under a unit disturbance held from the hold's start
     buffer: float  # c_D: how far above 0 the own barrier is kept, for the disturbance
 
@@ -260,13 +267,15 @@ def every_instant_command(
         now, free, present, held = _on_road(value, now, free, held, p, dt, u_max, gust, ahead)
     b_now = np.asarray(value(now, p))
     rise = 0.0 if robust is None else _issf_rise(value, now, b_now, held, p, robust)
-    low, high, feasible = _commands_kept(value, free, b_now, held, p, gust.bound, rise, present)
+    low, high, feasible = _commands_kept(value, free, b_now, held, p, gust.bound, rise)
     box_low, box_high = np.full_like(low, -u_max), np.full_like(high, u_max)
     if rate is not None:  # the commands the rate-limited motor follows (`rate_limit`)
         reach_low, reach_high = rate_limit.command_box(e[..., 0], p, rate)
         box_low, box_high = np.maximum(box_low, reach_low), np.minimum(box_high, reach_high)
     low, high = np.maximum(low, box_low), np.minimum(high, box_high)
     feasible &= low <= high
+    if present is not None:  # kept where it leaves a command, else dropped: not in the theorem
+        low, high = _with_present(value, present, held, p, gust.bound, low, high)
     u_saturated = np.clip(u_d, -u_max, u_max)
     u = np.clip(u_saturated, low, np.maximum(low, high))
     if not np.all(feasible):  # the one-step filter's command, only where it is sent
@@ -303,8 +312,10 @@ def _on_road(
     present = (free[0] + dy, free[1] + dpsi, free[2] - p.l * present_kappa)
     free = (free[0] + dy, free[1] + dpsi, free[2] - p.l * reference)
     now = (now[0], now[1], now[2] - p.l * here)
-    bounds = RoadBounds(*_road_extremes(ahead), ahead.distance)
+    bounds = RoadBounds(*preview.road_extremes(ahead.table), ahead.distance)
     own, lane_margin = road_margins(value, p, dt, len(held.decay), u_max, gust, bounds)
+    if np.ndim(own):  # a row per car, a column as the state's
+        own, lane_margin = own[:, None], lane_margin[:, None]
     return now, free, present, held._replace(own_margin=own, lane_margin=lane_margin)
 
 
@@ -316,17 +327,12 @@ def road_margins(
     u_max: float,
     gust: Gust,
     bounds: RoadBounds,
-) -> tuple[float, float]:
+) -> tuple[Any, Any]:
     """The chord margins `M delta^2 / 8` of the own barrier and the lane's on a road of
-    `bounds` (`preview.RoadBounds`)."""
+    `bounds` (`preview.RoadBounds`): floats, or `(N,)` arrays of a row per car."""
     chord = (dt / count) ** 2 / 8.0
     own = curvature_bound(value, p, dt, u_max, gust, bounds) * chord
     return own, curvature_bound(lane_cbf, p, dt, u_max, gust, bounds) * chord
-
-
-def _road_extremes(ahead: RoadAhead) -> tuple[float, float]:
-    """The sharpest curvature and the fastest change of it on the road's table."""
-    return float(np.abs(ahead.table[..., 0, :]).max()), float(np.abs(ahead.table[..., 1, :]).max())
 
 
 def _one_step(
@@ -366,7 +372,6 @@ def _commands_kept(
     p: Params,
     bound: float,
     rise: Array | float = 0.0,
-    present: Components | None = None,
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """The interval of commands meeting every condition, at every instant, for both barriers
     and both extremes of the disturbance (each barrier is concave in it, so its minimum over
@@ -374,26 +379,55 @@ def _commands_kept(
     `free`: each instant's state at `u = 0`, in the barrier's coordinates."""
     keep = held.own_margin + held.buffer  # the own barrier's floor at the instants
     own_floor = keep + held.decay * (b_now - keep) + rise
-    lane_floor = np.full_like(own_floor, held.lane_margin)
-    shape = b_now.shape[:-1]
+    lane_floor = np.full_like(own_floor, 1.0) * held.lane_margin
+    conditions = [
+        (value, held.own_curvature, own_floor),
+        (lane_cbf, held.lane_curvature, lane_floor),
+    ]
+    return _interval(conditions, free, held, p, bound, b_now.shape[:-1])
+
+
+def _interval(
+    conditions: list[tuple[BarrierValue, Array, Array]],
+    free: Components,
+    held: Instants,
+    p: Params,
+    bound: float,
+    shape: tuple[int, ...],
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """The commands meeting each `(barrier, u^2 coefficient, floor)` at every instant from the
+    free response `free`, at both extremes of the disturbance."""
     low, high = np.full(shape, -np.inf), np.full(shape, np.inf)
     feasible = np.ones(shape, dtype=bool)
     for shift in (bound, -bound) if bound else (0.0,):
         g = held.gust
         z = (free[0] + shift * g[0], free[1] + shift * g[1], free[2] + shift * g[2])
-        conditions = [
-            (value, z, held.own_curvature, own_floor),
-            (lane_cbf, z, held.lane_curvature, lane_floor),
-        ]
-        if present is not None:
-            zp = (present[0] + shift * g[0], present[1] + shift * g[1], present[2] + shift * g[2])
-            conditions.append((value, zp, held.own_curvature, np.full_like(own_floor, keep)))
-        for barrier, at, curvature, floor in conditions:
-            below, above, ok = admissible(barrier, at, held.zoh, curvature, floor, p)
+        for barrier, curvature, floor in conditions:
+            below, above, ok = admissible(barrier, z, held.zoh, curvature, floor, p)
             low = np.maximum(low, np.max(below, axis=-1))
             high = np.minimum(high, np.min(above, axis=-1))
             feasible &= np.all(ok, axis=-1)
     return low, high, feasible
+
+
+def _with_present(
+    value: BarrierValue,
+    present: Components,
+    held: Instants,
+    p: Params,
+    bound: float,
+    low: Array,
+    high: Array,
+) -> tuple[Array, Array]:
+    """`[low, high]` narrowed by the present curvature's condition (the own barrier at
+    `e - l kappa` above its margin at the instants), where that leaves a command; unchanged
+    where it does not, or where `[low, high]` is empty already."""
+    floor = np.full_like(present[0], 1.0) * (held.own_margin + held.buffer)
+    both = [(value, held.own_curvature, floor)]
+    p_low, p_high, ok = _interval(both, present, held, p, bound, low.shape)
+    narrowed_low, narrowed_high = np.maximum(low, p_low), np.minimum(high, p_high)
+    kept = ok & (narrowed_low <= narrowed_high)
+    return np.where(kept, narrowed_low, low), np.where(kept, narrowed_high, high)
 
 
 def check_design(who: str, count: object, sampled: bool, tyres: object) -> int:
@@ -444,9 +478,9 @@ def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float
     )
     if floor >= d or lane_margin >= d:
         raise ValueError(
-            f"{who}: instants={count} at dt={hold} with preview={design.preview} on this road "
-            f"(curvature up to {kappa_max:g} 1/m, changing at {slope_max:g} 1/m^2) leaves no "
-            f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
+            f"{who}: instants={count} at dt={hold} with preview={design.preview} on a road of "
+            f"curvature up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2, leaves "
+            f"no state: the filter would keep its barrier above {floor:.3g} and the lane's above "
             f"{lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants or a "
             "longer preview"
         )

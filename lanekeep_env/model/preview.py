@@ -53,21 +53,43 @@ class RoadAhead(NamedTuple):
 
 class RoadBounds(NamedTuple):
     """What bounds the barriers' second derivatives on a road: its sharpest curvature
-    (1/m), its fastest change of curvature (1/m^2) and the preview's distance (m)."""
+    (1/m), its fastest change of curvature (1/m^2) and the preview's distance (m); the first
+    two floats, or `(N,)` arrays for a batch of roads (a row per car: `road_extremes`)."""
 
-    kappa_max: float
-    slope_max: float
+    kappa_max: Any
+    slope_max: Any
     distance: float
 
 
-def ahead_on(rd: Road, s: Any, preview: float, V: float) -> RoadAhead:
-    """The `RoadAhead` of cars at `s` on `rd`, looking `preview` s ahead at speed `V`."""
-    return RoadAhead(s, rd.s, rd.table, preview * V)
+def ahead_on(rd: Road, s: Any, preview: float, V: float, cars: int | None) -> RoadAhead:
+    """The `RoadAhead` of cars at `s` on `rd`, looking `preview` s ahead at speed `V`: one car
+    (`cars=None`; `s` a number or of one entry) or a batch of `cars` (`s` of one entry each,
+    and `rd` one road or a batch of as many rows). A ValueError names a shape or value that
+    does not fit."""
+    at = np.asarray(s, dtype=np.float64)
+    if not np.all(np.isfinite(at)):
+        raise ValueError(f"s={s!r}: the arc length must be finite")
+    rows = rd.table.shape[0] if rd.table.ndim == 3 else None
+    if cars is None:
+        if at.size != 1 or rows is not None:
+            raise ValueError(
+                f"one state takes one arc length and one road, not s of shape {at.shape} "
+                f"and a batch road of {rows} rows"
+            )
+        return RoadAhead(float(at.reshape(())), rd.s, rd.table, preview * V)
+    if at.shape != (cars,) or rows not in (None, cars):
+        raise ValueError(
+            f"a batch of {cars} states takes an arc length each (s of shape {at.shape}) and "
+            f"one road or a batch road of a row each ({rows} rows)"
+        )
+    return RoadAhead(at, rd.s, rd.table, preview * V)
 
 
-def bounds_of(rd: Road, distance: float) -> RoadBounds:
-    """The `RoadBounds` of road `rd` (every row of a batch's) with a preview of `distance` m."""
-    return RoadBounds(rd.max_curvature, rd.max_curvature_slope, distance)
+def road_extremes(table: Array) -> tuple[Any, Any]:
+    """The sharpest curvature (1/m) and the fastest change of it (1/m^2) of a road's `table`:
+    floats, or for a batch's `(N, 4, n)` table `(N,)` arrays, each car's own road's."""
+    kappa, slope = np.abs(table[..., 0, :]).max(axis=-1), np.abs(table[..., 1, :]).max(axis=-1)
+    return (float(kappa), float(slope)) if table.ndim == 2 else (kappa, slope)
 
 
 def previewed_curvature(grid: Array, table: Array, s: Scalar, distance: float) -> Scalar:
@@ -77,16 +99,24 @@ def previewed_curvature(grid: Array, table: Array, s: Scalar, distance: float) -
     return -road.hold_offset_of(grid, table, s, distance)[1] / distance
 
 
-def reference_rates(b: RoadBounds) -> tuple[float, float]:
+def reference_rates(b: RoadBounds) -> tuple[Any, Any]:
     """Bounds on `|kappa_P'|` (1/m^2) and `|kappa_P''|` (1/m^3, almost everywhere): the
     mean-value theorem gives `|kappa_P'| <= min(slope_max, 2 kappa_max / P)`, and
-    `kappa_P'' = (kappa'(s + P) - kappa'(s)) / P`."""
-    return min(b.slope_max, 2.0 * b.kappa_max / b.distance), 2.0 * b.slope_max / b.distance
+    `kappa_P'' = (kappa'(s + P) - kappa'(s)) / P`. Floats, or arrays of a row per car."""
+    return np.minimum(b.slope_max, 2.0 * b.kappa_max / b.distance), 2.0 * b.slope_max / b.distance
 
 
-def check_preview(who: str, preview: object, count: object, curved: bool) -> float | None:
+def check_preview(
+    who: str, preview: object, count: object, curved: bool, feedforward: str = "full"
+) -> float | None:
     """The preview (s, in `(0, PREVIEW_MAX]`) or None; a ValueError where it is given without
-    `instants` or on a straight road, or where `instants` on a curved road have none."""
+    `instants` or on a straight road, where `instants` on a curved road have none, or beside a
+    `feedforward` other than `"full"` (the every-instant filter predicts with the whole road)."""
+    if count is not None and feedforward != "full":
+        raise ValueError(
+            f"{who}: instants={count} predict the hold with the whole road; "
+            f"feedforward={feedforward!r} is the one-step filter's"
+        )
     if preview is None:
         if count is not None and curved:
             raise ValueError(
@@ -95,7 +125,10 @@ def check_preview(who: str, preview: object, count: object, curved: bool) -> flo
                 "the road, and the preview's mean curvature is smooth (docs/guarantees.md)"
             )
         return None
-    preview = checks.in_range("preview", preview, 0.0, PREVIEW_MAX, "s")
+    try:
+        preview = checks.in_range("preview", preview, 0.0, PREVIEW_MAX, "s")
+    except (TypeError, ValueError) as error:
+        raise type(error)(f"{who}: {error}") from None
     if count is None:
         raise ValueError(f"{who}: preview={preview} needs instants= (e.g. 16)")
     if not curved:
@@ -106,10 +139,13 @@ def check_preview(who: str, preview: object, count: object, curved: bool) -> flo
     return preview
 
 
-def check_preview_road(who: str, preview: float | None, V: float, length: float) -> None:
-    """A ValueError where the preview looks farther ahead than the road's `length` (m)."""
-    if preview is not None and preview * V > length:
+def check_preview_road(who: str, preview: float | None, V: float, travel: float) -> None:
+    """A ValueError where the preview looks farther ahead than the road an episode drives,
+    `travel` (m; `lanekeep_env.envs.course.Course.travel`). Beyond its last breakpoint a
+    road keeps its curvature, so reading there is exact; a preview that long previews more than
+    the episode will drive."""
+    if preview is not None and preview * V > travel:
         raise ValueError(
             f"{who}: preview={preview} s looks {preview * V:.4g} m ahead at V={V} m/s, "
-            f"longer than the road an episode drives ({length:.4g} m)"
+            f"longer than the road an episode drives ({travel:.4g} m)"
         )

@@ -3,6 +3,7 @@ quadrature, its rates and the hold's bounds against numerical derivatives, the c
 brute force over `u`, and the guarantee (h >= 0 and the previewed barrier >= 0 between the
 updates) as a property of episodes on roads with curvature jumps."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from agents.evaluation import Cell
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, curved, every_instant, lane, preview
 from lanekeep_env.model.design import design_filter
@@ -90,24 +92,25 @@ def test_the_hold_box_bounds_each_component_along_holds_on_the_road(rd, dt):
 
 
 def conditions_on_grid(state, s, rd, dt, count, p, distance) -> np.ndarray:
-    """Which commands of GRID meet every condition at every instant, by brute force: the
-    previewed barrier above its decaying floor, the present one above the margin, h above its
-    margin; the margins from the filter's own bound."""
+    """Which commands of GRID the filter may send, by brute force: those keeping the
+    previewed barrier above its decaying floor and h above its margin at every instant, and of
+    them those keeping the present one above the margin too, where any does; the margins from
+    the filter's own bound."""
     value = barriers.lccbf_value
     bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, distance)
     own, lane_margin = every_instant.road_margins(value, p, dt, count, U_MAX, NO_GUST, bounds)
     reference = preview.previewed_curvature(rd.s, rd.table, s, distance)
     b_now = float(value((state[0], state[1], state[2] - p.l * reference), p))
-    ok = np.ones(GRID.size, dtype=bool)
+    ok, present = np.ones(GRID.size, dtype=bool), np.ones(GRID.size, dtype=bool)
     starts, s_all = np.tile(state, (GRID.size, 1)), np.full(GRID.size, s)
     for t in dt * np.arange(1, count + 1) / count:
         (y, psi, e), s_t = curved.propagate(starts, s_all, GRID, p, float(t), "linear", rd)
         ahead = preview.previewed_curvature(rd.s, rd.table, s_t, distance)
         floor = own + math.exp(-p.gamma * t) * (b_now - own)
         ok &= value((y, psi, e - p.l * ahead), p) >= floor
-        ok &= value((y, psi, e - p.l * curvature(rd, s_t)), p) >= own
+        present &= value((y, psi, e - p.l * curvature(rd, s_t)), p) >= own
         ok &= barriers.lane_cbf((y, psi, e), p) >= lane_margin
-    return ok
+    return ok & present if np.any(ok & present) else ok
 
 
 @pytest.mark.parametrize(("dt", "count"), [(0.02, 8), (0.1, 32)])
@@ -257,7 +260,70 @@ def test_a_straight_roads_every_instant_design_refuses_a_curved_road():
         design.apply(np.zeros(3), 0.0, 0.0, curve_jump())
 
 
-def test_a_preview_longer_than_the_road_is_refused():
-    with pytest.raises(ValueError, match="longer than the road"):
+def test_a_preview_longer_than_the_road_an_episode_drives_is_refused():
+    with pytest.raises(ValueError, match="longer than the road an episode drives"):
         preview.check_preview_road("LCCBFFilter", 9.0, 10.0, 70.0)
     preview.check_preview_road("LCCBFFilter", 7.0, 10.0, 70.0)
+
+
+def test_a_state_whose_present_barrier_is_below_its_margin_is_still_served():
+    """The present curvature's condition is dropped where it leaves no command (it is not in
+    the theorem): a state of the theorem's set right at the jump, whose barrier at the present
+    curvature is negative, is not singular."""
+    design = design_filter(
+        "lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=0.3
+    )
+    x, s = np.array([-0.33258537648105446, 0.031542435436597904, 0.21097429174202076]), 9.99
+    rd, p = curve_jump(), design.params
+    assert barriers.lccbf_value((x[0], x[1], x[2] - p.l * curvature(rd, s)), p) < 0.0
+    assert not design.apply(x, 1.0, s, rd)[1].singular
+
+
+def test_a_cars_command_does_not_depend_on_the_other_cars_roads():
+    design = design_filter(
+        "lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=0.3
+    )
+    arcs, gentle, jumpy = [0, 10, 10.1, 70.1, 70.2], [0, 0, 0.001, 0.001, 0], [0, 0, 0.01, 0.01, 0]
+    x, s = np.array([0.0797, 0.0624, 0.0691]), 14.08
+    alone = design.apply(x, 1.0, s, Road(arcs, gentle))[1].u
+    beside = design.apply(np.stack([x, x]), np.ones(2), np.full(2, s), Road(arcs, [gentle, jumpy]))
+    assert beside[1].u[0] == alone
+    assert beside[1].u[1] == design.apply(x, 1.0, s, Road(arcs, jumpy))[1].u
+
+
+@pytest.mark.parametrize(
+    ("state", "s", "rd", "match"),
+    [
+        (np.zeros(3), np.nan, curve_jump(), "must be finite"),
+        (np.zeros(3), 0.0, Road([0.0, 10.0], [[0.0, 0.01], [0.0, 0.0]]), "one state takes"),
+        (np.zeros((3, 3)), np.zeros(2), curve_jump(), "a batch of 3 states"),
+        (np.zeros((2, 3)), np.zeros(2), Road([0.0, 10.0], [[0.0, 0.01]] * 3), "3 rows"),
+    ],
+)
+def test_a_road_or_arc_length_that_does_not_fit_the_states_is_refused(state, s, rd, match):
+    design = design_filter(
+        "lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=0.3
+    )
+    with pytest.raises(ValueError, match=match):
+        design.apply(state, np.zeros(len(state)) if state.ndim == 2 else 0.0, s, rd)
+    one = design.apply(np.zeros(3), 0.0, np.array([10.0]), curve_jump())  # s of one entry
+    assert one == design.apply(np.zeros(3), 0.0, 10.0, curve_jump())
+
+
+def test_a_design_made_by_hand_is_checked_as_design_filter_checks_it():
+    made = design_filter(
+        "lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=0.3
+    )
+    with pytest.raises(ValueError, match="feedforward='none' is the one-step filter's"):
+        dataclasses.replace(made, feedforward="none")
+    with pytest.raises(ValueError, match=r"FilterDesign: preview=0\.0"):
+        dataclasses.replace(made, preview=0.0)
+
+
+def test_margins_that_leave_no_state_are_refused_where_the_design_is_made_and_on_the_road():
+    """design_filter knows the road's sharpest curvature; a Cell (and a wrapper) the road."""
+    with pytest.raises(ValueError, match=r"curvature up to 0\.05 1/m, changing at up to 0 1/m"):
+        design_filter("lccbf", Params(), 0.05, U_MAX, road_curvature=0.05, instants=4, preview=0.3)
+    design_filter("lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=1e-9)
+    with pytest.raises(ValueError, match=r"Cell: .* changing at up to 0.1 1/m\^2, leaves no state"):
+        Cell(filter="lccbf", road="curve-jump", dt=0.05, instants=25, preview=1e-6)

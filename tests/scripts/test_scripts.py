@@ -550,8 +550,13 @@ def test_preview_measures_todays_filter_beside_the_previewing_one(tmp_path):
         [sys.executable, "scripts/preview.py", *argv, "--out", str(out)], cwd=ROOT, check=True
     )
     rows = json.loads(out.read_text())["rows"]
-    assert [(r["filter"], r["preview"], r["instants"]) for r in rows] == [
-        ("today", None, None),
-        ("every instant", 0.3, 25),
+    assert [(r["start"], r["filter"], r["preview"], r["instants"]) for r in rows] == [
+        (start, *filt) for start in ("origin", "random") for filt in TODAY_AND_PREVIEW
     ]
-    assert rows[1]["states"] == 20 and rows[1]["singular"] == 0 and rows[1]["min_h"] >= 0.0
+    for row in rows[1::2]:
+        assert row["states"] == 20 and row["singular"] == 0
+        assert row["min_h"] >= 0.0 and row["min_b_p"] >= 0.0
+    assert rows[0]["min_b_p"] is None
+
+
+TODAY_AND_PREVIEW = [("today", None, None), ("every instant", 0.3, 25)]

@@ -7,6 +7,7 @@ import pytest
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import evaluation
+from lanekeep_env.core.params import Params
 from lanekeep_env.model import every_instant, gusts, issf, safety
 from lanekeep_env.model.design import design_filter
 from wrappers import CBFFilter, LCCBFFilter
@@ -100,7 +101,7 @@ def test_a_straight_design_or_a_preview_too_long_for_the_episode_is_refused():
 
 
 def test_a_preview_whose_margins_leave_no_state_on_the_road_is_refused():
-    with pytest.raises(ValueError, match=r"on this road .* leaves no state"):
+    with pytest.raises(ValueError, match=r"changing at up to 0.1 1/m\^2, leaves no state"):
         LCCBFFilter(
             gym.make("LaneKeepLag-v0", road="curve-jump", dt=0.05), instants=3, preview=0.01
         )
@@ -233,3 +234,14 @@ def test_a_cell_previews_its_curved_road_on_the_numpy_path():
     assert row["preview"] == 0.3 and row["violations"] == 0 and row["min_h"] >= 0.0
     with pytest.raises(ValueError, match=r"preview=0\.3: filter='none' takes none"):
         evaluation.Cell(filter="none", road="curve", preview=0.3)
+
+
+def test_a_design_with_a_preview_is_refused_on_a_straight_road():
+    design = design_filter(
+        "lccbf", Params(), 0.01, 1.0, road_curvature=0.01, instants=5, preview=0.3, margin=0.1
+    )
+    with pytest.raises(ValueError, match="this env's road is straight"):
+        LCCBFFilter(gym.make("LaneKeepLag-v0"), design=design)
+    venv = gym.make_vec("LaneKeepLag-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match="this env's road is straight"):
+        vector_filters.LCCBFFilter(venv, design=design)
