@@ -24,7 +24,7 @@ nav:
   - Getting started: index.md
   - The environment: env.md
   - The filters: filters.md
-  - Every instant, gusts, rate limits: guarantees.md
+  - Every instant, gusts, rate limits, preview: guarantees.md
   - Evaluation and the paper's scenario: evaluation.md
   - PPO under a filter: ppo.md
   - Safe RL: safe_rl.md
