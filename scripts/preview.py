@@ -14,7 +14,7 @@ previewed barrier (at ``e - l kappa_P``, the theorem's) and h are checked at 64 
 every hold. Writes ``--out``.
 
     python scripts/preview.py [--dt 0.01 0.05] [--states 2000] [--preview 0.05 0.3]
-        [--starts origin random]
+        [--starts origin random] [--radius 100]
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--dt", nargs="+", type=float, default=[0.01, 0.05])
     parser.add_argument("--preview", nargs="+", type=float, default=[0.05, 0.3], help="s")
     parser.add_argument("--states", type=int, default=2000)
+    parser.add_argument("--radius", type=float, default=100.0, help="m, of curve-jump's arc")
     parser.add_argument(
         "--starts", nargs="+", default=["origin", "random"], choices=["origin", "random"]
     )
@@ -49,6 +50,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     try:
         checks.integer("--states", args.states, 1, 10**6)
+        curve_jump(radius=args.radius)  # its range, as the road checks it
         checks.in_range("--duration", args.duration, 0.0, 1e3, "s")
         for value in args.preview:
             checks.in_range("--preview", value, 0.0, PREVIEW_MAX, "s")
@@ -61,7 +63,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
-    p, u_max, rd = Params(), steering_limit(DEFAULT_DELTA_MAX), curve_jump()
+    p, u_max, rd = Params(), steering_limit(DEFAULT_DELTA_MAX), curve_jump(radius=args.radius)
     rows = [
         row for dt in progress(args.dt, "dt") for row in preview.compare(p, rd, dt, args, u_max)
     ]

@@ -150,9 +150,9 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
     def decide(self, actions: ArrayLike) -> tuple[NDArray[np.float64], Any, safety.FilterOutput]:
         """``(u_nominal, barrier, filter output)`` for every car."""
         u_d = validated_actions(actions, self.num_envs)
-        if self.car.course.curved:  # numpy: the compiled kernel knows no road
-            return (u_d, *self.design.apply(self.car.state, u_d, self.car.s, self.car.road))
         state = self.car.state if self.true_state else self.car.measured
+        if self.car.course.curved:  # numpy: the compiled kernel knows no road
+            return (u_d, *self.design.apply(state, u_d, self.car.s, self.car.road))
         if self.design.linear is not None:  # the tyre model's filter reads the chassis too
             z = np.hstack([state, arguments.chassis_of(self.car)])
             if self.compiled:  # its componentwise math, compiled: the same numbers

@@ -481,6 +481,6 @@ def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float
             f"{who}: instants={count} at dt={hold} with preview={design.preview} on a road of "
             f"curvature up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2, leaves "
             f"no state: the filter would keep its barrier above {floor:.3g} and the lane's above "
-            f"{lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants or a "
-            "longer preview"
+            f"{lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
+            + (" or a longer preview" if np.any(slope_max) else "")
         )

@@ -66,21 +66,27 @@ def ahead_on(rd: Road, s: Any, preview: float, V: float, cars: int | None) -> Ro
     (`cars=None`; `s` a number or of one entry) or a batch of `cars` (`s` of one entry each,
     and `rd` one road or a batch of as many rows). A ValueError names a shape or value that
     does not fit."""
-    at = np.asarray(s, dtype=np.float64)
+    try:
+        at = np.asarray(s, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"s={s!r}: the arc length must be a number or an array of them") from None
     if not np.all(np.isfinite(at)):
         raise ValueError(f"s={s!r}: the arc length must be finite")
     rows = rd.table.shape[0] if rd.table.ndim == 3 else None
+    road_is = "one road" if rows is None else f"a batch road of {rows} row(s)"
     if cars is None:
         if at.size != 1 or rows is not None:
             raise ValueError(
                 f"one state takes one arc length and one road, not s of shape {at.shape} "
-                f"and a batch road of {rows} rows"
+                f"and {road_is}"
             )
         return RoadAhead(float(at.reshape(())), rd.s, rd.table, preview * V)
+    if at.size == 1:  # one arc length for every car, as the one-step filter takes it
+        at = np.full(cars, float(at.reshape(())))
     if at.shape != (cars,) or rows not in (None, cars):
         raise ValueError(
-            f"a batch of {cars} states takes an arc length each (s of shape {at.shape}) and "
-            f"one road or a batch road of a row each ({rows} rows)"
+            f"a batch of {cars} states takes one arc length or one each (s of shape "
+            f"{at.shape}) and one road or a batch road of a row each, not {road_is}"
         )
     return RoadAhead(at, rd.s, rd.table, preview * V)
 

@@ -297,7 +297,12 @@ def test_a_cars_command_does_not_depend_on_the_other_cars_roads():
         (np.zeros(3), np.nan, curve_jump(), "must be finite"),
         (np.zeros(3), 0.0, Road([0.0, 10.0], [[0.0, 0.01], [0.0, 0.0]]), "one state takes"),
         (np.zeros((3, 3)), np.zeros(2), curve_jump(), "a batch of 3 states"),
-        (np.zeros((2, 3)), np.zeros(2), Road([0.0, 10.0], [[0.0, 0.01]] * 3), "3 rows"),
+        (
+            np.zeros((2, 3)),
+            np.zeros(2),
+            Road([0.0, 10.0], [[0.0, 0.01]] * 3),
+            "a batch road of 3 row",
+        ),
     ],
 )
 def test_a_road_or_arc_length_that_does_not_fit_the_states_is_refused(state, s, rd, match):
@@ -327,3 +332,15 @@ def test_margins_that_leave_no_state_are_refused_where_the_design_is_made_and_on
     design_filter("lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=1e-9)
     with pytest.raises(ValueError, match=r"Cell: .* changing at up to 0.1 1/m\^2, leaves no state"):
         Cell(filter="lccbf", road="curve-jump", dt=0.05, instants=25, preview=1e-6)
+
+
+def test_one_arc_length_serves_a_whole_batch_as_the_one_step_filter_takes_it():
+    design = design_filter(
+        "lccbf", Params(), 0.05, U_MAX, road_curvature=0.01, instants=25, preview=0.3
+    )
+    x = road_states(Params(), 3, 9, curve_jump())
+    one = design.apply(x, np.ones(3), 9.5, curve_jump())[1].u
+    each = design.apply(x, np.ones(3), np.full(3, 9.5), curve_jump())[1].u
+    np.testing.assert_array_equal(one, each)
+    with pytest.raises(ValueError, match="s='a'"):
+        design.apply(x[0], 1.0, "a", curve_jump())
