@@ -11,7 +11,7 @@ from typing import Any
 from lanekeep_env.core import checks
 from lanekeep_env.model import design_json
 from lanekeep_env.model.design import FILTER_MODELS, RULES, FilterDesign
-from lanekeep_env.model.every_instant import check_road_margins
+from lanekeep_env.model.every_instant_checks import check_road_margins
 from lanekeep_env.model.preview import check_preview_road
 from lanekeep_env.model.vehicle import CHANNELS, TYRE_RANGES, Tyres, tyres_of
 
@@ -195,7 +195,7 @@ def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
 def check_preview_for(owner: str, design: FilterDesign, car: Any) -> None:
     """A ValueError where the design previews farther than the road the env's episodes drive
     (`lanekeep_env.envs.course.Course.travel`), or where on this road its margins leave it no
-    state (`lanekeep_env.model.every_instant.check_road_margins`)."""
+    state (`lanekeep_env.model.every_instant_checks.check_road_margins`)."""
     course = car.course
     check_preview_road(owner, design.preview, design.params.V, course.travel)
     if design.preview is not None and course.curved:

@@ -22,7 +22,7 @@ from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import FILTER_CHOICES, FILTER_MODELS, FilterDesign, design_filter
-from lanekeep_env.model.every_instant import check_road_margins
+from lanekeep_env.model.every_instant_checks import check_road_margins
 from lanekeep_env.model.preview import check_preview_road
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.model.vehicle import TYRES, Tyres

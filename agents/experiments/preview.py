@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from agents.experiments.every_instant import CHECKS, PATTERNS, commands, instants_for
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, curved, every_instant, lane
+from lanekeep_env.model import barriers, curved, hold_bounds, lane
 from lanekeep_env.model.design import FilterDesign, LongPeriodWarning, design_filter
 from lanekeep_env.model.gusts import NO_GUST
 from lanekeep_env.model.preview import RoadBounds, previewed_curvature
@@ -29,7 +29,7 @@ def filter_set(
     """``args.states`` states of S_lc ∩ S~ of the lane narrowed for ``rd``, each at an arc
     length (0, or uniform on `[0, ALONG]` for ``start="random"``), in which the every-instant
     filter's margins hold at every preview of ``args.preview`` (its previewed barrier and
-    `h` above them: `every_instant.road_margins`), the first of three times as many drawn,
+    `h` above them: `hold_bounds.road_margins`), the first of three times as many drawn,
     with the fraction of the draws kept."""
     narrowed = lane_within(p, rd.max_curvature)
     rng = np.random.default_rng(args.seed)
@@ -38,7 +38,7 @@ def filter_set(
     inside = np.ones(len(drawn), dtype=bool)
     for ahead in args.preview:
         bounds = RoadBounds(rd.max_curvature, rd.max_curvature_slope, p.V * ahead)
-        own, lane_margin = every_instant.road_margins(
+        own, lane_margin = hold_bounds.road_margins(
             barriers.lccbf_value, narrowed, dt, count, u_max, NO_GUST, bounds
         )
         reference = previewed_curvature(rd.s, rd.table, arcs, p.V * ahead)

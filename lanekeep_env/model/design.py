@@ -27,6 +27,7 @@ from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.model import (
     barriers,
     every_instant,
+    every_instant_checks,
     gusts,
     issf,
     rate_limit,
@@ -151,7 +152,7 @@ class FilterDesign:
         `design_filter` checks them."""
         who = "FilterDesign"
         if self.instants is not None:
-            every_instant.check_design(who, self.instants, self.sampled, self.tyres)
+            every_instant_checks.check_design(who, self.instants, self.sampled, self.tyres)
         if self.instants is not None or self.preview is not None:  # a straight road's has none
             curved = self.preview is not None
             check_preview(who, self.preview, self.instants, curved, self.feedforward)
@@ -167,7 +168,7 @@ class FilterDesign:
         if self.instants is not None:
             hold = float(self.hold)  # type: ignore[arg-type]  # check_design: sampled
             value = barriers.BARRIERS[self.barrier].value
-            every_instant.check_hold(
+            every_instant_checks.check_hold(
                 who, value, self.params, hold, self.instants, self.u_max, self.gust
             )
 
@@ -390,14 +391,14 @@ def design_filter(
     robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
     ahead = check_preview(who, preview, instants, bool(road_curvature), feedforward)
     if instants is not None:
-        instants = every_instant.check_design(who, instants, sampled, tyres)
-        every_instant.check_hold(who, method.value, own, dt, instants, u_max, gust)
+        instants = every_instant_checks.check_design(who, instants, sampled, tyres)
+        every_instant_checks.check_hold(who, method.value, own, dt, instants, u_max, gust)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
         made = FilterDesign(
             barrier, own, dt, u_max, feedforward, None, instants, gust, rate, robust, ahead
         )
         if ahead is not None:  # what the design knows of the road: its sharpest curvature
-            every_instant.check_road_margins(who, made, float(road_curvature), 0.0)
+            every_instant_checks.check_road_margins(who, made, float(road_curvature), 0.0)
         return made
     if sampled and barrier == "lccbf":
         _warn_beyond_the_measured_period(who, dt, car, own)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, dynamics, every_instant, gusts, lane, safety
+from lanekeep_env.model import barriers, dynamics, every_instant, gusts, hold_bounds, lane, safety
 from lanekeep_env.model.design import LongPeriodWarning, design_filter
 from tests.reference import command_pattern
 
@@ -36,7 +36,7 @@ def states_of_the_filter(
 @pytest.mark.parametrize("name", list(barriers.BARRIERS))
 def test_quadratic_form_is_the_barrier(name):
     p, value = model_of(name), barriers.BARRIERS[name].value
-    form = every_instant.quadratic_form(value, p)
+    form = hold_bounds.quadratic_form(value, p)
     x = np.random.default_rng(0).uniform(-2.0, 2.0, size=(200, 3))
     direct = value(x, p)
     assert np.allclose(np.einsum("ni,ij,nj->n", x, form.Q, x) + x @ form.q + form.d, direct)
@@ -47,7 +47,7 @@ def test_quadratic_form_is_the_barrier(name):
 def test_curvature_bound_bounds_the_second_derivative_along_holds(name, dt):
     """Central differences of B along exact holds from the set, at every admissible command."""
     p, value = model_of(name), barriers.BARRIERS[name].value
-    bound = every_instant.curvature_bound(value, p, dt, U_MAX)
+    bound = hold_bounds.curvature_bound(value, p, dt, U_MAX)
     rng = np.random.default_rng(1)
     x = lane.sample_initial_states("lccbf", 400, rng, Params(), U_MAX)
     x = x[barriers.lane_cbf(x, p) >= 0.0]
@@ -73,7 +73,7 @@ def ellipse_points(p: Params, n: int = 20001) -> np.ndarray:
 
 @pytest.mark.parametrize("p", [Params(), SMALL_CAR], ids=["Table I", "small car"])
 def test_the_hold_box_starts_at_the_ellipses_own_extents(p):
-    box = every_instant.hold_box(p, 0.0, U_MAX)[0]
+    box = hold_bounds.hold_box(p, 0.0, U_MAX)[0]
     extents = np.max(np.abs(ellipse_points(p)), axis=0)
     np.testing.assert_allclose(box[:2], extents, rtol=1e-6)
 
@@ -82,7 +82,7 @@ def test_the_hold_box_starts_at_the_ellipses_own_extents(p):
 def test_curvature_bound_bounds_the_second_derivative_of_a_small_car_on_its_boundary(name):
     """On the ellipse's boundary, at full steering either way, where B'' is largest."""
     p, value, dt = SMALL_CAR, barriers.BARRIERS[name].value, 0.01
-    bound = every_instant.curvature_bound(value, p, dt, U_MAX)
+    bound = hold_bounds.curvature_bound(value, p, dt, U_MAX)
     edge = ellipse_points(p, 2001)
     worst = 0.0
     for e, u in ((U_MAX, -U_MAX), (-U_MAX, U_MAX), (U_MAX, U_MAX), (0.0, U_MAX)):
@@ -98,7 +98,7 @@ def test_curvature_bound_bounds_the_second_derivative_of_a_small_car_on_its_boun
 
 def test_the_lag_free_model_refuses_a_barrier_that_reads_e():
     with pytest.raises(ValueError, match="reads e"):
-        every_instant.curvature_bound(barriers.bscbf_value, Params(xi=0.0), 0.1, U_MAX)
+        hold_bounds.curvature_bound(barriers.bscbf_value, Params(xi=0.0), 0.1, U_MAX)
 
 
 def conditions_on_grid(name: str, state: np.ndarray, dt: float, count: int) -> np.ndarray:
@@ -234,8 +234,8 @@ def gusty_step(x: np.ndarray, u, d, t: float, p: Params, channel: str) -> np.nda
 def test_curvature_bound_holds_under_the_disturbance(channel):
     p, value, dt = Params(), barriers.lccbf_value, 0.1
     gust = gusts.Gust(channel, 0.5)
-    bound = every_instant.curvature_bound(value, p, dt, U_MAX, gust)
-    assert bound > every_instant.curvature_bound(value, p, dt, U_MAX)
+    bound = hold_bounds.curvature_bound(value, p, dt, U_MAX, gust)
+    assert bound > hold_bounds.curvature_bound(value, p, dt, U_MAX)
     rng = np.random.default_rng(8)
     x = lane.sample_initial_states("lccbf", 400, rng, p, U_MAX)
     u, d = rng.choice([-U_MAX, U_MAX], len(x)), rng.choice([-0.5, 0.5], len(x))

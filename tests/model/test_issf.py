@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, every_instant, issf, lane, linear, safety
+from lanekeep_env.model import barriers, every_instant, hold_bounds, issf, lane, linear, safety
 from lanekeep_env.model.design import design_filter
 from lanekeep_env.model.design_json import from_json, to_json
 
@@ -20,7 +20,7 @@ U_MAX = 1.0
 @pytest.mark.parametrize("channel", ["lateral_velocity", "yaw_rate"])
 def test_the_slope_is_the_barriers_derivative_along_the_channel(channel):
     p, value = Params(), barriers.lccbf_value
-    form = every_instant.quadratic_form(value, p)
+    form = hold_bounds.quadratic_form(value, p)
     x = lane.sample_initial_states("lccbf", 50, np.random.default_rng(0), p, U_MAX)
     slope = issf.channel_slope(linear.quadratic_gradient(form.Q, form.q, x), channel)
     unit = np.array([1.0, 0.0, 0.0] if channel == "lateral_velocity" else [0.0, 1.0, 0.0])
@@ -71,7 +71,7 @@ def continuous_run(epsilon: float, lam: float, size: float, channel: str, seed: 
     """`(clean, min h_lc of the clean starts, B*(D))` of the property's episodes."""
     bound = size * (0.5 if channel == "lateral_velocity" else 0.15)
     p, term, method = Params(), issf.Issf(epsilon, lam, channel), barriers.BARRIERS["lccbf"]
-    form = every_instant.quadratic_form(method.value, p)
+    form = hold_bounds.quadratic_form(method.value, p)
     floor = issf.invariant_floor(bound, term, p.gamma)
     x = lane.sample_initial_states("lccbf", 20, np.random.default_rng(seed), p, U_MAX)
     h, worst, clean = 1e-4, np.inf, np.ones(len(x), dtype=bool)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from agents.evaluation import Cell
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, curved, every_instant, lane, preview
+from lanekeep_env.model import barriers, curved, hold_bounds, lane, preview
 from lanekeep_env.model.design import design_filter
 from lanekeep_env.model.gusts import NO_GUST
 from lanekeep_env.road import Road, curvature, curve_jump, lane_within
@@ -69,7 +69,7 @@ def test_the_hold_box_bounds_each_component_along_holds_on_the_road(rd, dt):
     exact holds, from states with h >= 0 at arc lengths that cross the jumps."""
     p, distance = lane_within(Params(), rd.max_curvature), 3.0
     bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, distance)
-    box = every_instant.hold_box(p, dt, U_MAX, NO_GUST, bounds)
+    box = hold_bounds.hold_box(p, dt, U_MAX, NO_GUST, bounds)
     rng = np.random.default_rng(3)
     x = road_states(Params(), 300, 3, rd)
     s = rng.uniform(0.0, 75.0, len(x))
@@ -98,7 +98,7 @@ def conditions_on_grid(state, s, rd, dt, count, p, distance) -> np.ndarray:
     the filter's own bound."""
     value = barriers.lccbf_value
     bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, distance)
-    own, lane_margin = every_instant.road_margins(value, p, dt, count, U_MAX, NO_GUST, bounds)
+    own, lane_margin = hold_bounds.road_margins(value, p, dt, count, U_MAX, NO_GUST, bounds)
     reference = preview.previewed_curvature(rd.s, rd.table, s, distance)
     b_now = float(value((state[0], state[1], state[2] - p.l * reference), p))
     ok, present = np.ones(GRID.size, dtype=bool), np.ones(GRID.size, dtype=bool)
@@ -198,7 +198,7 @@ def test_theorem_h_and_the_previewed_barrier_stay_nonnegative_at_every_instant(
     )
     p = design.params
     bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, ahead * p.V)
-    own, lane_margin = every_instant.road_margins(
+    own, lane_margin = hold_bounds.road_margins(
         barriers.lccbf_value, p, dt, count, U_MAX, NO_GUST, bounds
     )
     x = road_states(Params(), 40, seed, rd)

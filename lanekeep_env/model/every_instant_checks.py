@@ -1,0 +1,72 @@
+"""What the every-instant filter refuses: its count of instants beside what it does not serve,
+and margins that leave it no state on a straight road or on a road of given bounds."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lanekeep_env.core import checks
+from lanekeep_env.core.params import Params
+from lanekeep_env.model.barriers import BarrierValue
+from lanekeep_env.model.every_instant import MAX_INSTANTS, instants
+from lanekeep_env.model.gusts import Gust
+from lanekeep_env.model.hold_bounds import road_margins
+from lanekeep_env.model.preview import RoadBounds
+
+
+def check_design(who: str, count: object, sampled: bool, tyres: object) -> int:
+    """`count` as an int in `[1, MAX_INSTANTS]`, for a design the filter serves: a
+    ValueError naming what it does not (the instantaneous filter, the tyre model); on a
+    curved road it takes a preview (`preview.check_preview`)."""
+    count = checks.integer("instants", count, 1, MAX_INSTANTS)
+    refused = {
+        "sampled=False (it is the sampled filter's)": not sampled,
+        "tyres (it is built on model (3))": tyres is not None,
+    }
+    for what, given in refused.items():
+        if given:
+            raise ValueError(f"{who}: instants={count} does not take {what}")
+    return count
+
+
+def check_hold(
+    who: str, value: BarrierValue, p: Params, dt: float, count: int, u_max: float, gust: Gust
+) -> None:
+    """A ValueError where a barrier at an instant is not concave in `u` (`admissible` needs
+    it), or where the margins and the buffer leave the filter no state (its own barrier, and
+    the lane's, are at most `d` of (13))."""
+    held = instants(value, p, dt, count, u_max, gust)
+    if not (np.all(held.own_curvature < 0.0) and np.all(held.lane_curvature < 0.0)):
+        raise ValueError(f"{who}: a barrier at an instant of the hold is not concave in u")
+    d, floor = p.lane_cbf_coefficients[3], held.own_margin + held.buffer
+    if floor >= d or held.lane_margin >= d:
+        raise ValueError(
+            f"{who}: instants={count} at dt={dt} with disturbance_bound={gust.bound} leaves no "
+            f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
+            f"{held.lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
+            + (" or a smaller bound" if gust.bound else "")
+        )
+
+
+def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float) -> None:
+    """A ValueError where on a road of curvature up to `kappa_max` (1/m) changing at up to
+    `slope_max` (1/m^2) the every-instant design's margins (`road_margins`) and buffer leave
+    it no state, as `check_hold` says of a straight road."""
+    p, hold, count = design.params, float(design.hold), int(design.instants)
+    bounds = RoadBounds(kappa_max, slope_max, design.preview * p.V)
+    value = design.method.value
+    own, lane_margin = road_margins(value, p, hold, count, design.u_max, design.gust, bounds)
+    d, floor = (
+        p.lane_cbf_coefficients[3],
+        own + instants(value, p, hold, count, design.u_max, design.gust).buffer,
+    )
+    if floor >= d or lane_margin >= d:
+        raise ValueError(
+            f"{who}: instants={count} at dt={hold} with preview={design.preview} on a road of "
+            f"curvature up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2, leaves "
+            f"no state: the filter would keep its barrier above {floor:.3g} and the lane's above "
+            f"{lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
+            + (" or a longer preview" if np.any(slope_max) else "")
+        )
