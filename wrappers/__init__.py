@@ -1,5 +1,6 @@
 """CBF safety filters for LaneKeepLag envs, as Gymnasium ActionWrappers."""
 
+from wrappers.cost_api import CostInInfo, CostInTuple
 from wrappers.filters import (
     FILTERS,
     BSCBFFilter,
@@ -14,6 +15,8 @@ __all__ = [
     "FILTERS",
     "BSCBFFilter",
     "CBFFilter",
+    "CostInInfo",
+    "CostInTuple",
     "HOCBFFilter",
     "LCCBFFilter",
     "SafetyFilter",

@@ -12,9 +12,9 @@ intersection is an interval too, and `u_d` is clipped into it.
 **What lies between the instants** is bounded, not sampled. A barrier is a quadratic
 `B(x) = x'Qx + q'x + d`, so along the hold `B'' = 2 x_dot' Q x_dot + (2Qx + q)' x_ddot`, and
 `|B''| <= M` follows from bounds on `|x|`, `|x_dot|`, `|x_ddot|` over the hold
-(`lanekeep_env.model.hold_bounds`). A function whose second derivative is at most `M` in size lies at most
-`M delta^2 / 8` below the chord between two points `delta` apart. The filter therefore asks each
-barrier to stay above `eps = M delta^2 / 8` at the instants:
+(`lanekeep_env.model.hold_bounds`). A function whose second derivative is at most `M` in size
+lies at most `M delta^2 / 8` below the chord between two points `delta` apart. The filter
+therefore asks each barrier to stay above `eps = M delta^2 / 8` at the instants:
 
 * the filter's own barrier: `B(x(tau_j)) >= eps_B + exp(-gamma tau_j) (B(x_k) - eps_B)`, the
   discrete CBF condition on `B - eps_B` (at `count = 1`, `eps = 0` the sampled filter's);
