@@ -40,7 +40,8 @@ from agents.evaluation.cells import FILTER_NAMES, Cell
 from agents.evaluation.fused_plant import Sensed, fusable
 from agents.evaluation.kept import Kept
 from agents.evaluation.statistics import EpisodeStats
-from agents.rl.tasks import TrackTask, VectorTrackTask
+from agents.rl.tasks import TrackTask
+from agents.rl.vector_tasks import VectorTrackTask
 from lanekeep_env import compiled
 from lanekeep_env.core import checks
 from lanekeep_env.envs.course import ROAD_PREVIEW

@@ -13,7 +13,9 @@ road's columns on a curved road with a curvature preview). Episodes do not end a
 a violation (``terminate_on_violation=False``): ``info["cost"]`` counts them, as in safe RL.
 
 The reference is a pure function of time and the drawn targets, for one env or a batch, and
-`TrackTask` (one env) and `VectorTrackTask` (the vector env) both use it.
+`TrackTask` (one env) and `VectorTrackTask` (the vector env, in `agents.rl.vector_tasks`: this
+module does not import the vector env, so that the single env's task runs where the vector env
+cannot, e.g. under gymnasium 0.28 beside OmniSafe) both use it.
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ from numpy.typing import NDArray
 
 from lanekeep_env.core import ops
 from lanekeep_env.envs.env import lane_keep_car
-from lanekeep_env.envs.vector import lane_keep_cars
 
 TASKS = ("center", "track")
 SEGMENT = 2.5  # s between target changes
@@ -77,7 +78,7 @@ def tracking_reward(y: Any, y_ref: Any, info: dict[str, Any], y_max: float) -> A
     return 1.0 - tracking - comfort
 
 
-def _observation_space(inner: spaces.Space) -> spaces.Box:
+def tracking_space(inner: spaces.Space) -> spaces.Box:
     """Unbounded, the env's observation with the two tracking errors appended (the saved
     policies' space on a straight road)."""
     if not isinstance(inner, spaces.Box) or len(inner.shape) != 1:
@@ -93,7 +94,7 @@ class TrackTask(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
         self.car = lane_keep_car(env, "TrackTask")
-        self.observation_space = _observation_space(env.observation_space)
+        self.observation_space = tracking_space(env.observation_space)
         self.targets = np.zeros(1)
 
     def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
@@ -107,39 +108,6 @@ class TrackTask(gym.Wrapper, gym.utils.RecordConstructorArgs):
         info["y_ref"] = y_ref
         info["tracking_error"] = abs(self.car.state[0] - y_ref)
         reward = float(tracking_reward(self.car.state[0], y_ref, info, self.car.params.y_max))
-        return self._observation(obs), reward, terminated, truncated, info
-
-    def _observation(self, obs: NDArray) -> NDArray[np.float32]:
-        t = self.car.steps * self.car.dt
-        return tracking_observation(
-            obs, reference(t, self.targets), reference(t + PREVIEW, self.targets)
-        )
-
-
-class VectorTrackTask(gym.vector.VectorWrapper):
-    """The ``track`` task on the vector env, for evaluation (autoreset ``"Disabled"``)."""
-
-    def __init__(self, env: gym.vector.VectorEnv, seed: int = 0) -> None:
-        super().__init__(env)
-        self.single_observation_space = _observation_space(env.single_observation_space)
-        self.observation_space = gym.vector.utils.batch_space(
-            self.single_observation_space, env.num_envs
-        )
-        self.car = lane_keep_cars(env, "VectorTrackTask")
-        self.rng = np.random.default_rng(seed)
-        self.targets = np.zeros((env.num_envs, 1))
-
-    def reset(self, **kwargs: Any) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
-        self.targets = draw_targets(self.rng, self.car.state[:, 0], self.car.time_limit)
-        return self._observation(obs), info
-
-    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
-        obs, _, terminated, truncated, info = self.env.step(actions)
-        y_ref = reference(self.car.steps * self.car.dt, self.targets)
-        info["y_ref"] = y_ref
-        info["tracking_error"] = np.abs(self.car.state[:, 0] - y_ref)
-        reward = tracking_reward(self.car.state[:, 0], y_ref, info, self.car.params.y_max)
         return self._observation(obs), reward, terminated, truncated, info
 
     def _observation(self, obs: NDArray) -> NDArray[np.float32]:
