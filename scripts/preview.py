@@ -20,12 +20,13 @@ every hold. Writes ``--out``.
 from __future__ import annotations
 
 import argparse
-import json
+import time
 from pathlib import Path
 from typing import Any
 
 from agents.experiments import every_instant, preview
-from agents.reporting.files import check_out_file, write_text_atomic
+from agents.reporting.benchmarks import write_record
+from agents.reporting.files import check_out_file
 from agents.reporting.tables import print_table, progress
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
@@ -63,6 +64,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(args: argparse.Namespace) -> list[dict[str, Any]]:
+    started = time.perf_counter()
     p, u_max, rd = Params(), steering_limit(DEFAULT_DELTA_MAX), curve_jump(radius=args.radius)
     rows = [
         row for dt in progress(args.dt, "dt") for row in preview.compare(p, rd, dt, args, u_max)
@@ -80,9 +82,8 @@ def main(args: argparse.Namespace) -> list[dict[str, Any]]:
             ("set kept", lambda r: f"{r['set_fraction']:.3f}"),
         ],
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(args.out, json.dumps({"rows": rows}, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    settings = {k: v for k, v in vars(args).items() if k != "out"}
+    write_record(args.out, started, **settings, rows=rows)
     return rows
 
 

@@ -27,15 +27,17 @@ def filter_set(
     p: Params, dt: float, count: int, u_max: float, rd: Road, start: str, args: Any
 ) -> dict[str, Any]:
     """``args.states`` states of S_lc ∩ S~ of the lane narrowed for ``rd``, each at an arc
-    length (0, or uniform on `[0, ALONG]` for ``start="random"``), in which the every-instant
-    filter's margins hold at every preview of ``args.preview`` (its previewed barrier and
-    `h` above them: `hold_bounds.road_margins`), the first of three times as many drawn,
-    with the fraction of the draws kept."""
+    length (0, or uniform on `[0, ALONG]` for ``start="random"``), in which both filters start
+    in their own sets: today's (its `h_lc` at the road's curvature there, `e - l kappa`, >= 0)
+    and the every-instant filter's at every preview of ``args.preview`` (its previewed barrier
+    and `h` above their margins: `hold_bounds.road_margins`); the first of three times as many
+    drawn, with the fraction of the draws kept."""
     narrowed = lane_within(p, rd.max_curvature)
     rng = np.random.default_rng(args.seed)
     drawn = lane.sample_initial_states("lccbf", 3 * args.states, rng, narrowed, u_max)
     arcs = rng.uniform(0.0, ALONG, len(drawn)) if start == "random" else np.zeros(len(drawn))
-    inside = np.ones(len(drawn), dtype=bool)
+    here = (drawn[:, 0], drawn[:, 1], drawn[:, 2] - narrowed.l * curvature(rd, arcs))
+    inside = barriers.lccbf_value(here, narrowed) >= 0.0  # today's own set, at the arc
     for ahead in args.preview:
         bounds = RoadBounds(rd.max_curvature, rd.max_curvature_slope, p.V * ahead)
         own, lane_margin = hold_bounds.road_margins(

@@ -229,6 +229,11 @@ class FilterDesign:
         """The every-instant filter's road: None on a straight one; a ValueError where the
         design, made for a straight road, has no preview for a curved one."""
         if rd is None:
+            if self.preview is not None:
+                raise ValueError(
+                    f"this design previews a curved road (preview={self.preview}): give apply "
+                    "the road (rd=) and the arc length (s=)"
+                )
             return None
         if self.preview is None:
             raise ValueError(

@@ -61,7 +61,7 @@ def hold_box(
     over the hold; `on_road`: on the small-angle model of a curved road, with the third
     component the own barrier's `e - l kappa_P` (`preview`).
 
-    `h >= 0` puts `(y_R, psi)` in the ellipse of (13), within `|y_R| <= Y`, `|psi| <= P`; `e`
+    `h >= 0` puts `(y_R, psi)` in the ellipse of (13), within `|y_R| <= Y`, `|psi| <= Psi`; `e`
     moves from its start towards `u`, so `|e| <= u_max`; `dpsi/dt = V e / l (+ d)` and
     `dy/dt = V psi (+ d)` then bound how far `psi` and `y_R` go in `dt`. On a road,
     `dpsi/dt` has `- V kappa`, `d^2 psi/dt^2` has `- V^2 kappa'` (almost everywhere), and
@@ -73,17 +73,17 @@ def hold_box(
     drift = gust.bound if gust.channel == "lateral_velocity" else 0.0
     yaw = gust.bound - drift
     kappa, slope = (0.0, 0.0) if on_road is None else on_road[:2]
-    rate_ref, curve_ref = (0.0, 0.0) if on_road is None else preview.reference_rates(on_road)
+    slope_p, curvature_p = (0.0, 0.0) if on_road is None else preview.reference_rates(on_road)
     E = u_max
     turn = p.V * E / p.l + yaw + p.V * kappa  # |dpsi/dt|
-    P = float(psi_most) + turn * dt
-    Y = float(y_most) + (p.V * P + drift) * dt
+    Psi = float(psi_most) + turn * dt
+    Y = float(y_most) + (p.V * Psi + drift) * dt
     rate = 2.0 * E / p.xi if p.xi > 0.0 else 0.0  # |u - e| / xi
     e_ddot = rate / p.xi if p.xi > 0.0 else 0.0
-    x = _column(Y, P, E + p.l * kappa)
-    x_dot = _column(p.V * P + drift, turn, rate + p.l * p.V * rate_ref)
+    x = _column(Y, Psi, E + p.l * kappa)
+    x_dot = _column(p.V * Psi + drift, turn, rate + p.l * p.V * slope_p)
     x_ddot = _column(
-        p.V * turn, p.V / p.l * rate + p.V * p.V * slope, e_ddot + p.l * p.V * p.V * curve_ref
+        p.V * turn, p.V / p.l * rate + p.V * p.V * slope, e_ddot + p.l * p.V * p.V * curvature_p
     )
     return x, x_dot, x_ddot
 
