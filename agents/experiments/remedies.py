@@ -17,7 +17,7 @@ INSTANTS = 5
 ISSF_EPSILON = 0.1
 """The input-to-state-safe term's `eps_0`, the best of `scripts/issf.py`'s."""
 PREVIEW = 0.3
-"""The preview, s: the lag of Table I, what the docs' theorem asks of a jump."""
+"""The preview, s: the lag of Table I."""
 SPACING = 0.002
 """s between the every-instant filter's instants: 5 a hold at dt = 0.01 s, 25 at 0.05 s."""
 SETTINGS = {

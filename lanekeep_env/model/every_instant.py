@@ -33,13 +33,15 @@ beyond the previewed curvature, `e - l kappa_P` (`preview`); each condition is t
 concave quadratic in `u`, shifted, and the margins bound `B''` with the road's curvature and
 its rates in it.
 
-**Proven** (docs/guarantees.md): on the filter's model (3) on a straight road, or its
-small-angle model of a curved road with a preview, under any
+**Proven** (docs/guarantees.md): on the filter's model (3) on a straight road, under any
 disturbance within the `Gust` held over each hold, from a state with `B >= eps_B`, `h >= eps_h`
 and `|e| <= u_max`, while the filter is feasible at every update, `B >= 0` and `h >= 0` at
-every instant of every hold, and both stay above their `eps` at the updates. The bounds on
-`|x|` come from `h >= 0` at the update (which bounds `y_R` and `psi`), `|e| <= u_max` (the lag
-keeps `e` between its start and `u`), the disturbance's bound and the hold's length. Nothing
+every instant of every hold, and both stay above their `eps` at the updates; and on the
+small-angle model of a curved road with a preview (without the gust, rate and ISSf options,
+which it takes but are not tested there), the same of the previewed barrier `B_P` and `h`.
+The bounds on `|x|` come from `h >= 0` at the update (which bounds `y_R` and `psi`),
+`|e| <= u_max` (the lag keeps `e` between its start and `u`), the disturbance's bound and the
+hold's length. Nothing
 proves that the filter stays feasible: where no admissible command meets every condition it
 sends what the one-step sampled filter sends and reports `singular`.
 """

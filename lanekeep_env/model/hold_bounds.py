@@ -5,8 +5,10 @@ A barrier here is a quadratic `B(x) = x'Qx + q'x + d` (`quadratic_form`), so alo
 `|x_dot|` and `|x_ddot|` over the hold (`hold_box`, `curvature_bound`): on model (3), under a
 disturbance of known bound, and on the small-angle model of a curved road, where the third
 component is the steering beyond the previewed curvature (`lanekeep_env.model.preview`). A
-function whose second derivative is at most `M` in size lies at most `M delta^2 / 8` below its
-chord over an interval of length `delta`: that is the margin (`road_margins` on a road).
+function whose derivative is Lipschitz with constant `M` (here: continuous, and on each piece
+between a road's breakpoints twice differentiable with `|B''| <= M`) lies at most
+`M delta^2 / 8` below its chord over an interval of length `delta`: that is the margin
+(`road_margins` on a road).
 """
 
 from __future__ import annotations

@@ -15,12 +15,13 @@ The lane barrier `h` is the road's own (the prediction of `(y_R, psi)` over the 
 `lanekeep_env.road.hold_offset_of`); only the filter's own barrier reads `kappa_P`.
 
 Because the road's curvature is continuous (`lanekeep_env.road.Road` is piecewise linear),
-`kappa_P` is continuously differentiable and its second derivative
-`(kappa'(s + P) - kappa'(s)) / P` is bounded almost everywhere: the own barrier's rate along
-a hold is continuous and its second derivative bounded, which is what the every-instant
-filter's chord margin needs (`bounds`). With `kappa` itself the rate would jump at every
-breakpoint, and the margin would not hold: so on a curved road the every-instant filter takes a
-preview.
+`kappa_P` is continuously differentiable and piecewise twice so, its second derivative
+`(kappa'(s + P) - kappa'(s)) / P` bounded on each piece: the own barrier's rate along a hold is
+Lipschitz, which is what the every-instant filter's chord margin needs
+(`lanekeep_env.model.hold_bounds`). With `kappa` itself the rate would jump at every
+breakpoint, and the proof of the margin would not hold: so on a curved road the every-instant
+filter takes a preview (the lag-free CBF, whose barrier does not read the steering, takes one
+too; it changes nothing there).
 """
 
 from __future__ import annotations
@@ -126,9 +127,10 @@ def check_preview(
     if preview is None:
         if count is not None and curved:
             raise ValueError(
-                f"{who}: instants={count} on a curved road needs preview= (s, e.g. 0.3): the "
-                "filter's barrier reads e - l kappa, whose rate jumps at each breakpoint of "
-                "the road, and the preview's mean curvature is smooth (docs/guarantees.md)"
+                f"{who}: instants={count} on a curved road needs preview= (s, e.g. 0.3): a "
+                "barrier that reads the steering reads e - l kappa there, whose rate jumps at "
+                "each breakpoint of the road, and the preview's mean curvature is smooth "
+                "(docs/guarantees.md)"
             )
         return None
     try:

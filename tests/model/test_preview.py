@@ -86,9 +86,10 @@ def test_the_hold_box_bounds_each_component_along_holds_on_the_road(rd, dt):
         at = [reference(float(t + k * step)) for k in (-1, 0, 1)]
         rate = (at[2] - at[0]) / (2 * step)
         second = (at[0] - 2.0 * at[1] + at[2]) / (step * step)
-        for most, got in zip(box, (at[1], rate, second), strict=True):
-            # a kink of kappa' can fall inside one difference: the bound is almost everywhere
-            assert np.all(np.quantile(np.abs(got), 0.99, axis=1) <= most * (1.0 + 1e-6) + 1e-6)
+        assert np.all(np.abs(at[1]).max(axis=1) <= box[0] * (1.0 + 1e-6))
+        assert np.all(np.abs(rate).max(axis=1) <= box[1] * (1.0 + 1e-6) + 1e-6)
+        # a kink of kappa' can fall inside one second difference: it is bounded between them
+        assert np.all(np.quantile(np.abs(second), 0.99, axis=1) <= box[2] * (1.0 + 1e-6) + 1e-6)
 
 
 def conditions_on_grid(state, s, rd, dt, count, p, distance) -> np.ndarray:
