@@ -64,23 +64,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
     ) -> None:
         if not hasattr(type(self), "single"):
             raise TypeError(f"{type(self).__name__} names no filter: use one of {list(FILTERS)}")
-        options = (
-            "sampled",
-            "compiled",
-            "feedforward",
-            "margin",
-            "true_state",
-            "model",
-            "tyres",
-            "instants",
-            "disturbance_bound",
-            "disturbance_channel",
-            "steer_rate_max",
-            "issf_epsilon",
-            "issf_lambda",
-            "preview",
-            "design",
-        )
+        options = (*(o for o in arguments.OPTIONS if o != "follow_car"), "compiled")
         if "follow_car" in params:
             raise TypeError(
                 f"{type(self).__name__}: a vector filter has one model for all cars "

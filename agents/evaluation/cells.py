@@ -22,12 +22,11 @@ from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.settings import EnvSettings, configure
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import FILTER_CHOICES, FILTER_MODELS, FilterDesign, design_filter
-from lanekeep_env.model.every_instant_checks import check_road_margins
-from lanekeep_env.model.preview import check_preview_road
 from lanekeep_env.model.safety import FEEDFORWARDS
 from lanekeep_env.model.vehicle import TYRES, Tyres
 from lanekeep_env.road.centerline import KAPPA_MAX
 from lanekeep_env.road.named import NAMED_ROADS, RADIUS_MAX, RandomRoads
+from wrappers.arguments import check_preview_for
 
 FILTER_NAMES = FILTER_CHOICES
 CACHED = ("_car", "_design")
@@ -185,9 +184,8 @@ class Cell:
         self._check_filter_model()
         car = self.car()  # validates the car's parameters, dt and model as the env does
         design = self.design()  # validates the margin before the set narrowed by it
-        if design is not None and design.preview is not None:
-            check_preview_road("Cell", design.preview, design.params.V, car.course.travel)
-            check_road_margins("Cell", design, car.course.kappa_max, car.course.slope_max)
+        if design is not None:  # as the wrappers check it, for the cell's road
+            check_preview_for("Cell", design, car)
         if self.start_margin is not None:  # the same rule as a filter's margin
             design_filter("lccbf", car.params, car.dt, car.u_max, margin=self.start_margin)
         lane.check_init_set(self.init_set, car.course.within(self.starts_within), car.u_max)

@@ -40,14 +40,9 @@ def check_hold(
     held = instants(value, p, dt, count, u_max, gust)
     if not (np.all(held.own_curvature < 0.0) and np.all(held.lane_curvature < 0.0)):
         raise ValueError(f"{who}: a barrier at an instant of the hold is not concave in u")
-    d, floor = p.lane_cbf_coefficients[3], held.own_margin + held.buffer
-    if floor >= d or held.lane_margin >= d:
-        raise ValueError(
-            f"{who}: instants={count} at dt={dt} with disturbance_bound={gust.bound} leaves no "
-            f"state: the filter would keep its barrier above {floor:.3g} and the lane's above "
-            f"{held.lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
-            + (" or a smaller bound" if gust.bound else "")
-        )
+    setting = f"instants={count} at dt={dt} with disturbance_bound={gust.bound}"
+    advice = " or a smaller bound" if gust.bound else ""
+    _refuse_no_state(who, setting, held.own_margin + held.buffer, held.lane_margin, p, advice)
 
 
 def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float) -> None:
@@ -58,15 +53,24 @@ def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float
     bounds = RoadBounds(kappa_max, slope_max, design.preview * p.V)
     value = design.method.value
     own, lane_margin = road_margins(value, p, hold, count, design.u_max, design.gust, bounds)
-    d, floor = (
-        p.lane_cbf_coefficients[3],
-        own + instants(value, p, hold, count, design.u_max, design.gust).buffer,
+    floor = own + instants(value, p, hold, count, design.u_max, design.gust).buffer
+    setting = (
+        f"instants={count} at dt={hold} with preview={design.preview} on a road of curvature "
+        f"up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2,"
     )
+    advice = " or a longer preview" if np.any(slope_max) else ""
+    _refuse_no_state(who, setting, floor, lane_margin, p, advice)
+
+
+def _refuse_no_state(
+    who: str, setting: str, floor: float, lane_margin: float, p: Params, advice: str
+) -> None:
+    """A ValueError where the own barrier's floor or the lane's margin reaches `d` of (13), the
+    barriers' largest value: no state would meet them."""
+    d = p.lane_cbf_coefficients[3]
     if floor >= d or lane_margin >= d:
         raise ValueError(
-            f"{who}: instants={count} at dt={hold} with preview={design.preview} on a road of "
-            f"curvature up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2, leaves "
-            f"no state: the filter would keep its barrier above {floor:.3g} and the lane's above "
-            f"{lane_margin:.3g}, and both are at most d = {d:.3g}; give more instants"
-            + (" or a longer preview" if np.any(slope_max) else "")
+            f"{who}: {setting} leaves no state: the filter would keep its barrier above "
+            f"{floor:.3g} and the lane's above {lane_margin:.3g}, and both are at most "
+            f"d = {d:.3g}; give more instants{advice}"
         )
