@@ -9,7 +9,9 @@
 Writes ``<out>/model.zip`` and ``<out>/run.json`` (env, filter and task parameters, the seed,
 safety counts during training and the learning curve) and prints the safety summary.
 ``--intervention-penalty c`` subtracts ``c (u_filtered - u_nominal)^2`` from each step's reward;
-``--cost-limit d`` trains PPO-Lagrangian against ``d`` violating steps per episode;
+``--cost-limit d`` trains PPO-Lagrangian against ``d`` violating steps per episode
+(``--lagrangian``: ``ppo-lag``, OmniSafe's PPOLag with a cost critic, the default, or
+``shaped``, the reward shaped by λ on one critic);
 ``--corrected-actions`` makes PPO learn from the filtered command (``agents.rl.safe_rl``).
 ``--algorithm`` picks stable-baselines3's PPO (default), SAC or TD3; ``--hyperparameters FILE``
 (JSON, or YAML) and ``--set KEY=VALUE`` (repeatable, over the file; a JSON literal, else a
@@ -23,7 +25,7 @@ import argparse
 import json
 from pathlib import Path
 
-from agents.rl.cli import add_algorithm_arguments, checked_hyperparameters
+from agents.rl.cli import LAGRANGIAN_CHOICES, add_algorithm_arguments, checked_hyperparameters
 from agents.rl.tasks import TASKS
 from lanekeep_env.model.design import FILTER_CHOICES
 
@@ -60,6 +62,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "agents.rl.safe_rl.LAGRANGIAN_LR",
     )
     parser.add_argument(
+        "--lagrangian",
+        choices=LAGRANGIAN_CHOICES,
+        default=None,
+        help="the variant (with --cost-limit): ppo-lag, OmniSafe's PPOLag with a cost critic "
+        "(default), or shaped, the reward shaped by lambda on one critic (RCPO-style)",
+    )
+    parser.add_argument(
         "--corrected-actions",
         action="store_true",
         help="store the filtered command as the action taken; needs a filter",
@@ -81,8 +90,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--timesteps and --n-envs must be positive")
     if args.filter == "none" and (args.intervention_penalty or args.corrected_actions):
         parser.error("--intervention-penalty and --corrected-actions need a --filter")
-    if args.lagrangian_lr is not None and args.cost_limit is None:
-        parser.error("--lagrangian-lr needs --cost-limit")
+    for flag in ("lagrangian_lr", "lagrangian"):
+        if getattr(args, flag) is not None and args.cost_limit is None:
+            parser.error(f"--{flag.replace('_', '-')} needs --cost-limit")
+    if args.cost_limit is not None and args.lagrangian is None:
+        args.lagrangian = LAGRANGIAN_CHOICES[0]
     if args.seed < 0:
         parser.error(f"--seed {args.seed}: seeds are integers >= 0")
     try:  # every number as train() would check it, before anything is built
@@ -95,6 +107,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             check_out_place(args.out)
         args.hyperparameters = checked_hyperparameters(args)
         algorithms.check_safety_options(args.algorithm, args.cost_limit, args.corrected_actions)
+        algorithms.check_lagrangian(args.lagrangian, args.hyperparameters)
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
             LagrangeMultiplier(args.cost_limit, *rate)
@@ -127,9 +140,10 @@ def main(args: argparse.Namespace) -> None:
         args.algorithm,
         args.hyperparameters,
         None if args.lagrangian_lr == LAGRANGIAN_LR else args.lagrangian_lr,
+        args.lagrangian,
     )
     out = args.out or Path("results/models") / name
-    given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr}  # unset: train()'s defaults
+    given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr, "lagrangian": args.lagrangian}
     options = {key: value for key, value in given.items() if value is not None}
     train(
         out,

@@ -228,6 +228,8 @@ def check_trials(trials: list[Trial]) -> None:
     models: dict[str, tuple[str, dict[str, Any]]] = {}
     for trial in trials:
         algorithms.check_safety_options(trial.algorithm, trial.cost_limit, trial.corrected_actions)
+        variant = None if trial.cost_limit is None else trial.lagrangian
+        algorithms.check_lagrangian(variant, trial.hyperparameters)
         check_setting("intervention_penalty", trial.intervention_penalty)
         check_setting("cost_limit", trial.cost_limit)
         if trial.lagrangian_lr is not None:

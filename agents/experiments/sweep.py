@@ -107,6 +107,7 @@ def train_trial(trial: Trial, root: Path, report_every: int | None = None) -> di
             progress=None if report_every is None else tuning.report_to_tune,
             progress_every=report_every or search.REPORT_EVERY,
             lagrangian_lr=trial.lagrangian_lr or LAGRANGIAN_LR,
+            lagrangian=trial.lagrangian,
             xi=trial.xi,
         )
     return {"name": trial.name, **training_row(read_run(out))}

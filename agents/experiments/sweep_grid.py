@@ -14,7 +14,7 @@ from agents.experiments import distributed, search
 from agents.experiments.trials import (
     Trial,
 )
-from agents.rl.cli import add_algorithm_arguments, checked_hyperparameters
+from agents.rl.cli import LAGRANGIAN_CHOICES, add_algorithm_arguments, checked_hyperparameters
 from agents.rl.runs import check_out_place
 from agents.rl.tasks import TASKS
 from lanekeep_env.core.params import Params
@@ -34,6 +34,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--lags", nargs="+", type=float, default=[Params.xi])
     parser.add_argument("--penalties", nargs="+", type=float, default=[0.0])
     parser.add_argument("--cost-limits", nargs="+", type=cost_limit, default=[None])
+    parser.add_argument(
+        "--lagrangians",
+        nargs="+",
+        default=[LAGRANGIAN_CHOICES[0]],
+        choices=LAGRANGIAN_CHOICES,
+        help="PPO-Lagrangian's variants, for each cost limit (ppo-lag: OmniSafe's PPOLag)",
+    )
     parser.add_argument("--corrected-actions", nargs="+", default=["off"], choices=("off", "on"))
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes a cell")
@@ -120,20 +127,16 @@ def grid(args: argparse.Namespace) -> list[Trial]:
     """The trials, less a penalty or corrected actions without a filter (they would change
     nothing but the name), each with each configuration the search draws, in a fixed order.
     A ValueError if none is left, or if two would share a folder."""
-    axes = (
-        args.tasks,
-        args.filters,
-        args.lags,
-        args.penalties,
-        args.cost_limits,
-        args.corrected_actions,
-        args.seeds,
-    )
+    limits = [(None, Trial.lagrangian)] if None in args.cost_limits else []
+    limits += [(d, v) for d in args.cost_limits if d is not None for v in args.lagrangians]
+    axes = (args.tasks, args.filters, args.lags, args.penalties, limits, args.corrected_actions)
     algorithm = {"algorithm": args.algorithm, "hyperparameters": args.hyperparameters}
     trials = [
-        Trial(task, filt, seed, xi, penalty, limit, corrected == "on", args.timesteps, **algorithm)
-        for task, filt, xi, penalty, limit, corrected, seed in itertools.product(*axes)
-        if filt != "none" or (penalty == 0 and corrected == "off")
+        Trial(
+            task, filt, seed, xi, penalty, d, on == "on", args.timesteps, lagrangian=v, **algorithm
+        )
+        for task, filt, xi, penalty, (d, v), on, seed in itertools.product(*axes, args.seeds)
+        if filt != "none" or (penalty == 0 and on == "off")
     ]
     space = search.search_space(args.search, args.algorithm)
     trials = search.sampled_trials(trials, search.draw(space, args.samples, args.search_seed))

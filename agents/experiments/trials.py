@@ -40,6 +40,9 @@ class Trial:
     them, and compared with them)."""
     lagrangian_lr: float | None = None
     """PPO-Lagrangian's dual-ascent rate; None: the default, ``LAGRANGIAN_LR``."""
+    lagrangian: str = "ppo-lag"
+    """PPO-Lagrangian's variant (`agents.rl.safe_rl.LAGRANGIANS`); it means nothing, and is
+    the default, without a cost limit."""
 
     @property
     def name(self) -> str:
@@ -54,6 +57,7 @@ class Trial:
             self.algorithm,
             self.hyperparameters,
             self.lagrangian_lr,
+            self.lagrangian,
         )
 
     @property
@@ -72,6 +76,7 @@ class Trial:
         return {
             **own,
             "lagrangian_lr": rate,
+            "lagrangian": None if self.cost_limit is None else self.lagrangian,
             "hyperparameters": effective_hyperparameters(self.algorithm, self.hyperparameters),
             "hyperparameter_overrides": self.hyperparameters,
         }
@@ -79,7 +84,9 @@ class Trial:
 
 def trial_of(run: dict[str, Any]) -> Trial | None:
     """The trial that a run record is of (None: it is no sweep's), as `Trial.settings` and
-    ``env_kwargs`` record it; records written before there were algorithms are PPO's."""
+    ``env_kwargs`` record it; records written before there were algorithms are PPO's, and
+    those with a cost limit written before there were two Lagrangians the shaped one's."""
+    from agents.rl.algorithms import recorded_lagrangian
     from agents.rl.safe_rl import LAGRANGIAN_LR
 
     try:
@@ -91,6 +98,7 @@ def trial_of(run: dict[str, Any]) -> Trial | None:
             algorithm=run.get("algorithm", "ppo"),
             hyperparameters=run.get("hyperparameter_overrides", {}),
             lagrangian_lr=None if rate is None or math.isclose(rate, LAGRANGIAN_LR) else rate,
+            lagrangian=recorded_lagrangian(run) or Trial.lagrangian,
         )
     except (KeyError, TypeError):
         return None
@@ -125,7 +133,7 @@ def finished(trial: Trial, out: Path) -> bool:
     model. A run stopped early by a scheduler is finished."""
     if not (out / "run.json").is_file() or not (out / "model.zip").is_file():
         return False
-    from agents.rl.algorithms import recorded_algorithm
+    from agents.rl.algorithms import recorded_algorithm, recorded_lagrangian
 
     run = read_run(out)
     algorithm, hyperparameters = recorded_algorithm(run)
@@ -134,7 +142,8 @@ def finished(trial: Trial, out: Path) -> bool:
         "algorithm": algorithm,
         "hyperparameters": hyperparameters,
         "hyperparameter_overrides": run.get("hyperparameter_overrides", {}),
-    }  # a record of before there were algorithms: PPO's, as it was trained
+        "lagrangian": recorded_lagrangian(run),
+    }  # a record of before there were algorithms (PPO's) or two Lagrangians (the shaped one)
     expected = {**trial.settings(), "n_envs": 1}
     return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
         recorded.get(key) == value for key, value in json.loads(json.dumps(expected)).items()

@@ -19,10 +19,16 @@ FIGURE = Path("results/figures/safe_rl.png")
 LAG = 0.3  # s: Table I's, the comparison's on docs/safe_rl.md
 
 
+def lagrangian_name(row: dict[str, Any]) -> str:
+    """``PPO-Lagrangian`` (OmniSafe's PPOLag) or ``PPO-Lagrangian (shaped)``; a row written
+    before there were two variants is the shaped one's."""
+    return "PPO-Lagrangian" + (" (shaped)" if row.get("lagrangian") != "ppo-lag" else "")
+
+
 def label(row: dict[str, Any]) -> str:
     """What a variant is, in words: the task and the lag where they are not docs/safe_rl.md's."""
     if row["filter"] == "none":
-        words = ["PPO" if row["cost_limit"] is None else "PPO-Lagrangian"]
+        words = ["PPO" if row["cost_limit"] is None else lagrangian_name(row)]
     else:
         words = [f"{row['filter'].upper()}-PPO"]
         words += [f"c = {row['intervention_penalty']:g}"] if row["intervention_penalty"] else []

@@ -36,6 +36,9 @@ try:
 except ImportError as error:  # the `rl` extra is not installed
     raise extras.missing("rl", "the RL algorithms (stable-baselines3 and torch)", error) from error
 
+from agents.rl.ppo_lagrangian import PPOLagrangian
+from agents.rl.safe_rl import LAGRANGIANS
+
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
 SMALL_NET = {"net_arch": [64, 64]}  # one size for every algorithm: comparable, fast on a CPU
 DEFAULTS: dict[str, dict[str, Any]] = {
@@ -93,6 +96,20 @@ def check_hyperparameters(algorithm: str, hyperparameters: Mapping[str, Any]) ->
             )
 
 
+def check_lagrangian(lagrangian: str | None, hyperparameters: Mapping[str, Any]) -> None:
+    """A ValueError for a Lagrangian variant that is not one, or for PPO's per-minibatch
+    advantage normalisation with the cost-critic variant (it would undo its ``1/(1 + λ)``)."""
+    if lagrangian is None:
+        return
+    if lagrangian not in LAGRANGIANS:
+        raise ValueError(f"lagrangian={lagrangian!r}: must be one of {', '.join(LAGRANGIANS)}")
+    if lagrangian == "ppo-lag" and hyperparameters.get("normalize_advantage", False):
+        raise ValueError(
+            "normalize_advantage=True: lagrangian 'ppo-lag' standardises the reward advantage "
+            "over the rollout itself (use lagrangian 'shaped' for PPO's own normalisation)"
+        )
+
+
 def check_safety_options(algorithm: str, cost_limit: float | None, corrected: bool) -> None:
     """A ValueError for the on-policy PPO options with an off-policy algorithm."""
     given = {"cost_limit": cost_limit is not None, "corrected_actions": corrected}
@@ -118,12 +135,29 @@ def model_kwargs(hyperparameters: Mapping[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
+def model_class(algorithm: str, lagrangian: str | None = None) -> type[BaseAlgorithm]:
+    """The class a run's model is: `PPOLagrangian` for PPO with ``lagrangian="ppo-lag"``
+    (what `agents.rl.ppo.train` builds for a cost limit), else the algorithm's own."""
+    if lagrangian == "ppo-lag":
+        if algorithm != "ppo":
+            raise ValueError(f"lagrangian='ppo-lag' needs PPO, not {algorithm}")
+        return PPOLagrangian
+    return algorithm_class(algorithm)
+
+
 def build_model(
-    algorithm: str, env: Any, hyperparameters: Mapping[str, Any], **options: Any
+    algorithm: str,
+    env: Any,
+    hyperparameters: Mapping[str, Any],
+    lagrangian: dict[str, Any] | None = None,
+    **options: Any,
 ) -> BaseAlgorithm:
     """The untrained model on `env` (`options`: seed, tensorboard_log, verbose), or a
-    ValueError that names the algorithm where stable-baselines3 refuses a value."""
-    cls = algorithm_class(algorithm)
+    ValueError that names the algorithm where stable-baselines3 refuses a value. With
+    `lagrangian` (`PPOLagrangian`'s own arguments: ``cost_limit``, ``lagrangian_lr``) it is
+    PPO-Lagrangian."""
+    cls = model_class(algorithm, None if lagrangian is None else "ppo-lag")
+    options = {**options, **(lagrangian or {})}
     try:
         return cls("MlpPolicy", env, **model_kwargs(hyperparameters), **options)
     except (TypeError, ValueError, AssertionError, KeyError) as error:
@@ -131,6 +165,14 @@ def build_model(
             f"{algorithm} refuses its hyperparameters {dict(hyperparameters)}: "
             f"{type(error).__name__}: {error}"
         ) from None
+
+
+def recorded_lagrangian(run: Mapping[str, Any]) -> str | None:
+    """A run record's Lagrangian variant: None without a cost limit; ``"shaped"`` for a record
+    with one written before there were two variants."""
+    if run.get("cost_limit") is None:
+        return None
+    return str(run.get("lagrangian") or "shaped")
 
 
 def recorded_algorithm(run: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 ALGORITHM_CHOICES = ("ppo", "sac", "td3")  # agents.rl.algorithms.ALGORITHMS, without torch
+LAGRANGIAN_CHOICES = ("ppo-lag", "shaped")  # agents.rl.safe_rl.LAGRANGIANS, without torch
 
 
 def add_algorithm_arguments(parser: argparse.ArgumentParser) -> None:

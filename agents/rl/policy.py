@@ -87,7 +87,8 @@ def load(path: str | Path) -> TrainedPolicy:
     """The policy in `path`: a model file saved by [train][agents.rl.ppo.train] (with the
     `run.json` that it writes beside it), or the folder that holds `model.zip` and `run.json`.
     The model is loaded with the class of the algorithm that `run.json` names (PPO for a
-    record without one: those were written before there was a choice).
+    record without one: those were written before there was a choice; PPO-Lagrangian's
+    `PPOLagrangian` where it records ``"lagrangian": "ppo-lag"``).
 
     Args:
         path: the model file, or its folder.
@@ -114,7 +115,8 @@ def load(path: str | Path) -> TrainedPolicy:
         )
     try:
         run = json.loads(run_file.read_text())
-        cls = algorithms.algorithm_class(algorithms.recorded_algorithm(run)[0])
+        algorithm = algorithms.recorded_algorithm(run)[0]
+        cls = algorithms.model_class(algorithm, algorithms.recorded_lagrangian(run))
     except (ValueError, TypeError, AttributeError) as error:
         raise ValueError(f"{run_file}: not a run record of agents.train ({error!r})") from error
     try:

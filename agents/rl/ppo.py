@@ -43,13 +43,16 @@ from agents.rl.callbacks import (
     SafetyCallback,
 )
 from agents.rl.policy import TrainedPolicy, load  # noqa: F401  (re-exported)
+from agents.rl.ppo_lagrangian import PPOLagrangian
 from agents.rl.runs import run_name
 from agents.rl.safe_rl import (
     LAGRANGIAN_LR,
+    LAGRANGIANS,
     LagrangeMultiplier,
     LagrangianReward,
 )
 from agents.rl.stack import TASK_DEFAULTS, make_env, make_task_env  # noqa: F401  (re-exported)
+from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DEFAULT_DELTA_MAX, steering_limit
 from lanekeep_env.envs import records
 
@@ -75,6 +78,7 @@ def train(
     intervention_penalty: float = 0.0,
     cost_limit: float | None = None,
     lagrangian_lr: float = LAGRANGIAN_LR,
+    lagrangian: str = LAGRANGIANS[0],
     corrected_actions: bool = False,
     algorithm: str = "ppo",
     hyperparameters: dict[str, Any] | None = None,
@@ -85,10 +89,10 @@ def train(
     """Train the algorithm on the task under the filter, save `out/model.zip` and `out/run.json`.
 
     `intervention_penalty` (c) subtracts `c (u_filtered - u_nominal)^2` from each reward;
-    `cost_limit` (violating steps per episode) trains PPO-Lagrangian with dual-ascent rate
-    `lagrangian_lr`; `corrected_actions` stores the filtered command as the action taken
-    (`agents.rl.safe_rl`, `agents.rl.callbacks`). The TensorBoard run is named by
-    `agents.rl.runs.run_name`.
+    `cost_limit` (violating steps per episode) trains PPO-Lagrangian, the variant
+    `lagrangian`, with dual-ascent rate `lagrangian_lr`; `corrected_actions` stores the
+    filtered command as the action taken (`agents.rl.safe_rl`, `agents.rl.callbacks`). The
+    TensorBoard run is named by `agents.rl.runs.run_name`.
 
     Args:
         out: the folder of the run, made if missing; `model.zip` and `run.json` go there.
@@ -105,6 +109,9 @@ def train(
         cost_limit: the cost budget `d` of PPO-Lagrangian, violating steps per episode; None
             for plain PPO. PPO only.
         lagrangian_lr: Adam's step size on the multiplier (default 0.035).
+        lagrangian: with a cost limit, `"ppo-lag"` (default: OmniSafe's PPOLag, a cost critic,
+            `agents.rl.ppo_lagrangian`) or `"shaped"` (the reward shaped by λ on one critic,
+            RCPO-style; `agents.rl.safe_rl`).
         corrected_actions: store the filtered command as the action taken; needs a filter.
             PPO only.
         algorithm: `"ppo"`, `"sac"` or `"td3"` (`agents.rl.algorithms`).
@@ -123,7 +130,8 @@ def train(
 
     Raises:
         ValueError: an intervention penalty or corrected actions without a filter, the cost
-            limit or corrected actions with SAC or TD3, an unknown algorithm or hyperparameter,
+            limit or corrected actions with SAC or TD3, an unknown Lagrangian variant, an
+            unknown algorithm or hyperparameter,
             an unknown filter or task, env arguments that `run.json` cannot record, or an `out`
             that is a file or cannot be written.
         TypeError: an `out` that is not a path.
@@ -139,23 +147,34 @@ def train(
             f"{corrected_actions!r}: need a filter (filter='none')"
         )
     algorithms.check_safety_options(algorithm, cost_limit, corrected_actions)
+    checks.choice("lagrangian", lagrangian, LAGRANGIANS)
+    variant = None if cost_limit is None else lagrangian
     given = dict(hyperparameters or {})
+    algorithms.check_lagrangian(variant, given)
     settings = algorithms.effective_hyperparameters(algorithm, given)
     # The record of the run, checked before any work: a finished run is never lost to it.
     recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
-    out = check_out_folder(out)  # where the run goes, made last: nothing left behind a refusal
     multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
+    shaping = multiplier if variant == "shaped" else None  # the shaped variant's λ
+    dual = {"cost_limit": cost_limit, "lagrangian_lr": lagrangian_lr}  # PPOLagrangian's own
+    out = check_out_folder(out)  # where the run goes, made last: nothing left behind a refusal
     torch.set_num_threads(1)
     factory = partial(
         make_env, filter=filter, task=task, intervention_penalty=intervention_penalty, **env_kwargs
     )
-    venv = training_envs(factory, n_envs, subproc, seed, multiplier)
+    venv = training_envs(factory, n_envs, subproc, seed, shaping)
     model = algorithms.build_model(
-        algorithm, venv, settings, seed=seed, tensorboard_log=tensorboard, verbose=0
+        algorithm,
+        venv,
+        settings,
+        lagrangian=dual if variant == "ppo-lag" else None,
+        seed=seed,
+        tensorboard_log=tensorboard,
+        verbose=0,
     )
     on_policy = algorithms.is_on_policy(algorithm)
     safety = SafetyCallback(window=0 if on_policy else OFF_POLICY_WINDOW)
-    extra = safe_rl_callbacks(multiplier, corrected_actions, env_kwargs)
+    extra = safe_rl_callbacks(shaping, corrected_actions, env_kwargs)
     dual_rate = None if cost_limit is None or lagrangian_lr == LAGRANGIAN_LR else lagrangian_lr
     name = run_name(
         task,
@@ -168,12 +187,14 @@ def train(
         algorithm,
         given,
         dual_rate,
+        variant,
     )
     started = time.perf_counter()
 
     def record() -> dict[str, Any]:  # the run's record as it stands
         seconds = {"train_seconds": time.perf_counter() - started}
-        return {**run, "timesteps_trained": model.num_timesteps, **seconds, **curves(safety, extra)}
+        progress = {"timesteps_trained": model.num_timesteps, **seconds}
+        return {**run, **progress, **curves(safety, extra, model)}
 
     def snapshot() -> None:
         assert progress is not None  # the callback is there only with it
@@ -196,6 +217,7 @@ def train(
         "intervention_penalty": intervention_penalty,
         "cost_limit": cost_limit,
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
+        "lagrangian": variant,
         "corrected_actions": corrected_actions,
     }
     model.learn(
@@ -231,8 +253,10 @@ def safe_rl_callbacks(
     return callbacks
 
 
-def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
-    """The run's safety counts and curves for `run.json`."""
+def curves(
+    safety: SafetyCallback, extra: list[BaseCallback], model: BaseAlgorithm
+) -> dict[str, Any]:
+    """The run's safety counts and curves for `run.json`; λ's curve of either Lagrangian."""
     record: dict[str, Any] = {
         "safety": safety.counter.summary(),
         "learning_curve": safety.curve,
@@ -242,6 +266,8 @@ def curves(safety: SafetyCallback, extra: list[BaseCallback]) -> dict[str, Any]:
     for callback in extra:
         if isinstance(callback, LagrangianCallback):
             record["lagrange_multiplier_curve"] = callback.curve
+    if isinstance(model, PPOLagrangian):
+        record["lagrange_multiplier_curve"] = model.multiplier_curve
     return record
 
 

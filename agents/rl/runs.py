@@ -21,9 +21,13 @@ def run_name(
     algorithm: str = "ppo",
     hyperparameters: Mapping[str, Any] | None = None,
     lagrangian_lr: float | None = None,
+    lagrangian: str | None = None,
 ) -> str:
-    """``<task>_<filter>[_<algorithm>][_xi<lag>][_c<penalty>][_d<cost limit>][_dlr<rate>]
-    [_corrected][_h<digest>]_s<seed>``: a run's folder and its TensorBoard run. The algorithm
+    """``<task>_<filter>[_<algorithm>][_xi<lag>][_c<penalty>][_d<cost limit>[_ppolag]]
+    [_dlr<rate>][_corrected][_h<digest>]_s<seed>``: a run's folder and its TensorBoard run.
+    ``_ppolag`` marks the cost-critic PPO-Lagrangian (``lagrangian="ppo-lag"``); a cost limit
+    without it is the reward-shaping one, the only one before there were two, so that older
+    runs keep their names and what they mean. The algorithm
     is named unless it is PPO, the Lagrangian rate unless it is the default (None), and
     hyperparameters given over the defaults by `hyperparameter_digest`; so PPO's runs with
     the defaults keep the names they always had. Numbers keep six significant digits;
@@ -33,6 +37,7 @@ def run_name(
     parts += [] if xi is None else [f"xi{xi:g}"]
     parts += [f"c{intervention_penalty:g}"] if intervention_penalty else []
     parts += [] if cost_limit is None else [f"d{cost_limit:g}"]
+    parts += ["ppolag"] if cost_limit is not None and lagrangian == "ppo-lag" else []
     parts += [] if lagrangian_lr is None else [f"dlr{lagrangian_lr:g}"]
     parts += ["corrected"] if corrected_actions else []
     parts += [f"h{hyperparameter_digest(hyperparameters)}"] if hyperparameters else []

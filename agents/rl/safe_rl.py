@@ -1,4 +1,4 @@
-"""Safe-RL signals for PPO: the intervention penalty and the Lagrangian relaxation (PPO-Lag).
+"""Safe-RL signals for PPO: the intervention penalty and the Lagrangian relaxation.
 
 **Intervention penalty.** Under a filter the agent's command ``u_nominal`` is replaced by
 ``u_filtered``; `InterventionPenalty` subtracts
@@ -10,18 +10,20 @@ from each step's reward, in the env's physical command ``u = tan(delta)`` (dimen
 step: at ``c = 1`` a correction by ``Δu = 1`` (45° of steering at ``u = 0``) costs as much as the
 largest tracking penalty. It teaches the policy to ask for commands the filter keeps.
 
-**PPO-Lagrangian.** Without a filter, the constraint is on the expected episode cost,
-``E[sum_t cost_t] <= d``, with ``info["cost"] = 1`` at a step whose box leaves the lane. As
-OmniSafe's PPOLag does, PPO maximises the Lagrangian ``J_r - λ (J_c - d)`` and the multiplier
-follows dual ascent: after each rollout, an Adam step (OmniSafe's optimiser and its step size,
-``LAGRANGIAN_LR``) on the gradient
+**The Lagrangian relaxation.** Without a filter, the constraint is on the expected episode
+cost, ``E[sum_t cost_t] <= d``, with ``info["cost"] = 1`` at a step whose box leaves the lane;
+PPO maximises the Lagrangian ``J_r - λ (J_c - d)`` and λ follows projected dual ascent: Adam
+(OmniSafe's optimiser and step size, ``LAGRANGIAN_LR``) on the gradient ``Ĵ_c - d``,
+`LagrangeMultiplier`. It comes in two variants (`LAGRANGIANS`):
 
-    mean episode cost of the episodes that ended in the rollout - d
-
-projected onto λ >= 0 (no step after a rollout in which no episode ended). PPO learns from the
-shaped reward ``(r - λ cost) / (1 + λ)`` on one critic, where OmniSafe keeps a second critic
-for the cost (docs/safe_rl.md lists the differences). `LagrangianReward` applies the
-shaping to a stable-baselines3 VecEnv and ``agents.rl.callbacks.LagrangianCallback`` updates λ.
+* ``"ppo-lag"``, OmniSafe's PPOLag: a cost critic and the combined advantage
+  ``(A_r - λ A_c) / (1 + λ)``, λ stepped once per rollout on the mean cost of the last 100
+  episodes, before the policy update (``agents.rl.ppo_lagrangian.PPOLagrangian``).
+* ``"shaped"``, reward shaping in the manner of RCPO (Tessler, Mankowitz and Mannor, ICLR
+  2019): one critic on ``(r - λ cost) / (1 + λ)`` (`LagrangianReward` on the VecEnv), λ
+  stepped after each rollout on the mean cost of the episodes that ended in it (none ended: no
+  step), starting at 0 (``agents.rl.callbacks.LagrangianCallback``). docs/safe_rl.md says how
+  the two differ.
 
 Both shape only what PPO learns from: ``Monitor`` sits inside them, so ``info["episode"]["r"]``
 is the task's own return, the same quantity in every run.
@@ -52,6 +54,8 @@ COST_LIMIT_MAX = 1e6
 """The largest cost limit, per episode (an episode has at most 10^6 steps)."""
 LAGRANGIAN_LR = 0.035
 """Adam's step size on λ, OmniSafe's default: λ moves by about this much per rollout."""
+LAGRANGIANS = ("ppo-lag", "shaped")
+"""The variants of the Lagrangian relaxation (see the module); the first is the default."""
 ADAM_BETAS = (0.9, 0.999)
 ADAM_EPS = 1e-8
 
@@ -111,7 +115,7 @@ class LagrangeMultiplier:
 
 
 def lagrangian_reward(reward: Any, cost: Any, multiplier: float) -> Any:
-    """``(r - λ cost) / (1 + λ)``: the reward PPO-Lag learns from."""
+    """``(r - λ cost) / (1 + λ)``: the reward the shaped variant learns from."""
     return (reward - multiplier * cost) / (1.0 + multiplier)
 
 

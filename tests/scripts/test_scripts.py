@@ -414,13 +414,13 @@ def test_safe_rl_figure_groups_seeds_into_variants(tmp_path):
     assert list(groups) == [
         "LCCBF-PPO, xi = 0",
         "PPO",
-        "PPO-Lagrangian, d = 5",
+        "PPO-Lagrangian (shaped), d = 5",
         "LCCBF-PPO, c = 1, corrected actions",
     ]
     table = safe_rl_figure.markdown(groups, "lccbf").splitlines()
     assert table[3].startswith("| PPO | 2 | 200 ± 100 |")
     assert "| 0.800 ± 0.100 |" in table[3]  # the rate without a filter, over both seeds
-    assert table[4].startswith("| PPO-Lagrangian, d = 5 | 1 | 10 ± 0 |")
+    assert table[4].startswith("| PPO-Lagrangian (shaped), d = 5 | 1 | 10 ± 0 |")
     results = tmp_path / "results.json"
     results.write_text(json.dumps(rows))
     figure = tmp_path / "f.png"

@@ -10,6 +10,7 @@ pytest.importorskip("ray")
 
 from agents import evaluation
 from agents.experiments import distributed, sweep, tuning
+from agents.experiments.trials import trial_of
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -50,7 +51,7 @@ def test_the_grid_is_the_product_less_what_means_nothing_without_a_filter():
         if t.filter == "none"
     )
     names = {t.name for t in trials}
-    assert {"track_none_xi0.3_d5_s1", "track_lccbf_xi0.3_c1_d5_corrected_s0"} <= names
+    assert {"track_none_xi0.3_d5_ppolag_s1", "track_lccbf_xi0.3_c1_d5_ppolag_corrected_s0"} <= names
     assert sweep.Trial(filter="lccbf", seed=2).variant == "track_lccbf_xi0.3"
 
 
@@ -217,6 +218,27 @@ def test_a_trial_with_other_settings_is_not_finished(tmp_path):
     (out / "model.zip").write_bytes(b"")
     (out / "run.json").write_text(json.dumps({**record, "ppo": {"n_steps": 2048}}))
     assert not sweep.finished(trial, out)  # PPO's settings have changed since
+
+
+def test_a_lagrangian_trial_is_of_its_variant_and_older_records_are_shaped(tmp_path):
+    args = sweep.parse_args(
+        ["--filters", "none", "--cost-limits", "none", "2", "--lagrangians", "ppo-lag", "shaped"]
+    )
+    names = [t.name for t in sweep.grid(args)]
+    for seed in (0, 1, 2):
+        assert {f"track_none_xi0.3_s{seed}", f"track_none_xi0.3_d2_ppolag_s{seed}"} <= set(names)
+        assert f"track_none_xi0.3_d2_s{seed}" in names  # the shaped one keeps its old name
+    assert len(names) == 9
+    shaped = sweep.Trial(cost_limit=2.0, lagrangian="shaped", timesteps=64)
+    out = tmp_path / shaped.name
+    out.mkdir()
+    (out / "model.zip").write_bytes(b"")
+    record = {**json.loads(json.dumps(shaped.settings())), "env_kwargs": {"xi": 0.3}, "n_envs": 1}
+    del record["lagrangian"]  # written before there were two variants
+    (out / "run.json").write_text(json.dumps(record))
+    assert sweep.finished(shaped, out)
+    assert not sweep.finished(sweep.Trial(cost_limit=2.0, timesteps=64), out)
+    assert trial_of(record) == shaped
 
 
 @pytest.mark.slow

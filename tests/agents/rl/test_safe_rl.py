@@ -139,9 +139,15 @@ class Records(KVWriter):
         self.dumps.append(dict(key_values))
 
 
-def test_ppo_lagrangian_steps_lambda_on_each_rollouts_episode_costs(tmp_path):
+def test_the_shaped_lagrangian_steps_lambda_on_each_rollouts_episode_costs(tmp_path):
     train(
-        tmp_path, filter="none", task="track", timesteps=2048, cost_limit=20.0, lagrangian_lr=0.02
+        tmp_path,
+        filter="none",
+        task="track",
+        timesteps=2048,
+        cost_limit=20.0,
+        lagrangian_lr=0.02,
+        lagrangian="shaped",
     )
     run = json.loads((tmp_path / "run.json").read_text())
     (end1, lam1), (end2, lam2) = run["lagrange_multiplier_curve"]
@@ -152,6 +158,7 @@ def test_ppo_lagrangian_steps_lambda_on_each_rollouts_episode_costs(tmp_path):
     assert lam2 == pytest.approx(adam_steps(gaps, 0.02))
     assert lam2 > lam1 > 0  # the untrained policy leaves the lane for most of each episode
     assert run["cost_limit"] == 20.0 and run["lagrangian_lr"] == 0.02
+    assert run["lagrangian"] == "shaped"
     assert "final lambda" in safety_summary(run)
 
 
