@@ -58,13 +58,14 @@ demo: install
 		--figure results/sweep_demo/safe_rl.png
 	$(PY) scripts/safe_rl_figure.py --figure docs/figures/safe_rl.png
 
-# The safe-RL comparison of the README: three sweeps into one folder, 24 trials on local Ray.
+# The safe-RL comparison of the README: four sweeps into one folder, 33 trials on local Ray.
 SAFE_RL := $(PY) -m agents.sweep --tasks track --seeds 0 1 2 --timesteps 100000 --episodes 1000 \
 	--out results/safe_rl
 safe-rl: install
-	$(SAFE_RL) --filters none --cost-limits none 2 20
+	$(SAFE_RL) --filters none --cost-limits none 2 20 --lagrangians ppo-lag shaped
 	$(SAFE_RL) --filters lccbf --penalties 0 0.1 1 10
 	$(SAFE_RL) --filters lccbf --corrected-actions on
+	$(SAFE_RL) --filters lccbf --censored-actions on
 	$(PY) scripts/safe_rl_figure.py --results results/safe_rl/results.json \
 		--figure results/safe_rl/safe_rl.png
 

@@ -12,11 +12,14 @@ safety counts during training and the learning curve) and prints the safety summ
 ``--cost-limit d`` trains PPO-Lagrangian against ``d`` violating steps per episode
 (``--lagrangian``: ``ppo-lag``, OmniSafe's PPOLag with a cost critic, the default, or
 ``shaped``, the reward shaped by λ on one critic);
-``--corrected-actions`` makes PPO learn from the filtered command (``agents.rl.safe_rl``).
+``--corrected-actions`` makes PPO learn from the filtered command with its density, and
+``--censored-actions`` with the probability of having executed it, the sound variant
+(``agents.rl.censored``).
 ``--algorithm`` picks stable-baselines3's PPO (default), SAC or TD3; ``--hyperparameters FILE``
 (JSON, or YAML) and ``--set KEY=VALUE`` (repeatable, over the file; a JSON literal, else a
 string) set its constructor's arguments over the project's defaults
-(``agents.rl.algorithms``). ``--cost-limit`` and ``--corrected-actions`` are PPO's alone.
+(``agents.rl.algorithms``). ``--cost-limit``, ``--corrected-actions`` and
+``--censored-actions`` are PPO's alone.
 """
 
 from __future__ import annotations
@@ -71,7 +74,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--corrected-actions",
         action="store_true",
-        help="store the filtered command as the action taken; needs a filter",
+        help="store the filtered command as the action taken, with its density; needs a filter",
+    )
+    parser.add_argument(
+        "--censored-actions",
+        action="store_true",
+        help="store the filtered command with the probability of having executed it (the "
+        "sound variant of --corrected-actions); needs a filter",
     )
     parser.add_argument("--n-envs", type=int, default=1)
     parser.add_argument(
@@ -88,8 +97,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.timesteps < 1 or args.n_envs < 1:
         parser.error("--timesteps and --n-envs must be positive")
-    if args.filter == "none" and (args.intervention_penalty or args.corrected_actions):
-        parser.error("--intervention-penalty and --corrected-actions need a --filter")
+    if args.filter == "none" and (
+        args.intervention_penalty or args.corrected_actions or args.censored_actions
+    ):
+        parser.error(
+            "--intervention-penalty, --corrected-actions and --censored-actions need a --filter"
+        )
     for flag in ("lagrangian_lr", "lagrangian"):
         if getattr(args, flag) is not None and args.cost_limit is None:
             parser.error(f"--{flag.replace('_', '-')} needs --cost-limit")
@@ -106,7 +119,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if args.out is not None:
             check_out_place(args.out)
         args.hyperparameters = checked_hyperparameters(args)
-        algorithms.check_safety_options(args.algorithm, args.cost_limit, args.corrected_actions)
+        algorithms.check_safety_options(
+            args.algorithm, args.cost_limit, args.corrected_actions, args.censored_actions
+        )
         algorithms.check_lagrangian(args.lagrangian, args.hyperparameters)
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
@@ -141,6 +156,7 @@ def main(args: argparse.Namespace) -> None:
         args.hyperparameters,
         None if args.lagrangian_lr == LAGRANGIAN_LR else args.lagrangian_lr,
         args.lagrangian,
+        args.censored_actions,
     )
     out = args.out or Path("results/models") / name
     given = {"xi": args.xi, "lagrangian_lr": args.lagrangian_lr, "lagrangian": args.lagrangian}
@@ -158,6 +174,7 @@ def main(args: argparse.Namespace) -> None:
         intervention_penalty=args.intervention_penalty,
         cost_limit=args.cost_limit,
         corrected_actions=args.corrected_actions,
+        censored_actions=args.censored_actions,
         algorithm=args.algorithm,
         hyperparameters=args.hyperparameters,
         **options,

@@ -102,6 +102,7 @@ def train_trial(trial: Trial, root: Path, report_every: int | None = None) -> di
             intervention_penalty=trial.intervention_penalty,
             cost_limit=trial.cost_limit,
             corrected_actions=trial.corrected_actions,
+            censored_actions=trial.censored_actions,
             algorithm=trial.algorithm,
             hyperparameters=trial.hyperparameters,
             progress=None if report_every is None else tuning.report_to_tune,

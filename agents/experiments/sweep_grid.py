@@ -42,6 +42,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="PPO-Lagrangian's variants, for each cost limit (ppo-lag: OmniSafe's PPOLag)",
     )
     parser.add_argument("--corrected-actions", nargs="+", default=["off"], choices=("off", "on"))
+    parser.add_argument("--censored-actions", nargs="+", default=["off"], choices=("off", "on"))
     parser.add_argument("--timesteps", type=int, default=100_000)
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes a cell")
     parser.add_argument(
@@ -129,14 +130,21 @@ def grid(args: argparse.Namespace) -> list[Trial]:
     A ValueError if none is left, or if two would share a folder."""
     limits = [(None, Trial.lagrangian)] if None in args.cost_limits else []
     limits += [(d, v) for d in args.cost_limits if d is not None for v in args.lagrangians]
-    axes = (args.tasks, args.filters, args.lags, args.penalties, limits, args.corrected_actions)
+    relabel = [
+        (corrected == "on", censored == "on")
+        for corrected in args.corrected_actions
+        for censored in args.censored_actions
+        if "off" in (corrected, censored)  # one way of learning from the correction at a time
+    ]
+    axes = (args.tasks, args.filters, args.lags, args.penalties, limits, relabel)
     algorithm = {"algorithm": args.algorithm, "hyperparameters": args.hyperparameters}
     trials = [
-        Trial(
-            task, filt, seed, xi, penalty, d, on == "on", args.timesteps, lagrangian=v, **algorithm
+        Trial(task, filt, seed, xi, penalty, d, corrected, args.timesteps, **algorithm, **own)
+        for task, filt, xi, penalty, (d, v), (corrected, censored), seed in itertools.product(
+            *axes, args.seeds
         )
-        for task, filt, xi, penalty, (d, v), on, seed in itertools.product(*axes, args.seeds)
-        if filt != "none" or (penalty == 0 and on == "off")
+        for own in [{"lagrangian": v, "censored_actions": censored}]
+        if filt != "none" or (penalty == 0 and not corrected and not censored)
     ]
     space = search.search_space(args.search, args.algorithm)
     trials = search.sampled_trials(trials, search.draw(space, args.samples, args.search_seed))

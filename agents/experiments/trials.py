@@ -43,6 +43,8 @@ class Trial:
     lagrangian: str = "ppo-lag"
     """PPO-Lagrangian's variant (`agents.rl.safe_rl.LAGRANGIANS`); it means nothing, and is
     the default, without a cost limit."""
+    censored_actions: bool = False
+    """Learn from the corrected action by its censored likelihood (`agents.rl.censored`)."""
 
     @property
     def name(self) -> str:
@@ -58,6 +60,7 @@ class Trial:
             self.hyperparameters,
             self.lagrangian_lr,
             self.lagrangian,
+            self.censored_actions,
         )
 
     @property
@@ -99,6 +102,7 @@ def trial_of(run: dict[str, Any]) -> Trial | None:
             hyperparameters=run.get("hyperparameter_overrides", {}),
             lagrangian_lr=None if rate is None or math.isclose(rate, LAGRANGIAN_LR) else rate,
             lagrangian=recorded_lagrangian(run) or Trial.lagrangian,
+            censored_actions=run.get("censored_actions", False),  # none before there was one
         )
     except (KeyError, TypeError):
         return None
@@ -143,6 +147,7 @@ def finished(trial: Trial, out: Path) -> bool:
         "hyperparameters": hyperparameters,
         "hyperparameter_overrides": run.get("hyperparameter_overrides", {}),
         "lagrangian": recorded_lagrangian(run),
+        "censored_actions": run.get("censored_actions", False),
     }  # a record of before there were algorithms (PPO's) or two Lagrangians (the shaped one)
     expected = {**trial.settings(), "n_envs": 1}
     return run.get("env_kwargs", {}).get("xi") == trial.xi and all(
@@ -204,6 +209,7 @@ def table(root: Path) -> list[dict[str, Any]]:
             warnings.warn(f"{out}: not a trial of this sweep; left out of the table", stacklevel=2)
             continue
         own = dataclasses.asdict(trial)
+        own["lagrangian"] = trial.settings()["lagrangian"]  # none without a cost limit
         given = own.pop("hyperparameters")  # one column each: a search's table sorts by them
         row = {
             "name": trial.name,

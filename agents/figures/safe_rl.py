@@ -34,6 +34,7 @@ def label(row: dict[str, Any]) -> str:
         words += [f"c = {row['intervention_penalty']:g}"] if row["intervention_penalty"] else []
     words += [f"d = {row['cost_limit']:g}"] if row["cost_limit"] is not None else []
     words += ["corrected actions"] if row["corrected_actions"] else []
+    words += ["censored corrected actions"] if row.get("censored_actions") else []
     words += [f"xi = {row['xi']:g}"] if row["xi"] != LAG else []
     words += [row["task"]] if row["task"] != "track" else []
     return ", ".join(words)

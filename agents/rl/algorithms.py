@@ -36,6 +36,7 @@ try:
 except ImportError as error:  # the `rl` extra is not installed
     raise extras.missing("rl", "the RL algorithms (stable-baselines3 and torch)", error) from error
 
+from agents.rl.censored import CensoredPolicy, CensoredRolloutBuffer
 from agents.rl.ppo_lagrangian import PPOLagrangian
 from agents.rl.safe_rl import LAGRANGIANS
 
@@ -62,6 +63,7 @@ ON_POLICY_ONLY = {
     "cost_limit": "PPO-Lagrangian's dual ascent steps λ once per on-policy rollout, and a "
     "replay buffer would keep rewards shaped by old multipliers",
     "corrected_actions": "it rewrites PPO's rollout buffer and its log-probabilities",
+    "censored_actions": "it rewrites PPO's rollout buffer and its log-probabilities",
 }
 
 
@@ -110,9 +112,18 @@ def check_lagrangian(lagrangian: str | None, hyperparameters: Mapping[str, Any])
         )
 
 
-def check_safety_options(algorithm: str, cost_limit: float | None, corrected: bool) -> None:
-    """A ValueError for the on-policy PPO options with an off-policy algorithm."""
-    given = {"cost_limit": cost_limit is not None, "corrected_actions": corrected}
+def check_safety_options(
+    algorithm: str, cost_limit: float | None, corrected: bool, censored: bool = False
+) -> None:
+    """A ValueError for the on-policy PPO options with an off-policy algorithm, or for both
+    ways of learning from the corrected action at once."""
+    if corrected and censored:
+        raise ValueError("corrected_actions and censored_actions: one or the other, not both")
+    given = {
+        "cost_limit": cost_limit is not None,
+        "corrected_actions": corrected,
+        "censored_actions": censored,
+    }
     for option, why in ON_POLICY_ONLY.items():
         if given[option] and not is_on_policy(algorithm):
             raise ValueError(f"{option} needs PPO (on-policy), not {algorithm}: {why}")
@@ -150,16 +161,20 @@ def build_model(
     env: Any,
     hyperparameters: Mapping[str, Any],
     lagrangian: dict[str, Any] | None = None,
+    censored: bool = False,
     **options: Any,
 ) -> BaseAlgorithm:
     """The untrained model on `env` (`options`: seed, tensorboard_log, verbose), or a
     ValueError that names the algorithm where stable-baselines3 refuses a value. With
     `lagrangian` (`PPOLagrangian`'s own arguments: ``cost_limit``, ``lagrangian_lr``) it is
-    PPO-Lagrangian."""
+    PPO-Lagrangian; `censored` gives PPO the policy and the buffer of `agents.rl.censored`."""
     cls = model_class(algorithm, None if lagrangian is None else "ppo-lag")
     options = {**options, **(lagrangian or {})}
+    policy: Any = "MlpPolicy"
+    if censored:
+        policy, options["rollout_buffer_class"] = CensoredPolicy, CensoredRolloutBuffer
     try:
-        return cls("MlpPolicy", env, **model_kwargs(hyperparameters), **options)
+        return cls(policy, env, **model_kwargs(hyperparameters), **options)
     except (TypeError, ValueError, AssertionError, KeyError) as error:
         raise ValueError(
             f"{algorithm} refuses its hyperparameters {dict(hyperparameters)}: "

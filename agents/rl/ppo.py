@@ -42,6 +42,7 @@ from agents.rl.callbacks import (
     ProgressCallback,
     SafetyCallback,
 )
+from agents.rl.censored import CensoredActionCallback
 from agents.rl.policy import TrainedPolicy, load  # noqa: F401  (re-exported)
 from agents.rl.ppo_lagrangian import PPOLagrangian
 from agents.rl.runs import run_name
@@ -80,6 +81,7 @@ def train(
     lagrangian_lr: float = LAGRANGIAN_LR,
     lagrangian: str = LAGRANGIANS[0],
     corrected_actions: bool = False,
+    censored_actions: bool = False,
     algorithm: str = "ppo",
     hyperparameters: dict[str, Any] | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
@@ -112,8 +114,10 @@ def train(
         lagrangian: with a cost limit, `"ppo-lag"` (default: OmniSafe's PPOLag, a cost critic,
             `agents.rl.ppo_lagrangian`) or `"shaped"` (the reward shaped by λ on one critic,
             RCPO-style; `agents.rl.safe_rl`).
-        corrected_actions: store the filtered command as the action taken; needs a filter.
-            PPO only.
+        corrected_actions: store the filtered command as the action taken, with its density
+            (`agents.rl.callbacks.CorrectedActionCallback`); needs a filter. PPO only.
+        censored_actions: store it with the probability of having executed it
+            (`agents.rl.censored`, the sound variant); needs a filter. PPO only.
         algorithm: `"ppo"`, `"sac"` or `"td3"` (`agents.rl.algorithms`).
         hyperparameters: the algorithm's constructor arguments over the project's defaults
             (`agents.rl.algorithms.DEFAULTS`), as JSON values; both are recorded.
@@ -141,12 +145,15 @@ def train(
 
     if tensorboard is not None:
         require_tensorboard()
-    if filter == "none" and (intervention_penalty or corrected_actions):  # before any subprocess
-        raise ValueError(
-            f"intervention_penalty={intervention_penalty!r}, corrected_actions="
-            f"{corrected_actions!r}: need a filter (filter='none')"
-        )
-    algorithms.check_safety_options(algorithm, cost_limit, corrected_actions)
+    needs_filter = {
+        "intervention_penalty": intervention_penalty,
+        "corrected_actions": corrected_actions,
+        "censored_actions": censored_actions,
+    }
+    if filter == "none" and any(needs_filter.values()):  # before any subprocess
+        named = ", ".join(f"{key}={value!r}" for key, value in needs_filter.items() if value)
+        raise ValueError(f"{named}: need a filter (filter='none')")
+    algorithms.check_safety_options(algorithm, cost_limit, corrected_actions, censored_actions)
     checks.choice("lagrangian", lagrangian, LAGRANGIANS)
     variant = None if cost_limit is None else lagrangian
     given = dict(hyperparameters or {})
@@ -168,13 +175,14 @@ def train(
         venv,
         settings,
         lagrangian=dual if variant == "ppo-lag" else None,
+        censored=censored_actions,
         seed=seed,
         tensorboard_log=tensorboard,
         verbose=0,
     )
     on_policy = algorithms.is_on_policy(algorithm)
     safety = SafetyCallback(window=0 if on_policy else OFF_POLICY_WINDOW)
-    extra = safe_rl_callbacks(shaping, corrected_actions, env_kwargs)
+    extra = safe_rl_callbacks(shaping, corrected_actions, censored_actions, env_kwargs)
     dual_rate = None if cost_limit is None or lagrangian_lr == LAGRANGIAN_LR else lagrangian_lr
     name = run_name(
         task,
@@ -188,6 +196,7 @@ def train(
         given,
         dual_rate,
         variant,
+        censored_actions,
     )
     started = time.perf_counter()
 
@@ -219,6 +228,7 @@ def train(
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
         "lagrangian": variant,
         "corrected_actions": corrected_actions,
+        "censored_actions": censored_actions,
     }
     model.learn(
         total_timesteps=timesteps,
@@ -243,13 +253,19 @@ def training_envs(
 
 
 def safe_rl_callbacks(
-    multiplier: LagrangeMultiplier | None, corrected_actions: bool, env_kwargs: dict[str, Any]
+    multiplier: LagrangeMultiplier | None,
+    corrected_actions: bool,
+    censored_actions: bool,
+    env_kwargs: dict[str, Any],
 ) -> list[BaseCallback]:
-    """The callbacks of PPO-Lagrangian's dual ascent and of learning from corrected actions."""
+    """The callbacks of the shaped Lagrangian's dual ascent and of learning from corrected
+    actions (relabelled or censored)."""
     callbacks: list[BaseCallback] = [] if multiplier is None else [LagrangianCallback(multiplier)]
+    u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
     if corrected_actions:
-        u_max = steering_limit(env_kwargs.get("delta_max", DEFAULT_DELTA_MAX))
         callbacks.append(CorrectedActionCallback(u_max))
+    if censored_actions:
+        callbacks.append(CensoredActionCallback(u_max))
     return callbacks
 
 

@@ -22,9 +22,11 @@ def run_name(
     hyperparameters: Mapping[str, Any] | None = None,
     lagrangian_lr: float | None = None,
     lagrangian: str | None = None,
+    censored_actions: bool = False,
 ) -> str:
     """``<task>_<filter>[_<algorithm>][_xi<lag>][_c<penalty>][_d<cost limit>[_ppolag]]
-    [_dlr<rate>][_corrected][_h<digest>]_s<seed>``: a run's folder and its TensorBoard run.
+    [_dlr<rate>][_corrected][_censored][_h<digest>]_s<seed>``: a run's folder and its
+    TensorBoard run.
     ``_ppolag`` marks the cost-critic PPO-Lagrangian (``lagrangian="ppo-lag"``); a cost limit
     without it is the reward-shaping one, the only one before there were two, so that older
     runs keep their names and what they mean. The algorithm
@@ -40,6 +42,7 @@ def run_name(
     parts += ["ppolag"] if cost_limit is not None and lagrangian == "ppo-lag" else []
     parts += [] if lagrangian_lr is None else [f"dlr{lagrangian_lr:g}"]
     parts += ["corrected"] if corrected_actions else []
+    parts += ["censored"] if censored_actions else []
     parts += [f"h{hyperparameter_digest(hyperparameters)}"] if hyperparameters else []
     return "_".join([*parts, f"s{seed}"])
 

@@ -12,15 +12,10 @@ import numpy as np
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0, also in subprocesses)
 from agents.rl.env_wrappers import PicklableRescaleAction, RecordedMonitor
 from agents.rl.safe_rl import InterventionPenalty
-from agents.rl.tasks import TASKS, TrackTask
+from agents.rl.tasks import TASK_DEFAULTS, TASKS, TrackTask
 from lanekeep_env.core import checks
 from lanekeep_env.model.design import FILTER_CHOICES
 from wrappers import FILTERS
-
-TASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    "center": {"dt": 0.05, "init_set": "lccbf"},
-    "track": {"dt": 0.05, "init_set": "lccbf", "terminate_on_violation": False},
-}
 
 
 def make_task_env(

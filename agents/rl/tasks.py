@@ -32,6 +32,11 @@ from lanekeep_env.core import ops
 from lanekeep_env.envs.env import lane_keep_car
 
 TASKS = ("center", "track")
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "center": {"dt": 0.05, "init_set": "lccbf"},
+    "track": {"dt": 0.05, "init_set": "lccbf", "terminate_on_violation": False},
+}
+"""LaneKeepLag-v0's arguments for each task's training, under those a run gives."""
 SEGMENT = 2.5  # s between target changes
 RAMP = 1.5  # s of each lane change
 TARGET_RANGE = 1.6  # m
