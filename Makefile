@@ -7,10 +7,14 @@ STAMP := $(VENV)/.installed
 BASE_VENV := .venv-base
 BASE_PY := $(BASE_VENV)/bin/python
 BASE_STAMP := $(BASE_VENV)/.installed
+# OmniSafe 0.5.0's own environment (gymnasium 0.28.1, numpy < 1.24), for `make omnisafe-benchmark`.
+OMNISAFE_VENV := .venv-omnisafe
+OMNISAFE_PY := $(OMNISAFE_VENV)/bin/python
+OMNISAFE_STAMP := $(OMNISAFE_VENV)/.installed
 # Where `make train` writes; `make train MODELS_OUT=agents/policies` remakes the shipped policies.
 MODELS_OUT ?= results/models
 
-.PHONY: install demo test test-base typecheck train safe-rl bench clean
+.PHONY: install demo test test-base typecheck train safe-rl omnisafe-env omnisafe-benchmark bench clean
 
 # The pretrained PPO policies that `make demo` evaluates.
 MODELS := agents/policies/center_none agents/policies/track_none agents/policies/track_lccbf
@@ -69,6 +73,24 @@ safe-rl: install
 	$(PY) scripts/safe_rl_figure.py --results results/safe_rl/results.json \
 		--figure results/safe_rl/safe_rl.png
 
+# OmniSafe beside the project's safe RL (docs/safe_rl.md): not in CI, about 2 GB and 15 minutes.
+$(OMNISAFE_STAMP): integrations/omnisafe/requirements.txt
+	test -x $(OMNISAFE_PY) || $(PYTHON) -m venv $(OMNISAFE_VENV)
+	$(OMNISAFE_PY) -m pip install --quiet torch==2.13.0
+	$(OMNISAFE_PY) -m pip install --quiet -r integrations/omnisafe/requirements.txt
+	# Their own pins clash (pygame 2.1.0 has no Python 3.11 wheel): installed without them.
+	$(OMNISAFE_PY) -m pip install --quiet --no-deps omnisafe==0.5.0 safety-gymnasium==1.0.0 \
+		gymnasium-robotics==1.2.2 pettingzoo==1.23.1
+	$(OMNISAFE_PY) integrations/omnisafe/patch_safety_gymnasium.py
+	touch $(OMNISAFE_STAMP)
+
+omnisafe-env: $(OMNISAFE_STAMP)
+
+omnisafe-benchmark: safe-rl omnisafe-env
+	$(PY) scripts/omnisafe_benchmark.py --algos PPOLag CPO FOCOPS --seeds 0 1 2 --out results/omnisafe
+	$(PY) scripts/omnisafe_figure.py --results results/omnisafe/benchmark.json \
+		--figure results/omnisafe/benchmark.png
+
 train: install
 	$(PY) -m agents.train --task center --filter none --timesteps 50000 --seed 0 \
 		--out $(MODELS_OUT)/center_none --no-progress
@@ -105,4 +127,4 @@ bench: install
 	$(PY) scripts/benchmark_ppo.py
 
 clean:
-	rm -rf $(VENV) $(BASE_VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis
+	rm -rf $(VENV) $(BASE_VENV) $(OMNISAFE_VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis

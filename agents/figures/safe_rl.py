@@ -60,7 +60,9 @@ def variants(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
             r["filter"],
             r["cost_limit"] or 0,
             r["intervention_penalty"],
-            r["corrected_actions"],
+            r["corrected_actions"] or r.get("censored_actions", False),  # relabelled, censored
+            r.get("censored_actions", False),
+            r.get("lagrangian") == "shaped",
         ),
     )
     for row in order:

@@ -3,9 +3,11 @@
 Each rollout is one of OmniSafe's epochs; at its end, before PPO's update:
 
 1. **λ**: one projected Adam step (`agents.rl.safe_rl.LagrangeMultiplier`) on
-   ``Ĵ_c - d``, where ``Ĵ_c`` is the mean cost of the last ``cost_window`` episodes (OmniSafe's
-   ``window_lens: 100``; no step while no episode has ended), taken *before* the policy update
-   as ``PPOLag._update`` takes it. λ starts at OmniSafe's ``lagrangian_multiplier_init``, 0.001.
+   ``Ĵ_c - d``, where ``Ĵ_c`` is the mean cost of the last ``cost_window`` episodes (50: the
+   window of the ``Metrics/EpCost`` statistic that OmniSafe 0.5's PPOLag reads, fixed in
+   ``PolicyGradient._init_log``; its ``window_lens: 100`` setting is checked but not used
+   there), with no step while no episode has ended, taken *before* the policy update as
+   ``PPOLag._update`` takes it. λ starts at OmniSafe's ``lagrangian_multiplier_init``, 0.001.
 2. **The cost advantage**: a cost critic ``V_c`` (its own network, the reward critic's layers
    and activation, its own optimiser) and GAE (`gae`) on ``info["cost"]`` with PPO's γ and GAE
    λ, a time-limit truncation bootstrapped with ``γ V_c`` of the last observation as
@@ -48,8 +50,8 @@ from agents.rl.safe_rl import LAGRANGIAN_LR, LagrangeMultiplier
 
 LAGRANGIAN_INIT = 0.001
 """λ at the start: OmniSafe's ``lagrangian_multiplier_init``."""
-COST_WINDOW = 100
-"""Episodes in ``Ĵ_c``: OmniSafe's ``window_lens``."""
+COST_WINDOW = 50
+"""Episodes in ``Ĵ_c``: the window of OmniSafe 0.5's ``Metrics/EpCost``, which its λ reads."""
 CRITIC_NORM_COEF = 0.001
 """The cost critic's weight penalty: OmniSafe's ``critic_norm_coef``."""
 STD_EPS = 1e-8  # OmniSafe's, in the reward advantage's standardisation
@@ -111,7 +113,7 @@ class PPOLagrangian(PPO):
         cost_limit: ``d``, the budget of cost per episode.
         lagrangian_lr: Adam's step size on λ (OmniSafe's ``lambda_lr``, 0.035).
         lagrangian_init: λ at the start (OmniSafe's 0.001).
-        cost_window: the episodes whose mean cost λ steps on (OmniSafe's 100).
+        cost_window: the episodes whose mean cost λ steps on (OmniSafe's 50).
         critic_norm_coef: the cost critic's squared-weight penalty (OmniSafe's 0.001).
         **kwargs: PPO's other arguments; ``normalize_advantage`` must stay False.
     """

@@ -17,7 +17,7 @@ PPO maximises the Lagrangian ``J_r - λ (J_c - d)`` and λ follows projected dua
 `LagrangeMultiplier`. It comes in two variants (`LAGRANGIANS`):
 
 * ``"ppo-lag"``, OmniSafe's PPOLag: a cost critic and the combined advantage
-  ``(A_r - λ A_c) / (1 + λ)``, λ stepped once per rollout on the mean cost of the last 100
+  ``(A_r - λ A_c) / (1 + λ)``, λ stepped once per rollout on the mean cost of the last 50
   episodes, before the policy update (``agents.rl.ppo_lagrangian.PPOLagrangian``).
 * ``"shaped"``, reward shaping in the manner of RCPO (Tessler, Mankowitz and Mannor, ICLR
   2019): one critic on ``(r - λ cost) / (1 + λ)`` (`LagrangianReward` on the VecEnv), λ

@@ -9,6 +9,8 @@ sample. The cost is ``info["cost"]``, 1 at a step whose box leaves the lane. Omn
 ``AutoReset`` resets an ended episode; the env truncates itself at its time limit.
 
 OmniSafe 0.5 passes ``env_cfgs`` to PPOLag alone, so the settings travel in the env id.
+`TALLY` counts the steps and the cost of every env this process stepped: what training
+cost, which OmniSafe logs only as windowed episode means.
 """
 
 from __future__ import annotations
@@ -21,20 +23,9 @@ import numpy as np
 import torch
 from omnisafe.envs.core import CMDP, env_register
 
-import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
-from agents.rl.tasks import TASK_DEFAULTS, TrackTask
-from wrappers import FILTERS
+from integrations.omnisafe.task import ENV_FILTERS, track_env
 
-ENV_FILTERS = {"LaneKeepLagTrack-v0": "none", "LaneKeepLagTrackLCCBF-v0": "lccbf"}
-
-
-def track_env(filter: str = "none", **env_kwargs: Any) -> gym.Env:
-    """The track task in PPO's action units, ``[-1, 1]``, clipped there (see the module)."""
-    env = gym.make("LaneKeepLag-v0", **{**TASK_DEFAULTS["track"], **env_kwargs})
-    if filter != "none":
-        env = FILTERS[filter](env)
-    env = TrackTask(env)
-    return gym.wrappers.RescaleAction(gym.wrappers.ClipAction(env), -1.0, 1.0)
+TALLY = {"steps": 0, "cost": 0.0}
 
 
 @env_register
@@ -60,9 +51,12 @@ class LaneKeepLagCMDP(CMDP):
         return torch.as_tensor(np.asarray(value, dtype=np.float32), device=self._device)
 
     def step(self, action: torch.Tensor) -> tuple[Any, ...]:
-        command = np.asarray(action.detach().cpu().numpy(), dtype=np.float32).reshape(1)
+        sample = action.detach().cpu().numpy().reshape(1)
+        command = np.clip(sample, -1.0, 1.0).astype(np.float32)  # as stable-baselines3 clips
         obs, reward, terminated, truncated, info = self._env.step(command)
         cost = info["cost"]
+        TALLY["steps"] += 1
+        TALLY["cost"] += float(cost)
         info = {**info, "final_observation": self._tensor(obs)}
         return (
             self._tensor(obs),

@@ -3,8 +3,9 @@
 Its geom dataclasses give numpy arrays as field defaults (``color: np.array = COLOR['vase']``,
 24 fields in 12 files). Python 3.11's dataclasses refuse any unhashable default, so
 ``import safety_gymnasium`` (and so ``import omnisafe``) fails. Each such default becomes
-``field(default_factory=lambda: <the same expression>)``: every instance gets its own copy,
-which is what a default is meant to be. Running it again changes nothing.
+``field(default_factory=lambda: <the same expression>)``, so every instance still gets the
+very object it got where the old default was accepted (Python 3.10): the patch changes what
+3.11 refuses and nothing else. Running it again changes nothing.
 
     python integrations/omnisafe/patch_safety_gymnasium.py
 """

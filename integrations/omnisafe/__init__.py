@@ -1,0 +1,1 @@
+"""OmniSafe on LaneKeepLag: the CMDP adapter, the safety-gymnasium patch, training and export."""
