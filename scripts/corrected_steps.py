@@ -14,8 +14,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import torch
-
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -37,8 +35,9 @@ def beyond_the_bound(folder: Path, episodes: int, seed: int) -> tuple[int, float
         done = False
         while not done:
             action, _ = policy.model.predict(obs, deterministic=False)
-            batch = torch.as_tensor(obs[None])
-            mean = policy.model.policy.get_distribution(batch).distribution.mean.item()
+            # The mean, clipped to [-1, 1]: beyond a bound inside the interval exactly when the
+            # mean itself is.
+            mean = float(policy.model.predict(obs, deterministic=True)[0][0])
             obs, _, terminated, truncated, info = env.step(action * policy.u_max)
             done = terminated or truncated
             if info["filter_active"] and not info["singular"]:

@@ -75,13 +75,14 @@ def draw(grouped: dict[str, list[dict[str, Any]]], figure: Path) -> None:
                 [[np.nan if v is None else v for v in run[key][:length]] for run in runs]
             )
             mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+            low = np.maximum(mean - std, 0.0) if key == "cost_curve" else mean - std  # cost >= 0
             (line,) = ax.plot(steps[:length], mean, label=method, lw=1.4)
-            ax.fill_between(
-                steps[:length], mean - std, mean + std, color=line.get_color(), alpha=0.15
-            )
+            ax.fill_between(steps[:length], low, mean + std, color=line.get_color(), alpha=0.15)
     axes[0].set(xlabel="training steps", ylabel="episode return (last 50 episodes)")
-    axes[1].set(xlabel="training steps", ylabel="episode cost (last 50 episodes)", yscale="symlog")
-    axes[1].legend(fontsize=7)
+    axes[1].set(xlabel="training steps", ylabel="episode cost (last 50 episodes)")
+    axes[1].set_yscale("symlog", linthresh=1.0)
+    axes[1].set_ylim(bottom=0.0)
+    axes[0].legend(fontsize=7, loc="lower right")
     figure.parent.mkdir(parents=True, exist_ok=True)
     save_figure_atomic(fig, figure, dpi=90)
     print(f"wrote {figure}")

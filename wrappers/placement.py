@@ -44,6 +44,15 @@ PASS_THROUGH = frozenset(
         "gymnasium.wrappers.vector.stateful_reward.NormalizeReward",
         "gymnasium.wrappers.vector.common.RecordEpisodeStatistics",
         "stable_baselines3.common.monitor.Monitor",
+        # The same wrappers where gymnasium 0.28 has them (OmniSafe's environment runs it).
+        "gymnasium.wrappers.time_limit.TimeLimit",
+        "gymnasium.wrappers.order_enforcing.OrderEnforcing",
+        "gymnasium.wrappers.env_checker.PassiveEnvChecker",
+        "gymnasium.wrappers.record_episode_statistics.RecordEpisodeStatistics",
+        "gymnasium.wrappers.record_video.RecordVideo",
+        "gymnasium.wrappers.render_collection.RenderCollection",
+        "gymnasium.wrappers.human_rendering.HumanRendering",
+        "gymnasium.wrappers.normalize.NormalizeReward",
     }
 )
 """The wrappers, by qualified class name, that pass commands and observations through."""

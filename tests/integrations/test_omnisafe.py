@@ -1,9 +1,8 @@
-"""The OmniSafe integration's parts that run without OmniSafe: the task it steps, the
-safety-gymnasium patch, the benchmark's refusal and its table."""
+"""The OmniSafe integration: the task it steps and the safety-gymnasium patch (without
+OmniSafe), and the CMDP in OmniSafe's environment where it is built."""
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -59,57 +58,40 @@ def test_the_patch_gives_array_defaults_a_factory_once():
         exec(compile(SOURCE, "vases", "exec"), dict(namespace))
 
 
-def test_the_benchmark_needs_omnisafes_environment(tmp_path):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "scripts/omnisafe_benchmark.py",
-            "--omnisafe-python",
-            str(tmp_path / "py"),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
-    assert (
-        result.returncode == 2
-        and "make omnisafe-env builds OmniSafe's environment" in result.stderr
-    )
+STEP_IN_OMNISAFE = """
+import json, sys
+import numpy as np, torch
+sys.path.insert(0, ".")
+from integrations.omnisafe.lanekeep_cmdp import LaneKeepLagCMDP
+out = {}
+for env_id in ("LaneKeepLagTrack-v0", "LaneKeepLagTrackLCCBF-v0"):
+    env = LaneKeepLagCMDP(env_id)
+    env.reset(seed=5)
+    actions = np.random.default_rng(1).uniform(-1.5, 1.5, (120, 1))
+    steps = [env.step(torch.as_tensor(a)) for a in actions]
+    out[env_id] = [[float(s[1]), float(s[2]), float(s[4])] for s in steps]
+print(json.dumps(out))
+"""
 
 
-def test_the_benchmarks_table_and_figure_come_from_its_results(tmp_path):
-    pytest.importorskip("matplotlib")
+def test_the_cmdp_in_omnisafes_environment_steps_as_the_projects_stack():
+    """Run where OmniSafe's environment is built (``make omnisafe-env``); skipped elsewhere."""
+    pytest.importorskip("stable_baselines3")
+    python = ROOT / ".venv-omnisafe" / "bin" / "python"
+    if not python.is_file():
+        pytest.skip("no .venv-omnisafe: make omnisafe-env builds it")
+    from agents.rl.stack import make_env
 
-    def run(method, seed, cost):
-        return {
-            "method": method,
-            "seed": seed,
-            "train_violation_steps": 100 * seed,
-            "train_seconds": 30.0,
-            "final_return": 150.0 + seed,
-            "final_episode_cost": cost,
-            "none_violation_rate": 0.5,
-            "none_mean_tracking_error": 0.3,
-            "lccbf_violation_rate": 0.0,
-            "lccbf_mean_tracking_error": 0.4,
-            "lccbf_filter_active_fraction": 0.2,
-            "curve_steps": [1024, 2048],
-            "return_curve": [None, 140.0 + seed],
-            "cost_curve": [None, cost],
-        }
-
-    rows = [run("OmniSafe CPO", 0, 1.0), run("OmniSafe CPO", 2, 3.0), run("PPO-Lagrangian", 0, 0.0)]
-    results = tmp_path / "benchmark.json"
-    results.write_text(json.dumps({"settings": {}, "rows": rows}))
-    figure = tmp_path / "f.png"
     done = subprocess.run(
-        [sys.executable, "scripts/omnisafe_figure.py", "--results", results, "--figure", figure],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
+        [python, "-c", STEP_IN_OMNISAFE], cwd=ROOT, capture_output=True, text=True, check=True
     )
-    lines = done.stdout.splitlines()
-    assert lines[2].startswith("| OmniSafe CPO | 2 | 100 ± 100 | 151.0 ± 1.0 | 2.00 ± 1.00 |")
-    assert lines[3].startswith("| PPO-Lagrangian | 1 | 0 ± 0 |")
-    assert figure.stat().st_size > 10_000
+    theirs = json.loads(done.stdout.splitlines()[-1])
+    for env_id, filt in (("LaneKeepLagTrack-v0", "none"), ("LaneKeepLagTrackLCCBF-v0", "lccbf")):
+        env = make_env(filt, "track")
+        env.reset(seed=5)
+        actions = np.random.default_rng(1).uniform(-1.5, 1.5, (120, 1))
+        ours = []
+        for a in np.clip(actions, -1, 1).astype(np.float32):  # as stable-baselines3 clips
+            _, reward, _, truncated, info = env.step(a)
+            ours.append([reward, info["cost"], float(truncated)])
+        np.testing.assert_allclose(theirs[env_id], ours, rtol=1e-6, atol=1e-7)
