@@ -97,12 +97,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.timesteps < 1 or args.n_envs < 1:
         parser.error("--timesteps and --n-envs must be positive")
-    if args.filter == "none" and (
-        args.intervention_penalty or args.corrected_actions or args.censored_actions
-    ):
-        parser.error(
-            "--intervention-penalty, --corrected-actions and --censored-actions need a --filter"
-        )
+    needs_filter = {
+        "--intervention-penalty": args.intervention_penalty,
+        "--corrected-actions": args.corrected_actions,
+        "--censored-actions": args.censored_actions,
+    }
+    given = [flag for flag, value in needs_filter.items() if value]
+    if args.filter == "none" and given:
+        parser.error(f"{' and '.join(given)} need{'s' * (len(given) == 1)} a --filter")
     for flag in ("lagrangian_lr", "lagrangian"):
         if getattr(args, flag) is not None and args.cost_limit is None:
             parser.error(f"--{flag.replace('_', '-')} needs --cost-limit")
@@ -120,9 +122,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             check_out_place(args.out)
         args.hyperparameters = checked_hyperparameters(args)
         algorithms.check_safety_options(
-            args.algorithm, args.cost_limit, args.corrected_actions, args.censored_actions
+            args.algorithm,
+            args.cost_limit,
+            args.corrected_actions,
+            args.censored_actions,
+            args.intervention_penalty,
         )
-        algorithms.check_lagrangian(args.lagrangian, args.hyperparameters)
+        algorithms.check_buildable(
+            args.algorithm, args.hyperparameters, args.lagrangian, args.censored_actions
+        )
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
             LagrangeMultiplier(args.cost_limit, *rate)

@@ -225,19 +225,24 @@ def check_trials(trials: list[Trial]) -> None:
     not take (each distinct set is built into a model, not trained)."""
     from agents.rl import algorithms
 
-    models: dict[str, tuple[str, dict[str, Any]]] = {}
+    models: dict[str, tuple[str, dict[str, Any], str | None, bool]] = {}
     for trial in trials:
-        algorithms.check_safety_options(trial.algorithm, trial.cost_limit, trial.corrected_actions)
+        algorithms.check_safety_options(
+            trial.algorithm,
+            trial.cost_limit,
+            trial.corrected_actions,
+            trial.censored_actions,
+            trial.intervention_penalty,
+        )
         variant = None if trial.cost_limit is None else trial.lagrangian
-        algorithms.check_lagrangian(variant, trial.hyperparameters)
         check_setting("intervention_penalty", trial.intervention_penalty)
         check_setting("cost_limit", trial.cost_limit)
         if trial.lagrangian_lr is not None:
             check_setting("lagrangian_lr", trial.lagrangian_lr)
-        key = json.dumps([trial.algorithm, trial.hyperparameters], sort_keys=True)
-        models[key] = (trial.algorithm, trial.hyperparameters)
-    for algorithm, hyperparameters in models.values():
-        algorithms.check_buildable(algorithm, hyperparameters)
+        model = (trial.algorithm, trial.hyperparameters, variant, trial.censored_actions)
+        models[json.dumps(model, sort_keys=True)] = model
+    for algorithm, hyperparameters, lagrangian, censored in models.values():
+        algorithms.check_buildable(algorithm, hyperparameters, lagrangian, censored)
 
 
 def check_args(args: argparse.Namespace) -> None:

@@ -67,6 +67,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for flag in ("penalties", "lags"):
         if not all(0 <= v < math.inf for v in getattr(args, flag)):
             parser.error(f"--{flag} {getattr(args, flag)}: each must be a finite number >= 0")
+    if args.lagrangians != [Trial.lagrangian] and all(d is None for d in args.cost_limits):
+        parser.error("--lagrangians needs a cost limit (--cost-limits)")
     if min(args.seeds) < 0:
         parser.error(f"--seeds {args.seeds}: seeds are integers >= 0")
     try:
@@ -150,7 +152,10 @@ def grid(args: argparse.Namespace) -> list[Trial]:
     trials = search.sampled_trials(trials, search.draw(space, args.samples, args.search_seed))
     trials = list(dict.fromkeys(trials))
     if not trials:
-        raise ValueError("the grid is empty: a penalty or corrected actions need a filter")
+        raise ValueError(
+            "the grid is empty: a penalty and corrected or censored actions need a filter, "
+            "and corrected and censored actions exclude each other"
+        )
     names = [t.name for t in trials]
     if len(set(names)) < len(names):
         twice = sorted({n for n in names if names.count(n) > 1})

@@ -71,15 +71,18 @@ class Trial:
     def settings(self) -> dict[str, Any]:
         """What ``run.json`` records of this trial (a finished trial must match them all)."""
         from agents.rl.algorithms import effective_hyperparameters
+        from agents.rl.ppo_lagrangian import DEFAULT_SETTINGS
         from agents.rl.safe_rl import LAGRANGIAN_LR
 
         own = dataclasses.asdict(self)
         del own["xi"], own["hyperparameters"]  # xi is in env_kwargs
         rate = None if self.cost_limit is None else self.lagrangian_lr or LAGRANGIAN_LR
+        variant = None if self.cost_limit is None else self.lagrangian
         return {
             **own,
             "lagrangian_lr": rate,
-            "lagrangian": None if self.cost_limit is None else self.lagrangian,
+            "lagrangian": variant,
+            "ppo_lagrangian": DEFAULT_SETTINGS if variant == "ppo-lag" else None,
             "hyperparameters": effective_hyperparameters(self.algorithm, self.hyperparameters),
             "hyperparameter_overrides": self.hyperparameters,
         }
@@ -147,6 +150,7 @@ def finished(trial: Trial, out: Path) -> bool:
         "hyperparameters": hyperparameters,
         "hyperparameter_overrides": run.get("hyperparameter_overrides", {}),
         "lagrangian": recorded_lagrangian(run),
+        "ppo_lagrangian": run.get("ppo_lagrangian"),  # none before it was recorded: not ours
         "censored_actions": run.get("censored_actions", False),
     }  # a record of before there were algorithms (PPO's) or two Lagrangians (the shaped one)
     expected = {**trial.settings(), "n_envs": 1}

@@ -113,12 +113,24 @@ def check_lagrangian(lagrangian: str | None, hyperparameters: Mapping[str, Any])
 
 
 def check_safety_options(
-    algorithm: str, cost_limit: float | None, corrected: bool, censored: bool = False
+    algorithm: str,
+    cost_limit: float | None,
+    corrected: bool,
+    censored: bool = False,
+    intervention_penalty: float = 0.0,
 ) -> None:
-    """A ValueError for the on-policy PPO options with an off-policy algorithm, or for both
-    ways of learning from the corrected action at once."""
+    """A ValueError for the on-policy PPO options with an off-policy algorithm, for both ways
+    of learning from the corrected action at once, or for censored actions beside the
+    intervention penalty (`agents.rl.censored`: its gradient is unbiased only for a reward
+    that depends on the executed command alone, and the penalty depends on the sample)."""
     if corrected and censored:
         raise ValueError("corrected_actions and censored_actions: one or the other, not both")
+    if censored and intervention_penalty:
+        raise ValueError(
+            f"censored_actions with intervention_penalty={intervention_penalty!r}: the penalty "
+            "depends on the policy's sample, which the censored likelihood does not see, so "
+            "its gradient would be biased"
+        )
     given = {
         "cost_limit": cost_limit is not None,
         "corrected_actions": corrected,
@@ -249,16 +261,26 @@ def given_hyperparameters(file: Path | None, assignments: list[str]) -> dict[str
     return {ALIASES.get(key, key): value for key, value in given.items()}
 
 
-def check_buildable(algorithm: str, hyperparameters: Mapping[str, Any]) -> None:
+def check_buildable(
+    algorithm: str,
+    hyperparameters: Mapping[str, Any],
+    lagrangian: str | None = None,
+    censored: bool = False,
+) -> None:
     """A ValueError where the hyperparameters are unknown or stable-baselines3 refuses their
-    values: the model is built, not trained, on one env of the training stack (a fraction of a
-    second), so that a bad value stops a command before it trains anything."""
+    values: the model the run would train (PPO-Lagrangian's for ``lagrangian="ppo-lag"``, with
+    the censored policy for `censored`) is built, not trained, on one env of the training
+    stack (a fraction of a second), so that a bad value stops a command before it trains
+    anything or makes its folder."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from agents.rl.stack import make_env
 
+    check_lagrangian(lagrangian, hyperparameters)
+    dual = {"cost_limit": 0.0} if lagrangian == "ppo-lag" else None
     venv = DummyVecEnv([make_env])
     try:
-        build_model(algorithm, venv, effective_hyperparameters(algorithm, hyperparameters))
+        settings = effective_hyperparameters(algorithm, hyperparameters)
+        build_model(algorithm, venv, settings, lagrangian=dual, censored=censored)
     finally:
         venv.close()

@@ -7,16 +7,23 @@ into it. Where the filter cut a sample from above, the car executed ``hi``, and 
 ``a >= hi`` (in PPO's units, ``u / u_max``) would have made it execute ``hi``: the probability
 of what was executed is the Gaussian's tail ``P(a >= hi) = Φ((μ - hi) / σ)``, not its density
 at ``hi``. Cut from below, ``P(a <= lo)``. Where the filter is singular it sends the same
-command whatever the sample, with probability 1. Elsewhere the sample itself is what acted.
+command whatever the sample, with probability 1. stable-baselines3's own clip of the sample to
+``[-1, 1]`` is a cut like the filter's, at ``±1``: a sample beyond it executed ``±u_max``, with
+the probability of the tail. Elsewhere the sample itself is what acted.
 
 `CensoredActionCallback` stores, at the end of each rollout, the command sent where the filter
 acted, with a side (``CUT_FROM_ABOVE``, ``CUT_FROM_BELOW``, ``SINGULAR``; ``SAMPLED``
 elsewhere) in `CensoredRolloutBuffer`; `CensoredPolicy` then takes the log-probability of
 each stored action as `censored_log_prob` gives it, in PPO's ratio and its recomputed old
 log-probabilities alike. The likelihood of the executed command is a coarsening of the
-sample's that keeps everything the env reacts to, so its score is an unbiased policy gradient:
-the clipped-action policy gradient (Fujita and Maeda, "Clipped Action Policy Gradient", ICML
-2018), with the filter's interval as the clip. Relabelling with the density instead
+sample's that keeps everything the env reacts to, so its score is an unbiased policy gradient
+where the reward too depends on the executed command alone: the clipped-action policy
+gradient (Fujita and Maeda, "Clipped Action Policy Gradient", ICML 2018), with the filter's
+interval as the clip. The intervention penalty depends on the sample itself, so the two are
+not combined (`agents.rl.algorithms.check_safety_options` refuses it). The sampled filters
+clip into an interval that depends on the state alone; the continuous-time HOCBF at
+``lg = 0`` sends the sample when it is singular, which this likelihood would miss, and the
+training stack always uses the sampled filters. Relabelling with the density instead
 (`agents.rl.callbacks.CorrectedActionCallback`) has no such property; docs/safe_rl.md says
 where its gradient has the wrong sign.
 """
@@ -78,7 +85,13 @@ class CensoredRolloutBuffer(RolloutBuffer):
 
 class CensoredPolicy(ActorCriticPolicy):
     """An actor-critic whose `evaluate_actions` reads ``(action, side)`` pairs with
-    `censored_log_prob`; a plain action is a sample, as in PPO."""
+    `censored_log_prob`; a plain action is a sample, as in PPO. One action dimension only
+    (a second column would read as a side)."""
+
+    def __init__(self, observation_space: Any, action_space: Any, *args: Any, **kwargs: Any):
+        if getattr(action_space, "shape", None) != (1,):
+            raise ValueError(f"CensoredPolicy takes one action dimension, not {action_space}")
+        super().__init__(observation_space, action_space, *args, **kwargs)
 
     def evaluate_actions(self, obs: Any, actions: torch.Tensor) -> Any:
         if actions.shape[-1] == 1:
@@ -123,6 +136,10 @@ class CensoredActionCallback(BaseCallback):
         buffer = self.model.rollout_buffer
         assert isinstance(buffer, CensoredRolloutBuffer)
         rows = np.array(self.rows, dtype=np.float32)  # (n_steps, n_envs, 2)
+        sampled = buffer.actions[..., 0]
+        saturated = (rows[..., 1] == SAMPLED) & (np.abs(sampled) >= 1.0)  # stable-baselines3's clip
+        rows[saturated, 0] = np.sign(sampled[saturated])
+        rows[saturated, 1] = np.where(sampled[saturated] > 0, CUT_FROM_ABOVE, CUT_FROM_BELOW)
         acted = rows[..., 1] != SAMPLED
         buffer.actions[acted, 0] = rows[..., 0][acted]
         buffer.sides[:] = rows[..., 1]

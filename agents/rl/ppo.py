@@ -153,11 +153,13 @@ def train(
     if filter == "none" and any(needs_filter.values()):  # before any subprocess
         named = ", ".join(f"{key}={value!r}" for key, value in needs_filter.items() if value)
         raise ValueError(f"{named}: need a filter (filter='none')")
-    algorithms.check_safety_options(algorithm, cost_limit, corrected_actions, censored_actions)
+    algorithms.check_safety_options(
+        algorithm, cost_limit, corrected_actions, censored_actions, intervention_penalty
+    )
     checks.choice("lagrangian", lagrangian, LAGRANGIANS)
     variant = None if cost_limit is None else lagrangian
     given = dict(hyperparameters or {})
-    algorithms.check_lagrangian(variant, given)
+    algorithms.check_buildable(algorithm, given, variant, censored_actions)
     settings = algorithms.effective_hyperparameters(algorithm, given)
     # The record of the run, checked before any work: a finished run is never lost to it.
     recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
@@ -227,6 +229,7 @@ def train(
         "cost_limit": cost_limit,
         "lagrangian_lr": None if cost_limit is None else lagrangian_lr,
         "lagrangian": variant,
+        "ppo_lagrangian": model.own_settings() if isinstance(model, PPOLagrangian) else None,
         "corrected_actions": corrected_actions,
         "censored_actions": censored_actions,
     }

@@ -56,6 +56,13 @@ CRITIC_NORM_COEF = 0.001
 """The cost critic's weight penalty: OmniSafe's ``critic_norm_coef``."""
 STD_EPS = 1e-8  # OmniSafe's, in the reward advantage's standardisation
 
+DEFAULT_SETTINGS = {
+    "cost_window": COST_WINDOW,
+    "lagrangian_init": LAGRANGIAN_INIT,
+    "critic_norm_coef": CRITIC_NORM_COEF,
+}
+"""`PPOLagrangian.own_settings` at the defaults: what a run of ``lagrangian="ppo-lag"`` records."""
+
 Array = NDArray[np.float64]
 
 
@@ -137,18 +144,32 @@ class PPOLagrangian(PPO):
         checks.in_range("lagrangian_init", lagrangian_init, 0.0, 1e6, low_open=False)
         checks.in_range("critic_norm_coef", critic_norm_coef, 0.0, 1e3, low_open=False)
         self.multiplier = LagrangeMultiplier(cost_limit, lagrangian_lr, value=lagrangian_init)
+        self.lagrangian_init = float(lagrangian_init)
         self.cost_window = checks.integer("cost_window", cost_window, 1)
         self.critic_norm_coef = float(critic_norm_coef)
         self.episode_costs: deque[float] = deque(maxlen=self.cost_window)
         self.multiplier_curve: list[tuple[int, float]] = []  # (timesteps, λ of the update)
         super().__init__(policy, env, normalize_advantage=False, **kwargs)
 
+    def own_settings(self) -> dict[str, float]:
+        """What PPO-Lagrangian adds to PPO's settings, as `run.json` records them."""
+        return {
+            "cost_window": self.cost_window,
+            "lagrangian_init": self.lagrangian_init,
+            "critic_norm_coef": self.critic_norm_coef,
+        }
+
     def _setup_model(self) -> None:
+        if self.n_steps * self.n_envs < 2:  # PPO checks it only where it normalises
+            raise ValueError(
+                f"n_steps * n_envs = {self.n_steps * self.n_envs}: PPO-Lagrangian standardises "
+                "the reward advantage over the rollout, which needs at least 2 steps"
+            )
         super()._setup_model()
         if not isinstance(self.observation_space, spaces.Box):
             raise TypeError(f"PPO-Lagrangian needs a Box observation, not {self.observation_space}")
         arch = self.policy.net_arch
-        layers = arch["vf"] if isinstance(arch, dict) else arch
+        layers = arch.get("vf", []) if isinstance(arch, dict) else arch  # as PPO's value net
         size = int(np.prod(self.observation_space.shape))
         activation = self.policy.activation_fn
         *hidden, head = create_mlp(size, 1, list(layers), activation)

@@ -76,6 +76,29 @@ def test_the_grid_is_the_product_less_what_means_nothing_without_a_filter():
         (["--penalties", "-0.5"], "each must be a finite number >= 0"),
         (["--timesteps", "0"], "must be positive"),
         (["--filters", "lcbf"], "invalid choice"),
+        (["--lagrangians", "shaped"], "--lagrangians needs a cost limit"),
+        (["--censored-actions", "on", "--algorithm", "sac"], "censored_actions needs PPO"),
+        (
+            ["--censored-actions", "on", "--penalties", "1"],
+            "the censored likelihood does not see",
+        ),
+        (
+            ["--corrected-actions", "on", "--censored-actions", "on", "--filters", "lccbf"],
+            "corrected and censored actions exclude each other",
+        ),
+        (
+            [
+                "--cost-limits",
+                "2",
+                "--set",
+                'policy_kwargs={"net_arch": {"pi": [8]}}',
+                "--set",
+                "normalize_advantage=true",
+                "--filters",
+                "none",
+            ],
+            "normalize_advantage=True: lagrangian 'ppo-lag'",
+        ),
     ],
 )
 def test_bad_arguments_are_refused_by_name(argv, message, capsys):

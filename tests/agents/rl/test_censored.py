@@ -103,6 +103,7 @@ class StoredActions(BaseCallback):
     def __init__(self):
         super().__init__()
         self.steps, self.checked = [], {SAMPLED: 0, CUT_FROM_ABOVE: 0, CUT_FROM_BELOW: 0}
+        self.saturated = self.batches = 0
 
     def _on_step(self):
         self.steps.append((self.locals["actions"][:, 0].copy(), list(self.locals["infos"])))
@@ -120,6 +121,10 @@ class StoredActions(BaseCallback):
                         CUT_FROM_ABOVE if info["u_nominal"] > info["u_filtered"] else CUT_FROM_BELOW
                     )
                     assert side == cut and stored == pytest.approx(info["u_filtered"], rel=1e-6)
+                elif abs(sampled[e]) >= 1:  # stable-baselines3 clipped it: executed ±u_max
+                    cut = CUT_FROM_ABOVE if sampled[e] > 0 else CUT_FROM_BELOW
+                    assert side == cut and stored == np.sign(sampled[e])
+                    self.saturated += 1
                 else:
                     assert side == SAMPLED and stored == sampled[e]
                 self.checked[float(side)] = self.checked.get(float(side), 0) + 1
@@ -133,11 +138,15 @@ class StoredActions(BaseCallback):
             torch.as_tensor(buffer.sides.reshape(n)),
         )
         np.testing.assert_allclose(buffer.log_probs.ravel(), expected.detach().numpy(), rtol=1e-5)
+        for batch in buffer.get(64):  # the minibatches PPO's update reads, flattened
+            _, log_prob, _ = self.model.policy.evaluate_actions(batch.observations, batch.actions)
+            np.testing.assert_allclose(log_prob.detach(), batch.old_log_prob, rtol=1e-5, atol=1e-6)
+            self.batches += 1
         self.steps = []
 
 
 def test_ppo_stores_the_command_sent_with_its_side_and_its_censored_log_prob():
-    venv = DummyVecEnv([lambda: make_env("lccbf", "track")] * 2)
+    venv = DummyVecEnv([lambda: make_env("lccbf", "track")] * 3)
     model = PPO(
         CensoredPolicy,
         venv,
@@ -148,7 +157,7 @@ def test_ppo_stores_the_command_sent_with_its_side_and_its_censored_log_prob():
     check = StoredActions()
     model.learn(total_timesteps=2048, callback=CallbackList([CensoredActionCallback(1.0), check]))
     assert check.checked[CUT_FROM_ABOVE] > 50 and check.checked[CUT_FROM_BELOW] > 50
-    assert check.checked[SAMPLED] > 50
+    assert check.checked[SAMPLED] > 50 and check.saturated > 10 and check.batches > 40
 
 
 def test_the_censored_callback_needs_its_buffer():
@@ -195,7 +204,7 @@ def test_censored_actions_are_refused_where_they_mean_nothing(tmp_path):
         capture_output=True,
         text=True,
     )
-    assert result.returncode == 2 and "--censored-actions need a --filter" in result.stderr
+    assert result.returncode == 2 and "--censored-actions needs a --filter" in result.stderr
 
 
 def test_the_sweep_crosses_the_ways_of_learning_from_the_correction():
@@ -210,3 +219,32 @@ def test_the_sweep_crosses_the_ways_of_learning_from_the_correction():
         "track_lccbf_xi0.3_corrected_s0",
         "track_lccbf_xi0.3_s0",
     ]
+
+
+def test_censored_actions_beside_the_intervention_penalty_are_refused(tmp_path):
+    from agents.rl.ppo import train
+
+    with pytest.raises(ValueError, match=r"intervention_penalty=1.0: the penalty depends on"):
+        train(tmp_path / "a", filter="lccbf", censored_actions=True, intervention_penalty=1.0)
+    assert not any(tmp_path.iterdir())
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.train",
+            "--filter",
+            "lccbf",
+            "--censored-actions",
+            "--intervention-penalty",
+            "1",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2 and "censored likelihood does not see" in result.stderr
+    with pytest.raises(ValueError, match="CensoredPolicy takes one action dimension"):
+        import gymnasium as gym
+
+        box = gym.spaces.Box(-1, 1, (2,))
+        CensoredPolicy(box, box, lambda _: 1e-3)

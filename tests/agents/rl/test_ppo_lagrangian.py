@@ -1,5 +1,6 @@
 """PPO-Lagrangian as OmniSafe's PPOLag: GAE, the combined advantage, λ, the cost critic."""
 
+import copy
 import json
 import math
 import subprocess
@@ -152,6 +153,7 @@ class Probe(PPOLagrangian):
             .detach()
             .numpy()[:, 0],
             "last_dones": self._last_episode_starts.astype(float),
+            "last_obs": self._last_obs.copy(),
             "multiplier": multiplier,
         }
         result = super().prepare_advantages(multiplier)
@@ -206,6 +208,66 @@ def test_the_rollout_advantages_are_omnisafes_on_what_the_envs_returned():
     expected = combined_advantage(seen["reward_advantages"], cost_advantages, seen["multiplier"])
     np.testing.assert_allclose(seen["combined"], expected, rtol=1e-4, atol=1e-5)
     assert seen["multiplier"] == model.multiplier_curve[0][1] > 0.001  # stepped before the update
+
+
+class Observations(BaseCallback):
+    """Each step's observations before it, dones, truncations and last observations."""
+
+    def __init__(self):
+        super().__init__()
+        self.rows = []
+
+    def _on_step(self):
+        infos = self.locals["infos"]
+        self.rows.append(
+            (
+                self.locals["obs_tensor"].numpy().copy(),  # what the step acted on
+                [info["cost"] for info in infos],
+                self.locals["dones"].copy(),
+                [info.get("TimeLimit.truncated", False) for info in infos],
+                [info.get("terminal_observation") for info in infos],
+            )
+        )
+        return True
+
+
+class CriticProbe(Probe):
+    """Also keeps the cost critic as it was when the advantages were made."""
+
+    def prepare_advantages(self, multiplier):
+        self.critic_then = copy.deepcopy(self.cost_critic)
+        return super().prepare_advantages(multiplier)
+
+
+def test_the_cost_critic_is_read_on_each_steps_own_observation():
+    """A random (untrained) V_c: the cost advantage rebuilt step by step from the observation
+    each step acted on, the terminal observation of a truncation and the rollout's last one."""
+    model = lagrangian_model(CriticProbe)
+    seen = Observations()
+    model.learn(total_timesteps=256, callback=seen)
+
+    def v(obs):
+        batch = torch.as_tensor(np.asarray(obs, np.float32).reshape(1, -1))
+        return model.critic_then(batch).detach().numpy()[0, 0]
+
+    gamma, lam, n = model.gamma, model.gae_lambda, 128
+    expected = np.zeros((n, 2))
+    for env in range(2):
+        running = 0.0
+        for t in reversed(range(n)):
+            obs, costs, dones, truncated, last = seen.rows[t]
+            cost = costs[env] + (gamma * v(last[env]) if dones[env] and truncated[env] else 0.0)
+            following = model.seen["last_obs"][env] if t == n - 1 else seen.rows[t + 1][0][env]
+            live = 0.0 if dones[env] else 1.0
+            delta = cost + gamma * v(following) * live - v(obs[env])
+            running = delta + gamma * lam * live * running
+            expected[t, env] = running
+    truncations = sum(bool(d[e] and tr[e]) for _, _, d, tr, _ in seen.rows for e in range(2))
+    assert truncations >= 4  # 2.5 s episodes: the bootstrap is exercised
+    combined = combined_advantage(
+        model.seen["reward_advantages"], expected, model.seen["multiplier"]
+    )
+    np.testing.assert_allclose(model.seen["combined"], combined, rtol=1e-4, atol=1e-5)
 
 
 def test_lambda_steps_once_a_rollout_on_the_window_of_the_last_episodes():
@@ -291,3 +353,25 @@ def test_the_train_command_refuses_a_variant_it_cannot_train(argv, message):
         [sys.executable, "-m", "agents.train", *argv], cwd=ROOT, capture_output=True, text=True
     )
     assert result.returncode == 2 and message in result.stderr
+
+
+def test_the_run_records_its_own_settings_and_builds_what_it_trains(tmp_path):
+    from agents.experiments import trials
+
+    arch = {
+        **SMALL,
+        "policy_kwargs": {"net_arch": {"pi": [8]}},
+    }  # no "vf": PPO's value net is linear
+    train(tmp_path, task="track", timesteps=128, cost_limit=2.0, hyperparameters=arch)
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["ppo_lagrangian"] == {
+        "cost_window": 50,
+        "lagrangian_init": 0.001,
+        "critic_norm_coef": 0.001,
+    }
+    trial = trials.Trial(cost_limit=2.0, timesteps=64)
+    assert trial.settings()["ppo_lagrangian"] == run["ppo_lagrangian"]
+    assert trials.Trial(cost_limit=2.0, lagrangian="shaped").settings()["ppo_lagrangian"] is None
+    with pytest.raises(ValueError, match="ppo refuses its hyperparameters"):
+        train(tmp_path / "bad", task="track", cost_limit=2.0, hyperparameters={"n_steps": 0})
+    assert not (tmp_path / "bad").exists()  # refused before its folder was made

@@ -268,7 +268,7 @@ def test_train_names_the_tensorboard_run_and_prints_the_safety_summary(tmp_path)
         capture_output=True,
         text=True,
     )
-    assert bad.returncode == 2 and "need a --filter" in bad.stderr
+    assert bad.returncode == 2 and "--intervention-penalty needs a --filter" in bad.stderr
     for argv, message in (
         (["--lagrangian-lr", "0.1"], "--lagrangian-lr needs --cost-limit"),
         (["--cost-limit", "-1"], "cost_limit=-1.0: must lie in [0"),
