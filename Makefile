@@ -73,7 +73,9 @@ safe-rl: install
 	$(PY) scripts/safe_rl_figure.py --results results/safe_rl/results.json \
 		--figure results/safe_rl/safe_rl.png
 
-# OmniSafe beside the project's safe RL (docs/safe_rl.md): not in CI, about 2 GB and 15 minutes.
+# OmniSafe beside the project's safe RL (docs/safe_rl.md): not in CI. The environment is about
+# 1.7 GB (under a minute to build from pip's cache); OmniSafe's 9 runs train in about 5 minutes,
+# after make safe-rl's (about 11 minutes the first time).
 $(OMNISAFE_STAMP): integrations/omnisafe/requirements.txt
 	test -x $(OMNISAFE_PY) || $(PYTHON) -m venv $(OMNISAFE_VENV)
 	$(OMNISAFE_PY) -m pip install --quiet torch==2.13.0

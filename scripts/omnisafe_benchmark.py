@@ -1,6 +1,6 @@
 """OmniSafe's algorithms beside the project's safe RL on the track task: train, evaluate, record.
 
-    make omnisafe-env       # once: OmniSafe 0.5.0's own environment, .venv-omnisafe (~2 GB)
+    make omnisafe-env       # once: OmniSafe 0.5.0's own environment, .venv-omnisafe (~1.7 GB)
     make safe-rl            # the project's runs, in results/safe_rl
     python scripts/omnisafe_benchmark.py --algos PPOLag CPO FOCOPS --seeds 0 1 2
 
@@ -17,7 +17,8 @@ Writes ``<out>/benchmark.json``: the settings, and one row per run: its method, 
 cost (violating steps), seconds, final return and episode cost (the mean of the last 50
 episodes: the window OmniSafe logs), learning curves (return and episode cost, each the mean
 of the last 50 episodes, at each 1024-step rollout) and the evaluations (``none_*``,
-``lccbf_*``). ``scripts/omnisafe_figure.py`` draws it and prints the table.
+``lccbf_*``). ``scripts/omnisafe_figure.py`` draws it and prints the table. Its ``seconds``
+count this command's own work: OmniSafe runs that ``--out`` already held are not trained again.
 """
 
 from __future__ import annotations
@@ -27,16 +28,21 @@ import csv
 import json
 import subprocess
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+ALGORITHMS = ("PPOLag", "TRPOLag", "FOCOPS", "CUP", "CPO", "PCPO")
+"""What ``integrations/omnisafe/train.py`` trains (``integrations.omnisafe.task.ALGORITHMS``:
+that package is not installed in the project's venv, so the names are repeated, and tested)."""
+ROLLOUT = 1024  # steps an OmniSafe epoch: integrations.omnisafe.task.ROLLOUT, tested
 OMNISAFE_PYTHON = Path(".venv-omnisafe/bin/python")
 TRAIN = Path("integrations/omnisafe/train.py")
 WINDOW = 50  # episodes in a training return or cost: the window OmniSafe 0.5 logs
-ROLLOUT = 1024  # steps between two points of a project run's curves: its PPO rollout
+SAFE_RL = "make safe-rl trains d = 2 and 20, seeds 0 to 2, 100k steps"
 EVALUATED = ("violation_rate", "mean_tracking_error", "filter_active_fraction", "singular_rate")
 PROJECT = {  # the method, and its trial's name in the safe-RL sweep
     "PPO-Lagrangian": "track_none_xi0.3_d{d:g}_ppolag_s{seed}",
@@ -48,28 +54,55 @@ PROJECT = {  # the method, and its trial's name in the safe-RL sweep
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algos", nargs="+", default=["PPOLag", "CPO", "FOCOPS"])
+    parser.add_argument(
+        "--algos", nargs="+", default=["PPOLag", "CPO", "FOCOPS"], choices=list(ALGORITHMS)
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--steps", type=int, default=100_000)
-    parser.add_argument("--cost-limit", type=float, default=2.0)
+    parser.add_argument(
+        "--steps", type=int, default=100_000, help="OmniSafe's budget, in whole 1024-step epochs"
+    )
+    parser.add_argument("--cost-limit", type=float, default=2.0, help="violating steps an episode")
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes a cell")
     parser.add_argument("--workers", type=int, default=2, help="trainings and cells at a time")
-    parser.add_argument("--out", type=Path, default=Path("results/omnisafe"))
-    parser.add_argument("--project", type=Path, default=Path("results/safe_rl"))
+    parser.add_argument("--out", type=Path, default=Path("results/omnisafe"), help="its runs")
+    parser.add_argument(
+        "--project", type=Path, default=Path("results/safe_rl"), help="the safe-RL sweep's folder"
+    )
     parser.add_argument("--omnisafe-python", type=Path, default=OMNISAFE_PYTHON)
     args = parser.parse_args(argv)
     if not args.omnisafe_python.is_file():
         parser.error(
             f"{args.omnisafe_python}: missing; make omnisafe-env builds OmniSafe's environment"
         )
-    missing = [
-        name for name in project_trials(args) if not (args.project / "trials" / name).is_dir()
-    ]
-    if missing:
-        parser.error(f"{args.project}: no trial {missing[0]}; make safe-rl trains them")
-    if min(args.steps, args.episodes, args.workers) < 1:
-        parser.error("--steps, --episodes and --workers must be positive")
+    if args.steps < ROLLOUT or min(args.episodes, args.workers) < 1:
+        parser.error(f"--steps must be >= {ROLLOUT} (an epoch), --episodes and --workers >= 1")
+    if not 0 <= args.cost_limit < float("inf"):
+        parser.error(f"--cost-limit {args.cost_limit}: a finite number >= 0")
+    try:
+        check_project(args)
+    except ValueError as error:
+        parser.error(str(error))
     return args
+
+
+def check_project(args: argparse.Namespace) -> None:
+    """A ValueError unless the sweep holds each project trial, evaluated on ``--episodes``
+    episodes with and without LCCBF; a warning where they trained for another budget."""
+    for name in project_trials(args):
+        folder = args.project / "trials" / name
+        if not (folder / "evaluations.json").is_file():
+            raise ValueError(f"{args.project}: no evaluated trial {name} ({SAFE_RL})")
+        evaluations = json.loads((folder / "evaluations.json").read_text())
+        counts = {evaluations.get(key, {}).get("episodes") for key in ("none", "lccbf")}
+        if counts != {args.episodes}:
+            raise ValueError(f"{folder}: evaluated on {counts} episodes, not {args.episodes}")
+        trained = json.loads((folder / "run.json").read_text())["timesteps_trained"]
+        if abs(trained - args.steps) > ROLLOUT:
+            warnings.warn(
+                f"{name} trained {trained} steps, OmniSafe's runs get {args.steps}: their rows "
+                "do not compare",
+                stacklevel=2,
+            )
 
 
 def project_trials(args: argparse.Namespace) -> dict[str, tuple[str, int]]:
@@ -123,6 +156,7 @@ def omnisafe_row(args: argparse.Namespace, algo: str, seed: int) -> dict[str, An
     return {
         "method": f"OmniSafe {algo}",
         "seed": seed,
+        "train_steps": run["train_steps"],
         "train_violation_steps": run["train_cost"],
         "train_seconds": run["train_seconds"],
         "final_return": returns[-1],
@@ -144,6 +178,7 @@ def project_row(args: argparse.Namespace, name: str, method: str, seed: int) -> 
     row: dict[str, Any] = {
         "method": method,
         "seed": seed,
+        "train_steps": run["timesteps_trained"],
         "train_violation_steps": run["safety"]["violation_steps"],
         "train_seconds": run["train_seconds"],
         "final_return": returns[-1],
@@ -152,13 +187,8 @@ def project_row(args: argparse.Namespace, name: str, method: str, seed: int) -> 
         "return_curve": returns,
         "cost_curve": costs,
     }
-    for deployment in ("none", "lccbf"):
-        cell = evaluations[deployment]
-        if cell["episodes"] != args.episodes:
-            raise SystemExit(
-                f"{folder}: evaluated on {cell['episodes']} episodes, not {args.episodes}"
-            )
-        row |= {f"{deployment}_{key}": cell[key] for key in EVALUATED}
+    for deployment in ("none", "lccbf"):  # their episode counts: checked by check_project
+        row |= {f"{deployment}_{key}": evaluations[deployment][key] for key in EVALUATED}
     return row
 
 
@@ -203,7 +233,8 @@ def main(args: argparse.Namespace) -> None:
     settings = {
         key: (str(value) if isinstance(value, Path) else value) for key, value in vars(args).items()
     }
-    result = {"settings": settings, "seconds": time.perf_counter() - started, "rows": rows}
+    seconds = time.perf_counter() - started  # runs reused from --out are not in it
+    result = {"settings": settings, "seconds": seconds, "rows": rows}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "benchmark.json").write_text(json.dumps(result, indent=1))
     print(f"wrote {args.out / 'benchmark.json'} ({len(rows)} runs)")

@@ -23,6 +23,7 @@ from agents.reporting.files import save_figure_atomic
 from lanekeep_env.core import extras
 
 COLUMNS = (
+    ("train_steps", "training steps", "{:.0f}"),
     ("train_violation_steps", "violating steps in training", "{:.0f}"),
     ("final_return", "return (last 50 episodes)", "{:.1f}"),
     ("final_episode_cost", "episode cost (last 50)", "{:.2f}"),

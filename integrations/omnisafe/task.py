@@ -19,6 +19,18 @@ from wrappers import FILTERS
 
 ENV_FILTERS = {"LaneKeepLagTrack-v0": "none", "LaneKeepLagTrackLCCBF-v0": "lccbf"}
 """OmniSafe's env ids for the track task, and the filter each runs under."""
+ALGORITHMS = {
+    "PPOLag": "lagrange_cfgs",
+    "TRPOLag": "lagrange_cfgs",
+    "FOCOPS": "lagrange_cfgs",
+    "CUP": "lagrange_cfgs",
+    "CPO": "algo_cfgs",
+    "PCPO": "algo_cfgs",
+}
+"""OmniSafe's constrained on-policy algorithms that the benchmark runs, and where each takes
+its cost limit (a Lagrangian's with its multiplier, a trust region's among its own settings)."""
+ROLLOUT = 1024
+"""Steps of one OmniSafe epoch in the benchmark: the project's PPO rollout (``n_steps``)."""
 
 
 def track_env(filter: str = "none", **env_kwargs: Any) -> gym.Env:

@@ -34,23 +34,36 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the project, not installed here
 
-import omnisafe
+try:
+    import omnisafe
+except ImportError:
+    raise SystemExit(
+        "omnisafe is not installed here: run this with .venv-omnisafe/bin/python "
+        "(make omnisafe-env builds it)"
+    ) from None
 
 from integrations.omnisafe.lanekeep_cmdp import TALLY  # registers the env ids
+from integrations.omnisafe.task import ALGORITHMS, ROLLOUT
 
-LAGRANGIAN = ("PPOLag", "TRPOLag", "FOCOPS", "CUP")  # their cost limit is in lagrange_cfgs
-ROLLOUT, PASSES, MINIBATCH = 1024, 10, 128  # the project's PPO: n_steps, n_epochs, batch_size
+PASSES, MINIBATCH = 10, 128  # the project's PPO: n_epochs, batch_size
 
 
 def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algo", required=True, help="an OmniSafe algorithm, e.g. PPOLag, CPO")
+    parser.add_argument("--algo", required=True, choices=list(ALGORITHMS))
     parser.add_argument("--env", default="LaneKeepLagTrack-v0")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--steps", type=int, default=100_000)
-    parser.add_argument("--cost-limit", type=float, default=2.0)
-    parser.add_argument("--out", type=Path, required=True)
-    return parser.parse_args()
+    parser.add_argument(
+        "--steps", type=int, default=100_000, help="rounded down to whole 1024-step epochs"
+    )
+    parser.add_argument("--cost-limit", type=float, default=2.0, help="violating steps an episode")
+    parser.add_argument("--out", type=Path, required=True, help="the run's folder")
+    args = parser.parse_args()
+    if args.steps < ROLLOUT:
+        parser.error(f"--steps {args.steps}: at least one epoch, {ROLLOUT} steps")
+    if not 0 <= args.cost_limit < float("inf"):
+        parser.error(f"--cost-limit {args.cost_limit}: a finite number >= 0")
+    return args
 
 
 def matched_settings(algo: str, seed: int, steps: int, cost_limit: float, log_dir: Path) -> dict:
@@ -75,7 +88,7 @@ def matched_settings(algo: str, seed: int, steps: int, cost_limit: float, log_di
         "algo_cfgs": algo_cfgs,
         "logger_cfgs": {"log_dir": str(log_dir), "use_tensorboard": False, "use_wandb": False},
     }
-    if algo in LAGRANGIAN:
+    if ALGORITHMS[algo] == "lagrange_cfgs":
         settings["lagrange_cfgs"] = {"cost_limit": cost_limit, "lagrangian_multiplier_init": 0.001}
     else:  # CPO, PCPO: the limit is one of the algorithm's own settings
         algo_cfgs["cost_limit"] = cost_limit

@@ -35,6 +35,7 @@ def test_the_benchmarks_table_and_figure_come_from_its_results(tmp_path):
         return {
             "method": method,
             "seed": seed,
+            "train_steps": 99_328,
             "train_violation_steps": 100 * seed,
             "train_seconds": 30.0,
             "final_return": 150.0 + seed,
@@ -61,9 +62,22 @@ def test_the_benchmarks_table_and_figure_come_from_its_results(tmp_path):
         check=True,
     )
     lines = done.stdout.splitlines()
-    assert lines[2].startswith("| OmniSafe CPO | 2 | 100 ± 100 | 151.0 ± 1.0 | 2.00 ± 1.00 |")
-    assert lines[3].startswith("| PPO-Lagrangian | 1 | 0 ± 0 |")
+    assert lines[2].startswith(
+        "| OmniSafe CPO | 2 | 99328 ± 0 | 100 ± 100 | 151.0 ± 1.0 | 2.00 ± 1.00 |"
+    )
+    assert lines[3].startswith("| PPO-Lagrangian | 1 | 99328 ± 0 | 0 ± 0 |")
     assert figure.stat().st_size > 10_000
+
+
+def test_the_benchmark_names_what_the_training_takes():
+    import importlib.util
+
+    from integrations.omnisafe import task
+
+    spec = importlib.util.spec_from_file_location("bench", ROOT / "scripts/omnisafe_benchmark.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert tuple(task.ALGORITHMS) == bench.ALGORITHMS and bench.ROLLOUT == task.ROLLOUT
 
 
 def test_corrected_steps_counts_where_the_mean_lies_beyond_the_bound():
