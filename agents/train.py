@@ -120,7 +120,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
         if args.out is not None:
             check_out_place(args.out)
-        args.hyperparameters = checked_hyperparameters(args)
         algorithms.check_safety_options(
             args.algorithm,
             args.cost_limit,
@@ -128,9 +127,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             args.censored_actions,
             args.intervention_penalty,
         )
-        algorithms.check_buildable(
-            args.algorithm, args.hyperparameters, args.lagrangian, args.censored_actions
-        )
+        args.hyperparameters = checked_hyperparameters(args, args.lagrangian, args.censored_actions)
         if args.cost_limit is not None:
             rate = [] if args.lagrangian_lr is None else [args.lagrangian_lr]
             LagrangeMultiplier(args.cost_limit, *rate)

@@ -30,11 +30,15 @@ def add_algorithm_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def checked_hyperparameters(args: argparse.Namespace) -> dict[str, Any]:
+def checked_hyperparameters(
+    args: argparse.Namespace, lagrangian: str | None = None, censored: bool = False
+) -> dict[str, Any]:
     """The hyperparameters of ``--hyperparameters`` and ``--set``, checked by building the
-    model (not training it); a one-line ValueError for an unknown key or a refused value."""
+    model the run trains (PPO-Lagrangian's for `lagrangian`, the censored policy for
+    `censored`; not training it); a one-line ValueError for an unknown key or a refused
+    value."""
     from agents.rl import algorithms
 
     given = algorithms.given_hyperparameters(args.hyperparameters, args.set)
-    algorithms.check_buildable(args.algorithm, given)
+    algorithms.check_buildable(args.algorithm, given, lagrangian, censored)
     return given

@@ -159,29 +159,33 @@ def train(
     checks.choice("lagrangian", lagrangian, LAGRANGIANS)
     variant = None if cost_limit is None else lagrangian
     given = dict(hyperparameters or {})
-    algorithms.check_buildable(algorithm, given, variant, censored_actions)
+    algorithms.check_lagrangian(variant, given)
     settings = algorithms.effective_hyperparameters(algorithm, given)
     # The record of the run, checked before any work: a finished run is never lost to it.
     recorded = records.recorded_kwargs({**TASK_DEFAULTS[task], **env_kwargs}, "run.json")
     multiplier = None if cost_limit is None else LagrangeMultiplier(cost_limit, lagrangian_lr)
     shaping = multiplier if variant == "shaped" else None  # the shaped variant's λ
     dual = {"cost_limit": cost_limit, "lagrangian_lr": lagrangian_lr}  # PPOLagrangian's own
-    out = check_out_folder(out)  # where the run goes, made last: nothing left behind a refusal
     torch.set_num_threads(1)
     factory = partial(
         make_env, filter=filter, task=task, intervention_penalty=intervention_penalty, **env_kwargs
     )
     venv = training_envs(factory, n_envs, subproc, seed, shaping)
-    model = algorithms.build_model(
-        algorithm,
-        venv,
-        settings,
-        lagrangian=dual if variant == "ppo-lag" else None,
-        censored=censored_actions,
-        seed=seed,
-        tensorboard_log=tensorboard,
-        verbose=0,
-    )
+    try:  # the model first: a value it refuses stops the run before its folder is made
+        model = algorithms.build_model(
+            algorithm,
+            venv,
+            settings,
+            lagrangian=dual if variant == "ppo-lag" else None,
+            censored=censored_actions,
+            seed=seed,
+            tensorboard_log=tensorboard,
+            verbose=0,
+        )
+        out = check_out_folder(out)  # where the run goes, made last: nothing left behind
+    except BaseException:
+        venv.close()
+        raise
     on_policy = algorithms.is_on_policy(algorithm)
     safety = SafetyCallback(window=0 if on_policy else OFF_POLICY_WINDOW)
     extra = safe_rl_callbacks(shaping, corrected_actions, censored_actions, env_kwargs)

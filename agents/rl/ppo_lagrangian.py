@@ -252,8 +252,9 @@ class PPOLagrangian(PPO):
         costs = np.array(self._step_costs, dtype=np.float64)
         if costs.shape != (n_steps, n_envs):
             raise RuntimeError(f"{costs.shape} costs recorded for a {n_steps}x{n_envs} rollout")
-        for step, env, last in self._bootstraps:
-            costs[step, env] += self.gamma * self.cost_values(last[None])[0]
+        if self._bootstraps:  # the truncated episodes' last observations, in one batch
+            steps, envs, lasts = zip(*self._bootstraps, strict=True)
+            costs[list(steps), list(envs)] += self.gamma * self.cost_values(np.stack(lasts))
         observations = buffer.observations.reshape(n_steps * n_envs, -1)
         values = self.cost_values(observations).reshape(n_steps, n_envs)
         assert self._last_obs is not None and self._last_episode_starts is not None
