@@ -30,7 +30,15 @@ from numpy.typing import NDArray
 from lanekeep_env import road
 from lanekeep_env.core import linalg, ops
 from lanekeep_env.core.params import Params, ParamsRecord
-from lanekeep_env.model import barriers, curved, dynamics, lane, linear_filter, safety
+from lanekeep_env.model import (
+    barriers,
+    corner_test,
+    curved,
+    dynamics,
+    lane,
+    linear_filter,
+    safety,
+)
 from lanekeep_env.model.design import FilterDesign
 from lanekeep_env.plant import motion
 
@@ -250,7 +258,10 @@ if numba is not None:
         curved._from_centre,
         curved.arc_offset,
         curved.on_the_arc,
-        curved.road_margin_of,
+        corner_test.road_margin_of,
+        corner_test.corner_bound,
+        corner_test._slope_near,
+        road.slope_within,
     ):
         register_jitable(error_model="numpy")(_fn)  # no Python zero-division checks
     # Called from the vector loop of a kernel: inlined in numba's IR, so that LLVM sees one loop
@@ -453,7 +464,7 @@ def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:
 def _road_margin_kernel() -> Any:
     @require_numba().njit(error_model="numpy")
     def margin(y: float, psi: float, s: float, pa: Any, grid: Any, table: Any) -> float:
-        return curved.road_margin_of((y, psi, 0.0), s, params_record(pa), grid, table)
+        return corner_test.road_margin_of((y, psi, 0.0), s, params_record(pa), grid, table)
 
     return margin
 
@@ -488,7 +499,7 @@ def _batch_margin_kernel() -> Any:
             p = params_record(pa)  # built inside: no named tuple crosses into a parallel region
             for i in range(task * CARS_PER_TASK, min(n, (task + 1) * CARS_PER_TASK)):
                 table = tables[min(i, last)]
-                out[i] = curved.road_margin_of((y[i], psi[i], 0.0), s[i], p, grid, table)
+                out[i] = corner_test.road_margin_of((y[i], psi[i], 0.0), s[i], p, grid, table)
 
     return margins
 

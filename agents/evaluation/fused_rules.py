@@ -17,7 +17,7 @@ import numpy as np
 from lanekeep_env import compiled, road
 from lanekeep_env.compiled_quadratic import quadratic_array as quadratic_array
 from lanekeep_env.compiled_quadratic import quadratic_record as quadratic_record
-from lanekeep_env.model import barriers, curved, dynamics, lane, linear_filter, safety
+from lanekeep_env.model import barriers, corner_test, dynamics, lane, linear_filter, safety
 
 
 def _jit(fn: Any) -> Any:
@@ -171,7 +171,7 @@ def motion_rules(on_road: bool) -> tuple[Any, Any]:
         return lane.lane_margin(s, pc)
 
     def margin_on_road(s: Any, at: float, pc: Any, grid: Any, tables: Any, e: int) -> Any:
-        return curved.road_margin_of(s, at, pc, grid, tables[e])
+        return corner_test.road_margin_of(s, at, pc, grid, tables[e])
 
     if on_road:
         return _jit(advance_on_road), _jit(margin_on_road)

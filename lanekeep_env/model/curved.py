@@ -248,24 +248,6 @@ def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:
     return margin if ops.is_batch(y) else float(margin)
 
 
-def road_margin_of(
-    state: Components, s: float, p: Params, grid: np.ndarray, table: np.ndarray
-) -> float:
-    """`road_margin` for one car, corner by corner: the twin that compiled code runs."""
-    y, psi, _ = state
-    cos_psi, sin_psi = math.cos(psi), math.sin(psi)
-    kappa, low, high = road.constant_stretch(grid, table, s)
-    worst = 0.0
-    for a, b in corners(p):
-        qx, qy = corner_point(a, b, y, cos_psi, sin_psi)
-        if on_the_arc(qx, qy, s, kappa, low, high):
-            offset = arc_offset(qx, qy, kappa)
-        else:
-            offset = foot_point(qx, qy, s, road.heading_of(grid, table, s), grid, table)[1]
-        worst = max(worst, abs(offset))
-    return p.y_max - worst
-
-
 def transition(
     state: State,
     s: Scalar,

@@ -23,6 +23,7 @@ from lanekeep_env.road.centerline import (
     lane_narrowing,
     lane_within,
     segment,
+    slope_within,
 )
 from lanekeep_env.road.named import (
     NAMED_ROADS,
@@ -72,6 +73,7 @@ __all__ = [
     "road_spec",
     "s_curve",
     "segment",
+    "slope_within",
     "spiral",
     "straight",
     "to_json",

@@ -251,6 +251,18 @@ def curvature_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     return kappa + slope * sigma
 
 
+def slope_within(grid: Array, table: Array, low: float, high: float) -> float:
+    """The largest `|dkappa/ds|` (1/m^2) of the segments that `[low, high]` meets (the
+    first segment's where it reaches before `s = 0`: a bound, not less), for one road
+    `(4, n)`; compiled code runs it too."""
+    first = max(int(np.searchsorted(grid, low, side="right")) - 1, 0)
+    last = max(int(np.searchsorted(grid, high, side="right")) - 1, 0)
+    steepest = 0.0
+    for i in range(first, last + 1):
+        steepest = max(steepest, abs(float(table[1, i])))
+    return steepest
+
+
 def curvature_slope_of(grid: Array, table: Array, s: Scalar) -> Scalar:
     """`dkappa/ds` at `s` (the segment ahead at a breakpoint), 1/m^2."""
     return segment(grid, table, s)[2]
