@@ -66,6 +66,10 @@ class Course:
         """One car's `lanekeep_env.model.curved.road_margin`, compiled where numba is."""
         self.batch_margin = compiled.batch_road_margin if compiled else curved.road_margin
         """`lanekeep_env.model.curved.road_margin` for a batch, compiled where numba is."""
+        self.batch_offset = compiled.batch_hold_offset if compiled else road.hold_offset
+        """`lanekeep_env.road.hold_offset` for a batch, compiled where numba is."""
+        self.batch_curvature = compiled.batch_curvature if compiled else road.curvature
+        """`lanekeep_env.road.curvature` for a batch, compiled where numba is."""
 
     def transition(
         self,
@@ -85,8 +89,10 @@ class Course:
         and the vector env both step through here."""
         if not self.curved:
             return lane.transition(state, command, p, dt, model, u_max), s
-        margin = self.batch_margin if batch else self.margin
-        return curved.transition(state, s, command, p, dt, model, u_max, rd, self.narrowed, margin)
+        margin, offset = (self.batch_margin, self.batch_offset) if batch else (self.margin, None)
+        return curved.transition(
+            state, s, command, p, dt, model, u_max, rd, self.narrowed, margin, offset
+        )
 
     def draw(self, rng: np.random.Generator) -> Road:
         """The road of an episode: the fixed one, or a fresh random one drawn with ``rng``."""
@@ -167,7 +173,10 @@ class Course:
 
     def info(self, s: Scalar, rd: Road) -> dict[str, Any]:
         """The info keys of a curved road: the arc length and the curvature there."""
-        return {"s": s, "curvature": road.curvature(rd, s)} if self.curved else {}
+        if not self.curved:
+            return {}
+        batch = isinstance(s, np.ndarray) and s.ndim == 1
+        return {"s": s, "curvature": (self.batch_curvature if batch else road.curvature)(rd, s)}
 
 
 STEP_KEYS = ("clipped", "u", "reward_center", "reward_steer", "reward_rate")

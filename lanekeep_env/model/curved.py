@@ -46,13 +46,21 @@ COARSE, FINE = _gauss(4), _gauss(8)
 
 
 def propagate(
-    state: State, s: Scalar, u: Scalar, p: Params, dt: float, model: str, rd: Road
+    state: State,
+    s: Scalar,
+    u: Scalar,
+    p: Params,
+    dt: float,
+    model: str,
+    rd: Road,
+    offset: Callable[[Road, Scalar, float], tuple[Scalar, Scalar]] | None = None,
 ) -> tuple[Components, Scalar]:
-    """``((y_R, psi, e), s)`` one period of ``u`` held later, on road ``rd``."""
+    """``((y_R, psi, e), s)`` one period of ``u`` held later, on road ``rd``; ``offset``
+    replaces `lanekeep_env.road.hold_offset` (by its compiled twin, for a batch)."""
     y, psi, e = unstack(state)
     straight = dynamics.advance_linear(dynamics.zoh_coefficients(p, dt), (y, psi, e), u)
     if model == "linear":
-        dy, dpsi = road.hold_offset(rd, s, p.V * dt)
+        dy, dpsi = (offset or road.hold_offset)(rd, s, p.V * dt)
         return (straight[0] + dy, straight[1] + dpsi, straight[2]), s + p.V * dt
     if model != "kinematic":
         raise ValueError(f"model={model!r}: must be one of {dynamics.MODELS}")
@@ -259,13 +267,15 @@ def transition(
     rd: Road,
     narrowed: Params,
     margin: Callable[..., Scalar] | None = None,
+    offset: Callable[[Road, Scalar, float], tuple[Scalar, Scalar]] | None = None,
 ) -> tuple[lane.Transition, Scalar]:
     """`lanekeep_env.model.lane.transition` on a curved road, and the new ``s``. ``h`` is the
     lane CBF in the lane narrowed for the curve (``narrowed``), the barrier the filters keep;
-    ``margin`` replaces `road_margin` (by its compiled twin, for one car)."""
+    ``margin`` replaces `road_margin` and ``offset`` `lanekeep_env.road.hold_offset` (by
+    their compiled twins)."""
     state = unstack(state)
     u = ops.clip(command, -u_max, u_max)
-    after, s_next = propagate(state, s, u, p, dt, model, rd)
+    after, s_next = propagate(state, s, u, p, dt, model, rd, offset)
     h = barriers.lane_cbf(after, narrowed)
     out = (margin or road_margin)(after, s_next, p, rd)
     return lane.score(state, after, u, command, p, dt, u_max, h, out), s_next

@@ -136,6 +136,22 @@ def test_the_compiled_road_margin_is_numpys_to_round_off():
         np.testing.assert_allclose(one, numpys[:20], rtol=0, atol=1e-12)
 
 
+def test_the_compiled_road_lookups_of_a_batch_are_numpys_bit_for_bit():
+    """The hold's offset and the curvature (arithmetic alone), on every kind of road and a
+    batch of random ones, across breakpoints and before s = 0."""
+    from lanekeep_env import road
+    from lanekeep_env.road import named as roads
+
+    rng = np.random.default_rng(8)
+    batch = roads.RandomRoads(kappa_max=0.05, kappa_rate_max=0.01).draw(rng, 120.0, 5000)
+    for rd in (roads.curve(), roads.s_curve(), roads.spiral(), roads.curve_jump(), batch):
+        s = rng.uniform(-10.0, 110.0, 5000)
+        for ds in (0.01, 0.1, 5.0):  # within a segment, and across breakpoints
+            got, want = compiled.batch_hold_offset(rd, s, ds), road.hold_offset(rd, s, ds)
+            assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+        assert np.array_equal(compiled.batch_curvature(rd, s), road.curvature(rd, s))
+
+
 def test_the_compiled_constant_stretch_is_numpys():
     from lanekeep_env import road
     from lanekeep_env.road import named as roads
