@@ -15,14 +15,18 @@ at most ``S tau^2 / 2`` and the curves by ``|C(tau) - A(tau)| <= S |tau|^3 / 6``
 ``A`` at ``sigma_A``, ``|sigma_A| <= |q_x| / (1 - kappa(s) q_y)`` (`curved.on_the_arc`), and
 ``|q - A(sigma_A)|`` is ``|arc_offset(q, kappa(s))|``. So the distance from ``q`` to ``C`` is at
 most ``|arc_offset| + S |sigma_A|^3 / 6``: `corner_bound`. The offset Newton's method finds is
-that distance where its foot point is the nearest point of the centre line, as it is for a
-corner within the curve's radius (every corner of a car in or near the lane: the lane is at
-most a few metres wide, the radius at least 5 m).
+that distance where its foot point is the nearest point of the centre line. That is an
+assumption, not proven here: two Newton steps from ``sigma = q_x`` can stop at a farther
+stationary point or diverge for a corner metres out on a 5 m radius, where Newton's offset
+exceeds the true distance (an adversarial search found such corners only far out of the lane).
 
 `road_margin_of` takes the exact corners first, then runs Newton for the corner of the largest
-bound, then for each other corner whose bound is not below the largest offset found: the same
-margin, bit for bit (tested against every corner's Newton offset), with Newton for about one
-corner in three of those it ran for before on the named curve.
+bound, then for each other corner whose bound is not below the largest offset found. It skips
+a corner only while that offset is at most ``y_max``: a skipped corner is then in the lane
+(its true distance is below its bound), and a car out of the lane has every corner computed.
+Where Newton finds the nearest point the margin is the same bit for bit as with Newton for
+every corner (tested on the named roads, a hairpin and random roads), with Newton for about
+one corner in four of those it ran for before, on cars spread along the named curve.
 """
 
 from __future__ import annotations
@@ -72,7 +76,8 @@ def road_margin_of(
         qx, qy = curved.corner_point(box[c][0], box[c][1], y, cos_psi, sin_psi)
         if k > 0 and curved.on_the_arc(qx, qy, s, kappa, low, high):
             continue
-        if corner_bound(qx, qy, bend, slope) + SLACK >= worst:
+        skip = worst <= p.y_max and corner_bound(qx, qy, bend, slope) + SLACK < worst
+        if not skip:
             worst = max(worst, abs(curved.foot_point(qx, qy, s, base, grid, table)[1]))
     return p.y_max - worst
 
@@ -83,7 +88,7 @@ def corner_bound(qx: float, qy: float, bend: float, slope: float) -> float:
     is at most ``slope`` within the corner's reach; ``inf`` where the corner is beyond the
     circle's centre. See the module's doc."""
     inward = 1.0 - bend * qy
-    if not inward > 0.0:
+    if not (inward > 0.0 and slope < math.inf):  # inf * 0 where qx = 0 would be nan
         return math.inf
     reach = abs(qx) / inward
     return abs(curved.arc_offset(qx, qy, bend)) + slope * reach * reach * reach / 6.0

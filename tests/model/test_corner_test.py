@@ -109,3 +109,26 @@ def test_newton_runs_only_for_the_corner_that_can_be_farthest(
 def test_a_corner_beyond_the_centre_of_curvature_is_never_skipped() -> None:
     assert corner_test.corner_bound(1.0, 6.0, 0.2, 0.0) == math.inf
     assert corner_test._slope_near(HAIRPIN.s, HAIRPIN.table, 6.0, 3.0, 0.2, P) == math.inf
+    assert corner_test.corner_bound(0.0, 1.0, 0.2, math.inf) == math.inf  # not inf * 0 = nan
+
+
+@pytest.mark.parametrize(
+    ("rd", "p", "state", "s"),
+    [
+        (  # a rear corner exactly abeam (qx = 0) where the slope window is unbounded
+            road.Road(np.array([0.0, 5.0, 7.0, 7.02]), np.array([0.0, 0.0, 0.2, 0.0])),
+            Params(l_r=0.95, w=1.92, y_max=2.5),
+            (1.3, -0.7801626091410407, 0.0),
+            7.0,
+        ),
+        (HAIRPIN, Params(l_r=0.95, w=1.92), (2.0, -0.7801626091410407, 0.0), 6.99),
+    ],
+    ids=["abeam", "hairpin"],
+)
+def test_a_corner_abeam_on_a_tight_bend_is_not_skipped(
+    rd: road.Road, p: Params, state: tuple, s: float
+) -> None:
+    """Found by an adversarial search: the corner's bound was nan and the corner skipped,
+    which put a car out of the lane in it."""
+    margin = corner_test.road_margin_of(state, s, p, rd.s, rd.table)
+    assert margin == every_corner_margin(state, s, p, rd) < 0.0
