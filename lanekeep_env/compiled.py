@@ -95,8 +95,11 @@ _running_cache: list[float] = [-math.inf, 0.0]  # [time of the last look, cores 
 def free_cores() -> int:
     """Cores of this process's affinity set that no other task is running on (at least 1).
 
-    Reads the kernel's count of running tasks (Linux ``/proc/stat``), which includes the caller
-    itself; elsewhere the 1-minute load average stands in. Looked up at most once a second.
+    Reads the kernel's count of running tasks (Linux ``/proc/stat``) less this process's own
+    running threads (`_running_here`): numba's OpenMP workers spin for a while after each
+    parallel region, and counted as others they had the next kernel of a vector env's step run
+    on one thread (the fused evaluation at half its speed beside a curved vector env). Elsewhere
+    the 1-minute load average stands in. Looked up at most once a second.
     """
     now = time.monotonic()
     if now - _running_cache[0] < 1.0:
@@ -105,11 +108,29 @@ def free_cores() -> int:
     try:
         with open("/proc/stat") as f:
             running = next(int(x.split()[1]) for x in f if x.startswith("procs_running"))
-        others = running - 1
+        others = running - _running_here()
     except (OSError, StopIteration, ValueError):
         others = math.floor(os.getloadavg()[0]) if hasattr(os, "getloadavg") else 0
     _running_cache[:] = [now, max(1, min(available, available - others))]
     return int(_running_cache[1])
+
+
+def _running_here() -> int:
+    """This process's threads that are running now (the caller among them), at least 1: the
+    ``R`` states of ``/proc/self/task/*/stat``."""
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return 1
+    running = 0
+    for task in tasks:
+        try:
+            with open(f"/proc/self/task/{task}/stat") as f:
+                state = f.read().rsplit(")", 1)[1].split()[0]  # after the command's name
+        except (OSError, IndexError):  # the thread ended meanwhile
+            continue
+        running += state == "R"
+    return max(running, 1)
 
 
 def kernel_threads(items: int) -> int:

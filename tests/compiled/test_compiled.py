@@ -3,6 +3,7 @@
 import copy
 import io
 import math
+import os
 import pickle
 
 import gymnasium as gym
@@ -34,6 +35,24 @@ def test_free_cores_leaves_out_what_others_run(monkeypatch):
     monkeypatch.setattr(compiled, "open", lambda *a, **k: io.StringIO(busy), raising=False)
     assert compiled.free_cores() == 1  # 98 other tasks running: at least one thread all the same
     compiled._running_cache[:] = [-np.inf, 0.0]
+
+
+def test_free_cores_does_not_count_this_processs_own_threads(monkeypatch):
+    """numba's OpenMP workers spin after a parallel region: three running tasks that are all
+    this process's own leave every core free."""
+    available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+    compiled._running_cache[:] = [-np.inf, 0.0]
+    busy = "cpu 0 0 0 0\nprocs_running 3\n"
+    monkeypatch.setattr(compiled, "open", lambda *a, **k: io.StringIO(busy), raising=False)
+    monkeypatch.setattr(compiled, "_running_here", lambda: 3)
+    assert compiled.free_cores() == available
+    compiled._running_cache[:] = [-np.inf, 0.0]
+
+
+def test_this_processs_running_threads_are_counted_from_proc():
+    if not os.path.isdir("/proc/self/task"):
+        pytest.skip("no /proc")
+    assert 1 <= compiled._running_here() <= len(os.listdir("/proc/self/task"))
 
 
 @pytest.mark.parametrize(("value", "ok"), [("1", True), ("0", False), ("x", False), ("-2", False)])
