@@ -41,6 +41,7 @@ from lanekeep_env.model import (
 )
 from lanekeep_env.model.design import FilterDesign
 from lanekeep_env.plant import motion
+from lanekeep_env.road import geometry
 
 try:
     import numba
@@ -194,38 +195,14 @@ if numba is not None:
 
         return stretch
 
-    @overload(curved.tangent_integral)
-    def _tangent_integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
-        """The quadrature piece by piece between the breakpoints, node by node, for one
-        point (the pieces in the order of ``t``, as the numpy version sums them)."""
+    @overload(geometry.centre_line)
+    def _centre_line(grid: Any, table: Any, s: Any, sigma: Any) -> Any:
+        """The centre line of one point: `geometry.centre_line_of`, piece by piece."""
 
-        def integral(grid: Any, table: Any, s: Any, sigma: Any, base: Any, rule: Any) -> Any:
-            nodes, weights = rule
-            low, high = min(s, s + sigma), max(s, s + sigma)
-            first = np.searchsorted(grid, low, side="right")
-            count = np.searchsorted(grid, high, side="left") - first
-            px, py, start = 0.0, 0.0, 0.0
-            for j in range(count + 1):
-                if j < count:
-                    k = first + j if sigma > 0 else first + count - 1 - j
-                    end = (grid[k] - s) / sigma
-                else:
-                    end = 1.0
-                length = end - start
-                piece_x, piece_y = 0.0, 0.0
-                # The piece lies within one segment: found once, not node by node.
-                i = np.searchsorted(grid, s + sigma * (start + length / 2.0), side="right") - 1
-                for k in range(len(nodes)):
-                    at = s + sigma * (start + length * nodes[k])
-                    angle = road.heading_on(_segment_at(grid, table, i, at))
-                    piece_x += weights[k] * math.cos(angle - base)
-                    piece_y += weights[k] * math.sin(angle - base)
-                px += piece_x * length
-                py += piece_y * length
-                start = end
-            return px, py
+        def one(grid: Any, table: Any, s: Any, sigma: Any) -> Any:
+            return geometry.centre_line_of(grid, table, s, sigma)
 
-        return integral
+        return one
 
     @overload(motion.affine, inline="always")
     def _affine(M: Any, z: Any, B: Any, w: Any) -> Any:
@@ -277,6 +254,10 @@ if numba is not None:
         curved.corner_point,
         curved.foot_point,
         curved._from_centre,
+        geometry.clothoid_piece,
+        geometry.centre_line_of,
+        geometry._piece_curvature,
+        geometry._chained,
         curved.arc_offset,
         curved.on_the_arc,
         corner_test.road_margin_of,

@@ -3,8 +3,8 @@ run only for the corners that can be the farthest from the centre line.
 
 `lanekeep_env.model.curved.road_margin` finds every corner's offset: in closed form where the
 corner's foot point lies on the arc or straight around the car (`curved.on_the_arc`), by
-`curved.foot_point`'s Newton iteration on a quadrature where a clothoid is within reach, which
-costs about 30 times as much. The margin needs only the largest ``|offset|``, and a cheap upper
+`curved.foot_point`'s Newton iteration on power series where a clothoid is within reach,
+which costs several times as much. The margin needs only the largest ``|offset|``, and a cheap upper
 bound on a corner's ``|offset|`` shows when that corner cannot be it.
 
 **The bound.** In the frame of the road's tangent at the car's ``s``, let ``A`` be the circle
@@ -68,7 +68,6 @@ def road_margin_of(
                 top, top_bound = c, bound
     if top < 0:
         return p.y_max - worst
-    base = road.heading_of(grid, table, s)
     for k in range(5):  # the top corner first (k = 0), then the others in turn
         c = top if k == 0 else k - 1
         if k > 0 and c == top:
@@ -78,7 +77,7 @@ def road_margin_of(
             continue
         skip = worst <= p.y_max and corner_bound(qx, qy, bend, slope) + SLACK < worst
         if not skip:
-            worst = max(worst, abs(curved.foot_point(qx, qy, s, base, grid, table)[1]))
+            worst = max(worst, abs(curved.foot_point(qx, qy, s, grid, table)[1]))
     return p.y_max - worst
 
 

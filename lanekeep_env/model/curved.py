@@ -27,22 +27,15 @@ from lanekeep_env.core import ops
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers, dynamics, lane
+from lanekeep_env.road import geometry
 from lanekeep_env.road.centerline import Road
 
 SUBSTEP = 0.002
 """The longest Runge-Kutta substep of the kinematic model on a curve, s."""
 NEWTON_STEPS = 2
-"""Newton iterations for a corner's foot point, with a coarse quadrature: they start within
-``kappa * 4 m * 2 m`` of it and converge quadratically. The offset is then evaluated with a fine
-one, and its error is second order in the foot point's (``dn/dsigma = 0`` there)."""
-
-
-def _gauss(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:  # nodes, weights on [0, 1]
-    nodes, weights = np.polynomial.legendre.leggauss(n)
-    return tuple(((nodes + 1.0) / 2.0).tolist()), tuple((weights / 2.0).tolist())
-
-
-COARSE, FINE = _gauss(4), _gauss(8)
+"""Newton iterations for a corner's foot point: they start within ``kappa * 4 m * 2 m`` of it
+and converge quadratically; the offset's error is second order in the foot point's
+(``dn/dsigma = 0`` there)."""
 
 
 def propagate(
@@ -117,8 +110,7 @@ def corner_offsets(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> np.ndarray:
     cars = ~on_arc.all(axis=-1)
     if cars.any():  # a clothoid within reach: Newton for those cars' other corners
         table = rd.table[cars] if rd.table.ndim == 3 else rd.table
-        base = road.heading_of(rd.s, table, s[cars])
-        newton = foot_point(qx[cars], qy[cars], s[cars], base, rd.s, table)[1]
+        newton = foot_point(qx[cars], qy[cars], s[cars], rd.s, table)[1]
         offsets[cars] = np.where(on_arc[cars], offsets[cars], newton)
     return offsets
 
@@ -152,7 +144,7 @@ def corner_frenet(y: Any, psi: Any, s: Any, p: Params, rd: Road) -> tuple[np.nda
     a, b = (np.array(v) for v in zip(*corners(p), strict=True))
     y, psi, s = (np.asarray(v, dtype=np.float64)[..., None] for v in (y, psi, s))
     qx, qy = corner_point(a, b, y, np.cos(psi), np.sin(psi))
-    return foot_point(qx, qy, s, road.heading_of(rd.s, rd.table, s), rd.s, rd.table)
+    return foot_point(qx, qy, s, rd.s, rd.table)
 
 
 def corners(p: Params) -> tuple[tuple[float, float], ...]:
@@ -167,85 +159,29 @@ def corner_point(a: Any, b: Any, y: Any, cos_psi: Any, sin_psi: Any) -> tuple[An
     return a * cos_psi - b * sin_psi, y + a * sin_psi + b * cos_psi
 
 
-def foot_point(
-    qx: Any, qy: Any, s: Any, base: Any, grid: np.ndarray, table: np.ndarray
-) -> tuple[Any, Any]:
+def foot_point(qx: Any, qy: Any, s: Any, grid: np.ndarray, table: np.ndarray) -> tuple[Any, Any]:
     """``(s_c, n_c)`` of a point ``(qx, qy)`` in the frame of the tangent at ``s``: the arc length
     of its foot point on the centre line and its signed distance from it.
 
     The foot point ``s + sigma`` solves ``(Q - P(sigma)) . T(sigma) = 0`` by Newton's method, with
-    ``P``, ``T`` the centre line and its tangent in that frame; ``P`` is integrated by
-    Gauss-Legendre quadrature of ``(cos, sin)`` of the tangent's angle, which is closed form.
+    ``P``, ``T`` the centre line and its tangent in that frame, summed as power series
+    (`lanekeep_env.road.geometry.centre_line`).
     """
     sigma = qx
     for _ in range(NEWTON_STEPS):
-        offset, along, kappa = _from_centre(qx, qy, sigma, s, base, grid, table, COARSE)
+        offset, along, kappa = _from_centre(qx, qy, sigma, s, grid, table)
         sigma = sigma + along / (1.0 - kappa * offset)
-    return s + sigma, _from_centre(qx, qy, sigma, s, base, grid, table, FINE)[0]
+    return s + sigma, _from_centre(qx, qy, sigma, s, grid, table)[0]
 
 
 def _from_centre(
-    qx: Any,
-    qy: Any,
-    sigma: Any,
-    s: Any,
-    base: Any,
-    grid: np.ndarray,
-    table: np.ndarray,
-    rule: tuple[tuple[float, ...], tuple[float, ...]],
+    qx: Any, qy: Any, sigma: Any, s: Any, grid: np.ndarray, table: np.ndarray
 ) -> tuple[Any, Any, Any]:
     """``(normal, tangential)`` components of ``Q - P(sigma)`` and the curvature there."""
-    px, py = tangent_integral(grid, table, s, sigma, base, rule)
-    phi = road.heading_of(grid, table, s + sigma) - base
-    dx, dy = qx - sigma * px, qy - sigma * py
-    cos_phi, sin_phi = ops.cos(phi), ops.sin(phi)
+    px, py, cos_phi, sin_phi = geometry.centre_line(grid, table, s, sigma)
+    dx, dy = qx - px, qy - py
     kappa = road.curvature_of(grid, table, s + sigma)
     return dy * cos_phi - dx * sin_phi, dx * cos_phi + dy * sin_phi, kappa
-
-
-def tangent_integral(
-    grid: np.ndarray,
-    table: np.ndarray,
-    s: Any,
-    sigma: Any,
-    base: Any,
-    rule: tuple[tuple[float, ...], tuple[float, ...]],
-) -> tuple[Any, Any]:
-    """``int_0^1 (cos, sin)(K1(s + sigma t) - base) dt`` by the quadrature ``rule`` on each
-    piece between the breakpoints that ``[s, s + sigma]`` spans: the centre line ``sigma``
-    ahead, over ``sigma``. ``K1`` is a quadratic on each segment but only once differentiable
-    across a breakpoint, where one Gauss rule over the whole interval loses its accuracy (1e-5 m
-    instead of 1e-12); split there, each piece is smooth. Without a breakpoint inside, this is
-    the one rule on ``[0, 1]``. Compiled code has a twin that loops over the pieces and nodes
-    (``lanekeep_env.compiled``)."""
-    nodes, weights = (np.asarray(r) for r in rule)
-    s, sigma = np.asarray(s, dtype=np.float64), np.asarray(sigma, dtype=np.float64)
-    cuts = _breakpoints_within(grid, s, sigma)  # (..., k): t in (0, 1), sorted; 1 pads
-    ends = np.concatenate([cuts, np.ones((*cuts.shape[:-1], 1))], axis=-1)
-    starts = np.concatenate([np.zeros((*cuts.shape[:-1], 1)), cuts], axis=-1)
-    length = ends - starts  # (..., k + 1): a padded piece has length 0
-    t = starts[..., None] + length[..., None] * nodes  # (..., k + 1, n)
-    at = s[..., None, None] + sigma[..., None, None] * t
-    angles = road.heading_of(grid, table, at) - np.asarray(base)[..., None, None]
-    px = ((np.cos(angles) @ weights) * length).sum(axis=-1)
-    py = ((np.sin(angles) @ weights) * length).sum(axis=-1)
-    return px, py
-
-
-def _breakpoints_within(grid: np.ndarray, s: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """The breakpoints strictly inside ``[s, s + sigma]`` (either order) as fractions ``t`` of
-    the way, sorted; ``(..., k)`` with ``k`` the most any point has, padded with 1."""
-    low, high = np.minimum(s, s + sigma), np.maximum(s, s + sigma)
-    first = np.searchsorted(grid, low, side="right")
-    count = np.searchsorted(grid, high, side="left") - first
-    most = int(count.max(initial=0))
-    if most == 0:
-        return np.ones((*s.shape, 0))
-    index = first[..., None] + np.arange(most)
-    inside = np.arange(most) < count[..., None]
-    at = grid[np.minimum(index, len(grid) - 1)]
-    safe = np.where(sigma == 0.0, 1.0, sigma)[..., None]
-    return np.sort(np.where(inside, (at - s[..., None]) / safe, 1.0), axis=-1)
 
 
 def road_margin(state: State, s: Scalar, p: Params, rd: Road) -> Scalar:

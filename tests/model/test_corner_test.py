@@ -40,8 +40,7 @@ def every_corner_margin(state: tuple, s: float, p: Params, rd: road.Road) -> flo
         if curved.on_the_arc(qx, qy, s, kappa, low, high):
             offset = curved.arc_offset(qx, qy, kappa)
         else:
-            base = road.heading_of(rd.s, rd.table, s)
-            offset = curved.foot_point(qx, qy, s, base, rd.s, rd.table)[1]
+            offset = curved.foot_point(qx, qy, s, rd.s, rd.table)[1]
         worst = max(worst, abs(float(offset)))
     return p.y_max - worst
 

@@ -19,6 +19,7 @@ from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
 from lanekeep_env.model import curved, design
+from lanekeep_env.road import geometry
 from lanekeep_env.road import named as roads
 from lanekeep_env.road.named import RandomRoads
 from wrappers import filters
@@ -411,30 +412,35 @@ def test_a_vector_reset_checks_each_reset_state_at_its_own_place_on_the_road() -
     assert env.state[1].tolist() == [0.1, 0.0, 0.0] and env.s[1] == 0.0  # row 0 is not used
 
 
-def test_the_corner_quadrature_is_exact_across_breakpoints():
-    """Against scipy's adaptive quadrature, told where the breakpoints are: one Gauss rule over
-    an interval that spans one was off by about 1e-5; split there, it is exact to rounding."""
+def test_the_centre_line_series_is_exact_across_breakpoints():
+    """Against scipy's adaptive quadrature of the closed-form tangent angle, told where the
+    breakpoints are, and the tangent against the angle's cosine and sine: the series chained
+    piece by piece is exact to rounding, across breakpoints and on a 5 m hairpin's curvature."""
     integrate = pytest.importorskip("scipy.integrate")
     rd = road.Road(
-        np.array([0.0, 10.0, 10.5, 11.0, 30.0, 32.0]), np.array([0.0, 0.05, -0.05, 0.08, 0.08, 0.0])
+        np.array([0.0, 10.0, 10.5, 11.0, 30.0, 32.0]), np.array([0.0, 0.05, -0.05, 0.2, 0.2, 0.0])
     )
     rng = np.random.default_rng(0)
-    s, sigma = rng.uniform(5.0, 30.0, 200), rng.uniform(-4.0, 4.0, 200)
+    s, sigma = rng.uniform(5.0, 34.0, 200), rng.uniform(-5.0, 5.0, 200)
     base = road.heading_of(rd.s, rd.table, s)
-    px, py = curved.tangent_integral(rd.s, rd.table, s, sigma, base, curved.FINE)
+    x, y, cos_phi, sin_phi = geometry.centre_line(rd.s, rd.table, s, sigma)
+    phi = road.heading_of(rd.s, rd.table, s + sigma) - base
+    assert np.allclose(cos_phi, np.cos(phi), atol=1e-14, rtol=0)
+    assert np.allclose(sin_phi, np.sin(phi), atol=1e-14, rtol=0)
     spans = 0
     for i in range(len(s)):
-        cuts = sorted(t for b in rd.s if 0.0 < (t := (b - s[i]) / sigma[i]) < 1.0)
+        low, high = sorted((s[i], s[i] + sigma[i]))
+        cuts = sorted(b for b in rd.s if low < b < high)
         spans += bool(cuts)
 
         def angle(t, i=i):
-            return float(road.heading_of(rd.s, rd.table, s[i] + sigma[i] * t)) - base[i]
+            return float(road.heading_of(rd.s, rd.table, t)) - base[i]
 
-        for value, f in ((px[i], np.cos), (py[i], np.sin)):
+        for value, f in ((x[i], np.cos), (y[i], np.sin)):
             exact = integrate.quad(
                 lambda t, f=f: f(angle(t)),
-                0.0,
-                1.0,
+                s[i],
+                s[i] + sigma[i],
                 points=cuts or None,
                 epsabs=1e-15,
                 epsrel=1e-15,
@@ -444,20 +450,23 @@ def test_the_corner_quadrature_is_exact_across_breakpoints():
     assert spans > 25  # many intervals cross a breakpoint: the case in question
 
 
-def test_the_compiled_quadrature_is_the_numpy_one_across_breakpoints():
+def test_the_compiled_centre_line_is_the_numpy_one_across_breakpoints():
     pytest.importorskip("numba")
     import numba
 
     from lanekeep_env import compiled  # noqa: F401  (registers the compiled twins)
 
     @numba.njit
-    def one(grid, table, s, sigma, base, rule):
-        return curved.tangent_integral(grid, table, s, sigma, base, rule)
+    def one(grid, table, s, sigma):
+        return geometry.centre_line(grid, table, s, sigma)
 
     rd = road.Road(np.array([0.0, 2.0, 2.02, 5.0]), np.array([0.0, 0.1, -0.1, -0.1]))
-    s, sigma = np.array([1.0, 3.0, 2.01, 4.0, 1.5]), np.array([2.5, -2.0, 0.0, -3.5, 0.3])
-    base = road.heading_of(rd.s, rd.table, s)
-    px, py = curved.tangent_integral(rd.s, rd.table, s, sigma, base, curved.FINE)
+    s, sigma = (
+        np.array([1.0, 3.0, 2.01, 4.0, 1.5, -3.0]),
+        np.array([2.5, -2.0, 0.0, -3.5, 0.3, 4.0]),
+    )
+    numpys = geometry.centre_line(rd.s, rd.table, s, sigma)
     for i in range(len(s)):
-        cx, cy = one(rd.s, rd.table, s[i], sigma[i], base[i], curved.FINE)
-        assert cx == pytest.approx(px[i], abs=1e-15) and cy == pytest.approx(py[i], abs=1e-15)
+        got = one(rd.s, rd.table, s[i], sigma[i])
+        assert got == pytest.approx([v[i] for v in numpys], abs=1e-15)
+        assert got == geometry.centre_line_of(rd.s, rd.table, s[i], sigma[i])  # the same floats
