@@ -51,10 +51,10 @@ def road_margin_of(
     """`curved.road_margin` for one car, corner by corner: the twin that compiled code runs.
     Newton's iteration runs only for the corners whose `corner_bound` can reach the largest
     offset (see the module's doc)."""
-    y, psi, _ = state
+    y, psi = float(state[0]), float(state[1])
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
     kappa, low, high = road.constant_stretch(grid, table, s)
-    bend = road.curvature_of(grid, table, s)
+    bend = float(road.curvature_of(grid, table, s))
     slope = _slope_near(grid, table, s, y, bend, p)
     box = curved.corners(p)
     worst, top, top_bound = 0.0, -1, -math.inf

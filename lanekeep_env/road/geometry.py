@@ -38,9 +38,17 @@ def clothoid_piece(k0: Any, c: Any, length: Any) -> tuple[Any, Any, Any, Any]:
     shape (each element then takes the terms the slowest needs)."""
     a, b = k0 * length, c * length * length
     size_a, size_b = ops.absolute(a), ops.absolute(b)
-    term_re, term_im, last_re, last_im = 1.0, 0.0, 0.0, 0.0  # e_n L^n and e_{n-1} L^{n-1}
-    e_re, e_im, f_re, f_im = 1.0, 0.0, 1.0, 0.0
-    bound, last_bound = 1.0, 0.0  # the majorant's terms
+    # e_n L^n and e_{n-1} L^{n-1}; E, F; the majorant's terms: floats, or arrays after a term
+    term_re: Any = 1.0
+    term_im: Any = 0.0
+    last_re: Any = 0.0
+    last_im: Any = 0.0
+    e_re: Any = 1.0
+    e_im: Any = 0.0
+    f_re: Any = 1.0
+    f_im: Any = 0.0
+    bound: Any = 1.0
+    last_bound: Any = 0.0
     n = 0
     while n < MAX_TERMS:
         inverse = INVERSES[n]
