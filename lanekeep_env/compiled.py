@@ -212,6 +212,11 @@ if numba is not None:
         compute, it did not: the dynamic car ran five times slower)."""
         return _affine_written_out(len(z), len(w))
 
+    @overload(motion.picked, inline="always")
+    def _picked(flag: Any, a: Any, b: Any) -> Any:
+        """``motion.picked`` written out with constant indices (see ``_affine``)."""
+        return _picked_written_out(len(a))
+
     @overload(linalg.dot, inline="always")
     def _dot(a: Any, b: Any) -> Any:
         """``a . b`` written out with constant indices, left to right as
@@ -219,12 +224,9 @@ if numba is not None:
         return _dot_written_out(len(a))
 
     for _fn in (
-        motion.steered,
-        motion.exact_period,
-        motion.binds,
-        motion.substep,
         motion.substepped,
         motion.one_period,
+        motion.either_period,
         barriers._lane_value,
         barriers._lane_terms,
         barriers._backstepping_gap,
@@ -272,6 +274,12 @@ if numba is not None:
     # inline into a loop body that large, ran those filters' loops 10x slower than LCCBF's).
     # Not inlined: functions called with *args (numba's IR inlining takes no such call).
     for _inlined in (
+        motion.steered,
+        motion.exact_period,
+        motion.binds,
+        motion.substep,
+        motion._steering_after,
+        motion._bent,
         linear_filter.barrier_value,
         linear_filter.lie_derivatives_of,
         linear_filter.sampled_condition,
@@ -333,6 +341,16 @@ def _affine_written_out(n: int, inputs: int) -> Any:
 
 
 @cache
+def _picked_written_out(n: int) -> Any:
+    """`lanekeep_env.plant.motion.picked` of two ``n``-tuples as source with constant indices."""
+    items = ", ".join(f"a[{k}] if flag else b[{k}]" for k in range(n))
+    namespace: dict[str, Any] = {}
+    source = f"def picked(flag: Any, a: Any, b: Any) -> Any:\n    return ({items},)\n"
+    exec(source, namespace)  # our own template: numbers and names only
+    return namespace["picked"]
+
+
+@cache
 def _dot_written_out(n: int) -> Any:
     """`lanekeep_env.core.linalg.dot` of two ``n``-tuples as source with constant indices."""
     total = " + ".join(f"a[{k}] * b[{k}]" for k in range(n))
@@ -341,10 +359,14 @@ def _dot_written_out(n: int) -> Any:
     return namespace["dot"]
 
 
+MOTION_SCALARS = 8
+"""How many numbers `motion_arrays` gives a car beside its matrices (callers append theirs)."""
+
+
 def motion_arrays(fm: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A shared car's `lanekeep_env.plant.motion.FlatMotion` as two arrays for compiled code:
     its matrices end to end, and its numbers (`motion_from_arrays` rebuilds it)."""
-    scalars = [fm.xi, fm.V, fm.rate or 0.0, fm.substeps, fm.h, fm.decay, fm.period_decay]
+    scalars = [fm.xi, fm.V, fm.rate or 0.0, fm.substeps, fm.h, fm.decay, fm.period_decay, fm.ramp]
     return (
         np.concatenate([fm.Phi, fm.Gamma, fm.hold_state, fm.hold_inputs]),
         np.array(scalars, dtype=np.float64),
@@ -380,6 +402,7 @@ def motion_from_arrays(size: int) -> Any:
             scalars[4],
             scalars[5],
             scalars[6],
+            scalars[7],
         )
 
     return motion_of
@@ -452,6 +475,34 @@ def period_rule(rated: bool) -> Any:
         return motion.one_period
     jit = require_numba().njit(inline="always", error_model="numpy")
     return jit(lambda fm, z, u, d: motion.exact_period(fm, motion.steered(z, u, fm.xi), u, d))
+
+
+@lru_cache(maxsize=8)
+def vector_period_rule(substeps: int) -> Any:
+    """One car's period in a vector loop: with a rate limit (its ``substeps`` a period, 0 for
+    none), `motion.either_period`, which has no branch on the car, else the exact period."""
+    if not substeps:
+        return period_rule(False)
+    jit = require_numba().njit(inline="always", error_model="numpy")
+    return jit(_either_period_written_out(substeps))
+
+
+def _either_period_written_out(substeps: int) -> Any:
+    """`lanekeep_env.plant.motion.either_period` with its loop over the substeps written out:
+    straight-line code that LLVM vectorises across cars (a loop of ten substeps it did not
+    unroll, and a loop inside kept the loop over the cars scalar)."""
+    steps = "".join("    moved = motion.substep(fm, moved, u, d)\n" for _ in range(substeps))
+    source = (
+        "def either(fm: Any, z: Any, u: Any, d: Any) -> Any:\n"
+        "    z = motion.steered(z, u, fm.xi)\n"
+        "    moved = z\n"
+        f"{steps}"
+        "    exact = motion.exact_period(fm, z, u, d)\n"
+        "    return motion.picked(motion.binds(fm, z[2], u), moved, exact)\n"
+    )
+    namespace: dict[str, Any] = {"motion": motion, "Any": Any}
+    exec(source, namespace)  # our own template: names only
+    return namespace["either"]
 
 
 def road_margin(state: Any, s: float, p: Params, rd: road.Road) -> float:

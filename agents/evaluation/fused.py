@@ -74,7 +74,7 @@ def run(
         raise ValueError(f"the fused path needs a controller with a pure command, got {policy}")
     states = np.asarray(states, dtype=np.float64)
     rd, narrowed = roads if roads is not None else (straight(), car)
-    spec = None if plant is None else spec_of(plant.plant, plant.true_state)
+    spec = None if plant is None else spec_of(plant.plant, plant.true_state, dt)
     arrays, chassis = NO_PLANT, np.zeros((0, len(states)))
     if plant is not None and spec is not None:
         padded = -(-len(states) // BLOCK) * BLOCK

@@ -20,6 +20,7 @@ from agents.evaluation import fused_rules as rules
 from agents.evaluation.fused_plant import PlantSpec, plant_rules
 from agents.evaluation.statistics import EpisodeStats
 from lanekeep_env import compiled
+from lanekeep_env.compiled import MOTION_SCALARS
 from lanekeep_env.core import ops
 from lanekeep_env.model import barriers, safety
 
@@ -211,7 +212,7 @@ def kernel(
         # the loop reference-counts, and that stopped LLVM vectorising it (3x slower).
         travel, last = pc.V * dt, tables.shape[0] - 1
         fm = motion_of(coefficients, scalars)  # numbers and tuples of numbers only
-        amplitude = scalars[7]  # read here: a load in the loop stopped it vectorising
+        amplitude = scalars[MOTION_SCALARS]  # read here: a load in the loop stopped it vectorising
         for k in range(steps):
             feed(x, k, first, gusts, noise, every)
             feed_road(x, first, last, grid, tables, travel)

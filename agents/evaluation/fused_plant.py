@@ -38,12 +38,13 @@ Array = NDArray[np.float64]
 class PlantSpec(NamedTuple):
     """What of a car's plant the fused loop is compiled for: its state size (3, or 5 with the
     chassis), whether it reads noisy sensors (and the filter them, unless ``true_state``), its
-    disturbance's profile (None, ``"constant"``, ``"gusts"``) and whether a rate limit acts."""
+    disturbance's profile (None, ``"constant"``, ``"gusts"``) and, where a rate limit acts, the
+    substeps of a period (0: none; compiled as a constant, so that they are unrolled)."""
 
     size: int
     noisy: bool
     disturbance: str | None
-    rate: bool
+    rate: int
     true_state: bool
 
 
@@ -80,15 +81,16 @@ def fusable(plant: Plant) -> bool:
     )
 
 
-def spec_of(plant: Plant, true_state: bool) -> PlantSpec | None:
-    """The loop's variant for ``plant``: None for model (3) alone (the straight path's own)."""
+def spec_of(plant: Plant, true_state: bool, dt: float) -> PlantSpec | None:
+    """The loop's variant for ``plant`` at the period ``dt``: None for model (3) alone (the
+    straight path's own)."""
     if plant.default:
         return None
     return PlantSpec(
         vehicle.state_size(plant.tyres),
         plant.obs_noise is not None,
         None if plant.disturbance is None else str(plant.disturbance.profile),
-        plant.steer_rate_max is not None,
+        0 if plant.steer_rate_max is None else motion.substeps_of(dt),
         bool(true_state),
     )
 
@@ -178,7 +180,9 @@ def split(spec: PlantSpec | None) -> bool:
     """Whether the filter, the car and the scoring run in loops of their own: the filter, the
     statistics and a 5 x 5 period, or a gust or noise read from their rows, in one loop body,
     LLVM did not vectorise (3 to 5x slower)."""
-    return spec is not None and (spec.size > 3 or spec.noisy or spec.disturbance == "gusts")
+    return spec is not None and (
+        spec.size > 3 or spec.noisy or spec.disturbance == "gusts" or spec.rate > 0
+    )
 
 
 def layout_of(spec: PlantSpec | None) -> Layout:
@@ -263,7 +267,7 @@ def _moved(jit: Any, spec: PlantSpec, gust_row: int) -> Any:
     """One period of the car under the period's disturbance: the gust in force (its row),
     the constant ``amplitude``, or none. Each choice is made here, in Python: a branch left in
     the loop, even one never taken, stopped LLVM vectorising it."""
-    period = compiled.period_rule(spec.rate)
+    period = compiled.vector_period_rule(spec.rate)
     if spec.disturbance == "gusts":
         disturbed = jit(lambda x, j, amplitude: x[gust_row, j])
     elif spec.disturbance == "constant":

@@ -7,7 +7,10 @@
   period, and for the kinematic model (1). In each substep of length ``h``:
 
   - the steering ``e`` moves exactly as the slower of the lag, ``e -> u + (e - u) exp(-h/xi)``,
-    and the rate limit, ``delta -> delta +- steer_rate_max h`` with ``e = tan(delta)``;
+    and the rate limit, ``delta -> delta +- steer_rate_max h`` with ``e = tan(delta)``: by the
+    tangent's addition formula ``tan(atan(e) + c) = (e + tan c) / (1 - e tan c)``, with
+    ``tan(steer_rate_max h)`` taken once (`FlatMotion.ramp`), so that no substep takes a
+    tangent or an arctangent and compiled code vectorises it;
   - the rest of the car (``y_R``, ``psi`` and the chassis ``v, r``) moves exactly, by the matrix
     exponential of its own equations, for ``e`` linear between its two ends (a first-order
     hold, second order in ``h``);
@@ -86,12 +89,17 @@ def motion(plant: Any, car: Any, tyres: Any, dt: float) -> Motion:
     A, B = vehicle.continuous_model(car, tyres, channel)
     kinematic = plant.model == "kinematic"
     Phi, Gamma = (None, None) if kinematic else vehicle.discretise(A, B, dt)
-    substeps = max(1, int(np.ceil(dt / SUBSTEP - 1e-9)))
+    substeps = substeps_of(dt)
     hold = _first_order_hold(A, B, dt / substeps)
     xi, V = np.asarray(car.xi, dtype=np.float64), np.asarray(car.V, dtype=np.float64)
     return Motion(
         Phi, Gamma, *hold, xi, V, plant.steer_rate_max, kinematic, substeps, per_car=A.ndim == 3
     )
+
+
+def substeps_of(dt: float) -> int:
+    """The substeps of a period of ``dt`` s: as many as keep each at most `SUBSTEP`."""
+    return max(1, int(np.ceil(dt / SUBSTEP - 1e-9)))
 
 
 def _first_order_hold(A: Array, B: Array, h: float) -> tuple[Array, Array, Array, Array]:
@@ -128,6 +136,9 @@ class FlatMotion(NamedTuple):
     h: float
     decay: Any
     period_decay: Any
+    ramp: float
+    """``tan(rate h)``: how far the limit turns ``e = tan(delta)`` in a substep, by the
+    addition formula (0.0 without a limit)."""
 
 
 def flat_motion(m: Motion, dt: float) -> FlatMotion:
@@ -151,6 +162,7 @@ def flat_motion(m: Motion, dt: float) -> FlatMotion:
         h,
         decay,
         period_decay,
+        0.0 if m.rate is None else float(np.tan(m.rate * h)),
     )
 
 
@@ -199,6 +211,22 @@ def one_period(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any,
     return exact_period(fm, z, u, d)
 
 
+def either_period(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any, substeps: int) -> Any:
+    """`one_period` without a branch on the car, for compiled code's vector loops: the
+    ``substeps`` substeps (``fm.substeps``, given as the caller's constant so that the loop over
+    them is unrolled) and the exact period both, and the one `binds` picks (the same numbers)."""
+    z = steered(z, u, fm.xi)
+    moved = z
+    for _ in range(substeps):
+        moved = substep(fm, moved, u, d)
+    return picked(binds(fm, z[2], u), moved, exact_period(fm, z, u, d))
+
+
+def picked(flag: Any, a: tuple[Any, ...], b: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``a`` where ``flag``, else ``b``, component by component (compiled code writes it out)."""
+    return tuple(ops.select(flag, x, y) for x, y in zip(a, b, strict=True))
+
+
 def _stacked(columns: tuple[Any, ...]) -> Array:
     return np.stack(np.broadcast_arrays(*columns), axis=1)
 
@@ -232,18 +260,31 @@ def substep(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any, ..
     """One substep: ``e`` as the slower of the lag and the rate limit, the rest of the car
     exactly for ``e`` linear between the substep's ends."""
     e = z[2]
-    e_next = u + (e - u) * fm.decay
-    if fm.rate is not None:  # the motor turns the wheels at most rate h in the substep
-        ramp = ops.tan(ops.arctan(e) + ops.sign(u - e) * fm.rate * fm.h)
-        e_next = ops.select(ops.absolute(ramp - e) < ops.absolute(e_next - e), ramp, e_next)
+    e_next = _steering_after(fm, e, u)
     body = z[:2] + z[3:]
     slope = (e_next - e) / fm.h
-    moved = affine(fm.hold_state, body, fm.hold_inputs, (e, slope, d))
-    if fm.kinematic:  # model (1): V sin(psi) where (3) has V psi
-        bend = ops.sin(body[1]) - body[1] + ops.sin(moved[1]) - moved[1]
-        moved = (moved[0] + fm.V * fm.h / 2.0 * bend,) + moved[1:]  # noqa: RUF005
+    moved = _bent(fm, body, affine(fm.hold_state, body, fm.hold_inputs, (e, slope, d)))
     # Concatenated, not starred: numba compiles `a + (x,) + b` and fails on `(*a, x, *b)`.
     return moved[:2] + (e_next,) + moved[2:]  # noqa: RUF005
+
+
+def _steering_after(fm: FlatMotion, e: Any, u: Any) -> Any:
+    """``e`` a substep later: the slower of the lag and the rate limit. (Each variant returns:
+    a variable set in a branch, inlined ten times, upset numba's IR checks.)"""
+    lagged = u + (e - u) * fm.decay
+    if fm.rate is None:
+        return lagged
+    turn = ops.sign(u - e) * fm.ramp  # tan(+-rate h): the motor turns the wheels at most rate h
+    ramp = (e + turn) / (1.0 - e * turn)  # tan(atan(e) +- rate h)
+    return ops.select(ops.absolute(ramp - e) < ops.absolute(lagged - e), ramp, lagged)
+
+
+def _bent(fm: FlatMotion, body: tuple[Any, ...], moved: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``moved`` as model (1) moves: ``V sin(psi)`` where model (3) has ``V psi``."""
+    if not fm.kinematic:
+        return moved
+    bend = ops.sin(body[1]) - body[1] + ops.sin(moved[1]) - moved[1]
+    return (moved[0] + fm.V * fm.h / 2.0 * bend,) + moved[1:]  # noqa: RUF005
 
 
 def _besides_e(n: int) -> list[int]:

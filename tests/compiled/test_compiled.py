@@ -2,7 +2,6 @@
 
 import copy
 import io
-import math
 import os
 import pickle
 
@@ -96,21 +95,32 @@ def test_the_compiled_plant_period_is_numpys_bit_for_bit(options):
     z = rng.normal(size=(700, 3 if plant.tyres is None else 5)) * 0.1
     u, d = rng.uniform(-0.3, 0.3, 700), rng.uniform(-0.2, 0.2, 700)
     twin, numpys = compiled.batch_period(z, u, d, m, 0.01), motion.propagate(z, u, d, m, 0.01)
-    if plant.steer_rate_max is None or numpy_trigonometry_is_libms():
-        np.testing.assert_array_equal(twin, numpys)
-    else:  # numpy's own SIMD tan and arctan (AVX-512): a last bit apart, and what follows
-        np.testing.assert_allclose(twin, numpys, rtol=1e-13, atol=1e-15)
+    # The rate limit's substeps take no tangent (the addition formula): bit for bit even where
+    # numpy's own SIMD tan and arctan (AVX-512) are a last bit from the C library's.
+    np.testing.assert_array_equal(twin, numpys)
 
 
-def numpy_trigonometry_is_libms() -> bool:
-    """Whether numpy's tan and arctan give the C library's numbers here (compiled code calls
-    the C library's; numpy has SIMD versions of its own for AVX-512, a last bit apart)."""
-    x = np.random.default_rng(0).uniform(-1.5, 1.5, 100_000)
-    tan, atan = np.tan(x), np.arctan(x)
-    return all(
-        a == math.tan(v) and b == math.atan(v)
-        for v, a, b in zip(x.tolist(), tan.tolist(), atan.tolist(), strict=True)
-    )
+@pytest.mark.parametrize("model", ["linear", "dynamic"])
+def test_the_branch_free_rate_limited_period_is_the_branching_one_bit_for_bit(model):
+    """The vector loops' period (every substep and the exact period, one picked) against
+    `motion.one_period`, where the limit binds and where it does not."""
+    p = Params()
+    plant = plant_of(model, "dry" if model == "dynamic" else None, 0.5, 0.2, None, {}, p)
+    fm = motion.flat_motion(motion.motion(plant, p, plant.tyres, 0.01), 0.01)
+    floats = motion.as_floats(fm)
+    coefficients, scalars = compiled.motion_arrays(fm)
+    size = 3 if plant.tyres is None else 5
+    motion_of, either = compiled.motion_from_arrays(size), compiled.vector_period_rule(fm.substeps)
+    period = compiled.numba.njit(lambda c, s, z, u, d: either(motion_of(c, s), z, u, d))
+    rng, bound = np.random.default_rng(9), 0
+    for _ in range(300):
+        z = tuple((rng.normal(size=size) * 0.1).tolist())
+        u, d = float(rng.uniform(-0.6, 0.6)), float(rng.uniform(-0.2, 0.2))
+        bound += bool(motion.binds(floats, z[2], u))
+        expected = motion.one_period(floats, z, u, d)
+        assert period(coefficients, scalars, z, u, d) == expected
+        assert motion.either_period(floats, z, u, d, fm.substeps) == expected
+    assert 30 < bound < 270  # both branches taken
 
 
 @pytest.mark.parametrize("barrier", ["cbf", "lccbf", "bscbf", "hocbf"])

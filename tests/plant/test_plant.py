@@ -100,6 +100,21 @@ def test_rate_limit_matches_an_ode_solver_and_binds():
     assert np.max(np.abs(np.diff(steering))) > 0.49 * 0.01  # and it does bind
 
 
+def test_a_substep_at_the_limit_turns_the_wheels_by_exactly_rate_h():
+    """The addition formula against the tangent of the turned angle, both ways and at the
+    steering limit: within a few units in the last place."""
+    from lanekeep_env.plant import motion, plant_of
+
+    p = Params()
+    plant = plant_of("linear", None, 0.5, 0.2, None, {}, p)
+    fm = motion.as_floats(motion.flat_motion(motion.motion(plant, p, None, 0.01), 0.01))
+    for e in np.linspace(-1.0, 1.0, 41).tolist():
+        for u in (e + 5.0, e - 5.0):  # far beyond the limit: the ramp is taken
+            after = motion.substep(fm, (0.0, 0.0, e), u, 0.0)[2]
+            turned = math.tan(math.atan(e) + math.copysign(0.5 * fm.h, u - e))
+            assert after == pytest.approx(turned, rel=4e-16, abs=1e-17)
+
+
 def test_a_limit_that_never_binds_is_no_limit():
     free = trajectory(COMMANDS[:100])
     loose = trajectory(COMMANDS[:100], steer_rate_max=100.0)  # never binds: the exact step
