@@ -180,9 +180,7 @@ def split(spec: PlantSpec | None) -> bool:
     """Whether the filter, the car and the scoring run in loops of their own: the filter, the
     statistics and a 5 x 5 period, or a gust or noise read from their rows, in one loop body,
     LLVM did not vectorise (3 to 5x slower)."""
-    return spec is not None and (
-        spec.size > 3 or spec.noisy or spec.disturbance == "gusts" or spec.rate > 0
-    )
+    return spec is not None and (spec.size > 3 or spec.noisy or spec.disturbance == "gusts")
 
 
 def layout_of(spec: PlantSpec | None) -> Layout:
