@@ -36,6 +36,14 @@ NEWTON_STEPS = 2
 """Newton iterations for a corner's foot point: they start within ``kappa * 4 m * 2 m`` of it
 and converge quadratically; the offset's error is second order in the foot point's
 (``dn/dsigma = 0`` there)."""
+NEWTON_FLOOR = 0.25
+"""The least ``1 - kappa n`` a Newton step divides by. A corner within 3.75 m of the line on a
+radius of 5 m or more never reaches it. Near the centre of curvature, where the foot point is
+ill-defined, the step would otherwise blow up."""
+FOOT_REACH = 20.0
+"""How far (m) from ``s`` Newton's iterate may go. A corner's foot point lies within a few
+metres, and within 20 m the series of `lanekeep_env.road.geometry` is exact to rounding
+(``|kappa| L <= 4``). Far beyond, it loses every digit."""
 
 
 def propagate(
@@ -170,7 +178,8 @@ def foot_point(qx: Any, qy: Any, s: Any, grid: np.ndarray, table: np.ndarray) ->
     sigma = qx
     for _ in range(NEWTON_STEPS):
         offset, along, kappa = _from_centre(qx, qy, sigma, s, grid, table)
-        sigma = sigma + along / (1.0 - kappa * offset)
+        step = along / ops.maximum(1.0 - kappa * offset, NEWTON_FLOOR)
+        sigma = ops.clip(sigma + step, -FOOT_REACH, FOOT_REACH)
     return s + sigma, _from_centre(qx, qy, sigma, s, grid, table)[0]
 
 

@@ -9,7 +9,8 @@ On one segment the curvature is linear, ``kappa(s0 + u) = k0 + c u``, so the tan
 
 The series stops when the majorant's terms (the same recurrence on ``|k0|``, ``|c|``) fall
 below `SERIES_TOLERANCE` past the point where they halve at each term: the rest of the series
-is then below a few times that, relative to ``|E| = 1``. Across a breakpoint the curvature is
+is then below a few times that, relative to ``|E| = 1``, within `MAX_TERMS` (see there for the
+pieces it is exact on). Across a breakpoint the curvature is
 only continuous, so the way ``[s, s + sigma]`` is cut there and the pieces are chained: each
 starts with the tangent the last one ended with.
 """
@@ -26,8 +27,11 @@ from lanekeep_env.road import centerline
 SERIES_TOLERANCE = 1e-17
 """Where the series of one piece stops (see the module's doc)."""
 MAX_TERMS = 80
-"""The most terms of one piece: a corner's piece, up to 5 m at ``|kappa| <= 0.2``, needs
-about 25."""
+"""The most terms of one piece. A corner's piece, up to 5 m at ``|kappa| <= 0.2``, needs about
+25. Up to ``|kappa| L`` of about 4 (20 m at the sharpest curvature), the series is exact to
+rounding. Beyond that, its terms grow before they fall and the sum loses digits (1e-12 at
+``|kappa| L = 10``), and past ``2 |kappa| L = 80`` it is cut short. `curved.foot_point`
+keeps its iterate within 20 m for that reason."""
 INVERSES = tuple(1.0 / (k + 1) for k in range(MAX_TERMS + 1))
 """``1 / (k + 1)``, read rather than divided in the series' loop."""
 

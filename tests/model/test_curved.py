@@ -450,6 +450,32 @@ def test_the_centre_line_series_is_exact_across_breakpoints():
     assert spans > 25  # many intervals cross a breakpoint: the case in question
 
 
+def test_the_centre_line_series_is_exact_to_20_m_on_the_sharpest_arc():
+    """Where `curved.FOOT_REACH` keeps Newton: the arc of radius 5 m in closed form."""
+    arc = road.Road(np.array([0.0, 1.0]), np.array([0.2, 0.2]))
+    sigma = np.linspace(-20.0, 20.0, 401)
+    x, y, cos_phi, sin_phi = geometry.centre_line(arc.s, arc.table, np.full(401, 2.0), sigma)
+    angle = 0.2 * sigma
+    assert np.allclose(x, np.sin(angle) / 0.2, atol=1e-13, rtol=0)
+    assert np.allclose(y, (1.0 - np.cos(angle)) / 0.2, atol=1e-13, rtol=0)
+    assert np.allclose(cos_phi, np.cos(angle), atol=1e-14, rtol=0)
+    assert np.allclose(sin_phi, np.sin(angle), atol=1e-14, rtol=0)
+
+
+def test_a_corner_near_the_centre_of_curvature_gets_a_finite_margin():
+    """Found by review: Newton's step divided by about 0 there and sent its iterate thousands
+    of metres along, where the series is not exact (1e241 m, and nan). Now the step and the
+    iterate are bounded: finite numbers, the same on both paths."""
+    rd = road.Road(np.array([0.0, 20.0, 20.02, 60.0]), np.array([0.0, 0.0, 0.2, 0.2]))
+    s_c, n_c = curved.foot_point(0.01, 5.0, 30.0, rd.s, rd.table)
+    assert abs(s_c - 30.0) <= curved.FOOT_REACH and abs(n_c) < 10.0
+    out = road.Road(np.array([0.0, 20.0, 40.0, 80.0]), np.array([0.0, 0.0, 0.2, 0.2]))
+    y, psi = np.meshgrid(np.linspace(-2.0, 8.0, 41), np.linspace(-1.5, 1.5, 25))
+    states = np.stack([y.ravel(), psi.ravel(), np.zeros(y.size)], axis=1)
+    margins = curved.road_margin(states, np.full(y.size, 35.0), P, out)
+    assert np.isfinite(margins).all()
+
+
 def test_the_compiled_centre_line_is_the_numpy_one_across_breakpoints():
     pytest.importorskip("numba")
     import numba
