@@ -54,15 +54,17 @@ def road_margin_of(
     y, psi = float(state[0]), float(state[1])
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
     kappa, low, high = road.constant_stretch(grid, table, s)
-    bend = float(road.curvature_of(grid, table, s))
-    slope = _slope_near(grid, table, s, y, bend, p)
     box = curved.corners(p)
     worst, top, top_bound = 0.0, -1, -math.inf
+    bend, slope = 0.0, -1.0  # looked up at the first corner off the arc (half the cars have none)
     for c in range(4):  # the corners on an arc or a straight are exact; find the top bound
         qx, qy = curved.corner_point(box[c][0], box[c][1], y, cos_psi, sin_psi)
         if curved.on_the_arc(qx, qy, s, kappa, low, high):
             worst = max(worst, abs(curved.arc_offset(qx, qy, kappa)))
         else:
+            if slope < 0.0:
+                bend = float(road.curvature_of(grid, table, s))
+                slope = _slope_near(grid, table, s, y, bend, p)
             bound = corner_bound(qx, qy, bend, slope)
             if bound > top_bound:
                 top, top_bound = c, bound
