@@ -9,10 +9,12 @@ beforehand; the cell's rate counts the env-steps its episodes ran. Each measurem
 ``--rounds`` times, interleaved, and the medians are printed with their ratio to
 CartPoleVectorEnv. The fused path's threads follow ``lanekeep_env.compiled.kernel_threads``
 (``LANEKEEP_NUM_THREADS`` fixes them). ``--road`` puts every env and the cell on a road
-(``lanekeep_env.road``); on a curved one the cell's controller adds its curvature feedforward.
+(``lanekeep_env.road``); on a curved one the cell's controller adds its curvature feedforward,
+and the vector envs are measured after `CURVED_WARMUP` steps by default: from the reset every
+car is still on the road's straight lead-in, where no corner reaches a clothoid.
 
     python scripts/benchmark_vector.py [--num-envs 100000] [--steps 30] [--rounds 5]
-    python scripts/benchmark_vector.py --road curve --num-envs 10000
+    python scripts/benchmark_vector.py --road curve --num-envs 10000  # after 300 steps
     python scripts/benchmark_vector.py --plant --num-envs 10000
     python scripts/benchmark_vector.py --num-envs 10000 --warmup 300  # with steady autoresets
 """
@@ -48,9 +50,10 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument(
         "--warmup",
         type=int,
-        default=0,
+        default=None,
         help="vector steps before each measurement: from a few hundred, the cars that leave "
-        "the lane restart at a steady rate, and the measurement includes their resets",
+        "the lane restart at a steady rate, and the measurement includes their resets "
+        f"(default 0 on the straight road, {CURVED_WARMUP} on a curved one)",
     )
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument(
@@ -74,7 +77,16 @@ def parse_args() -> argparse.Namespace:
         "rate limit, gusts, observation noise; and the fused cell on the curve",
     )
     parser.add_argument("--out", type=Path, default=Path("results/benchmark_vector.json"))
-    return parser.parse_args()
+    args = parser.parse_args()
+    if args.warmup is None:
+        args.warmup = 0 if args.road == "straight" else CURVED_WARMUP
+    return args
+
+
+CURVED_WARMUP = 300
+"""Vector steps before a measurement on a curved road, by default: after 300 random steps the
+cars that stay in the lane are spread over the first 30 m of the named curve, a quarter of
+them on a clothoid."""
 
 
 def main(args: argparse.Namespace) -> dict[str, float]:
@@ -126,6 +138,7 @@ def main(args: argparse.Namespace) -> dict[str, float]:
         num_envs=n,
         fused_threads=threads,
         road=args.road,
+        warmup=args.warmup,
     )
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lanekeep_env import compiled
 from lanekeep_env.core.scenario import PAPER_STATES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -57,6 +58,28 @@ def test_benchmark_runs_and_reports_medians(tmp_path):
     medians = json.loads(out.read_text())["medians"]
     assert set(medians) >= {"CartPole-v1", "LaneKeepLag-v0", "LaneKeepLag-v0 + LCCBFFilter"}
     assert all(rate > 0 for rate in medians.values())
+
+
+@pytest.mark.skipif(compiled.numba is None, reason="the fused cell needs the fast extra")
+def test_the_vector_benchmark_measures_a_curve_where_its_cars_are(tmp_path):
+    """On a curved road the vector envs are measured after 300 steps unless told otherwise:
+    from the reset every car is on the straight lead-in (the 0.31x that was not a curve)."""
+    out = tmp_path / "vector.json"
+    subprocess.run(
+        [
+            sys.executable,
+            "scripts/benchmark_vector.py",
+            *("--road", "curve", "--num-envs", "20", "--steps", "2", "--rounds", "1"),
+            *("--out", str(out)),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    record = json.loads(out.read_text())
+    assert record["warmup"] == 300 and record["road"] == "curve"
+    assert all(rate > 0 for rate in record["medians"].values())
 
 
 @needs_matplotlib
