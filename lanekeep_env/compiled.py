@@ -667,6 +667,76 @@ def _batch_kernel(barrier: str, sampled: bool) -> Any:
     return run
 
 
+def batch_road_filter(
+    design: FilterDesign,
+    states: NDArray[np.float64],
+    s: NDArray[np.float64],
+    rd: road.Road,
+    u_d: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], safety.FilterOutput]:
+    """``design.apply(states, u_d, s, rd)`` for a batch on a curved road, compiled car by car
+    (each on its own row of a batch road) on the threads `kernel_threads` allows; the same
+    numbers (tested). For a design of model (3) that knows the road (``feedforward`` ``"full"``
+    or ``"curvature"``), without ``instants``."""
+    n = len(states)
+    h, u = np.empty(n), np.empty(n)
+    active, singular = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+    dt = design.hold or 1.0  # a continuous design's kernel does not read the hold
+    zoh, curvature, decay = hold_arrays(design, dt)
+    kernel = _road_filter_kernel(design.barrier, design.sampled, design.feedforward == "full")
+    numba.set_num_threads(kernel_threads(n))
+    kernel(
+        np.ascontiguousarray(states, dtype=np.float64),
+        np.ascontiguousarray(s, dtype=np.float64),
+        rd.s,
+        _tables(rd),
+        np.ascontiguousarray(u_d, dtype=np.float64),
+        params_array(design.params),
+        design.u_max,
+        (zoh, curvature, decay, dt),
+        (h, u, active, singular),
+    )
+    return h, safety.FilterOutput(u, active, singular)
+
+
+@lru_cache(maxsize=16)
+def _road_filter_kernel(barrier: str, sampled: bool, with_rate: bool) -> Any:
+    method = barriers.BARRIERS[barrier]
+    value, with_lie = method.value, method.with_lie
+    numba = require_numba()
+
+    @numba.njit(parallel=True, error_model="numpy")
+    def run(  # numba types the arguments
+        states: Any,
+        s: Any,
+        grid: Any,
+        tables: Any,
+        u_d: Any,
+        pa: Any,
+        u_max: float,
+        hold: Any,
+        out: Any,
+    ) -> None:
+        n, last = states.shape[0], tables.shape[0] - 1
+        (zoh, curvature, decay, dt), (h, u, active, singular) = hold, out
+        for task in numba.prange((n + CARS_PER_TASK - 1) // CARS_PER_TASK):
+            # Built inside the loop: numba cannot hand a named tuple into a parallel region.
+            p, held = params_record(pa), safety.Hold(zoh_record(zoh), curvature, decay)
+            for i in range(task * CARS_PER_TASK, min(n, (task + 1) * CARS_PER_TASK)):
+                z, table = (states[i, 0], states[i, 1], states[i, 2]), tables[min(i, last)]
+                if sampled:
+                    h[i], o = safety.sampled_on_road(
+                        value, z, s[i], grid, table, u_d[i], p, u_max, held, dt, with_rate, True
+                    )
+                else:
+                    h[i], o = safety.continuous_on_road(
+                        with_lie, z, s[i], grid, table, u_d[i], p, u_max, with_rate
+                    )
+                u[i], active[i], singular[i] = o.u, o.active, o.singular
+
+    return run
+
+
 def single_filter(
     design: FilterDesign, state: Any, u_d: float
 ) -> tuple[float, safety.FilterOutput]:

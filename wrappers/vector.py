@@ -9,8 +9,9 @@ single-env filter, and adds the same info keys as arrays, each with its ``_key``
 autoreset on this step ignore their command, so their filter keys are masked out. With numba
 installed (the ``fast`` extra) the filter runs the same pure functions compiled, car by car, on
 the threads `lanekeep_env.compiled.kernel_threads` allows
-(`lanekeep_env.compiled.batch_filter`; a filter of ``model="dynamic"``, which reads the
-chassis too, `lanekeep_env.compiled_quadratic.batch_quadratic_filter`); ``compiled=False``
+(`lanekeep_env.compiled.batch_filter`; on a curved road `batch_road_filter`; a filter of
+``model="dynamic"``, which reads the chassis too,
+`lanekeep_env.compiled_quadratic.batch_quadratic_filter`); ``compiled=False``
 keeps it in numpy, and so does ``instants=`` (the every-instant filter), which has no kernel.
 """
 
@@ -117,6 +118,9 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             raise ImportError("compiled=True needs numba: pip install 'lanekeep-lag[fast]'")
         self.compiled = jit.numba is not None if compiled is None else bool(compiled)
         self.compiled &= self.design.instants is None
+        self._compiled_on_road = self.design.linear is None and self.design.feedforward != "none"
+        """Whether a curved road's filter has a compiled kernel (`compiled.batch_road_filter`;
+        a filter that knows no road is the straight one)."""
         self.true_state = checks.flag("true_state", true_state)
         self._warned_singular = False
         self._active = np.zeros(self.num_envs, dtype=bool)  # the last step's, for render()
@@ -135,8 +139,11 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         """``(u_nominal, barrier, filter output)`` for every car."""
         u_d = validated_actions(actions, self.num_envs)
         state = self.car.state if self.true_state else self.car.measured
-        if self.car.course.curved:  # numpy: the compiled kernel knows no road
-            return (u_d, *self.design.apply(state, u_d, self.car.s, self.car.road))
+        if self.car.course.curved:
+            s, rd = self.car.s, self.car.road
+            if self.compiled and self._compiled_on_road:  # the same functions, compiled
+                return (u_d, *jit.batch_road_filter(self.design, state, s, rd, u_d))
+            return (u_d, *self.design.apply(state, u_d, s, rd))
         if self.design.linear is not None:  # the tyre model's filter reads the chassis too
             z = np.hstack([state, arguments.chassis_of(self.car)])
             if self.compiled:  # its componentwise math, compiled: the same numbers

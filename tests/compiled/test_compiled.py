@@ -181,6 +181,38 @@ def test_the_compiled_road_lookups_of_a_batch_are_numpys_bit_for_bit():
         assert np.array_equal(compiled.batch_curvature(rd, s), road.curvature(rd, s))
 
 
+@pytest.mark.parametrize("barrier", ["cbf", "lccbf", "bscbf", "hocbf"])
+@pytest.mark.parametrize(
+    ("sampled", "feedforward"), [(True, "full"), (True, "curvature"), (False, "full")]
+)
+def test_the_compiled_road_filter_is_numpys_bit_for_bit(barrier, sampled, feedforward):
+    """The vector filter's kernel on a curved road, on a named road and a batch of random
+    ones, against `FilterDesign.apply` in numpy."""
+    from lanekeep_env.model.design import design_filter
+    from lanekeep_env.road import named as roads
+
+    rng = np.random.default_rng(10)
+    batch = roads.RandomRoads(kappa_max=0.05, kappa_rate_max=0.01).draw(rng, 120.0, 500)
+    for rd in (roads.s_curve(), batch):
+        design = design_filter(
+            barrier,
+            Params(),
+            0.01,
+            0.5,
+            sampled=sampled,
+            road_curvature=0.05,
+            feedforward=feedforward,
+        )
+        states = rng.normal(size=(500, 3)) * (0.4, 0.05, 0.05)
+        s, u_d = rng.uniform(-5.0, 110.0, 500), rng.uniform(-1.0, 1.0, 500)
+        h, out = compiled.batch_road_filter(design, states, s, rd, u_d)
+        h_np, out_np = design.apply(states, u_d, s, rd)
+        np.testing.assert_array_equal(h, h_np)
+        for got, want in zip(out, out_np, strict=True):
+            np.testing.assert_array_equal(got, want)
+        assert out_np.active.any()  # the filter acted: the test can tell
+
+
 def test_the_compiled_constant_stretch_is_numpys():
     from lanekeep_env import road
     from lanekeep_env.road import named as roads
