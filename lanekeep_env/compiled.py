@@ -226,7 +226,6 @@ if numba is not None:
     for _fn in (
         motion.substepped,
         motion.one_period,
-        motion.either_period,
         barriers._lane_value,
         barriers._lane_terms,
         barriers._backstepping_gap,

@@ -212,9 +212,9 @@ def one_period(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any) -> tuple[Any,
 
 
 def either_period(fm: FlatMotion, z: tuple[Any, ...], u: Any, d: Any, substeps: int) -> Any:
-    """`one_period` without a branch on the car, for compiled code's vector loops: the
-    ``substeps`` substeps (``fm.substeps``, given as the caller's constant so that the loop over
-    them is unrolled) and the exact period both, and the one `binds` picks (the same numbers)."""
+    """`one_period` without a branch on the car: the ``substeps`` substeps (``fm.substeps``) and
+    the exact period both, and the one `binds` picks (the same numbers). Compiled code's vector
+    loops run it with the loop written out (`lanekeep_env.compiled.vector_period_rule`)."""
     z = steered(z, u, fm.xi)
     moved = z
     for _ in range(substeps):
