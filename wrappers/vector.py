@@ -11,7 +11,7 @@ installed (the ``fast`` extra) the filter runs the same pure functions compiled,
 the threads `lanekeep_env.compiled.kernel_threads` allows
 (`lanekeep_env.compiled.batch_filter`; on a curved road `batch_road_filter`; a filter of
 ``model="dynamic"``, which reads the chassis too,
-`lanekeep_env.compiled_quadratic.batch_quadratic_filter`); ``compiled=False``
+`lanekeep_env.compiled.quadratic.batch_quadratic_filter`); ``compiled=False``
 keeps it in numpy, and so does ``instants=`` (the every-instant filter), which has no kernel.
 """
 
@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env import compiled as jit
-from lanekeep_env.compiled_quadratic import batch_quadratic_filter
+from lanekeep_env.compiled.quadratic import batch_quadratic_filter
 from lanekeep_env.core import checks
 from lanekeep_env.core.checks import validated_actions
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv, lane_keep_cars

@@ -20,7 +20,7 @@ from agents.evaluation import fused_rules as rules
 from agents.evaluation.fused_plant import PlantSpec, plant_rules
 from agents.evaluation.statistics import EpisodeStats
 from lanekeep_env import compiled
-from lanekeep_env.compiled import MOTION_SCALARS
+from lanekeep_env.compiled import MOTION_SCALARS, records
 from lanekeep_env.core import ops
 from lanekeep_env.model import barriers, safety
 
@@ -57,7 +57,7 @@ def kernel(
     road knowledge (``feedforward=None``: a straight road) and plant (None: model (3) alone),
     once per process."""
     numba = compiled.require_numba()
-    params_record, zoh_record = compiled.params_record, compiled.zoh_record
+    params_record, zoh_record = records.params_record, records.zoh_record
     filter_record = rules.quadratic_record(5) if quadratic else params_record
     on_road = feedforward is not None
     decide = rules.decide_rule(barrier, sampled, feedforward, quadratic)

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from lanekeep_env import compiled, road
-from lanekeep_env.compiled_quadratic import quadratic_array as quadratic_array
-from lanekeep_env.compiled_quadratic import quadratic_record as quadratic_record
+from lanekeep_env.compiled.quadratic import quadratic_array as quadratic_array
+from lanekeep_env.compiled.quadratic import quadratic_record as quadratic_record
 from lanekeep_env.model import barriers, corner_test, dynamics, lane, linear_filter, safety
 
 

@@ -11,6 +11,7 @@ import pytest
 
 import wrappers.vector
 from lanekeep_env import compiled
+from lanekeep_env.compiled import threads
 from lanekeep_env.core.params import Params
 from lanekeep_env.plant import motion, plant_of
 
@@ -21,37 +22,37 @@ def test_threads_follow_the_free_cores_and_never_exceed_numbas_cap(monkeypatch):
     monkeypatch.delenv("LANEKEEP_NUM_THREADS", raising=False)
     cap = compiled.numba.config.NUMBA_NUM_THREADS
     assert compiled.kernel_threads(10) == 1  # too few cars to share out
-    assert 1 <= compiled.kernel_threads(100_000) <= min(cap, compiled.free_cores())
-    monkeypatch.setattr(compiled, "free_cores", lambda: 1)
+    assert 1 <= compiled.kernel_threads(100_000) <= min(cap, threads.free_cores())
+    monkeypatch.setattr(threads, "free_cores", lambda: 1)
     assert compiled.kernel_threads(100_000) == 1  # a busy machine: one thread, no oversubscription
 
 
 def test_free_cores_leaves_out_what_others_run(monkeypatch):
-    available = compiled.free_cores()
+    available = threads.free_cores()
     assert available >= 1
-    compiled._running_cache[:] = [-np.inf, 0.0]
+    threads._running_cache[:] = [-np.inf, 0.0]
     busy = "cpu 0 0 0 0\nprocs_running 99\n"
-    monkeypatch.setattr(compiled, "open", lambda *a, **k: io.StringIO(busy), raising=False)
-    assert compiled.free_cores() == 1  # 98 other tasks running: at least one thread all the same
-    compiled._running_cache[:] = [-np.inf, 0.0]
+    monkeypatch.setattr(threads, "open", lambda *a, **k: io.StringIO(busy), raising=False)
+    assert threads.free_cores() == 1  # 98 other tasks running: at least one thread all the same
+    threads._running_cache[:] = [-np.inf, 0.0]
 
 
 def test_free_cores_does_not_count_this_processs_own_threads(monkeypatch):
     """numba's OpenMP workers spin after a parallel region: three running tasks that are all
     this process's own leave every core free."""
     available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-    compiled._running_cache[:] = [-np.inf, 0.0]
+    threads._running_cache[:] = [-np.inf, 0.0]
     busy = "cpu 0 0 0 0\nprocs_running 3\n"
-    monkeypatch.setattr(compiled, "open", lambda *a, **k: io.StringIO(busy), raising=False)
-    monkeypatch.setattr(compiled, "_running_here", lambda: 3)
-    assert compiled.free_cores() == available
-    compiled._running_cache[:] = [-np.inf, 0.0]
+    monkeypatch.setattr(threads, "open", lambda *a, **k: io.StringIO(busy), raising=False)
+    monkeypatch.setattr(threads, "_running_here", lambda: 3)
+    assert threads.free_cores() == available
+    threads._running_cache[:] = [-np.inf, 0.0]
 
 
 def test_this_processs_running_threads_are_counted_from_proc():
     if not os.path.isdir("/proc/self/task"):
         pytest.skip("no /proc")
-    assert 1 <= compiled._running_here() <= len(os.listdir("/proc/self/task"))
+    assert 1 <= threads._running_here() <= len(os.listdir("/proc/self/task"))
 
 
 @pytest.mark.parametrize(("value", "ok"), [("1", True), ("0", False), ("x", False), ("-2", False)])

@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lanekeep_env import compiled
+from lanekeep_env.compiled import threads
+from lanekeep_env.compiled import twins as twins  # registers what the kernels call
 from lanekeep_env.model import linear_filter
 from lanekeep_env.model.linear_filter import FlatFilter, QuadraticFilter
 from lanekeep_env.model.safety import FilterOutput
@@ -27,7 +28,7 @@ def quadratic_array(f: FlatFilter) -> NDArray[np.float64]:
 @lru_cache(maxsize=4)
 def quadratic_record(n: int) -> Any:
     """The compiled inverse of `quadratic_array` for ``n`` components: a `FlatFilter` of
-    tuples of numbers, as `lanekeep_env.compiled.motion_from_arrays` builds a motion."""
+    tuples of numbers, as `lanekeep_env.compiled.records.motion_from_arrays` builds a motion."""
     from numba.np.unsafe.ndarray import to_fixed_tuple
 
     tupled: Any = to_fixed_tuple  # an intrinsic: typed by numba, not by its Python signature
@@ -35,7 +36,7 @@ def quadratic_record(n: int) -> Any:
     ends = np.cumsum((0, square, square, n, 1, square, n, 1, 1, 1, square, n, n, 1, 1)).tolist()
     h, h2, g, c, phi, w, v, a2, decay, m, nn, zero, gamma, u_max, _ = ends
 
-    @compiled.require_numba().njit(inline="always", error_model="numpy")
+    @threads.require_numba().njit(inline="always", error_model="numpy")
     def record(a: Any) -> Any:
         return FlatFilter(
             tupled(a[h:h2], square),
@@ -61,11 +62,11 @@ def batch_quadratic_filter(
     qf: QuadraticFilter, states: NDArray[np.float64], u_d: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], FilterOutput]:
     """``qf.apply(states, u_d)`` for a batch ``(N, n)``, compiled car by car on the threads
-    `lanekeep_env.compiled.kernel_threads` allows."""
+    `lanekeep_env.compiled.threads.kernel_threads` allows."""
     n, size = states.shape
     h, u = np.empty(n), np.empty(n)
     active, singular = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
-    compiled.numba.set_num_threads(compiled.kernel_threads(n))
+    threads.numba.set_num_threads(threads.kernel_threads(n))
     _batch_kernel(size, qf.dt is not None)(
         np.ascontiguousarray(states, dtype=np.float64),
         np.ascontiguousarray(u_d, dtype=np.float64),
@@ -80,12 +81,12 @@ def batch_quadratic_filter(
 
 @lru_cache(maxsize=8)
 def _batch_kernel(size: int, sampled: bool) -> Any:
-    numba = compiled.require_numba()
+    numba = threads.require_numba()
     from numba.np.unsafe.ndarray import to_fixed_tuple
 
     tupled: Any = to_fixed_tuple
     record_of = quadratic_record(size)
-    per_task = compiled.CARS_PER_TASK
+    per_task = threads.CARS_PER_TASK
 
     @numba.njit(parallel=True, error_model="numpy")
     def cars(states: Any, u_d: Any, a: Any, h: Any, u: Any, active: Any, singular: Any) -> None:
