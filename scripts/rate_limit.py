@@ -9,8 +9,10 @@ LCCBF and through the rate-aware one (instants at most ``--spacing`` s apart), f
 states. The table gives the episodes that left the lane, those with a singular update, those
 that left without one (which the theorem excludes for the rate-aware filter), the least h of
 the episodes without one, the filter's activity, and the share of the states served (no
-singular update under any pattern). Writes ``--out``, with the starts and which were served,
-for ``scripts/rate_limit_figure.py``.
+singular update under any pattern). A third row at each rate drives as many states drawn
+uniformly in the rate-invariant filter's proven set (``rate_invariant=True``) through it, and
+gives the share of the starts of S_lc ∩ S~ that lie in that set. Writes ``--out``, with the
+starts, which were served and the sets, for ``scripts/rate_limit_figure.py``.
 
     python scripts/rate_limit.py [--rate 2 1 0.5] [--states 2000] [--dt 0.01]
 """

@@ -42,6 +42,7 @@ OPTIONS = (
     "issf_epsilon",
     "issf_lambda",
     "preview",
+    "rate_invariant",
     "design",
 )
 """The keyword options of a filter beside its gains and model symbols."""
@@ -76,6 +77,7 @@ def options_given(
     issf_epsilon: object = None,
     issf_lambda: object = 0.0,
     preview: object = None,
+    rate_invariant: object = False,
 ) -> dict[str, bool]:
     """Which of a wrapper's design options were given off their defaults, for `given_design`
     (a design holds them all); ``follow_car`` None where the wrapper has none (a vector one)."""
@@ -93,6 +95,7 @@ def options_given(
         "issf_epsilon": issf_epsilon is not None,
         "issf_lambda": bool(issf_lambda),
         "preview": preview is not None,
+        "rate_invariant": rate_invariant is not False,
     }
 
 

@@ -107,13 +107,17 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             filter previews the curvature, s (`lanekeep_env.model.preview`): its barrier
             reads the steering beyond the mean curvature of the next ``V preview`` metres,
             so that it turns before a curvature jump. None by default.
+        rate_invariant: with ``steer_rate_max``, also keep the state in the set the filter
+            provably never leaves and is never singular in
+            (`lanekeep_env.model.rate_invariant`; ``self.design.invariant_set()``). False by
+            default.
         design: a `FilterDesign` made beforehand (by
             ``design_filter``, or an evaluation cell's), or its JSON form
             (`lanekeep_env.model.design_json`, which the spec records), used as it is instead
             of designing one here: then ``sampled``, ``feedforward``, ``margin``,
             ``instants``, ``disturbance_bound``, ``disturbance_channel``, ``steer_rate_max``,
-            ``issf_epsilon``, ``issf_lambda``, ``preview``, ``follow_car`` and ``params`` are
-            its own and
+            ``issf_epsilon``, ``issf_lambda``, ``preview``, ``rate_invariant``, ``follow_car``
+            and ``params`` are its own and
             may not be given. It must be this filter's barrier, for the car's control period
             and steering limit.
         **params: the filter's gains (``gamma`` and those of the subclass, Table I defaults) and
@@ -141,6 +145,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         issf_epsilon: float | None = None,
         issf_lambda: float = 0.0,
         preview: float | None = None,
+        rate_invariant: bool = False,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -158,6 +163,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             "issf_epsilon": issf_epsilon,
             "issf_lambda": issf_lambda,
             "preview": preview,
+            "rate_invariant": rate_invariant,
         }
         arguments: dict[str, Any] = {
             **design_options,

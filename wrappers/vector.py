@@ -60,6 +60,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
         issf_epsilon: float | None = None,
         issf_lambda: float = 0.0,
         preview: float | None = None,
+        rate_invariant: bool = False,
         design: FilterDesign | Mapping[str, Any] | None = None,
         **params: float,
     ) -> None:
@@ -87,6 +88,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             "issf_epsilon": issf_epsilon,
             "issf_lambda": issf_lambda,
             "preview": preview,
+            "rate_invariant": rate_invariant,
         }
         if design is not None:
             given = arguments.options_given(None, params, model, tyres, **design_options)

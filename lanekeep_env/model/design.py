@@ -37,6 +37,8 @@ from lanekeep_env.model import (
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.preview import RoadAhead, ahead_on, check_preview
+from lanekeep_env.model.rate_invariant import InvariantSet, check_rate_invariant
+from lanekeep_env.model.rate_invariant import invariant_set as build_invariant_set
 from lanekeep_env.model.vehicle import Tyres, tyres_of
 
 
@@ -116,6 +118,9 @@ class FilterDesign:
             unknown bound ([Issf][lanekeep_env.model.issf.Issf]).
         preview: None (default), or how far ahead (s) the every-instant filter on a curved
             road previews the curvature ([preview][lanekeep_env.model.preview]).
+        rate_invariant: whether the rate-aware filter also keeps the state in its proven
+            invariant set ([rate_invariant][lanekeep_env.model.rate_invariant]); False by
+            default.
         method: the barrier's functions, looked up from `barrier`; not an argument.
     """
 
@@ -130,6 +135,7 @@ class FilterDesign:
     rate: float | None = None
     issf: Issf | None = None
     preview: float | None = None
+    rate_invariant: bool = False
     method: barriers.Method = field(init=False, repr=False, compare=False)
     """The barrier's functions, looked up once: a single env's step calls
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
@@ -161,6 +167,10 @@ class FilterDesign:
             gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
         if self.rate is not None:
             rate_limit.check_rate(who, self.barrier, self.rate, self.instants, self.params)
+        if self.rate_invariant is not False:
+            limits = (self.rate, self.gust.bound, self.issf, self.preview)
+            check_rate_invariant(who, self.rate_invariant, *limits)
+            self.invariant_set()  # a ValueError where it leaves no set
         if self.issf is not None:
             robust = self.issf
             args = (robust.epsilon, robust.lam, robust.channel, self.instants, self.gust.bound)
@@ -214,8 +224,10 @@ class FilterDesign:
         if self.instants is not None:  # and for this one
             hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
             args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate, self.issf)
+            ahead = self._ahead(state, s, rd)
+            invariant = self.invariant_set() if self.rate_invariant else None
             return every_instant.every_instant_command(
-                self.method.value, state, u_d, *args, self._ahead(state, s, rd)
+                self.method.value, state, u_d, *args, ahead, invariant
             )
         if rd is None:
             return safety.filter_command(
@@ -224,6 +236,15 @@ class FilterDesign:
         return safety.road_filter_command(
             self.method, state, s, rd, u_d, self.params, self.u_max, self.hold, self.feedforward
         )
+
+    def invariant_set(self) -> InvariantSet:
+        """The set the rate-aware filter keeps the state in and serves, proven
+        ([rate_invariant][lanekeep_env.model.rate_invariant]); a ValueError where the design
+        has no rate limit."""
+        if self.rate is None or self.instants is None or self.hold is None:
+            raise ValueError("invariant_set: the design has no steer_rate_max and instants")
+        args = (self.params, self.hold, self.instants, self.u_max, self.rate)
+        return build_invariant_set(self.method.value, *args)
 
     def _ahead(self, state: Any, s: Scalar, rd: road.Road | None) -> RoadAhead | None:
         """The every-instant filter's road: None on a straight one; a ValueError where the
@@ -286,6 +307,7 @@ def design_filter(
     issf_epsilon: float | None = None,
     issf_lambda: float = 0.0,
     preview: float | None = None,
+    rate_invariant: bool = False,
 ) -> FilterDesign:
     """The design of the filter on `barrier` for a car with parameters `car`.
 
@@ -341,6 +363,10 @@ def design_filter(
         preview: None (default), or how far ahead the every-instant filter previews the
             road's curvature, s in `(0, 10]`: needed by `instants` on a curved road, and only
             there ([preview][lanekeep_env.model.preview]).
+        rate_invariant: with `steer_rate_max`, also keep the state in the set that the
+            filter provably never leaves and is never singular in
+            ([rate_invariant][lanekeep_env.model.rate_invariant]); False by default, not
+            beside a disturbance bound, an ISSf term or a preview.
 
     Returns:
         The validated design; its `hold` is `dt` if `sampled`, else None.
@@ -358,7 +384,9 @@ def design_filter(
             without `preview`; a `preview` out of its range, without `instants` or on a
             straight road; a
             `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier; a
-            `steer_rate_max` out of its range, without `instants` or for the lag-free CBF.
+            `steer_rate_max` out of its range, without `instants` or for the lag-free CBF;
+            `rate_invariant` without `steer_rate_max`, beside a disturbance, ISSf or preview,
+            or where it leaves no set.
         TypeError: `car` is not a Params, `overrides` is not a dict with string keys or names
             a parameter the barrier does not take, or a value of the wrong type.
 
@@ -393,6 +421,8 @@ def design_filter(
     gust = gusts.check_gust(who, barrier, disturbance_bound, channel, instants, given_issf)
     if steer_rate_max is not None and instants is None:
         rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)  # says it needs them
+    if rate_invariant is not False and instants is None:  # says what it needs
+        check_rate_invariant(who, rate_invariant, None, 0.0, None, None)
     robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
     ahead = check_preview(who, preview, instants, bool(road_curvature), feedforward)
     if instants is not None:
@@ -400,7 +430,18 @@ def design_filter(
         every_instant_checks.check_hold(who, method.value, own, dt, instants, u_max, gust)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
         made = FilterDesign(
-            barrier, own, dt, u_max, feedforward, None, instants, gust, rate, robust, ahead
+            barrier,
+            own,
+            dt,
+            u_max,
+            feedforward,
+            None,
+            instants,
+            gust,
+            rate,
+            robust,
+            ahead,
+            check_rate_invariant(who, rate_invariant, rate, gust.bound, robust, ahead),
         )
         if ahead is not None:  # what the design knows of the road: its sharpest curvature
             every_instant_checks.check_road_margins(who, made, float(road_curvature), 0.0)

@@ -8,7 +8,8 @@ form without the key, written before the tyre model, reads so too) or every fiel
 ``gust`` None (no disturbance; so too without the key) or ``{"channel", "bound"}``, and
 ``rate`` None (so too without the key) or the steering-rate limit the filter respects, and
 ``issf`` None (so too without the key) or ``{"epsilon", "lam", "channel"}``, and
-``preview`` None (so too without the key) or the every-instant filter's preview, s.
+``preview`` None (so too without the key) or the every-instant filter's preview, s, and
+``rate_invariant`` False (so too without the key) or True.
 `from_json` inverts `to_json` exactly (floats go through JSON's shortest round-trip repr) and
 checks every value, as `design_filter` would have.
 """
@@ -42,8 +43,9 @@ FIELDS = (
     "rate",
     "issf",
     "preview",
+    "rate_invariant",
 )
-OPTIONAL = ("tyres", "instants", "gust", "rate", "issf", "preview")
+OPTIONAL = ("tyres", "instants", "gust", "rate", "issf", "preview", "rate_invariant")
 """The keys of the form beside ``type``; all but ``OPTIONAL`` are required."""
 
 
@@ -64,6 +66,7 @@ def to_json(design: FilterDesign) -> dict[str, Any]:
         "rate": design.rate,
         "issf": None if design.issf is None else design.issf._asdict(),
         "preview": design.preview,
+        "rate_invariant": design.rate_invariant,
     }
 
 
@@ -96,6 +99,7 @@ def from_json(form: Mapping[str, Any]) -> FilterDesign:
         None if form.get("rate") is None else checks.real_number("design rate", form["rate"]),
         _issf_of(form.get("issf")),
         _preview_of(form.get("preview")),
+        checks.flag("design rate_invariant", form.get("rate_invariant", False)),
     )
 
 

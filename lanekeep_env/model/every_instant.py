@@ -63,6 +63,7 @@ from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.hold_bounds import curvature_bound, quadratic_form, road_margins
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.preview import RoadAhead, RoadBounds
+from lanekeep_env.model.rate_invariant import InvariantSet
 from lanekeep_env.model.safety import FilterOutput
 
 Array = NDArray[np.float64]
@@ -159,13 +160,15 @@ def every_instant_command(
     rate: float | None = None,
     robust: Issf | None = None,
     ahead: RoadAhead | None = None,
+    invariant: InvariantSet | None = None,
 ) -> tuple[Scalar, FilterOutput]:
     """`(B(x_k), filter output)`: `u_d` clipped into the commands that keep `B` and `h` above
     their margins at `count` instants of the hold (see the module), under every disturbance
     within `gust` held over the hold, within `rate`'s box (`rate_limit`), and with the floor
     raised by the input-to-state-safe term `robust` (`issf`). On a curved road, `ahead` is
     the road and its preview (`preview`): the hold is predicted with the road's offset and
-    the own barrier read at `e - l kappa_P`. One state
+    the own barrier read at `e - l kappa_P`. With `invariant` (`rate_invariant`), the
+    commands also keep the state in its set one hold ahead. One state
     `(3,)` with a float `u_d`, or a batch `(N, 3)` with `(N,)`."""
     components = unstack(state)
     y, psi, e = (np.asarray(x, dtype=np.float64)[..., None] for x in components)
@@ -183,6 +186,9 @@ def every_instant_command(
         reach_low, reach_high = rate_limit.command_box(e[..., 0], p, rate)
         box_low, box_high = np.maximum(box_low, reach_low), np.minimum(box_high, reach_high)
     low, high = np.maximum(low, box_low), np.minimum(high, box_high)
+    if invariant is not None:
+        in_low, in_high, in_set = _kept_in_set(invariant, now, free, held, p)
+        low, high, feasible = np.maximum(low, in_low), np.minimum(high, in_high), feasible & in_set
     feasible &= low <= high
     if present is not None:  # kept where it leaves a command, else dropped: not in the theorem
         low, high = _with_present(value, present, held, p, gust.bound, low, high)
@@ -227,6 +233,27 @@ def _on_road(
     if np.ndim(own):  # a row per car, a column as the state's
         own, lane_margin = own[:, None], lane_margin[:, None]
     return now, free, present, held._replace(own_margin=own, lane_margin=lane_margin)
+
+
+def _kept_in_set(
+    invariant: InvariantSet, now: Components, free: Components, held: Instants, p: Params
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """The commands with `h_E(x_{k+1}) >= exp(-gamma dt) h_E(x_k)` for the set's barrier
+    `h_E` (`rate_invariant`), one hold ahead: the last instant's condition, as `admissible`
+    finds it for any concave quadratic."""
+    columns = [np.asarray(c)[-1:] for c in held.zoh]  # the hold's end: one instant, (1,)
+    end = dynamics.ZohCoefficients(*columns)  # type: ignore[arg-type]  # arrays, elementwise
+    gain = np.array([columns[4][0], columns[5][0], columns[6][0]])  # Gamma(dt)
+    curvature = np.array([-(gain @ invariant.X @ gain)])
+    floor = held.decay[-1] * invariant.value(now)
+    y, psi, e = (np.asarray(x)[..., -1:] for x in free)
+    after: Components = (y, psi, e)
+
+    def value(z: State, _: Params) -> Scalar:  # a barrier's signature, for `admissible`
+        return invariant.value(unstack(z))
+
+    low, high, ok = admissible(value, after, end, curvature, floor, p)
+    return low[..., 0], high[..., 0], ok[..., 0]
 
 
 def _one_step(

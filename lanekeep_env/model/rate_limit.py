@@ -17,8 +17,9 @@ fast as it can (clipped into the box, the command would turn it slower: measured
 left the lane so).
 
 What it costs is the set it can serve: a state whose barrier needs a larger steering change
-than `xi r` in one update has no admissible command. That set is measured, not proven
-(``scripts/rate_limit.py``).
+than `xi r` in one update has no admissible command. That set is measured
+(``scripts/rate_limit.py``); an ellipsoid inside it from which the filter, with
+``rate_invariant=True``, is proven never singular is built by `rate_invariant`.
 """
 
 from __future__ import annotations
