@@ -546,10 +546,14 @@ def test_rate_limit_measures_both_filters_and_the_figure_draws_the_served_states
     subprocess.run([sys.executable, "scripts/rate_limit.py", *argv], cwd=ROOT, check=True)
     record = json.loads(out.read_text())
     rows = {r["filter"]: r for r in record["rows"]}
-    assert set(rows) == {"LCCBF", "rate-aware LCCBF"} and len(record["starts"]) == 30
+    invariant = "rate-invariant LCCBF, from its set"
+    assert set(rows) == {"LCCBF", "rate-aware LCCBF", invariant} and len(record["starts"]) == 30
     aware = rows["rate-aware LCCBF"]
     assert aware["episodes"] == 150 and aware["out_clean"] == 0 and aware["singular"] > 0
     assert aware["served"] == np.mean(aware["served_mask"]) < rows["LCCBF"]["served"] + 1e-12
+    kept = rows[invariant]  # from its own set: the theorem's figures
+    assert kept["episodes"] == 150 and kept["out"] == 0 and kept["singular"] == 0
+    assert kept["min_in_set"] >= 0.0 and kept["served"] == 1.0 and 0.0 <= kept["set_share"] < 0.2
     drawn = ["--results", str(out), "--figure", str(figure)]
     subprocess.run([sys.executable, "scripts/rate_limit_figure.py", *drawn], cwd=ROOT, check=True)
     assert figure.stat().st_size > 10_000
