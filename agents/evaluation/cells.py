@@ -121,6 +121,9 @@ class Cell:
         preview: how far ahead (s) the every-instant filter on a curved road previews the
             curvature (`lanekeep_env.model.preview`); None: none (with `instants`, which need
             it on a curved road).
+        rate_invariant: with `filter_steer_rate_max`, the rate-aware filter also keeps the
+            state in its proven invariant set (`lanekeep_env.model.rate_invariant`); False:
+            not.
         l: wheelbase, m (Table I: 2.7).
         l_f: front overhang, m (0.9).
         l_r: rear overhang, m (0.7).
@@ -163,6 +166,7 @@ class Cell:
     issf_epsilon: float | None = None
     issf_lambda: float = 0.0
     preview: float | None = None
+    rate_invariant: bool = False
     l: float = Params.l
     l_f: float = Params.l_f
     l_r: float = Params.l_r
@@ -253,6 +257,8 @@ class Cell:
                 raise ValueError(f"{name}={getattr(self, name)!r}: filter='none' takes none")
         if self.issf_lambda != 0.0 and self.filter == "none":
             raise ValueError(f"issf_lambda={self.issf_lambda!r}: filter='none' takes none")
+        if self.rate_invariant is not False and self.filter == "none":
+            raise ValueError(f"rate_invariant={self.rate_invariant!r}: filter='none' takes none")
         self._check_filter_rate()
         if self.V_filter is not None:
             if self.filter == "none":
@@ -343,6 +349,7 @@ class Cell:
             issf_epsilon=self.issf_epsilon,
             issf_lambda=self.issf_lambda,
             preview=self.preview,
+            rate_invariant=self.rate_invariant,
             **self._gust(),
         )
 

@@ -89,6 +89,7 @@ def every_instant_kwargs(
         "filter_steer_rate_max": filter_bound(args, plant_kw, "steer_rate_max"),
         "issf_epsilon": args.issf_epsilon,
         "issf_lambda": args.issf_lambda,
+        "rate_invariant": args.rate_invariant,
     }
 
 
@@ -106,11 +107,12 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
     own = args.margin != [0.0] or args.true_state or args.gamma != [None]
     own = own or args.instants is not None or args.disturbance_bound is not None
     own = own or args.filter_steer_rate_max is not None or args.issf_epsilon is not None
-    own = own or args.preview is not None
+    own = own or args.preview is not None or args.rate_invariant
     if own and set(args.filters) == {"none"}:
         raise ValueError(
             "--margin, --gamma, --instants, --disturbance-bound, --filter-steer-rate-max, "
-            "--issf-epsilon, --preview and --true-state are a filter's: add one to --filters"
+            "--issf-epsilon, --preview, --rate-invariant and --true-state are a filter's: add "
+            "one to --filters"
         )
     if args.path == "fused":
         if args.instants is not None:

@@ -38,6 +38,7 @@ TABLE = [  # (title, key, format)
     ("issf eps", "issf_epsilon", "{}"),
     ("issf lam", "issf_lambda", "{:g}"),
     ("preview", "preview", "{}"),
+    ("rate inv", "rate_invariant", "{}"),
     ("randomize", "randomize", "{}"),
     ("road", "road", "{}"),
     ("R", "radius", "{:g}"),

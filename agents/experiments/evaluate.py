@@ -191,6 +191,12 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         "previews the curvature, s",
     )
     group.add_argument(
+        "--rate-invariant",
+        action="store_true",
+        help="with --filter-steer-rate-max, also keep the state in the filter's proven "
+        "invariant set (lanekeep_env.model.rate_invariant)",
+    )
+    group.add_argument(
         "--filter-model",
         nargs="+",
         default=["linear"],

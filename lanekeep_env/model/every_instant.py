@@ -168,7 +168,8 @@ def every_instant_command(
     raised by the input-to-state-safe term `robust` (`issf`). On a curved road, `ahead` is
     the road and its preview (`preview`): the hold is predicted with the road's offset and
     the own barrier read at `e - l kappa_P`. With `invariant` (`rate_invariant`), the
-    commands also keep the state in its set one hold ahead. One state
+    commands also keep the state in its set one hold ahead, where that leaves a command (in
+    the set it always does). One state
     `(3,)` with a float `u_d`, or a batch `(N, 3)` with `(N,)`."""
     components = unstack(state)
     y, psi, e = (np.asarray(x, dtype=np.float64)[..., None] for x in components)
@@ -186,10 +187,9 @@ def every_instant_command(
         reach_low, reach_high = rate_limit.command_box(e[..., 0], p, rate)
         box_low, box_high = np.maximum(box_low, reach_low), np.minimum(box_high, reach_high)
     low, high = np.maximum(low, box_low), np.minimum(high, box_high)
-    if invariant is not None:
-        in_low, in_high, in_set = _kept_in_set(invariant, now, free, held, p)
-        low, high, feasible = np.maximum(low, in_low), np.minimum(high, in_high), feasible & in_set
     feasible &= low <= high
+    if invariant is not None:  # kept where it leaves a command: always in the set (its theorem)
+        low, high = _narrowed(low, high, *_kept_in_set(invariant, now, free, held, p))
     if present is not None:  # kept where it leaves a command, else dropped: not in the theorem
         low, high = _with_present(value, present, held, p, gust.bound, low, high)
     u_saturated = np.clip(u_d, -u_max, u_max)
@@ -345,7 +345,14 @@ def _with_present(
     where it does not, or where `[low, high]` is empty already."""
     floor = np.full_like(present[0], 1.0) * (held.own_margin + held.buffer)
     both = [(value, held.own_curvature, floor)]
-    p_low, p_high, ok = _interval(both, present, held, p, bound, low.shape)
-    narrowed_low, narrowed_high = np.maximum(low, p_low), np.minimum(high, p_high)
+    return _narrowed(low, high, *_interval(both, present, held, p, bound, low.shape))
+
+
+def _narrowed(
+    low: Array, high: Array, extra_low: Array, extra_high: Array, ok: NDArray[np.bool_]
+) -> tuple[Array, Array]:
+    """`[low, high]` cut to `[extra_low, extra_high]` where that condition is feasible
+    (``ok``) and leaves a command; unchanged where not, or where `[low, high]` is empty."""
+    narrowed_low, narrowed_high = np.maximum(low, extra_low), np.minimum(high, extra_high)
     kept = ok & (narrowed_low <= narrowed_high)
     return np.where(kept, narrowed_low, low), np.where(kept, narrowed_high, high)

@@ -19,7 +19,9 @@ asks, and a condition that keeps the state in `E`:
    `max over E of z' S z` is `c` times the largest eigenvalue of `X^-1/2 S X^-1/2`, which
    sizes `c` again. At the update itself `E` lies in `{B >= eps_B, h >= eps_h, |e| <= u_max}`.
 
-Every condition then holds for `K z`, so the intersection of the filter's intervals is not
+The filter drops the set's condition where it leaves no command beside the others, so the
+option never makes it singular; by the following, that happens only outside `E`. Every
+condition holds for `K z`, so in `E` the intersection of the filter's intervals is not
 empty and the filter is not singular; the command it sends keeps `h_E >= 0`, so the next
 state is in `E` again; and by the rate-aware theorem `B >= 0` and `h >= 0` at every instant
 (docs/guarantees.md, "An invariant set under the limit"). `c` is shrunk by `SAFETY` so that

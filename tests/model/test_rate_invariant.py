@@ -91,6 +91,23 @@ def test_the_sets_condition_is_the_one_brute_force_finds(rate):
         assert out.u == pytest.approx(grid[ok][np.argmin(np.abs(grid[ok] - u_d))], abs=2e-4)
 
 
+def test_outside_the_set_it_is_singular_exactly_where_the_rate_aware_filter_is():
+    """Where the set's condition leaves no command beside the others it is dropped, so the
+    option never makes the filter singular; inside the set it is never dropped (above)."""
+    p, dt, rate = Params(), 0.01, 0.5
+    s = the_set(rate, dt)
+    x = lane.sample_initial_states("lccbf", 3000, np.random.default_rng(7), p, U_MAX)
+    u_d = np.random.default_rng(8).uniform(-1.5, 1.5, len(x))
+    args = (barriers.lccbf_value, x, u_d, p, U_MAX, dt, COUNT)
+    _, aware = every_instant.every_instant_command(*args, rate=rate)
+    _, kept = every_instant.every_instant_command(*args, rate=rate, invariant=s)
+    outside = ~s.contains(x)
+    assert outside.mean() > 0.9 and aware.singular.any() and not aware.singular.all()
+    np.testing.assert_array_equal(kept.singular, aware.singular)
+    changed = kept.u != aware.u  # the set's condition binds somewhere outside the set too
+    assert changed[outside & ~aware.singular].any()
+
+
 def invariant_run(rate: float, dt: float, seed: int, steps: int) -> dict:
     """The rate-invariant LCCBF on the rate-limited vector env from states of its set, under
     full lock either way, bang-bang or random commands: singular updates, the least h_E at the

@@ -104,6 +104,8 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--instants", "5", "--road", "curve"], "on a curved road needs preview="),
         (["--instants", "5", "--road", "curve", "--preview", "-1"], "preview=-1.0: must lie"),
         (["--preview", "0.3", "--filters", "none", "--road", "curve"], "add one to --filters"),
+        (["--rate-invariant", "--filters", "none"], "add one to --filters"),
+        (["--rate-invariant", "--instants", "5"], "rate_invariant=True builds the set"),
     ],
 )
 def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
@@ -152,3 +154,14 @@ def test_the_filter_is_given_each_cells_own_rate_limit(tmp_path, capsys):
     rows, out = run(argv, capsys)
     assert [(r["steer_rate_max"], r["filter_steer_rate_max"]) for r in rows] == [(1, 1), (2, 2)]
     assert " f rate " in next(line for line in out.splitlines() if "┃" in line)
+
+
+def test_rate_invariant_reaches_the_cells_filter(tmp_path, capsys):
+    argv = [*QUICK, "--filters", "lccbf", "--steer-rate-max", "1", "--instants", "5"]
+    argv += ["--filter-steer-rate-max", "same", "--rate-invariant", "--out", str(tmp_path / "r")]
+    _, cells = evaluate.parse_args(argv)
+    assert [c.rate_invariant for c in cells] == [True]
+    assert cells[0].design().rate_invariant and cells[0].design().invariant_set().level > 0
+    rows, out = run(argv, capsys)
+    assert [r["rate_invariant"] for r in rows] == [True]
+    assert " rate inv " in next(line for line in out.splitlines() if "┃" in line)
