@@ -37,8 +37,9 @@ its rates in it.
 disturbance within the `Gust` held over each hold, from a state with `B >= eps_B`, `h >= eps_h`
 and `|e| <= u_max`, while the filter is feasible at every update, `B >= 0` and `h >= 0` at
 every instant of every hold, and both stay above their `eps` at the updates; and on the
-small-angle model of a curved road with a preview (without the gust, rate and ISSf options,
-which it takes but are not tested there), the same of the previewed barrier `B_P` and `h`.
+small-angle model of a curved road with a preview, the same of the previewed barrier `B_P`
+and `h` for the car without disturbances (with the gust, rate or ISSf option beside, which
+only add conditions; under gusts there, argued but not tested).
 The bounds on `|x|` come from `h >= 0` at the update (which bounds `y_R` and `psi`),
 `|e| <= u_max` (the lag keeps `e` between its start and `u`), the disturbance's bound and the
 hold's length. Nothing

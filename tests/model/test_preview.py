@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from agents.evaluation import Cell
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, curved, hold_bounds, lane, preview
+from lanekeep_env.model import barriers, curved, gusts, hold_bounds, lane, preview
 from lanekeep_env.model.design import design_filter
 from lanekeep_env.model.gusts import NO_GUST
 from lanekeep_env.road import Road, curvature, curve_jump, lane_within
@@ -345,3 +345,42 @@ def test_one_arc_length_serves_a_whole_batch_as_the_one_step_filter_takes_it():
     np.testing.assert_array_equal(one, each)
     with pytest.raises(ValueError, match="s='a'"):
         design.apply(x[0], 1.0, "a", curve_jump())
+
+
+@settings(max_examples=9, deadline=None)
+@given(
+    option=st.sampled_from(["steer_rate_max", "disturbance_bound", "issf_epsilon"]),
+    dt=st.sampled_from([0.01, 0.05]),
+    seed=st.integers(0, 2**16),
+    pattern=st.sampled_from(["lock", "bang-bang", "random"]),
+)
+def test_the_preview_theorem_holds_beside_the_rate_gust_and_issf_options(option, dt, seed, pattern):
+    """Each option only adds to the preview filter's conditions (a narrower box; both ends of
+    the disturbance, whose minimum over it bounds the undisturbed value by concavity; a raised
+    floor), so on the road's car, which has no gust or rate limit there, the theorem holds while
+    feasible: h and the previewed barrier >= 0 at 32 instants of every hold."""
+    rd, count, ahead = JUMPY, max(1, round(dt / 0.005)), 0.3
+    values = {"steer_rate_max": 2.0, "disturbance_bound": 0.05, "issf_epsilon": 0.1}
+    design = design_filter(
+        "lccbf",
+        Params(),
+        dt,
+        U_MAX,
+        road_curvature=rd.max_curvature,
+        instants=count,
+        preview=ahead,
+        **{option: values[option]},
+    )
+    p, gust = design.params, design.gust
+    bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, ahead * p.V)
+    own, lane_margin = hold_bounds.road_margins(
+        barriers.lccbf_value, p, dt, count, U_MAX, gust, bounds
+    )
+    keep = own + (gusts.buffer(p, gust) if gust.bound else 0.0)
+    x = road_states(Params(), 40, seed, rd)
+    x = x[(barriers.lccbf_value(x, p) >= keep) & (barriers.lane_cbf(x, p) >= lane_margin)]
+    rng, steps = np.random.default_rng(seed), round(7.0 / dt)  # past every jump
+    commands = command_pattern(pattern, len(x), dt, steps, rng)
+    worst_b, worst_h, singular = worst_of_road_episode(design, x, rd, commands)
+    if singular == 0:
+        assert worst_b >= -1e-12 and worst_h >= -1e-12
