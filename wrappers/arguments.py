@@ -8,6 +8,8 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from lanekeep_env.core import checks
 from lanekeep_env.model import design_json
 from lanekeep_env.model.design import FILTER_MODELS, RULES, FilterDesign
@@ -95,7 +97,7 @@ def options_given(
         "issf_epsilon": issf_epsilon is not None,
         "issf_lambda": bool(issf_lambda),
         "preview": preview is not None,
-        "rate_invariant": rate_invariant is not False,
+        "rate_invariant": not (isinstance(rate_invariant, bool | np.bool_) and not rate_invariant),
     }
 
 

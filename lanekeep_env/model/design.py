@@ -167,10 +167,12 @@ class FilterDesign:
             gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
         if self.rate is not None:
             rate_limit.check_rate(who, self.barrier, self.rate, self.instants, self.params)
-        if self.rate_invariant is not False:
+        if self.rate_invariant is not False:  # a plain bool from here on (JSON writes it)
             limits = (self.rate, self.gust.bound, self.issf, self.preview)
-            check_rate_invariant(who, self.rate_invariant, *limits)
-            self.invariant_set()  # a ValueError where it leaves no set
+            flag = check_rate_invariant(who, self.rate_invariant, *limits)
+            object.__setattr__(self, "rate_invariant", flag)
+            if flag:
+                self.invariant_set()  # a ValueError where it leaves no set
         if self.issf is not None:
             robust = self.issf
             args = (robust.epsilon, robust.lam, robust.channel, self.instants, self.gust.bound)

@@ -239,14 +239,14 @@ def _on_road(
 def _kept_in_set(
     invariant: InvariantSet, now: Components, free: Components, held: Instants, p: Params
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
-    """The commands with `h_E(x_{k+1}) >= exp(-gamma dt) h_E(x_k)` for the set's barrier
-    `h_E` (`rate_invariant`), one hold ahead: the last instant's condition, as `admissible`
-    finds it for any concave quadratic."""
+    """The commands with `h_E(x_{k+1}) >= exp(-gamma dt) h_E(x_k)` (and a hair more,
+    `InvariantSet.floor`) for the set's barrier `h_E` (`rate_invariant`), one hold ahead: the
+    last instant's condition, as `admissible` finds it for any concave quadratic."""
     columns = [np.asarray(c)[-1:] for c in held.zoh]  # the hold's end: one instant, (1,)
     end = dynamics.ZohCoefficients(*columns)  # type: ignore[arg-type]  # arrays, elementwise
     gain = np.array([columns[4][0], columns[5][0], columns[6][0]])  # Gamma(dt)
     curvature = np.array([-(gain @ invariant.X @ gain)])
-    floor = held.decay[-1] * invariant.value(now)
+    floor = invariant.floor(now, float(held.decay[-1]))
     y, psi, e = (np.asarray(x)[..., -1:] for x in free)
     after: Components = (y, psi, e)
 

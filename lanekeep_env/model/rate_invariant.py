@@ -25,8 +25,10 @@ condition holds for `K z`, so in `E` the intersection of the filter's intervals 
 empty and the filter is not singular; the command it sends keeps `h_E >= 0`, so the next
 state is in `E` again; and by the rate-aware theorem `B >= 0` and `h >= 0` at every instant
 (docs/guarantees.md, "An invariant set under the limit"). `c` is shrunk by `SAFETY` so that
-rounding cannot empty an interval at `E`'s edge. Among a small grid of LQR weights
-(`WEIGHTS`), the ellipsoid of largest volume is taken.
+rounding cannot empty an interval at `E`'s edge, and the set's own condition asks `h_E` a
+hair (`SLACK c`) above its floor, so that rounding in its interval cannot carry the state out
+of `E`; `K z` meets that too, as `SLACK` is below `1 - rho` and `1 - exp(-gamma dt)`.
+Among a small grid of LQR weights (`WEIGHTS`), the ellipsoid of largest volume is taken.
 
 The set is small beside S_lc ∩ S~ (measured by ``scripts/rate_limit.py``): it is what is
 *proven* to be served, not all that is.
@@ -50,6 +52,11 @@ Array = NDArray[np.float64]
 SAFETY = 1.0 - 1e-6
 """The share of the largest admissible level `c` that is kept: `K z` strictly inside every
 condition, so that rounding cannot empty the filter's interval at the set's edge."""
+SLACK = 1e-9
+"""How far above its floor, in units of `c`, the set's condition keeps `h_E`: the interval's
+ends carry rounding of about 1e-14 (`X`'s entries are in the hundreds), which would otherwise
+land a command at an end a hair outside `E`. The backup `K z` meets it while `SLACK` is below
+`1 - rho` and `1 - exp(-gamma dt)` (checked for each candidate)."""
 WEIGHTS = tuple((state, effort) for state in (1e-3, 1e-2, 1e-1, 1.0) for effort in (0.1, 1.0, 10.0))
 """The LQR weights tried, `(w, R)`: state cost `S + w I` (`S` the own barrier's curvature,
 `-Q`, clipped to its positive part) and command cost `R`."""
@@ -76,6 +83,10 @@ class InvariantSet(NamedTuple):
             + 2.0 * (X[0, 1] * y * psi + X[0, 2] * y * e + X[1, 2] * psi * e)
         )
         return self.level - quadratic
+
+    def floor(self, now: Components, decay: float) -> Any:
+        """The least `h_E` one hold ahead that the filter asks: `decay h_E(now) + SLACK c`."""
+        return decay * self.value(now) + SLACK * self.level
 
     def contains(self, states: Array) -> NDArray[np.bool_]:
         """Whether each state `(..., 3)` lies in `E`."""
@@ -113,8 +124,11 @@ def _invariant_set(
         level = SAFETY * _largest_level(value, p, dt, count, u_max, rate, X, K)
         closed = Phi + np.outer(Gamma, K)
         contraction = _largest_eigenvalue(closed.T @ X @ closed, X)
-        if not (level > 0.0 and contraction < 1.0):
+        room = min(1.0 - contraction, -np.expm1(-p.gamma * dt))  # what K z leaves h_E
+        if not (level > 0.0 and contraction < 1.0 and room > SLACK):
             continue
+        X.setflags(write=False)  # memoised and shared by every filter of the design
+        K.setflags(write=False)
         candidate = InvariantSet(X, K, float(level), float(contraction))
         if best is None or _volume(candidate) > _volume(best):
             best = candidate

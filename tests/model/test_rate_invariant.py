@@ -210,3 +210,46 @@ def test_a_bad_rate_invariant_option_is_refused_by_name(kwargs, error, message):
 def test_a_design_without_a_rate_has_no_invariant_set():
     with pytest.raises(ValueError, match="no steer_rate_max"):
         design_filter("lccbf", Params(), 0.01, U_MAX, instants=5).invariant_set()
+
+
+def test_rounding_does_not_carry_a_state_on_the_edge_out_of_the_set():
+    """Regression: the set's condition had no slack, and a command at its interval's end left
+    boundary states 1e-15 outside the set (21 of 188 after one update at full lock)."""
+    p, dt, rate = Params(), 0.01, 1.0
+    s = the_set(rate, dt)
+    inside = on_the_edge(s, 400, 9) * (1.0 - 1e-12)  # a hair inside: in the set, as rounded
+    edge = np.vstack([inside, [[-0.4290211466218422, 0.22966046352254205, -0.2605202819856398]]])
+    assert np.all(s.contains(edge))
+    for u_d in (-1.0, 1.0):
+        _, out = every_instant.every_instant_command(
+            barriers.lccbf_value,
+            edge,
+            np.full(len(edge), u_d),
+            p,
+            U_MAX,
+            dt,
+            COUNT,
+            rate=rate,
+            invariant=s,
+        )
+        after = dynamics.step(edge, out.u, p, dt)
+        assert not out.singular.any() and np.all(s.contains(after))
+
+
+def test_a_numpy_bool_is_stored_as_a_bool_and_written_as_json():
+    import json
+
+    from lanekeep_env.model.design import FilterDesign
+
+    for flag in (np.True_, np.False_):
+        d = FilterDesign("lccbf", Params(), 0.01, U_MAX, instants=5, rate=1.0, rate_invariant=flag)
+        assert type(d.rate_invariant) is bool
+        assert from_json(json.loads(json.dumps(to_json(d)))) == d
+
+
+def test_the_sets_arrays_are_read_only():
+    s = the_set(1.0, 0.01)
+    with pytest.raises(ValueError, match="read-only"):
+        s.X[0, 0] = 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        s.K[0] = 0.0

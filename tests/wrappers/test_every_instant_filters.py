@@ -245,3 +245,22 @@ def test_a_design_with_a_preview_is_refused_on_a_straight_road():
     venv = gym.make_vec("LaneKeepLag-v0", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(ValueError, match="this env's road is straight"):
         vector_filters.LCCBFFilter(venv, design=design)
+
+
+def test_both_wrappers_take_rate_invariant_and_a_design_holds_it():
+    env = gym.make("LaneKeepLag-v0", steer_rate_max=1.0)
+    single = LCCBFFilter(env, instants=5, steer_rate_max=1.0, rate_invariant=True)
+    assert single.design.rate_invariant is True
+    venv = gym.make_vec(
+        "LaneKeepLag-v0", num_envs=3, vectorization_mode="vector_entry_point", steer_rate_max=1.0
+    )
+    vector = vector_filters.LCCBFFilter(venv, instants=5, steer_rate_max=1.0, rate_invariant=True)
+    assert vector.design == single.design
+    with pytest.raises(TypeError, match="design= holds rate_invariant already"):
+        LCCBFFilter(env, design=single.design, rate_invariant=True)
+    for default in (False, np.False_):  # the default, as a bool of either kind, is not "given"
+        assert LCCBFFilter(env, design=single.design, rate_invariant=default).design.rate_invariant
+    with pytest.raises(TypeError, match="rate_invariant='yes': must be a bool"):
+        LCCBFFilter(env, instants=5, steer_rate_max=1.0, rate_invariant="yes")
+    rebuilt = gym.make(gym.envs.registration.EnvSpec.from_json(single.spec.to_json()))
+    assert rebuilt.design == single.design
