@@ -63,6 +63,11 @@ class Fleet:
         self._flat: tuple[Any, FlatMotion] | None = None  # the motion flattened (`_flat_motion`)
         self._one: tuple[Any, OnePeriod] | None = None  # the single env's period (`one_car`)
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The fleet without the single env's period, a closure over compiled code that does
+        not pickle: the copy builds it again at its first step (`_advance_one`)."""
+        return {**self.__dict__, "_one": None}
+
     def draw(self, rng: np.random.Generator, values: Mapping[str, Any]) -> Car:
         """A car's parameters for its next episode, drawn from the ranges with ``rng``, then
         ``values`` put in (a reset's ``params`` option); `commit` makes them its own."""

@@ -507,3 +507,30 @@ def test_the_vector_env_tells_each_cars_parameters():
     speeds = [car.V for car in vec.car_params]
     assert len(set(speeds)) == 3 and all(8.0 <= v <= 12.0 for v in speeds)
     assert LaneKeepLagVectorEnv(2).car_params == [Params()] * 2
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"model": "dynamic"},
+        {"steer_rate_max": 1.0},
+        {"disturbance": 0.2},
+        {"model": "dynamic", "steer_rate_max": 0.5, "disturbance": 0.1},
+    ],
+    ids=["dynamic", "rate", "gusts", "all"],
+)
+def test_a_single_env_with_plant_options_pickles_midway_and_steps_as_the_original(options):
+    """Regression: the single env's compiled period was a closure cached on the fleet, and
+    pickling the env after a step failed (`single_period.<locals>.<lambda>`)."""
+    import pickle
+
+    original = LaneKeepLagEnv(**options)
+    original.reset(seed=2)
+    for _ in range(5):
+        original.step(np.array([0.4], dtype=np.float32))
+    twin = pickle.loads(pickle.dumps(original))
+    for k in range(20):
+        action = np.array([0.4 if k % 7 < 4 else -0.4], dtype=np.float32)
+        a, b = original.step(action), twin.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]
