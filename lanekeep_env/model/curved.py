@@ -33,9 +33,13 @@ from lanekeep_env.road.centerline import Road
 SUBSTEP = 0.002
 """The longest Runge-Kutta substep of the kinematic model on a curve, s."""
 NEWTON_STEPS = 2
-"""Newton iterations for a corner's foot point: they start within ``kappa * 4 m * 2 m`` of it
-and converge quadratically; the offset's error is second order in the foot point's
-(``dn/dsigma = 0`` there)."""
+"""The most Newton iterations for a corner's foot point: they start within
+``kappa * 4 m * 2 m`` of it and converge quadratically; the offset's error is second order in
+the foot point's (``dn/dsigma = 0`` there)."""
+STEP_TOL = 1e-8
+"""A Newton step (m) this small ends the iteration early, with the offset at the present
+iterate: there ``d^2 n / dsigma^2 = kappa (1 - kappa n)``, so the offset is at most about
+``|kappa| (1 + |kappa n|) STEP_TOL^2 / 2``, some 1e-17 m, from the one at the foot point."""
 NEWTON_FLOOR = 0.25
 """The least ``1 - kappa n`` a Newton step divides by. A corner within 3.75 m of the line on a
 radius of 5 m or more never reaches it. Near the centre of curvature, where the foot point is
@@ -173,14 +177,21 @@ def foot_point(qx: Any, qy: Any, s: Any, grid: np.ndarray, table: np.ndarray) ->
 
     The foot point ``s + sigma`` solves ``(Q - P(sigma)) . T(sigma) = 0`` by Newton's method, with
     ``P``, ``T`` the centre line and its tangent in that frame, summed as power series
-    (`lanekeep_env.road.geometry.centre_line`).
+    (`lanekeep_env.road.geometry.centre_line`): at most `NEWTON_STEPS` steps, fewer where a
+    step is below `STEP_TOL`.
     """
     sigma = qx
+    offset, along, kappa = _from_centre(qx, qy, sigma, s, grid, table)
     for _ in range(NEWTON_STEPS):
-        offset, along, kappa = _from_centre(qx, qy, sigma, s, grid, table)
         step = along / ops.maximum(1.0 - kappa * offset, NEWTON_FLOOR)
-        sigma = ops.clip(sigma + step, -FOOT_REACH, FOOT_REACH)
-    return s + sigma, _from_centre(qx, qy, sigma, s, grid, table)[0]
+        going = ops.short_of(STEP_TOL, ops.absolute(step))  # |step| > STEP_TOL, or NaN
+        if not ops.any_true(going):
+            break
+        # A point that has converged keeps its iterate, and so its offset, bit for bit: a
+        # batch gives each point the numbers it gets alone, where the iteration stops.
+        sigma = ops.select(going, ops.clip(sigma + step, -FOOT_REACH, FOOT_REACH), sigma)
+        offset, along, kappa = _from_centre(qx, qy, sigma, s, grid, table)
+    return s + sigma, offset
 
 
 def _from_centre(
