@@ -5,6 +5,7 @@ and the tyres of a filter designed on the dynamic model. Shared by the single-en
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -194,6 +195,37 @@ def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
         raise ValueError(
             f"{owner}: steer_rate_max={design.rate} is faster than the car's motor "
             f"(steer_rate_max={limit}); give the car's limit or a slower one"
+        )
+
+
+class UncoveredCarWarning(UserWarning):
+    """A filter option whose proof is about the filter's own model, on a car that is not it."""
+
+
+def warn_uncovered_car(owner: str, design: FilterDesign, car: Any, true_state: bool) -> None:
+    """An `UncoveredCarWarning` where ``design`` has ``rate_invariant=True`` and the env's car is
+    not the filter's model (3): another model, gusts, observation noise the filter reads,
+    randomised cars, or a model symbol of the filter's that differs from the car's. The filter
+    still runs; nothing then keeps the car in its set (docs/guarantees.md)."""
+    if not design.rate_invariant:
+        return
+    plant, p, own = car.plant, car.params, design.params
+    reasons = [f"model={car.model!r}"] if car.model != "linear" else []
+    reasons += [f"model={plant.model!r}"] if plant.model != "linear" else []
+    reasons += ["gusts"] if plant.disturbance is not None else []
+    reasons += ["observation noise"] if plant.obs_noise is not None and not true_state else []
+    reasons += ["randomised cars"] if plant.randomize else []
+    reasons += [
+        f"the filter's {name}={getattr(own, name):g} (the car's {getattr(p, name):g})"
+        for name in ("l", "l_f", "l_r", "w", "V", "xi")
+        if getattr(own, name) != getattr(p, name)
+    ]
+    if reasons:
+        warnings.warn(
+            f"{owner}: rate_invariant=True is proven on the filter's own model (3), and this car "
+            f"is not it ({'; '.join(reasons)}): nothing keeps it in the invariant set",
+            UncoveredCarWarning,
+            stacklevel=3,  # the line that built the filter
         )
 
 

@@ -58,6 +58,7 @@ from wrappers.arguments import (
     given_type,
     options_given,
     tyres_argument,
+    warn_uncovered_car,
 )
 
 Action = NDArray[np.float32]
@@ -200,6 +201,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             )
             self._designed_for = self.car.params
         check_rate_for(type(self).__name__, self.design, self.car)
+        warn_uncovered_car(type(self).__name__, self.design, self.car, self.true_state)
         check_preview_for(type(self).__name__, self.design, self.car)
         self._warned_singular = False
         self._active = False  # whether the last command was changed, for render()

@@ -111,6 +111,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
                 },
             )
         arguments.check_rate_for(type(self).__name__, self.design, self.car)
+        arguments.warn_uncovered_car(type(self).__name__, self.design, self.car, true_state)
         arguments.check_preview_for(type(self).__name__, self.design, self.car)
         if compiled is not None:
             checks.flag("compiled", compiled)

@@ -1,6 +1,8 @@
 """The every-instant filter as the wrappers and the evaluation take it: ``instants=``, its
 checks, its numpy path, and the default filters unchanged."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from agents import evaluation
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import every_instant, gusts, issf, safety
 from lanekeep_env.model.design import design_filter
-from wrappers import CBFFilter, LCCBFFilter
+from wrappers import CBFFilter, LCCBFFilter, arguments
 from wrappers import vector as vector_filters
 
 
@@ -264,3 +266,43 @@ def test_both_wrappers_take_rate_invariant_and_a_design_holds_it():
         LCCBFFilter(env, instants=5, steer_rate_max=1.0, rate_invariant="yes")
     rebuilt = gym.make(gym.envs.registration.EnvSpec.from_json(single.spec.to_json()))
     assert rebuilt.design == single.design
+
+
+@pytest.mark.parametrize(
+    ("env_kwargs", "filter_kwargs", "reason"),
+    [
+        ({"model": "dynamic"}, {}, "model='dynamic'"),
+        ({"model": "kinematic"}, {}, "model='kinematic'"),
+        ({"disturbance": 0.1}, {}, "gusts"),
+        ({"obs_noise": (0.01, 0.0, 0.0)}, {}, "observation noise"),
+        ({"randomize": {"xi": (0.25, 0.35)}}, {}, "randomised cars"),
+        ({}, {"xi": 0.25}, "the filter's xi=0.25 .the car's 0.3."),
+    ],
+)
+def test_rate_invariant_on_a_car_its_proof_does_not_cover_warns(env_kwargs, filter_kwargs, reason):
+    options = {"instants": 5, "steer_rate_max": 1.0, "rate_invariant": True, **filter_kwargs}
+    env = gym.make("LaneKeepLag-v0", steer_rate_max=1.0, **env_kwargs)
+    with pytest.warns(arguments.UncoveredCarWarning, match=reason):
+        LCCBFFilter(env, **options)
+    venv = gym.make_vec(
+        "LaneKeepLag-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        steer_rate_max=1.0,
+        **env_kwargs,
+    )
+    with pytest.warns(arguments.UncoveredCarWarning, match=reason):
+        vector_filters.LCCBFFilter(venv, **options)
+
+
+def test_rate_invariant_on_its_own_model_does_not_warn():
+    env = gym.make("LaneKeepLag-v0", steer_rate_max=1.0, obs_noise=(0.01, 0.0, 0.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", arguments.UncoveredCarWarning)
+        LCCBFFilter(env, instants=5, steer_rate_max=1.0, rate_invariant=True, true_state=True)
+        LCCBFFilter(gym.make("LaneKeepLag-v0", steer_rate_max=2.0), instants=5, steer_rate_max=1.0)
+        LCCBFFilter(
+            gym.make("LaneKeepLag-v0", steer_rate_max=1.0, model="dynamic"),
+            instants=5,
+            steer_rate_max=1.0,
+        )  # without rate_invariant: no proof claimed, no warning
