@@ -141,6 +141,8 @@ class FilterDesign:
     [apply][lanekeep_env.model.design.FilterDesign.apply]."""
     linear: QuadraticFilter | None = field(init=False, repr=False, compare=False)
     """The tyre-model filter's closed forms, built once; None on model (3)."""
+    kept_in: InvariantSet | None = field(init=False, repr=False, compare=False)
+    """The set `rate_invariant` keeps the state in, built once; None without the option."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
@@ -171,8 +173,8 @@ class FilterDesign:
             limits = (self.rate, self.gust.bound, self.issf, self.preview)
             flag = check_rate_invariant(who, self.rate_invariant, *limits)
             object.__setattr__(self, "rate_invariant", flag)
-            if flag:
-                self.invariant_set()  # a ValueError where it leaves no set
+        kept_in = self.invariant_set() if self.rate_invariant else None  # ValueError: no set
+        object.__setattr__(self, "kept_in", kept_in)
         if self.issf is not None:
             robust = self.issf
             args = (robust.epsilon, robust.lam, robust.channel, self.instants, self.gust.bound)
@@ -227,9 +229,8 @@ class FilterDesign:
             hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
             args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate, self.issf)
             ahead = self._ahead(state, s, rd)
-            invariant = self.invariant_set() if self.rate_invariant else None
             return every_instant.every_instant_command(
-                self.method.value, state, u_d, *args, ahead, invariant
+                self.method.value, state, u_d, *args, ahead, self.kept_in
             )
         if rd is None:
             return safety.filter_command(

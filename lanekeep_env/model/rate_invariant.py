@@ -47,6 +47,7 @@ from lanekeep_env.model import dynamics, rate_limit
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST
 from lanekeep_env.model.hold_bounds import curvature_bound, quadratic_form
+from lanekeep_env.model.linear import quadratic_value
 
 Array = NDArray[np.float64]
 SAFETY = 1.0 - 1e-6
@@ -60,6 +61,8 @@ land a command at an end a hair outside `E`. The backup `K z` meets it while `SL
 WEIGHTS = tuple((state, effort) for state in (1e-3, 1e-2, 1e-1, 1.0) for effort in (0.1, 1.0, 10.0))
 """The LQR weights tried, `(w, R)`: state cost `S + w I` (`S` the own barrier's curvature,
 `-Q`, clipped to its positive part) and command cost `R`."""
+ORIGIN = np.zeros(3)
+"""The set's barrier has no linear term: it is centred on the lane."""
 RICCATI_STEPS = 100_000
 """The most iterations of the Riccati recursion (it converges in a few hundred here)."""
 
@@ -73,16 +76,9 @@ class InvariantSet(NamedTuple):
     contraction: float  # the largest eigenvalue of X^-1/2 (Phi + Gamma K)' X (...) X^-1/2
 
     def value(self, state: Components) -> Any:
-        """`h_E = c - z' X z`, componentwise (one state, or arrays of one shape)."""
-        y, psi, e = state
-        X = self.X
-        quadratic = (
-            X[0, 0] * y * y
-            + X[1, 1] * psi * psi
-            + X[2, 2] * e * e
-            + 2.0 * (X[0, 1] * y * psi + X[0, 2] * y * e + X[1, 2] * psi * e)
-        )
-        return self.level - quadratic
+        """`h_E = c - z' X z` (`linear.quadratic_value`) of components: one state, or arrays
+        of one shape."""
+        return quadratic_value(-self.X, ORIGIN, self.level, np.stack(state, axis=-1))
 
     def floor(self, now: Components, decay: float) -> Any:
         """The least `h_E` one hold ahead that the filter asks: `decay h_E(now) + SLACK c`."""
@@ -114,7 +110,7 @@ def invariant_set(
 def _invariant_set(
     value: BarrierValue, p: Params, dt: float, count: int, u_max: float, rate: float
 ) -> InvariantSet:
-    Phi, Gamma = _matrices(p, dt)
+    Phi, Gamma = dynamics.zoh(p, dt)
     own = -quadratic_form(value, p).Q
     curvature, basis = np.linalg.eigh(own)
     positive = basis @ np.diag(np.maximum(curvature, 0.0)) @ basis.T
@@ -167,7 +163,7 @@ def _largest_level(
         room = form.d - margin
         levels.append(room / _largest_eigenvalue(-form.Q, X))  # at the update
         for j in range(1, count + 1):
-            Phi, Gamma = _matrices(p, dt * j / count)
+            Phi, Gamma = dynamics.zoh(p, dt * j / count)
             after = Phi + np.outer(Gamma, K)
             grown = after.T @ (-form.Q) @ after
             # B(M z) - eps >= decay (B(z) - eps), i.e. (1 - decay) room >= z'(grown - decay S)z;
@@ -188,13 +184,6 @@ def _centred_form(barrier: BarrierValue, p: Params) -> Any:
             "barriers centred on the lane (d - z'Sz), such as LCCBF's and the lane's"
         )
     return form
-
-
-def _matrices(p: Params, t: float) -> tuple[Array, Array]:
-    """`Phi(t)`, `Gamma(t)` of model (3) under a hold of `t` (`dynamics.zoh_coefficients`)."""
-    m = dynamics.zoh_coefficients(p, t)
-    Phi = np.array([[1.0, m.y_psi, m.y_e], [0.0, 1.0, m.psi_e], [0.0, 0.0, m.e_e]])
-    return Phi, np.array([m.y_u, m.psi_u, m.e_u])
 
 
 def _riccati(Phi: Array, Gamma: Array, weight: Array, effort: float) -> tuple[Array, Array]:

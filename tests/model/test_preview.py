@@ -193,22 +193,37 @@ def test_theorem_h_and_the_previewed_barrier_stay_nonnegative_at_every_instant(
     """From S_lc ∩ S~ of the narrowed lane where the margins hold, under adversarial commands
     across the jumps, while no update is singular, h and the previewed barrier are >= 0 at 32
     instants inside every hold."""
-    rd, count = ROADS[road], max(1, round(dt / 0.005))
-    design = design_filter(
-        "lccbf", Params(), dt, U_MAX, road_curvature=rd.max_curvature, instants=count, preview=ahead
-    )
-    p = design.params
-    bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, ahead * p.V)
-    own, lane_margin = hold_bounds.road_margins(
-        barriers.lccbf_value, p, dt, count, U_MAX, NO_GUST, bounds
-    )
-    x = road_states(Params(), 40, seed, rd)
-    x = x[(barriers.lccbf_value(x, p) >= own) & (barriers.lane_cbf(x, p) >= lane_margin)]
-    rng, steps = np.random.default_rng(seed), round(7.0 / dt)  # past every jump
-    commands = command_pattern(pattern, len(x), dt, steps, rng)
-    worst_b, worst_h, singular = worst_of_road_episode(design, x, rd, commands)
+    worst_b, worst_h, singular = episodes_from_own_set(ROADS[road], dt, ahead, seed, pattern)
     if singular == 0:
         assert worst_b >= -1e-12 and worst_h >= -1e-12
+
+
+def episodes_from_own_set(rd: Road, dt: float, ahead: float, seed: int, pattern: str, **options):
+    """`worst_of_road_episode` of the every-instant LCCBF with a preview (and ``options``) on
+    ``rd``, from states of S_lc ∩ S~ where its margins (and a gust's buffer) hold, over 7 s
+    of the command ``pattern``, past every jump."""
+    count = max(1, round(dt / 0.005))
+    design = design_filter(
+        "lccbf",
+        Params(),
+        dt,
+        U_MAX,
+        road_curvature=rd.max_curvature,
+        instants=count,
+        preview=ahead,
+        **options,
+    )
+    p, gust = design.params, design.gust
+    bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, ahead * p.V)
+    own, lane_margin = hold_bounds.road_margins(
+        barriers.lccbf_value, p, dt, count, U_MAX, gust, bounds
+    )
+    keep = own + (gusts.buffer(p, gust) if gust.bound else 0.0)
+    x = road_states(Params(), 40, seed, rd)
+    x = x[(barriers.lccbf_value(x, p) >= keep) & (barriers.lane_cbf(x, p) >= lane_margin)]
+    rng, steps = np.random.default_rng(seed), round(7.0 / dt)
+    commands = command_pattern(pattern, len(x), dt, steps, rng)
+    return worst_of_road_episode(design, x, rd, commands)
 
 
 def test_todays_filter_lets_h_below_zero_between_updates_where_this_one_does_not():
@@ -359,28 +374,8 @@ def test_the_preview_theorem_holds_beside_the_rate_gust_and_issf_options(option,
     the disturbance, whose minimum over it bounds the undisturbed value by concavity; a raised
     floor), so on the road's car, which has no gust or rate limit there, the theorem holds while
     feasible: h and the previewed barrier >= 0 at 32 instants of every hold."""
-    rd, count, ahead = JUMPY, max(1, round(dt / 0.005)), 0.3
     values = {"steer_rate_max": 2.0, "disturbance_bound": 0.05, "issf_epsilon": 0.1}
-    design = design_filter(
-        "lccbf",
-        Params(),
-        dt,
-        U_MAX,
-        road_curvature=rd.max_curvature,
-        instants=count,
-        preview=ahead,
-        **{option: values[option]},
-    )
-    p, gust = design.params, design.gust
-    bounds = preview.RoadBounds(rd.max_curvature, rd.max_curvature_slope, ahead * p.V)
-    own, lane_margin = hold_bounds.road_margins(
-        barriers.lccbf_value, p, dt, count, U_MAX, gust, bounds
-    )
-    keep = own + (gusts.buffer(p, gust) if gust.bound else 0.0)
-    x = road_states(Params(), 40, seed, rd)
-    x = x[(barriers.lccbf_value(x, p) >= keep) & (barriers.lane_cbf(x, p) >= lane_margin)]
-    rng, steps = np.random.default_rng(seed), round(7.0 / dt)  # past every jump
-    commands = command_pattern(pattern, len(x), dt, steps, rng)
-    worst_b, worst_h, singular = worst_of_road_episode(design, x, rd, commands)
+    kwargs = {option: values[option]}
+    worst_b, worst_h, singular = episodes_from_own_set(JUMPY, dt, 0.3, seed, pattern, **kwargs)
     if singular == 0:
         assert worst_b >= -1e-12 and worst_h >= -1e-12
