@@ -33,6 +33,7 @@ from agents.evaluation.fused_plant import NO_PLANT, Sensed, plant_arrays, spec_o
 from agents.evaluation.fused_rules import quadratic_array
 from agents.evaluation.statistics import EpisodeStats
 from lanekeep_env import compiled
+from lanekeep_env.compiled import every_instant
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import barriers
 from lanekeep_env.model.design import FilterDesign
@@ -92,8 +93,13 @@ def run(
     quadratic = design is not None and design.linear is not None  # designed on the tyre model
     if quadratic and layout.chassis < 0:
         raise ValueError("a filter designed on the tyre model needs the dynamic car (its chassis)")
+    instants = design is not None and design.instants is not None
+    if instants and roads is not None:
+        raise ValueError("the every-instant filter runs fused on the straight road only")
     if design is not None and design.linear is not None:
         flt = quadratic_array(design.linear.flat)
+    elif design is not None and instants:
+        flt = every_instant.design_array(design)
     else:
         flt = compiled.params_array(design.params if design else car)
     zoh_flt, curvature, decay = (
@@ -111,6 +117,7 @@ def run(
         feedforward,
         spec,
         quadratic,
+        instants,
     )
     compiled.numba.set_num_threads(compiled.kernel_threads(len(states)))
     compiled_loop(

@@ -20,7 +20,7 @@ from agents.evaluation import fused_rules as rules
 from agents.evaluation.fused_plant import PlantSpec, plant_rules
 from agents.evaluation.statistics import EpisodeStats
 from lanekeep_env import compiled
-from lanekeep_env.compiled import MOTION_SCALARS, records
+from lanekeep_env.compiled import MOTION_SCALARS, every_instant, records
 from lanekeep_env.core import ops
 from lanekeep_env.model import barriers, safety
 
@@ -51,16 +51,24 @@ def kernel(
     feedforward: str | None,
     plant: PlantSpec | None = None,
     quadratic: bool = False,
+    instants: bool = False,
 ) -> Any:
     """The compiled loop for one controller law (and its road feedforward ``ahead``, or None),
-    filter (``quadratic``: designed on the tyre model, reading the chassis too), update rule,
+    filter (``quadratic``: designed on the tyre model, reading the chassis too; ``instants``:
+    the every-instant filter), update rule,
     road knowledge (``feedforward=None``: a straight road) and plant (None: model (3) alone),
     once per process."""
     numba = compiled.require_numba()
     params_record, zoh_record = records.params_record, records.zoh_record
-    filter_record = rules.quadratic_record(5) if quadratic else params_record
+    filter_record = (
+        rules.quadratic_record(5)
+        if quadratic
+        else every_instant.design_record
+        if instants
+        else params_record
+    )
     on_road = feedforward is not None
-    decide = rules.decide_rule(barrier, sampled, feedforward, quadratic)
+    decide = rules.decide_rule(barrier, sampled, feedforward, quadratic, instants)
     chassis_row = fused_plant.layout_of(plant).chassis
     command_at = rules.command_rule(command, ahead, feedforward is not None)
     advance, margin = rules.motion_rules(feedforward is not None)
@@ -294,5 +302,5 @@ def kernel(
                 noise,
             )
 
-    variant = (command, ahead, barrier, sampled, feedforward, plant, quadratic)
+    variant = (command, ahead, barrier, sampled, feedforward, plant, quadratic, instants)
     return source_cache.cached(run, variant)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from lanekeep_env import compiled, road
+from lanekeep_env.compiled import every_instant
 from lanekeep_env.compiled.quadratic import quadratic_array as quadratic_array
 from lanekeep_env.compiled.quadratic import quadratic_record as quadratic_record
 from lanekeep_env.model import barriers, corner_test, dynamics, lane, linear_filter, safety
@@ -25,15 +26,23 @@ def _jit(fn: Any) -> Any:
 
 
 def decide_rule(
-    barrier: str | None, sampled: bool, feedforward: str | None, quadratic: bool = False
+    barrier: str | None,
+    sampled: bool,
+    feedforward: str | None,
+    quadratic: bool = False,
+    instants: bool = False,
 ) -> Any:
     """``(u, active, singular)`` of the filter (None: saturation), knowing the road as
     ``feedforward`` says (None or ``"none"``: as if straight) from what it holds ``ahead``
     (`road_rules`). ``quadratic``: a filter designed on the tyre model, a
-    `lanekeep_env.model.linear_filter.FlatFilter` (``pf``) on the car's five components."""
+    `lanekeep_env.model.linear_filter.FlatFilter` (``pf``) on the car's five components.
+    ``instants``: the every-instant filter on a straight road, ``pf`` its
+    `lanekeep_env.compiled.every_instant.design_record`."""
     if quadratic:
         return _quadratic_rule(sampled)
     value = barriers.BARRIERS[barrier].value if barrier else barriers.lane_cbf
+    if instants:
+        return _every_instant_rule(value)
     with_lie = barriers.BARRIERS[barrier].with_lie if barrier else barriers.cbf
     full = feedforward == "full"
 
@@ -117,6 +126,17 @@ def decide_rule(
         if sampled
         else continuous_here
     )
+
+
+def _every_instant_rule(value: Any) -> Any:
+    def every_instant_here(
+        s: Any, u_d: float, pf: Any, u_max: float, held: Any, dt: float, ahead: Any
+    ) -> Any:
+        p, data = pf
+        _, out = every_instant.every_instant_step(value, s, u_d, p, data, u_max, held)
+        return out.u, out.active, out.singular
+
+    return _jit(every_instant_here)
 
 
 def _quadratic_rule(sampled: bool) -> Any:

@@ -11,7 +11,8 @@ and the kernels call them car by car. By concern:
 - `periods`: a car's period (`lanekeep_env.plant.motion`) for the vector, single and fused paths;
 - `filters`: the filters of model (3) on a straight road, for a vector and a single car;
 - `roads`: the road's lookups, the corner test and the vector filter on a curved road;
-- `quadratic`: the filters designed on the tyre model.
+- `quadratic`: the filters designed on the tyre model;
+- `every_instant`: the every-instant filter of one car on a straight road, with its options.
 
 ``agents.evaluation.fused`` builds the fused evaluation on the same registrations. The names
 below are the ones callers use; each module's doc says more.

@@ -38,6 +38,7 @@ if numba is not None:
     overload(ops.sin)(lambda x: lambda x: math.sin(x))
     overload(ops.cos)(lambda x: lambda x: math.cos(x))
     overload(ops.sqrt)(lambda x: lambda x: math.sqrt(x))
+    overload(ops.copysign)(lambda x, sign_of: lambda x, sign_of: math.copysign(x, sign_of))
     overload(ops.tan)(lambda x: lambda x: math.tan(x))
     overload(ops.arctan)(lambda x: lambda x: math.atan(x))
     overload(ops.sign)(lambda x: lambda x: 1.0 if x > 0 else -1.0 if x < 0 else 0.0)

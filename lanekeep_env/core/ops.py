@@ -87,6 +87,13 @@ def sqrt(x: Scalar) -> Scalar:
     return np.sqrt(x) if isinstance(x, np.ndarray) else math.sqrt(x)
 
 
+def copysign(x: Scalar, sign_of: Scalar) -> Scalar:
+    """``|x|`` with the sign of ``sign_of``."""
+    if isinstance(x, np.ndarray) or isinstance(sign_of, np.ndarray):
+        return np.copysign(x, sign_of)
+    return math.copysign(x, sign_of)
+
+
 def any_true(x: Flag) -> bool:
     return bool(x.any()) if isinstance(x, np.ndarray) else bool(x)
 

@@ -49,6 +49,7 @@ sends what the one-step sampled filter sends and reports `singular`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -58,13 +59,13 @@ from lanekeep_env import road
 from lanekeep_env.core import ops
 from lanekeep_env.core.ops import Components, Scalar, State, unstack
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import dynamics, gusts, issf, linear, preview, rate_limit, safety
+from lanekeep_env.model import dynamics, gusts, issf, preview, rate_limit, safety
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST, Gust
 from lanekeep_env.model.hold_bounds import curvature_bound, quadratic_form, road_margins
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.preview import RoadAhead, RoadBounds
-from lanekeep_env.model.rate_invariant import InvariantSet
+from lanekeep_env.model.rate_invariant import InvariantSet, set_barrier
 from lanekeep_env.model.safety import FilterOutput
 
 Array = NDArray[np.float64]
@@ -124,29 +125,30 @@ def _curvature(value: BarrierValue, gain: Components, p: Params) -> Array:
 
 
 def admissible(
-    value: BarrierValue,
+    value: Callable[..., Any],
     z: Components,
     m: dynamics.ZohCoefficients,
-    curvature: Array,
-    floor: Array,
-    p: Params,
-) -> tuple[Array, Array, NDArray[np.bool_]]:
-    """`(low, high, feasible)`: the commands with `B(z + Gamma u) >= floor`, at each instant.
+    curvature: Any,
+    floor: Any,
+    p: Any,
+) -> tuple[Any, Any, Any]:
+    """`(low, high, feasible)`: the commands with `B(z + Gamma u) >= floor`, at each instant:
+    elementwise, on numpy arrays or (compiled, `lanekeep_env.compiled.every_instant`) floats.
 
     The roots of the concave quadratic by the cancellation-free formula: near the hold's start
     `Gamma` is tiny, its `u^2` coefficient tinier, and one root runs off to infinity, as it
-    should, while the other stays exact.
+    should, while the other stays exact. `p` is what `value` reads beside the state: the
+    barrier's `Params`, or the invariant set's `(X, level)` (`rate_invariant.set_barrier`).
     """
-    b_zero = np.asarray(value(z, p))
+    b_zero = value(z, p)
     slope = value((z[0] + m.y_u, z[1] + m.psi_u, z[2] + m.e_u), p) - b_zero - curvature
     c = b_zero - floor
     radicand = slope * slope - 4.0 * curvature * c
-    root = np.sqrt(np.maximum(radicand, 0.0))
-    far = -0.5 * (slope + np.copysign(root, slope))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        first = far / curvature
-        second = np.where(far == 0.0, 0.0, c / np.where(far == 0.0, 1.0, far))
-    return np.minimum(first, second), np.maximum(first, second), radicand >= 0.0
+    root = ops.sqrt(ops.maximum(radicand, 0.0))
+    far = -0.5 * (slope + ops.copysign(root, slope))
+    first = far / curvature
+    second = ops.select(far == 0.0, 0.0, c / ops.select(far == 0.0, 1.0, far))
+    return ops.minimum(first, second), ops.maximum(first, second), radicand >= 0.0
 
 
 def every_instant_command(
@@ -190,7 +192,7 @@ def every_instant_command(
     low, high = np.maximum(low, box_low), np.minimum(high, box_high)
     feasible &= low <= high
     if invariant is not None:  # kept where it leaves a command: always in the set (its theorem)
-        low, high = _narrowed(low, high, *_kept_in_set(invariant, now, free, held, p))
+        low, high = narrowed(low, high, *_kept_in_set(invariant, now, free, held, p))
     if present is not None:  # kept where it leaves a command, else dropped: not in the theorem
         low, high = _with_present(value, present, held, p, gust.bound, low, high)
     u_saturated = np.clip(u_d, -u_max, u_max)
@@ -244,17 +246,19 @@ def _kept_in_set(
     last instant's condition, as `admissible` finds it for any concave quadratic."""
     columns = [np.asarray(c)[-1:] for c in held.zoh]  # the hold's end: one instant, (1,)
     end = dynamics.ZohCoefficients(*columns)  # type: ignore[arg-type]  # arrays, elementwise
-    gain = np.array([columns[4][0], columns[5][0], columns[6][0]])  # Gamma(dt)
-    curvature = np.array([-(gain @ invariant.X @ gain)])
     floor = invariant.floor(now, float(held.decay[-1]))
     y, psi, e = (np.asarray(x)[..., -1:] for x in free)
-    after: Components = (y, psi, e)
-
-    def value(z: State, _: Params) -> Scalar:  # a barrier's signature, for `admissible`
-        return invariant.value(unstack(z))
-
-    low, high, ok = admissible(value, after, end, curvature, floor, p)
+    form = (invariant.X, invariant.level)
+    args = (set_barrier, (y, psi, e), end, set_curvature(invariant, held), floor, form)
+    low, high, ok = admissible(*args)
     return low[..., 0], high[..., 0], ok[..., 0]
+
+
+def set_curvature(invariant: InvariantSet, held: Instants) -> float:
+    """`-Gamma(dt)' X Gamma(dt)`: the `u^2` coefficient of the set's barrier one hold ahead."""
+    zoh = held.zoh
+    gain = np.array([np.asarray(c)[-1] for c in (zoh.y_u, zoh.psi_u, zoh.e_u)])
+    return -float(gain @ invariant.X @ gain)
 
 
 def _one_step(
@@ -281,9 +285,8 @@ def _issf_rise(
     """`(1 - exp(-gamma tau_j)) / gamma * (L_E B)^2 / eps(B)` at each instant: the term
     (ISSf) of `issf`, held over the hold."""
     form = quadratic_form(value, p)
-    gradient = linear.quadratic_gradient(form.Q, form.q, np.concatenate(now, axis=-1))
-    slope = issf.channel_slope(gradient, robust.channel)[..., None]  # a column, as `now`
-    return (1.0 - held.decay) / p.gamma * issf.term(slope, b_now, robust)
+    slope = issf.channel_slope(form.Q, form.q, now, issf.channel_index(robust.channel))
+    return (1.0 - held.decay) / p.gamma * issf.term(slope, b_now, robust.epsilon, robust.lam)
 
 
 def _commands_kept(
@@ -325,7 +328,8 @@ def _interval(
         g = held.gust
         z = (free[0] + shift * g[0], free[1] + shift * g[1], free[2] + shift * g[2])
         for barrier, curvature, floor in conditions:
-            below, above, ok = admissible(barrier, z, held.zoh, curvature, floor, p)
+            with np.errstate(divide="ignore", invalid="ignore"):  # a root at infinity is one
+                below, above, ok = admissible(barrier, z, held.zoh, curvature, floor, p)
             low = np.maximum(low, np.max(below, axis=-1))
             high = np.minimum(high, np.min(above, axis=-1))
             feasible &= np.all(ok, axis=-1)
@@ -346,14 +350,13 @@ def _with_present(
     where it does not, or where `[low, high]` is empty already."""
     floor = np.full_like(present[0], 1.0) * (held.own_margin + held.buffer)
     both = [(value, held.own_curvature, floor)]
-    return _narrowed(low, high, *_interval(both, present, held, p, bound, low.shape))
+    return narrowed(low, high, *_interval(both, present, held, p, bound, low.shape))
 
 
-def _narrowed(
-    low: Array, high: Array, extra_low: Array, extra_high: Array, ok: NDArray[np.bool_]
-) -> tuple[Array, Array]:
+def narrowed(low: Any, high: Any, extra_low: Any, extra_high: Any, ok: Any) -> tuple[Any, Any]:
     """`[low, high]` cut to `[extra_low, extra_high]` where that condition is feasible
-    (``ok``) and leaves a command; unchanged where not, or where `[low, high]` is empty."""
-    narrowed_low, narrowed_high = np.maximum(low, extra_low), np.minimum(high, extra_high)
+    (``ok``) and leaves a command; unchanged where not, or where `[low, high]` is empty.
+    Elementwise, on arrays or floats."""
+    narrowed_low, narrowed_high = ops.maximum(low, extra_low), ops.minimum(high, extra_high)
     kept = ok & (narrowed_low <= narrowed_high)
-    return np.where(kept, narrowed_low, low), np.where(kept, narrowed_high, high)
+    return ops.select(kept, narrowed_low, low), ops.select(kept, narrowed_high, high)

@@ -25,12 +25,13 @@ hold. What that keeps under the zero-order hold, and what it keeps of the lane's
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core import checks
+from lanekeep_env.core.ops import Components
 from lanekeep_env.model.vehicle import CHANNELS
 
 Array = NDArray[np.float64]
@@ -49,15 +50,23 @@ class Issf(NamedTuple):
     channel: str = "lateral_velocity"
 
 
-def channel_slope(gradient: Array, channel: str) -> Array:
-    """`L_E B = dB/dx . E` from the gradient `(..., 3)` (`linear.quadratic_gradient`): its
-    `y_R` entry on the lateral velocity, `psi` on the yaw rate."""
-    return np.asarray(gradient[..., 0] if channel == CHANNELS[0] else gradient[..., 1])
+def channel_index(channel: str) -> int:
+    """The state component a disturbance on `channel` drives: 0 (`y_R`) on the lateral
+    velocity, 1 (`psi`) on the yaw rate."""
+    return 0 if channel == CHANNELS[0] else 1
 
 
-def term(slope: Array, b_now: Array, issf: Issf) -> Array:
-    """`(L_E B)^2 / eps(B)`, 1/s: how fast the floor rises over the hold."""
-    return slope * slope / (issf.epsilon * np.exp(issf.lam * b_now))
+def channel_slope(Q: Array, q: Array, z: Components, index: int) -> Any:
+    """`L_E B = dB/dx . E`, the entry `index` (`channel_index`) of the gradient `2 Q x + q` of
+    the barrier's quadratic form at the components `z`, written out so that numpy and compiled
+    code add the same terms in the same order."""
+    return 2.0 * (Q[0, index] * z[0] + Q[1, index] * z[1] + Q[2, index] * z[2]) + q[index]
+
+
+def term(slope: Any, b_now: Any, epsilon: float, lam: float) -> Any:
+    """`(L_E B)^2 / eps(B)`, 1/s, `eps(B) = epsilon exp(lam B)`: how fast the floor rises over
+    the hold."""
+    return slope * slope / (epsilon * np.exp(lam * b_now))
 
 
 def invariant_floor(bound: float, issf: Issf, gamma: float) -> float:

@@ -47,7 +47,6 @@ from lanekeep_env.model import dynamics, rate_limit
 from lanekeep_env.model.barriers import BarrierValue, lane_cbf
 from lanekeep_env.model.gusts import NO_GUST
 from lanekeep_env.model.hold_bounds import curvature_bound, quadratic_form
-from lanekeep_env.model.linear import quadratic_value
 
 Array = NDArray[np.float64]
 SAFETY = 1.0 - 1e-6
@@ -76,13 +75,13 @@ class InvariantSet(NamedTuple):
     contraction: float  # the largest eigenvalue of X^-1/2 (Phi + Gamma K)' X (...) X^-1/2
 
     def value(self, state: Components) -> Any:
-        """`h_E = c - z' X z` (`linear.quadratic_value`) of components: one state, or arrays
-        of one shape."""
-        return quadratic_value(-self.X, ORIGIN, self.level, np.stack(state, axis=-1))
+        """`h_E = c - z' X z` (`set_barrier`) of components: one state, or arrays of one
+        shape."""
+        return set_barrier(state, (self.X, self.level))
 
     def floor(self, now: Components, decay: float) -> Any:
         """The least `h_E` one hold ahead that the filter asks: `decay h_E(now) + SLACK c`."""
-        return decay * self.value(now) + SLACK * self.level
+        return set_floor(self.value(now), decay, self.level)
 
     def contains(self, states: Array) -> NDArray[np.bool_]:
         """Whether each state `(..., 3)` lies in `E`."""
@@ -96,6 +95,22 @@ class InvariantSet(NamedTuple):
         radius = rng.uniform(0.0, 1.0, (n, 1)) ** (1.0 / 3.0)
         root = np.linalg.cholesky(np.linalg.inv(self.X / self.level))  # L L' = (X / c)^-1
         return np.asarray(radius * direction @ root.T)
+
+
+def set_barrier(z: Components, form: tuple[Array, float]) -> Any:
+    """`h_E = c - z' X z` at the components `z` for `form = (X, c)`, `X` symmetric: a
+    barrier's signature, with the form for its `Params`. Written out, so that numpy and
+    compiled code (`lanekeep_env.compiled.every_instant`) add the same terms in the same order."""
+    X, level = form
+    y, psi, e = z
+    square = X[0, 0] * y * y + X[1, 1] * psi * psi + X[2, 2] * e * e
+    cross = X[0, 1] * y * psi + X[0, 2] * y * e + X[1, 2] * psi * e
+    return level - (square + 2.0 * cross)
+
+
+def set_floor(h_now: Any, decay: float, level: float) -> Any:
+    """`decay h_E(now) + SLACK c`: the least `h_E` one hold ahead the filter asks."""
+    return decay * h_now + SLACK * level
 
 
 def invariant_set(

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import barriers, every_instant, hold_bounds, issf, lane, linear, safety
+from lanekeep_env.model import barriers, every_instant, hold_bounds, issf, lane, safety
 from lanekeep_env.model.design import design_filter
 from lanekeep_env.model.design_json import from_json, to_json
 
@@ -22,7 +22,7 @@ def test_the_slope_is_the_barriers_derivative_along_the_channel(channel):
     p, value = Params(), barriers.lccbf_value
     form = hold_bounds.quadratic_form(value, p)
     x = lane.sample_initial_states("lccbf", 50, np.random.default_rng(0), p, U_MAX)
-    slope = issf.channel_slope(linear.quadratic_gradient(form.Q, form.q, x), channel)
+    slope = issf.channel_slope(form.Q, form.q, tuple(x.T), issf.channel_index(channel))
     unit = np.array([1.0, 0.0, 0.0] if channel == "lateral_velocity" else [0.0, 1.0, 0.0])
     step = 1e-6
     numeric = (value(x + step * unit, p) - value(x - step * unit, p)) / (2 * step)
@@ -77,9 +77,9 @@ def continuous_run(epsilon: float, lam: float, size: float, channel: str, seed: 
     h, worst, clean = 1e-4, np.inf, np.ones(len(x), dtype=bool)
     for _ in range(round(1.5 / h)):
         barrier = method.with_lie(x, p)
-        gradient = linear.quadratic_gradient(form.Q, form.q, x)
-        slope = issf.channel_slope(gradient, channel)
-        shifted = barrier._replace(lf=barrier.lf - issf.term(slope, barrier.h, term))
+        slope = issf.channel_slope(form.Q, form.q, tuple(x.T), issf.channel_index(channel))
+        rise = issf.term(slope, barrier.h, term.epsilon, term.lam)
+        shifted = barrier._replace(lf=barrier.lf - rise)
         out = safety.safety_filter(np.full(len(x), 1.5), shifted, p.gamma, 5.0)
         clean &= ~out.singular
         d = -bound * np.sign(slope)  # the gust that lowers B the most

@@ -587,3 +587,20 @@ def test_preview_measures_todays_filter_beside_the_previewing_one(tmp_path):
 
 
 TODAY_AND_PREVIEW = [("today", None, None), ("every instant", 0.3, 25)]
+
+
+@pytest.mark.skipif(compiled.numba is None, reason="the fused path needs the fast extra")
+def test_benchmark_remedies_times_each_remedy_on_both_paths(tmp_path):
+    out = tmp_path / "remedies.json"
+    command = ["scripts/benchmark_remedies.py", "--episodes", "4", "--rounds", "1"]
+    subprocess.run(
+        [sys.executable, *command, "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    medians = json.loads(out.read_text())["medians"]
+    assert len(medians) == 1 + 5 * 2  # the baseline, and five remedies on two paths
+    assert {"LCCBF, one step, fused", "ISSf, gusts 0.2 m/s, numpy"} <= set(medians)
+    assert all(rate > 0 for rate in medians.values())

@@ -9,6 +9,7 @@ import pytest
 
 import lanekeep_env  # noqa: F401  (registers LaneKeepLag-v0)
 from agents import evaluation
+from lanekeep_env import compiled
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import every_instant, gusts, issf, safety
 from lanekeep_env.model.design import design_filter
@@ -123,9 +124,9 @@ def test_the_default_filter_is_unchanged():
     np.testing.assert_array_equal(out.u, expected[1].u)
 
 
-def test_an_evaluation_cell_runs_it_on_the_numpy_path():
+def test_an_evaluation_cell_runs_it_fused_where_numba_is():
     cell = evaluation.Cell(filter="lccbf", instants=16, episodes=20, dt=0.05)
-    assert not evaluation.runs_fused(cell)
+    assert evaluation.runs_fused(cell) == (compiled.numba is not None)
     row = evaluation.summarize(cell, evaluation.evaluate(cell))
     assert row["instants"] == 16 and row["violations"] == 0 and row["min_h"] >= 0.0
     with pytest.raises(ValueError, match="instants=16: filter='none' takes none"):
@@ -194,7 +195,8 @@ def test_a_cell_gives_its_filter_the_rate_and_evaluates_it():
     cell = evaluation.Cell(
         filter="lccbf", instants=5, steer_rate_max=2.0, filter_steer_rate_max=2.0, episodes=8
     )
-    assert cell.design().rate == 2.0 and not evaluation.runs_fused(cell)
+    assert cell.design().rate == 2.0
+    assert evaluation.runs_fused(cell) == (compiled.numba is not None)
     row = evaluation.summarize(cell, evaluation.evaluate(cell))
     assert row["filter_steer_rate_max"] == 2.0 and row["violations"] == 0
     with pytest.raises(ValueError, match=r"filter_steer_rate_max=1\.0: filter='none' takes none"):
