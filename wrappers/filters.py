@@ -91,11 +91,14 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         instants: None (default) for the condition at the hold's end; a count, e.g. 16, for
             the filter that keeps its barrier and the lane's ``h`` >= 0 at every instant of
             the hold (`lanekeep_env.model.every_instant`: proven on model (3), and on the
-            small-angle model of a curved road with ``preview``; run in numpy).
+            small-angle model of a curved road with ``preview``; with ``model="dynamic"``,
+            `lanekeep_env.model.linear_every_instant`, proven on the tyre model; run in numpy).
         disturbance_bound: with ``instants``, the largest disturbance (m/s, or rad/s on the yaw
             rate) the filter withstands, held over each hold: LCCBF then keeps ``h_lc`` above
             a buffer that keeps the lane's ``h`` >= 0 whatever the disturbance within it
-            (`lanekeep_env.model.gusts.buffer`). 0 by default.
+            (`lanekeep_env.model.gusts.buffer`); on the tyre model (``model="dynamic"``) LCCBF
+            and BSCBF keep both barriers at every instant for every disturbance within it.
+            0 by default.
         disturbance_channel: ``"lateral_velocity"`` or ``"yaw_rate"``; None (default): the
             channel of the car's own disturbance, the lateral velocity where it has none.
         steer_rate_max: with ``instants``, the car's steering-rate limit (rad/s): the filter

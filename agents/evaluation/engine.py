@@ -149,7 +149,7 @@ def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:
     return (
         fusable(plant)
         and (design is None or design.tyres is None or plant.tyres is not None)  # its chassis
-        and (design is None or design.instants is None or not cell.car().course.curved)
+        and (design is None or design.instants is None or design.compiles_every_instant)
         and fused.supports(policy, cell.task)
     )
 

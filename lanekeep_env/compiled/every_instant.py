@@ -174,6 +174,7 @@ if numba is not None:
 
     for _fn in (
         every_instant.admissible,
+        every_instant.concave_interval,
         every_instant.narrowed,
         rate_limit.command_box,
         issf.channel_slope,

@@ -2,10 +2,12 @@
 
 [design_filter][lanekeep_env.model.design.design_filter] turns a barrier's name, the car and the
 filter's own parameter overrides into a validated
-[FilterDesign][lanekeep_env.model.design.FilterDesign]. The single-env and vector wrappers, the
-compiled vector filter and the evaluation engine all take this one value, so that a filter means
-the same thing wherever it runs. The barrier is named, not held as a function object, so that a
-design survives `copy.deepcopy` and pickling unchanged.
+[FilterDesign][lanekeep_env.model.filter_design.FilterDesign] (the value itself, with the
+barriers' rules, is in `lanekeep_env.model.filter_design`; its names are re-exported here). The
+single-env and vector wrappers, the compiled vector filter and the evaluation engine all take
+this one value, so that a filter means the same thing wherever it runs. The barrier is named,
+not held as a function object, so that a design survives `copy.deepcopy` and pickling
+unchanged.
 """
 
 from __future__ import annotations
@@ -14,19 +16,14 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import Any
-
-import numpy as np
 
 from lanekeep_env import road
 from lanekeep_env.core import checks
 from lanekeep_env.core.limits import DELTA_MAX_RANGE, DT_RANGE
-from lanekeep_env.core.ops import Scalar
-from lanekeep_env.core.params import MODEL_FIELDS, Params
+from lanekeep_env.core.params import Params
 from lanekeep_env.model import (
     barriers,
-    every_instant,
     every_instant_checks,
     gusts,
     issf,
@@ -34,238 +31,15 @@ from lanekeep_env.model import (
     safety,
     tyre_lane,
 )
-from lanekeep_env.model.issf import Issf
-from lanekeep_env.model.linear_filter import QuadraticFilter
-from lanekeep_env.model.preview import RoadAhead, ahead_on, check_preview
-from lanekeep_env.model.rate_invariant import InvariantSet, check_rate_invariant
-from lanekeep_env.model.rate_invariant import invariant_set as build_invariant_set
+from lanekeep_env.model.filter_design import BARRIER_NAMES as BARRIER_NAMES
+from lanekeep_env.model.filter_design import FILTER_CHOICES as FILTER_CHOICES
+from lanekeep_env.model.filter_design import FILTER_MODELS as FILTER_MODELS
+from lanekeep_env.model.filter_design import RULES as RULES
+from lanekeep_env.model.filter_design import BarrierRule as BarrierRule
+from lanekeep_env.model.filter_design import FilterDesign as FilterDesign
+from lanekeep_env.model.preview import check_preview
+from lanekeep_env.model.rate_invariant import check_rate_invariant
 from lanekeep_env.model.vehicle import Tyres, tyres_of
-
-
-@dataclass(frozen=True)
-class BarrierRule:
-    """What a barrier needs of the filter's parameters.
-
-    `gains`: the gains it reads; `fixed`: model symbols its own model pins, whatever the
-    car's; `needs_lag`: whether its Lie derivatives divide by `xi`.
-    """
-
-    gains: tuple[str, ...] = ("gamma",)
-    fixed: tuple[tuple[str, float], ...] = ()
-    needs_lag: bool = False
-
-    @property
-    def model_fields(self) -> tuple[str, ...]:
-        return tuple(f for f in MODEL_FIELDS if f not in dict(self.fixed))
-
-
-RULES: dict[str, BarrierRule] = {
-    "cbf": BarrierRule(fixed=(("xi", 0.0),)),  # the lag-free model (2)
-    "lccbf": BarrierRule(),
-    "bscbf": BarrierRule(gains=("gamma", "mu", "k_y", "k_psi"), needs_lag=True),
-    "hocbf": BarrierRule(gains=("gamma", "gamma_ho"), needs_lag=True),
-}
-"""The rules of the four barriers of `lanekeep_env.model.barriers.BARRIERS`, by name:
-the one registry of the filters' names, which every list of filters derives from."""
-BARRIER_NAMES = tuple(RULES)
-"""`("cbf", "lccbf", "bscbf", "hocbf")`: the filters, by the name of their barrier."""
-FILTER_MODELS = ("linear", "dynamic")
-"""What a filter's ``model=`` takes: the paper's model (3), or the dynamic single-track model
-with linear tyres (`lanekeep_env.model.tyre_lane`)."""
-FILTER_CHOICES = ("none", *BARRIER_NAMES)
-"""What a `--filter` or `filter=` takes: no filter, or one of `BARRIER_NAMES`."""
-
-
-@dataclass(frozen=True)
-class FilterDesign:
-    """A filter: the barrier's name, the filter's own [Params][lanekeep_env.core.params.Params],
-    the control period of the sampled filter (`hold=None` for the paper's instantaneous
-    (10)-(11)) and the steering limit `u_max = tan(delta_max)`. On a curved road, `feedforward`
-    says what the filter knows of it (`lanekeep_env.model.safety.FEEDFORWARDS`), and
-    `params.y_max` is the lane narrowed by
-    [lane_narrowing][lanekeep_env.road.centerline.lane_narrowing] for the road's sharpest
-    curvature.
-
-    Built by [design_filter][lanekeep_env.model.design.design_filter], which validates it.
-
-    Attributes:
-        barrier: the barrier's name, one of `BARRIER_NAMES` (`"cbf"`, `"lccbf"`, `"bscbf"`,
-            `"hocbf"`).
-        params: the filter's own model and gains, with units as in
-            [Params][lanekeep_env.core.params.Params]; `y_max` (m) already narrowed for the
-            road and the margin.
-        hold: the control period the sampled filter predicts over, s; None for the paper's
-            instantaneous filter (10)-(11).
-        u_max: the steering limit `tan(delta_max)`, dimensionless.
-        feedforward: what the filter knows of a curved road: `"full"` (default),
-            `"curvature"` or `"none"`.
-        tyres: None (default) for a filter designed on model (3); the car's
-            [Tyres][lanekeep_env.model.vehicle.Tyres] for one designed on the dynamic
-            single-track model
-            ([tyre_model_filter][lanekeep_env.model.tyre_lane.tyre_model_filter]), which reads
-            states `(y_R, psi, e, v, r)`.
-        instants: None (default) for the condition at the hold's end; a count of instants
-            inside the hold at which the filter keeps its barrier and the lane's above the
-            proven margin of [every_instant][lanekeep_env.model.every_instant], so that both
-            stay >= 0 at every instant (model (3); on a curved road, its small-angle model,
-            with `preview`).
-        gust: the disturbance the every-instant filter is given, a bound on a channel
-            ([Gust][lanekeep_env.model.gusts.Gust]); none by default.
-        rate: None (default), or the steering-rate limit (rad/s) the every-instant filter's
-            commands respect, so that the lagged steering never turns faster
-            ([rate_limit][lanekeep_env.model.rate_limit]).
-        issf: None (default), or the input-to-state-safe term's gains for a disturbance of
-            unknown bound ([Issf][lanekeep_env.model.issf.Issf]).
-        preview: None (default), or how far ahead (s) the every-instant filter on a curved
-            road previews the curvature ([preview][lanekeep_env.model.preview]).
-        rate_invariant: whether the rate-aware filter also keeps the state in its proven
-            invariant set ([rate_invariant][lanekeep_env.model.rate_invariant]); False by
-            default.
-        method: the barrier's functions, looked up from `barrier`; not an argument.
-    """
-
-    barrier: str
-    params: Params
-    hold: float | None
-    u_max: float
-    feedforward: str = "full"
-    tyres: Tyres | None = None
-    instants: int | None = None
-    gust: gusts.Gust = gusts.NO_GUST
-    rate: float | None = None
-    issf: Issf | None = None
-    preview: float | None = None
-    rate_invariant: bool = False
-    method: barriers.Method = field(init=False, repr=False, compare=False)
-    """The barrier's functions, looked up once: a single env's step calls
-    [apply][lanekeep_env.model.design.FilterDesign.apply]."""
-    linear: QuadraticFilter | None = field(init=False, repr=False, compare=False)
-    """The tyre-model filter's closed forms, built once; None on model (3)."""
-    kept_in: InvariantSet | None = field(init=False, repr=False, compare=False)
-    """The set `rate_invariant` keeps the state in, built once; None without the option."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "method", barriers.BARRIERS[self.barrier])
-        linear = None
-        if self.tyres is not None and not isinstance(self.tyres, Tyres):
-            raise TypeError(f"tyres={self.tyres!r}: must be a Tyres (design_filter takes names)")
-        self._check_every_instant()
-        if self.tyres is not None:
-            args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
-            linear = tyre_lane.tyre_model_filter(*args)
-        object.__setattr__(self, "linear", linear)
-
-    def _check_every_instant(self) -> None:
-        """The every-instant options of a design made here or read from JSON, checked as
-        `design_filter` checks them."""
-        who = "FilterDesign"
-        if self.instants is not None:
-            every_instant_checks.check_design(who, self.instants, self.sampled, self.tyres)
-        if self.instants is not None or self.preview is not None:  # a straight road's has none
-            curved = self.preview is not None
-            check_preview(who, self.preview, self.instants, curved, self.feedforward)
-        if self.gust != gusts.NO_GUST:
-            gust = self.gust
-            gusts.check_gust(who, self.barrier, gust.bound, gust.channel, self.instants)
-        if self.rate is not None:
-            rate_limit.check_rate(who, self.barrier, self.rate, self.instants, self.params)
-        if self.rate_invariant is not False:  # a plain bool from here on (JSON writes it)
-            limits = (self.rate, self.gust.bound, self.issf, self.preview)
-            flag = check_rate_invariant(who, self.rate_invariant, *limits)
-            object.__setattr__(self, "rate_invariant", flag)
-        kept_in = self.invariant_set() if self.rate_invariant else None  # ValueError: no set
-        object.__setattr__(self, "kept_in", kept_in)
-        if self.issf is not None:
-            robust = self.issf
-            args = (robust.epsilon, robust.lam, robust.channel, self.instants, self.gust.bound)
-            issf.check_issf(who, *args)
-        if self.instants is not None:
-            hold = float(self.hold)  # type: ignore[arg-type]  # check_design: sampled
-            value = barriers.BARRIERS[self.barrier].value
-            every_instant_checks.check_hold(
-                who, value, self.params, hold, self.instants, self.u_max, self.gust
-            )
-
-    @property
-    def state_size(self) -> int:
-        """The states the filter reads: 3 on model (3), 5 (with `v, r`) on the tyre model."""
-        return 3 if self.tyres is None else 5
-
-    @property
-    def compiles(self) -> bool:
-        """Whether `lanekeep_env.compiled` has the filter's kernels (model (3), the condition
-        at the hold's end or the instant's); the tyre model's has its own module."""
-        return self.linear is None and self.instants is None
-
-    @property
-    def sampled(self) -> bool:
-        """Whether the filter is the sampled-data one (`hold` is a period, not None)."""
-        return self.hold is not None
-
-    def apply(
-        self, state: Any, u_d: Scalar, s: Scalar = 0.0, rd: road.Road | None = None
-    ) -> tuple[Scalar, safety.FilterOutput]:
-        """`(barrier value, filter output)` for one state `(3,)` or a batch `(N, 3)`, at
-        arc length `s` of the road `rd` (None: a straight road).
-
-        Args:
-            state: `[y_R, psi, e]` (m, rad, 1), shape `(3,)` or `(N, 3)`, as the filter reads
-                it; with `tyres`, `[y_R, psi, e, v, r]` (`v` in m/s, `r` in rad/s), `(5,)` or
-                `(N, 5)`.
-            u_d: the nominal command `u = tan(delta_cmd)`, dimensionless: a float, or `(N,)`.
-            s: the arc length of each car on the road, m (ignored on a straight road).
-            rd: the road, or None for a straight one.
-
-        Returns:
-            `(h, out)`: the filter's own barrier at the state (dimensionless; on a curved road
-                at `(y_R, psi, e - l kappa)`), and a `FilterOutput`
-                (`lanekeep_env.model.safety`) with the command sent `u`, whether the filter
-                changed it (`active`) and whether no admissible command met its condition
-                (`singular`).
-        """
-        if self.linear is not None:  # design_filter refuses a curved road for it
-            return self.linear.apply(state, u_d)
-        if self.instants is not None:  # and for this one
-            hold = float(self.hold)  # type: ignore[arg-type]  # design_filter: sampled
-            args = (self.params, self.u_max, hold, self.instants, self.gust, self.rate, self.issf)
-            ahead = self._ahead(state, s, rd)
-            return every_instant.every_instant_command(
-                self.method.value, state, u_d, *args, ahead, self.kept_in
-            )
-        if rd is None:
-            return safety.filter_command(
-                self.method, state, u_d, self.params, self.u_max, self.hold
-            )
-        return safety.road_filter_command(
-            self.method, state, s, rd, u_d, self.params, self.u_max, self.hold, self.feedforward
-        )
-
-    def invariant_set(self) -> InvariantSet:
-        """The set the rate-aware filter keeps the state in and serves, proven
-        ([rate_invariant][lanekeep_env.model.rate_invariant]); a ValueError where the design
-        has no rate limit."""
-        if self.rate is None or self.instants is None or self.hold is None:
-            raise ValueError("invariant_set: the design has no steer_rate_max and instants")
-        args = (self.params, self.hold, self.instants, self.u_max, self.rate)
-        return build_invariant_set(self.method.value, *args)
-
-    def _ahead(self, state: Any, s: Scalar, rd: road.Road | None) -> RoadAhead | None:
-        """The every-instant filter's road: None on a straight one; a ValueError where the
-        design, made for a straight road, has no preview for a curved one."""
-        if rd is None:
-            if self.preview is not None:
-                raise ValueError(
-                    f"this design previews a curved road (preview={self.preview}): give apply "
-                    "the road (rd=) and the arc length (s=)"
-                )
-            return None
-        if self.preview is None:
-            raise ValueError(
-                "this every-instant design has no preview= and predicts a straight road: "
-                "design it with road_curvature= and preview= for a curved one"
-            )
-        shape = np.shape(state)
-        return ahead_on(rd, s, self.preview, self.params.V, shape[0] if len(shape) == 2 else None)
 
 
 def sampled_period_limit(p: Params) -> float:
@@ -348,11 +122,13 @@ def design_filter(
         instants: None (default), or how many instants of each hold the filter checks, 1 to
             1024, keeping its barrier and the lane's >= 0 at every instant
             ([every_instant][lanekeep_env.model.every_instant]): sampled filters on model (3);
-            on a curved road with `preview`.
+            on a curved road with `preview`; with `tyres`, LCCBF and BSCBF on the tyre model
+            ([linear_every_instant][lanekeep_env.model.linear_every_instant]), beside
+            `disturbance_bound` and `steer_rate_max` only.
         disturbance_bound: the largest disturbance the every-instant filter is to withstand,
             m/s on the lateral velocity, rad/s on the yaw rate, held over each hold; 0 (default)
             for none. With `instants`, for LCCBF and the lag-free CBF
-            ([buffer][lanekeep_env.model.gusts.buffer]).
+            ([buffer][lanekeep_env.model.gusts.buffer]); with `tyres`, for LCCBF and BSCBF.
         disturbance_channel: `"lateral_velocity"` (default) or `"yaw_rate"`.
         steer_rate_max: None (default), or the steering-rate limit of the car's motor, rad/s
             in `(0, 100]`: with `instants`, the filter sends only commands the lagged steering
@@ -383,9 +159,9 @@ def design_filter(
             in `u` one hold ahead; with `tyres`, a barrier, road or gain the tyre model does not
             take, or a car it cannot serve (see
             [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]); `instants`
-            out of its range, or beside `sampled=False` or `tyres`, or on a curved road
-            without `preview`; a `preview` out of its range, without `instants` or on a
-            straight road; a
+            out of its range, or beside `sampled=False`, or on a curved road without
+            `preview`, or with `tyres` beside `issf_epsilon`, `preview` or `rate_invariant`;
+            a `preview` out of its range, without `instants` or on a straight road; a
             `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier; a
             `steer_rate_max` out of its range, without `instants` or for the lag-free CBF;
             `rate_invariant` without `steer_rate_max`, beside a disturbance, ISSf or preview,
@@ -421,7 +197,9 @@ def design_filter(
         )
     method = barriers.BARRIERS[barrier]
     channel, given_issf = disturbance_channel, issf_epsilon is not None
-    gust = gusts.check_gust(who, barrier, disturbance_bound, channel, instants, given_issf)
+    gust = gusts.check_gust(
+        who, barrier, disturbance_bound, channel, instants, given_issf, tyres=tyres is not None
+    )
     if steer_rate_max is not None and instants is None:
         rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)  # says it needs them
     if rate_invariant is not False and instants is None:  # says what it needs
@@ -429,9 +207,28 @@ def design_filter(
     robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
     ahead = check_preview(who, preview, instants, bool(road_curvature), feedforward)
     if instants is not None:
-        instants = every_instant_checks.check_design(who, instants, sampled, tyres)
-        every_instant_checks.check_hold(who, method.value, own, dt, instants, u_max, gust)
+        instants = every_instant_checks.check_design(who, instants, sampled)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
+        if tyres is not None:
+            return _tyre_every_instant(
+                who,
+                barrier,
+                own,
+                dt,
+                u_max,
+                tyres,
+                instants,
+                gust,
+                rate,
+                {
+                    "overrides": overrides or {},
+                    "robust": robust,
+                    "ahead": ahead,
+                    "rate_invariant": rate_invariant,
+                    "road_curvature": road_curvature,
+                },
+            )
+        every_instant_checks.check_hold(who, method.value, own, dt, instants, u_max, gust)
         made = FilterDesign(
             barrier,
             own,
@@ -463,6 +260,29 @@ def design_filter(
             f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"
         )
     return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward)
+
+
+def _tyre_every_instant(
+    who: str,
+    barrier: str,
+    own: Params,
+    dt: float,
+    u_max: float,
+    tyres: Tyres | str | Mapping[str, float],
+    instants: int,
+    gust: gusts.Gust,
+    rate: float | None,
+    beside: dict[str, Any],
+) -> FilterDesign:
+    """The every-instant design on the tyre model: what it refuses (`check_tyre_design`, and
+    the options built on model (3)), then the design, whose construction checks the rest."""
+    tyre_lane.check_tyre_design(who, barrier, beside["overrides"], beside["road_curvature"])
+    checked = (beside["robust"], beside["ahead"], beside["rate_invariant"])
+    every_instant_checks.check_tyre_options(who, *checked)
+    try:
+        return FilterDesign(barrier, own, dt, u_max, "full", tyres_of(tyres), instants, gust, rate)
+    except ValueError as error:
+        raise ValueError(f"{who} on the tyre model: {error}") from None
 
 
 def _own_params(

@@ -142,12 +142,17 @@ def admissible(
     """
     b_zero = value(z, p)
     slope = value((z[0] + m.y_u, z[1] + m.psi_u, z[2] + m.e_u), p) - b_zero - curvature
-    c = b_zero - floor
-    radicand = slope * slope - 4.0 * curvature * c
+    return concave_interval(curvature, slope, b_zero - floor)
+
+
+def concave_interval(a2: Any, a1: Any, a0: Any) -> tuple[Any, Any, Any]:
+    """`(low, high, feasible)`: the `u` with `a2 u^2 + a1 u + a0 >= 0` for `a2 < 0`, by the
+    cancellation-free formula (see `admissible`); elementwise, on arrays or floats."""
+    radicand = a1 * a1 - 4.0 * a2 * a0
     root = ops.sqrt(ops.maximum(radicand, 0.0))
-    far = -0.5 * (slope + ops.copysign(root, slope))
-    first = far / curvature
-    second = ops.select(far == 0.0, 0.0, c / ops.select(far == 0.0, 1.0, far))
+    far = -0.5 * (a1 + ops.copysign(root, a1))
+    first = far / a2
+    second = ops.select(far == 0.0, 0.0, a0 / ops.select(far == 0.0, 1.0, far))
     return ops.minimum(first, second), ops.maximum(first, second), radicand >= 0.0
 
 

@@ -16,19 +16,33 @@ from lanekeep_env.model.hold_bounds import road_margins
 from lanekeep_env.model.preview import RoadBounds
 
 
-def check_design(who: str, count: object, sampled: bool, tyres: object) -> int:
+def check_design(who: str, count: object, sampled: bool) -> int:
     """`count` as an int in `[1, MAX_INSTANTS]`, for a design the filter serves: a
-    ValueError naming what it does not (the instantaneous filter, the tyre model); on a
-    curved road it takes a preview (`preview.check_preview`)."""
+    ValueError for the instantaneous filter, which has no hold; on a curved road it takes a
+    preview (`preview.check_preview`), on the tyre model what `check_tyre_options` allows."""
     count = checks.integer("instants", count, 1, MAX_INSTANTS)
-    refused = {
-        "sampled=False (it is the sampled filter's)": not sampled,
-        "tyres (it is built on model (3))": tyres is not None,
-    }
-    for what, given in refused.items():
-        if given:
-            raise ValueError(f"{who}: instants={count} does not take {what}")
+    if not sampled:
+        raise ValueError(
+            f"{who}: instants={count} does not take sampled=False (it is the sampled filter's)"
+        )
     return count
+
+
+def check_tyre_options(who: str, robust: object, preview: object, rate_invariant: object) -> None:
+    """A ValueError for what the every-instant filter on the tyre model
+    (`lanekeep_env.model.linear_every_instant`) does not take: the ISSf term, a preview and
+    the invariant set, which are built on model (3)."""
+    given = {
+        "issf_epsilon": robust is not None,
+        "preview": preview is not None,
+        "rate_invariant": rate_invariant is True or rate_invariant is np.True_,
+    }
+    named = [name for name, on in given.items() if on]
+    if named:
+        raise ValueError(
+            f"{who}: instants= on the tyre model takes disturbance_bound and steer_rate_max, "
+            f"not {', '.join(named)}, which are built on model (3)"
+        )
 
 
 def check_hold(

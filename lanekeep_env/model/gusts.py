@@ -82,13 +82,21 @@ def start_margin(p: Params, floor: float) -> float:
 
 
 def check_gust(
-    who: str, barrier: str, bound: object, channel: object, count: object, used: bool = False
+    who: str,
+    barrier: str,
+    bound: object,
+    channel: object,
+    count: object,
+    used: bool = False,
+    tyres: bool = False,
 ) -> Gust:
     """The `Gust` a filter is given: `bound` (>= 0, up to `DISTURBANCE_MAX`) on `channel`
-    (`CHANNELS`); a ValueError where it is given without `instants` or to a filter other than
-    LCCBF and the lag-free CBF (the buffer is LCCBF's; the lag-free CBF's design has `xi = 0`,
-    and so none). `used`: whether something else reads the channel (the input-to-state-safe
-    term), so that a channel without a bound is no mistake."""
+    (`CHANNELS`); a ValueError where it is given without `instants` or, on model (3), to a
+    filter other than LCCBF and the lag-free CBF (the buffer is LCCBF's; the lag-free CBF's
+    design has `xi = 0`, and so none). On the tyre model (``tyres``) every filter takes it: its
+    every-instant filter keeps the lane's barrier itself (`linear_every_instant`). `used`:
+    whether something else reads the channel (the input-to-state-safe term), so that a channel
+    without a bound is no mistake."""
     channel = checks.choice("disturbance_channel", channel, CHANNELS)
     bound = checks.in_range("disturbance_bound", bound, 0.0, DISTURBANCE_MAX, "", low_open=False)
     if not bound:
@@ -97,6 +105,6 @@ def check_gust(
         return NO_GUST
     if count is None:
         raise ValueError(f"{who}: disturbance_bound={bound} needs instants= (e.g. 16)")
-    if barrier not in ("lccbf", "cbf"):
+    if barrier not in ("lccbf", "cbf") and not tyres:
         raise ValueError(f"{who}: disturbance_bound is built for lccbf and cbf, not {barrier!r}")
     return Gust(channel, bound)

@@ -271,6 +271,9 @@ def test_curved_roads_measures_each_filter_and_refuses_a_radius_too_sharp(tmp_pa
         ("gusts.py", ["--spacing", "1e-9"], "the instants a hold"),
         ("every_instant.py", ["--spacing", "1e-9"], "the instants a hold"),
         ("every_instant.py", ["--dt", "0"], "dt=0.0"),
+        ("tyre_every_instant.py", ["--spacing", "1e-9"], "the instants a hold"),
+        ("tyre_every_instant.py", ["--bound", "-1"], "--bound=-1.0"),
+        ("tyre_every_instant.py", ["--V", "0"], "V=0.0"),
         ("issf.py", ["--epsilon", "0"], "issf_epsilon=0.0"),
         ("issf.py", ["--lam", "-1"], "issf_lambda=-1.0"),
         ("issf.py", ["--episodes", "6"], "multiple of 4"),
@@ -523,6 +526,7 @@ def script_module(name: str):
         ("ppo_experiments", []),
         ("gusts", []),
         ("every_instant", []),
+        ("tyre_every_instant", []),
         ("rate_limit", []),
         ("rate_limit_figure", []),
         ("issf", []),
@@ -604,3 +608,23 @@ def test_benchmark_remedies_times_each_remedy_on_both_paths(tmp_path):
     assert len(medians) == 1 + 5 * 2  # the baseline, and five remedies on two paths
     assert {"LCCBF, one step, fused", "ISSf, gusts 0.2 m/s, numpy"} <= set(medians)
     assert all(rate > 0 for rate in medians.values())
+
+
+def test_tyre_every_instant_keeps_both_barriers_while_feasible_where_one_step_dips(tmp_path):
+    out = tmp_path / "tyre.json"
+    argv = ["--dt", "0.1", "--states", "20", "--duration", "1", "--out", str(out)]
+    subprocess.run([sys.executable, "scripts/tyre_every_instant.py", *argv], cwd=ROOT, check=True)
+    record = json.loads(out.read_text())
+    rows = {(r["filter"], r["bound"], r["rate"]): r for r in record["rows"]}
+    assert set(rows) == {
+        ("one step", 0.0, None),
+        ("every instant", 0.0, None),
+        ("every instant", 0.2, None),
+        ("every instant", 0.0, 1.0),
+    }
+    assert rows[("one step", 0.0, None)]["min_b"] < 0.0  # it dips inside the hold
+    for key, row in rows.items():
+        assert row["states"] == 20 and 0.0 <= row["active"] <= 1.0
+        if key[0] == "every instant":
+            assert row["min_h_feasible"] >= -1e-9 and row["min_b_feasible"] >= -1e-9
+            assert row["feasible_episodes"] > 0.5

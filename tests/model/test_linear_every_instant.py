@@ -1,0 +1,257 @@
+"""The every-instant filter of a lagged linear car (the tyre model): the box maximum against a
+grid, the margins against exact trajectories, the command against brute force over u, the
+theorem as a property on the filter's own linear model, and what the design refuses."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lanekeep_env.core.linalg import discretise
+from lanekeep_env.core.params import Params
+from lanekeep_env.model import hold_bounds_linear, tyre_lane, vehicle
+from lanekeep_env.model.design import LongPeriodWarning, design_filter
+from lanekeep_env.model.design_json import from_json, to_json
+from lanekeep_env.model.hold_bounds_linear import largest_on_box
+
+P = Params(V=20.0)
+TYRES = vehicle.TYRES["dry"]
+
+
+def own_set(n, seed, p=P, tyres=TYRES):
+    """``n`` states ``(y_R, psi, e, v, r)`` of the tyre LCCBF's set, the chassis steady."""
+    rng = np.random.default_rng(seed)
+    box = tyre_lane.sampling_box(p, tyres, 1.0)
+    drawn = rng.uniform(-box, box, (40 * n, 3))
+    inside = tyre_lane.in_own_set("lccbf", drawn, p, tyres, 1.0)
+    return tyre_lane.with_steady_chassis(drawn[inside][:n], p, tyres)
+
+
+def design(dt=0.05, count=25, barrier="lccbf", **options):
+    return design_filter(barrier, P, dt, 1.0, tyres="dry", instants=count, **options)
+
+
+def trajectory(f, z, u, d, E, times):
+    """The linear model's exact states at ``times`` after an update, ``u`` and ``d`` held:
+    ``(len(times), N, n)``."""
+    inputs = np.column_stack([f.N, E])
+    out = []
+    for t in times:
+        Phi, Gamma = discretise(f.M, inputs, float(t))
+        out.append(z @ Phi.T + np.outer(u, Gamma[:, 0]) + np.outer(d, Gamma[:, 1]))
+    return np.stack(out)
+
+
+def test_the_largest_size_on_the_box_is_the_grids_and_no_more():
+    rng = np.random.default_rng(0)
+    Q = rng.normal(size=(6, 2, 2))
+    Q = (Q + Q.swapaxes(1, 2)) / 2.0
+    l, c = rng.normal(size=(3, 6, 2)), rng.normal(size=(3, 6))
+    u_max, D = 1.3, 0.4
+    u, d = np.meshgrid(np.linspace(-u_max, u_max, 801), np.linspace(-D, D, 801), indexing="ij")
+    v = np.stack([u.ravel(), d.ravel()], axis=-1)
+    grid = np.einsum("mi,kij,mj->km", v, Q, v)[None] + np.einsum("nki,mi->nkm", l, v)
+    on_grid = np.abs(grid + c[..., None]).max(axis=-1)
+    largest = largest_on_box(Q, l, c, u_max, D)
+    assert np.all(largest >= on_grid - 1e-12)  # never below a point of the box
+    assert np.all(largest <= on_grid + 1e-4)  # and attained: the grid comes within its spacing
+    segment = largest_on_box(Q, l, c, u_max, 0.0)  # no disturbance: a segment in u
+    line = np.linspace(-u_max, u_max, 4001)
+    values = Q[:, 0, 0, None] * line**2 + l[..., 0, None] * line + c[..., None]
+    np.testing.assert_allclose(segment, np.abs(values).max(axis=-1), rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("dt", "count", "bound"), [(0.01, 4, 0.0), (0.05, 25, 0.0), (0.1, 10, 0.2)]
+)
+def test_the_margins_bound_every_trajectory_between_the_instants(dt, count, bound):
+    """Between two instants B lies at most eps_j below its chord; between the update and the
+    first instant above its Taylor bound: on exact trajectories of random held (u, d)."""
+    made = design(dt, count, disturbance_bound=bound).linear_instants
+    f, rng = made.own, np.random.default_rng(1)
+    z = own_set(60, 2)
+    u, d = rng.uniform(-1.0, 1.0, len(z)), rng.uniform(-bound, bound, len(z))
+    delta, fine = dt / count, 16
+    for index, terms in enumerate(made.barriers):
+        margins = made.margins(terms, z)
+
+        def value(x, terms=terms):
+            return np.einsum("...a,ab,...b->...", x, terms.H, x) + x @ terms.g + terms.c
+
+        for j in range(count):
+            times = delta * (j + np.arange(fine + 1) / fine)
+            along = value(trajectory(f, z, u, d, made.disturbance, times))
+            if j == 0:  # the Taylor bound from the update
+                gradient = 2.0 * z @ terms.H + terms.g
+                rate = np.einsum("na,na->n", gradient, z @ f.M.T + np.outer(u, f.N))
+                rate += gradient @ made.disturbance * d
+                curvature = 2.0 * margins.taylor / delta**2
+                bound_of = along[0] + times[:, None] * rate - curvature * times[:, None] ** 2 / 2
+                assert np.all(along >= bound_of - 1e-12), index
+            else:  # below its chord by at most its margin, which both its ends keep
+                share = np.arange(fine + 1)[:, None] / fine
+                chord = (1 - share) * along[0] + share * along[-1]
+                margin = margins.chord[:, j - 1]
+                assert np.all(along >= chord - margin[None] - 1e-12), (index, j)
+                assert np.all(margins.floors[:, j - 1] >= margin)  # at tau_j
+                assert np.all(margins.floors[:, j] >= margin)  # at tau_(j+1)
+
+
+def test_the_command_is_the_nearest_one_meeting_every_condition():
+    """Brute force: a dense grid of u, each condition of the module evaluated on exact states;
+    half the states a hair inside the own barrier's boundary, where the first interval's
+    condition is the one that binds."""
+    made = design(0.05, 10, steer_rate_max=1.5).linear_instants
+    f, z = made.own, own_set(40, 3)
+    reach = np.sqrt(-f.c / np.einsum("na,ab,nb->n", z, f.H, z))  # B(t z) = c + t^2 z'Hz, g = 0
+    z = np.concatenate([z, z[:20] * (reach[:20] * (1.0 - 1e-4))[:, None]])
+    u_d = np.random.default_rng(4).uniform(-1.5, 1.5, len(z))
+    _, out = made.apply(z, u_d)
+    grid = np.linspace(-1.0, 1.0, 4001)
+    times = f.dt * np.arange(1, made.count + 1) / made.count
+    b_now = f.value(z)
+    for i in np.flatnonzero(~out.singular):
+        ok = np.abs(grid - z[i, 2]) <= P.xi * 1.5  # the rate box
+        for index, terms in enumerate(made.barriers):
+            m = made.margins(terms, z[i : i + 1])
+            floors = m.floors[0]
+            if index == 0:  # the own barrier's floor decays towards its margin
+                floors = floors + made.grid.decay[1:] * np.maximum(b_now[i] - floors, 0.0)
+            states = trajectory(
+                f, np.repeat(z[i : i + 1], len(grid), 0), grid, 0 * grid, made.disturbance, times
+            )
+            values = np.einsum("kma,ab,kmb->km", states, terms.H, states) + states @ terms.g
+            ok &= np.all(values + terms.c >= floors[:, None] - 1e-12, axis=0)
+            gradient = 2.0 * z[i] @ terms.H + terms.g
+            first = terms_value(z[i], terms) + times[0] * (
+                gradient @ f.M @ z[i] + (gradient @ f.N) * grid
+            )
+            ok &= first - m.taylor[0] >= -1e-12
+        assert ok.any()
+        kept = grid[ok]
+        u_sat = np.clip(u_d[i], -1.0, 1.0)
+        expected = np.clip(u_sat, kept.min(), kept.max())
+        assert abs(out.u[i] - expected) <= 2.0 / 4000 + 1e-9, i
+
+
+def terms_value(z, terms):
+    return z @ terms.H @ z + terms.g @ z + terms.c
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    dt=st.sampled_from([0.01, 0.05]),
+    barrier=st.sampled_from(["lccbf", "bscbf"]),
+    bound=st.sampled_from([0.0, 0.1, 0.3]),
+    rate=st.sampled_from([None, 2.0]),
+    seed=st.integers(0, 10**6),
+)
+def test_theorem_both_barriers_stay_nonnegative_at_every_instant_while_feasible(
+    dt, barrier, bound, rate, seed
+):
+    """From states of the filter's set, on its own linear model, under adversarial commands
+    and a disturbance within the bound held over each hold: B >= 0 and h >= 0 at 16 instants
+    of every hold of an episode until its first singular update."""
+    count = max(1, round(dt / 0.002))
+    made = design(dt, count, barrier, disturbance_bound=bound, steer_rate_max=rate)
+    f, rng = made.linear_instants.own, np.random.default_rng(seed)
+    z = own_set(12, seed)
+    z = z[(f.value(z) >= 0.0)]  # the BSCBF's set differs from LCCBF's: its own barrier >= 0
+    if len(z) == 0:
+        return
+    lane = made.linear_instants.lane
+    worst, covered = np.inf, np.ones(len(z), dtype=bool)  # feasible at every update so far
+    for k in range(round(1.0 / dt)):
+        u_d = 1.5 * np.where(rng.random(len(z)) < 0.5, 1.0, -1.0) * (-1) ** (k // 20)
+        _, out = made.apply(z, u_d)
+        covered &= ~out.singular
+        if rate is not None:
+            assert np.all(np.abs(out.u - z[:, 2])[covered] <= P.xi * rate)
+        d = rng.choice([-bound, bound], len(z))
+        states = trajectory(
+            f, z, out.u, d, made.linear_instants.disturbance, dt * np.arange(1, 17) / 16
+        )
+        kept = states[:, covered].reshape(-1, 5)
+        worst = min(worst, float(np.min(lane.value(kept), initial=np.inf)))
+        worst = min(worst, float(np.min(f.value(kept), initial=np.inf)))
+        z = states[-1]
+    assert covered.mean() >= 0.5  # most episodes feasible throughout: the test can tell
+    assert worst >= -1e-9
+
+
+def test_the_one_step_tyre_filter_dips_inside_the_hold_where_this_one_does_not():
+    """At dt = 0.2 s under full lock both ways, from the same states: the one-step filter's
+    barrier falls below 0 between updates; the every-instant one's does not while feasible."""
+    z0 = own_set(200, 5)
+    with pytest.warns(LongPeriodWarning):
+        one_step = design_filter("lccbf", P, 0.2, 1.0, tyres="dry")
+    every = design(0.2, 100)
+    for made, dips in ((one_step, True), (every, False)):
+        f, z, worst = made.linear, z0, np.inf
+        covered = np.ones(len(z), dtype=bool)
+        for k in range(10):
+            _, out = made.apply(z, np.full(len(z), 1.5 * (-1) ** k))
+            covered &= ~out.singular
+            states = trajectory(f, z, out.u, 0 * out.u, np.zeros(5), 0.2 * np.arange(1, 33) / 32)
+            kept = states[:, covered].reshape(-1, 5)
+            worst = min(worst, float(np.min(f.value(kept), initial=np.inf)))
+            z = states[-1]
+        assert (worst < -1e-6) == dips, worst
+        assert covered.mean() > 0.5
+
+
+def test_the_design_takes_what_it_proves_and_refuses_the_rest():
+    made = design(0.05, 25, disturbance_bound=0.2, steer_rate_max=1.0)
+    assert made.linear_instants is not None and made.linear_instants.bound == 0.2
+    assert from_json(to_json(made)) == made
+    assert design_filter("lccbf", P, 0.05, 1.0, tyres="dry").linear_instants is None
+    for option, name in [
+        ({"issf_epsilon": 0.1}, "issf_epsilon"),
+        ({"rate_invariant": True, "steer_rate_max": 1.0}, "rate_invariant"),
+    ]:
+        with pytest.raises(ValueError, match=f"on the tyre model takes .*not {name}"):
+            design(0.05, 25, **option)
+    with pytest.raises(ValueError, match="does not take sampled=False"):
+        design_filter("lccbf", P, 0.05, 1.0, tyres="dry", instants=25, sampled=False)
+    with pytest.raises(ValueError, match="cbf is designed on model \\(3\\) only"):
+        design(0.05, 25, "hocbf")
+
+
+def test_the_balanced_coordinates_shrink_the_norms_the_margins_read():
+    M = design().linear_instants.own.M
+    scale = hold_bounds_linear.balancing(M)
+    balanced = M * scale[None, :] / scale[:, None]
+    assert np.linalg.norm(balanced, 2) < 0.3 * np.linalg.norm(M, 2)
+    np.testing.assert_allclose(np.linalg.eigvals(balanced).real.sum(), np.trace(M))
+
+
+@pytest.mark.parametrize(("dt", "count", "bound"), [(0.05, 10, 0.0), (0.2, 20, 0.3), (0.5, 2, 0.0)])
+def test_the_curvature_bound_covers_b_second_derivative_inside_each_interval(dt, count, bound):
+    """``C_j`` (read back from the margins) against ``B''`` in closed form, ``2 z'^T H z' +
+    (2 H z + g)^T M z'``, at 16 times inside each interval, for a grid of held ``(u, d)``; and
+    ``T`` against the third derivative's closed form at those times."""
+    made = design(dt, count, disturbance_bound=bound).linear_instants
+    f, z = made.own, own_set(30, 6)
+    delta = dt / count
+    inputs = np.column_stack([f.N, made.disturbance])
+    for index, terms in enumerate(made.barriers):
+        margins = made.margins(terms, z)
+        C = np.column_stack([margins.taylor * 2 / delta**2, margins.chord * 8 / delta**2])
+        third = made._third_derivative_bound(index, z)
+        for u in np.linspace(-1.0, 1.0, 11):
+            for d in (-bound, 0.0, bound):
+                w = z @ f.M.T + inputs @ np.array([u, d])
+                for j in range(count):
+                    times = delta * (j + np.arange(17) / 16)
+                    states = trajectory(
+                        f, z, np.full(len(z), u), np.full(len(z), d), made.disturbance, times
+                    )
+                    for t, x in zip(times, states, strict=True):
+                        rate = w @ discretise(f.M, f.N[:, None], float(t))[0].T  # e^(M t) w
+                        gradient = 2.0 * x @ terms.H + terms.g
+                        second = 2.0 * np.einsum("na,ab,nb->n", rate, terms.H, rate)
+                        second += np.einsum("na,na->n", gradient, rate @ f.M.T)
+                        assert np.all(np.abs(second) <= C[:, j] + 1e-9), (index, j, u, d)
+                        cubic = 6.0 * np.einsum("na,ab,nb->n", rate, terms.H @ f.M, rate)
+                        cubic += np.einsum("na,na->n", gradient, rate @ (f.M @ f.M).T)
+                        assert np.all(np.abs(cubic) <= third + 1e-9)
