@@ -9,6 +9,9 @@ Four parts, each a list of rows in the one JSON record `--out`:
   four adversarial commands (full lock either way, bang-bang every 0.2 s and 1 s, a quarter
   each), from the tyre-model LCCBF's S_lc ∩ S~ of the car. Rows give the episodes out of the
   lane and the lowest value of each filter's own barrier at an update.
+* `every_instant`: the same axis for the tyre-model LCCBF with ``instants=`` (the
+  every-instant filter of `lanekeep_env.model.linear_every_instant`, instants 2 ms apart),
+  the same groups and starts.
 * `mismatch`: the tyre-model LCCBF designed for dry tyres on a wet car (and the reverse), for
   10 m/s on a car at 12 m/s and for 20 on 24; from the design's own set, then with margins
   (0.02 to 0.7 m) in turn until no episode leaves the lane.
@@ -20,7 +23,7 @@ Four parts, each a list of rows in the one JSON record `--out`:
   the lane, at 20 m/s dry, for `scripts/tyre_filters_figure.py`.
 
     python scripts/tyre_filters.py [--episodes 10000] [--dt 0.01 0.05]
-        [--parts dynamic mismatch cost sets] [--out results/tyre_filters.json]
+        [--parts dynamic every_instant mismatch cost sets] [--out results/tyre_filters.json]
     python scripts/tyre_filters.py --markdown docs/results/tyre_filters.json  # the docs' tables
 """
 
@@ -38,7 +41,7 @@ from agents.reporting.benchmarks import write_record
 from agents.reporting.files import check_out_file, rendered, saved_record
 from lanekeep_env.core import checks
 
-PARTS = ("dynamic", "mismatch", "cost", "sets")
+PARTS = ("dynamic", "every_instant", "mismatch", "cost", "sets")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -77,6 +80,8 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
         run = tyre_filters.Run(args.episodes, args.seed, dt)
         if "dynamic" in args.parts:
             rows += tyre_filters.dynamic_axis(run)
+        if "every_instant" in args.parts:
+            rows += tyre_filters.every_instant_axis(run)
         if "mismatch" in args.parts:
             rows += tyre_filters.mismatch_rows(run)
         if "cost" in args.parts:

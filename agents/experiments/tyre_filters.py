@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from agents.evaluation import Cell, policies, summarize
 from agents.evaluation.engine import run_numpy
 from agents.experiments.adversarial import GROUPS, pooled
+from agents.experiments.every_instant import instants_for
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import LongPeriodWarning
 
@@ -139,6 +140,21 @@ def dynamic_axis(run: Run) -> list[dict[str, Any]]:
         for barrier, model in FILTERS:
             setting = {"V": V, "tyres": tyres, "filter": barrier, "filter_model": model}
             rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting)]
+    return rows
+
+
+INSTANT_SPACING = 0.002
+"""s between the instants of the every-instant rows: 5 a hold at 0.01 s, 25 at 0.05 s."""
+
+
+def every_instant_axis(run: Run) -> list[dict[str, Any]]:
+    """The tyre-model LCCBF with ``instants=`` (`lanekeep_env.model.linear_every_instant`) at
+    every setting of `SETTINGS`: rows of the dynamic axis, beside today's."""
+    count = instants_for(run.dt, INSTANT_SPACING)
+    rows = []
+    for V, tyres in SETTINGS:
+        setting = {"V": V, "tyres": tyres, "filter": "lccbf", "filter_model": "dynamic"}
+        rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting, instants=count)]
     return rows
 
 

@@ -19,8 +19,9 @@ GRID = 121
 
 
 def label(row: dict[str, Any]) -> str:
-    own = " (tyres)" if row.get("filter_model") == "dynamic" else ""
-    return NAMES[row["filter"]] + own
+    if row.get("filter_model") != "dynamic":
+        return NAMES[row["filter"]]
+    return NAMES[row["filter"]] + (" (tyres, every instant)" if row.get("instants") else " (tyres)")
 
 
 def _pair(rows: list[dict[str, Any]]) -> str:
@@ -40,7 +41,7 @@ def dynamic_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
     """Episodes out (nominal / adversarial, of ``episodes`` each) per filter and setting,
     and each tyre-model filter's lowest barrier at an update."""
     filters = list(dict.fromkeys(label(r) for r in rows))
-    own = [f for f in filters if f.endswith("(tyres)")]
+    own = [f for f in filters if "(tyres" in f]
     lines = [
         f"| dt (s) | car | {' | '.join(filters)} | "
         + " | ".join(f"min barrier, {f} (starts in its set)" for f in own)

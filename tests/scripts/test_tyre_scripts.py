@@ -255,3 +255,17 @@ def test_the_tyre_figure_refuses_what_is_not_a_record(tmp_path, content, message
     )
     assert result.returncode != 0 and message in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_tyre_filters_every_instant_rows_keep_every_episode_in(tmp_path):
+    out = tmp_path / "every.json"
+    run_script(
+        "scripts/tyre_filters.py",
+        *("--episodes", 8, "--dt", 0.05, "--parts", "every_instant", "--out", out),
+    )
+    rows = json.loads(out.read_text())["rows"]
+    assert len(rows) == 6 * 2  # every setting of the dynamic axis, both groups
+    assert all(r["part"] == "dynamic" and r["instants"] == 25 for r in rows)
+    assert all(r["violations"] == 0 and r["min_barrier"] >= 0.0 for r in rows)
+    table = run_script("scripts/tyre_filters.py", "--markdown", out).stdout
+    assert "| LCCBF (tyres, every instant) | min barrier, LCCBF (tyres, every instant)" in table
