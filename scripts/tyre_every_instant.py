@@ -3,12 +3,13 @@ beside the every-instant one (``tyres=`` with ``instants=``), from the same stat
 worst-case commands, on the filter's own linear model.
 
 For each control period, ``--states`` states of the tyre LCCBF's set S_lc ∩ S~ (the chassis in
-steady cornering; the every-instant filter asks no margin at the update, so it serves them
-all) are driven for ``--duration`` s by five command patterns (full lock either way,
-bang-bang at 0.2 s and 1 s, uniform random, all beyond the steering limit) through each filter,
-with the instants at most ``--spacing`` s apart. With ``--bound`` the every-instant filter is
-also run given that disturbance bound on the lateral velocity (m/s), the disturbance held over
-each hold at either end of it; with ``--rate``, given that steering-rate limit (rad/s). The
+steady cornering; the every-instant filter asks no margin at the update, and its theorem
+starts anywhere in the set) are driven for ``--duration`` s by five command patterns (full lock
+either way, bang-bang at 0.2 s and 1 s, uniform random, all beyond the steering limit) through
+each filter, with the instants at most ``--spacing`` s apart. With ``--bound`` the
+every-instant filter is also run given that disturbance bound on the lateral velocity (m/s),
+the disturbance held over each hold at either end of it; with ``--rate``, given that
+steering-rate limit (rad/s). The
 lane's barrier h and the filter's own B are checked at 64 instants inside every hold. The
 table gives their minima over every episode, and over the episodes the filter was feasible in
 at every update so far (what the theorem covers; a singular update sends the one-step filter's

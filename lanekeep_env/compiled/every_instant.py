@@ -6,7 +6,9 @@ The numpy path broadcasts over the hold's instants; this loops over them, callin
 elementwise functions at each (`every_instant.admissible`, `every_instant.narrowed`,
 `rate_limit.command_box`, `issf.channel_slope`, `issf.term`, `rate_invariant.set_barrier`),
 and takes the same maxima and minima, which are exact in any order: the two send the same
-commands bit for bit (tested). What the filter fixes per design, `instants_array` lays out in
+commands bit for bit (tested), except beside a tuned ISSf term (`lam > 0`), whose exponential
+is numpy's own on the numpy path and the C library's here (they differ in the last bit).
+What the filter fixes per design, `instants_array` lays out in
 one array of numbers: a header (the slots below), then the rows of `every_instant.Instants`
 over the instants.
 """

@@ -31,7 +31,10 @@ def check_design(who: str, count: object, sampled: bool) -> int:
 def check_tyre_options(who: str, robust: object, preview: object, rate_invariant: object) -> None:
     """A ValueError for what the every-instant filter on the tyre model
     (`lanekeep_env.model.linear_every_instant`) does not take: the ISSf term, a preview and
-    the invariant set, which are built on model (3)."""
+    the invariant set, which are built on model (3); a TypeError for a `rate_invariant` that
+    is not a bool."""
+    if not isinstance(rate_invariant, bool | np.bool_):
+        raise TypeError(f"{who}: rate_invariant={rate_invariant!r}: must be a bool")
     given = {
         "issf_epsilon": robust is not None,
         "preview": preview is not None,

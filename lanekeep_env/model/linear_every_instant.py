@@ -302,7 +302,8 @@ def tyre_every_instant(
     """The every-instant filter of the tyre-model filter on ``barrier``
     (`tyre_lane.tyre_model_filter`), in states ``(y_R, psi, e, v, r)``, with the tyre lane CBF
     (`tyre_lane.lane_cbf_of`) as the lane's barrier and the disturbance of ``gust`` on its
-    channel."""
+    channel; a ValueError where it cannot serve even the lane's centre, the car straight and
+    still (`check_serves_the_centre`)."""
     own = tyre_lane.tyre_model_filter(barrier, p, tyres, u_max, dt)
     lane = tyre_lane.lane_cbf_of(p, tyres, u_max).barrier
     Q = np.zeros((5, 5))
@@ -310,4 +311,18 @@ def tyre_every_instant(
     _, inputs = vehicle.continuous_model(p, tyres, gust.channel)
     lane_in_z = QuadraticBarrier(Q, np.zeros(5), lane.d)
     args = (inputs[:, 1], gust.bound, rate, p, tyre_lane.LAG_INDEX)
-    return LinearEveryInstant(own, lane_in_z, count, *args)
+    made = LinearEveryInstant(own, lane_in_z, count, *args)
+    check_serves_the_centre(made, dt, gust.bound)
+    return made
+
+
+def check_serves_the_centre(made: LinearEveryInstant, dt: float, bound: float) -> None:
+    """A ValueError where the filter has no command at the lane's centre with the car straight
+    and still (``z = 0``): its margins, which grow with the hold between the instants, the
+    disturbance bound and the car's rates, then leave it next to no state."""
+    if made.apply(np.zeros(len(made.own.g)), 0.0)[1].singular:
+        raise ValueError(
+            f"instants={made.count} at dt={dt} with disturbance_bound={bound}: the margins "
+            "between the instants leave the filter no command even at the lane's centre; "
+            "give more instants or a smaller bound"
+        )

@@ -215,6 +215,11 @@ def test_the_design_takes_what_it_proves_and_refuses_the_rest():
         design_filter("lccbf", P, 0.05, 1.0, tyres="dry", instants=25, sampled=False)
     with pytest.raises(ValueError, match="cbf is designed on model \\(3\\) only"):
         design(0.05, 25, "hocbf")
+    for options in ({"count": 1}, {"count": 25, "disturbance_bound": 10.0}):
+        with pytest.raises(ValueError, match="no command even at the lane's centre"):
+            design(0.05, **options)
+    with pytest.raises(TypeError, match="rate_invariant=1: must be a bool"):
+        design(0.05, 25, steer_rate_max=1.0, rate_invariant=1)
 
 
 def test_the_balanced_coordinates_shrink_the_norms_the_margins_read():
@@ -225,7 +230,7 @@ def test_the_balanced_coordinates_shrink_the_norms_the_margins_read():
     np.testing.assert_allclose(np.linalg.eigvals(balanced).real.sum(), np.trace(M))
 
 
-@pytest.mark.parametrize(("dt", "count", "bound"), [(0.05, 10, 0.0), (0.2, 20, 0.3), (0.5, 2, 0.0)])
+@pytest.mark.parametrize(("dt", "count", "bound"), [(0.05, 10, 0.0), (0.2, 40, 0.3)])
 def test_the_curvature_bound_covers_b_second_derivative_inside_each_interval(dt, count, bound):
     """``C_j`` (read back from the margins) against ``B''`` in closed form, ``2 z'^T H z' +
     (2 H z + g)^T M z'``, at 16 times inside each interval, for a grid of held ``(u, d)``; and
@@ -255,3 +260,17 @@ def test_the_curvature_bound_covers_b_second_derivative_inside_each_interval(dt,
                         cubic = 6.0 * np.einsum("na,ab,nb->n", rate, terms.H @ f.M, rate)
                         cubic += np.einsum("na,na->n", gradient, rate @ (f.M @ f.M).T)
                         assert np.all(np.abs(cubic) <= third + 1e-9)
+
+
+def test_one_state_and_a_batch_agree_to_round_off():
+    """One state ``(5,)`` takes the batch's code as a batch of one; numpy's matrix products
+    then sum in another order, so the two agree to round-off, with the same flags."""
+    made = design(0.05, 25, disturbance_bound=0.1, steer_rate_max=2.0)
+    z = own_set(100, 8)
+    u_d = np.random.default_rng(9).uniform(-1.5, 1.5, len(z))
+    h, out = made.apply(z, u_d)
+    for i in range(len(z)):
+        h_one, one = made.apply(z[i], float(u_d[i]))
+        assert isinstance(h_one, float) and isinstance(one.u, float)
+        assert abs(h_one - h[i]) <= 1e-14 and abs(one.u - out.u[i]) <= 1e-13
+        assert (one.active, one.singular) == (out.active[i], out.singular[i])

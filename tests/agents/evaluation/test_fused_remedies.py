@@ -49,7 +49,8 @@ def test_each_remedy_runs_fused_bit_for_bit_as_the_numpy_path(controller, filt, 
 @needs_numba
 def test_a_tuned_issf_term_runs_fused_to_round_off():
     """`lam > 0`: numpy's exponential and the C library's differ in the last bit
-    (tests/compiled/test_every_instant.py), so the episodes agree to round-off."""
+    (tests/compiled/test_every_instant.py); round-off can grow over an episode, and the counts
+    are what the two paths share."""
     kwargs = {"instants": 8, **GUSTS, "issf_epsilon": 0.5, "issf_lambda": 10.0}
     cell = Cell(controller="limit", filter="lccbf", episodes=60, seed=3, **kwargs)
     numpy_stats, fused_stats = statistics_of(cell, "numpy"), statistics_of(cell, "fused")
