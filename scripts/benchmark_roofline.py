@@ -118,7 +118,7 @@ def fused_cell(episodes: int) -> tuple[Any, Any]:
     assert design is not None
     # The very call fused.run makes (lru_cache tells a defaulted argument from a given one).
     kernel = fused_kernel.kernel(
-        type(policy).command, None, design.barrier, True, None, None, False
+        type(policy).command, None, design.barrier, True, None, None, False, False
     )
     return measure, kernel
 
