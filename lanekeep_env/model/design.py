@@ -206,28 +206,11 @@ def design_filter(
         check_rate_invariant(who, rate_invariant, None, 0.0, None, None)
     robust = issf.check_issf(who, issf_epsilon, issf_lambda, channel, instants, gust.bound)
     ahead = check_preview(who, preview, instants, bool(road_curvature), feedforward)
+    rate = None
     if instants is not None:
         instants = every_instant_checks.check_design(who, instants, sampled)
         rate = rate_limit.check_rate(who, barrier, steer_rate_max, instants, own)
-        if tyres is not None:
-            return _tyre_every_instant(
-                who,
-                barrier,
-                own,
-                dt,
-                u_max,
-                tyres,
-                instants,
-                gust,
-                rate,
-                {
-                    "overrides": overrides or {},
-                    "robust": robust,
-                    "ahead": ahead,
-                    "rate_invariant": rate_invariant,
-                    "road_curvature": road_curvature,
-                },
-            )
+    if instants is not None and tyres is None:
         every_instant_checks.check_hold(who, method.value, own, dt, instants, u_max, gust)
         made = FilterDesign(
             barrier,
@@ -246,13 +229,15 @@ def design_filter(
         if ahead is not None:  # what the design knows of the road: its sharpest curvature
             every_instant_checks.check_road_margins(who, made, float(road_curvature), 0.0)
         return made
-    if sampled and barrier == "lccbf":
+    if sampled and barrier == "lccbf" and instants is None:
         _warn_beyond_the_measured_period(who, dt, car, own)
     if tyres is not None:
-        tyres = tyres_of(tyres)
         tyre_lane.check_tyre_design(who, barrier, overrides or {}, road_curvature)
+        if instants is not None:  # the every-instant filter of any linear car, on tyres
+            every_instant_checks.check_tyre_options(who, robust, ahead, rate_invariant)
+        hold, options = dt if sampled else None, (instants, gust, rate)
         try:
-            return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward, tyres)
+            return FilterDesign(barrier, own, hold, u_max, feedforward, tyres_of(tyres), *options)
         except ValueError as error:
             raise ValueError(f"{who} on the tyre model: {error}") from None
     if sampled and not safety.hold(method.value, own, dt).curvature < 0:
@@ -260,29 +245,6 @@ def design_filter(
             f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"
         )
     return FilterDesign(barrier, own, dt if sampled else None, u_max, feedforward)
-
-
-def _tyre_every_instant(
-    who: str,
-    barrier: str,
-    own: Params,
-    dt: float,
-    u_max: float,
-    tyres: Tyres | str | Mapping[str, float],
-    instants: int,
-    gust: gusts.Gust,
-    rate: float | None,
-    beside: dict[str, Any],
-) -> FilterDesign:
-    """The every-instant design on the tyre model: what it refuses (`check_tyre_design`, and
-    the options built on model (3)), then the design, whose construction checks the rest."""
-    tyre_lane.check_tyre_design(who, barrier, beside["overrides"], beside["road_curvature"])
-    checked = (beside["robust"], beside["ahead"], beside["rate_invariant"])
-    every_instant_checks.check_tyre_options(who, *checked)
-    try:
-        return FilterDesign(barrier, own, dt, u_max, "full", tyres_of(tyres), instants, gust, rate)
-    except ValueError as error:
-        raise ValueError(f"{who} on the tyre model: {error}") from None
 
 
 def _own_params(

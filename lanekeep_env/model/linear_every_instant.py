@@ -64,7 +64,12 @@ from lanekeep_env.model.hold_bounds_linear import (
     largest_on_box,
     norm,
 )
-from lanekeep_env.model.linear import Matrix, QuadraticBarrier
+from lanekeep_env.model.linear import (
+    Matrix,
+    QuadraticBarrier,
+    quadratic_gradient,
+    quadratic_value,
+)
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.safety import FilterOutput
 
@@ -261,8 +266,8 @@ class LinearEveryInstant:
     ) -> tuple[Array, Array, NDArray[np.bool_]]:
         """The commands with ``B(z) + tau_1 B'(0) - C_0 tau_1^2 / 2 >= 0``: linear in ``u``."""
         tau = self.own.dt / self.count  # type: ignore[operator]
-        gradient = 2.0 * z @ terms.H + terms.g
-        b_now = np.einsum("na,ab,nb->n", z, terms.H, z) + z @ terms.g + terms.c
+        gradient = quadratic_gradient(terms.H, terms.g, z)
+        b_now = quadratic_value(terms.H, terms.g, terms.c, z)
         worst_gust = np.abs(gradient @ self.disturbance) * self.bound
         a0 = b_now + tau * (np.einsum("na,na->n", gradient, drift) - worst_gust) - taylor
         a1 = tau * (gradient @ self.own.N)
@@ -280,9 +285,8 @@ class LinearEveryInstant:
         grid, out = self.grid, []
         for shift in (self.bound, -self.bound) if self.bound else (0.0,):
             at = free + shift * grid.Gamma_d[1:]
-            pulled = at @ terms.H
-            value = np.sum(pulled * at, axis=-1) + at @ terms.g + terms.c
-            slope = 2.0 * np.sum(pulled * grid.Gamma[1:], axis=-1) + grid.Gamma[1:] @ terms.g
+            value = quadratic_value(terms.H, terms.g, terms.c, at)
+            slope = np.sum(quadratic_gradient(terms.H, terms.g, at) * grid.Gamma[1:], axis=-1)
             with np.errstate(divide="ignore", invalid="ignore"):  # a root at infinity is one
                 below, above, ok = concave_interval(terms.in_u, slope, value - floors)
             out.append((below.max(axis=1), above.min(axis=1), ok.all(axis=1)))
