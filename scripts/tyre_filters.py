@@ -1,6 +1,6 @@
 """The filters designed on the tyre model, on the dynamic car: measured beside today's.
 
-Four parts, each a list of rows in the one JSON record `--out`:
+The parts, rows in the one JSON record `--out` (`sets` beside them):
 
 * `dynamic`: the robustness map's dynamic axis (10, 20 and 30 m/s, dry and wet tyres) at each
   `--dt`, for CBF, LCCBF, BSCBF and HOCBF designed on model (3) and for LCCBF and BSCBF
@@ -12,6 +12,10 @@ Four parts, each a list of rows in the one JSON record `--out`:
 * `every_instant`: the same axis for the tyre-model LCCBF with ``instants=`` (the
   every-instant filter of `lanekeep_env.model.linear_every_instant`, instants 2 ms apart),
   the same groups and starts.
+* `remedies`: the robustness map's gust (0.1 to 1 m/s) and rate (2 to 0.5 rad/s) axes on the
+  dynamic car at 20 m/s, dry: the tyre-model LCCBF of today beside the every-instant one given
+  the gusts' bound or the car's rate, the same groups and starts. Rows add the lowest barrier
+  up to each episode's first singular update (what the theorem covers).
 * `mismatch`: the tyre-model LCCBF designed for dry tyres on a wet car (and the reverse), for
   10 m/s on a car at 12 m/s and for 20 on 24; from the design's own set, then with margins
   (0.02 to 0.7 m) in turn until no episode leaves the lane.
@@ -23,7 +27,8 @@ Four parts, each a list of rows in the one JSON record `--out`:
   the lane, at 20 m/s dry, for `scripts/tyre_filters_figure.py`.
 
     python scripts/tyre_filters.py [--episodes 10000] [--dt 0.01 0.05]
-        [--parts dynamic every_instant mismatch cost sets] [--out results/tyre_filters.json]
+        [--parts dynamic every_instant remedies mismatch cost sets]
+        [--out results/tyre_filters.json]
     python scripts/tyre_filters.py --markdown docs/results/tyre_filters.json  # the docs' tables
 """
 
@@ -41,7 +46,7 @@ from agents.reporting.benchmarks import write_record
 from agents.reporting.files import check_out_file, rendered, saved_record
 from lanekeep_env.core import checks
 
-PARTS = ("dynamic", "every_instant", "mismatch", "cost", "sets")
+PARTS = ("dynamic", "every_instant", "remedies", "mismatch", "cost", "sets")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -82,6 +87,8 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
             rows += tyre_filters.dynamic_axis(run)
         if "every_instant" in args.parts:
             rows += tyre_filters.every_instant_axis(run)
+        if "remedies" in args.parts:
+            rows += tyre_filters.remedy_rows(run)
         if "mismatch" in args.parts:
             rows += tyre_filters.mismatch_rows(run)
         if "cost" in args.parts:

@@ -22,6 +22,7 @@ from agents.evaluation import Cell, policies, summarize
 from agents.evaluation.engine import run_numpy
 from agents.experiments.adversarial import GROUPS, pooled
 from agents.experiments.every_instant import instants_for
+from agents.experiments.robustness import price
 from lanekeep_env.model import lane
 from lanekeep_env.model.design import LongPeriodWarning
 
@@ -78,14 +79,24 @@ class BarrierMinimum:
 
     def __init__(self) -> None:
         self.value = np.inf
+        self.feasible = np.inf
         self.own: NDArray[np.bool_] | None = None
+        self.certified: NDArray[np.bool_] | None = None
 
     def __call__(self, info: dict[str, Any], running: NDArray[np.bool_]) -> None:
         if self.own is None:
             self.own = np.asarray(info["barrier"]) >= 0.0
+            self.certified = self.own.copy()
+        assert self.certified is not None
         at = running & info.get("_barrier", running) & self.own
         if at.any():
             self.value = min(self.value, float(np.min(info["barrier"][at])))
+        # `feasible`: what the every-instant theorem covers, the updates up to and including
+        # an episode's first singular one (its state was reached under certified commands).
+        at &= self.certified
+        if at.any():
+            self.feasible = min(self.feasible, float(np.min(info["barrier"][at])))
+        self.certified &= ~(running & np.asarray(info.get("singular", False), dtype=bool))
 
 
 def quiet(cell_of: Any, /, *args: Any, **kwargs: Any) -> Any:
@@ -103,8 +114,11 @@ def measured(cell: Cell) -> dict[str, Any]:
     policy, starts = policies.cell_policy(cell), start_states(cell)
     stats = quiet(run_numpy, cell=cell, policy=policy, states=starts, watch=watch)
     own = 0 if watch.own is None else int(watch.own.sum())
-    lowest = None if np.isinf(watch.value) else watch.value  # None: no start in its own set
-    return {**summarize(cell, stats), "min_barrier": lowest, "starts_in_own_set": own}
+    lows = {
+        "min_barrier": None if np.isinf(watch.value) else watch.value,  # None: no own start
+        "min_barrier_feasible": None if np.isinf(watch.feasible) else watch.feasible,
+    }
+    return {**summarize(cell, stats), **lows, "starts_in_own_set": own}
 
 
 def group_rows(run: Run, **kwargs: Any) -> list[dict[str, Any]]:
@@ -125,9 +139,10 @@ def group_rows(run: Run, **kwargs: Any) -> list[dict[str, Any]]:
             )
             for c in controllers
         ]
-        pooled_row = pooled(summaries)
-        lows = [s["min_barrier"] for s in summaries if s["min_barrier"] is not None]
-        pooled_row["min_barrier"] = min(lows) if lows else None
+        pooled_row = {**pooled(summaries), **price(summaries[0])}
+        for key in ("min_barrier", "min_barrier_feasible"):
+            lows = [s[key] for s in summaries if s[key] is not None]
+            pooled_row[key] = min(lows) if lows else None
         pooled_row["starts_in_own_set"] = sum(s["starts_in_own_set"] for s in summaries)
         rows.append({"group": group, "dt": run.dt, **kwargs, **pooled_row})
     return rows
@@ -155,6 +170,30 @@ def every_instant_axis(run: Run) -> list[dict[str, Any]]:
     for V, tyres in SETTINGS:
         setting = {"V": V, "tyres": tyres, "filter": "lccbf", "filter_model": "dynamic"}
         rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting, instants=count)]
+    return rows
+
+
+REMEDY_CAR = {"V": 20.0, "tyres": "dry", "filter": "lccbf", "filter_model": "dynamic"}
+"""The car of the remedies' rows: the dynamic axis's 20 m/s on dry tyres, its own filter."""
+REMEDY_AXES: dict[str, list[tuple[dict[str, Any], dict[str, Any]]]] = {
+    "disturbance": [({"disturbance": D}, {"disturbance_bound": D}) for D in (0.1, 0.2, 0.5, 1.0)],
+    "rate": [({"steer_rate_max": r}, {"filter_steer_rate_max": r}) for r in (2.0, 1.0, 0.5)],
+}
+"""The map's gust (m/s) and rate (rad/s) axes on the dynamic car: per setting, the car's
+`Cell` arguments and the remedy's, which the every-instant filter takes with ``instants=``."""
+
+
+def remedy_rows(run: Run) -> list[dict[str, Any]]:
+    """The tyre-model LCCBF on the dynamic car along `REMEDY_AXES`: today's filter, then the
+    every-instant one given the gusts' bound or the car's rate (instants `INSTANT_SPACING`
+    apart), from the same starts."""
+    count = instants_for(run.dt, INSTANT_SPACING)
+    rows = []
+    for axis, settings in REMEDY_AXES.items():
+        for car, remedy in settings:
+            for name, own in (("today", {}), ("remedy", {**remedy, "instants": count})):
+                for r in group_rows(run, **REMEDY_CAR, **car, **own):
+                    rows.append({"part": "remedies", "axis": axis, "remedy": name, **r})
     return rows
 
 

@@ -92,14 +92,56 @@ def cost_table(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _setting(row: dict[str, Any]) -> str:
+    if row["axis"] == "disturbance":
+        return f"gusts {row['disturbance']:g} m/s"
+    return f"rate {row['steer_rate_max']:g} rad/s"
+
+
+def _remedy_cells(rows: list[dict[str, Any]]) -> str:
+    """Out and singular episodes (nominal / adversarial), the lowest barrier at an update up
+    to the first singular one, and the nominal group's price."""
+    by = {r["group"]: r for r in rows}
+    nominal, adversarial = by["linear"], by["adversarial"]
+    lows = [r["min_barrier_feasible"] for r in rows if r["min_barrier_feasible"] is not None]
+    low = f"{min(lows):+.1e}" if lows else "-"
+    return (
+        f"{_pair(rows)} | {nominal['singular']} / {adversarial['singular']} | {low} | "
+        f"{nominal['active']:.1%} | {nominal['tracking']:.4f} | {nominal['mean_delta_deg']:.3f}"
+    )
+
+
+def remedies_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
+    """Per setting of the gust and rate axes, today's tyre-model LCCBF and the every-instant
+    one given the bound or the rate."""
+    columns = "out | singular | min barrier, feasible | active | tracking (m) | abs(δ) (deg)"
+    lines = [
+        f"| dt (s) | setting | today: {columns} | remedy: {columns} |",
+        "| --- " * 14 + "|",
+    ]
+    for dt, setting in dict.fromkeys((r["dt"], _setting(r)) for r in rows):
+        at = [r for r in rows if (r["dt"], _setting(r)) == (dt, setting)]
+        cells = [_remedy_cells([r for r in at if r["remedy"] == n]) for n in ("today", "remedy")]
+        lines.append(f"| {dt:g} | {setting} | " + " | ".join(cells) + " |")
+    return [
+        f"Episodes out and singular of {episodes:,} (nominal / adversarial); the price is the "
+        "nominal controller's:",
+        "",
+        *lines,
+    ]
+
+
 def markdown(record: dict[str, Any]) -> str:
     rows = record["rows"]
     parts = {
-        part: [r for r in rows if r["part"] == part] for part in ("dynamic", "mismatch", "cost")
+        part: [r for r in rows if r["part"] == part]
+        for part in ("dynamic", "remedies", "mismatch", "cost")
     }
     text: list[str] = []
     if parts["dynamic"]:
         text += [*dynamic_table(parts["dynamic"], record["episodes"]), ""]
+    if parts["remedies"]:
+        text += [*remedies_table(parts["remedies"], record["episodes"]), ""]
     if parts["mismatch"]:
         text += [*mismatch_table(parts["mismatch"]), ""]
     if parts["cost"]:
