@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -175,23 +176,38 @@ def every_instant_axis(run: Run) -> list[dict[str, Any]]:
 
 REMEDY_CAR = {"V": 20.0, "tyres": "dry", "filter": "lccbf", "filter_model": "dynamic"}
 """The car of the remedies' rows: the dynamic axis's 20 m/s on dry tyres, its own filter."""
-REMEDY_AXES: dict[str, list[tuple[dict[str, Any], dict[str, Any]]]] = {
-    "disturbance": [({"disturbance": D}, {"disturbance_bound": D}) for D in (0.1, 0.2, 0.5, 1.0)],
-    "rate": [({"steer_rate_max": r}, {"filter_steer_rate_max": r}) for r in (2.0, 1.0, 0.5)],
+ISSF_EPSILON = 0.3
+"""The input-to-state-safe term's `eps_0` (s/m^2) on the dynamic car: of 0.01, 0.1, 0.3, 1, 3
+and 10, tried on 40 episodes a group at gusts of 0.2 and 0.5 m/s (dt = 0.01 s), the only one
+with no episode singular at both (0.01 and 0.1 raise the floor beyond reach, 1 and more leave
+the car too little room). Model (3)'s is 0.1 (`agents.experiments.remedies.ISSF_EPSILON`)."""
+REMEDY_AXES: dict[str, list[dict[str, Any]]] = {
+    "disturbance": [{"disturbance": D} for D in (0.1, 0.2, 0.5, 1.0)],
+    "rate": [{"steer_rate_max": r} for r in (2.0, 1.0, 0.5)],
 }
-"""The map's gust (m/s) and rate (rad/s) axes on the dynamic car: per setting, the car's
-`Cell` arguments and the remedy's, which the every-instant filter takes with ``instants=``."""
+"""The map's gust (m/s) and rate (rad/s) axes on the dynamic car: the car's `Cell` arguments."""
+REMEDIES: dict[str, list[tuple[str, Callable[[dict[str, Any]], dict[str, Any]]]]] = {
+    "disturbance": [
+        ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}),
+        ("ISSf", lambda car: {"issf_epsilon": ISSF_EPSILON}),
+    ],
+    "rate": [("rate-aware", lambda car: {"filter_steer_rate_max": car["steer_rate_max"]})],
+}
+"""Each axis's remedies: a label, and the every-instant filter's options (beside
+``instants=``) at a setting's car."""
 
 
 def remedy_rows(run: Run) -> list[dict[str, Any]]:
-    """The tyre-model LCCBF on the dynamic car along `REMEDY_AXES`: today's filter, then the
-    every-instant one given the gusts' bound or the car's rate (instants `INSTANT_SPACING`
-    apart), from the same starts."""
+    """The tyre-model LCCBF on the dynamic car along `REMEDY_AXES`: today's filter, then each
+    of `REMEDIES` (the every-instant filter, instants `INSTANT_SPACING` apart), from the same
+    starts."""
     count = instants_for(run.dt, INSTANT_SPACING)
     rows = []
-    for axis, settings in REMEDY_AXES.items():
-        for car, remedy in settings:
-            for name, own in (("today", {}), ("remedy", {**remedy, "instants": count})):
+    for axis, cars in REMEDY_AXES.items():
+        for car in cars:
+            remedies = [("today", {})]
+            remedies += [(name, {**of(car), "instants": count}) for name, of in REMEDIES[axis]]
+            for name, own in remedies:
                 for r in group_rows(run, **REMEDY_CAR, **car, **own):
                     rows.append({"part": "remedies", "axis": axis, "remedy": name, **r})
     return rows

@@ -124,7 +124,7 @@ def design_filter(
             ([every_instant][lanekeep_env.model.every_instant]): sampled filters on model (3);
             on a curved road with `preview`; with `tyres`, LCCBF and BSCBF on the tyre model
             ([linear_every_instant][lanekeep_env.model.linear_every_instant]), beside
-            `disturbance_bound` and `steer_rate_max` only.
+            `disturbance_bound`, `steer_rate_max` and `issf_epsilon` only.
         disturbance_bound: the largest disturbance the every-instant filter is to withstand,
             m/s on the lateral velocity, rad/s on the yaw rate, held over each hold; 0 (default)
             for none. With `instants`, for LCCBF and the lag-free CBF
@@ -137,7 +137,8 @@ def design_filter(
         issf_epsilon: None (default), or `eps_0` of the tunable input-to-state-safe term for a
             disturbance of unknown bound on `disturbance_channel`, in `[1e-6, 1e6]` (s/m^2 on
             the lateral velocity, s on the yaw rate); with `instants`, not beside a
-            `disturbance_bound` ([issf][lanekeep_env.model.issf]).
+            `disturbance_bound` ([issf][lanekeep_env.model.issf]); with `tyres`, for LCCBF
+            and BSCBF.
         issf_lambda: `lam >= 0` of `eps(B) = eps_0 exp(lam B)`; 0 (default): constant.
         preview: None (default), or how far ahead the every-instant filter previews the
             road's curvature, s in `(0, 10]`: needed by `instants` on a curved road, and only
@@ -160,7 +161,7 @@ def design_filter(
             take, or a car it cannot serve (see
             [check_tyre_design][lanekeep_env.model.tyre_lane.check_tyre_design]); `instants`
             out of its range, or beside `sampled=False`, or on a curved road without
-            `preview`, or with `tyres` beside `issf_epsilon`, `preview` or `rate_invariant`;
+            `preview`, or with `tyres` beside `preview` or `rate_invariant`;
             a `preview` out of its range, without `instants` or on a straight road; a
             `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier; a
             `steer_rate_max` out of its range, without `instants` or for the lag-free CBF;
@@ -234,8 +235,8 @@ def design_filter(
     if tyres is not None:
         tyre_lane.check_tyre_design(who, barrier, overrides or {}, road_curvature)
         if instants is not None:  # the every-instant filter of any linear car, on tyres
-            every_instant_checks.check_tyre_options(who, robust, ahead, rate_invariant)
-        hold, options = dt if sampled else None, (instants, gust, rate)
+            every_instant_checks.check_tyre_options(who, ahead, rate_invariant)
+        hold, options = dt if sampled else None, (instants, gust, rate, robust)
         try:
             return FilterDesign(barrier, own, hold, u_max, feedforward, tyres_of(tyres), *options)
         except ValueError as error:

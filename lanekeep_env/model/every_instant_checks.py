@@ -28,23 +28,22 @@ def check_design(who: str, count: object, sampled: bool) -> int:
     return count
 
 
-def check_tyre_options(who: str, robust: object, preview: object, rate_invariant: object) -> None:
+def check_tyre_options(who: str, preview: object, rate_invariant: object) -> None:
     """A ValueError for what the every-instant filter on the tyre model
-    (`lanekeep_env.model.linear_every_instant`) does not take: the ISSf term, a preview and
-    the invariant set, which are built on model (3); a TypeError for a `rate_invariant` that
-    is not a bool."""
+    (`lanekeep_env.model.linear_every_instant`) does not take: a preview and the invariant
+    set, which are built on model (3); a TypeError for a `rate_invariant` that is not a
+    bool."""
     if not isinstance(rate_invariant, bool | np.bool_):
         raise TypeError(f"{who}: rate_invariant={rate_invariant!r}: must be a bool")
     given = {
-        "issf_epsilon": robust is not None,
         "preview": preview is not None,
         "rate_invariant": rate_invariant is True or rate_invariant is np.True_,
     }
     named = [name for name, on in given.items() if on]
     if named:
         raise ValueError(
-            f"{who}: instants= on the tyre model takes disturbance_bound and steer_rate_max, "
-            f"not {', '.join(named)}, which are built on model (3)"
+            f"{who}: instants= on the tyre model takes disturbance_bound, steer_rate_max and "
+            f"issf_epsilon, not {', '.join(named)}, which are built on model (3)"
         )
 
 

@@ -151,7 +151,8 @@ class FilterDesign:
             args = (self.barrier, self.params, self.tyres, self.u_max, self.hold)
             linear = tyre_lane.tyre_model_filter(*args)
             if self.instants is not None:
-                options = (float(self.hold), self.instants, self.gust, self.rate)  # type: ignore[arg-type]
+                hold = float(self.hold)  # type: ignore[arg-type]  # check_design: sampled
+                options = (hold, self.instants, self.gust, self.rate, self.issf)
                 instants = tyre_every_instant(*args[:4], *options)
         object.__setattr__(self, "linear", linear)
         object.__setattr__(self, "linear_instants", instants)
@@ -163,7 +164,7 @@ class FilterDesign:
         if self.instants is not None:
             every_instant_checks.check_design(who, self.instants, self.sampled)
             if self.tyres is not None:
-                beside = (self.issf, self.preview, self.rate_invariant)
+                beside = (self.preview, self.rate_invariant)
                 every_instant_checks.check_tyre_options(who, *beside)
         if self.instants is not None or self.preview is not None:  # a straight road's has none
             curved = self.preview is not None

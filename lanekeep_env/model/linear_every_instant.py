@@ -42,6 +42,12 @@ the lagged steering (`rate_limit.command_box`), so the lagged steering never tur
 ``r``, the motor's limit never binds, and the theorem holds on the rate-limited car too.
 Nothing proves feasibility: where no admissible command meets every condition the filter sends
 the one-step sampled filter's command and reports ``singular``.
+
+**The input-to-state-safe term** (`issf`, for a disturbance whose bound the filter is not
+given), as on model (3): the own barrier's floor at ``tau_j`` rises by
+``(1 - exp(-gamma tau_j)) / gamma * (grad B(z) . E)^2 / eps(B(z))``, the term held over the
+hold. What it keeps under gusts is measured (``scripts/tyre_filters.py --parts remedies``),
+not proven.
 """
 
 from __future__ import annotations
@@ -54,7 +60,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lanekeep_env.core.linalg import discretise
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import rate_limit, tyre_lane, vehicle
+from lanekeep_env.model import issf, rate_limit, tyre_lane, vehicle
 from lanekeep_env.model.every_instant import concave_interval
 from lanekeep_env.model.gusts import Gust
 from lanekeep_env.model.hold_bounds_linear import (
@@ -64,6 +70,7 @@ from lanekeep_env.model.hold_bounds_linear import (
     largest_on_box,
     norm,
 )
+from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear import (
     Matrix,
     QuadraticBarrier,
@@ -125,7 +132,8 @@ class LinearEveryInstant:
     command is the fallback) and of the lane's barrier ``lane`` in the same states, at
     ``count`` instants of the hold, under a disturbance of bound ``bound`` along the column
     ``disturbance`` (``E``), within the steering-rate box of ``rate`` (rad/s, on the lag state
-    ``lag_index``, with the lag of ``params``; None: none)."""
+    ``lag_index``, with the lag of ``params``; None: none), with the input-to-state-safe term
+    ``robust`` on that column (None: none)."""
 
     own: QuadraticFilter
     lane: QuadraticBarrier
@@ -135,6 +143,7 @@ class LinearEveryInstant:
     rate: float | None
     params: Params
     lag_index: int
+    robust: Issf | None = None
     grid: Grid = field(init=False, repr=False)
     barriers: tuple[Curvatures, Curvatures] = field(init=False, repr=False)
     third: ThirdBound = field(init=False, repr=False)
@@ -227,11 +236,23 @@ class LinearEveryInstant:
             floors = margins.floors
             if index == 0:  # the own barrier decays towards its margin from where it is
                 floors = floors + grid.decay[1:] * np.maximum(b_now[:, None] - floors, 0.0)
+                floors = floors + self._issf_rise(z, b_now)
             first = self._first_interval(terms, z, drift, margins.taylor)
             for below, above, ok in (first, *self._at_instants(terms, free, floors)):
                 low, high = np.maximum(low, below), np.minimum(high, above)
                 feasible &= ok
         return low, high, feasible
+
+    def _issf_rise(self, z: Array, b_now: Array) -> Array | float:
+        """How far the input-to-state-safe term raises the own barrier's floor at each instant
+        ``(N, count)``: ``(1 - exp(-gamma tau_j)) / gamma * (grad B . E)^2 / eps(B)``; 0
+        without it."""
+        if self.robust is None:
+            return 0.0
+        f = self.own
+        slope = quadratic_gradient(f.H, f.g, z) @ self.disturbance
+        rate = issf.term(slope, b_now, self.robust.epsilon, self.robust.lam)
+        return (1.0 - self.grid.decay[1:]) / f.gamma * rate[:, None]
 
     def margins(self, terms: Curvatures, z: Array) -> Margins:
         """The barrier's `Margins` at the states ``(N, n)`` (see the module)."""
@@ -302,19 +323,22 @@ def tyre_every_instant(
     count: int,
     gust: Gust,
     rate: float | None,
+    robust: Issf | None = None,
 ) -> LinearEveryInstant:
     """The every-instant filter of the tyre-model filter on ``barrier``
     (`tyre_lane.tyre_model_filter`), in states ``(y_R, psi, e, v, r)``, with the tyre lane CBF
     (`tyre_lane.lane_cbf_of`) as the lane's barrier and the disturbance of ``gust`` on its
-    channel; a ValueError where it cannot serve even the lane's centre, the car straight and
+    channel, or the input-to-state-safe term ``robust`` on its own (a design has one or the
+    other); a ValueError where it cannot serve even the lane's centre, the car straight and
     still (`check_serves_the_centre`)."""
     own = tyre_lane.tyre_model_filter(barrier, p, tyres, u_max, dt)
     lane = tyre_lane.lane_cbf_of(p, tyres, u_max).barrier
     Q = np.zeros((5, 5))
     Q[np.ix_(tyre_lane.CHASSIS, tyre_lane.CHASSIS)] = lane.Q
-    _, inputs = vehicle.continuous_model(p, tyres, gust.channel)
+    channel = gust.channel if robust is None else robust.channel
+    _, inputs = vehicle.continuous_model(p, tyres, channel)
     lane_in_z = QuadraticBarrier(Q, np.zeros(5), lane.d)
-    args = (inputs[:, 1], gust.bound, rate, p, tyre_lane.LAG_INDEX)
+    args = (inputs[:, 1], gust.bound, rate, p, tyre_lane.LAG_INDEX, robust)
     made = LinearEveryInstant(own, lane_in_z, count, *args)
     check_serves_the_centre(made, dt, gust.bound)
     return made

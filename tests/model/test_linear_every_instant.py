@@ -97,11 +97,19 @@ def test_the_margins_bound_every_trajectory_between_the_instants(dt, count, boun
                 assert np.all(margins.floors[:, j] >= margin)  # at tau_(j+1)
 
 
-def test_the_command_is_the_nearest_one_meeting_every_condition():
+@pytest.mark.parametrize(
+    "options",
+    [{"steer_rate_max": 1.5}, {"issf_epsilon": 0.05, "issf_lambda": 20.0}],
+    ids=["rate box", "ISSf term"],
+)
+def test_the_command_is_the_nearest_one_meeting_every_condition(options):
     """Brute force: a dense grid of u, each condition of the module evaluated on exact states;
     half the states a hair inside the own barrier's boundary, where the first interval's
-    condition is the one that binds."""
-    made = design(0.05, 10, steer_rate_max=1.5).linear_instants
+    condition is the one that binds. With the ISSf term, the own floor rises by the term of
+    `issf`'s docstring, written out here."""
+    made = design(0.05, 10, **options).linear_instants
+    rate = options.get("steer_rate_max", np.inf)
+    epsilon, lam = options.get("issf_epsilon"), options.get("issf_lambda", 0.0)
     f, z = made.own, own_set(40, 3)
     reach = np.sqrt(-f.c / np.einsum("na,ab,nb->n", z, f.H, z))  # B(t z) = c + t^2 z'Hz, g = 0
     z = np.concatenate([z, z[:20] * (reach[:20] * (1.0 - 1e-4))[:, None]])
@@ -111,12 +119,16 @@ def test_the_command_is_the_nearest_one_meeting_every_condition():
     times = f.dt * np.arange(1, made.count + 1) / made.count
     b_now = f.value(z)
     for i in np.flatnonzero(~out.singular):
-        ok = np.abs(grid - z[i, 2]) <= P.xi * 1.5  # the rate box
+        ok = np.abs(grid - z[i, 2]) <= P.xi * rate  # the rate box
         for index, terms in enumerate(made.barriers):
             m = made.margins(terms, z[i : i + 1])
             floors = m.floors[0]
             if index == 0:  # the own barrier's floor decays towards its margin
                 floors = floors + made.grid.decay[1:] * np.maximum(b_now[i] - floors, 0.0)
+                if epsilon is not None:  # (1 - e^(-gamma tau)) / gamma (dB/dz . E)^2 / eps(B)
+                    slope = (2.0 * z[i] @ f.H + f.g) @ made.disturbance
+                    held = (1.0 - np.exp(-f.gamma * times)) / f.gamma
+                    floors = floors + held * slope**2 / (epsilon * np.exp(lam * b_now[i]))
             states = trajectory(
                 f, np.repeat(z[i : i + 1], len(grid), 0), grid, 0 * grid, made.disturbance, times
             )
@@ -204,13 +216,16 @@ def test_the_design_takes_what_it_proves_and_refuses_the_rest():
     made = design(0.05, 25, disturbance_bound=0.2, steer_rate_max=1.0)
     assert made.linear_instants is not None and made.linear_instants.bound == 0.2
     assert from_json(to_json(made)) == made
+    robust = design(0.05, 25, "bscbf", issf_epsilon=0.1, disturbance_channel="yaw_rate")
+    assert robust.linear_instants is not None and robust.linear_instants.robust == robust.issf
+    _, inputs = vehicle.continuous_model(P, TYRES, "yaw_rate")  # the term's channel, no bound
+    assert np.array_equal(robust.linear_instants.disturbance, inputs[:, 1])
+    assert robust.linear_instants.bound == 0.0 and from_json(to_json(robust)) == robust
     assert design_filter("lccbf", P, 0.05, 1.0, tyres="dry").linear_instants is None
-    for option, name in [
-        ({"issf_epsilon": 0.1}, "issf_epsilon"),
-        ({"rate_invariant": True, "steer_rate_max": 1.0}, "rate_invariant"),
-    ]:
-        with pytest.raises(ValueError, match=f"on the tyre model takes .*not {name}"):
-            design(0.05, 25, **option)
+    with pytest.raises(ValueError, match=r"on the tyre model takes .*not rate_invariant"):
+        design(0.05, 25, rate_invariant=True, steer_rate_max=1.0)
+    with pytest.raises(ValueError, match="give one or the other"):
+        design(0.05, 25, issf_epsilon=0.1, disturbance_bound=0.2)
     with pytest.raises(ValueError, match="does not take sampled=False"):
         design_filter("lccbf", P, 0.05, 1.0, tyres="dry", instants=25, sampled=False)
     with pytest.raises(ValueError, match="cbf is designed on model \\(3\\) only"):

@@ -26,22 +26,32 @@ def test_the_feasible_minimum_stops_at_each_episode_first_singular_update():
 def test_the_remedy_rows_run_today_and_the_every_instant_filter_from_the_same_starts(
     monkeypatch,
 ):
-    axes = {
-        "disturbance": [({"disturbance": 0.2}, {"disturbance_bound": 0.2})],
-        "rate": [({"steer_rate_max": 1.0}, {"filter_steer_rate_max": 1.0})],
-    }
+    axes = {"disturbance": [{"disturbance": 0.2}], "rate": [{"steer_rate_max": 1.0}]}
     monkeypatch.setattr(tyre_filters, "REMEDY_AXES", axes)
     rows = tyre_filters.remedy_rows(Run(episodes=8, seed=0, dt=0.05))
-    assert len(rows) == 2 * 2 * 2  # settings x (today, remedy) x groups
-    remedies = [r for r in rows if r["remedy"] == "remedy"]
+    assert len(rows) == (3 + 2) * 2  # (today, bound given, ISSf; today, rate-aware) x groups
+    names = {(r["axis"], r["remedy"]) for r in rows}
+    assert names == {
+        ("disturbance", "today"),
+        ("disturbance", "bound given"),
+        ("disturbance", "ISSf"),
+        ("rate", "today"),
+        ("rate", "rate-aware"),
+    }
+    remedies = [r for r in rows if r["remedy"] != "today"]
     assert all(r["instants"] == 25 for r in remedies)
-    assert {r.get("disturbance_bound") for r in remedies} == {0.2, None}
-    assert {r.get("filter_steer_rate_max") for r in remedies} == {1.0, None}
     assert all("instants" not in r for r in rows if r["remedy"] == "today")
-    for row in remedies:  # the every-instant theorem, up to the first singular update
-        assert row["min_barrier_feasible"] is None or row["min_barrier_feasible"] >= 0.0
+    given = {r["remedy"]: r for r in remedies if r["group"] == "linear"}
+    assert given["bound given"]["disturbance_bound"] == 0.2 and given["bound given"]["V"] == 20.0
+    assert given["ISSf"]["issf_epsilon"] == tyre_filters.ISSF_EPSILON
+    assert given["rate-aware"]["filter_steer_rate_max"] == 1.0
+    for row in rows:
+        if row["remedy"] in ("bound given", "rate-aware"):  # the theorem, up to singular
+            assert row["min_barrier_feasible"] is None or row["min_barrier_feasible"] >= 0.0
     starts = {(r["axis"], r["group"], r["starts_in_own_set"]) for r in rows}
-    assert len(starts) == 2 * 2  # today's filter and the remedy share their starts
+    assert len(starts) == 2 * 2  # every filter of a setting from the same starts
     table = tyre_tables.remedies_table(rows, 8)
-    assert "| 0.05 | gusts 0.2 m/s |" in table[-2] and "| 0.05 | rate 1 rad/s |" in table[-1]
-    assert table[2].count("min barrier, feasible") == 2
+    assert sum(line.startswith("| 0.05 | gusts 0.2 m/s |") for line in table) == 1
+    assert sum(line.startswith("| 0.05 | rate 1 rad/s |") for line in table) == 1
+    headers = [line for line in table if line.startswith("| dt (s)")]
+    assert [h.count("min barrier, feasible") for h in headers] == [3, 2]
