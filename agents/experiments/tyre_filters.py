@@ -205,7 +205,7 @@ def remedy_rows(run: Run) -> list[dict[str, Any]]:
     rows = []
     for axis, cars in REMEDY_AXES.items():
         for car in cars:
-            remedies = [("today", {})]
+            remedies: list[tuple[str, dict[str, Any]]] = [("today", {})]
             remedies += [(name, {**of(car), "instants": count}) for name, of in REMEDIES[axis]]
             for name, own in remedies:
                 for r in group_rows(run, **REMEDY_CAR, **car, **own):

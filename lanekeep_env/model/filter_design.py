@@ -27,11 +27,12 @@ from lanekeep_env.model import (
     tyre_lane,
 )
 from lanekeep_env.model.issf import Issf
-from lanekeep_env.model.linear_every_instant import LinearEveryInstant, tyre_every_instant
+from lanekeep_env.model.linear_every_instant import LinearEveryInstant
 from lanekeep_env.model.linear_filter import QuadraticFilter
 from lanekeep_env.model.preview import RoadAhead, ahead_on, check_preview
 from lanekeep_env.model.rate_invariant import InvariantSet, check_rate_invariant
 from lanekeep_env.model.rate_invariant import invariant_set as build_invariant_set
+from lanekeep_env.model.tyre_instants import tyre_every_instant
 from lanekeep_env.model.vehicle import Tyres
 
 
@@ -152,8 +153,9 @@ class FilterDesign:
             linear = tyre_lane.tyre_model_filter(*args)
             if self.instants is not None:
                 hold = float(self.hold)  # type: ignore[arg-type]  # check_design: sampled
-                options = (hold, self.instants, self.gust, self.rate, self.issf)
-                instants = tyre_every_instant(*args[:4], *options)
+                car = (self.barrier, self.params, self.tyres, self.u_max)
+                options = (self.instants, self.gust, self.rate, self.issf)
+                instants = tyre_every_instant(*car, hold, *options)
         object.__setattr__(self, "linear", linear)
         object.__setattr__(self, "linear_instants", instants)
 
