@@ -14,8 +14,10 @@ The parts, rows in the one JSON record `--out` (`sets` beside them):
   the same groups and starts.
 * `remedies`: the robustness map's gust (0.1 to 1 m/s) and rate (2 to 0.5 rad/s) axes on the
   dynamic car at 20 m/s, dry: the tyre-model LCCBF of today beside the every-instant one given
-  the gusts' bound or the car's rate, the same groups and starts. Rows add the lowest barrier
-  up to each episode's first singular update (what the theorem covers).
+  the gusts' bound, with the input-to-state-safe term (not given the bound) or given the car's
+  rate, the same groups and starts. Rows add the lowest barrier at an update up to each
+  episode's first singular one: for the bound and the rate, what the every-instant theorem
+  covers.
 * `mismatch`: the tyre-model LCCBF designed for dry tyres on a wet car (and the reverse), for
   10 m/s on a car at 12 m/s and for 20 on 24; from the design's own set, then with margins
   (0.02 to 0.7 m) in turn until no episode leaves the lane.

@@ -278,7 +278,9 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             self._warned_singular = True
             warnings.warn(
                 f"{type(self).__name__}: no command within the steering limit meets the CBF "
-                f"condition at state {self.car.state.tolist()}; sending the saturated command",
+                f"condition at state {self.car.state.tolist()}; sending the filter's fallback "
+                "(the saturated command; with instants=, the one-step filter's), and "
+                "info['singular'] is True",
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -168,7 +168,8 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             warnings.warn(
                 f"{type(self).__name__}: no command within the steering limit meets the CBF "
                 f"condition (env {first}, state {self.car.state[first].tolist()}); "
-                "sending the saturated command",
+                "sending the filter's fallback (the saturated command; with instants=, the "
+                "one-step filter's), and info['singular'] is True there",
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -76,7 +76,9 @@ def start_states(cell: Cell) -> NDArray[np.float64]:
 class BarrierMinimum:
     """The lowest value of the filter's own barrier at an update of a running episode that
     started in the filter's own set (barrier >= 0 at the first update: a BSCBF's S_bs is not
-    the LCCBF's set the starts are drawn from), and how many did."""
+    the LCCBF's set the starts are drawn from), and how many did; ``feasible``, the same up to
+    each episode's first singular update. An update is where the filter decides: the state
+    after an episode's last command is not one."""
 
     def __init__(self) -> None:
         self.value = np.inf

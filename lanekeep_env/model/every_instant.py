@@ -291,7 +291,9 @@ def _issf_rise(
     (ISSf) of `issf`, held over the hold."""
     form = quadratic_form(value, p)
     slope = issf.channel_slope(form.Q, form.q, now, issf.channel_index(robust.channel))
-    return (1.0 - held.decay) / p.gamma * issf.term(slope, b_now, robust.epsilon, robust.lam)
+    with np.errstate(divide="ignore", over="ignore"):  # far outside: eps(B) underflows
+        rate = issf.term(slope, b_now, robust.epsilon, robust.lam)
+    return (1.0 - held.decay) / p.gamma * rate
 
 
 def _commands_kept(

@@ -250,7 +250,8 @@ class LinearEveryInstant:
             return 0.0
         f = self.own
         slope = quadratic_gradient(f.H, f.g, z) @ self.disturbance
-        rate = issf.term(slope, b_now, self.robust.epsilon, self.robust.lam)
+        with np.errstate(divide="ignore", over="ignore"):  # far outside: eps(B) underflows
+            rate = issf.term(slope, b_now, self.robust.epsilon, self.robust.lam)
         return (1.0 - self.grid.decay[1:]) / f.gamma * rate[:, None]
 
     def margins(self, terms: Curvatures, z: Array) -> Margins:

@@ -289,3 +289,15 @@ def test_one_state_and_a_batch_agree_to_round_off():
         assert isinstance(h_one, float) and isinstance(one.u, float)
         assert abs(h_one - h[i]) <= 1e-14 and abs(one.u - out.u[i]) <= 1e-13
         assert (one.active, one.singular) == (out.active[i], out.singular[i])
+
+
+@pytest.mark.filterwarnings("error")
+def test_a_tuned_issf_term_far_outside_its_set_is_singular_without_a_warning():
+    """Far outside the set ``eps(B) = eps_0 exp(lam B)`` underflows to 0: the floor is then
+    infinite and the state singular, with no numpy warning (on model (3) too)."""
+    tyre = design(0.01, 5, issf_epsilon=0.3, issf_lambda=1000.0)
+    _, out = tyre.apply(np.array([1.5, 0.0, 0.0, 0.0, 0.0]), 0.0)
+    assert out.singular
+    kinematic = design_filter("lccbf", P, 0.01, 1.0, instants=5, issf_epsilon=0.1, issf_lambda=1e3)
+    _, out = kinematic.apply(np.array([3.0, 0.2, 0.1]), 0.0)
+    assert out.singular
