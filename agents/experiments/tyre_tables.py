@@ -111,24 +111,26 @@ def _remedy_cells(rows: list[dict[str, Any]]) -> str:
     )
 
 
-REMEDY_COLUMNS = "out | singular | min barrier, feasible | active | tracking (m) | abs(δ) (deg)"
-
-
 def remedies_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
-    """Per axis, a table: at each setting today's tyre-model LCCBF and each remedy."""
+    """Per axis, a table: at each setting a row for today's tyre-model LCCBF and one for each
+    remedy."""
     lines = [
         f"Episodes out and singular of {episodes:,} (nominal / adversarial); the price is the "
         "nominal controller's:",
     ]
     for axis in dict.fromkeys(r["axis"] for r in rows):
         on_axis = [r for r in rows if r["axis"] == axis]
-        names = list(dict.fromkeys(r["remedy"] for r in on_axis))
-        header = " | ".join(f"{name}: {REMEDY_COLUMNS}" for name in names)
-        lines += ["", f"| dt (s) | setting | {header} |", "| --- " * (2 + 6 * len(names)) + "|"]
-        for dt, setting in dict.fromkeys((r["dt"], _setting(r)) for r in on_axis):
-            at = [r for r in on_axis if (r["dt"], _setting(r)) == (dt, setting)]
-            cells = [_remedy_cells([r for r in at if r["remedy"] == n]) for n in names]
-            lines.append(f"| {dt:g} | {setting} | " + " | ".join(cells) + " |")
+        lines += [
+            "",
+            "| dt (s) | setting | filter | out | singular | min barrier, feasible | active "
+            "| tracking (m) | abs(δ) (deg) |",
+            "| --- " * 9 + "|",
+        ]
+        for dt, setting, name in dict.fromkeys(
+            (r["dt"], _setting(r), r["remedy"]) for r in on_axis
+        ):
+            at = [r for r in on_axis if (r["dt"], _setting(r), r["remedy"]) == (dt, setting, name)]
+            lines.append(f"| {dt:g} | {setting} | {name} | {_remedy_cells(at)} |")
     return lines
 
 

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.experiments.tyre_filters import MARGINS, MISMATCHES
+from agents.experiments import tyre_tables
+from agents.experiments.tyre_filters import MARGINS, MISMATCHES, REMEDIES, REMEDY_AXES
 from lanekeep_env.model import tyre_lane
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -269,3 +270,29 @@ def test_tyre_filters_every_instant_rows_keep_every_episode_in(tmp_path):
     assert all(r["violations"] == 0 and r["min_barrier"] >= 0.0 for r in rows)
     table = run_script("scripts/tyre_filters.py", "--markdown", out).stdout
     assert "| LCCBF (tyres, every instant) | min barrier, LCCBF (tyres, every instant)" in table
+
+
+def test_the_saved_remedies_record_covers_every_cell_and_the_docs_print_its_tables():
+    record = json.loads((ROOT / "docs/results/tyre_remedies.json").read_text())
+    rows = record["rows"]
+    assert record["episodes"] == 10_000 and all(r["episodes"] == 10_000 for r in rows)
+    expected = {
+        (dt, axis, tuple(setting.values()), name, group)
+        for dt in (0.01, 0.05)
+        for axis, settings in REMEDY_AXES.items()
+        for setting in settings
+        for name in ("today", *(label for label, _ in REMEDIES[axis]))
+        for group in ("linear", "adversarial")
+    }
+    keys = {axis: list(settings[0]) for axis, settings in REMEDY_AXES.items()}
+    found = {
+        (r["dt"], r["axis"], tuple(r[k] for k in keys[r["axis"]]), r["remedy"], r["group"])
+        for r in rows
+    }
+    assert found == expected and len(rows) == len(expected)
+    for row in rows:  # what the every-instant theorem covers, on the filter's own car
+        if row["remedy"] in ("bound given", "rate-aware"):
+            assert row["min_barrier_feasible"] >= 0.0
+    docs = (ROOT / "docs/linear_plants.md").read_text()
+    for table in tyre_tables.markdown(record).split("\n\n")[1:]:
+        assert table in docs

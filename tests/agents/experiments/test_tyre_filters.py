@@ -51,7 +51,8 @@ def test_the_remedy_rows_run_today_and_the_every_instant_filter_from_the_same_st
     starts = {(r["axis"], r["group"], r["starts_in_own_set"]) for r in rows}
     assert len(starts) == 2 * 2  # every filter of a setting from the same starts
     table = tyre_tables.remedies_table(rows, 8)
-    assert sum(line.startswith("| 0.05 | gusts 0.2 m/s |") for line in table) == 1
-    assert sum(line.startswith("| 0.05 | rate 1 rad/s |") for line in table) == 1
-    headers = [line for line in table if line.startswith("| dt (s)")]
-    assert [h.count("min barrier, feasible") for h in headers] == [3, 2]
+    gusts = [line for line in table if line.startswith("| 0.05 | gusts 0.2 m/s |")]
+    assert [line.split(" | ")[2] for line in gusts] == ["today", "bound given", "ISSf"]
+    rates = [line for line in table if line.startswith("| 0.05 | rate 1 rad/s |")]
+    assert [line.split(" | ")[2] for line in rates] == ["today", "rate-aware"]
+    assert sum(line.startswith("| dt (s) | setting | filter | out |") for line in table) == 2
