@@ -93,11 +93,14 @@ def largest_on_box(Q: Array, l: Array, c: Array, u_max: float, D: float) -> Arra
         )
     inside = np.where(np.isfinite(inside), inside, 0.0)
     candidates.append(np.clip(inside, -box, box))
-    values = [
-        np.einsum("nki,kij,nkj->nk", v, Q, v) + np.einsum("nki,nki->nk", l, v) + c
-        for v in candidates
-    ]
-    return np.max(np.abs(np.stack(values)), axis=0)
+    # Written out for the 2 x 2 form: einsum over axes of size 2 costs most of the filter.
+    q00, q01, q11 = Q[:, 0, 0], Q[:, 0, 1] + Q[:, 1, 0], Q[:, 1, 1]
+    largest = np.zeros(c.shape)
+    for v in candidates:
+        u, d = v[..., 0], v[..., 1]
+        value = q00 * u * u + q01 * u * d + q11 * d * d + l[..., 0] * u + l[..., 1] * d + c
+        largest = np.maximum(largest, np.abs(value))
+    return largest
 
 
 def norm(x: ArrayLike, order: Any = None) -> float:
