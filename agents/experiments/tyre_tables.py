@@ -126,10 +126,10 @@ def remedies_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
             "| tracking (m) | abs(δ) (deg) |",
             "| --- " * 9 + "|",
         ]
-        for dt, setting, name in dict.fromkeys(
-            (r["dt"], _setting(r), r["remedy"]) for r in on_axis
-        ):
-            at = [r for r in on_axis if (r["dt"], _setting(r), r["remedy"]) == (dt, setting, name)]
+        cells: dict[tuple[float, str, str], list[dict[str, Any]]] = {}
+        for r in on_axis:  # a row per setting and filter, in the record's order
+            cells.setdefault((r["dt"], _setting(r), r["remedy"]), []).append(r)
+        for (dt, setting, name), at in cells.items():
             lines.append(f"| {dt:g} | {setting} | {name} | {_remedy_cells(at)} |")
     return lines
 

@@ -4,13 +4,13 @@ invariant set, for the fused evaluation (``agents.evaluation.fused``).
 
 The numpy path broadcasts over the hold's instants; this loops over them, calling the same
 elementwise functions at each (`every_instant.admissible`, `every_instant.narrowed`,
-`rate_limit.command_box`, `issf.channel_slope`, `issf.term`, `rate_invariant.set_barrier`),
-and takes the same maxima and minima, which are exact in any order: the two send the same
-commands bit for bit (tested), except beside a tuned ISSf term (`lam > 0`), whose exponential
-is numpy's own on the numpy path and the C library's here (they differ in the last bit).
-What the filter fixes per design, `instants_array` lays out in
-one array of numbers: a header (the slots below), then the rows of `every_instant.Instants`
-over the instants.
+`rate_limit.command_box`, `issf.channel_slope`, `issf.term`, `issf.rise`,
+`rate_invariant.set_barrier`), and takes the same maxima and minima, which are exact in any
+order: the two send the same commands bit for bit (tested), except beside a tuned ISSf term
+(`lam > 0`), whose exponential is numpy's own on the numpy path and the C library's here
+(they differ in the last bit). What the filter fixes per design, `instants_array` lays out
+in one array of numbers: a header (the slots below), then the rows of
+`every_instant.Instants` over the instants.
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ def _kept_at_instants(value: BarrierValue, s: Any, b_now: Any, p: Any, data: Any
         m = _coefficients(data, count, j)
         free = dynamics.advance_linear(m, s, 0.0)
         decay = _row(data, count, 7, j)
-        rise = 0.0 if data[HAS_ISSF] == 0.0 else (1.0 - decay) / p.gamma * term
+        rise = 0.0 if data[HAS_ISSF] == 0.0 else issf.rise(decay, p.gamma, term)
         floors = (keep + decay * (b_now - keep) + rise, data[LANE_MARGIN])
         for k in range(int(data[SHIFTS])):
             shift = data[BOUND] if k == 0 else -data[BOUND]
@@ -181,6 +181,7 @@ if numba is not None:
         rate_limit.command_box,
         issf.channel_slope,
         issf.term,
+        issf.rise,
         set_barrier,
         rate_invariant.set_floor,
     ):

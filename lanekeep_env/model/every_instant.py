@@ -293,7 +293,7 @@ def _issf_rise(
     slope = issf.channel_slope(form.Q, form.q, now, issf.channel_index(robust.channel))
     with np.errstate(divide="ignore", over="ignore"):  # far outside: eps(B) underflows
         rate = issf.term(slope, b_now, robust.epsilon, robust.lam)
-    return (1.0 - held.decay) / p.gamma * rate
+    return issf.rise(held.decay, p.gamma, rate)
 
 
 def _commands_kept(

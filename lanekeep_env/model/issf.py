@@ -69,6 +69,12 @@ def term(slope: Any, b_now: Any, epsilon: float, lam: float) -> Any:
     return slope * slope / (epsilon * np.exp(lam * b_now))
 
 
+def rise(decay: Any, gamma: float, rate: Any) -> Any:
+    """`(1 - exp(-gamma tau)) / gamma * rate`: how far the floor of a barrier decaying at
+    `gamma` rises by `tau` (``decay = exp(-gamma tau)``) under the `term` ``rate``, held."""
+    return (1.0 - decay) / gamma * rate
+
+
 def invariant_floor(bound: float, issf: Issf, gamma: float) -> float:
     """`B*(D) <= 0`: the root of `gamma B + eps_0 exp(lam B) D^2 / 4`, which increases in `B`,
     is at most 0 at `-eps_0 D^2 / (4 gamma)` (the root at `lam = 0`) and positive at 0: found by

@@ -252,7 +252,7 @@ class LinearEveryInstant:
         slope = quadratic_gradient(f.H, f.g, z) @ self.disturbance
         with np.errstate(divide="ignore", over="ignore"):  # far outside: eps(B) underflows
             rate = issf.term(slope, b_now, self.robust.epsilon, self.robust.lam)
-        return (1.0 - self.grid.decay[1:]) / f.gamma * rate[:, None]
+        return issf.rise(self.grid.decay[1:], f.gamma, rate[:, None])
 
     def margins(self, terms: Curvatures, z: Array) -> Margins:
         """The barrier's `Margins` at the states ``(N, n)`` (see the module)."""
