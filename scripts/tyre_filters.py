@@ -13,9 +13,10 @@ The parts, rows in the one JSON record `--out` (`sets` beside them):
   every-instant filter of `lanekeep_env.model.linear_every_instant`, instants 2 ms apart),
   the same groups and starts.
 * `remedies`: the robustness map's gust (0.1 to 1 m/s) and rate (2 to 0.5 rad/s) axes on the
-  dynamic car at 20 m/s, dry: the tyre-model LCCBF of today beside the every-instant one given
-  the gusts' bound, with the input-to-state-safe term (not given the bound) or given the car's
-  rate, the same groups and starts. Rows add the lowest barrier at an update up to each
+  dynamic car at 20 m/s, dry: the tyre-model LCCBF of today beside the every-instant one with
+  the input-to-state-safe term (not given the bound) or given the car's rate, the same groups
+  and starts; and today's beside the one given the gusts' bound, from the latter's robust set
+  (both barriers above its buffer c_D). Rows add the lowest barrier at an update up to each
   episode's first singular one: for the bound and the rate, what the every-instant theorem
   covers.
 * `mismatch`: the tyre-model LCCBF designed for dry tyres on a wet car (and the reverse), for
@@ -30,7 +31,7 @@ The parts, rows in the one JSON record `--out` (`sets` beside them):
 
     python scripts/tyre_filters.py [--episodes 10000] [--dt 0.01 0.05]
         [--parts dynamic every_instant remedies mismatch cost sets]
-        [--out results/tyre_filters.json]
+        [--workers 1] [--out results/tyre_filters.json]
     python scripts/tyre_filters.py --markdown docs/results/tyre_filters.json  # the docs' tables
 """
 
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -57,11 +59,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--dt", nargs="+", type=float, default=[0.01, 0.05])
     parser.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1, help="processes, one per --dt at most")
     parser.add_argument("--out", type=Path, default=Path("results/tyre_filters.json"))
     parser.add_argument("--markdown", type=Path, help="print a saved record as the docs' tables")
     args = parser.parse_args(argv)
     try:
         check_episodes(args.episodes)
+        checks.integer("--workers", args.workers, 1, 64)
         Cell(episodes=args.episodes, seed=args.seed)
         args.dt = [checks.in_range("--dt", dt, 1e-4, 1.0, "s", low_open=False) for dt in args.dt]
         if args.markdown is not None:
@@ -82,19 +86,14 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
         print(args.text)
         return args.record
     started = time.perf_counter()
-    rows: list[dict[str, Any]] = []
-    for dt in args.dt:
-        run = tyre_filters.Run(args.episodes, args.seed, dt)
-        if "dynamic" in args.parts:
-            rows += tyre_filters.dynamic_axis(run)
-        if "every_instant" in args.parts:
-            rows += tyre_filters.every_instant_axis(run)
-        if "remedies" in args.parts:
-            rows += tyre_filters.remedy_rows(run)
-        if "mismatch" in args.parts:
-            rows += tyre_filters.mismatch_rows(run)
-        if "cost" in args.parts:
-            rows += tyre_filters.cost_rows(run)
+    runs = [tyre_filters.Run(args.episodes, args.seed, dt) for dt in args.dt]
+    parts = [part for part in args.parts if part != "sets"]
+    if args.workers == 1 or len(runs) == 1:
+        at_each = [tyre_filters.part_rows(parts, run) for run in runs]
+    else:  # a process per period: the same rows, in the same order
+        with ProcessPoolExecutor(min(args.workers, len(runs))) as pool:
+            at_each = list(pool.map(tyre_filters.part_rows, [parts] * len(runs), runs))
+    rows = [row for rows_at in at_each for row in rows_at]
     sets = tyre_tables.set_sections() if "sets" in args.parts else None
     if rows:
         print(tyre_tables.markdown({"rows": rows, "episodes": args.episodes}))

@@ -24,7 +24,7 @@ from agents.evaluation.engine import run_numpy
 from agents.experiments.adversarial import GROUPS, pooled
 from agents.experiments.every_instant import instants_for
 from agents.experiments.robustness import price
-from lanekeep_env.model import lane
+from lanekeep_env.model import lane, tyre_lane
 from lanekeep_env.model.design import LongPeriodWarning
 
 FILTERS = (
@@ -63,14 +63,30 @@ class Run:
     dt: float
 
 
-def start_states(cell: Cell) -> NDArray[np.float64]:
+ROBUST_ROUNDS = 100
+"""The most rounds of draws `start_states` makes for a set with a floor."""
+
+
+def start_states(cell: Cell, floor: float = 0.0) -> NDArray[np.float64]:
     """The cell's starts, drawn with its seed from its filter's own initial-state set: of its
-    design's car and tyres (the tyre-model LCCBF's set where the filter is of model (3))."""
+    design's car and tyres (the tyre-model LCCBF's set where the filter is of model (3)); with
+    a ``floor``, the states of that set with both barriers at least ``floor`` (the robust
+    LCCBF's set, `tyre_lane.in_own_set`), by rejection from it."""
     design, car = cell.design(), cell.car()
     tyres = design.tyres if design is not None and design.tyres is not None else car.plant.tyres
     own = design.params if design is not None and design.tyres is not None else car.params
     rng = np.random.default_rng(cell.seed)
-    return lane.sample_initial_states("lccbf", cell.episodes, rng, own, car.u_max, tyres)
+    if not floor:
+        return lane.sample_initial_states("lccbf", cell.episodes, rng, own, car.u_max, tyres)
+    found: list[NDArray[np.float64]] = []
+    for _ in range(ROBUST_ROUNDS):
+        drawn = lane.sample_initial_states("lccbf", 4 * cell.episodes, rng, own, car.u_max, tyres)
+        found.append(
+            drawn[tyre_lane.in_own_set("lccbf", drawn, own, tyres, car.u_max, None, floor)]
+        )
+        if sum(map(len, found)) >= cell.episodes:
+            return np.concatenate(found)[: cell.episodes]
+    raise ValueError(f"floor={floor}: too few states of the set have both barriers above it")
 
 
 class BarrierMinimum:
@@ -111,10 +127,11 @@ def quiet(cell_of: Any, /, *args: Any, **kwargs: Any) -> Any:
         return cell_of(*args, **kwargs)
 
 
-def measured(cell: Cell) -> dict[str, Any]:
-    """The cell's row, from its filter's own starts, with ``min_barrier`` at the updates."""
+def measured(cell: Cell, floor: float = 0.0) -> dict[str, Any]:
+    """The cell's row, from its filter's own starts (above ``floor``: `start_states`), with
+    ``min_barrier`` at the updates."""
     watch = BarrierMinimum()
-    policy, starts = policies.cell_policy(cell), start_states(cell)
+    policy, starts = policies.cell_policy(cell), start_states(cell, floor)
     stats = quiet(run_numpy, cell=cell, policy=policy, states=starts, watch=watch)
     own = 0 if watch.own is None else int(watch.own.sum())
     lows = {
@@ -124,8 +141,9 @@ def measured(cell: Cell) -> dict[str, Any]:
     return {**summarize(cell, stats), **lows, "starts_in_own_set": own}
 
 
-def group_rows(run: Run, **kwargs: Any) -> list[dict[str, Any]]:
-    """A row per controller group: its controllers' cells pooled, with their barrier minimum."""
+def group_rows(run: Run, floor: float = 0.0, **kwargs: Any) -> list[dict[str, Any]]:
+    """A row per controller group: its controllers' cells pooled, with their barrier minimum;
+    from starts above ``floor`` (`start_states`)."""
     rows = []
     for group, controllers in GROUPS.items():
         summaries = [
@@ -138,7 +156,8 @@ def group_rows(run: Run, **kwargs: Any) -> list[dict[str, Any]]:
                     seed=run.seed,
                     episodes=run.episodes // len(controllers),
                     **kwargs,
-                )
+                ),
+                floor,
             )
             for c in controllers
         ]
@@ -188,30 +207,58 @@ REMEDY_AXES: dict[str, list[dict[str, Any]]] = {
     "rate": [{"steer_rate_max": r} for r in (2.0, 1.0, 0.5)],
 }
 """The map's gust (m/s) and rate (rad/s) axes on the dynamic car: the car's `Cell` arguments."""
-REMEDIES: dict[str, list[tuple[str, Callable[[dict[str, Any]], dict[str, Any]]]]] = {
+REMEDIES: dict[str, list[tuple[str, Callable[[dict[str, Any]], dict[str, Any]], bool]]] = {
     "disturbance": [
-        ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}),
-        ("ISSf", lambda car: {"issf_epsilon": ISSF_EPSILON}),
+        ("ISSf", lambda car: {"issf_epsilon": ISSF_EPSILON}, False),
+        ("today", lambda car: {}, True),
+        ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}, True),
     ],
-    "rate": [("rate-aware", lambda car: {"filter_steer_rate_max": car["steer_rate_max"]})],
+    "rate": [
+        ("rate-aware", lambda car: {"filter_steer_rate_max": car["steer_rate_max"]}, False),
+    ],
 }
-"""Each axis's remedies: a label, and the every-instant filter's options (beside
-``instants=``) at a setting's car."""
+"""Each axis's remedies after today's filter: a label, the every-instant filter's options
+(beside ``instants=``; none: today's filter) at a setting's car, and whether its starts are the
+robust set of the bound-given filter (`robust_floor`) instead of S_lc ∩ S~."""
+
+
+def robust_floor(run: Run, car: dict[str, Any]) -> float:
+    """The buffer ``c_D`` of the bound-given every-instant filter at the gusts of ``car``
+    (`tyre_instants.lccbf_buffer`), the floor of its robust set; a ValueError where its design
+    is refused (the buffer leaves it no state)."""
+    options = {
+        "disturbance_bound": car["disturbance"],
+        "instants": instants_for(run.dt, INSTANT_SPACING),
+    }
+    cell = quiet(Cell, model="dynamic", dt=run.dt, **REMEDY_CAR, **car, **options)
+    made = cell.design()
+    assert made is not None and made.linear_instants is not None
+    return made.linear_instants.keep
 
 
 def remedy_rows(run: Run) -> list[dict[str, Any]]:
-    """The tyre-model LCCBF on the dynamic car along `REMEDY_AXES`: today's filter, then each
-    of `REMEDIES` (the every-instant filter, instants `INSTANT_SPACING` apart), from the same
-    starts."""
+    """The tyre-model LCCBF on the dynamic car along `REMEDY_AXES`: today's filter from S_lc ∩
+    S~, then each of `REMEDIES` (the every-instant filter, instants `INSTANT_SPACING` apart),
+    from the same starts or from the robust set (both barriers above `robust_floor`); a row
+    that says so where the bound-given filter is refused."""
     count = instants_for(run.dt, INSTANT_SPACING)
     rows = []
     for axis, cars in REMEDY_AXES.items():
         for car in cars:
-            remedies: list[tuple[str, dict[str, Any]]] = [("today", {})]
-            remedies += [(name, {**of(car), "instants": count}) for name, of in REMEDIES[axis]]
-            for name, own in remedies:
-                for r in group_rows(run, **REMEDY_CAR, **car, **own):
-                    rows.append({"part": "remedies", "axis": axis, "remedy": name, **r})
+            remedies = [("today", {}, False)]
+            remedies += [
+                (name, {**of(car), "instants": count} if of(car) else {}, robust)
+                for name, of, robust in REMEDIES[axis]
+            ]
+            for name, own, robust in remedies:
+                head = {"part": "remedies", "axis": axis, "remedy": name, "robust_set": robust}
+                try:
+                    floor = robust_floor(run, car) if robust else 0.0
+                except ValueError as error:  # the buffer leaves the bound-given filter no state
+                    rows.append({**head, "dt": run.dt, **car, "refused": str(error)})
+                    continue
+                for r in group_rows(run, floor, **REMEDY_CAR, **car, **own):
+                    rows.append({**head, "start_floor": floor, **r})
     return rows
 
 
@@ -262,3 +309,18 @@ def cost_rows(run: Run) -> list[dict[str, Any]]:
                 stats = quiet(run_numpy, cell=cell, policy=policy, states=starts)
                 rows.append({"part": "cost", **summarize(cell, stats)})
     return rows
+
+
+PART_ROWS: dict[str, Callable[[Run], list[dict[str, Any]]]] = {
+    "dynamic": dynamic_axis,
+    "every_instant": every_instant_axis,
+    "remedies": remedy_rows,
+    "mismatch": mismatch_rows,
+    "cost": cost_rows,
+}
+"""The parts of ``scripts/tyre_filters.py`` that are rows, and what makes each at a period."""
+
+
+def part_rows(parts: list[str], run: Run) -> list[dict[str, Any]]:
+    """The rows of each part named in ``parts`` (of `PART_ROWS`) at ``run``, in that order."""
+    return [row for part in parts for row in PART_ROWS[part](run)]

@@ -98,9 +98,20 @@ def _setting(row: dict[str, Any]) -> str:
     return f"rate {row['steer_rate_max']:g} rad/s"
 
 
+def _starts(row: dict[str, Any]) -> str:
+    if not row.get("robust_set"):
+        return "S_lc ∩ S~"
+    floor = row.get("start_floor")
+    return "robust set" if floor is None else f"robust set (c_D = {floor:.3g})"
+
+
 def _remedy_cells(rows: list[dict[str, Any]]) -> str:
     """Out and singular episodes (nominal / adversarial), the lowest barrier at an update up
-    to the first singular one, and the nominal group's price."""
+    to the first singular one, and the nominal group's price; for a refused filter, why."""
+    if "refused" in rows[0]:  # the bound-given filter, and with it its robust set
+        why = rows[0]["refused"].split(": ", 2)[-1].split(" leave ")[0]
+        said = "no robust set" if rows[0]["remedy"] == "today" else f"refused: {why} leave no state"
+        return said + " |" * 5
     by = {r["group"]: r for r in rows}
     nominal, adversarial = by["linear"], by["adversarial"]
     lows = [r["min_barrier_feasible"] for r in rows if r["min_barrier_feasible"] is not None]
@@ -113,7 +124,7 @@ def _remedy_cells(rows: list[dict[str, Any]]) -> str:
 
 def remedies_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
     """Per axis, a table: at each setting a row for today's tyre-model LCCBF and one for each
-    remedy."""
+    remedy, from S_lc ∩ S~ or from the robust set (both barriers above the floor shown)."""
     lines = [
         f"Episodes out and singular of {episodes:,} (nominal / adversarial); the price is the "
         "nominal controller's:",
@@ -122,15 +133,15 @@ def remedies_table(rows: list[dict[str, Any]], episodes: int) -> list[str]:
         on_axis = [r for r in rows if r["axis"] == axis]
         lines += [
             "",
-            "| dt (s) | setting | filter | out | singular | min barrier, feasible | active "
-            "| tracking (m) | abs(δ) (deg) |",
-            "| --- " * 9 + "|",
+            "| dt (s) | setting | filter | starts | out | singular | min barrier, feasible "
+            "| active | tracking (m) | abs(δ) (deg) |",
+            "| --- " * 10 + "|",
         ]
-        cells: dict[tuple[float, str, str], list[dict[str, Any]]] = {}
-        for r in on_axis:  # a row per setting and filter, in the record's order
-            cells.setdefault((r["dt"], _setting(r), r["remedy"]), []).append(r)
-        for (dt, setting, name), at in cells.items():
-            lines.append(f"| {dt:g} | {setting} | {name} | {_remedy_cells(at)} |")
+        cells: dict[tuple[float, str, str, str], list[dict[str, Any]]] = {}
+        for r in on_axis:  # a row per setting, filter and starts, in the record's order
+            cells.setdefault((r["dt"], _setting(r), r["remedy"], _starts(r)), []).append(r)
+        for (dt, setting, name, starts), at in cells.items():
+            lines.append(f"| {dt:g} | {setting} | {name} | {starts} | {_remedy_cells(at)} |")
     return lines
 
 

@@ -43,6 +43,12 @@ the lagged steering (`rate_limit.command_box`), so the lagged steering never tur
 Nothing proves feasibility: where no admissible command meets every condition the filter sends
 the one-step sampled filter's command and reports ``singular``.
 
+**The buffer** ``keep`` (the tyre-model LCCBF's under a disturbance bound,
+`tyre_instants.lccbf_buffer`) raises the own barrier's margins at the instants, as model (3)'s
+robust LCCBF keeps ``h_lc`` above ``eps + c_D``: the floor at ``tau_j`` is ``m_j + keep +
+exp(-gamma tau_j) max(B(z) - m_j - keep, 0)``. It only raises floors, so the theorem above
+holds with it; what it buys is feasibility, which is measured.
+
 **The input-to-state-safe term** (`issf`, for a disturbance whose bound the filter is not
 given), as on model (3): the own barrier's floor at ``tau_j`` rises by
 ``(1 - exp(-gamma tau_j)) / gamma * (grad B(z) . E)^2 / eps(B(z))``, the term held over the
@@ -132,7 +138,8 @@ class LinearEveryInstant:
     ``count`` instants of the hold, under a disturbance of bound ``bound`` along the column
     ``disturbance`` (``E``), within the steering-rate box of ``rate`` (rad/s, on the lag state
     ``lag_index``, with the lag of ``params``; None: none), with the input-to-state-safe term
-    ``robust`` on that column (None: none)."""
+    ``robust`` on that column (None: none), the own barrier's floor raised by ``keep`` (the
+    buffer: `tyre_instants.lccbf_buffer`)."""
 
     own: QuadraticFilter
     lane: QuadraticBarrier
@@ -143,6 +150,7 @@ class LinearEveryInstant:
     params: Params
     lag_index: int
     robust: Issf | None = None
+    keep: float = 0.0
     grid: Grid = field(init=False, repr=False)
     barriers: tuple[Curvatures, Curvatures] = field(init=False, repr=False)
     third: ThirdBound = field(init=False, repr=False)
@@ -233,7 +241,8 @@ class LinearEveryInstant:
         for index, terms in enumerate(self.barriers):
             margins = self.margins(terms, z)
             floors = margins.floors
-            if index == 0:  # the own barrier decays towards its margin from where it is
+            if index == 0:  # the own barrier decays towards its margin and buffer
+                floors = floors + self.keep
                 floors = floors + grid.decay[1:] * np.maximum(b_now[:, None] - floors, 0.0)
                 floors = floors + self._issf_rise(z, b_now)
             first = self._first_interval(terms, z, drift, margins.taylor)

@@ -196,11 +196,13 @@ def in_own_set(
     tyres: vehicle.Tyres,
     u_max: float,
     lane: TyreLaneCBF | None = None,
+    floor: float = 0.0,
 ) -> NDArray[np.bool_]:
     """Whether each start ``(N, 3)``, with its chassis in steady cornering, lies in the set of
     the tyre filter ``init_set`` (one of `TYRE_BARRIERS`): ``S_lc ∩ S~`` (``h(x^) >= 0`` and
     ``h(x) >= 0``) for ``"lccbf"``, ``S_bs`` for ``"bscbf"``; on the lane CBF ``lane``, the
-    car's (memoised) by default."""
+    car's (memoised) by default; with the barriers at least ``floor`` instead of 0 (the
+    robust LCCBF's set: `tyre_instants.lccbf_buffer`)."""
     z = with_steady_chassis(states, p, tyres)
     if lane is None:
         lane = lane_cbf_of(p, tyres, u_max)
@@ -208,9 +210,9 @@ def in_own_set(
         own = p.derived(key, tyre_model_filter, init_set, p, tyres, u_max, None)
     else:
         own = tyre_model_filter(init_set, p, tyres, u_max, None, lane)
-    inside = np.asarray(own.value(z)) >= 0.0
+    inside = np.asarray(own.value(z)) >= floor
     if init_set == "lccbf":
-        inside &= lane.barrier.value(z[:, list(CHASSIS)]) >= 0.0
+        inside &= lane.barrier.value(z[:, list(CHASSIS)]) >= floor
     return inside
 
 
