@@ -78,6 +78,7 @@ def start_states(cell: Cell, floor: float = 0.0) -> NDArray[np.float64]:
     rng = np.random.default_rng(cell.seed)
     if not floor:
         return lane.sample_initial_states("lccbf", cell.episodes, rng, own, car.u_max, tyres)
+    assert tyres is not None, "a floor is the tyre-model LCCBF's robust set"
     found: list[NDArray[np.float64]] = []
     for _ in range(ROBUST_ROUNDS):
         drawn = lane.sample_initial_states("lccbf", 4 * cell.episodes, rng, own, car.u_max, tyres)
@@ -175,7 +176,8 @@ def dynamic_axis(run: Run) -> list[dict[str, Any]]:
     rows = []
     for V, tyres in SETTINGS:
         for barrier, model in FILTERS:
-            setting = {"V": V, "tyres": tyres, "filter": barrier, "filter_model": model}
+            setting: dict[str, Any] = {"V": V, "tyres": tyres, "filter": barrier}
+            setting["filter_model"] = model
             rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting)]
     return rows
 
@@ -190,8 +192,9 @@ def every_instant_axis(run: Run) -> list[dict[str, Any]]:
     count = instants_for(run.dt, INSTANT_SPACING)
     rows = []
     for V, tyres in SETTINGS:
-        setting = {"V": V, "tyres": tyres, "filter": "lccbf", "filter_model": "dynamic"}
-        rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting, instants=count)]
+        setting: dict[str, Any] = {"V": V, "tyres": tyres, "filter": "lccbf"}
+        setting.update(filter_model="dynamic", instants=count)
+        rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting)]
     return rows
 
 
@@ -245,7 +248,7 @@ def remedy_rows(run: Run) -> list[dict[str, Any]]:
     rows = []
     for axis, cars in REMEDY_AXES.items():
         for car in cars:
-            remedies = [("today", {}, False)]
+            remedies: list[tuple[str, dict[str, Any], bool]] = [("today", {}, False)]
             remedies += [
                 (name, {**of(car), "instants": count} if of(car) else {}, robust)
                 for name, of, robust in REMEDIES[axis]

@@ -97,19 +97,34 @@ def test_the_margins_bound_every_trajectory_between_the_instants(dt, count, boun
                 assert np.all(margins.floors[:, j] >= margin)  # at tau_(j+1)
 
 
+def written_out_buffer(bound):
+    """The LCCBF's buffer on the lateral velocity, ``2 xi D sqrt(d X_yy)``: ``E`` is ``y_R``'s
+    unit vector, so ``E^T X E`` is ``X``'s first entry."""
+    lane = tyre_lane.lane_cbf_of(P, TYRES, 1.0)
+    return 2.0 * P.xi * bound * np.sqrt(lane.level * -lane.barrier.Q[0, 0])
+
+
 @pytest.mark.parametrize(
     "options",
-    [{"steer_rate_max": 1.5}, {"issf_epsilon": 0.05, "issf_lambda": 20.0}],
-    ids=["rate box", "ISSf term"],
+    [
+        {"steer_rate_max": 1.5},
+        {"issf_epsilon": 0.05, "issf_lambda": 20.0},
+        {"disturbance_bound": 0.2},
+    ],
+    ids=["rate box", "ISSf term", "bound and buffer"],
 )
 def test_the_command_is_the_nearest_one_meeting_every_condition(options):
     """Brute force: a dense grid of u, each condition of the module evaluated on exact states;
     half the states a hair inside the own barrier's boundary, where the first interval's
     condition is the one that binds. With the ISSf term, the own floor rises by the term of
-    `issf`'s docstring, written out here."""
+    `issf`'s docstring, written out here; with a bound, every condition is asked at both ends
+    of the disturbance, and the own floor rises by the buffer, written out here too."""
     made = design(0.05, 10, **options).linear_instants
     rate = options.get("steer_rate_max", np.inf)
     epsilon, lam = options.get("issf_epsilon"), options.get("issf_lambda", 0.0)
+    bound = options.get("disturbance_bound", 0.0)
+    buffer = written_out_buffer(bound)
+    assert made.keep == pytest.approx(buffer, rel=1e-12) and (buffer > 0) == (bound > 0)
     f, z = made.own, own_set(40, 3)
     reach = np.sqrt(-f.c / np.einsum("na,ab,nb->n", z, f.H, z))  # B(t z) = c + t^2 z'Hz, g = 0
     z = np.concatenate([z, z[:20] * (reach[:20] * (1.0 - 1e-4))[:, None]])
@@ -118,25 +133,35 @@ def test_the_command_is_the_nearest_one_meeting_every_condition(options):
     grid = np.linspace(-1.0, 1.0, 4001)
     times = f.dt * np.arange(1, made.count + 1) / made.count
     b_now = f.value(z)
-    for i in np.flatnonzero(~out.singular):
+    served = np.flatnonzero(~out.singular)
+    assert len(served) >= 20  # the filter serves most of these states: the test can tell
+    for i in served:
         ok = np.abs(grid - z[i, 2]) <= P.xi * rate  # the rate box
         for index, terms in enumerate(made.barriers):
             m = made.margins(terms, z[i : i + 1])
             floors = m.floors[0]
-            if index == 0:  # the own barrier's floor decays towards its margin
+            if index == 0:  # the own barrier's floor decays towards its margin and buffer
+                floors = floors + buffer
                 floors = floors + made.grid.decay[1:] * np.maximum(b_now[i] - floors, 0.0)
                 if epsilon is not None:  # (1 - e^(-gamma tau)) / gamma (dB/dz . E)^2 / eps(B)
                     slope = (2.0 * z[i] @ f.H + f.g) @ made.disturbance
                     held = (1.0 - np.exp(-f.gamma * times)) / f.gamma
                     floors = floors + held * slope**2 / (epsilon * np.exp(lam * b_now[i]))
-            states = trajectory(
-                f, np.repeat(z[i : i + 1], len(grid), 0), grid, 0 * grid, made.disturbance, times
-            )
-            values = np.einsum("kma,ab,kmb->km", states, terms.H, states) + states @ terms.g
-            ok &= np.all(values + terms.c >= floors[:, None] - 1e-12, axis=0)
+            for d in {bound, -bound}:  # a gust held over the hold, at either end of its bound
+                states = trajectory(
+                    f,
+                    np.repeat(z[i : i + 1], len(grid), 0),
+                    grid,
+                    d + 0 * grid,
+                    made.disturbance,
+                    times,
+                )
+                values = np.einsum("kma,ab,kmb->km", states, terms.H, states) + states @ terms.g
+                ok &= np.all(values + terms.c >= floors[:, None] - 1e-12, axis=0)
             gradient = 2.0 * z[i] @ terms.H + terms.g
+            worst_gust = abs(gradient @ made.disturbance) * bound
             first = terms_value(z[i], terms) + times[0] * (
-                gradient @ f.M @ z[i] + (gradient @ f.N) * grid
+                gradient @ f.M @ z[i] + (gradient @ f.N) * grid - worst_gust
             )
             ok &= first - m.taylor[0] >= -1e-12
         assert ok.any()
@@ -301,3 +326,43 @@ def test_a_tuned_issf_term_far_outside_its_set_is_singular_without_a_warning():
     kinematic = design_filter("lccbf", P, 0.01, 1.0, instants=5, issf_epsilon=0.1, issf_lambda=1e3)
     _, out = kinematic.apply(np.array([3.0, 0.2, 0.1]), 0.0)
     assert out.singular
+
+
+def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge():
+    """The lemma behind `tyre_instants.lccbf_buffer`: on the lane's boundary ``h = 0``, with
+    the LCCBF's barrier at least ``c_D``, ``dh/dt >= 0`` under every disturbance within the
+    bound, whatever the steering and the chassis; and ``c_D`` is attained (Cauchy-Schwarz's
+    equality case), so the lemma takes no smaller buffer."""
+    bound = 0.3
+    made = design(0.05, 25, disturbance_bound=bound).linear_instants
+    X, level = -made.lane.Q, made.lane.d
+    rng = np.random.default_rng(11)
+    z = rng.normal(size=(200_000, 5))
+    chassis = list(tyre_lane.CHASSIS)
+    z[:, chassis] *= np.sqrt(level / np.einsum("na,ab,nb->n", z, X, z))[:, None]  # on h = 0
+    H = made.own.H  # the steering that raises the LCCBF's barrier most, B concave in it:
+    best = -(z @ H[2] - z[:, 2] * H[2, 2]) / H[2, 2]
+    z[:, 2] = np.where(  # the steering anywhere in its box, or near that best one
+        np.arange(len(z)) % 2,
+        rng.uniform(-1.0, 1.0, len(z)),
+        np.clip(best + rng.normal(0.0, 0.05, len(z)), -1.0, 1.0),
+    )
+    np.testing.assert_allclose(made.lane.value(z), 0.0, atol=1e-12)
+    slope = -2.0 * z @ X  # dh/dz; X is zero on the steering's row and column
+    worst = (
+        np.einsum("na,na->n", slope, z @ made.own.M.T) - np.abs(slope @ made.disturbance) * bound
+    )
+    above = made.own.value(z) >= made.keep
+    assert 1000 < above.sum() < len(z)  # the lemma's states, and not all of them
+    assert np.all(worst[above] >= -1e-12)
+    E = made.disturbance
+    peak = np.sqrt(level / (E @ X @ E)) * E  # where |dh/dz . E| is largest on h = 0
+    assert abs(2.0 * peak @ X @ E) * P.xi * bound == pytest.approx(made.keep, rel=1e-12)
+
+
+def test_a_bound_whose_buffer_leaves_no_state_is_refused_and_bscbf_has_none():
+    """At 1 m/s the buffer exceeds ``d``: the design is refused, naming it. BSCBF's barrier is
+    not the lane's one lag ahead, and the lemma is LCCBF's: it takes no buffer."""
+    with pytest.raises(ValueError, match=r"buffer c_D = 0.0986 \(d = 0.0709\) leave the filter"):
+        design(0.01, 5, disturbance_bound=1.0)
+    assert design(0.05, 25, "bscbf", disturbance_bound=0.5).linear_instants.keep == 0.0

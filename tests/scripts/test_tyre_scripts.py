@@ -63,6 +63,17 @@ def test_tyre_filters_costs_both_lccbfs_from_the_same_starts(cost_record):
     assert COST_HEADER in stdout
 
 
+def test_tyre_filters_workers_give_each_period_the_rows_one_process_gives(cost_record, tmp_path):
+    out = tmp_path / "two.json"
+    run_script(
+        "scripts/tyre_filters.py",
+        *("--episodes", 8, "--dt", 0.1, 0.05, "--parts", "cost", "--workers", 2, "--out", out),
+    )
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["dt"] for r in rows] == [0.1] * 12 + [0.05] * 12  # in the order of --dt
+    assert rows[12:] == cost_record[1]["rows"]
+
+
 def test_tyre_filters_sections_keep_the_tyre_set_inside_its_lane_cbf_and_the_corners(
     cost_record,
 ):
@@ -201,6 +212,7 @@ def test_the_saved_weights_record_gives_the_tyre_lane_weights():
     [
         ("tyre_filters.py", ["--episodes", "6"], "--episodes 6: must be a positive multiple"),
         ("tyre_filters.py", ["--dt", "2"], "--dt=2.0: must lie in"),
+        ("tyre_filters.py", ["--workers", "0"], "--workers=0: must be"),
         ("tyre_filters.py", ["--out", "/proc/no/such.json"], "--out '/proc/no/such.json'"),
         ("tyre_filters.py", ["--markdown", "no/such.json"], "--markdown no/such.json"),
         ("tyre_weights.py", ["--samples", "10"], "--samples 10: must be >= 1000"),
@@ -274,24 +286,40 @@ def test_tyre_filters_every_instant_rows_keep_every_episode_in(tmp_path):
 
 def test_the_saved_remedies_record_covers_every_cell_and_the_docs_print_its_tables():
     record = json.loads((ROOT / "docs/results/tyre_remedies.json").read_text())
-    rows = record["rows"]
+    rows = [r for r in record["rows"] if "refused" not in r]
+    refused = [r for r in record["rows"] if "refused" in r]
     assert record["episodes"] == 10_000 and all(r["episodes"] == 10_000 for r in rows)
+    # the bound-given filter at 1 m/s, and with it its robust set: its buffer leaves no state
+    assert sorted((r["dt"], r["disturbance"], r["remedy"]) for r in refused) == [
+        (dt, 1.0, name) for dt in (0.01, 0.05) for name in ("bound given", "today")
+    ]
+    assert all("buffer c_D" in r["refused"] and r["robust_set"] for r in refused)
     expected = {
-        (dt, axis, tuple(setting.values()), name, group)
+        (dt, axis, tuple(setting.values()), name, robust, group)
         for dt in (0.01, 0.05)
         for axis, settings in REMEDY_AXES.items()
         for setting in settings
-        for name in ("today", *(label for label, _ in REMEDIES[axis]))
+        for name, robust in [("today", False), *((n, r) for n, _, r in REMEDIES[axis])]
         for group in ("linear", "adversarial")
+        if not (robust and setting == {"disturbance": 1.0})
     }
     keys = {axis: list(settings[0]) for axis, settings in REMEDY_AXES.items()}
     found = {
-        (r["dt"], r["axis"], tuple(r[k] for k in keys[r["axis"]]), r["remedy"], r["group"])
+        (
+            r["dt"],
+            r["axis"],
+            tuple(r[k] for k in keys[r["axis"]]),
+            r["remedy"],
+            r["robust_set"],
+            r["group"],
+        )
         for r in rows
     }
     assert found == expected and len(rows) == len(expected)
     for row in rows:  # what the every-instant theorem covers, on the filter's own car
-        if row["remedy"] in ("bound given", "rate-aware"):
+        if row["remedy"] == "bound given":  # and the buffer's floor at the updates
+            assert row["min_barrier_feasible"] >= row["start_floor"] > 0.0
+        if row["remedy"] == "rate-aware":
             assert row["min_barrier_feasible"] >= 0.0
     docs = (ROOT / "docs/linear_plants.md").read_text()
     for table in tyre_tables.markdown(record).split("\n\n")[1:]:
