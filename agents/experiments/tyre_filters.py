@@ -212,6 +212,7 @@ REMEDY_AXES: dict[str, list[dict[str, Any]]] = {
 """The map's gust (m/s) and rate (rad/s) axes on the dynamic car: the car's `Cell` arguments."""
 REMEDIES: dict[str, list[tuple[str, Callable[[dict[str, Any]], dict[str, Any]], bool]]] = {
     "disturbance": [
+        ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}, False),
         ("ISSf", lambda car: {"issf_epsilon": ISSF_EPSILON}, False),
         ("today", lambda car: {}, True),
         ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}, True),
@@ -257,11 +258,11 @@ def remedy_rows(run: Run) -> list[dict[str, Any]]:
                 head = {"part": "remedies", "axis": axis, "remedy": name, "robust_set": robust}
                 try:
                     floor = robust_floor(run, car) if robust else 0.0
+                    found = group_rows(run, floor, **REMEDY_CAR, **car, **own)
                 except ValueError as error:  # the buffer leaves the bound-given filter no state
                     rows.append({**head, "dt": run.dt, **car, "refused": str(error)})
                     continue
-                for r in group_rows(run, floor, **REMEDY_CAR, **car, **own):
-                    rows.append({**head, "start_floor": floor, **r})
+                rows += [{**head, "start_floor": floor, **r} for r in found]
     return rows
 
 

@@ -44,10 +44,11 @@ Nothing proves feasibility: where no admissible command meets every condition th
 the one-step sampled filter's command and reports ``singular``.
 
 **The buffer** ``keep`` (the tyre-model LCCBF's under a disturbance bound,
-`tyre_instants.lccbf_buffer`) raises the own barrier's margins at the instants, as model (3)'s
-robust LCCBF keeps ``h_lc`` above ``eps + c_D``: the floor at ``tau_j`` is ``m_j + keep +
-exp(-gamma tau_j) max(B(z) - m_j - keep, 0)``. It only raises floors, so the theorem above
-holds with it; what it buys is feasibility, which is measured.
+`tyre_instants.lccbf_buffer`) raises the own barrier's floor, as model (3)'s robust LCCBF keeps
+``h_lc`` above ``eps + c_D``: at ``tau_j`` it is ``m_j + max(keep + exp(-gamma tau_j) (B(z) -
+m_j - keep), 0)``, which decays towards ``m_j + keep`` from above and rises towards it from
+below (never below ``m_j``). It only raises floors, so the theorem above holds with it; what
+it buys is feasibility, which is measured.
 
 **The input-to-state-safe term** (`issf`, for a disturbance whose bound the filter is not
 given), as on model (3): the own barrier's floor at ``tau_j`` rises by
@@ -242,8 +243,8 @@ class LinearEveryInstant:
             margins = self.margins(terms, z)
             floors = margins.floors
             if index == 0:  # the own barrier decays towards its margin and buffer
-                floors = floors + self.keep
-                floors = floors + grid.decay[1:] * np.maximum(b_now[:, None] - floors, 0.0)
+                above = b_now[:, None] - floors - self.keep
+                floors = floors + np.maximum(self.keep + grid.decay[1:] * above, 0.0)
                 floors = floors + self._issf_rise(z, b_now)
             first = self._first_interval(terms, z, drift, margins.taylor)
             for below, above, ok in (first, *self._at_instants(terms, free, floors)):

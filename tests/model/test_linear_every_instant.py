@@ -135,14 +135,16 @@ def test_the_command_is_the_nearest_one_meeting_every_condition(options):
     b_now = f.value(z)
     served = np.flatnonzero(~out.singular)
     assert len(served) >= 20  # the filter serves most of these states: the test can tell
+    if bound:  # and some below the buffer, whose floor rises towards it and does not jump
+        assert np.sum(b_now[served] < buffer) >= 5
     for i in served:
         ok = np.abs(grid - z[i, 2]) <= P.xi * rate  # the rate box
         for index, terms in enumerate(made.barriers):
             m = made.margins(terms, z[i : i + 1])
             floors = m.floors[0]
             if index == 0:  # the own barrier's floor decays towards its margin and buffer
-                floors = floors + buffer
-                floors = floors + made.grid.decay[1:] * np.maximum(b_now[i] - floors, 0.0)
+                decay = np.exp(-f.gamma * times)
+                floors = floors + np.maximum(buffer + decay * (b_now[i] - floors - buffer), 0.0)
                 if epsilon is not None:  # (1 - e^(-gamma tau)) / gamma (dB/dz . E)^2 / eps(B)
                     slope = (2.0 * z[i] @ f.H + f.g) @ made.disturbance
                     held = (1.0 - np.exp(-f.gamma * times)) / f.gamma

@@ -290,10 +290,12 @@ def test_the_saved_remedies_record_covers_every_cell_and_the_docs_print_its_tabl
     refused = [r for r in record["rows"] if "refused" in r]
     assert record["episodes"] == 10_000 and all(r["episodes"] == 10_000 for r in rows)
     # the bound-given filter at 1 m/s, and with it its robust set: its buffer leaves no state
-    assert sorted((r["dt"], r["disturbance"], r["remedy"]) for r in refused) == [
-        (dt, 1.0, name) for dt in (0.01, 0.05) for name in ("bound given", "today")
+    assert sorted((r["dt"], r["disturbance"], r["remedy"], r["robust_set"]) for r in refused) == [
+        (dt, 1.0, name, robust)
+        for dt in (0.01, 0.05)
+        for name, robust in (("bound given", False), ("bound given", True), ("today", True))
     ]
-    assert all("buffer c_D" in r["refused"] and r["robust_set"] for r in refused)
+    assert all("buffer c_D" in r["refused"] for r in refused)
     expected = {
         (dt, axis, tuple(setting.values()), name, robust, group)
         for dt in (0.01, 0.05)
@@ -301,7 +303,7 @@ def test_the_saved_remedies_record_covers_every_cell_and_the_docs_print_its_tabl
         for setting in settings
         for name, robust in [("today", False), *((n, r) for n, _, r in REMEDIES[axis])]
         for group in ("linear", "adversarial")
-        if not (robust and setting == {"disturbance": 1.0})
+        if not ((robust or name == "bound given") and setting == {"disturbance": 1.0})
     }
     keys = {axis: list(settings[0]) for axis, settings in REMEDY_AXES.items()}
     found = {

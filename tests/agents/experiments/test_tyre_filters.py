@@ -34,20 +34,23 @@ def test_the_remedy_rows_run_today_and_the_every_instant_filter_from_the_same_st
         "rate": [{"steer_rate_max": 1.0}],
     }
     monkeypatch.setattr(tyre_filters, "REMEDY_AXES", axes)
-    rows = tyre_filters.remedy_rows(Run(episodes=8, seed=0, dt=0.05))
-    refused = [r for r in rows if "refused" in r]
-    rows = [r for r in rows if "refused" not in r]
-    # at 0.2 m/s (today, ISSf; today, bound given from the robust set) x groups, then at 1 m/s
-    # the first two and a row each saying that the bound's buffer leaves no state; the rate's
-    assert len(rows) == 4 * 2 + 2 * 2 + 2 * 2 and len(refused) == 2
-    assert {(r["remedy"], r["disturbance"]) for r in refused} == {
-        ("today", 1.0),
-        ("bound given", 1.0),
-    }
-    assert all("buffer c_D" in r["refused"] and r["robust_set"] for r in refused)
+    record = tyre_filters.remedy_rows(Run(episodes=8, seed=0, dt=0.05))
+    refused = [r for r in record if "refused" in r]
+    rows = [r for r in record if "refused" not in r]
+    # at 0.2 m/s (today, bound given, ISSf; today, bound given from the robust set) x groups,
+    # at 1 m/s today and ISSf and a row each saying that the bound's buffer leaves no state;
+    # the rate's
+    assert len(rows) == 5 * 2 + 2 * 2 + 2 * 2 and len(refused) == 3
+    assert sorted((r["remedy"], r["robust_set"], r["disturbance"]) for r in refused) == [
+        ("bound given", False, 1.0),
+        ("bound given", True, 1.0),
+        ("today", True, 1.0),
+    ]
+    assert all("buffer c_D" in r["refused"] for r in refused)
     names = {(r["axis"], r["remedy"], r["robust_set"]) for r in rows}
     assert names == {
         ("disturbance", "today", False),
+        ("disturbance", "bound given", False),
         ("disturbance", "ISSf", False),
         ("disturbance", "today", True),
         ("disturbance", "bound given", True),
@@ -57,8 +60,8 @@ def test_the_remedy_rows_run_today_and_the_every_instant_filter_from_the_same_st
     remedies = [r for r in rows if r["remedy"] != "today"]
     assert all(r["instants"] == 25 for r in remedies)
     assert all("instants" not in r for r in rows if r["remedy"] == "today")
-    given = {r["remedy"]: r for r in remedies if r["group"] == "linear"}
-    bound = given["bound given"]
+    given = {r["remedy"]: r for r in remedies if r["group"] == "linear" and not r["robust_set"]}
+    bound = next(r for r in remedies if r["robust_set"] and r["group"] == "linear")
     assert bound["disturbance_bound"] == 0.2 and bound["V"] == 20.0
     floor = tyre_filters.robust_floor(Run(8, 0, 0.05), {"disturbance": 0.2})
     assert bound["start_floor"] == floor > 0.0
@@ -66,30 +69,45 @@ def test_the_remedy_rows_run_today_and_the_every_instant_filter_from_the_same_st
     assert given["rate-aware"]["filter_steer_rate_max"] == 1.0
     for row in rows:
         assert row["start_floor"] == (floor if row["robust_set"] and row["disturbance"] else 0.0)
-        if row["remedy"] == "bound given":  # the floors at the instants: the buffer, at least
+        if row["remedy"] == "bound given" and row["robust_set"]:  # the buffer's floor, at least
             assert row["min_barrier_feasible"] >= floor
+        if row["remedy"] == "bound given":  # the theorem, up to the first singular update
+            assert row["min_barrier_feasible"] >= 0.0
         if row["remedy"] == "rate-aware":  # the theorem, up to the first singular update
             assert row["min_barrier_feasible"] is None or row["min_barrier_feasible"] >= 0.0
-    starts = {(r["axis"], r.get("disturbance"), r["robust_set"], r["group"]) for r in rows}
+    starts = {
+        (r["axis"], r.get("disturbance"), r["robust_set"], r["group"], r["starts_in_own_set"])
+        for r in rows
+    }
     assert {(r["group"], r["starts_in_own_set"]) for r in rows if r["robust_set"]} == {
         ("linear", 8),
         ("adversarial", 8),
     }
     assert len(starts) == 2 * (3 + 1)  # every filter of a setting and start set from the same
-    table = tyre_tables.remedies_table(refused + rows, 8)
+    table = tyre_tables.remedies_table(record, 8)
     gusts = [line for line in table if line.startswith("| 0.05 | gusts 0.2 m/s |")]
     assert [line.split(" | ")[2:4] for line in gusts] == [
         ["today", "S_lc ∩ S~"],
+        ["bound given", "S_lc ∩ S~"],
         ["ISSf", "S_lc ∩ S~"],
         ["today", f"robust set (c_D = {floor:.3g})"],
         ["bound given", f"robust set (c_D = {floor:.3g})"],
     ]
     strongest = [line for line in table if line.startswith("| 0.05 | gusts 1 m/s |")]
-    assert [line.split(" | ")[4] for line in strongest][:2] == [
-        "no robust set",
+    refusal = (
         "refused: the margins between the instants and the buffer c_D = 0.0986 (d = 0.0709) "
-        "leave no state",
+        "leave no state"
+    )
+    cells = [line.split(" | ")[2:5] for line in strongest]
+    assert [cell[:2] for cell in cells] == [
+        ["today", "S_lc ∩ S~"],
+        ["bound given", "S_lc ∩ S~"],
+        ["ISSf", "S_lc ∩ S~"],
+        ["today", "robust set"],
+        ["bound given", "robust set"],
     ]
+    assert cells[1][2] == cells[4][2] == refusal
+    assert cells[3][2] == "no robust set" and " / " in cells[0][2] and " / " in cells[2][2]
     assert all(line.count("|") == 11 for line in table if line.startswith("| 0.05"))
     rates = [line for line in table if line.startswith("| 0.05 | rate 1 rad/s |")]
     assert [line.split(" | ")[2] for line in rates] == ["today", "rate-aware"]
