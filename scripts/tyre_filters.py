@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.evaluation import Cell
-from agents.experiments import tyre_filters, tyre_tables
+from agents.experiments import tyre_filters, tyre_parts, tyre_tables
 from agents.experiments.adversarial import check_episodes
 from agents.reporting.benchmarks import write_record
 from agents.reporting.files import check_out_file, rendered, saved_record
@@ -87,12 +87,12 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
         return args.record
     started = time.perf_counter()
     runs = [tyre_filters.Run(args.episodes, args.seed, dt) for dt in args.dt]
-    parts = [part for part in args.parts if part != "sets"]
+    parts = [part for part in tyre_parts.PART_ROWS if part in args.parts]  # once each, in order
     if args.workers == 1 or len(runs) == 1:
-        at_each = [tyre_filters.part_rows(parts, run) for run in runs]
+        at_each = [tyre_parts.part_rows(parts, run) for run in runs]
     else:  # a process per period: the same rows, in the same order
         with ProcessPoolExecutor(min(args.workers, len(runs))) as pool:
-            at_each = list(pool.map(tyre_filters.part_rows, [parts] * len(runs), runs))
+            at_each = list(pool.map(tyre_parts.part_rows, [parts] * len(runs), runs))
     rows = [row for rows_at in at_each for row in rows_at]
     sets = tyre_tables.set_sections() if "sets" in args.parts else None
     if rows:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -70,21 +69,25 @@ ROBUST_ROUNDS = 100
 def start_states(cell: Cell, floor: float = 0.0) -> NDArray[np.float64]:
     """The cell's starts, drawn with its seed from its filter's own initial-state set: of its
     design's car and tyres (the tyre-model LCCBF's set where the filter is of model (3)); with
-    a ``floor``, the states of that set with both barriers at least ``floor`` (the robust
-    LCCBF's set, `tyre_lane.in_own_set`), by rejection from it."""
+    a ``floor`` (in ``[0, d)``, ``d`` the tyre lane CBF's level), the states of the tyre-model
+    LCCBF's set with both barriers at least ``floor`` (a robust set,
+    `tyre_lane.in_own_set`), by rejection from it."""
     design, car = cell.design(), cell.car()
     tyres = design.tyres if design is not None and design.tyres is not None else car.plant.tyres
     own = design.params if design is not None and design.tyres is not None else car.params
     rng = np.random.default_rng(cell.seed)
-    if not floor:
+    if floor == 0.0:
         return lane.sample_initial_states("lccbf", cell.episodes, rng, own, car.u_max, tyres)
-    assert tyres is not None, "a floor is the tyre-model LCCBF's robust set"
+    if tyres is None:
+        raise ValueError(f"floor={floor}: a floor is for the tyre-model LCCBF's set (tyres)")
+    level = tyre_lane.lane_cbf_of(own, tyres, car.u_max).level
+    if not 0.0 <= floor < level:
+        raise ValueError(f"floor={floor}: must lie in [0, {level:.4g}), the barriers' largest")
     found: list[NDArray[np.float64]] = []
     for _ in range(ROBUST_ROUNDS):
         drawn = lane.sample_initial_states("lccbf", 4 * cell.episodes, rng, own, car.u_max, tyres)
-        found.append(
-            drawn[tyre_lane.in_own_set("lccbf", drawn, own, tyres, car.u_max, None, floor)]
-        )
+        inside = tyre_lane.in_own_set("lccbf", drawn, own, tyres, car.u_max, None, floor)
+        found.append(drawn[inside])
         if sum(map(len, found)) >= cell.episodes:
             return np.concatenate(found)[: cell.episodes]
     raise ValueError(f"floor={floor}: too few states of the set have both barriers above it")
@@ -176,8 +179,12 @@ def dynamic_axis(run: Run) -> list[dict[str, Any]]:
     rows = []
     for V, tyres in SETTINGS:
         for barrier, model in FILTERS:
-            setting: dict[str, Any] = {"V": V, "tyres": tyres, "filter": barrier}
-            setting["filter_model"] = model
+            setting: dict[str, Any] = {
+                "V": V,
+                "tyres": tyres,
+                "filter": barrier,
+                "filter_model": model,
+            }
             rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting)]
     return rows
 
@@ -192,77 +199,14 @@ def every_instant_axis(run: Run) -> list[dict[str, Any]]:
     count = instants_for(run.dt, INSTANT_SPACING)
     rows = []
     for V, tyres in SETTINGS:
-        setting: dict[str, Any] = {"V": V, "tyres": tyres, "filter": "lccbf"}
-        setting.update(filter_model="dynamic", instants=count)
+        setting: dict[str, Any] = {
+            "V": V,
+            "tyres": tyres,
+            "filter": "lccbf",
+            "filter_model": "dynamic",
+            "instants": count,
+        }
         rows += [{"part": "dynamic", **r} for r in group_rows(run, **setting)]
-    return rows
-
-
-REMEDY_CAR = {"V": 20.0, "tyres": "dry", "filter": "lccbf", "filter_model": "dynamic"}
-"""The car of the remedies' rows: the dynamic axis's 20 m/s on dry tyres, its own filter."""
-ISSF_EPSILON = 0.3
-"""The input-to-state-safe term's `eps_0` (s/m^2) on the dynamic car: of 0.01, 0.1, 0.3, 1, 3
-and 10, tried on 40 episodes a group at gusts of 0.2 and 0.5 m/s (dt = 0.01 s), the only one
-with no episode singular at both (0.01 and 0.1 raise the floor beyond reach, 1 and more leave
-the car too little room). Model (3)'s is 0.1 (`agents.experiments.remedies.ISSF_EPSILON`)."""
-REMEDY_AXES: dict[str, list[dict[str, Any]]] = {
-    "disturbance": [{"disturbance": D} for D in (0.1, 0.2, 0.5, 1.0)],
-    "rate": [{"steer_rate_max": r} for r in (2.0, 1.0, 0.5)],
-}
-"""The map's gust (m/s) and rate (rad/s) axes on the dynamic car: the car's `Cell` arguments."""
-REMEDIES: dict[str, list[tuple[str, Callable[[dict[str, Any]], dict[str, Any]], bool]]] = {
-    "disturbance": [
-        ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}, False),
-        ("ISSf", lambda car: {"issf_epsilon": ISSF_EPSILON}, False),
-        ("today", lambda car: {}, True),
-        ("bound given", lambda car: {"disturbance_bound": car["disturbance"]}, True),
-    ],
-    "rate": [
-        ("rate-aware", lambda car: {"filter_steer_rate_max": car["steer_rate_max"]}, False),
-    ],
-}
-"""Each axis's remedies after today's filter: a label, the every-instant filter's options
-(beside ``instants=``; none: today's filter) at a setting's car, and whether its starts are the
-robust set of the bound-given filter (`robust_floor`) instead of S_lc ∩ S~."""
-
-
-def robust_floor(run: Run, car: dict[str, Any]) -> float:
-    """The buffer ``c_D`` of the bound-given every-instant filter at the gusts of ``car``
-    (`tyre_instants.lccbf_buffer`), the floor of its robust set; a ValueError where its design
-    is refused (the buffer leaves it no state)."""
-    options = {
-        "disturbance_bound": car["disturbance"],
-        "instants": instants_for(run.dt, INSTANT_SPACING),
-    }
-    cell = quiet(Cell, model="dynamic", dt=run.dt, **REMEDY_CAR, **car, **options)
-    made = cell.design()
-    assert made is not None and made.linear_instants is not None
-    return made.linear_instants.keep
-
-
-def remedy_rows(run: Run) -> list[dict[str, Any]]:
-    """The tyre-model LCCBF on the dynamic car along `REMEDY_AXES`: today's filter from S_lc ∩
-    S~, then each of `REMEDIES` (the every-instant filter, instants `INSTANT_SPACING` apart),
-    from the same starts or from the robust set (both barriers above `robust_floor`); a row
-    that says so where the bound-given filter is refused."""
-    count = instants_for(run.dt, INSTANT_SPACING)
-    rows = []
-    for axis, cars in REMEDY_AXES.items():
-        for car in cars:
-            remedies: list[tuple[str, dict[str, Any], bool]] = [("today", {}, False)]
-            remedies += [
-                (name, {**of(car), "instants": count} if of(car) else {}, robust)
-                for name, of, robust in REMEDIES[axis]
-            ]
-            for name, own, robust in remedies:
-                head = {"part": "remedies", "axis": axis, "remedy": name, "robust_set": robust}
-                try:
-                    floor = robust_floor(run, car) if robust else 0.0
-                    found = group_rows(run, floor, **REMEDY_CAR, **car, **own)
-                except ValueError as error:  # the buffer leaves the bound-given filter no state
-                    rows.append({**head, "dt": run.dt, **car, "refused": str(error)})
-                    continue
-                rows += [{**head, "start_floor": floor, **r} for r in found]
     return rows
 
 
@@ -313,18 +257,3 @@ def cost_rows(run: Run) -> list[dict[str, Any]]:
                 stats = quiet(run_numpy, cell=cell, policy=policy, states=starts)
                 rows.append({"part": "cost", **summarize(cell, stats)})
     return rows
-
-
-PART_ROWS: dict[str, Callable[[Run], list[dict[str, Any]]]] = {
-    "dynamic": dynamic_axis,
-    "every_instant": every_instant_axis,
-    "remedies": remedy_rows,
-    "mismatch": mismatch_rows,
-    "cost": cost_rows,
-}
-"""The parts of ``scripts/tyre_filters.py`` that are rows, and what makes each at a period."""
-
-
-def part_rows(parts: list[str], run: Run) -> list[dict[str, Any]]:
-    """The rows of each part named in ``parts`` (of `PART_ROWS`) at ``run``, in that order."""
-    return [row for part in parts for row in PART_ROWS[part](run)]

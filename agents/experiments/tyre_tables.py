@@ -3,6 +3,7 @@ draws (`set_sections`)."""
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -109,9 +110,10 @@ def _remedy_cells(rows: list[dict[str, Any]]) -> str:
     """Out and singular episodes (nominal / adversarial), the lowest barrier at an update up
     to the first singular one, and the nominal group's price; for a refused filter, why."""
     if "refused" in rows[0]:  # the bound-given filter, and with it its robust set
-        why = rows[0]["refused"].split(": ", 2)[-1].split(" leave ")[0]
-        said = "no robust set" if rows[0]["remedy"] == "today" else f"refused: {why} leave no state"
-        return said + " |" * 5
+        if rows[0]["remedy"] == "today":
+            return "no robust set" + " |" * 5
+        why = re.search(r"the margins between the instants.* leave ", rows[0]["refused"])
+        return f"refused: {why.group(0) if why else ''}no state" + " |" * 5
     by = {r["group"]: r for r in rows}
     nominal, adversarial = by["linear"], by["adversarial"]
     lows = [r["min_barrier_feasible"] for r in rows if r["min_barrier_feasible"] is not None]

@@ -128,7 +128,8 @@ def design_filter(
         disturbance_bound: the largest disturbance the every-instant filter is to withstand,
             m/s on the lateral velocity, rad/s on the yaw rate, held over each hold; 0 (default)
             for none. With `instants`, for LCCBF and the lag-free CBF
-            ([buffer][lanekeep_env.model.gusts.buffer]); with `tyres`, for LCCBF and BSCBF.
+            ([buffer][lanekeep_env.model.gusts.buffer]); with `tyres`, for LCCBF (with its
+            buffer, [lccbf_buffer][lanekeep_env.model.tyre_instants.lccbf_buffer]) and BSCBF.
         disturbance_channel: `"lateral_velocity"` (default) or `"yaw_rate"`.
         steer_rate_max: None (default), or the steering-rate limit of the car's motor, rad/s
             in `(0, 100]`: with `instants`, the filter sends only commands the lagged steering
@@ -163,7 +164,8 @@ def design_filter(
             out of its range, or beside `sampled=False`, or on a curved road without
             `preview`, or with `tyres` beside `preview` or `rate_invariant`;
             a `preview` out of its range, without `instants` or on a straight road; a
-            `disturbance_bound` out of `[0, 10]`, without `instants` or on another barrier; a
+            `disturbance_bound` out of `[0, 10]`, without `instants`, on another barrier, or
+            whose margins and buffer leave the filter no command at the lane's centre; a
             `steer_rate_max` out of its range, without `instants` or for the lag-free CBF;
             `rate_invariant` without `steer_rate_max`, beside a disturbance, ISSf or preview,
             or where it leaves no set.

@@ -29,8 +29,9 @@ most ``eps_j = C_j delta^2 / 8`` below its chord (`Margins`). The filter asks:
 * at each instant ``tau_j``, ``j = 1 .. count``, ``B >= m_j``, the larger ``eps`` of the two
   intervals it bounds (``eps_(j-1)`` and ``eps_j``; none for the first interval, which the
   Taylor bound keeps, and none after the last, which is the next hold's first), for the lane's
-  barrier ``h``; and ``B >= m_j + exp(-gamma tau_j) max(B(z) - m_j, 0)`` for the own barrier,
-  which at the hold's end is the sampled condition on ``B - m_count``. Each interval after the
+  barrier ``h``; and ``B >= m_j + exp(-gamma tau_j) max(B(z) - m_j, 0)`` for the own barrier
+  (without a buffer, below), which at the hold's end is the sampled condition on
+  ``B - m_count``. Each interval after the
   first then has both ends at least its ``eps`` above 0, so ``B >= 0`` all along it; and the
   next hold starts with ``B >= 0``.
 
@@ -43,12 +44,12 @@ the lagged steering (`rate_limit.command_box`), so the lagged steering never tur
 Nothing proves feasibility: where no admissible command meets every condition the filter sends
 the one-step sampled filter's command and reports ``singular``.
 
-**The buffer** ``keep`` (the tyre-model LCCBF's under a disturbance bound,
-`tyre_instants.lccbf_buffer`) raises the own barrier's floor, as model (3)'s robust LCCBF keeps
-``h_lc`` above ``eps + c_D``: at ``tau_j`` it is ``m_j + max(keep + exp(-gamma tau_j) (B(z) -
-m_j - keep), 0)``, which decays towards ``m_j + keep`` from above and rises towards it from
-below (never below ``m_j``). It only raises floors, so the theorem above holds with it; what
-it buys is feasibility, which is measured.
+**The buffer** ``buffer`` (the tyre-model LCCBF's under a disturbance bound,
+`tyre_instants.lccbf_buffer`) lifts the level the own barrier's floor decays to, as model (3)'s
+robust LCCBF keeps ``h_lc`` above ``eps + c_D``: at ``tau_j`` the floor is ``m_j + max(buffer +
+exp(-gamma tau_j) (B(z) - m_j - buffer), 0)``, which decays towards ``m_j + buffer`` from above
+and rises towards it at the same rate from below, never below ``m_j``. It only raises floors,
+so the theorem above holds with it; what it buys is feasibility, which is measured.
 
 **The input-to-state-safe term** (`issf`, for a disturbance whose bound the filter is not
 given), as on model (3): the own barrier's floor at ``tau_j`` rises by
@@ -139,8 +140,8 @@ class LinearEveryInstant:
     ``count`` instants of the hold, under a disturbance of bound ``bound`` along the column
     ``disturbance`` (``E``), within the steering-rate box of ``rate`` (rad/s, on the lag state
     ``lag_index``, with the lag of ``params``; None: none), with the input-to-state-safe term
-    ``robust`` on that column (None: none), the own barrier's floor raised by ``keep`` (the
-    buffer: `tyre_instants.lccbf_buffer`)."""
+    ``robust`` on that column (None: none), and the own barrier's floor decaying to its margin
+    plus ``buffer`` (>= 0, `tyre_instants.lccbf_buffer`; see the module)."""
 
     own: QuadraticFilter
     lane: QuadraticBarrier
@@ -151,7 +152,7 @@ class LinearEveryInstant:
     params: Params
     lag_index: int
     robust: Issf | None = None
-    keep: float = 0.0
+    buffer: float = 0.0
     grid: Grid = field(init=False, repr=False)
     barriers: tuple[Curvatures, Curvatures] = field(init=False, repr=False)
     third: ThirdBound = field(init=False, repr=False)
@@ -160,6 +161,8 @@ class LinearEveryInstant:
         f = self.own
         if f.dt is None:
             raise ValueError("the every-instant filter is the sampled filter's: give it a hold")
+        if not (np.isfinite(self.buffer) and self.buffer >= 0.0):
+            raise ValueError(f"buffer={self.buffer}: must be finite and >= 0")
         times = f.dt * np.arange(self.count + 1) / self.count
         inputs = np.column_stack([f.N, self.disturbance])
         scaled = times[:, None, None]
@@ -243,8 +246,8 @@ class LinearEveryInstant:
             margins = self.margins(terms, z)
             floors = margins.floors
             if index == 0:  # the own barrier decays towards its margin and buffer
-                above = b_now[:, None] - floors - self.keep
-                floors = floors + np.maximum(self.keep + grid.decay[1:] * above, 0.0)
+                over = b_now[:, None] - floors - self.buffer  # B(z) - m_j - buffer
+                floors = floors + np.maximum(self.buffer + grid.decay[1:] * over, 0.0)
                 floors = floors + self._issf_rise(z, b_now)
             first = self._first_interval(terms, z, drift, margins.taylor)
             for below, above, ok in (first, *self._at_instants(terms, free, floors)):

@@ -32,7 +32,8 @@ def tyre_every_instant(
     """The every-instant filter of the tyre-model filter on ``barrier``
     (`tyre_lane.tyre_model_filter`), in states ``(y_R, psi, e, v, r)``, with the tyre lane CBF
     (`tyre_lane.lane_cbf_of`) as the lane's barrier and the disturbance of ``gust`` on its
-    channel (the LCCBF's floor raised by `lccbf_buffer`), or the input-to-state-safe term
+    channel (the LCCBF's floor decaying to `lccbf_buffer` above its margins), or the
+    input-to-state-safe term
     ``robust`` on its own (a design has one or the other); a ValueError where it cannot serve
     even the lane's centre, the car straight and still (`check_serves_the_centre`)."""
     own = tyre_lane.tyre_model_filter(barrier, p, tyres, u_max, dt)
@@ -41,9 +42,9 @@ def tyre_every_instant(
     Q[np.ix_(tyre_lane.CHASSIS, tyre_lane.CHASSIS)] = lane.barrier.Q
     channel = gust.channel if robust is None else robust.channel
     _, inputs = vehicle.continuous_model(p, tyres, channel)
-    keep = lccbf_buffer(lane, p.xi, inputs[:, 1], gust.bound) if barrier == "lccbf" else 0.0
+    buffer = lccbf_buffer(lane, p.xi, inputs[:, 1], gust.bound) if barrier == "lccbf" else 0.0
     lane_in_z = QuadraticBarrier(Q, np.zeros(5), lane.level)
-    args = (inputs[:, 1], gust.bound, rate, p, tyre_lane.LAG_INDEX, robust, keep)
+    args = (inputs[:, 1], gust.bound, rate, p, tyre_lane.LAG_INDEX, robust, buffer)
     made = LinearEveryInstant(own, lane_in_z, count, *args)
     check_serves_the_centre(made, dt, gust.bound)
     return made
@@ -74,11 +75,11 @@ def check_serves_the_centre(made: LinearEveryInstant, dt: float, bound: float) -
     disturbance bound and the car's rates, and the LCCBF's buffer then leave it next to no
     state."""
     if made.apply(np.zeros(len(made.own.g)), 0.0)[1].singular:
-        buffer = (
-            f" and the buffer c_D = {made.keep:.3g} (d = {made.own.c:.3g})" if made.keep else ""
-        )
+        said = f" and the buffer c_D = {made.buffer:.3g} (d = {made.own.c:.3g})"
+        beyond = made.buffer >= made.own.c  # no number of instants can help
         raise ValueError(
             f"instants={made.count} at dt={dt} with disturbance_bound={bound}: the margins "
-            f"between the instants{buffer} leave the filter no command even at the lane's "
-            "centre; give more instants or a smaller bound"
+            f"between the instants{said if made.buffer else ''} leave the filter no command "
+            "even at the lane's centre; give "
+            + ("a smaller bound" if beyond else "more instants or a smaller bound")
         )

@@ -2,6 +2,8 @@
 grid, the margins against exact trajectories, the command against brute force over u, the
 theorem as a property on the filter's own linear model, and what the design refuses."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -124,7 +126,7 @@ def test_the_command_is_the_nearest_one_meeting_every_condition(options):
     epsilon, lam = options.get("issf_epsilon"), options.get("issf_lambda", 0.0)
     bound = options.get("disturbance_bound", 0.0)
     buffer = written_out_buffer(bound)
-    assert made.keep == pytest.approx(buffer, rel=1e-12) and (buffer > 0) == (bound > 0)
+    assert made.buffer == pytest.approx(buffer, rel=1e-12) and (buffer > 0) == (bound > 0)
     f, z = made.own, own_set(40, 3)
     reach = np.sqrt(-f.c / np.einsum("na,ab,nb->n", z, f.H, z))  # B(t z) = c + t^2 z'Hz, g = 0
     z = np.concatenate([z, z[:20] * (reach[:20] * (1.0 - 1e-4))[:, None]])
@@ -354,17 +356,21 @@ def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge():
     worst = (
         np.einsum("na,na->n", slope, z @ made.own.M.T) - np.abs(slope @ made.disturbance) * bound
     )
-    above = made.own.value(z) >= made.keep
+    above = made.own.value(z) >= made.buffer
     assert 1000 < above.sum() < len(z)  # the lemma's states, and not all of them
     assert np.all(worst[above] >= -1e-12)
     E = made.disturbance
     peak = np.sqrt(level / (E @ X @ E)) * E  # where |dh/dz . E| is largest on h = 0
-    assert abs(2.0 * peak @ X @ E) * P.xi * bound == pytest.approx(made.keep, rel=1e-12)
+    assert abs(2.0 * peak @ X @ E) * P.xi * bound == pytest.approx(made.buffer, rel=1e-12)
 
 
 def test_a_bound_whose_buffer_leaves_no_state_is_refused_and_bscbf_has_none():
     """At 1 m/s the buffer exceeds ``d``: the design is refused, naming it. BSCBF's barrier is
     not the lane's one lag ahead, and the lemma is LCCBF's: it takes no buffer."""
-    with pytest.raises(ValueError, match=r"buffer c_D = 0.0986 \(d = 0.0709\) leave the filter"):
-        design(0.01, 5, disturbance_bound=1.0)
-    assert design(0.05, 25, "bscbf", disturbance_bound=0.5).linear_instants.keep == 0.0
+    with pytest.raises(ValueError, match=r"c_D = 0.0986 \(d = 0.0709\) leave .*a smaller bound$"):
+        design(0.01, 5, disturbance_bound=1.0)  # no number of instants would help
+    assert design(0.05, 25, "bscbf", disturbance_bound=0.5).linear_instants.buffer == 0.0
+    made = design(0.05, 25, disturbance_bound=0.2).linear_instants
+    for bad in (-0.01, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=f"buffer={bad}: must be finite and >= 0"):
+            dataclasses.replace(made, buffer=bad)

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from agents.experiments import tyre_tables
-from agents.experiments.tyre_filters import MARGINS, MISMATCHES, REMEDIES, REMEDY_AXES
+from agents.experiments.tyre_filters import MARGINS, MISMATCHES
+from agents.experiments.tyre_remedies import REMEDIES, REMEDY_AXES
 from lanekeep_env.model import tyre_lane
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -301,7 +302,7 @@ def test_the_saved_remedies_record_covers_every_cell_and_the_docs_print_its_tabl
         for dt in (0.01, 0.05)
         for axis, settings in REMEDY_AXES.items()
         for setting in settings
-        for name, robust in [("today", False), *((n, r) for n, _, r in REMEDIES[axis])]
+        for name, _, robust in REMEDIES[axis]
         for group in ("linear", "adversarial")
         if not ((robust or name == "bound given") and setting == {"disturbance": 1.0})
     }
@@ -319,10 +320,10 @@ def test_the_saved_remedies_record_covers_every_cell_and_the_docs_print_its_tabl
     }
     assert found == expected and len(rows) == len(expected)
     for row in rows:  # what the every-instant theorem covers, on the filter's own car
-        if row["remedy"] == "bound given":  # and the buffer's floor at the updates
-            assert row["min_barrier_feasible"] >= row["start_floor"] > 0.0
-        if row["remedy"] == "rate-aware":
+        if row["remedy"] in ("bound given", "rate-aware"):
             assert row["min_barrier_feasible"] >= 0.0
+        if row["remedy"] == "bound given" and row["robust_set"]:  # and the buffer's floor
+            assert row["min_barrier_feasible"] >= row["start_floor"] > 0.0
     docs = (ROOT / "docs/linear_plants.md").read_text()
     for table in tyre_tables.markdown(record).split("\n\n")[1:]:
         assert table in docs
