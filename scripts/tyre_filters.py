@@ -13,12 +13,12 @@ The parts, rows in the one JSON record `--out` (`sets` beside them):
   every-instant filter of `lanekeep_env.model.linear_every_instant`, instants 2 ms apart),
   the same groups and starts.
 * `remedies`: the robustness map's gust (0.1 to 1 m/s) and rate (2 to 0.5 rad/s) axes on the
-  dynamic car at 20 m/s, dry: the tyre-model LCCBF of today beside the every-instant one with
-  the input-to-state-safe term (not given the bound) or given the car's rate, the same groups
-  and starts; and today's beside the one given the gusts' bound, from the latter's robust set
-  (both barriers above its buffer c_D). Rows add the lowest barrier at an update up to each
-  episode's first singular one: for the bound and the rate, what the every-instant theorem
-  covers.
+  dynamic car at 20 m/s, dry: the tyre-model LCCBF of today beside the every-instant one given
+  the gusts' bound (with its buffer c_D), with the input-to-state-safe term (not given the
+  bound) or given the car's rate, the same groups and starts; today's and the bound-given one
+  also from the latter's robust set (both barriers above c_D). Rows add the lowest barrier at
+  an update up to each episode's first singular one: for the bound and the rate, what the
+  every-instant theorem covers.
 * `mismatch`: the tyre-model LCCBF designed for dry tyres on a wet car (and the reverse), for
   10 m/s on a car at 12 m/s and for 20 on 24; from the design's own set, then with margins
   (0.02 to 0.7 m) in turn until no episode leaves the lane.

@@ -31,9 +31,8 @@ most ``eps_j = C_j delta^2 / 8`` below its chord (`Margins`). The filter asks:
   Taylor bound keeps, and none after the last, which is the next hold's first), for the lane's
   barrier ``h``; and ``B >= m_j + exp(-gamma tau_j) max(B(z) - m_j, 0)`` for the own barrier
   (without a buffer, below), which at the hold's end is the sampled condition on
-  ``B - m_count``. Each interval after the
-  first then has both ends at least its ``eps`` above 0, so ``B >= 0`` all along it; and the
-  next hold starts with ``B >= 0``.
+  ``B - m_count``. Each interval after the first then has both ends at least its ``eps`` above
+  0, so ``B >= 0`` all along it; and the next hold starts with ``B >= 0``.
 
 **Proven** (docs/linear_plants.md, "Every instant of the hold"): on the filter's own linear
 model, under any disturbance within ``D`` held over each hold, from a state with ``B >= 0`` and

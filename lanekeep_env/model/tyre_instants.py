@@ -33,9 +33,9 @@ def tyre_every_instant(
     (`tyre_lane.tyre_model_filter`), in states ``(y_R, psi, e, v, r)``, with the tyre lane CBF
     (`tyre_lane.lane_cbf_of`) as the lane's barrier and the disturbance of ``gust`` on its
     channel (the LCCBF's floor decaying to `lccbf_buffer` above its margins), or the
-    input-to-state-safe term
-    ``robust`` on its own (a design has one or the other); a ValueError where it cannot serve
-    even the lane's centre, the car straight and still (`check_serves_the_centre`)."""
+    input-to-state-safe term ``robust`` on its own (a design has one or the other); a
+    ValueError where it cannot serve even the lane's centre, the car straight and still
+    (`check_serves_the_centre`)."""
     own = tyre_lane.tyre_model_filter(barrier, p, tyres, u_max, dt)
     lane = tyre_lane.lane_cbf_of(p, tyres, u_max)
     Q = np.zeros((5, 5))
