@@ -332,13 +332,14 @@ def test_a_tuned_issf_term_far_outside_its_set_is_singular_without_a_warning():
     assert out.singular
 
 
-def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge():
+@pytest.mark.parametrize(("channel", "bound"), [("lateral_velocity", 0.3), ("yaw_rate", 0.05)])
+def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge(channel, bound):
     """The lemma behind `tyre_instants.lccbf_buffer`: on the lane's boundary ``h = 0``, with
     the LCCBF's barrier at least ``c_D``, ``dh/dt >= 0`` under every disturbance within the
     bound, whatever the steering and the chassis; and ``c_D`` is attained (Cauchy-Schwarz's
-    equality case), so the lemma takes no smaller buffer."""
-    bound = 0.3
-    made = design(0.05, 25, disturbance_bound=bound).linear_instants
+    equality case), so the lemma takes no smaller buffer. On either channel."""
+    options = {"disturbance_bound": bound, "disturbance_channel": channel}
+    made = design(0.05, 25, **options).linear_instants
     X, level = -made.lane.Q, made.lane.d
     rng = np.random.default_rng(11)
     z = rng.normal(size=(200_000, 5))
