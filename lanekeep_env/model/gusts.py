@@ -44,14 +44,24 @@ def buffer(p: Params, gust: Gust) -> float:
     above so that a disturbance within `gust` cannot push `h` below 0 (docs/guarantees.md).
 
     Concavity of h gives `dh/dt >= (h_lc - h)/xi + (dh/dx . E) d`, so at `h_lc >= c_D` and
-    `h = 0` the lane's h cannot fall. `dh/dx . E` is `2c y + b psi` on the lateral velocity,
-    `b y + 2a psi` on the yaw rate, and a linear form `g` peaks on the ellipse
-    `[y psi] N [y psi]' <= d` at `sqrt(d g' N^-1 g)`.
+    `h = 0` the lane's h cannot fall. `dh/dx . E` is `2c y + b psi` on the lateral velocity
+    (`E` is `y_R`'s unit column), `b y + 2a psi` on the yaw rate (`psi`'s); its peak on the
+    ellipse is `ellipse_buffer`'s.
     """
-    a, b, c, _ = p.lane_cbf_coefficients
-    g = np.array([2.0 * c, b] if gust.channel == "lateral_velocity" else [b, 2.0 * a])
-    N, d = lane.lane_ellipse(p)
-    return float(p.xi * gust.bound * math.sqrt(d * g @ np.linalg.solve(N, g)))
+    X, d = lane.lane_ellipse(p)
+    column = np.eye(2)[0 if gust.channel == "lateral_velocity" else 1]
+    return ellipse_buffer(X, d, column, p.xi, gust.bound)
+
+
+def ellipse_buffer(X: Array, level: float, column: Array, xi: float, bound: float) -> float:
+    """``xi D max |dh/dx . E|`` over the boundary ``x^T X x = d`` of the barrier
+    ``h = d - x^T X x`` (``X`` positive definite, ``d`` its ``level``), for a disturbance of
+    bound ``D`` along the column ``E``: the buffer of an LCCBF on ``h``, on model (3)
+    (`buffer`) and on the tyre model (`lanekeep_env.model.tyre_instants.lccbf_buffer`) alike.
+
+    ``dh/dx . E = -2 x^T X E`` peaks on the ellipse at ``2 sqrt(d E^T X E)``
+    (Cauchy-Schwarz in ``X``'s inner product), at ``x`` along ``E``."""
+    return float(2.0 * xi * bound * math.sqrt(level * float(column @ X @ column)))
 
 
 def response(p: Params, times: Array, channel: str) -> Components:

@@ -1,8 +1,9 @@
 """Bounds along one hold of a lagged linear car, for the every-instant filter of
 `lanekeep_env.model.linear_every_instant`: the largest size of a quadratic over the box of held
 commands and disturbances (`largest_on_box`), a bound on ``|e^(M tau)|`` over the hold
-(`growth`), and the diagonal scaling under which the norms those bounds read are least
-(`balancing`)."""
+(`growth`), the diagonal scaling under which the norms those bounds read are least
+(`balancing`), and with them a bound on a quadratic barrier's third derivative along the hold
+(`third_bound`, `third_derivative_bound`)."""
 
 from __future__ import annotations
 
@@ -41,6 +42,41 @@ class ThirdBound(NamedTuple):
     growth: float
     drive: float
     forms: tuple[tuple[float, float, float], ...]
+
+
+def third_bound(
+    M: Matrix,
+    drives: tuple[tuple[Matrix, float], ...],
+    dt: float,
+    barriers: tuple[tuple[Matrix, Matrix], ...],
+) -> ThirdBound:
+    """`ThirdBound` of the car ``dz/dt = M z + sum_i N_i v_i`` with each ``|v_i| <= V_i``
+    (``drives``: the pairs ``(N_i, V_i)``) over a hold of ``dt``, for the barriers ``(H, g)``,
+    in the balanced coordinates ``z = S z_hat`` (`balancing`)."""
+    scale = balancing(M)
+    M_hat = M * scale[None, :] / scale[:, None]
+    drive = 0.0
+    for column, size in drives:
+        drive += norm(column / scale) * size
+    forms = []
+    for H, g in barriers:
+        H_hat = H * np.outer(scale, scale)
+        mixed = H_hat @ M_hat
+        forms.append((norm(mixed + mixed.T, 2) / 2.0, norm(H_hat, 2), norm(g * scale)))
+    spread = (M_hat, norm(M_hat @ M_hat, 2), growth(M_hat, dt), drive)
+    return ThirdBound(scale, *spread, tuple(forms))
+
+
+def third_derivative_bound(t: ThirdBound, index: int, z: Array, dt: float) -> Array:
+    """``T >= |B'''|`` over the hold for the barrier ``index`` of ``t`` at the states
+    ``(N, n)``: ``B''' = 6 z'^T H M z' + (2 H z + g)^T M^2 z'``, with ``|z'| <= G W``,
+    ``W = |M z| + sum_i |N_i| V_i`` and ``|z| <= |z_k| + dt G W``, in the balanced
+    coordinates, where these norms are far smaller."""
+    mixed, H_norm, g_norm = t.forms[index]
+    scaled = z / t.scale
+    speed = t.growth * (np.linalg.norm(scaled @ t.M.T, axis=1) + t.drive)
+    radius = np.linalg.norm(scaled, axis=1) + dt * speed
+    return 6.0 * mixed * speed**2 + (2.0 * H_norm * radius + g_norm) * t.M2_norm * speed
 
 
 def balancing(M: Matrix, sweeps: int = 50) -> Array:

@@ -16,9 +16,9 @@ quadratic in ``(u, d)`` whose largest size over the box ``|u| <= u_max``, ``|d| 
 closed form (`hold_bounds_linear.largest_on_box`: corners, the stationary points of the edges
 and of the inside).
 Between two instants ``B''`` moves by at most ``delta / 2`` times a bound ``T`` on ``|B'''|``
-from the nearer one (`_third_derivative_bound`: norms, in coordinates balanced by
-`hold_bounds_linear.balancing`, and ``G``, a bound on ``|e^(M tau)|`` over the hold,
-`hold_bounds_linear.growth`). So ``C_j``, the larger of the two instants' sizes plus
+from the nearer one (`hold_bounds_linear.third_derivative_bound`: norms, in coordinates
+balanced by `hold_bounds_linear.balancing`, and ``G``, a bound on ``|e^(M tau)|`` over the
+hold, `hold_bounds_linear.growth`). So ``C_j``, the larger of the two instants' sizes plus
 ``delta T / 2``, bounds ``|B''|`` between ``tau_j`` and ``tau_(j+1)``, and ``B`` lies there at
 most ``eps_j = C_j delta^2 / 8`` below its chord (`Margins`). The filter asks:
 
@@ -71,10 +71,9 @@ from lanekeep_env.model import issf, rate_limit
 from lanekeep_env.model.every_instant import concave_interval
 from lanekeep_env.model.hold_bounds_linear import (
     ThirdBound,
-    balancing,
-    growth,
     largest_on_box,
-    norm,
+    third_bound,
+    third_derivative_bound,
 )
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear import (
@@ -172,21 +171,9 @@ class LinearEveryInstant:
         forms = ((f.H, f.g, f.c), (self.lane.Q, self.lane.q, self.lane.d))
         terms = tuple(self._curvatures(*form) for form in forms)
         object.__setattr__(self, "barriers", terms)
-        object.__setattr__(self, "third", self._third_constants())
-
-    def _third_constants(self) -> ThirdBound:
-        """`ThirdBound` in the balanced coordinates ``z = S z_hat`` (`balancing`)."""
-        f = self.own
-        scale = balancing(f.M)
-        M = f.M * scale[None, :] / scale[:, None]
-        drive = norm(f.N / scale) * f.u_max + norm(self.disturbance / scale) * self.bound
-        forms = []
-        for H, g in ((f.H, f.g), (self.lane.Q, self.lane.q)):
-            H_hat = H * np.outer(scale, scale)
-            mixed = H_hat @ M
-            forms.append((norm(mixed + mixed.T, 2) / 2.0, norm(H_hat, 2), norm(g * scale)))
-        spread = (M, norm(M @ M, 2), growth(M, float(f.dt)), drive)  # type: ignore[arg-type]
-        return ThirdBound(scale, *spread, tuple(forms))
+        drives = ((f.N, f.u_max), (self.disturbance, self.bound))
+        third = third_bound(f.M, drives, f.dt, tuple((H, g) for H, g, _ in forms))
+        object.__setattr__(self, "third", third)
 
     def _curvatures(self, H: Array, g: Array, c: float) -> Curvatures:
         """A barrier's `Curvatures`; a ValueError where it is not concave in ``u`` or ``d`` at
@@ -272,27 +259,16 @@ class LinearEveryInstant:
         linear = np.swapaxes(z @ terms.linear, 0, 1) + terms.offset  # (N, K, 2)
         constant = np.einsum("kna,na->nk", z @ terms.form, z) + z @ terms.vector.T
         largest = largest_on_box(terms.second, linear, constant, f.u_max, self.bound)
-        delta = float(f.dt) / self.count  # type: ignore[arg-type]  # __post_init__: a hold
+        hold = float(f.dt)  # type: ignore[arg-type]  # __post_init__: a hold
+        delta = hold / self.count
         index = 0 if terms is self.barriers[0] else 1
-        slack = delta / 2.0 * self._third_derivative_bound(index, z)
+        slack = delta / 2.0 * third_derivative_bound(self.third, index, z, hold)
         over = np.maximum(largest[:, :-1], largest[:, 1:]) + slack[:, None]  # C_j, j = 0..
         chord = over[:, 1:] * delta * delta / 8.0  # the intervals after the first
         floors = np.zeros((len(z), self.count))
         floors[:, :-1] = chord  # instant j opens interval j
         floors[:, 1:] = np.maximum(floors[:, 1:], chord)  # and closes interval j - 1
         return Margins(over[:, 0] * delta * delta / 2.0, chord, floors)
-
-    def _third_derivative_bound(self, index: int, z: Array) -> Array:
-        """``T >= |B'''|`` over the hold for the barrier ``index`` (0: own, 1: lane):
-        ``B''' = 6 z'^T H M z' + (2 H z + g)^T M^2 z'``, with ``|z'| <= G W``,
-        ``W = |M z| + |N| u_max + |E| D`` and ``|z| <= |z_k| + dt G W``, in the balanced
-        coordinates, where these norms are far smaller (`ThirdBound`)."""
-        t = self.third
-        mixed, H_norm, g_norm = t.forms[index]
-        scaled = z / t.scale
-        speed = t.growth * (np.linalg.norm(scaled @ t.M.T, axis=1) + t.drive)
-        radius = np.linalg.norm(scaled, axis=1) + float(self.own.dt) * speed  # type: ignore[arg-type]
-        return 6.0 * mixed * speed**2 + (2.0 * H_norm * radius + g_norm) * t.M2_norm * speed
 
     def _first_interval(
         self, terms: Curvatures, z: Array, drift: Array, taylor: Array

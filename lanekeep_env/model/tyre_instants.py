@@ -5,13 +5,11 @@ the states ``(y_R, psi, e, v, r)``, the LCCBF's buffer under a disturbance bound
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import tyre_lane, vehicle
+from lanekeep_env.model import gusts, tyre_lane, vehicle
 from lanekeep_env.model.gusts import Gust
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear import QuadraticBarrier
@@ -60,13 +58,12 @@ def lccbf_buffer(
     As on model (3) (`lanekeep_env.model.gusts.buffer`): ``h`` is concave and the LCCBF's
     barrier is ``h`` at the prediction ``x + xi f_0``, ``f_0`` the undisturbed drift, so
     ``dh/dt = dh/dx . (f_0 + E d) >= (h_lc - h) / xi - |dh/dx . E| D``; at ``h = 0`` and
-    ``h_lc >= c_D`` the lane's ``h`` cannot fall. ``dh/dx . E = -2 x^T X E`` peaks on
-    ``x^T X x = d`` at ``2 sqrt(d E^T X E)`` (Cauchy-Schwarz in ``X``'s inner product)."""
-    E = column[list(tyre_lane.CHASSIS)]
+    ``h_lc >= c_D`` the lane's ``h`` cannot fall. Its peak over the ellipse is
+    `gusts.ellipse_buffer`'s, ``2 xi D sqrt(d E^T X E)``."""
     if np.any(np.delete(column, tyre_lane.CHASSIS)):
         raise ValueError("the disturbance's column must not drive the lag state")
-    X = -lane.barrier.Q
-    return float(2.0 * xi * bound * math.sqrt(lane.level * float(E @ X @ E)))
+    E = column[list(tyre_lane.CHASSIS)]
+    return gusts.ellipse_buffer(-lane.barrier.Q, lane.level, E, xi, bound)
 
 
 def check_serves_the_centre(made: LinearEveryInstant, dt: float, bound: float) -> None:

@@ -28,6 +28,24 @@ def test_the_buffer_is_the_largest_rate_a_disturbance_gives_h_on_the_ellipse(cha
     assert gusts.buffer(p, gust) == pytest.approx(expected, rel=1e-8)
 
 
+@pytest.mark.parametrize("size", [2, 3, 5])
+def test_the_ellipse_buffer_is_the_largest_rate_on_any_ellipse(size):
+    """`gusts.ellipse_buffer`, which model (3)'s buffer and the tyre model's share, against
+    the largest ``xi D |dh/dx . E|`` on 200,000 points of a random ellipse's boundary, and
+    attained at the point along ``E``."""
+    rng = np.random.default_rng(size)
+    root = rng.normal(size=(size, size))
+    X, level, column = root @ root.T + 0.1 * np.eye(size), 0.37, rng.normal(size=size)
+    xi, bound = 0.3, 0.7
+    directions = rng.normal(size=(200_000, size))
+    x = directions * np.sqrt(level / np.einsum("na,ab,nb->n", directions, X, directions))[:, None]
+    sampled = xi * bound * np.max(np.abs(-2.0 * x @ X @ column))
+    c_D = gusts.ellipse_buffer(X, level, column, xi, bound)
+    assert sampled <= c_D * (1 + 1e-12) and sampled >= 0.95 * c_D
+    peak = column * np.sqrt(level / (column @ X @ column))
+    assert xi * bound * abs(2.0 * peak @ X @ column) == pytest.approx(c_D, rel=1e-12)
+
+
 @pytest.mark.parametrize("floor", [0.0, 1e-4, 0.01, 0.05])
 def test_the_start_margin_lowers_both_barriers_by_the_floor(floor):
     p = Params()

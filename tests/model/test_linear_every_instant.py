@@ -286,7 +286,7 @@ def test_the_curvature_bound_covers_b_second_derivative_inside_each_interval(dt,
     for index, terms in enumerate(made.barriers):
         margins = made.margins(terms, z)
         C = np.column_stack([margins.taylor * 2 / delta**2, margins.chord * 8 / delta**2])
-        third = made._third_derivative_bound(index, z)
+        third = hold_bounds_linear.third_derivative_bound(made.third, index, z, dt)
         for u in np.linspace(-1.0, 1.0, 11):
             for d in (-bound, 0.0, bound):
                 w = z @ f.M.T + inputs @ np.array([u, d])
