@@ -337,7 +337,9 @@ def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge(channel, bou
     """The lemma behind `tyre_instants.lccbf_buffer`: on the lane's boundary ``h = 0``, with
     the LCCBF's barrier at least ``c_D``, ``dh/dt >= 0`` under every disturbance within the
     bound, whatever the steering and the chassis; and ``c_D`` is attained (Cauchy-Schwarz's
-    equality case), so the lemma takes no smaller buffer. On either channel."""
+    equality case), so the lemma's bound ``(h_lc - h) / xi - |dh/dx . E| D`` takes no
+    smaller buffer (concavity's slack may leave ``dh/dt`` itself above it). On either
+    channel."""
     options = {"disturbance_bound": bound, "disturbance_channel": channel}
     made = design(0.05, 25, **options).linear_instants
     X, level = -made.lane.Q, made.lane.d
