@@ -117,12 +117,7 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):
         if not fusable:
-            raise ValueError(
-                f"path='fused' cannot run {cell}: it needs numba (pip install "
-                "'lanekeep-lag[fast]'), model (3) or the dynamic model (not kinematic, not "
-                "randomised), a filter of model (3) (or of the tyre model, on the dynamic car), "
-                "the center task and a controller with a pure command (linear, limit, bangbang)"
-            )
+            raise ValueError(f"path='fused' cannot run {cell}: it needs {FUSED_NEEDS}")
         roads = (episode_roads(cell), car.course.narrowed) if car.course.curved else None
         plant = Sensed(car.plant, cell.seed, cell.true_state)
         return fused.run(
@@ -137,6 +132,15 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
             plant,
         )
     return run_numpy(cell, policy, states)
+
+
+FUSED_NEEDS = (
+    "numba (pip install 'lanekeep-lag[fast]'), model (3) or the dynamic model (not kinematic, "
+    "not randomised), a filter of model (3) (or of the tyre model, on the dynamic car; an "
+    "every-instant filter of the tyre model, or with a preview, runs in numpy), the center task "
+    "and a controller with a pure command (linear, limit, bangbang)"
+)
+"""What the fused path needs of a cell (`runs_fused`), for the errors that refuse one."""
 
 
 def runs_fused(cell: Cell, policy: Policy | None = None) -> bool:

@@ -13,6 +13,7 @@ from typing import Any
 from agents import evaluation
 from agents.evaluation import roads
 from agents.evaluation.cells import CAR_PARAMETERS
+from agents.evaluation.engine import FUSED_NEEDS
 from agents.evaluation.roads import RoadSpec
 from lanekeep_env.road.centerline import Road
 from lanekeep_env.road.named import RandomRoads
@@ -115,14 +116,9 @@ def build_cells(args: argparse.Namespace) -> list[evaluation.Cell]:
             "one to --filters"
         )
     if args.path == "fused":
-        if args.instants is not None:
-            raise ValueError("--path fused: --instants (the every-instant filter) runs in numpy")
         for cell in cells:
             if not evaluation.runs_fused(cell, args.policies[cell.controller]):
-                raise ValueError(
-                    f"--path fused cannot run {cell}: it needs numba (the fast extra), the "
-                    "linear model, the center task and a controller with a pure command"
-                )
+                raise ValueError(f"--path fused cannot run {cell}: it needs {FUSED_NEEDS}")
     return cells
 
 

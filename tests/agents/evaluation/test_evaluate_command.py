@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from agents import evaluation
 from agents.evaluation.table import TABLE
 from agents.experiments import evaluate
 from lanekeep_env.road import to_json
@@ -75,6 +76,9 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
     assert " road " in header and " l " in header and "HalfLock" in out
 
 
+FUSED_5 = ["--instants", "5", "--path", "fused"]
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -98,7 +102,11 @@ def test_the_command_names_a_class_a_road_file_and_the_cars_parameters(tmp_path,
         (["--filter-steer-rate-max", "same", "--instants", "5"], "no --steer-rate-max"),
         (["--issf-epsilon", "0.1", "--filters", "lccbf"], "issf_epsilon=0.1 needs instants="),
         (["--issf-epsilon", "0", "--instants", "5"], "issf_epsilon=0.0: must lie in"),
-        (["--instants", "5", "--path", "fused"], "--instants (the every-instant filter) runs in"),
+        (["--filters", "lccbf", *FUSED_5], None),
+        (
+            ["--model", "dynamic", "--filter-model", "dynamic", "--filters", "lccbf", *FUSED_5],
+            "an every-instant filter of the tyre model, or with a preview, runs in numpy",
+        ),
         (["--preview", "0.3", "--instants", "5"], "--preview 0.3: a straight road has none"),
         (["--preview", "0.3", "--road", "curve"], "preview=0.3 needs instants="),
         (["--instants", "5", "--road", "curve"], "on a curved road needs preview="),
@@ -112,6 +120,10 @@ def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
     bend = tmp_path / "bend.txt"
     bend.write_text("0 0\n20 0\n40 0.012\n100 0.012\n")
     argv = [str(bend) if a == "BEND" else a for a in argv]
+    if message is None and "--path" in argv:  # model (3)'s every-instant filter runs fused
+        _, cells = evaluate.parse_args(argv)
+        assert cells and all(evaluation.runs_fused(c) and c.instants == 5 for c in cells)
+        return
     if message is None:  # a named curve takes the radius, the file's road its own curvature
         _, cells = evaluate.parse_args([*argv, "--filters", "lccbf"])
         assert [c.radius for c in cells] == [50.0, None]
