@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 from agents.evaluation import Cell
 from agents.experiments.every_instant import instants_for
 from agents.experiments.tyre_filters import INSTANT_SPACING, Run, group_rows, quiet
+from lanekeep_env.model import tyre_instants
 
 REMEDY_CAR: dict[str, Any] = {
     "V": 20.0,
@@ -98,8 +99,9 @@ def remedy_rows(run: Run) -> list[dict[str, Any]]:
                 try:  # the designs the rows need, built before any episode runs
                     floor = robust_floor(run, car) if remedy.from_robust_set else 0.0
                     _cell(run, car, own).design()
-                except ValueError as error:  # the buffer leaves the bound-given filter no state
-                    rows.append({**head, "dt": run.dt, **car, "refused": str(error)})
+                except tyre_instants.UnservedError as error:  # the bound leaves the filter no state
+                    refused = {"refused": str(error), "buffer": error.buffer, "level": error.level}
+                    rows.append({**head, "dt": run.dt, **car, **refused})
                     continue
                 found = group_rows(run, floor, **REMEDY_CAR, **car, **own)
                 rows += [{**head, "start_floor": floor, **r} for r in found]

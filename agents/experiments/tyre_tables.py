@@ -3,7 +3,6 @@ draws (`set_sections`)."""
 
 from __future__ import annotations
 
-import re
 from typing import Any
 
 import numpy as np
@@ -112,8 +111,10 @@ def _remedy_cells(rows: list[dict[str, Any]]) -> str:
     if "refused" in rows[0]:  # the bound-given filter, and with it its robust set
         if rows[0]["remedy"] == "today":
             return "no robust set" + " |" * 5
-        why = re.search(r"the margins between the instants.* leave ", rows[0]["refused"])
-        return f"refused: {why.group(0) if why else ''}no state" + " |" * 5
+        buffer, level = rows[0]["buffer"], rows[0]["level"]
+        if buffer >= level:
+            return f"refused: c_D = {buffer:.3g} >= d = {level:.3g}, no state" + " |" * 5
+        return f"refused: no command at the lane's centre (c_D = {buffer:.3g})" + " |" * 5
     by = {r["group"]: r for r in rows}
     nominal, adversarial = by["linear"], by["adversarial"]
     lows = [r["min_barrier_feasible"] for r in rows if r["min_barrier_feasible"] is not None]

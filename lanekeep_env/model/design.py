@@ -241,8 +241,11 @@ def design_filter(
         hold, options = dt if sampled else None, (instants, gust, rate, robust)
         try:
             return FilterDesign(barrier, own, hold, u_max, feedforward, tyres_of(tyres), *options)
-        except ValueError as error:
-            raise ValueError(f"{who} on the tyre model: {error}") from None
+        except (
+            ValueError
+        ) as error:  # the same error (`tyre_instants.UnservedError` keeps its fields)
+            error.args = (f"{who} on the tyre model: {error}",)
+            raise
     if sampled and not safety.hold(method.value, own, dt).curvature < 0:
         raise ValueError(
             f"{who}: the barrier one hold ahead is not concave in u at dt={dt}; use sampled=False"

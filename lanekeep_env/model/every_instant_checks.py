@@ -57,7 +57,7 @@ def check_hold(
     if not (np.all(held.own_curvature < 0.0) and np.all(held.lane_curvature < 0.0)):
         raise ValueError(f"{who}: a barrier at an instant of the hold is not concave in u")
     setting = f"instants={count} at dt={dt} with disturbance_bound={gust.bound}"
-    advice = " or a smaller bound" if gust.bound else ""
+    advice = _advice(held.buffer, p, " or a smaller bound" if gust.bound else "")
     _refuse_no_state(who, setting, held.own_margin + held.buffer, held.lane_margin, p, advice)
 
 
@@ -69,13 +69,22 @@ def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float
     bounds = RoadBounds(kappa_max, slope_max, design.preview * p.V)
     value = design.method.value
     own, lane_margin = road_margins(value, p, hold, count, design.u_max, design.gust, bounds)
-    floor = own + instants(value, p, hold, count, design.u_max, design.gust).buffer
+    buffer = instants(value, p, hold, count, design.u_max, design.gust).buffer
     setting = (
         f"instants={count} at dt={hold} with preview={design.preview} on a road of curvature "
         f"up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2,"
     )
-    advice = " or a longer preview" if np.any(slope_max) else ""
-    _refuse_no_state(who, setting, floor, lane_margin, p, advice)
+    advice = _advice(buffer, p, " or a longer preview" if np.any(slope_max) else "")
+    _refuse_no_state(who, setting, own + buffer, lane_margin, p, advice)
+
+
+def _advice(buffer: float, p: Params, beside: str) -> str:
+    """What can help a design that leaves no state: a smaller bound where the buffer alone
+    reaches `d` of (13) (no number of instants then can), more instants (or ``beside``)
+    where the margins are what is left."""
+    if buffer >= p.lane_cbf_coefficients[3]:
+        return "the buffer alone reaches d, so no number of instants can help: give a smaller bound"
+    return f"give more instants{beside}"
 
 
 def _refuse_no_state(
@@ -88,5 +97,5 @@ def _refuse_no_state(
         raise ValueError(
             f"{who}: {setting} leaves no state: the filter would keep its barrier above "
             f"{floor:.3g} and the lane's above {lane_margin:.3g}, and both are at most "
-            f"d = {d:.3g}; give more instants{advice}"
+            f"d = {d:.3g}; {advice}"
         )

@@ -10,9 +10,10 @@ from numpy.typing import NDArray
 
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import gusts, tyre_lane, vehicle
+from lanekeep_env.model.every_instant import concave_interval
 from lanekeep_env.model.gusts import Gust
 from lanekeep_env.model.issf import Issf
-from lanekeep_env.model.linear import QuadraticBarrier
+from lanekeep_env.model.linear import QuadraticBarrier, quadratic_gradient, quadratic_value
 from lanekeep_env.model.linear_every_instant import LinearEveryInstant
 
 
@@ -32,8 +33,8 @@ def tyre_every_instant(
     (`tyre_lane.lane_cbf_of`) as the lane's barrier and the disturbance of ``gust`` on its
     channel (the LCCBF's floor decaying to `lccbf_buffer` above its margins), or the
     input-to-state-safe term ``robust`` on its own (a design has one or the other); a
-    ValueError where it cannot serve even the lane's centre, the car straight and still
-    (`check_serves_the_centre`)."""
+    ValueError (`UnservedError`) where it cannot serve even the lane's centre, the car straight and
+    still (`check_serves_the_centre`)."""
     own = tyre_lane.tyre_model_filter(barrier, p, tyres, u_max, dt)
     lane = tyre_lane.lane_cbf_of(p, tyres, u_max)
     Q = np.zeros((5, 5))
@@ -70,13 +71,75 @@ def check_serves_the_centre(made: LinearEveryInstant, dt: float, bound: float) -
     """A ValueError where the filter has no command at the lane's centre with the car straight
     and still (``z = 0``): its margins, which grow with the hold between the instants, the
     disturbance bound and the car's rates, and the LCCBF's buffer then leave it next to no
-    state."""
+    state. The error says what can help (`_refusal_advice`)."""
     if made.apply(np.zeros(len(made.own.g)), 0.0)[1].singular:
-        said = f" and the buffer c_D = {made.buffer:.3g} (d = {made.own.c:.3g})"
-        beyond = made.buffer >= made.own.c  # no number of instants can help
-        raise ValueError(
-            f"instants={made.count} at dt={dt} with disturbance_bound={bound}: the margins "
-            f"between the instants{said if made.buffer else ''} leave the filter no command "
-            "even at the lane's centre; give "
-            + ("a smaller bound" if beyond else "more instants or a smaller bound")
+        raise UnservedError(
+            f"instants={made.count} at dt={dt} with disturbance_bound={bound}: the filter has "
+            f"no command even at the lane's centre (the car straight and still); "
+            + _refusal_advice(made, bound),
+            made.buffer,
+            made.own.c,
         )
+
+
+class UnservedError(ValueError):
+    """`check_serves_the_centre`'s refusal, with the design's buffer ``c_D`` (``buffer``) and
+    its barrier's largest value ``d`` (``level``), for what records it."""
+
+    def __init__(self, message: str, buffer: float, level: float) -> None:
+        super().__init__(message)
+        self.buffer, self.level = buffer, level
+
+    def __reduce__(self) -> tuple[type[UnservedError], tuple[str, float, float]]:
+        return UnservedError, (str(self), self.buffer, self.level)
+
+
+def _refusal_advice(made: LinearEveryInstant, bound: float) -> str:
+    """Why a filter cannot serve the lane's centre, and what to change: a smaller bound where
+    the buffer ``c_D`` reaches ``d``, the barrier's largest value, or where no command meets
+    the conditions at the hold's end even without the margins between the instants (every
+    number of instants asks that much); more instants or a shorter hold where the margins,
+    which shrink with them, are what is left."""
+    of_d = f"the buffer c_D = {made.buffer:.3g} of d = {made.own.c:.3g}"
+    in_place = ", or issf_epsilon= in its place (measured, not proven)"
+    if made.buffer >= made.own.c:
+        return (
+            f"{of_d}, the barrier's largest value, leaves no state at all; give a smaller "
+            f"bound{in_place}"
+        )
+    if bound and not _served_at_the_end(made):
+        return (
+            "no command meets the conditions at the hold's end under the bound, even without "
+            f"the margins between the instants, so no number of instants can help ({of_d}); "
+            f"give a smaller bound{in_place}"
+        )
+    shrink = "give more instants or a shorter dt"
+    if made.robust is not None:
+        issf = "the margins between the instants and the ISSf term leave none"
+        return f"{issf}; {shrink}, or a larger issf_epsilon"
+    with_buffer = f", with {of_d}," if made.buffer else ""
+    smaller = " or a smaller bound" if bound else ""
+    return f"the margins between the instants{with_buffer} leave none; {shrink}{smaller}"
+
+
+def _served_at_the_end(made: LinearEveryInstant) -> bool:
+    """Whether from ``z = 0`` some command within the steering limit and the rate box keeps
+    both barriers above their floors at the hold's end without the margins, at both ends of
+    the disturbance: a condition every number of instants asks, so where it fails none
+    serves the lane's centre."""
+    grid, own = made.grid, made.own
+    reach = own.u_max if made.rate is None else min(own.u_max, made.params.xi * made.rate)
+    low, high = -reach, reach
+    for index, terms in enumerate(made.barriers):
+        floor = 0.0
+        if index == 0:  # the own barrier's floor without its margin, from B(0) = c
+            floor = max(made.buffer + grid.decay[-1] * (terms.c - made.buffer), 0.0)
+        for shift in (made.bound, -made.bound):
+            at = shift * grid.Gamma_d[-1]
+            value = float(quadratic_value(terms.H, terms.g, terms.c, at))
+            slope = float(quadratic_gradient(terms.H, terms.g, at) @ grid.Gamma[-1])
+            below, above, ok = concave_interval(terms.in_u[-1], slope, value - floor)
+            if not ok:
+                return False
+            low, high = max(low, below), min(high, above)
+    return low <= high

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from lanekeep_env.core.linalg import discretise
 from lanekeep_env.core.params import Params
-from lanekeep_env.model import hold_bounds_linear, tyre_lane, vehicle
+from lanekeep_env.model import hold_bounds_linear, tyre_instants, tyre_lane, vehicle
 from lanekeep_env.model.design import LongPeriodWarning, design_filter
 from lanekeep_env.model.design_json import from_json, to_json
 from lanekeep_env.model.hold_bounds_linear import largest_on_box
@@ -367,11 +367,41 @@ def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge(channel, bou
     assert abs(2.0 * peak @ X @ E) * P.xi * bound == pytest.approx(made.buffer, rel=1e-12)
 
 
+@pytest.mark.parametrize(
+    ("dt", "count", "bound", "advice"),
+    [
+        (0.01, 5, 0.71, "no number of instants can help"),
+        (0.01, 50, 0.71, "no number of instants can help"),
+        (0.05, 2, 0.3, "give more instants or a shorter dt or a smaller bound$"),
+        (
+            0.05,
+            1,
+            0.0,
+            "the margins between the instants leave none; give more instants or a shorter dt$",
+        ),
+    ],
+)
+def test_a_refusal_says_what_can_help(dt, count, bound, advice):
+    """Where the hold's end has no command even without the margins (which more instants
+    shrink), the refusal says no number of instants can help; where the margins are what is
+    left, more instants or a shorter hold; a smaller bound only where one was given. Just
+    below 0.71 m/s the design is served at 5 instants."""
+    with pytest.raises(ValueError, match=advice) as refused:
+        design(dt, count, disturbance_bound=bound)
+    assert ("smaller bound" in str(refused.value)) == (bound > 0)
+    if "no number" in advice:  # the necessary condition is what fails, at either count
+        assert design(0.01, 5, disturbance_bound=0.69).linear_instants.count == 5
+
+
 def test_a_bound_whose_buffer_leaves_no_state_is_refused_and_bscbf_has_none():
     """At 1 m/s the buffer exceeds ``d``: the design is refused, naming it. BSCBF's barrier is
     not the lane's one lag ahead, and the lemma is LCCBF's: it takes no buffer."""
-    with pytest.raises(ValueError, match=r"c_D = 0.0986 \(d = 0.0709\) leave .*a smaller bound$"):
+    beyond = r"c_D = 0.0986 of d = 0.0709, the barrier's largest value, leaves no state at all"
+    with pytest.raises(ValueError, match=beyond + "; give a smaller bound, or issf_epsilon=") as no:
         design(0.01, 5, disturbance_bound=1.0)  # no number of instants would help
+    assert isinstance(no.value, tyre_instants.UnservedError)  # and it keeps c_D and d to record
+    assert str(no.value).startswith("lccbf on the tyre model: instants=5 at dt=0.01")
+    assert (round(no.value.buffer, 4), round(no.value.level, 4)) == (0.0986, 0.0709)
     assert design(0.05, 25, "bscbf", disturbance_bound=0.5).linear_instants.buffer == 0.0
     made = design(0.05, 25, disturbance_bound=0.2).linear_instants
     for bad in (-0.01, float("nan"), float("inf")):

@@ -10,10 +10,7 @@ from agents.experiments.tyre_filters import Run
 from lanekeep_env.model import tyre_instants
 
 RUN = Run(episodes=8, seed=0, dt=0.05)
-REFUSAL = (
-    "refused: the margins between the instants and the buffer c_D = 0.0986 (d = 0.0709) "
-    "leave no state"
-)
+REFUSAL = "refused: c_D = 0.0986 >= d = 0.0709, no state"
 
 
 @pytest.fixture(scope="module")
