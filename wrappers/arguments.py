@@ -206,7 +206,10 @@ def warn_uncovered_car(owner: str, design: FilterDesign, car: Any, true_state: b
     """An `UncoveredCarWarning` where ``design`` has ``rate_invariant=True`` and the env's car is
     not the filter's model (3): another model, gusts, observation noise the filter reads,
     randomised cars, or a model symbol of the filter's that differs from the car's. The filter
-    still runs; nothing then keeps the car in its set (docs/guarantees.md)."""
+    still runs; nothing then keeps the car in its set (docs/guarantees.md). And one where the
+    design is given a disturbance bound and the car's disturbance exceeds it or drives another
+    channel (`warn_beyond_the_bound`)."""
+    warn_beyond_the_bound(owner, design, car)
     if not design.rate_invariant:
         return
     plant, p, own = car.plant, car.params, design.params
@@ -226,6 +229,28 @@ def warn_uncovered_car(owner: str, design: FilterDesign, car: Any, true_state: b
             f"is not it ({'; '.join(reasons)}): nothing keeps it in the invariant set",
             UncoveredCarWarning,
             stacklevel=3,  # the line that built the filter
+        )
+
+
+def warn_beyond_the_bound(owner: str, design: FilterDesign, car: Any) -> None:
+    """An `UncoveredCarWarning` where ``design`` is given a disturbance bound and the car's
+    disturbance reaches beyond it or is on another channel: the bound-given filter's theorem
+    covers disturbances within its bound on its channel only. A car without one is covered."""
+    bound, disturbance = design.gust.bound, car.plant.disturbance
+    if not bound or disturbance is None:
+        return
+    reasons = []
+    if disturbance.channel != design.gust.channel:
+        reasons.append(f"its disturbance is on {disturbance.channel!r}")
+    if abs(disturbance.amplitude) > bound:
+        reasons.append(f"its disturbance reaches {abs(disturbance.amplitude):g}")
+    if reasons:
+        warnings.warn(
+            f"{owner}: disturbance_bound={bound:g} on {design.gust.channel!r} is proven for "
+            f"disturbances within it on that channel, and this car's are not "
+            f"({'; '.join(reasons)}): nothing keeps it in the lane",
+            UncoveredCarWarning,
+            stacklevel=4,  # the line that built the filter
         )
 
 

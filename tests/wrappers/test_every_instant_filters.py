@@ -297,6 +297,45 @@ def test_rate_invariant_on_a_car_its_proof_does_not_cover_warns(env_kwargs, filt
         vector_filters.LCCBFFilter(venv, **options)
 
 
+@pytest.mark.parametrize(
+    ("disturbance", "bound", "reason"),
+    [
+        (0.5, 0.1, "its disturbance reaches 0.5"),
+        ({"amplitude": 0.05, "channel": "yaw_rate"}, 0.1, "its disturbance is on 'yaw_rate'"),
+        (None, 0.1, None),
+        (0.1, 0.1, None),
+        ({"amplitude": 0.05, "profile": "gusts"}, 0.1, None),
+    ],
+)
+@pytest.mark.parametrize("model", ["linear", "dynamic"])
+def test_a_bound_below_the_cars_disturbance_warns(disturbance, bound, reason, model):
+    """The bound-given filter's theorem covers disturbances within its bound on its channel:
+    a car whose disturbance reaches beyond it, or drives another channel, is warned of, on
+    either model, by the single and the vector filter; a car within it is not."""
+    car = {"model": model} | ({"disturbance": disturbance} if disturbance is not None else {})
+    options = {"instants": 5, "disturbance_bound": bound}
+    if reason and "yaw_rate" in reason:  # the filter's channel is the car's unless given
+        options["disturbance_channel"] = "lateral_velocity"
+    if model == "dynamic":
+        car, options = {**car, "V": 20.0}, {**options, "model": "dynamic"}
+    else:
+        options["instants"] = 50  # model (3)'s margins at 0.1 m/s need them
+    venv = gym.make_vec("LaneKeepLag-v0", 2, vectorization_mode="vector_entry_point", **car)
+    for wrapper, env in (
+        (LCCBFFilter, gym.make("LaneKeepLag-v0", **car)),
+        (vector_filters.LCCBFFilter, venv),
+    ):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            wrapper(env, **options)
+        said = [str(w.message) for w in caught if w.category is arguments.UncoveredCarWarning]
+        if reason is None:
+            assert said == []
+        else:
+            assert len(said) == 1 and reason in said[0] and "disturbance_bound=0.1" in said[0]
+            assert caught[0].filename == __file__  # the line that built the filter
+
+
 def test_rate_invariant_on_its_own_model_does_not_warn():
     env = gym.make("LaneKeepLag-v0", steer_rate_max=1.0, obs_noise=(0.01, 0.0, 0.0))
     with warnings.catch_warnings():
