@@ -156,8 +156,8 @@ def add_filter_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="the every-instant filter: check each hold at this many instants, keeping the "
-        "filter's barrier and the lane's >= 0 at every instant (sampled, linear; on a curved "
-        "road with --preview)",
+        "filter's barrier and the lane's >= 0 at every instant (sampled; on model (3), or on "
+        "the tyre model with --filter-model dynamic; on a curved road with --preview)",
     )
     group.add_argument(
         "--disturbance-bound",
