@@ -198,6 +198,24 @@ def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
         )
 
 
+def singular_message(owner: str, design: FilterDesign, car: Any, row: int | None) -> str:
+    """The warning of a filter's first singular update: what bounded the commands (the steering
+    limit, and the rate box where the filter has one) and the state it read, with the chassis
+    ``(v, r)`` for a filter designed on the tyre model; ``row``: the vector env's car."""
+    state = car.state if row is None else car.state[row]
+    read = np.asarray(state).tolist()
+    if design.tyres is not None:
+        chassis = chassis_of(car)
+        read += np.asarray(chassis[0] if row is None else chassis[row]).tolist()
+    box = "the steering limit" + (" and the rate box" if design.rate is not None else "")
+    where = f"at state {read}" if row is None else f"(env {row}, state {read})"
+    return (
+        f"{owner}: no command within {box} meets the filter's conditions {where}; sending "
+        "the filter's fallback (the saturated command; with instants=, the one-step filter's), "
+        f"and info['singular'] is True{'' if row is None else ' there'}"
+    )
+
+
 class UncoveredCarWarning(UserWarning):
     """A filter option whose proof is about the filter's own model, on a car that is not it."""
 

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from lanekeep_env import compiled as jit
 from lanekeep_env.core import checks
 from lanekeep_env.core.ops import Scalar
-from lanekeep_env.core.params import Params
+from lanekeep_env.core.params import MODEL_FIELDS, Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, design_json, safety
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
@@ -57,6 +57,7 @@ from wrappers.arguments import (
     given_design,
     given_type,
     options_given,
+    singular_message,
     tyres_argument,
     warn_uncovered_car,
 )
@@ -226,8 +227,20 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
             tyres = self._episode_tyres()
             if self._designed_for is not self.car.car_params or tyres is not self._options["tyres"]:
                 self._options["tyres"] = tyres
-                self.design = design_filter(*self._design_for(self.car.car_params), **self._options)
+                self.design = self._episode_design()
         return obs, info
+
+    def _episode_design(self) -> FilterDesign:
+        """The filter redesigned for this episode's car (``follow_car``); a ValueError that
+        names the car where its design is refused (a randomised lag too short for the
+        options, say)."""
+        car = self.car.car_params
+        try:
+            return design_filter(*self._design_for(car), **self._options)
+        except ValueError as error:
+            drawn = ", ".join(f"{name}={getattr(car, name):.4g}" for name in MODEL_FIELDS)
+            error.args = (f"follow_car: this episode's car ({drawn}): {error}",)
+            raise
 
     def _episode_tyres(self) -> Tyres | None:
         """The tyres of the filter's model this episode: its own, or the episode's car's."""
@@ -277,10 +290,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         if out.singular and not self._warned_singular:
             self._warned_singular = True
             warnings.warn(
-                f"{type(self).__name__}: no command within the steering limit meets the CBF "
-                f"condition at state {self.car.state.tolist()}; sending the filter's fallback "
-                "(the saturated command; with instants=, the one-step filter's), and "
-                "info['singular'] is True",
+                singular_message(type(self).__name__, self.design, self.car, None),
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -166,10 +166,7 @@ class VectorSafetyFilter(gym.vector.VectorActionWrapper):
             self._warned_singular = True
             first = int(np.flatnonzero(out.singular & live)[0])
             warnings.warn(
-                f"{type(self).__name__}: no command within the steering limit meets the CBF "
-                f"condition (env {first}, state {self.car.state[first].tolist()}); "
-                "sending the filter's fallback (the saturated command; with instants=, the "
-                "one-step filter's), and info['singular'] is True there",
+                arguments.singular_message(type(self).__name__, self.design, self.car, first),
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -35,15 +35,17 @@ def check_tyre_options(who: str, preview: object, rate_invariant: object) -> Non
     bool."""
     if not isinstance(rate_invariant, bool | np.bool_):
         raise TypeError(f"{who}: rate_invariant={rate_invariant!r}: must be a bool")
+    values = {"preview": preview, "rate_invariant": rate_invariant}
     given = {
         "preview": preview is not None,
         "rate_invariant": rate_invariant is True or rate_invariant is np.True_,
     }
-    named = [name for name, on in given.items() if on]
+    named = [f"{name}={value!r}" for name, value in values.items() if given[name]]
     if named:
+        built = "it is" if len(named) == 1 else "they are"
         raise ValueError(
             f"{who}: instants= on the tyre model takes disturbance_bound, steer_rate_max and "
-            f"issf_epsilon, not {', '.join(named)}, which are built on model (3)"
+            f"issf_epsilon, not {' or '.join(named)}: {built} built on model (3) only"
         )
 
 

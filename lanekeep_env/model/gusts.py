@@ -111,7 +111,10 @@ def check_gust(
     bound = checks.in_range("disturbance_bound", bound, 0.0, DISTURBANCE_MAX, "", low_open=False)
     if not bound:
         if channel != CHANNELS[0] and not used:
-            raise ValueError(f"{who}: disturbance_channel={channel!r} needs a disturbance_bound")
+            raise ValueError(
+                f"{who}: disturbance_channel={channel!r} needs a disturbance_bound > 0 (or "
+                "issf_epsilon=, which reads the channel too)"
+            )
         return NO_GUST
     if count is None:
         raise ValueError(f"{who}: disturbance_bound={bound} needs instants= (e.g. 16)")

@@ -76,7 +76,11 @@ def test_a_floor_that_leaves_no_state_is_refused(floor):
         ({"disturbance_bound": DISTURBANCE_MAX * 2, "instants": 8}, "disturbance_bound=20"),
         ({"disturbance_bound": float("nan"), "instants": 8}, "disturbance_bound=nan"),
         ({"disturbance_bound": 0.1}, "disturbance_bound=0.1 needs instants="),
-        ({"disturbance_channel": "yaw_rate", "instants": 8}, "needs a disturbance_bound"),
+        ({"disturbance_channel": "yaw_rate", "instants": 8}, "needs a disturbance_bound > 0"),
+        (
+            {"disturbance_channel": "yaw_rate", "disturbance_bound": 0.0, "instants": 8},
+            "needs a disturbance_bound > 0 .or issf_epsilon=",
+        ),
         (
             {"disturbance_bound": 0.1, "disturbance_channel": "wind", "instants": 8},
             "disturbance_channel='wind'",

@@ -251,7 +251,8 @@ def test_the_design_takes_what_it_proves_and_refuses_the_rest():
     assert np.array_equal(robust.linear_instants.disturbance, inputs[:, 1])
     assert robust.linear_instants.bound == 0.0 and from_json(to_json(robust)) == robust
     assert design_filter("lccbf", P, 0.05, 1.0, tyres="dry").linear_instants is None
-    with pytest.raises(ValueError, match=r"on the tyre model takes .*not rate_invariant"):
+    only = r"not rate_invariant=True: it is built on model \(3\) only$"
+    with pytest.raises(ValueError, match=r"on the tyre model takes .*" + only):
         design(0.05, 25, rate_invariant=True, steer_rate_max=1.0)
     with pytest.raises(ValueError, match="give one or the other"):
         design(0.05, 25, issf_epsilon=0.1, disturbance_bound=0.2)

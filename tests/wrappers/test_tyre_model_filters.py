@@ -281,6 +281,42 @@ def test_follow_car_redesigns_for_each_episodes_tyres():
     assert len(seen) == 4
 
 
+def test_follow_car_names_the_episodes_car_where_its_design_is_refused():
+    """A lag drawn too short for the every-instant options is refused at the reset that draws
+    it, with the car it drew: the error says which car, not only which design."""
+    env = dynamic_env(randomize={"xi": (0.001, 0.004)}, V=20.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # what the options do not cover on a randomised car
+        f = LCCBFFilter(env, model="dynamic", instants=5, follow_car=True)
+    with pytest.raises(
+        ValueError, match=r"^follow_car: this episode's car \(l=2.7, .*xi=0.00"
+    ) as e:
+        f.reset(seed=0)
+    assert f"xi={f.unwrapped.car_params.xi:.4g}" in str(e.value)
+    assert "no command even at the lane's centre" in str(e.value)
+
+
+def test_the_singular_warning_names_the_rate_box_and_the_chassis_the_filter_read():
+    """Heading out at half a metre from the centre, the rate-aware filter has no command at
+    its first update: the warning says the rate box bound the commands too, and gives the
+    state with the chassis ``(v, r)``, single and vector."""
+    kwargs = {"model": "dynamic", "V": 20.0, "steer_rate_max": 0.5}
+    options = {"model": "dynamic", "instants": 5, "steer_rate_max": 0.5}
+    venv = gym.make_vec("LaneKeepLag-v0", 2, vectorization_mode="vector_entry_point", **kwargs)
+    cars = (
+        (LCCBFFilter(gym.make("LaneKeepLag-v0", **kwargs), **options), [1.0], "at state"),
+        (vector.LCCBFFilter(venv, **options), [[1.0], [1.0]], "(env 0, state"),
+    )
+    for f, command, where in cars:
+        f.reset(seed=0, options={"state": [0.5, 0.05, 0.0]})
+        with pytest.warns(RuntimeWarning) as caught:
+            *_, info = f.step(np.array(command, dtype=np.float32))
+        assert np.all(info["singular"])
+        said = str(caught[0].message)
+        assert "no command within the steering limit and the rate box" in said
+        assert f"{where} [0.5, 0.05, 0.0, " in said and said.count(",") >= 5
+
+
 def test_a_cell_with_the_tyre_model_filter_keeps_every_episode_in_the_lane():
     from agents.evaluation import Cell, evaluate, initial_states, summarize
 
