@@ -241,9 +241,8 @@ def design_filter(
         hold, options = dt if sampled else None, (instants, gust, rate, robust)
         try:
             return FilterDesign(barrier, own, hold, u_max, feedforward, tyres_of(tyres), *options)
-        except (
-            ValueError
-        ) as error:  # the same error (`tyre_instants.UnservedError` keeps its fields)
+        except ValueError as error:
+            # The same error, named: `tyre_instants.UnservedError` keeps its fields.
             error.args = (f"{who} on the tyre model: {error}",)
             raise
     if sampled and not safety.hold(method.value, own, dt).curvature < 0:

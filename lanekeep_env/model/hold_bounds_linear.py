@@ -69,9 +69,9 @@ def third_bound(
 
 def third_derivative_bound(t: ThirdBound, index: int, z: Array, dt: float) -> Array:
     """``T >= |B'''|`` over the hold for the barrier ``index`` of ``t`` at a batch of
-    states ``z`` (one a row): ``B''' = 6 z'^T H M z' + (2 H z + g)^T M^2 z'``, with ``|z'| <= G W``,
-    ``W = |M z| + sum_i |N_i| V_i`` and ``|z| <= |z_k| + dt G W``, in the balanced
-    coordinates, where these norms are far smaller."""
+    states ``z`` (one a row): ``B''' = 6 z'^T H M z' + (2 H z + g)^T M^2 z'``, with
+    ``|z'| <= G W``, ``W = |M z| + sum_i |N_i| V_i`` and ``|z| <= |z_k| + dt G W``, in the
+    balanced coordinates, where these norms are far smaller."""
     mixed, H_norm, g_norm = t.forms[index]
     scaled = z / t.scale
     speed = t.growth * (np.linalg.norm(scaled @ t.M.T, axis=1) + t.drive)
