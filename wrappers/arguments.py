@@ -200,7 +200,7 @@ def check_rate_for(owner: str, design: FilterDesign, car: Any) -> None:
 
 def singular_message(owner: str, design: FilterDesign, car: Any, row: int | None) -> str:
     """The warning of a filter's first singular update: what bounded the commands (the steering
-    limit, and the rate box where the filter has one) and the state it read, with the chassis
+    limit, and the rate box where the filter has one) and the car's state, with its chassis
     ``(v, r)`` for a filter designed on the tyre model; ``row``: the vector env's car."""
     state = car.state if row is None else car.state[row]
     read = np.asarray(state).tolist()
