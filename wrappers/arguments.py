@@ -261,12 +261,12 @@ def warn_beyond_the_bound(owner: str, design: FilterDesign, car: Any) -> None:
     if disturbance.channel != design.gust.channel:
         reasons.append(f"its disturbance is on {disturbance.channel!r}")
     if abs(disturbance.amplitude) > bound:
-        reasons.append(f"its disturbance reaches {abs(disturbance.amplitude):g}")
+        reasons.append(f"its disturbance reaches {abs(disturbance.amplitude):g} in size")
     if reasons:
         warnings.warn(
             f"{owner}: disturbance_bound={bound:g} on {design.gust.channel!r} is proven for "
             f"disturbances within it on that channel, and this car's are not "
-            f"({'; '.join(reasons)}): nothing keeps it in the lane",
+            f"({'; '.join(reasons)}): nothing proves that it stays in the lane",
             UncoveredCarWarning,
             stacklevel=4,  # the line that built the filter
         )

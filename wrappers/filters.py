@@ -40,11 +40,12 @@ from numpy.typing import ArrayLike, NDArray
 from lanekeep_env import compiled as jit
 from lanekeep_env.core import checks
 from lanekeep_env.core.ops import Scalar
-from lanekeep_env.core.params import MODEL_FIELDS, Params
+from lanekeep_env.core.params import Params
 from lanekeep_env.envs.env import LaneKeepLagEnv, lane_keep_car, validated_action
 from lanekeep_env.model import barriers, design_json, safety
 from lanekeep_env.model.design import BARRIER_NAMES, FilterDesign, design_filter
 from lanekeep_env.model.vehicle import Tyres
+from lanekeep_env.plant.options import RANDOMIZABLE
 from wrappers import placement
 from wrappers.arguments import (
     OPTIONS,
@@ -188,6 +189,7 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
         self.true_state = checks.flag("true_state", true_state)
         self.follow_car = checks.flag("follow_car", follow_car)
         self._own_tyres = tyres is not None  # else the car's, which follow_car follows
+        self._designed_for: Params | None = None  # the car the design is for
         self._options: dict[str, Any] = {
             "tyres": filter_tyres(type(self).__name__, model, tyres, self.car),
             "overrides": params,
@@ -232,14 +234,19 @@ class SafetyFilter(gym.ActionWrapper[Action, Action, Action], gym.utils.RecordCo
 
     def _episode_design(self) -> FilterDesign:
         """The filter redesigned for this episode's car (``follow_car``); a ValueError that
-        names the car where its design is refused (a randomised lag too short for the
-        options, say)."""
-        car = self.car.car_params
+        names what the car drew (`RANDOMIZABLE`: its lag, speed, wheelbase and, on tyres,
+        their stiffnesses) where its design is refused (a lag too short for the options,
+        say). The next reset then designs again."""
+        car, tyres = self.car.car_params, self._options["tyres"]
         try:
             return design_filter(*self._design_for(car), **self._options)
         except ValueError as error:
-            drawn = ", ".join(f"{name}={getattr(car, name):.4g}" for name in MODEL_FIELDS)
-            error.args = (f"follow_car: this episode's car ({drawn}): {error}",)
+            self._designed_for = None
+            drawn = [f"{n}={getattr(car, n):.4g}" for n in RANDOMIZABLE if hasattr(car, n)]
+            if tyres is not None:
+                drawn += [f"{n}={getattr(tyres, n):.4g}" for n in RANDOMIZABLE if hasattr(tyres, n)]
+            said = f"follow_car=True, this episode's car ({', '.join(drawn)})"
+            error.args = (f"{type(self).__name__} with {said}: {error}",)
             raise
 
     def _episode_tyres(self) -> Tyres | None:

@@ -58,8 +58,9 @@ def check_hold(
     held = instants(value, p, dt, count, u_max, gust)
     if not (np.all(held.own_curvature < 0.0) and np.all(held.lane_curvature < 0.0)):
         raise ValueError(f"{who}: a barrier at an instant of the hold is not concave in u")
-    setting = f"instants={count} at dt={dt} with disturbance_bound={gust.bound}"
-    advice = _advice(held.buffer, p, " or a smaller bound" if gust.bound else "")
+    setting = f"instants={count} at dt={dt}"
+    setting += f" with disturbance_bound={gust.bound}" if gust.bound else ""
+    advice = _advice(held.buffer, p, count, ["a smaller bound"] if gust.bound else [])
     _refuse_no_state(who, setting, held.own_margin + held.buffer, held.lane_margin, p, advice)
 
 
@@ -76,17 +77,22 @@ def check_road_margins(who: str, design: Any, kappa_max: float, slope_max: float
         f"instants={count} at dt={hold} with preview={design.preview} on a road of curvature "
         f"up to {kappa_max:g} 1/m, changing at up to {slope_max:g} 1/m^2,"
     )
-    advice = _advice(buffer, p, " or a longer preview" if np.any(slope_max) else "")
+    advice = _advice(buffer, p, count, ["a longer preview"] if np.any(slope_max) else [])
     _refuse_no_state(who, setting, own + buffer, lane_margin, p, advice)
 
 
-def _advice(buffer: float, p: Params, beside: str) -> str:
-    """What can help a design that leaves no state: a smaller bound where the buffer alone
-    reaches `d` of (13) (no number of instants then can), more instants (or ``beside``)
-    where the margins are what is left."""
+def _advice(buffer: float, p: Params, count: int, beside: list[str]) -> str:
+    """What can help a design that leaves no state: only a smaller bound where the buffer
+    alone reaches `d` of (13); where the margins are what is left, more instants (below
+    `MAX_INSTANTS`), a shorter hold, or what ``beside`` names."""
     if buffer >= p.lane_cbf_coefficients[3]:
-        return "the buffer alone reaches d, so no number of instants can help: give a smaller bound"
-    return f"give more instants{beside}"
+        return (
+            f"the buffer c_D = {buffer:.3g} alone reaches d, so no number of instants or hold "
+            "can help: give a smaller bound"
+        )
+    changes = ["more instants"] if count < MAX_INSTANTS else []
+    changes += ["a shorter dt", *beside]
+    return "give " + " or ".join([", ".join(changes[:-1]), changes[-1]])
 
 
 def _refuse_no_state(

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import gusts, tyre_lane, vehicle
-from lanekeep_env.model.every_instant import concave_interval
+from lanekeep_env.model.every_instant import MAX_INSTANTS, concave_interval
 from lanekeep_env.model.gusts import Gust
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear import QuadraticBarrier, quadratic_gradient, quadratic_value
@@ -73,10 +73,10 @@ def check_serves_the_centre(made: LinearEveryInstant, dt: float, bound: float) -
     disturbance bound and the car's rates, and the LCCBF's buffer then leave it next to no
     state. The error says what can help (`_refusal_advice`)."""
     if made.apply(np.zeros(len(made.own.g)), 0.0)[1].singular:
+        given = f" with disturbance_bound={bound}" if bound else ""
         raise UnservedError(
-            f"instants={made.count} at dt={dt} with disturbance_bound={bound}: the filter has "
-            f"no command even at the lane's centre (the car straight and still); "
-            + _refusal_advice(made, bound),
+            f"instants={made.count} at dt={dt}{given}: the filter has no command even at the "
+            "lane's centre (the car straight and still); " + _refusal_advice(made, bound),
             made.buffer,
             made.own.c,
         )
@@ -95,31 +95,32 @@ class UnservedError(ValueError):
 
 
 def _refusal_advice(made: LinearEveryInstant, bound: float) -> str:
-    """Why a filter cannot serve the lane's centre, and what to change: a smaller bound where
-    the buffer ``c_D`` reaches ``d``, the barrier's largest value, or where no command meets
-    the conditions at the hold's end even without the margins between the instants (every
-    number of instants asks that much); more instants or a shorter hold where the margins,
-    which shrink with them, are what is left."""
-    of_d = f"the buffer c_D = {made.buffer:.3g} of d = {made.own.c:.3g}"
+    """Why a filter cannot serve the lane's centre, and what to change: only a smaller bound
+    where the buffer ``c_D`` reaches ``d``, the barrier's largest value; a shorter hold or a
+    smaller bound where no command meets the conditions at the hold's end even without the
+    margins between the instants (every number of instants asks that much; at ``z = 0`` the
+    undisturbed barrier moves by ``O(dt^2)`` while its floor falls by ``O(dt)``, which is why
+    a shorter hold can help where ``c_D < d``); else more instants (up to `MAX_INSTANTS`),
+    which shrink the margins, or a shorter hold. The ISSf term is 0 at ``z = 0``, so it is
+    never the cause."""
+    c_D, d = f"c_D = {made.buffer:.3g}", f"d = {made.own.c:.3g}"
     in_place = ", or issf_epsilon= in its place (measured, not proven)"
     if made.buffer >= made.own.c:
         return (
-            f"{of_d}, the barrier's largest value, leaves no state at all; give a smaller "
-            f"bound{in_place}"
+            f"the buffer {c_D} reaches {d}, the barrier's largest value, and leaves no state "
+            f"at any number of instants or hold; give a smaller bound{in_place}"
         )
     if bound and not _served_at_the_end(made):
         return (
             "no command meets the conditions at the hold's end under the bound, even without "
-            f"the margins between the instants, so no number of instants can help ({of_d}); "
-            f"give a smaller bound{in_place}"
+            f"the margins between the instants, so no number of instants can help (the buffer "
+            f"{c_D}, {d}); give a shorter dt or a smaller bound{in_place}"
         )
-    shrink = "give more instants or a shorter dt"
-    if made.robust is not None:
-        issf = "the margins between the instants and the ISSf term leave none"
-        return f"{issf}; {shrink}, or a larger issf_epsilon"
-    with_buffer = f", with {of_d}," if made.buffer else ""
-    smaller = " or a smaller bound" if bound else ""
-    return f"the margins between the instants{with_buffer} leave none; {shrink}{smaller}"
+    changes = ["more instants"] if made.count < MAX_INSTANTS else []
+    changes += ["a shorter dt"] + (["a smaller bound"] if bound else [])
+    give = " or ".join([", ".join(changes[:-1]), changes[-1]] if len(changes) > 1 else changes)
+    with_buffer = f", with the buffer {c_D} ({d})," if made.buffer else ""
+    return f"the margins between the instants{with_buffer} leave none; give {give}"
 
 
 def _served_at_the_end(made: LinearEveryInstant) -> bool:

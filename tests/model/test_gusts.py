@@ -99,6 +99,35 @@ def test_only_lccbf_and_the_lag_free_cbf_take_a_bound(barrier):
         design_filter(barrier, Params(), 0.01, U_MAX, instants=8, disturbance_bound=0.1)
 
 
+@pytest.mark.parametrize(
+    ("dt", "count", "bound", "advice"),
+    [
+        (
+            0.01,
+            5,
+            1.01,
+            "the buffer c_D = 0.0542 alone reaches d, so no number of instants or "
+            "hold can help: give a smaller bound$",
+        ),
+        (0.01, 5, 1.0, "; give more instants, a shorter dt or a smaller bound$"),
+        (1.0, 1024, 0.9967, "; give a shorter dt or a smaller bound$"),  # the most instants
+        (
+            1.0,
+            2,
+            0.0,
+            "instants=2 at dt=1.0 leaves no state: .*; give more instants or a shorter dt$",
+        ),
+    ],
+)
+def test_a_design_without_a_state_is_refused_with_what_can_help(dt, count, bound, advice):
+    """Model (3): only a smaller bound where the buffer alone reaches d; else more instants
+    (below the most), a shorter hold, or a smaller bound where one was given."""
+    with pytest.raises(ValueError, match=advice):
+        design_filter("lccbf", Params(), dt, U_MAX, instants=count, disturbance_bound=bound)
+    if count == 1024:  # a shorter hold serves it, as the advice says
+        assert design_filter("lccbf", Params(), 0.2, U_MAX, instants=count, disturbance_bound=bound)
+
+
 def test_the_lag_free_cbf_keeps_no_buffer():
     design = design_filter("cbf", Params(), 0.01, U_MAX, instants=8, disturbance_bound=0.2)
     assert design.gust == gusts.Gust("lateral_velocity", 0.2)

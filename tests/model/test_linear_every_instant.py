@@ -371,9 +371,17 @@ def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge(channel, bou
 @pytest.mark.parametrize(
     ("dt", "count", "bound", "advice"),
     [
-        (0.01, 5, 0.71, "no number of instants can help"),
+        (0.01, 5, 0.71, "no number of instants can help.*give a shorter dt or a smaller bound"),
         (0.01, 50, 0.71, "no number of instants can help"),
-        (0.05, 2, 0.3, "give more instants or a shorter dt or a smaller bound$"),
+        (0.01, 5, 0.70, "no number of instants can help"),  # each end of d alone has commands
+        (0.05, 2, 0.3, "give more instants, a shorter dt or a smaller bound$"),
+        (
+            1.0,
+            1024,
+            0.26,
+            "with the buffer c_D = 0.0256 .d = 0.0709., leave none; give a shorter "
+            "dt or a smaller bound$",
+        ),  # no more instants than the most
         (
             0.05,
             1,
@@ -384,9 +392,10 @@ def test_the_buffer_keeps_the_lane_barrier_from_falling_at_its_edge(channel, bou
 )
 def test_a_refusal_says_what_can_help(dt, count, bound, advice):
     """Where the hold's end has no command even without the margins (which more instants
-    shrink), the refusal says no number of instants can help; where the margins are what is
-    left, more instants or a shorter hold; a smaller bound only where one was given. Just
-    below 0.71 m/s the design is served at 5 instants."""
+    shrink), the refusal says no number of instants can help (at 0.70 m/s because the two
+    ends of the disturbance leave disjoint commands); where the margins are what is left,
+    more instants (below the most) or a shorter hold; a smaller bound only where one was
+    given. At 0.69 m/s the design is served at 5 instants."""
     with pytest.raises(ValueError, match=advice) as refused:
         design(dt, count, disturbance_bound=bound)
     assert ("smaller bound" in str(refused.value)) == (bound > 0)
@@ -397,7 +406,8 @@ def test_a_refusal_says_what_can_help(dt, count, bound, advice):
 def test_a_bound_whose_buffer_leaves_no_state_is_refused_and_bscbf_has_none():
     """At 1 m/s the buffer exceeds ``d``: the design is refused, naming it. BSCBF's barrier is
     not the lane's one lag ahead, and the lemma is LCCBF's: it takes no buffer."""
-    beyond = r"c_D = 0.0986 of d = 0.0709, the barrier's largest value, leaves no state at all"
+    beyond = r"c_D = 0.0986 reaches d = 0.0709, the barrier's largest value, and leaves no state"
+    beyond += " at any number of instants or hold"
     with pytest.raises(ValueError, match=beyond + "; give a smaller bound, or issf_epsilon=") as no:
         design(0.01, 5, disturbance_bound=1.0)  # no number of instants would help
     assert isinstance(no.value, tyre_instants.UnservedError)  # and it keeps c_D and d to record

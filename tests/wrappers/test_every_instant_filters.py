@@ -300,7 +300,9 @@ def test_rate_invariant_on_a_car_its_proof_does_not_cover_warns(env_kwargs, filt
 @pytest.mark.parametrize(
     ("disturbance", "bound", "reason"),
     [
-        (0.5, 0.1, "its disturbance reaches 0.5"),
+        (0.5, 0.1, "its disturbance reaches 0.5 in size"),
+        (-0.5, 0.1, "its disturbance reaches 0.5 in size"),  # a constant of either sign
+        (-0.1, 0.1, None),
         ({"amplitude": 0.05, "channel": "yaw_rate"}, 0.1, "its disturbance is on 'yaw_rate'"),
         (None, 0.1, None),
         (0.1, 0.1, None),

@@ -137,7 +137,9 @@ def test_hocbf_goes_singular_near_the_centre_with_large_e(sampled):
             if info["singular"]:
                 singular_commands.append(info["u_filtered"])
     assert singular_commands
-    assert len([w for w in caught if issubclass(w.category, RuntimeWarning)]) == 1
+    said = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert len(said) == 1 and "no command within the steering limit meets" in said[0]
+    assert "rate box" not in said[0] and said[0].count(",") >= 2  # the state (y_R, psi, e)
     # Away from L_g h_ho = 0 exactly, the infinite demand (31) is sent saturated.
     assert any(abs(u) == 1.0 for u in singular_commands)
 

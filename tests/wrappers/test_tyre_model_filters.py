@@ -283,17 +283,23 @@ def test_follow_car_redesigns_for_each_episodes_tyres():
 
 def test_follow_car_names_the_episodes_car_where_its_design_is_refused():
     """A lag drawn too short for the every-instant options is refused at the reset that draws
-    it, with the car it drew: the error says which car, not only which design."""
-    env = dynamic_env(randomize={"xi": (0.001, 0.004)}, V=20.0)
+    it, with what the car drew (tyres included): the error says which car, not only which
+    design; and the next reset designs again."""
+    env = dynamic_env(randomize={"xi": (0.001, 0.004), "C_f": (1e5, 2e5)}, V=20.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # what the options do not cover on a randomised car
         f = LCCBFFilter(env, model="dynamic", instants=5, follow_car=True)
+    drawn = r"\(xi=0.00\d+, V=20, l=2.7, C_f=1\.\d+e\+05, C_r="
     with pytest.raises(
-        ValueError, match=r"^follow_car: this episode's car \(l=2.7, .*xi=0.00"
+        ValueError, match=r"^LCCBFFilter with follow_car=True, this episode's car " + drawn
     ) as e:
         f.reset(seed=0)
-    assert f"xi={f.unwrapped.car_params.xi:.4g}" in str(e.value)
+    car, tyres = f.unwrapped.car_params, f.unwrapped.fleet.tyres[0]
+    assert f"xi={car.xi:.4g}" in str(e.value) and f"C_f={tyres.C_f:.4g}" in str(e.value)
     assert "no command even at the lane's centre" in str(e.value)
+    assert f._designed_for is None  # so the next reset designs again, and is refused again
+    with pytest.raises(ValueError, match="follow_car=True, this episode's car"):
+        f.reset(seed=1)
 
 
 def test_the_singular_warning_names_the_rate_box_and_the_chassis_the_filter_read():

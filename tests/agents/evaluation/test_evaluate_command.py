@@ -12,6 +12,7 @@ import pytest
 from agents import evaluation
 from agents.evaluation.table import TABLE
 from agents.experiments import evaluate
+from lanekeep_env import compiled
 from lanekeep_env.road import to_json
 from tests.agents.evaluation.test_cell_inputs import BEND, EXAMPLES
 
@@ -121,6 +122,8 @@ def test_bad_input_is_one_line_before_any_work(argv, message, tmp_path, capsys):
     bend.write_text("0 0\n20 0\n40 0.012\n100 0.012\n")
     argv = [str(bend) if a == "BEND" else a for a in argv]
     if message is None and "--path" in argv:  # model (3)'s every-instant filter runs fused
+        if compiled.numba is None:
+            pytest.skip("the fast extra is missing")
         _, cells = evaluate.parse_args(argv)
         assert cells and all(evaluation.runs_fused(c) and c.instants == 5 for c in cells)
         return
