@@ -25,6 +25,7 @@ alone, the ``kinematic`` model, randomised cars and the ``track`` task.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -48,6 +49,7 @@ from lanekeep_env.envs.course import ROAD_PREVIEW
 from lanekeep_env.envs.env import LaneKeepLagEnv
 from lanekeep_env.envs.vector import LaneKeepLagVectorEnv
 from lanekeep_env.road.centerline import Road
+from wrappers import arguments
 from wrappers.vector import FILTERS
 
 PATHS = ("auto", "numpy", "fused")
@@ -87,7 +89,10 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
         policy: anything with stable-baselines3's `predict` (a trained model from
             `agents.load`), in place of the cell's controller; None: the cell's, built by
             `agents.evaluation.policies.cell_policy`. A policy trained on the straight road
-            (its `run.json` says so) on a curved cell's road runs with a UserWarning.
+            (its `run.json` says so) on a curved cell's road runs with a UserWarning, and a
+            filter whose proof does not cover the cell's car (a disturbance bound below its
+            gusts, `rate_invariant` on a car that is not model (3)) with an
+            `UncoveredCarWarning`, on either path.
         path: `"numpy"` (the vector env under the vector filter, any policy), `"fused"`
             (one compiled loop; the `fast` extra, the linear model, a pure command) or
             `"auto"` (fused where it can run).
@@ -114,6 +119,8 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     check_observation(cell, policy)
     policies.warn_unseen_road(cell, policy)
     states = initial_states(cell)
+    if cell.design() is not None:  # what the filter's proofs do not cover, said on either path
+        arguments.warn_uncovered_car("evaluate", cell.design(), car, cell.true_state)
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):
         if not fusable:
@@ -170,7 +177,9 @@ def run_numpy(
     kwargs = cell.env_kwargs(preview=observation_preview(policy, cell))
     env: Any = LaneKeepLagVectorEnv(len(states), autoreset_mode="Disabled", **kwargs)
     if cell.filter != "none":
-        env = FILTERS[cell.filter](env, design=cell.design(), true_state=cell.true_state)
+        with warnings.catch_warnings():  # `evaluate` says what its proofs do not cover
+            warnings.simplefilter("ignore", arguments.UncoveredCarWarning)
+            env = FILTERS[cell.filter](env, design=cell.design(), true_state=cell.true_state)
     if cell.task == "track":
         env = VectorTrackTask(env, seed=cell.seed)
     # Randomised cars draw their own states, from their own sets, with their own box.

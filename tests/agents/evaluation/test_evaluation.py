@@ -13,6 +13,7 @@ from agents import evaluation
 from agents.evaluation import statistics
 from agents.evaluation.engine import Cell
 from lanekeep_env import compiled
+from wrappers.arguments import UncoveredCarWarning
 
 ROOT = Path(__file__).resolve().parents[3]
 needs_numba = pytest.mark.skipif(compiled.numba is None, reason="the fast extra is missing")
@@ -73,6 +74,25 @@ def test_the_fused_path_refuses_what_it_cannot_run():
         evaluation.evaluate(Cell(controller="random", episodes=5), path="fused")
     with pytest.raises(ValueError, match="path='fused' cannot run"):
         evaluation.evaluate(Cell(model="kinematic", episodes=5), path="fused")
+
+
+@pytest.mark.parametrize("path", ["numpy", pytest.param("fused", marks=needs_numba)])
+def test_a_bound_below_the_cells_gusts_is_warned_of_once_on_either_path(path):
+    """The filter's proof covers gusts within its bound: a cell whose gusts reach beyond it
+    runs with one `UncoveredCarWarning`, pointing at the call, on the numpy path (whose vector
+    filter would warn too) and on the fused one (which has no wrapper); a cell within it has
+    none."""
+    options = {"filter": "lccbf", "instants": 50, "disturbance_bound": 0.1, "episodes": 4}
+    for amplitude, warned in ((0.5, True), (0.1, False)):
+        cell = Cell(disturbance=amplitude, **options)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            evaluation.evaluate(cell, path=path)
+        said = [w for w in caught if w.category is UncoveredCarWarning]
+        assert len(said) == int(warned)
+        if warned:
+            assert "its disturbance reaches 0.5 in size" in str(said[0].message)
+            assert said[0].filename == __file__
 
 
 def test_steering_angle_is_arctan_to_a_few_ulp():
