@@ -119,8 +119,9 @@ def evaluate(cell: Cell, policy: Policy | None = None, path: str = "auto") -> Ep
     check_observation(cell, policy)
     policies.warn_unseen_road(cell, policy)
     states = initial_states(cell)
-    if cell.design() is not None:  # what the filter's proofs do not cover, said on either path
-        arguments.warn_uncovered_car("evaluate", cell.design(), car, cell.true_state)
+    design = cell.design()
+    if design is not None:  # what the filter's proofs do not cover, said on either path
+        arguments.warn_uncovered_car("evaluate", design, car, cell.true_state)
     fusable = runs_fused(cell, policy)
     if path == "fused" or (path == "auto" and fusable):
         if not fusable:
