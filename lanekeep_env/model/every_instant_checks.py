@@ -90,6 +90,13 @@ def _advice(buffer: float, p: Params, count: int, beside: list[str]) -> str:
             f"the buffer c_D = {buffer:.3g} alone reaches d, so no number of instants or hold "
             "can help: give a smaller bound"
         )
+    return what_shrinks_the_margins(count, beside)
+
+
+def what_shrinks_the_margins(count: int, beside: list[str]) -> str:
+    """The advice where an every-instant design's margins are what leaves it no state, on
+    model (3) or the tyre model: more instants (below `MAX_INSTANTS`), a shorter hold, or
+    what ``beside`` names ("give more instants, a shorter dt or a smaller bound")."""
     changes = ["more instants"] if count < MAX_INSTANTS else []
     changes += ["a shorter dt", *beside]
     return "give " + " or ".join([", ".join(changes[:-1]), changes[-1]])

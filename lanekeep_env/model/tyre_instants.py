@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 
 from lanekeep_env.core.params import Params
 from lanekeep_env.model import gusts, tyre_lane, vehicle
-from lanekeep_env.model.every_instant import MAX_INSTANTS, concave_interval
+from lanekeep_env.model.every_instant import concave_interval
+from lanekeep_env.model.every_instant_checks import what_shrinks_the_margins
 from lanekeep_env.model.gusts import Gust
 from lanekeep_env.model.issf import Issf
 from lanekeep_env.model.linear import QuadraticBarrier, quadratic_gradient, quadratic_value
@@ -116,11 +117,9 @@ def _refusal_advice(made: LinearEveryInstant, bound: float) -> str:
             f"the margins between the instants, so no number of instants can help (the buffer "
             f"{c_D}, {d}); give a shorter dt or a smaller bound{in_place}"
         )
-    changes = ["more instants"] if made.count < MAX_INSTANTS else []
-    changes += ["a shorter dt"] + (["a smaller bound"] if bound else [])
-    give = " or ".join([", ".join(changes[:-1]), changes[-1]] if len(changes) > 1 else changes)
+    give = what_shrinks_the_margins(made.count, ["a smaller bound"] if bound else [])
     with_buffer = f", with the buffer {c_D} ({d})," if made.buffer else ""
-    return f"the margins between the instants{with_buffer} leave none; give {give}"
+    return f"the margins between the instants{with_buffer} leave none; {give}"
 
 
 def _served_at_the_end(made: LinearEveryInstant) -> bool:
